@@ -1,0 +1,3 @@
+from selfevo_lite.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,65 @@
+"""``python -m selfevo_lite <command> ...``: the book's command line.
+
+Each command lives in the module that owns it as ``def cli_<name>(argv: list[str]) -> int`` and is
+listed in :data:`COMMANDS` as ``"module:function"``; it is imported only when called, so ``--help``
+stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from selfevo_lite import __version__
+
+#: command -> ("module:function", one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "paths": ("selfevo_lite.cli:cli_paths", "print where the shipped data lives and whether quick mode is on"),
+    "verify-data": ("selfevo_lite.cli:cli_verify_data", "check every file in data/ against data/MANIFEST"),
+    "architecture": ("selfevo_lite.diagram:cli_architecture", "draw the method's architecture (paper Fig. 1) to a PNG"),
+}
+
+
+def cli_paths(argv: list[str]) -> int:
+    """Print the data locations and quick mode."""
+    from selfevo_lite import paths
+
+    argparse.ArgumentParser(prog="python -m selfevo_lite paths", description=cli_paths.__doc__).parse_args(argv)
+    for name in ("ROOT", "DATA", "DEMOS", "MODELS", "RUNS", "RESULTS", "MANIFEST"):
+        print(f"{name:9s} {getattr(paths, name)}")
+    print(f"quick     {paths.quick()}")
+    return 0
+
+
+def cli_verify_data(argv: list[str]) -> int:
+    """Check data/ against data/MANIFEST; exit 1 and list the problems if any."""
+    from selfevo_lite import manifest
+
+    argparse.ArgumentParser(prog="python -m selfevo_lite verify-data", description=cli_verify_data.__doc__).parse_args(argv)
+    problems = manifest.verify()
+    for p in problems:
+        print(p)
+    print("data/MANIFEST: ok" if not problems else f"{len(problems)} problem(s)")
+    return 1 if problems else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog="python -m selfevo_lite",
+        description="selfevo-lite: reproduce Yang et al.'s safety-oriented self-learning driving method.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="commands:\n" + "\n".join(f"  {k:14s} {v[1]}" for k, v in COMMANDS.items())
+        + "\n\n'python -m selfevo_lite <command> --help' shows a command's options.",
+    )
+    parser.add_argument("--version", action="version", version=f"selfevo-lite {__version__}")
+    parser.add_argument("command", nargs="?", choices=sorted(COMMANDS), metavar="command")
+    parser.add_argument("args", nargs=argparse.REMAINDER)
+    ns = parser.parse_args(argv[:1] if argv and not argv[0].startswith("-") else argv)
+    if ns.command is None:
+        parser.print_help()
+        return 0
+    target, _ = COMMANDS[ns.command]
+    mod, fn = target.split(":")
+    return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)

@@ -1,0 +1,118 @@
+"""``data/MANIFEST``: one line per shipped file with its sha256, size and the command that made it.
+
+Line format (whitespace separated, the command is the rest of the line)::
+
+    <sha256>  <size_bytes>  <path relative to data/>  <command ...>
+
+:func:`record` (re)writes the line of one file; :func:`verify` checks every listed file and returns
+the problems; :func:`sha256_of` hashes a file; :func:`provenance` gives the git revision and library
+versions to store beside a result.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+from selfevo_lite import paths
+
+
+def sha256_of(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def read(manifest: Path | None = None) -> dict[str, dict]:
+    """Parse the manifest into ``{relpath: {"sha256", "size", "command"}}``."""
+    manifest = manifest or paths.MANIFEST
+    out: dict[str, dict] = {}
+    if not manifest.exists():
+        return out
+    for n, line in enumerate(manifest.read_text().splitlines(), 1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        parts = line.split(None, 3)
+        if len(parts) < 3 or len(parts[0]) != 64:
+            raise ValueError(f"{manifest}:{n}: expected '<sha256> <size> <path> <command>', got {line!r}")
+        out[parts[2]] = {"sha256": parts[0], "size": int(parts[1]),
+                         "command": parts[3] if len(parts) > 3 else ""}
+    return out
+
+
+def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
+    """Add or replace the manifest line of ``path`` (a file under data/); returns its sha256."""
+    manifest = manifest or paths.MANIFEST
+    path = Path(path).resolve()
+    rel = path.relative_to(manifest.parent.resolve()).as_posix()
+    entries = read(manifest)
+    digest = sha256_of(path)
+    entries[rel] = {"sha256": digest, "size": path.stat().st_size, "command": " ".join(command.split())}
+    lines = ["# sha256  size_bytes  path(relative to data/)  producing command"]
+    for k in sorted(entries):
+        e = entries[k]
+        lines.append(f"{e['sha256']}  {e['size']}  {k}  {e['command']}")
+    manifest.parent.mkdir(parents=True, exist_ok=True)
+    manifest.write_text("\n".join(lines) + "\n")
+    return digest
+
+
+def verify(manifest: Path | None = None) -> list[str]:
+    """Problems with the shipped files: missing, wrong hash, or present but not listed."""
+    manifest = manifest or paths.MANIFEST
+    root = manifest.parent
+    entries = read(manifest)
+    problems = []
+    for rel, e in entries.items():
+        p = root / rel
+        if not p.exists():
+            problems.append(f"{rel}: listed in {manifest} but missing")
+        elif sha256_of(p) != e["sha256"]:
+            problems.append(f"{rel}: sha256 differs from {manifest}")
+    for p in root.rglob("*"):
+        if p.is_file() and p.name != "MANIFEST" and not p.name.endswith(".md"):
+            rel = p.relative_to(root).as_posix()
+            if rel not in entries:
+                problems.append(f"{rel}: not listed in {manifest}")
+    return problems
+
+
+def git_revision() -> str:
+    """The repository's HEAD commit (with ``-dirty`` when the tree has changes), or 'unknown'."""
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=paths.ROOT, capture_output=True,
+                             text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=paths.ROOT,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return (rev or "unknown") + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def provenance(command: str, seed: int | None = None, **extra) -> dict:
+    """What to store beside a result: command, seed, git revision, Python and library versions."""
+    from importlib import metadata
+
+    versions = {}
+    for pkg in ("torch", "numpy", "casadi", "highway-env", "gymnasium", "stable-baselines3", "matplotlib"):
+        try:
+            versions[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            versions[pkg] = None
+    out = {"command": command, "seed": seed, "git_revision": git_revision(),
+           "python": sys.version.split()[0], "platform": platform.platform(), "versions": versions}
+    out.update(extra)
+    return out
+
+
+def dump_json(obj, path: str | Path) -> None:
+    """Write ``obj`` as indented JSON (sorted keys) with a trailing newline."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
