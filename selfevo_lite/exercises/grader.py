@@ -88,7 +88,7 @@ def exercise(name: str, doc: str = "") -> Callable:
 
 def _load(name: str) -> Callable[[], list[Case]]:
     chapter = name.split(".", 1)[0]
-    if name not in _REGISTRY:
+    if name not in _REGISTRY and not any(k.startswith(chapter + ".") for k in _REGISTRY):
         try:
             importlib.import_module(f"selfevo_lite.exercises.{chapter}")
         except ModuleNotFoundError as exc:

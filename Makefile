@@ -1,0 +1,42 @@
+# selfevo-lite: two commands on a fresh machine.
+#   make book   bootstrap .venv, execute every chapter (full mode), build the HTML book
+#   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check
+#   make lab    open the chapters in JupyterLab
+#   make clean  remove build outputs (keeps .venv)
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.selfevo-installed
+HEADLESS := MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen PYTHONHASHSEED=0 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: all book test lab clean bootstrap chromium
+
+all: test
+
+$(STAMP): requirements.lock pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --no-deps -r requirements.lock
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip check
+	@touch $(STAMP)
+
+bootstrap: $(STAMP)
+
+chromium:
+	@command -v chromium >/dev/null && command -v chromedriver >/dev/null || \
+	  ( $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium chromium-driver >/dev/null )
+
+book: bootstrap
+	$(HEADLESS) $(BIN)/python -m sphinx -W --keep-going -q -b html book book/_build/html
+	@echo "book: $(CURDIR)/book/_build/html/index.html"
+
+test: bootstrap chromium
+	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q --timeout=900 tests
+
+lab: bootstrap
+	$(BIN)/jupyter lab chapters/
+
+clean:
+	rm -rf book/_build book/_static/mathjax build .pytest_cache .jupyter_cache

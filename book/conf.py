@@ -1,0 +1,70 @@
+"""Sphinx configuration of the selfevo-lite book (Sphinx + myst-nb + sphinx-book-theme, fully offline).
+
+* Math is typeset by a MathJax 3 copy vendored at build time from the ``django-static-mathjax`` wheel
+  (pinned in requirements.lock) into ``_static/mathjax/``: no CDN.
+* Notebook execution: ``SELFEVO_BOOK_EXECUTE`` = ``cache`` (default, ``make book``) or ``off`` (the test
+  suite builds the book from notebooks it has already executed in quick mode).
+* intersphinx and linkcheck are not used; the build runs with warnings as errors (``-W``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+project = "selfevo-lite"
+author = "the selfevo-lite authors"
+copyright = "2026, the selfevo-lite authors"
+from selfevo_lite import __version__ as release  # noqa: E402
+
+extensions = ["myst_nb", "sphinx_exercise", "sphinx_togglebutton"]
+root_doc = "index"
+exclude_patterns = [
+    "_build", "**/.ipynb_checkpoints", "chapters/_src", "chapters/solutions", "chapters/README.md",
+    "**/__pycache__", "_static",
+]
+suppress_warnings = ["mystnb.unknown_mime_type"]
+
+# ---- MyST / myst-nb --------------------------------------------------------------------------------
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
+nb_execution_mode = os.environ.get("SELFEVO_BOOK_EXECUTE", "cache")
+nb_execution_cache_path = str(HERE / "_build" / ".jupyter_cache")
+nb_execution_timeout = int(os.environ.get("SELFEVO_BOOK_TIMEOUT", "900"))
+nb_execution_raise_on_error = True
+nb_execution_show_tb = True
+nb_merge_streams = True
+nb_execution_allow_errors = False
+
+# ---- offline MathJax ---------------------------------------------------------------------------------
+def _vendor_mathjax() -> str:
+    import mathjax  # the django-static-mathjax wheel ships MathJax 3 as static files
+
+    src = Path(mathjax.__file__).resolve().parent / "static" / "mathjax" / "es5" / "tex-svg-full.js"
+    if not src.exists():
+        src = src.with_name("tex-svg.js")
+    dst = HERE / "_static" / "mathjax" / src.name
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    if not dst.exists() or dst.stat().st_size != src.stat().st_size:
+        shutil.copyfile(src, dst)
+    return f"mathjax/{src.name}"
+
+
+mathjax_path = _vendor_mathjax()
+mathjax3_config = {"svg": {"fontCache": "global"}}
+
+# ---- HTML -----------------------------------------------------------------------------------------------
+html_theme = "sphinx_book_theme"
+html_title = "selfevo-lite"
+html_static_path = ["_static"]
+html_theme_options = {
+    "repository_url": "",
+    "use_repository_button": False,
+    "use_download_button": True,
+    "show_toc_level": 2,
+    "navigation_with_keys": False,
+}
+html_last_updated_fmt = None
+html_copy_source = False

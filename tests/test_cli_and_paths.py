@@ -1,0 +1,87 @@
+"""The CLI entry point, data paths, quick mode, config helpers and the manifest."""
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from selfevo_lite import __version__, config, manifest, paths
+from selfevo_lite.cli import COMMANDS
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_help_lists_every_command():
+    r = subprocess.run([sys.executable, "-m", "selfevo_lite", "--help"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    for name in COMMANDS:
+        assert name in r.stdout
+
+
+def test_every_command_has_help():
+    for name in COMMANDS:
+        r = subprocess.run([sys.executable, "-m", "selfevo_lite", name, "--help"],
+                           capture_output=True, text=True, cwd=ROOT, timeout=120)
+        assert r.returncode == 0, f"'{name} --help' failed:\n{r.stderr}"
+        assert "usage" in r.stdout.lower()
+
+
+def test_version():
+    r = subprocess.run([sys.executable, "-m", "selfevo_lite", "--version"], capture_output=True, text=True)
+    assert __version__ in r.stdout
+
+
+def test_quick_mode(monkeypatch):
+    monkeypatch.setenv("SELFEVO_QUICK", "1")
+    assert paths.quick() and paths.scale(1000, 10) == 10
+    monkeypatch.setenv("SELFEVO_QUICK", "0")
+    assert not paths.quick() and paths.scale(1000, 10) == 1000
+    with pytest.raises(ValueError):
+        paths.scale(-1, 1)
+
+
+def test_paths_point_into_repo():
+    assert paths.DATA == (ROOT / "data").resolve()
+    assert paths.MANIFEST.parent == paths.DATA
+
+
+@dataclasses.dataclass
+class _Cfg:
+    a: float = 1.0
+
+    def __post_init__(self):
+        config.check(config.finite(self.a) and self.a > 0, "_Cfg", "a", self.a, "a positive number")
+
+
+def test_config_from_dict_rejects_unknown_and_bad():
+    assert config.from_dict(_Cfg, {"a": 2.0}).a == 2.0
+    with pytest.raises(ValueError, match="unknown config key"):
+        config.from_dict(_Cfg, {"b": 1})
+    with pytest.raises(ValueError, match=r"_Cfg.a = -1.*positive"):
+        config.from_dict(_Cfg, {"a": -1})
+
+
+def test_manifest_roundtrip(tmp_path):
+    man = tmp_path / "MANIFEST"
+    f = tmp_path / "x" / "file.bin"
+    f.parent.mkdir()
+    f.write_bytes(b"hello")
+    digest = manifest.record(f, "python -m selfevo_lite something --seed 0", manifest=man)
+    assert manifest.read(man)["x/file.bin"]["sha256"] == digest
+    assert manifest.verify(man) == []
+    f.write_bytes(b"changed")
+    assert any("sha256 differs" in p for p in manifest.verify(man))
+    (tmp_path / "y.bin").write_bytes(b"?")
+    assert any("not listed" in p for p in manifest.verify(man))
+
+
+def test_shipped_data_matches_manifest():
+    problems = manifest.verify()
+    assert not problems, "data/ and data/MANIFEST disagree:\n" + "\n".join(problems)
+
+
+def test_provenance_has_versions():
+    p = manifest.provenance("cmd", seed=3)
+    assert p["seed"] == 3 and p["versions"]["torch"].startswith("2.13.0")

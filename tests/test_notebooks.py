@@ -1,0 +1,63 @@
+"""Every chapter notebook: committed without outputs, up to date with its source, and executed headless
+in quick mode (SELFEVO_QUICK=1) under a timeout. A failure shows the failing cell and its traceback.
+
+Executed copies are written to ``build/quick_book/chapters/`` so the browser test can build the book
+from them without executing anything twice.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+from nbclient.exceptions import CellExecutionError, CellTimeoutError
+
+ROOT = Path(__file__).resolve().parent.parent
+CHAPTERS = sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb"))
+EXECUTED = ROOT / "build" / "quick_book" / "chapters"
+CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
+
+
+def test_there_are_chapters():
+    assert CHAPTERS, "no chapters/NN_*.ipynb found"
+    assert CHAPTERS[0].name == "00_introduction.ipynb"
+
+
+@pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
+def test_committed_without_outputs(path):
+    nb = json.loads(path.read_text())
+    dirty = [i for i, c in enumerate(nb["cells"])
+             if c["cell_type"] == "code" and (c.get("outputs") or c.get("execution_count"))]
+    assert not dirty, f"{path.name}: cells {dirty} have outputs; regenerate with chapters/_src/build.py"
+
+
+def test_notebooks_match_their_sources():
+    r = subprocess.run([sys.executable, str(ROOT / "chapters/_src/build.py"), "--check"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+@pytest.mark.notebook
+@pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
+def test_notebook_executes_in_quick_mode(path, monkeypatch):
+    monkeypatch.setenv("SELFEVO_QUICK", "1")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
+    nb = nbformat.read(path, as_version=4)
+    client = NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
+                            resources={"metadata": {"path": str(path.parent)}})
+    t0 = time.perf_counter()
+    try:
+        client.execute()
+    except CellTimeoutError as exc:
+        pytest.fail(f"{path.name}: a cell ran longer than {CELL_TIMEOUT_S} s in quick mode\n{exc}")
+    except CellExecutionError as exc:
+        pytest.fail(f"{path.name}: a cell failed in quick mode\n{exc}")
+    EXECUTED.mkdir(parents=True, exist_ok=True)
+    nb.metadata["selfevo_quick_exec_s"] = round(time.perf_counter() - t0, 1)
+    nbformat.write(nb, EXECUTED / path.name)
