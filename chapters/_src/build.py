@@ -55,9 +55,7 @@ def parse(text: str) -> nbformat.NotebookNode:
             cell = nbformat.v4.new_code_cell("\n".join(lines))
         if tags:
             cell.metadata["tags"] = list(tags)
-        cell.pop("id", None)
         nb.cells.append(cell)
-    nbformat.validator.normalize(nb)
     return nb
 
 

@@ -1,0 +1,155 @@
+# %% [markdown]
+# # 0 · Introduction: evolving a safe driving policy from a basic model
+#
+# This book rebuilds, runs and questions one paper:
+#
+# > Shuo Yang, Caojun Wang, Zhenyu Ma, Yanjun Huang, Hong Chen. *A Safety-Oriented Self-Learning
+# > Algorithm for Autonomous Driving: Evolution Starting from a Basic Model.*
+#
+# Every chapter imports the small Python package `selfevo_lite` that ships with the book, explains one
+# piece of it next to the paper's equations, and shows what that piece does when we run it. Every number
+# and figure you see is computed by committed code; where a result is partial or misses the paper's
+# claim, the chapter says so.
+
+# %%
+from selfevo_lite import paths, __version__
+
+QUICK = paths.quick()
+print(f"selfevo-lite {__version__}; quick mode: {QUICK}; data folder: {paths.DATA}")
+
+# %% [markdown]
+# ## What problem does the paper attack?
+#
+# Self-learning (reinforcement learning, RL) promises driving policies that keep improving from their
+# own experience. Two things stand in the way:
+#
+# 1. **Learning efficiency.** An RL agent that starts from scratch spends hundreds of thousands of steps
+#    driving badly before it drives well.
+# 2. **Safety.** While it explores — and even after training — nothing stops an RL policy from choosing
+#    an action that ends in a collision. On a real road, "the agent learns from the crash" is not an
+#    option.
+#
+# Demonstrations are cheap (people drive anyway), so a natural first fix is *behaviour cloning* (BC):
+# fit a policy to demonstrations, then fine-tune it with RL. The paper argues that this loses something:
+# the data distribution of the BC phase and the RL phase differ, and fine-tuning can wash out what was
+# cloned. Its answer has three parts:
+#
+# * a **basic model** — a transformer encoder trained by BC on a *small* set of demonstrations — that
+#   proposes a target $\tilde a = [v_f, d_f]$: the speed and lateral position the car should have
+#   $T_c$ seconds from now;
+# * a **policy-mixing** SAC agent that keeps the basic model *frozen* and learns an additional action
+#   $a$, a mixing weight $\lambda$ and a discretisation factor $\eta$; the target it sends on is
+#   $a_{mix} = \tilde a(1-\lambda) + a\lambda$, with the lateral part snapped onto a grid whose
+#   fineness $\eta$ chooses;
+# * an **actor approximator based on receding-horizon optimisation (RHO)** that turns the target into
+#   controls by solving a constrained nonlinear program (kinematic bicycle, input-rate limits,
+#   obstacle constraints) at every step — so whatever the networks propose, the car only executes
+#   what the optimiser found feasible.
+#
+# The reward is the paper's
+#
+# $$ r = \underbrace{c_d\,(x_{t+1}-x_t)}_{r_d} + \underbrace{c_v\,\frac{v_t}{v_{max}}}_{r_v}
+#   + \underbrace{c_c\,[\text{crash}]}_{r_c} + \underbrace{c_s\,[\text{arrived}]}_{r_s},
+#   \qquad c_d=1.5,\; c_v=0.5,\; c_c=-5,\; c_s=10 .$$
+
+# %% [markdown]
+# ## The architecture
+#
+# The figure below redraws the paper's Fig. 1 from code (`selfevo_lite.diagram`). One decision step
+# runs left to right: the environment gives the 259-dimensional state; the frozen basic model proposes
+# $\tilde a$; the SAC actor outputs $a$, $\lambda$ and $\eta$; mixing and discretisation give the target
+# $[v_f, \delta f_{closest}]$; the receding-horizon optimiser returns the controls $u=[v, \delta_f]$
+# that the car applies until the next decision. For stable-baselines3's SAC, everything from the basic
+# model to the optimiser is part of the *environment* (a `gymnasium.Wrapper`): the replay buffer stores
+# the raw 4-d action and SAC never differentiates through the optimiser.
+
+# %%
+import matplotlib.pyplot as plt
+from selfevo_lite.diagram import draw_architecture
+
+fig = draw_architecture()
+plt.show()
+
+# %% [markdown]
+# ## Map of the book
+#
+# | chapter | topic | paper | package modules |
+# |---|---|---|---|
+# | 0 | introduction (this page) | I–II | `diagram` |
+# | 1 | the driving MDP: mixed traffic with crossing pedestrians, the 259-d state, the reward | III.A–C | `env`, `state`, `reward`, `kinematics`, `rule_driver`, `scene` |
+# | 2 | demonstrations and the transformer-encoder basic model | IV.B | `demos`, `basic_model` |
+# | 3 | the λ-mixed SAC (policy mixing) | IV.A, IV.C | `mixing`, `agents` |
+# | 4 | the η discretisation of the lateral target | IV.D | `discretise` |
+# | 5 | the receding-horizon optimiser | V | `rho` |
+# | 6 | experiments: learning curves and the results table | VI.A | `experiments`, `plots` |
+# | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `replay3d` |
+#
+# Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the
+# package the dependency runs the other way (the SAC wrapper *uses* the discretisation and the
+# optimiser), so chapter 3 uses those two before they are explained.
+
+# %% [markdown]
+# ## How to use this book
+#
+# **Readers** go through the chapters in order in Jupyter (`make lab`) or in the built HTML book
+# (`make book`, then open `book/_build/html/index.html`). Each chapter loads the artefacts shipped in
+# `data/` — demonstrations, the trained basic model, training logs and policies, evaluation results — so
+# reading costs minutes, not hours.
+#
+# **Reproducers** rerun everything with the command line, `python -m selfevo_lite --help`. Every
+# shipped artefact is listed in `data/MANIFEST` with its sha256 and the exact command that produced it;
+# `python -m selfevo_lite verify-data` checks the files. Heavy runs are resumable from checkpoints.
+#
+# **Instructors** assign the exercises at the end of each chapter. A student calls, e.g.,
+# `check("ch01.reward_terms", reward_terms)` and gets a verdict with points and messages that say what
+# was expected and what came back. Reference solutions live in `chapters/solutions/`, apart from the
+# student notebooks.
+#
+# **Quick mode.** `SELFEVO_QUICK=1` (set by `make test`) runs every notebook with fewer episodes, steps
+# and epochs. It is the same code, only smaller: a quick-mode number is a smoke test, not a result.
+
+# %% [markdown]
+# ## What needs how much compute
+#
+# All timings are for the reference machine of this project: 2 CPU cores, no GPU.
+#
+# | task | command | cost |
+# |---|---|---|
+# | read the book with shipped artefacts | `make book` | minutes (every chapter executes) |
+# | run all tests, notebooks in quick mode | `make test` | target < 15 min |
+# | regenerate demonstrations | `python -m selfevo_lite make-demos` | minutes |
+# | train the basic model | `python -m selfevo_lite train-bc` | target ≤ 10 min |
+# | one SAC training run, 200k steps | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | hours (≈ 40 min per 100k SAC steps without the optimiser; the optimiser adds its solve time per step) |
+# | the paper's 800k-step runs, 3 methods × 3 seeds | see chapter 6 | days on 2 cores: resumable across sessions |
+#
+# Chapter 6 records the measured decisions per second and wall time of each run beside its results.
+
+# %% [markdown]
+# ## Where we deviate from the paper — plainly
+#
+# * **Simulator.** The paper trains in MetaDrive; we use [highway-env](https://github.com/Farama-Foundation/HighwayEnv)
+#   with our own straight 3-lane, 430 m road, IDM+MOBIL traffic and crossing pedestrians written as
+#   moving participants. The state keeps the paper's layout (ego 9 | navigation 10 | lidar 240) but the
+#   features are computed by our code, not by MetaDrive's.
+# * **Ego kinematics.** The simulated ego car follows the paper's kinematic bicycle model (chapter 1
+#   says exactly which variant), so the optimiser's model matches the simulator — a cleaner setting than
+#   MetaDrive's physics engine or a real car.
+# * **Demonstrations.** The paper records a human on a Logitech G29 driving simulator. We ship
+#   demonstrations from a scripted expert (chapter 2 says how it works and how it varies); you can record
+#   your own with a keyboard, joystick or G29 (`python -m selfevo_lite record-demos`).
+# * **The real vehicle.** The paper's real-car test on Tongji University's 430 m test road, with a ROS
+#   virtual-real platform, is rebuilt as the same scenario in simulation (chapter 7). We have no car, and
+#   no sim-to-real claim is made.
+# * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
+#   how many steps and seeds each curve really has. The missing details of the paper (network sizes,
+#   horizon lengths, weights, κ and σ) are our choices, documented in each chapter.
+
+# %% [markdown]
+# ## Conventions used in every chapter
+#
+# * **Frame.** highway-env's road frame: $x$ along the road (m), $y$ lateral (m) growing to the *right*
+#   of a car driving towards $+x$, heading $\varphi$ in rad. Lateral targets ($d_f$, $P_i$,
+#   $\delta f_{closest}$, $l_{min}$, $l_{max}$) are road-frame $y$ values in metres.
+# * **Time.** $T = 0.1$ s per simulation step and optimiser step; the basic model's label horizon
+#   $T_c = N_p T$ equals the optimiser's horizon.
+# * **Seeds.** Every entry point takes a seed; episode $i$ of an evaluation uses seed $+\,i$.
