@@ -1,0 +1,674 @@
+"""The driving MDP of chapter 1: a straight multi-lane road with IDM/MOBIL traffic and crossing pedestrians.
+
+``import selfevo_lite`` registers ``selfevo_lite/MixedTraffic-v0`` → :class:`MixedTrafficEnv`, a
+highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
+
+* **Road**: ``lanes_count`` straight lanes of ``lane_width_m`` (lane i's centre at y = i·w), the
+  destination at x = ``road_length_m`` (the paper's 430 m test road). The lanes run on for
+  ``RUNOUT_M`` beyond the destination so traffic does not fall off the end. ``arrived`` when the
+  ego's front (x + length/2) passes the destination.
+* **Traffic**: highway-env ``IDMVehicle`` (IDM + MOBIL lane changes); count and target speeds drawn
+  from the seed. Like ``highway-fast-v0`` only the ego checks collisions (traffic–traffic and
+  traffic–pedestrian contacts are not simulated).
+* **Pedestrians**: :class:`Pedestrian`, a ``Vehicle`` subclass in ``road.vehicles`` (highway-env never
+  steps ``road.objects``), so IDM traffic brakes for them (``Road.neighbour_vehicles`` sees every
+  entry of ``road.vehicles`` on the lane), the lidar sees them and touching one is a collision. Each
+  waits at a kerb, ``PEDESTRIAN_KERB_OFFSET_M`` outside the road, at a random x, until a random start
+  time, then crosses at a random speed — but only *while every vehicle approaching the crossing
+  (the ego included) is farther than its comfortable stopping distance* ``v²/(2 b) + margin`` with
+  ``b = pedestrian_brake_decel_mps2`` (3 m/s²) and ``margin = pedestrian_margin_m`` (10 m), measured
+  from the vehicle's front to the pedestrian's near side. A careful driver can therefore always stop.
+  ``sudden_pedestrians=True`` drops the gate: each pedestrian steps out when the ego's front is a
+  random 10–35 m away (a stress test; collisions may be unavoidable).
+* **Obstacles**: static highway-env ``Obstacle`` boxes from ``obstacles`` (list of dicts).
+* **Ego**: :class:`EgoVehicle` integrates exactly :func:`selfevo_lite.kinematics.bicycle_step` (the
+  paper's kinematic bicycle at the centre, forward Euler, T = 0.1 s). Speed is clipped to
+  [0, v_max], δ_f to ±``STEER_MAX_RAD``.
+* **Actions**: ``env.step(a)``, a = [acceleration, steering] ∈ [-1, 1]² ↦ [±ACCEL_MAX_MPS2, ±STEER_MAX_RAD]
+  (v ← v + a·T), held for ``decision_steps`` sim steps; or ``env.unwrapped.step_controls(u)`` with
+  u of shape (k, 2) = [v (m/s), δ_f (rad)] per 0.1 s sim step (the RHO's inputs).
+* **Termination**: collision with a vehicle, pedestrian or obstacle, or leaving the road (the ego's
+  centre outside [l_min, l_max] or heading more than 90° off the road) → terminated with r_c; arrival →
+  terminated with r_s; ``duration_s`` → truncated.
+* **Observation**: the 259-d state of :mod:`selfevo_lite.state`; :meth:`MixedTrafficEnv.scene` is the
+  structured read-only view (:mod:`selfevo_lite.scene`).
+
+Config keys (``MixedTrafficEnv(config)``; unknown keys or bad values raise ``ValueError``): see
+:class:`EnvConfig`. highway-env's rendering keys (``screen_width`` …) are accepted too.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.registration import register, registry
+from highway_env.envs.common.abstract import AbstractEnv
+from highway_env.envs.common.action import ContinuousAction
+from highway_env.envs.common.observation import ObservationType
+from highway_env.road.lane import LineType, StraightLane
+from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.kinematics import Vehicle
+from highway_env.vehicle.objects import Obstacle
+
+from selfevo_lite import state as S
+from selfevo_lite.config import check, finite
+from selfevo_lite.kinematics import (
+    ACCEL_MAX_MPS2,
+    DT_S,
+    EGO_LENGTH_M,
+    EGO_WIDTH_M,
+    STEER_MAX_RAD,
+    WHEELBASE_M,
+    _step_scalar,
+)
+from selfevo_lite.reward import RewardConfig, reward_terms
+from selfevo_lite.scene import EgoView, Participant, Scene
+
+ENV_ID = "selfevo_lite/MixedTraffic-v0"
+RUNOUT_M = 150.0
+"""Lanes extend this far (m) beyond the destination so traffic keeps driving."""
+PEDESTRIAN_KERB_OFFSET_M = 1.0
+"""A waiting pedestrian's centre is this far (m) outside the road edge."""
+PEDESTRIAN_SIZE_M = 0.6
+"""A pedestrian's square footprint side (m)."""
+SIM_FREQUENCY_HZ = 10
+
+
+def _pair(v: Any) -> bool:
+    return isinstance(v, (tuple, list)) and len(v) == 2 and all(finite(x) for x in v) and v[0] <= v[1]
+
+
+@dataclass
+class EnvConfig:
+    """The env's own configuration (validated; ``MixedTrafficEnv(config=dict)`` builds it).
+
+    | key | default | unit | meaning |
+    |---|---|---|---|
+    | lanes_count | 3 | – | number of lanes (≥ 1) |
+    | lane_width_m | 4.0 | m | lane width |
+    | road_length_m | 430.0 | m | destination x (the road's end) |
+    | vehicles_count | None | – | traffic vehicles; None → drawn from vehicles_count_range per episode |
+    | vehicles_count_range | (8, 14) | – | inclusive range for the traffic count |
+    | traffic_speed_range_mps | (5.0, 12.0) | m/s | IDM target (and initial) speeds, uniform |
+    | pedestrians_count | 3 | – | crossing pedestrians per episode (0 allowed) |
+    | pedestrian_speed_range_mps | (0.5, 2.0) | m/s | walking speeds, uniform |
+    | pedestrian_start_window_s | (0.0, 40.0) | s | earliest crossing start time, uniform |
+    | pedestrian_brake_decel_mps2 | 3.0 | m/s² | b in the stopping-distance gate v²/(2b) + margin |
+    | pedestrian_margin_m | 10.0 | m | margin in that gate |
+    | sudden_pedestrians | False | – | True: step out when the ego is 10–35 m away, no gate |
+    | obstacles | [] | – | list of {x, y, length, width, heading} (m, m, m, m, rad) static boxes |
+    | decision_steps | 1 | – | 0.1 s sim steps per ``step`` (decision period = decision_steps × 0.1 s) |
+    | duration_s | 90.0 | s | time limit (truncation) |
+    | v_max_mps | 20.0 | m/s | reward normaliser v_max and the ego's speed cap |
+    | ego_start_x_m | 20.0 | m | ego centre x at reset |
+    | ego_lane | None | – | ego start lane index; None → random |
+    | ego_initial_speed_range_mps | (6.0, 10.0) | m/s | ego start speed, uniform |
+    | reward | {} | – | RewardConfig overrides {c_d, c_v, c_c, c_s} |
+    """
+
+    lanes_count: int = 3
+    lane_width_m: float = 4.0
+    road_length_m: float = 430.0
+    vehicles_count: int | None = None
+    vehicles_count_range: tuple = (8, 14)
+    traffic_speed_range_mps: tuple = (5.0, 12.0)
+    pedestrians_count: int = 3
+    pedestrian_speed_range_mps: tuple = (0.5, 2.0)
+    pedestrian_start_window_s: tuple = (0.0, 40.0)
+    pedestrian_brake_decel_mps2: float = 3.0
+    pedestrian_margin_m: float = 10.0
+    sudden_pedestrians: bool = False
+    obstacles: list = field(default_factory=list)
+    decision_steps: int = 1
+    duration_s: float = 90.0
+    v_max_mps: float = 20.0
+    ego_start_x_m: float = 20.0
+    ego_lane: int | None = None
+    ego_initial_speed_range_mps: tuple = (6.0, 10.0)
+    reward: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        C = "MixedTrafficEnv config"
+
+        def integer(name, lo):
+            v = getattr(self, name)
+            check(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= lo, C, name, v,
+                  f"an integer >= {lo}")
+
+        def positive(name):
+            v = getattr(self, name)
+            check(finite(v) and v > 0, C, name, v, "a finite number > 0")
+
+        integer("lanes_count", 1)
+        positive("lane_width_m")
+        positive("road_length_m")
+        if self.vehicles_count is not None:
+            integer("vehicles_count", 0)
+        for name in ("vehicles_count_range", "traffic_speed_range_mps", "pedestrian_speed_range_mps",
+                     "pedestrian_start_window_s", "ego_initial_speed_range_mps"):
+            v = getattr(self, name)
+            check(_pair(v) and v[0] >= 0, C, name, v, "a pair (low, high) with 0 <= low <= high")
+        check(all(float(x).is_integer() for x in self.vehicles_count_range), C, "vehicles_count_range",
+              self.vehicles_count_range, "a pair of integers")
+        check(self.traffic_speed_range_mps[1] > 0, C, "traffic_speed_range_mps", self.traffic_speed_range_mps,
+              "a positive upper speed")
+        check(self.pedestrian_speed_range_mps[0] > 0, C, "pedestrian_speed_range_mps",
+              self.pedestrian_speed_range_mps, "speeds > 0")
+        integer("pedestrians_count", 0)
+        positive("pedestrian_brake_decel_mps2")
+        check(finite(self.pedestrian_margin_m) and self.pedestrian_margin_m >= 0, C, "pedestrian_margin_m",
+              self.pedestrian_margin_m, "a number >= 0")
+        check(isinstance(self.sudden_pedestrians, bool), C, "sudden_pedestrians", self.sudden_pedestrians, "a bool")
+        check(isinstance(self.obstacles, (list, tuple)), C, "obstacles", self.obstacles, "a list of dicts")
+        for i, ob in enumerate(self.obstacles):
+            keys = {"x", "y", "length", "width", "heading"}
+            check(isinstance(ob, dict) and {"x", "y", "length", "width"} <= set(ob) <= keys, C,
+                  f"obstacles[{i}]", ob, f"a dict with keys x, y, length, width and optional heading")
+            for k in ob:
+                check(finite(ob[k]), C, f"obstacles[{i}].{k}", ob[k], "a finite number")
+            check(ob["length"] > 0 and ob["width"] > 0, C, f"obstacles[{i}]", ob, "length and width > 0")
+        integer("decision_steps", 1)
+        positive("duration_s")
+        positive("v_max_mps")
+        check(finite(self.ego_start_x_m) and 0 <= self.ego_start_x_m < self.road_length_m, C, "ego_start_x_m",
+              self.ego_start_x_m, f"a number in [0, road_length_m={self.road_length_m})")
+        if self.ego_lane is not None:
+            integer("ego_lane", 0)
+            check(self.ego_lane < self.lanes_count, C, "ego_lane", self.ego_lane,
+                  f"an index < lanes_count={self.lanes_count}")
+        check(self.ego_initial_speed_range_mps[1] <= self.v_max_mps, C, "ego_initial_speed_range_mps",
+              self.ego_initial_speed_range_mps, f"speeds <= v_max_mps={self.v_max_mps}")
+        check(isinstance(self.reward, (dict, RewardConfig)), C, "reward", self.reward, "a dict of RewardConfig fields")
+
+    @property
+    def reward_config(self) -> RewardConfig:
+        if isinstance(self.reward, RewardConfig):
+            return self.reward
+        from selfevo_lite.config import from_dict
+
+        return from_dict(RewardConfig, self.reward)
+
+
+_ENV_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig))
+_HIGHWAY_KEYS = (
+    "observation", "action", "simulation_frequency", "policy_frequency", "other_vehicles_type",
+    "screen_width", "screen_height", "centering_position", "scaling", "show_trajectories", "render_agent",
+    "offscreen_rendering", "manual_control", "real_time_rendering", "neighbour_vehicles_connected_lanes",
+)
+
+
+# ----------------------------------------------------------------------------------------------- vehicles
+def _fast_lane_update(v: Vehicle) -> None:
+    """Straight-road shortcut for highway-env's ``on_state_update`` (closest lane by y), much cheaper."""
+    road = v.road
+    lanes = road.network.graph["a"]["b"]
+    w = lanes[0].width
+    i = int(round(v.position[1] / w))
+    i = 0 if i < 0 else len(lanes) - 1 if i >= len(lanes) else i
+    v.lane_index = ("a", "b", i)
+    v.lane = lanes[i]
+    if road.record_history:
+        v.history.appendleft(v.create_from(v))
+
+
+class TrafficVehicle(IDMVehicle):
+    """highway-env's IDM + MOBIL vehicle with the straight-road lane lookup (same behaviour, cheaper)."""
+
+    def on_state_update(self) -> None:
+        _fast_lane_update(self)
+
+
+class EgoVehicle(Vehicle):
+    """The ego: the paper's kinematic bicycle at the centre (:func:`selfevo_lite.kinematics.bicycle_step`).
+
+    Two input modes, set before each sim step: :meth:`set_accel_steer` (a in m/s², δ_f in rad; the
+    position update uses the current v, then v ← v + a·T) or :meth:`set_control` (u = [v, δ_f], v used
+    directly in the Euler step). v is clipped to [0, v_max], δ_f to ±STEER_MAX_RAD.
+    """
+
+    LENGTH = EGO_LENGTH_M
+    WIDTH = EGO_WIDTH_M
+    WHEELBASE = WHEELBASE_M
+
+    def __init__(self, road, position, heading=0.0, speed=0.0, v_max=20.0):
+        super().__init__(road, position, heading, speed)
+        self.v_max = float(v_max)
+        self.steering = 0.0
+        self.accel = 0.0
+        self._mode = "accel"
+        self._cmd = (0.0, 0.0)
+        self.collided_with: str | None = None
+
+    def set_accel_steer(self, accel_mps2: float, steer_rad: float) -> None:
+        self._mode, self._cmd = "accel", (float(accel_mps2), float(steer_rad))
+
+    def set_control(self, v_mps: float, delta_rad: float) -> None:
+        self._mode, self._cmd = "control", (float(v_mps), float(delta_rad))
+
+    def act(self, action=None) -> None:  # inputs are set by the env, not by Road.act()
+        pass
+
+    def step(self, dt: float) -> None:
+        a_or_v, delta = self._cmd
+        delta = max(-STEER_MAX_RAD, min(STEER_MAX_RAD, delta))
+        x, y = float(self.position[0]), float(self.position[1])
+        if self._mode == "control":
+            v = max(0.0, min(self.v_max, a_or_v))
+            x, y, phi = _step_scalar(x, y, self.heading, v, delta, dt, self.WHEELBASE)
+            self.accel = (v - self.speed) / dt
+            self.speed = v
+        else:
+            a = max(-ACCEL_MAX_MPS2, min(ACCEL_MAX_MPS2, a_or_v))
+            x, y, phi = _step_scalar(x, y, self.heading, self.speed, delta, dt, self.WHEELBASE)
+            v_new = max(0.0, min(self.v_max, self.speed + a * dt))
+            self.accel = (v_new - self.speed) / dt
+            self.speed = v_new
+        self.position = np.array([x, y])
+        self.heading = phi
+        self.steering = delta
+        self.impact = None
+        _fast_lane_update(self)
+
+    def handle_collisions(self, other, dt: float = 0) -> None:
+        was = self.crashed
+        super().handle_collisions(other, dt)
+        if self.crashed and not was:
+            self.collided_with = _kind(other)
+
+
+class Pedestrian(Vehicle):
+    """A crossing pedestrian: waits at the kerb, then walks straight across at constant speed.
+
+    States: ``"waiting"`` (speed 0, off the road), ``"crossing"``, ``"done"`` (stopped at the far kerb).
+    It steps out once its clock passes ``start_time_s`` and ``gate()`` allows it (see the module docstring).
+    """
+
+    LENGTH = PEDESTRIAN_SIZE_M
+    WIDTH = PEDESTRIAN_SIZE_M
+
+    def __init__(self, road, position, heading, walk_speed_mps, start_time_s, y_target, gate):
+        super().__init__(road, position, heading, 0.0)
+        self.walk_speed = float(walk_speed_mps)
+        self.start_time_s = float(start_time_s)
+        self.y_target = float(y_target)
+        self.gate = gate
+        self.state = "waiting"
+        self.clock = 0.0
+        self.check_collisions = False
+        self.crossed_at_s: float | None = None
+
+    def act(self, action=None) -> None:
+        if self.state == "waiting" and self.clock >= self.start_time_s and self.gate(self):
+            self.state = "crossing"
+            self.speed = self.walk_speed
+            self.crossed_at_s = self.clock
+
+    def step(self, dt: float) -> None:
+        self.clock += dt
+        if self.state == "crossing":
+            direction = 1.0 if math.sin(self.heading) > 0 else -1.0
+            y = self.position[1] + direction * self.speed * dt
+            if (y - self.y_target) * direction >= 0:
+                y, self.speed, self.state = self.y_target, 0.0, "done"
+            self.position = np.array([self.position[0], y])
+        _fast_lane_update(self)
+
+
+def _kind(obj) -> str:
+    if isinstance(obj, Pedestrian):
+        return "pedestrian"
+    if isinstance(obj, Obstacle):
+        return "obstacle"
+    return "vehicle"
+
+
+class _StateObservation(ObservationType):
+    def __init__(self, env: "MixedTrafficEnv") -> None:
+        super().__init__(env)
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(0.0, 1.0, shape=(S.STATE_DIM,), dtype=np.float32)
+
+    def observe(self) -> np.ndarray:
+        return self.env._observe()
+
+
+# ----------------------------------------------------------------------------------------------- the env
+class MixedTrafficEnv(AbstractEnv):
+    """Mixed traffic with crossing pedestrians on a straight road; see the module docstring."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None) -> None:
+        self.env_cfg = EnvConfig()
+        self._last_action = np.zeros(2)
+        self._scene_cache: Scene | None = None
+        self._id_counter = 0
+        super().__init__(config, render_mode)
+
+    # -------------------------------------------------------------------- configuration
+    @classmethod
+    def default_config(cls) -> dict:
+        cfg = super().default_config()
+        cfg.update(
+            {
+                "observation": {"type": "selfevo_lite.state"},
+                "action": {"type": "ContinuousAction"},
+                "simulation_frequency": SIM_FREQUENCY_HZ,
+                "policy_frequency": SIM_FREQUENCY_HZ,
+                "screen_width": 900,
+                "screen_height": 200,
+                "centering_position": [0.3, 0.5],
+                "scaling": 5.0,
+            }
+        )
+        cfg.update(dataclasses.asdict(EnvConfig()))
+        return cfg
+
+    def configure(self, config: dict | None) -> None:
+        if config:
+            if not isinstance(config, dict):
+                raise ValueError(f"MixedTrafficEnv config: expected a dict, got {type(config).__name__}")
+            unknown = sorted(set(config) - set(_ENV_KEYS) - set(_HIGHWAY_KEYS))
+            if unknown:
+                raise ValueError(f"MixedTrafficEnv config: unknown key(s) {unknown}; valid keys are {sorted(_ENV_KEYS)} "
+                                 f"(plus highway-env's rendering keys)")
+            for k in ("simulation_frequency", "policy_frequency"):
+                if k in config and config[k] != SIM_FREQUENCY_HZ:
+                    raise ValueError(f"MixedTrafficEnv config: {k} = {config[k]!r}: expected {SIM_FREQUENCY_HZ} "
+                                     f"(the sim step is fixed at 0.1 s; use decision_steps for longer decisions)")
+        merged = {k: self.config.get(k) for k in _ENV_KEYS}
+        merged.update({k: v for k, v in (config or {}).items() if k in _ENV_KEYS})
+        env_cfg = EnvConfig(**merged)
+        env_cfg.reward_config  # noqa: B018  (validates the reward dict)
+        super().configure(config)
+        self.env_cfg = env_cfg
+
+    def define_spaces(self) -> None:
+        self.observation_type = _StateObservation(self)
+        self.action_type = ContinuousAction(
+            self, acceleration_range=(-ACCEL_MAX_MPS2, ACCEL_MAX_MPS2), steering_range=(-STEER_MAX_RAD, STEER_MAX_RAD)
+        )
+        self.observation_space = self.observation_type.space()
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    # -------------------------------------------------------------------- geometry
+    @property
+    def l_min(self) -> float:
+        """Left road edge y (m): the smallest road y."""
+        return -0.5 * self.env_cfg.lane_width_m
+
+    @property
+    def l_max(self) -> float:
+        """Right road edge y (m): the largest road y."""
+        return (self.env_cfg.lanes_count - 0.5) * self.env_cfg.lane_width_m
+
+    @property
+    def lane_centers(self) -> tuple[float, ...]:
+        return tuple(i * self.env_cfg.lane_width_m for i in range(self.env_cfg.lanes_count))
+
+    # -------------------------------------------------------------------- reset
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        gym.Env.reset(self, seed=seed)
+        if options and "config" in options:
+            self.configure(options["config"])
+        self.update_metadata()
+        self.define_spaces()
+        self.time = 0.0
+        self.steps = 0
+        self.done = False
+        self._last_action = np.zeros(2)
+        self._scene_cache = None
+        self._reset()
+        self.road.neighbour_vehicles_connected_lanes = False
+        obs = self._observe()
+        ego = self.vehicle
+        info = self._make_info({"r_d": 0.0, "r_v": 0.0, "r_c": 0.0, "r_s": 0.0, "total": 0.0}, False, False)
+        del ego
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def _next_id(self) -> int:
+        self._id_counter += 1
+        return self._id_counter
+
+    def _reset(self) -> None:
+        cfg, rng = self.env_cfg, self.np_random
+        w, n = cfg.lane_width_m, cfg.lanes_count
+        net = RoadNetwork()
+        for i in range(n):
+            lt = (LineType.CONTINUOUS_LINE if i == 0 else LineType.STRIPED,
+                  LineType.CONTINUOUS_LINE if i == n - 1 else LineType.NONE)
+            net.add_lane("a", "b", StraightLane([0.0, i * w], [cfg.road_length_m + RUNOUT_M, i * w], width=w,
+                                                line_types=lt, speed_limit=cfg.v_max_mps))
+        self.road = Road(network=net, np_random=rng, record_history=self.config["show_trajectories"])
+        self._id_counter = 0
+
+        # ego
+        lane = int(rng.integers(n)) if cfg.ego_lane is None else int(cfg.ego_lane)
+        v0 = float(rng.uniform(*cfg.ego_initial_speed_range_mps))
+        ego = EgoVehicle(self.road, [cfg.ego_start_x_m, lane * w], 0.0, v0, v_max=cfg.v_max_mps)
+        ego.sl_id = 0
+        self.road.vehicles.append(ego)
+        self.controlled_vehicles = [ego]
+
+        # traffic: rejection-sample positions with IDM-like gaps, clear of the ego's start
+        count = cfg.vehicles_count
+        if count is None:
+            lo, hi = (int(x) for x in cfg.vehicles_count_range)
+            count = int(rng.integers(lo, hi + 1))
+        placed: list[tuple[int, float]] = []
+        for _ in range(count):
+            for _try in range(40):
+                li = int(rng.integers(n))
+                x = float(rng.uniform(0.0, cfg.road_length_m))
+                dx_ego = x - cfg.ego_start_x_m
+                if li == lane and -20.0 < dx_ego < 30.0 or abs(dx_ego) < 8.0:
+                    continue
+                if any(pl == li and abs(px - x) < 20.0 for pl, px in placed):
+                    continue
+                placed.append((li, x))
+                break
+        for li, x in placed:
+            speed = float(rng.uniform(*cfg.traffic_speed_range_mps))
+            v = TrafficVehicle(self.road, [x, li * w], 0.0, speed, target_lane_index=("a", "b", li),
+                               target_speed=speed)
+            v.randomize_behavior()
+            v.check_collisions = False
+            v.sl_id = self._next_id()
+            self.road.vehicles.append(v)
+
+        # pedestrians
+        for _ in range(cfg.pedestrians_count):
+            lo_x = min(cfg.ego_start_x_m + 50.0, cfg.road_length_m - 10.0)
+            x = float(rng.uniform(lo_x, max(lo_x, cfg.road_length_m - 20.0)))
+            from_left = bool(rng.integers(2))
+            speed = float(rng.uniform(*cfg.pedestrian_speed_range_mps))
+            t0 = float(rng.uniform(*cfg.pedestrian_start_window_s))
+            y_left = self.l_min - PEDESTRIAN_KERB_OFFSET_M
+            y_right = self.l_max + PEDESTRIAN_KERB_OFFSET_M
+            y0, y1, heading = (y_left, y_right, math.pi / 2) if from_left else (y_right, y_left, -math.pi / 2)
+            if cfg.sudden_pedestrians:
+                trigger = float(rng.uniform(10.0, 35.0))
+                gate = self._sudden_gate(trigger)
+                t0 = 0.0
+            else:
+                gate = self._safe_gate
+            p = Pedestrian(self.road, [x, y0], heading, speed, t0, y1, gate)
+            p.sl_id = self._next_id()
+            self.road.vehicles.append(p)
+
+        # obstacles
+        for ob in cfg.obstacles:
+            o = Obstacle(self.road, [float(ob["x"]), float(ob["y"])], float(ob.get("heading", 0.0)))
+            o.LENGTH, o.WIDTH = float(ob["length"]), float(ob["width"])
+            o.diagonal = math.hypot(o.LENGTH, o.WIDTH)
+            o.sl_id = self._next_id()
+            self.road.objects.append(o)
+
+    def _safe_gate(self, ped: Pedestrian) -> bool:
+        """True while every vehicle approaching the crossing is beyond v²/(2b) + margin of it."""
+        cfg = self.env_cfg
+        b, margin = cfg.pedestrian_brake_decel_mps2, cfg.pedestrian_margin_m
+        x_near = ped.position[0] - 0.5 * ped.LENGTH
+        for v in self.road.vehicles:
+            if isinstance(v, Pedestrian):
+                continue
+            gap = x_near - (v.position[0] + 0.5 * v.LENGTH)  # front of v to the crossing's near side
+            if gap < -(v.LENGTH + ped.LENGTH):  # fully past the crossing
+                continue
+            if gap <= v.speed ** 2 / (2 * b) + margin:
+                return False
+        return True
+
+    def _sudden_gate(self, trigger_m: float):
+        def gate(ped: Pedestrian) -> bool:
+            ego = self.vehicle
+            gap = ped.position[0] - 0.5 * ped.LENGTH - (ego.position[0] + 0.5 * ego.LENGTH)
+            return gap <= trigger_m
+
+        return gate
+
+    # -------------------------------------------------------------------- stepping
+    def step(self, action):
+        """a = [acceleration, steering] ∈ [-1, 1]², held for ``decision_steps`` sim steps of 0.1 s."""
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"MixedTrafficEnv.step: action must be 2 finite numbers [accel, steer] in [-1, 1], got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        ego = self.vehicle
+        acc, steer = a[0] * ACCEL_MAX_MPS2, a[1] * STEER_MAX_RAD
+        self._last_action = a
+        return self._advance([("accel", acc, steer)] * self.env_cfg.decision_steps)
+
+    def step_controls(self, controls):
+        """Apply u = [v (m/s), δ_f (rad)] per 0.1 s sim step; ``controls`` shape (k, 2), k ≥ 1 (the RHO's inputs).
+
+        Returns (obs, reward, terminated, truncated, info) like :meth:`step`, the reward covering the k steps.
+        """
+        u = np.asarray(controls, dtype=float)
+        if u.ndim == 1:
+            u = u.reshape(1, -1)
+        if u.ndim != 2 or u.shape[1] != 2 or len(u) < 1 or not np.all(np.isfinite(u)):
+            raise ValueError(f"MixedTrafficEnv.step_controls: controls must be a finite (k, 2) array of [v_mps, delta_rad] "
+                             f"with k >= 1, got shape {u.shape}")
+        ego = self.vehicle
+        v_prev = ego.speed
+        v_last = float(np.clip(u[-1, 0], 0.0, self.env_cfg.v_max_mps))
+        v_before_last = float(np.clip(u[-2, 0], 0.0, self.env_cfg.v_max_mps)) if len(u) > 1 else v_prev
+        self._last_action = np.clip([(v_last - v_before_last) / DT_S / ACCEL_MAX_MPS2, u[-1, 1] / STEER_MAX_RAD], -1, 1)
+        return self._advance([("control", float(r[0]), float(r[1])) for r in u])
+
+    def _advance(self, inputs):
+        cfg = self.env_cfg
+        ego = self.vehicle
+        x_start = float(ego.position[0])
+        off_road = arrived = False
+        for mode, p, delta in inputs:
+            if mode == "accel":
+                ego.set_accel_steer(p, delta)
+            else:
+                ego.set_control(p, delta)
+            self.road.act()
+            self.road.step(DT_S)
+            self.steps += 1
+            self.time = round(self.steps * DT_S, 9)
+            off_road = self._off_road()
+            arrived = ego.position[0] + 0.5 * ego.LENGTH >= cfg.road_length_m
+            if ego.crashed or off_road or arrived:
+                break
+            self._automatic_rendering()
+        self._scene_cache = None
+        crashed = bool(ego.crashed or off_road)
+        arrived = bool(arrived and not crashed)
+        terms = reward_terms(x_start, float(ego.position[0]), ego.speed, cfg.v_max_mps, crashed, arrived,
+                             cfg.reward_config)
+        obs = self._observe()
+        terminated = crashed or arrived
+        truncated = (not terminated) and self.time >= cfg.duration_s - 1e-9
+        self.done = terminated or truncated
+        info = self._make_info(terms, crashed, arrived, off_road)
+        if self.render_mode == "human":
+            self.render()
+        return obs, float(terms["total"]), terminated, truncated, info
+
+    def _off_road(self) -> bool:
+        ego = self.vehicle
+        y = ego.position[1]
+        return bool(y < self.l_min or y > self.l_max or math.cos(ego.heading) < 0.0)
+
+    def _make_info(self, terms, crashed, arrived, off_road=False) -> dict:
+        ego = self.vehicle
+        return {
+            "rewards": dict(terms),
+            "crashed": bool(crashed),
+            "arrived": bool(arrived),
+            "off_road": bool(off_road),
+            "collided_with": ego.collided_with,
+            "speed": float(ego.speed),
+            "x": float(ego.position[0]),
+            "y": float(ego.position[1]),
+            "heading": float(ego.heading),
+            "time_s": float(self.time),
+        }
+
+    # the AbstractEnv hooks (used by tools that call them directly)
+    def _reward(self, action) -> float:
+        return 0.0
+
+    def _is_terminated(self) -> bool:
+        ego = self.vehicle
+        return bool(ego.crashed or self._off_road() or ego.position[0] + 0.5 * ego.LENGTH >= self.env_cfg.road_length_m)
+
+    def _is_truncated(self) -> bool:
+        return self.time >= self.env_cfg.duration_s
+
+    # -------------------------------------------------------------------- views
+    def scene(self) -> Scene:
+        """The read-only structured view of this moment (road frame, see :mod:`selfevo_lite.scene`)."""
+        if self._scene_cache is not None:
+            return self._scene_cache
+        ego = self.vehicle
+        parts = []
+        for v in self.road.vehicles:
+            if v is ego:
+                continue
+            parts.append(Participant(_kind(v), v.sl_id, float(v.position[0]), float(v.position[1]),
+                                     float(v.LENGTH), float(v.WIDTH), float(v.heading), float(v.speed)))
+        for o in self.road.objects:
+            parts.append(Participant("obstacle", o.sl_id, float(o.position[0]), float(o.position[1]),
+                                     float(o.LENGTH), float(o.WIDTH), float(o.heading), 0.0))
+        cfg = self.env_cfg
+        sc = Scene(
+            time_s=float(self.time),
+            ego=EgoView(float(ego.position[0]), float(ego.position[1]), float(ego.heading), float(ego.speed),
+                        float(ego.steering), float(ego.accel), ego.LENGTH, ego.WIDTH, ego.WHEELBASE),
+            participants=tuple(parts),
+            l_min=self.l_min,
+            l_max=self.l_max,
+            lane_centers=self.lane_centers,
+            lane_width=cfg.lane_width_m,
+            road_length=cfg.road_length_m,
+            v_max=cfg.v_max_mps,
+        )
+        self._scene_cache = sc
+        return sc
+
+    def _observe(self) -> np.ndarray:
+        return S.build_state(self.scene(), self._last_action)
+
+    def pedestrians(self) -> list[Pedestrian]:
+        """The pedestrian objects (with their ``state``: waiting / crossing / done)."""
+        return [v for v in self.road.vehicles if isinstance(v, Pedestrian)]
+
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="selfevo_lite.env:MixedTrafficEnv")
