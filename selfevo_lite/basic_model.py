@@ -1,0 +1,602 @@
+"""Chapter 2 — the basic model: a transformer encoder trained by behavioural cloning (paper Sec. IV.B).
+
+The basic model maps the 259-d state s to the initial policy ã = [v_f, d_f] (target speed m/s and
+road-frame lateral target m, reached after T_c = 2 s). Once trained it is *frozen*: the chapter-3 SAC
+wrapper calls :meth:`BasicModel.predict` every decision step.
+
+Tokenisation (our choice; the paper only says "a 1-D sequence of token embeddings"): the state
+X = [S_ego (M=9), S_navi (N=10), S_lidar (O=240)] becomes T = 28 tokens of width d_model
+
+| token | count | features per token | embedding |
+|---|---|---|---|
+| readout ``[CLS]`` | 1 | – (a learned vector) | its output feeds the regression head |
+| ego | 1 | the 9 ego features | Linear(9, d) |
+| navigation | 2 | 5 features each (S_navi split in two halves) | shared Linear(5, d) |
+| lidar sector | 24 | 10 consecutive lidar values (one 1/24 sector) | shared Linear(10, d) |
+
+plus a learned type embedding (readout / ego / navi / lidar) and a learned position embedding per token
+index (so sector k knows where it points). The encoder is exactly the paper's pre-LN form (Eq. MSA):
+
+    z'_ℓ = MSA(LN(z_{ℓ−1})) + z_{ℓ−1},   z_ℓ = MLP(LN(z'_ℓ)) + z'_ℓ,   ℓ = 1..L,   y = LN(z_L)
+
+with multi-head scaled dot-product attention Θ = softmax(QKᵀ/√d_k) V (Eq. QKA), written out here in
+:func:`scaled_dot_product_attention` (checked against ``torch.nn.functional.scaled_dot_product_attention``
+in the tests). The head reads y at the readout token and outputs the *normalised* label; the
+normalisation statistics (label mean / std) are buffers of the model and are copied into the JSON.
+
+:class:`MLPModel` is the plain fully connected baseline on the same data (chapter's comparison).
+
+Files: ``data/models/basic_model.pt`` (``state_dict``) + ``basic_model.json`` (config, statistics,
+training command, seed, data sha256, metrics, curves); same for ``mlp_model``. Load with
+:func:`load_basic_model` (``torch.load(weights_only=True)`` after a sha256 check).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from selfevo_lite import demos, manifest, paths
+from selfevo_lite.config import check, finite, from_dict
+from selfevo_lite.config import asdict as cfg_asdict
+
+OBS_DIM = demos.OBS_DIM
+EGO_DIM, NAVI_DIM, LIDAR_DIM = 9, 10, 240
+DEFAULT_PATHS = {"transformer": paths.MODELS / "basic_model.pt", "mlp": paths.MODELS / "mlp_model.pt"}
+
+
+class CheckpointError(ValueError):
+    """A model checkpoint is missing, truncated, corrupted or does not match its JSON (names the file)."""
+
+
+# ------------------------------------------------------------------------------------------- config
+@dataclass
+class BasicModelConfig:
+    """Architecture of the basic model.
+
+    | field | meaning |
+    |---|---|
+    | kind | ``"transformer"`` (the paper's) or ``"mlp"`` (baseline) |
+    | d_model | token width d (transformer) |
+    | n_heads | attention heads h; d_k = d / h |
+    | n_layers | encoder blocks L |
+    | mlp_ratio | hidden width of each block's MLP = mlp_ratio · d |
+    | n_lidar_tokens | lidar sectors (240 must divide evenly) |
+    | n_navi_tokens | navigation tokens (10 must divide evenly) |
+    | mlp_hidden | hidden layer widths of the MLP baseline |
+    | dropout | dropout probability inside the blocks / MLP (0 = none) |
+    """
+
+    kind: str = "transformer"
+    d_model: int = 64
+    n_heads: int = 4
+    n_layers: int = 2
+    mlp_ratio: float = 4.0
+    n_lidar_tokens: int = 24
+    n_navi_tokens: int = 2
+    mlp_hidden: tuple[int, ...] = (256, 256)
+    dropout: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = type(self).__name__
+        check(self.kind in ("transformer", "mlp"), n, "kind", self.kind, "'transformer' or 'mlp'")
+        for f in ("d_model", "n_heads", "n_layers", "n_lidar_tokens", "n_navi_tokens"):
+            v = getattr(self, f)
+            check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, n, f, v, "an integer >= 1")
+        check(self.d_model % self.n_heads == 0, n, "d_model", self.d_model, f"a multiple of n_heads={self.n_heads}")
+        check(LIDAR_DIM % self.n_lidar_tokens == 0, n, "n_lidar_tokens", self.n_lidar_tokens, "a divisor of 240")
+        check(NAVI_DIM % self.n_navi_tokens == 0, n, "n_navi_tokens", self.n_navi_tokens, "a divisor of 10")
+        check(finite(self.mlp_ratio) and self.mlp_ratio > 0, n, "mlp_ratio", self.mlp_ratio, "a positive number")
+        check(finite(self.dropout) and 0 <= self.dropout < 1, n, "dropout", self.dropout, "a number in [0, 1)")
+        self.mlp_hidden = tuple(self.mlp_hidden)
+        check(len(self.mlp_hidden) >= 1 and all(isinstance(h, int) and h >= 1 for h in self.mlp_hidden),
+              n, "mlp_hidden", self.mlp_hidden, "a non-empty list of positive integers")
+
+    @property
+    def n_tokens(self) -> int:
+        """Sequence length T = 1 readout + 1 ego + navi + lidar tokens."""
+        return 2 + self.n_navi_tokens + self.n_lidar_tokens
+
+
+# ---------------------------------------------------------------------------------------- attention
+def scaled_dot_product_attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor
+                                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Θ = softmax(Q Kᵀ / √d_k) V (paper Eq. QKA).
+
+    Args: q (..., T_q, d_k), k (..., T_k, d_k), v (..., T_k, d_v).
+    Returns: (Θ (..., T_q, d_v), attention weights (..., T_q, T_k), rows summing to 1).
+    """
+    d_k = q.shape[-1]
+    scores = q @ k.transpose(-2, -1) / math.sqrt(d_k)
+    weights = torch.softmax(scores, dim=-1)
+    return weights @ v, weights
+
+
+class MultiHeadSelfAttention(nn.Module):
+    """MSA: h heads of :func:`scaled_dot_product_attention` on projections Q = zW_Q, K = zW_K, V = zW_V."""
+
+    def __init__(self, d_model: int, n_heads: int, dropout: float = 0.0) -> None:
+        super().__init__()
+        self.n_heads, self.d_k = n_heads, d_model // n_heads
+        self.qkv = nn.Linear(d_model, 3 * d_model)
+        self.out = nn.Linear(d_model, d_model)
+        self.drop = nn.Dropout(dropout)
+
+    def forward(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """z (B, T, d) → (MSA(z) (B, T, d), weights (B, h, T, T))."""
+        b, t, d = z.shape
+        qkv = self.qkv(z).reshape(b, t, 3, self.n_heads, self.d_k).permute(2, 0, 3, 1, 4)
+        theta, w = scaled_dot_product_attention(qkv[0], qkv[1], qkv[2])  # (B, h, T, d_k)
+        theta = theta.transpose(1, 2).reshape(b, t, d)                   # concat heads
+        return self.drop(self.out(theta)), w
+
+
+class EncoderBlock(nn.Module):
+    """One pre-LN encoder block (paper Eq. MSA, ℓ-th layer)."""
+
+    def __init__(self, d_model: int, n_heads: int, mlp_ratio: float, dropout: float = 0.0) -> None:
+        super().__init__()
+        hidden = int(round(mlp_ratio * d_model))
+        self.ln1 = nn.LayerNorm(d_model)
+        self.msa = MultiHeadSelfAttention(d_model, n_heads, dropout)
+        self.ln2 = nn.LayerNorm(d_model)
+        self.mlp = nn.Sequential(nn.Linear(d_model, hidden), nn.GELU(approximate="tanh"), nn.Dropout(dropout),
+                                 nn.Linear(hidden, d_model), nn.Dropout(dropout))
+
+    def forward(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h, w = self.msa(self.ln1(z))
+        z = h + z                        # z'_ℓ = MSA(LN(z_{ℓ−1})) + z_{ℓ−1}
+        z = self.mlp(self.ln2(z)) + z    # z_ℓ  = MLP(LN(z'_ℓ)) + z'_ℓ
+        return z, w
+
+
+class Tokenizer(nn.Module):
+    """The 259-d state → (B, T, d) tokens: [readout, ego, navi×2, lidar×24] + type + position embeddings."""
+
+    TYPES = ("readout", "ego", "navi", "lidar")
+
+    def __init__(self, cfg: BasicModelConfig) -> None:
+        super().__init__()
+        d = cfg.d_model
+        self.n_navi, self.n_lidar = cfg.n_navi_tokens, cfg.n_lidar_tokens
+        self.ego = nn.Linear(EGO_DIM, d)
+        self.navi = nn.Linear(NAVI_DIM // self.n_navi, d)
+        self.lidar = nn.Linear(LIDAR_DIM // self.n_lidar, d)
+        self.readout = nn.Parameter(torch.zeros(1, 1, d))
+        self.type_emb = nn.Embedding(len(self.TYPES), d)
+        self.pos_emb = nn.Parameter(torch.zeros(1, cfg.n_tokens, d))
+        nn.init.normal_(self.readout, std=0.02)
+        nn.init.normal_(self.pos_emb, std=0.02)
+        types = [0, 1] + [2] * self.n_navi + [3] * self.n_lidar
+        self.register_buffer("types", torch.tensor(types, dtype=torch.long), persistent=False)
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        b = s.shape[0]
+        ego = self.ego(s[:, :EGO_DIM]).unsqueeze(1)
+        navi = self.navi(s[:, EGO_DIM:EGO_DIM + NAVI_DIM].reshape(b, self.n_navi, -1))
+        lidar = self.lidar(s[:, EGO_DIM + NAVI_DIM:].reshape(b, self.n_lidar, -1))
+        z = torch.cat([self.readout.expand(b, -1, -1), ego, navi, lidar], dim=1)
+        return z + self.type_emb(self.types) + self.pos_emb
+
+    def token_names(self) -> list[str]:
+        return (["readout", "ego"] + [f"navi{i}" for i in range(self.n_navi)]
+                + [f"lidar{i}" for i in range(self.n_lidar)])
+
+
+class _Normalised(nn.Module):
+    """Shared part: label normalisation buffers and the numpy ``predict`` in physical units."""
+
+    cfg: BasicModelConfig
+
+    def _init_stats(self) -> None:
+        self.register_buffer("y_mean", torch.zeros(2))
+        self.register_buffer("y_std", torch.ones(2))
+
+    def set_label_stats(self, mean, std) -> None:
+        """Store the label normalisation: ŷ = (ã − mean) / std, per component [v_f, d_f]."""
+        std = np.maximum(np.asarray(std, dtype=np.float32), 1e-3)
+        self.y_mean.copy_(torch.as_tensor(np.asarray(mean, dtype=np.float32)))
+        self.y_std.copy_(torch.as_tensor(std))
+
+    def forward_normalised(self, s: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def forward(self, s: torch.Tensor) -> torch.Tensor:
+        """s (B, 259) → ã (B, 2) in physical units [v_f m/s, d_f m]."""
+        return self.forward_normalised(s) * self.y_std + self.y_mean
+
+    def predict(self, obs: np.ndarray) -> np.ndarray:
+        """ã = [v_f (m/s), d_f (road-frame y, m)] for obs (259,) → (2,) or (B, 259) → (B, 2); float32.
+
+        Runs without gradients; the model stays in whatever mode it is in (loaded models are in eval
+        mode with ``requires_grad=False``).
+        """
+        a = np.asarray(obs, dtype=np.float32)
+        single = a.ndim == 1
+        if a.shape[-1] != OBS_DIM or a.ndim not in (1, 2):
+            raise ValueError(f"predict: obs must have shape (259,) or (B, 259), got {a.shape}")
+        with torch.inference_mode():
+            out = self.forward(torch.from_numpy(a.reshape(-1, OBS_DIM))).numpy()
+        return out[0] if single else out
+
+    def n_params(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+
+class BasicModel(_Normalised):
+    """The paper's transformer-encoder basic model (see the module docstring)."""
+
+    def __init__(self, cfg: BasicModelConfig | dict | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg if isinstance(cfg, BasicModelConfig) else from_dict(BasicModelConfig, cfg or {})
+        if self.cfg.kind != "transformer":
+            raise ValueError(f"BasicModel.kind = {self.cfg.kind!r}: expected 'transformer' (use MLPModel)")
+        c = self.cfg
+        self.tokenizer = Tokenizer(c)
+        self.blocks = nn.ModuleList(EncoderBlock(c.d_model, c.n_heads, c.mlp_ratio, c.dropout)
+                                    for _ in range(c.n_layers))
+        self.ln_f = nn.LayerNorm(c.d_model)
+        self.head = nn.Linear(c.d_model, 2)
+        self._init_stats()
+
+    def encode(self, s: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        """s (B, 259) → (y = LN(z_L) (B, T, d), per-layer attention weights [(B, h, T, T)] × L)."""
+        z = self.tokenizer(s)
+        maps = []
+        for blk in self.blocks:
+            z, w = blk(z)
+            maps.append(w)
+        return self.ln_f(z), maps  # y = LN(z_L)
+
+    def forward_normalised(self, s: torch.Tensor) -> torch.Tensor:
+        y, _ = self.encode(s)
+        return self.head(y[:, 0])
+
+    def attention_maps(self, obs: np.ndarray) -> np.ndarray:
+        """Attention weights for one state: (L, h, T, T) numpy; token order ``tokenizer.token_names()``."""
+        s = torch.as_tensor(np.asarray(obs, np.float32).reshape(1, OBS_DIM))
+        with torch.inference_mode():
+            _, maps = self.encode(s)
+        return torch.stack([m[0] for m in maps]).numpy()
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> "BasicModel":
+        """Load the shipped (or given) transformer checkpoint, frozen; see :func:`load_basic_model`."""
+        m = load_basic_model(path or DEFAULT_PATHS["transformer"])
+        if not isinstance(m, cls):
+            raise CheckpointError(f"{path}: holds a {m.cfg.kind!r} model, not a transformer")
+        return m
+
+
+class MLPModel(_Normalised):
+    """Plain fully connected baseline: 259 → hidden … → 2 (ReLU), same normalised output."""
+
+    def __init__(self, cfg: BasicModelConfig | dict | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg if isinstance(cfg, BasicModelConfig) else from_dict(BasicModelConfig, cfg or {"kind": "mlp"})
+        if self.cfg.kind != "mlp":
+            raise ValueError(f"MLPModel.kind = {self.cfg.kind!r}: expected 'mlp'")
+        layers, w = [], OBS_DIM
+        for h in self.cfg.mlp_hidden:
+            layers += [nn.Linear(w, h), nn.ReLU(), nn.Dropout(self.cfg.dropout)]
+            w = h
+        layers.append(nn.Linear(w, 2))
+        self.net = nn.Sequential(*layers)
+        self._init_stats()
+
+    def forward_normalised(self, s: torch.Tensor) -> torch.Tensor:
+        return self.net(s)
+
+
+def build_model(cfg: BasicModelConfig | dict) -> _Normalised:
+    """A fresh model of ``cfg.kind``."""
+    cfg = cfg if isinstance(cfg, BasicModelConfig) else from_dict(BasicModelConfig, cfg)
+    return BasicModel(cfg) if cfg.kind == "transformer" else MLPModel(cfg)
+
+
+# ----------------------------------------------------------------------------------------- training
+@dataclass
+class TrainConfig:
+    """Behavioural-cloning training.
+
+    | field | meaning |
+    |---|---|
+    | seed | seeds the episode split, the initialisation and the batch order |
+    | horizon_s | label horizon T_c, s |
+    | val_fraction | fraction of *episodes* held out for validation (split by episode, never by record) |
+    | batch_size | records per gradient step |
+    | lr | AdamW learning rate (cosine decay over max_steps) |
+    | weight_decay | AdamW weight decay |
+    | max_steps | gradient-step budget |
+    | eval_every | steps between validation passes (early stopping looks at these) |
+    | patience | stop after this many validation passes without improvement; best weights are kept |
+    | threads | torch CPU threads |
+    | max_train_episodes | use only the first k training episodes (0 = all): the overfitting exercise |
+    """
+
+    seed: int = 0
+    horizon_s: float = demos.DEFAULT_HORIZON_S
+    val_fraction: float = 0.2
+    batch_size: int = 256
+    lr: float = 2e-3
+    weight_decay: float = 1e-4
+    max_steps: int = 6000
+    eval_every: int = 100
+    patience: int = 12
+    threads: int = 2
+    max_train_episodes: int = 0
+
+    def __post_init__(self) -> None:
+        n = type(self).__name__
+        for f in ("batch_size", "max_steps", "eval_every", "patience", "threads"):
+            v = getattr(self, f)
+            check(isinstance(v, int) and v >= 1, n, f, v, "an integer >= 1")
+        check(isinstance(self.seed, int), n, "seed", self.seed, "an integer")
+        check(isinstance(self.max_train_episodes, int) and self.max_train_episodes >= 0, n,
+              "max_train_episodes", self.max_train_episodes, "an integer >= 0")
+        check(finite(self.horizon_s) and self.horizon_s > 0, n, "horizon_s", self.horizon_s, "seconds > 0")
+        check(finite(self.val_fraction) and 0 < self.val_fraction < 1, n, "val_fraction", self.val_fraction,
+              "a fraction in (0, 1)")
+        check(finite(self.lr) and self.lr > 0, n, "lr", self.lr, "a positive number")
+        check(finite(self.weight_decay) and self.weight_decay >= 0, n, "weight_decay", self.weight_decay, ">= 0")
+
+
+def split_episodes(episode_ids: np.ndarray, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seeded split of the *episode ids* into (train_ids, val_ids); at least one of each."""
+    ids = np.unique(np.asarray(episode_ids))
+    if ids.size < 2:
+        raise ValueError(f"split_episodes: need at least 2 episodes to split by episode, got {ids.size}")
+    perm = np.random.default_rng(seed).permutation(ids)
+    n_val = int(min(max(1, round(val_fraction * ids.size)), ids.size - 1))
+    return np.sort(perm[n_val:]), np.sort(perm[:n_val])
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train_bc` returns: the best model (eval mode) and the record for its JSON."""
+
+    model: _Normalised
+    history: dict[str, list[float]]
+    metrics: dict[str, Any]
+    split: dict[str, list[int]]
+    train_time_s: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def mae(model: _Normalised, obs: np.ndarray, labels: np.ndarray, batch: int = 4096) -> np.ndarray:
+    """Mean absolute error per label component [v_f m/s, d_f m] of ``model`` on (obs, labels)."""
+    model.eval()
+    out = []
+    with torch.inference_mode():
+        for i in range(0, len(obs), batch):
+            out.append(model(torch.from_numpy(obs[i:i + batch])).numpy())
+    pred = np.concatenate(out) if out else np.zeros((0, 2), np.float32)
+    return np.abs(pred - labels).mean(axis=0)
+
+
+def train_bc(log: demos.DemoLog, model_cfg: BasicModelConfig | dict | None = None,
+             cfg: TrainConfig | dict | None = None, progress: bool = True) -> TrainResult:
+    """Behavioural cloning of ã = [v_f, d_f] on a demonstration log (MSE on normalised labels).
+
+    Split by episode (``cfg.val_fraction``), AdamW with cosine decay, validation every ``eval_every``
+    steps, early stopping with ``patience``, best-validation weights restored. Seeded by ``cfg.seed``.
+    """
+    cfg = cfg if isinstance(cfg, TrainConfig) else from_dict(TrainConfig, cfg or {})
+    mcfg = model_cfg if isinstance(model_cfg, BasicModelConfig) else from_dict(BasicModelConfig, model_cfg or {})
+    torch.set_num_threads(cfg.threads)
+    obs, lab, ep = demos.labels_for(log, cfg.horizon_s)
+    if len(obs) == 0:
+        raise ValueError(f"train_bc: no labelled records (episodes shorter than T_c = {cfg.horizon_s} s?)")
+    tr_ids, va_ids = split_episodes(ep, cfg.val_fraction, cfg.seed)
+    if cfg.max_train_episodes:
+        tr_ids = tr_ids[:cfg.max_train_episodes]
+    tr, va = np.isin(ep, tr_ids), np.isin(ep, va_ids)
+    x_tr, y_tr, x_va, y_va = obs[tr], lab[tr], obs[va], lab[va]
+
+    torch.manual_seed(cfg.seed)
+    model = build_model(mcfg)
+    model.set_label_stats(y_tr.mean(0), y_tr.std(0))
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda k: 0.5 * (1 + math.cos(math.pi * min(k, cfg.max_steps) / cfg.max_steps)) * min(1.0, (k + 1) / 100))
+    xt, yt = torch.from_numpy(x_tr), torch.from_numpy(y_tr)
+    yn = (yt - model.y_mean) / model.y_std
+    gen = torch.Generator().manual_seed(cfg.seed)
+
+    hist: dict[str, list[float]] = {"step": [], "train_loss": [], "val_loss": [], "val_mae_v": [], "val_mae_d": []}
+    best = (math.inf, None, 0)
+    bad, run_loss, run_n = 0, 0.0, 0
+    t0 = time.perf_counter()
+    bar = _tqdm(cfg.max_steps, f"train-bc {mcfg.kind}", progress)
+    perm, pos = torch.randperm(len(xt), generator=gen), 0
+    step = 0
+    for step in range(1, cfg.max_steps + 1):
+        model.train()
+        if pos + cfg.batch_size > len(perm):
+            perm, pos = torch.randperm(len(xt), generator=gen), 0
+        bi = perm[pos:pos + cfg.batch_size]
+        pos += cfg.batch_size
+        loss = F.mse_loss(model.forward_normalised(xt[bi]), yn[bi])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+        opt.step()
+        sched.step()
+        run_loss += float(loss) * len(bi)
+        run_n += len(bi)
+        bar.update(1)
+        if step % cfg.eval_every == 0 or step == cfg.max_steps:
+            m = mae(model, x_va, y_va)
+            vl = _norm_mse(model, x_va, y_va)
+            hist["step"].append(step)
+            hist["train_loss"].append(run_loss / run_n)
+            hist["val_loss"].append(vl)
+            hist["val_mae_v"].append(float(m[0]))
+            hist["val_mae_d"].append(float(m[1]))
+            run_loss, run_n = 0.0, 0
+            bar.set_postfix(val_loss=f"{vl:.4f}", mae_v=f"{m[0]:.3f}", mae_d=f"{m[1]:.3f}")
+            if vl < best[0] - 1e-6:
+                best, bad = (vl, {k: v.detach().clone() for k, v in model.state_dict().items()}, step), 0
+            else:
+                bad += 1
+                if bad >= cfg.patience:
+                    break
+    bar.close()
+    train_time = time.perf_counter() - t0
+    if best[1] is not None:
+        model.load_state_dict(best[1])
+    model.eval()
+    m_va, m_tr = mae(model, x_va, y_va), mae(model, x_tr, y_tr)
+    metrics = {"val_mae_v_mps": float(m_va[0]), "val_mae_d_m": float(m_va[1]),
+               "train_mae_v_mps": float(m_tr[0]), "train_mae_d_m": float(m_tr[1]),
+               "best_step": int(best[2]), "steps_run": int(step), "n_params": model.n_params(),
+               "n_train_records": int(len(x_tr)), "n_val_records": int(len(x_va)),
+               "baseline_val_mae_v_mps": float(np.abs(y_va[:, 0] - y_tr[:, 0].mean()).mean()),
+               "baseline_val_mae_d_m": float(np.abs(y_va[:, 1] - y_tr[:, 1].mean()).mean())}
+    return TrainResult(model, hist, metrics, {"train": [int(i) for i in tr_ids], "val": [int(i) for i in va_ids]},
+                       train_time)
+
+
+def _norm_mse(model: _Normalised, x: np.ndarray, y: np.ndarray) -> float:
+    with torch.inference_mode():
+        xt, yt = torch.from_numpy(x), torch.from_numpy(y)
+        return float(F.mse_loss(model.forward_normalised(xt), (yt - model.y_mean) / model.y_std))
+
+
+def _tqdm(total: int, desc: str, enable: bool):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=not enable, leave=False, mininterval=1.0)
+
+
+# ------------------------------------------------------------------------------------ save and load
+def save_model(result: TrainResult, path: str | Path, command: str, data_path: str | Path,
+               cfg: TrainConfig, record: bool = True) -> dict:
+    """Write ``<path>`` (state_dict) and ``<path>.json``; record both in data/MANIFEST when under data/."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    model = result.model
+    torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, path)
+    meta = {
+        "kind": model.cfg.kind,
+        "model_config": cfg_asdict(model.cfg),
+        "train_config": cfg_asdict(cfg),
+        "label_stats": {"mean": model.y_mean.tolist(), "std": model.y_std.tolist(),
+                        "components": ["v_f_mps", "d_f_m"]},
+        "weights_file": path.name,
+        "weights_sha256": manifest.sha256_of(path),
+        "data_file": _rel(Path(data_path)),
+        "data_sha256": manifest.sha256_of(data_path),
+        "metrics": result.metrics,
+        "history": result.history,
+        "split": result.split,
+        "train_time_s": result.train_time_s,
+        "provenance": manifest.provenance(command, cfg.seed),
+    }
+    jpath = path.with_suffix(".json")
+    manifest.dump_json(meta, jpath)
+    if record and _under_data(path):
+        manifest.record(path, command)
+        manifest.record(jpath, command)
+    return meta
+
+
+def _under_data(p: Path) -> bool:
+    try:
+        p.resolve().relative_to(paths.DATA)
+        return True
+    except ValueError:
+        return False
+
+
+def _rel(p: Path) -> str:
+    try:
+        return p.resolve().relative_to(paths.ROOT).as_posix()
+    except ValueError:
+        return str(p)
+
+
+def read_model_json(path: str | Path | None = None) -> dict:
+    """The JSON beside a checkpoint (``basic_model.pt`` → ``basic_model.json``)."""
+    path = Path(path or DEFAULT_PATHS["transformer"])
+    jpath = path.with_suffix(".json")
+    if not jpath.exists():
+        raise CheckpointError(f"{jpath}: model JSON not found (train with 'python -m selfevo_lite train-bc')")
+    try:
+        return json.loads(jpath.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CheckpointError(f"{jpath}: corrupted model JSON ({exc})") from None
+
+
+def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> _Normalised:
+    """Load a checkpoint written by :func:`save_model` (transformer or MLP, as its JSON says).
+
+    Checks, in order, each failure raising :class:`CheckpointError` (a ``ValueError``) naming the file:
+    the ``.pt`` and ``.json`` exist; the ``.pt``'s sha256 equals the JSON's ``weights_sha256`` and, when
+    listed, ``data/MANIFEST``; ``torch.load(weights_only=True)`` succeeds; the state_dict matches the
+    config. With ``freeze`` the model is returned in eval mode with ``requires_grad=False`` (how the SAC
+    wrapper uses it).
+    """
+    path = Path(path or DEFAULT_PATHS["transformer"])
+    if not path.exists():
+        raise CheckpointError(f"{path}: model checkpoint not found (train it with 'python -m selfevo_lite train-bc')")
+    meta = read_model_json(path)
+    digest = manifest.sha256_of(path)
+    if meta.get("weights_sha256") != digest:
+        raise CheckpointError(f"{path}: sha256 {digest[:12]}… differs from {path.with_suffix('.json').name} "
+                              f"({str(meta.get('weights_sha256'))[:12]}…): corrupted or truncated checkpoint")
+    demos._check_manifest(path, CheckpointError, "model checkpoint")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - torch raises many kinds on a damaged zip
+        raise CheckpointError(f"{path}: corrupted or truncated checkpoint ({type(exc).__name__}: {exc})") from None
+    try:
+        model = build_model(meta["model_config"])
+        model.load_state_dict(state, strict=True)
+    except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+        raise CheckpointError(f"{path}: state_dict does not match its JSON config ({exc})") from None
+    model.eval()
+    if freeze:
+        model.requires_grad_(False)
+    return model
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+def cli_train_bc(argv: list[str]) -> int:
+    """Train the basic model (transformer, or the MLP baseline) on the demonstration log and ship it."""
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite train-bc", description=cli_train_bc.__doc__)
+    p.add_argument("--model", choices=("transformer", "mlp"), default="transformer")
+    p.add_argument("--demos", type=Path, default=demos.DEFAULT_DEMOS, help="demonstration log (.npz)")
+    p.add_argument("--out", type=Path, default=None, help="checkpoint path (default data/models/<basic|mlp>_model.pt)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=None, help="gradient steps (default 6000; quick mode 300)")
+    p.add_argument("--quick", action="store_true", help="a few hundred steps (also on with SELFEVO_QUICK=1)")
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--horizon", type=float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
+    p.add_argument("--no-record", action="store_true", help="do not write data/MANIFEST lines")
+    a = p.parse_args(argv)
+    quick = a.quick or paths.quick()
+    steps = a.steps or (300 if quick else TrainConfig.max_steps)
+    cfg = TrainConfig(seed=a.seed, max_steps=steps, threads=a.threads, horizon_s=a.horizon,
+                      eval_every=50 if quick else TrainConfig.eval_every)
+    out = a.out or DEFAULT_PATHS[a.model]
+    log = demos.load_demos(a.demos)
+    cmd = "python -m selfevo_lite train-bc " + " ".join(argv)
+    res = train_bc(log, BasicModelConfig(kind=a.model), cfg)
+    save_model(res, out, cmd.strip(), a.demos, cfg, record=not a.no_record)
+    m = res.metrics
+    print(json.dumps({"model": a.model, "out": str(out), "n_params": m["n_params"],
+                      "val_mae_v_mps": round(m["val_mae_v_mps"], 4), "val_mae_d_m": round(m["val_mae_d_m"], 4),
+                      "best_step": m["best_step"], "steps_run": m["steps_run"],
+                      "train_time_s": round(res.train_time_s, 1)}, indent=1))
+    return 0
