@@ -1,0 +1,159 @@
+"""Build the HTML book (from the notebooks that tests/test_notebooks.py executed in quick mode) and load
+it in headless Chromium: every chapter in the table of contents opens, no image is broken, equations are
+typeset by the locally served MathJax, and no request leaves localhost. Screenshots of the index and of
+one chapter go to ``book/_build/screenshots/``.
+
+The file is named ``test_zz_*`` so pytest runs it after the notebook tests.
+"""
+
+import functools
+import http.server
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from urllib.parse import urlparse
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+QUICK_BOOK = ROOT / "build" / "quick_book"
+EXECUTED = QUICK_BOOK / "chapters"
+SHOTS = ROOT / "book" / "_build" / "screenshots"
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+                  "--window-size=1280,900"]
+
+pytestmark = pytest.mark.browser
+
+
+def _have_chromium() -> bool:
+    return shutil.which("chromium") is not None and shutil.which("chromedriver") is not None
+
+
+@pytest.fixture(scope="module")
+def built_book() -> Path:
+    """Assemble build/quick_book (book config + executed chapters) and build it with execution off."""
+    src_book = ROOT / "book"
+    for item in src_book.iterdir():
+        if item.name in ("_build", "chapters"):
+            continue
+        dst = QUICK_BOOK / item.name
+        if item.is_dir():
+            shutil.copytree(item, dst, dirs_exist_ok=True)
+        else:
+            shutil.copy2(item, dst)
+    EXECUTED.mkdir(parents=True, exist_ok=True)
+    for nb in sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb")):
+        if not (EXECUTED / nb.name).exists():  # its notebook test failed or was deselected
+            shutil.copy2(nb, EXECUTED / nb.name)
+    for stale in EXECUTED.glob("*.ipynb"):
+        if not (ROOT / "chapters" / stale.name).exists():
+            stale.unlink()
+    out = QUICK_BOOK / "_build" / "html"
+    env = dict(os.environ, SELFEVO_BOOK_EXECUTE="off")
+    r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+                        str(QUICK_BOOK), str(out)], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert r.returncode == 0, f"sphinx build failed (warnings are errors):\n{r.stdout}\n{r.stderr}"
+    assert (out / "index.html").exists()
+    return out
+
+
+@pytest.fixture(scope="module")
+def server(built_book):
+    handler = functools.partial(_QuietHandler, directory=str(built_book))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    t = threading.Thread(target=httpd.serve_forever, daemon=True)
+    t.start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture(scope="module")
+def driver(tmp_path_factory):
+    if not _have_chromium():
+        pytest.fail("chromium + chromedriver are not installed (make test installs them with apt-get)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = shutil.which("chromium")
+    for f in CHROMIUM_FLAGS:
+        opts.add_argument(f)
+    opts.add_argument(f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}")
+    opts.set_capability("goog:loggingPrefs", {"performance": "ALL", "browser": "ALL"})
+    d = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=opts)
+    d.set_page_load_timeout(60)
+    yield d
+    d.quit()
+
+
+def _requests(driver) -> list[str]:
+    urls = []
+    for entry in driver.get_log("performance"):
+        msg = json.loads(entry["message"])["message"]
+        if msg.get("method") == "Network.requestWillBeSent":
+            urls.append(msg["params"]["request"]["url"])
+    return urls
+
+
+def _wait(pred, timeout=20.0, step=0.25):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        v = pred()
+        if v:
+            return v
+        time.sleep(step)
+    return pred()
+
+
+def test_book_in_browser(driver, server, built_book):
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    driver.get(server + "/index.html")
+    assert "selfevo-lite" in driver.title
+    driver.save_screenshot(str(SHOTS / "index.png"))
+    toc = driver.execute_script(
+        "return Array.from(document.querySelectorAll('.toctree-wrapper a.reference.internal'))"
+        ".map(a => a.href)")
+    chapters = sorted({u.split("#")[0] for u in toc})
+    expected = sorted(p.stem for p in (ROOT / "chapters").glob("[0-9][0-9]_*.ipynb"))
+    assert [Path(urlparse(u).path).stem for u in chapters] == expected, (
+        f"table of contents lists {chapters}, chapters/ has {expected}")
+    problems, all_requests = [], list(_requests(driver))
+    for i, url in enumerate(chapters):
+        driver.get(url)
+        name = Path(urlparse(url).path).stem
+        h1 = driver.execute_script("const h=document.querySelector('article h1'); return h ? h.textContent : ''")
+        if not h1.strip():
+            problems.append(f"{name}: no title (page did not open?)")
+        _wait(lambda: driver.execute_script(
+            "return Array.from(document.images).every(im => im.complete)"), timeout=20)
+        broken = driver.execute_script(
+            "return Array.from(document.images).filter(im => !(im.complete && im.naturalWidth > 0))"
+            ".map(im => im.src)")
+        if broken:
+            problems.append(f"{name}: broken images {broken}")
+        n_math = driver.execute_script("return document.querySelectorAll('.math').length")
+        if n_math:
+            typeset = _wait(lambda: driver.execute_script(
+                "return document.querySelectorAll('mjx-container').length"), timeout=30)
+            if not typeset:
+                problems.append(f"{name}: {n_math} math elements but no MathJax output (mjx-container)")
+        if i == 1 or len(chapters) == 1:
+            driver.save_screenshot(str(SHOTS / f"{name}.png"))
+        all_requests += _requests(driver)
+    outside = sorted({u for u in all_requests
+                      if urlparse(u).scheme in ("http", "https", "ws", "wss")
+                      and urlparse(u).hostname not in ("127.0.0.1", "localhost")})
+    assert not outside, f"requests left localhost: {outside}"
+    assert not problems, "\n".join(problems)
+    assert (SHOTS / "index.png").stat().st_size > 10_000
