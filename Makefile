@@ -4,10 +4,12 @@
 #   make lab    open the chapters in JupyterLab
 #   make clean  remove build outputs (keeps .venv)
 SHELL := /bin/bash
+.SHELLFLAGS := -o pipefail -c
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.selfevo-installed
+PIPQ := 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }
 HEADLESS := MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen PYTHONHASHSEED=0 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
@@ -17,8 +19,8 @@ all: test
 
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --no-deps -r requirements.lock
-	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip install --quiet --no-deps -r requirements.lock $(PIPQ)
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e . $(PIPQ)
 	$(BIN)/python -m pip check
 	@touch $(STAMP)
 
