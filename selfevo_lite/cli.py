@@ -18,6 +18,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "paths": ("selfevo_lite.cli:cli_paths", "print where the shipped data lives and whether quick mode is on"),
     "verify-data": ("selfevo_lite.cli:cli_verify_data", "check every file in data/ against data/MANIFEST"),
     "architecture": ("selfevo_lite.diagram:cli_architecture", "draw the method's architecture (paper Fig. 1) to a PNG"),
+    "train": ("selfevo_lite.experiments:cli_train", "train rl / rl_rho / proposed with SAC (resumable) into data/runs/"),
+    "evaluate": ("selfevo_lite.experiments:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
+    "train-all": ("selfevo_lite.experiments:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
+    "figures": ("selfevo_lite.plots:cli_figures", "regenerate the chapter-3/6 figures and results table from shipped logs"),
 }
 
 
