@@ -74,8 +74,8 @@ from selfevo_lite.scene import EgoView, Participant, Scene
 ENV_ID = "selfevo_lite/MixedTraffic-v0"
 RUNOUT_M = 150.0
 """Lanes extend this far (m) beyond the destination so traffic keeps driving."""
-PEDESTRIAN_KERB_OFFSET_M = 1.0
-"""A waiting pedestrian's centre is this far (m) outside the road edge."""
+PEDESTRIAN_KERB_OFFSET_M = 1.5
+"""A waiting pedestrian's centre is this far (m) outside the road edge (beyond highway-env's 1 m on-lane margin, so IDM traffic ignores waiting pedestrians)."""
 PEDESTRIAN_SIZE_M = 0.6
 """A pedestrian's square footprint side (m)."""
 SIM_FREQUENCY_HZ = 10
@@ -219,7 +219,16 @@ def _fast_lane_update(v: Vehicle) -> None:
 
 
 class TrafficVehicle(IDMVehicle):
-    """highway-env's IDM + MOBIL vehicle with the straight-road lane lookup (same behaviour, cheaper)."""
+    """highway-env's IDM + MOBIL vehicle with the straight-road lane lookup (same behaviour, cheaper).
+
+    One fix: highway-env's IDM lets a vehicle braking for a stopped leader roll *backwards* (its speed
+    may go down to ``MIN_SPEED`` = −40 m/s); here the speed is clamped at 0 (no reversing).
+    """
+
+    def step(self, dt: float) -> None:
+        super().step(dt)
+        if self.speed < 0.0:
+            self.speed = 0.0
 
     def on_state_update(self) -> None:
         _fast_lane_update(self)
