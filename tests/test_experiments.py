@@ -1,0 +1,179 @@
+"""Chapter 6 plumbing: training, checkpoints, exact resume, evaluation JSON (with a fake RHO + basic model)."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
+
+from selfevo_lite import agents as A  # noqa: E402
+from selfevo_lite import experiments as E  # noqa: E402
+
+torch.set_num_threads(1)
+ENV = {"decision_steps": 5, "duration_s": 12.0, "vehicles_count": 4, "pedestrians_count": 1}
+TINY = dict(learning_starts=20, batch_size=16, buffer_size=1000, net_arch=(16, 16), eval_every=40,
+            eval_episodes=1, checkpoint_every=30, env=ENV)
+
+
+def fake_factory(cfg):
+    if cfg.method == "rl":
+        return A.make_env("rl", cfg.env)
+    return A.make_env(cfg.method, cfg.env, cfg.wrapper, basic_model=FakeBasicModel(), planner=FakePlanner())
+
+
+def tiny_cfg(method="proposed", **kw):
+    vals = dict(TINY)
+    vals.update(kw)
+    return E.load_train_config(method, **vals)
+
+
+def actor_params(trainer):
+    return torch.cat([p.detach().flatten() for p in trainer.model.policy.parameters()])
+
+
+def test_config_validation_names_the_field(tmp_path):
+    with pytest.raises(ValueError, match="gamma"):
+        E.load_train_config("proposed", gamma=1.5)
+    with pytest.raises(ValueError, match="unknown config key"):
+        E.load_train_config("proposed", gammma=0.9)
+    with pytest.raises(ValueError, match="method"):
+        E.load_train_config("rule")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("- 1\n- 2\n")
+    with pytest.raises(ValueError, match="bad.yaml"):
+        E.load_train_config("rl", bad)
+    with pytest.raises(ValueError, match="eval_seed"):
+        E.load_train_config("rl", eval_seed=E.EVAL_SEED_LIMIT)
+
+
+def test_train_and_eval_seeds_are_disjoint():
+    cfg = E.load_train_config("proposed")
+    evals = set(range(cfg.eval_seed, cfg.eval_seed + cfg.eval_episodes)) | set(range(1000, 1100))
+    trains = {E.train_episode_seed(s, i) for s in range(3) for i in range(5000)}
+    assert not evals & trains
+    with pytest.raises(ValueError, match="seed"):
+        E.evaluate("rule", 1, seed=E.EVAL_SEED_LIMIT)
+
+
+def test_resume_reproduces_the_uninterrupted_run(tmp_path):
+    """Train 90 decisions in one go vs. stop at the first checkpoint (~30), reload, continue: same updates."""
+    cfg = tiny_cfg(total_steps=90)
+    full = E.Trainer(cfg, 3, tmp_path / "a" / "run", tmp_path / "a" / "ckpt", fake_factory, progress=False)
+    info_full = full.run()
+    assert info_full["num_timesteps"] >= 90
+    part_cfg = tiny_cfg(total_steps=30)
+    part = E.Trainer(part_cfg, 3, tmp_path / "b" / "run", tmp_path / "b" / "ckpt", fake_factory, progress=False)
+    info_part = part.run()
+    stopped = info_part["num_timesteps"]
+    assert 30 <= stopped < info_full["num_timesteps"]
+    with pytest.raises(ValueError, match="--resume"):
+        E.Trainer(cfg, 3, tmp_path / "b" / "run", tmp_path / "b" / "ckpt", fake_factory, progress=False).run()
+    resumed = E.Trainer(cfg, 3, tmp_path / "b" / "run", tmp_path / "b" / "ckpt", fake_factory, progress=False)
+    info_res = resumed.run(resume=True)
+    assert info_res["num_timesteps"] == info_full["num_timesteps"]
+    assert resumed.model._n_updates == full.model._n_updates
+    assert torch.equal(actor_params(resumed), actor_params(full))
+    assert torch.equal(resumed.model.log_ent_coef.detach(), full.model.log_ent_coef.detach())
+    # same replay buffer content, same episode log and learning curve
+    n = full.model.replay_buffer.pos
+    assert np.array_equal(resumed.model.replay_buffer.actions[:n], full.model.replay_buffer.actions[:n])
+    ep_a = E.read_csv(tmp_path / "a" / "run" / "train_episodes.csv")
+    ep_b = E.read_csv(tmp_path / "b" / "run" / "train_episodes.csv")
+    assert [r["return"] for r in ep_a] == [r["return"] for r in ep_b]
+    cur_a = E.read_csv(tmp_path / "a" / "run" / "learning_curve.csv")
+    cur_b = E.read_csv(tmp_path / "b" / "run" / "learning_curve.csv")
+    assert [(r["step"], r["eval_return_mean"]) for r in cur_a] == [(r["step"], r["eval_return_mean"]) for r in cur_b]
+    # two timing segments, the step counts chain
+    segs = info_res["timing"]["segments"]
+    assert segs[0]["start_step"] == 0 and segs[0]["end_step"] == stopped and segs[-1]["start_step"] == stopped
+
+
+def test_shipped_files_and_policy_export(tmp_path):
+    cfg = tiny_cfg("rl_rho", total_steps=25, eval_every=1000)
+    tr = E.Trainer(cfg, 0, tmp_path / "run", tmp_path / "ckpt", fake_factory, progress=False)
+    tr.run()
+    rd = tmp_path / "run"
+    for name in ("learning_curve.csv", "train_episodes.csv", "policy.pt", "policy.json", "run.json"):
+        assert (rd / name).exists(), name
+    curve = E.read_csv(rd / "learning_curve.csv")
+    assert [r["step"] for r in curve] == [0.0]  # evaluations at multiples of eval_every only
+    pol = A.ExportedPolicy.load(rd / "policy.pt")
+    obs = np.random.default_rng(0).normal(size=(5, 259)).astype(np.float32)
+    sb3, _ = tr.model.predict(obs, deterministic=True)
+    assert np.allclose(pol.act(obs), sb3, atol=1e-6)
+    assert pol.act(obs).shape == (5, 3)
+    run = json.loads((rd / "run.json").read_text())
+    assert run["timing"]["decisions"] == tr.model.num_timesteps and run["timing"]["decisions_per_s"] > 0
+    # a damaged policy file is refused with the file's name
+    (rd / "policy.pt").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="policy.pt"):
+        A.ExportedPolicy.load(rd / "policy.pt")
+
+
+def test_basic_model_stays_frozen_during_sac_updates(tmp_path):
+    bm = FakeBasicModel()
+    before = {k: v.clone() for k, v in bm.state_dict().items()}
+
+    def factory(cfg):
+        return A.make_env(cfg.method, cfg.env, cfg.wrapper, basic_model=bm, planner=FakePlanner())
+
+    cfg = tiny_cfg(total_steps=40, eval_every=1000)
+    tr = E.Trainer(cfg, 1, tmp_path / "run", tmp_path / "ckpt", factory, progress=False)
+    tr.run()
+    assert tr.model._n_updates > 0
+    assert all(torch.equal(before[k], v) for k, v in bm.state_dict().items())
+    assert not any(p.requires_grad for p in bm.parameters())
+    # and the SAC's optimiser holds none of the basic model's tensors
+    ids = {id(p) for p in bm.parameters()}
+    for opt in (tr.model.actor.optimizer, tr.model.critic.optimizer):
+        assert not ids & {id(p) for g in opt.param_groups for p in g["params"]}
+
+
+def test_proposed_starts_at_the_basic_model(tmp_path):
+    cfg = tiny_cfg(total_steps=1)
+    tr = E.Trainer(cfg, 0, tmp_path / "run", tmp_path / "ckpt", fake_factory, progress=False)
+    tr.model = tr._new_model(fake_factory(cfg))
+    pol = A.ExportedPolicy.from_sb3(tr.model)
+    raw = pol.act(np.random.default_rng(1).normal(size=(20, 259)).astype(np.float32))
+    lam = (raw[:, 2] + 1) / 2
+    assert np.all(np.abs(lam - cfg.init_lambda) < 0.01)
+    eta = 1.0 + (raw[:, 3] + 1) / 2 * 11.0  # discretise's η range [1, 12]
+    assert np.all(np.abs(eta - 2.0) < 0.1)
+
+
+def test_statistics():
+    s = E.mean_ci([1.0, 2.0, 3.0, 4.0])
+    assert s["mean"] == 2.5 and math.isclose(s["std"], 1.2909944, rel_tol=1e-6)
+    assert math.isclose(s["ci95"][1] - 2.5, 3.1824 * 1.2909944 / 2, rel_tol=1e-4)
+    assert math.isclose(E.t_quantile_975(30), 2.0423, abs_tol=2e-3)
+    assert math.isclose(E.t_quantile_975(10), 2.2281, abs_tol=5e-3)
+    lo, hi = E.wilson(0, 30)
+    assert lo == 0.0 and 0.10 < hi < 0.12
+
+
+def test_evaluate_json_schema(tmp_path):
+    cfg = tiny_cfg("proposed", total_steps=10, eval_every=1000)
+    E.Trainer(cfg, 0, tmp_path / "run", tmp_path / "ckpt", fake_factory, progress=False).run()
+    env = fake_factory(cfg)
+    res = E.evaluate("proposed", 2, seed=1000, policies=[(0, tmp_path / "run" / "policy.pt")], env=env,
+                     progress=False, trace_episodes=1)
+    for key in ("method", "episodes", "seed", "cumulative_reward", "avg_speed", "collision_rate", "success_rate",
+                "rho_fallback_rate", "lambda_mean", "eta_mean"):
+        assert key in res, key
+    assert res["method"] == "proposed" and res["episodes"] == 2 and res["seed"] == 1000
+    assert set(res["cumulative_reward"]) >= {"mean", "std", "ci95"} and len(res["cumulative_reward"]["ci95"]) == 2
+    assert set(res["avg_speed"]) == {"mean", "std"}
+    assert 0 <= res["collision_rate"] <= 1 and 0 <= res["lambda_mean"] <= 1
+    assert [e["seed"] for e in res["episode_records"]] == [1000, 1001]
+    assert res["traces"] and {"a_tilde_v", "a_v", "a_mix_v", "lam", "eta", "n"} <= set(res["traces"][0]["rows"][0])
+    json.dumps(res)  # serialisable
+    with pytest.raises(ValueError, match="no policy"):
+        E.evaluate("rl", 1, policies=[], progress=False)
