@@ -1,0 +1,248 @@
+"""MixedTraffic-v0: registration, determinism, spaces, the ego's bicycle, pedestrians, termination, config errors."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import selfevo_lite  # noqa: F401
+from selfevo_lite import env as E
+from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
+from selfevo_lite.rule_driver import RuleDriver, run_episode
+from selfevo_lite.scene import Scene
+
+ID = "selfevo_lite/MixedTraffic-v0"
+QUIET = dict(vehicles_count=0, pedestrians_count=0)
+
+
+def _rollout(seed, n=120):
+    env = gym.make(ID)
+    obs, _ = env.reset(seed=seed)
+    drv = RuleDriver()
+    out = [obs]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(drv.act(env.unwrapped.scene()))
+        out += [obs, np.array([r, info["x"], info["y"], info["speed"]])]
+        if term or trunc:
+            break
+    return np.concatenate(out)
+
+
+def test_registered_and_seeded_determinism():
+    assert ID in gym.registry and gym.registry[ID].entry_point == "selfevo_lite.env:MixedTrafficEnv"
+    a, b, c = _rollout(7), _rollout(7), _rollout(8)
+    assert np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_spaces_obs_and_info():
+    env = gym.make(ID)
+    obs, info = env.reset(seed=1)
+    assert isinstance(env.unwrapped, E.MixedTrafficEnv)
+    assert env.observation_space.shape == (259,) and env.action_space.shape == (2,)
+    assert obs.dtype == np.float32 and obs.shape == (259,)
+    for _ in range(60):
+        obs, r, term, trunc, info = env.step(env.action_space.sample() * 0.2)
+        assert obs.dtype == np.float32 and obs.shape == (259,)
+        assert np.all(obs >= 0.0) and np.all(obs <= 1.0)
+        if term or trunc:
+            break
+    for k in ("rewards", "crashed", "arrived", "speed", "x", "y", "off_road", "collided_with"):
+        assert k in info
+    assert set(info["rewards"]) == {"r_d", "r_v", "r_c", "r_s", "total"}
+
+
+def test_scene_view():
+    env = gym.make(ID, config=dict(obstacles=[dict(x=200.0, y=0.0, length=3.0, width=1.5, heading=0.1)]))
+    env.reset(seed=2)
+    sc = env.unwrapped.scene()
+    assert isinstance(sc, Scene)
+    assert sc.l_min == pytest.approx(-2.0) and sc.l_max == pytest.approx(10.0) and sc.l_min < sc.l_max
+    assert sc.lane_centers == (0.0, 4.0, 8.0) and sc.road_length == 430.0 and sc.v_max == 20.0
+    assert {p.kind for p in sc.participants} == {"vehicle", "pedestrian", "obstacle"}
+    ob = [p for p in sc.participants if p.kind == "obstacle"][0]
+    assert (ob.x, ob.y, ob.length, ob.width, ob.heading, ob.speed) == (200.0, 0.0, 3.0, 1.5, 0.1, 0.0)
+    assert sc.ego.wheelbase == WHEELBASE_M and sc.ego.length == 5.0
+    assert len({p.id for p in sc.participants}) == len(sc.participants)
+
+
+def test_bicycle_step_equations():
+    z = bicycle_step([1.0, 2.0, 0.3], [10.0, 0.1], 0.1, 2.5)
+    assert z == pytest.approx([1 + math.cos(0.3), 2 + math.sin(0.3), 0.3 + math.tan(0.1) / 2.5])
+    batch = bicycle_step(np.zeros((4, 3)), np.array([[1.0, 0.0]] * 4), 0.1)
+    assert batch.shape == (4, 3) and np.allclose(batch[:, 0], 0.1)
+    with pytest.raises(ValueError):
+        bicycle_step([0, 0], [1, 0])
+
+
+def test_ego_integrates_exactly_the_bicycle_in_both_modes():
+    env = gym.make(ID, config=dict(QUIET, decision_steps=4))
+    u = env.unwrapped
+    env.reset(seed=3)
+    e = u.vehicle
+    z0 = np.array([e.position[0], e.position[1], e.heading])
+    ctrl = np.array([[8.0, 0.05], [8.5, 0.02], [9.0, -0.03], [9.0, 0.0]])
+    _, _, _, _, info = u.step_controls(ctrl)
+    want = bicycle_rollout(z0, ctrl, 0.1, WHEELBASE_M)[-1]
+    assert [e.position[0], e.position[1], e.heading] == pytest.approx(list(want), abs=1e-12)
+    assert info["speed"] == 9.0 and info["time_s"] == pytest.approx(0.4)
+    # accel/steer mode: x uses v_i, then v_{i+1} = v_i + a T
+    env.reset(seed=3)
+    e = u.vehicle  # reset builds a new ego
+    z, v = np.array([e.position[0], e.position[1], e.heading]), e.speed
+    env.step(np.array([0.4, -0.5]))
+    for _ in range(4):
+        z = bicycle_step(z, [v, -0.5 * STEER_MAX_RAD], 0.1)
+        v += 0.4 * ACCEL_MAX_MPS2 * 0.1
+    assert [e.position[0], e.position[1], e.heading] == pytest.approx(list(z), abs=1e-12)
+    assert e.speed == pytest.approx(v)
+    # clipping: speed in [0, v_max], steering to ±STEER_MAX_RAD; k = 1 row accepted
+    u.step_controls(np.array([[99.0, 3.0]]))
+    assert e.speed == 20.0 and e.steering == STEER_MAX_RAD
+    with pytest.raises(ValueError, match="controls"):
+        u.step_controls(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.array([np.nan, 0.0]))
+
+
+def test_pedestrian_crosses_and_traffic_brakes_for_it():
+    env = gym.make(ID, config=dict(vehicles_count=0, pedestrians_count=1, pedestrian_start_window_s=(0.0, 0.0),
+                                   pedestrian_speed_range_mps=(2.0, 2.0), ego_initial_speed_range_mps=(0.0, 0.0)))
+    u = env.unwrapped
+    env.reset(seed=5)
+    (ped,) = u.pedestrians()
+    assert ped in u.road.vehicles and isinstance(ped, E.Pedestrian)
+    y0 = ped.position[1]
+    assert y0 < u.l_min or y0 > u.l_max
+    states = set()
+    for _ in range(120):  # the ego stands still, far away: the pedestrian walks kerb to kerb (15 m at 2 m/s)
+        env.unwrapped.step_controls(np.array([[0.0, 0.0]]))
+        states.add(ped.state)
+    assert states >= {"crossing", "done"} and ped.state == "done"
+    assert (ped.position[1] - u.l_max) * (y0 - u.l_max) < 0 or (ped.position[1] - u.l_min) * (y0 - u.l_min) < 0
+    # an IDM vehicle heading for a pedestrian standing in its lane sees it as its leader and stops short
+    env.reset(seed=5)
+    (ped,) = u.pedestrians()
+    ped.position = np.array([150.0, 8.0]); ped.state = "crossing"; ped.walk_speed = ped.speed = 1e-3
+    car = E.TrafficVehicle(u.road, [100.0, 8.0], 0.0, 10.0, target_lane_index=("a", "b", 2), target_speed=10.0)
+    car.sl_id, car.enable_lane_change = 99, False
+    u.road.vehicles.append(car)
+    assert u.road.neighbour_vehicles(car)[0] is ped
+    for _ in range(150):
+        u.step_controls(np.array([[0.0, 0.0]]))
+    assert car.speed < 0.1 and car.position[0] + car.LENGTH / 2 < 150.0 - 0.3
+
+
+def test_pedestrian_gate_keeps_stopping_distance():
+    """Normal mode: a pedestrian steps out only while every vehicle is beyond v²/(2b) + margin."""
+    env = gym.make(ID, config=dict(pedestrians_count=4, pedestrian_start_window_s=(0.0, 20.0)))
+    u = env.unwrapped
+    b, margin = 3.0, 10.0
+    for seed in range(2):
+        env.reset(seed=seed)
+        drv = RuleDriver()
+        waiting = {p: True for p in u.pedestrians()}
+        for _ in range(300):
+            before = {p: p.state for p in waiting}
+            _, _, term, trunc, _ = env.step(drv.act(u.scene()))
+            for p, st in before.items():
+                if st == "waiting" and p.state != "waiting":
+                    for v in u.road.vehicles:
+                        if isinstance(v, E.Pedestrian):
+                            continue
+                        # positions moved one step since the gate check: allow one step of travel (v·0.1 s)
+                        gap = p.position[0] - p.LENGTH / 2 - (v.position[0] + v.LENGTH / 2) + v.speed * 0.1
+                        assert gap < -(v.LENGTH + p.LENGTH) or gap > v.speed ** 2 / (2 * b) + margin - 1e-6
+            if term or trunc:
+                break
+
+
+def test_collision_with_pedestrian_terminates_with_r_c():
+    env = gym.make(ID, config=dict(vehicles_count=0, pedestrians_count=1, ego_lane=1))
+    u = env.unwrapped
+    env.reset(seed=0)
+    (ped,) = u.pedestrians()
+    ped.position = np.array([u.vehicle.position[0] + 12.0, 4.0])
+    ped.state, ped.speed = "crossing", 0.5
+    sc = u.scene()
+    assert [p.kind for p in sc.participants] == ["pedestrian"]
+    for _ in range(40):
+        _, r, term, trunc, info = env.step(np.array([1.0, 0.0]))
+        if term:
+            break
+    assert term and not trunc and info["crashed"] and info["collided_with"] == "pedestrian"
+    assert info["rewards"]["r_c"] == -5.0 and r == pytest.approx(info["rewards"]["total"]) and r < 0
+
+
+def test_obstacle_collision_offroad_arrival_and_time_limit():
+    env = gym.make(ID, config=dict(QUIET, ego_lane=0, obstacles=[dict(x=40.0, y=0.0, length=2.0, width=2.0)]))
+    env.reset(seed=0)
+    for _ in range(50):
+        _, _, term, _, info = env.step(np.array([0.5, 0.0]))
+        if term:
+            break
+    assert info["crashed"] and info["collided_with"] == "obstacle" and info["rewards"]["r_c"] == -5.0
+    # leaving the road
+    env = gym.make(ID, config=dict(QUIET, ego_lane=0))
+    env.reset(seed=0)
+    for _ in range(50):
+        _, _, term, _, info = env.step(np.array([0.0, -1.0]))
+        if term:
+            break
+    assert term and info["off_road"] and info["crashed"] and info["rewards"]["r_c"] == -5.0
+    # arrival: the ego's front passes the destination
+    env = gym.make(ID, config=dict(QUIET, road_length_m=60.0))
+    env.reset(seed=0)
+    for _ in range(100):
+        _, r, term, trunc, info = env.step(np.array([1.0, 0.0]))
+        if term:
+            break
+    assert term and info["arrived"] and not info["crashed"] and info["rewards"]["r_s"] == 10.0
+    assert info["x"] + 2.5 >= 60.0
+    # time limit → truncated, not terminated
+    env = gym.make(ID, config=dict(QUIET, duration_s=1.0, decision_steps=2))
+    env.reset(seed=0)
+    flags = [env.step(np.array([0.0, 0.0]))[2:4] for _ in range(5)]
+    assert flags[-1] == (False, True) and all(f == (False, False) for f in flags[:-1])
+
+
+@pytest.mark.parametrize("bad, key", [
+    ({"lanes_count": -1}, "lanes_count"),
+    ({"lanes_count": 2.5}, "lanes_count"),
+    ({"road_length_m": 0}, "road_length_m"),
+    ({"lane_width_m": -4}, "lane_width_m"),
+    ({"no_such_key": 1}, "no_such_key"),
+    ({"decision_steps": 0}, "decision_steps"),
+    ({"pedestrians_count": -2}, "pedestrians_count"),
+    ({"pedestrian_speed_range_mps": (2.0, 0.5)}, "pedestrian_speed_range_mps"),
+    ({"obstacles": [{"x": 1.0}]}, "obstacles"),
+    ({"simulation_frequency": 15}, "simulation_frequency"),
+    ({"ego_lane": 3}, "ego_lane"),
+    ({"v_max_mps": 0.0}, "v_max_mps"),
+])
+def test_bad_config_raises_value_error_naming_the_key(bad, key):
+    with pytest.raises(ValueError, match=key):
+        E.MixedTrafficEnv(bad)
+
+
+def test_zero_pedestrians_and_reset_options_config():
+    env = gym.make(ID, config={"pedestrians_count": 0})
+    env.reset(seed=0)
+    assert env.unwrapped.pedestrians() == []
+    env.reset(seed=0, options={"config": {"pedestrians_count": 2}})
+    assert len(env.unwrapped.pedestrians()) == 2
+
+
+def test_rule_driver_two_seeds_collision_free_and_arrives():
+    env = gym.make(ID)
+    for seed in (0, 1):
+        r = run_episode(env, seed=seed)
+        assert not r["crashed"] and r["arrived"], (seed, r["collided_with"])
+        assert r["rewards"][-1]["r_s"] == 10.0
+    drv = RuleDriver()
+    env.reset(seed=0)
+    ctrl = drv.controls(env.unwrapped.scene(), k=3)
+    assert ctrl.shape == (3, 2) and np.all(ctrl[:, 0] >= 0)
+    a = drv.act(env.unwrapped.scene())
+    assert a.shape == (2,) and np.all(np.abs(a) <= 1)
