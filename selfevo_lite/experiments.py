@@ -64,6 +64,7 @@ EVAL_SEED_LIMIT = 10_000_000
 BOOK_SEEDS = (0, 1, 2)
 BOOK_STEPS = 200_000
 PAPER_STEPS = 800_000
+STAGES = (5_000, 10_000, 25_000, 50_000, 100_000, BOOK_STEPS)
 
 
 def train_episode_seed(seed: int, episode: int) -> int:
@@ -889,15 +890,16 @@ def cli_evaluate(argv: list[str]) -> int:
 def cli_train_all(argv: list[str]) -> int:
     """Run the book's 9 trainings (rl, rl_rho, proposed × seeds 0, 1, 2) in stages, resuming what exists.
 
-    Stage targets (default 10k, 25k, 50k, 100k, 200k decisions): every run reaches a stage before any
+    Stage targets (default 5k, 10k, 25k, 50k, 100k, 200k decisions): every run reaches a stage before any
     run starts the next, so an interrupted session leaves balanced, partial curves for all runs.
     """
     p = argparse.ArgumentParser(prog="python -m selfevo_lite train-all", description=cli_train_all.__doc__)
-    p.add_argument("--stages", type=int, nargs="+", default=[10_000, 25_000, 50_000, 100_000, BOOK_STEPS])
+    p.add_argument("--stages", type=int, nargs="+", default=list(STAGES))
     p.add_argument("--methods", nargs="+", default=list(A.LEARNED), choices=A.LEARNED)
     p.add_argument("--seeds", type=int, nargs="+", default=list(BOOK_SEEDS))
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
+    failures = 0
     for target in a.stages:
         for seed in a.seeds:
             for method in a.methods:
@@ -909,8 +911,13 @@ def cli_train_all(argv: list[str]) -> int:
                         if pickle.load(f)["num_timesteps"] >= target:
                             continue
                 print(f"[train-all] {method} seed {seed} -> {target} decisions", flush=True)
-                info = tr.run(resume=True)
+                try:
+                    info = tr.run(resume=True)
+                except (ValueError, ImportError, OSError) as exc:  # e.g. no basic model yet: go on with the others
+                    print(f"[train-all] {method} seed {seed}: FAILED: {type(exc).__name__}: {exc}", flush=True)
+                    failures += 1
+                    continue
                 t = info["timing"]
                 print(f"[train-all] {method} seed {seed}: {info['num_timesteps']} decisions, "
                       f"{t['decisions_per_s'] or 0:.1f} decisions/s overall", flush=True)
-    return 0
+    return 1 if failures else 0

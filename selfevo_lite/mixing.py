@@ -334,6 +334,8 @@ class MixedPolicyWrapper(gym.Wrapper):
     # -- gym API -----------------------------------------------------------------------------------
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
+        if hasattr(self.planner, "reset"):  # forget the previous episode's plan (warm start, fallback)
+            self.planner.reset()
         self._obs = obs
         return obs, info
 

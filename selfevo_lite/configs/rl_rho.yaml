@@ -10,10 +10,10 @@ train_freq: 1
 gradient_steps: 1
 ent_coef: auto
 net_arch: [256, 256]
-eval_every: 5000
+eval_every: 2500
 eval_episodes: 5
 eval_seed: 500000
-checkpoint_every: 5000
+checkpoint_every: 2500
 torch_threads: 1
 env:
   decision_steps: 5
