@@ -1,0 +1,90 @@
+"""Chapter-1 graders: pass on the reference solutions, fail with a helpful message on wrong ones."""
+
+import importlib.util
+import math
+
+from selfevo_lite.exercises.grader import check
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+_spec = importlib.util.spec_from_file_location("ch01_solutions", ROOT / "chapters/solutions/ch01_solutions.py")
+sol = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sol)
+
+
+def _msgs(v):
+    return " ".join(m for _, ok, m in v.results if not ok)
+
+
+def test_reference_solutions_pass():
+    for name, fn in [("ch01.reward_terms", sol.reward_terms), ("ch01.lidar_ray", sol.ray_index)]:
+        v = check(name, fn, verbose=False)
+        assert v.passed, v.report()
+
+
+def test_reward_terms_template_fails_cleanly():
+    def template(x_prev, x_next, speed, v_max, crashed, arrived, cfg):
+        raise NotImplementedError("write the four terms")
+
+    v = check("ch01.reward_terms", template, verbose=False)
+    assert v.score == 0 and "NotImplementedError" in v.report()
+
+
+def test_reward_terms_wrong_speed_term_and_sign():
+    def no_normalise(x_prev, x_next, speed, v_max, crashed, arrived, cfg):
+        t = sol.reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg)
+        t["r_v"] = cfg.c_v * speed
+        t["total"] = t["r_d"] + t["r_v"] + t["r_c"] + t["r_s"]
+        return t
+
+    v = check("ch01.reward_terms", no_normalise, verbose=False)
+    assert not v.passed and "r_v = c_v · v_t / v_max" in _msgs(v)
+
+    def hard_coded(x_prev, x_next, speed, v_max, crashed, arrived, cfg):  # ignores cfg
+        r_c = -5.0 if crashed else 0.0
+        r_s = 10.0 if arrived else 0.0
+        r_d, r_v = 1.5 * (x_next - x_prev), 0.5 * speed / v_max
+        return {"r_d": r_d, "r_v": r_v, "r_c": r_c, "r_s": r_s, "total": r_d + r_v + r_c + r_s}
+
+    v = check("ch01.reward_terms", hard_coded, verbose=False)
+    assert not v.passed
+    failed = [n for n, ok, _ in v.results if not ok]
+    assert failed == ["coefficients come from cfg"]
+
+    def missing_total(*a):
+        t = sol.reward_terms(*a)
+        del t["total"]
+        return t
+
+    v = check("ch01.reward_terms", missing_total, verbose=False)
+    assert v.score == 0 and "exactly the keys" in _msgs(v)
+
+
+def test_lidar_ray_counter_clockwise_is_explained():
+    def ccw(ex, ey, h, px, py):
+        a = -(math.atan2(py - ey, px - ex) - h)
+        return int(round((a % (2 * math.pi)) / (2 * math.pi / 240))) % 240
+
+    v = check("ch01.lidar_ray", ccw, verbose=False)
+    assert not v.passed and "counter-clockwise" in _msgs(v) and "ray 60" in _msgs(v)
+    assert [ok for _, ok, _ in v.results][0]  # straight ahead is still right
+
+
+def test_lidar_ray_forgotten_heading_floor_and_degrees():
+    def no_heading(ex, ey, h, px, py):
+        return sol.ray_index(ex, ey, 0.0, px, py)
+
+    v = check("ch01.lidar_ray", no_heading, verbose=False)
+    assert not v.passed and "heading" in _msgs(v)
+
+    def floor(ex, ey, h, px, py):
+        a = (math.atan2(py - ey, px - ex) - h) % (2 * math.pi)
+        return int(math.floor(a / (2 * math.pi / 240))) % 240
+
+    v = check("ch01.lidar_ray", floor, verbose=False)
+    assert not v.passed and "NEAREST" in _msgs(v)
+
+    def out_of_range(*a):
+        return 240
+
+    v = check("ch01.lidar_ray", out_of_range, verbose=False)
+    assert v.score == 0 and "0..239" in _msgs(v)
