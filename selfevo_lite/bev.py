@@ -57,6 +57,8 @@ def draw_scene(ax, scene: Scene, behind_m: float = 30.0, ahead_m: float = 70.0,
         seen.add(p.kind)
         _rect(ax, p.x, p.y, p.length, p.width, p.heading, facecolor=COLORS.get(p.kind, "0.5"), edgecolor="k",
               lw=0.6, zorder=3, label=lab)
+        if p.kind == "pedestrian":  # a 0.6 m footprint is tiny at road scale: add a marker
+            ax.plot(p.x, p.y, "o", ms=4, color=COLORS["pedestrian"], mec="k", mew=0.5, zorder=4)
         if p.kind == "pedestrian" and p.speed > 0:
             ax.annotate("", xy=(p.x + 2.0 * p.vx, p.y + 2.0 * p.vy), xytext=(p.x, p.y),
                         arrowprops=dict(arrowstyle="->", color=COLORS["pedestrian"], lw=1.2), zorder=4)

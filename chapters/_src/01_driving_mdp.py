@@ -1,0 +1,351 @@
+# %% [markdown]
+# # 1 · The driving MDP: mixed traffic, crossing pedestrians, a 259-d state and a four-term reward
+#
+# Paper sections III.A–III.C. Before any learning, we need the *problem*: a Markov decision process
+# $(S, A, P, R)$ for driving down a road shared with cars that follow their own rules and
+# pedestrians who cross when they please. This chapter builds it with highway-env and shows every
+# piece running:
+#
+# * the simulator (`selfevo_lite.env`), the ego's kinematic bicycle (`selfevo_lite.kinematics`),
+# * the 259-dimensional state (`selfevo_lite.state`) with its clockwise 240-ray lidar,
+# * the paper's reward (`selfevo_lite.reward`),
+# * the rule-based IDM + MOBIL driver (`selfevo_lite.rule_driver`) — the paper's "Rule Based" baseline
+#   and the expert behind chapter 2's demonstrations.
+
+# %%
+from selfevo_lite import paths
+
+QUICK = paths.quick()
+print("quick mode:", QUICK)
+
+# %%
+import math
+
+import gymnasium as gym
+import matplotlib.pyplot as plt
+import numpy as np
+
+import selfevo_lite  # registers selfevo_lite/MixedTraffic-v0
+from selfevo_lite import bev, env as E, kinematics as K, reward as R, state as S
+from selfevo_lite.rule_driver import RuleDriver, run_episode
+
+# %% [markdown]
+# ## The MDP quadruple
+#
+# | | the paper | here (code) |
+# |---|---|---|
+# | $S$ | $s = [S_{ego}, S_{navi}, S_{lidar}]$, normalised | 259 floats in $[0, 1]$: `selfevo_lite.state.build_state` (9 + 10 + 240) |
+# | $A$ | low-level control for the RL baseline; $u = [v, \delta_f]$ for the RHO | `env.step([accel, steer])` in $[-1,1]^2$; `env.unwrapped.step_controls(u)` with rows $[v, \delta_f]$ |
+# | $P$ | MetaDrive with IDM/MOBIL traffic and crossing pedestrians | highway-env: IDM/MOBIL `IDMVehicle`s, our `Pedestrian`s, the ego's Euler bicycle, 0.1 s per step |
+# | $R$ | $r = r_d + r_v + r_c + r_s$ | `selfevo_lite.reward.reward_terms`, summed per decision step |
+#
+# **Deviation from the paper.** The paper trains in MetaDrive; we use highway-env (lighter, pure
+# Python, the same IDM/MOBIL traffic models) and rebuild MetaDrive's state layout on top of it.
+#
+# ## The road and who is on it
+#
+# A straight road of 3 lanes × 4 m, 430 m long — the length of the paper's real test road. The
+# destination is the road's end. Traffic: 8–14 highway-env `IDMVehicle`s (IDM car following, MOBIL
+# lane changes) with target speeds of 5–12 m/s, all drawn from the seed. Three pedestrians per
+# episode wait at a kerb at random places and cross at 0.5–2 m/s after a random start time.
+
+# %%
+env = gym.make("selfevo_lite/MixedTraffic-v0")
+base = env.unwrapped
+obs, info = env.reset(seed=1)
+for k, v in sorted(E.EnvConfig().__dict__.items()):
+    print(f"{k:30s} {v}")
+
+# %%
+fig, ax = plt.subplots(figsize=(14, 2.4))
+bev.draw_scene(ax, base.scene(), behind_m=25, ahead_m=300, title="seed 1 at reset: ego (blue), traffic (grey), pedestrians (red, waiting at the kerbs)")
+ax.legend(loc="upper right", fontsize=7, ncol=4)
+plt.show()
+
+# %% [markdown]
+# **Pedestrians that a careful driver can always avoid.** A pedestrian is a highway-env `Vehicle`
+# subclass living in `road.vehicles` — highway-env never steps `road.objects`, so a moving pedestrian
+# has to be a vehicle. That also means IDM traffic brakes for it (highway-env's
+# `Road.neighbour_vehicles` returns it as the leader when it stands in the lane), the lidar sees it and
+# touching it is a collision. It steps onto the road only while every approaching vehicle, the ego
+# included, is farther away than a comfortable stopping distance,
+#
+# $$ d_{gap} > \frac{v^2}{2b} + m, \qquad b = 3\ \mathrm{m/s^2},\; m = 10\ \mathrm{m}, $$
+#
+# so the paper's 0 % collision rate is attainable. Once on the road it walks on to the far kerb.
+# `sudden_pedestrians=True` removes the gate (a pedestrian steps out when the ego is 10–35 m away) for
+# stress tests. The paper does not describe its pedestrians' rules; this gate is our choice.
+#
+# ## The ego: the paper's kinematic bicycle, exactly
+#
+# $$ \dot x = v\cos\varphi,\quad \dot y = v\sin\varphi,\quad \dot\varphi = v\,\frac{\tan\delta_f}{L},
+# \qquad \zeta_{i+1} = f(\zeta_i, u_i),\ u = [v, \delta_f],\ T = 0.1\ \mathrm{s}. $$
+#
+# The env integrates this with forward Euler at the ego's centre (`kinematics.bicycle_step`), the very
+# model chapter 5's RHO predicts with — no model mismatch between planner and plant. highway-env's own
+# `Vehicle` uses a slip angle $\beta = \arctan(\tfrac12\tan\delta_f)$ instead. Below both turn at a
+# constant 10 m/s with $\delta_f = 0.2$ rad: the circles differ a little (radius $L/\tan\delta_f$ vs
+# $(L/2)/\sin\beta$ with our $L$ = 2.5 m, highway-env's length/2 = 2.5 m).
+
+# %%
+def highway_env_bicycle(z, v, delta, dt, length=5.0):
+    """highway-env's Vehicle.step (slip angle β at the centre), copied for comparison."""
+    beta = math.atan(0.5 * math.tan(delta))
+    x, y, phi = z
+    return np.array([x + v * math.cos(phi + beta) * dt, y + v * math.sin(phi + beta) * dt,
+                     phi + v * math.sin(beta) / (length / 2) * dt])
+
+z_ours = K.bicycle_rollout([0, 0, 0], np.tile([10.0, 0.2], (80, 1)), K.DT_S, K.WHEELBASE_M)
+z_he = [np.zeros(3)]
+for _ in range(80):
+    z_he.append(highway_env_bicycle(z_he[-1], 10.0, 0.2, K.DT_S))
+z_he = np.array(z_he)
+fig, ax = plt.subplots(figsize=(5, 5))
+ax.plot(z_ours[:, 0], z_ours[:, 1], label=f"paper / ours: R = L/tan δ = {K.WHEELBASE_M / math.tan(0.2):.2f} m")
+ax.plot(z_he[:, 0], z_he[:, 1], "--", label=f"highway-env (slip β): R = {2.5 / math.sin(math.atan(0.5 * math.tan(0.2))):.2f} m")
+ax.set_aspect("equal"); ax.invert_yaxis(); ax.legend(fontsize=8)
+ax.set_xlabel("x (m)"); ax.set_ylabel("y (m, +y = right)"); ax.set_title("8 s at v = 10 m/s, δ_f = 0.2 rad (turns right)")
+plt.show()
+print("constants:", dict(WHEELBASE_M=K.WHEELBASE_M, ACCEL_MAX_MPS2=K.ACCEL_MAX_MPS2,
+                         STEER_MAX_RAD=round(K.STEER_MAX_RAD, 4), DT_S=K.DT_S))
+
+# %% [markdown]
+# In `env.step([a₀, a₁])` the action maps to $a = 5a_0$ m/s² and $\delta_f = a_1\pi/6$ rad, and the
+# speed integrates as $v \leftarrow v + aT$ (clipped to $[0, v_{max}]$, no reversing). In
+# `step_controls`, each row $[v, \delta_f]$ is applied for one 0.1 s step exactly as the bicycle says.
+#
+# ## The state: $s = [S_{ego}, S_{navi}, S_{lidar}]$, 259 numbers in [0, 1]
+#
+# The paper follows MetaDrive; so do we (MetaDrive's `LidarStateObservation`):
+
+# %%
+print("EGO  ", S.EGO, S.EGO_FEATURES)
+print("NAVI ", S.NAVI, S.NAVI_FEATURES)
+print("LIDAR", S.LIDAR, f"{S.LIDAR_DIM} rays, {S.LIDAR_RANGE_M:.0f} m range, distance / range (1 = nothing)")
+
+# %% [markdown]
+# The ego features are distances to the left and right road edges over the road width, the heading
+# error to the lane, speed $v/v_{max}$, steering, the last action, yaw rate and the lateral offset in
+# the lane, all mapped to [0, 1] (0.5 = "centred / zero" for the signed ones). Navigation gives two
+# checkpoints ahead on the ego's lane (every 50 m, capped at the destination) as their ego-frame
+# position plus MetaDrive's three curvature features — constants on our straight road, kept so the
+# layout matches. Deviation: MetaDrive's steering has dynamics, ours acts instantly, so `steering` and
+# `last_steer` carry the same information here.
+#
+# The lidar: 240 rays of 1.5°, **ray 0 straight ahead and clockwise** as the paper says. In
+# highway-env's frame (x along the road, y growing to the right of a car heading +x) clockwise means
+# towards +y: ray 60 looks right, 120 behind, 180 left. Each ray's range is the exact ray–rectangle
+# intersection with every footprint (a vectorised slab test over all participants at once). Let us
+# drive the rule-based driver until a pedestrian is on the road ahead and look at the scan next to the
+# bird's-eye view of the same moment.
+
+# %%
+obs, _ = env.reset(seed=1)
+drv = RuleDriver()
+snap = None
+log = {k: [] for k in ("t", "x", "v", "ped_y", "ped_dx", "front_lidar_m", "r_d", "r_v", "r_c", "r_s")}
+while True:
+    sc = base.scene()
+    peds = [p for p in sc.participants if p.kind == "pedestrian" and p.x > sc.ego.x]
+    near = min(peds, key=lambda p: p.x - sc.ego.x) if peds else None
+    if snap is None and near is not None and near.speed > 0 and sc.l_min < near.y < sc.l_max and near.x - sc.ego.x < 45:
+        snap = (sc, obs.copy())
+    obs, r, term, trunc, info = env.step(drv.act(sc))
+    log["t"].append(info["time_s"]); log["x"].append(info["x"]); log["v"].append(info["speed"])
+    log["ped_y"].append(near.y if near is not None else np.nan)
+    log["ped_dx"].append(near.x - sc.ego.x if near is not None else np.nan)
+    lid = obs[S.LIDAR] * S.LIDAR_RANGE_M
+    log["front_lidar_m"].append(min(lid[:11].min(), lid[-10:].min()))  # rays within ±15° of ahead
+    for k in ("r_d", "r_v", "r_c", "r_s"):
+        log[k].append(info["rewards"][k])
+    if term or trunc:
+        break
+print(f"episode: {len(log['t'])} steps, arrived={info['arrived']}, crashed={info['crashed']}, "
+      f"return={sum(log['r_d']) + sum(log['r_v']) + sum(log['r_c']) + sum(log['r_s']):.1f}")
+
+# %%
+sc, o = snap
+fig = plt.figure(figsize=(13, 4.2))
+ax = fig.add_subplot(1, 2, 1)
+bev.draw_scene(ax, sc, behind_m=20, ahead_m=55, lidar=o[S.LIDAR], title=f"t = {sc.time_s:.1f} s: bird's-eye view with the lidar hits")
+ax.legend(loc="lower right", fontsize=7)
+axp = fig.add_subplot(1, 2, 2, projection="polar")
+bev.draw_lidar_polar(axp, o[S.LIDAR], title="the same scan: ray 0 up (ahead), clockwise")
+plt.tight_layout(); plt.show()
+for k, v in S.describe(o).items():
+    if k in S.EGO_FEATURES:
+        print(f"{k:16s} {v:.3f}")
+
+# %% [markdown]
+# The geometry is tested (`tests/test_state.py`): a box straight ahead, right, behind and left of the
+# ego appears in rays 0, 60, 120 and 180 at its exact distance. Here is that test drawn:
+
+# %%
+boxes = [dict(x=35.0, y=4.0, length=2.0, width=2.0), dict(x=20.0, y=14.0, length=2.0, width=2.0),
+         dict(x=0.0, y=4.0, length=2.0, width=2.0), dict(x=20.0, y=-8.0, length=2.0, width=2.0)]
+genv = gym.make("selfevo_lite/MixedTraffic-v0", config=dict(vehicles_count=0, pedestrians_count=0, ego_lane=1, obstacles=boxes))
+gobs, _ = genv.reset(seed=0)
+lid = gobs[S.LIDAR] * S.LIDAR_RANGE_M
+for ray, where in ((0, "ahead"), (60, "right (+y)"), (120, "behind"), (180, "left (-y)")):
+    print(f"ray {ray:3d} ({where:10s}): {lid[ray]:.3f} m")
+fig = plt.figure(figsize=(11, 3.5))
+bev.draw_scene(fig.add_subplot(1, 2, 1), genv.unwrapped.scene(), behind_m=25, ahead_m=25, lidar=gobs[S.LIDAR])
+bev.draw_lidar_polar(fig.add_subplot(1, 2, 2, projection="polar"), gobs[S.LIDAR])
+plt.tight_layout(); plt.show()
+
+# %% [markdown]
+# ## The reward along an episode
+#
+# $$ r_d = c_d (x_{t+1}-x_t),\quad r_v = c_v \frac{v_t}{v_{max}},\quad r_c = c_c\ \text{on collision},
+# \quad r_s = c_s\ \text{on arrival},\qquad c_d=1.5,\ c_v=0.5,\ c_c=-5,\ c_s=10. $$
+#
+# One "time step" is one decision period (here 0.1 s). We count leaving the road as a collision
+# (the paper does not say). With $v_{max}$ = 20 m/s, a car at 10 m/s earns $1.5 \cdot 1 + 0.5 \cdot 0.5 = 1.75$
+# per step, so an episode's return is dominated by $r_d$, i.e. by the 410 m of progress
+# (≈ 615) plus $r_v$ summed over its duration — which rewards *finishing slowly* a little, a quirk of the
+# paper's reward worth keeping in mind in chapter 6.
+
+# %%
+t = np.array(log["t"])
+fig, axs = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
+for k in ("r_d", "r_v", "r_c", "r_s"):
+    axs[0].plot(t, log[k], label=k)
+axs[0].set_ylabel("term per step"); axs[0].legend(ncol=4, fontsize=8); axs[0].set_title("the four reward terms along a rule-based episode (seed 1)")
+axs[1].plot(t, np.cumsum(np.sum([log[k] for k in ("r_d", "r_v", "r_c", "r_s")], axis=0)), color="k")
+axs[1].set_ylabel("return so far")
+axs[2].plot(t, log["v"], label="ego speed (m/s)")
+axs[2].plot(t, np.clip(log["ped_dx"], 0, 60) / 3, label="nearest pedestrian ahead: Δx / 3 (m)")
+axs[2].set_xlabel("t (s)"); axs[2].legend(fontsize=8)
+plt.show()
+
+# %% [markdown]
+# ## What a pedestrian crossing looks like in the data
+#
+# The same episode around the first crossing the ego had to wait for: the pedestrian's lateral
+# position $y$ walks from one kerb to the other across $[l_{min}, l_{max}]$ (grey band); the ego brakes
+# to a stop (IDM treats the walking pedestrian as a standing leader), and the forward lidar rays (±15°)
+# report the pedestrian's distance until it has left the ego's lane.
+
+# %%
+ped_y = np.array(log["ped_y"]); front = np.array(log["front_lidar_m"]); v = np.array(log["v"])
+i_stop = int(np.argmin(v + 1e3 * (t < 1)))
+w = (t > t[i_stop] - 8) & (t < t[i_stop] + 12)
+fig, axs = plt.subplots(3, 1, figsize=(10, 6.5), sharex=True)
+axs[0].axhspan(base.l_min, base.l_max, color="#e8e8e8"); axs[0].plot(t[w], ped_y[w], color="tab:red")
+axs[0].invert_yaxis(); axs[0].set_ylabel("pedestrian y (m)")
+axs[1].plot(t[w], v[w]); axs[1].set_ylabel("ego speed (m/s)")
+axs[2].plot(t[w], front[w], color="orange"); axs[2].set_ylabel("forward lidar (m)"); axs[2].set_xlabel("t (s)")
+axs[0].set_title("a crossing, seen in the data")
+plt.show()
+
+# %% [markdown]
+# A bird's-eye rollout of the whole episode: the ego's path (blue) along the 430 m road, with
+# snapshots of the scene every few seconds.
+
+# %%
+sc0 = base.scene()
+env.reset(seed=1)
+drv = RuleDriver()
+frames = []
+xs, ys = [], []
+while True:
+    sc = base.scene()
+    if len(xs) % 60 == 0:
+        frames.append(sc)
+    xs.append(sc.ego.x); ys.append(sc.ego.y)
+    _, _, term, trunc, _ = env.step(drv.act(sc))
+    if term or trunc:
+        break
+n = min(len(frames), 6)
+fig, axs = plt.subplots(n + 1, 1, figsize=(12, 1.6 * (n + 1)))
+axs[0].axhspan(sc0.l_min, sc0.l_max, color="#e8e8e8")
+bev.draw_trajectory(axs[0], xs, ys)
+axs[0].set_xlim(0, sc0.road_length + 5); axs[0].set_ylim(sc0.l_max + 1, sc0.l_min - 1)
+axs[0].axvline(sc0.road_length, color="green", ls="--"); axs[0].set_title("the ego's path, seed 1 (y grows downwards)")
+for a, f in zip(axs[1:], frames[::max(1, len(frames) // n)][:n]):
+    bev.draw_scene(a, f, behind_m=20, ahead_m=80, label_kinds=False)
+    a.set_title(f"t = {f.time_s:.1f} s", fontsize=8); a.set_xlabel("")
+plt.tight_layout(); plt.show()
+
+# %% [markdown]
+# ## The rule-based baseline, measured
+#
+# `RuleDriver` reads only the scene view (`env.unwrapped.scene()`): IDM for speed, MOBIL for lane
+# changes, pure pursuit to track the lane, pedestrians that walk in or towards the ego's lane treated as
+# standing obstacles. Over seeded episodes (episode $i$ uses seed $i$; the command line equivalent is
+# `python -m selfevo_lite rule-eval --episodes 30`):
+
+# %%
+n_eval = 3 if QUICK else 30
+rows = [run_episode(env, seed=i) for i in range(n_eval)]
+crash = np.mean([r["crashed"] for r in rows]); arrive = np.mean([r["arrived"] for r in rows])
+print(f"{n_eval} episodes: collision rate {crash:.1%}, arrival rate {arrive:.1%}, "
+      f"mean return {np.mean([r['return'] for r in rows]):.1f}, mean speed {np.mean([r['mean_speed'] for r in rows]):.2f} m/s")
+print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98 m/s, collision rate 3.3 %")
+
+# %% [markdown]
+# Our numbers are not the paper's: the road, traffic and reward scaling differ (MetaDrive vs
+# highway-env, our own pedestrian rules), so the returns are not comparable in absolute terms; what
+# carries over is the *role* of this driver — a safe but conservative baseline.
+#
+# ## Exercises
+#
+# **1. The reward.** Write the paper's four terms. The grader compares with `selfevo_lite.reward` on
+# fixed and random steps and tells you which term is wrong.
+
+# %%
+from selfevo_lite.exercises import check
+from selfevo_lite.reward import RewardConfig
+
+
+def reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfig()):
+    """Return {"r_d", "r_v", "r_c", "r_s", "total"} (paper section III.C)."""
+    r_d = cfg.c_d * (x_next - x_prev)
+    r_v = 0.0  # TODO: the speed reward
+    r_c = 0.0  # TODO: the collision penalty
+    r_s = 0.0  # TODO: the success reward
+    return {"r_d": r_d, "r_v": r_v, "r_c": r_c, "r_s": r_s, "total": r_d + r_v + r_c + r_s}
+
+
+try:
+    check("ch01.reward_terms", reward_terms)
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown]
+# **2. Which ray sees it?** Return the index (0…239) of the lidar ray closest in direction to the point
+# $(p_x, p_y)$, seen from the ego at $(x, y)$ with heading $\varphi$. Remember: ray 0 is ahead, rays run
+# clockwise, and in this frame $+y$ is the ego's right.
+
+# %%
+def ray_index(ego_x, ego_y, ego_heading, px, py):
+    angle = math.atan2(py - ego_y, px - ego_x)  # TODO: relative to the heading? which way round?
+    return int(angle / (2 * math.pi / 240)) % 240
+
+
+try:
+    check("ch01.lidar_ray", ray_index)
+except Exception as exc:
+    print("grader error:", exc)
+
+# %% [markdown]
+# **3. Open question.** The pedestrian gate guarantees a stopping distance $v^2/(2b) + m$ to *every*
+# vehicle when a pedestrian steps out. Is that enough for the ego to be always able to avoid a
+# collision? Think of a pedestrian that starts at the far kerb while the ego is in the near lane, a
+# car that changes lanes in front of the ego, and the 0.5 m/s slowest walkers (how long do they block
+# the road?). What would you change in the env to make the paper's "0 % collisions" a claim about the
+# *policy* rather than about the scenario? (Try `sudden_pedestrians=True` with the rule driver:
+# `python -m selfevo_lite rule-eval --sudden`.)
+#
+# ## What we changed, and what is ours
+#
+# * Simulator: highway-env instead of MetaDrive (same IDM/MOBIL traffic models); the road is straight.
+# * The ego integrates the paper's Euler bicycle at its centre, not highway-env's slip-angle model.
+# * Pedestrian behaviour (kerbs, random start, stopping-distance gate, constant walking speed) is ours;
+#   the paper only says "random initial locations and speeds". Traffic–pedestrian and traffic–traffic
+#   contacts are not simulated (as in `highway-fast-v0`, only the ego checks collisions), and IDM
+#   vehicles never reverse (highway-env's IDM can roll backwards behind a stopped leader; we clamp).
+# * Leaving the road (the ego's centre outside $[l_{min}, l_{max}]$, or heading more than 90° off)
+#   ends the episode with the collision penalty.
+# * Navigation features on a straight road reduce to two checkpoint positions; the lidar sees
+#   participants, not road edges (those are in $S_{ego}$).
