@@ -177,3 +177,42 @@ def test_evaluate_json_schema(tmp_path):
     json.dumps(res)  # serialisable
     with pytest.raises(ValueError, match="no policy"):
         E.evaluate("rl", 1, policies=[], progress=False)
+
+
+def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
+    """Quick mode end to end: train rl_rho + proposed briefly, evaluate all five methods, draw every figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from selfevo_lite import plots
+
+    runs_root, res_dir = tmp_path / "runs", tmp_path / "results"
+    for m in ("rl", "rl_rho", "proposed"):
+        cfg = tiny_cfg(m, total_steps=15, eval_every=10, checkpoint_every=10)
+        E.Trainer(cfg, 0, runs_root / m / "0", tmp_path / "ck" / m, fake_factory, progress=False).run()
+    results = {}
+    for m in A.METHODS:
+        cfg = tiny_cfg(m if m in A.LEARNED else "proposed")
+        env = fake_factory(E.load_train_config("rl" if m in ("rl", "rule") else "proposed", env=ENV)) \
+            if m not in ("bc_rho",) else A.make_env("bc_rho", ENV, basic_model=FakeBasicModel(), planner=FakePlanner())
+        if m == "rl_rho":
+            env = fake_factory(E.load_train_config("rl_rho", env=ENV))
+        pols = [(0, runs_root / m / "0" / "policy.pt")] if m in A.LEARNED else None
+        results[m] = E.evaluate(m, 2, seed=1000, policies=pols, env=env, progress=False, trace_episodes=1)
+        (res_dir).mkdir(exist_ok=True)
+        (res_dir / f"eval_{m}.json").write_text(json.dumps(results[m]))
+    runs = plots.load_runs(runs_root)
+    assert set(runs) == {"rl", "rl_rho", "proposed"}
+    loaded = plots.load_results(res_dir)
+    assert set(loaded) == set(A.METHODS)
+    st = plots.run_status(runs)
+    assert "PARTIAL" in plots.status_line(st) and "1 seed(s)" in plots.status_line(st)
+    md, data = plots.results_table(loaded, runs)
+    assert "30-run view" in md and "Full view" in md and "PARTIAL" in md
+    assert {c["claim"] for c in data["claims"]} >= {"the proposed method has 0 collisions",
+                                                    "the proposed method has the highest cumulative reward"}
+    assert data["views"]["full"]["rule"]["episodes_total"] == 2
+    for name, fn in plots.FIGURES.items():
+        fig = fn(runs, loaded)
+        assert fig.axes, name
+        matplotlib.pyplot.close(fig)

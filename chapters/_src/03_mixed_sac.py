@@ -1,0 +1,258 @@
+# %% [markdown]
+# # 3 · The λ-mixed SAC: evolving from a basic model
+#
+# Paper section IV.C (and the actor approximator of V.A). Chapter 2 gave us a frozen basic model that
+# maps the state $s$ to an initial policy $\tilde a = [v_f, d_f]$ — a target speed and a lateral target
+# two seconds ahead. This chapter lets soft actor-critic (SAC) *improve on it without touching it*:
+#
+# * the SAC actor outputs an **additional policy** $a = [v_f, d_f]$, a **mixing proportion** $\lambda$
+#   and a **discretisation factor** $\eta$;
+# * the executed target is the mix $a_{mix} = \tilde a(1-\lambda) + a\lambda$;
+# * $\eta$ snaps the lateral target onto a grid (chapter 4) and the receding horizon optimiser
+#   (chapter 5) turns it into safe controls.
+#
+# The chapter uses chapters 4 and 5 before explaining them; here they are a black box that takes
+# $[v_f, \delta f_{closest}]$ and returns 20 controls $u = [v, \delta_f]$, of which the first 5 (0.5 s)
+# are applied.
+
+# %%
+from selfevo_lite import paths
+
+QUICK = paths.quick()
+print("quick mode:", QUICK)
+
+# %%
+import inspect
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+
+from selfevo_lite import agents as A, experiments as E, mixing as M, plots
+
+torch.set_num_threads(1)
+
+# %% [markdown]
+# ## Why mix instead of "pre-train with BC, then fine-tune with RL"?
+#
+# The usual recipe initialises the RL actor with the behaviour-cloned network and fine-tunes it. The
+# paper points at the weak spot: **the two phases see different data distributions.** BC fits the
+# expert's state distribution; the moment RL starts changing the weights, the policy visits states the
+# expert never visited, the cloned knowledge is overwritten by noisy early gradients (the critic is
+# still random), and performance first *drops* before it improves — the "early low-return phase".
+#
+# Mixing keeps the basic model **frozen** and learns *around* it. The SAC learns three things per state:
+# what to add ($a$), how much to trust it ($\lambda$) and how coarse the lateral grid should be
+# ($\eta$). Where the basic model is good, the best $\lambda$ is near 0 and the agent keeps it; where it
+# is poor (situations the demonstrations did not cover) the return pushes $\lambda$ towards 1 and the
+# SAC's own action takes over. Nothing the basic model knows is ever destroyed.
+#
+# ## The mixing equation, next to the code
+#
+# $$ a_{mix} = \tilde a\,(1-\lambda) + a\,\lambda, \qquad \lambda \in [0, 1] $$
+
+# %%
+src = inspect.getsource(M.mix)
+print(src[src.index("    a_t = np.asarray"):])  # the numpy branch (a torch branch above it does the same on tensors)
+print("mix([10, 4], [20, 0], 0.25) =", M.mix([10.0, 4.0], [20.0, 0.0], 0.25))
+
+# %% [markdown]
+# ## From the SAC's raw action to $(a, \lambda, \eta)$
+#
+# SB3's SAC acts in a box $[-1, 1]^4$ (a tanh-squashed Gaussian). `selfevo_lite.mixing.map_action`
+# maps each component affinely:
+#
+# | raw component | meaning | range |
+# |---|---|---|
+# | $r_0$ | $v_f$ of $a$ | $[0, v_{max}] = [0, 20]$ m/s |
+# | $r_1$ | $d_f$ of $a$ | the η grid's span: the outer lane centres, $[0, 8]$ m on 3 lanes |
+# | $r_2$ | $\lambda = (r_2+1)/2$ | $[0, 1]$ |
+# | $r_3$ | $\eta$ | $[\eta_{min}, \eta_{max}] = [1, 12]$ (chapter 4's documented defaults, $n = \lfloor\eta\rfloor$) |
+#
+# The baselines are the same wrapper with parts switched off: `rl_rho` has no basic model and
+# $\lambda \equiv 1$, and we **drop** the λ dimension (a 3-d action $[v_f, d_f, \eta]$) rather than carry a
+# dead one that would only add entropy noise; `bc_rho` has $\lambda \equiv 0$ and a fixed $\eta = 2$
+# ($n = 2$: the three lane centres) and learns nothing.
+
+# %%
+amap = M.ActionMap(v_max=20.0, d_lo=0.0, d_hi=8.0, eta_min=1.0, eta_max=12.0)
+for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.82]):
+    a, lam, eta = M.map_action(raw, amap)
+    print(f"raw {raw!s:28s} -> a = [{a[0]:5.2f} m/s, {a[1]:5.2f} m]  λ = {lam:.3f}  η = {eta:5.2f}")
+
+# %% [markdown]
+# ## The actor approximator as a `gymnasium.Wrapper`
+#
+# SB3 sees `MixedPolicyWrapper` as its environment. One `step(raw)` is one decision of 0.5 s:
+#
+# 1. $a, \lambda, \eta$ = `map_action(raw)`; $\tilde a$ = `basic_model.predict(s)` (frozen);
+# 2. $a_{mix} = \tilde a(1-\lambda) + a\lambda$;
+# 3. $n = \lfloor\kappa\eta + \sigma\rfloor$, $\delta f_{closest}$ = the grid point nearest to $d_f$;
+# 4. the RHO plans 20 steps towards $[v_f, \delta f_{closest}]$; the first 5 controls drive the env.
+#
+# `info` carries every intermediate value, which is what the figures below plot.
+
+# %%
+have_model = (paths.MODELS / "basic_model.pt").exists()
+if have_model:
+    from selfevo_lite.basic_model import load_basic_model
+
+    bm = load_basic_model()
+    print("basic model: the shipped", paths.MODELS / "basic_model.pt", "— frozen:",
+          not any(p.requires_grad for p in bm.parameters()))
+else:
+    from selfevo_lite.basic_model import BasicModel
+
+    bm = BasicModel().eval().requires_grad_(False)
+    print("WARNING: no shipped basic model yet; using an UNTRAINED frozen transformer for the plumbing demo")
+
+env_cfg = E.book_env_config()
+env = A.make_env("proposed", env_cfg, basic_model=bm)
+obs, _ = env.reset(seed=1000)
+for raw in ([0.0, 0.0, -0.96, -0.82], [0.4, 1.0, 0.9, 0.5]):
+    obs, r, term, trunc, info = env.step(np.array(raw, dtype=np.float32))
+    print(f"raw {raw}: ã = {np.round(info['a_tilde'], 2)}, a = {np.round(info['a'], 2)}, λ = {info['lam']:.2f}, "
+          f"a_mix = {np.round(info['a_mix'], 2)}, η = {info['eta']:.2f} → n = {info['n']}, "
+          f"δf_closest = {info['d_closest']:.2f} m, RHO {info['rho_status']} in {info['rho_solve_ms']:.1f} ms, r = {r:.2f}")
+
+# %% [markdown]
+# **Where the proposed actor starts.** We initialise the actor so that its deterministic output is
+# $\lambda \approx 0.02$ and $\eta = 2$ (the bc_rho setting) in every state: the last layer's λ and η rows
+# are scaled by 0.01 and their biases set to the matching pre-tanh values
+# (`selfevo_lite.agents.init_actor_towards`). The paper does not say how its actor is initialised; this
+# is our reading of "evolution starting from a basic model": at step 0 the proposed method *is*
+# BC+RHO. SAC's exploration noise is untouched, so the stochastic training actions still spread λ over
+# $[0, 1]$.
+#
+# ## A short live training run
+#
+# The same `Trainer` as the book's runs, with tiny sizes (quick mode: a few dozen decisions; full mode:
+# a few hundred), into a temporary folder. It demonstrates the machinery, not learning: the shipped runs
+# below took hours.
+
+# %%
+steps = paths.scale(400, 60)
+over = dict(E.quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
+            learning_starts=min(50, steps // 2))
+cfg = E.load_train_config("proposed", **over)
+tmp = Path(tempfile.mkdtemp(prefix="ch03_"))
+
+
+def factory(c):
+    return A.make_env(c.method, c.env, c.wrapper, basic_model=bm, rho_config=c.rho)
+
+
+tr = E.Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", env_factory=factory, progress=False)
+info = tr.run()
+print(f"{info['num_timesteps']} decisions, {info['episodes']} training episodes, "
+      f"{info['timing']['decisions_per_s']:.1f} decisions/s (evaluations included)")
+print(open(tmp / "run" / "learning_curve.csv").read())
+
+# %% [markdown]
+# ## From the shipped runs: λ over training
+#
+# Each training episode's mean λ (stochastic policy, smoothed) and the periodic deterministic
+# evaluations (dots). The title says how many seeds and decisions the shipped runs have — if it says
+# PARTIAL, they are shorter or fewer than the book's 3 × 200k and the trend is an early one.
+
+# %%
+runs = plots.load_runs()
+results = plots.load_results()
+print(plots.status_line(plots.run_status(runs)))
+fig = plots.fig_lambda_training(runs)
+plt.show()
+
+# %% [markdown]
+# ## λ per scenario type
+#
+# The paper's reading: $\lambda \to 0$ where the basic model is good, $\lambda \to 1$ where it is not.
+# We label each decision of the evaluation episodes by its situation — a pedestrian within 40 m ahead,
+# a vehicle within 30 m ahead in the ego's band, or a free road (`mixing.scene_context`) — and average
+# λ per label and training seed (numbers on the bars: decisions).
+
+# %%
+fig = plots.fig_lambda_context(results)
+plt.show()
+if "proposed" in results:
+    for ps in results["proposed"]["per_seed"]:
+        print(f"seed {ps['train_seed']} ({ps['policy_steps']} decisions):",
+              {c: round(v["mean"], 3) for c, v in ps["lambda_by_context"].items()})
+
+# %% [markdown]
+# ## ã, a and a_mix over one episode; η and n
+#
+# One evaluation episode of a shipped proposed policy. The top two panels show the two components of
+# the basic model's $\tilde a$, the SAC's $a$ and their mix; the lateral panel adds the snapped target
+# $\delta f_{closest}$ and the ego's actual $y$ (road frame: $+y$ is to the right, drawn downwards).
+
+# %%
+fig = plots.fig_mixing_trace(results)
+plt.show()
+
+# %% [markdown]
+# ## Exercises
+#
+# **1. The mixing equation.** Implement `mix(a_tilde, a, lam)`; λ is a scalar or one value per row of a
+# batch.
+
+# %%
+from selfevo_lite.exercises.grader import check
+
+
+def mix(a_tilde, a, lam):
+    a_tilde, a = np.asarray(a_tilde, float), np.asarray(a, float)
+    return a_tilde * lam + a * (1 - lam)  # TODO: is this the paper's equation? and batches of λ?
+
+
+try:
+    check("ch03.mix", mix)
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown]
+# **2. The action map.** Map a raw SAC action $r \in [-1, 1]^4$ to $(a, \lambda, \eta)$ as in the table
+# above (clip $r$ to $[-1, 1]$ first).
+
+# %%
+def map_action(raw, v_max, d_lo, d_hi, eta_min, eta_max):
+    r = np.asarray(raw, float)
+    a = np.array([r[0] * v_max, d_lo + r[1] * (d_hi - d_lo)])  # TODO: r is in [-1, 1], not [0, 1]
+    raise NotImplementedError("λ and η")
+
+
+try:
+    check("ch03.action_map", map_action)
+except Exception as exc:
+    print("grader error:", exc)
+
+# %% [markdown]
+# **3. Predict λ's trend.** Take a toy reward $r(\lambda) = -\lVert a_{mix}(\lambda) - a^*\rVert^2$ with a
+# fixed $\tilde a$, $a$ and a best action $a^*$. *Before running anything*: if $a^* = \tilde a$ (the basic
+# model is right), where does gradient ascent take λ? And if $a^* = a$? Then write one projected
+# gradient-ascent step `lambda_step(a_tilde, a, a_star, lam, lr)` ($\lambda \leftarrow \mathrm{clip}(\lambda +
+# \mathrm{lr}\cdot dr/d\lambda, 0, 1)$); the grader iterates your step to check your prediction.
+
+# %%
+def lambda_step(a_tilde, a, a_star, lam, lr):
+    a_tilde, a, a_star = (np.asarray(x, float) for x in (a_tilde, a, a_star))
+    a_mix = a_tilde * (1 - lam) + a * lam
+    grad = 0.0  # TODO: dr/dλ
+    return lam + lr * grad  # TODO: keep λ in [0, 1]
+
+
+try:
+    check("ch03.lambda_trend", lambda_step)
+except Exception as exc:
+    print("grader error:", exc)
+
+# %% [markdown]
+# ## What is ours, not the paper's
+#
+# * The actor's initialisation at λ ≈ 0.02, η = 2 (the paper does not say).
+# * The action ranges (v_f ∈ [0, 20] m/s, d_f over the outer lane centres, η ∈ [1, 12]); the paper gives
+#   none.
+# * `rl_rho` uses a 3-d action (no λ) instead of a 4-d one with λ fixed.
+# * The decision period of 0.5 s (5 simulation steps; the RHO plans 2 s) for every method — see chapter 6.
+# * The scenario labels for "λ per scenario type" are ours (the paper describes the trend in words only).

@@ -1,0 +1,170 @@
+# %% [markdown]
+# # 6 · Experiments: the learning curve and the table, reproduced honestly
+#
+# Paper section VI.A. The paper compares five methods in a mixed-traffic scenario with crossing
+# pedestrians:
+#
+# | method | what acts | learning |
+# |---|---|---|
+# | **RL** | SAC on direct control [acceleration, steering] | SAC |
+# | **Rule based** | IDM + MOBIL (chapter 1) | none |
+# | **BC+RHO** | the basic model's $\tilde a$ through the RHO, fixed η | none |
+# | **RL+RHO** | SAC through the RHO, no basic model ($\lambda \equiv 1$), from scratch | SAC |
+# | **Proposed** | the full method (chapter 3) | SAC |
+#
+# and reports (i) the average return against training steps (800k steps) and (ii) a table of
+# cumulative reward, average speed and collision rate over 30 runs. This chapter loads **our** shipped
+# runs and evaluations and draws both — with the numbers of seeds and steps we actually have, and a
+# sentence per claim saying whether it holds for us.
+
+# %%
+from selfevo_lite import paths
+
+QUICK = paths.quick()
+print("quick mode:", QUICK)
+
+# %%
+import json
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from IPython.display import Markdown, display
+
+from selfevo_lite import agents as A, experiments as E, plots
+
+torch.set_num_threads(1)
+
+# %% [markdown]
+# ## The protocol
+#
+# * **One decision = 0.5 s** (5 simulation steps of 0.1 s) for *every* method: RL holds its
+#   [accel, steer] for 0.5 s; the RHO methods apply the first 5 of their 20 planned controls; the rule
+#   driver decides every 0.5 s too. The env pays its reward per decision, so returns are comparable only
+#   at a common period. 0.5 s makes 200k decisions (≈ 28 h of simulated driving) affordable and gives
+#   $\gamma = 0.99$ an effective horizon of ≈ 100 decisions ≈ one episode.
+# * **Steps** on the x axis are SAC decisions (replay-buffer transitions).
+# * SB3 SAC, default hyperparameters (`selfevo_lite/configs/*.yaml`, documented in `common.md`), one
+#   gradient step per decision, torch on one CPU thread.
+# * **Seeds.** Training run $S$ resets episode $i$ with seed $10^7(S+1) + i$; the periodic evaluation
+#   (every 2500 decisions, deterministic policy) uses the 5 fixed episodes 500000–500004; the table uses
+#   episodes 1000 + i — the three sets never overlap.
+# * Checkpoints every 2500 decisions (at the next episode end) make every run resumable exactly, so the
+#   book's runs are trained across sessions with `scripts/train_all.sh`.
+
+# %%
+runs = plots.load_runs()
+results = plots.load_results()
+st = plots.run_status(runs)
+print(plots.status_line(st))
+for m in A.LEARNED:
+    print(f"  {m:9s} seeds {st[m]['seeds']}  decisions {st[m]['steps']}")
+print("evaluations shipped:", sorted(results))
+
+# %% [markdown]
+# ## The learning curve
+#
+# Mean evaluation return over the training seeds (band: min–max over seeds) for RL, RL+RHO and the
+# proposed method; BC+RHO and the rule driver, which do not learn, are horizontal lines (their mean
+# over the table's evaluation episodes). The title states how much training is behind each curve.
+
+# %%
+fig = plots.fig_learning_curve(runs, results)
+plt.show()
+fig = plots.fig_curve_panels(runs)
+plt.show()
+
+# %% [markdown]
+# **Reading the return.** With $c_d = 1.5$ per metre, the driving term alone is worth
+# $1.5 \times 410 \approx 615$ for a completed 430 m run, plus $\approx 20$ of speed reward (the speed
+# term summed over decisions is $c_v \sum_t v_t / v_{max} \approx c_v\,\text{distance}/(0.5\,v_{max})$,
+# nearly independent of how fast one drives) and 10 for arriving. So **every arrival scores ≈ 640-645**,
+# a collision at $x$ m scores $\approx 1.5x - 5$, and a policy that stops scores only its speed reward.
+# The return therefore separates safe from unsafe and moving from stopped, not fast from slow — the
+# paper's own numbers (337–415) suggest a shorter road or other scaling in MetaDrive; we keep the
+# paper's coefficients and say so.
+#
+# ## The table
+#
+# All five methods, every evaluation episode (100 per training seed when complete), with 95 % intervals:
+# a t-interval for the mean return and a Wilson interval for the collision rate. The paper used 30 runs;
+# the first view reproduces that size (the first 30 episodes of the first training seed).
+
+# %%
+md_path = paths.RESULTS / "results.md"
+if md_path.exists():
+    display(Markdown(md_path.read_text()))
+else:
+    print("no data/results/results.md yet: run `python -m selfevo_lite figures`")
+
+# %% [markdown]
+# The same numbers, recomputed here from the evaluation JSON (not read from the markdown):
+
+# %%
+if results:
+    md, data = plots.results_table(results, runs)
+    for c in data["claims"]:
+        print(("HOLDS        " if c["holds"] else "DOES NOT HOLD") + " — " + c["claim"])
+        print("              " + c["evidence"])
+    full = data["views"].get("full", {})
+    for m, row in full.items():
+        cr = row["cumulative_reward"]
+        print(f"{A.LABELS[m]:12s} n={row['episodes_total']:4d}  return {cr['mean']:7.2f} ± {cr['std']:6.2f}  "
+              f"collisions {row['collisions']:3d}  speed {row['avg_speed']['mean']:.2f} m/s")
+
+# %% [markdown]
+# ## Quick end-to-end: train a tiny proposed agent and evaluate it
+#
+# The same commands as the book's, with tiny sizes (quick mode: ~60 decisions), into a temporary
+# folder. The shipped results above are *not* touched.
+
+# %%
+tmp = Path(tempfile.mkdtemp(prefix="ch06_"))
+steps = paths.scale(300, 60)
+over = dict(E.quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
+            learning_starts=min(50, steps // 2))
+cfg = E.load_train_config("proposed", **over)
+tr = E.Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", progress=False)
+info = tr.run()
+print(f"trained {info['num_timesteps']} decisions at {info['timing']['decisions_per_s']:.1f} decisions/s")
+res = E.evaluate("proposed", paths.scale(3, 1), seed=1000, policies=[(0, tmp / "run" / "policy.pt")], progress=False)
+print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_reward", "avg_speed",
+                                      "collision_rate", "success_rate", "rho_fallback_rate", "lambda_mean",
+                                      "eta_mean")}, indent=1))
+
+# %% [markdown]
+# ## Full mode: the exact commands
+#
+# Everything shipped in `data/runs/` and `data/results/` was produced by these commands (each file's
+# command is also in `data/MANIFEST`):
+#
+# ```bash
+# # the 9 training runs, in stages (5k, 10k, 25k, 50k, 100k, 200k decisions), resuming checkpoints
+# nohup nice -n 10 scripts/train_all.sh > runs_local/train_all.log 2>&1 &
+# # ... which runs, per method M ∈ {rl, rl_rho, proposed} and seed S ∈ {0, 1, 2}:
+# python -m selfevo_lite train --method M --steps 200000 --seed S --resume
+# # then the table (100 episodes per training seed) and the figures
+# python -m selfevo_lite evaluate --method M --episodes 100 --seed 1000 --trace 2 --json data/results/eval_M.json
+# python -m selfevo_lite figures
+# # the paper's length:
+# python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000
+# ```
+#
+# Expected wall time, from the measured rates in the table's "Training cost" section (one CPU core):
+
+# %%
+for r in plots.timing_rows(runs):
+    rate = r["decisions_per_s"]
+    print(f"{r['method']:9s} seed {r['seed']}: {r['decisions']:,} decisions so far at {rate:.1f}/s → "
+          f"200k ≈ {200_000 / rate / 3600:.1f} h, 800k ≈ {800_000 / rate / 3600:.1f} h")
+
+# %% [markdown]
+# ## What differs from the paper
+#
+# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1).
+# * A 0.5 s decision period for every method (the paper does not give its period).
+# * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
+#   runs are trained across sessions, and **this chapter always shows what is actually there**.
+# * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
