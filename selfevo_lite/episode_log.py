@@ -318,7 +318,7 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
 
     Args:
         method: one of :data:`selfevo_lite.agents.METHODS`.
-        scenario: a key of :data:`selfevo_lite.scenarios.SCENARIOS`.
+        scenario: a key of :data:`selfevo_lite.scenarios.SCENARIOS`, or a function ``seed -> config``.
         seed: the reset seed (scenario variant and env randomness).
         policy: for learned methods, a ``policy.pt`` path (its JSON's ``env``/``wrapper`` are used unless
             given), an :class:`~selfevo_lite.agents.ExportedPolicy` or an SB3 model.
@@ -388,7 +388,7 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
             "l_min": base.l_min, "l_max": base.l_max, "lane_centers": list(base.lane_centers)}
     pol_path = str(policy) if isinstance(policy, (str, Path)) else None
     meta = {
-        "scenario": scenario, "method": method, "seed": int(seed), "dt_s": DT_S,
+        "scenario": base.scenario_name, "method": method, "seed": int(seed), "dt_s": DT_S,
         "decision_steps": int(cfg.decision_steps),
         "policy": pol_path,
         "policy_sha256": manifest.sha256_of(policy) if pol_path and Path(policy).exists() else None,
@@ -412,6 +412,49 @@ def _jsonable(d: Any) -> Any:
     if hasattr(d, "to_dict"):
         return d.to_dict()
     return d
+
+
+def method_status(method: str, policy_seed: int = 0) -> tuple[bool, str, Path | None]:
+    """Can ``method`` be driven with what is shipped? ``(ok, reason, policy path or None)``.
+
+    rule: always; bc_rho: the shipped basic model loads and the RHO imports; learned methods also need
+    ``data/runs/<method>/<policy_seed>/policy.pt``.
+    """
+    from selfevo_lite import agents as A
+
+    A.check_method(method)
+    if method == "rule":
+        return True, "IDM + MOBIL, nothing to load", None
+    if method != "rl":
+        try:
+            from selfevo_lite import rho  # noqa: F401
+        except Exception as exc:  # noqa: BLE001 - any import failure means "not available"
+            return False, f"the RHO does not import ({type(exc).__name__}: {exc})", None
+    if method in ("bc_rho", "proposed"):
+        try:
+            from selfevo_lite.basic_model import load_basic_model
+
+            load_basic_model()
+        except Exception as exc:  # noqa: BLE001
+            return False, f"no usable basic model ({exc})", None
+    if method in A.LEARNED:
+        pol = A.default_policy_path(method, policy_seed)
+        if not pol.exists():
+            return False, f"no shipped policy at {pol.relative_to(paths.ROOT) if pol.is_relative_to(paths.ROOT) else pol}", None
+        meta = _policy_meta(pol)
+        return True, f"policy {pol.parent.name} ({meta.get('num_timesteps', '?')} training steps)", pol
+    return True, "shipped basic model + RHO", None
+
+
+def best_available_method(preference: tuple[str, ...] = ("proposed", "bc_rho", "rule")) -> tuple[str, Path | None, str]:
+    """The first of ``preference`` that :func:`method_status` can drive: ``(method, policy, reason)``."""
+    reasons = []
+    for m in preference:
+        ok, why, pol = method_status(m)
+        if ok:
+            return m, pol, why
+        reasons.append(f"{m}: {why}")
+    raise ValueError("none of the methods can be driven: " + "; ".join(reasons))
 
 
 # ---------------------------------------------------------------------------------------------- CLI

@@ -267,7 +267,8 @@ class ScenarioEnv(MixedTrafficEnv):
             set, this is applied *on top of* the scenario's config at every reset (use it for keys such
             as ``decision_steps``; the scenario's placements win unless you override them here).
         render_mode: as for MixedTrafficEnv.
-        scenario: a name in :data:`SCENARIOS`, or None (then ``config`` alone defines the episode).
+        scenario: a name in :data:`SCENARIOS`, a function ``seed -> config dict`` (your own scenario), or
+            None (then ``config`` alone defines the episode).
         record: keep ``frames`` (one per 0.1 s sim step) and ``events`` (default True).
 
     After ``reset``: ``env.frames`` (list of dicts: ``t``, ``ego`` {x, y, heading, speed, steering,
@@ -278,9 +279,9 @@ class ScenarioEnv(MixedTrafficEnv):
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None, scenario: str | None = None,
                  record: bool = True) -> None:
-        if scenario is not None and scenario not in SCENARIOS:
-            raise ValueError(f"ScenarioEnv: scenario = {scenario!r}: expected one of {sorted(SCENARIOS)}")
-        self.scenario_name = scenario
+        self.builder = resolve_scenario(scenario) if scenario is not None else None
+        self.scenario_name = (scenario if isinstance(scenario, str) else getattr(scenario, "__name__", "custom")) \
+            if scenario is not None else None
         self.user_config = dict(config or {})
         self.record = bool(record)
         self.script = Script()
@@ -290,7 +291,7 @@ class ScenarioEnv(MixedTrafficEnv):
         self._cut_in_spawned = False
         self._ped_states: dict[int, str] = {}
         self._ped_in_lane: set[int] = set()
-        first = dict(SCENARIOS[scenario](0)) if scenario else {}
+        first = _build(self.builder, 0) if self.builder else {}
         first.update(self.user_config)
         self.scenario_config = dict(first)
         super().__init__(first, render_mode)
@@ -303,8 +304,8 @@ class ScenarioEnv(MixedTrafficEnv):
         super().configure(config)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if self.scenario_name is not None and seed is not None:
-            cfg = dict(SCENARIOS[self.scenario_name](int(seed)))
+        if self.builder is not None and seed is not None:
+            cfg = _build(self.builder, int(seed))
             cfg.update(self.user_config)
             self.configure(dict(cfg))
             self.scenario_config = cfg
@@ -499,13 +500,30 @@ SCENARIOS: dict[str, Callable[[int], dict]] = {
 """Scenario name → (seed → :class:`ScenarioEnv` config). Build the env with :func:`make_scenario_env`."""
 
 
-def make_scenario_env(name: str, seed: int = 0, method: str | None = None, env_config: dict | None = None,
+def resolve_scenario(scenario: Any) -> Callable[[int], dict]:
+    """A scenario builder ``seed -> config``: a :data:`SCENARIOS` name or a callable (returned as is)."""
+    if callable(scenario):
+        return scenario
+    if isinstance(scenario, str) and scenario in SCENARIOS:
+        return SCENARIOS[scenario]
+    raise ValueError(f"scenario = {scenario!r}: expected one of {sorted(SCENARIOS)} or a function seed -> config dict")
+
+
+def _build(builder: Callable[[int], dict], seed: int) -> dict:
+    cfg = builder(int(seed))
+    if not isinstance(cfg, dict):
+        raise ValueError(f"scenario builder {getattr(builder, '__name__', builder)!r} returned "
+                         f"{type(cfg).__name__}: expected a config dict")
+    return dict(cfg)
+
+
+def make_scenario_env(name: Any, seed: int = 0, method: str | None = None, env_config: dict | None = None,
                       wrapper: dict | None = None, rho_config: dict | None = None, basic_model: Any = None,
                       planner: Any = None, record: bool = True):
     """The env of scenario ``name``, optionally wrapped for one of the five methods.
 
     Args:
-        name: a key of :data:`SCENARIOS`.
+        name: a key of :data:`SCENARIOS` (or a function ``seed -> config``, see :class:`ScenarioEnv`).
         seed: the scenario seed used at construction (each ``reset(seed=s)`` re-derives the scenario from s).
         method: None → the bare :class:`ScenarioEnv`; 'rl' / 'rule' → the same (they act on it directly);
             'bc_rho' / 'rl_rho' / 'proposed' → a :class:`~selfevo_lite.mixing.MixedPolicyWrapper` around
@@ -518,8 +536,7 @@ def make_scenario_env(name: str, seed: int = 0, method: str | None = None, env_c
     Raises:
         ValueError: unknown scenario or method.
     """
-    if name not in SCENARIOS:
-        raise ValueError(f"scenario = {name!r}: expected one of {sorted(SCENARIOS)}")
+    resolve_scenario(name)
     env = ScenarioEnv(dict(env_config or {}), scenario=name, record=record)
     env.reset(seed=int(seed))
     if method is None or method in ("rl", "rule"):
