@@ -396,3 +396,17 @@ def write_replay(log: EpisodeLog, path: str | os.PathLike, stride: int = 2) -> P
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(static_replay_html(log, stride=stride), encoding="utf-8")
     return path
+
+
+def cli_replay3d(argv: list[str]) -> int:
+    """Write the self-contained 3D replay page (static HTML, opens offline) of a recorded episode."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite replay3d", description=cli_replay3d.__doc__)
+    p.add_argument("episode", help="an episode log (data/episodes/*.json.gz, from 'record-episodes')")
+    p.add_argument("--out", required=True, help="output .html path")
+    p.add_argument("--stride", type=int, default=2, help="keyframe every N frames of 0.1 s")
+    a = p.parse_args(argv)
+    path = write_replay(EpisodeLog.load(a.episode), a.out, stride=a.stride)
+    print(f"{path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, no network needed")
+    return 0
