@@ -135,7 +135,8 @@ for raw in ([0.0, 0.0, -0.96, -0.82], [0.4, 1.0, 0.9, 0.5]):
 # %%
 steps = paths.scale(400, 60)
 over = dict(E.quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
-            learning_starts=min(50, steps // 2))
+            learning_starts=min(50, steps // 2),
+            env=dict(E.book_env_config(), duration_s=float(paths.scale(90, 15))))  # quick: 15 s episodes
 cfg = E.load_train_config("proposed", **over)
 tmp = Path(tempfile.mkdtemp(prefix="ch03_"))
 

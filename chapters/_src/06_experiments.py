@@ -124,12 +124,16 @@ if results:
 tmp = Path(tempfile.mkdtemp(prefix="ch06_"))
 steps = paths.scale(300, 60)
 over = dict(E.quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
-            learning_starts=min(50, steps // 2))
-cfg = E.load_train_config("proposed", **over)
+            learning_starts=min(50, steps // 2),
+            env=dict(E.book_env_config(), duration_s=float(paths.scale(90, 15))))  # quick: 15 s episodes
+method = "proposed" if (paths.MODELS / "basic_model.pt").exists() else "rl_rho"
+if method != "proposed":
+    print("WARNING: no shipped basic model (data/models/basic_model.pt) yet: the quick run trains rl_rho instead")
+cfg = E.load_train_config(method, **over)
 tr = E.Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", progress=False)
 info = tr.run()
-print(f"trained {info['num_timesteps']} decisions at {info['timing']['decisions_per_s']:.1f} decisions/s")
-res = E.evaluate("proposed", paths.scale(3, 1), seed=1000, policies=[(0, tmp / "run" / "policy.pt")], progress=False)
+print(f"trained {method} for {info['num_timesteps']} decisions at {info['timing']['decisions_per_s']:.1f} decisions/s")
+res = E.evaluate(method, paths.scale(3, 1), seed=1000, policies=[(0, tmp / "run" / "policy.pt")], progress=False)
 print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_reward", "avg_speed",
                                       "collision_rate", "success_rate", "rho_fallback_rate", "lambda_mean",
                                       "eta_mean")}, indent=1))
