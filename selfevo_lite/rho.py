@@ -1,0 +1,1198 @@
+"""Chapter 5: the receding horizon optimiser (RHO), the actor approximator's safety layer (paper Section V).
+
+Given a scene (:mod:`selfevo_lite.scene`) and a target ``a_mix = [v_f, δf_closest]`` (m/s, road-frame
+y in m) the RHO returns N_p controls ``u = [v, δ_f]`` for the 0.1 s simulation steps to come:
+
+1. **Quintic reference** (:func:`quintic`, :func:`reference`): a fifth-degree polynomial in time from the
+   current lateral position/velocity/acceleration to (δf_closest, 0, 0), and another one for the
+   longitudinal motion from (0, v, a) to (s_f, v_f, 0), both over T_c = N_p·T. Together they are the
+   smooth trajectory f_traj; its end is the terminal target ζ_des = [x, y, φ](T_c).
+2. **Bicycle model** (:func:`bicycle_step`, re-exported from :mod:`selfevo_lite.kinematics`):
+   ζ_{i+1} = f(ζ_i, u_i) by *forward Euler* with T = 0.1 s at the vehicle centre, ζ = [x, y, φ],
+   u = [v, δ_f]; the env integrates exactly this model, so planner and plant agree.
+3. **The NLP** (:class:`RecedingHorizonOptimizer`, built once with CasADi SX, parameters for the scene,
+   solved with IPOPT)::
+
+       min  Σ_j ||ζ_{N_p} − ζ_des^j||²_{Q_j}  +  Σ_i ||u_i||²_{R_u}  +  Σ_i ||Δu_i||²_{R_du}
+            (+ w_track Σ_i ||[x_i, y_i] − f_traj(iT)||²   light tracking of the quintic, our addition)
+       s.t. ζ_{i+1} = f(ζ_i, u_i)                         bicycle dynamics
+            Δu_min ≤ u_i − u_{i−1} ≤ Δu_max             accel / steer-rate limits (u_{−1} = current v, δ_f)
+            0 ≤ v_i ≤ v_max,  |δ_i| ≤ δ_max,  |φ_i| ≤ φ_max
+            l_min + w/2 + L/2·|φ_i| ≤ y_i ≤ l_max − w/2 − L/2·|φ_i|      road edges (whole footprint)
+            obstacle half-planes (below) at every prediction step i = 1..N_p
+
+4. **Fallback** (never raises): if IPOPT fails, or its plan does not pass the collision check, the
+   previous plan shifted by the elapsed steps is used when it is still collision-free against the new
+   predictions, else a lane-keeping emergency brake (full deceleration, steer back to the nearest lane
+   centre within the steer-rate limit). :class:`PlanResult` says which (``status``), with the solver's
+   own status, the solve time and the predicted trajectory.
+
+**Obstacle constraints (our extension of the paper's).** The paper constrains only the horizon end: for
+an obstacle that overlaps the ego longitudinally at t+N_p, the ego's lateral position (with a heading
+term Δx·φ) must stay on one side of the obstacle's lateral band. We apply the same kind of constraint
+at *every* prediction step i = 1..N_p and to *moving* participants with a constant-velocity prediction
+(x_o + v_x iT, y_o + v_y iT). "Left or right of it" is a non-convex choice; we make it *before* the
+solve, per obstacle and per step, from the quintic reference (no integer variables, no big-M):
+
+* ``LEFT`` / ``RIGHT``: the reference passes the obstacle's band on that side at step i →
+  ``y_i + w/2 + (L/2)|φ_i| ≤ y_obs,min − m_lat`` (or the mirror image on the other side);
+* ``BEHIND``: the reference would enter the band while behind it, or would collide with an obstacle
+  ahead → ``x_i + L/2 + (w/2)|φ_i| ≤ x_obs,min − m_lon`` (the ego waits behind it: car following,
+  stopping for a crossing pedestrian);
+* ``AHEAD``: the reference is already clear in front of it → ``x_i − L/2 − (w/2)|φ_i| ≥ x_obs,max + m_lon``;
+* a colliding reference next to a laterally separated obstacle that the ego cannot fall behind (or one
+  behind the ego) keeps the ego on its *current* side: a lane change into an occupied gap is refused,
+  not attempted;
+* vehicles behind the ego in its own band are not constrained (they follow us, IDM brakes for us), and
+  steps at which an obstacle lies outside the ego's reachable x interval (from the speed and Δu bounds)
+  or off the road need no row at all.
+
+|φ| is handled by two linear rows (±φ; |sin φ| ≤ |φ|, cos φ ≤ 1 make them conservative), so every
+obstacle row is *linear* in the state; the rows' coefficients are NLP parameters and unused rows get
+infinite bounds. Because the side/behind choice is fixed before the solve, a plan that IPOPT reports
+feasible satisfies all rows and therefore keeps the clearances (separation ≥ m_lon along x or ≥ m_lat
+along y from the obstacle's predicted bounding box at every step); :meth:`RecedingHorizonOptimizer.solve`
+re-checks this with the exact footprint (:func:`plan_clearance`) and falls back if it fails.
+
+Closed loop: :func:`drive` runs the chapter-1 env with a target function; :class:`RHOController` is the
+small object the SAC wrapper calls each decision step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from selfevo_lite.config import check, finite, from_dict
+from selfevo_lite.kinematics import (  # noqa: F401  (bicycle_step is part of this module's API)
+    ACCEL_MAX_MPS2,
+    DT_S,
+    STEER_MAX_RAD,
+    WHEELBASE_M,
+    _step_scalar,
+    bicycle_step,
+)
+from selfevo_lite.scene import Scene
+
+# mode codes of the obstacle rows
+NONE, LEFT, RIGHT, BEHIND, AHEAD = 0, 1, 2, 3, 4
+MODE_NAMES = {NONE: "none", LEFT: "left", RIGHT: "right", BEHIND: "behind", AHEAD: "ahead"}
+SOLVERS = ("ipopt", "fatrop")
+WARM_STARTS = ("none", "primal", "primal_dual")
+HESSIANS = ("exact", "gauss_newton")
+
+
+def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
+    """ζ_0..ζ_k (k+1, 3) from ζ_0 (3,) under ``controls`` (k, 2) = [v, δ_f] rows, by :func:`bicycle_step`'s
+    forward Euler (the env's own scalar step, so the prediction is exactly what the env will do)."""
+    u = np.asarray(controls, dtype=float).reshape(-1, 2)
+    out = np.empty((len(u) + 1, 3))
+    x, y, phi = (float(v) for v in np.asarray(state0, dtype=float).reshape(3))
+    out[0] = x, y, phi
+    for i, (v, d) in enumerate(u.tolist()):
+        x, y, phi = _step_scalar(x, y, phi, v, d, dt, wheelbase)
+        out[i + 1] = x, y, phi
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# quintic reference
+# --------------------------------------------------------------------------------------------------
+def _fin(name: str, v: Any) -> float:
+    if not finite(v) and not (isinstance(v, np.floating) and math.isfinite(v)):
+        raise ValueError(f"{name} = {v!r}: expected a finite real number")
+    return float(v)
+
+
+def quintic(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, T: float) -> np.ndarray:
+    """Coefficients c_0..c_5 of p(t) = Σ_k c_k t^k meeting p, ṗ, p̈ at t = 0 and t = T (paper's quintic).
+
+    Solves the 6×6 linear system of the six boundary conditions
+
+        p(0) = p0, ṗ(0) = v0, p̈(0) = a0, p(T) = p1, ṗ(T) = v1, p̈(T) = a1.
+
+    Args:
+        p0, v0, a0: position (m), velocity (m/s), acceleration (m/s²) at t = 0.
+        p1, v1, a1: the same at t = T.
+        T: duration (s), > 0.
+    Returns:
+        float64 array (6,), c_k in m/s^k.
+    """
+    vals = [_fin(n, v) for n, v in zip(("p0", "v0", "a0", "p1", "v1", "a1", "T"), (p0, v0, a0, p1, v1, a1, T))]
+    p0, v0, a0, p1, v1, a1, T = vals
+    if T <= 0:
+        raise ValueError(f"T = {T!r}: expected a duration > 0 s")
+    A = np.array([
+        [1, 0, 0, 0, 0, 0],
+        [0, 1, 0, 0, 0, 0],
+        [0, 0, 2, 0, 0, 0],
+        [1, T, T**2, T**3, T**4, T**5],
+        [0, 1, 2 * T, 3 * T**2, 4 * T**3, 5 * T**4],
+        [0, 0, 2, 6 * T, 12 * T**2, 20 * T**3],
+    ], dtype=float)
+    return np.linalg.solve(A, np.array([p0, v0, a0, p1, v1, a1], dtype=float))
+
+
+def _quintic_fast(p0, v0, a0, p1, v1, a1, T):
+    """Closed form of :func:`quintic` (no checks), used every solve."""
+    h = p1 - p0
+    T2 = T * T
+    c3 = (20 * h - (8 * v1 + 12 * v0) * T - (3 * a0 - a1) * T2) / (2 * T2 * T)
+    c4 = (-30 * h + (14 * v1 + 16 * v0) * T + (3 * a0 - 2 * a1) * T2) / (2 * T2 * T2)
+    c5 = (12 * h - 6 * (v1 + v0) * T + (a1 - a0) * T2) / (2 * T2 * T2 * T)
+    return np.array([p0, v0, 0.5 * a0, c3, c4, c5])
+
+
+def quintic_eval(c: Any, t: Any, derivative: int = 0) -> np.ndarray:
+    """p(t), ṗ(t) or p̈(t) (``derivative`` 0, 1, 2) of the quintic with coefficients ``c`` (6,)."""
+    c = np.asarray(c, dtype=float).reshape(6)
+    t = np.asarray(t, dtype=float)
+    if derivative == 0:
+        k = c
+    elif derivative == 1:
+        k = np.array([c[1], 2 * c[2], 3 * c[3], 4 * c[4], 5 * c[5], 0.0])
+    elif derivative == 2:
+        k = np.array([2 * c[2], 6 * c[3], 12 * c[4], 20 * c[5], 0.0, 0.0])
+    else:
+        raise ValueError(f"derivative = {derivative!r}: expected 0, 1 or 2")
+    return ((((k[5] * t + k[4]) * t + k[3]) * t + k[2]) * t + k[1]) * t + k[0]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The quintic reference f_traj sampled at t_i = iT, i = 0..N_p (road frame, absolute x)."""
+
+    t: np.ndarray        #: (N+1,) s
+    x: np.ndarray        #: (N+1,) m
+    y: np.ndarray        #: (N+1,) m
+    phi: np.ndarray      #: (N+1,) rad, atan2(ẏ, ẋ)
+    v: np.ndarray        #: (N+1,) m/s, speed along the path
+    coeffs_x: np.ndarray  #: (6,) longitudinal quintic (x relative to the ego's x)
+    coeffs_y: np.ndarray  #: (6,) lateral quintic
+    zeta_des: np.ndarray  #: (3,) terminal target [x, y, φ] at T_c
+
+
+def reference(scene: Scene, v_f: float, d_f: float, horizon_steps: int = 20, dt: float = DT_S,
+              accel_limit: float = ACCEL_MAX_MPS2) -> Reference:
+    """The smooth trajectory f_traj and the terminal target ζ_des of the paper (Section V, cost design).
+
+    Lateral: quintic y(t) from (y, v sin φ, v² tan δ_f cos φ / L) to (d_f, 0, 0) over T_c = N_p·T.
+    Longitudinal: quintic s(t) from (0, v cos φ, a) to (s_f, v_f, 0) with s_f = (v cos φ + v_f)/2 · T_c,
+    the distance of a smooth speed change (for a = 0 its speed is the smooth-step from v to v_f).
+    ζ_des = [x(T_c), y(T_c), atan2(ẏ, ẋ)(T_c)].
+    """
+    ego = scene.ego
+    Tc = horizon_steps * dt
+    vx0 = ego.speed * math.cos(ego.heading)
+    vy0 = ego.speed * math.sin(ego.heading)
+    ay0 = ego.speed**2 * math.tan(ego.steering) / max(ego.wheelbase, 1e-6) * math.cos(ego.heading)
+    ax0 = float(np.clip(ego.accel, -accel_limit, accel_limit))
+    cy = _quintic_fast(ego.y, vy0, float(np.clip(ay0, -10.0, 10.0)), float(d_f), 0.0, 0.0, Tc)
+    s_f = 0.5 * (vx0 + float(v_f)) * Tc
+    cx = _quintic_fast(0.0, vx0, ax0, s_f, float(v_f), 0.0, Tc)
+    t = np.arange(horizon_steps + 1) * dt
+    xs, ys = quintic_eval(cx, t), quintic_eval(cy, t)
+    dxs, dys = quintic_eval(cx, t, 1), quintic_eval(cy, t, 1)
+    phi = np.arctan2(dys, np.maximum(dxs, 1e-6))
+    v = np.hypot(dxs, dys)
+    zeta = np.array([ego.x + xs[-1], ys[-1], phi[-1]])
+    return Reference(t, ego.x + xs, ys, phi, v, cx, cy, zeta)
+
+
+# --------------------------------------------------------------------------------------------------
+# configuration and result
+# --------------------------------------------------------------------------------------------------
+@dataclass
+class RHOConfig:
+    """Settings of the receding horizon optimiser (validated).
+
+    | field | default | unit | meaning |
+    |---|---|---|---|
+    | horizon_steps | 20 | – | N_p (T_c = N_p·T = 2 s, the BC label horizon) |
+    | dt_s | 0.1 | s | T, sampling interval = the env's sim step |
+    | wheelbase_m | 2.5 | m | L (kinematics.WHEELBASE_M) |
+    | steer_max_rad | π/6 | rad | |δ_f| bound (kinematics.STEER_MAX_RAD) |
+    | steer_rate_max_radps | 0.6 | rad/s | |Δδ_f| ≤ this·T per step |
+    | accel_max_mps2 | 3.0 | m/s² | Δv ≤ this·T per step |
+    | decel_max_mps2 | 5.0 | m/s² | Δv ≥ −this·T per step (kinematics.ACCEL_MAX_MPS2); also the emergency brake |
+    | heading_max_rad | 0.6 | rad | |φ| bound (keeps the reachable-x interval finite) |
+    | v_max_mps | 20.0 | m/s | speed bound (the scene's v_max, if smaller, wins) |
+    | q_terminal | (1, 4, 20) | 1/m², 1/m², 1/rad² | Q on ζ_{N_p} − ζ_des = [x, y, φ] |
+    | r_u | (0.001, 1.0) | s²/m², 1/rad² | R_u on u = [v, δ_f] (the paper's input cost ||u||²) |
+    | r_du | (0.5, 200.0) | s²/m², 1/rad² | R_du on Δu per step |
+    | w_track | (0.05, 0.5) | 1/m² | light tracking of the quintic's intermediate x, y (0, 0 = the paper's terminal-only cost) |
+    | margin_lon_m | 1.0 | m | longitudinal clearance kept to obstacles |
+    | margin_lat_m | 0.3 | m | lateral clearance kept to obstacles |
+    | margin_road_m | 0.0 | m | clearance of the footprint to the road edges |
+    | select_margin_m | 0.5 | m | extra clearance the *reference* needs for a side/behind/ahead choice |
+    | max_obstacles | 6 | – | obstacle slots in the NLP (nearest relevant participants) |
+    | solver | 'ipopt' | – | 'ipopt' (the paper's) or 'fatrop' (casadi's structure-exploiting solver) |
+    | tol | 1e-6 | – | solver tolerance |
+    | max_iter | 100 | – | solver iteration cap (hit → fallback) |
+    | warm_start | 'primal' | – | 'none', 'primal' (shifted previous solution) or 'primal_dual' (with multipliers) |
+    | mu_init | 0.01 | – | IPOPT's initial barrier parameter (small helps warm starts) |
+    | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
+    | verify | True | – | re-check a solved plan's clearances before returning it |
+    """
+
+    horizon_steps: int = 20
+    dt_s: float = DT_S
+    wheelbase_m: float = WHEELBASE_M
+    steer_max_rad: float = STEER_MAX_RAD
+    steer_rate_max_radps: float = 0.6
+    accel_max_mps2: float = 3.0
+    decel_max_mps2: float = ACCEL_MAX_MPS2
+    heading_max_rad: float = 0.6
+    v_max_mps: float = 20.0
+    q_terminal: tuple = (1.0, 4.0, 20.0)
+    r_u: tuple = (0.001, 1.0)
+    r_du: tuple = (0.5, 200.0)
+    w_track: tuple = (0.05, 0.5)
+    margin_lon_m: float = 1.0
+    margin_lat_m: float = 0.3
+    margin_road_m: float = 0.0
+    select_margin_m: float = 0.5
+    max_obstacles: int = 6
+    solver: str = "ipopt"
+    tol: float = 1e-6
+    max_iter: int = 100
+    warm_start: str = "primal"
+    mu_init: float = 0.01
+    ipopt_options: dict = field(default_factory=dict)
+    hessian: str = "exact"
+    verify: bool = True
+
+    def __post_init__(self) -> None:
+        C = "RHOConfig"
+        check(isinstance(self.horizon_steps, (int, np.integer)) and not isinstance(self.horizon_steps, bool)
+              and 2 <= self.horizon_steps <= 200, C, "horizon_steps", self.horizon_steps, "an integer in [2, 200]")
+        for name in ("dt_s", "wheelbase_m", "steer_max_rad", "steer_rate_max_radps", "accel_max_mps2",
+                     "decel_max_mps2", "heading_max_rad", "v_max_mps", "tol"):
+            v = getattr(self, name)
+            check(finite(v) and v > 0, C, name, v, "a finite number > 0")
+        check(self.heading_max_rad < math.pi / 2, C, "heading_max_rad", self.heading_max_rad, "< π/2 rad")
+        for name, n in (("q_terminal", 3), ("r_u", 2), ("r_du", 2), ("w_track", 2)):
+            v = getattr(self, name)
+            check(isinstance(v, (tuple, list)) and len(v) == n and all(finite(x) and x >= 0 for x in v), C, name, v,
+                  f"{n} finite weights >= 0")
+            setattr(self, name, tuple(float(x) for x in v))
+        for name in ("margin_lon_m", "margin_lat_m", "margin_road_m", "select_margin_m"):
+            v = getattr(self, name)
+            check(finite(v) and v >= 0, C, name, v, "a finite number >= 0 (m)")
+        check(isinstance(self.max_obstacles, (int, np.integer)) and not isinstance(self.max_obstacles, bool)
+              and 0 <= self.max_obstacles <= 64, C, "max_obstacles", self.max_obstacles, "an integer in [0, 64]")
+        check(self.solver in SOLVERS, C, "solver", self.solver, f"one of {SOLVERS}")
+        check(isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1, C, "max_iter", self.max_iter,
+              "an integer >= 1")
+        check(self.warm_start in WARM_STARTS, C, "warm_start", self.warm_start, f"one of {WARM_STARTS}")
+        check(finite(self.mu_init) and self.mu_init > 0, C, "mu_init", self.mu_init, "a finite number > 0")
+        check(isinstance(self.ipopt_options, dict), C, "ipopt_options", self.ipopt_options, "a dict")
+        check(isinstance(self.verify, bool), C, "verify", self.verify, "a bool")
+        check(self.hessian in HESSIANS, C, "hessian", self.hessian, f"one of {HESSIANS}")
+        check(self.hessian == "exact" or self.solver == "ipopt", C, "hessian", self.hessian,
+              "'exact' with solver 'fatrop' (casadi's fatrop interface takes no custom Hessian)")
+
+    @property
+    def horizon_s(self) -> float:
+        """T_c = N_p·T (s)."""
+        return self.horizon_steps * self.dt_s
+
+
+@dataclass
+class PlanResult:
+    """What :meth:`RecedingHorizonOptimizer.solve` returns (never raises).
+
+    | field | shape/unit | meaning |
+    |---|---|---|
+    | status | – | 'optimal' (the NLP's plan), 'fallback_shifted' or 'fallback_brake' |
+    | solver_status | – | the solver's return status ('Solve_Succeeded', 'Infeasible_Problem_Detected', …), 'unsafe_plan' or 'error: …' |
+    | success | – | the solver reported convergence |
+    | fallback | – | a fallback plan was returned |
+    | safe | – | the returned plan passed the clearance check against the predictions |
+    | solve_time_ms | ms | wall time of the whole ``solve`` call (set-up, solver, check) |
+    | solver_time_ms | ms | wall time of the solver call alone |
+    | iterations | – | solver iterations |
+    | controls | (N_p, 2) | u_i = [v (m/s), δ_f (rad)]; ``controls[:k]`` go to ``env.step_controls`` |
+    | states | (N_p+1, 3) | predicted ζ_i = [x, y, φ] (m, m, rad), ζ_0 = now |
+    | reference | :class:`Reference` | the quintic f_traj and ζ_des |
+    | target | (2,) | [v_f (m/s), d_f (m)] asked for |
+    | modes | (M, N_p) int | per obstacle slot and step: 0 none, 1 left, 2 right, 3 behind, 4 ahead |
+    | obstacle_ids | (M,) | participant ids of the slots (−1 empty) |
+    | obstacle_boxes | (M, N_p, 4) | predicted [x_min, x_max, y_min, y_max] (m) of the slots |
+    | active | dict | counts of binding rows at the plan: 'obstacle', 'road', 'rate', 'obstacle_rows' (rows in use) |
+    | min_clearance_m | m | smallest clearance of the plan to any predicted participant (inf if none) |
+    """
+
+    status: str
+    solver_status: str
+    success: bool
+    fallback: bool
+    safe: bool
+    solve_time_ms: float
+    solver_time_ms: float
+    iterations: int
+    controls: np.ndarray
+    states: np.ndarray
+    reference: Reference | None
+    target: np.ndarray
+    modes: np.ndarray
+    obstacle_ids: np.ndarray
+    obstacle_boxes: np.ndarray
+    active: dict
+    min_clearance_m: float
+
+
+# --------------------------------------------------------------------------------------------------
+# predictions and clearance check
+# --------------------------------------------------------------------------------------------------
+@dataclass
+class _Pred:
+    """Constant-velocity predictions of the participants at steps 1..N (relative x)."""
+
+    ids: np.ndarray     # (J,)
+    xmin: np.ndarray    # (J, N) bounding box of the footprint, x relative to the ego's x now
+    xmax: np.ndarray
+    ymin: np.ndarray
+    ymax: np.ndarray
+    px0: np.ndarray     # (J,) centre x relative to the ego now
+    py0: np.ndarray     # (J,)
+    ey: np.ndarray      # (J,) lateral half extent
+
+
+def _predict(scene: Scene, N: int, dt: float) -> _Pred:
+    ps = scene.participants
+    J = len(ps)
+    if J == 0:
+        z = np.zeros((0, N))
+        return _Pred(np.zeros(0, int), z, z, z, z, np.zeros(0), np.zeros(0), np.zeros(0))
+    arr = np.array([(p.x, p.y, p.length, p.width, p.heading, p.speed, p.id) for p in ps], dtype=float)
+    x, y, L, W, h, v = (arr[:, i] for i in range(6))
+    c, s = np.abs(np.cos(h)), np.abs(np.sin(h))
+    ex = 0.5 * (c * L + s * W)  # half extents of the footprint's axis-aligned bounding box
+    ey = 0.5 * (s * L + c * W)
+    t = dt * np.arange(1, N + 1)
+    cx = (x - scene.ego.x)[:, None] + (v * np.cos(h))[:, None] * t
+    cy = y[:, None] + (v * np.sin(h))[:, None] * t
+    return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], cy - ey[:, None], cy + ey[:, None],
+                 x - scene.ego.x, y, ey)
+
+
+def _ego_extents(states_rel: np.ndarray, length: float, width: float):
+    """Exact footprint bounding boxes of the ego at the given states (..., 3) → xmin, xmax, ymin, ymax."""
+    phi = states_rel[..., 2]
+    c, s = np.abs(np.cos(phi)), np.abs(np.sin(phi))
+    ex = 0.5 * (c * length + s * width)
+    ey = 0.5 * (s * length + c * width)
+    x, y = states_rel[..., 0], states_rel[..., 1]
+    return x - ex, x + ex, y - ey, y + ey
+
+
+def _clearances(states_rel: np.ndarray, pred: _Pred, length: float, width: float, mask: np.ndarray | None = None):
+    """Per (participant, step): separation along x and along y (m; negative = overlap on that axis)."""
+    exmin, exmax, eymin, eymax = _ego_extents(states_rel[1:], length, width)  # (N,)
+    sx = np.maximum(pred.xmin - exmax[None], exmin[None] - pred.xmax)
+    sy = np.maximum(pred.ymin - eymax[None], eymin[None] - pred.ymax)
+    return sx, sy
+
+
+def plan_clearance(states: np.ndarray, scene: Scene, margin_lon_m: float, margin_lat_m: float,
+                   dt: float = DT_S, ignore_followers: bool = True) -> tuple[bool, float]:
+    """Does a predicted ego trajectory keep the clearances to every participant's prediction?
+
+    Args:
+        states: (N+1, 3) absolute [x, y, φ] (ζ_0 = now).
+        scene: the scene the plan was made for (constant-velocity predictions of its participants).
+        margin_lon_m, margin_lat_m: required separation along x or along y (m).
+        ignore_followers: skip vehicles behind the ego in its own lateral band (not constrained by the RHO).
+    Returns:
+        (ok, min_gap_m): ok if at every step i ≥ 1 each participant's predicted bounding box is at least
+        margin_lon_m away along x or margin_lat_m along y from the ego's exact footprint; min_gap_m is the
+        smallest over pairs and steps of the larger of the two axis separations (m, inf without participants,
+        negative = overlap).
+    """
+    st = np.asarray(states, dtype=float)
+    return _check_plan(st, scene, _predict(scene, len(st) - 1, dt), margin_lon_m, margin_lat_m, ignore_followers)
+
+
+def _check_plan(states: np.ndarray, scene: Scene, pred: "_Pred", margin_lon_m: float, margin_lat_m: float,
+                ignore_followers: bool = True) -> tuple[bool, float]:
+    if len(pred.ids) == 0:
+        return True, math.inf
+    rel = states.copy()
+    rel[:, 0] -= scene.ego.x
+    sx, sy = _clearances(rel, pred, scene.ego.length, scene.ego.width)
+    ok_pair = (sx >= margin_lon_m - 1e-6) | (sy >= margin_lat_m - 1e-6)
+    gap = np.maximum(sx, sy)
+    if ignore_followers:
+        fol = _followers(scene, pred)
+        ok_pair[fol] = True
+        gap[fol] = np.inf
+    return bool(np.all(ok_pair)), float(np.min(gap)) if gap.size else math.inf
+
+
+def _followers(scene: Scene, pred: _Pred) -> np.ndarray:
+    ego = scene.ego
+    lat_overlap0 = np.abs(pred.py0 - ego.y) < pred.ey + ego.width / 2
+    return (pred.px0 <= 0.0) & lat_overlap0
+
+
+# --------------------------------------------------------------------------------------------------
+# the NLP
+# --------------------------------------------------------------------------------------------------
+def _bicycle_sx(z, u, dt, L):
+    """The same forward-Euler bicycle as :func:`bicycle_step`, symbolic (CasADi)."""
+    import casadi as ca
+
+    return ca.vertcat(z[0] + dt * u[0] * ca.cos(z[2]),  # x' = v cos φ
+                      z[1] + dt * u[0] * ca.sin(z[2]),  # y' = v sin φ
+                      z[2] + dt * u[0] * ca.tan(u[1]) / L)  # φ' = v tan δ_f / L
+
+
+SABS_EPS = 1e-2
+"""ε of the smooth |φ| ≈ sqrt(φ² + ε²) in the obstacle rows (rad; ≥ |φ|, so the rows stay conservative)."""
+
+
+class _NLP:
+    """The parametric NLP, built once (CasADi SX), solved by IPOPT or fatrop.
+
+    Rate form: the decision variables of stage i are Δu_i = u_i − u_{i−1} and the state
+    z_{i+1} = [x, y, φ, v, δ_f]_{i+1}, which carries the input u_i = z_{i+1}[3:5] along. Then the Δu
+    bounds, the input bounds, the heading bound and the road band are all *simple bounds* on the
+    variables (cheap for an interior-point method), and everything is stage-wise (what fatrop needs):
+
+        w = [Δu_0, z_1, Δu_1, z_2, …, Δu_{N−1}, z_N],     z_0 = [0, y, φ, v, δ_f] (now, a parameter)
+        u_i = z_i[3:5] + Δu_i,   z_{i+1} = [f(z_i[0:3], u_i), u_i]      (forward-Euler bicycle)
+
+    x is relative to the ego's x now. Parameters p = [z_0 (5), ζ_des (3), x_ref_1..N, y_ref_1..N,
+    A (N × M × 3)]. Constraints, stage-wise: [gap_0, gap_1, obs(z_1), …, gap_{N−1}, obs(z_{N−1}), obs(z_N)]
+    with obs(z_i) = M rows a_x x + a_y y + a_φ·sqrt(φ² + ε²) ≥ b (a_φ ≤ 0; rows not in use get b = −∞).
+    """
+
+    NZ, NU = 5, 2
+
+    def __init__(self, cfg: RHOConfig):
+        import casadi as ca
+
+        self.cfg = cfg
+        N, M, T, L = cfg.horizon_steps, cfg.max_obstacles, cfg.dt_s, cfg.wheelbase_m
+        self.N, self.M = N, M
+        NZ, NU = self.NZ, self.NU
+        z0 = ca.SX.sym("z0", NZ)
+        zdes = ca.SX.sym("zdes", 3)
+        xref = ca.SX.sym("xref", N)
+        yref = ca.SX.sym("yref", N)
+        A = ca.SX.sym("A", N * M * 3)
+        p = ca.vertcat(z0, zdes, xref, yref, A)
+        self.np_ = p.shape[0]
+        DU = [ca.SX.sym(f"du{i}", NU) for i in range(N)]
+        Z = [z0] + [ca.SX.sym(f"z{i + 1}", NZ) for i in range(N)]
+        w = []
+        for i in range(N):
+            w += [DU[i], Z[i + 1]]
+        w = ca.vertcat(*w)
+        qx, qy, qphi = cfg.q_terminal
+        rv, rd = cfg.r_u
+        rdv, rdd = cfg.r_du
+        wx, wy = cfg.w_track
+        J = 0
+        g, eq = [], []
+        for i in range(N):
+            du, z, zn = DU[i], Z[i], Z[i + 1]
+            u = z[3:5] + du
+            # input cost ||u||²_Ru and rate cost ||Δu||²_Rdu (paper)
+            J += rv * u[0] ** 2 + rd * u[1] ** 2 + rdv * du[0] ** 2 + rdd * du[1] ** 2
+            if i < N - 1:  # light tracking of the quintic f_traj (our addition; weights 0 = the paper's cost)
+                J += wx * (zn[0] - xref[i]) ** 2 + wy * (zn[1] - yref[i]) ** 2
+            # gap-closing (dynamics): ζ_{i+1} = f(ζ_i, u_i), u_i carried into z_{i+1}
+            g.append(zn - ca.vertcat(_bicycle_sx(z, u, T, L), u))
+            eq += [True] * NZ
+            if i >= 1 and M:
+                g.append(self._obstacle_rows(z, i - 1, A))
+                eq += [False] * M
+        if M:
+            g.append(self._obstacle_rows(Z[N], N - 1, A))
+            eq += [False] * M
+        # terminal cost Σ_j ||ζ_{t+Np} − ζ_des^j||²_Qj (m = 1 target)
+        zN = Z[N]
+        J += qx * (zN[0] - zdes[0]) ** 2 + qy * (zN[1] - zdes[1]) ** 2 + qphi * (zN[2] - zdes[2]) ** 2
+        g = ca.vertcat(*g)
+        self.ng = g.shape[0]
+        self.nw = w.shape[0]
+        self.equality = eq
+        self.nlp = {"x": w, "p": p, "f": J, "g": g}
+        self.hess_lag = None
+        if cfg.hessian == "gauss_newton":
+            # the cost's own Hessian (constant: a sum of squares of linear terms), constraint curvature dropped:
+            # positive semi-definite, so the interior point needs no inertia correction
+            lam_f = ca.SX.sym("lam_f")
+            lam_g = ca.SX.sym("lam_g", self.ng)
+            H = ca.triu(lam_f * ca.hessian(J, w)[0])
+            self.hess_lag = ca.Function("hess_gn", [w, p, lam_f, lam_g], [H],
+                                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        self.solver = self._make_solver(self.nlp)
+        self._build_bounds()
+
+    def _obstacle_rows(self, z, k, A):
+        """The M obstacle rows on state z = z_{k+1} with the coefficient block of step k."""
+        import casadi as ca
+
+        sabs = ca.sqrt(z[2] ** 2 + SABS_EPS**2)  # smooth |φ|
+        rows = []
+        for j in range(self.M):
+            o = (k * self.M + j) * 3
+            rows.append(A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs)
+        return ca.vertcat(*rows)
+
+    def _make_solver(self, nlp):
+        import casadi as ca
+
+        cfg = self.cfg
+        if cfg.solver == "ipopt":
+            ipopt = {"print_level": 0, "sb": "yes", "tol": cfg.tol, "max_iter": int(cfg.max_iter),
+                     "linear_solver": "mumps", "mu_init": cfg.mu_init,
+                     "warm_start_init_point": "yes" if cfg.warm_start == "primal_dual" else "no"}
+            if cfg.warm_start == "primal_dual":
+                ipopt.update({"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6})
+            ipopt.update(cfg.ipopt_options)
+            opts = {"ipopt": ipopt, "print_time": False, "expand": True, "error_on_fail": False}
+            if self.hess_lag is not None:
+                opts["hess_lag"] = self.hess_lag
+            return ca.nlpsol("rho", "ipopt", nlp, opts)
+        fat = {"print_level": 0, "tol": cfg.tol, "max_iter": int(cfg.max_iter), "mu_init": cfg.mu_init}
+        fat.update(cfg.ipopt_options)
+        opts = {"structure_detection": "auto", "equality": self.equality, "expand": True, "print_time": False,
+                "error_on_fail": False, "fatrop": fat}
+        return ca.nlpsol("rho", "fatrop", nlp, opts)
+
+    def _build_bounds(self):
+        cfg, N, M = self.cfg, self.N, self.M
+        NZ, NU = self.NZ, self.NU
+        T = cfg.dt_s
+        inf = np.inf
+        lbw = np.full((N, NU + NZ), -inf)
+        ubw = np.full((N, NU + NZ), inf)
+        lbw[:, 0], ubw[:, 0] = -cfg.decel_max_mps2 * T, cfg.accel_max_mps2 * T  # Δv bounds
+        lbw[:, 1], ubw[:, 1] = -cfg.steer_rate_max_radps * T, cfg.steer_rate_max_radps * T  # Δδ bounds
+        lbw[:, NU + 2], ubw[:, NU + 2] = -cfg.heading_max_rad, cfg.heading_max_rad  # |φ| ≤ φ_max
+        lbw[:, NU + 4], ubw[:, NU + 4] = -cfg.steer_max_rad, cfg.steer_max_rad  # |δ| ≤ δ_max
+        self.lbw, self.ubw = lbw, ubw  # v ∈ [0, v_max] and the road band on y are set per solve
+        # g layout: per stage i: NZ gap rows, then (i ≥ 1) the M obstacle rows of z_i; finally those of z_N
+        obs = []
+        r = 0
+        for i in range(N):
+            r += NZ
+            if i >= 1:
+                obs.append(r)
+                r += M
+        obs.append(r)
+        r += M
+        assert r == self.ng
+        self.lbg0, self.ubg0 = np.zeros(self.ng), np.zeros(self.ng)
+        self.obs_idx = np.array(obs)[:, None] + np.arange(M)[None, :]  # (N, M)
+
+
+# --------------------------------------------------------------------------------------------------
+# the optimiser
+# --------------------------------------------------------------------------------------------------
+_FORBIDDEN = {(BEHIND, AHEAD), (AHEAD, BEHIND), (LEFT, RIGHT), (RIGHT, LEFT)}
+
+
+def _mode_sequence(relevant: np.ndarray, desired: np.ndarray, can_fall_behind: np.ndarray, ahead0: bool,
+                   lat_sep0: bool, side0: int, left_ok: np.ndarray, right_ok: np.ndarray) -> np.ndarray:
+    """One obstacle's row mode per step: the reference's wish, made consistent over time.
+
+    The ego can only move between *adjacent* regions around an obstacle: behind ↔ left/right ↔ ahead;
+    behind → ahead (or left → right) at once would mean driving through it. A side is only available at
+    a step if it leaves room in the lateral corridor the other obstacles' side rows and the road leave
+    (``left_ok``/``right_ok``). Step by step:
+
+    * participants behind the ego (other band): keep to our current side (no cutting in front of them);
+    * a step where the reference is clear (left / right / behind / ahead of it) takes that region unless
+      the jump from the previous region is forbidden (then we stay behind/ahead, or wait behind it when
+      braking allows: left ↔ right means it crosses our path) or the side has no room;
+    * a step where the reference collides keeps the previous region, except that from a side we fall
+      behind the obstacle when braking allows (a pedestrian walking into our lane); the first relevant
+      step falls back to "behind" for an obstacle ahead in our band, and to our current side otherwise
+      (unless braking can put us behind it).
+    """
+    N = len(desired)
+    out = np.zeros(N, int)
+    cur = NONE
+
+    def side_or_behind(side: int, k: int) -> int:
+        ok = left_ok[k] if side == LEFT else right_ok[k]
+        return side if ok else BEHIND
+
+    for k in range(N):
+        if not relevant[k]:
+            continue
+        d = int(desired[k])
+        if (d == LEFT and not left_ok[k]) or (d == RIGHT and not right_ok[k]):
+            d = NONE
+        if not ahead0:
+            m = side0
+        elif d == NONE:  # the reference collides at this step (or its side has no room)
+            if cur in (LEFT, RIGHT):
+                m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
+            elif cur in (BEHIND, AHEAD):
+                m = cur
+            else:
+                m = BEHIND if (not lat_sep0 or can_fall_behind[k]) else side_or_behind(side0, k)
+        elif cur == NONE or (cur, d) not in _FORBIDDEN:
+            m = d
+        elif cur in (BEHIND, AHEAD):
+            m = cur
+        else:
+            m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
+        out[k] = m
+        cur = m
+    return out
+
+
+class RecedingHorizonOptimizer:
+    """The paper's RHO: build the NLP once, re-solve it every decision step, never raise.
+
+    ``RecedingHorizonOptimizer(cfg).solve(scene, v_f, d_f) -> PlanResult``; ``cfg`` is an
+    :class:`RHOConfig`, a dict of its fields, or None. The optimiser remembers its last plan (for the
+    warm start and the shifted-plan fallback); call :meth:`reset` between episodes (a time jump or a
+    teleported ego is detected and treated as a reset too).
+
+    ``rebuild_every_solve=True`` is the naive variant the benchmark compares against: the NLP and the
+    solver are constructed again inside every :meth:`solve`.
+    """
+
+    def __init__(self, cfg: RHOConfig | dict | None = None, rebuild_every_solve: bool = False):
+        if cfg is None:
+            cfg = RHOConfig()
+        elif isinstance(cfg, dict):
+            cfg = from_dict(RHOConfig, cfg)
+        elif not isinstance(cfg, RHOConfig):
+            raise ValueError(f"RecedingHorizonOptimizer: cfg must be an RHOConfig, a dict or None, got {type(cfg).__name__}")
+        self.cfg = cfg
+        self.rebuild_every_solve = bool(rebuild_every_solve)
+        t0 = time.perf_counter()
+        self.nlp = _NLP(cfg)
+        self.build_time_ms = (time.perf_counter() - t0) * 1e3
+        self.reset()
+
+    # -- state ------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the previous plan (new episode)."""
+        self._prev: dict | None = None
+
+    # -- public -----------------------------------------------------------------------------------
+    def solve(self, scene: Scene, v_f: float, d_f: float) -> PlanResult:
+        """Plan N_p controls towards the target [v_f (m/s), d_f (road-frame y, m)]; never raises.
+
+        Non-finite targets are replaced (v_f → current speed, d_f → current y) and reported in
+        ``solver_status``; any exception inside is caught and answered with a fallback plan.
+        """
+        t_start = time.perf_counter()
+        try:
+            return self._solve(scene, v_f, d_f, t_start)
+        except Exception as exc:  # never raise inside the loop
+            try:
+                return self._fallback(scene, np.array([np.nan, np.nan]), None,
+                                      f"error: {type(exc).__name__}: {exc}", False, 0.0, 0, t_start, None)
+            except Exception as exc2:  # even the fallback failed: brake, straight wheels
+                N = self.cfg.horizon_steps
+                try:
+                    v0 = float(scene.ego.speed)
+                except Exception:
+                    v0 = 0.0
+                v = np.maximum(0.0, v0 - self.cfg.decel_max_mps2 * self.cfg.dt_s * np.arange(1, N + 1))
+                ctrl = np.stack([v, np.zeros(N)], axis=1)
+                M = self.cfg.max_obstacles
+                return PlanResult("fallback_brake", f"error: {exc}; fallback error: {exc2}", False, True, False,
+                                  (time.perf_counter() - t_start) * 1e3, 0.0, 0, ctrl, np.full((N + 1, 3), np.nan),
+                                  None, np.array([np.nan, np.nan]), np.zeros((M, N), int), np.full(M, -1, int),
+                                  np.full((M, N, 4), np.nan), {}, math.nan)
+
+    # -- internals ---------------------------------------------------------------------------------
+    def _v_max(self, scene: Scene) -> float:
+        return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps
+
+    def _road_band(self, scene: Scene) -> tuple[float, float]:
+        """Bounds on the ego centre's y that keep its width on the road (m)."""
+        hy = scene.ego.width / 2 + self.cfg.margin_road_m
+        lo, hi = scene.l_min + hy, scene.l_max - hy
+        if lo > hi:
+            lo = hi = 0.5 * (scene.l_min + scene.l_max)
+        return lo, hi
+
+    def _solve(self, scene: Scene, v_f: float, d_f: float, t_start: float) -> PlanResult:
+        cfg, nlp = self.cfg, self.nlp
+        N, T = cfg.horizon_steps, cfg.dt_s
+        ego = scene.ego
+        notes = []
+        v_max = self._v_max(scene)
+        try:
+            v_f = float(v_f)
+        except (TypeError, ValueError):
+            v_f = math.nan
+        try:
+            d_f = float(d_f)
+        except (TypeError, ValueError):
+            d_f = math.nan
+        if not math.isfinite(v_f):
+            notes.append("v_f not finite")
+            v_f = ego.speed
+        if not math.isfinite(d_f):
+            notes.append("d_f not finite")
+            d_f = ego.y
+        lo_y, hi_y = self._road_band(scene)
+        v_f = float(np.clip(v_f, 0.0, v_max))
+        d_f = float(np.clip(d_f, lo_y, hi_y))
+        target = np.array([v_f, d_f])
+        ref = reference(scene, v_f, d_f, N, T, cfg.decel_max_mps2)
+        pred = _predict(scene, N, T)
+        u_prev = np.array([ego.speed, ego.steering])
+
+        # obstacle rows (modes chosen before the solve, see the module docstring)
+        modes, slots, A, b = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
+
+        p = np.concatenate([[0.0, ego.y, ego.heading, u_prev[0], u_prev[1]], ref.zeta_des - [ego.x, 0, 0],
+                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1)])
+        lbg, ubg = nlp.lbg0.copy(), nlp.ubg0.copy()
+        if nlp.M:
+            lbg[nlp.obs_idx.reshape(-1)] = b.reshape(-1)
+            ubg[nlp.obs_idx.reshape(-1)] = np.inf
+        lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
+        lbw[:, 5], ubw[:, 5] = 0.0, v_max  # 0 ≤ v ≤ v_max
+        lbw[:, 3], ubw[:, 3] = lo_y, hi_y  # road band
+        w0, lam_g0, lam_w0 = self._initial_guess(scene, ref, u_prev, lbw, ubw)
+        args = dict(x0=w0, p=p, lbx=lbw.reshape(-1), ubx=ubw.reshape(-1), lbg=lbg, ubg=ubg)
+        if lam_g0 is not None and cfg.warm_start == "primal_dual":
+            args["lam_g0"], args["lam_x0"] = lam_g0, lam_w0
+        solver = nlp.solver
+        if self.rebuild_every_solve:
+            solver = _NLP(cfg).solver
+        t0 = time.perf_counter()
+        sol = solver(**args)
+        solver_ms = (time.perf_counter() - t0) * 1e3
+        stats = solver.stats()
+        success = bool(stats.get("success", False))
+        status = str(stats.get("return_status", "unknown"))
+        if cfg.solver == "fatrop":
+            status = f"fatrop:{status}" + ("" if success else " (failed)")
+        iters = int(stats.get("iter_count", -1))
+        W = np.asarray(sol["x"], dtype=float).reshape(N, nlp.NU + nlp.NZ)
+        controls = W[:, 5:7].copy()
+        if notes:
+            status = status + " (" + ", ".join(notes) + ")"
+        if success and np.all(np.isfinite(W)):
+            # re-simulate the planned inputs with the env's own model (= the NLP's states to solver tolerance)
+            controls = np.clip(controls, [0.0, -cfg.steer_max_rad], [v_max, cfg.steer_max_rad])
+            sim = bicycle_rollout([ego.x, ego.y, ego.heading], controls, T, cfg.wheelbase_m)
+            ok, min_clear = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+            ok = ok or not cfg.verify
+            if ok:
+                self._remember(scene, W, sol)
+                return PlanResult("optimal", status, True, False, True, (time.perf_counter() - t_start) * 1e3,
+                                  solver_ms, iters, controls, sim, ref, target, modes, slots,
+                                  self._boxes(pred, slots), self._activity(W, lbw, ubw, np.asarray(sol["g"]).reshape(-1),
+                                                                           lbg), float(min_clear))
+            status = "unsafe_plan (" + status + ")"
+        return self._fallback(scene, target, ref, status, success, solver_ms, iters, t_start, (modes, slots, pred))
+
+    def _boxes(self, pred: _Pred, slots: np.ndarray) -> np.ndarray:
+        N = self.cfg.horizon_steps
+        out = np.full((len(slots), N, 4), np.nan)
+        idx = {int(i): k for k, i in enumerate(pred.ids)}
+        for s, pid in enumerate(slots):
+            if pid >= 0 and int(pid) in idx:
+                k = idx[int(pid)]
+                out[s] = np.stack([pred.xmin[k], pred.xmax[k], pred.ymin[k], pred.ymax[k]], axis=1)
+        return out
+
+    def _activity(self, W, lbw, ubw, g, lbg) -> dict:
+        """How many constraints bind at the plan (within 1e-3 of their bound)."""
+        tol = 1e-3
+        nlp = self.nlp
+
+        def at_bound(vals, lo, hi):
+            return int(np.sum((np.abs(vals - lo) < tol) | (np.abs(vals - hi) < tol)))
+
+        out = {"rate": at_bound(W[:, 0:2], lbw[:, 0:2], ubw[:, 0:2]),
+               "road": at_bound(W[:, 3], lbw[:, 3], ubw[:, 3]),
+               "speed": at_bound(W[:, 5], lbw[:, 5], ubw[:, 5]),
+               "steer": at_bound(W[:, 6], lbw[:, 6], ubw[:, 6])}
+        if nlp.M:
+            obs = nlp.obs_idx.reshape(-1)
+            used = obs[np.isfinite(lbg[obs])]
+            out["obstacle_rows"] = int(used.size)
+            out["obstacle"] = int(np.sum(np.abs(g[used] - lbg[used]) < tol)) if used.size else 0
+        else:
+            out["obstacle_rows"] = out["obstacle"] = 0
+        return out
+
+    def _obstacle_rows(self, scene: Scene, ref: Reference, pred: _Pred, u_prev: np.ndarray, v_max: float):
+        """Choose up to M participants and, per step, the mode of their row; return modes, slot ids, A, b."""
+        cfg = self.cfg
+        N, M, T = cfg.horizon_steps, cfg.max_obstacles, cfg.dt_s
+        ego = scene.ego
+        hx, hy = ego.length / 2, ego.width / 2
+        mlon, mlat, sel = cfg.margin_lon_m, cfg.margin_lat_m, cfg.select_margin_m
+        A = np.zeros((N, M, 3))
+        b = np.full((N, M), -np.inf)
+        modes = np.zeros((M, N), int)
+        slots = np.full(M, -1, int)
+        J = len(pred.ids)
+        if J == 0 or M == 0:
+            return modes, slots, A, b
+        phimax = max(cfg.heading_max_rad, abs(ego.heading))
+        # reachable x interval of the ego's centre at steps 1..N (speed bounds and Δv limits)
+        i = np.arange(1, N + 1)
+        v_lo = np.maximum(0.0, u_prev[0] - cfg.decel_max_mps2 * T * i)
+        v_hi = np.minimum(v_max, u_prev[0] + cfg.accel_max_mps2 * T * i)
+        cos_lo = np.full(N, math.cos(phimax))
+        cos_lo[0] = math.cos(ego.heading)
+        x_lo = np.cumsum(T * v_lo * cos_lo)
+        x_hi = np.cumsum(T * v_hi)
+        ext_x = hx + hy * math.sin(phimax)  # ego half extent along x at any admissible heading
+        reach_lon = (pred.xmax + mlon + ext_x >= x_lo[None]) & (pred.xmin - mlon - ext_x <= x_hi[None])
+        reach_lat = (pred.ymin - mlat <= scene.l_max) & (pred.ymax + mlat >= scene.l_min)
+        followers = _followers(scene, pred)
+        relevant = reach_lon & reach_lat & ~followers[:, None]
+        cand = np.nonzero(relevant.any(axis=1))[0]
+        if cand.size == 0:
+            return modes, slots, A, b
+        lat_sep0_all = np.abs(pred.py0 - ego.y) >= pred.ey + hy + mlat
+        locked = (pred.px0 <= 0.0) & lat_sep0_all  # behind us in another band: they keep us on our side
+        cand = cand[np.argsort(np.abs(pred.px0[cand]), kind="stable")][:M]
+        cand = cand[np.argsort(~locked[cand], kind="stable")]  # side-locked ones first: they shape the corridor
+        xr = ref.x[1:] - ego.x
+        yr = ref.y[1:]
+        can_fall_behind_all = x_lo[None] + ext_x + mlon + sel <= pred.xmin
+        lo_c, hi_c = self._road_band(scene)  # the lateral corridor of the ego's centre, per step
+        lo_c, hi_c = np.full(N, lo_c), np.full(N, hi_c)
+        room = 0.1 + hx * SABS_EPS
+        for s, j in enumerate(cand):
+            slots[s] = pred.ids[j]
+            xmin, xmax, ymin, ymax = pred.xmin[j], pred.xmax[j], pred.ymin[j], pred.ymax[j]
+            y_left = ymin - mlat - hy   # largest centre y left of it
+            y_right = ymax + mlat + hy  # smallest centre y right of it
+            desired = np.select(
+                [yr + sel <= y_left,   # the reference passes on the small-y side
+                 yr - sel >= y_right,  # … on the large-y side
+                 xr + hx + mlon + sel <= xmin,   # … stays behind it
+                 xr - hx - mlon - sel >= xmax],  # … is ahead of it
+                [LEFT, RIGHT, BEHIND, AHEAD], NONE)  # NONE here: the reference collides
+            side0 = LEFT if ego.y < pred.py0[j] else RIGHT
+            m = _mode_sequence(relevant[j], desired, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
+                               bool(lat_sep0_all[j]), side0, y_left - room >= lo_c, y_right + room <= hi_c)
+            hi_c = np.where(m == LEFT, np.minimum(hi_c, y_left), hi_c)
+            lo_c = np.where(m == RIGHT, np.maximum(lo_c, y_right), lo_c)
+            modes[s] = m
+            # row a_x x + a_y y + a_φ·|φ|~ ≥ b  (x relative to the ego now)
+            for code, a, bb in (
+                (LEFT, (0.0, -1.0, -hx), -(ymin - mlat - hy)),    # y + hx|φ| ≤ y_obs,min − m_lat − w/2
+                (RIGHT, (0.0, 1.0, -hx), ymax + mlat + hy),       # y − hx|φ| ≥ y_obs,max + m_lat + w/2
+                (BEHIND, (-1.0, 0.0, -hy), -(xmin - mlon - hx)),  # x + hy|φ| ≤ x_obs,min − m_lon − L/2
+                (AHEAD, (1.0, 0.0, -hy), xmax + mlon + hx),       # x − hy|φ| ≥ x_obs,max + m_lon + L/2
+            ):
+                k = m == code
+                if k.any():
+                    A[k, s] = a
+                    b[k, s] = bb[k]
+        return modes, slots, A, b
+
+    def _initial_guess(self, scene: Scene, ref: Reference, u_prev: np.ndarray, lbw: np.ndarray, ubw: np.ndarray):
+        """Shifted previous solution if it continues the current episode, else a rollout towards the reference."""
+        cfg, nlp = self.cfg, self.nlp
+        N, T = cfg.horizon_steps, cfg.dt_s
+        ego = scene.ego
+        prev = self._prev
+        if cfg.warm_start != "none" and prev is not None:
+            k = int(round((scene.time_s - prev["time_s"]) / T))
+            if 1 <= k < N:
+                Wp = prev["W"]
+                zk = Wp[k - 1, 2:5] + [prev["x"], 0, 0]  # predicted ego pose at step k vs now
+                if abs(zk[0] - ego.x) < 1.0 and abs(zk[1] - ego.y) < 0.5 and abs(zk[2] - ego.heading) < 0.1:
+                    W = np.empty_like(Wp)
+                    W[: N - k] = Wp[k:]
+                    x, y, phi, v, d = Wp[-1, 2:7].tolist()
+                    for r in range(N - k, N):  # tail: hold the last input
+                        x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
+                        W[r] = 0.0, 0.0, x, y, phi, v, d
+                    W[:, 2] -= ego.x - prev["x"]
+                    # the first Δu is relative to the input actually applied now
+                    W[0, 0:2] = W[0, 5:7] - u_prev
+                    W = np.clip(W, lbw, ubw)
+                    lam_g = lam_x = None
+                    if prev.get("lam_g") is not None:
+                        lam_g = self._shift_rows(prev["lam_g"], k)
+                        lx = prev["lam_x"]
+                        lam_x = np.vstack([lx[k:], np.repeat(lx[-1:], k, axis=0)]).reshape(-1)
+                    return W.reshape(-1), lam_g, lam_x
+        # cold start: follow the reference speed, steering decaying to 0 (within the rate limits)
+        W = np.empty((N, nlp.NU + nlp.NZ))
+        x, y, phi = 0.0, float(ego.y), float(ego.heading)
+        vprev, dprev = float(u_prev[0]), float(u_prev[1])
+        dv_lo, dv_hi = -cfg.decel_max_mps2 * T, cfg.accel_max_mps2 * T
+        for r, vr in enumerate(ref.v[1:].tolist()):
+            v = min(max(vr, vprev + dv_lo), vprev + dv_hi)
+            d = dprev * 0.7
+            x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
+            W[r] = v - vprev, d - dprev, x, y, phi, v, d
+            vprev, dprev = v, d
+        W = np.clip(W, lbw, ubw)
+        return W.reshape(-1), None, None
+
+    def _shift_rows(self, lam_g: np.ndarray, k: int) -> np.ndarray:
+        """Constraint multipliers shifted by k stages (the tail repeats the last stage's)."""
+        nlp = self.nlp
+        N, NZ, M = nlp.N, nlp.NZ, nlp.M
+        out = np.empty_like(lam_g)
+        gap = [np.arange(NZ) + (0 if i == 0 else NZ + (i - 1) * (NZ + M) + NZ + M) for i in range(N)]
+        gap = [np.arange(NZ)] + [np.arange(NZ) + NZ + (i - 1) * (NZ + M) for i in range(1, N)]
+        for i in range(N):
+            out[gap[i]] = lam_g[gap[min(i + k, N - 1)]]
+        if M:
+            obs = nlp.obs_idx
+            for i in range(N):
+                out[obs[i]] = lam_g[obs[min(i + k, N - 1)]]
+        return out
+
+    def _remember(self, scene: Scene, W: np.ndarray, sol: dict | None) -> None:
+        self._prev = {"time_s": float(scene.time_s), "x": float(scene.ego.x), "W": W.copy(),
+                      "controls": W[:, 5:7].copy(),
+                      "lam_g": None if sol is None else np.asarray(sol["lam_g"], dtype=float).reshape(-1),
+                      "lam_x": None if sol is None else np.asarray(sol["lam_x"], dtype=float).reshape(self.cfg.horizon_steps, -1)}
+
+    # -- fallback -----------------------------------------------------------------------------------
+    def _fallback(self, scene, target, ref, status, success, solver_ms, iters, t_start, rows) -> PlanResult:
+        cfg = self.cfg
+        N, T, M = cfg.horizon_steps, cfg.dt_s, cfg.max_obstacles
+        ego = scene.ego
+        modes, slots = (rows[0], rows[1]) if rows else (np.zeros((M, N), int), np.full(M, -1, int))
+        pred = rows[2] if rows else _predict(scene, N, T)
+        boxes = self._boxes(pred, slots)
+        x0 = np.array([ego.x, ego.y, ego.heading])
+        v_max = self._v_max(scene)
+        prev = self._prev
+        if prev is not None:
+            k = int(round((scene.time_s - prev["time_s"]) / T))
+            if 1 <= k < N:
+                ctrl = np.vstack([prev["controls"][k:], np.repeat(prev["controls"][-1:], k, axis=0)])
+                if self._controls_ok(ctrl, ego, v_max):
+                    sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
+                    ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+                    if ok and self._road_ok(sim, scene):
+                        # the shifted plan becomes the "previous" one: a further failure shifts it again
+                        self._remember(scene, self._w_from(ctrl, x0, ego), None)
+                        return PlanResult("fallback_shifted", status, success, True, True,
+                                          (time.perf_counter() - t_start) * 1e3, solver_ms, iters, ctrl, sim, ref,
+                                          target, modes, slots, boxes, {}, mc)
+        ctrl = emergency_brake(scene, cfg)
+        sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
+        ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+        self._prev = None
+        return PlanResult("fallback_brake", status, success, True, bool(ok), (time.perf_counter() - t_start) * 1e3,
+                          solver_ms, iters, ctrl, sim, ref, target, modes, slots, boxes, {}, mc)
+
+    def _w_from(self, ctrl: np.ndarray, x0: np.ndarray, ego) -> np.ndarray:
+        cfg = self.cfg
+        sim = bicycle_rollout(x0, ctrl, cfg.dt_s, cfg.wheelbase_m)
+        W = np.empty((len(ctrl), 7))
+        W[:, 0:2] = ctrl - np.vstack([[ego.speed, ego.steering], ctrl[:-1]])
+        W[:, 2:5] = sim[1:] - [x0[0], 0, 0]
+        W[:, 5:7] = ctrl
+        return W
+
+    def _controls_ok(self, ctrl: np.ndarray, ego, v_max: float) -> bool:
+        cfg, T = self.cfg, self.cfg.dt_s
+        du = ctrl - np.vstack([[ego.speed, ego.steering], ctrl[:-1]])
+        tol = 1e-6
+        return bool(np.all(du[:, 0] >= -cfg.decel_max_mps2 * T - tol) and np.all(du[:, 0] <= cfg.accel_max_mps2 * T + tol)
+                    and np.all(np.abs(du[:, 1]) <= cfg.steer_rate_max_radps * T + tol)
+                    and np.all(ctrl[:, 0] >= -tol) and np.all(ctrl[:, 0] <= v_max + tol)
+                    and np.all(np.abs(ctrl[:, 1]) <= cfg.steer_max_rad + tol))
+
+    def _road_ok(self, sim: np.ndarray, scene: Scene) -> bool:
+        lo, hi = self._road_band(scene)
+        return bool(np.all(sim[1:, 1] >= lo - 1e-6) and np.all(sim[1:, 1] <= hi + 1e-6)
+                    and np.all(np.abs(sim[1:, 2]) <= self.cfg.heading_max_rad + 1e-6))
+
+
+def emergency_brake(scene: Scene, cfg: RHOConfig | None = None) -> np.ndarray:
+    """The last-resort plan: full braking while steering back to the nearest lane centre (N_p, 2).
+
+    v_i = max(0, v − decel·(i+1)·T); δ_i follows a P-law on the lateral error and the heading towards the
+    nearest lane centre, clipped to ±δ_max and rate-limited to steer_rate_max·T per step.
+    """
+    cfg = cfg or RHOConfig()
+    N, T = cfg.horizon_steps, cfg.dt_s
+    ego = scene.ego
+    centres = np.asarray(scene.lane_centers, dtype=float) if scene.lane_centers else np.array([ego.y])
+    yc = float(centres[np.argmin(np.abs(centres - ego.y))])
+    x, y, phi = float(ego.x), float(ego.y), float(ego.heading)
+    d = float(np.clip(ego.steering, -cfg.steer_max_rad, cfg.steer_max_rad))
+    v = float(ego.speed)
+    rate = cfg.steer_rate_max_radps * T
+    out = np.empty((N, 2))
+    for i in range(N):
+        v = max(0.0, v - cfg.decel_max_mps2 * T)
+        cmd = min(max(-0.08 * (y - yc) - 0.6 * phi, -cfg.steer_max_rad), cfg.steer_max_rad)
+        d = d + min(max(cmd - d, -rate), rate)
+        out[i] = v, d
+        x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# closed loop
+# --------------------------------------------------------------------------------------------------
+def gap_target(scene: Scene, v_cruise: float | None = None, switch_gain_m: float = 15.0,
+               horizon_m: float = 60.0) -> tuple[float, float]:
+    """A simple stand-in for the policy's target [v_f (m/s), d_f (m)]: cruise, pick the freest lane.
+
+    For the ego's lane and its neighbours, the free distance ahead is the gap to the nearest participant
+    in that lane (pedestrians crossing count in every lane they overlap); the ego moves to a neighbour
+    lane when its gap is ``switch_gain_m`` longer. v_f = ``v_cruise`` (default 0.8·v_max), reduced
+    to the lead's speed when the chosen lane's gap is under ``horizon_m``. Used by the chapter-5 demos,
+    the tests and the benchmark until the basic model (chapter 2) drives the loop.
+    """
+    ego = scene.ego
+    v_cruise = 0.8 * scene.v_max if v_cruise is None else float(v_cruise)
+    centres = np.asarray(scene.lane_centers if scene.lane_centers else (ego.y,), dtype=float)
+    cur = int(np.argmin(np.abs(centres - ego.y)))
+    half = 0.5 * float(scene.lane_width)
+    gaps = np.full(len(centres), np.inf)
+    lead_v = np.full(len(centres), v_cruise)
+    for p in scene.participants:
+        dx = p.x - ego.x
+        if dx <= 0:
+            continue
+        ext = 0.5 * (abs(math.sin(p.heading)) * p.length + abs(math.cos(p.heading)) * p.width)
+        for li, c in enumerate(centres):
+            if abs(p.y - c) < half + ext:
+                if dx < gaps[li]:
+                    gaps[li] = dx
+                    lead_v[li] = p.vx
+    best = cur
+    for li in (cur - 1, cur + 1):
+        if 0 <= li < len(centres) and gaps[li] > gaps[best] + switch_gain_m:
+            best = li
+    v_f = v_cruise if gaps[best] > horizon_m else float(np.clip(lead_v[best], 0.0, v_cruise))
+    return float(v_f), float(centres[best])
+
+
+class RHOController:
+    """The small object a decision loop (the SAC wrapper, chapter 3) calls every decision step.
+
+    ``RHOController(env_cfg, rho_cfg).act(scene, v_f, d_f) -> controls (k, 2)`` with k the env's
+    ``decision_steps``; :attr:`last` is the full :class:`PlanResult`. ``reset()`` between episodes.
+    """
+
+    def __init__(self, env_cfg: dict | None = None, rho_cfg: RHOConfig | dict | None = None):
+        env_cfg = dict(env_cfg or {})
+        self.decision_steps = int(env_cfg.get("decision_steps", 1))
+        if self.decision_steps < 1:
+            raise ValueError(f"RHOController: env_cfg['decision_steps'] = {self.decision_steps!r}: expected an integer >= 1")
+        self.optimizer = RecedingHorizonOptimizer(rho_cfg)
+        if self.decision_steps > self.optimizer.cfg.horizon_steps:
+            raise ValueError(f"RHOController: decision_steps = {self.decision_steps} exceeds the horizon "
+                             f"N_p = {self.optimizer.cfg.horizon_steps}")
+        self.last: PlanResult | None = None
+
+    def reset(self) -> None:
+        self.optimizer.reset()
+        self.last = None
+
+    def act(self, scene: Scene, v_f: float, d_f: float) -> np.ndarray:
+        """Controls for the next decision period, shape (decision_steps, 2) = [v (m/s), δ_f (rad)]."""
+        self.last = self.optimizer.solve(scene, v_f, d_f)
+        return np.asarray(self.last.controls[: self.decision_steps], dtype=float)
+
+
+#: per-decision fields :func:`drive` records
+DRIVE_FIELDS = ("episode", "time_s", "x", "y", "speed", "heading", "v_f", "d_f", "d_target", "status", "success",
+                "fallback", "solve_ms", "solver_ms", "iterations", "active_obstacle", "obstacle_rows", "active_rate",
+                "active_road", "min_gap_m", "reward", "crashed", "arrived")
+
+
+def drive(env: Any, target_fn: Callable[[Scene], tuple[float, float]] = gap_target, steps: int = 200,
+          seed: int = 0, optimizer: RecedingHorizonOptimizer | None = None, eta: float | None = None,
+          kappa: float | None = None, sigma: float | None = None, span: str | None = None,
+          episodes: int | None = None, keep_plans: bool = False, progress: bool = False) -> dict:
+    """Drive the chapter-1 env with the RHO: each decision step target → (optional η snap) → plan → env.
+
+    Args:
+        env: a ``MixedTrafficEnv`` (or a gymnasium wrapper of one): ``env.unwrapped.scene()`` and
+            ``env.unwrapped.step_controls``; its ``decision_steps`` controls are applied per decision.
+        target_fn: scene → (v_f (m/s), d_f (m)), e.g. :func:`gap_target` (default), the basic model, SAC.
+        steps: decision steps in total (episodes restart with seed + i on termination/truncation).
+        seed: the first episode's seed.
+        optimizer: a :class:`RecedingHorizonOptimizer` (default: a new one with the default config).
+        eta, kappa, sigma, span: if ``eta`` is given, d_f is snapped to the η grid (chapter 4) first.
+        episodes: stop after this many episodes (None: only ``steps`` limits).
+        keep_plans: also return the list of :class:`PlanResult` objects.
+    Returns:
+        dict with one array per :data:`DRIVE_FIELDS` entry (one row per decision), plus ``wall_s``
+        (total wall time), ``steps_per_s`` (decisions per second, env + RHO), ``episodes``, ``crashes``,
+        ``arrivals`` and, with ``keep_plans``, ``plans``.
+    """
+    from selfevo_lite import discretise
+
+    if not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ValueError(f"drive: steps = {steps!r}: expected an integer >= 1")
+    opt = optimizer or RecedingHorizonOptimizer()
+    base = env.unwrapped
+    k = int(getattr(base, "config", {}).get("decision_steps", 1)) if isinstance(getattr(base, "config", None), dict) else 1
+    kappa = discretise.KAPPA if kappa is None else kappa
+    sigma = discretise.SIGMA if sigma is None else sigma
+    span = discretise.DEFAULT_SPAN if span is None else span
+    rows: dict[str, list] = {f: [] for f in DRIVE_FIELDS}
+    plans = []
+    ep = 0
+    env.reset(seed=seed)
+    opt.reset()
+    crashes = arrivals = 0
+    it = range(int(steps))
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(it, desc="drive", leave=False)
+    t0 = time.perf_counter()
+    for _ in it:
+        scene = base.scene()
+        v_f, d_f = target_fn(scene)
+        d_target = d_f
+        if eta is not None:
+            d_target = discretise.snap_for_scene(scene, d_f, eta, kappa, sigma, span)
+        plan = opt.solve(scene, v_f, d_target)
+        _, reward, term, trunc, info = base.step_controls(plan.controls[:k])
+        if keep_plans:
+            plans.append(plan)
+        act = plan.active or {}
+        for f, v in (("episode", ep), ("time_s", scene.time_s), ("x", scene.ego.x), ("y", scene.ego.y),
+                     ("speed", scene.ego.speed), ("heading", scene.ego.heading), ("v_f", v_f), ("d_f", d_f),
+                     ("d_target", d_target), ("status", plan.status), ("success", plan.success),
+                     ("fallback", plan.fallback), ("solve_ms", plan.solve_time_ms), ("solver_ms", plan.solver_time_ms),
+                     ("iterations", plan.iterations), ("active_obstacle", act.get("obstacle", 0)),
+                     ("obstacle_rows", act.get("obstacle_rows", 0)), ("active_rate", act.get("rate", 0)),
+                     ("active_road", act.get("road", 0)), ("min_gap_m", plan.min_clearance_m), ("reward", reward),
+                     ("crashed", bool(info.get("crashed", False))), ("arrived", bool(info.get("arrived", False)))):
+            rows[f].append(v)
+        if term or trunc:
+            crashes += int(bool(info.get("crashed", False)))
+            arrivals += int(bool(info.get("arrived", False)))
+            ep += 1
+            if episodes is not None and ep >= episodes:
+                break
+            env.reset(seed=seed + ep)
+            opt.reset()
+    wall = time.perf_counter() - t0
+    out = {f: np.asarray(v) for f, v in rows.items()}
+    n = len(rows["x"])
+    out.update(wall_s=wall, steps_per_s=n / wall if wall > 0 else math.inf, episodes=ep, crashes=crashes,
+               arrivals=arrivals)
+    if keep_plans:
+        out["plans"] = plans
+    return out

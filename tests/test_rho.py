@@ -1,0 +1,289 @@
+"""The RHO (paper V): quintic, bicycle, the NLP's clearances, the fallback, determinism, the closed loop."""
+
+import math
+
+import numpy as np
+import pytest
+
+from selfevo_lite import kinematics, rho
+from selfevo_lite.config import from_dict
+from selfevo_lite.scene import EgoView, Participant, Scene
+
+LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
+
+
+def _scene(ego, parts=(), t=0.0):
+    return Scene(t, ego, tuple(parts), **LANES)
+
+
+@pytest.fixture(scope="module")
+def opt():
+    return rho.RecedingHorizonOptimizer()
+
+
+# ------------------------------------------------------------------------------------------ quintic
+def test_quintic_boundary_conditions():
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        p0, v0, a0, p1, v1, a1 = rng.uniform(-10, 10, 6)
+        T = float(rng.uniform(0.5, 5.0))
+        c = rho.quintic(p0, v0, a0, p1, v1, a1, T)
+        assert c.shape == (6,)
+        for t, (p, v, a) in ((0.0, (p0, v0, a0)), (T, (p1, v1, a1))):
+            assert rho.quintic_eval(c, t) == pytest.approx(p, abs=1e-9)
+            assert rho.quintic_eval(c, t, 1) == pytest.approx(v, abs=1e-9)
+            assert rho.quintic_eval(c, t, 2) == pytest.approx(a, abs=1e-8)
+        np.testing.assert_allclose(rho._quintic_fast(p0, v0, a0, p1, v1, a1, T), c, rtol=1e-9, atol=1e-9)
+
+
+def test_quintic_rest_to_rest_is_the_minimum_jerk_profile_and_bad_input():
+    c = rho.quintic(0, 0, 0, 1, 0, 0, 1)  # 10t³ − 15t⁴ + 6t⁵
+    np.testing.assert_allclose(c, [0, 0, 0, 10, -15, 6], atol=1e-12)
+    with pytest.raises(ValueError, match="T"):
+        rho.quintic(0, 0, 0, 1, 0, 0, 0.0)
+    with pytest.raises(ValueError, match="p1"):
+        rho.quintic(0, 0, 0, float("nan"), 0, 0, 1.0)
+    with pytest.raises(ValueError, match="derivative"):
+        rho.quintic_eval(c, 0.5, 3)
+
+
+def test_reference_reaches_target_and_gives_zeta_des():
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0))
+    ref = rho.reference(sc, 14.0, 8.0, 20, 0.1)
+    assert ref.x.shape == (21,) and ref.t[-1] == pytest.approx(2.0)
+    assert ref.y[0] == 4.0 and ref.y[-1] == pytest.approx(8.0)
+    assert ref.x[-1] == pytest.approx(20.0 + 0.5 * (10.0 + 14.0) * 2.0)  # s_f = (v + v_f)/2 · T_c
+    assert ref.v[-1] == pytest.approx(14.0)
+    np.testing.assert_allclose(ref.zeta_des, [ref.x[-1], 8.0, 0.0], atol=1e-9)
+    assert np.all(np.diff(ref.y) >= -1e-12)  # monotone lateral move
+
+
+# ------------------------------------------------------------------------------------------ bicycle
+def test_bicycle_step_by_hand_and_is_the_envs_model():
+    assert rho.bicycle_step is kinematics.bicycle_step
+    z = rho.bicycle_step([1.0, 2.0, 0.1], [10.0, 0.2], 0.1, 2.5)
+    hand = [1.0 + 0.1 * 10.0 * math.cos(0.1), 2.0 + 0.1 * 10.0 * math.sin(0.1), 0.1 + 0.1 * 10.0 * math.tan(0.2) / 2.5]
+    np.testing.assert_allclose(z, hand, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(z, [1.9950042, 2.0998334, 0.1810840], atol=1e-7)
+
+
+def test_symbolic_bicycle_equals_numpy_and_rollout():
+    import casadi as ca
+
+    zs, us = ca.SX.sym("z", 3), ca.SX.sym("u", 2)
+    f = ca.Function("f", [zs, us], [rho._bicycle_sx(zs, us, 0.1, 2.5)])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        z = rng.uniform([-50, -5, -0.5], [50, 5, 0.5])
+        u = rng.uniform([0, -0.5], [20, 0.5])
+        np.testing.assert_allclose(np.asarray(f(z, u)).ravel(), rho.bicycle_step(z, u, 0.1, 2.5), atol=1e-12)
+    ctrl = rng.uniform([0, -0.3], [15, 0.3], size=(7, 2))
+    np.testing.assert_allclose(rho.bicycle_rollout([0, 1, 0.05], ctrl), kinematics.bicycle_rollout([0, 1, 0.05], ctrl),
+                               atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------ clearances
+def _independent_clearance_ok(plan, scene, cfg, dt=0.1):
+    """Re-check a plan from the footprint corners (Participant.corners, shifted by v·t)."""
+    ego = scene.ego
+    for i in range(1, len(plan.states)):
+        x, y, phi = plan.states[i]
+        ec = Participant("vehicle", -1, x, y, ego.length, ego.width, phi, 0.0).corners()
+        exs, eys = [c[0] for c in ec], [c[1] for c in ec]
+        for p in scene.participants:
+            if p.x <= ego.x and abs(p.y - ego.y) < 0.5 * (abs(math.sin(p.heading)) * p.length
+                                                         + abs(math.cos(p.heading)) * p.width) + ego.width / 2:
+                continue  # a follower in our band: not the RHO's to avoid
+            oc = [(cx + p.vx * i * dt, cy + p.vy * i * dt) for cx, cy in p.corners()]
+            oxs, oys = [c[0] for c in oc], [c[1] for c in oc]
+            sx = max(min(oxs) - max(exs), min(exs) - max(oxs))
+            sy = max(min(oys) - max(eys), min(eys) - max(oys))
+            if not (sx >= cfg.margin_lon_m - 2e-3 or sy >= cfg.margin_lat_m - 2e-3):
+                return False, (i, p.id, sx, sy)
+    return True, None
+
+
+def _check_plan_bounds(plan, scene, cfg):
+    c = plan.controls
+    assert c.shape == (cfg.horizon_steps, 2) and plan.states.shape == (cfg.horizon_steps + 1, 3)
+    prev = np.vstack([[scene.ego.speed, scene.ego.steering], c[:-1]])
+    du = c - prev
+    T = cfg.dt_s
+    assert np.all(du[:, 0] <= cfg.accel_max_mps2 * T + 1e-6) and np.all(du[:, 0] >= -cfg.decel_max_mps2 * T - 1e-6)
+    assert np.all(np.abs(du[:, 1]) <= cfg.steer_rate_max_radps * T + 1e-6)
+    assert np.all(c[:, 0] >= -1e-9) and np.all(np.abs(c[:, 1]) <= cfg.steer_max_rad + 1e-9)
+    # zero model mismatch: the predicted states are the env's Euler bicycle under the planned inputs
+    np.testing.assert_allclose(plan.states, kinematics.bicycle_rollout(plan.states[0], c), atol=1e-9)
+
+
+SCENES = {
+    # static obstacle in our lane 30 m ahead, we want to stay in the lane: stop behind it
+    "ahead_static": (EgoView(20.0, 4.0, 0.0, 12.0), [Participant("obstacle", 1, 45.0, 4.0, 4.0, 2.0, 0.0, 0.0)], 12.0, 4.0),
+    # slow car ahead, overtake to the left lane
+    "ahead_overtake": (EgoView(20.0, 4.0, 0.0, 12.0), [Participant("vehicle", 1, 38.0, 4.0, 5.0, 2.0, 0.0, 5.0)], 14.0, 0.0),
+    # a car beside us in the target lane: the lane change must wait
+    "beside": (EgoView(20.0, 4.0, 0.0, 10.0), [Participant("vehicle", 1, 21.0, 8.0, 5.0, 2.0, 0.0, 10.0)], 10.0, 8.0),
+    # a pedestrian crossing into our lane ahead
+    "crossing": (EgoView(20.0, 4.0, 0.0, 10.0),
+                 [Participant("pedestrian", 1, 42.0, 7.0, 0.6, 0.6, -math.pi / 2, 1.5)], 10.0, 4.0),
+    # mixed: lead car, car beside on the left, pedestrian on the right kerb walking in
+    "mixed": (EgoView(20.0, 4.0, 0.02, 11.0, 0.01), [Participant("vehicle", 1, 40.0, 4.0, 5.0, 2.0, 0.0, 7.0),
+                                                     Participant("vehicle", 2, 18.0, 0.0, 5.0, 2.0, 0.0, 11.0),
+                                                     Participant("pedestrian", 3, 35.0, 11.0, 0.6, 0.6, -math.pi / 2, 1.2)],
+              12.0, 0.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_solved_plans_keep_the_clearances(opt, name):
+    ego, parts, v_f, d_f = SCENES[name]
+    sc = _scene(ego, parts)
+    opt.reset()
+    plan = opt.solve(sc, v_f, d_f)
+    assert plan.status == "optimal", (plan.status, plan.solver_status)
+    assert plan.success and not plan.fallback and plan.safe
+    _check_plan_bounds(plan, sc, opt.cfg)
+    ok, where = _independent_clearance_ok(plan, sc, opt.cfg)
+    assert ok, where
+    assert plan.min_clearance_m >= min(opt.cfg.margin_lon_m, opt.cfg.margin_lat_m) - 2e-3
+    ok2, _ = rho.plan_clearance(plan.states, sc, opt.cfg.margin_lon_m - 1e-3, opt.cfg.margin_lat_m - 1e-3)
+    assert ok2
+    assert plan.active["obstacle_rows"] > 0  # the obstacle was constrained
+
+
+def test_constraints_shape_the_plans(opt):
+    cfg = opt.cfg
+    # stop behind the static obstacle: the front stays m_lon behind its rear
+    ego, parts, v_f, d_f = SCENES["ahead_static"]
+    opt.reset()
+    plan = opt.solve(_scene(ego, parts), v_f, d_f)
+    assert plan.states[-1, 0] + 2.5 <= 43.0 - cfg.margin_lon_m + 1e-3
+    assert plan.active["obstacle"] > 0  # the behind-rows bind
+    assert abs(plan.states[-1, 1] - 4.0) < 0.3
+    # the lane change next to a car: while beside it we stay out of its band (y + w/2 ≤ 7 − m_lat);
+    # we only enter its lane once behind it (it may brake to merge behind, but never cut into it)
+    ego, parts, v_f, d_f = SCENES["beside"]
+    opt.reset()
+    plan = opt.solve(_scene(ego, parts), v_f, d_f)
+    t = np.arange(1, 21) * 0.1
+    car_rear = 21.0 + 10.0 * t - 2.5
+    beside = plan.states[1:, 0] + 2.5 > car_rear - cfg.margin_lon_m
+    assert beside[0] and np.all(plan.states[1:, 1][beside] + 1.0 <= 7.0 - cfg.margin_lat_m + 1e-3)
+    # overtaking: the ego ends in the left lane, having gone round the slow car
+    ego, parts, v_f, d_f = SCENES["ahead_overtake"]
+    opt.reset()
+    plan = opt.solve(_scene(ego, parts), v_f, d_f)
+    assert plan.states[-1, 1] < 1.0
+
+
+def test_free_road_follows_the_quintic_target(opt):
+    sc = _scene(EgoView(20.0, 0.0, 0.0, 10.0))
+    opt.reset()
+    plan = opt.solve(sc, 13.0, 4.0)
+    assert plan.status == "optimal"
+    assert abs(plan.states[-1, 1] - 4.0) < 0.25 and abs(plan.states[-1, 2]) < 0.05
+    assert abs(plan.controls[-1, 0] - 13.0) < 1.0
+    _check_plan_bounds(plan, sc, opt.cfg)
+
+
+# ------------------------------------------------------------------------------------------ fallback
+def test_fallback_on_an_infeasible_scene(opt):
+    # an obstacle 3 m in front of our bumper at 15 m/s: no admissible braking stops in time
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 15.0), [Participant("obstacle", 1, 20.0 + 2.5 + 3.0 + 2.0, 4.0, 4.0, 2.0, 0.0, 0.0)])
+    opt.reset()
+    plan = opt.solve(sc, 15.0, 4.0)
+    assert plan.fallback and plan.status == "fallback_brake" and not plan.success
+    assert plan.solver_status and plan.solver_status != "Solve_Succeeded"
+    assert np.all(np.diff(np.r_[15.0, plan.controls[:, 0]]) <= 1e-12)  # braking
+    np.testing.assert_allclose(plan.controls[:5, 0], 15.0 - 0.5 * np.arange(1, 6))
+    assert plan.solve_time_ms > 0 and np.isfinite(plan.states).all()
+
+
+def test_fallback_shifted_plan_when_the_solver_fails():
+    good = rho.RecedingHorizonOptimizer()
+    bad = rho.RecedingHorizonOptimizer({"max_iter": 1})
+    ego = EgoView(20.0, 4.0, 0.0, 10.0)
+    p = Participant("vehicle", 1, 60.0, 0.0, 5.0, 2.0, 0.0, 8.0)
+    plan0 = good.solve(_scene(ego, [p]), 10.0, 4.0)
+    assert plan0.status == "optimal"
+    # one step later, exactly where the plan said we would be
+    x1, y1, phi1 = plan0.states[1]
+    ego1 = EgoView(x1, y1, phi1, plan0.controls[0, 0], plan0.controls[0, 1])
+    p1 = Participant("vehicle", 1, 60.0 + 0.8, 0.0, 5.0, 2.0, 0.0, 8.0)
+    bad._prev = good._prev  # the failing solver inherits the previous plan
+    plan1 = bad.solve(_scene(ego1, [p1], t=0.1), 10.0, 4.0)
+    assert plan1.status == "fallback_shifted" and plan1.fallback and plan1.safe
+    np.testing.assert_allclose(plan1.controls[:-1], plan0.controls[1:])
+
+
+def test_never_raises(opt):
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0))
+    for v_f, d_f in ((float("nan"), 4.0), (10.0, float("inf")), ("fast", None)):
+        plan = opt.solve(sc, v_f, d_f)
+        assert plan.controls.shape == (20, 2) and np.isfinite(plan.controls).all()
+    assert "not finite" in opt.solve(sc, float("nan"), 4.0).solver_status
+    plan = opt.solve(None, 10.0, 4.0)  # not even a scene
+    assert plan.status == "fallback_brake" and plan.fallback and plan.solver_status.startswith("error")
+
+
+# ------------------------------------------------------------------------------------------ determinism
+def test_determinism_and_rebuild_agree():
+    a, b = rho.RecedingHorizonOptimizer(), rho.RecedingHorizonOptimizer()
+    ego, parts, v_f, d_f = SCENES["mixed"]
+    seq = []
+    for t in range(3):
+        e = EgoView(ego.x + 1.1 * t, ego.y, ego.heading, ego.speed, ego.steering)
+        seq.append(_scene(e, [Participant(p.kind, p.id, p.x + p.vx * 0.1 * t, p.y + p.vy * 0.1 * t, p.length, p.width,
+                                          p.heading, p.speed) for p in parts], t=0.1 * t))
+    ra = [a.solve(s, v_f, d_f) for s in seq]
+    rb = [b.solve(s, v_f, d_f) for s in seq]
+    for x, y in zip(ra, rb):
+        assert np.array_equal(x.controls, y.controls) and x.status == y.status
+    naive = rho.RecedingHorizonOptimizer(rebuild_every_solve=True)
+    a.reset()
+    np.testing.assert_allclose(naive.solve(seq[0], v_f, d_f).controls, a.solve(seq[0], v_f, d_f).controls, atol=1e-9)
+
+
+def test_fatrop_backend_agrees_with_ipopt(opt):
+    fat = rho.RecedingHorizonOptimizer({"solver": "fatrop"})
+    for name in ("ahead_static", "crossing"):
+        ego, parts, v_f, d_f = SCENES[name]
+        sc = _scene(ego, parts)
+        opt.reset()
+        a, b = opt.solve(sc, v_f, d_f), fat.solve(sc, v_f, d_f)
+        fat.reset()
+        assert a.status == b.status == "optimal", b.solver_status
+        np.testing.assert_allclose(a.controls, b.controls, atol=1e-3)
+
+
+# ------------------------------------------------------------------------------------------ config
+def test_config_validation():
+    for bad in (dict(horizon_steps=1), dict(dt_s=0.0), dict(q_terminal=(1, 2)), dict(r_du=(1, -1)),
+                dict(solver="osqp"), dict(warm_start="dual"), dict(max_obstacles=-1), dict(heading_max_rad=2.0),
+                dict(hessian="bfgs"), dict(solver="fatrop", hessian="gauss_newton")):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            rho.RHOConfig(**bad)
+    with pytest.raises(ValueError, match="unknown config key"):
+        rho.RecedingHorizonOptimizer({"horizon": 20})
+    assert from_dict(rho.RHOConfig, {"max_obstacles": 3}).horizon_s == pytest.approx(2.0)
+
+
+# ------------------------------------------------------------------------------------------ closed loop
+def test_closed_loop_in_the_env_and_controller():
+    from selfevo_lite.env import MixedTrafficEnv
+
+    env = MixedTrafficEnv({"pedestrians_count": 2, "vehicles_count": 10})
+    log = rho.drive(env, rho.gap_target, steps=60, seed=3)
+    assert len(log["x"]) == 60 and log["steps_per_s"] > 0
+    assert not log["crashed"].any()
+    assert np.mean(log["status"] == "optimal") > 0.9
+    assert log["x"][-1] > log["x"][0] + 30
+    # zero mismatch: one env step of the planned controls lands where the plan predicted
+    env.reset(seed=5)
+    ctl = rho.RHOController(env.env_cfg.__dict__ if hasattr(env, "env_cfg") else {})
+    sc = env.scene()
+    u = ctl.act(sc, 12.0, sc.ego.y)
+    assert u.shape == (ctl.decision_steps, 2)
+    env.step_controls(u)
+    e = env.scene().ego
+    np.testing.assert_allclose([e.x, e.y, e.heading], ctl.last.states[len(u)], atol=1e-9)
