@@ -724,6 +724,11 @@ def train(method: str, steps: int | None = None, seed: int = 0, config: str | Pa
     if steps is not None:
         ov["total_steps"] = int(steps)
     cfg = load_train_config(method, config, **ov)
+    if paths.quick():  # quick-mode runs never land in data/runs (they are not the book's runs)
+        if kw.get("run_dir") is None:
+            kw["run_dir"] = LOCAL_RUNS / "quick" / method / str(int(seed)) / "run"
+        if kw.get("ckpt_dir") is None:
+            kw["ckpt_dir"] = LOCAL_RUNS / "quick" / method / str(int(seed)) / "ckpt"
     return Trainer(cfg, seed, **kw).run(resume=resume, fresh=fresh)
 
 

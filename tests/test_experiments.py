@@ -216,3 +216,24 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
         fig = fn(runs, loaded)
         assert fig.axes, name
         matplotlib.pyplot.close(fig)
+
+
+def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys):
+    """`train` / `train --resume` / `evaluate` through the CLI in quick mode (real env, rl: no RHO needed)."""
+    monkeypatch.setenv("SELFEVO_QUICK", "1")
+    rd, cd = tmp_path / "run", tmp_path / "ckpt"
+    common = ["--method", "rl", "--seed", "4", "--run-dir", str(rd), "--ckpt-dir", str(cd), "--no-progress",
+              "--set", "env={decision_steps: 5, duration_s: 6.0}"]
+    assert E.cli_train(common + ["--steps", "15"]) == 0
+    first = json.loads((rd / "run.json").read_text())["num_timesteps"]
+    with pytest.raises(ValueError, match="--resume"):
+        E.cli_train(common + ["--steps", "30"])
+    assert E.cli_train(common + ["--steps", "30", "--resume"]) == 0
+    run = json.loads((rd / "run.json").read_text())
+    assert run["num_timesteps"] >= 30 > first and len(run["timing"]["segments"]) == 2
+    out = tmp_path / "eval.json"
+    assert E.cli_evaluate(["--method", "rl", "--episodes", "2", "--seed", "1000", "--json", str(out),
+                           "--policy", str(rd / "policy.pt"), "--no-progress"]) == 0
+    res = json.loads(out.read_text())
+    assert res["episodes"] == 2 and res["train_seeds"] == [4] and res["policy_steps"] == [run["num_timesteps"]]
+    assert "rl:" in capsys.readouterr().out
