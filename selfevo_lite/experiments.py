@@ -905,24 +905,28 @@ def cli_train_all(argv: list[str]) -> int:
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     failures = 0
+
+    def one(method: str, seed: int, target: int) -> bool:
+        cmd = f"python -m selfevo_lite train --method {method} --steps {BOOK_STEPS} --seed {seed} --resume"
+        cfg = load_train_config(method, total_steps=target)
+        tr = Trainer(cfg, seed, command=cmd, progress=not a.no_progress)
+        if tr.has_checkpoint:
+            with open(tr.ckpt_dir / "state.pkl", "rb") as f:
+                if pickle.load(f)["num_timesteps"] >= target:
+                    return True
+        print(f"[train-all] {time.strftime('%H:%M:%S')} {method} seed {seed} -> {target} decisions", flush=True)
+        try:
+            info = tr.run(resume=True)
+        except (ValueError, ImportError, OSError) as exc:  # e.g. no basic model yet: go on with the others
+            print(f"[train-all] {method} seed {seed}: FAILED: {type(exc).__name__}: {exc}", flush=True)
+            return False
+        t = info["timing"]
+        print(f"[train-all] {time.strftime('%H:%M:%S')} {method} seed {seed}: {info['num_timesteps']} decisions, "
+              f"{t['decisions_per_s'] or 0:.1f} decisions/s overall", flush=True)
+        return True
+
     for target in a.stages:
-        for seed in a.seeds:
-            for method in a.methods:
-                cmd = f"python -m selfevo_lite train --method {method} --steps {BOOK_STEPS} --seed {seed} --resume"
-                cfg = load_train_config(method, total_steps=target)
-                tr = Trainer(cfg, seed, command=cmd, progress=not a.no_progress)
-                if tr.has_checkpoint:
-                    with open(tr.ckpt_dir / "state.pkl", "rb") as f:
-                        if pickle.load(f)["num_timesteps"] >= target:
-                            continue
-                print(f"[train-all] {method} seed {seed} -> {target} decisions", flush=True)
-                try:
-                    info = tr.run(resume=True)
-                except (ValueError, ImportError, OSError) as exc:  # e.g. no basic model yet: go on with the others
-                    print(f"[train-all] {method} seed {seed}: FAILED: {type(exc).__name__}: {exc}", flush=True)
-                    failures += 1
-                    continue
-                t = info["timing"]
-                print(f"[train-all] {method} seed {seed}: {info['num_timesteps']} decisions, "
-                      f"{t['decisions_per_s'] or 0:.1f} decisions/s overall", flush=True)
+        failed = [(m, s) for s in a.seeds for m in a.methods if not one(m, s, target)]
+        failed = [(m, s) for m, s in failed if not one(m, s, target)]  # one retry (a missing file may have landed)
+        failures += len(failed)
     return 1 if failures else 0
