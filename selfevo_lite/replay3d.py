@@ -41,7 +41,7 @@ PARK_Z = -100.0
 CAR_HEIGHT_M = 1.5
 PED_HEIGHT_M = 1.75
 OBSTACLE_HEIGHT_M = 1.4
-COLORS = {"ego": 0x1f77b4, "vehicle": 0x7f7f7f, "cut_in": 0xff7f0e, "obstacle": 0xd62728, "pedestrian": 0x2ca02c,
+COLORS = {"ego": 0x1f77b4, "vehicle": 0x7f7f7f, "cut_in": 0x8c564b, "obstacle": 0xd62728, "pedestrian": 0xe377c2,
           "road": 0x3a3a3a, "line": 0xffffff, "plan": 0xffd700, "grass": 0x6b8e23}
 
 

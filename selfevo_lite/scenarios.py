@@ -401,7 +401,9 @@ class ScenarioEnv(MixedTrafficEnv):
             if old != v.state:
                 kind = {"crossing": "pedestrian_steps_out", "done": "pedestrian_done"}.get(v.state, "pedestrian_" + v.state)
                 gap = v.position[0] - (ego.position[0] + 0.5 * ego.LENGTH)
-                self.add_event(kind, v, f"ego front {gap:.1f} m before the crossing, ego {ego.speed:.1f} m/s")
+                where = f"{gap:.1f} m before the crossing" if gap > 0 else f"{-gap:.1f} m past the crossing"
+                what = "steps out" if v.state == "crossing" else "reaches the far kerb"
+                self.add_event(kind, v, f"{what}; the ego's front is {where}, ego at {ego.speed:.1f} m/s")
                 self._ped_states[v.sl_id] = v.state
             half = 0.5 * v.WIDTH
             if (v.sl_id not in self._ped_in_lane and v.state == "crossing"

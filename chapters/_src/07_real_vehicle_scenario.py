@@ -1,0 +1,369 @@
+# %% [markdown]
+# # 7 · The real-vehicle test, in simulation
+#
+# Paper section VI.B. After the simulation study, the authors put the algorithm on a real autonomous
+# car (integrated navigation, lidar, radar, camera; an i9-9900K + RTX 3080 Ti industrial computer) on a
+# *virtual-real* platform built on ROS: the real car drives the 430 m standardised road of Tongji
+# University's closed test field while virtual traffic is injected around it. The course holds
+# **continuous events** — "a stationary obstacle diagonally intruding into the current lane, a suddenly
+# crossing pedestrian, and a dynamic vehicle cutting into the current lane" — and the paper shows a
+# bird's-eye view of the run and six sensor traces (heading, steering angle, velocity, yaw rate,
+# longitudinal and lateral acceleration).
+#
+# **What we can and cannot reproduce.** We have no car, no test field and no ROS platform. What we can
+# do is rebuild *the same course* in the chapter-1 environment, drive it with the same policies the
+# other chapters trained, and draw the same three figures from the simulated state. That tests the
+# *decision and planning* stack on the paper's scenario; it says nothing about perception, actuation,
+# latency or localisation, which are exactly where a real car differs (the end of this chapter lists the
+# gaps). The sensor traces below are therefore **simulated** signals computed from the logged states,
+# not measurements.
+
+# %%
+from selfevo_lite import paths
+
+QUICK = paths.quick()
+print("quick mode:", QUICK)
+
+# %%
+import json
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from IPython.display import HTML, Markdown, display
+
+from selfevo_lite import plots, replay3d
+from selfevo_lite import scenarios as SC
+from selfevo_lite.episode_log import (EpisodeLog, best_available_method, episode_path, method_status,
+                                      record_episode, sensor_traces, min_distance_to)
+
+torch.set_num_threads(1)
+
+# %% [markdown]
+# ## The course
+#
+# `selfevo_lite.scenarios.real_vehicle_test(seed)` returns the env config of the course: 3 lanes of 4 m
+# (lane $i$ centred at $y = 4i$ m, road $y \in [-2, 10]$ m, $y$ growing to the ego's *right*), 430 m,
+# no random traffic. The ego starts at $x = 20$ m in the middle lane at ≈ 8 m/s. The seed moves each
+# placement a little (the numbers below are the nominal ones; `jitter=False` gives exactly them):
+#
+# | # | event | placement | seed jitter |
+# |---|---|---|---|
+# | 1 | a parked car (4.6 m × 1.9 m), **diagonal**: heading −0.35 rad, nose into the ego's lane | centre $x = 100$ m, its front corner 1.4 m inside the middle lane | $x$ ± 5 m, heading ± 0.05, depth ± 0.2 m |
+# | 2 | a **sudden pedestrian** from the left kerb, 1.4 m/s | $x = 200$ m | $x$ ± 5 m, speed ± 0.2 m/s |
+# | 3 | a **cut-in vehicle** appears 15 m behind the ego in the lane to its right, 4.5 m/s faster, and changes into the ego's lane once its rear is 6 m ahead of the ego's front, then slows to 7 m/s | when the ego passes $x = 250$ m | $x$ ± 5 m, Δv ± 0.5 m/s |
+#
+# *Sudden* is a rule, not a random draw: the pedestrian waits until the ego's front is
+# $d = \max(v\,t_{reach},\; v^2/(2b) + m)$ from her crossing ($t_{reach}$: her time to the centre of the
+# ego's lane, $b = 4$ m/s², $m = 5$ m). The first term puts her in the middle of the ego's lane exactly
+# when an ego that does not react would arrive; the second leaves a braking distance, so the event is
+# hard but fair. The cut-in vehicle appears out of nowhere, like the virtual traffic of the paper's
+# platform ("suddenly appearing traffic vehicles"); it is an IDM vehicle with a scripted lane change.
+#
+# `ScenarioEnv` (a subclass of the chapter-1 `MixedTrafficEnv`) places these objects, records every
+# 0.1 s frame and logs the events. `reset(seed=s)` rebuilds the course from seed $s$, so evaluation
+# episode $i$ (seed $S+i$) is variant $i$, and a seed always gives the same episode.
+
+# %%
+cfg0 = SC.real_vehicle_test(0)
+print(json.dumps({k: cfg0[k] for k in ("obstacles", "scripted", "ego_lane", "ego_initial_speed_range_mps")},
+                 indent=1, default=str))
+
+# %% [markdown]
+# Do the events really happen? Drive a *ghost* ego — collisions off, constant speed, no steering —
+# through the course and print the event log; then the same ego with collisions on.
+
+# %%
+env = SC.make_scenario_env("real_vehicle_test", seed=0)
+env.reset(seed=0)
+env.vehicle.collidable = False
+while True:
+    _, _, term, trunc, info = env.step_controls([[8.0, 0.0]])
+    if term or trunc:
+        break
+for e in env.events:
+    print(f"t = {e['t']:5.1f} s  {e['kind']:24s} x = {e['x']:6.1f} m  {e['note']}")
+
+for lane in (1, 0):
+    env2 = SC.ScenarioEnv({"ego_lane": lane}, scenario="real_vehicle_test")
+    env2.reset(seed=0)
+    while True:
+        _, _, term, trunc, info = env2.step_controls([[8.0, 0.0]])
+        if term or trunc:
+            break
+    print(f"non-reacting ego starting in lane {lane}: collided with {info['collided_with']} at x = {info['x']:.0f} m, "
+          f"t = {info['time_s']:.1f} s")
+
+# %% [markdown]
+# A driver that does nothing hits the obstacle; one that avoids the obstacle by luck (starting in the
+# left lane) hits the pedestrian. The course tests something.
+#
+# ## The drivers
+#
+# We drive the course with the **proposed** method (the trained SAC actor with the frozen basic model,
+# policy mixing, the η grid and the RHO) and one baseline beside it, **BC+RHO** (the basic model
+# alone through the RHO) — or, where no basic model is shipped, the **rule-based** IDM+MOBIL driver.
+# The cell says exactly what is available and how long the shipped proposed policy was trained.
+
+# %%
+for m in ("proposed", "bc_rho", "rule"):
+    ok, why, pol = method_status(m)
+    print(f"{m:9s} {'available' if ok else 'NOT available'}: {why}")
+
+# %% [markdown]
+# The episodes are shipped in `data/episodes/` (gzip JSON, one frame per 0.1 s: the ego's state, every
+# participant, each RHO plan, the events), recorded with
+#
+#     python -m selfevo_lite record-episodes --scenario real_vehicle_test --methods proposed bc_rho rule --seed 0
+#     python -m selfevo_lite record-episodes --scenario mixed_traffic --methods proposed bc_rho rule --seed 0
+#
+# Set `RECORD = True` to drive them again here (a few seconds each); a missing shipped episode of an
+# available method is recorded on the fly.
+
+# %%
+RECORD = False
+
+
+def get_log(scenario, method, seed=0):
+    path = episode_path(scenario, method, seed)
+    if path.exists() and not RECORD:
+        return EpisodeLog.load(path)
+    ok, why, pol = method_status(method)
+    if not ok:
+        return None
+    print(f"recording {method} on {scenario} (seed {seed}) ...")
+    return record_episode(method, scenario, seed, policy=pol)
+
+
+def pick_logs(scenario):
+    logs = [lg for lg in (get_log(scenario, m) for m in ("proposed", "bc_rho")) if lg is not None]
+    if len(logs) < 2:
+        logs.append(get_log(scenario, "rule"))
+    return logs[:2]
+
+
+rv_logs = pick_logs("real_vehicle_test")
+for lg in rv_logs:
+    o = lg.outcome
+    pol = f", policy {lg.meta['policy']} ({lg.meta['policy_steps']} training steps)" if lg.meta.get("policy") else ""
+    print(f"{lg.label:12s} {o['sim_time_s']:5.1f} s, mean speed {o['avg_speed_mps']:.2f} m/s, "
+          f"{'COLLISION with ' + str(o['collided_with']) if o['crashed'] else ('arrived' if o['arrived'] else 'time limit')}"
+          f"{pol}")
+
+# %% [markdown]
+# ## Bird's-eye view
+#
+# The paper's Fig. "Experimental results of real vehicle test under bird's eye view". One row per
+# method, one panel per event: the ego's path, its footprint every second (later = darker, with the
+# time), and the obstacle, the pedestrian and the cut-in vehicle at the same instants. As everywhere in
+# this book the $y$ axis points *down* (the ego's right), and it is stretched: lanes are 4 m wide.
+
+# %%
+fig = plots.figure_real_vehicle_bev(rv_logs)
+plt.show()
+
+# %%
+rows = []
+for lg in rv_logs:
+    s = sensor_traces(lg)
+    rows.append(f"| {lg.label} | {lg.outcome['sim_time_s']:.1f} | {lg.outcome['avg_speed_mps']:.2f} | "
+                f"{min_distance_to(lg, 'obstacle'):.1f} | {min_distance_to(lg, 'pedestrian'):.1f} | "
+                f"{min_distance_to(lg, 'vehicle'):.1f} | {s['accel_lon_mps2'].min():.1f} | "
+                f"{np.abs(s['accel_lat_mps2']).max():.1f} | {len(lg.plans)} |")
+display(Markdown("| method | time (s) | mean speed (m/s) | closest obstacle (m) | closest pedestrian (m) | "
+                 "closest vehicle (m) | hardest braking (m/s²) | max \\|a_y\\| (m/s²) | RHO plans |\n"
+                 "|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows)))
+
+# %% [markdown]
+# Distances are centre to centre (a 5 m car next to a 4.6 m car touches at about 4.8 m end to end, at
+# 2 m side by side).
+#
+# ## The six sensor traces
+#
+# The paper's Fig. "Sensor recording results" shows what the car's integrated navigation system
+# logged. Our stand-ins come from the logged states at $T = 0.1$ s (`episode_log.sensor_traces`):
+#
+# $$ r_k = \frac{\varphi_k-\varphi_{k-1}}{T}, \qquad a_{x,k} = \frac{v_k - v_{k-1}}{T}, \qquad
+#    a_{y,k} = v_k\, r_k , $$
+#
+# the last one the centripetal acceleration of the kinematic bicycle (no slip). Because the RHO drives
+# the env with $u = [v, \delta_f]$ and the env integrates exactly the bicycle, $r_k = v_k\tan\delta_{f,k}/L$
+# holds to machine precision (tested). The dashed lines mark the pedestrian stepping out and the cut-in.
+
+# %%
+fig = plots.figure_sensor_traces(rv_logs)
+plt.show()
+
+# %% [markdown]
+# Two things a real log would not show. The steering angle is **piecewise constant** over each 0.1 s
+# step and can jump between steps as fast as the RHO's rate limit allows — a real steering column has
+# its own dynamics and the yaw rate lags it. And longitudinal acceleration is the RHO's chosen speed
+# change per step, bounded by its Δu limits, not a measured quantity with pitch, road grade and noise.
+#
+# ## The response to mixed dynamic traffic
+#
+# The paper's Fig. "Response results of the proposed algorithm for mixed dynamic traffic flow" comes
+# from its *simulation* section: dense IDM+MOBIL traffic with pedestrians crossing at random. Our
+# `mixed_traffic` scenario is the chapter-1 env with 16–22 vehicles and five pedestrians (gated by the
+# stopping-distance rule of chapter 1). Top: the ego's speed (grey: the gap to the vehicle ahead in its
+# lane); middle: its lateral position (lane centres dotted); bottom: the events — pedestrian crossings
+# (thick: within 60 m ahead of the ego) and changes of the lead vehicle (a car cutting in, the ego
+# changing lanes or overtaking).
+
+# %%
+mt_logs = pick_logs("mixed_traffic")
+fig = plots.figure_mixed_traffic_response(mt_logs)
+plt.show()
+
+# %% [markdown]
+# ## Evaluation on the course
+#
+# One run shows behaviour; a rate needs many. The chapter-6 `evaluate` command runs a method over
+# seeded variants of a scenario with the same statistics as the table of chapter 6:
+#
+#     python -m selfevo_lite evaluate --method proposed --scenario real_vehicle_test --episodes 30 --seed 0 \
+#         --json data/results/real_vehicle_test_proposed.json
+#
+# The shipped results, where they exist:
+
+# %%
+rows = []
+for m in ("proposed", "bc_rho", "rule", "rl_rho", "rl"):
+    p = paths.RESULTS / f"real_vehicle_test_{m}.json"
+    if not p.exists():
+        continue
+    r = json.loads(p.read_text())
+    steps = r.get("policy_steps")
+    rows.append(f"| {m} | {r['episodes_total']} | {r['cumulative_reward']['mean']:.1f} ± {r['cumulative_reward']['std']:.1f} | "
+                f"{r['avg_speed']['mean']:.2f} ± {r['avg_speed']['std']:.2f} | {r['collision_rate']:.1%} "
+                f"[{r['collision_ci95'][0]:.0%}, {r['collision_ci95'][1]:.0%}] | {r['success_rate']:.1%} | {steps} |")
+if rows:
+    display(Markdown("| method | episodes | return | speed (m/s) | collision rate [95 % CI] | arrival | policy steps |\n"
+                     "|---|---|---|---|---|---|---|\n" + "\n".join(rows)))
+else:
+    print("no data/results/real_vehicle_test_*.json shipped yet (run the command above)")
+
+# %% [markdown]
+# ## 3D replay
+#
+# The same episode in 3D with [meshcat](https://github.com/meshcat-dev/meshcat-python): the road and
+# its lines, vehicles as boxes (ego blue, other traffic grey, the cut-in vehicle brown, the obstacle red), the pedestrian
+# as a pink cylinder and the ego's current RHO plan as a yellow line (for the RHO methods). The
+# viewer follows the ego; drag to rotate, scroll to zoom, and use *Open Controls → Animations* to
+# play, pause or scrub.
+#
+# The page below is **self-contained**: `replay3d.OfflineWindow` keeps meshcat's scene tree in this
+# process (no server), and `vis.static_html()` inlines meshcat's three.js bundle and every scene
+# command, so it works offline and inside the built book. Set `LIVE_VIEWER = True` to start meshcat's
+# own local server instead and get a live viewer in Jupyter (it opens a ZeroMQ socket and a local web
+# server; not used when the book is built).
+
+# %%
+LIVE_VIEWER = False
+
+replay_log = rv_logs[0]
+print(f"replaying: {replay_log.label}, {len(replay_log.frames)} frames, {len(replay_log.plans)} RHO plans")
+if LIVE_VIEWER:
+    vis = replay3d.replay(replay_log, live=True)
+    display(vis.jupyter_cell(height=480))
+else:
+    page = replay3d.static_replay_html(replay_log, stride=2)
+    print(f"static page: {len(page) / 1e6:.2f} MB, external URLs: {replay3d.external_urls(page)}")
+    display(HTML(replay3d.iframe_html(page, height_px=480)))
+
+# %% [markdown]
+# `python -m selfevo_lite replay3d data/episodes/<episode>.json.gz --out replay.html` writes the same
+# page to a file you can open in any browser.
+#
+# ## The sim-to-real gap
+#
+# Passing this course in simulation is necessary, not sufficient. What the simulation leaves out:
+#
+# * **Perception.** The planner reads exact positions, sizes, headings and speeds of every
+#   participant (`Scene`). A real car gets them from lidar/camera/radar fusion: noisy, late, sometimes
+#   missing (a pedestrian stepping out from behind the parked car is *occluded* — in our scene she is
+#   seen through it). The constant-velocity prediction of the RHO is only as good as the tracker's
+#   velocity estimate.
+# * **Vehicle dynamics.** Our ego *is* the kinematic bicycle the RHO predicts with: no slip, no steering
+#   actuator lag, no tyre saturation, speed set exactly each step. A real car has a steering column,
+#   brake and engine dynamics and a low-level controller that tracks $[v, \delta_f]$ imperfectly; the
+#   RHO then plans with a model that is wrong.
+# * **Timing.** Everything here is synchronous at 0.1 s. On ROS, sensing, planning (IPOPT) and
+#   actuation run asynchronously with jitter; a plan is applied to a state that has moved on.
+# * **Localisation and measurement.** The paper's traces come from an integrated navigation system
+#   (GNSS + IMU) whose gyros measure yaw rate directly. Differentiating a noisy heading is a poor
+#   substitute, as the next cell shows.
+# * **The scenario itself** is scripted and injected (as the paper's virtual traffic is): the cut-in
+#   vehicle and the pedestrian follow rules, not intentions; the road is straight and flat.
+
+# %%
+rng = np.random.default_rng(0)
+e = rv_logs[0].ego()
+clean = sensor_traces(rv_logs[0])["yaw_rate_dps"]
+sigma_deg = 0.1  # a good INS heading: ~0.1 deg noise
+noisy_heading = e["heading"] + np.radians(sigma_deg) * rng.standard_normal(len(e["heading"]))
+noisy = np.degrees(np.diff(noisy_heading) / 0.1)
+print(f"yaw rate from the clean heading: std {clean.std():.2f} deg/s; from a heading with {sigma_deg} deg noise: "
+      f"error std {np.std(noisy - clean):.2f} deg/s (theory: sqrt(2)·σ/T = {np.sqrt(2) * sigma_deg / 0.1:.2f})")
+
+# %% [markdown]
+# ## Exercises
+#
+# **1. Yaw rate and lateral acceleration from the log.** Given the logged time stamps $t_k$ (s),
+# headings $\varphi_k$ (rad) and speeds $v_k$ (m/s), $k = 0..K-1$, return the yaw rate
+# $r_k = (\varphi_k - \varphi_{k-1})/(t_k - t_{k-1})$ in rad/s and $a_{y,k} = v_k r_k$ in m/s², both
+# for $k = 1..K-1$ (arrays of $K-1$ values). The grader checks straight driving, a steady turn, an
+# S-bend while braking, a different sampling interval, a heading that wraps through ±π, and a recorded
+# episode against `episode_log.sensor_traces`.
+
+# %%
+from selfevo_lite.exercises import check
+
+
+def sensor_signals(t, heading, speed):
+    """Return (yaw_rate in rad/s, a_lat in m/s²), arrays of K − 1 values."""
+    yaw_rate = np.diff(heading) / 0.1  # TODO: is Δt always 0.1 s? what if the heading wraps through ±π?
+    a_lat = np.asarray(speed)[:-1] * yaw_rate  # TODO: which speed belongs to the interval k-1 → k?
+    return yaw_rate, a_lat
+
+
+try:
+    check("ch07.sensor_signals", sensor_signals)
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown]
+# **2. A course of your own: two pedestrians.** Write `two_pedestrians(seed)` returning a
+# `ScenarioEnv` config with **two** sudden pedestrians (`cfg["scripted"]["pedestrians"]`, a list of
+# dicts with `x_m`, `side` 'left'/'right', `speed_mps`), at least 30 m apart, seeded by
+# `np.random.default_rng(seed)`. Start from `SC.real_vehicle_test(seed)`. The grader checks that it is
+# a valid, deterministic config, that both pedestrians cross a non-reacting ego's path, and that the
+# best shipped method (proposed, else BC+RHO, else the rule driver — it says which) drives it on two
+# seeds without a collision.
+
+# %%
+def two_pedestrians(seed):
+    cfg = SC.real_vehicle_test(seed)
+    # TODO: replace cfg["scripted"] with two pedestrians (and decide whether to keep the cut-in vehicle)
+    return cfg
+
+
+try:
+    check("ch07.two_pedestrians", two_pedestrians)
+except Exception as exc:
+    print("grader error:", exc)
+
+# %% [markdown]
+# ## What we changed, and what is ours
+#
+# * **No car, no ROS, no test field**: the course is rebuilt in the chapter-1 highway-env environment
+#   on a straight 3-lane, 430 m road; the paper does not give the placements, so the numbers in the
+#   table above are **ours**.
+# * The "sudden" pedestrian's step-out rule, the cut-in vehicle's three-phase script and its
+#   appearance 15 m behind the ego are our design, chosen so that every event forces a reaction
+#   (tested: a non-reacting ego collides) yet leaves a braking distance.
+# * The sensor traces are finite differences of simulated states, not measurements.
+# * The mixed-traffic figure is drawn from our chapter-1 env (not MetaDrive), with our traffic density
+#   and pedestrian rules.
+# * Where the shipped proposed policy was trained for fewer steps than the paper's 800k, the chapter-6
+#   page and the `method_status` line above say how many.
