@@ -264,8 +264,11 @@ class ScenarioEnv(MixedTrafficEnv):
 
     Args:
         config: MixedTrafficEnv config keys plus ``scripted`` (see :class:`Script`). With ``scenario``
-            set, this is applied *on top of* the scenario's config at every reset (use it for keys such
-            as ``decision_steps``; the scenario's placements win unless you override them here).
+            set, this is applied *on top of* the scenario's config at every reset: an explicit override
+            (e.g. ``{"ego_lane": 0}``).
+        base_config: env keys applied *under* the scenario: they count only where the scenario does
+            not set the key (e.g. a policy's training ``decision_steps``, ``v_max_mps``, ``reward``);
+            the scenario's placements always win over them.
         render_mode: as for MixedTrafficEnv.
         scenario: a name in :data:`SCENARIOS`, a function ``seed -> config dict`` (your own scenario), or
             None (then ``config`` alone defines the episode).
@@ -277,12 +280,13 @@ class ScenarioEnv(MixedTrafficEnv):
     config dict used for this episode) and ``env.script`` (:class:`Script`).
     """
 
-    def __init__(self, config: dict | None = None, render_mode: str | None = None, scenario: str | None = None,
-                 record: bool = True) -> None:
+    def __init__(self, config: dict | None = None, render_mode: str | None = None, scenario: Any = None,
+                 record: bool = True, base_config: dict | None = None) -> None:
         self.builder = resolve_scenario(scenario) if scenario is not None else None
         self.scenario_name = (scenario if isinstance(scenario, str) else getattr(scenario, "__name__", "custom")) \
             if scenario is not None else None
         self.user_config = dict(config or {})
+        self.base_config = dict(base_config or {})
         self.record = bool(record)
         self.script = Script()
         self.frames: list[dict] = []
@@ -291,8 +295,7 @@ class ScenarioEnv(MixedTrafficEnv):
         self._cut_in_spawned = False
         self._ped_states: dict[int, str] = {}
         self._ped_in_lane: set[int] = set()
-        first = _build(self.builder, 0) if self.builder else {}
-        first.update(self.user_config)
+        first = self._compose(0)
         self.scenario_config = dict(first)
         super().__init__(first, render_mode)
 
@@ -305,13 +308,20 @@ class ScenarioEnv(MixedTrafficEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if self.builder is not None and seed is not None:
-            cfg = _build(self.builder, int(seed))
-            cfg.update(self.user_config)
+            cfg = self._compose(int(seed))
             self.configure(dict(cfg))
             self.scenario_config = cfg
         elif not self.scenario_config:
             self.scenario_config = dict(self.user_config)
         return super().reset(seed=seed, options=options)
+
+    def _compose(self, seed: int) -> dict:
+        """base_config < the scenario's config for ``seed`` < config."""
+        cfg = dict(self.base_config)
+        if self.builder is not None:
+            cfg.update(_build(self.builder, seed))
+        cfg.update(self.user_config)
+        return cfg
 
     # ---------------------------------------------------------------- helpers
     def lane_of(self, y: float) -> int:
@@ -530,8 +540,9 @@ def make_scenario_env(name: Any, seed: int = 0, method: str | None = None, env_c
         method: None → the bare :class:`ScenarioEnv`; 'rl' / 'rule' → the same (they act on it directly);
             'bc_rho' / 'rl_rho' / 'proposed' → a :class:`~selfevo_lite.mixing.MixedPolicyWrapper` around
             it, built as :func:`selfevo_lite.agents.make_env` builds it.
-        env_config: env keys applied on top of the scenario (e.g. the policy's ``decision_steps``); keys
-            that would move the scenario's placements should not be passed.
+        env_config: env keys applied *under* the scenario (``base_config`` of :class:`ScenarioEnv`): the
+            policy's training env (``decision_steps``, ``v_max_mps``, ``reward``...) counts wherever
+            the scenario does not set the key; the scenario's placements always win.
         wrapper, rho_config, basic_model, planner: as for :func:`selfevo_lite.agents.make_env`.
         record: keep per-step frames and events (:class:`ScenarioEnv`).
 
@@ -539,7 +550,7 @@ def make_scenario_env(name: Any, seed: int = 0, method: str | None = None, env_c
         ValueError: unknown scenario or method.
     """
     resolve_scenario(name)
-    env = ScenarioEnv(dict(env_config or {}), scenario=name, record=record)
+    env = ScenarioEnv(scenario=name, record=record, base_config=dict(env_config or {}))
     env.reset(seed=int(seed))
     if method is None or method in ("rl", "rule"):
         if method is not None:

@@ -288,3 +288,15 @@ def test_event_helpers(rule_log):
     ch = lead_changes(rule_log)
     cid = rule_log.events_of("cut_in_appears")[0]["id"]
     assert any(c["to"] == cid for c in ch), "the cut-in vehicle should become the lead vehicle"
+
+
+def test_policy_env_config_fills_in_but_never_moves_the_course():
+    env = SC.make_scenario_env("real_vehicle_test", 0, env_config={"decision_steps": 5, "pedestrians_count": 3,
+                                                                  "vehicles_count": 10, "v_max_mps": 18.0})
+    env.reset(seed=0)
+    assert env.env_cfg.decision_steps == 5 and env.env_cfg.v_max_mps == 18.0
+    kinds = [p.kind for p in env.scene().participants]
+    assert kinds.count("vehicle") == 0 and kinds.count("pedestrian") == 1, kinds
+    env = SC.ScenarioEnv({"ego_lane": 0}, scenario="real_vehicle_test")  # explicit config does override
+    env.reset(seed=0)
+    assert env.env_cfg.ego_lane == 0
