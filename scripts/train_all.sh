@@ -20,6 +20,10 @@ if [ "${EVALUATE:-1}" = "1" ]; then
     $PY -m selfevo_lite evaluate --method "$m" --episodes "$EPISODES" --seed 1000 --trace 2 \
       --json "data/results/eval_${m}.json" --no-progress || rc=1
   done
+  for m in rule bc_rho; do  # the learning curve's reference lines, on the curve's own 5 evaluation episodes
+    $PY -m selfevo_lite evaluate --method "$m" --episodes 5 --seed 500000 \
+      --json "data/results/curve_ref_${m}.json" --no-progress || rc=1
+  done
   $PY -m selfevo_lite figures || rc=1
 fi
 exit $rc

@@ -70,6 +70,28 @@ def load_results(results_dir: Path | None = None) -> dict[str, dict]:
     return out
 
 
+def load_curve_refs(results_dir: Path | None = None) -> dict[str, dict]:
+    """``{method: eval JSON}`` of bc_rho / rule on the periodic-evaluation episodes (``curve_ref_<m>.json``)."""
+    d = Path(results_dir or paths.RESULTS)
+    out = {}
+    for m in ("bc_rho", "rule"):
+        p = d / f"curve_ref_{m}.json"
+        if p.exists():
+            out[m] = json.loads(p.read_text())
+    return out
+
+
+def _ref(results: dict, refs: dict | None, m: str) -> tuple[float, str] | None:
+    """The horizontal reference of ``m``: on the curve's own episodes if evaluated, else the table's."""
+    if refs and m in refs:
+        r = refs[m]
+        return r["cumulative_reward"]["mean"], f"{r['episodes_total']} periodic-eval episodes"
+    if m in results:
+        r = results[m]
+        return r["cumulative_reward"]["mean"], f"{r['episodes_total']} table episodes"
+    return None
+
+
 def run_status(runs: dict) -> dict[str, dict]:
     """Per learned method: seeds present and their decision counts (the 'how partial' numbers)."""
     st = {}
@@ -117,12 +139,17 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
     return (np.array(common, dtype=float), np.nanmean(vals, 0), np.nanmin(vals, 0), np.nanmax(vals, 0), len(tables))
 
 
-def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None):
-    """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines."""
+def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):
+    """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
+
+    The lines are evaluated on the curve's own 5 periodic-evaluation episodes (``curve_ref_<m>.json``)
+    when shipped, else on the table's episodes (the legend says which).
+    """
     import matplotlib.pyplot as plt
 
     runs = load_runs() if runs is None else runs
     results = load_results() if results is None else results
+    refs = load_curve_refs() if refs is None else refs
     st = run_status(runs)
     if ax is None:
         fig, ax = plt.subplots(figsize=(8, 4.6))
@@ -136,10 +163,9 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
         if n > 1:
             ax.fill_between(x, lo, hi, color=COLORS[m], alpha=0.18)
     for m in ("bc_rho", "rule"):
-        if m in results:
-            cr = results[m]["cumulative_reward"]
-            ax.axhline(cr["mean"], color=COLORS[m], ls="--", lw=1.5,
-                       label=f"{LABELS[m]} ({results[m]['episodes_total']} episodes)")
+        ref = _ref(results, refs, m)
+        if ref is not None:
+            ax.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
     ax.set_xlabel("environment steps (SAC decisions of 0.5 s)")
     ax.set_ylabel("evaluation return (deterministic policy)")
     ax.grid(alpha=0.3)
@@ -194,9 +220,10 @@ def table_rows(results: dict, first: int | None) -> dict[str, dict]:
     return {m: _view(m, results[m], first) for m in METHODS if m in results}
 
 
-def claims(results: dict, runs: dict) -> list[dict]:
+def claims(results: dict, runs: dict, refs: dict | None = None) -> list[dict]:
     """The paper's claims checked against our numbers: ``[{"claim", "holds", "evidence"}]``."""
     out = []
+    refs = load_curve_refs() if refs is None else refs
     full = table_rows(results, None)
     if len(full) == len(METHODS):
         ret = {m: full[m]["cumulative_reward"]["mean"] for m in METHODS}
@@ -222,12 +249,13 @@ def claims(results: dict, runs: dict) -> list[dict]:
                     "evidence": "speed: " + ", ".join(f"{LABELS[m]} {sp[m]:.2f}" for m in METHODS)
                     + " m/s; collision rate: " + ", ".join(f"{LABELS[m]} {100 * cr[m]:.1f} %" for m in METHODS)})
     x, mu, _, _, n = curve_stats(runs, "proposed")
-    if n and "bc_rho" in results:
-        ref = results["bc_rho"]["cumulative_reward"]["mean"]
+    bref = _ref(results, refs, "bc_rho")
+    if n and bref is not None:
+        ref = bref[0]
         out.append({"claim": "the proposed method avoids the early low-return phase (first evaluation ≥ bc_rho)",
-                    "holds": bool(mu[0] >= ref),
-                    "evidence": f"proposed at step {int(x[0])}: {mu[0]:.1f} (mean of {n} seed(s)), bc_rho {ref:.1f}; "
-                                "note the curve uses the 5 periodic-evaluation episodes, bc_rho the table's episodes"})
+                    "holds": bool(mu[0] >= ref - 1e-9),
+                    "evidence": f"proposed at step {int(x[0])}: {mu[0]:.2f} (mean of {n} seed(s)), bc_rho {ref:.2f} "
+                                f"({bref[1]})"})
         xr, mur, _, _, nr = curve_stats(runs, "rl_rho")
         if nr:
             out.append({"claim": "rl_rho starts lower than the proposed method (the early phase the proposed method avoids)",
@@ -243,10 +271,12 @@ def claims(results: dict, runs: dict) -> list[dict]:
     return out
 
 
-def results_table(results: dict | None = None, runs: dict | None = None) -> tuple[str, dict]:
+def results_table(results: dict | None = None, runs: dict | None = None,
+                  refs: dict | None = None) -> tuple[str, dict]:
     """The paper's table (30-run and full views) as markdown, plus the same numbers as a dict."""
     results = load_results() if results is None else results
     runs = load_runs() if runs is None else runs
+    refs = load_curve_refs() if refs is None else refs
     st = run_status(runs)
     lines = ["# Results: the five methods (generated by `python -m selfevo_lite figures`; do not edit)", ""]
     lines.append(f"Training status: {status_line(st)}.")
@@ -283,7 +313,7 @@ def results_table(results: dict | None = None, runs: dict | None = None) -> tupl
     lines.append("Evaluation episodes use seeds 1000 + i (disjoint from training and periodic-evaluation seeds); "
                  "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval.")
     lines.append("")
-    cl = claims(results, runs)
+    cl = claims(results, runs, refs)
     data["claims"] = cl
     if cl:
         lines.append("## The paper's claims against these numbers")

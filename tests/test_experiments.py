@@ -207,7 +207,7 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
     assert set(loaded) == set(A.METHODS)
     st = plots.run_status(runs)
     assert "PARTIAL" in plots.status_line(st) and "1 seed(s)" in plots.status_line(st)
-    md, data = plots.results_table(loaded, runs)
+    md, data = plots.results_table(loaded, runs, refs={})
     assert "30-run view" in md and "Full view" in md and "PARTIAL" in md
     assert {c["claim"] for c in data["claims"]} >= {"the proposed method has 0 collisions",
                                                     "the proposed method has the highest cumulative reward"}
