@@ -48,10 +48,7 @@ def _compare_signals(f, t, heading, speed, what, atol=1e-6):
     if r.shape == wr.shape and not np.allclose(r, wr, atol=atol) and np.allclose(
             r, np.diff(np.unwrap(np.asarray(heading, float))) / 0.1, atol=atol):
         raise GradeError(f"{what}: take Δt from the time stamps t (here Δt = {np.diff(t)[0]:g} s), not a fixed 0.1 s")
-    try:
-        expect_close(r, wr, f"{what}: yaw rate r_k = (φ_k − φ_(k−1)) / Δt_k (rad/s)", atol=atol)
-    except GradeError as exc:
-        raise GradeError(str(exc)) from None
+    expect_close(r, wr, f"{what}: yaw rate r_k = (φ_k − φ_(k−1)) / Δt_k (rad/s)", atol=atol)
     v = np.asarray(speed, dtype=float)
     if ay.shape == way.shape and not np.allclose(ay, way, atol=atol) and np.allclose(ay, v[:-1] * wr, atol=atol):
         raise GradeError(f"{what}: a_lat uses the speed at the *end* of each interval, a_y,k = v_k · r_k "
