@@ -128,7 +128,7 @@ def test_book_in_browser(driver, server, built_book):
     expected = sorted(p.stem for p in (ROOT / "chapters").glob("[0-9][0-9]_*.ipynb"))
     assert [Path(urlparse(u).path).stem for u in chapters] == expected, (
         f"table of contents lists {chapters}, chapters/ has {expected}")
-    problems, all_requests = [], list(_requests(driver))
+    problems, all_requests, replay_pages = [], list(_requests(driver)), {}
     for i, url in enumerate(chapters):
         driver.get(url)
         name = Path(urlparse(url).path).stem
@@ -148,6 +148,18 @@ def test_book_in_browser(driver, server, built_book):
                 "return document.querySelectorAll('mjx-container').length"), timeout=30)
             if not typeset:
                 problems.append(f"{name}: {n_math} math elements but no MathJax output (mjx-container)")
+        n_frames = driver.execute_script("return document.querySelectorAll('iframe.selfevo-replay3d').length")
+        replay_pages[name] = n_frames
+        for k in range(n_frames):
+            frame = driver.find_elements("css selector", "iframe.selfevo-replay3d")[k]
+            driver.execute_script("arguments[0].scrollIntoView()", frame)
+            driver.switch_to.frame(frame)
+            webgl = _wait(lambda: driver.execute_script(
+                "const c = document.querySelector('canvas');"
+                "return !!(c && (c.getContext('webgl2') || c.getContext('webgl')))"), timeout=30)
+            driver.switch_to.default_content()
+            if not webgl:
+                problems.append(f"{name}: 3D replay iframe #{k} has no WebGL canvas")
         if i == 1 or len(chapters) == 1:
             driver.save_screenshot(str(SHOTS / f"{name}.png"))
         all_requests += _requests(driver)
@@ -155,5 +167,8 @@ def test_book_in_browser(driver, server, built_book):
                       if urlparse(u).scheme in ("http", "https", "ws", "wss")
                       and urlparse(u).hostname not in ("127.0.0.1", "localhost")})
     assert not outside, f"requests left localhost: {outside}"
+    for name, n in replay_pages.items():
+        if name.startswith("07_") and n == 0:
+            problems.append(f"{name}: the meshcat 3D replay (iframe.selfevo-replay3d) is not embedded")
     assert not problems, "\n".join(problems)
     assert (SHOTS / "index.png").stat().st_size > 10_000
