@@ -51,6 +51,8 @@ class RuleDriverConfig:
     | corridor_margin_m | 0.5 | m | lateral margin added to the ego's half width for "in my lane" |
     | lookahead_min_m | 10.0 | m | pure-pursuit minimum look-ahead |
     | lookahead_time_s | 1.0 | s | pure-pursuit look-ahead per m/s |
+    | cut_in_horizon_s | 1.0 | s | a vehicle counts as "in a lane" if it will overlap it within this time (v_y extrapolated) |
+    | side_clearance_m | 1.5 | m | no lane change (and abort one) while a vehicle in the target lane is alongside within this gap |
     """
 
     target_speed_mps: float = 12.0
@@ -67,6 +69,8 @@ class RuleDriverConfig:
     corridor_margin_m: float = 0.5
     lookahead_min_m: float = 10.0
     lookahead_time_s: float = 1.0
+    cut_in_horizon_s: float = 1.0
+    side_clearance_m: float = 1.5
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -114,6 +118,10 @@ class RuleDriver:
         band = 0.5 * scene.ego.width + self.cfg.corridor_margin_m
         hy = _half_extent_y(p)
         lo, hi = p.y - hy, p.y + hy
+        if p.kind == "vehicle" and self.cfg.cut_in_horizon_s > 0:
+            # sweep the footprint over its lateral motion in the next cut_in_horizon_s: cut-ins count early
+            y_pred = p.y + p.vy * self.cfg.cut_in_horizon_s
+            lo, hi = min(lo, y_pred - hy), max(hi, y_pred + hy)
         inside = hi > c - band and lo < c + band
         if p.kind != "pedestrian":
             return inside
@@ -156,6 +164,16 @@ class RuleDriver:
                 best = (gap, p.vx)
         return best
 
+    def _alongside(self, scene: Scene, lane: int) -> bool:
+        """Is a vehicle in (or cutting into) ``lane`` longitudinally overlapping the ego, ± side_clearance_m?"""
+        e = scene.ego
+        for p in scene.participants:
+            if p.kind != "vehicle":
+                continue
+            if abs(p.x - e.x) < 0.5 * e.length + _half_extent_x(p) + self.cfg.side_clearance_m and self._blocks(scene, p, lane):
+                return True
+        return False
+
     def _idm(self, v: float, v0: float, leader) -> float:
         c = self.cfg
         a = c.accel_mps2 * (1.0 - (max(v, 0.0) / max(v0, 0.1)) ** c.delta)
@@ -181,6 +199,8 @@ class RuleDriver:
 
         if not changing and scene.time_s - self._last_change_s >= c.lane_change_cooldown_s:
             self._mobil(scene, lane, v0)
+        elif self.target_lane != lane and self._alongside(scene, self.target_lane):
+            self.target_lane = lane  # abort: someone is alongside in (or cutting into) the target lane
 
         acc = self._idm(e.speed, v0, self._leader(scene, lane))
         if self.target_lane != lane:
@@ -206,6 +226,8 @@ class RuleDriver:
                 continue
             lead = self._leader(scene, nl)
             if lead is not None and lead[0] < lead[2]:
+                continue
+            if self._alongside(scene, nl):
                 continue
             new_f = self._follower(scene, nl)
             if new_f is not None:

@@ -246,3 +246,24 @@ def test_rule_driver_two_seeds_collision_free_and_arrives():
     assert ctrl.shape == (3, 2) and np.all(ctrl[:, 0] >= 0)
     a = drv.act(env.unwrapped.scene())
     assert a.shape == (2,) and np.all(np.abs(a) <= 1)
+
+
+def test_sudden_pedestrians_step_out_close_to_the_ego():
+    env = gym.make(ID, config=dict(vehicles_count=0, pedestrians_count=1, sudden_pedestrians=True, decision_steps=2))
+    u = env.unwrapped
+    assert u.config["decision_steps"] == 2  # other modules read the decision period from env.config
+    gaps = []
+    for seed in range(3):
+        env.reset(seed=seed)
+        (p,) = u.pedestrians()
+        for _ in range(1000):
+            before = p.state
+            _, _, term, trunc, _ = env.step(np.array([0.0, 0.0]))
+            if before == "waiting" and p.state == "crossing":
+                e = u.vehicle
+                gaps.append((p.position[0] - p.LENGTH / 2 - (e.position[0] + e.LENGTH / 2), e.speed))
+            if term or trunc:
+                break
+    assert len(gaps) == 3
+    for g, v in gaps:  # triggered 10–35 m ahead of the ego (checked up to one decision = 2 × 0.1 s earlier)
+        assert 10.0 - 2 * 0.1 * v - 1e-9 <= g <= 35.0 + 1e-9
