@@ -13,11 +13,13 @@ Paper, "Kinematic Vehicle Model" (eq. ``state_transfer``)::
 
 **Which bicycle.** We apply the model at the ego's *centre* (the point the scene view reports), with
 heading rate ``v tan δ_f / L`` and no slip angle. highway-env's own ``Vehicle.step`` uses a slip-angle
-variant at the centre (β = atan(½ tan δ_f), velocity along φ + β, φ' = v sin β / (L/2)). We chose the
+variant at the centre (β = atan(½ tan δ_f), velocity along φ + β, φ' = v sin β / (LENGTH/2)). We chose the
 paper's form because the RHO of chapter 5 predicts with exactly this Euler model: the ego in
 :mod:`selfevo_lite.env` integrates :func:`bicycle_step` and nothing else, so the planner has no model
-mismatch. For small δ_f the two agree to first order (β ≈ δ_f/2, and the path curvature of both is
-≈ δ_f / L for our wheelbase), see ``tests/test_env.py``.
+mismatch. highway-env's model is a bicycle whose axles sit at ±LENGTH/2 (an effective wheelbase of the
+full 5 m car length), so for the same δ_f it turns about half as sharply as ours with L = 2.5 m
+(path radius ≈ LENGTH/δ_f = 5 m/δ_f vs L/tan δ_f ≈ 2.5 m/δ_f); chapter 1's notebook draws both. ``tests/test_env.py``
+checks that the env's ego reproduces :func:`bicycle_step` to 1e-12 in both action modes.
 
 Frame: highway-env's road frame (``shared/design.md``): x along the road, y to the right of a vehicle
 heading +x, φ positive towards +y, so a positive δ_f turns right (towards +y).

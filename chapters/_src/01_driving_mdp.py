@@ -84,8 +84,10 @@ plt.show()
 # The env integrates this with forward Euler at the ego's centre (`kinematics.bicycle_step`), the very
 # model chapter 5's RHO predicts with — no model mismatch between planner and plant. highway-env's own
 # `Vehicle` uses a slip angle $\beta = \arctan(\tfrac12\tan\delta_f)$ instead. Below both turn at a
-# constant 10 m/s with $\delta_f = 0.2$ rad: the circles differ a little (radius $L/\tan\delta_f$ vs
-# $(L/2)/\sin\beta$ with our $L$ = 2.5 m, highway-env's length/2 = 2.5 m).
+# constant 10 m/s with $\delta_f = 0.2$ rad. The radii differ by about a factor of two: ours is
+# $L/\tan\delta_f$ with $L$ = 2.5 m, highway-env's is $(\ell/2)/\sin\beta$ with the car length
+# $\ell$ = 5 m — its axles sit at the car's ends, an effective wheelbase of 5 m. So a steering angle
+# means something different in the two models; everything in this book uses ours.
 
 # %%
 def highway_env_bicycle(z, v, delta, dt, length=5.0):
