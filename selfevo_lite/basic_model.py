@@ -81,7 +81,7 @@ class BasicModelConfig:
     d_model: int = 64
     n_heads: int = 4
     n_layers: int = 2
-    mlp_ratio: float = 4.0
+    mlp_ratio: float = 2.0
     n_lidar_tokens: int = 24
     n_navi_tokens: int = 2
     mlp_hidden: tuple[int, ...] = (256, 256)
@@ -327,13 +327,13 @@ class TrainConfig:
     seed: int = 0
     horizon_s: float = demos.DEFAULT_HORIZON_S
     val_fraction: float = 0.2
-    batch_size: int = 256
+    batch_size: int = 128
     lr: float = 2e-3
     weight_decay: float = 1e-4
-    max_steps: int = 6000
+    max_steps: int = 2500
     eval_every: int = 100
-    patience: int = 12
-    threads: int = 2
+    patience: int = 8
+    threads: int = 1
     max_train_episodes: int = 0
 
     def __post_init__(self) -> None:
@@ -407,8 +407,9 @@ def train_bc(log: demos.DemoLog, model_cfg: BasicModelConfig | dict | None = Non
     model = build_model(mcfg)
     model.set_label_stats(y_tr.mean(0), y_tr.std(0))
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    warmup = max(1, min(100, cfg.max_steps // 10))  # linear warm-up, then cosine decay to 0 at max_steps
     sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda k: 0.5 * (1 + math.cos(math.pi * min(k, cfg.max_steps) / cfg.max_steps)) * min(1.0, (k + 1) / 100))
+        opt, lambda k: 0.5 * (1 + math.cos(math.pi * min(k, cfg.max_steps) / cfg.max_steps)) * min(1.0, (k + 1) / warmup))
     xt, yt = torch.from_numpy(x_tr), torch.from_numpy(y_tr)
     yn = (yt - model.y_mean) / model.y_std
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -432,7 +433,7 @@ def train_bc(log: demos.DemoLog, model_cfg: BasicModelConfig | dict | None = Non
         nn.utils.clip_grad_norm_(model.parameters(), 1.0)
         opt.step()
         sched.step()
-        run_loss += float(loss) * len(bi)
+        run_loss += loss.item() * len(bi)
         run_n += len(bi)
         bar.update(1)
         if step % cfg.eval_every == 0 or step == cfg.max_steps:
@@ -577,11 +578,14 @@ def cli_train_bc(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="python -m selfevo_lite train-bc", description=cli_train_bc.__doc__)
     p.add_argument("--model", choices=("transformer", "mlp"), default="transformer")
     p.add_argument("--demos", type=Path, default=demos.DEFAULT_DEMOS, help="demonstration log (.npz)")
-    p.add_argument("--out", type=Path, default=None, help="checkpoint path (default data/models/<basic|mlp>_model.pt)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="checkpoint path (default data/models/<basic|mlp>_model.pt; quick mode runs_local/quick_*.pt)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=None, help="gradient steps (default 6000; quick mode 300)")
+    p.add_argument("--steps", type=int, default=None,
+                   help=f"gradient steps (default {TrainConfig.max_steps}; quick mode 300)")
     p.add_argument("--quick", action="store_true", help="a few hundred steps (also on with SELFEVO_QUICK=1)")
-    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--threads", type=int, default=TrainConfig.threads,
+                   help="torch CPU threads (1 is fastest when other jobs share the 2 cores)")
     p.add_argument("--horizon", type=float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
     p.add_argument("--no-record", action="store_true", help="do not write data/MANIFEST lines")
     a = p.parse_args(argv)
@@ -589,7 +593,8 @@ def cli_train_bc(argv: list[str]) -> int:
     steps = a.steps or (300 if quick else TrainConfig.max_steps)
     cfg = TrainConfig(seed=a.seed, max_steps=steps, threads=a.threads, horizon_s=a.horizon,
                       eval_every=50 if quick else TrainConfig.eval_every)
-    out = a.out or DEFAULT_PATHS[a.model]
+    out = a.out or (paths.ROOT / "runs_local" / f"quick_{DEFAULT_PATHS[a.model].name}" if quick
+                    else DEFAULT_PATHS[a.model])
     log = demos.load_demos(a.demos)
     cmd = "python -m selfevo_lite train-bc " + " ".join(argv)
     res = train_bc(log, BasicModelConfig(kind=a.model), cfg)

@@ -681,6 +681,7 @@ class CarefulExpert:
         ex = e.x + np.cumsum(e.speed * np.cos(phi) * DT_S)
         ey = e.y + np.cumsum(e.speed * np.sin(phi) * DT_S)
         hl, hw = 0.5 * e.length + p.guard_margin_m, 0.5 * e.width + 0.3
+        first = None
         for q in scene.participants:
             if abs(q.x - e.x) > 80.0:
                 continue
@@ -693,11 +694,8 @@ class CarefulExpert:
             hit = ahead & (np.abs(qx - ex) < hl + qhx) & (np.abs(qy - ey) < hw + qhy)
             if hit.any():
                 t = float(ts[np.argmax(hit)])
-                if q.kind == "vehicle" and q.vx > 0.5 and abs(q.y - e.y) > 0.5 * scene.lane_width:
-                    # a car in the next lane drifting over: still a conflict, keep it
-                    pass
-                return t if t < 99 else None
-        return None
+                first = t if first is None else min(first, t)
+        return first
 
 
 def run_expert_episode(env, expert: CarefulExpert, seed: int, episode_id: int = 0,
