@@ -82,7 +82,17 @@ def _check_attention(student, shape_q, shape_k, d_v, seed, what, scale=1.0):
     if not isinstance(got, torch.Tensor):
         raise GradeError(f"{what}: return a torch.Tensor Θ, got {type(got).__name__}")
     want = F.scaled_dot_product_attention(q, k, v)
-    expect_close(got.detach().numpy(), want.numpy(), f"{what}: Θ = softmax(QKᵀ/√d_k)V", atol=1e-5, rtol=1e-4)
+    if tuple(got.shape) != tuple(want.shape):
+        raise GradeError(f"{what}: expected Θ of shape {tuple(want.shape)}, got {tuple(got.shape)}")
+    g = got.detach().double()
+    if not torch.isfinite(g).all():
+        raise GradeError(f"{what}: Θ has non-finite values (inf/nan): does your softmax overflow?")
+    err = (g - want.double()).abs()
+    if not torch.allclose(g, want.double(), atol=1e-5, rtol=1e-4):
+        i = np.unravel_index(int(err.argmax()), tuple(err.shape))
+        raise GradeError(f"{what}: Θ = softmax(QKᵀ/√d_k)V differs from torch's scaled_dot_product_attention "
+                         f"by up to {float(err.max()):.3g} (at index {tuple(int(x) for x in i)}: expected "
+                         f"{float(want[i]):.4f}, got {float(got[i]):.4f}); check the scaling and the softmax axis")
 
 
 @exercise("ch02.attention", doc="scaled dot-product attention, compared with torch's")
