@@ -393,6 +393,7 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
         "policy": pol_path,
         "policy_sha256": manifest.sha256_of(policy) if pol_path and Path(policy).exists() else None,
         "policy_steps": meta_p.get("num_timesteps"),
+        "basic_model_sha256": _basic_model_sha(method),
         "scenario_config": _jsonable(base.scenario_config),
         "command": command,
         "provenance": manifest.provenance(command or f"record_episode({method!r}, {scenario!r}, seed={seed})", seed),
@@ -402,6 +403,14 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
                "truncated": bool(trunc), "stopped_early": not (term or trunc),
                "sim_time_s": float(base.frames[-1]["t"]), "avg_speed_mps": float(np.mean(e)), "decisions": n}
     return EpisodeLog(meta, road, [dict(f) for f in base.frames], plans, decisions, list(base.events), outcome)
+
+
+def _basic_model_sha(method: str) -> str | None:
+    """sha256 of the shipped basic model a method with a basic model used (provenance), else None."""
+    if method not in ("bc_rho", "proposed"):
+        return None
+    p = paths.MODELS / "basic_model.pt"
+    return manifest.sha256_of(p) if p.exists() else None
 
 
 def _jsonable(d: Any) -> Any:

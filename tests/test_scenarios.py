@@ -226,7 +226,9 @@ def test_proposed_completes_real_vehicle_test_without_collision():
         pytest.skip(msg)
     pol = pols[0]
     meta = json.loads(pol.with_suffix(".json").read_text())
-    for seed in (0, 1):
+    from selfevo_lite import paths
+
+    for seed in range(paths.scale(3, 1)):
         log = record_episode("proposed", "real_vehicle_test", seed, policy=pol)
         o = log.outcome
         assert not o["crashed"], (f"proposed ({pol}, {meta.get('num_timesteps')} steps) collided with "

@@ -18,11 +18,12 @@ def sensor_signals(t, heading, speed):
 
 
 def two_pedestrians(seed):
-    """The real-vehicle course without the cut-in, with a second sudden pedestrian from the right kerb."""
+    """The real-vehicle road with only two sudden pedestrians: one from the left kerb, one from the right."""
     from selfevo_lite.scenarios import real_vehicle_test
 
     rng = np.random.default_rng(seed)
     cfg = real_vehicle_test(seed)
+    cfg["obstacles"] = []
     cfg["scripted"] = {
         "pedestrians": [
             {"x_m": 160.0 + float(rng.uniform(-5, 5)), "side": "left", "speed_mps": 1.4},

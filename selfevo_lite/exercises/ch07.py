@@ -184,6 +184,16 @@ def _case_cross(f):
                                  "non-reacting ego arrives; the event would test nothing")
 
 
+MAX_EPISODE_S = 75.0
+"""The method check drives at most this long (s): enough to pass 430 m with two stops."""
+
+
+def _capped(cfg: dict) -> dict:
+    cfg = dict(cfg)
+    cfg["duration_s"] = min(float(cfg.get("duration_s", MAX_EPISODE_S)), MAX_EPISODE_S)
+    return cfg
+
+
 def _method_case():
     try:
         from selfevo_lite.episode_log import best_available_method
@@ -192,11 +202,19 @@ def _method_case():
     except Exception as exc:  # noqa: BLE001
         method, policy, why = "rule", None, f"fallback ({exc})"
 
+    from selfevo_lite import paths
+
+    seeds = tuple(range(paths.scale(2, 1)))
+
     def run(f):
         from selfevo_lite.episode_log import record_episode
 
-        for seed in (0, 1):
-            log = record_episode(method, lambda s: _config(f, s), seed, policy=policy)
+        try:
+            _case_valid(f)
+        except GradeError as exc:
+            raise GradeError(f"not driven: fix the scenario first ({exc})") from None
+        for seed in seeds:
+            log = record_episode(method, lambda s: _capped(_config(f, s)), seed, policy=policy)
             o = log.outcome
             if o["crashed"]:
                 raise GradeError(f"seed {seed}: {method} collided with {o['collided_with']} at t = {o['sim_time_s']:.1f} s "
@@ -205,7 +223,9 @@ def _method_case():
             if not (o["arrived"] or o["truncated"]):
                 raise GradeError(f"seed {seed}: the episode ended without arrival: {o}")
 
-    return Case(f"{method} ({why}) stays collision-free on seeds 0 and 1", run, points=2.0, time_limit_s=240.0)
+    return Case(f"{method} ({why}) stays collision-free on seed(s) {', '.join(map(str, seeds))} "
+                f"(at most {MAX_EPISODE_S:.0f} s each)", run,
+                points=2.0, time_limit_s=240.0)
 
 
 @exercise("ch07.two_pedestrians", doc="build a scenario with two sudden pedestrians; the method must stay collision-free")
