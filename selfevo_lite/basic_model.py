@@ -75,6 +75,8 @@ class BasicModelConfig:
     | n_navi_tokens | navigation tokens (10 must divide evenly) |
     | mlp_hidden | hidden layer widths of the MLP baseline |
     | dropout | dropout probability inside the blocks / MLP (0 = none) |
+    | neutral_features | names of ego features (``state.EGO_FEATURES``) the model never sees: set to 0.5
+      (their "zero" value) at the input — e.g. the action history, against the copycat shortcut |
     """
 
     kind: str = "transformer"
@@ -86,9 +88,15 @@ class BasicModelConfig:
     n_navi_tokens: int = 2
     mlp_hidden: tuple[int, ...] = (256, 256)
     dropout: float = 0.0
+    neutral_features: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         n = type(self).__name__
+        from selfevo_lite.state import EGO_FEATURES
+
+        self.neutral_features = tuple(self.neutral_features)
+        bad = [f for f in self.neutral_features if f not in EGO_FEATURES]
+        check(not bad, n, "neutral_features", self.neutral_features, f"names from {EGO_FEATURES}")
         check(self.kind in ("transformer", "mlp"), n, "kind", self.kind, "'transformer' or 'mlp'")
         for f in ("d_model", "n_heads", "n_layers", "n_lidar_tokens", "n_navi_tokens"):
             v = getattr(self, f)
@@ -199,8 +207,19 @@ class _Normalised(nn.Module):
     cfg: BasicModelConfig
 
     def _init_stats(self) -> None:
+        from selfevo_lite.state import EGO_FEATURES
+
         self.register_buffer("y_mean", torch.zeros(2))
         self.register_buffer("y_std", torch.ones(2))
+        self._neutral_idx = [EGO_FEATURES.index(f) for f in self.cfg.neutral_features]
+
+    def _neutralise(self, s: torch.Tensor) -> torch.Tensor:
+        """Set the ``neutral_features`` columns of s to 0.5 (no-op when there are none)."""
+        if not self._neutral_idx:
+            return s
+        s = s.clone()
+        s[:, self._neutral_idx] = 0.5
+        return s
 
     def set_label_stats(self, mean, std) -> None:
         """Store the label normalisation: ŷ = (ã − mean) / std, per component [v_f, d_f]."""
@@ -251,7 +270,7 @@ class BasicModel(_Normalised):
 
     def encode(self, s: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
         """s (B, 259) → (y = LN(z_L) (B, T, d), per-layer attention weights [(B, h, T, T)] × L)."""
-        z = self.tokenizer(s)
+        z = self.tokenizer(self._neutralise(s))
         maps = []
         for blk in self.blocks:
             z, w = blk(z)
@@ -295,7 +314,7 @@ class MLPModel(_Normalised):
         self._init_stats()
 
     def forward_normalised(self, s: torch.Tensor) -> torch.Tensor:
-        return self.net(s)
+        return self.net(self._neutralise(s))
 
 
 def build_model(cfg: BasicModelConfig | dict) -> _Normalised:
@@ -587,6 +606,9 @@ def cli_train_bc(argv: list[str]) -> int:
     p.add_argument("--threads", type=int, default=TrainConfig.threads,
                    help="torch CPU threads (1 is fastest when other jobs share the 2 cores)")
     p.add_argument("--horizon", type=float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
+    p.add_argument("--neutral-features", default="",
+                   help="comma-separated ego features hidden from the model, e.g. "
+                        "steering,last_accel,last_steer,yaw_rate (the action history)")
     p.add_argument("--no-record", action="store_true", help="do not write data/MANIFEST lines")
     a = p.parse_args(argv)
     quick = a.quick or paths.quick()
@@ -597,7 +619,8 @@ def cli_train_bc(argv: list[str]) -> int:
                     else DEFAULT_PATHS[a.model])
     log = demos.load_demos(a.demos)
     cmd = "python -m selfevo_lite train-bc " + " ".join(argv)
-    res = train_bc(log, BasicModelConfig(kind=a.model), cfg)
+    neutral = tuple(f for f in a.neutral_features.split(",") if f)
+    res = train_bc(log, BasicModelConfig(kind=a.model, neutral_features=neutral), cfg)
     save_model(res, out, cmd.strip(), a.demos, cfg, record=not a.no_record)
     m = res.metrics
     print(json.dumps({"model": a.model, "out": str(out), "n_params": m["n_params"],

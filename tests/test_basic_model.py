@@ -192,3 +192,20 @@ def test_cli_quick_mode_trains_a_few_hundred_steps(tmp_path):
     assert main(["train-bc", "--quick", "--model", "mlp", "--out", str(out), "--steps", "60"]) == 0
     meta = bm.read_model_json(out)
     assert meta["metrics"]["steps_run"] <= 60 and bm.load_basic_model(out).predict(np.zeros(259)).shape == (2,)
+
+
+def test_neutral_features_hide_the_action_history():
+    m = bm.BasicModel({"neutral_features": ["last_accel", "last_steer"]}).eval()
+    s = torch.rand(2, 259)
+    s2 = s.clone()
+    s2[:, 5:7] = torch.rand(2, 2)  # last_accel, last_steer
+    torch.testing.assert_close(m(s), m(s2))
+    s2[:, 3] += 0.1  # speed is still seen
+    assert not torch.allclose(m(s), m(s2))
+    with pytest.raises(ValueError, match="neutral_features"):
+        bm.BasicModelConfig(neutral_features=("speedd",))
+    from selfevo_lite.cli import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["train-bc", "--help"])
+    assert e.value.code == 0
