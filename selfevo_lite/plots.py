@@ -628,14 +628,25 @@ def figure_real_vehicle_bev(logs, snapshot_s: float = 1.0):
             _ch7_road(ax, lg.road, x0, x1)
             ax.plot(e["x"], e["y"], color=col, lw=1.2, zorder=3)
             times = np.arange(t0, t1 + 1e-9, snapshot_s)
+            last_xy, stop = None, None  # a standing ego is drawn once, with its stop interval
             for j, t in enumerate(times):
                 k = int(np.clip(np.searchsorted(e["t"], t - 1e-9), 0, len(e["t"]) - 1))
                 a = 0.15 + 0.75 * (j + 1) / len(times)
-                if x0 - 5 <= e["x"][k] <= x1 + 5:
+                standing = last_xy is not None and math.hypot(e["x"][k] - last_xy[0], e["y"][k] - last_xy[1]) < 0.5
+                if standing:
+                    stop = (stop[0] if stop else times[j - 1], t, e["x"][k], e["y"][k])
+                elif x0 - 5 <= e["x"][k] <= x1 + 5:
+                    last_xy = (e["x"][k], e["y"][k])
                     _ch7_box(ax, e["x"][k], e["y"][k], 5.0, 2.0, e["heading"][k], fc=col, ec="k", lw=0.4, alpha=a, zorder=4)
                     if j % 2 == 0 or j == len(times) - 1:
                         ax.annotate(f"{e['t'][k]:.0f}s", (e["x"][k], e["y"][k] - 1.4), fontsize=6, ha="center", color=col,
                                     zorder=6)
+                if stop and (not standing or j == len(times) - 1) and stop[1] - stop[0] >= 2.0:
+                    _ch7_box(ax, stop[2], stop[3], 5.0, 2.0, e["heading"][k], fc=col, ec="k", lw=0.8, alpha=0.9, zorder=4)
+                    ax.annotate(f"stopped {stop[0]:.0f}–{stop[1]:.0f} s", (stop[2], stop[3] - 2.3), fontsize=7, ha="center",
+                                color=col, zorder=6, fontweight="bold")
+                if not standing:
+                    stop = None
                 for pid in ids:
                     tr = tracks.get(pid)
                     if tr is None or not len(tr["t"]):
