@@ -226,14 +226,18 @@ class RHOConfig:
     | r_u | (0.001, 1.0) | s²/m², 1/rad² | R_u on u = [v, δ_f] (the paper's input cost ||u||²) |
     | r_du | (0.5, 200.0) | s²/m², 1/rad² | R_du on Δu per step |
     | w_track | (0.05, 0.5) | 1/m² | light tracking of the quintic's intermediate x, y (0, 0 = the paper's terminal-only cost) |
+    | max_lateral_step_m | 4.5 | m | the quintic's lateral move per horizon is capped to this (a two-lane jump becomes two lane changes) |
     | margin_lon_m | 1.0 | m | longitudinal clearance kept to obstacles |
     | margin_lat_m | 0.3 | m | lateral clearance kept to obstacles |
     | margin_road_m | 0.0 | m | clearance of the footprint to the road edges |
     | select_margin_m | 0.5 | m | extra clearance the *reference* needs for a side/behind/ahead choice |
-    | max_obstacles | 6 | – | obstacle slots in the NLP (nearest relevant participants) |
+    | max_obstacles | 8 | – | participants considered (the nearest relevant ones), each with a row mode per step |
+    | rows_per_step | 4 | – | obstacle rows per prediction step in the NLP (filled with the nearest constrained participants) |
     | solver | 'ipopt' | – | 'ipopt' (the paper's) or 'fatrop' (casadi's structure-exploiting solver) |
     | tol | 1e-6 | – | solver tolerance |
-    | max_iter | 100 | – | solver iteration cap (hit → fallback) |
+    | max_iter | 30 | – | solver iteration cap (hit → fallback; successful solves take ≤ 25 here, median 5) |
+    | retry | False | – | after a failed solve, retry once cold-started with robust settings (μ_init 0.1, adaptive μ); measured to rescue almost nothing, so off |
+    | lane_keep_retry | True | – | then solve once more with the nearest lane centre as the target (abort the manoeuvre) |
     | warm_start | 'primal' | – | 'none', 'primal' (shifted previous solution) or 'primal_dual' (with multipliers) |
     | mu_init | 0.01 | – | IPOPT's initial barrier parameter (small helps warm starts) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
@@ -253,14 +257,18 @@ class RHOConfig:
     r_u: tuple = (0.001, 1.0)
     r_du: tuple = (0.5, 200.0)
     w_track: tuple = (0.05, 0.5)
+    max_lateral_step_m: float = 4.5
     margin_lon_m: float = 1.0
     margin_lat_m: float = 0.3
     margin_road_m: float = 0.0
     select_margin_m: float = 0.5
-    max_obstacles: int = 6
+    max_obstacles: int = 8
+    rows_per_step: int = 4
     solver: str = "ipopt"
     tol: float = 1e-6
-    max_iter: int = 100
+    max_iter: int = 30
+    retry: bool = False
+    lane_keep_retry: bool = True
     warm_start: str = "primal"
     mu_init: float = 0.01
     ipopt_options: dict = field(default_factory=dict)
@@ -281,11 +289,15 @@ class RHOConfig:
             check(isinstance(v, (tuple, list)) and len(v) == n and all(finite(x) and x >= 0 for x in v), C, name, v,
                   f"{n} finite weights >= 0")
             setattr(self, name, tuple(float(x) for x in v))
+        check(finite(self.max_lateral_step_m) and self.max_lateral_step_m > 0, C, "max_lateral_step_m",
+              self.max_lateral_step_m, "a finite number > 0 (m)")
         for name in ("margin_lon_m", "margin_lat_m", "margin_road_m", "select_margin_m"):
             v = getattr(self, name)
             check(finite(v) and v >= 0, C, name, v, "a finite number >= 0 (m)")
         check(isinstance(self.max_obstacles, (int, np.integer)) and not isinstance(self.max_obstacles, bool)
               and 0 <= self.max_obstacles <= 64, C, "max_obstacles", self.max_obstacles, "an integer in [0, 64]")
+        check(isinstance(self.rows_per_step, (int, np.integer)) and not isinstance(self.rows_per_step, bool)
+              and 0 <= self.rows_per_step <= 64, C, "rows_per_step", self.rows_per_step, "an integer in [0, 64]")
         check(self.solver in SOLVERS, C, "solver", self.solver, f"one of {SOLVERS}")
         check(isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1, C, "max_iter", self.max_iter,
               "an integer >= 1")
@@ -293,6 +305,8 @@ class RHOConfig:
         check(finite(self.mu_init) and self.mu_init > 0, C, "mu_init", self.mu_init, "a finite number > 0")
         check(isinstance(self.ipopt_options, dict), C, "ipopt_options", self.ipopt_options, "a dict")
         check(isinstance(self.verify, bool), C, "verify", self.verify, "a bool")
+        check(isinstance(self.retry, bool), C, "retry", self.retry, "a bool")
+        check(isinstance(self.lane_keep_retry, bool), C, "lane_keep_retry", self.lane_keep_retry, "a bool")
         check(self.hessian in HESSIANS, C, "hessian", self.hessian, f"one of {HESSIANS}")
         check(self.hessian == "exact" or self.solver == "ipopt", C, "hessian", self.hessian,
               "'exact' with solver 'fatrop' (casadi's fatrop interface takes no custom Hessian)")
@@ -309,9 +323,9 @@ class PlanResult:
 
     | field | shape/unit | meaning |
     |---|---|---|
-    | status | – | 'optimal' (the NLP's plan), 'fallback_shifted' or 'fallback_brake' |
+    | status | – | 'optimal' (the NLP's plan for the target), 'fallback_lane_keep' (the NLP's plan for the nearest lane centre), 'fallback_shifted' or 'fallback_brake' |
     | solver_status | – | the solver's return status ('Solve_Succeeded', 'Infeasible_Problem_Detected', …), 'unsafe_plan' or 'error: …' |
-    | success | – | the solver reported convergence |
+    | success | – | the solver converged on the requested target's NLP (status 'optimal') |
     | fallback | – | a fallback plan was returned |
     | safe | – | the returned plan passed the clearance check against the predictions |
     | solve_time_ms | ms | wall time of the whole ``solve`` call (set-up, solver, check) |
@@ -365,6 +379,7 @@ class _Pred:
 
 
 def _predict(scene: Scene, N: int, dt: float) -> _Pred:
+    """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre."""
     ps = scene.participants
     J = len(ps)
     if J == 0:
@@ -376,8 +391,19 @@ def _predict(scene: Scene, N: int, dt: float) -> _Pred:
     ex = 0.5 * (c * L + s * W)  # half extents of the footprint's axis-aligned bounding box
     ey = 0.5 * (s * L + c * W)
     t = dt * np.arange(1, N + 1)
+    vy = v * np.sin(h)
     cx = (x - scene.ego.x)[:, None] + (v * np.cos(h))[:, None] * t
-    cy = y[:, None] + (v * np.sin(h))[:, None] * t
+    cy = y[:, None] + vy[:, None] * t
+    # vehicles changing lanes stop drifting at the next lane centre in their direction of motion
+    # (IDM/MOBIL lane changes end on a lane centre); pedestrians walk straight on, obstacles stand still
+    if scene.lane_centers:
+        centres = np.sort(np.asarray(scene.lane_centers, dtype=float))
+        is_veh = np.array([p.kind == "vehicle" for p in ps]) & (np.abs(vy) > 0.2)
+        for j in np.nonzero(is_veh)[0]:
+            ahead = centres[centres > y[j] + 0.05] if vy[j] > 0 else centres[centres < y[j] - 0.05]
+            if ahead.size:
+                stop = ahead.min() if vy[j] > 0 else ahead.max()
+                cy[j] = np.minimum(cy[j], stop) if vy[j] > 0 else np.maximum(cy[j], stop)
     return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], cy - ey[:, None], cy + ey[:, None],
                  x - scene.ego.x, y, ey)
 
@@ -479,7 +505,7 @@ class _NLP:
         import casadi as ca
 
         self.cfg = cfg
-        N, M, T, L = cfg.horizon_steps, cfg.max_obstacles, cfg.dt_s, cfg.wheelbase_m
+        N, M, T, L = cfg.horizon_steps, cfg.rows_per_step, cfg.dt_s, cfg.wheelbase_m
         self.N, self.M = N, M
         NZ, NU = self.NZ, self.NU
         z0 = ca.SX.sym("z0", NZ)
@@ -535,6 +561,7 @@ class _NLP:
             self.hess_lag = ca.Function("hess_gn", [w, p, lam_f, lam_g], [H],
                                         ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
         self.solver = self._make_solver(self.nlp)
+        self.robust_solver = self._make_solver(self.nlp, robust=True) if cfg.retry else None
         self._build_bounds()
 
     def _obstacle_rows(self, z, k, A):
@@ -548,22 +575,27 @@ class _NLP:
             rows.append(A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs)
         return ca.vertcat(*rows)
 
-    def _make_solver(self, nlp):
+    def _make_solver(self, nlp, robust: bool = False):
+        """The solver; ``robust``: the retry solver (cold start, μ_init = 0.1, adaptive μ for IPOPT)."""
         import casadi as ca
 
         cfg = self.cfg
+        mu = 0.1 if robust else cfg.mu_init
+        iters = int(max(cfg.max_iter, 60)) if robust else int(cfg.max_iter)
         if cfg.solver == "ipopt":
-            ipopt = {"print_level": 0, "sb": "yes", "tol": cfg.tol, "max_iter": int(cfg.max_iter),
-                     "linear_solver": "mumps", "mu_init": cfg.mu_init,
-                     "warm_start_init_point": "yes" if cfg.warm_start == "primal_dual" else "no"}
-            if cfg.warm_start == "primal_dual":
+            ipopt = {"print_level": 0, "sb": "yes", "tol": cfg.tol, "max_iter": iters,
+                     "linear_solver": "mumps", "mu_init": mu,
+                     "warm_start_init_point": "yes" if (cfg.warm_start == "primal_dual" and not robust) else "no"}
+            if cfg.warm_start == "primal_dual" and not robust:
                 ipopt.update({"warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6})
             ipopt.update(cfg.ipopt_options)
+            if robust:
+                ipopt["mu_strategy"] = "adaptive"
             opts = {"ipopt": ipopt, "print_time": False, "expand": True, "error_on_fail": False}
             if self.hess_lag is not None:
                 opts["hess_lag"] = self.hess_lag
             return ca.nlpsol("rho", "ipopt", nlp, opts)
-        fat = {"print_level": 0, "tol": cfg.tol, "max_iter": int(cfg.max_iter), "mu_init": cfg.mu_init}
+        fat = {"print_level": 0, "tol": cfg.tol, "max_iter": iters, "mu_init": mu}
         fat.update(cfg.ipopt_options)
         opts = {"structure_detection": "auto", "equality": self.equality, "expand": True, "print_time": False,
                 "error_on_fail": False, "fatrop": fat}
@@ -602,27 +634,54 @@ class _NLP:
 _FORBIDDEN = {(BEHIND, AHEAD), (AHEAD, BEHIND), (LEFT, RIGHT), (RIGHT, LEFT)}
 
 
-def _mode_sequence(relevant: np.ndarray, desired: np.ndarray, can_fall_behind: np.ndarray, ahead0: bool,
-                   lat_sep0: bool, side0: int, left_ok: np.ndarray, right_ok: np.ndarray) -> np.ndarray:
-    """One obstacle's row mode per step: the reference's wish, made consistent over time.
+def _lateral_reach(ego, v_hi: np.ndarray, cfg: "RHOConfig") -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest centre y the ego can reach at steps 1..N (a necessary condition).
 
-    The ego can only move between *adjacent* regions around an obstacle: behind ↔ left/right ↔ ahead;
-    behind → ahead (or left → right) at once would mean driving through it. A side is only available at
-    a step if it leaves room in the lateral corridor the other obstacles' side rows and the road leave
-    (``left_ok``/``right_ok``). Step by step:
-
-    * participants behind the ego (other band): keep to our current side (no cutting in front of them);
-    * a step where the reference is clear (left / right / behind / ahead of it) takes that region unless
-      the jump from the previous region is forbidden (then we stay behind/ahead, or wait behind it when
-      braking allows: left ↔ right means it crosses our path) or the side has no room;
-    * a step where the reference collides keeps the previous region, except that from a side we fall
-      behind the obstacle when braking allows (a pedestrian walking into our lane); the first relevant
-      step falls back to "behind" for an obstacle ahead in our band, and to our current side otherwise
-      (unless braking can put us behind it).
+    Steer as fast as the rate limit allows towards one side (to ±δ_max), heading clipped to ±φ_max,
+    at the largest admissible speed v_hi (more speed never reaches less far sideways).
     """
-    N = len(desired)
+    N, T, L = cfg.horizon_steps, cfg.dt_s, cfg.wheelbase_m
+    rate, dmax, pmax = cfg.steer_rate_max_radps * T, cfg.steer_max_rad, cfg.heading_max_rad
+    out = []
+    for sign in (-1.0, 1.0):
+        y, phi, d = float(ego.y), float(ego.heading), float(ego.steering)
+        ys = np.empty(N)
+        for k in range(N):
+            v = float(v_hi[k])
+            d = min(max(d + sign * rate, -dmax), dmax) if sign > 0 else max(min(d - rate, dmax), -dmax)
+            y += T * v * math.sin(phi)
+            phi = min(max(phi + T * v * math.tan(d) / L, -pmax), pmax)
+            ys[k] = y
+        out.append(ys)
+    return out[0], out[1]
+
+
+def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.ndarray, ahead0: bool,
+                   lat_sep0: bool, side0: int, left_ok: np.ndarray, right_ok: np.ndarray) -> np.ndarray:
+    """One obstacle's row mode per step: a region the reference is in, made consistent over time.
+
+    ``sat`` (4, N) says per step whether the reference lies LEFT / RIGHT / BEHIND / AHEAD of the obstacle
+    with the selection margin (several can hold at once). The ego can only move between *adjacent*
+    regions: behind ↔ left/right ↔ ahead; behind → ahead (or left → right) at once would mean driving
+    through it. A side is only available if the lateral corridor that the other obstacles' side rows and
+    the road leave has room for it (``left_ok``/``right_ok``). Step by step:
+
+    * participants behind the ego (other band): keep to our current side (no cutting in front of them)
+      unless the reference stays ahead of them by the margins (then stay ahead);
+    * keep the previous region while the reference is still in it (follow behind until the reference
+      is really beside it; once ahead of it, stay ahead);
+    * otherwise take a region the reference is in and that the previous one may pass to (sides first);
+      a forbidden jump keeps us behind/ahead, or falls behind it when braking allows (left ↔ right:
+      it crosses our path), else keeps our side;
+    * where the reference collides: keep the previous region, except that from a side we fall behind
+      it when braking allows (a pedestrian walking into our lane); the first relevant step falls back
+      to "behind" for an obstacle ahead in our band and to our current side otherwise (unless braking can
+      put us behind it).
+    """
+    N = sat.shape[1]
     out = np.zeros(N, int)
     cur = NONE
+    codes = (LEFT, RIGHT, BEHIND, AHEAD)
 
     def side_or_behind(side: int, k: int) -> int:
         ok = left_ok[k] if side == LEFT else right_ok[k]
@@ -631,24 +690,29 @@ def _mode_sequence(relevant: np.ndarray, desired: np.ndarray, can_fall_behind: n
     for k in range(N):
         if not relevant[k]:
             continue
-        d = int(desired[k])
-        if (d == LEFT and not left_ok[k]) or (d == RIGHT and not right_ok[k]):
-            d = NONE
-        if not ahead0:
-            m = side0
-        elif d == NONE:  # the reference collides at this step (or its side has no room)
-            if cur in (LEFT, RIGHT):
-                m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
-            elif cur in (BEHIND, AHEAD):
-                m = cur
-            else:
-                m = BEHIND if (not lat_sep0 or can_fall_behind[k]) else side_or_behind(side0, k)
-        elif cur == NONE or (cur, d) not in _FORBIDDEN:
-            m = d
-        elif cur in (BEHIND, AHEAD):
+        here = {c for c, row in zip(codes, sat) if row[k]}
+        if not left_ok[k]:
+            here.discard(LEFT)
+        if not right_ok[k]:
+            here.discard(RIGHT)
+        if not ahead0:  # behind us (another band)
+            m = AHEAD if (AHEAD in here or cur == AHEAD) else side0
+        elif cur == AHEAD or cur in here:  # stay ahead; keep a region the reference is still in
             m = cur
-        else:
+        elif here:
+            allowed = [c for c in codes if c in here and (cur == NONE or (cur, c) not in _FORBIDDEN)]
+            if allowed:
+                m = allowed[0]
+            elif cur == BEHIND:
+                m = BEHIND
+            else:  # left ↔ right: it crosses our path
+                m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
+        elif cur in (LEFT, RIGHT):  # the reference collides at this step
             m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
+        elif cur == BEHIND:
+            m = BEHIND
+        else:
+            m = BEHIND if (not lat_sep0 or can_fall_behind[k]) else side_or_behind(side0, k)
         out[k] = m
         cur = m
     return out
@@ -727,6 +791,7 @@ class RecedingHorizonOptimizer:
 
     def _solve(self, scene: Scene, v_f: float, d_f: float, t_start: float) -> PlanResult:
         cfg, nlp = self.cfg, self.nlp
+        self._scene_now = scene
         N, T = cfg.horizon_steps, cfg.dt_s
         ego = scene.ego
         notes = []
@@ -749,13 +814,55 @@ class RecedingHorizonOptimizer:
         v_f = float(np.clip(v_f, 0.0, v_max))
         d_f = float(np.clip(d_f, lo_y, hi_y))
         target = np.array([v_f, d_f])
-        ref = reference(scene, v_f, d_f, N, T, cfg.decel_max_mps2)
+        d_ref = ego.y + float(np.clip(d_f - ego.y, -cfg.max_lateral_step_m, cfg.max_lateral_step_m))
+        ref = reference(scene, v_f, d_ref, N, T, cfg.decel_max_mps2)
         pred = _predict(scene, N, T)
         u_prev = np.array([ego.speed, ego.steering])
+        note = " (" + ", ".join(notes) + ")" if notes else ""
+        solver, robust = nlp.solver, nlp.robust_solver
+        if self.rebuild_every_solve:
+            fresh = _NLP(cfg)
+            solver, robust = fresh.solver, fresh.robust_solver
+        # 1. the requested target, warm-started; 2. the same, cold with robust settings
+        att = self._attempt(scene, ref, pred, u_prev, v_max, solver, cold=False)
+        first = att
+        if not att["ok"] and robust is not None and not att["doomed"]:
+            att = self._attempt(scene, ref, pred, u_prev, v_max, robust, cold=True)
+            att["status"] = f"retry: {att['status']} (first: {first['status']})"
+            att["iters"] += first["iters"]
+            att["solver_ms"] += first["solver_ms"]
+        if att["ok"]:
+            return self._result("optimal", att["status"] + note, True, False, att, ref, target, pred, t_start)
+        status, iters, solver_ms = att["status"], att["iters"], att["solver_ms"]
+        # 3. abort the manoeuvre: keep the nearest lane centre (the requested speed), cold start
+        if cfg.lane_keep_retry and scene.lane_centers:
+            centres = np.asarray(scene.lane_centers, dtype=float)
+            y_keep = float(np.clip(centres[np.argmin(np.abs(centres - ego.y))], lo_y, hi_y))
+            ref_k = reference(scene, v_f, y_keep, N, T, cfg.decel_max_mps2)
+            lk = self._attempt(scene, ref_k, pred, u_prev, v_max, robust or solver, cold=True)
+            iters += lk["iters"]
+            solver_ms += lk["solver_ms"]
+            if lk["ok"]:  # success stays False: the requested problem did not converge
+                lk["iters"], lk["solver_ms"] = iters, solver_ms
+                return self._result("fallback_lane_keep", f"lane_keep: {lk['status']} (target: {status})" + note,
+                                    False, True, lk, ref_k, target, pred, t_start)
+            status = f"{status}; lane_keep: {lk['status']}"
+        return self._fallback(scene, target, ref, status + note, first["success"], solver_ms, iters, t_start,
+                              (first["modes"], first["slots"], pred))
 
-        # obstacle rows (modes chosen before the solve, see the module docstring)
-        modes, slots, A, b = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
-
+    def _attempt(self, scene: Scene, ref: Reference, pred: _Pred, u_prev: np.ndarray, v_max: float, solver,
+                 cold: bool) -> dict:
+        """Choose the obstacle rows for ``ref``, solve, re-simulate and check the plan; never raises."""
+        cfg, nlp = self.cfg, self.nlp
+        N, T = cfg.horizon_steps, cfg.dt_s
+        ego = scene.ego
+        modes, slots, A, b, doomed = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
+        out = {"ok": False, "doomed": doomed, "modes": modes, "slots": slots, "iters": 0, "solver_ms": 0.0,
+               "success": False}
+        if doomed:  # a behind/ahead row that no admissible speed profile can meet: skip the solver
+            out["status"] = "infeasible_precheck"
+            return out
+        lo_y, hi_y = self._road_band(scene)
         p = np.concatenate([[0.0, ego.y, ego.heading, u_prev[0], u_prev[1]], ref.zeta_des - [ego.x, 0, 0],
                             ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1)])
         lbg, ubg = nlp.lbg0.copy(), nlp.ubg0.copy()
@@ -765,40 +872,38 @@ class RecedingHorizonOptimizer:
         lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
         lbw[:, 5], ubw[:, 5] = 0.0, v_max  # 0 ≤ v ≤ v_max
         lbw[:, 3], ubw[:, 3] = lo_y, hi_y  # road band
-        w0, lam_g0, lam_w0 = self._initial_guess(scene, ref, u_prev, lbw, ubw)
+        w0, lam_g0, lam_w0 = self._initial_guess(scene, ref, u_prev, lbw, ubw, cold=cold)
         args = dict(x0=w0, p=p, lbx=lbw.reshape(-1), ubx=ubw.reshape(-1), lbg=lbg, ubg=ubg)
-        if lam_g0 is not None and cfg.warm_start == "primal_dual":
+        if lam_g0 is not None and cfg.warm_start == "primal_dual" and not cold:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_w0
-        solver = nlp.solver
-        if self.rebuild_every_solve:
-            solver = _NLP(cfg).solver
         t0 = time.perf_counter()
         sol = solver(**args)
-        solver_ms = (time.perf_counter() - t0) * 1e3
+        out["solver_ms"] = (time.perf_counter() - t0) * 1e3
         stats = solver.stats()
         success = bool(stats.get("success", False))
         status = str(stats.get("return_status", "unknown"))
         if cfg.solver == "fatrop":
             status = f"fatrop:{status}" + ("" if success else " (failed)")
-        iters = int(stats.get("iter_count", -1))
+        out.update(success=success, status=status, iters=int(stats.get("iter_count", -1)))
         W = np.asarray(sol["x"], dtype=float).reshape(N, nlp.NU + nlp.NZ)
-        controls = W[:, 5:7].copy()
-        if notes:
-            status = status + " (" + ", ".join(notes) + ")"
         if success and np.all(np.isfinite(W)):
             # re-simulate the planned inputs with the env's own model (= the NLP's states to solver tolerance)
-            controls = np.clip(controls, [0.0, -cfg.steer_max_rad], [v_max, cfg.steer_max_rad])
+            controls = np.clip(W[:, 5:7], [0.0, -cfg.steer_max_rad], [v_max, cfg.steer_max_rad])
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], controls, T, cfg.wheelbase_m)
             ok, min_clear = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
-            ok = ok or not cfg.verify
-            if ok:
-                self._remember(scene, W, sol)
-                return PlanResult("optimal", status, True, False, True, (time.perf_counter() - t_start) * 1e3,
-                                  solver_ms, iters, controls, sim, ref, target, modes, slots,
-                                  self._boxes(pred, slots), self._activity(W, lbw, ubw, np.asarray(sol["g"]).reshape(-1),
-                                                                           lbg), float(min_clear))
-            status = "unsafe_plan (" + status + ")"
-        return self._fallback(scene, target, ref, status, success, solver_ms, iters, t_start, (modes, slots, pred))
+            if ok or not cfg.verify:
+                out.update(ok=True, W=W, sol=sol, controls=controls, sim=sim, min_clear=min_clear,
+                           activity=self._activity(W, lbw, ubw, np.asarray(sol["g"]).reshape(-1), lbg))
+            else:
+                out["status"] = f"unsafe_plan ({status})"
+        return out
+
+    def _result(self, kind: str, status: str, success: bool, fallback: bool, att: dict, ref: Reference,
+                target: np.ndarray, pred: _Pred, t_start: float) -> PlanResult:
+        self._remember(self._scene_now, att["W"], att["sol"])
+        return PlanResult(kind, status, success, fallback, True, (time.perf_counter() - t_start) * 1e3,
+                          att["solver_ms"], att["iters"], att["controls"], att["sim"], ref, target, att["modes"],
+                          att["slots"], self._boxes(pred, att["slots"]), att["activity"], float(att["min_clear"]))
 
     def _boxes(self, pred: _Pred, slots: np.ndarray) -> np.ndarray:
         N = self.cfg.horizon_steps
@@ -834,17 +939,17 @@ class RecedingHorizonOptimizer:
     def _obstacle_rows(self, scene: Scene, ref: Reference, pred: _Pred, u_prev: np.ndarray, v_max: float):
         """Choose up to M participants and, per step, the mode of their row; return modes, slot ids, A, b."""
         cfg = self.cfg
-        N, M, T = cfg.horizon_steps, cfg.max_obstacles, cfg.dt_s
+        N, M, T, R = cfg.horizon_steps, cfg.max_obstacles, cfg.dt_s, cfg.rows_per_step
         ego = scene.ego
         hx, hy = ego.length / 2, ego.width / 2
         mlon, mlat, sel = cfg.margin_lon_m, cfg.margin_lat_m, cfg.select_margin_m
-        A = np.zeros((N, M, 3))
-        b = np.full((N, M), -np.inf)
+        A = np.zeros((N, R, 3))
+        b = np.full((N, R), -np.inf)
         modes = np.zeros((M, N), int)
         slots = np.full(M, -1, int)
         J = len(pred.ids)
         if J == 0 or M == 0:
-            return modes, slots, A, b
+            return modes, slots, A, b, False
         phimax = max(cfg.heading_max_rad, abs(ego.heading))
         # reachable x interval of the ego's centre at steps 1..N (speed bounds and Δv limits)
         i = np.arange(1, N + 1)
@@ -861,35 +966,39 @@ class RecedingHorizonOptimizer:
         relevant = reach_lon & reach_lat & ~followers[:, None]
         cand = np.nonzero(relevant.any(axis=1))[0]
         if cand.size == 0:
-            return modes, slots, A, b
+            return modes, slots, A, b, False
         lat_sep0_all = np.abs(pred.py0 - ego.y) >= pred.ey + hy + mlat
         locked = (pred.px0 <= 0.0) & lat_sep0_all  # behind us in another band: they keep us on our side
         cand = cand[np.argsort(np.abs(pred.px0[cand]), kind="stable")][:M]
         cand = cand[np.argsort(~locked[cand], kind="stable")]  # side-locked ones first: they shape the corridor
         xr = ref.x[1:] - ego.x
         yr = ref.y[1:]
+        pr = np.sqrt(ref.phi[1:] ** 2 + SABS_EPS**2)  # the reference's |φ| as the rows see it
         can_fall_behind_all = x_lo[None] + ext_x + mlon + sel <= pred.xmin
         lo_c, hi_c = self._road_band(scene)  # the lateral corridor of the ego's centre, per step
         lo_c, hi_c = np.full(N, lo_c), np.full(N, hi_c)
+        y_reach_lo, y_reach_hi = _lateral_reach(ego, v_hi, cfg)  # where steering can take us at all
         room = 0.1 + hx * SABS_EPS
+        A_s = np.zeros((M, N, 3))
+        b_s = np.full((M, N), -np.inf)
         for s, j in enumerate(cand):
             slots[s] = pred.ids[j]
             xmin, xmax, ymin, ymax = pred.xmin[j], pred.xmax[j], pred.ymin[j], pred.ymax[j]
             y_left = ymin - mlat - hy   # largest centre y left of it
             y_right = ymax + mlat + hy  # smallest centre y right of it
-            desired = np.select(
-                [yr + sel <= y_left,   # the reference passes on the small-y side
-                 yr - sel >= y_right,  # … on the large-y side
-                 xr + hx + mlon + sel <= xmin,   # … stays behind it
-                 xr - hx - mlon - sel >= xmax],  # … is ahead of it
-                [LEFT, RIGHT, BEHIND, AHEAD], NONE)  # NONE here: the reference collides
+            sat = np.stack([  # where the reference is, with the rows' heading terms evaluated on it
+                yr + hx * pr + sel <= y_left,             # on the small-y side of it
+                yr - hx * pr - sel >= y_right,            # on the large-y side
+                xr + hx + hy * pr + mlon + sel <= xmin,   # behind it
+                xr - hx - hy * pr - mlon - sel >= xmax])  # ahead of it
             side0 = LEFT if ego.y < pred.py0[j] else RIGHT
-            m = _mode_sequence(relevant[j], desired, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
-                               bool(lat_sep0_all[j]), side0, y_left - room >= lo_c, y_right + room <= hi_c)
+            m = _mode_sequence(relevant[j], sat, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
+                               bool(lat_sep0_all[j]), side0, (y_left - room >= lo_c) & (y_left - room >= y_reach_lo),
+                               (y_right + room <= hi_c) & (y_right + room <= y_reach_hi))
             hi_c = np.where(m == LEFT, np.minimum(hi_c, y_left), hi_c)
             lo_c = np.where(m == RIGHT, np.maximum(lo_c, y_right), lo_c)
             modes[s] = m
-            # row a_x x + a_y y + a_φ·|φ|~ ≥ b  (x relative to the ego now)
+            # row a_x x + a_y y + a_φ·|φ|~ ≥ b  (x relative to the ego now), per step
             for code, a, bb in (
                 (LEFT, (0.0, -1.0, -hx), -(ymin - mlat - hy)),    # y + hx|φ| ≤ y_obs,min − m_lat − w/2
                 (RIGHT, (0.0, 1.0, -hx), ymax + mlat + hy),       # y − hx|φ| ≥ y_obs,max + m_lat + w/2
@@ -898,17 +1007,33 @@ class RecedingHorizonOptimizer:
             ):
                 k = m == code
                 if k.any():
-                    A[k, s] = a
-                    b[k, s] = bb[k]
-        return modes, slots, A, b
+                    A_s[s, k] = a
+                    b_s[s, k] = bb[k]
+        # fill the R rows of each step with the constrained participants, nearest first
+        order = np.argsort(np.abs(pred.px0[cand]), kind="stable")
+        used = np.zeros(N, int)
+        for s in order:
+            ks = np.nonzero((modes[s] != NONE) & (used < R))[0]
+            A[ks, used[ks]] = A_s[s, ks]
+            b[ks, used[ks]] = b_s[s, ks]
+            used[ks] += 1
+        # necessary condition: x_lo ≤ x_i ≤ x_hi for every admissible input sequence, so a behind row with
+        # x_lo above its bound (or an ahead row with x_hi below) cannot be met: the NLP is infeasible
+        tight = hy * SABS_EPS
+        beh = (modes == BEHIND).T  # (N, M)
+        ahd = (modes == AHEAD).T
+        bs = b_s.T  # (N, M): the bound of each participant's row
+        doomed = bool(np.any(beh & (x_lo[:, None] > -bs - tight + 1e-6)) or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)))
+        return modes, slots, A, b, doomed
 
-    def _initial_guess(self, scene: Scene, ref: Reference, u_prev: np.ndarray, lbw: np.ndarray, ubw: np.ndarray):
+    def _initial_guess(self, scene: Scene, ref: Reference, u_prev: np.ndarray, lbw: np.ndarray, ubw: np.ndarray,
+                       cold: bool = False):
         """Shifted previous solution if it continues the current episode, else a rollout towards the reference."""
         cfg, nlp = self.cfg, self.nlp
         N, T = cfg.horizon_steps, cfg.dt_s
         ego = scene.ego
         prev = self._prev
-        if cfg.warm_start != "none" and prev is not None:
+        if cfg.warm_start != "none" and prev is not None and not cold:
             k = int(round((scene.time_s - prev["time_s"]) / T))
             if 1 <= k < N:
                 Wp = prev["W"]
@@ -925,7 +1050,7 @@ class RecedingHorizonOptimizer:
                     W[0, 0:2] = W[0, 5:7] - u_prev
                     W = np.clip(W, lbw, ubw)
                     lam_g = lam_x = None
-                    if prev.get("lam_g") is not None:
+                    if cfg.warm_start == "primal_dual" and prev.get("lam_g") is not None:
                         lam_g = self._shift_rows(prev["lam_g"], k)
                         lx = prev["lam_x"]
                         lam_x = np.vstack([lx[k:], np.repeat(lx[-1:], k, axis=0)]).reshape(-1)
@@ -960,10 +1085,11 @@ class RecedingHorizonOptimizer:
         return out
 
     def _remember(self, scene: Scene, W: np.ndarray, sol: dict | None) -> None:
+        dual = sol is not None and self.cfg.warm_start == "primal_dual"
         self._prev = {"time_s": float(scene.time_s), "x": float(scene.ego.x), "W": W.copy(),
                       "controls": W[:, 5:7].copy(),
-                      "lam_g": None if sol is None else np.asarray(sol["lam_g"], dtype=float).reshape(-1),
-                      "lam_x": None if sol is None else np.asarray(sol["lam_x"], dtype=float).reshape(self.cfg.horizon_steps, -1)}
+                      "lam_g": np.asarray(sol["lam_g"], dtype=float).reshape(-1) if dual else None,
+                      "lam_x": np.asarray(sol["lam_x"], dtype=float).reshape(self.cfg.horizon_steps, -1) if dual else None}
 
     # -- fallback -----------------------------------------------------------------------------------
     def _fallback(self, scene, target, ref, status, success, solver_ms, iters, t_start, rows) -> PlanResult:
@@ -1112,7 +1238,8 @@ class RHOController:
 
 
 #: per-decision fields :func:`drive` records
-DRIVE_FIELDS = ("episode", "time_s", "x", "y", "speed", "heading", "v_f", "d_f", "d_target", "status", "success",
+DRIVE_FIELDS = ("episode", "time_s", "x", "y", "speed", "heading", "v_f", "d_f", "d_target", "status", "solver_status",
+                "success",
                 "fallback", "solve_ms", "solver_ms", "iterations", "active_obstacle", "obstacle_rows", "active_rate",
                 "active_road", "min_gap_m", "reward", "crashed", "arrived")
 
@@ -1173,7 +1300,8 @@ def drive(env: Any, target_fn: Callable[[Scene], tuple[float, float]] = gap_targ
         act = plan.active or {}
         for f, v in (("episode", ep), ("time_s", scene.time_s), ("x", scene.ego.x), ("y", scene.ego.y),
                      ("speed", scene.ego.speed), ("heading", scene.ego.heading), ("v_f", v_f), ("d_f", d_f),
-                     ("d_target", d_target), ("status", plan.status), ("success", plan.success),
+                     ("d_target", d_target), ("status", plan.status), ("solver_status", plan.solver_status),
+                     ("success", plan.success),
                      ("fallback", plan.fallback), ("solve_ms", plan.solve_time_ms), ("solver_ms", plan.solver_time_ms),
                      ("iterations", plan.iterations), ("active_obstacle", act.get("obstacle", 0)),
                      ("obstacle_rows", act.get("obstacle_rows", 0)), ("active_rate", act.get("rate", 0)),

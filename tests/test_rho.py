@@ -193,7 +193,7 @@ def test_fallback_on_an_infeasible_scene(opt):
     opt.reset()
     plan = opt.solve(sc, 15.0, 4.0)
     assert plan.fallback and plan.status == "fallback_brake" and not plan.success
-    assert plan.solver_status and plan.solver_status != "Solve_Succeeded"
+    assert plan.solver_status.startswith("infeasible_precheck")  # no admissible braking meets the behind rows
     assert np.all(np.diff(np.r_[15.0, plan.controls[:, 0]]) <= 1e-12)  # braking
     np.testing.assert_allclose(plan.controls[:5, 0], 15.0 - 0.5 * np.arange(1, 6))
     assert plan.solve_time_ms > 0 and np.isfinite(plan.states).all()
@@ -201,7 +201,7 @@ def test_fallback_on_an_infeasible_scene(opt):
 
 def test_fallback_shifted_plan_when_the_solver_fails():
     good = rho.RecedingHorizonOptimizer()
-    bad = rho.RecedingHorizonOptimizer({"max_iter": 1})
+    bad = rho.RecedingHorizonOptimizer({"max_iter": 1, "retry": False})
     ego = EgoView(20.0, 4.0, 0.0, 10.0)
     p = Participant("vehicle", 1, 60.0, 0.0, 5.0, 2.0, 0.0, 8.0)
     plan0 = good.solve(_scene(ego, [p]), 10.0, 4.0)
