@@ -97,7 +97,7 @@ class TrainConfig:
     | eval_seed | – | first periodic-evaluation seed (< 10 000 000) |
     | checkpoint_every | decisions | checkpoint at the first episode end after each multiple |
     | init_lambda | – | proposed only: start the actor at λ ≈ init_lambda (None: SB3's default init) |
-    | init_eta | – | proposed only: start at this η (None: the bc_rho η) |
+    | init_eta | – | proposed only: start at this η (None: bc_rho's η + 0.5/κ, the middle of the band giving bc_rho's n) |
     | init_weight_scale | – | scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets |
     | env, wrapper, rho | – | overrides of the env config, :class:`~selfevo_lite.mixing.WrapperConfig`, RHO config |
     | torch_threads | – | ``torch.set_num_threads`` |
@@ -496,8 +496,9 @@ class Trainer:
         if c.method == "proposed" and c.init_lambda is not None:
             wcfg = A.wrapper_config("proposed", c.wrapper)
             eta0 = c.init_eta
-            if eta0 is None:
-                eta0 = A.wrapper_config("bc_rho", {k: v for k, v in c.wrapper.items() if k != "mode"}).eta_fixed
+            if eta0 is None:  # the middle of the η band that gives bc_rho's n (η = 2 exactly sits on the n = 1|2 edge)
+                bc = A.wrapper_config("bc_rho", {k: v for k, v in c.wrapper.items() if k != "mode"})
+                eta0 = bc.eta_fixed + 0.5 / bc.kappa
             A.init_actor_towards(model, A.proposed_init_raw(wcfg, c.init_lambda, eta0), dims=[2, 3],
                                  weight_scale=c.init_weight_scale)
         return model

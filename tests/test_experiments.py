@@ -146,7 +146,7 @@ def test_proposed_starts_at_the_basic_model(tmp_path):
     lam = (raw[:, 2] + 1) / 2
     assert np.all(np.abs(lam - cfg.init_lambda) < 0.01)
     eta = 1.0 + (raw[:, 3] + 1) / 2 * 11.0  # discretise's η range [1, 12]
-    assert np.all(np.abs(eta - 2.0) < 0.1)
+    assert np.all(np.abs(eta - 2.5) < 0.1)  # the middle of the band n = ⌊η⌋ = 2 of bc_rho
 
 
 def test_statistics():

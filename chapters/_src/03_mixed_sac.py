@@ -119,7 +119,8 @@ for raw in ([0.0, 0.0, -0.96, -0.82], [0.4, 1.0, 0.9, 0.5]):
 
 # %% [markdown]
 # **Where the proposed actor starts.** We initialise the actor so that its deterministic output is
-# $\lambda \approx 0.02$ and $\eta = 2$ (the bc_rho setting) in every state: the last layer's λ and η rows
+# $\lambda \approx 0.02$ and $\eta = 2.5$ (so $n = \lfloor\eta\rfloor = 2$, the bc_rho grid; $\eta = 2$ itself sits on
+# the edge between $n = 1$ and $n = 2$) in every state: the last layer's λ and η rows
 # are scaled by 0.01 and their biases set to the matching pre-tanh values
 # (`selfevo_lite.agents.init_actor_towards`). The paper does not say how its actor is initialised; this
 # is our reading of "evolution starting from a basic model": at step 0 the proposed method *is*
@@ -251,7 +252,7 @@ except Exception as exc:
 # %% [markdown]
 # ## What is ours, not the paper's
 #
-# * The actor's initialisation at λ ≈ 0.02, η = 2 (the paper does not say).
+# * The actor's initialisation at λ ≈ 0.02, η = 2.5 (the paper does not say).
 # * The action ranges (v_f ∈ [0, 20] m/s, d_f over the outer lane centres, η ∈ [1, 12]); the paper gives
 #   none.
 # * `rl_rho` uses a 3-d action (no λ) instead of a 4-d one with λ fixed.

@@ -17,7 +17,7 @@ checkpoint_every: 2500
 torch_threads: 1
 env:
   decision_steps: 5
-# start the actor at lambda ~ 0.02 (the basic model) and eta = the bc_rho eta (discretise.ETA_DEFAULT);
+# start the actor at lambda ~ 0.02 (the basic model) and eta = 2.5 (n = 2, the bc_rho grid: discretise.ETA_DEFAULT + 0.5);
 # our choice: the paper does not say how the actor is initialised
 init_lambda: 0.02
 init_weight_scale: 0.01
