@@ -25,7 +25,7 @@ never overlap (checked).
 | ``data/runs/<method>/<S>/train_episodes.csv`` | one row per training episode (return, length, λ, η, n, fallback, crash) |
 | ``data/runs/<method>/<S>/policy.pt`` + ``.json`` | the SAC actor's state_dict + architecture (:class:`~selfevo_lite.agents.ExportedPolicy`) |
 | ``data/runs/<method>/<S>/run.json`` | config, command, provenance, timing (decisions/s, wall time per segment) |
-| ``runs_local/<method>/<S>/ckpt/`` (git-ignored) | SB3 zip (weights + optimiser states + counters), replay buffer, RNG states |
+| ``runs_local/<method>/<S>/ckpt/`` (git-ignored; ``$SELFEVO_CKPT`` if set) | SB3 zip (weights + optimiser states + counters), replay buffer, RNG states |
 
 Resume restores the step count, the replay buffer, the optimiser states, every RNG (torch, numpy,
 python, the action space) and the episode counter. Checkpoints are taken at the first episode end after
@@ -59,7 +59,9 @@ from selfevo_lite import manifest, paths
 from selfevo_lite import agents as A
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
-LOCAL_RUNS = paths.ROOT / "runs_local"
+LOCAL_RUNS = Path(os.environ.get("SELFEVO_CKPT", paths.ROOT / "runs_local"))
+"""Checkpoint root (git-ignored ``runs_local/`` by default; ``SELFEVO_CKPT`` moves it, e.g. outside a work
+tree that is laid anew between sessions)."""
 EVAL_SEED_LIMIT = 10_000_000
 BOOK_SEEDS = (0, 1, 2)
 BOOK_STEPS = 200_000
