@@ -423,11 +423,24 @@ def _jsonable(d: Any) -> Any:
     return d
 
 
-def method_status(method: str, policy_seed: int = 0) -> tuple[bool, str, Path | None]:
+def shipped_policy(method: str, policy_seed: int | None = None) -> Path | None:
+    """data/runs/<method>/<policy_seed>/policy.pt, or with ``policy_seed=None`` the lowest shipped seed's; None if absent."""
+    from selfevo_lite import agents as A
+
+    if policy_seed is not None:
+        p = A.default_policy_path(method, policy_seed)
+        return p if p.exists() else None
+    root = paths.RUNS / method
+    seeds = sorted(int(d.name) for d in root.iterdir() if d.is_dir() and d.name.isdigit()
+                   and (d / "policy.pt").exists()) if root.exists() else []
+    return A.default_policy_path(method, seeds[0]) if seeds else None
+
+
+def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, str, Path | None]:
     """Can ``method`` be driven with what is shipped? ``(ok, reason, policy path or None)``.
 
     rule: always; bc_rho: the shipped basic model loads and the RHO imports; learned methods also need
-    ``data/runs/<method>/<policy_seed>/policy.pt``.
+    ``data/runs/<method>/<policy_seed>/policy.pt`` (None: the lowest shipped seed).
     """
     from selfevo_lite import agents as A
 
@@ -447,11 +460,13 @@ def method_status(method: str, policy_seed: int = 0) -> tuple[bool, str, Path | 
         except Exception as exc:  # noqa: BLE001
             return False, f"no usable basic model ({exc})", None
     if method in A.LEARNED:
-        pol = A.default_policy_path(method, policy_seed)
-        if not pol.exists():
-            return False, f"no shipped policy at {pol.relative_to(paths.ROOT) if pol.is_relative_to(paths.ROOT) else pol}", None
+        pol = shipped_policy(method, policy_seed)
+        if pol is None:
+            where = f"data/runs/{method}/{policy_seed if policy_seed is not None else '*'}/policy.pt"
+            return False, f"no shipped policy ({where})", None
         meta = _policy_meta(pol)
-        return True, f"policy {pol.parent.name} ({meta.get('num_timesteps', '?')} training steps)", pol
+        return True, (f"policy data/runs/{method}/{pol.parent.name} ({meta.get('num_timesteps', '?')} training "
+                      "decisions)"), pol
     return True, "shipped basic model + RHO", None
 
 
@@ -483,8 +498,8 @@ def cli_record_episodes(argv: list[str]) -> int:
     p.add_argument("--scenario", required=True, choices=sorted(SC.SCENARIOS))
     p.add_argument("--methods", nargs="+", default=["proposed", "bc_rho", "rule"], choices=A.METHODS)
     p.add_argument("--seed", type=int, default=0, help="reset seed of the episode")
-    p.add_argument("--policy-seed", type=int, default=0,
-                   help="learned methods: use data/runs/<method>/<policy-seed>/policy.pt")
+    p.add_argument("--policy-seed", type=int, default=None,
+                   help="learned methods: use data/runs/<method>/<policy-seed>/policy.pt (default: the lowest shipped seed)")
     p.add_argument("--out", default=None, help="folder (default data/episodes)")
     p.add_argument("--skip-missing", action="store_true", help="skip learned methods without a shipped policy")
     a = p.parse_args(argv)
@@ -492,15 +507,15 @@ def cli_record_episodes(argv: list[str]) -> int:
     for method in a.methods:
         policy = None
         if method in A.LEARNED:
-            policy = A.default_policy_path(method, a.policy_seed)
-            if not policy.exists():
-                msg = f"{method}: no policy at {policy}"
+            policy = shipped_policy(method, a.policy_seed)
+            if policy is None:
+                msg = f"{method}: no shipped policy under data/runs/{method}/"
                 if a.skip_missing:
                     print(msg + " (skipped)")
                     continue
                 raise SystemExit(msg + " (train one, or pass --skip-missing)")
         cmd = (f"python -m selfevo_lite record-episodes --scenario {a.scenario} --methods {method} --seed {a.seed}"
-               + (f" --policy-seed {a.policy_seed}" if policy is not None else ""))
+               + (f" --policy-seed {policy.parent.name}" if policy is not None else ""))
         log = record_episode(method, a.scenario, a.seed, policy=policy, command=cmd)
         path = log.save(episode_path(a.scenario, method, a.seed, folder))
         try:
