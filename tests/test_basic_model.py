@@ -209,3 +209,13 @@ def test_neutral_features_hide_the_action_history():
     with pytest.raises(SystemExit) as e:
         main(["train-bc", "--help"])
     assert e.value.code == 0
+
+
+def test_training_is_seeded_and_reproducible():
+    log = _synthetic_log(n_ep=4, n=30)
+    runs = [bm.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1},
+                        {"max_steps": 15, "eval_every": 5, "batch_size": 32, "horizon_s": 0.5, "seed": s},
+                        progress=False) for s in (1, 1, 2)]
+    sd = [r.model.state_dict() for r in runs]
+    assert all(torch.equal(sd[0][k], sd[1][k]) for k in sd[0])
+    assert not all(torch.equal(sd[0][k], sd[2][k]) for k in sd[0])

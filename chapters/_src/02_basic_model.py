@@ -323,8 +323,10 @@ plt.show()
 
 # %% [markdown]
 # **Reading the numbers honestly.** The comparison is one seed, one split and one step budget on a small
-# scripted data set; the MLP trains ~30× faster per step, so a fairer comparison at equal *wall time*
-# would give it more steps (try `train-bc --model mlp --steps 20000`). What the tokenised encoder has
+# scripted data set. The MLP trains ~30× faster per step, so a comparison at equal *wall time* would
+# give it more steps; in our runs a 20 000-step budget (early stopping on) did not close the gap — check
+# with `python -m selfevo_lite train-bc --model mlp --steps 20000 --no-record --out runs_local/mlp_long.pt`.
+# What the tokenised encoder has
 # going for it here is structure: lidar sectors share one embedding, so "an object 12 m ahead" looks the
 # same to the model whichever ray hits it. Neither model knows where a pedestrian will walk next — the
 # biggest errors are around stops and lane changes, whose timing the expert chose with information
