@@ -163,6 +163,21 @@ def quintic_eval(c: Any, t: Any, derivative: int = 0) -> np.ndarray:
     return ((((k[5] * t + k[4]) * t + k[3]) * t + k[2]) * t + k[1]) * t + k[0]
 
 
+_POWERS: dict = {}
+
+
+def _powers(N: int, dt: float):
+    """t_i = iT (N+1,), and the matrices mapping quintic coefficients to p(t_i) and ṗ(t_i) (cached)."""
+    key = (int(N), float(dt))
+    if key not in _POWERS:
+        t = np.arange(N + 1) * dt
+        P0 = t[:, None] ** np.arange(6)[None, :]
+        P1 = np.zeros_like(P0)
+        P1[:, 1:] = np.arange(1, 6)[None, :] * t[:, None] ** np.arange(5)[None, :]
+        _POWERS[key] = (t, P0, P1)
+    return _POWERS[key]
+
+
 @dataclass(frozen=True)
 class Reference:
     """The quintic reference f_traj sampled at t_i = iT, i = 0..N_p (road frame, absolute x)."""
@@ -195,9 +210,10 @@ def reference(scene: Scene, v_f: float, d_f: float, horizon_steps: int = 20, dt:
     cy = _quintic_fast(ego.y, vy0, float(np.clip(ay0, -10.0, 10.0)), float(d_f), 0.0, 0.0, Tc)
     s_f = 0.5 * (vx0 + float(v_f)) * Tc
     cx = _quintic_fast(0.0, vx0, ax0, s_f, float(v_f), 0.0, Tc)
-    t = np.arange(horizon_steps + 1) * dt
-    xs, ys = quintic_eval(cx, t), quintic_eval(cy, t)
-    dxs, dys = quintic_eval(cx, t, 1), quintic_eval(cy, t, 1)
+    t, P0, P1 = _powers(horizon_steps, dt)
+    C = np.stack([cx, cy], axis=1)  # (6, 2)
+    xs, ys = (P0 @ C).T
+    dxs, dys = (P1 @ C).T
     phi = np.arctan2(dys, np.maximum(dxs, 1e-6))
     v = np.hypot(dxs, dys)
     zeta = np.array([ego.x + xs[-1], ys[-1], phi[-1]])
@@ -234,12 +250,12 @@ class RHOConfig:
     | max_obstacles | 8 | – | participants considered (the nearest relevant ones), each with a row mode per step |
     | rows_per_step | 4 | – | obstacle rows per prediction step in the NLP (filled with the nearest constrained participants) |
     | solver | 'ipopt' | – | 'ipopt' (the paper's) or 'fatrop' (casadi's structure-exploiting solver) |
-    | tol | 1e-6 | – | solver tolerance |
+    | tol | 1e-4 | – | solver tolerance (IPOPT's ``tol``; its constraint tolerance is 1e-4 too) |
     | max_iter | 30 | – | solver iteration cap (hit → fallback; successful solves take ≤ 25 here, median 5) |
     | retry | False | – | after a failed solve, retry once cold-started with robust settings (μ_init 0.1, adaptive μ); measured to rescue almost nothing, so off |
     | lane_keep_retry | True | – | then solve once more with the nearest lane centre as the target (abort the manoeuvre) |
     | warm_start | 'primal' | – | 'none', 'primal' (shifted previous solution) or 'primal_dual' (with multipliers) |
-    | mu_init | 0.01 | – | IPOPT's initial barrier parameter (small helps warm starts) |
+    | mu_init | 1e-3 | – | IPOPT's initial barrier parameter (small suits warm starts; measured in the benchmark) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
     | verify | True | – | re-check a solved plan's clearances before returning it |
     """
@@ -265,12 +281,12 @@ class RHOConfig:
     max_obstacles: int = 8
     rows_per_step: int = 4
     solver: str = "ipopt"
-    tol: float = 1e-6
+    tol: float = 1e-4
     max_iter: int = 30
     retry: bool = False
     lane_keep_retry: bool = True
     warm_start: str = "primal"
-    mu_init: float = 0.01
+    mu_init: float = 1e-3
     ipopt_options: dict = field(default_factory=dict)
     hessian: str = "exact"
     verify: bool = True
@@ -378,9 +394,18 @@ class _Pred:
     ey: np.ndarray      # (J,) lateral half extent
 
 
-def _predict(scene: Scene, N: int, dt: float) -> _Pred:
-    """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre."""
+def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None) -> _Pred:
+    """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
+
+    ``ahead_m``: if given, participants that cannot come within [−(L/2 + 5 m), ahead_m] of the ego's x
+    during the horizon (from their speed) are left out (they cannot meet the ego: its x advances by at
+    most ``ahead_m`` − margins).
+    """
     ps = scene.participants
+    if ahead_m is not None and ps:
+        x0, tc, back = scene.ego.x, N * dt, scene.ego.length / 2 + 5.0
+        ps = tuple(p for p in ps if (p.x - x0) - abs(p.speed) * tc - p.length < ahead_m
+                   and (p.x - x0) + abs(p.speed) * tc + p.length > -back)
     J = len(ps)
     if J == 0:
         z = np.zeros((0, N))
@@ -398,12 +423,17 @@ def _predict(scene: Scene, N: int, dt: float) -> _Pred:
     # (IDM/MOBIL lane changes end on a lane centre); pedestrians walk straight on, obstacles stand still
     if scene.lane_centers:
         centres = np.sort(np.asarray(scene.lane_centers, dtype=float))
-        is_veh = np.array([p.kind == "vehicle" for p in ps]) & (np.abs(vy) > 0.2)
-        for j in np.nonzero(is_veh)[0]:
-            ahead = centres[centres > y[j] + 0.05] if vy[j] > 0 else centres[centres < y[j] - 0.05]
-            if ahead.size:
-                stop = ahead.min() if vy[j] > 0 else ahead.max()
-                cy[j] = np.minimum(cy[j], stop) if vy[j] > 0 else np.maximum(cy[j], stop)
+        kinds = [p.kind for p in ps]
+        moving = np.nonzero((np.abs(vy) > 0.2) & np.array([k == "vehicle" for k in kinds]))[0]
+        if moving.size:
+            yj, up = y[moving], vy[moving] > 0
+            # next lane centre in the direction of motion (beyond the outer centres: no clip)
+            hi_idx = np.searchsorted(centres, yj + 0.05, side="right")
+            lo_idx = np.searchsorted(centres, yj - 0.05, side="left") - 1
+            stop_up = np.where(hi_idx < len(centres), centres[np.minimum(hi_idx, len(centres) - 1)], np.inf)
+            stop_dn = np.where(lo_idx >= 0, centres[np.maximum(lo_idx, 0)], -np.inf)
+            cy[moving] = np.where(up[:, None], np.minimum(cy[moving], stop_up[:, None]),
+                                  np.maximum(cy[moving], stop_dn[:, None]))
     return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], cy - ey[:, None], cy + ey[:, None],
                  x - scene.ego.x, y, ey)
 
@@ -501,12 +531,18 @@ class _NLP:
 
     NZ, NU = 5, 2
 
-    def __init__(self, cfg: RHOConfig):
+    def __init__(self, cfg: RHOConfig, extra_constraint: Callable | None = None):
         import casadi as ca
 
         self.cfg = cfg
         N, M, T, L = cfg.horizon_steps, cfg.rows_per_step, cfg.dt_s, cfg.wheelbase_m
         self.N, self.M = N, M
+        self.extra_constraint = extra_constraint
+        self._rows = 0
+        self.obs_start: list[int] = []     # first obstacle row of z_1..z_N
+        self.extra_rows: list[np.ndarray] = []  # row indices of the extra constraint, per stage
+        self.extra_lb: list[np.ndarray] = []
+        self.extra_ub: list[np.ndarray] = []
         NZ, NU = self.NZ, self.NU
         z0 = ca.SX.sym("z0", NZ)
         zdes = ca.SX.sym("zdes", 3)
@@ -537,12 +573,9 @@ class _NLP:
             # gap-closing (dynamics): ζ_{i+1} = f(ζ_i, u_i), u_i carried into z_{i+1}
             g.append(zn - ca.vertcat(_bicycle_sx(z, u, T, L), u))
             eq += [True] * NZ
-            if i >= 1 and M:
-                g.append(self._obstacle_rows(z, i - 1, A))
-                eq += [False] * M
-        if M:
-            g.append(self._obstacle_rows(Z[N], N - 1, A))
-            eq += [False] * M
+            if i >= 1:
+                self._path(z, i - 1, A, g, eq)
+        self._path(Z[N], N - 1, A, g, eq)
         # terminal cost Σ_j ||ζ_{t+Np} − ζ_des^j||²_Qj (m = 1 target)
         zN = Z[N]
         J += qx * (zN[0] - zdes[0]) ** 2 + qy * (zN[1] - zdes[1]) ** 2 + qphi * (zN[2] - zdes[2]) ** 2
@@ -563,6 +596,32 @@ class _NLP:
         self.solver = self._make_solver(self.nlp)
         self.robust_solver = self._make_solver(self.nlp, robust=True) if cfg.retry else None
         self._build_bounds()
+
+    def _path(self, z, k, A, g, eq):
+        """Append the path rows of state z = z_{k+1}: the M obstacle rows, then the extra constraint's."""
+        import casadi as ca
+
+        start = sum(int(e.shape[0]) for e in g)
+        self.obs_start.append(start)
+        if self.M:
+            g.append(self._obstacle_rows(z, k, A))
+            eq += [False] * self.M
+        if self.extra_constraint is not None:
+            out = self.extra_constraint(z[0:3], z[3:5])
+            if not (isinstance(out, (tuple, list)) and len(out) == 3):
+                raise ValueError("extra_constraint(state, control) must return (expression, lower, upper)")
+            expr, lo, hi = out
+            expr = ca.vertcat(expr) if not isinstance(expr, ca.SX) else expr
+            expr = ca.reshape(expr, -1, 1)
+            n = int(expr.shape[0])
+            lo = np.broadcast_to(np.asarray(lo, dtype=float).reshape(-1), (n,)).copy()
+            hi = np.broadcast_to(np.asarray(hi, dtype=float).reshape(-1), (n,)).copy()
+            first = start + self.M
+            self.extra_rows.append(np.arange(first, first + n))
+            self.extra_lb.append(lo)
+            self.extra_ub.append(hi)
+            g.append(expr)
+            eq += [bool(a == b) for a, b in zip(lo, hi)]
 
     def _obstacle_rows(self, z, k, A):
         """The M obstacle rows on state z = z_{k+1} with the coefficient block of step k."""
@@ -613,19 +672,13 @@ class _NLP:
         lbw[:, NU + 2], ubw[:, NU + 2] = -cfg.heading_max_rad, cfg.heading_max_rad  # |φ| ≤ φ_max
         lbw[:, NU + 4], ubw[:, NU + 4] = -cfg.steer_max_rad, cfg.steer_max_rad  # |δ| ≤ δ_max
         self.lbw, self.ubw = lbw, ubw  # v ∈ [0, v_max] and the road band on y are set per solve
-        # g layout: per stage i: NZ gap rows, then (i ≥ 1) the M obstacle rows of z_i; finally those of z_N
-        obs = []
-        r = 0
-        for i in range(N):
-            r += NZ
-            if i >= 1:
-                obs.append(r)
-                r += M
-        obs.append(r)
-        r += M
-        assert r == self.ng
+        # g layout: per stage i: NZ gap rows, then (i ≥ 1) the path rows of z_i (M obstacle rows, then the
+        # extra constraint's); finally the path rows of z_N
         self.lbg0, self.ubg0 = np.zeros(self.ng), np.zeros(self.ng)
-        self.obs_idx = np.array(obs)[:, None] + np.arange(M)[None, :]  # (N, M)
+        self.obs_idx = np.array(self.obs_start)[:, None] + np.arange(M)[None, :]  # (N, M)
+        for rows, lo, hi in zip(self.extra_rows, self.extra_lb, self.extra_ub):
+            self.lbg0[rows], self.ubg0[rows] = lo, hi
+        self.extra_idx = np.concatenate(self.extra_rows) if self.extra_rows else np.zeros(0, int)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -687,32 +740,33 @@ def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.nd
         ok = left_ok[k] if side == LEFT else right_ok[k]
         return side if ok else BEHIND
 
+    satl = sat.T.tolist()  # (N, 4) booleans in the order of ``codes``
+    rel = relevant.tolist()
+    lok, rok, cfb = left_ok.tolist(), right_ok.tolist(), can_fall_behind.tolist()
     for k in range(N):
-        if not relevant[k]:
+        if not rel[k]:
             continue
-        here = {c for c, row in zip(codes, sat) if row[k]}
-        if not left_ok[k]:
-            here.discard(LEFT)
-        if not right_ok[k]:
-            here.discard(RIGHT)
+        sl, sr, sb, sa = satl[k]
+        sl, sr = sl and lok[k], sr and rok[k]
+        here = (sl, sr, sb, sa)
         if not ahead0:  # behind us (another band)
-            m = AHEAD if (AHEAD in here or cur == AHEAD) else side0
-        elif cur == AHEAD or cur in here:  # stay ahead; keep a region the reference is still in
+            m = AHEAD if (sa or cur == AHEAD) else side0
+        elif cur == AHEAD or (cur != NONE and here[cur - 1]):  # stay ahead; keep a region we are still in
             m = cur
-        elif here:
-            allowed = [c for c in codes if c in here and (cur == NONE or (cur, c) not in _FORBIDDEN)]
+        elif sl or sr or sb or sa:
+            allowed = [c for c, h in zip(codes, here) if h and (cur == NONE or (cur, c) not in _FORBIDDEN)]
             if allowed:
                 m = allowed[0]
             elif cur == BEHIND:
                 m = BEHIND
             else:  # left ↔ right: it crosses our path
-                m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
+                m = BEHIND if cfb[k] else side_or_behind(cur, k)
         elif cur in (LEFT, RIGHT):  # the reference collides at this step
-            m = BEHIND if can_fall_behind[k] else side_or_behind(cur, k)
+            m = BEHIND if cfb[k] else side_or_behind(cur, k)
         elif cur == BEHIND:
             m = BEHIND
         else:
-            m = BEHIND if (not lat_sep0 or can_fall_behind[k]) else side_or_behind(side0, k)
+            m = BEHIND if (not lat_sep0 or cfb[k]) else side_or_behind(side0, k)
         out[k] = m
         cur = m
     return out
@@ -728,9 +782,16 @@ class RecedingHorizonOptimizer:
 
     ``rebuild_every_solve=True`` is the naive variant the benchmark compares against: the NLP and the
     solver are constructed again inside every :meth:`solve`.
+
+    ``extra_constraint(state, control) -> (expression, lower, upper)`` adds your own rows at every
+    prediction step i = 1..N_p: ``state`` = [x, y, φ] (x relative to the ego now) and ``control`` =
+    [v, δ_f] are CasADi SX symbols of that step (use ``casadi`` functions such as ``ca.tan``); the
+    bounds are numbers (or arrays matching the expression). Chapter 5's exercise adds a lateral
+    acceleration limit this way; ``PlanResult.active['extra']`` counts the binding rows.
     """
 
-    def __init__(self, cfg: RHOConfig | dict | None = None, rebuild_every_solve: bool = False):
+    def __init__(self, cfg: RHOConfig | dict | None = None, rebuild_every_solve: bool = False,
+                 extra_constraint: Callable | None = None):
         if cfg is None:
             cfg = RHOConfig()
         elif isinstance(cfg, dict):
@@ -739,8 +800,9 @@ class RecedingHorizonOptimizer:
             raise ValueError(f"RecedingHorizonOptimizer: cfg must be an RHOConfig, a dict or None, got {type(cfg).__name__}")
         self.cfg = cfg
         self.rebuild_every_solve = bool(rebuild_every_solve)
+        self.extra_constraint = extra_constraint
         t0 = time.perf_counter()
-        self.nlp = _NLP(cfg)
+        self.nlp = _NLP(cfg, extra_constraint)
         self.build_time_ms = (time.perf_counter() - t0) * 1e3
         self.reset()
 
@@ -816,12 +878,13 @@ class RecedingHorizonOptimizer:
         target = np.array([v_f, d_f])
         d_ref = ego.y + float(np.clip(d_f - ego.y, -cfg.max_lateral_step_m, cfg.max_lateral_step_m))
         ref = reference(scene, v_f, d_ref, N, T, cfg.decel_max_mps2)
-        pred = _predict(scene, N, T)
+        # participants that cannot reach the ego's reachable x interval in T_c are left out
+        pred = _predict(scene, N, T, ahead_m=v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0)
         u_prev = np.array([ego.speed, ego.steering])
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
         if self.rebuild_every_solve:
-            fresh = _NLP(cfg)
+            fresh = _NLP(cfg, self.extra_constraint)
             solver, robust = fresh.solver, fresh.robust_solver
         # 1. the requested target, warm-started; 2. the same, cold with robust settings
         att = self._attempt(scene, ref, pred, u_prev, v_max, solver, cold=False)
@@ -909,10 +972,11 @@ class RecedingHorizonOptimizer:
         N = self.cfg.horizon_steps
         out = np.full((len(slots), N, 4), np.nan)
         idx = {int(i): k for k, i in enumerate(pred.ids)}
-        for s, pid in enumerate(slots):
-            if pid >= 0 and int(pid) in idx:
-                k = idx[int(pid)]
-                out[s] = np.stack([pred.xmin[k], pred.xmax[k], pred.ymin[k], pred.ymax[k]], axis=1)
+        ks = np.array([idx.get(int(pid), -1) if pid >= 0 else -1 for pid in slots], dtype=int)
+        ok = ks >= 0
+        if ok.any():
+            k = ks[ok]
+            out[ok] = np.stack([pred.xmin[k], pred.xmax[k], pred.ymin[k], pred.ymax[k]], axis=-1)
         return out
 
     def _activity(self, W, lbw, ubw, g, lbg) -> dict:
@@ -920,13 +984,13 @@ class RecedingHorizonOptimizer:
         tol = 1e-3
         nlp = self.nlp
 
-        def at_bound(vals, lo, hi):
-            return int(np.sum((np.abs(vals - lo) < tol) | (np.abs(vals - hi) < tol)))
-
-        out = {"rate": at_bound(W[:, 0:2], lbw[:, 0:2], ubw[:, 0:2]),
-               "road": at_bound(W[:, 3], lbw[:, 3], ubw[:, 3]),
-               "speed": at_bound(W[:, 5], lbw[:, 5], ubw[:, 5]),
-               "steer": at_bound(W[:, 6], lbw[:, 6], ubw[:, 6])}
+        cols = [0, 1, 3, 5, 6]  # Δv, Δδ, y (road band), v, δ
+        vals, lo, hi = W[:, cols], lbw[:, cols], ubw[:, cols]
+        hit = ((np.abs(vals - lo) < tol) | (np.abs(vals - hi) < tol)).sum(axis=0)
+        out = {"rate": int(hit[0] + hit[1]), "road": int(hit[2]), "speed": int(hit[3]), "steer": int(hit[4])}
+        if nlp.extra_idx.size:
+            e = nlp.extra_idx
+            out["extra"] = int(np.sum((np.abs(g[e] - lbg[e]) < tol) | (np.abs(g[e] - nlp.ubg0[e]) < tol)))
         if nlp.M:
             obs = nlp.obs_idx.reshape(-1)
             used = obs[np.isfinite(lbg[obs])]
