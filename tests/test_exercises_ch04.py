@@ -1,0 +1,55 @@
+"""Chapter-4 grader: passes on the reference solution, fails helpfully on wrong ones."""
+
+import importlib.util
+
+import numpy as np
+
+from selfevo_lite.exercises.grader import check
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
+_spec = importlib.util.spec_from_file_location("ch04_solutions", ROOT / "chapters/solutions/ch04_solutions.py")
+sol = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(sol)
+
+
+def _msgs(v):
+    return " ".join(m for _, ok, m in v.results if not ok)
+
+
+def test_reference_solution_passes():
+    v = check("ch04.snap_lateral", sol.snap_lateral, verbose=False)
+    assert v.passed, v.report()
+
+
+def test_library_function_passes_too():
+    from selfevo_lite.discretise import snap_lateral
+
+    assert check("ch04.snap_lateral", snap_lateral, verbose=False).passed
+
+
+def test_rounding_without_clipping_fails():
+    def no_clip(d, lo, hi, n):  # forgets that targets outside the span snap to its ends
+        dx = (hi - lo) / n
+        return lo + round((d - lo) / dx) * dx
+
+    v = check("ch04.snap_lateral", no_clip, verbose=False)
+    assert not v.passed
+    assert "outside" in " ".join(name for name, ok, _ in v.results if not ok)
+    assert "not a grid point" in _msgs(v)
+
+
+def test_grid_with_n_points_fails():
+    def n_points(d, lo, hi, n):  # P_0..P_{n-1}: one point short
+        grid = np.linspace(lo, hi, n)
+        return float(grid[np.argmin(np.abs(grid - d))]) if n > 1 else lo
+
+    v = check("ch04.snap_lateral", n_points, verbose=False)
+    assert not v.passed and "should be" in _msgs(v)
+
+
+def test_template_fails_cleanly():
+    def template(d, lo, hi, n):
+        raise NotImplementedError("snap d_f to the grid")
+
+    v = check("ch04.snap_lateral", template, verbose=False)
+    assert v.score == 0 and "NotImplementedError" in v.report()
