@@ -62,9 +62,9 @@ def test_constraint_too_loose_does_not_bind():
     assert "still reaches" in _msgs(v)
 
 
-def test_constraint_that_never_binds_is_reported():
-    def slack(state, control):  # a limit above what the lane change needs
-        return control[0] ** 2 * ca.tan(control[1]) / 2.5, -6.0, 6.0
+def test_constraint_on_the_wrong_quantity_is_reported():
+    def double(state, control):  # twice a_y: the plan keeps |a_y| ≤ 1, so the limit of 2 never binds
+        return 2 * control[0] ** 2 * ca.tan(control[1]) / 2.5, -2.0, 2.0
 
-    v = check("ch05.lateral_accel", slack, verbose=False)
+    v = check("ch05.lateral_accel", double, verbose=False)
     assert not v.passed and "does not bind" in _msgs(v)
