@@ -252,10 +252,12 @@ def claims(results: dict, runs: dict, refs: dict | None = None) -> list[dict]:
     bref = _ref(results, refs, "bc_rho")
     if n and bref is not None:
         ref = bref[0]
+        d = mu[0] - ref
         out.append({"claim": "the proposed method avoids the early low-return phase (first evaluation ≥ bc_rho)",
-                    "holds": bool(mu[0] >= ref - 1e-9),
+                    "holds": bool(d >= 0),
                     "evidence": f"proposed at step {int(x[0])}: {mu[0]:.2f} (mean of {n} seed(s)), bc_rho {ref:.2f} "
-                                f"({bref[1]})"})
+                                f"({bref[1]}), difference {d:+.2f} ({100 * d / abs(ref):+.2f} %); lowest proposed "
+                                f"evaluation over the curve {np.nanmin(mu):.2f} at step {int(x[int(np.nanargmin(mu))])}"})
         xr, mur, _, _, nr = curve_stats(runs, "rl_rho")
         if nr:
             out.append({"claim": "rl_rho starts lower than the proposed method (the early phase the proposed method avoids)",
