@@ -1388,3 +1388,18 @@ def drive(env: Any, target_fn: Callable[[Scene], tuple[float, float]] = gap_targ
     if keep_plans:
         out["plans"] = plans
     return out
+
+
+def cli_rho_bench(argv: list[str]) -> int:
+    """``python -m selfevo_lite rho-bench [...]``: run ``bench/rho_bench.py`` (same options, ``--help``)."""
+    import importlib.util
+
+    from selfevo_lite import paths
+
+    path = paths.ROOT / "bench" / "rho_bench.py"
+    if not path.exists():
+        raise ValueError(f"rho-bench: {path} not found (the benchmark ships with the repository, not the package)")
+    spec = importlib.util.spec_from_file_location("rho_bench", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return int(mod.main(list(argv)))
