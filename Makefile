@@ -31,7 +31,7 @@ chromium:
 	  ( $(SUDO) apt-get update -qq && $(SUDO) apt-get install -y -qq chromium chromium-driver >/dev/null )
 
 book: bootstrap
-	$(HEADLESS) $(BIN)/python -m sphinx -W --keep-going -q -b html book book/_build/html
+	$(HEADLESS) MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/python -m sphinx -W --keep-going -q -b html book book/_build/html
 	@echo "book: $(CURDIR)/book/_build/html/index.html"
 
 test: bootstrap chromium

@@ -46,7 +46,8 @@ def test_notebooks_match_their_sources():
 @pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
 def test_notebook_executes_in_quick_mode(path, monkeypatch):
     monkeypatch.setenv("SELFEVO_QUICK", "1")
-    monkeypatch.setenv("MPLBACKEND", "Agg")
+    # the kernel must use ipykernel's inline backend (Agg would swallow every figure from the book)
+    monkeypatch.delenv("MPLBACKEND", raising=False)
     monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",

@@ -56,6 +56,7 @@ def built_book() -> Path:
             stale.unlink()
     out = QUICK_BOOK / "_build" / "html"
     env = dict(os.environ, SELFEVO_BOOK_EXECUTE="off")
+    env.pop("MPLBACKEND", None)
     r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
                         str(QUICK_BOOK), str(out)], capture_output=True, text=True, env=env, cwd=ROOT)
     assert r.returncode == 0, f"sphinx build failed (warnings are errors):\n{r.stdout}\n{r.stderr}"
@@ -140,6 +141,9 @@ def test_book_in_browser(driver, server, built_book):
         broken = driver.execute_script(
             "return Array.from(document.images).filter(im => !(im.complete && im.naturalWidth > 0))"
             ".map(im => im.src)")
+        n_img = driver.execute_script("return document.querySelectorAll('article img').length")
+        if n_img == 0:
+            problems.append(f"{name}: no figure on the page (did the notebook's plots reach the book?)")
         if broken:
             problems.append(f"{name}: broken images {broken}")
         n_math = driver.execute_script("return document.querySelectorAll('.math').length")
