@@ -41,9 +41,11 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 VARIANTS = {
     "ipopt_cold": {"warm_start": "none"},
     "ipopt_primal_dual": {"warm_start": "primal_dual"},
-    "ipopt_tol1e-4": {"tol": 1e-4},
+    "ipopt_ipopt_defaults": {"tol": 1e-8, "mu_init": 0.1},  # IPOPT's own tol and mu_init
+    "ipopt_tol1e-6": {"tol": 1e-6},
     "ipopt_gauss_newton": {"hessian": "gauss_newton"},
     "ipopt_mu_adaptive": {"ipopt_options": {"mu_strategy": "adaptive"}},
+    "ipopt_retry": {"retry": True},
     "fatrop": {"solver": "fatrop"},
 }
 

@@ -253,7 +253,7 @@ class RHOConfig:
     | tol | 1e-4 | – | solver tolerance (IPOPT's ``tol``; its constraint tolerance is 1e-4 too) |
     | max_iter | 30 | – | solver iteration cap (hit → fallback; successful solves take ≤ 25 here, median 5) |
     | retry | False | – | after a failed solve, retry once cold-started with robust settings (μ_init 0.1, adaptive μ); measured to rescue almost nothing, so off |
-    | lane_keep_retry | True | – | then solve once more with the nearest lane centre as the target (abort the manoeuvre) |
+    | lane_keep_retry | True | – | then solve once more with the nearest lane centre and min(v_f, v) as the target (abort the manoeuvre) |
     | warm_start | 'primal' | – | 'none', 'primal' (shifted previous solution) or 'primal_dual' (with multipliers) |
     | mu_init | 1e-3 | – | IPOPT's initial barrier parameter (small suits warm starts; measured in the benchmark) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
@@ -710,7 +710,8 @@ def _lateral_reach(ego, v_hi: np.ndarray, cfg: "RHOConfig") -> tuple[np.ndarray,
 
 
 def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.ndarray, ahead0: bool,
-                   lat_sep0: bool, side0: int, left_ok: np.ndarray, right_ok: np.ndarray) -> np.ndarray:
+                   lat_sep0: bool, side0: int, left_ok: np.ndarray, right_ok: np.ndarray,
+                   clear_ahead0: bool = False) -> np.ndarray:
     """One obstacle's row mode per step: a region the reference is in, made consistent over time.
 
     ``sat`` (4, N) says per step whether the reference lies LEFT / RIGHT / BEHIND / AHEAD of the obstacle
@@ -720,7 +721,8 @@ def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.nd
     the road leave has room for it (``left_ok``/``right_ok``). Step by step:
 
     * participants behind the ego (other band): keep to our current side (no cutting in front of them)
-      unless the reference stays ahead of them by the margins (then stay ahead);
+      unless we are already ahead of them by the margins (``clear_ahead0``) and the reference stays
+      ahead (then stay ahead);
     * keep the previous region while the reference is still in it (follow behind until the reference
       is really beside it; once ahead of it, stay ahead);
     * otherwise take a region the reference is in and that the previous one may pass to (sides first);
@@ -749,8 +751,8 @@ def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.nd
         sl, sr, sb, sa = satl[k]
         sl, sr = sl and lok[k], sr and rok[k]
         here = (sl, sr, sb, sa)
-        if not ahead0:  # behind us (another band)
-            m = AHEAD if (sa or cur == AHEAD) else side0
+        if not ahead0:  # behind us (another band): stay on our side, or ahead if we already are clearly
+            m = AHEAD if ((sa and clear_ahead0) or cur == AHEAD) else side0
         elif cur == AHEAD or (cur != NONE and here[cur - 1]):  # stay ahead; keep a region we are still in
             m = cur
         elif sl or sr or sb or sa:
@@ -897,11 +899,11 @@ class RecedingHorizonOptimizer:
         if att["ok"]:
             return self._result("optimal", att["status"] + note, True, False, att, ref, target, pred, t_start)
         status, iters, solver_ms = att["status"], att["iters"], att["solver_ms"]
-        # 3. abort the manoeuvre: keep the nearest lane centre (the requested speed), cold start
+        # 3. abort the manoeuvre: keep the nearest lane centre, at most the current speed, cold start
         if cfg.lane_keep_retry and scene.lane_centers:
             centres = np.asarray(scene.lane_centers, dtype=float)
             y_keep = float(np.clip(centres[np.argmin(np.abs(centres - ego.y))], lo_y, hi_y))
-            ref_k = reference(scene, v_f, y_keep, N, T, cfg.decel_max_mps2)
+            ref_k = reference(scene, min(v_f, ego.speed), y_keep, N, T, cfg.decel_max_mps2)  # and no speeding up
             lk = self._attempt(scene, ref_k, pred, u_prev, v_max, robust or solver, cold=True)
             iters += lk["iters"]
             solver_ms += lk["solver_ms"]
@@ -1056,9 +1058,10 @@ class RecedingHorizonOptimizer:
                 xr + hx + hy * pr + mlon + sel <= xmin,   # behind it
                 xr - hx - hy * pr - mlon - sel >= xmax])  # ahead of it
             side0 = LEFT if ego.y < pred.py0[j] else RIGHT
+            clear_ahead0 = bool(-hx - hy * abs(ego.heading) - mlon >= xmax[0] - (xmax[1] - xmax[0]))  # at t = 0
             m = _mode_sequence(relevant[j], sat, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
                                bool(lat_sep0_all[j]), side0, (y_left - room >= lo_c) & (y_left - room >= y_reach_lo),
-                               (y_right + room <= hi_c) & (y_right + room <= y_reach_hi))
+                               (y_right + room <= hi_c) & (y_right + room <= y_reach_hi), clear_ahead0)
             hi_c = np.where(m == LEFT, np.minimum(hi_c, y_left), hi_c)
             lo_c = np.where(m == RIGHT, np.maximum(lo_c, y_right), lo_c)
             modes[s] = m

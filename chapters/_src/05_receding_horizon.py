@@ -1,0 +1,457 @@
+# %% [markdown]
+# # 5 · The receding horizon optimiser: safe controls from a target
+#
+# The actor approximator of the paper (Sec. V) ends in a **receding horizon optimiser** (RHO). It gets the
+# mixed, discretised target $a_{mix} = [v_f,\ \delta f_{closest}]$ — "be at speed $v_f$ and lateral
+# position $\delta f_{closest}$ in $T_c = 2$ s" — and returns the controls $u = [v, \delta_f]$ (speed and
+# front-wheel angle) for the next 0.1 s steps, obeying the car's kinematics, its actuator limits, the road
+# edges and the other road users. Every decision step it solves a nonlinear program (NLP) over a horizon of
+# $N_p$ steps, applies the first control(s), and solves again from the new state: *receding* horizon.
+#
+# This chapter builds it piece by piece — model, reference, cost, constraints — with the equations next to
+# the code of `selfevo_lite.rho`, then drives the chapter-1 environment with it, measures how fast it is,
+# and shows what happens when no safe plan exists.
+
+# %%
+from selfevo_lite import paths
+
+QUICK = paths.quick()
+print("quick mode:", QUICK)
+
+# %%
+import inspect
+import json
+import math
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Rectangle
+
+from selfevo_lite import kinematics, rho
+from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.exercises.grader import check
+from selfevo_lite.scene import EgoView, Participant, Scene
+
+LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
+
+
+def road(ax, x0, x1):
+    """Draw the three-lane road (y axis downwards: y grows to the right of a car driving towards +x)."""
+    for yl in (-2.0, 10.0):
+        ax.axhline(yl, color="k", lw=2)
+    for yl in (2.0, 6.0):
+        ax.axhline(yl, color="k", lw=0.6, ls="--")
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(11, -3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+# %% [markdown]
+# ## 5.1 The kinematic bicycle model
+#
+# The paper's model (Sec. V.B.1), with $L$ the wheelbase:
+#
+# $$\dot x = v\cos\varphi,\qquad \dot y = v\sin\varphi,\qquad \dot\varphi = v\,\frac{\tan\delta_f}{L},$$
+#
+# and its discrete form $\zeta_{i+1} = f(\zeta_i, u_i)$ with $\zeta = [x, y, \varphi]^T$,
+# $u = [v, \delta_f]^T$ and sampling interval $T = 0.1$ s. The paper does not say how it discretises; we
+# use **forward Euler** at the vehicle's centre. The chapter-1 ego car integrates *exactly this function*
+# (`selfevo_lite.kinematics.bicycle_step`, re-exported as `rho.bicycle_step`), so the optimiser's
+# prediction and the simulated car agree to the last bit — no model mismatch, a deliberate simplification
+# (highway-env's own vehicle model has a slip angle; see chapter 1).
+
+# %%
+print(inspect.getsource(kinematics.bicycle_step).split('"""')[2].strip())
+print("rho.bicycle_step is kinematics.bicycle_step:", rho.bicycle_step is kinematics.bicycle_step)
+z = rho.bicycle_step([1.0, 2.0, 0.1], [10.0, 0.2], 0.1, 2.5)
+by_hand = [1 + 0.1 * 10 * math.cos(0.1), 2 + 0.1 * 10 * math.sin(0.1), 0.1 + 0.1 * 10 * math.tan(0.2) / 2.5]
+print("one step from [1, 2, 0.1] with u = [10 m/s, 0.2 rad]:", np.round(z, 6), "by hand:", np.round(by_hand, 6))
+
+# %% [markdown]
+# ## 5.2 The reference: a fifth-degree polynomial to the target
+#
+# The paper turns $a_{mix}$ into the desired terminal state $\zeta_{des}$ by fitting "a fifth-degree
+# polynomial" from the current state to the target, meeting the initial and final **position, velocity and
+# acceleration**. Six conditions, six coefficients of $p(t) = \sum_{k=0}^{5} c_k t^k$:
+#
+# $$\begin{bmatrix} 1&0&0&0&0&0\\ 0&1&0&0&0&0\\ 0&0&2&0&0&0\\ 1&T&T^2&T^3&T^4&T^5\\ 0&1&2T&3T^2&4T^3&5T^4\\
+#   0&0&2&6T&12T^2&20T^3 \end{bmatrix} \begin{bmatrix}c_0\\ \vdots\\ c_5\end{bmatrix} =
+#   \begin{bmatrix}p_0\\ v_0\\ a_0\\ p_1\\ v_1\\ a_1\end{bmatrix}.$$
+#
+# We use two of them over $T = T_c = N_p T_s = 2$ s (the same horizon the BC labels of chapter 2 use):
+#
+# * **lateral** $y(t)$: from the current $y$, $\dot y = v\sin\varphi$, $\ddot y$ (from the steering) to
+#   $(\delta f_{closest}, 0, 0)$ — arrive at the target lateral position, parallel to the road;
+# * **longitudinal** $s(t)$: from $(0, v\cos\varphi, a)$ to $(s_f, v_f, 0)$, with
+#   $s_f = \tfrac12(v\cos\varphi + v_f)\,T_c$, the distance of a smooth speed change.
+#
+# Together they are the smooth trajectory $f_{traj}$; its end gives $\zeta_{des} = [x(T_c), y(T_c),
+# \operatorname{atan2}(\dot y, \dot x)(T_c)]$. **Our additions:** a lateral move is capped at
+# `max_lateral_step_m` = 4.5 m per horizon (a two-lane jump becomes two lane changes), and the quintic's
+# intermediate points enter the cost lightly (next section).
+
+# %%
+sc_free = Scene(0.0, EgoView(20.0, 0.0, 0.0, 10.0), (), **LANES)
+ref = rho.reference(sc_free, 14.0, 4.0)
+print("c_y =", np.round(ref.coeffs_y, 4), "  c_s =", np.round(ref.coeffs_x, 4))
+print("zeta_des =", np.round(ref.zeta_des, 3))
+fig, axs = plt.subplots(1, 3, figsize=(12, 3.2))
+t = np.linspace(0, 2, 101)
+axs[0].plot(t, rho.quintic_eval(ref.coeffs_y, t)); axs[0].set_title("lateral y(t) (m)")
+axs[1].plot(t, rho.quintic_eval(ref.coeffs_y, t, 1)); axs[1].set_title("lateral velocity ẏ(t) (m/s)")
+axs[2].plot(t, rho.quintic_eval(ref.coeffs_x, t, 1)); axs[2].set_title("speed ṡ(t) (m/s)")
+for a in axs:
+    a.set_xlabel("t (s)")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# ### Exercise 1 — solve the quintic's linear system
+#
+# Write `quintic(p0, v0, a0, p1, v1, a1, T)` returning the six coefficients (an array). The template
+# writes the system for $T = 1$ only.
+
+# %%
+def quintic(p0, v0, a0, p1, v1, a1, T):
+    A = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
+                  [1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], dtype=float)  # TODO: powers of T
+    return np.linalg.solve(A, [p0, v0, a0, p1, v1, a1])
+
+
+try:
+    check("ch05.quintic", quintic)
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown]
+# ## 5.3 Cost and constraints
+#
+# The paper's problem (Sec. V.B.2–3), with $m = 1$ target:
+#
+# $$J = \big\|\zeta_{t+N_p|t} - \zeta_{des}\big\|^2_{Q} + \sum_{i} \|u_{i|t}\|^2_{R_u}
+#      + \sum_{i} \|\Delta u_{i|t}\|^2_{R_{du}}$$
+#
+# subject to the dynamics $\zeta_{i+1} = f(\zeta_i, u_i)$, rate bounds
+# $\Delta a_{min} < \Delta u_i < \Delta a_{max}$ and the obstacle-avoidance constraints. The paper gives no
+# weights; ours are in `RHOConfig` (printed below). What we added or changed, all visible in the code:
+#
+# * **input bounds** $0 \le v \le v_{max}$, $|\delta_f| \le 30°$, a heading bound $|\varphi| \le 0.6$ rad, and
+#   the **road band** $l_{min} + w/2 \le y_i \le l_{max} - w/2$ on the ego's centre (the env ends the
+#   episode when the centre leaves the road; the footprint's heading term is not included here);
+# * $\Delta u$ bounds from the actuators: $-5$ to $+3$ m/s² of acceleration, 0.6 rad/s of steering rate;
+# * a **light tracking cost** $w_{track}\sum_i \|[x_i, y_i] - f_{traj}(iT)\|^2$ of the quintic's
+#   intermediate points (`w_track`; set it to (0, 0) for the paper's terminal-only cost). It keeps the
+#   speed profile close to the quintic's and makes IPOPT converge in fewer iterations;
+# * $N_c = N_p = 20$ (the paper names both horizons but uses them interchangeably).
+#
+# **How it is built.** The NLP is written once with CasADi `SX` symbols, in *rate form*: the decision
+# variables of step $i$ are $\Delta u_i$ and the next state $z_{i+1} = [x, y, \varphi, v, \delta_f]$, which
+# carries the input along. Then the rate bounds, input bounds, heading bound and road band are simple
+# variable bounds (cheap for an interior-point solver), and every constraint touches one stage only — the
+# structure the second back-end, fatrop, needs. Everything that changes from one decision to the next
+# (current state, $\zeta_{des}$, $f_{traj}$, obstacle rows) is a **parameter** or a bound, so the solver
+# (`expand=True`, exact Hessian) is built once and re-solved each step, warm-started from the previous
+# plan shifted by the elapsed steps.
+
+# %%
+print(rho.RHOConfig.__doc__.split("|---|---|---|---|")[1].split('"""')[0])
+src = inspect.getsource(rho._NLP.__init__)
+print(src[src.index("        for i in range(N):"):src.index("        g = ca.vertcat(*g)")])
+
+# %% [markdown]
+# ## 5.4 Obstacles: the paper's lateral bands, at every step, for moving participants
+#
+# The paper's constraint keeps the ego on one side of an obstacle that overlaps it longitudinally **at the
+# end of the horizon**: $y + \Delta x\,\varphi - w/2 > y_{obs,r} + w_{obs}/2$ (or the mirror image on
+# the other side). We keep that form but
+#
+# 1. apply it at **every prediction step** $i = 1..N_p$, not only at $t + N_p$;
+# 2. predict moving participants with **constant velocity** (a vehicle's lateral drift stops at the next
+#    lane centre: IDM/MOBIL lane changes end there; pedestrians walk straight on);
+# 3. add **longitudinal** rows: *behind* ($x_i + L/2 + (w/2)|\varphi_i| \le x_{obs,min} - m_{lon}$, car
+#    following, stopping for a pedestrian) and *ahead* (after overtaking);
+# 4. make the non-convex choice — left, right, behind or ahead — **before** the solve, per obstacle and
+#    per step, from the quintic reference: the region the reference is in, kept consistent over time (no
+#    jump from behind to ahead, or from left to right, without passing through a region in between), with
+#    room checks against the other obstacles and the steering reach. No integer variables, no big-M.
+#
+# Each row is linear in $x, y$ plus a smooth $|\varphi| \approx \sqrt{\varphi^2 + \varepsilon^2}$ term
+# (conservative, like the paper's $\Delta x\,\varphi$), with margins $m_{lon} = 1$ m, $m_{lat} = 0.3$ m.
+# Because the choice is fixed before the solve, **a plan IPOPT reports feasible keeps the clearances**; the
+# optimiser re-simulates the plan with the env's model and re-checks them against the predictions anyway.
+
+# %%
+print(rho._mode_sequence.__doc__)
+
+# %% [markdown]
+# One solve, drawn: a slow car 12 m ahead in our lane, a car just behind us in the left lane, a
+# pedestrian stepping in from the right kerb, and a target in the left lane at 14 m/s. The left lane is
+# not free (the car there is level with us), so the optimiser keeps us right of it, brakes behind the slow
+# car, and keeps left of the pedestrian. Boxes show the predicted footprints every 0.5 s (lighter =
+# later), the dashed line the quintic reference, the thick line the plan.
+
+# %%
+demo = Scene(0.0, EgoView(20.0, 4.0, 0.0, 11.0), (
+    Participant("vehicle", 1, 32.0, 4.0, 5.0, 2.0, 0.0, 6.0),
+    Participant("vehicle", 2, 16.0, 0.0, 5.0, 2.0, 0.0, 11.0),
+    Participant("pedestrian", 3, 48.0, 10.5, 0.6, 0.6, -math.pi / 2, 1.4)), **LANES)
+opt = rho.RecedingHorizonOptimizer()
+plan = opt.solve(demo, 14.0, 0.0)
+print(f"status {plan.status} ({plan.solver_status}), {plan.iterations} iterations, {plan.solve_time_ms:.1f} ms")
+print("binding constraints:", plan.active, f"| smallest gap {plan.min_clearance_m:.2f} m")
+names = {1: "slow car", 2: "left car", 3: "pedestrian"}
+for pid, m in zip(plan.obstacle_ids, plan.modes):
+    if pid >= 0:
+        print(f"  {names[int(pid)]:10s} rows per step:", "".join(rho.MODE_NAMES[int(c)][0] if c else "." for c in m))
+
+
+def draw_plan(ax, scene, plan, every=5):
+    road(ax, scene.ego.x - 10, scene.ego.x + 60)
+    for s, pid in enumerate(plan.obstacle_ids):
+        if pid < 0:
+            continue
+        for k in range(every - 1, len(plan.states) - 1, every):
+            x0, x1, y0, y1 = plan.obstacle_boxes[s, k]
+            ax.add_patch(Rectangle((x0 + scene.ego.x, y0), x1 - x0, y1 - y0, color="tab:red",
+                                   alpha=0.15 + 0.6 * (1 - k / len(plan.states))))
+    for p in scene.participants:
+        ax.add_patch(Rectangle((p.x - p.length / 2, p.y - p.width / 2) if abs(math.sin(p.heading)) < 0.5
+                               else (p.x - p.width / 2, p.y - p.length / 2),
+                               p.length if abs(math.sin(p.heading)) < 0.5 else p.width,
+                               p.width if abs(math.sin(p.heading)) < 0.5 else p.length, fill=False, ec="tab:red"))
+    e = scene.ego
+    ax.add_patch(Rectangle((e.x - e.length / 2, e.y - e.width / 2), e.length, e.width, fill=False, ec="tab:blue"))
+    ax.plot(plan.reference.x, plan.reference.y, "--", color="0.4", label="quintic reference f_traj")
+    ax.plot(plan.states[:, 0], plan.states[:, 1], "-", color="tab:blue", lw=2.5, label="planned trajectory")
+    xe, ye, pe = plan.states[-1]
+    ax.add_patch(Rectangle((xe - e.length / 2, ye - e.width / 2), e.length, e.width, angle=math.degrees(pe),
+                           rotation_point="center", fill=False, ec="tab:blue", ls=":"))
+    ax.legend(loc="lower right", fontsize=8)
+
+
+fig, ax = plt.subplots(figsize=(12, 3.6))
+draw_plan(ax, demo, plan)
+ax.set_title("one RHO solve: predictions (red, every 0.5 s), reference and plan")
+plt.show()
+
+# %% [markdown]
+# ## 5.5 When there is no safe plan: the fallback ladder
+#
+# The optimiser **never raises**. If the NLP for the requested target fails (infeasible, or IPOPT stops at
+# its iteration cap, or the plan does not pass the clearance check), it tries, in order:
+#
+# 1. the same NLP with the **nearest lane centre** as the target (abort the manoeuvre) → `fallback_lane_keep`;
+# 2. the **previous plan, shifted** by the elapsed steps, if it still keeps the clearances against the new
+#    predictions → `fallback_shifted`;
+# 3. a **lane-keeping emergency brake** (full deceleration, steer back to the nearest lane centre within the
+#    steer-rate limit) → `fallback_brake`.
+#
+# A cheap necessary condition skips the solver when a "behind" row cannot be met by any admissible speed
+# profile (`infeasible_precheck`). The result says what happened (`status`, `solver_status`, `success`,
+# `fallback`, `safe`). Two examples: a box dropped 3 m in front of the bumper at 15 m/s, and a target
+# that asks to accelerate into the left lane while we follow a car 1 m behind its bumper — the optimiser
+# declines and keeps following.
+
+# %%
+wall = Scene(0.0, EgoView(20.0, 4.0, 0.0, 15.0), (Participant("obstacle", 1, 27.5, 4.0, 4.0, 2.0, 0.0, 0.0),), **LANES)
+p_wall = opt.solve(wall, 15.0, 4.0)
+opt.reset()
+close = Scene(8.4, EgoView(184.3, 7.9, 0.0, 6.0), (Participant("vehicle", 1, 190.3, 8.0, 5, 2, 0.0, 6.0),), **LANES)
+p_sq = opt.solve(close, 16.0, 3.56)
+opt.reset()
+for name, p in (("box 3 m ahead", p_wall), ("close behind", p_sq)):
+    print(f"{name:14s} status={p.status:18s} success={p.success} fallback={p.fallback} safe={p.safe}  "
+          f"solver: {p.solver_status[:90]}")
+print("emergency-brake speeds (m/s):", np.round(p_wall.controls[:8, 0], 2))
+print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solve(None, 1.0, 1.0).status)
+
+# %% [markdown]
+# ## 5.6 Closed loop: the RHO driving the chapter-1 environment
+#
+# `rho.drive(env, target_fn, steps, seed)` runs the loop: scene → target → (η snap) → plan → the env
+# applies the first `decision_steps` controls (here 1, i.e. 10 decisions per second). Until the basic model
+# and the SAC agent drive it (chapters 2–3: that is BC+RHO), the target comes from `gap_target`, a simple
+# stand-in policy (cruise at 0.8·v_max, move to a neighbouring lane whose gap ahead is 15 m longer). The
+# wrapper of chapter 3 calls the same `RecedingHorizonOptimizer.solve` every step.
+
+# %%
+STEPS = paths.scale(450, 120)
+recorded = []
+
+
+def recording_target(sc):
+    v_f, d_f = rho.gap_target(sc)
+    recorded.append((sc, v_f, d_f))
+    return v_f, d_f
+
+
+env = MixedTrafficEnv({"vehicles_count": 14, "pedestrians_count": 4, "pedestrian_start_window_s": (0.0, 15.0)})
+loop_opt = rho.RecedingHorizonOptimizer()
+log = rho.drive(env, recording_target, steps=STEPS, seed=11, optimizer=loop_opt, keep_plans=True)
+print(f"{len(log['x'])} decisions, {log['episodes']} finished episodes, crashes {log['crashes']}, "
+      f"arrivals {log['arrivals']}, {log['steps_per_s']:.0f} decisions/s (env + RHO, one thread)")
+print("statuses:", {s: int(np.sum(log["status"] == s)) for s in np.unique(log["status"])})
+print(f"RHO solve time: median {np.median(log['solve_ms']):.2f} ms, p99 {np.percentile(log['solve_ms'], 99):.2f} ms")
+
+# %%
+ep0 = log["episode"] == 0
+fig, axs = plt.subplots(4, 1, figsize=(12, 10), sharex=True)
+axs[0].scatter(log["x"][ep0], log["y"][ep0], c=log["speed"][ep0], s=4, cmap="viridis")
+for yl in (-2.0, 10.0):
+    axs[0].axhline(yl, color="k", lw=2)
+for yl in (2.0, 6.0):
+    axs[0].axhline(yl, color="k", lw=0.6, ls="--")
+axs[0].plot(log["x"][ep0], log["d_target"][ep0], color="tab:orange", lw=0.8, label="target d_f")
+axs[0].set_ylim(11, -3); axs[0].set_ylabel("y (m)"); axs[0].legend(fontsize=8)
+axs[0].set_title("episode 0: path coloured by speed")
+axs[1].plot(log["x"][ep0], log["speed"][ep0], label="speed"); axs[1].plot(log["x"][ep0], log["v_f"][ep0], "--", label="v_f")
+axs[1].set_ylabel("m/s"); axs[1].legend(fontsize=8)
+axs[2].plot(log["x"][ep0], log["active_obstacle"][ep0], label="binding obstacle rows")
+axs[2].plot(log["x"][ep0], log["obstacle_rows"][ep0], color="0.6", lw=0.8, label="obstacle rows in use")
+axs[2].plot(log["x"][ep0], log["active_rate"][ep0], label="binding Δu bounds")
+axs[2].set_ylabel("count"); axs[2].legend(fontsize=8)
+axs[2].set_title("constraint activity over the drive")
+axs[3].plot(log["x"][ep0], log["solve_ms"][ep0], lw=0.8)
+fb = ep0 & log["fallback"]
+axs[3].plot(log["x"][fb], log["solve_ms"][fb], "rx", label="fallback")
+axs[3].set_ylabel("solve (ms)"); axs[3].set_xlabel("x (m)"); axs[3].legend(fontsize=8)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# ## 5.7 How fast? IPOPT against fatrop, built once against rebuilt
+#
+# The paper solves with IPOPT. CasADi also bundles **fatrop**, an interior-point solver that exploits the
+# stage structure of optimal control problems (a Riccati recursion instead of a general sparse
+# factorisation); our stage-wise formulation is what it needs (`structure_detection='auto'`). Below, the
+# scenes of the closed loop above are solved again by both back-ends, in order, with warm starts.
+
+# %%
+def replay(cfg):
+    o = rho.RecedingHorizonOptimizer(cfg)
+    out, prev_t = [], None
+    for sc, v_f, d_f in recorded:
+        if prev_t is not None and sc.time_s < prev_t:
+            o.reset()
+        prev_t = sc.time_s
+        out.append(o.solve(sc, v_f, d_f))
+    return out
+
+
+res_ipopt, res_fatrop = replay({}), replay({"solver": "fatrop"})
+for name, rs in (("IPOPT", res_ipopt), ("fatrop", res_fatrop)):
+    ms = np.array([r.solve_time_ms for r in rs])
+    print(f"{name:7s} median {np.median(ms):5.2f} ms, p99 {np.percentile(ms, 99):6.2f} ms, "
+          f"iterations median {np.median([r.iterations for r in rs]):.0f}, "
+          f"optimal {np.mean([r.status == 'optimal' for r in rs]):.3f}")
+same = [np.max(np.abs(a.controls - b.controls)) for a, b in zip(res_ipopt, res_fatrop)
+        if a.status == b.status == "optimal"]
+print(f"both optimal on {len(same)} scenes; max control difference median {np.median(same):.1e}")
+fig, ax = plt.subplots(figsize=(8, 3.2))
+bins = np.linspace(0, max(15, np.percentile([r.solve_time_ms for r in res_ipopt], 99)), 60)
+ax.hist([r.solve_time_ms for r in res_ipopt], bins, alpha=0.6, label="IPOPT (paper's solver)")
+ax.hist([r.solve_time_ms for r in res_fatrop], bins, alpha=0.6, label="fatrop")
+ax.set_xlabel("solve time per decision (ms, wall clock, this machine)"); ax.set_ylabel("decisions"); ax.legend()
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# The benchmark `bench/rho_bench.py` (also `python -m selfevo_lite rho-bench`) does this on 1000 scenes
+# recorded from the env with a randomised target policy, plus the naive variant that **rebuilds** the NLP
+# and IPOPT at every step, a stress set of purely random targets, and a list of IPOPT options. Its shipped
+# result (`data/results/rho_bench.json`, measured on the book's 2-core machine while other jobs ran, so
+# we also report thread CPU time) is summarised here; the goals were median ≤ 2 ms, p99 ≤ 10 ms, ≥ 99.5 %
+# converged, ≥ 15× faster than rebuilding, ≥ 100 closed-loop decisions/s.
+
+# %%
+bench_path = paths.RESULTS / "rho_bench.json"
+if bench_path.exists():
+    B = json.loads(bench_path.read_text())
+    print(f"{B['n_scenes']} scenes ({B['episodes']} episodes); load average during the run {B['load_average_1min']:.1f} "
+          f"on {B['cpu_count']} cores")
+    print(f"IPOPT  median {B['median_ms']:.2f} ms (CPU {B['median_cpu_ms']:.2f}), p99 {B['p99_ms']:.2f} ms "
+          f"(CPU {B['p99_cpu_ms']:.2f}); converged {100 * B['converged_rate']:.1f} %, fallback {100 * B['fallback_rate']:.1f} %")
+    print(f"rebuild every step: median {B['rebuild_median_ms']:.1f} ms → speed-up {B['speedup_vs_rebuild']:.1f}× "
+          f"(CPU {B['speedup_vs_rebuild_cpu']:.1f}×)")
+    print(f"closed loop: {B['closed_loop_steps_per_s']:.0f} decisions/s; random-target stress set: converged "
+          f"{100 * B['stress_random_targets']['converged_rate']:.1f} %")
+    print("goals met:", B["goals"])
+    if "variants" in B:
+        print(f"\n{'variant':24s} {'median ms':>9s} {'CPU ms':>7s} {'p99 ms':>7s} {'iters':>5s} {'conv %':>7s}")
+        for k, v in sorted(B["variants"].items(), key=lambda kv: kv[1]["median_cpu_ms"]):
+            print(f"{k:24s} {v['median_ms']:9.2f} {v['median_cpu_ms']:7.2f} {v['p99_ms']:7.2f} "
+                  f"{v['iterations_median']:5.0f} {100 * v['converged_rate']:7.1f}")
+    if "fatrop_wall_ms" in B["samples"]:
+        fig, ax = plt.subplots(figsize=(8, 3.2))
+        bins = np.linspace(0, 20, 80)
+        ax.hist(B["samples"]["wall_ms"], bins, alpha=0.6, label="IPOPT")
+        ax.hist(B["samples"]["fatrop_wall_ms"], bins, alpha=0.6, label="fatrop")
+        ax.set_xlabel("solve time (ms), benchmark scenes"); ax.legend()
+        plt.tight_layout()
+        plt.show()
+else:
+    print("no shipped benchmark; run: python bench/rho_bench.py --variants --out data/results/rho_bench.json --record")
+
+# %% [markdown]
+# ### Exercise 2 — add a constraint and see it bind
+#
+# Comfort is not in the paper's cost. Add a **lateral acceleration limit**
+# $|a_y| = |v^2 \tan\delta_f / L| \le 2$ m/s² at every step. `RecedingHorizonOptimizer` accepts
+# `extra_constraint(state, control) -> (expression, lower, upper)`, called with the CasADi symbols of each
+# prediction step (`control = [v, δ_f]`; use `ca.tan`). The template returns the wrong quantity.
+
+# %%
+import casadi as ca
+
+
+def lateral_accel_constraint(state, control):
+    v, delta = control[0], control[1]
+    return v * ca.tan(delta), -2.0, 2.0  # TODO: the lateral acceleration is v² tan(δ_f) / L
+
+
+try:
+    check("ch05.lateral_accel", lateral_accel_constraint)
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown]
+# With the reference solution plugged in, the same lane change as in §5.2 — watch the limit bind:
+
+# %%
+def a_lat(ctrl):
+    return ctrl[:, 0] ** 2 * np.tan(ctrl[:, 1]) / 2.5
+
+
+def reference_constraint(state, control):
+    return control[0] ** 2 * ca.tan(control[1]) / 2.5, -2.0, 2.0
+
+
+free = rho.RecedingHorizonOptimizer().solve(sc_free, 12.0, 4.0)
+limited = rho.RecedingHorizonOptimizer(extra_constraint=reference_constraint).solve(sc_free, 12.0, 4.0)
+print("binding rows with the limit:", limited.active.get("extra"), "| y at T_c:", round(free.states[-1, 1], 2),
+      "→", round(limited.states[-1, 1], 2))
+fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))
+tt = np.arange(1, 21) * 0.1
+axs[0].plot(tt, a_lat(free.controls), label="paper's cost only")
+axs[0].plot(tt, a_lat(limited.controls), label="with |a_y| ≤ 2 m/s²")
+axs[0].axhline(2, color="k", ls=":"); axs[0].axhline(-2, color="k", ls=":")
+axs[0].set_xlabel("t (s)"); axs[0].set_ylabel("a_y (m/s²)"); axs[0].legend(fontsize=8)
+axs[1].plot(free.states[:, 0], free.states[:, 1], label="paper's cost only")
+axs[1].plot(limited.states[:, 0], limited.states[:, 1], label="with the limit")
+axs[1].set_ylim(5, -1); axs[1].set_xlabel("x (m)"); axs[1].set_ylabel("y (m)"); axs[1].legend(fontsize=8)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# ## Summary of deviations from the paper
+#
+# * Forward-Euler bicycle at the centre, exactly the env's model (the paper does not state its scheme).
+# * Obstacle bands at every prediction step, for moving participants with constant-velocity predictions
+#   (vehicles' lateral drift stops at the next lane centre), plus behind/ahead rows; the side is chosen
+#   before the solve from the quintic reference, consistently over time.
+# * Input, heading and road-band bounds; Δu bounds −5…+3 m/s² and 0.6 rad/s; our weights; a light tracking
+#   cost of the quintic's intermediate points; the quintic's lateral move capped at 4.5 m per horizon.
+# * Rate-form NLP (Δu as variables), built once, warm-started; IPOPT tolerances tuned on the benchmark
+#   (`tol` 1e-4, `mu_init` 1e-3); fatrop offered as a second back-end.
+# * A fallback ladder instead of failure: lane keeping, the shifted previous plan, an emergency brake.
