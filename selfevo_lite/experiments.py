@@ -821,6 +821,33 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     return out
 
 
+def merge_evaluations(parts: list[dict], command: str = "") -> dict:
+    """Merge evaluations of one method run separately per training seed (same --episodes and --seed)."""
+    if not parts:
+        raise ValueError("merge_evaluations: nothing to merge")
+    m = {p["method"] for p in parts}
+    eps = {p["episodes"] for p in parts}
+    sd = {p["seed"] for p in parts}
+    if len(m) != 1 or len(eps) != 1 or len(sd) != 1:
+        raise ValueError(f"merge_evaluations: parts differ in method/episodes/seed: {sorted(m)}, {sorted(eps)}, {sorted(sd)}")
+    method = m.pop()
+    parts = sorted(parts, key=lambda p: (p.get("train_seeds") or [-1])[0])
+    records = [r for p in parts for r in p["episode_records"]]
+    out = summarise(method, records)
+    wall = sum(p.get("eval_wall_s", 0.0) for p in parts)
+    out.update({
+        "method": method, "episodes": eps.pop(), "seed": sd.pop(),
+        "train_seeds": [s for p in parts for s in p.get("train_seeds", [])],
+        "policy_steps": [s for p in parts for s in (p.get("policy_steps") or [])] if method in A.LEARNED else None,
+        "per_seed": [s for p in parts for s in p["per_seed"]], "episode_records": records,
+        "traces": [t for p in parts for t in p.get("traces", [])][:max(len(parts[0].get("traces", [])), 1)],
+        "eval_wall_s": wall, "decisions_per_s": out["decisions"] / wall if wall > 0 else None,
+        "merged_from": [p["provenance"]["command"] for p in parts],
+        "provenance": manifest.provenance(command or "python -m selfevo_lite evaluate --merge ...", None),
+    })
+    return out
+
+
 # --------------------------------------------------------------------------------------------------
 # CLI
 # --------------------------------------------------------------------------------------------------
@@ -864,7 +891,9 @@ def cli_train(argv: list[str]) -> int:
 def cli_evaluate(argv: list[str]) -> int:
     """Evaluate one method over N episodes per training seed; writes the table's JSON."""
     p = argparse.ArgumentParser(prog="python -m selfevo_lite evaluate", description=cli_evaluate.__doc__)
-    p.add_argument("--method", required=True, choices=A.METHODS)
+    p.add_argument("--method", choices=A.METHODS, help="required unless --merge")
+    p.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                   help="merge per-training-seed evaluation JSONs of one method into --json instead of evaluating")
     p.add_argument("--episodes", type=int, default=paths.scale(100, 2))
     p.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i (< 10 000 000)")
     p.add_argument("--json", required=True, help="output path")
@@ -873,14 +902,21 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--trace", type=int, default=0, help="record per-decision traces of the first K episodes")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
+    cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
+    res = None
+    if a.merge:
+        res = merge_evaluations([json.loads(Path(f).read_text()) for f in a.merge], cmd)
+    elif not a.method:
+        p.error("--method is required (unless --merge)")
     pols = None
     if a.policy:
         pols = []
         for i, path in enumerate(a.policy):
             meta = json.loads(Path(path).with_suffix(".json").read_text()) if Path(path).with_suffix(".json").exists() else {}
             pols.append((int(meta.get("seed", i)), Path(path)))
-    cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
-    res = evaluate(a.method, a.episodes, a.seed, pols, trace_episodes=a.trace, progress=not a.no_progress, command=cmd)
+    if res is None:
+        res = evaluate(a.method, a.episodes, a.seed, pols, trace_episodes=a.trace, progress=not a.no_progress,
+                       command=cmd)
     out = Path(a.json)
     manifest.dump_json(res, out)
     try:
@@ -889,7 +925,7 @@ def cli_evaluate(argv: list[str]) -> int:
     except ValueError:
         pass
     cr = res["cumulative_reward"]
-    print(f"{a.method}: {res['episodes_total']} episodes, return {cr['mean']:.2f} ± {cr['std']:.2f}, "
+    print(f"{res['method']}: {res['episodes_total']} episodes, return {cr['mean']:.2f} ± {cr['std']:.2f}, "
           f"collision rate {res['collision_rate']:.3f}, success {res['success_rate']:.3f}, "
           f"speed {res['avg_speed']['mean']:.2f} m/s -> {out}")
     return 0

@@ -237,3 +237,9 @@ def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys)
     res = json.loads(out.read_text())
     assert res["episodes"] == 2 and res["train_seeds"] == [4] and res["policy_steps"] == [run["num_timesteps"]]
     assert "rl:" in capsys.readouterr().out
+    # the same evaluation, split per training seed and merged, equals the joint one
+    out2 = tmp_path / "merged.json"
+    assert E.cli_evaluate(["--merge", str(out), str(out), "--json", str(out2)]) == 0
+    merged = json.loads(out2.read_text())
+    assert merged["episodes_total"] == 4 and merged["train_seeds"] == [4, 4]
+    assert merged["cumulative_reward"]["mean"] == pytest.approx(res["cumulative_reward"]["mean"])
