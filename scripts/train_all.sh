@@ -15,11 +15,7 @@ STAGES=${STAGES:-"5000 10000 25000 50000 100000 200000"}
 $PY -m selfevo_lite train-all --stages $STAGES --no-progress
 rc=$?
 if [ "${EVALUATE:-1}" = "1" ]; then
-  EPISODES=${EPISODES:-100}
-  for m in rule bc_rho rl rl_rho proposed; do
-    $PY -m selfevo_lite evaluate --method "$m" --episodes "$EPISODES" --seed 1000 --trace 2 \
-      --json "data/results/eval_${m}.json" --no-progress || rc=1
-  done
+  $PY -m selfevo_lite evaluate-all --episodes "${EPISODES:-100}" || rc=1
   for m in rule bc_rho; do  # the learning curve's reference lines, on the curve's own 5 evaluation episodes
     $PY -m selfevo_lite evaluate --method "$m" --episodes 5 --seed 500000 \
       --json "data/results/curve_ref_${m}.json" --no-progress || rc=1

@@ -969,3 +969,45 @@ def cli_train_all(argv: list[str]) -> int:
         failed = [(m, s) for m, s in failed if not one(m, s, target)]  # one retry (a missing file may have landed)
         failures += len(failed)
     return 1 if failures else 0
+
+
+def cli_evaluate_all(argv: list[str]) -> int:
+    """Evaluate every shipped policy per training seed (skipping up-to-date parts), then merge per method.
+
+    Parts go to data/results/parts/eval_<method>_s<seed>.json (recomputed when the policy's sha256 or the
+    episode count changed); data/results/eval_<method>.json is the merge of the parts present. rule and
+    bc_rho are evaluated once (no training seeds).
+    """
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite evaluate-all", description=cli_evaluate_all.__doc__)
+    p.add_argument("--methods", nargs="+", default=list(A.METHODS), choices=A.METHODS)
+    p.add_argument("--seeds", type=int, nargs="+", default=list(BOOK_SEEDS))
+    p.add_argument("--episodes", type=int, default=paths.scale(100, 2))
+    p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--trace", type=int, default=2)
+    a = p.parse_args(argv)
+    parts_dir = paths.RESULTS / "parts"
+    for m in a.methods:
+        common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
+        if m not in A.LEARNED:
+            out = paths.RESULTS / f"eval_{m}.json"
+            if out.exists() and json.loads(out.read_text()).get("episodes") == a.episodes:
+                continue
+            cli_evaluate(["--method", m, "--json", str(out)] + common)
+            continue
+        parts = []
+        for sd in a.seeds:
+            pol = paths.RUNS / m / str(sd) / "policy.pt"
+            if not pol.exists():
+                continue
+            out = parts_dir / f"eval_{m}_s{sd}.json"
+            fresh = True
+            if out.exists():
+                old = json.loads(out.read_text())
+                fresh = not (old.get("episodes") == a.episodes and old.get("seed") == a.seed
+                             and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
+            if fresh:
+                cli_evaluate(["--method", m, "--policy", str(pol), "--json", str(out)] + common)
+            parts.append(out)
+        if parts:
+            cli_evaluate(["--merge"] + [str(x) for x in parts] + ["--json", str(paths.RESULTS / f"eval_{m}.json")])
+    return 0
