@@ -576,3 +576,37 @@ def make_scenario_env(name: Any, seed: int = 0, method: str | None = None, env_c
         planner = A._make_planner(rho, rho_config)
     return MixedPolicyWrapper(env, cfg, basic_model if method != "rl_rho" else None, planner,
                               discretise.layer_count, discretise.snap_lateral)
+
+
+def evaluate_scenario(method: str, scenario: str, episodes: int, seed: int = 0, policies: list | None = None,
+                      wrapper: dict | None = None, rho_config: dict | None = None, trace_episodes: int = 0,
+                      progress: bool = True, command: str = "") -> dict:
+    """Chapter 6's :func:`selfevo_lite.experiments.evaluate` on scenario ``scenario`` (same JSON schema, plus
+    ``"scenario"``): episode i is the scenario variant of seed ``seed + i``.
+
+    Learned methods use ``policies`` [(train seed, policy.pt), ...] (default: every shipped run); the env
+    below the scenario gets the first policy's training ``env`` config (its ``decision_steps``), the
+    others the book's env config. This is what ``evaluate --scenario NAME`` runs.
+    """
+    import json as _json
+    from pathlib import Path as _Path
+
+    from selfevo_lite import agents as A
+    from selfevo_lite import experiments as E
+
+    A.check_method(method)
+    resolve_scenario(scenario)
+    meta: dict = {}
+    if method in A.LEARNED:
+        policies = policies if policies is not None else E.shipped_policies(method)
+        if policies:
+            js = _Path(policies[0][1]).with_suffix(".json")
+            meta = _json.loads(js.read_text()) if js.exists() else {}
+    env_config = meta.get("env", E.book_env_config())
+    env = make_scenario_env(scenario, seed, method=method, env_config=env_config,
+                            wrapper=wrapper if wrapper is not None else meta.get("wrapper", {}), rho_config=rho_config)
+    res = E.evaluate(method, episodes, seed, policies, rho=rho_config, trace_episodes=trace_episodes, env=env,
+                     progress=progress, command=command or f"python -m selfevo_lite evaluate --method {method} "
+                     f"--scenario {scenario} --episodes {episodes} --seed {seed}")
+    res["scenario"] = scenario if isinstance(scenario, str) else getattr(scenario, "__name__", "custom")
+    return res

@@ -302,3 +302,14 @@ def test_policy_env_config_fills_in_but_never_moves_the_course():
     env = SC.ScenarioEnv({"ego_lane": 0}, scenario="real_vehicle_test")  # explicit config does override
     env.reset(seed=0)
     assert env.env_cfg.ego_lane == 0
+
+
+def test_evaluate_scenario_has_chapter6_schema():
+    from selfevo_lite import experiments as E
+
+    res = SC.evaluate_scenario("rule", "real_vehicle_test", 2, seed=0, progress=False)
+    ref = E.evaluate("rule", 1, seed=0, env=SC.make_scenario_env("mixed_traffic", 0), progress=False)
+    assert set(res) == set(ref) | {"scenario"} and res["scenario"] == "real_vehicle_test"
+    assert res["episodes_total"] == 2 and res["collision_rate"] == 0.0 and res["success_rate"] == 1.0
+    r0, r1 = res["episode_records"]
+    assert r0["seed"] == 0 and r1["seed"] == 1 and r0["return"] != r1["return"]  # seeded variants
