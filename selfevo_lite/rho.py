@@ -6,56 +6,57 @@ y in m) the RHO returns N_p controls ``u = [v, δ_f]`` for the 0.1 s simulation 
 1. **Quintic reference** (:func:`quintic`, :func:`reference`): a fifth-degree polynomial in time from the
    current lateral position/velocity/acceleration to (δf_closest, 0, 0), and another one for the
    longitudinal motion from (0, v, a) to (s_f, v_f, 0), both over T_c = N_p·T. Together they are the
-   smooth trajectory f_traj; its end is the terminal target ζ_des = [x, y, φ](T_c).
+   smooth trajectory f_traj; its end is the terminal target ζ_des = [x, y, φ](T_c). (The lateral move
+   per horizon is capped at ``max_lateral_step_m``.)
 2. **Bicycle model** (:func:`bicycle_step`, re-exported from :mod:`selfevo_lite.kinematics`):
    ζ_{i+1} = f(ζ_i, u_i) by *forward Euler* with T = 0.1 s at the vehicle centre, ζ = [x, y, φ],
    u = [v, δ_f]; the env integrates exactly this model, so planner and plant agree.
-3. **The NLP** (:class:`RecedingHorizonOptimizer`, built once with CasADi SX, parameters for the scene,
-   solved with IPOPT)::
+3. **The NLP** (:class:`RecedingHorizonOptimizer`; built once with CasADi SX, ``expand=True``, the scene
+   as parameters and bounds; solved with IPOPT, or fatrop)::
 
        min  Σ_j ||ζ_{N_p} − ζ_des^j||²_{Q_j}  +  Σ_i ||u_i||²_{R_u}  +  Σ_i ||Δu_i||²_{R_du}
             (+ w_track Σ_i ||[x_i, y_i] − f_traj(iT)||²   light tracking of the quintic, our addition)
        s.t. ζ_{i+1} = f(ζ_i, u_i)                         bicycle dynamics
             Δu_min ≤ u_i − u_{i−1} ≤ Δu_max             accel / steer-rate limits (u_{−1} = current v, δ_f)
             0 ≤ v_i ≤ v_max,  |δ_i| ≤ δ_max,  |φ_i| ≤ φ_max
-            l_min + w/2 + L/2·|φ_i| ≤ y_i ≤ l_max − w/2 − L/2·|φ_i|      road edges (whole footprint)
-            obstacle half-planes (below) at every prediction step i = 1..N_p
+            l_min + w/2 ≤ y_i ≤ l_max − w/2              road band of the ego's centre
+            obstacle rows (below) at every prediction step i = 1..N_p
+            (+ ``extra_constraint`` rows of your own)
 
-4. **Fallback** (never raises): if IPOPT fails, or its plan does not pass the collision check, the
-   previous plan shifted by the elapsed steps is used when it is still collision-free against the new
-   predictions, else a lane-keeping emergency brake (full deceleration, steer back to the nearest lane
-   centre within the steer-rate limit). :class:`PlanResult` says which (``status``), with the solver's
+   In *rate form* (decision variables Δu_i and z_{i+1} = [x, y, φ, v, δ_f]) all the bounds above are
+   simple variable bounds and every row belongs to one stage (:class:`_NLP`), which fatrop needs.
+4. **Fallback ladder** (never raises): if the NLP for the target fails (infeasible, iteration cap, or its
+   plan fails the clearance re-check), the same NLP is solved for the nearest lane centre at no more than
+   the current speed (``fallback_lane_keep``); else the previous plan shifted by the elapsed steps is
+   used if it still keeps the clearances against the new predictions (``fallback_shifted``); else a
+   lane-keeping emergency brake (``fallback_brake``). :class:`PlanResult` says which, with the solver's
    own status, the solve time and the predicted trajectory.
 
 **Obstacle constraints (our extension of the paper's).** The paper constrains only the horizon end: for
 an obstacle that overlaps the ego longitudinally at t+N_p, the ego's lateral position (with a heading
-term Δx·φ) must stay on one side of the obstacle's lateral band. We apply the same kind of constraint
-at *every* prediction step i = 1..N_p and to *moving* participants with a constant-velocity prediction
-(x_o + v_x iT, y_o + v_y iT). "Left or right of it" is a non-convex choice; we make it *before* the
-solve, per obstacle and per step, from the quintic reference (no integer variables, no big-M):
+term Δx·φ) must stay on one side of the obstacle's lateral band. We apply the same kind of row at
+*every* prediction step i = 1..N_p, to *moving* participants predicted with constant velocity (a
+vehicle's lateral drift stops at the next lane centre), and add longitudinal rows:
 
-* ``LEFT`` / ``RIGHT``: the reference passes the obstacle's band on that side at step i →
-  ``y_i + w/2 + (L/2)|φ_i| ≤ y_obs,min − m_lat`` (or the mirror image on the other side);
-* ``BEHIND``: the reference would enter the band while behind it, or would collide with an obstacle
-  ahead → ``x_i + L/2 + (w/2)|φ_i| ≤ x_obs,min − m_lon`` (the ego waits behind it: car following,
-  stopping for a crossing pedestrian);
-* ``AHEAD``: the reference is already clear in front of it → ``x_i − L/2 − (w/2)|φ_i| ≥ x_obs,max + m_lon``;
-* a colliding reference next to a laterally separated obstacle that the ego cannot fall behind (or one
-  behind the ego) keeps the ego on its *current* side: a lane change into an occupied gap is refused,
-  not attempted;
-* vehicles behind the ego in its own band are not constrained (they follow us, IDM brakes for us), and
-  steps at which an obstacle lies outside the ego's reachable x interval (from the speed and Δu bounds)
-  or off the road need no row at all.
+* ``LEFT`` / ``RIGHT``: ``y_i + w/2 + (L/2)|φ_i| ≤ y_obs,min − m_lat`` (or the mirror image);
+* ``BEHIND``: ``x_i + L/2 + (w/2)|φ_i| ≤ x_obs,min − m_lon`` (car following, stopping for a pedestrian);
+* ``AHEAD``: ``x_i − L/2 − (w/2)|φ_i| ≥ x_obs,max + m_lon`` (after overtaking).
 
-|φ| is handled by two linear rows (±φ; |sin φ| ≤ |φ|, cos φ ≤ 1 make them conservative), so every
-obstacle row is *linear* in the state; the rows' coefficients are NLP parameters and unused rows get
-infinite bounds. Because the side/behind choice is fixed before the solve, a plan that IPOPT reports
-feasible satisfies all rows and therefore keeps the clearances (separation ≥ m_lon along x or ≥ m_lat
-along y from the obstacle's predicted bounding box at every step); :meth:`RecedingHorizonOptimizer.solve`
-re-checks this with the exact footprint (:func:`plan_clearance`) and falls back if it fails.
+"Which side" is non-convex; we choose it *before* the solve, per participant and per step, from the
+quintic reference (:func:`_mode_sequence`: the region the reference is in, kept consistent over time,
+with room checks against the lateral corridor other rows leave and the steering reach) — no integer
+variables, no big-M. Followers in our own band are not constrained (IDM brakes for us); steps at which
+a participant lies outside the ego's reachable x interval, or off the road, need no row. |φ| enters as
+the smooth sqrt(φ² + ε²) ≥ |φ| (and |sin φ| ≤ |φ|, cos φ ≤ 1), so the rows are conservative; their
+coefficients are NLP parameters filled into ``rows_per_step`` rows per step, unused rows get infinite
+bounds. Because the choice is fixed before the solve, **a plan the solver reports feasible keeps the
+clearances** (separation ≥ m_lon along x or ≥ m_lat along y from every predicted bounding box at every
+step); :meth:`RecedingHorizonOptimizer.solve` re-simulates the plan with the env's model and re-checks
+this (:func:`plan_clearance`) before returning it. A necessary condition on the reachable x interval
+skips the solver when a behind/ahead row cannot be met (``infeasible_precheck``).
 
-Closed loop: :func:`drive` runs the chapter-1 env with a target function; :class:`RHOController` is the
-small object the SAC wrapper calls each decision step.
+Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
+stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
 """
 
 from __future__ import annotations
