@@ -20,11 +20,11 @@ moves each by the ± amount shown, uniformly):
 | 3 | cut-in vehicle | appears when the ego passes x = 250 m, 15 m behind it in the lane to its right (left if none), 4.5 m/s faster; once its rear is 6 m ahead of the ego's front it changes into the ego's lane, then slows to 7 m/s at 1.5 m/s² | activation x ± 5 m, Δv ± 0.5 m/s |
 
 *The pedestrian's "sudden" step-out.* She waits at the kerb until the ego's front is ``d`` metres from
-her crossing, ``d = max(v·t_reach, v²/(2 b) + m)``, with v the ego's speed, t_reach the time she needs
-to reach the middle of the ego's current lane, b = 4 m/s² and m = 5 m. The first term puts her in
-the middle of the ego's lane exactly when an ego that does not react arrives (ignoring her is a
-collision); the
-second leaves a braking distance, so a careful driver can always stop. This is a scripted stress
+her crossing, ``d = max(v·t_reach, v·t_r + v²/(2 b) + m)``, with v the ego's speed, t_reach the time
+she needs to reach the middle of the ego's current lane, a reaction time t_r = 0.5 s (one decision
+period of the book's methods), b = 4 m/s² and m = 5 m. The first term puts her in the middle of the
+ego's lane exactly when an ego that does not react arrives (ignoring her is a collision); the second
+leaves a reaction and braking distance, so a careful driver can always stop. This is a scripted stress
 event, not the env's stopping-distance gate (which would never let her step out in front of a car).
 
 *The cut-in vehicle* appears out of nowhere, like the paper's virtual traffic on the virtual-real
@@ -71,6 +71,8 @@ PEDESTRIAN_BRAKE_MPS2 = 4.0
 """b in the sudden pedestrian's step-out distance v²/(2b) + m (m/s²)."""
 PEDESTRIAN_STOP_MARGIN_M = 5.0
 """m in that distance (m)."""
+PEDESTRIAN_REACTION_S = 0.5
+"""t_r in that distance (s): one decision period (5 × 0.1 s) of the book's methods."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,7 @@ class ScriptedPedestrian:
     | speed_mps | m/s | walking speed |
     | brake_mps2 | m/s² | b of the step-out distance |
     | margin_m | m | m of the step-out distance |
+    | reaction_s | s | t_r of the step-out distance |
     """
 
     x_m: float
@@ -91,9 +94,11 @@ class ScriptedPedestrian:
     speed_mps: float = 1.4
     brake_mps2: float = PEDESTRIAN_BRAKE_MPS2
     margin_m: float = PEDESTRIAN_STOP_MARGIN_M
+    reaction_s: float = PEDESTRIAN_REACTION_S
 
     def __post_init__(self) -> None:
         C = "ScriptedPedestrian"
+        check(finite(self.reaction_s) and self.reaction_s >= 0, C, "reaction_s", self.reaction_s, ">= 0 s")
         check(finite(self.x_m) and self.x_m > 0, C, "x_m", self.x_m, "a finite x > 0 m")
         check(self.side in ("left", "right"), C, "side", self.side, "'left' or 'right'")
         check(finite(self.speed_mps) and self.speed_mps > 0, C, "speed_mps", self.speed_mps, "a speed > 0 m/s")
@@ -223,7 +228,7 @@ class CutInVehicle(TrafficVehicle):
 
 
 def _sudden_gate(env: "ScenarioEnv", sp: ScriptedPedestrian) -> Callable[[Pedestrian], bool]:
-    """The step-out rule of a scripted pedestrian: ego front within max(v·t_reach, v²/(2b) + m), t_reach =
+    """The step-out rule of a scripted pedestrian: ego front within max(v·t_reach, v·t_r + v²/(2b) + m), t_reach =
     time for her leading side to reach the centre line of the ego's current lane."""
 
     def gate(ped: Pedestrian) -> bool:
@@ -237,7 +242,7 @@ def _sudden_gate(env: "ScenarioEnv", sp: ScriptedPedestrian) -> Callable[[Pedest
             dist_y = (ped.position[1] - half) - lane_c
         t_reach = max(0.0, dist_y) / sp.speed_mps
         v = float(ego.speed)
-        d = max(v * t_reach, v * v / (2.0 * sp.brake_mps2) + sp.margin_m)
+        d = max(v * t_reach, v * sp.reaction_s + v * v / (2.0 * sp.brake_mps2) + sp.margin_m)
         gap = (ped.position[0] - half) - (ego.position[0] + 0.5 * ego.LENGTH)
         return -ego.LENGTH < gap <= d
 

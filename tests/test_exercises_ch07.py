@@ -21,10 +21,36 @@ def _failed(v):
     return [n for n, ok, _ in v.results if not ok]
 
 
-def test_reference_solutions_pass():
+def test_reference_solutions_pass(monkeypatch):
+    # the grader is under test here, not the policy: pin the always-available rule driver (the proposed
+    # method's own collision-freeness is tested in test_scenarios.py)
+    monkeypatch.setenv("SELFEVO_CH07_METHOD", "rule")
     for name, fn in [("ch07.sensor_signals", sol.sensor_signals), ("ch07.two_pedestrians", sol.two_pedestrians)]:
         v = check(name, fn, verbose=False)
         assert v.passed, v.report()
+    assert "pinned by SELFEVO_CH07_METHOD" in v.report() and "rule" in v.results[-1][0]
+
+
+def test_collision_message_tells_scenario_from_method():
+    from selfevo_lite.episode_log import record_episode
+    from selfevo_lite.exercises.ch07 import _fairness
+
+    class Blind:  # drives straight at 12 m/s whatever happens: the method is at fault, not the scenario
+        def predict(self, obs):
+            return np.array([12.0, 0.0])
+
+        def solve(self, scene, v_f, d_f):
+            class Plan:
+                controls = np.tile([12.0, 0.0], (20, 1))
+                status, fallback = "blind", False
+            return Plan()
+
+    cfg = sol.two_pedestrians(0)
+    cfg["ego_lane"] = 0
+    log = record_episode("bc_rho", lambda s: cfg, 0, basic_model=Blind(), planner=Blind())
+    assert log.outcome["collided_with"] == "pedestrian"
+    msg = _fairness(log)
+    assert "left room to stop" in msg and "needs" in msg
 
 
 def test_sensor_signals_template_fails_cleanly():
@@ -80,10 +106,12 @@ def test_sensor_signals_wrong_answers_get_specific_hints():
     assert not v.passed and "not v² · r" in _msgs(v)
 
 
-def test_two_pedestrians_wrong_scenarios_fail_helpfully():
+def test_two_pedestrians_wrong_scenarios_fail_helpfully(monkeypatch):
+    monkeypatch.setenv("SELFEVO_CH07_METHOD", "rule")
     from selfevo_lite.scenarios import real_vehicle_test
 
     v = check("ch07.two_pedestrians", real_vehicle_test, verbose=False)  # the template: one pedestrian
+    assert "not driven: fix the scenario first" in _msgs(v)
     assert "expected 2 scripted pedestrians" in _msgs(v) and not v.passed
 
     def same_place(seed):

@@ -54,9 +54,10 @@ torch.set_num_threads(1)
 # | 3 | a **cut-in vehicle** appears 15 m behind the ego in the lane to its right, 4.5 m/s faster, and changes into the ego's lane once its rear is 6 m ahead of the ego's front, then slows to 7 m/s | when the ego passes $x = 250$ m | $x$ ± 5 m, Δv ± 0.5 m/s |
 #
 # *Sudden* is a rule, not a random draw: the pedestrian waits until the ego's front is
-# $d = \max(v\,t_{reach},\; v^2/(2b) + m)$ from her crossing ($t_{reach}$: her time to the centre of the
-# ego's lane, $b = 4$ m/s², $m = 5$ m). The first term puts her in the middle of the ego's lane exactly
-# when an ego that does not react would arrive; the second leaves a braking distance, so the event is
+# $d = \max(v\,t_{reach},\; v\,t_r + v^2/(2b) + m)$ from her crossing ($t_{reach}$: her time to the
+# centre of the ego's lane; reaction time $t_r = 0.5$ s, one decision period; $b = 4$ m/s², $m = 5$ m).
+# The first term puts her in the middle of the ego's lane exactly when an ego that does not react would
+# arrive; the second leaves a reaction and braking distance (the env allows 5 m/s²), so the event is
 # hard but fair. The cut-in vehicle appears out of nowhere, like the virtual traffic of the paper's
 # platform ("suddenly appearing traffic vehicles"); it is an IDM vehicle with a scripted lane change.
 #

@@ -194,11 +194,47 @@ def _capped(cfg: dict) -> dict:
     return cfg
 
 
-def _method_case():
-    try:
-        from selfevo_lite.episode_log import best_available_method
+METHOD_ENV = "SELFEVO_CH07_METHOD"
+"""Environment variable that pins the method the two-pedestrian check drives (rule / bc_rho / proposed)."""
 
-        method, policy, why = best_available_method()
+
+def _fairness(log) -> str:
+    """Why a collision with a pedestrian happened: was there room to stop when she stepped out?"""
+    last = log.frames[-1]
+    ex = last["ego"]["x"]
+    peds = [p for p in last["parts"] if p[1] == "pedestrian"]
+    if not peds:
+        return ""
+    hit = min(peds, key=lambda p: abs(p[2] - ex))
+    out = next((e for e in log.events if e["kind"] == "pedestrian_steps_out" and e["id"] == hit[0]), None)
+    if out is None:
+        return ""
+    f = next(fr for fr in log.frames if fr["t"] >= out["t"] - 1e-9)
+    v = f["ego"]["speed"]
+    gap = hit[2] - 0.3 - (f["ego"]["x"] + 2.5)
+    need = v * 0.5 + v * v / (2 * 5.0)
+    if gap >= need:
+        return (f" When she stepped out the ego drove {v:.1f} m/s, {gap:.0f} m away; reacting in 0.5 s and braking "
+                f"at 5 m/s² needs {need:.0f} m: your scenario left room to stop, the method did not use it "
+                "(see the evaluation section of this chapter).")
+    return (f" When she stepped out the ego drove {v:.1f} m/s only {gap:.0f} m away ({need:.0f} m needed to stop): "
+            "two events too close together? (the step-out rule assumes the ego is free to brake)")
+
+
+def _method_case():
+    import os
+
+    forced = os.environ.get(METHOD_ENV, "").strip()
+    try:
+        from selfevo_lite.episode_log import best_available_method, method_status
+
+        if forced:
+            ok, why, policy = method_status(forced)
+            if not ok:
+                raise ValueError(f"{METHOD_ENV}={forced}: {why}")
+            method, why = forced, f"{why}; pinned by {METHOD_ENV}"
+        else:
+            method, policy, why = best_available_method()
     except Exception as exc:  # noqa: BLE001
         method, policy, why = "rule", None, f"fallback ({exc})"
 
@@ -217,9 +253,10 @@ def _method_case():
             log = record_episode(method, lambda s: _capped(_config(f, s)), seed, policy=policy)
             o = log.outcome
             if o["crashed"]:
+                why_ = _fairness(log) if o["collided_with"] == "pedestrian" else (
+                    f" Your scenario keeps a {o['collided_with']} event: is that what you meant?")
                 raise GradeError(f"seed {seed}: {method} collided with {o['collided_with']} at t = {o['sim_time_s']:.1f} s "
-                                 f"(x = {log.frames[-1]['ego']['x']:.0f} m). Is the scenario fair: can a car braking "
-                                 "at 4 m/s² stop? Are the two crossings far enough apart?")
+                                 f"(x = {log.frames[-1]['ego']['x']:.0f} m).{why_}")
             if not (o["arrived"] or o["truncated"]):
                 raise GradeError(f"seed {seed}: the episode ended without arrival: {o}")
 
