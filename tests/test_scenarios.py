@@ -231,9 +231,12 @@ def test_proposed_completes_real_vehicle_test_without_collision():
     for seed in range(paths.scale(3, 1)):
         log = record_episode("proposed", "real_vehicle_test", seed, policy=pol)
         o = log.outcome
-        assert not o["crashed"], (f"proposed ({pol}, {meta.get('num_timesteps')} steps) collided with "
-                                  f"{o['collided_with']} at t={o['sim_time_s']} s, seed {seed}")
-        assert o["arrived"] or o["truncated"]
+        tail = [(round(d["t"], 1), round(log.frames[d["k"]]["ego"]["speed"], 1), d.get("rho_status"))
+                for d in log.decisions[-6:]]
+        assert not o["crashed"], (f"proposed ({pol}, {meta.get('num_timesteps')} training decisions) collided with "
+                                  f"{o['collided_with']} at t={o['sim_time_s']} s, seed {seed}; last decisions "
+                                  f"(t s, speed m/s, RHO status): {tail}")
+        assert o["arrived"], f"proposed did not reach the end of the course (seed {seed}): {o}; last decisions {tail}"
 
 
 # ------------------------------------------------------------------------------------------ logs & traces
