@@ -685,6 +685,7 @@ def figure_sensor_traces(logs):
     if not logs:
         raise ValueError("figure_sensor_traces: no episode logs given")
     fig, axes = plt.subplots(3, 2, figsize=(11, 7.5), sharex=True)
+    ref = max(logs, key=lambda lg: len(lg.events))  # the run that met the most events marks them
     for lg in logs:
         s = sensor_traces(lg)
         col = CH7_METHOD_COLORS.get(lg.meta.get("method", ""), None)
@@ -694,15 +695,14 @@ def figure_sensor_traces(logs):
         ax.set_title(f"{'abcdef'[i]}) {name}", fontsize=10)
         ax.set_ylabel(f"{name} ({unit})", fontsize=8)
         ax.grid(alpha=0.3)
-        for lg in logs[:1]:
-            for ev in lg.events:
-                if ev["kind"] in ("pedestrian_steps_out", "cut_in_start"):
-                    ax.axvline(ev["t"] / lg.dt_s, color="#999999", lw=0.8, ls="--")
+        for ev in ref.events:
+            if ev["kind"] in ("pedestrian_steps_out", "cut_in_start"):
+                ax.axvline(ev["t"] / ref.dt_s, color="#999999", lw=0.8, ls="--")
     for ax in axes[-1]:
         ax.set_xlabel("time step (0.1 s)")
     axes[0][0].legend(fontsize=8)
     fig.suptitle("Simulated sensor recording, real_vehicle_test (dashed: pedestrian steps out / cut-in starts, "
-                 f"{logs[0].label} run)", fontsize=10)
+                 f"{ref.label} run)", fontsize=10)
     fig.tight_layout()
     return fig
 
@@ -778,9 +778,9 @@ def figure_mixed_traffic_response(logs, lookahead_m: float = 60.0):
     return fig
 
 
-def chapter7_logs(scenario: str, episodes_dir=None, seed: int = 0):
-    """The shipped episode logs of ``scenario`` to draw: proposed (if recorded) and one baseline
-    (bc_rho, else rule). Returns a list of EpisodeLog (possibly empty)."""
+def chapter7_logs(scenario: str, episodes_dir=None, seed: int = 0, limit: int = 3):
+    """The shipped episode logs of ``scenario`` to draw, in the order proposed, bc_rho, rule (those
+    recorded), at most ``limit``. Returns a list of EpisodeLog (possibly empty)."""
     from pathlib import Path
 
     from selfevo_lite.episode_log import EPISODES, EpisodeLog, episode_path
@@ -794,9 +794,7 @@ def chapter7_logs(scenario: str, episodes_dir=None, seed: int = 0):
         p = episode_path(scenario, b, seed, folder)
         if p.exists():
             logs.append(EpisodeLog.load(p))
-            if len(logs) == 2:
-                break
-    return logs
+    return logs[:limit]
 
 
 def chapter7_figures(out_dir, episodes_dir=None) -> list:

@@ -102,9 +102,9 @@ for lane in (1, 0):
 # ## The drivers
 #
 # We drive the course with the **proposed** method (the trained SAC actor with the frozen basic model,
-# policy mixing, the η grid and the RHO) and one baseline beside it, **BC+RHO** (the basic model
-# alone through the RHO) — or, where no basic model is shipped, the **rule-based** IDM+MOBIL driver.
-# The cell says exactly what is available and how long the shipped proposed policy was trained.
+# policy mixing, the η grid and the RHO) and two baselines beside it: **BC+RHO** (the basic model
+# alone through the RHO, fixed η) and the **rule-based** IDM+MOBIL driver of chapter 1. The cell says
+# exactly what is available and how long the shipped proposed policy was trained.
 
 # %%
 for m in ("proposed", "bc_rho", "rule"):
@@ -137,10 +137,7 @@ def get_log(scenario, method, seed=0):
 
 
 def pick_logs(scenario):
-    logs = [lg for lg in (get_log(scenario, m) for m in ("proposed", "bc_rho")) if lg is not None]
-    if len(logs) < 2:
-        logs.append(get_log(scenario, "rule"))
-    return logs[:2]
+    return [lg for lg in (get_log(scenario, m) for m in ("proposed", "bc_rho", "rule")) if lg is not None]
 
 
 rv_logs = pick_logs("real_vehicle_test")
@@ -154,8 +151,8 @@ for lg in rv_logs:
 # %% [markdown]
 # ## Bird's-eye view
 #
-# The paper's Fig. "Experimental results of real vehicle test under bird's eye view". One row per
-# method, one panel per event: the ego's path, its footprint every second (later = darker, with the
+# The paper's Fig. "Experimental results of real vehicle test under bird's eye view" (the paper shows
+# only its method). One row per method, one panel per event the run reached: the ego's path, its footprint every second (later = darker, with the
 # time), and the obstacle, the pedestrian and the cut-in vehicle at the same instants. As everywhere in
 # this book the $y$ axis points *down* (the ego's right), and it is stretched: lanes are 4 m wide.
 
