@@ -244,6 +244,7 @@ class RHOConfig:
     | r_du | (0.5, 200.0) | s²/m², 1/rad² | R_du on Δu per step |
     | w_track | (0.05, 0.5) | 1/m² | light tracking of the quintic's intermediate x, y (0, 0 = the paper's terminal-only cost) |
     | max_lateral_step_m | 4.5 | m | the quintic's lateral move per horizon is capped to this (a two-lane jump becomes two lane changes) |
+    | terminal_brake_mps2 | 4.0 | m/s² | b of the terminal safe-stop rows: behind an obstacle the plan must end able to stop (match its speed) braking at b; 0 disables |
     | margin_lon_m | 1.0 | m | longitudinal clearance kept to obstacles |
     | margin_lat_m | 0.3 | m | lateral clearance kept to obstacles |
     | margin_road_m | 0.0 | m | clearance of the footprint to the road edges |
@@ -275,6 +276,7 @@ class RHOConfig:
     r_du: tuple = (0.5, 200.0)
     w_track: tuple = (0.05, 0.5)
     max_lateral_step_m: float = 4.5
+    terminal_brake_mps2: float = 4.0
     margin_lon_m: float = 1.0
     margin_lat_m: float = 0.3
     margin_road_m: float = 0.0
@@ -306,6 +308,8 @@ class RHOConfig:
             check(isinstance(v, (tuple, list)) and len(v) == n and all(finite(x) and x >= 0 for x in v), C, name, v,
                   f"{n} finite weights >= 0")
             setattr(self, name, tuple(float(x) for x in v))
+        check(finite(self.terminal_brake_mps2) and self.terminal_brake_mps2 >= 0, C, "terminal_brake_mps2",
+              self.terminal_brake_mps2, "a finite number >= 0 (m/s²; 0 disables the terminal safe-stop rows)")
         check(finite(self.max_lateral_step_m) and self.max_lateral_step_m > 0, C, "max_lateral_step_m",
               self.max_lateral_step_m, "a finite number > 0 (m)")
         for name in ("margin_lon_m", "margin_lat_m", "margin_road_m", "select_margin_m"):
@@ -393,6 +397,7 @@ class _Pred:
     px0: np.ndarray     # (J,) centre x relative to the ego now
     py0: np.ndarray     # (J,)
     ey: np.ndarray      # (J,) lateral half extent
+    vx: np.ndarray      # (J,) velocity along x (m/s)
 
 
 def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None) -> _Pred:
@@ -410,7 +415,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None) -> _
     J = len(ps)
     if J == 0:
         z = np.zeros((0, N))
-        return _Pred(np.zeros(0, int), z, z, z, z, np.zeros(0), np.zeros(0), np.zeros(0))
+        return _Pred(np.zeros(0, int), z, z, z, z, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
     arr = np.array([(p.x, p.y, p.length, p.width, p.heading, p.speed, p.id) for p in ps], dtype=float)
     x, y, L, W, h, v = (arr[:, i] for i in range(6))
     c, s = np.abs(np.cos(h)), np.abs(np.sin(h))
@@ -436,7 +441,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None) -> _
             cy[moving] = np.where(up[:, None], np.minimum(cy[moving], stop_up[:, None]),
                                   np.maximum(cy[moving], stop_dn[:, None]))
     return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], cy - ey[:, None], cy + ey[:, None],
-                 x - scene.ego.x, y, ey)
+                 x - scene.ego.x, y, ey, v * np.cos(h))
 
 
 def _ego_extents(states_rel: np.ndarray, length: float, width: float):
@@ -550,7 +555,9 @@ class _NLP:
         xref = ca.SX.sym("xref", N)
         yref = ca.SX.sym("yref", N)
         A = ca.SX.sym("A", N * M * 3)
-        p = ca.vertcat(z0, zdes, xref, yref, A)
+        Av = ca.SX.sym("Av", M)  # the terminal rows' v² coefficient (safe stop behind obstacles)
+        self._Av = Av
+        p = ca.vertcat(z0, zdes, xref, yref, A, Av)
         self.np_ = p.shape[0]
         DU = [ca.SX.sym(f"du{i}", NU) for i in range(N)]
         Z = [z0] + [ca.SX.sym(f"z{i + 1}", NZ) for i in range(N)]
@@ -630,9 +637,13 @@ class _NLP:
 
         sabs = ca.sqrt(z[2] ** 2 + SABS_EPS**2)  # smooth |φ|
         rows = []
+        last = k == self.N - 1
         for j in range(self.M):
             o = (k * self.M + j) * 3
-            rows.append(A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs)
+            row = A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs
+            if last:  # terminal safe stop: + a_v·v_N² (a_v = −1/(2 b_term) on behind rows, else 0)
+                row = row + self._Av[j] * z[3] ** 2
+            rows.append(row)
         return ca.vertcat(*rows)
 
     def _make_solver(self, nlp, robust: bool = False):
@@ -922,7 +933,7 @@ class RecedingHorizonOptimizer:
         cfg, nlp = self.cfg, self.nlp
         N, T = cfg.horizon_steps, cfg.dt_s
         ego = scene.ego
-        modes, slots, A, b, doomed = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
+        modes, slots, A, Av, b, doomed = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
         out = {"ok": False, "doomed": doomed, "modes": modes, "slots": slots, "iters": 0, "solver_ms": 0.0,
                "success": False}
         if doomed:  # a behind/ahead row that no admissible speed profile can meet: skip the solver
@@ -930,7 +941,7 @@ class RecedingHorizonOptimizer:
             return out
         lo_y, hi_y = self._road_band(scene)
         p = np.concatenate([[0.0, ego.y, ego.heading, u_prev[0], u_prev[1]], ref.zeta_des - [ego.x, 0, 0],
-                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1)])
+                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1), Av])
         lbg, ubg = nlp.lbg0.copy(), nlp.ubg0.copy()
         if nlp.M:
             lbg[nlp.obs_idx.reshape(-1)] = b.reshape(-1)
@@ -1015,8 +1026,9 @@ class RecedingHorizonOptimizer:
         modes = np.zeros((M, N), int)
         slots = np.full(M, -1, int)
         J = len(pred.ids)
+        Av = np.zeros(R)
         if J == 0 or M == 0:
-            return modes, slots, A, b, False
+            return modes, slots, A, Av, b, False
         phimax = max(cfg.heading_max_rad, abs(ego.heading))
         # reachable x interval of the ego's centre at steps 1..N (speed bounds and Δv limits)
         i = np.arange(1, N + 1)
@@ -1033,7 +1045,7 @@ class RecedingHorizonOptimizer:
         relevant = reach_lon & reach_lat & ~followers[:, None]
         cand = np.nonzero(relevant.any(axis=1))[0]
         if cand.size == 0:
-            return modes, slots, A, b, False
+            return modes, slots, A, Av, b, False
         lat_sep0_all = np.abs(pred.py0 - ego.y) >= pred.ey + hy + mlat
         locked = (pred.px0 <= 0.0) & lat_sep0_all  # behind us in another band: they keep us on our side
         cand = cand[np.argsort(np.abs(pred.px0[cand]), kind="stable")][:M]
@@ -1077,11 +1089,23 @@ class RecedingHorizonOptimizer:
                 if k.any():
                     A_s[s, k] = a
                     b_s[s, k] = bb[k]
+        # terminal safe stop behind an obstacle: x_N + hy|φ_N| + v_N²/(2b) ≤ x_obs,min − m_lon − L/2 + v_o|v_o|/(2b)
+        # (the plan must end where braking at b stops it — or matches the obstacle's speed — in time)
+        bt = cfg.terminal_brake_mps2
+        av_s = np.zeros(M)
+        if bt > 0:
+            beh_N = modes[:, N - 1] == BEHIND
+            av_s[beh_N] = -1.0 / (2.0 * bt)
+            vo = np.zeros(M)
+            vo[: len(cand)] = pred.vx[cand]
+            b_s[beh_N, N - 1] -= (vo[beh_N] * np.abs(vo[beh_N])) / (2.0 * bt)
         # fill the R rows of each step with the constrained participants, nearest first
         order = np.argsort(np.abs(pred.px0[cand]), kind="stable")
         used = np.zeros(N, int)
         for s in order:
             ks = np.nonzero((modes[s] != NONE) & (used < R))[0]
+            if ks.size and ks[-1] == N - 1:
+                Av[used[N - 1]] = av_s[s]
             A[ks, used[ks]] = A_s[s, ks]
             b[ks, used[ks]] = b_s[s, ks]
             used[ks] += 1
@@ -1091,8 +1115,12 @@ class RecedingHorizonOptimizer:
         beh = (modes == BEHIND).T  # (N, M)
         ahd = (modes == AHEAD).T
         bs = b_s.T  # (N, M): the bound of each participant's row
-        doomed = bool(np.any(beh & (x_lo[:, None] > -bs - tight + 1e-6)) or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)))
-        return modes, slots, A, b, doomed
+        stop = np.zeros(N)  # the terminal rows' stopping distance at the lowest reachable speed
+        if bt > 0:
+            stop[N - 1] = v_lo[N - 1] ** 2 / (2.0 * bt)
+        doomed = bool(np.any(beh & (x_lo[:, None] + stop[:, None] > -bs - tight + 1e-6))
+                      or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)))
+        return modes, slots, A, Av, b, doomed
 
     def _initial_guess(self, scene: Scene, ref: Reference, u_prev: np.ndarray, lbw: np.ndarray, ubw: np.ndarray,
                        cold: bool = False):

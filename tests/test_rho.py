@@ -253,7 +253,7 @@ def test_fatrop_backend_agrees_with_ipopt(opt):
         a, b = opt.solve(sc, v_f, d_f), fat.solve(sc, v_f, d_f)
         fat.reset()
         assert a.status == b.status == "optimal", b.solver_status
-        np.testing.assert_allclose(a.controls, b.controls, atol=1e-3)
+        np.testing.assert_allclose(a.controls, b.controls, atol=5e-3)  # both stop at tol = 1e-4
 
 
 # ------------------------------------------------------------------------------------------ config
@@ -287,3 +287,19 @@ def test_closed_loop_in_the_env_and_controller():
     env.step_controls(u)
     e = env.scene().ego
     np.testing.assert_allclose([e.x, e.y, e.heading], ctl.last.states[len(u)], atol=1e-9)
+
+
+def test_terminal_safe_stop_behind_a_standing_pedestrian(opt):
+    # a pedestrian standing in our lane 40 m ahead, we come at 16 m/s: the 2 s horizon alone would let us
+    # keep speed; the terminal row makes the plan end where braking at b_term still stops in time
+    ped = Participant("pedestrian", 1, 60.0, 4.0, 0.6, 0.6, -math.pi / 2, 0.0)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 16.0), [ped])
+    opt.reset()
+    plan = opt.solve(sc, 16.0, 4.0)
+    assert plan.status == "optimal"
+    xN, vN = plan.states[-1, 0], plan.controls[-1, 0]
+    b = opt.cfg.terminal_brake_mps2
+    assert xN + 2.5 + vN**2 / (2 * b) <= 60.0 - 0.3 - opt.cfg.margin_lon_m + 1e-2
+    assert vN < 15.0  # it has started braking
+    free = rho.RecedingHorizonOptimizer({"terminal_brake_mps2": 0.0}).solve(sc, 16.0, 4.0)
+    assert free.controls[-1, 0] > vN + 1.0  # without the terminal row it would not

@@ -223,10 +223,10 @@ for eta in SETTINGS:
     env = MixedTrafficEnv({"vehicles_count": 12, "pedestrians_count": 2})
     log = rho.drive(env, noisy_gap_target(7), steps=STEPS, seed=40, optimizer=opt, eta=eta)
     d = log["d_target"]
-    new_ep = np.r_[True, np.diff(log["episode"]) != 0]
-    changes = np.sum((np.abs(np.diff(d)) > 1e-6) & ~new_ep[1:])
-    dist = np.sum(np.where(new_ep[1:], 0.0, np.diff(log["x"])))
-    ay = np.diff(log["y"], 2) / 0.1**2
+    same_ep = np.diff(log["episode"]) == 0  # pairs of consecutive decisions in one episode
+    changes = np.sum((np.abs(np.diff(d)) > 1e-6) & same_ep)
+    dist = np.sum(np.where(same_ep, np.diff(log["x"]), 0.0))
+    ay = (np.diff(log["y"], 2) / 0.1**2)[same_ep[1:] & same_ep[:-1]]  # lateral acceleration, within episodes
     rows.append({"eta": eta, "changes_per_100m": 100 * changes / max(dist, 1e-9),
                  "snap_err": float(np.mean(np.abs(d - log["d_f"]))), "lat_acc_rms": float(np.sqrt(np.mean(ay**2))),
                  "speed": float(np.mean(log["speed"])), "crashes": int(log["crashes"]),

@@ -170,7 +170,11 @@ print(src[src.index("        for i in range(N):"):src.index("        g = ca.vert
 # 2. predict moving participants with **constant velocity** (a vehicle's lateral drift stops at the next
 #    lane centre: IDM/MOBIL lane changes end there; pedestrians walk straight on);
 # 3. add **longitudinal** rows: *behind* ($x_i + L/2 + (w/2)|\varphi_i| \le x_{obs,min} - m_{lon}$, car
-#    following, stopping for a pedestrian) and *ahead* (after overtaking);
+#    following, stopping for a pedestrian) and *ahead* (after overtaking); at the last step the behind row
+#    also asks that the car can still stop (or match the obstacle's speed) braking at
+#    $b = 4$ m/s²: $x_{N} + \ldots + v_N^2/(2b) \le x_{obs,min} - m_{lon} - L/2 + v_{o}|v_{o}|/(2b)$. A 2 s
+#    horizon alone "sees" a pedestrian standing 40 m ahead only as a bound it can reach at full speed, and
+#    the next decision would find no admissible braking left (we saw exactly that crash before adding it);
 # 4. make the non-convex choice — left, right, behind or ahead — **before** the solve, per obstacle and
 #    per step, from the quintic reference: the region the reference is in, kept consistent over time (no
 #    jump from behind to ahead, or from left to right, without passing through a region in between), with
@@ -448,8 +452,8 @@ plt.show()
 #
 # * Forward-Euler bicycle at the centre, exactly the env's model (the paper does not state its scheme).
 # * Obstacle bands at every prediction step, for moving participants with constant-velocity predictions
-#   (vehicles' lateral drift stops at the next lane centre), plus behind/ahead rows; the side is chosen
-#   before the solve from the quintic reference, consistently over time.
+#   (vehicles' lateral drift stops at the next lane centre), plus behind/ahead rows and a terminal
+#   safe-stop row; the side is chosen before the solve from the quintic reference, consistently over time.
 # * Input, heading and road-band bounds; Δu bounds −5…+3 m/s² and 0.6 rad/s; our weights; a light tracking
 #   cost of the quintic's intermediate points; the quintic's lateral move capped at 4.5 m per horizon.
 # * Rate-form NLP (Δu as variables), built once, warm-started; IPOPT tolerances tuned on the benchmark
