@@ -555,9 +555,9 @@ class _NLP:
         xref = ca.SX.sym("xref", N)
         yref = ca.SX.sym("yref", N)
         A = ca.SX.sym("A", N * M * 3)
-        Av = ca.SX.sym("Av", M)  # the terminal rows' v² coefficient (safe stop behind obstacles)
-        self._Av = Av
-        p = ca.vertcat(z0, zdes, xref, yref, A, Av)
+        At = ca.SX.sym("At", M * 3)  # the terminal safe-stop rows' coefficients [a_x, a_φ, a_v] per slot
+        self._At = At
+        p = ca.vertcat(z0, zdes, xref, yref, A, At)
         self.np_ = p.shape[0]
         DU = [ca.SX.sym(f"du{i}", NU) for i in range(N)]
         Z = [z0] + [ca.SX.sym(f"z{i + 1}", NZ) for i in range(N)]
@@ -614,6 +614,11 @@ class _NLP:
         if self.M:
             g.append(self._obstacle_rows(z, k, A))
             eq += [False] * self.M
+            if k == self.N - 1:
+                self.term_start = start + self.M
+                g.append(self._terminal_rows(z))
+                eq += [False] * self.M
+                start += self.M
         if self.extra_constraint is not None:
             out = self.extra_constraint(z[0:3], z[3:5])
             if not (isinstance(out, (tuple, list)) and len(out) == 3):
@@ -637,14 +642,18 @@ class _NLP:
 
         sabs = ca.sqrt(z[2] ** 2 + SABS_EPS**2)  # smooth |φ|
         rows = []
-        last = k == self.N - 1
         for j in range(self.M):
             o = (k * self.M + j) * 3
-            row = A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs
-            if last:  # terminal safe stop: + a_v·v_N² (a_v = −1/(2 b_term) on behind rows, else 0)
-                row = row + self._Av[j] * z[3] ** 2
-            rows.append(row)
+            rows.append(A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs)
         return ca.vertcat(*rows)
+
+    def _terminal_rows(self, z):
+        """The M terminal safe-stop rows on z_N: a_x x + a_φ·|φ|~ + a_v·v² ≥ b (unused: b = −∞)."""
+        import casadi as ca
+
+        sabs = ca.sqrt(z[2] ** 2 + SABS_EPS**2)
+        At = self._At
+        return ca.vertcat(*[At[3 * j] * z[0] + At[3 * j + 1] * sabs + At[3 * j + 2] * z[3] ** 2 for j in range(self.M)])
 
     def _make_solver(self, nlp, robust: bool = False):
         """The solver; ``robust``: the retry solver (cold start, μ_init = 0.1, adaptive μ for IPOPT)."""
@@ -688,6 +697,7 @@ class _NLP:
         # extra constraint's); finally the path rows of z_N
         self.lbg0, self.ubg0 = np.zeros(self.ng), np.zeros(self.ng)
         self.obs_idx = np.array(self.obs_start)[:, None] + np.arange(M)[None, :]  # (N, M)
+        self.term_idx = (self.term_start + np.arange(M)) if M else np.zeros(0, int)
         for rows, lo, hi in zip(self.extra_rows, self.extra_lb, self.extra_ub):
             self.lbg0[rows], self.ubg0[rows] = lo, hi
         self.extra_idx = np.concatenate(self.extra_rows) if self.extra_rows else np.zeros(0, int)
@@ -941,11 +951,12 @@ class RecedingHorizonOptimizer:
             return out
         lo_y, hi_y = self._road_band(scene)
         p = np.concatenate([[0.0, ego.y, ego.heading, u_prev[0], u_prev[1]], ref.zeta_des - [ego.x, 0, 0],
-                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1), Av])
+                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1), Av[0].reshape(-1)])
         lbg, ubg = nlp.lbg0.copy(), nlp.ubg0.copy()
         if nlp.M:
             lbg[nlp.obs_idx.reshape(-1)] = b.reshape(-1)
             ubg[nlp.obs_idx.reshape(-1)] = np.inf
+            lbg[nlp.term_idx], ubg[nlp.term_idx] = Av[1], np.inf
         lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
         lbw[:, 5], ubw[:, 5] = 0.0, v_max  # 0 ≤ v ≤ v_max
         lbw[:, 3], ubw[:, 3] = lo_y, hi_y  # road band
@@ -1006,7 +1017,7 @@ class RecedingHorizonOptimizer:
             e = nlp.extra_idx
             out["extra"] = int(np.sum((np.abs(g[e] - lbg[e]) < tol) | (np.abs(g[e] - nlp.ubg0[e]) < tol)))
         if nlp.M:
-            obs = nlp.obs_idx.reshape(-1)
+            obs = np.concatenate([nlp.obs_idx.reshape(-1), nlp.term_idx])  # plain and terminal safe-stop rows
             used = obs[np.isfinite(lbg[obs])]
             out["obstacle_rows"] = int(used.size)
             out["obstacle"] = int(np.sum(np.abs(g[used] - lbg[used]) < tol)) if used.size else 0
@@ -1026,7 +1037,7 @@ class RecedingHorizonOptimizer:
         modes = np.zeros((M, N), int)
         slots = np.full(M, -1, int)
         J = len(pred.ids)
-        Av = np.zeros(R)
+        Av = (np.zeros((R, 3)), np.full(R, -np.inf))  # no terminal rows
         if J == 0 or M == 0:
             return modes, slots, A, Av, b, False
         phimax = max(cfg.heading_max_rad, abs(ego.heading))
@@ -1089,23 +1100,24 @@ class RecedingHorizonOptimizer:
                 if k.any():
                     A_s[s, k] = a
                     b_s[s, k] = bb[k]
-        # terminal safe stop behind an obstacle: x_N + hy|φ_N| + v_N²/(2b) ≤ x_obs,min − m_lon − L/2 + v_o|v_o|/(2b)
-        # (the plan must end where braking at b stops it — or matches the obstacle's speed — in time)
-        bt = cfg.terminal_brake_mps2
-        av_s = np.zeros(M)
+        # terminal safe stop behind an obstacle (rows of their own, beside the plain behind rows):
+        # x_N + hy|φ_N| + v_N²/(2b) ≤ x_obs,min − m_lon − L/2 + v_o|v_o|/(2 b_o), b = terminal_brake_mps2,
+        # b_o = decel_max_mps2 (the obstacle may brake harder than we plan to): the plan must end where it
+        # can still stop — or match the obstacle's speed — in time
+        bt, bo = cfg.terminal_brake_mps2, cfg.decel_max_mps2
+        At, bT = np.zeros((R, 3)), np.full(R, -np.inf)
         if bt > 0:
-            beh_N = modes[:, N - 1] == BEHIND
-            av_s[beh_N] = -1.0 / (2.0 * bt)
-            vo = np.zeros(M)
-            vo[: len(cand)] = pred.vx[cand]
-            b_s[beh_N, N - 1] -= (vo[beh_N] * np.abs(vo[beh_N])) / (2.0 * bt)
+            beh_N = np.nonzero(modes[: len(cand), N - 1] == BEHIND)[0]
+            beh_N = beh_N[np.argsort(np.abs(pred.px0[cand[beh_N]]), kind="stable")][:R]
+            for r, s in enumerate(beh_N):
+                vo = float(pred.vx[cand[s]])
+                At[r] = (-1.0, -hy, -1.0 / (2.0 * bt))
+                bT[r] = -(pred.xmin[cand[s], N - 1] - mlon - hx + vo * abs(vo) / (2.0 * bo))
         # fill the R rows of each step with the constrained participants, nearest first
         order = np.argsort(np.abs(pred.px0[cand]), kind="stable")
         used = np.zeros(N, int)
         for s in order:
             ks = np.nonzero((modes[s] != NONE) & (used < R))[0]
-            if ks.size and ks[-1] == N - 1:
-                Av[used[N - 1]] = av_s[s]
             A[ks, used[ks]] = A_s[s, ks]
             b[ks, used[ks]] = b_s[s, ks]
             used[ks] += 1
@@ -1115,12 +1127,11 @@ class RecedingHorizonOptimizer:
         beh = (modes == BEHIND).T  # (N, M)
         ahd = (modes == AHEAD).T
         bs = b_s.T  # (N, M): the bound of each participant's row
-        stop = np.zeros(N)  # the terminal rows' stopping distance at the lowest reachable speed
-        if bt > 0:
-            stop[N - 1] = v_lo[N - 1] ** 2 / (2.0 * bt)
-        doomed = bool(np.any(beh & (x_lo[:, None] + stop[:, None] > -bs - tight + 1e-6))
-                      or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)))
-        return modes, slots, A, Av, b, doomed
+        fin = np.isfinite(bT)  # terminal rows: x_N + v_N²/(2b) ≥ x_lo(N) + v_lo(N)²/(2b) for every admissible input
+        doomed_T = bool(np.any(x_lo[N - 1] + tight + v_lo[N - 1] ** 2 / (2.0 * bt) > -bT[fin] + 1e-6)) if fin.any() else False
+        doomed = bool(np.any(beh & (x_lo[:, None] > -bs - tight + 1e-6))
+                      or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)) or doomed_T)
+        return modes, slots, A, (At, bT), b, doomed
 
     def _initial_guess(self, scene: Scene, ref: Reference, u_prev: np.ndarray, lbw: np.ndarray, ubw: np.ndarray,
                        cold: bool = False):

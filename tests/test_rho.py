@@ -1,6 +1,7 @@
 """The RHO (paper V): quintic, bicycle, the NLP's clearances, the fallback, determinism, the closed loop."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -303,3 +304,22 @@ def test_terminal_safe_stop_behind_a_standing_pedestrian(opt):
     assert vN < 15.0  # it has started braking
     free = rho.RecedingHorizonOptimizer({"terminal_brake_mps2": 0.0}).solve(sc, 16.0, 4.0)
     assert free.controls[-1, 0] > vN + 1.0  # without the terminal row it would not
+
+
+def test_bench_smoke(tmp_path):
+    """bench/rho_bench.py end to end on a handful of scenes: the JSON has the promised keys."""
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("rho_bench", Path(__file__).resolve().parent.parent / "bench/rho_bench.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "b.json"
+    assert bench.main(["--scenes", "12", "--rebuild", "2", "--closed-loop-steps", "5", "--no-progress",
+                       "--out", str(out)]) == 0
+    res = json.loads(out.read_text())
+    for key in ("n_scenes", "median_ms", "p99_ms", "converged_rate", "fallback_rate", "rebuild_median_ms",
+                "speedup_vs_rebuild", "closed_loop_steps_per_s"):
+        assert key in res and np.isfinite(res[key]), key
+    assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
+    assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
