@@ -272,6 +272,65 @@ def min_distance_to(log: EpisodeLog, kind: str) -> float:
     return best
 
 
+def diagnose(log: EpisodeLog, decel_mps2: float = 5.0) -> list[str]:
+    """Plain-language reading of how an episode ended (computed from the log, nothing typed in).
+
+    * a collision after RHO plans: where the last ``optimal`` plan ended relative to what was hit, its
+      end speed and the distance a stop from there needs (v²/(2·decel));
+    * standing still for the last 10 s or more: where, behind what, and the targets it was given;
+    * otherwise the arrival time and mean speed.
+    """
+    o, lab = log.outcome, log.label
+    out: list[str] = []
+    last = log.frames[-1]
+    ex = last["ego"]["x"]
+    if o.get("crashed"):
+        kind = o.get("collided_with") or "?"
+        cands = [p for p in last["parts"] if p[1] == kind]
+        hit = min(cands, key=lambda p: math.hypot(p[2] - ex, p[3] - last["ego"]["y"])) if cands else None
+        msg = f"{lab}: collision with the {kind} at t = {o['sim_time_s']:.1f} s, x = {ex:.0f} m."
+        opt = [p for p in log.plans if p.get("status") == "optimal"]
+        if opt and hit is not None:
+            p = opt[-1]
+            st = np.asarray(p["states"], dtype=float)
+            v_end = float(np.hypot(*(st[-1, :2] - st[-2, :2])) / log.dt_s)
+            half = 0.5 * (abs(hit[4] * math.cos(hit[6])) + abs(hit[5] * math.sin(hit[6])))
+            gap = (hit[2] - half) - (st[-1, 0] + 2.5)
+            after = [q["status"] for q in log.plans if q["t"] > p["t"]]
+            if gap >= 0 and hit[7] < 0.5:  # something standing ahead: was the plan's end stoppable?
+                msg += (f" The last 'optimal' RHO plan (t = {p['t']:.1f} s) ended {gap:.1f} m short of it at "
+                        f"{v_end:.1f} m/s; stopping from there takes {v_end ** 2 / (2 * decel_mps2):.0f} m at "
+                        f"{decel_mps2:g} m/s². The plan was collision-free over its horizon but left no room to stop;"
+                        f" the {len(after)} plan(s) after it were fallbacks, too late.")
+            else:
+                msg += (f" It was moving at {hit[7]:.1f} m/s, {hit[3] - last['ego']['y']:+.1f} m to the side; the last "
+                        f"'optimal' RHO plan was at t = {p['t']:.1f} s, then {len(after)} fallback plan(s) "
+                        f"({', '.join(sorted(set(after)))}).")
+        out.append(msg)
+        return out
+    e = log.ego()
+    moving = np.flatnonzero(e["speed"] > 0.3)
+    stood = float(e["t"][-1] - e["t"][moving[-1]]) if len(moving) else float(e["t"][-1])
+    if stood >= 10.0:
+        ahead = [p for p in last["parts"] if p[2] > ex and abs(p[3] - last["ego"]["y"]) < 4.0]
+        what = min(ahead, key=lambda p: p[2] - ex) if ahead else None
+        msg = f"{lab}: stood still for the last {stood:.0f} s at x = {ex:.0f} m"
+        msg += f", {what[2] - ex:.1f} m (centre to centre) behind the {what[1]}" if what else ""
+        tail = [d for d in log.decisions if d["t"] >= e["t"][-1] - stood]
+        if tail and "d_closest" in tail[-1]:
+            d = tail[-1]
+            msg += (f"; its target was v_f = {d['a_mix'][0]:.1f} m/s, d_f = {d['a_mix'][1]:.2f} m, snapped to "
+                    f"δf_closest = {d['d_closest']:.2f} m with n = {d['n']} layers: the RHO found no plan past it"
+                    " towards that target and kept the ego waiting (safe, but the course is not completed).")
+        else:
+            msg += "."
+        out.append(msg)
+        return out
+    out.append(f"{lab}: " + ("arrived" if o.get("arrived") else "time limit") +
+               f" after {o['sim_time_s']:.1f} s at {o['avg_speed_mps']:.2f} m/s on average, no collision.")
+    return out
+
+
 # ---------------------------------------------------------------------------------------------- recording
 class RecordingPlanner:
     """Wraps an RHO (``solve(scene, v_f, d_f) -> PlanResult``) and keeps every plan it returns.

@@ -316,3 +316,12 @@ def test_evaluate_scenario_has_chapter6_schema():
     assert res["episodes_total"] == 2 and res["collision_rate"] == 0.0 and res["success_rate"] == 1.0
     r0, r1 = res["episode_records"]
     assert r0["seed"] == 0 and r1["seed"] == 1 and r0["return"] != r1["return"]  # seeded variants
+
+
+def test_diagnose_reads_the_outcome(rule_log):
+    from selfevo_lite.episode_log import diagnose
+
+    assert diagnose(rule_log)[0].startswith("Rule based: arrived")
+    lk = LaneKeeper(v=6.0, y=4.0)  # keeps the middle lane: the planner stand-in drives into the parked car
+    log = record_episode("bc_rho", "real_vehicle_test", 0, basic_model=lk, planner=lk)
+    assert log.outcome["crashed"] and "collision with the obstacle" in diagnose(log)[0]

@@ -34,8 +34,8 @@ from IPython.display import HTML, Markdown, display
 
 from selfevo_lite import plots, replay3d
 from selfevo_lite import scenarios as SC
-from selfevo_lite.episode_log import (EpisodeLog, best_available_method, episode_path, method_status,
-                                      record_episode, sensor_traces, min_distance_to)
+from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
+                                      record_episode, sensor_traces)
 
 torch.set_num_threads(1)
 
@@ -149,6 +149,56 @@ for lg in rv_logs:
           f"{pol}")
 
 # %% [markdown]
+# What happened in each run, read off the log by `episode_log.diagnose` (where a run crashed after RHO
+# plans, it compares the last plan the optimiser called optimal with the distance a stop from its end
+# would need):
+
+# %%
+for lg in rv_logs:
+    for line in diagnose(lg):
+        print(line)
+
+# %% [markdown]
+# Two ways a method can fail this course — the diagnosis above says whether a run did. Both are
+# failures of the method, not of the scenario: the sudden events always leave a reaction and braking
+# distance, and the parked car leaves the left lane free.
+#
+# * **Safe within the horizon is not safe.** The RHO guarantees a collision-free *plan* over
+#   $N_p T = 2$ s. At 16 m/s a stop takes $v^2/(2\cdot 5) \approx 26$ m and 3.2 s — longer than the
+#   horizon. A plan that ends just short of the parked car at speed is "optimal" and feasible, and the
+#   next one is infeasible: the emergency brake comes too late. Nothing in the paper's constraints
+#   (terminal target, input-rate limits, obstacle half-planes) asks the plan to *end* in a state from
+#   which the car can still stop (recursive feasibility); a fast policy finds that hole. Our RHO adds a
+#   **terminal safe-stop row** for exactly this reason (chapter 5, `RHOConfig.terminal_brake_mps2`:
+#   behind an obstacle, $x_N + v_N^2/(2b) \le x_{obs} - $ margins); the next cell switches it off.
+# * **Safe but stuck.** BC+RHO never saw a parked car in its demonstrations, keeps asking for the
+#   middle lane, and with the fixed coarse η grid the only lateral targets are the lane centres; the
+#   RHO refuses every plan into the car and the ego waits behind it until the time limit. Safe, and
+#   useless — the paper's argument for learning λ and η on top of the basic model. (A policy trained
+#   only in the chapter-1 env has not seen parked cars either: none of the book's training scenes
+#   contains a static obstacle or a scripted cut-in, so this course is out of its training
+#   distribution too.)
+#
+# **The terminal safe-stop row, on and off.** The same policy on seeded variants of the course, with
+# the chapter-5 RHO as shipped and with `terminal_brake_mps2 = 0` (the paper's constraint set). Episodes
+# are capped at 45 s here (the course takes about 25–55 s).
+
+# %%
+ok, why, pol = method_status("proposed")
+if not ok:
+    print("no proposed policy shipped:", why)
+else:
+    short = lambda s: {**SC.real_vehicle_test(s), "duration_s": 45.0}
+    print("proposed:", why)
+    for tb in (4.0, 0.0):
+        res = []
+        for seed in range(paths.scale(4, 2)):
+            lg = record_episode("proposed", short, seed, policy=pol, rho_config={"terminal_brake_mps2": tb})
+            res.append("collision (" + str(lg.outcome["collided_with"]) + ")" if lg.outcome["crashed"]
+                       else ("arrived" if lg.outcome["arrived"] else "no collision, not arrived"))
+        print(f"terminal_brake_mps2 = {tb}: " + "; ".join(f"seed {i}: {r}" for i, r in enumerate(res)))
+
+# %% [markdown]
 # ## Bird's-eye view
 #
 # The paper's Fig. "Experimental results of real vehicle test under bird's eye view" (the paper shows
@@ -212,6 +262,9 @@ plt.show()
 mt_logs = pick_logs("mixed_traffic")
 fig = plots.figure_mixed_traffic_response(mt_logs)
 plt.show()
+for lg in mt_logs:
+    for line in diagnose(lg):
+        print(line)
 
 # %% [markdown]
 # ## Evaluation on the course
