@@ -821,10 +821,35 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     return out
 
 
-def merge_evaluations(parts: list[dict], command: str = "") -> dict:
-    """Merge evaluations of one method run separately per training seed (same --episodes and --seed)."""
+def truncate_evaluation(part: dict, first: int) -> dict:
+    """An evaluation reduced to its first ``first`` episodes per training seed (seeds seed..seed+first−1)."""
+    if part["episodes"] < first:
+        raise ValueError(f"truncate_evaluation: {part['method']} has {part['episodes']} episodes per seed, "
+                         f"fewer than {first}")
+    if part["episodes"] == first:
+        return part
+    out = dict(part)
+    recs = [r for r in part["episode_records"] if r["seed"] < part["seed"] + first]
+    out["episode_records"] = recs
+    out["episodes"] = first
+    out["per_seed"] = []
+    for ps in part["per_seed"]:
+        sub = [r for r in recs if r.get("train_seed") == ps.get("train_seed")]
+        new = summarise(part["method"], sub)
+        new.update({k: ps[k] for k in ("train_seed", "policy", "policy_sha256", "policy_steps") if k in ps})
+        out["per_seed"].append(new)
+    frac = first / part["episodes"]
+    out["eval_wall_s"] = part.get("eval_wall_s", 0.0) * frac
+    return out
+
+
+def merge_evaluations(parts: list[dict], command: str = "", first: int | None = None) -> dict:
+    """Merge evaluations of one method run separately per training seed (same --seed; with ``first``, the
+    first ``first`` episodes of each part, else all parts must have the same --episodes)."""
     if not parts:
         raise ValueError("merge_evaluations: nothing to merge")
+    if first is not None:
+        parts = [truncate_evaluation(p, first) for p in parts]
     m = {p["method"] for p in parts}
     eps = {p["episodes"] for p in parts}
     sd = {p["seed"] for p in parts}
@@ -894,7 +919,8 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--method", choices=A.METHODS, help="required unless --merge")
     p.add_argument("--merge", nargs="+", default=None, metavar="JSON",
                    help="merge per-training-seed evaluation JSONs of one method into --json instead of evaluating")
-    p.add_argument("--episodes", type=int, default=paths.scale(100, 2))
+    p.add_argument("--episodes", type=int, default=paths.scale(100, 2),
+                   help="episodes per training seed (with --merge: keep the first N of each part; 0 = all)")
     p.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i (< 10 000 000)")
     p.add_argument("--json", required=True, help="output path")
     p.add_argument("--policy", nargs="*", default=None,
@@ -905,7 +931,8 @@ def cli_evaluate(argv: list[str]) -> int:
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     res = None
     if a.merge:
-        res = merge_evaluations([json.loads(Path(f).read_text()) for f in a.merge], cmd)
+        first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
+        res = merge_evaluations([json.loads(Path(f).read_text()) for f in a.merge], cmd, first=first)
     elif not a.method:
         p.error("--method is required (unless --merge)")
     pols = None
@@ -990,7 +1017,7 @@ def cli_evaluate_all(argv: list[str]) -> int:
         common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
         if m not in A.LEARNED:
             out = paths.RESULTS / f"eval_{m}.json"
-            if out.exists() and json.loads(out.read_text()).get("episodes") == a.episodes:
+            if out.exists() and json.loads(out.read_text()).get("episodes", 0) >= a.episodes:
                 continue
             cli_evaluate(["--method", m, "--json", str(out)] + common)
             continue
@@ -1003,11 +1030,12 @@ def cli_evaluate_all(argv: list[str]) -> int:
             fresh = True
             if out.exists():
                 old = json.loads(out.read_text())
-                fresh = not (old.get("episodes") == a.episodes and old.get("seed") == a.seed
+                fresh = not (old.get("episodes", 0) >= a.episodes and old.get("seed") == a.seed
                              and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
             if fresh:
                 cli_evaluate(["--method", m, "--policy", str(pol), "--json", str(out)] + common)
             parts.append(out)
-        if parts:
-            cli_evaluate(["--merge"] + [str(x) for x in parts] + ["--json", str(paths.RESULTS / f"eval_{m}.json")])
+        if parts:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
+            cli_evaluate(["--merge"] + [str(x) for x in parts] + ["--episodes", str(a.episodes),
+                                                                   "--json", str(paths.RESULTS / f"eval_{m}.json")])
     return 0

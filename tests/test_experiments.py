@@ -243,3 +243,8 @@ def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys)
     merged = json.loads(out2.read_text())
     assert merged["episodes_total"] == 4 and merged["train_seeds"] == [4, 4]
     assert merged["cumulative_reward"]["mean"] == pytest.approx(res["cumulative_reward"]["mean"])
+    # keeping the first episode of each part: the 1-episode view
+    assert E.cli_evaluate(["--merge", str(out), "--episodes", "1", "--json", str(out2)]) == 0
+    one = json.loads(out2.read_text())
+    assert one["episodes"] == 1 and [r["seed"] for r in one["episode_records"]] == [1000]
+    assert one["cumulative_reward"]["mean"] == pytest.approx(res["episode_records"][0]["return"])
