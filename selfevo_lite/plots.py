@@ -142,8 +142,9 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
 def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):
     """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
 
-    The lines are evaluated on the curve's own 5 periodic-evaluation episodes (``curve_ref_<m>.json``)
-    when shipped, else on the table's episodes (the legend says which).
+    Left: the whole range; right: a zoom on the RHO methods (every arrival scores ≈ 640, so their
+    differences are small). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
+    (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which).
     """
     import matplotlib.pyplot as plt
 
@@ -152,25 +153,40 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
     refs = load_curve_refs() if refs is None else refs
     st = run_status(runs)
     if ax is None:
-        fig, ax = plt.subplots(figsize=(8, 4.6))
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [1.3, 1]})
     else:
-        fig = ax.figure
-    for m in LEARNED:
-        x, mu, lo, hi, n = curve_stats(runs, m)
-        if n == 0:
-            continue
-        ax.plot(x, mu, color=COLORS[m], lw=2, marker="o", ms=3, label=f"{LABELS[m]} ({n} seed{'s' * (n > 1)})")
-        if n > 1:
-            ax.fill_between(x, lo, hi, color=COLORS[m], alpha=0.18)
-    for m in ("bc_rho", "rule"):
-        ref = _ref(results, refs, m)
-        if ref is not None:
-            ax.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
-    ax.set_xlabel("environment steps (SAC decisions of 0.5 s)")
-    ax.set_ylabel("evaluation return (deterministic policy)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.set_title("Average return vs training steps\n" + _wrap(status_line(st)), fontsize=8)
+        fig, axes = ax.figure, [ax]
+    zoom_vals = []
+    for k, a in enumerate(axes):
+        for m in LEARNED:
+            if k == 1 and m == "rl":
+                continue
+            x, mu, lo, hi, n = curve_stats(runs, m)
+            if n == 0:
+                continue
+            a.plot(x, mu, color=COLORS[m], lw=2, marker="o", ms=3, label=f"{LABELS[m]} ({n} seed{'s' * (n > 1)})")
+            if n > 1:
+                a.fill_between(x, lo, hi, color=COLORS[m], alpha=0.18)
+            if m != "rl":
+                zoom_vals += list(lo) + list(hi)
+        for m in ("bc_rho", "rule"):
+            ref = _ref(results, refs, m)
+            if ref is not None:
+                a.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
+                zoom_vals.append(ref[0])
+        a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
+        a.grid(alpha=0.3)
+    axes[0].set_ylabel("evaluation return (deterministic policy)")
+    axes[0].legend(fontsize=8, loc="lower right")
+    if len(axes) > 1:
+        zv = [v for v in zoom_vals if v == v]
+        if zv:
+            lo_, hi_ = min(zv), max(zv)
+            pad = max(2.0, 0.1 * (hi_ - lo_))
+            axes[1].set_ylim(lo_ - pad, hi_ + pad)
+        axes[1].set_title("zoom: the RHO methods", fontsize=8)
+        axes[1].legend(fontsize=7, loc="lower left")
+    fig.suptitle("Average return vs training steps — " + _wrap(status_line(st), 150), fontsize=8)
     fig.tight_layout()
     return fig
 
