@@ -26,6 +26,7 @@ EXECUTED = QUICK_BOOK / "chapters"
 SHOTS = ROOT / "book" / "_build" / "screenshots"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+                  "--enable-unsafe-swiftshader",
                   "--window-size=1280,900"]
 
 pytestmark = pytest.mark.browser
