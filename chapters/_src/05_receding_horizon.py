@@ -170,11 +170,13 @@ print(src[src.index("        for i in range(N):"):src.index("        g = ca.vert
 # 2. predict moving participants with **constant velocity** (a vehicle's lateral drift stops at the next
 #    lane centre: IDM/MOBIL lane changes end there; pedestrians walk straight on);
 # 3. add **longitudinal** rows: *behind* ($x_i + L/2 + (w/2)|\varphi_i| \le x_{obs,min} - m_{lon}$, car
-#    following, stopping for a pedestrian) and *ahead* (after overtaking); at the last step the behind row
-#    also asks that the car can still stop (or match the obstacle's speed) braking at
-#    $b = 4$ m/s²: $x_{N} + \ldots + v_N^2/(2b) \le x_{obs,min} - m_{lon} - L/2 + v_{o}|v_{o}|/(2b)$. A 2 s
-#    horizon alone "sees" a pedestrian standing 40 m ahead only as a bound it can reach at full speed, and
-#    the next decision would find no admissible braking left (we saw exactly that crash before adding it);
+#    following, stopping for a pedestrian) and *ahead* (after overtaking); at the last step a **terminal
+#    safe-stop row** joins each behind row: the car must still be able to stop (or match the obstacle's
+#    speed) braking at $b = 4$ m/s²,
+#    $x_{N} + \tfrac{w}{2}|\varphi_N| + v_N^2/(2b) \le x_{obs,min} - m_{lon} - L/2 + v_{o}|v_{o}|/(2 b_o)$ with
+#    $b_o = 5$ m/s² for the obstacle. A 2 s horizon alone "sees" a pedestrian standing 40 m ahead only as a
+#    bound it can reach at full speed, and the next decision finds no admissible braking left — we saw
+#    exactly that crash in chapter 4's experiment before adding the row (recursive feasibility);
 # 4. make the non-convex choice — left, right, behind or ahead — **before** the solve, per obstacle and
 #    per step, from the quintic reference: the region the reference is in, kept consistent over time (no
 #    jump from behind to ahead, or from left to right, without passing through a region in between), with
