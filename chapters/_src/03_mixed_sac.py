@@ -78,7 +78,7 @@ print("mix([10, 4], [20, 0], 0.25) =", M.mix([10.0, 4.0], [20.0, 0.0], 0.25))
 
 # %%
 amap = M.ActionMap(v_max=20.0, d_lo=0.0, d_hi=8.0, eta_min=1.0, eta_max=12.0)
-for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.82]):
+for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.727]):
     a, lam, eta = M.map_action(raw, amap)
     print(f"raw {raw!s:28s} -> a = [{a[0]:5.2f} m/s, {a[1]:5.2f} m]  λ = {lam:.3f}  η = {eta:5.2f}")
 
@@ -111,7 +111,7 @@ else:
 env_cfg = E.book_env_config()
 env = A.make_env("proposed", env_cfg, basic_model=bm)
 obs, _ = env.reset(seed=1000)
-for raw in ([0.0, 0.0, -0.96, -0.82], [0.4, 1.0, 0.9, 0.5]):
+for raw in ([0.0, 0.0, -0.96, -0.727], [0.4, 1.0, 0.9, 0.5]):
     obs, r, term, trunc, info = env.step(np.array(raw, dtype=np.float32))
     print(f"raw {raw}: ã = {np.round(info['a_tilde'], 2)}, a = {np.round(info['a'], 2)}, λ = {info['lam']:.2f}, "
           f"a_mix = {np.round(info['a_mix'], 2)}, η = {info['eta']:.2f} → n = {info['n']}, "
