@@ -37,6 +37,9 @@ nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 nb_merge_streams = True
 nb_execution_allow_errors = False
+# ipywidgets would pull require.js and the widget manager from a CDN: the book is offline, so widget
+# views are not rendered in HTML (chapters that use a slider also draw a static fallback figure).
+nb_ipywidgets_js = {}
 
 # ---- offline MathJax ---------------------------------------------------------------------------------
 def _vendor_mathjax() -> str:
