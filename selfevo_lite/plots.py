@@ -489,8 +489,10 @@ def fig_mixing_trace(results: dict | None = None, index: int = 0):
         if c == "pedestrian":
             for ax in axes:
                 ax.axvspan(t[i] - 0.5, t[i], color="gold", alpha=0.15, lw=0)
+    steps = next((ps.get("policy_steps") for ps in res.get("per_seed", []) if ps.get("train_seed") == tr["train_seed"]),
+                 None)
     fig.suptitle(f"Proposed method, evaluation episode seed {tr['seed']} (training seed {tr['train_seed']}, "
-                 f"{res.get('policy_steps')} decisions of training); shaded: pedestrian ahead", fontsize=9)
+                 f"{steps} decisions of training); shaded: pedestrian ahead", fontsize=9)
     fig.tight_layout()
     return fig
 
