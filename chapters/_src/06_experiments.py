@@ -115,6 +115,37 @@ if results:
               f"collisions {row['collisions']:3d}  speed {row['avg_speed']['mean']:.2f} m/s")
 
 # %% [markdown]
+# ## Looking at a failure
+#
+# Where the proposed method does collide, the evaluation records say which episode; replaying it with the
+# shipped policy shows the last decisions: the ego's speed and lateral position, ã, a, λ, a_mix, the grid
+# size n, the snapped target and the RHO's status, and the nearest participants (kind, Δx, Δy, speed).
+
+# %%
+crashes = [r for r in results.get("proposed", {}).get("episode_records", []) if r["crashed"]]
+print(f"proposed: {len(crashes)} collision(s) in {len(results.get('proposed', {}).get('episode_records', []))} "
+      "evaluation episodes")
+if crashes:
+    ep = crashes[0]
+    env = A.make_env("proposed", E.book_env_config())
+    agent = A.make_agent("proposed", A.default_policy_path("proposed", ep["train_seed"]))
+    obs, _ = env.reset(seed=ep["seed"])
+    rows = []
+    while True:
+        sc = env.unwrapped.scene()
+        obs, r, term, trunc, info = env.step(agent.act(obs, env))
+        near = sorted(((p.kind, round(p.x - sc.ego.x, 1), round(p.y - sc.ego.y, 1), round(p.speed, 1))
+                       for p in sc.participants if -10 < p.x - sc.ego.x < 40), key=lambda t: abs(t[1]))[:2]
+        rows.append(f"t={sc.time_s:5.1f}s v={sc.ego.speed:4.1f} y={sc.ego.y:4.1f} ã={np.round(info['a_tilde'], 1)} "
+                    f"a={np.round(info['a'], 1)} λ={info['lam']:.2f} a_mix={np.round(info['a_mix'], 1)} n={info['n']} "
+                    f"δf={info['d_closest']:.1f} {info['rho_status']} {near}")
+        if term or trunc:
+            break
+    print(f"episode seed {ep['seed']}, training seed {ep['train_seed']}: crashed={info['crashed']} "
+          f"(with {info.get('collided_with')}) after {len(rows)} decisions")
+    print("\n".join(rows[-6:]))
+
+# %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
 #
 # The same commands as the book's, with tiny sizes (quick mode: ~60 decisions), into a temporary
