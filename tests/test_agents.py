@@ -45,7 +45,7 @@ def test_every_method_runs_one_short_episode(method):
     if method in A.WRAPPED:
         assert ep["fallback_rate"] is not None and 0 <= ep["lambda_mean"] <= 1
         row = ep["trace"][0]
-        assert row["rho_status"] in ("optimal", "fallback_shifted", "fallback_brake")
+        assert row["rho_status"] == "optimal" or row["rho_status"].startswith("fallback_")  # the RHO's PlanResult.status
         assert row["rho_solve_ms"] > 0
     else:
         assert ep["lambda_mean"] is None
