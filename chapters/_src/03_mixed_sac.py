@@ -172,15 +172,27 @@ plt.show()
 # The paper's reading: $\lambda \to 0$ where the basic model is good, $\lambda \to 1$ where it is not.
 # We label each decision of the evaluation episodes by its situation — a pedestrian within 40 m ahead,
 # a vehicle within 30 m ahead in the ego's band, or a free road (`mixing.scene_context`) — and average
-# λ per label and training seed (numbers on the bars: decisions).
+# λ per label and training seed (numbers on the bars: decisions). The cell below says, from the numbers,
+# whether the shipped policies already show such a pattern; short runs may not.
 
 # %%
 fig = plots.fig_lambda_context(results)
 plt.show()
 if "proposed" in results:
+    within, means = [], []
     for ps in results["proposed"]["per_seed"]:
-        print(f"seed {ps['train_seed']} ({ps['policy_steps']} decisions):",
-              {c: round(v["mean"], 3) for c, v in ps["lambda_by_context"].items()})
+        lc = {c: v["mean"] for c, v in ps["lambda_by_context"].items()}
+        print(f"seed {ps['train_seed']} ({ps['policy_steps']} decisions):", {c: round(v, 3) for c, v in lc.items()})
+        within.append(max(lc.values()) - min(lc.values()))
+        means.append(sum(lc.values()) / len(lc))
+    print(f"λ varies across situations by at most {max(within):.2f} within a seed, and by {max(means) - min(means):.2f} "
+          "between seeds' means.")
+    between = max(means) - min(means)
+    if max(within) < 0.5 * between:
+        print("=> the situation moves λ less than the training seed does: at this training length λ is mostly a "
+              "per-policy setting, with small per-situation differences.")
+    else:
+        print("=> λ depends on the situation at least as much as on the training seed.")
 
 # %% [markdown]
 # ## ã, a and a_mix over one episode; η and n
