@@ -927,6 +927,9 @@ def cli_evaluate(argv: list[str]) -> int:
                    help="policy.pt path(s) (default: every shipped data/runs/<method>/<seed>/policy.pt)")
     p.add_argument("--trace", type=int, default=0, help="record per-decision traces of the first K episodes")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--scenario", default=None,
+                   help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
+                        "default mixed traffic; same JSON plus 'scenario'")
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     res = None
@@ -941,6 +944,14 @@ def cli_evaluate(argv: list[str]) -> int:
         for i, path in enumerate(a.policy):
             meta = json.loads(Path(path).with_suffix(".json").read_text()) if Path(path).with_suffix(".json").exists() else {}
             pols.append((int(meta.get("seed", i)), Path(path)))
+    if res is None and a.scenario:
+        # chapter 7's scenarios sit above this module in the import order: imported only for this option
+        from selfevo_lite import scenarios as SC
+
+        if a.scenario not in SC.SCENARIOS:
+            p.error(f"--scenario {a.scenario!r}: expected one of {sorted(SC.SCENARIOS)}")
+        res = SC.evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, trace_episodes=a.trace,
+                                   progress=not a.no_progress, command=cmd)
     if res is None:
         res = evaluate(a.method, a.episodes, a.seed, pols, trace_episodes=a.trace, progress=not a.no_progress,
                        command=cmd)

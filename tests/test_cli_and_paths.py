@@ -85,3 +85,21 @@ def test_shipped_data_matches_manifest():
 def test_provenance_has_versions():
     p = manifest.provenance("cmd", seed=3)
     assert p["seed"] == 3 and p["versions"]["torch"].startswith("2.13.0")
+
+
+def test_evaluate_on_a_scenario_writes_the_chapter6_schema(tmp_path):
+    out = tmp_path / "rvt.json"
+    r = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "rule", "--scenario",
+                        "real_vehicle_test", "--episodes", "1", "--seed", "0", "--json", str(out), "--no-progress"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr
+    import json
+
+    res = json.loads(out.read_text())
+    assert res["scenario"] == "real_vehicle_test" and res["method"] == "rule"
+    for key in ("cumulative_reward", "avg_speed", "collision_rate", "success_rate", "episodes", "seed"):
+        assert key in res, f"evaluate --scenario JSON lacks {key!r}"
+    bad = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "rule", "--scenario",
+                          "nowhere", "--episodes", "1", "--json", str(tmp_path / "x.json")],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode != 0 and "real_vehicle_test" in bad.stderr
