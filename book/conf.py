@@ -40,6 +40,8 @@ nb_execution_allow_errors = False
 # ipywidgets would pull require.js and the widget manager from a CDN: the book is offline, so widget
 # views are not rendered in HTML (chapters that use a slider also draw a static fallback figure).
 nb_ipywidgets_js = {}
+# Markdown that a cell displays (e.g. the generated results table) is parsed as MyST, so tables render
+nb_render_markdown_format = "myst"
 
 # ---- offline MathJax ---------------------------------------------------------------------------------
 def _vendor_mathjax() -> str:
