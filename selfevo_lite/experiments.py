@@ -942,8 +942,11 @@ def cli_evaluate(argv: list[str]) -> int:
     if a.policy:
         pols = []
         for i, path in enumerate(a.policy):
-            meta = json.loads(Path(path).with_suffix(".json").read_text()) if Path(path).with_suffix(".json").exists() else {}
-            pols.append((int(meta.get("seed", i)), Path(path)))
+            path = Path(path).resolve()
+            if not path.exists():
+                p.error(f"--policy {path}: no such policy file (expected a policy.pt state_dict beside its JSON)")
+            meta = json.loads(path.with_suffix(".json").read_text()) if path.with_suffix(".json").exists() else {}
+            pols.append((int(meta.get("seed", i)), path))
     if res is None and a.scenario:
         # chapter 7's scenarios sit above this module in the import order: imported only for this option
         from selfevo_lite import scenarios as SC

@@ -103,3 +103,18 @@ def test_evaluate_on_a_scenario_writes_the_chapter6_schema(tmp_path):
                           "nowhere", "--episodes", "1", "--json", str(tmp_path / "x.json")],
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert bad.returncode != 0 and "real_vehicle_test" in bad.stderr
+
+
+def test_evaluate_takes_a_relative_policy_path_and_names_a_missing_one(tmp_path):
+    pol = "data/runs/proposed/0/policy.pt"
+    if not (ROOT / pol).exists():
+        pytest.fail(f"{pol} is not shipped")
+    out = tmp_path / "p.json"
+    r = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "proposed", "--policy", pol,
+                        "--episodes", "1", "--seed", "1000", "--json", str(out), "--no-progress"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    bad = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "proposed", "--policy",
+                          "nowhere/policy.pt", "--episodes", "1", "--json", str(tmp_path / "x.json")],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert bad.returncode != 0 and "nowhere/policy.pt" in bad.stderr and "no such policy file" in bad.stderr
