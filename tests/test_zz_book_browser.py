@@ -134,7 +134,8 @@ def test_book_in_browser(driver, server, built_book):
     for i, url in enumerate(chapters):
         driver.get(url)
         name = Path(urlparse(url).path).stem
-        h1 = driver.execute_script("const h=document.querySelector('article h1'); return h ? h.textContent : ''")
+        h1 = _wait(lambda: driver.execute_script(
+            "const h=document.querySelector('article h1'); return h ? h.textContent : ''"), timeout=30)
         if not h1.strip():
             problems.append(f"{name}: no title (page did not open?)")
         _wait(lambda: driver.execute_script(
