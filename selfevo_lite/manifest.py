@@ -2,7 +2,7 @@
 
 Line format (whitespace separated, the command is the rest of the line)::
 
-    <sha256>  <size_bytes>  <path relative to data/>  <command ...>
+    <sha256>  <path relative to data/>  <size_bytes>  <command ...>
 
 :func:`record` (re)writes the line of one file; :func:`verify` checks every listed file and returns
 the problems; :func:`sha256_of` hashes a file; :func:`provenance` gives the git revision and library
@@ -40,9 +40,9 @@ def read(manifest: Path | None = None) -> dict[str, dict]:
         if not line.strip() or line.startswith("#"):
             continue
         parts = line.split(None, 3)
-        if len(parts) < 3 or len(parts[0]) != 64:
-            raise ValueError(f"{manifest}:{n}: expected '<sha256> <size> <path> <command>', got {line!r}")
-        out[parts[2]] = {"sha256": parts[0], "size": int(parts[1]),
+        if len(parts) < 3 or len(parts[0]) != 64 or not parts[2].isdigit():
+            raise ValueError(f"{manifest}:{n}: expected '<sha256> <path> <size> <command>', got {line!r}")
+        out[parts[1]] = {"sha256": parts[0], "size": int(parts[2]),
                          "command": parts[3] if len(parts) > 3 else ""}
     return out
 
@@ -55,10 +55,10 @@ def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
     entries = read(manifest)
     digest = sha256_of(path)
     entries[rel] = {"sha256": digest, "size": path.stat().st_size, "command": " ".join(command.split())}
-    lines = ["# sha256  size_bytes  path(relative to data/)  producing command"]
+    lines = ["# sha256  path(relative to data/)  size_bytes  producing command"]
     for k in sorted(entries):
         e = entries[k]
-        lines.append(f"{e['sha256']}  {e['size']}  {k}  {e['command']}")
+        lines.append(f"{e['sha256']}  {k}  {e['size']}  {e['command']}")
     manifest.parent.mkdir(parents=True, exist_ok=True)
     manifest.write_text("\n".join(lines) + "\n")
     return digest
