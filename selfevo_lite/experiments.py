@@ -960,11 +960,8 @@ def cli_evaluate(argv: list[str]) -> int:
                        command=cmd)
     out = Path(a.json)
     manifest.dump_json(res, out)
-    try:
-        out.resolve().relative_to(paths.DATA)
+    if out.resolve().is_relative_to(paths.DATA):  # only shipped files are listed (a bad MANIFEST raises)
         manifest.record(out, cmd)
-    except ValueError:
-        pass
     cr = res["cumulative_reward"]
     print(f"{res['method']}: {res['episodes_total']} episodes, return {cr['mean']:.2f} ± {cr['std']:.2f}, "
           f"collision rate {res['collision_rate']:.3f}, success {res['success_rate']:.3f}, "

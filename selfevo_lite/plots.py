@@ -546,12 +546,9 @@ def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
     manifest.dump_json(data, out_dir / "results.json")
     written += [out_dir / "results.md", out_dir / "results.json"]
     if record:
-        try:
-            out_dir.resolve().relative_to(paths.DATA)
+        if out_dir.resolve().is_relative_to(paths.DATA):  # only shipped files are listed
             for p in written:
                 manifest.record(p, "python -m selfevo_lite figures")
-        except ValueError:
-            pass
     return written
 
 
