@@ -1,18 +1,11 @@
 """Chapter-1 graders: pass on the reference solutions, fail with a helpful message on wrong ones."""
 
-import importlib.util
 import math
 
 from selfevo_lite.exercises.grader import check
+from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location("ch01_solutions", ROOT / "chapters/solutions/ch01_solutions.py")
-sol = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sol)
-
-
-def _msgs(v):
-    return " ".join(m for _, ok, m in v.results if not ok)
+sol = load_solutions("ch01")
 
 
 def test_reference_solutions_pass():

@@ -1,17 +1,14 @@
 """Chapter-2 graders: pass on the reference solutions, fail with a helpful message on wrong ones."""
 
-import importlib.util
 import math
 
 import numpy as np
 import torch
 
 from selfevo_lite.exercises.grader import check
+from _solutions import load_solutions  # noqa: E402
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location("ch02_solutions", ROOT / "chapters/solutions/ch02_solutions.py")
-sol = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sol)
+sol = load_solutions("ch02")
 
 
 def _failures(v):

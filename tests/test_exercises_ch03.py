@@ -1,15 +1,11 @@
 """Chapter-3 graders: pass on the reference solutions, fail with a helpful message on wrong ones."""
 
-import importlib.util
-
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
+from _solutions import load_solutions  # noqa: E402
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location("ch03_solutions", ROOT / "chapters/solutions/ch03_solutions.py")
-sol = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sol)
+sol = load_solutions("ch03")
 
 
 def test_reference_solutions_pass():

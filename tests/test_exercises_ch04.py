@@ -1,19 +1,11 @@
 """Chapter-4 grader: passes on the reference solution, fails helpfully on wrong ones."""
 
-import importlib.util
-
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
+from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location("ch04_solutions", ROOT / "chapters/solutions/ch04_solutions.py")
-sol = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sol)
-
-
-def _msgs(v):
-    return " ".join(m for _, ok, m in v.results if not ok)
+sol = load_solutions("ch04")
 
 
 def test_reference_solution_passes():

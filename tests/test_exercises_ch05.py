@@ -1,20 +1,12 @@
 """Chapter-5 graders: pass on the reference solutions, fail helpfully on wrong ones."""
 
-import importlib.util
-
 import casadi as ca
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
+from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location("ch05_solutions", ROOT / "chapters/solutions/ch05_solutions.py")
-sol = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sol)
-
-
-def _msgs(v):
-    return " ".join(m for _, ok, m in v.results if not ok)
+sol = load_solutions("ch05")
 
 
 def test_reference_solutions_pass():

@@ -1,20 +1,11 @@
 """Chapter-7 graders: pass on the reference solutions, fail with a helpful message on wrong ones."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
+from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location("ch07_solutions", ROOT / "chapters/solutions/ch07_solutions.py")
-sol = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(sol)
-
-
-def _msgs(v):
-    return " ".join(m for _, ok, m in v.results if not ok)
+sol = load_solutions("ch07")
 
 
 def _failed(v):
