@@ -40,7 +40,6 @@ import csv
 import json
 import math
 import os
-import pickle
 import platform
 import random
 import shutil
@@ -404,7 +403,14 @@ def _save_buffer(buf: Any, path: Path) -> None:
 
 
 def _load_buffer(buf: Any, path: Path) -> None:
-    with np.load(path) as z:
+    """Fill an SB3 ReplayBuffer from :func:`_save_buffer`'s npz (no pickle); a damaged file is named."""
+    try:
+        z = np.load(path, allow_pickle=False)
+        z.files  # noqa: B018 - a non-npz file fails here
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(f"{path}: unreadable replay buffer ({type(exc).__name__}: {exc}); expected the npz of "
+                         "Trainer.save_checkpoint") from exc
+    with z:
         upto = int(z["observations"].shape[0])
         if upto > buf.buffer_size:
             raise ValueError(f"{path}: replay buffer holds {upto} transitions, more than buffer_size {buf.buffer_size}")
@@ -413,6 +419,27 @@ def _load_buffer(buf: Any, path: Path) -> None:
                 getattr(buf, k)[:upto] = z[k]
         buf.pos = int(z["pos"])
         buf.full = bool(z["full"])
+
+
+CKPT_FORMAT = 2
+"""Version of the checkpoint layout (1 was the first session's model.zip + state.pkl)."""
+CKPT_FILES = ("sac.pt", "buffer.npz", "rng.npz", "state.json")
+
+
+def read_checkpoint_state(ckpt_dir: str | Path) -> dict:
+    """The JSON bookkeeping of a checkpoint (``state.json``); a missing or damaged file is named."""
+    path = Path(ckpt_dir) / "state.json"
+    try:
+        state = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no checkpoint state (expected {', '.join(CKPT_FILES)} in {ckpt_dir})") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: unreadable checkpoint state ({exc}); expected the JSON of "
+                         "Trainer.save_checkpoint") from exc
+    if not isinstance(state, dict) or state.get("format") != CKPT_FORMAT:
+        raise ValueError(f"{path}: checkpoint format {state.get('format') if isinstance(state, dict) else None!r}, "
+                         f"expected {CKPT_FORMAT}")
+    return state
 
 
 CURVE_FIELDS = ["step", "sim_time_s", "wall_s", "eval_return_mean", "eval_return_std", "collision_rate",
@@ -507,7 +534,19 @@ class Trainer:
 
     @property
     def has_checkpoint(self) -> bool:
-        return (self.ckpt_dir / "model.zip").exists() and (self.ckpt_dir / "state.pkl").exists()
+        """True when ckpt_dir holds a complete checkpoint (see :meth:`save_checkpoint`).
+
+        Raises:
+            ValueError: ckpt_dir holds only a legacy (pickle) checkpoint of the first session's format.
+        """
+        if all((self.ckpt_dir / n).exists() for n in CKPT_FILES):
+            return True
+        legacy = self.ckpt_dir / "state.pkl"
+        if legacy.exists():
+            raise ValueError(f"{legacy}: a legacy pickle checkpoint (model.zip + state.pkl); expected "
+                             f"{', '.join(CKPT_FILES)}. Convert it once with "
+                             f"`python scripts/migrate_legacy_ckpt.py {self.ckpt_dir}` (it unpickles your own file)")
+        return False
 
     # -- evaluation -------------------------------------------------------------------------------
     def evaluate_now(self) -> dict:
@@ -540,7 +579,15 @@ class Trainer:
 
     # -- checkpoints ------------------------------------------------------------------------------
     def save_checkpoint(self) -> None:
-        """Atomically write model.zip, buffer.npz and state.pkl to ckpt_dir, then the shipped files."""
+        """Atomically write the checkpoint to ckpt_dir (no pickle anywhere), then the shipped files.
+
+        | file | content | read with |
+        |---|---|---|
+        | ``sac.pt`` | state_dicts of SAC's policy (actor, critics, target critics), both Adam optimisers, the entropy coefficient and its optimiser; torch's RNG state | ``torch.load(weights_only=True)`` |
+        | ``buffer.npz`` | the filled part of the replay buffer | ``np.load(allow_pickle=False)`` |
+        | ``rng.npz`` | numpy's global MT19937 state, the last observation | ``np.load(allow_pickle=False)`` |
+        | ``state.json`` | step and update counts, episode index, episode log, learning curve, timing segments, Python's and the action space's RNG states, the config | ``json`` |
+        """
         import torch
 
         m = self.model
@@ -549,17 +596,25 @@ class Trainer:
         if tmp.exists():
             shutil.rmtree(tmp)
         tmp.mkdir(parents=True)
-        m.save(tmp / "model.zip")
+        tensors = {"policy": m.policy.state_dict(), "actor_optimizer": m.actor.optimizer.state_dict(),
+                   "critic_optimizer": m.critic.optimizer.state_dict(), "torch_rng": torch.get_rng_state()}
+        if m.ent_coef_optimizer is not None:
+            tensors["log_ent_coef"] = m.log_ent_coef.detach().clone()
+            tensors["ent_coef_optimizer"] = m.ent_coef_optimizer.state_dict()
+        torch.save(tensors, tmp / "sac.pt")
         _save_buffer(m.replay_buffer, tmp / "buffer.npz")
+        kind, keys, pos, has_gauss, cached = np.random.get_state()
+        np.savez(tmp / "rng.npz", np_keys=keys, np_pos=np.array(pos), np_has_gauss=np.array(has_gauss),
+                 np_cached_gaussian=np.array(cached), last_obs=np.array(m._last_obs))
+        py = random.getstate()
         state = {
-            "num_timesteps": int(m.num_timesteps), "next_index": self.seeder.next_index,
+            "format": CKPT_FORMAT, "num_timesteps": int(m.num_timesteps), "n_updates": int(m._n_updates),
+            "episode_num": int(m._episode_num), "next_index": self.seeder.next_index,
             "stats_rows": self.stats.rows, "stats_steps": self.stats.steps, "curve": self.curve,
-            "segments": self.segments, "torch_rng": torch.get_rng_state(), "np_rng": np.random.get_state(),
-            "py_rng": random.getstate(), "space_rng": m.action_space.np_random.bit_generator.state,
-            "last_obs": np.array(m._last_obs), "cfg": C.asdict(self.cfg), "seed": self.seed,
+            "segments": self.segments, "np_rng_kind": kind, "py_rng": [py[0], list(py[1]), py[2]],
+            "space_rng": m.action_space.np_random.bit_generator.state, "cfg": C.asdict(self.cfg), "seed": self.seed,
         }
-        with open(tmp / "state.pkl", "wb") as f:
-            pickle.dump(state, f)
+        (tmp / "state.json").write_text(json.dumps(state))
         old = self.ckpt_dir.with_name(self.ckpt_dir.name + ".old")
         if old.exists():
             shutil.rmtree(old)
@@ -582,11 +637,14 @@ class Trainer:
             self.segments[-1]["end_step"] = int(self.model.num_timesteps)
 
     def load_checkpoint(self) -> None:
-        import torch
-        from stable_baselines3 import SAC
+        """Rebuild the SAC model from ckpt_dir (files of :meth:`save_checkpoint`; no pickle is read).
 
-        with open(self.ckpt_dir / "state.pkl", "rb") as f:
-            state = pickle.load(f)
+        Raises:
+            ValueError: a file is missing or unreadable (named), or the checkpoint's config or seed differs.
+        """
+        import torch
+
+        state = read_checkpoint_state(self.ckpt_dir)
         saved = C.asdict(self.cfg)
         diff = {k: (state["cfg"].get(k), v) for k, v in saved.items()
                 if k not in ("total_steps",) and state["cfg"].get(k) != v}
@@ -595,13 +653,38 @@ class Trainer:
                              "use --fresh (or another --ckpt-dir) to start over")
         if state["seed"] != self.seed:
             raise ValueError(f"{self.ckpt_dir}: checkpoint of seed {state['seed']}, not {self.seed}")
+        try:
+            tensors = torch.load(self.ckpt_dir / "sac.pt", map_location="cpu", weights_only=True)
+            with np.load(self.ckpt_dir / "rng.npz", allow_pickle=False) as z:
+                rng = {k: z[k] for k in z.files}
+        except Exception as exc:  # noqa: BLE001 - any damage is reported with the file's name
+            raise ValueError(f"{self.ckpt_dir}: sac.pt / rng.npz unreadable ({type(exc).__name__}: {exc}); expected "
+                             "the files written by Trainer.save_checkpoint") from exc
         env, self.seeder, self.stats = self._make_train_env()
-        self.model = SAC.load(self.ckpt_dir / "model.zip", env=env, device="cpu", force_reset=False)
-        _load_buffer(self.model.replay_buffer, self.ckpt_dir / "buffer.npz")
+        m = self._new_model(env)
+        try:
+            m.policy.load_state_dict(tensors["policy"])
+            m.actor.optimizer.load_state_dict(tensors["actor_optimizer"])
+            m.critic.optimizer.load_state_dict(tensors["critic_optimizer"])
+            if m.ent_coef_optimizer is not None:
+                with torch.no_grad():
+                    m.log_ent_coef.copy_(tensors["log_ent_coef"])
+                m.ent_coef_optimizer.load_state_dict(tensors["ent_coef_optimizer"])
+        except (KeyError, RuntimeError, ValueError) as exc:
+            raise ValueError(f"{self.ckpt_dir / 'sac.pt'}: does not fit this SAC model ({type(exc).__name__}: {exc})") from exc
+        m.num_timesteps, m._n_updates, m._episode_num = state["num_timesteps"], state["n_updates"], state["episode_num"]
+        m._last_obs = rng["last_obs"]  # (so that learn's setup does not reset the env; run() resets it)
+        _load_buffer(m.replay_buffer, self.ckpt_dir / "buffer.npz")
+        self.model = m
         self.seeder.next_index = state["next_index"] - 1  # re-run the reset the saved run had just done
         self.stats.rows, self.stats.steps = list(state["stats_rows"]), state["stats_steps"]
         self.curve, self.segments = list(state["curve"]), list(state["segments"])
-        self._resume_state = state
+        py = state["py_rng"]
+        self._resume_state = {
+            "last_obs": rng["last_obs"], "torch_rng": tensors["torch_rng"],
+            "np_rng": (state["np_rng_kind"], rng["np_keys"], int(rng["np_pos"]), int(rng["np_has_gauss"]),
+                       float(rng["np_cached_gaussian"])),
+            "py_rng": (py[0], tuple(py[1]), py[2]), "space_rng": state["space_rng"]}
 
     # -- the loop ---------------------------------------------------------------------------------
     def run(self, resume: bool = False, fresh: bool = False) -> dict:
@@ -614,11 +697,11 @@ class Trainer:
         from stable_baselines3.common.utils import set_random_seed
 
         torch.set_num_threads(self.cfg.torch_threads)
-        if self.has_checkpoint and not (resume or fresh):
-            raise ValueError(f"{self.ckpt_dir}: a checkpoint exists; pass --resume to continue it or --fresh to "
-                             "start over")
         if fresh and self.ckpt_dir.exists():
             shutil.rmtree(self.ckpt_dir)
+        if self.has_checkpoint and not resume:
+            raise ValueError(f"{self.ckpt_dir}: a checkpoint exists; pass --resume to continue it or --fresh to "
+                             "start over")
         resuming = resume and self.has_checkpoint
         if resuming:
             self.load_checkpoint()
@@ -987,10 +1070,8 @@ def cli_train_all(argv: list[str]) -> int:
         cmd = f"python -m selfevo_lite train --method {method} --steps {BOOK_STEPS} --seed {seed} --resume"
         cfg = load_train_config(method, total_steps=target)
         tr = Trainer(cfg, seed, command=cmd, progress=not a.no_progress)
-        if tr.has_checkpoint:
-            with open(tr.ckpt_dir / "state.pkl", "rb") as f:
-                if pickle.load(f)["num_timesteps"] >= target:
-                    return True
+        if tr.has_checkpoint and read_checkpoint_state(tr.ckpt_dir)["num_timesteps"] >= target:
+            return True
         print(f"[train-all] {time.strftime('%H:%M:%S')} {method} seed {seed} -> {target} decisions", flush=True)
         try:
             info = tr.run(resume=True)

@@ -248,3 +248,43 @@ def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys)
     one = json.loads(out2.read_text())
     assert one["episodes"] == 1 and [r["seed"] for r in one["episode_records"]] == [1000]
     assert one["cumulative_reward"]["mean"] == pytest.approx(res["episode_records"][0]["return"])
+
+
+def test_checkpoint_has_no_pickle_and_damage_is_named(tmp_path):
+    """The checkpoint is state_dicts (weights_only), npz without pickle and JSON; damaged files are named."""
+    cfg = tiny_cfg("proposed", total_steps=25, eval_every=1000)
+    ck = tmp_path / "ckpt"
+    E.Trainer(cfg, 0, tmp_path / "run", ck, fake_factory, progress=False).run()
+    assert sorted(p.name for p in ck.iterdir()) == sorted(E.CKPT_FILES)
+    torch.load(ck / "sac.pt", weights_only=True)
+    for name in ("buffer.npz", "rng.npz"):
+        with np.load(ck / name, allow_pickle=False) as z:
+            assert all(z[k].dtype != object for k in z.files)
+    assert json.loads((ck / "state.json").read_text())["format"] == E.CKPT_FORMAT
+
+    def resume():
+        return E.Trainer(tiny_cfg("proposed", total_steps=40, eval_every=1000), 0, tmp_path / "run", ck,
+                         fake_factory, progress=False).run(resume=True)
+
+    good = (ck / "sac.pt").read_bytes()
+    (ck / "sac.pt").write_bytes(good[:100])
+    with pytest.raises(ValueError, match="sac.pt"):
+        resume()
+    (ck / "sac.pt").write_bytes(good)
+    state = (ck / "state.json").read_text()
+    (ck / "state.json").write_text(state[:50])
+    with pytest.raises(ValueError, match="state.json"):
+        resume()
+    (ck / "state.json").write_text(state)
+    buf = (ck / "buffer.npz").read_bytes()
+    (ck / "buffer.npz").write_bytes(b"junk")
+    with pytest.raises(ValueError, match="buffer.npz"):
+        resume()
+    (ck / "buffer.npz").write_bytes(buf)
+    assert resume()["num_timesteps"] >= 40
+    # a first-session (pickle) checkpoint is not unpickled: the error names the converter
+    legacy = tmp_path / "legacy"
+    legacy.mkdir()
+    (legacy / "state.pkl").write_bytes(b"not read")
+    with pytest.raises(ValueError, match="migrate_legacy_ckpt"):
+        E.Trainer(cfg, 0, tmp_path / "run2", legacy, fake_factory, progress=False).run(resume=True)
