@@ -85,11 +85,15 @@ def verify(manifest: Path | None = None) -> list[str]:
 
 
 def git_revision() -> str:
-    """The repository's HEAD commit (with ``-dirty`` when the tree has changes), or 'unknown'."""
+    """The repository's HEAD commit (with ``-dirty`` when tracked code differs from it), or 'unknown'.
+
+    Changes under ``data/`` do not count: they are the outputs being produced (a training run rewrites its
+    shipped files at every checkpoint), and the revision names the code that produced them.
+    """
     try:
         rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=paths.ROOT, capture_output=True,
                              text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=paths.ROOT,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)data"], cwd=paths.ROOT,
                                capture_output=True, text=True, timeout=10).stdout.strip()
         return (rev or "unknown") + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):

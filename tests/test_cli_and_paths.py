@@ -118,3 +118,20 @@ def test_evaluate_takes_a_relative_policy_path_and_names_a_missing_one(tmp_path)
                           "nowhere/policy.pt", "--episodes", "1", "--json", str(tmp_path / "x.json")],
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert bad.returncode != 0 and "nowhere/policy.pt" in bad.stderr and "no such policy file" in bad.stderr
+
+
+def test_git_revision_is_dirty_for_code_changes_not_for_data_outputs(tmp_path, monkeypatch):
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(tmp_path)]
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "run.json").write_text("{}")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    subprocess.run(git + ["init", "-q"], check=True)
+    subprocess.run(git + ["add", "."], check=True)
+    subprocess.run(git + ["commit", "-qm", "init"], check=True)
+    monkeypatch.setattr(paths, "ROOT", tmp_path)
+    clean = manifest.git_revision()
+    assert len(clean) == 40 and not clean.endswith("-dirty")
+    (tmp_path / "data" / "run.json").write_text('{"step": 1}')  # a training run rewriting its outputs
+    assert manifest.git_revision() == clean
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert manifest.git_revision() == clean + "-dirty"
