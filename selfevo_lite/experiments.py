@@ -46,6 +46,7 @@ import shutil
 import statistics
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -262,6 +263,8 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
     if hasattr(agent, "reset"):
         agent.reset()
     ret, speeds, lams, etas, ns, fbs, rows = 0.0, [], [], [], [], [], []
+    statuses: list[str] = []
+    prev_y = _ego_y(env)
     ctx: dict[str, list[float]] = {}
     k = int(getattr(env.unwrapped, "config", {}).get("decision_steps", 1))
     decisions = 0
@@ -271,6 +274,8 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
         decisions += 1
         ret += float(r)
         speeds.append(float(info.get("speed", math.nan)))
+        if "rho_status" in info:
+            statuses.append(str(info["rho_status"]))
         if "lam" in info:
             lams.append(info["lam"]); etas.append(info["eta"]); ns.append(info["n"]); fbs.append(info["rho_fallback"])
             ctx.setdefault(info.get("context", "free"), []).append(info["lam"])
@@ -296,6 +301,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
             rows.append(row)
         if term or trunc:
             break
+        prev_y = _ego_y(env)
     out = {
         "seed": int(seed), "return": ret, "decisions": decisions, "sim_time_s": decisions * k * 0.1,
         "avg_speed": _nanmean(speeds), "crashed": bool(info.get("crashed", False)),
@@ -306,9 +312,53 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
         "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in ctx.items()},
         "wall_s": time.perf_counter() - t0,
     }
+    if out["crashed"]:
+        out["crash"] = crash_report(env, info, prev_y, k * 0.1, statuses[-3:], lams[-1] if lams else None)
     if trace:
         out["trace"] = rows
     return out
+
+
+def _ego_y(env: gym.Env) -> float | None:
+    try:
+        return float(env.unwrapped.scene().ego.y)
+    except Exception:  # noqa: BLE001 - foreign envs (tests' fakes) have no scene
+        return None
+
+
+def crash_report(env: gym.Env, info: dict, prev_y: float | None, period_s: float, last_status: list[str],
+                 last_lambda: float | None) -> dict:
+    """What a collision was, read from the final scene (computed, for the table's "why" section).
+
+    Returns ``{"with", "cause", "dx_m", "dy_m", "other_speed_mps", "ego_speed_mps", "ego_lateral_mps",
+    "lane_change", "rho_status_last", "lambda_last"}``: the kind of participant hit (or 'road edge'), its
+    position relative to the ego (m, road frame, y to the ego's right), the ego's lateral speed over the
+    last decision (m/s), whether the ego was between lanes (more than 1 m from a lane centre or moving
+    sideways faster than 0.5 m/s), and a one-phrase ``cause`` such as 'vehicle ahead, during a lane change'
+    ('ahead' / 'behind': the other's centre more than 1 m in front of / behind the ego's, else 'beside').
+    """
+    rep: dict[str, Any] = {"with": info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown"),
+                           "rho_status_last": list(last_status), "lambda_last": last_lambda}
+    try:
+        sc = env.unwrapped.scene()
+    except Exception:  # noqa: BLE001
+        rep["cause"] = rep["with"]
+        return rep
+    ego = sc.ego
+    lat = (ego.y - prev_y) / period_s if prev_y is not None else 0.0
+    off_centre = min(abs(ego.y - c) for c in sc.lane_centers) if sc.lane_centers else 0.0
+    lane_change = bool(off_centre > 1.0 or abs(lat) > 0.5)
+    rep.update(ego_speed_mps=float(ego.speed), ego_lateral_mps=float(lat), lane_change=lane_change)
+    cands = [q for q in sc.participants if q.kind == rep["with"]]
+    where = ""
+    if cands:
+        q = min(cands, key=lambda q: math.hypot(q.x - ego.x, q.y - ego.y))
+        rep.update(dx_m=float(q.x - ego.x), dy_m=float(q.y - ego.y), other_speed_mps=float(q.speed))
+        where = " ahead" if q.x - ego.x > 1.0 else (" beside" if q.x - ego.x > -1.0 else " behind")
+        if rep["with"] == "vehicle" and where == " ahead" and q.speed < 0.5 * ego.speed:
+            where += " (much slower)"
+    rep["cause"] = rep["with"] + where + (", during a lane change" if lane_change else ", in lane")
+    return rep
 
 
 def t_quantile_975(df: int) -> float:
@@ -376,6 +426,7 @@ def summarise(method: str, episodes: list[dict]) -> dict:
         "lambda_by_context": {c: {"mean": s / k, "decisions": k} for c, (s, k) in sorted(by_ctx.items()) if k},
         "decisions": sum(e["decisions"] for e in episodes),
         "wall_s": sum(e["wall_s"] for e in episodes),
+        "crash_causes": dict(sorted(Counter(e["crash"]["cause"] for e in episodes if e.get("crash")).items())),
     }
 
 

@@ -344,6 +344,23 @@ def results_table(results: dict | None = None, runs: dict | None = None,
     lines.append("Evaluation episodes use seeds 1000 + i (disjoint from training and periodic-evaluation seeds); "
                  "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval.")
     lines.append("")
+    full = table_rows(results, None)
+    crashed = [m for m in METHODS if m in full and full[m]["collisions"]]
+    if crashed:
+        lines.append("## What the collisions were")
+        lines.append("")
+        lines.append("Read from the final scene of every evaluation episode that ended in a collision "
+                     "(`experiments.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
+        lines.append("")
+        for m in crashed:
+            causes = full[m].get("crash_causes") or {}
+            told = sum(causes.values())
+            txt = ", ".join(f"{c}: {k}" for c, k in sorted(causes.items(), key=lambda kv: -kv[1]))
+            if told < full[m]["collisions"]:
+                txt += (", " if txt else "") + f"not recorded: {full[m]['collisions'] - told} (evaluated before crash reports)"
+            lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collisions): {txt}.")
+        lines.append("")
+        data["crash_causes"] = {m: full[m].get("crash_causes") or {} for m in crashed}
     cl = claims(results, runs, refs)
     data["claims"] = cl
     if cl:

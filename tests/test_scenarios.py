@@ -325,3 +325,17 @@ def test_diagnose_reads_the_outcome(rule_log):
     lk = LaneKeeper(v=6.0, y=4.0)  # keeps the middle lane: the planner stand-in drives into the parked car
     log = record_episode("bc_rho", "real_vehicle_test", 0, basic_model=lk, planner=lk)
     assert log.outcome["crashed"] and "collision with the obstacle" in diagnose(log)[0]
+
+
+def test_crash_report_says_what_was_hit_and_how():
+    from selfevo_lite import experiments as E
+
+    class Straight:  # no throttle, no steering: the ego rolls on in its lane
+        def act(self, obs, env):
+            return np.zeros(2)
+
+    eps = [E.run_episode(make(0), Straight(), 0), E.run_episode(make(0, ego_lane=0), Straight(), 0)]
+    rep = [e["crash"] for e in eps]
+    assert rep[0]["with"] == "obstacle" and rep[0]["cause"] == "obstacle ahead, in lane", rep[0]
+    assert rep[1]["with"] == "pedestrian" and rep[1]["dx_m"] > 0 and not rep[1]["lane_change"], rep[1]
+    assert E.summarise("rule", eps)["crash_causes"] == {rep[0]["cause"]: 1, rep[1]["cause"]: 1}
