@@ -178,8 +178,13 @@ print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_
 # ```bash
 # # the 9 training runs, in stages (5k, 10k, 25k, 50k, 100k, 200k decisions), resuming checkpoints
 # nohup nice -n 10 scripts/train_all.sh > runs_local/train_all.log 2>&1 &
-# # ... which runs, per method M ∈ {rl, rl_rho, proposed} and seed S ∈ {0, 1, 2}:
-# python -m selfevo_lite train --method M --steps 200000 --seed S --resume
+# # ... or on 2 cores at once, from a clean git work tree (so run.json records a clean revision),
+# # in balanced 5k stages, then copy data/ back (what the second session did):
+# git worktree add ../train_tree main
+# python scripts/train_queue.py --tree ../train_tree --stages 10000 15000 20000 25000 --workers 2
+# python scripts/collect_runs.py ../train_tree
+# # ... both run, per method M ∈ {rl, rl_rho, proposed}, seed S ∈ {0, 1, 2} and stage target T:
+# python -m selfevo_lite train --method M --steps T --seed S --resume
 # # then the table (100 episodes per training seed) and the figures
 # python -m selfevo_lite evaluate --method M --episodes 100 --seed 1000 --trace 2 --json data/results/eval_M.json
 # python -m selfevo_lite figures
