@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -49,18 +50,27 @@ def read(manifest: Path | None = None) -> dict[str, dict]:
 
 def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
     """Add or replace the manifest line of ``path`` (a file under data/); returns its sha256."""
+    import fcntl
+
     manifest = manifest or paths.MANIFEST
     path = Path(path).resolve()
     rel = path.relative_to(manifest.parent.resolve()).as_posix()
-    entries = read(manifest)
     digest = sha256_of(path)
-    entries[rel] = {"sha256": digest, "size": path.stat().st_size, "command": " ".join(command.split())}
-    lines = ["# sha256  path(relative to data/)  size_bytes  producing command"]
-    for k in sorted(entries):
-        e = entries[k]
-        lines.append(f"{e['sha256']}  {k}  {e['size']}  {e['command']}")
     manifest.parent.mkdir(parents=True, exist_ok=True)
-    manifest.write_text("\n".join(lines) + "\n")
+    fd = os.open(manifest, os.O_RDWR | os.O_CREAT, 0o644)
+    try:  # an exclusive lock: evaluations running in parallel must not drop each other's lines
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        entries = read(manifest)
+        entries[rel] = {"sha256": digest, "size": path.stat().st_size, "command": " ".join(command.split())}
+        lines = ["# sha256  path(relative to data/)  size_bytes  producing command"]
+        for k in sorted(entries):
+            e = entries[k]
+            lines.append(f"{e['sha256']}  {k}  {e['size']}  {e['command']}")
+        data = ("\n".join(lines) + "\n").encode()
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, data, 0)
+    finally:
+        os.close(fd)
     return digest
 
 

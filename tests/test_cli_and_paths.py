@@ -135,3 +135,21 @@ def test_git_revision_is_dirty_for_code_changes_not_for_data_outputs(tmp_path, m
     assert manifest.git_revision() == clean
     (tmp_path / "code.py").write_text("x = 2\n")
     assert manifest.git_revision() == clean + "-dirty"
+
+
+def test_manifest_record_keeps_every_line_when_processes_write_at_once(tmp_path):
+    """Parallel evaluations each add a line: the lock must keep all of them (no lost update)."""
+    (tmp_path / "data").mkdir()
+    files = []
+    for i in range(24):
+        f = tmp_path / "data" / f"f{i}.json"
+        f.write_text(str(i))
+        files.append(str(f))
+    code = ("import sys; from pathlib import Path; from selfevo_lite import manifest\n"
+            "for f in sys.argv[2:]: manifest.record(f, 'cmd ' + Path(f).name, Path(sys.argv[1]))\n")
+    man = str(tmp_path / "data" / "MANIFEST")
+    procs = [subprocess.Popen([sys.executable, "-c", code, man] + files[k::4]) for k in range(4)]
+    assert all(p.wait() == 0 for p in procs)
+    entries = manifest.read(Path(man))
+    assert sorted(entries) == sorted(f"f{i}.json" for i in range(24))
+    assert entries["f7.json"]["command"] == "cmd f7.json"

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# The book's evaluation on several cores: every shipped policy's 100-episode part of the table, the rule
+# driver, the chapter-7 scenario evaluations and episodes, then the merge (evaluate-all skips the parts
+# that are up to date) and every figure. Run it in the tree whose data/ it should update.
+#
+#   JOBS=2 scripts/evaluate_parallel.sh            # about 20 min on 2 cores
+#   RERUN_RULE=1 scripts/evaluate_parallel.sh      # also re-evaluate rule (and bc_rho with RERUN_BC=1)
+set -uo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+[ -x "$PY" ] || PY=$(dirname "$0")/../.venv/bin/python
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen
+unset SELFEVO_QUICK
+JOBS=${JOBS:-2}
+EP=${EPISODES:-100}
+mkdir -p data/results/parts
+cmds=()
+for m in proposed rl_rho rl; do
+  for s in 0 1 2; do
+    pol=data/runs/$m/$s/policy.pt
+    [ -e "$pol" ] || continue
+    cmds+=("$PY -m selfevo_lite evaluate --method $m --policy $pol --json data/results/parts/eval_${m}_s$s.json --episodes $EP --seed 1000 --trace 2 --no-progress")
+  done
+done
+[ "${RERUN_RULE:-0}" = 1 ] && rm -f data/results/eval_rule.json
+[ "${RERUN_BC:-0}" = 1 ] && rm -f data/results/eval_bc_rho.json
+for m in rule bc_rho; do
+  [ -e data/results/eval_$m.json ] || cmds+=("$PY -m selfevo_lite evaluate --method $m --json data/results/eval_$m.json --episodes $EP --seed 1000 --trace 2 --no-progress")
+done
+pols=$(ls data/runs/proposed/*/policy.pt 2>/dev/null | tr '\n' ' ')
+cmds+=("$PY -m selfevo_lite evaluate --method proposed --scenario real_vehicle_test --episodes 30 --seed 0 --policy $pols --json data/results/real_vehicle_test_proposed.json --no-progress")
+cmds+=("$PY -m selfevo_lite record-episodes --scenario real_vehicle_test --methods proposed --seed 0 --policy-seed 0")
+cmds+=("$PY -m selfevo_lite record-episodes --scenario mixed_traffic --methods proposed --seed 0 --policy-seed 0")
+printf '%s\n' "${cmds[@]}" | xargs -P "$JOBS" -I{} bash -c 'echo "[$(date +%H:%M:%S)] {}"; {} || echo "FAILED: {}"'
+$PY -m selfevo_lite evaluate-all --episodes "$EP"
+$PY -m selfevo_lite figures
