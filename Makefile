@@ -35,7 +35,7 @@ book: bootstrap
 	@echo "book: $(CURDIR)/book/_build/html/index.html"
 
 test: bootstrap chromium
-	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q --timeout=900 tests
+	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 tests
 
 lab: bootstrap
 	$(BIN)/jupyter lab chapters/

@@ -177,7 +177,8 @@ for lg in rv_logs:
 #   useless — the paper's argument for learning λ and η on top of the basic model. (A policy trained
 #   only in the chapter-1 env has not seen parked cars either: none of the book's training scenes
 #   contains a static obstacle or a scripted cut-in, so this course is out of its training
-#   distribution too.)
+#   distribution too, and the per-seed evaluation below shows whether each trained policy learned to
+#   go around it anyway.)
 #
 # **The terminal safe-stop row, on and off.** The same policy on seeded variants of the course, with
 # the chapter-5 RHO as shipped and with `terminal_brake_mps2 = 0` (the paper's constraint set). Episodes
@@ -293,6 +294,12 @@ if rows:
                      "|---|---|---|---|---|---|---|\n" + "\n".join(rows)))
 else:
     print("no data/results/real_vehicle_test_*.json shipped yet (run the command above)")
+p = paths.RESULTS / "real_vehicle_test_proposed.json"
+if p.exists():  # a learned method's rate is a mix of its training seeds: each seed's policy on its own
+    for s in json.loads(p.read_text())["per_seed"]:
+        print(f"proposed, training seed {s['train_seed']} ({s['policy_steps']} decisions): {s['episodes_total']} "
+              f"episodes, {s['collisions']} collisions, arrival {s['success_rate']:.0%}, "
+              f"mean speed {s['avg_speed']['mean']:.2f} m/s")
 
 # %% [markdown]
 # ## 3D replay
