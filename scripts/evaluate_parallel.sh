@@ -8,7 +8,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
-[ -x "$PY" ] || PY=$(dirname "$0")/../.venv/bin/python
+[ -x "$PY" ] || { echo "no Python at $PY: set PY=/path/to/.venv/bin/python (a git worktree has no .venv)" >&2; exit 2; }
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen
 unset SELFEVO_QUICK
 JOBS=${JOBS:-2}
