@@ -245,6 +245,7 @@ class RHOConfig:
     | w_track | (0.05, 0.5) | 1/m² | light tracking of the quintic's intermediate x, y (0, 0 = the paper's terminal-only cost) |
     | max_lateral_step_m | 4.5 | m | the quintic's lateral move per horizon is capped to this (a two-lane jump becomes two lane changes) |
     | terminal_brake_mps2 | 4.0 | m/s² | b of the terminal safe-stop rows: behind an obstacle the plan must end able to stop (match its speed) braking at b; 0 disables |
+    | obstacle_decel_mps2 | None | m/s² | b_o of those rows: how hard the participant ahead may brake (None: decel_max_mps2; highway-env's IDM brakes up to 6) |
     | margin_lon_m | 1.0 | m | longitudinal clearance kept to obstacles |
     | margin_lat_m | 0.3 | m | lateral clearance kept to obstacles |
     | margin_road_m | 0.0 | m | clearance of the footprint to the road edges |
@@ -277,6 +278,7 @@ class RHOConfig:
     w_track: tuple = (0.05, 0.5)
     max_lateral_step_m: float = 4.5
     terminal_brake_mps2: float = 4.0
+    obstacle_decel_mps2: float | None = None
     margin_lon_m: float = 1.0
     margin_lat_m: float = 0.3
     margin_road_m: float = 0.0
@@ -310,6 +312,8 @@ class RHOConfig:
             setattr(self, name, tuple(float(x) for x in v))
         check(finite(self.terminal_brake_mps2) and self.terminal_brake_mps2 >= 0, C, "terminal_brake_mps2",
               self.terminal_brake_mps2, "a finite number >= 0 (m/s²; 0 disables the terminal safe-stop rows)")
+        check(self.obstacle_decel_mps2 is None or (finite(self.obstacle_decel_mps2) and self.obstacle_decel_mps2 > 0), C,
+              "obstacle_decel_mps2", self.obstacle_decel_mps2, "None or a finite number > 0 (m/s²)")
         check(finite(self.max_lateral_step_m) and self.max_lateral_step_m > 0, C, "max_lateral_step_m",
               self.max_lateral_step_m, "a finite number > 0 (m)")
         for name in ("margin_lon_m", "margin_lat_m", "margin_road_m", "select_margin_m"):
@@ -1102,9 +1106,10 @@ class RecedingHorizonOptimizer:
                     b_s[s, k] = bb[k]
         # terminal safe stop behind an obstacle (rows of their own, beside the plain behind rows):
         # x_N + hy|φ_N| + v_N²/(2b) ≤ x_obs,min − m_lon − L/2 + v_o|v_o|/(2 b_o), b = terminal_brake_mps2,
-        # b_o = decel_max_mps2 (the obstacle may brake harder than we plan to): the plan must end where it
+        # b_o = obstacle_decel_mps2 or decel_max_mps2 (the obstacle may brake harder than we plan to): the plan must end where it
         # can still stop — or match the obstacle's speed — in time
-        bt, bo = cfg.terminal_brake_mps2, cfg.decel_max_mps2
+        bt = cfg.terminal_brake_mps2
+        bo = cfg.decel_max_mps2 if cfg.obstacle_decel_mps2 is None else cfg.obstacle_decel_mps2
         At, bT = np.zeros((R, 3)), np.full(R, -np.inf)
         if bt > 0:
             beh_N = np.nonzero(modes[: len(cand), N - 1] == BEHIND)[0]

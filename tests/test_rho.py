@@ -261,7 +261,7 @@ def test_fatrop_backend_agrees_with_ipopt(opt):
 def test_config_validation():
     for bad in (dict(horizon_steps=1), dict(dt_s=0.0), dict(q_terminal=(1, 2)), dict(r_du=(1, -1)),
                 dict(solver="osqp"), dict(warm_start="dual"), dict(max_obstacles=-1), dict(heading_max_rad=2.0),
-                dict(hessian="bfgs"), dict(solver="fatrop", hessian="gauss_newton")):
+                dict(hessian="bfgs"), dict(solver="fatrop", hessian="gauss_newton"), dict(obstacle_decel_mps2=0.0)):
         with pytest.raises(ValueError, match=next(iter(bad))):
             rho.RHOConfig(**bad)
     with pytest.raises(ValueError, match="unknown config key"):
@@ -304,6 +304,22 @@ def test_terminal_safe_stop_behind_a_standing_pedestrian(opt):
     assert vN < 15.0  # it has started braking
     free = rho.RecedingHorizonOptimizer({"terminal_brake_mps2": 0.0}).solve(sc, 16.0, 4.0)
     assert free.controls[-1, 0] > vN + 1.0  # without the terminal row it would not
+
+
+def test_terminal_row_assumes_the_leader_may_brake_at_obstacle_decel():
+    # a vehicle 15 m ahead in our lane at 10 m/s, we come at 16 m/s: the harder the leader may brake
+    # (b_o), the nearer its stopping point, the slower our plan must end
+    lead = Participant("vehicle", 1, 35.0, 4.0, 5.0, 2.0, 0.0, 10.0)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 16.0), [lead])
+    ends = {}
+    for bo in (3.0, 8.0):
+        plan = rho.RecedingHorizonOptimizer({"obstacle_decel_mps2": bo}).solve(sc, 16.0, 4.0)
+        assert plan.status == "optimal", (bo, plan.status)
+        xN, vN = plan.states[-1, 0], plan.controls[-1, 0]
+        xo = 35.0 + 10.0 * 2.0 - 2.5  # the leader's rear at the horizon's end (constant velocity)
+        assert xN + 2.5 + vN**2 / 8.0 <= xo - 1.0 + 10.0**2 / (2 * bo) + 1e-2
+        ends[bo] = vN
+    assert ends[8.0] < ends[3.0] - 0.5, ends
 
 
 def test_bench_smoke(tmp_path):

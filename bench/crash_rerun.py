@@ -1,0 +1,50 @@
+"""Re-run the evaluation episodes that ended in a collision, with RHO overrides; print JSON.
+
+A probe for the next change to the RHO, not a rate: only the crashed episodes of a shipped evaluation
+(``data/results/eval_<method>.json``) are re-driven, each with its own training seed's policy, once
+with the shipped RHO and once per override, to see which collisions an override removes.
+
+    python bench/crash_rerun.py --method proposed --set obstacle_decel_mps2=6.0 --set margin_lon_m=2.0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import torch
+import yaml
+
+from selfevo_lite import agents as A
+from selfevo_lite import experiments as E
+from selfevo_lite import manifest, paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--method", default="proposed", choices=A.LEARNED)
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="one RHOConfig override per variant")
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    res = json.loads((paths.RESULTS / f"eval_{a.method}.json").read_text())
+    crashed = [r for r in res["episode_records"] if r["crashed"]]
+    variants = [{}] + [{k: yaml.safe_load(v)} for k, v in (s.split("=", 1) for s in a.set)]
+    out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed], "variants": []}
+    for rho in variants:
+        rows = []
+        for r in crashed:
+            pol = paths.RUNS / a.method / str(r["train_seed"]) / "policy.pt"
+            ev = E.evaluate(a.method, 1, seed=r["seed"], policies=[(r["train_seed"], pol)], rho=rho, progress=False)
+            e = ev["episode_records"][0]
+            rows.append({"train_seed": r["train_seed"], "seed": r["seed"], "crashed": e["crashed"],
+                         "arrived": e["arrived"], "cause": (e.get("crash") or {}).get("cause")})
+        out["variants"].append({"rho": rho, "crashed": sum(x["crashed"] for x in rows),
+                                "arrived": sum(x["arrived"] for x in rows), "runs": rows})
+    out["provenance"] = manifest.provenance("python bench/crash_rerun.py " + " ".join(argv or sys.argv[1:]))
+    print(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
