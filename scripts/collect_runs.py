@@ -49,9 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         if rel in theirs:
             ours[rel] = theirs[rel]
     if not a.dry_run and changed:
-        lines = ["# sha256  path(relative to data/)  size_bytes  producing command"]
-        lines += [f"{e['sha256']}  {k}  {e['size']}  {e['command']}" for k, e in sorted(ours.items())]
-        paths.MANIFEST.write_text("\n".join(lines) + "\n")
+        paths.MANIFEST.write_text(manifest.render(ours))
         problems = manifest.verify()
         if problems:
             print("\n".join(problems), file=sys.stderr)

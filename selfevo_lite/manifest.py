@@ -48,6 +48,13 @@ def read(manifest: Path | None = None) -> dict[str, dict]:
     return out
 
 
+def render(entries: dict[str, dict]) -> str:
+    """The manifest's text for ``{relpath: {"sha256", "size", "command"}}`` (header, sorted lines)."""
+    lines = ["# sha256  path(relative to data/)  size_bytes  producing command"]
+    lines += [f"{e['sha256']}  {k}  {e['size']}  {e['command']}" for k, e in sorted(entries.items())]
+    return "\n".join(lines) + "\n"
+
+
 def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
     """Add or replace the manifest line of ``path`` (a file under data/); returns its sha256."""
     import fcntl
@@ -62,11 +69,7 @@ def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
         fcntl.flock(fd, fcntl.LOCK_EX)
         entries = read(manifest)
         entries[rel] = {"sha256": digest, "size": path.stat().st_size, "command": " ".join(command.split())}
-        lines = ["# sha256  path(relative to data/)  size_bytes  producing command"]
-        for k in sorted(entries):
-            e = entries[k]
-            lines.append(f"{e['sha256']}  {k}  {e['size']}  {e['command']}")
-        data = ("\n".join(lines) + "\n").encode()
+        data = render(entries).encode()
         os.ftruncate(fd, 0)
         os.pwrite(fd, data, 0)
     finally:
