@@ -2,7 +2,8 @@
 
 A probe for the next change to the RHO, not a rate: only the crashed episodes of a shipped evaluation
 (``data/results/eval_<method>.json``) are re-driven, each with its own training seed's policy, once
-with the shipped RHO and once per override, to see which collisions an override removes.
+with the RHO the policy was trained with (``"rho": null`` in the output), once with today's RHOConfig
+defaults (``{}``) and once per override, to see which collisions a change removes.
 
     python bench/crash_rerun.py --method proposed --set obstacle_decel_mps2=6.0 --set margin_lon_m=2.0
 """
@@ -29,7 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     res = json.loads((paths.RESULTS / f"eval_{a.method}.json").read_text())
     crashed = [r for r in res["episode_records"] if r["crashed"]]
-    variants = [{}] + [{k: yaml.safe_load(v)} for k, v in (s.split("=", 1) for s in a.set)]
+    # None: the RHO each policy was trained with (its JSON); {}: today's defaults; then one per --set
+    variants = [None, {}] + [{k: yaml.safe_load(v)} for k, v in (s.split("=", 1) for s in a.set)]
     out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed], "variants": []}
     for rho in variants:
         rows = []

@@ -131,6 +131,30 @@ def make_env(method: str, env_config: dict | None = None, wrapper: dict | None =
                               discretise.layer_count, discretise.snap_lateral, discretise.grid_span)
 
 
+def resolved_rho(method: str, overrides: dict | None = None) -> dict | None:
+    """The full RHOConfig a wrapped method runs with (``overrides`` on the defaults) as a JSON dict; None
+    for methods without an RHO. Stored with checkpoints and shipped policies, so that evaluation and resumed
+    training use the RHO a policy was trained with."""
+    if method not in WRAPPED:
+        return None
+    from selfevo_lite import rho
+
+    return json.loads(json.dumps(C.asdict(C.from_dict(rho.RHOConfig, dict(overrides or {})))))
+
+
+def policy_rho_config(method: str, meta: dict) -> dict | None:
+    """The RHO overrides a policy was trained with, from its JSON (``meta``): its ``rho`` block; a learned
+    RHO policy without one predates that block and was trained with ``rho.LEGACY_OVERRIDES``. None for
+    methods without an RHO or without a policy."""
+    if method not in ("rl_rho", "proposed") or not meta:
+        return None
+    if "rho" in meta:
+        return dict(meta["rho"])
+    from selfevo_lite import rho
+
+    return dict(rho.LEGACY_OVERRIDES)
+
+
 def _make_planner(rho_mod: Any, rho_config: dict | None) -> Any:
     cls = rho_mod.RecedingHorizonOptimizer
     cfg_cls = getattr(rho_mod, "RHOConfig", None) or getattr(rho_mod, "RhoConfig", None)

@@ -400,6 +400,8 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
             env_config = book_env_config()
     if wrapper is None:
         wrapper = meta_p.get("wrapper", {})
+    if rho_config is None and planner is None:  # the RHO the policy was trained with
+        rho_config = A.policy_rho_config(method, meta_p)
     rec = None
     if method in A.WRAPPED:
         if planner is None:

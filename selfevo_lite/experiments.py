@@ -664,6 +664,7 @@ class Trainer:
             "stats_rows": self.stats.rows, "stats_steps": self.stats.steps, "curve": self.curve,
             "segments": self.segments, "np_rng_kind": kind, "py_rng": [py[0], list(py[1]), py[2]],
             "space_rng": m.action_space.np_random.bit_generator.state, "cfg": C.asdict(self.cfg), "seed": self.seed,
+            "rho": A.resolved_rho(self.cfg.method, self.cfg.rho),
         }
         (tmp / "state.json").write_text(json.dumps(state))
         old = self.ckpt_dir.with_name(self.ckpt_dir.name + ".old")
@@ -698,12 +699,24 @@ class Trainer:
         state = read_checkpoint_state(self.ckpt_dir)
         saved = C.asdict(self.cfg)
         diff = {k: (state["cfg"].get(k), v) for k, v in saved.items()
-                if k not in ("total_steps",) and state["cfg"].get(k) != v}
+                if k not in ("total_steps", "rho") and state["cfg"].get(k) != v}  # the RHO: compared resolved, below
         if diff:
             raise ValueError(f"{self.ckpt_dir}: the checkpoint was made with a different config {diff}; "
                              "use --fresh (or another --ckpt-dir) to start over")
         if state["seed"] != self.seed:
             raise ValueError(f"{self.ckpt_dir}: checkpoint of seed {state['seed']}, not {self.seed}")
+        # the RHO is part of the environment's dynamics: a run continues only with the RHO it was trained with
+        # (checkpoints without a "rho" entry predate it and were trained with rho.LEGACY_OVERRIDES)
+        if self.cfg.method in A.WRAPPED:
+            from selfevo_lite import rho as R
+
+            was = state.get("rho") or A.resolved_rho(self.cfg.method, R.LEGACY_OVERRIDES)
+            now = A.resolved_rho(self.cfg.method, self.cfg.rho)
+            rdiff = {k: (was.get(k), v) for k, v in now.items() if was.get(k) != v}
+            if rdiff:
+                raise ValueError(f"{self.ckpt_dir}: the checkpoint was trained with a different RHO {rdiff} "
+                                 "(checkpoint, now); pass those values in the config's rho block to continue it, "
+                                 "or use --fresh (or another --ckpt-dir) to start over")
         try:
             tensors = torch.load(self.ckpt_dir / "sac.pt", map_location="cpu", weights_only=True)
             with np.load(self.ckpt_dir / "rng.npz", allow_pickle=False) as z:
@@ -846,7 +859,9 @@ class Trainer:
         pol.save(rd / "policy.pt", extra={"method": self.cfg.method, "seed": self.seed,
                                           "num_timesteps": int(self.model.num_timesteps),
                                           "command": self.command, "decision_steps": info["decision_steps"],
-                                          "wrapper": self.cfg.wrapper, "env": self.cfg.env})
+                                          "wrapper": self.cfg.wrapper, "env": self.cfg.env,
+                                          **({"rho": A.resolved_rho(self.cfg.method, self.cfg.rho)}
+                                             if self.cfg.method in A.WRAPPED else {})})
         manifest.dump_json(info, rd / "run.json")
         if self.record_manifest:
             for name in ("learning_curve.csv", "train_episodes.csv", "policy.pt", "policy.json", "run.json"):
@@ -921,7 +936,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
             meta = json.loads(pol_path.with_suffix(".json").read_text())
         e_cfg = env_config if env_config is not None else meta.get("env", book_env_config())
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
-        ev = env or A.make_env(method, e_cfg, w_cfg, rho_config=rho)
+        r_cfg = rho if rho is not None else A.policy_rho_config(method, meta)  # the RHO it was trained with
+        ev = env or A.make_env(method, e_cfg, w_cfg, rho_config=r_cfg)
         agent = A.make_agent(method, pol_path)
         eps = []
         for i in range(episodes):
@@ -1064,8 +1080,12 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--scenario", default=None,
                    help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
                         "default mixed traffic; same JSON plus 'scenario'")
+    p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="run the RHO with these RHOConfig overrides on today's defaults (no values: the defaults) "
+                        "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
+    rho_cfg = None if a.rho is None else _parse_set(a.rho)
     res = None
     if a.merge:
         first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
@@ -1087,11 +1107,11 @@ def cli_evaluate(argv: list[str]) -> int:
 
         if a.scenario not in SC.SCENARIOS:
             p.error(f"--scenario {a.scenario!r}: expected one of {sorted(SC.SCENARIOS)}")
-        res = SC.evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, trace_episodes=a.trace,
-                                   progress=not a.no_progress, command=cmd)
+        res = SC.evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, rho_config=rho_cfg,
+                                   trace_episodes=a.trace, progress=not a.no_progress, command=cmd)
     if res is None:
-        res = evaluate(a.method, a.episodes, a.seed, pols, trace_episodes=a.trace, progress=not a.no_progress,
-                       command=cmd)
+        res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
+                       progress=not a.no_progress, command=cmd)
     out = Path(a.json)
     manifest.dump_json(res, out)
     if out.resolve().is_relative_to(paths.DATA):  # only shipped files are listed (a bad MANIFEST raises)

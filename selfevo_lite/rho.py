@@ -86,6 +86,13 @@ MODE_NAMES = {NONE: "none", LEFT: "left", RIGHT: "right", BEHIND: "behind", AHEA
 SOLVERS = ("ipopt", "fatrop")
 WARM_STARTS = ("none", "primal", "primal_dual")
 HESSIANS = ("exact", "gauss_newton")
+SAFE_STOPS = ("every_step", "terminal")
+FALLBACK_LATERALS = ("clearest", "nearest")
+
+LEGACY_OVERRIDES = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallback_lateral": "nearest"}
+"""The RHO of the first two sessions (the policies trained before the safe-stop rows of every step):
+``RHOConfig(**LEGACY_OVERRIDES)`` reproduces it. A policy JSON without a ``rho`` block was trained with it
+(:func:`selfevo_lite.agents.policy_rho_config`)."""
 
 
 def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
@@ -244,8 +251,11 @@ class RHOConfig:
     | r_du | (0.5, 200.0) | s²/m², 1/rad² | R_du on Δu per step |
     | w_track | (0.05, 0.5) | 1/m² | light tracking of the quintic's intermediate x, y (0, 0 = the paper's terminal-only cost) |
     | max_lateral_step_m | 4.5 | m | the quintic's lateral move per horizon is capped to this (a two-lane jump becomes two lane changes) |
-    | terminal_brake_mps2 | 4.0 | m/s² | b of the terminal safe-stop rows: behind an obstacle the plan must end able to stop (match its speed) braking at b; 0 disables |
-    | obstacle_decel_mps2 | None | m/s² | b_o of those rows: how hard the participant ahead may brake (None: decel_max_mps2; highway-env's IDM brakes up to 6) |
+    | terminal_brake_mps2 | 4.0 | m/s² | b of the safe-stop rows: behind a participant the plan must stay able to stop behind where it can stop, braking at b; 0 disables them |
+    | obstacle_decel_mps2 | 6.0 | m/s² | b_o of those rows: how hard the participant ahead may brake (highway-env's IDM brakes at up to 6; None: decel_max_mps2, the legacy value) |
+    | safe_stop | 'every_step' | – | 'every_step': a safe-stop row at every step the plan is behind a participant, against its worst-case stopping point from now (x_obs,min + v_o²/(2 b_o)), for every participant whose stopping point the ego could reach; 'terminal' (legacy): one row at the horizon's end against the constant-velocity prediction there, only for participants inside the 2 s reach |
+    | stop_rows_per_step | 2 | – | safe-stop rows per prediction step (the nearest participants the plan is behind) |
+    | fallback_lateral | 'clearest' | – | where the emergency brake steers: 'clearest' tries the nearest lane centre, the current y and the second-nearest centre and takes the first whose braking plan keeps the clearances (else the largest gap); 'nearest' (legacy): the nearest lane centre |
     | margin_lon_m | 1.0 | m | longitudinal clearance kept to obstacles |
     | margin_lat_m | 0.3 | m | lateral clearance kept to obstacles |
     | margin_road_m | 0.0 | m | clearance of the footprint to the road edges |
@@ -278,7 +288,10 @@ class RHOConfig:
     w_track: tuple = (0.05, 0.5)
     max_lateral_step_m: float = 4.5
     terminal_brake_mps2: float = 4.0
-    obstacle_decel_mps2: float | None = None
+    obstacle_decel_mps2: float | None = 6.0
+    safe_stop: str = "every_step"
+    stop_rows_per_step: int = 2
+    fallback_lateral: str = "clearest"
     margin_lon_m: float = 1.0
     margin_lat_m: float = 0.3
     margin_road_m: float = 0.0
@@ -314,6 +327,12 @@ class RHOConfig:
               self.terminal_brake_mps2, "a finite number >= 0 (m/s²; 0 disables the terminal safe-stop rows)")
         check(self.obstacle_decel_mps2 is None or (finite(self.obstacle_decel_mps2) and self.obstacle_decel_mps2 > 0), C,
               "obstacle_decel_mps2", self.obstacle_decel_mps2, "None or a finite number > 0 (m/s²)")
+        check(self.safe_stop in SAFE_STOPS, C, "safe_stop", self.safe_stop, f"one of {SAFE_STOPS}")
+        check(self.fallback_lateral in FALLBACK_LATERALS, C, "fallback_lateral", self.fallback_lateral,
+              f"one of {FALLBACK_LATERALS}")
+        check(isinstance(self.stop_rows_per_step, (int, np.integer)) and not isinstance(self.stop_rows_per_step, bool)
+              and 0 <= self.stop_rows_per_step <= 16, C, "stop_rows_per_step", self.stop_rows_per_step,
+              "an integer in [0, 16]")
         check(finite(self.max_lateral_step_m) and self.max_lateral_step_m > 0, C, "max_lateral_step_m",
               self.max_lateral_step_m, "a finite number > 0 (m)")
         for name in ("margin_lon_m", "margin_lat_m", "margin_road_m", "select_margin_m"):
@@ -546,10 +565,12 @@ class _NLP:
 
         self.cfg = cfg
         N, M, T, L = cfg.horizon_steps, cfg.rows_per_step, cfg.dt_s, cfg.wheelbase_m
-        self.N, self.M = N, M
+        S = cfg.stop_rows_per_step if cfg.terminal_brake_mps2 > 0 else 0
+        self.N, self.M, self.S = N, M, S
         self.extra_constraint = extra_constraint
         self._rows = 0
         self.obs_start: list[int] = []     # first obstacle row of z_1..z_N
+        self.stop_start: list[int] = []    # first safe-stop row of z_1..z_N
         self.extra_rows: list[np.ndarray] = []  # row indices of the extra constraint, per stage
         self.extra_lb: list[np.ndarray] = []
         self.extra_ub: list[np.ndarray] = []
@@ -559,9 +580,9 @@ class _NLP:
         xref = ca.SX.sym("xref", N)
         yref = ca.SX.sym("yref", N)
         A = ca.SX.sym("A", N * M * 3)
-        At = ca.SX.sym("At", M * 3)  # the terminal safe-stop rows' coefficients [a_x, a_φ, a_v] per slot
-        self._At = At
-        p = ca.vertcat(z0, zdes, xref, yref, A, At)
+        As = ca.SX.sym("As", N * S * 3)  # the safe-stop rows' coefficients [a_x, a_φ, a_v] per step and slot
+        self._As = As
+        p = ca.vertcat(z0, zdes, xref, yref, A, As)
         self.np_ = p.shape[0]
         DU = [ca.SX.sym(f"du{i}", NU) for i in range(N)]
         Z = [z0] + [ca.SX.sym(f"z{i + 1}", NZ) for i in range(N)]
@@ -610,7 +631,7 @@ class _NLP:
         self._build_bounds()
 
     def _path(self, z, k, A, g, eq):
-        """Append the path rows of state z = z_{k+1}: the M obstacle rows, then the extra constraint's."""
+        """Append the path rows of state z = z_{k+1}: M obstacle rows, S safe-stop rows, the extra constraint's."""
         import casadi as ca
 
         start = sum(int(e.shape[0]) for e in g)
@@ -618,11 +639,11 @@ class _NLP:
         if self.M:
             g.append(self._obstacle_rows(z, k, A))
             eq += [False] * self.M
-            if k == self.N - 1:
-                self.term_start = start + self.M
-                g.append(self._terminal_rows(z))
-                eq += [False] * self.M
-                start += self.M
+        self.stop_start.append(start + self.M)
+        if self.S:
+            g.append(self._stop_rows(z, k))
+            eq += [False] * self.S
+        start += self.S
         if self.extra_constraint is not None:
             out = self.extra_constraint(z[0:3], z[3:5])
             if not (isinstance(out, (tuple, list)) and len(out) == 3):
@@ -651,13 +672,15 @@ class _NLP:
             rows.append(A[o] * z[0] + A[o + 1] * z[1] + A[o + 2] * sabs)
         return ca.vertcat(*rows)
 
-    def _terminal_rows(self, z):
-        """The M terminal safe-stop rows on z_N: a_x x + a_φ·|φ|~ + a_v·v² ≥ b (unused: b = −∞)."""
+    def _stop_rows(self, z, k):
+        """The S safe-stop rows on z = z_{k+1}: a_x x + a_φ·|φ|~ + a_v·v² ≥ b (unused: b = −∞)."""
         import casadi as ca
 
         sabs = ca.sqrt(z[2] ** 2 + SABS_EPS**2)
-        At = self._At
-        return ca.vertcat(*[At[3 * j] * z[0] + At[3 * j + 1] * sabs + At[3 * j + 2] * z[3] ** 2 for j in range(self.M)])
+        As = self._As
+        o = k * self.S * 3
+        return ca.vertcat(*[As[o + 3 * j] * z[0] + As[o + 3 * j + 1] * sabs + As[o + 3 * j + 2] * z[3] ** 2
+                            for j in range(self.S)])
 
     def _make_solver(self, nlp, robust: bool = False):
         """The solver; ``robust``: the retry solver (cold start, μ_init = 0.1, adaptive μ for IPOPT)."""
@@ -701,7 +724,7 @@ class _NLP:
         # extra constraint's); finally the path rows of z_N
         self.lbg0, self.ubg0 = np.zeros(self.ng), np.zeros(self.ng)
         self.obs_idx = np.array(self.obs_start)[:, None] + np.arange(M)[None, :]  # (N, M)
-        self.term_idx = (self.term_start + np.arange(M)) if M else np.zeros(0, int)
+        self.stop_idx = np.array(self.stop_start)[:, None] + np.arange(self.S)[None, :]  # (N, S)
         for rows, lo, hi in zip(self.extra_rows, self.extra_lb, self.extra_ub):
             self.lbg0[rows], self.ubg0[rows] = lo, hi
         self.extra_idx = np.concatenate(self.extra_rows) if self.extra_rows else np.zeros(0, int)
@@ -907,7 +930,10 @@ class RecedingHorizonOptimizer:
         d_ref = ego.y + float(np.clip(d_f - ego.y, -cfg.max_lateral_step_m, cfg.max_lateral_step_m))
         ref = reference(scene, v_f, d_ref, N, T, cfg.decel_max_mps2)
         # participants that cannot reach the ego's reachable x interval in T_c are left out
-        pred = _predict(scene, N, T, ahead_m=v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0)
+        ahead_m = v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0
+        if cfg.safe_stop == "every_step" and cfg.terminal_brake_mps2 > 0:  # and whatever our stopping distance reaches
+            ahead_m += v_max**2 / (2.0 * cfg.terminal_brake_mps2)
+        pred = _predict(scene, N, T, ahead_m=ahead_m)
         u_prev = np.array([ego.speed, ego.steering])
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
@@ -947,7 +973,7 @@ class RecedingHorizonOptimizer:
         cfg, nlp = self.cfg, self.nlp
         N, T = cfg.horizon_steps, cfg.dt_s
         ego = scene.ego
-        modes, slots, A, Av, b, doomed = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
+        modes, slots, A, (As, bS), b, doomed = self._obstacle_rows(scene, ref, pred, u_prev, v_max)
         out = {"ok": False, "doomed": doomed, "modes": modes, "slots": slots, "iters": 0, "solver_ms": 0.0,
                "success": False}
         if doomed:  # a behind/ahead row that no admissible speed profile can meet: skip the solver
@@ -955,12 +981,14 @@ class RecedingHorizonOptimizer:
             return out
         lo_y, hi_y = self._road_band(scene)
         p = np.concatenate([[0.0, ego.y, ego.heading, u_prev[0], u_prev[1]], ref.zeta_des - [ego.x, 0, 0],
-                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1), Av[0].reshape(-1)])
+                            ref.x[1:] - ego.x, ref.y[1:], A.reshape(-1), As.reshape(-1)])
         lbg, ubg = nlp.lbg0.copy(), nlp.ubg0.copy()
         if nlp.M:
             lbg[nlp.obs_idx.reshape(-1)] = b.reshape(-1)
             ubg[nlp.obs_idx.reshape(-1)] = np.inf
-            lbg[nlp.term_idx], ubg[nlp.term_idx] = Av[1], np.inf
+        if nlp.S:
+            lbg[nlp.stop_idx.reshape(-1)] = bS.reshape(-1)
+            ubg[nlp.stop_idx.reshape(-1)] = np.inf
         lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
         lbw[:, 5], ubw[:, 5] = 0.0, v_max  # 0 ≤ v ≤ v_max
         lbw[:, 3], ubw[:, 3] = lo_y, hi_y  # road band
@@ -1020,8 +1048,8 @@ class RecedingHorizonOptimizer:
         if nlp.extra_idx.size:
             e = nlp.extra_idx
             out["extra"] = int(np.sum((np.abs(g[e] - lbg[e]) < tol) | (np.abs(g[e] - nlp.ubg0[e]) < tol)))
-        if nlp.M:
-            obs = np.concatenate([nlp.obs_idx.reshape(-1), nlp.term_idx])  # plain and terminal safe-stop rows
+        if nlp.M or nlp.S:
+            obs = np.concatenate([nlp.obs_idx.reshape(-1), nlp.stop_idx.reshape(-1)])  # plain and safe-stop rows
             used = obs[np.isfinite(lbg[obs])]
             out["obstacle_rows"] = int(used.size)
             out["obstacle"] = int(np.sum(np.abs(g[used] - lbg[used]) < tol)) if used.size else 0
@@ -1030,9 +1058,17 @@ class RecedingHorizonOptimizer:
         return out
 
     def _obstacle_rows(self, scene: Scene, ref: Reference, pred: _Pred, u_prev: np.ndarray, v_max: float):
-        """Choose up to M participants and, per step, the mode of their row; return modes, slot ids, A, b."""
+        """Choose up to M participants and, per step, the mode of their row.
+
+        Returns modes (M, N), slot ids (M,), A (N, R, 3), (A_s (N, S, 3), b_s (N, S)) of the safe-stop rows,
+        b (N, R) and ``doomed`` (a necessary condition fails: no admissible input meets some row).
+        """
         cfg = self.cfg
         N, M, T, R = cfg.horizon_steps, cfg.max_obstacles, cfg.dt_s, cfg.rows_per_step
+        S = self.nlp.S
+        bt = cfg.terminal_brake_mps2
+        bo = cfg.decel_max_mps2 if cfg.obstacle_decel_mps2 is None else cfg.obstacle_decel_mps2
+        every = cfg.safe_stop == "every_step" and S > 0
         ego = scene.ego
         hx, hy = ego.length / 2, ego.width / 2
         mlon, mlat, sel = cfg.margin_lon_m, cfg.margin_lat_m, cfg.select_margin_m
@@ -1041,7 +1077,8 @@ class RecedingHorizonOptimizer:
         modes = np.zeros((M, N), int)
         slots = np.full(M, -1, int)
         J = len(pred.ids)
-        Av = (np.zeros((R, 3)), np.full(R, -np.inf))  # no terminal rows
+        As, bS = np.zeros((N, S, 3)), np.full((N, S), -np.inf)  # no safe-stop rows yet
+        Av = (As, bS)
         if J == 0 or M == 0:
             return modes, slots, A, Av, b, False
         phimax = max(cfg.heading_max_rad, abs(ego.heading))
@@ -1055,6 +1092,12 @@ class RecedingHorizonOptimizer:
         x_hi = np.cumsum(T * v_hi)
         ext_x = hx + hy * math.sin(phimax)  # ego half extent along x at any admissible heading
         reach_lon = (pred.xmax + mlon + ext_x >= x_lo[None]) & (pred.xmin - mlon - ext_x <= x_hi[None])
+        # the participant's worst-case stopping point: its rear now plus v_o|v_o|/(2 b_o) (it brakes at b_o from now)
+        x0min = pred.xmin[:, 0] - pred.vx * T
+        stop_now = x0min + pred.vx * np.abs(pred.vx) / (2.0 * bo)
+        if every:  # ahead of us, its stopping point within our own (braking at b from the fastest state): rows needed
+            reach_stop = (stop_now - mlon - ext_x)[:, None] <= (x_hi + v_hi**2 / (2.0 * bt))[None]
+            reach_lon = reach_lon | (reach_stop & (pred.px0 > 0.0)[:, None])
         reach_lat = (pred.ymin - mlat <= scene.l_max) & (pred.ymax + mlat >= scene.l_min)
         followers = _followers(scene, pred)
         relevant = reach_lon & reach_lat & ~followers[:, None]
@@ -1069,6 +1112,9 @@ class RecedingHorizonOptimizer:
         yr = ref.y[1:]
         pr = np.sqrt(ref.phi[1:] ** 2 + SABS_EPS**2)  # the reference's |φ| as the rows see it
         can_fall_behind_all = x_lo[None] + ext_x + mlon + sel <= pred.xmin
+        if every:  # and, braking hardest, be able to stop behind its worst-case stopping point there
+            stop_k = np.minimum(stop_now[:, None], pred.xmin + (pred.vx * np.abs(pred.vx) / (2.0 * bo))[:, None])
+            can_fall_behind_all &= (x_lo + v_lo**2 / (2.0 * bt))[None] + ext_x + mlon + sel <= stop_k
         lo_c, hi_c = self._road_band(scene)  # the lateral corridor of the ego's centre, per step
         lo_c, hi_c = np.full(N, lo_c), np.full(N, hi_c)
         y_reach_lo, y_reach_hi = _lateral_reach(ego, v_hi, cfg)  # where steering can take us at all
@@ -1086,7 +1132,13 @@ class RecedingHorizonOptimizer:
                 xr + hx + hy * pr + mlon + sel <= xmin,   # behind it
                 xr - hx - hy * pr - mlon - sel >= xmax])  # ahead of it
             side0 = LEFT if ego.y < pred.py0[j] else RIGHT
-            clear_ahead0 = bool(-hx - hy * abs(ego.heading) - mlon >= xmax[0] - (xmax[1] - xmax[0]))  # at t = 0
+            # ahead of it by the margins at t = 0; with safe_stop 'every_step' also far enough that it, braking at
+            # b, stops behind where we stop braking at decel_max (so we may stay in front of it)
+            need = 0.0
+            if every:
+                vf = float(pred.vx[j])
+                need = max(0.0, vf * abs(vf) / (2.0 * bt) - ego.speed**2 / (2.0 * cfg.decel_max_mps2))
+            clear_ahead0 = bool(-hx - hy * abs(ego.heading) - mlon - need >= xmax[0] - (xmax[1] - xmax[0]))
             m = _mode_sequence(relevant[j], sat, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
                                bool(lat_sep0_all[j]), side0, (y_left - room >= lo_c) & (y_left - room >= y_reach_lo),
                                (y_right + room <= hi_c) & (y_right + room <= y_reach_hi), clear_ahead0)
@@ -1104,20 +1156,29 @@ class RecedingHorizonOptimizer:
                 if k.any():
                     A_s[s, k] = a
                     b_s[s, k] = bb[k]
-        # terminal safe stop behind an obstacle (rows of their own, beside the plain behind rows):
-        # x_N + hy|φ_N| + v_N²/(2b) ≤ x_obs,min − m_lon − L/2 + v_o|v_o|/(2 b_o), b = terminal_brake_mps2,
-        # b_o = obstacle_decel_mps2 or decel_max_mps2 (the obstacle may brake harder than we plan to): the plan must end where it
-        # can still stop — or match the obstacle's speed — in time
-        bt = cfg.terminal_brake_mps2
-        bo = cfg.decel_max_mps2 if cfg.obstacle_decel_mps2 is None else cfg.obstacle_decel_mps2
-        At, bT = np.zeros((R, 3)), np.full(R, -np.inf)
-        if bt > 0:
-            beh_N = np.nonzero(modes[: len(cand), N - 1] == BEHIND)[0]
-            beh_N = beh_N[np.argsort(np.abs(pred.px0[cand[beh_N]]), kind="stable")][:R]
-            for r, s in enumerate(beh_N):
-                vo = float(pred.vx[cand[s]])
-                At[r] = (-1.0, -hy, -1.0 / (2.0 * bt))
-                bT[r] = -(pred.xmin[cand[s], N - 1] - mlon - hx + vo * abs(vo) / (2.0 * bo))
+        # safe-stop rows (rows of their own, beside the plain behind rows), b = terminal_brake_mps2, b_o =
+        # obstacle_decel_mps2: x_i + hy|φ_i| + v_i²/(2b) ≤ x_stop − m_lon − L/2, where x_stop is where the participant
+        # can stop at the latest-worst: 'every_step': min(x_obs,min(0) + v_o|v_o|/(2b_o), x_obs,min(i) + v_o|v_o|/(2b_o))
+        # (it brakes now, or keeps its speed to step i and brakes then), at every step i from which the plan stays
+        # behind it to the horizon's end;
+        # 'terminal' (legacy): x_obs,min(N) + v_o|v_o|/(2b_o) at i = N only. The plan stays able to stop in time.
+        nc = len(cand)
+        if bt > 0 and S > 0:
+            vo = pred.vx[cand]
+            s_cv = pred.xmin[cand] + (vo * np.abs(vo) / (2.0 * bo))[:, None]  # (nc, N)
+            bound = (np.minimum(stop_now[cand][:, None], s_cv) if every else s_cv) - mlon - hx
+            # rows from the step on which the plan stays behind it to the horizon's end (following it, stopping
+            # for it); not while a plan passes it (behind → beside → ahead) or before it leaves our lane
+            beh_k = np.flip(np.logical_and.accumulate(np.flip(modes[:nc] == BEHIND, axis=1), axis=1), axis=1)
+            if not every:
+                beh_k[:, : N - 1] = False
+            order_s = np.argsort(np.abs(pred.px0[cand]), kind="stable")
+            used_s = np.zeros(N, int)
+            for s in order_s:
+                ks = np.nonzero(beh_k[s] & (used_s < S))[0]
+                As[ks, used_s[ks]] = (-1.0, -hy, -1.0 / (2.0 * bt))
+                bS[ks, used_s[ks]] = -bound[s, ks]
+                used_s[ks] += 1
         # fill the R rows of each step with the constrained participants, nearest first
         order = np.argsort(np.abs(pred.px0[cand]), kind="stable")
         used = np.zeros(N, int)
@@ -1132,11 +1193,14 @@ class RecedingHorizonOptimizer:
         beh = (modes == BEHIND).T  # (N, M)
         ahd = (modes == AHEAD).T
         bs = b_s.T  # (N, M): the bound of each participant's row
-        fin = np.isfinite(bT)  # terminal rows: x_N + v_N²/(2b) ≥ x_lo(N) + v_lo(N)²/(2b) for every admissible input
-        doomed_T = bool(np.any(x_lo[N - 1] + tight + v_lo[N - 1] ** 2 / (2.0 * bt) > -bT[fin] + 1e-6)) if fin.any() else False
+        fin = np.isfinite(bS)  # safe-stop rows: x_i + v_i²/(2b) ≥ x_lo(i) + v_lo(i)²/(2b) for every admissible input
+        doomed_T = False
+        if fin.any():
+            lo_stop = x_lo + tight + v_lo**2 / (2.0 * bt)  # (N,)
+            doomed_T = bool(np.any((lo_stop[:, None] > -bS + 1e-6) & fin))
         doomed = bool(np.any(beh & (x_lo[:, None] > -bs - tight + 1e-6))
                       or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)) or doomed_T)
-        return modes, slots, A, (At, bT), b, doomed
+        return modes, slots, A, (As, bS), b, doomed
 
     def _initial_guess(self, scene: Scene, ref: Reference, u_prev: np.ndarray, lbw: np.ndarray, ubw: np.ndarray,
                        cold: bool = False):
@@ -1185,15 +1249,14 @@ class RecedingHorizonOptimizer:
         """Constraint multipliers shifted by k stages (the tail repeats the last stage's)."""
         nlp = self.nlp
         N, NZ, M = nlp.N, nlp.NZ, nlp.M
-        out = np.empty_like(lam_g)
-        gap = [np.arange(NZ) + (0 if i == 0 else NZ + (i - 1) * (NZ + M) + NZ + M) for i in range(N)]
-        gap = [np.arange(NZ)] + [np.arange(NZ) + NZ + (i - 1) * (NZ + M) for i in range(1, N)]
+        out = lam_g.copy()  # rows not shifted below (the extra constraint's) keep their multipliers
+        gap = [np.arange(NZ)] + [nlp.obs_start[i - 1] - NZ + np.arange(NZ) for i in range(1, N)]
         for i in range(N):
             out[gap[i]] = lam_g[gap[min(i + k, N - 1)]]
-        if M:
-            obs = nlp.obs_idx
-            for i in range(N):
-                out[obs[i]] = lam_g[obs[min(i + k, N - 1)]]
+        for idx in (nlp.obs_idx, nlp.stop_idx):
+            if idx.shape[1]:
+                for i in range(N):
+                    out[idx[i]] = lam_g[idx[min(i + k, N - 1)]]
         return out
 
     def _remember(self, scene: Scene, W: np.ndarray, sol: dict | None) -> None:
@@ -1227,12 +1290,36 @@ class RecedingHorizonOptimizer:
                         return PlanResult("fallback_shifted", status, success, True, True,
                                           (time.perf_counter() - t_start) * 1e3, solver_ms, iters, ctrl, sim, ref,
                                           target, modes, slots, boxes, {}, mc)
-        ctrl = emergency_brake(scene, cfg)
-        sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
-        ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+        best = None
+        for y_t in self._brake_targets(scene):
+            ctrl = emergency_brake(scene, cfg, y_target=y_t)
+            sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
+            ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+            if best is None or (ok and not best[2]) or (ok == best[2] and not ok and mc > best[3]):
+                best = (ctrl, sim, ok, mc)
+            if ok:
+                break
+        ctrl, sim, ok, mc = best
         self._prev = None
         return PlanResult("fallback_brake", status, success, True, bool(ok), (time.perf_counter() - t_start) * 1e3,
                           solver_ms, iters, ctrl, sim, ref, target, modes, slots, boxes, {}, mc)
+
+    def _brake_targets(self, scene: Scene) -> list[float]:
+        """Lateral targets the emergency brake may steer to, in order of preference (m).
+
+        'nearest': the nearest lane centre only; 'clearest': the nearest lane centre, the current y (hold
+        the lateral position, e.g. half-way into a lane change next to a car), the second-nearest centre.
+        """
+        ego = scene.ego
+        centres = np.asarray(scene.lane_centers, dtype=float) if scene.lane_centers else np.array([ego.y])
+        order = np.argsort(np.abs(centres - ego.y), kind="stable")
+        out = [float(centres[order[0]])]
+        if self.cfg.fallback_lateral == "clearest":
+            lo, hi = self._road_band(scene)
+            out.append(float(np.clip(ego.y, lo, hi)))
+            if len(order) > 1:
+                out.append(float(centres[order[1]]))
+        return out
 
     def _w_from(self, ctrl: np.ndarray, x0: np.ndarray, ego) -> np.ndarray:
         cfg = self.cfg
@@ -1258,17 +1345,21 @@ class RecedingHorizonOptimizer:
                     and np.all(np.abs(sim[1:, 2]) <= self.cfg.heading_max_rad + 1e-6))
 
 
-def emergency_brake(scene: Scene, cfg: RHOConfig | None = None) -> np.ndarray:
-    """The last-resort plan: full braking while steering back to the nearest lane centre (N_p, 2).
+def emergency_brake(scene: Scene, cfg: RHOConfig | None = None, y_target: float | None = None) -> np.ndarray:
+    """The last-resort plan: full braking while steering to a lateral target (N_p, 2).
 
-    v_i = max(0, v − decel·(i+1)·T); δ_i follows a P-law on the lateral error and the heading towards the
-    nearest lane centre, clipped to ±δ_max and rate-limited to steer_rate_max·T per step.
+    v_i = max(0, v − decel·(i+1)·T); δ_i follows a P-law on the lateral error and the heading towards
+    ``y_target`` (m; default the nearest lane centre), clipped to ±δ_max and rate-limited to
+    steer_rate_max·T per step.
     """
     cfg = cfg or RHOConfig()
     N, T = cfg.horizon_steps, cfg.dt_s
     ego = scene.ego
-    centres = np.asarray(scene.lane_centers, dtype=float) if scene.lane_centers else np.array([ego.y])
-    yc = float(centres[np.argmin(np.abs(centres - ego.y))])
+    if y_target is None:
+        centres = np.asarray(scene.lane_centers, dtype=float) if scene.lane_centers else np.array([ego.y])
+        yc = float(centres[np.argmin(np.abs(centres - ego.y))])
+    else:
+        yc = float(y_target)
     x, y, phi = float(ego.x), float(ego.y), float(ego.heading)
     d = float(np.clip(ego.steering, -cfg.steer_max_rad, cfg.steer_max_rad))
     v = float(ego.speed)
@@ -1436,6 +1527,49 @@ def drive(env: Any, target_fn: Callable[[Scene], tuple[float, float]] = gap_targ
     if keep_plans:
         out["plans"] = plans
     return out
+
+
+def braking_leader(cfg: RHOConfig | dict | None = None, leader_decel_mps2: float = 6.0, gap_m: float = 25.0,
+                   speed_mps: float = 12.0, brake_at_s: float = 1.0, v_f: float = 14.0, decisions: int = 16,
+                   decision_steps: int = 5) -> dict:
+    """Car following against a leader that brakes to a stop, in closed loop, without the env.
+
+    The ego (centre at x = 0, lane centre y = 4 m, ``speed_mps``) follows a 5 m long leader whose centre is
+    ``gap_m`` ahead at the same speed; from ``brake_at_s`` on the leader brakes at ``leader_decel_mps2`` to a
+    stop. Every decision the RHO plans towards [v_f, 4 m] (keep the lane, faster than the leader) from the
+    constant-velocity prediction it always uses, and the first ``decision_steps`` controls are applied with
+    the bicycle model — the same open loop as the SAC wrapper's decision period (0.5 s).
+
+    Returns a dict of arrays over the 0.1 s steps — ``t_s``, ``ego_x_m``, ``ego_v_mps``, ``lead_x_m``,
+    ``lead_v_mps``, ``gap_m`` (bumper to bumper; negative = the cars overlap) — plus ``status`` (one RHO status
+    per decision) and ``min_gap_m``.
+    """
+    opt = RecedingHorizonOptimizer(cfg)
+    T = opt.cfg.dt_s
+    lanes = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
+    from selfevo_lite.scene import EgoView, Participant
+
+    x, y, phi, v, d = 0.0, 4.0, 0.0, float(speed_mps), 0.0
+    xl, vl, t = float(gap_m), float(speed_mps), 0.0
+    out = {k: [] for k in ("t_s", "ego_x_m", "ego_v_mps", "lead_x_m", "lead_v_mps", "gap_m")}
+    status = []
+    for _ in range(int(decisions)):
+        sc = Scene(t, EgoView(x, y, phi, v, d), (Participant("vehicle", 1, xl, 4.0, 5.0, 2.0, 0.0, vl),), **lanes)
+        plan = opt.solve(sc, v_f, 4.0)
+        status.append(plan.status)
+        for u in plan.controls[:decision_steps]:
+            v, d = float(u[0]), float(u[1])
+            x, y, phi = _step_scalar(x, y, phi, v, d, T, opt.cfg.wheelbase_m)
+            t += T
+            if t > brake_at_s + 1e-9:
+                vl = max(0.0, vl - leader_decel_mps2 * T)
+            xl += vl * T
+            for k, val in zip(out, (t, x, v, xl, vl, (xl - 2.5) - (x + 2.5))):
+                out[k].append(val)
+    res = {k: np.asarray(val) for k, val in out.items()}
+    res["status"] = status
+    res["min_gap_m"] = float(res["gap_m"].min())
+    return res
 
 
 def cli_rho_bench(argv: list[str]) -> int:

@@ -608,6 +608,8 @@ def evaluate_scenario(method: str, scenario: str, episodes: int, seed: int = 0, 
             js = _Path(policies[0][1]).with_suffix(".json")
             meta = _json.loads(js.read_text()) if js.exists() else {}
     env_config = meta.get("env", E.book_env_config())
+    if rho_config is None:  # the RHO the (first) policy was trained with
+        rho_config = A.policy_rho_config(method, meta)
     env = make_scenario_env(scenario, seed, method=method, env_config=env_config,
                             wrapper=wrapper if wrapper is not None else meta.get("wrapper", {}), rho_config=rho_config)
     res = E.evaluate(method, episodes, seed, policies, rho=rho_config, trace_episodes=trace_episodes, env=env,

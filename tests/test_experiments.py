@@ -288,3 +288,25 @@ def test_checkpoint_has_no_pickle_and_damage_is_named(tmp_path):
     (legacy / "state.pkl").write_bytes(b"not read")
     with pytest.raises(ValueError, match="migrate_legacy_ckpt"):
         E.Trainer(cfg, 0, tmp_path / "run2", legacy, fake_factory, progress=False).run(resume=True)
+
+
+def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
+    """The RHO is part of the env's dynamics: the checkpoint and policy JSON carry the full RHOConfig; a
+    checkpoint from before that (no "rho": the legacy RHO) resumes only with rho.LEGACY_OVERRIDES."""
+    from selfevo_lite import rho as R
+
+    cfg = tiny_cfg("rl_rho", total_steps=25, eval_every=1000)
+    ck, rd = tmp_path / "ckpt", tmp_path / "run"
+    E.Trainer(cfg, 0, rd, ck, fake_factory, progress=False).run()
+    meta = json.loads((rd / "policy.json").read_text())
+    assert meta["rho"] == A.resolved_rho("rl_rho") and meta["rho"]["safe_stop"] == "every_step"
+    assert A.policy_rho_config("rl_rho", meta) == meta["rho"]
+    state = json.loads((ck / "state.json").read_text())
+    assert state["rho"] == meta["rho"]
+    del state["rho"]  # as written before the block existed
+    (ck / "state.json").write_text(json.dumps(state))
+    with pytest.raises(ValueError, match="different RHO.*safe_stop"):
+        E.Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000), 0, rd, ck, fake_factory,
+                  progress=False).run(resume=True)
+    legacy = tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho=dict(R.LEGACY_OVERRIDES))
+    assert E.Trainer(legacy, 0, rd, ck, fake_factory, progress=False).run(resume=True)["num_timesteps"] >= 40

@@ -261,7 +261,8 @@ def test_fatrop_backend_agrees_with_ipopt(opt):
 def test_config_validation():
     for bad in (dict(horizon_steps=1), dict(dt_s=0.0), dict(q_terminal=(1, 2)), dict(r_du=(1, -1)),
                 dict(solver="osqp"), dict(warm_start="dual"), dict(max_obstacles=-1), dict(heading_max_rad=2.0),
-                dict(hessian="bfgs"), dict(solver="fatrop", hessian="gauss_newton"), dict(obstacle_decel_mps2=0.0)):
+                dict(hessian="bfgs"), dict(solver="fatrop", hessian="gauss_newton"), dict(obstacle_decel_mps2=0.0),
+                dict(fallback_lateral="left"), dict(stop_rows_per_step=-1)):
         with pytest.raises(ValueError, match=next(iter(bad))):
             rho.RHOConfig(**bad)
     with pytest.raises(ValueError, match="unknown config key"):
@@ -306,20 +307,100 @@ def test_terminal_safe_stop_behind_a_standing_pedestrian(opt):
     assert free.controls[-1, 0] > vN + 1.0  # without the terminal row it would not
 
 
-def test_terminal_row_assumes_the_leader_may_brake_at_obstacle_decel():
-    # a vehicle 15 m ahead in our lane at 10 m/s, we come at 16 m/s: the harder the leader may brake
-    # (b_o), the nearer its stopping point, the slower our plan must end
+def test_legacy_terminal_row_assumes_the_leader_may_brake_at_obstacle_decel():
+    # legacy rows (safe_stop 'terminal'): a vehicle 15 m ahead in our lane at 10 m/s, we come at 16 m/s: the
+    # harder the leader may brake (b_o), the nearer its stopping point, the slower our plan must end
     lead = Participant("vehicle", 1, 35.0, 4.0, 5.0, 2.0, 0.0, 10.0)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 16.0), [lead])
     ends = {}
     for bo in (3.0, 8.0):
-        plan = rho.RecedingHorizonOptimizer({"obstacle_decel_mps2": bo}).solve(sc, 16.0, 4.0)
+        plan = rho.RecedingHorizonOptimizer({**rho.LEGACY_OVERRIDES, "obstacle_decel_mps2": bo}).solve(sc, 16.0, 4.0)
         assert plan.status == "optimal", (bo, plan.status)
         xN, vN = plan.states[-1, 0], plan.controls[-1, 0]
         xo = 35.0 + 10.0 * 2.0 - 2.5  # the leader's rear at the horizon's end (constant velocity)
         assert xN + 2.5 + vN**2 / 8.0 <= xo - 1.0 + 10.0**2 / (2 * bo) + 1e-2
         ends[bo] = vN
     assert ends[8.0] < ends[3.0] - 0.5, ends
+
+
+def _stop_margin(plan, x_stop, cfg):
+    """Per step i ≥ 1: (x_stop − m_lon − L/2) − (x_i + (w/2)|φ_i| + v_i²/(2b)) (m; ≥ 0: the safe-stop row holds)."""
+    x, phi, v = plan.states[1:, 0], plan.states[1:, 2], plan.controls[:, 0]
+    return (x_stop - cfg.margin_lon_m - 2.5) - (x + 1.0 * np.abs(phi) + v**2 / (2 * cfg.terminal_brake_mps2))
+
+
+def test_every_step_rows_keep_the_plan_able_to_stop_behind_the_leaders_worst_case_stop():
+    # a leader 30 m ahead at 10 m/s, we come at 16 m/s. The legacy rows do not see it at all (outside the
+    # 2 s reach) and the plan ends at ~16 m/s; with safe_stop 'every_step' every state of the plan can still
+    # stop behind where the leader stops if it brakes at b_o = 6 m/s² now
+    lead = Participant("vehicle", 1, 50.0, 4.0, 5.0, 2.0, 0.0, 10.0)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 16.0), [lead])
+    cfg = rho.RHOConfig()
+    assert cfg.safe_stop == "every_step" and cfg.obstacle_decel_mps2 == 6.0
+    plan = rho.RecedingHorizonOptimizer(cfg).solve(sc, 16.0, 4.0)
+    assert plan.status == "optimal", plan.solver_status
+    x_stop = 50.0 - 2.5 + 10.0**2 / (2 * 6.0)
+    assert _stop_margin(plan, x_stop, cfg).min() >= -1e-3
+    assert plan.controls[-1, 0] < 13.0  # it brakes
+    legacy = rho.RecedingHorizonOptimizer(rho.LEGACY_OVERRIDES).solve(sc, 16.0, 4.0)
+    assert legacy.status == "optimal"
+    assert legacy.controls[-1, 0] > 15.0 and _stop_margin(legacy, x_stop, cfg).min() < -3.0
+
+
+@pytest.mark.parametrize("decel", [3.0, 6.0])
+def test_closed_loop_behind_a_leader_braking_to_a_stop(decel):
+    # 0.5 s decisions, the leader brakes to a stop 1 s in; the RHO only ever predicts it at constant
+    # velocity. Today's rows keep at least the margin; the legacy ones ran into it (why the 30k policies crashed)
+    for gap in (15.0, 25.0, 40.0):
+        res = rho.braking_leader(None, leader_decel_mps2=decel, gap_m=gap)
+        assert res["min_gap_m"] >= rho.RHOConfig().margin_lon_m - 0.05, (gap, res["min_gap_m"], res["status"])
+        assert res["ego_v_mps"][-1] < 0.5 and res["lead_v_mps"][-1] == 0.0
+    legacy = rho.braking_leader(rho.LEGACY_OVERRIDES, leader_decel_mps2=decel, gap_m=25.0)
+    assert legacy["min_gap_m"] < 0.0
+
+
+def test_emergency_brake_does_not_steer_into_a_car_beside_it():
+    # half-way into a lane change to the right (y = 6.2, nearest centre 8), a car level with us at y = 8:
+    # 'clearest' brakes holding the lateral position or going back; 'nearest' (legacy) steers into it
+    car = Participant("vehicle", 1, 21.0, 8.8, 5.0, 2.0, 0.0, 10.0)
+    ego = EgoView(20.0, 6.2, 0.0, 10.0)
+    sc = _scene(ego, [car])
+    for name, cfg in (("clearest", rho.RHOConfig()), ("nearest", rho.RHOConfig(fallback_lateral="nearest"))):
+        opt = rho.RecedingHorizonOptimizer(cfg)
+        plan = opt._fallback(sc, np.array([10.0, 8.0]), None, "test", False, 0.0, 0, 0.0, None)
+        assert plan.status == "fallback_brake"
+        if name == "clearest":
+            assert plan.safe and plan.states[-1, 1] < 6.5, plan.states[-1]
+        else:
+            assert not plan.safe and plan.states[-1, 1] > 7.0
+
+
+def test_no_cutting_in_front_of_a_fast_follower():
+    # a car 7 m behind us (centres; 2 m bumper gap) in the right lane at 12 m/s, we drive 10 m/s and want
+    # that lane: braking at b = 4 it could not stop behind where we stop braking at 5 (needs 8 m), so
+    # today's RHO keeps our side; the legacy one cut in front of it
+    fol = Participant("vehicle", 1, 13.0, 8.0, 5.0, 2.0, 0.0, 12.0)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [fol])
+    plan = rho.RecedingHorizonOptimizer().solve(sc, 10.0, 8.0)
+    assert not plan.fallback and plan.safe
+    y_side = 8.0 - 1.0 - 0.3 - 1.0  # its left edge − m_lat − our half width: we stay on our side of it
+    assert plan.states[:, 1].max() <= y_side + 1e-3, plan.states[:, 1]
+    legacy = rho.RecedingHorizonOptimizer(rho.LEGACY_OVERRIDES).solve(sc, 10.0, 8.0)
+    assert legacy.states[:, 1].max() > y_side + 0.5, legacy.states[:, 1]
+
+
+def test_checkpoint_rho_config_roundtrip():
+    from selfevo_lite import agents
+
+    full = agents.resolved_rho("proposed", {"margin_lon_m": 2.0})
+    assert full["margin_lon_m"] == 2.0 and full["safe_stop"] == "every_step"
+    assert from_dict(rho.RHOConfig, full) == rho.RHOConfig(margin_lon_m=2.0)
+    assert agents.resolved_rho("rl") is None
+    assert agents.policy_rho_config("proposed", {"env": {}}) == rho.LEGACY_OVERRIDES  # trained before the block
+    assert agents.policy_rho_config("proposed", {"rho": full}) == full
+    assert agents.policy_rho_config("rl", {"rho": full}) is None
+    with pytest.raises(ValueError, match="safe_stop"):
+        rho.RHOConfig(safe_stop="sometimes")
 
 
 def test_bench_smoke(tmp_path):

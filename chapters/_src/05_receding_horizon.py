@@ -22,6 +22,7 @@ print("quick mode:", QUICK)
 import inspect
 import json
 import math
+from collections import Counter
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -170,13 +171,15 @@ print(src[src.index("        for i in range(N):"):src.index("        g = ca.vert
 # 2. predict moving participants with **constant velocity** (a vehicle's lateral drift stops at the next
 #    lane centre: IDM/MOBIL lane changes end there; pedestrians walk straight on);
 # 3. add **longitudinal** rows: *behind* ($x_i + L/2 + (w/2)|\varphi_i| \le x_{obs,min} - m_{lon}$, car
-#    following, stopping for a pedestrian) and *ahead* (after overtaking); at the last step a **terminal
-#    safe-stop row** joins each behind row: the car must still be able to stop (or match the obstacle's
-#    speed) braking at $b = 4$ m/s²,
-#    $x_{N} + \tfrac{w}{2}|\varphi_N| + v_N^2/(2b) \le x_{obs,min} - m_{lon} - L/2 + v_{o}|v_{o}|/(2 b_o)$ with
-#    $b_o = 5$ m/s² for the obstacle. A 2 s horizon alone "sees" a pedestrian standing 40 m ahead only as a
-#    bound it can reach at full speed, and the next decision finds no admissible braking left — we saw
-#    exactly that crash in chapter 4's experiment before adding the row (recursive feasibility);
+#    following, stopping for a pedestrian) and *ahead* (after overtaking), and **safe-stop rows**: at every
+#    step $i$ from which the plan stays behind a participant to the horizon's end, the car must still be
+#    able to stop, braking at $b = 4$ m/s², behind the point where that participant stops if it brakes
+#    at $b_o = 6$ m/s² *now* (highway-env's IDM cars brake at up to 6 m/s²):
+#    $x_i + \tfrac{w}{2}|\varphi_i| + v_i^2/(2b) \le x_{obs,min}(0) + v_o|v_o|/(2 b_o) - m_{lon} - L/2$.
+#    This holds for participants far beyond the 2 s reach too, as long as our stopping distance reaches
+#    their stopping point. It is what keeps the loop safe: a 2 s horizon with constant-velocity
+#    predictions "sees" a pedestrian standing 40 m ahead only as a bound it can reach at full speed, and a
+#    leader that brakes is always predicted further ahead than it will be (see 5.4b below);
 # 4. make the non-convex choice — left, right, behind or ahead — **before** the solve, per obstacle and
 #    per step, from the quintic reference: the region the reference is in, kept consistent over time (no
 #    jump from behind to ahead, or from left to right, without passing through a region in between), with
@@ -189,6 +192,44 @@ print(src[src.index("        for i in range(N):"):src.index("        g = ca.vert
 
 # %%
 print(rho._mode_sequence.__doc__)
+
+# %% [markdown]
+# ### 5.4b Why the safe-stop rows sit at every step: a leader braking to a stop
+#
+# The first two sessions of this book shipped a weaker version: one safe-stop row at the horizon's end,
+# against the leader's *constant-velocity* position there, and only for participants inside the 2 s
+# reach (`safe_stop='terminal'`, kept as `rho.LEGACY_OVERRIDES`). The policies trained with it collided
+# in 4.3 % of the evaluation episodes, most of them rear-end hits on a braking car after a run of
+# emergency brakes (chapter 6). `rho.braking_leader` isolates the situation without the env: we follow a
+# car at 12 m/s, it brakes to a stop 1 s later, and the RHO, which always predicts it at constant
+# velocity, re-plans every 0.5 s.
+
+# %%
+fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))
+for decel, ls in ((3.0, "-"), (6.0, "--")):
+    for name, cfg, col in (("safe_stop='every_step' (today)", None, "C0"),
+                           ("safe_stop='terminal' (legacy)", rho.LEGACY_OVERRIDES, "C3")):
+        res = rho.braking_leader(cfg, leader_decel_mps2=decel, gap_m=25.0)
+        lab = f"{name}, leader brakes {decel:g} m/s²"
+        axs[0].plot(res["t_s"], res["gap_m"], ls=ls, color=col, label=lab)
+        axs[1].plot(res["t_s"], res["ego_v_mps"], ls=ls, color=col, label=lab)
+        print(f"{lab}: min bumper gap {res['min_gap_m']:.2f} m; statuses {dict(Counter(res['status']))}")
+axs[0].axhline(0.0, color="k", lw=0.8)
+axs[0].set_ylim(-15, 25)
+axs[0].set_xlabel("t (s)"); axs[0].set_ylabel("bumper gap (m; < 0: collision)")
+axs[1].set_xlabel("t (s)"); axs[1].set_ylabel("ego speed (m/s)"); axs[1].legend(fontsize=7)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# With the legacy rows the gap goes negative for either braking rate: the constant-velocity prediction
+# keeps promising room that the braking leader takes away, and when the NLP finally turns infeasible the
+# emergency brake starts too late. With the rows at every step, against the leader's worst-case stopping
+# point, the ego brakes early and ends at the 1 m margin. The same change has two companions
+# (`RHOConfig` documents all three): a lane change may only end *in front of* a car behind in the target
+# lane if that car, braking at $b$, could stop behind where we stop braking at 5 m/s²; and the emergency
+# brake keeps its lateral position (or goes back) when steering to the nearest lane centre would hit a
+# car beside it (`fallback_lateral='clearest'`).
 
 # %% [markdown]
 # One solve, drawn: a slow car 12 m ahead in our lane, a car just behind us in the left lane, a
@@ -454,8 +495,9 @@ plt.show()
 #
 # * Forward-Euler bicycle at the centre, exactly the env's model (the paper does not state its scheme).
 # * Obstacle bands at every prediction step, for moving participants with constant-velocity predictions
-#   (vehicles' lateral drift stops at the next lane centre), plus behind/ahead rows and a terminal
-#   safe-stop row; the side is chosen before the solve from the quintic reference, consistently over time.
+#   (vehicles' lateral drift stops at the next lane centre), plus behind/ahead rows and safe-stop rows at
+#   every step against the participant's worst-case stopping point; the side is chosen before the solve
+#   from the quintic reference, consistently over time.
 # * Input, heading and road-band bounds; Δu bounds −5…+3 m/s² and 0.6 rad/s; our weights; a light tracking
 #   cost of the quintic's intermediate points; the quintic's lateral move capped at 4.5 m per horizon.
 # * Rate-form NLP (Δu as variables), built once, warm-started; IPOPT tolerances tuned on the benchmark
