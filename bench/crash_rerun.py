@@ -6,6 +6,8 @@ with the RHO the policy was trained with (``"rho": null`` in the output), once w
 defaults (``{}``) and once per override, to see which collisions a change removes.
 
     python bench/crash_rerun.py --method proposed --set obstacle_decel_mps2=6.0 --set margin_lon_m=2.0
+
+The output names the evaluation file and the policies (sha256) it re-drove.
 """
 
 from __future__ import annotations
@@ -32,7 +34,14 @@ def main(argv: list[str] | None = None) -> int:
     crashed = [r for r in res["episode_records"] if r["crashed"]]
     # None: the RHO each policy was trained with (its JSON); {}: today's defaults; then one per --set
     variants = [None, {}] + [{k: yaml.safe_load(v)} for k, v in (s.split("=", 1) for s in a.set)]
-    out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed], "variants": []}
+    pols = {r["train_seed"]: paths.RUNS / a.method / str(r["train_seed"]) / "policy.pt" for r in crashed}
+    out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed],
+           "evaluation": {"file": f"data/results/eval_{a.method}.json",
+                          "sha256": manifest.sha256_of(paths.RESULTS / f"eval_{a.method}.json")},
+           "policies": {str(s): {"file": str(pp.relative_to(paths.ROOT)), "sha256": manifest.sha256_of(pp),
+                                 "steps": json.loads(pp.with_suffix(".json").read_text()).get("num_timesteps")}
+                        for s, pp in sorted(pols.items())},
+           "variants": []}
     for rho in variants:
         rows = []
         for r in crashed:
