@@ -310,3 +310,36 @@ def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
                   progress=False).run(resume=True)
     legacy = tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho=dict(R.LEGACY_OVERRIDES))
     assert E.Trainer(legacy, 0, rd, ck, fake_factory, progress=False).run(resume=True)["num_timesteps"] >= 40
+
+
+def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatch):
+    """evaluate / evaluate_scenario build the env with the policy JSON's RHO (legacy JSON: the legacy RHO),
+    unless an RHO is given explicitly."""
+    from selfevo_lite import rho as R
+    from selfevo_lite import scenarios as SC
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(method, env_config=None, wrapper=None, basic_model=None, planner=None, rho_config=None):
+        seen.append(rho_config)
+        raise Stop
+
+    monkeypatch.setattr(A, "make_env", spy)
+    pol = tmp_path / "policy.pt"
+    A.ExportedPolicy(259, 4, (8,)).save(pol, extra={"env": ENV, "wrapper": {}})  # no "rho": trained before it
+    for rho_arg in (None, {"margin_lon_m": 2.0}):
+        with pytest.raises(Stop):
+            E.evaluate("proposed", 1, policies=[(0, pol)], rho=rho_arg, progress=False)
+    full = A.resolved_rho("proposed", {"margin_lat_m": 0.5})
+    A.ExportedPolicy(259, 4, (8,)).save(pol, extra={"env": ENV, "wrapper": {}, "rho": full})
+    with pytest.raises(Stop):
+        E.evaluate("proposed", 1, policies=[(0, pol)], progress=False)
+    assert seen == [R.LEGACY_OVERRIDES, {"margin_lon_m": 2.0}, full]
+    captured = []
+    monkeypatch.setattr(SC, "make_scenario_env", lambda *a, **k: captured.append(k["rho_config"]) or (_ for _ in ()).throw(Stop()))
+    with pytest.raises(Stop):
+        SC.evaluate_scenario("proposed", "real_vehicle_test", 1, policies=[(0, pol)], progress=False)
+    assert captured == [full]

@@ -208,3 +208,29 @@ for r in plots.timing_rows(runs):
 # * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
+# * **The RHO changed between sessions.** The runs of the first two sessions were trained with one
+#   safe-stop row at the horizon's end (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`); at 30k decisions
+#   their RL+RHO and proposed policies collided in 4.3 % of the table's episodes, mostly rear-end hits on
+#   a braking car (chapter 5, 5.4b). Today's RHO has safe-stop rows at every step; every RHO run is
+#   retrained with it from zero. Each policy's JSON carries the RHO it was trained with, and evaluation
+#   uses exactly that one. The cell below prints it, and re-drives the old policies' crashed episodes with
+#   the old and the new RHO (`bench/crash_rerun.py`).
+
+# %%
+for m in ("rl_rho", "proposed"):
+    for sd, pol in E.shipped_policies(m):
+        meta = json.loads(pol.with_suffix(".json").read_text())
+        r = A.policy_rho_config(m, meta) or {}
+        print(f"{m:9s} seed {sd}: {meta.get('num_timesteps')} decisions, trained with safe_stop = "
+              f"{r.get('safe_stop', 'every_step')!r}, obstacle_decel_mps2 = {r.get('obstacle_decel_mps2', 6.0)}")
+for m in ("proposed", "rl_rho"):
+    f = paths.RESULTS / f"crash_rerun_{m}.json"
+    if not f.exists():
+        continue
+    cr = json.loads(f.read_text())
+    steps = sorted({p["steps"] for p in cr.get("policies", {}).values()})
+    print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {cr['evaluation']['file'] if 'evaluation' in cr else 'the evaluation'}"
+          f" (policies at {steps} decisions), driven again:")
+    for v in cr["variants"]:
+        name = "the RHO it was trained with" if v["rho"] is None else ("today's RHO" if v["rho"] == {} else str(v["rho"]))
+        print(f"  {name:28s} {v['crashed']:2d} crash, {v['arrived']:2d} arrive")

@@ -168,9 +168,10 @@ for lg in rv_logs:
 #   horizon. A plan that ends just short of the parked car at speed is "optimal" and feasible, and the
 #   next one is infeasible: the emergency brake comes too late. Nothing in the paper's constraints
 #   (terminal target, input-rate limits, obstacle half-planes) asks the plan to *end* in a state from
-#   which the car can still stop (recursive feasibility); a fast policy finds that hole. Our RHO adds a
-#   **terminal safe-stop row** for exactly this reason (chapter 5, `RHOConfig.terminal_brake_mps2`:
-#   behind an obstacle, $x_N + v_N^2/(2b) \le x_{obs} - $ margins); the next cell switches it off.
+#   which the car can still stop (recursive feasibility); a fast policy finds that hole. Our RHO adds
+#   **safe-stop rows** for exactly this reason (chapter 5, `RHOConfig.terminal_brake_mps2`: at every step
+#   the plan stays behind a participant, $x_i + v_i^2/(2b) \le$ its worst-case stopping point $-$
+#   margins, also for participants beyond the 2 s reach); the next cell switches them off.
 # * **Safe but stuck.** BC+RHO never saw a parked car in its demonstrations, keeps asking for the
 #   middle lane, and with the fixed coarse η grid the only lateral targets are the lane centres; the
 #   RHO refuses every plan into the car and the ego waits behind it until the time limit. Safe, and
@@ -180,7 +181,7 @@ for lg in rv_logs:
 #   distribution too, and the per-seed evaluation below shows whether each trained policy learned to
 #   go around it anyway.)
 #
-# **The terminal safe-stop row, on and off.** The same policy on seeded variants of the course, with
+# **The safe-stop rows, on and off.** The same policy on seeded variants of the course, with
 # the chapter-5 RHO as shipped and with `terminal_brake_mps2 = 0` (the paper's constraint set). Episodes
 # are capped at 45 s here (the course takes about 25–55 s).
 
