@@ -2,8 +2,11 @@
 """Copy what a clean training work tree produced under ``data/`` back into this repository.
 
 ``scripts/train_queue.py`` trains in a separate git work tree (so ``run.json`` records a clean revision).
-This copies every file under the tree's ``data/`` that is new or differs from ours, and takes the tree's
-``data/MANIFEST`` line for each copied file (our other lines stay). Files listed nowhere are refused.
+This copies every file under the tree's ``data/`` that the tree *produced* (modified or new against the
+tree's own git HEAD, so files that changed here since the tree was checked out are not reverted) and that
+differs from ours, and takes the tree's ``data/MANIFEST`` line for each copied file (our other lines stay).
+Files listed nowhere are refused. ``--only PREFIX ...`` restricts the copy to paths under data/ that start
+with one of the prefixes (e.g. ``results/eval_bc_rho``).
 
     python scripts/collect_runs.py ../train_tree            # copy and update data/MANIFEST
     python scripts/collect_runs.py ../train_tree --dry-run  # list what would change
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -23,8 +27,13 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("tree")
     p.add_argument("--dry-run", action="store_true")
+    p.add_argument("--only", nargs="+", default=None, metavar="PREFIX", help="paths under data/ to consider")
     a = p.parse_args(argv)
     src = Path(a.tree).resolve() / "data"
+    status = subprocess.run(["git", "-C", str(src.parent), "status", "--porcelain", "--untracked-files=all", "--", "data"],
+                            capture_output=True, text=True, check=True).stdout
+    produced = {line[3:].strip().strip('"') for line in status.splitlines() if line[:2].strip() in ("M", "??", "A", "AM", "MM")}
+    produced = {r[len("data/"):] for r in produced if r.startswith("data/")}
     theirs = manifest.read(src / "MANIFEST")
     ours = manifest.read(paths.MANIFEST)
     changed = []
@@ -32,6 +41,8 @@ def main(argv: list[str] | None = None) -> int:
         if not f.is_file() or f.name == "MANIFEST":
             continue
         rel = f.relative_to(src).as_posix()
+        if rel not in produced or (a.only and not any(rel.startswith(o) for o in a.only)):
+            continue
         dst = paths.DATA / rel
         if dst.exists() and manifest.sha256_of(dst) == manifest.sha256_of(f):
             continue

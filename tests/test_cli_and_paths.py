@@ -153,3 +153,43 @@ def test_manifest_record_keeps_every_line_when_processes_write_at_once(tmp_path)
     entries = manifest.read(Path(man))
     assert sorted(entries) == sorted(f"f{i}.json" for i in range(24))
     assert entries["f7.json"]["command"] == "cmd f7.json"
+
+
+def test_collect_runs_copies_only_what_the_tree_produced(tmp_path, monkeypatch):
+    """scripts/collect_runs.py: files the tree changed or added (against its own HEAD) come back with
+    their MANIFEST lines; a file that changed here since the tree was checked out is not reverted."""
+    import importlib.util
+    import subprocess
+
+    from selfevo_lite import manifest, paths
+
+    spec = importlib.util.spec_from_file_location("collect_runs", paths.ROOT / "scripts" / "collect_runs.py")
+    cr = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cr)
+    tree, ours = tmp_path / "tree", tmp_path / "ours"
+    for d in (tree, ours):
+        (d / "data" / "results").mkdir(parents=True)
+        for name, text in (("a.json", "a0"), ("b.json", "b0")):
+            (d / "data" / "results" / name).write_text(text)
+            manifest.record(d / "data" / "results" / name, "make " + name, d / "data" / "MANIFEST")
+    git = ["git", "-C", str(tree), "-c", "user.email=t@t", "-c", "user.name=t"]
+    subprocess.run(git + ["init", "-q"], check=True)
+    subprocess.run(git + ["add", "-A"], check=True)
+    subprocess.run(git + ["commit", "-qm", "x"], check=True)
+    (ours / "data" / "results" / "b.json").write_text("b1 (made here after the tree's checkout)")
+    manifest.record(ours / "data" / "results" / "b.json", "make b again", ours / "data" / "MANIFEST")
+    (tree / "data" / "results" / "a.json").write_text("a1 (trained in the tree)")
+    (tree / "data" / "results" / "c.json").write_text("c1")
+    for name in ("a.json", "c.json"):
+        manifest.record(tree / "data" / "results" / name, "tree " + name, tree / "data" / "MANIFEST")
+    monkeypatch.setattr(paths, "DATA", ours / "data")
+    monkeypatch.setattr(paths, "MANIFEST", ours / "data" / "MANIFEST")
+    assert cr.main([str(tree), "--only", "results/c"]) == 0
+    assert (ours / "data" / "results" / "c.json").read_text() == "c1"
+    assert (ours / "data" / "results" / "a.json").read_text() == "a0"
+    assert cr.main([str(tree)]) == 0
+    assert (ours / "data" / "results" / "a.json").read_text() == "a1 (trained in the tree)"
+    assert (ours / "data" / "results" / "b.json").read_text().startswith("b1")  # not reverted
+    m = manifest.read(ours / "data" / "MANIFEST")
+    assert m["results/a.json"]["command"] == "tree a.json" and m["results/b.json"]["command"] == "make b again"
+    assert manifest.verify(ours / "data" / "MANIFEST") == []
