@@ -5,6 +5,8 @@
 #
 #   JOBS=2 scripts/evaluate_parallel.sh            # about 20 min on 2 cores
 #   RERUN_RULE=1 scripts/evaluate_parallel.sh      # also re-evaluate rule (and bc_rho with RERUN_BC=1)
+#   METHODS="proposed rl_rho" scripts/evaluate_parallel.sh   # only these methods' parts (evaluate-all still
+#                                                  # re-evaluates any other part whose policy changed)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -15,7 +17,7 @@ JOBS=${JOBS:-2}
 EP=${EPISODES:-100}
 mkdir -p data/results/parts
 cmds=()
-for m in proposed rl_rho rl; do
+for m in ${METHODS:-proposed rl_rho rl}; do  # METHODS="proposed rl_rho": leave the other parts as they are
   for s in 0 1 2; do
     pol=data/runs/$m/$s/policy.pt
     [ -e "$pol" ] || continue
