@@ -40,7 +40,12 @@ vehicle's lateral drift stops at the next lane centre), and add longitudinal row
 
 * ``LEFT`` / ``RIGHT``: ``y_i + w/2 + (L/2)|φ_i| ≤ y_obs,min − m_lat`` (or the mirror image);
 * ``BEHIND``: ``x_i + L/2 + (w/2)|φ_i| ≤ x_obs,min − m_lon`` (car following, stopping for a pedestrian);
-* ``AHEAD``: ``x_i − L/2 − (w/2)|φ_i| ≥ x_obs,max + m_lon`` (after overtaking).
+* ``AHEAD``: ``x_i − L/2 − (w/2)|φ_i| ≥ x_obs,max + m_lon`` (after overtaking);
+* safe-stop rows (``safe_stop='every_step'``): at every step from which the plan stays behind a participant
+  to the horizon's end, ``x_i + (w/2)|φ_i| + v_i²/(2b) ≤ x_stop − m_lon − L/2`` with x_stop its worst-case
+  stopping point (``x_obs,min`` now + v_o|v_o|/(2 b_o)), for participants beyond the 2 s reach too: the
+  plan stays able to stop in time whatever the participant ahead does (recursive feasibility against a
+  braking leader). ``safe_stop='terminal'`` is the legacy single row at i = N_p (:data:`LEGACY_OVERRIDES`).
 
 "Which side" is non-convex; we choose it *before* the solve, per participant and per step, from the
 quintic reference (:func:`_mode_sequence`: the region the reference is in, kept consistent over time,
