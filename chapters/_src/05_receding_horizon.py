@@ -198,9 +198,9 @@ print(rho._mode_sequence.__doc__)
 #
 # The first two sessions of this book shipped a weaker version: one safe-stop row at the horizon's end,
 # against the leader's *constant-velocity* position there, and only for participants inside the 2 s
-# reach (`safe_stop='terminal'`, kept as `rho.LEGACY_OVERRIDES`). The policies trained with it collided
-# in 4.3 % of the evaluation episodes, most of them rear-end hits on a braking car after a run of
-# emergency brakes (chapter 6). `rho.braking_leader` isolates the situation without the env: we follow a
+# reach (`safe_stop='terminal'`, kept as `rho.LEGACY_OVERRIDES`). The RL+RHO and proposed policies
+# trained with it collided in a few percent of chapter 6's evaluation episodes, most of them rear-end hits
+# on a braking car after a run of emergency brakes (chapter 6 re-drives those episodes). `rho.braking_leader` isolates the situation without the env: we follow a
 # car at 12 m/s, it brakes to a stop 1 s later, and the RHO, which always predicts it at constant
 # velocity, re-plans every 0.5 s.
 

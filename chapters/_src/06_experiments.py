@@ -209,9 +209,9 @@ for r in plots.timing_rows(runs):
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
 # * **The RHO changed between sessions.** The runs of the first two sessions were trained with one
-#   safe-stop row at the horizon's end (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`); at 30k decisions
-#   their RL+RHO and proposed policies collided in 4.3 % of the table's episodes, mostly rear-end hits on
-#   a braking car (chapter 5, 5.4b). Today's RHO has safe-stop rows at every step; every RHO run is
+#   safe-stop row at the horizon's end (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`); their RL+RHO
+#   and proposed policies collided in a few percent of the table's episodes, mostly rear-end hits on a
+#   braking car (chapter 5, 5.4b). Today's RHO has safe-stop rows at every step; every RHO run is
 #   retrained with it from zero. Each policy's JSON carries the RHO it was trained with, and evaluation
 #   uses exactly that one. The cell below prints it, and re-drives the old policies' crashed episodes with
 #   the old and the new RHO (`bench/crash_rerun.py`).
