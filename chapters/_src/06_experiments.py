@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents as A, experiments as E, plots
+from selfevo_lite import agents as A, experiments as E, manifest, plots
 
 torch.set_num_threads(1)
 
@@ -229,8 +229,10 @@ for m in ("proposed", "rl_rho"):
         continue
     cr = json.loads(f.read_text())
     steps = sorted({p["steps"] for p in cr.get("policies", {}).values()})
-    print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {cr['evaluation']['file'] if 'evaluation' in cr else 'the evaluation'}"
-          f" (policies at {steps} decisions), driven again:")
+    ev = cr.get("evaluation", {})
+    same = ev.get("sha256") == manifest.sha256_of(paths.ROOT / ev["file"]) if ev.get("file") else False
+    print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {'the shipped' if same else 'an earlier'} evaluation "
+          f"(sha256 {ev.get('sha256', '?')[:12]}, policies at {steps} decisions), driven again:")
     for v in cr["variants"]:
         name = "the RHO it was trained with" if v["rho"] is None else ("today's RHO" if v["rho"] == {} else str(v["rho"]))
         print(f"  {name:28s} {v['crashed']:2d} crash, {v['arrived']:2d} arrive")
