@@ -1098,8 +1098,10 @@ class RecedingHorizonOptimizer:
         ext_x = hx + hy * math.sin(phimax)  # ego half extent along x at any admissible heading
         reach_lon = (pred.xmax + mlon + ext_x >= x_lo[None]) & (pred.xmin - mlon - ext_x <= x_hi[None])
         # the participant's worst-case stopping point: its rear now plus v_o|v_o|/(2 b_o) (it brakes at b_o from now)
-        x0min = pred.xmin[:, 0] - pred.vx * T
-        stop_now = x0min + pred.vx * np.abs(pred.vx) / (2.0 * bo)
+        # or, keeping its speed to step i and braking then, its rear at i plus the same distance (J, N)
+        brake_o = pred.vx * np.abs(pred.vx) / (2.0 * bo)
+        stop_now = pred.xmin[:, 0] - pred.vx * T + brake_o
+        stop_cv = pred.xmin + brake_o[:, None]
         if every:  # ahead of us, its stopping point within our own (braking at b from the fastest state): rows needed
             reach_stop = (stop_now - mlon - ext_x)[:, None] <= (x_hi + v_hi**2 / (2.0 * bt))[None]
             reach_lon = reach_lon | (reach_stop & (pred.px0 > 0.0)[:, None])
@@ -1118,8 +1120,8 @@ class RecedingHorizonOptimizer:
         pr = np.sqrt(ref.phi[1:] ** 2 + SABS_EPS**2)  # the reference's |φ| as the rows see it
         can_fall_behind_all = x_lo[None] + ext_x + mlon + sel <= pred.xmin
         if every:  # and, braking hardest, be able to stop behind its worst-case stopping point there
-            stop_k = np.minimum(stop_now[:, None], pred.xmin + (pred.vx * np.abs(pred.vx) / (2.0 * bo))[:, None])
-            can_fall_behind_all &= (x_lo + v_lo**2 / (2.0 * bt))[None] + ext_x + mlon + sel <= stop_k
+            can_fall_behind_all &= ((x_lo + v_lo**2 / (2.0 * bt))[None] + ext_x + mlon + sel
+                                    <= np.minimum(stop_now[:, None], stop_cv))
         lo_c, hi_c = self._road_band(scene)  # the lateral corridor of the ego's centre, per step
         lo_c, hi_c = np.full(N, lo_c), np.full(N, hi_c)
         y_reach_lo, y_reach_hi = _lateral_reach(ego, v_hi, cfg)  # where steering can take us at all
@@ -1169,8 +1171,7 @@ class RecedingHorizonOptimizer:
         # 'terminal' (legacy): x_obs,min(N) + v_o|v_o|/(2b_o) at i = N only. The plan stays able to stop in time.
         nc = len(cand)
         if bt > 0 and S > 0:
-            vo = pred.vx[cand]
-            s_cv = pred.xmin[cand] + (vo * np.abs(vo) / (2.0 * bo))[:, None]  # (nc, N)
+            s_cv = stop_cv[cand]  # (nc, N)
             bound = (np.minimum(stop_now[cand][:, None], s_cv) if every else s_cv) - mlon - hx
             # rows from the step on which the plan stays behind it to the horizon's end (following it, stopping
             # for it); not while a plan passes it (behind → beside → ahead) or before it leaves our lane
@@ -1300,7 +1301,7 @@ class RecedingHorizonOptimizer:
             ctrl = emergency_brake(scene, cfg, y_target=y_t)
             sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
             ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
-            if best is None or (ok and not best[2]) or (ok == best[2] and not ok and mc > best[3]):
+            if best is None or ok or mc > best[3]:  # the first that keeps the clearances, else the largest gap
                 best = (ctrl, sim, ok, mc)
             if ok:
                 break
