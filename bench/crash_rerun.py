@@ -17,7 +17,6 @@ import json
 import sys
 
 import torch
-import yaml
 
 from selfevo_lite import agents as A
 from selfevo_lite import experiments as E
@@ -33,7 +32,7 @@ def main(argv: list[str] | None = None) -> int:
     res = json.loads((paths.RESULTS / f"eval_{a.method}.json").read_text())
     crashed = [r for r in res["episode_records"] if r["crashed"]]
     # None: the RHO each policy was trained with (its JSON); {}: today's defaults; then one per --set
-    variants = [None, {}] + [{k: yaml.safe_load(v)} for k, v in (s.split("=", 1) for s in a.set)]
+    variants = [None, {}] + [E._parse_set([item]) for item in a.set]
     pols = {r["train_seed"]: paths.RUNS / a.method / str(r["train_seed"]) / "policy.pt" for r in crashed}
     out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed],
            "evaluation": {"file": f"data/results/eval_{a.method}.json",
@@ -45,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     for rho in variants:
         rows = []
         for r in crashed:
-            pol = paths.RUNS / a.method / str(r["train_seed"]) / "policy.pt"
-            ev = E.evaluate(a.method, 1, seed=r["seed"], policies=[(r["train_seed"], pol)], rho=rho, progress=False)
+            ev = E.evaluate(a.method, 1, seed=r["seed"], policies=[(r["train_seed"], pols[r["train_seed"]])], rho=rho,
+                            progress=False)
             e = ev["episode_records"][0]
             rows.append({"train_seed": r["train_seed"], "seed": r["seed"], "crashed": e["crashed"],
                          "arrived": e["arrived"], "cause": (e.get("crash") or {}).get("cause")})
