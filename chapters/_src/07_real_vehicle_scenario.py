@@ -303,6 +303,51 @@ if p.exists():  # a learned method's rate is a mix of its training seeds: each s
               f"mean speed {s['avg_speed']['mean']:.2f} m/s")
 
 # %% [markdown]
+# ### Why a policy stops short
+#
+# Where a training seed's policy did not arrive on some variant, the next cell drives that variant
+# again with that policy (the shipped evaluation's first such episode; the evaluation is deterministic,
+# so it is the same episode) and prints its last decisions: the ego's state, the basic model's
+# $\tilde a = [v_f, d_f]$, the SAC's $a$, λ, the mixed $a_{mix}$, the grid size $n$ with the lateral
+# target it snaps to, and the RHO's status.
+# Look for a **fixed point**: once the ego stands still behind the parked car, nothing in its
+# observation changes, so a deterministic policy repeats the same action, the RHO repeats the same safe
+# plan (stay behind the obstacle, because the lateral target $d_f$ lies in the blocked lane), and the
+# episode ends at the time limit. The RHO is doing its job — it never plans into the obstacle — and it
+# does not choose the lane; only the policy can, and a policy that never saw a parked car in training
+# has no reason to ask for the free lane.
+
+# %%
+stuck_runs = []
+if p.exists():
+    r = json.loads(p.read_text())
+    for s in r["per_seed"]:
+        miss = [e for e in r["episode_records"]
+                if e["train_seed"] == s["train_seed"] and not e["arrived"] and not e["crashed"]]
+        if miss:
+            stuck_runs.append((s, miss[0], len(miss)))
+if not stuck_runs:
+    print("every shipped proposed policy arrived (or none was evaluated): nothing to look at here")
+for s, e, n_miss in stuck_runs:
+    pol_s = paths.ROOT / s["policy"]
+    lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
+                        max_decisions=paths.scale(120, 40))
+    ego = lg.ego()
+    print(f"training seed {s['train_seed']} ({s['policy_steps']} decisions): {n_miss} of {s['episodes_total']} "
+          f"variants not arrived; variant {e['seed']} driven again for {len(lg.decisions)} decisions: "
+          f"x = {ego['x'][-1]:.1f} m, y = {ego['y'][-1]:.1f} m, v = {ego['speed'][-1]:.1f} m/s")
+    last = lg.decisions[-4:]
+    for d in last:
+        print(f"  t = {d['t']:5.1f} s  ã = [{d['a_tilde'][0]:5.2f}, {d['a_tilde'][1]:5.2f}]  "
+              f"a = [{d['a'][0]:5.2f}, {d['a'][1]:5.2f}]  λ = {d['lam']:.2f}  "
+              f"a_mix = [{d['a_mix'][0]:5.2f}, {d['a_mix'][1]:5.2f}]  n = {d['n']} → {d['d_closest']:.2f} m  RHO: {d['rho_status']}")
+    spread = np.ptp(np.array([d["a_mix"] for d in lg.decisions[-10:]]), axis=0)
+    moved = np.ptp(ego["x"][-50:])
+    print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
+          f"5 s the ego moved {moved:.2f} m: " + ("a fixed point" if spread.max() < 0.05 and moved < 0.1
+                                                    else "not a fixed point"))
+
+# %% [markdown]
 # ## 3D replay
 #
 # The same episode in 3D with [meshcat](https://github.com/meshcat-dev/meshcat-python): the road and
