@@ -312,10 +312,14 @@ if p.exists():  # a learned method's rate is a mix of its training seeds: each s
 # target it snaps to, and the RHO's status.
 # Look for a **fixed point**: once the ego stands still behind the parked car, nothing in its
 # observation changes, so a deterministic policy repeats the same action, the RHO repeats the same safe
-# plan (stay behind the obstacle, because the lateral target $d_f$ lies in the blocked lane), and the
-# episode ends at the time limit. The RHO is doing its job — it never plans into the obstacle — and it
-# does not choose the lane; only the policy can, and a policy that never saw a parked car in training
-# has no reason to ask for the free lane.
+# plan (stay behind the obstacle), and the episode ends at the time limit. Then read the lateral target
+# the action snaps to. If it lies in the blocked lane, the policy asks for the wrong lane. If it is the
+# free lane and the RHO's last plan does not move, the RHO finds no way there from where the ego
+# stands. Our reading of why: a few metres behind the car, from standstill, a lane change needs forward
+# room that the obstacle constraints and safe-stop rows do not leave, and the kinematic bicycle cannot
+# reverse. Either way the RHO does its job — it never plans
+# into the obstacle — and the lane is the policy's choice, made (or not) early enough; a policy that
+# never saw a parked car in training has no reason to make it.
 
 # %%
 stuck_runs = []
@@ -341,6 +345,10 @@ for s, e, n_miss in stuck_runs:
         print(f"  t = {d['t']:5.1f} s  ã = [{d['a_tilde'][0]:5.2f}, {d['a_tilde'][1]:5.2f}]  "
               f"a = [{d['a'][0]:5.2f}, {d['a'][1]:5.2f}]  λ = {d['lam']:.2f}  "
               f"a_mix = [{d['a_mix'][0]:5.2f}, {d['a_mix'][1]:5.2f}]  n = {d['n']} → {d['d_closest']:.2f} m  RHO: {d['rho_status']}")
+    if lg.plans:
+        reach = np.ptp(np.asarray(lg.plans[-1]["states"])[:, :2], axis=0)
+        print(f"  the last RHO plan (target {np.round(lg.plans[-1]['target'], 2).tolist()}) moves the ego "
+              f"{reach[0]:.2f} m along and {reach[1]:.2f} m across the road over its horizon")
     spread = np.ptp(np.array([d["a_mix"] for d in lg.decisions[-10:]]), axis=0)
     moved = np.ptp(ego["x"][-50:])
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
