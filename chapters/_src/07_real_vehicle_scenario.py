@@ -317,9 +317,9 @@ if p.exists():  # a learned method's rate is a mix of its training seeds: each s
 # free lane and the RHO's last plan does not move, the RHO finds no way there from where the ego
 # stands. Our reading of why: a few metres behind the car, from standstill, a lane change needs forward
 # room that the obstacle constraints and safe-stop rows do not leave, and the kinematic bicycle cannot
-# reverse. Either way the RHO does its job — it never plans
-# into the obstacle — and the lane is the policy's choice, made (or not) early enough; a policy that
-# never saw a parked car in training has no reason to make it.
+# reverse. Either way the RHO does its job — it never plans into the obstacle — and the lane is the
+# policy's choice, made (or not) early enough; a policy that never saw a parked car in training has no
+# reason to make it.
 
 # %%
 stuck_runs = []
@@ -340,8 +340,7 @@ for s, e, n_miss in stuck_runs:
     print(f"training seed {s['train_seed']} ({s['policy_steps']} decisions): {n_miss} of {s['episodes_total']} "
           f"variants not arrived; variant {e['seed']} driven again for {len(lg.decisions)} decisions: "
           f"x = {ego['x'][-1]:.1f} m, y = {ego['y'][-1]:.1f} m, v = {ego['speed'][-1]:.1f} m/s")
-    last = lg.decisions[-4:]
-    for d in last:
+    for d in lg.decisions[-4:]:
         print(f"  t = {d['t']:5.1f} s  ã = [{d['a_tilde'][0]:5.2f}, {d['a_tilde'][1]:5.2f}]  "
               f"a = [{d['a'][0]:5.2f}, {d['a'][1]:5.2f}]  λ = {d['lam']:.2f}  "
               f"a_mix = [{d['a_mix'][0]:5.2f}, {d['a_mix'][1]:5.2f}]  n = {d['n']} → {d['d_closest']:.2f} m  RHO: {d['rho_status']}")
@@ -350,7 +349,7 @@ for s, e, n_miss in stuck_runs:
         print(f"  the last RHO plan (target {np.round(lg.plans[-1]['target'], 2).tolist()}) moves the ego "
               f"{reach[0]:.2f} m along and {reach[1]:.2f} m across the road over its horizon")
     spread = np.ptp(np.array([d["a_mix"] for d in lg.decisions[-10:]]), axis=0)
-    moved = np.ptp(ego["x"][-50:])
+    moved = float(np.hypot(np.ptp(ego["x"][-50:]), np.ptp(ego["y"][-50:])))
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
           f"5 s the ego moved {moved:.2f} m: " + ("a fixed point" if spread.max() < 0.05 and moved < 0.1
                                                     else "not a fixed point"))
