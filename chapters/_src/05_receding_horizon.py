@@ -200,9 +200,9 @@ print(rho._mode_sequence.__doc__)
 # against the leader's *constant-velocity* position there, and only for participants inside the 2 s
 # reach (`safe_stop='terminal'`, kept as `rho.LEGACY_OVERRIDES`). The RL+RHO and proposed policies
 # trained with it collided in a few percent of chapter 6's evaluation episodes, most of them rear-end hits
-# on a braking car after a run of emergency brakes (chapter 6 re-drives those episodes). `rho.braking_leader` isolates the situation without the env: we follow a
-# car at 12 m/s, it brakes to a stop 1 s later, and the RHO, which always predicts it at constant
-# velocity, re-plans every 0.5 s.
+# on a braking car after a run of emergency brakes (chapter 6 re-drives those episodes).
+# `rho.braking_leader` isolates the situation without the env: we follow a car at 12 m/s, it brakes to
+# a stop 1 s later, and the RHO, which always predicts it at constant velocity, re-plans every 0.5 s.
 
 # %%
 fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))

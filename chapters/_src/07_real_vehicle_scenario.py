@@ -296,8 +296,9 @@ if rows:
 else:
     print("no data/results/real_vehicle_test_*.json shipped yet (run the command above)")
 p = paths.RESULTS / "real_vehicle_test_proposed.json"
-if p.exists():  # a learned method's rate is a mix of its training seeds: each seed's policy on its own
-    for s in json.loads(p.read_text())["per_seed"]:
+rvt = json.loads(p.read_text()) if p.exists() else None
+if rvt:  # a learned method's rate is a mix of its training seeds: each seed's policy on its own
+    for s in rvt["per_seed"]:
         print(f"proposed, training seed {s['train_seed']} ({s['policy_steps']} decisions): {s['episodes_total']} "
               f"episodes, {s['collisions']} collisions, arrival {s['success_rate']:.0%}, "
               f"mean speed {s['avg_speed']['mean']:.2f} m/s")
@@ -323,10 +324,9 @@ if p.exists():  # a learned method's rate is a mix of its training seeds: each s
 
 # %%
 stuck_runs = []
-if p.exists():
-    r = json.loads(p.read_text())
-    for s in r["per_seed"]:
-        miss = [e for e in r["episode_records"]
+if rvt:
+    for s in rvt["per_seed"]:
+        miss = [e for e in rvt["episode_records"]
                 if e["train_seed"] == s["train_seed"] and not e["arrived"] and not e["crashed"]]
         if miss:
             stuck_runs.append((s, miss[0], len(miss)))
