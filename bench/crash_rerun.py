@@ -5,7 +5,7 @@ A probe for the next change to the RHO, not a rate: only the crashed episodes of
 with the RHO the policy was trained with (``"rho": null`` in the output), once with today's RHOConfig
 defaults (``{}``) and once per override, to see which collisions a change removes.
 
-    python bench/crash_rerun.py --method proposed --set obstacle_decel_mps2=6.0 --set margin_lon_m=2.0
+    python bench/crash_rerun.py --method proposed --set obstacle_decel_mps2=6.0 --set "margin_lon_m=2.0;recheck=true"
 
 The output names the evaluation file and the policies (sha256) it re-drove.
 """
@@ -26,13 +26,13 @@ from selfevo_lite import manifest, paths
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--method", default="proposed", choices=A.LEARNED)
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="one RHOConfig override per variant")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="one variant per --set: RHOConfig overrides, several joined by ';'")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     res = json.loads((paths.RESULTS / f"eval_{a.method}.json").read_text())
     crashed = [r for r in res["episode_records"] if r["crashed"]]
     # None: the RHO each policy was trained with (its JSON); {}: today's defaults; then one per --set
-    variants = [None, {}] + [E._parse_set([item]) for item in a.set]
+    variants = [None, {}] + [E._parse_set(item.split(";")) for item in a.set]
     pols = {r["train_seed"]: paths.RUNS / a.method / str(r["train_seed"]) / "policy.pt" for r in crashed}
     out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed],
            "evaluation": {"file": f"data/results/eval_{a.method}.json",

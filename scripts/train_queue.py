@@ -57,6 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--nice", type=int, default=5)
+    p.add_argument("--rho-change", action="store_true",
+                   help="pass --rho-change to every task (continue checkpoints trained with another RHO)")
     p.add_argument("--log-dir", default=None, help="per-task logs (default: $SELFEVO_CKPT/queue_logs)")
     a = p.parse_args(argv)
     if sorted(a.stages) != a.stages or a.stages[0] < 1:
@@ -92,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             tasks.remove(pick)
             m, s, t = pick
             train = [a.python, "-m", "selfevo_lite", "train", "--method", m, "--seed", str(s), "--steps", str(t),
-                     "--resume", "--no-progress"]
+                     "--resume", "--no-progress"] + (["--rho-change"] if a.rho_change else [])
             ck = ckpt_root / m / str(s) / "ckpt"
             migrate = f"if [ -e {ck}/state.pkl ]; then {a.python} scripts/migrate_legacy_ckpt.py {ck} || exit 3; fi; "
             cmd = ["nice", "-n", str(a.nice), "bash", "-c", migrate + 'exec "$@"', "train"] + train

@@ -576,6 +576,33 @@ class MixedTrafficEnv(AbstractEnv):
         self._last_action = np.clip([(v_last - v_before_last) / DT_S / ACCEL_MAX_MPS2, u[-1, 1] / STEER_MAX_RAD], -1, 1)
         return self._advance([("control", float(r[0]), float(r[1])) for r in u])
 
+    def step_control_fn(self, control_fn, k: int):
+        """Like :meth:`step_controls`, but the control of each of the ``k`` sim steps comes from
+        ``control_fn(i, scene) -> [v (m/s), δ_f (rad)]``, called before sim step i with the scene of that
+        moment (closed loop inside one decision: the wrapper's RHO re-check). Stops early like
+        :meth:`step_controls` on a crash, leaving the road or arriving; the reward covers the steps run.
+        """
+        if not isinstance(k, (int, np.integer)) or k < 1:
+            raise ValueError(f"MixedTrafficEnv.step_control_fn: k must be an int >= 1, got {k!r}")
+        applied: list[tuple[float, float]] = []
+
+        def inputs():
+            for i in range(int(k)):
+                self._scene_cache = None
+                u = np.asarray(control_fn(i, self.scene()), dtype=float).reshape(-1)
+                if u.shape != (2,) or not np.all(np.isfinite(u)):
+                    raise ValueError(f"MixedTrafficEnv.step_control_fn: control_fn({i}) must return a finite "
+                                     f"[v_mps, delta_rad], got {u!r}")
+                applied.append((float(u[0]), float(u[1])))
+                # the observation's last action, as step_controls sets it: the last applied row's Δv and δ_f
+                v_last = float(np.clip(u[0], 0.0, self.env_cfg.v_max_mps))
+                v_before = float(np.clip(applied[-2][0], 0.0, self.env_cfg.v_max_mps)) if len(applied) > 1 else v_prev
+                self._last_action = np.clip([(v_last - v_before) / DT_S / ACCEL_MAX_MPS2, u[1] / STEER_MAX_RAD], -1, 1)
+                yield ("control", float(u[0]), float(u[1]))
+
+        v_prev = self.vehicle.speed
+        return self._advance(inputs())
+
     def _advance(self, inputs):
         cfg = self.env_cfg
         ego = self.vehicle

@@ -536,12 +536,19 @@ class Trainer:
         env_factory: ``cfg -> env`` (default :func:`selfevo_lite.agents.make_env`); tests pass fakes.
         command: the command line stored with the results.
         record_manifest: add the shipped files to data/MANIFEST (only for runs under data/).
+        rho_change: on resume, accept a checkpoint trained with a different RHO (the RHO is part of the
+            environment's dynamics for SAC): the run continues with ``cfg.rho`` from its current step, and
+            ``rho_history`` (run.json, policy.json, state.json) records each RHO with the step it started at.
+            Without it a different RHO is an error.
     """
 
     def __init__(self, cfg: TrainConfig, seed: int, run_dir: str | Path | None = None,
                  ckpt_dir: str | Path | None = None, env_factory: Callable[[TrainConfig], gym.Env] | None = None,
-                 command: str = "", record_manifest: bool | None = None, progress: bool = True) -> None:
+                 command: str = "", record_manifest: bool | None = None, progress: bool = True,
+                 rho_change: bool = False) -> None:
         self.cfg, self.seed = cfg, int(seed)
+        self.rho_change = bool(rho_change)
+        self.rho_history: list[dict] = []  # [{"from_step", "rho", "command"}], only once the RHO has changed
         self.run_dir, self.ckpt_dir = run_dirs(cfg.method, seed, run_dir, ckpt_dir)
         self.env_factory = env_factory or _default_env_factory
         self.command = command or f"python -m selfevo_lite train --method {cfg.method} --steps {cfg.total_steps} --seed {seed}"
@@ -664,7 +671,7 @@ class Trainer:
             "stats_rows": self.stats.rows, "stats_steps": self.stats.steps, "curve": self.curve,
             "segments": self.segments, "np_rng_kind": kind, "py_rng": [py[0], list(py[1]), py[2]],
             "space_rng": m.action_space.np_random.bit_generator.state, "cfg": C.asdict(self.cfg), "seed": self.seed,
-            "rho": A.resolved_rho(self.cfg.method, self.cfg.rho),
+            "rho": A.resolved_rho(self.cfg.method, self.cfg.rho), "rho_history": self.rho_history,
         }
         (tmp / "state.json").write_text(json.dumps(state))
         old = self.ckpt_dir.with_name(self.ckpt_dir.name + ".old")
@@ -710,13 +717,20 @@ class Trainer:
         if self.cfg.method in A.WRAPPED:
             from selfevo_lite import rho as R
 
-            was = state.get("rho") or A.resolved_rho(self.cfg.method, R.LEGACY_OVERRIDES)
+            was = {**R.PRE_RECHECK, **(state.get("rho") or A.resolved_rho(self.cfg.method, R.LEGACY_OVERRIDES))}
             now = A.resolved_rho(self.cfg.method, self.cfg.rho)
             rdiff = {k: (was.get(k), v) for k, v in now.items() if was.get(k) != v}
-            if rdiff:
+            self.rho_history = list(state.get("rho_history") or [])
+            if rdiff and not self.rho_change:
                 raise ValueError(f"{self.ckpt_dir}: the checkpoint was trained with a different RHO {rdiff} "
                                  "(checkpoint, now); pass those values in the config's rho block to continue it, "
+                                 "--rho-change to continue it with the new RHO (recorded in rho_history), "
                                  "or use --fresh (or another --ckpt-dir) to start over")
+            if rdiff:
+                if not self.rho_history:
+                    self.rho_history = [{"from_step": 0, "rho": was, "command": None}]
+                self.rho_history.append({"from_step": int(state["num_timesteps"]), "rho": now,
+                                         "command": self.command, "changed": sorted(rdiff)})
         try:
             tensors = torch.load(self.ckpt_dir / "sac.pt", map_location="cpu", weights_only=True)
             with np.load(self.ckpt_dir / "rng.npz", allow_pickle=False) as z:
@@ -846,6 +860,7 @@ class Trainer:
                        "segments": self.segments,
                        "note": "wall time includes the periodic evaluations and checkpoint writes"},
             "provenance": manifest.provenance(self.command, self.seed),
+            **({"rho_history": self.rho_history} if self.rho_history else {}),
         }
 
     def write_shipped(self) -> None:
@@ -861,7 +876,8 @@ class Trainer:
                                           "command": self.command, "decision_steps": info["decision_steps"],
                                           "wrapper": self.cfg.wrapper, "env": self.cfg.env,
                                           **({"rho": A.resolved_rho(self.cfg.method, self.cfg.rho)}
-                                             if self.cfg.method in A.WRAPPED else {})})
+                                             if self.cfg.method in A.WRAPPED else {}),
+                                          **({"rho_history": self.rho_history} if self.rho_history else {})})
         manifest.dump_json(info, rd / "run.json")
         if self.record_manifest:
             for name in ("learning_curve.csv", "train_episodes.csv", "policy.pt", "policy.json", "run.json"):
@@ -1048,6 +1064,9 @@ def cli_train(argv: list[str]) -> int:
     p.add_argument("--config", default=None, help="YAML TrainConfig (default selfevo_lite/configs/<method>.yaml)")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --ckpt-dir if any")
     p.add_argument("--fresh", action="store_true", help="delete an existing checkpoint and start over")
+    p.add_argument("--rho-change", action="store_true",
+                   help="with --resume: continue a checkpoint trained with another RHO under today's (recorded in "
+                        "rho_history with the step it starts at)")
     p.add_argument("--run-dir", default=None, help="shipped outputs (default data/runs/<method>/<seed>)")
     p.add_argument("--ckpt-dir", default=None, help="checkpoints (default runs_local/<method>/<seed>/ckpt)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides, e.g. eval_every=2000")
@@ -1055,7 +1074,8 @@ def cli_train(argv: list[str]) -> int:
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
     info = train(a.method, a.steps, a.seed, a.config, resume=a.resume, fresh=a.fresh, overrides=_parse_set(a.set),
-                 run_dir=a.run_dir, ckpt_dir=a.ckpt_dir, command=cmd, progress=not a.no_progress)
+                 run_dir=a.run_dir, ckpt_dir=a.ckpt_dir, command=cmd, progress=not a.no_progress,
+                 rho_change=a.rho_change)
     t = info["timing"]
     print(f"{a.method} seed {a.seed}: {info['num_timesteps']} decisions, {info['episodes']} episodes; "
           f"this run's segments: {t['decisions']} decisions in {t['wall_s']:.0f} s "

@@ -282,8 +282,14 @@ class MixedPolicyWrapper(gym.Wrapper):
 
     ``info`` carries, besides the env's own keys: ``raw`` (the SAC action), ``a_tilde``, ``a``, ``lam``,
     ``eta``, ``n``, ``a_mix`` ([v_f, d_f] before snapping), ``d_closest``, ``rho_status``,
-    ``rho_fallback``, ``rho_solve_ms``, ``basic_ms`` (basic-model inference time) and ``context``
-    (:func:`scene_context`).
+    ``rho_fallback``, ``rho_solve_ms``, ``basic_ms`` (basic-model inference time), ``context``
+    (:func:`scene_context`), ``rho_replans`` (re-solves inside the decision) and ``rho_replan_status``
+    (their statuses).
+
+    With the planner's ``cfg.recheck`` on, step 4 is closed loop: before each later sim step of the
+    decision, ``planner.plan_still_safe(scene, rest of the plan)`` checks the plan against the scene of
+    that moment, and a plan that no longer keeps the clearances is replaced by a new solve for the same
+    [v_f, δf_closest] (``env.unwrapped.step_control_fn``). ``rho_status`` stays the decision's first solve.
 
     Args:
         env: the chapter-1 env (a ``MixedTrafficEnv`` or a wrapper of it); its ``unwrapped`` must have
@@ -359,8 +365,28 @@ class MixedPolicyWrapper(gym.Wrapper):
         n = int(min(max(int(self._layer_count(eta, self.cfg.kappa, self.cfg.sigma)), 1), self.cfg.n_max))
         d_closest = float(self._snap(float(a_mix[1]), amap.d_lo, amap.d_hi, n))
         plan = self.planner.solve(scene, float(a_mix[0]), d_closest)
-        controls = np.asarray(plan.controls, dtype=float)[: self.decision_steps]
-        obs, reward, terminated, truncated, info = self.env.unwrapped.step_controls(controls)
+        replans, statuses = 0, []
+        if getattr(getattr(self.planner, "cfg", None), "recheck", False) and self.decision_steps > 1:
+            # closed loop inside the decision: before each later sim step the rest of the plan is checked
+            # against the scene of that moment; if it no longer keeps the clearances, re-solve (same target)
+            cur = {"plan": plan, "row": 0}
+
+            def control(i: int, sc: Any) -> np.ndarray:
+                nonlocal replans
+                if i > 0:
+                    rest = np.asarray(cur["plan"].controls, dtype=float)[cur["row"]:]
+                    if not self.planner.plan_still_safe(sc, rest):
+                        cur["plan"], cur["row"] = self.planner.solve(sc, float(a_mix[0]), d_closest), 0
+                        replans += 1
+                        statuses.append(str(getattr(cur["plan"], "status", "")))
+                u = np.asarray(cur["plan"].controls, dtype=float)[cur["row"]]
+                cur["row"] += 1
+                return u
+
+            obs, reward, terminated, truncated, info = self.env.unwrapped.step_control_fn(control, self.decision_steps)
+        else:
+            controls = np.asarray(plan.controls, dtype=float)[: self.decision_steps]
+            obs, reward, terminated, truncated, info = self.env.unwrapped.step_controls(controls)
         self._obs = obs
         info = dict(info)
         info.update(
@@ -368,6 +394,6 @@ class MixedPolicyWrapper(gym.Wrapper):
             a_mix=a_mix, d_closest=d_closest, rho_status=str(getattr(plan, "status", "")),
             rho_fallback=bool(getattr(plan, "fallback", False)),
             rho_solve_ms=float(getattr(plan, "solve_time_ms", math.nan)), basic_ms=basic_ms,
-            context=scene_context(scene),
+            context=scene_context(scene), rho_replans=replans, rho_replan_status=statuses,
         )
         return obs, float(reward), bool(terminated), bool(truncated), info

@@ -95,6 +95,9 @@ SAFE_STOPS = ("every_step", "terminal")
 FALLBACK_LATERALS = ("clearest", "nearest")
 
 LEGACY_OVERRIDES = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallback_lateral": "nearest"}
+PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0}
+"""What the fields added in session 5 (``recheck``, ``merge_guard_mps``) were before they existed: a policy's
+``rho`` block without them was trained with these values (:func:`selfevo_lite.agents.policy_rho_config`)."""
 """The RHO of the first two sessions (the policies trained before the safe-stop rows of every step):
 ``RHOConfig(**LEGACY_OVERRIDES)`` reproduces it. A policy JSON without a ``rho`` block was trained with it
 (:func:`selfevo_lite.agents.policy_rho_config`)."""
@@ -276,6 +279,8 @@ class RHOConfig:
     | mu_init | 1e-3 | – | IPOPT's initial barrier parameter (small suits warm starts; measured in the benchmark) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
     | verify | True | – | re-check a solved plan's clearances before returning it |
+    | merge_guard_mps | 0.0 | m/s | a vehicle two lanes away and alongside (within 20 m) may merge towards the ego: its predicted box grows towards the ego at this lateral speed, up to one lane (:func:`_predict`); 0 disables it |
+    | recheck | False | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
 
     horizon_steps: int = 20
@@ -313,6 +318,8 @@ class RHOConfig:
     ipopt_options: dict = field(default_factory=dict)
     hessian: str = "exact"
     verify: bool = True
+    recheck: bool = False
+    merge_guard_mps: float = 0.0
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -354,6 +361,9 @@ class RHOConfig:
         check(finite(self.mu_init) and self.mu_init > 0, C, "mu_init", self.mu_init, "a finite number > 0")
         check(isinstance(self.ipopt_options, dict), C, "ipopt_options", self.ipopt_options, "a dict")
         check(isinstance(self.verify, bool), C, "verify", self.verify, "a bool")
+        check(isinstance(self.recheck, bool), C, "recheck", self.recheck, "a bool")
+        check(finite(self.merge_guard_mps) and 0 <= self.merge_guard_mps <= 10, C, "merge_guard_mps",
+              self.merge_guard_mps, "a finite number in [0, 10] (m/s; 0 disables the merge guard)")
         check(isinstance(self.retry, bool), C, "retry", self.retry, "a bool")
         check(isinstance(self.lane_keep_retry, bool), C, "lane_keep_retry", self.lane_keep_retry, "a bool")
         check(self.hessian in HESSIANS, C, "hessian", self.hessian, f"one of {HESSIANS}")
@@ -428,8 +438,15 @@ class _Pred:
     vx: np.ndarray      # (J,) velocity along x (m/s)
 
 
-def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None) -> _Pred:
+def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
+             merge_window_m: float = 20.0) -> _Pred:
     """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
+
+    ``merge_guard_mps`` > 0: a vehicle two or more lanes from the ego's lane (nearest centres) and within
+    ``merge_window_m`` of the ego along x (centre to centre, beyond half their lengths) may start a lane
+    change towards the ego's side at any moment (MOBIL does not see a lane change the ego has begun):
+    its predicted box grows towards the ego by ``merge_guard_mps``·t, at most one lane width, so the plan
+    does not enter the lane between them while it is alongside.
 
     ``ahead_m``: if given, participants that cannot come within [−(L/2 + 5 m), ahead_m] of the ego's x
     during the horizon (from their speed) are left out (they cannot meet the ego: its x advances by at
@@ -468,7 +485,21 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None) -> _
             stop_dn = np.where(lo_idx >= 0, centres[np.maximum(lo_idx, 0)], -np.inf)
             cy[moving] = np.where(up[:, None], np.minimum(cy[moving], stop_up[:, None]),
                                   np.maximum(cy[moving], stop_dn[:, None]))
-    return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], cy - ey[:, None], cy + ey[:, None],
+    ymin, ymax = cy - ey[:, None], cy + ey[:, None]
+    if merge_guard_mps > 0 and scene.lane_centers and len(scene.lane_centers) >= 3:
+        centres = np.sort(np.asarray(scene.lane_centers, dtype=float))
+        lane_w = float(np.min(np.diff(centres)))
+        ego = scene.ego
+        lane_e = int(np.argmin(np.abs(centres - ego.y)))
+        lane_p = np.argmin(np.abs(centres[None, :] - y[:, None]), axis=1)
+        near = np.abs(x - ego.x) < merge_window_m + 0.5 * (L + ego.length)
+        veh = np.array([p.kind == "vehicle" for p in ps])
+        grow = np.minimum(merge_guard_mps * t, lane_w)[None, :]  # (1, N)
+        below = veh & near & (lane_p <= lane_e - 2)
+        above = veh & near & (lane_p >= lane_e + 2)
+        ymax = np.where(below[:, None], ymax + grow, ymax)
+        ymin = np.where(above[:, None], ymin - grow, ymin)
+    return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], ymin, ymax,
                  x - scene.ego.x, y, ey, v * np.cos(h))
 
 
@@ -895,6 +926,30 @@ class RecedingHorizonOptimizer:
                                   None, np.array([np.nan, np.nan]), np.zeros((M, N), int), np.full(M, -1, int),
                                   np.full((M, N, 4), np.nan), {}, math.nan)
 
+    def plan_still_safe(self, scene: Scene, controls: Any) -> bool:
+        """Does the rest of a plan still hold in a newer scene? Never raises (False on bad input).
+
+        ``controls`` (k, 2) = the plan's rows not yet applied, padded to N_p with its last row; they are
+        re-simulated from the scene's ego state and checked like a solved plan (clearances against the
+        constant-velocity predictions of *this* scene, road band, |φ|). One rollout and one check, no solve:
+        what :class:`~selfevo_lite.mixing.MixedPolicyWrapper` calls between decisions when ``recheck`` is on.
+        """
+        try:
+            cfg, N = self.cfg, self.cfg.horizon_steps
+            ctrl = np.asarray(controls, dtype=float).reshape(-1, 2)
+            if len(ctrl) == 0 or not np.all(np.isfinite(ctrl)):
+                return False
+            if len(ctrl) < N:
+                ctrl = np.vstack([ctrl, np.repeat(ctrl[-1:], N - len(ctrl), axis=0)])
+            ego = scene.ego
+            sim = bicycle_rollout([ego.x, ego.y, ego.heading], ctrl[:N], cfg.dt_s, cfg.wheelbase_m)
+            ok, _ = _check_plan(sim, scene, _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps),
+                                cfg.margin_lon_m - 1e-3,
+                                cfg.margin_lat_m - 1e-3)
+            return bool(ok and self._road_ok(sim, scene))
+        except Exception:  # noqa: BLE001 - a check inside the control loop never raises
+            return False
+
     # -- internals ---------------------------------------------------------------------------------
     def _v_max(self, scene: Scene) -> float:
         return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps
@@ -938,7 +993,7 @@ class RecedingHorizonOptimizer:
         ahead_m = v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0
         if cfg.safe_stop == "every_step" and cfg.terminal_brake_mps2 > 0:  # and whatever our stopping distance reaches
             ahead_m += v_max**2 / (2.0 * cfg.terminal_brake_mps2)
-        pred = _predict(scene, N, T, ahead_m=ahead_m)
+        pred = _predict(scene, N, T, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps)
         u_prev = np.array([ego.speed, ego.steering])
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
@@ -1278,7 +1333,7 @@ class RecedingHorizonOptimizer:
         N, T, M = cfg.horizon_steps, cfg.dt_s, cfg.max_obstacles
         ego = scene.ego
         modes, slots = (rows[0], rows[1]) if rows else (np.zeros((M, N), int), np.full(M, -1, int))
-        pred = rows[2] if rows else _predict(scene, N, T)
+        pred = rows[2] if rows else _predict(scene, N, T, merge_guard_mps=cfg.merge_guard_mps)
         boxes = self._boxes(pred, slots)
         x0 = np.array([ego.x, ego.y, ego.heading])
         v_max = self._v_max(scene)

@@ -267,3 +267,29 @@ def test_sudden_pedestrians_step_out_close_to_the_ego():
     assert len(gaps) == 3
     for g, v in gaps:  # triggered 10–35 m ahead of the ego (checked up to one decision = 2 × 0.1 s earlier)
         assert 10.0 - 2 * 0.1 * v - 1e-9 <= g <= 35.0 + 1e-9
+
+
+def test_step_control_fn_is_step_controls_in_closed_loop():
+    """A control function that returns the same rows as a fixed (k, 2) array gives the same step (state,
+    observation, reward, info); it is called once per sim step with that moment's scene; bad rows raise."""
+    ctrl = np.array([[8.0, 0.05], [8.5, 0.02], [9.0, -0.03], [9.0, 0.0]])
+    env_a, env_b = (gym.make(ID, config=dict(decision_steps=4)) for _ in range(2))
+    env_a.reset(seed=5)
+    env_b.reset(seed=5)
+    seen = []
+
+    def fn(i, scene):
+        seen.append((i, scene.time_s, scene.ego.x))
+        return ctrl[i]
+
+    out_a = env_a.unwrapped.step_controls(ctrl)
+    out_b = env_b.unwrapped.step_control_fn(fn, 4)
+    np.testing.assert_array_equal(out_a[0], out_b[0])
+    assert out_a[1:4] == out_b[1:4] and out_a[4]["x"] == out_b[4]["x"]
+    assert [s[0] for s in seen] == [0, 1, 2, 3]
+    assert [s[1] for s in seen] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert len({s[2] for s in seen}) == 4  # each call saw the ego where it was then (no stale scene)
+    with pytest.raises(ValueError, match="control_fn"):
+        env_b.unwrapped.step_control_fn(lambda i, sc: [np.nan, 0.0], 2)
+    with pytest.raises(ValueError, match="k must be"):
+        env_b.unwrapped.step_control_fn(fn, 0)

@@ -310,6 +310,28 @@ def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
                   progress=False).run(resume=True)
     legacy = tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho=dict(R.LEGACY_OVERRIDES))
     assert E.Trainer(legacy, 0, rd, ck, fake_factory, progress=False).run(resume=True)["num_timesteps"] >= 40
+    assert "rho_history" not in json.loads((rd / "run.json").read_text())  # the same RHO throughout
+
+
+def test_rho_change_continues_a_run_under_a_new_rho_and_records_it(tmp_path):
+    """--rho-change: a checkpoint trained with one RHO continues with another; run.json, policy.json and the
+    checkpoint carry rho_history (each RHO with the step it started at); a further plain resume keeps it."""
+    cfg = tiny_cfg("rl_rho", total_steps=25, eval_every=1000, rho={"recheck": False, "merge_guard_mps": 0.0})
+    ck, rd = tmp_path / "ckpt", tmp_path / "run"
+    first = E.Trainer(cfg, 0, rd, ck, fake_factory, progress=False).run()["num_timesteps"]
+    new = tiny_cfg("rl_rho", total_steps=50, eval_every=1000, rho={"recheck": True, "merge_guard_mps": 2.0})
+    with pytest.raises(ValueError, match="different RHO.*--rho-change"):
+        E.Trainer(new, 0, rd, ck, fake_factory, progress=False).run(resume=True)
+    info = E.Trainer(new, 0, rd, ck, fake_factory, progress=False, command="cmd2", rho_change=True).run(resume=True)
+    hist = info["rho_history"]
+    assert [h["from_step"] for h in hist] == [0, first] and hist[1]["command"] == "cmd2"
+    assert hist[0]["rho"]["recheck"] is False and hist[1]["rho"]["recheck"] is True
+    assert sorted(hist[1]["changed"]) == ["merge_guard_mps", "recheck"]
+    meta = json.loads((rd / "policy.json").read_text())
+    assert meta["rho_history"] == hist and meta["rho"] == hist[1]["rho"]
+    more = tiny_cfg("rl_rho", total_steps=70, eval_every=1000, rho={"recheck": True, "merge_guard_mps": 2.0})
+    info = E.Trainer(more, 0, rd, ck, fake_factory, progress=False).run(resume=True)
+    assert info["num_timesteps"] >= 70 and info["rho_history"] == hist
 
 
 def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatch):
@@ -337,7 +359,7 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
     A.ExportedPolicy(259, 4, (8,)).save(pol, extra={"env": ENV, "wrapper": {}, "rho": full})
     with pytest.raises(Stop):
         E.evaluate("proposed", 1, policies=[(0, pol)], progress=False)
-    assert seen == [R.LEGACY_OVERRIDES, {"margin_lon_m": 2.0}, full]
+    assert seen == [{**R.PRE_RECHECK, **R.LEGACY_OVERRIDES}, {"margin_lon_m": 2.0}, full]
     captured = []
     monkeypatch.setattr(SC, "make_scenario_env", lambda *a, **k: captured.append(k["rho_config"]) or (_ for _ in ()).throw(Stop()))
     with pytest.raises(Stop):

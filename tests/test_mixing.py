@@ -112,3 +112,38 @@ def test_scene_context():
     assert M.scene_context(Scene(0.0, ego, (ped, car))) == "pedestrian"
     assert M.scene_context(Scene(0.0, ego, (car,))) == "vehicle"
     assert M.scene_context(Scene(0.0, ego, (far,))) == "free"
+
+
+class _RecheckPlanner(FakePlanner):
+    """FakePlanner with an RHO-like cfg.recheck and a plan_still_safe that fails at chosen sim steps."""
+
+    def __init__(self, fail_at=()):
+        super().__init__()
+        self.cfg = type("Cfg", (), {"recheck": True})()
+        self.fail_at, self.checks = set(fail_at), []
+
+    def plan_still_safe(self, scene, rest):
+        self.checks.append((round(scene.time_s, 3), len(rest)))
+        return round(scene.time_s * 10) not in self.fail_at
+
+
+def test_recheck_replans_inside_a_decision_when_the_rest_of_the_plan_fails():
+    # re-check on: sim steps 1..4 check the rest of the plan; a failed check at t = 0.2 s re-solves once
+    # (same target) and the rest of the decision runs the new plan's rows from its first
+    planner = _RecheckPlanner(fail_at={2})
+    env = A.make_env("proposed", ENV, basic_model=FakeBasicModel(), planner=planner)
+    env.reset(seed=3)
+    _, _, _, _, info = env.step(np.full(4, 0.5))
+    assert planner.checks == [(0.1, 19), (0.2, 18), (0.3, 19), (0.4, 18)]
+    assert len(planner.calls) == 2 and planner.calls[0] == planner.calls[1]
+    assert info["rho_replans"] == 1 and len(info["rho_replan_status"]) == 1
+    assert env.unwrapped.steps == 5
+    # no failure: one solve, no re-plan; without cfg.recheck: no checks at all (open loop, as before)
+    planner = _RecheckPlanner()
+    env = A.make_env("proposed", ENV, basic_model=FakeBasicModel(), planner=planner)
+    env.reset(seed=3)
+    assert env.step(np.full(4, 0.5))[4]["rho_replans"] == 0 and len(planner.calls) == 1
+    plain = FakePlanner()
+    env = A.make_env("proposed", ENV, basic_model=FakeBasicModel(), planner=plain)
+    env.reset(seed=3)
+    assert env.step(np.full(4, 0.5))[4]["rho_replans"] == 0 and len(plain.calls) == 1

@@ -396,8 +396,12 @@ def test_checkpoint_rho_config_roundtrip():
     assert full["margin_lon_m"] == 2.0 and full["safe_stop"] == "every_step"
     assert from_dict(rho.RHOConfig, full) == rho.RHOConfig(margin_lon_m=2.0)
     assert agents.resolved_rho("rl") is None
-    assert agents.policy_rho_config("proposed", {"env": {}}) == rho.LEGACY_OVERRIDES  # trained before the block
+    # trained before the block: the legacy RHO, and the session-5 fields as they were before they existed
+    assert agents.policy_rho_config("proposed", {"env": {}}) == {**rho.PRE_RECHECK, **rho.LEGACY_OVERRIDES}
     assert agents.policy_rho_config("proposed", {"rho": full}) == full
+    older = {k: v for k, v in full.items() if k not in rho.PRE_RECHECK}  # a session-4 policy's block
+    assert agents.policy_rho_config("proposed", {"rho": older}) == {**older, **rho.PRE_RECHECK}
+    assert from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": older})).recheck is False
     assert agents.policy_rho_config("rl", {"rho": full}) is None
     with pytest.raises(ValueError, match="safe_stop"):
         rho.RHOConfig(safe_stop="sometimes")
@@ -420,3 +424,51 @@ def test_bench_smoke(tmp_path):
         assert key in res and np.isfinite(res[key]), key
     assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
     assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
+
+
+# ------------------------------------------------------------------------------ session 5: re-check, merge guard
+def test_merge_guard_grows_a_far_lane_car_towards_the_ego_only():
+    # ego in the left lane (y = 8); a car two lanes away (y = 0) level with it, one in the middle lane, one
+    # two lanes away but 60 m ahead: only the first grows towards the ego, by 2 m/s·t up to one lane (4 m)
+    far = Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 10.0)
+    mid = Participant("vehicle", 2, 10.0, 4.0, 5.0, 2.0, 0.0, 10.0)
+    ahead = Participant("vehicle", 3, 80.0, 0.0, 5.0, 2.0, 0.0, 10.0)
+    ped = Participant("pedestrian", 4, 22.0, 0.0, 0.6, 0.6, 0.0, 0.0)
+    sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [far, mid, ahead, ped])
+    off = rho._predict(sc, 20, 0.1)
+    on = rho._predict(sc, 20, 0.1, merge_guard_mps=2.0)
+    t = 0.1 * np.arange(1, 21)
+    np.testing.assert_allclose(on.ymax[0] - off.ymax[0], np.minimum(2.0 * t, 4.0))
+    np.testing.assert_allclose(on.ymin, off.ymin)
+    for j in (1, 2, 3):
+        np.testing.assert_allclose(on.ymax[j], off.ymax[j])
+    # mirrored: ego in the right lane, the car two lanes to the left grows downwards
+    sc2 = _scene(EgoView(20.0, 0.0, 0.0, 10.0), [Participant("vehicle", 1, 18.0, 8.0, 5.0, 2.0, 0.0, 10.0)])
+    on2, off2 = rho._predict(sc2, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc2, 20, 0.1)
+    np.testing.assert_allclose(off2.ymin[0] - on2.ymin[0], np.minimum(2.0 * t, 4.0))
+    with pytest.raises(ValueError, match="merge_guard_mps"):
+        rho.RHOConfig(merge_guard_mps=-1.0)
+
+
+def test_merge_guard_keeps_the_ego_out_of_the_lane_between():
+    # the trace of evaluation seed 1084 (proposed, seed 0) in small: ego in the left lane asks for the
+    # middle one while a car in the right lane is level with it (MOBIL may move it there at any moment)
+    car = Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0)
+    sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [car])
+    free = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=0.0)).solve(sc, 10.0, 4.0)
+    guard = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=2.0)).solve(sc, 10.0, 4.0)
+    assert free.states[-1, 1] < 5.0, free.states[:, 1]  # without the guard it goes
+    assert guard.safe and guard.states[:, 1].min() > 6.0, guard.states[:, 1]  # with it, it waits
+
+
+def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():
+    opt = rho.RecedingHorizonOptimizer()
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0))
+    plan = opt.solve(sc, 10.0, 4.0)
+    assert plan.status == "optimal"
+    assert opt.plan_still_safe(sc, plan.controls[1:])
+    # a car now stands 12 m ahead in our lane: driving on at 10 m/s hits it within the horizon
+    blocked = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [Participant("obstacle", 1, 32.0, 4.0, 4.0, 2.0, 0.0, 0.0)])
+    assert not opt.plan_still_safe(blocked, plan.controls[1:])
+    for bad in (np.zeros((0, 2)), np.full((3, 2), np.nan), "junk"):
+        assert opt.plan_still_safe(sc, bad) is False
