@@ -139,11 +139,34 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
     return (np.array(common, dtype=float), np.nanmean(vals, 0), np.nanmin(vals, 0), np.nanmax(vals, 0), len(tables))
 
 
+def rho_changes(runs: dict) -> dict[int, list[str]]:
+    """``{step: ["method seed", ...]}``: where a shipped run continued under a changed RHO (its run.json's
+    ``rho_history``, written by ``train --rho-change``)."""
+    out: dict[int, list[str]] = {}
+    for m, by_seed in runs.items():
+        for sd, rec in sorted(by_seed.items()):
+            for h in (rec.get("run") or {}).get("rho_history", [])[1:]:
+                out.setdefault(int(h["from_step"]), []).append(f"{m} {sd}")
+    return out
+
+
+def _mark_rho_changes(ax, runs: dict) -> None:
+    ch = rho_changes(runs)
+    if not ch:
+        return
+    lo, hi = min(ch), max(ch)
+    if hi > lo:
+        ax.axvspan(lo, hi, color="0.5", alpha=0.25, lw=0)
+    ax.axvline(hi, color="0.35", ls=":", lw=1.2,
+               label="RHO changed (re-check, merge guard)" if lo == hi else f"RHO changed ({lo:,}–{hi:,})")
+
+
 def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):
     """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
 
     Left: the whole range; right: a zoom on the RHO methods (every arrival scores ≈ 640, so their
-    differences are small). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
+    differences are small). A dotted vertical line marks where runs continued under a changed RHO
+    (:func:`rho_changes`). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
     (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which).
     """
     import matplotlib.pyplot as plt
@@ -174,6 +197,7 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
             if ref is not None:
                 a.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
                 zoom_vals.append(ref[0])
+        _mark_rho_changes(a, runs)
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")
@@ -205,6 +229,7 @@ def fig_curve_panels(runs: dict | None = None):
                 ax.plot(x, mu, color=COLORS[m], marker="o", ms=3, label=LABELS[m])
                 if n > 1:
                     ax.fill_between(x, lo, hi, color=COLORS[m], alpha=0.15)
+        _mark_rho_changes(ax, runs)
         ax.set_xlabel("decisions")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)

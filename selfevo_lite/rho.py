@@ -60,6 +60,13 @@ step); :meth:`RecedingHorizonOptimizer.solve` re-simulates the plan with the env
 this (:func:`plan_clearance`) before returning it. A necessary condition on the reachable x interval
 skips the solver when a behind/ahead row cannot be met (``infeasible_precheck``).
 
+Two guards against what constant-velocity predictions miss (session 5; ``recheck``, ``merge_guard_mps``):
+between two decisions of the SAC (0.5 s, five sim steps) the rest of the plan is re-checked against each
+sim step's scene and re-solved when it no longer holds (:meth:`RecedingHorizonOptimizer.plan_still_safe`,
+called by :class:`~selfevo_lite.mixing.MixedPolicyWrapper`), so a car that starts to brake or change
+lanes is answered within 0.1 s; and a car two lanes away and alongside is predicted as if it might move
+into the lane between (:func:`_predict`), because MOBIL does not see a lane change the ego has only begun.
+
 Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
 """
@@ -279,8 +286,8 @@ class RHOConfig:
     | mu_init | 1e-3 | – | IPOPT's initial barrier parameter (small suits warm starts; measured in the benchmark) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
     | verify | True | – | re-check a solved plan's clearances before returning it |
-    | merge_guard_mps | 0.0 | m/s | a vehicle two lanes away and alongside (within 20 m) may merge towards the ego: its predicted box grows towards the ego at this lateral speed, up to one lane (:func:`_predict`); 0 disables it |
-    | recheck | False | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
+    | merge_guard_mps | 2.0 | m/s | a vehicle two lanes away and alongside (within 20 m) may merge towards the ego: its predicted box grows towards the ego at this lateral speed, at most into the next lane (:func:`_predict`); 0 disables it |
+    | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
 
     horizon_steps: int = 20
@@ -318,8 +325,8 @@ class RHOConfig:
     ipopt_options: dict = field(default_factory=dict)
     hessian: str = "exact"
     verify: bool = True
-    recheck: bool = False
-    merge_guard_mps: float = 0.0
+    recheck: bool = True
+    merge_guard_mps: float = 2.0
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -445,8 +452,9 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
     ``merge_guard_mps`` > 0: a vehicle two or more lanes from the ego's lane (nearest centres) and within
     ``merge_window_m`` of the ego along x (centre to centre, beyond half their lengths) may start a lane
     change towards the ego's side at any moment (MOBIL does not see a lane change the ego has begun):
-    its predicted box grows towards the ego by ``merge_guard_mps``·t, at most one lane width, so the plan
-    does not enter the lane between them while it is alongside.
+    its predicted box grows towards the ego by ``merge_guard_mps``·t, at most into the next lane (from the
+    lane it is in now; a car already drifting there grows no further), so the plan does not enter the lane
+    between them while it is alongside.
 
     ``ahead_m``: if given, participants that cannot come within [−(L/2 + 5 m), ahead_m] of the ego's x
     during the horizon (from their speed) are left out (they cannot meet the ego: its x advances by at
@@ -497,8 +505,12 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         grow = np.minimum(merge_guard_mps * t, lane_w)[None, :]  # (1, N)
         below = veh & near & (lane_p <= lane_e - 2)
         above = veh & near & (lane_p >= lane_e + 2)
-        ymax = np.where(below[:, None], ymax + grow, ymax)
-        ymin = np.where(above[:, None], ymin - grow, ymin)
+        # at most into the next lane towards the ego, counted from the lane it is in now (a car already
+        # drifting there is not grown any further)
+        cap_hi = centres[np.minimum(lane_p + 1, len(centres) - 1)] + ey
+        cap_lo = centres[np.maximum(lane_p - 1, 0)] - ey
+        ymax = np.where(below[:, None], np.maximum(ymax, np.minimum(ymax + grow, cap_hi[:, None])), ymax)
+        ymin = np.where(above[:, None], np.minimum(ymin, np.maximum(ymin - grow, cap_lo[:, None])), ymin)
     return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], ymin, ymax,
                  x - scene.ego.x, y, ey, v * np.cos(h))
 

@@ -201,8 +201,17 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
         results[m] = E.evaluate(m, 2, seed=1000, policies=pols, env=env, progress=False, trace_episodes=1)
         (res_dir).mkdir(exist_ok=True)
         (res_dir / f"eval_{m}.json").write_text(json.dumps(results[m]))
+    # as if proposed had continued under a changed RHO at decision 10 (train --rho-change): the curves mark it
+    rj = runs_root / "proposed" / "0" / "run.json"
+    info = json.loads(rj.read_text())
+    info["rho_history"] = [{"from_step": 0, "rho": {}}, {"from_step": 10, "rho": {}}]
+    rj.write_text(json.dumps(info))
     runs = plots.load_runs(runs_root)
     assert set(runs) == {"rl", "rl_rho", "proposed"}
+    assert plots.rho_changes(runs) == {10: ["proposed 0"]}
+    fig = plots.fig_learning_curve(runs, plots.load_results(res_dir), refs={})
+    assert any("RHO changed" in t.get_text() for t in fig.axes[0].get_legend().get_texts())
+    matplotlib.pyplot.close(fig)
     loaded = plots.load_results(res_dir)
     assert set(loaded) == set(A.METHODS)
     st = plots.run_status(runs)

@@ -446,6 +446,12 @@ def test_merge_guard_grows_a_far_lane_car_towards_the_ego_only():
     sc2 = _scene(EgoView(20.0, 0.0, 0.0, 10.0), [Participant("vehicle", 1, 18.0, 8.0, 5.0, 2.0, 0.0, 10.0)])
     on2, off2 = rho._predict(sc2, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc2, 20, 0.1)
     np.testing.assert_allclose(off2.ymin[0] - on2.ymin[0], np.minimum(2.0 * t, 4.0))
+    # a car two lanes away that already drifts towards the middle lane grows no further than that lane
+    # (seed 1024 of proposed seed 1 with the first guard: grown into the ego's own lane, every plan failed)
+    drift = Participant("vehicle", 1, 28.0, 7.3, 5.0, 2.0, -0.27, 10.2)
+    sc3 = _scene(EgoView(20.0, 0.0, 0.0, 18.0), [drift])
+    on3, off3 = rho._predict(sc3, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc3, 20, 0.1)
+    assert on3.ymin.min() >= 4.0 - on3.ey[0] - 1e-9 and np.all(on3.ymin <= off3.ymin)
     with pytest.raises(ValueError, match="merge_guard_mps"):
         rho.RHOConfig(merge_guard_mps=-1.0)
 
