@@ -7,6 +7,7 @@
 # front-wheel angle) for the next 0.1 s steps, obeying the car's kinematics, its actuator limits, the road
 # edges and the other road users. Every decision step it solves a nonlinear program (NLP) over a horizon of
 # $N_p$ steps, applies the first control(s), and solves again from the new state: *receding* horizon.
+# (Between two decisions of the SAC it re-checks the plan every 0.1 s and solves again when it fails, 5.5b.)
 #
 # This chapter builds it piece by piece — model, reference, cost, constraints — with the equations next to
 # the code of `selfevo_lite.rho`, then drives the chapter-1 environment with it, measures how fast it is,
@@ -314,6 +315,67 @@ print("emergency-brake speeds (m/s):", np.round(p_wall.controls[:8, 0], 2))
 print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solve(None, 1.0, 1.0).status)
 
 # %% [markdown]
+# ### 5.5b Between two decisions: the re-check, and the car two lanes over
+#
+# The SAC of chapter 3 decides every 0.5 s, and a decision runs five 0.1 s sim steps. Until session 4
+# the first five rows of one plan ran **open loop** for the whole decision, and the plan's predictions are
+# constant-velocity ones. In chapter 6's evaluation of the 60k-decision policies, every collision of the
+# proposed method and of RL+RHO happened during a lane change. (The ablation below prints their counts:
+# the `trained_rho` lines.) We traced them episode by episode and found two reasons:
+#
+# * a car started to brake or to change lanes *inside* the 0.5 s, and the ego only noticed at the next
+#   decision, when no plan and no emergency brake could avoid it any more;
+# * a car **two lanes away**, level with the ego, moved into the middle lane at the moment the ego did.
+#   MOBIL, highway-env's lane-change rule, checks the car behind it in the lane it enters, and the ego
+#   counts as being in that lane only once its centre has crossed the lane line.
+#
+# Two additions to the RHO answer them. Both are `RHOConfig` fields, on by default since session 5:
+#
+# * `recheck=True`: before each later sim step of a decision, the wrapper checks the rest of the current
+#   plan against the scene of that moment (`RecedingHorizonOptimizer.plan_still_safe`: one rollout and
+#   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
+#   for the same target. `info["rho_replans"]` counts these re-solves. This is what "receding horizon"
+#   means at the sim's 10 Hz, while the policy still decides at 2 Hz.
+# * `merge_guard_mps=2.0`: a car two or more lanes from the ego and within 20 m along the road is
+#   predicted as if it might start a lane change towards the ego at any moment. Its box grows towards the
+#   ego at 2 m/s, at most into the next lane, so a plan does not enter the lane between them while the
+#   car is alongside.
+#
+# Below, the ego in the left lane (y = 8 m) asks for the middle lane while a car in the right lane is
+# level with it: without the guard the plan goes, with it the plan waits.
+
+# %%
+far = Scene(0.0, EgoView(20.0, 8.0, 0.0, 10.0), (Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0),), **LANES)
+fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
+for ax, g in zip(axs, (0.0, 2.0)):
+    p_g = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=g)).solve(far, 10.0, 4.0)
+    draw_plan(ax, far, p_g)
+    ax.set_title(f"merge_guard_mps = {g:g}: {p_g.status}, y at 2 s = {p_g.states[-1, 1]:.2f} m", fontsize=9)
+    print(f"merge_guard_mps = {g:g}: {p_g.status}, lowest y of the plan {p_g.states[:, 1].min():.2f} m")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# What the two additions did to the same policies: `scripts/rho_ablation.sh` drove the table's episodes
+# of the 60k proposed and RL+RHO policies twice. The first time it used the RHO they were trained with,
+# the second time today's. Neither the policies nor the episodes changed between the two runs.
+
+# %%
+abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []
+for f in abl:
+    r = json.loads(f.read_text())
+    n = r["episodes_total"]
+    print(f"{f.stem:32s} {n} episodes: {round(r['collision_rate'] * n)} collisions, success {r['success_rate']:.1%}, "
+          f"speed {r['avg_speed']['mean']:.2f} m/s, return {r['cumulative_reward']['mean']:.1f}, "
+          f"fallback rate {r['rho_fallback_rate']:.1%}")
+if not abl:
+    print("no ablation results shipped (data/results/ablation/): run scripts/rho_ablation.sh")
+
+# %% [markdown]
+# The guard has a price: it is conservative. A lane change waits while a car two lanes over is
+# alongside, although most such cars never move. The ablation shows the price as the change in average
+# speed.
+#
 # ## 5.6 Closed loop: the RHO driving the chapter-1 environment
 #
 # `rho.drive(env, target_fn, steps, seed)` runs the loop: scene → target → (η snap) → plan → the env
@@ -503,3 +565,6 @@ plt.show()
 # * Rate-form NLP (Δu as variables), built once, warm-started; IPOPT tolerances tuned on the benchmark
 #   (`tol` 1e-4, `mu_init` 1e-3); fatrop offered as a second back-end.
 # * A fallback ladder instead of failure: lane keeping, the shifted previous plan, an emergency brake.
+# * Ours, added in session 5: the re-check of the plan at every sim step between two decisions, and the
+#   merge guard for cars two lanes away (5.5b). The paper re-plans at its own (unstated) rate and says
+#   nothing about such cars.

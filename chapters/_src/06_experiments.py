@@ -127,8 +127,11 @@ print(f"proposed: {len(crashes)} collision(s) in {len(results.get('proposed', {}
       "evaluation episodes")
 if crashes:
     ep = crashes[0]
-    env = A.make_env("proposed", E.book_env_config())
-    agent = A.make_agent("proposed", A.default_policy_path("proposed", ep["train_seed"]))
+    pol = A.default_policy_path("proposed", ep["train_seed"])
+    meta = json.loads(pol.with_suffix(".json").read_text())
+    env = A.make_env("proposed", E.book_env_config(), meta.get("wrapper", {}),
+                     rho_config=A.policy_rho_config("proposed", meta))  # the RHO its evaluation used
+    agent = A.make_agent("proposed", pol)
     obs, _ = env.reset(seed=ep["seed"])
     rows = []
     while True:
@@ -208,21 +211,33 @@ for r in plots.timing_rows(runs):
 # * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
-# * **The RHO changed between sessions.** The runs of the first two sessions were trained with one
-#   safe-stop row at the horizon's end (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`); their RL+RHO
-#   and proposed policies collided in a few percent of the table's episodes, mostly rear-end hits on a
-#   braking car (chapter 5, 5.4b). Today's RHO has safe-stop rows at every step; every RHO run is
-#   retrained with it from zero. Each policy's JSON carries the RHO it was trained with, and evaluation
-#   uses exactly that one. The cell below prints it, and re-drives the old policies' crashed episodes with
-#   the old and the new RHO (`bench/crash_rerun.py`).
+# * **The RHO changed twice between sessions**, and the RHO is part of what SAC learns in.
+#   * The runs of the first two sessions were trained with one safe-stop row at the horizon's end
+#     (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`). Their RL+RHO and proposed policies collided in a
+#     few percent of the table's episodes, mostly rear-end hits on a braking car (chapter 5, 5.4b). Every
+#     RHO run was then retrained from zero with safe-stop rows at every step.
+#   * At 65k decisions (session 5) the RHO gained the re-check between decisions and the merge guard
+#     (chapter 5, 5.5b). The ablation in 5.5b shows what they did for the same 60k policies. The RHO
+#     runs then **continued** from their 65k checkpoints under the new RHO
+#     (`train --resume --rho-change`) instead of starting over a second time. Each such run's
+#     `run.json` and policy JSON carry `rho_history`: each RHO with the step it started at. The learning
+#     curves mark the change with a dotted line.
+#
+#   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
+#   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
+#   evaluation with the old and the new RHO (`bench/crash_rerun.py`).
 
 # %%
 for m in ("rl_rho", "proposed"):
     for sd, pol in E.shipped_policies(m):
         meta = json.loads(pol.with_suffix(".json").read_text())
         r = A.policy_rho_config(m, meta) or {}
-        print(f"{m:9s} seed {sd}: {meta.get('num_timesteps')} decisions, trained with safe_stop = "
-              f"{r.get('safe_stop', 'every_step')!r}, obstacle_decel_mps2 = {r.get('obstacle_decel_mps2', 6.0)}")
+        hist = ", then ".join(f"from {h['from_step']:,}: " + ("the first RHO" if k == 0 else ", ".join(
+            f"{c} = {h['rho'].get(c)}" for c in h.get("changed", [])))
+            for k, h in enumerate(meta.get("rho_history", [])))
+        print(f"{m:9s} seed {sd}: {meta.get('num_timesteps')} decisions; RHO now: safe_stop = "
+              f"{r.get('safe_stop', 'every_step')!r}, recheck = {r.get('recheck')}, merge_guard_mps = "
+              f"{r.get('merge_guard_mps')}" + (f"\n{'':17s}RHO history: {hist}" if hist else ""))
 for m in ("proposed", "rl_rho"):
     f = paths.RESULTS / f"crash_rerun_{m}.json"
     if not f.exists():
