@@ -4,7 +4,8 @@
 # that are up to date) and every figure. Run it in the tree whose data/ it should update.
 #
 #   JOBS=2 scripts/evaluate_parallel.sh            # about 20 min on 2 cores
-#   RERUN_RULE=1 scripts/evaluate_parallel.sh      # also re-evaluate rule (and bc_rho with RERUN_BC=1)
+#   RERUN_RULE=1 scripts/evaluate_parallel.sh      # also re-evaluate rule (and with RERUN_BC=1 every bc_rho
+#                                                  # artefact: table, curve line, chapter-7 JSON and episodes)
 #   METHODS="proposed rl_rho" scripts/evaluate_parallel.sh   # only these methods' parts (evaluate-all still
 #                                                  # re-evaluates any other part whose policy changed)
 set -uo pipefail
@@ -26,6 +27,12 @@ for m in ${METHODS:-proposed rl_rho rl}; do  # METHODS="proposed rl_rho": leave 
 done
 [ "${RERUN_RULE:-0}" = 1 ] && rm -f data/results/eval_rule.json
 [ "${RERUN_BC:-0}" = 1 ] && rm -f data/results/eval_bc_rho.json
+if [ "${RERUN_BC:-0}" = 1 ]; then  # bc_rho runs today's RHO defaults: every bc_rho artefact follows them
+  cmds+=("$PY -m selfevo_lite evaluate --method bc_rho --episodes 5 --seed 500000 --json data/results/curve_ref_bc_rho.json --no-progress")
+  cmds+=("$PY -m selfevo_lite evaluate --method bc_rho --scenario real_vehicle_test --episodes 30 --seed 0 --json data/results/real_vehicle_test_bc_rho.json --no-progress")
+  cmds+=("$PY -m selfevo_lite record-episodes --scenario real_vehicle_test --methods bc_rho --seed 0")
+  cmds+=("$PY -m selfevo_lite record-episodes --scenario mixed_traffic --methods bc_rho --seed 0")
+fi
 for m in rule bc_rho; do
   [ -e data/results/eval_$m.json ] || cmds+=("$PY -m selfevo_lite evaluate --method $m --json data/results/eval_$m.json --episodes $EP --seed 1000 --trace 2 --no-progress")
 done
