@@ -255,7 +255,8 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
     """Run one episode (reset with ``seed``) with ``agent.act(obs, env)``; return its statistics.
 
     Returns ``{"seed", "return", "decisions", "sim_time_s", "avg_speed", "crashed", "arrived",
-    "fallback_rate", "lambda_mean", "eta_mean", "n_mean", "lambda_by_context", "wall_s"}`` and, with
+    "fallback_rate", "lambda_mean", "eta_mean", "n_mean", "rho_replans" (re-solves between decisions; None
+    without an RHO), "lambda_by_context", "wall_s"}`` and, with
     ``trace``, ``"trace"``: a list of per-decision dicts (time, ego pose, ã, a, λ, η, n, a_mix, δf, reward).
     """
     t0 = time.perf_counter()
@@ -263,6 +264,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
     if hasattr(agent, "reset"):
         agent.reset()
     ret, speeds, lams, etas, ns, fbs, rows = 0.0, [], [], [], [], [], []
+    replans = 0
     statuses: list[str] = []
     prev_y = _ego_y(env)
     ctx: dict[str, list[float]] = {}
@@ -276,6 +278,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
         speeds.append(float(info.get("speed", math.nan)))
         if "rho_status" in info:
             statuses.append(str(info["rho_status"]))
+        replans += int(info.get("rho_replans", 0))
         if "lam" in info:
             lams.append(info["lam"]); etas.append(info["eta"]); ns.append(info["n"]); fbs.append(info["rho_fallback"])
             ctx.setdefault(info.get("context", "free"), []).append(info["lam"])
@@ -309,6 +312,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
         "fallback_rate": _nanmean([float(f) for f in fbs]) if fbs else None,
         "lambda_mean": _nanmean(lams) if lams else None, "eta_mean": _nanmean(etas) if etas else None,
         "n_mean": _nanmean(ns) if ns else None,
+        "rho_replans": replans if fbs else None,
         "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in ctx.items()},
         "wall_s": time.perf_counter() - t0,
     }
@@ -404,6 +408,7 @@ def summarise(method: str, episodes: list[dict]) -> dict:
     succ = sum(1 for e in episodes if e["arrived"])
     sp = mean_ci([e["avg_speed"] for e in episodes])
     fb = [e["fallback_rate"] for e in episodes if e.get("fallback_rate") is not None]
+    rp = [(e["rho_replans"], e["decisions"]) for e in episodes if e.get("rho_replans") is not None]
     lam = [e["lambda_mean"] for e in episodes if e.get("lambda_mean") is not None]
     eta = [e["eta_mean"] for e in episodes if e.get("eta_mean") is not None]
     nn = [e["n_mean"] for e in episodes if e.get("n_mean") is not None]
@@ -420,6 +425,7 @@ def summarise(method: str, episodes: list[dict]) -> dict:
         "collision_rate": crashes / n if n else None, "collision_ci95": wilson(crashes, n), "collisions": crashes,
         "success_rate": succ / n if n else None, "success_ci95": wilson(succ, n),
         "rho_fallback_rate": (sum(fb) / len(fb)) if fb else None,
+        "rho_replans_per_decision": (sum(r for r, _ in rp) / max(1, sum(d for _, d in rp))) if rp else None,
         "lambda_mean": (sum(lam) / len(lam)) if lam else None,
         "eta_mean": (sum(eta) / len(eta)) if eta else None,
         "n_mean": (sum(nn) / len(nn)) if nn else None,

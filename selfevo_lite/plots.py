@@ -362,6 +362,8 @@ def results_table(results: dict | None = None, runs: dict | None = None,
             f"[{100 * rows[m]['collision_ci95'][0]:.1f}, {100 * rows[m]['collision_ci95'][1]:.1f}]")
         row("Success rate", lambda m: f"{100 * rows[m]['success_rate']:.1f} %")
         row("RHO fallback rate", lambda m: "–" if rows[m]["rho_fallback_rate"] is None else f"{100 * rows[m]['rho_fallback_rate']:.1f} %")
+        row("RHO re-solves between decisions", lambda m: "–" if rows[m].get("rho_replans_per_decision") is None
+            else f"{rows[m]['rho_replans_per_decision']:.3f} per decision")
         row("Mean λ", lambda m: "–" if rows[m]["lambda_mean"] is None else f"{rows[m]['lambda_mean']:.3f}")
         row("Mean η", lambda m: "–" if rows[m]["eta_mean"] is None else f"{rows[m]['eta_mean']:.2f}")
         lines.append("")

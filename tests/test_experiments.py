@@ -173,6 +173,8 @@ def test_evaluate_json_schema(tmp_path):
     assert set(res["avg_speed"]) == {"mean", "std"}
     assert 0 <= res["collision_rate"] <= 1 and 0 <= res["lambda_mean"] <= 1
     assert [e["seed"] for e in res["episode_records"]] == [1000, 1001]
+    # the fake planner has no re-check: 0 re-solves, counted per decision
+    assert res["rho_replans_per_decision"] == 0.0 and all(e["rho_replans"] == 0 for e in res["episode_records"])
     assert res["traces"] and {"a_tilde_v", "a_v", "a_mix_v", "lam", "eta", "n"} <= set(res["traces"][0]["rows"][0])
     json.dumps(res)  # serialisable
     with pytest.raises(ValueError, match="no policy"):
