@@ -1611,7 +1611,8 @@ def braking_leader(cfg: RHOConfig | dict | None = None, leader_decel_mps2: float
     ``gap_m`` ahead at the same speed; from ``brake_at_s`` on the leader brakes at ``leader_decel_mps2`` to a
     stop. Every decision the RHO plans towards [v_f, 4 m] (keep the lane, faster than the leader) from the
     constant-velocity prediction it always uses, and the first ``decision_steps`` controls are applied with
-    the bicycle model — the same open loop as the SAC wrapper's decision period (0.5 s).
+    the bicycle model — open loop for the decision period (0.5 s), as the SAC wrapper ran it before its
+    re-check (``recheck``); the leader's braking is what the safe-stop rows alone must answer.
 
     Returns a dict of arrays over the 0.1 s steps — ``t_s``, ``ego_x_m``, ``ego_v_mps``, ``lead_x_m``,
     ``lead_v_mps``, ``gap_m`` (bumper to bumper; negative = the cars overlap) — plus ``status`` (one RHO status

@@ -13,7 +13,7 @@
 #
 # The chapter uses chapters 4 and 5 before explaining them; here they are a black box that takes
 # $[v_f, \delta f_{closest}]$ and returns 20 controls $u = [v, \delta_f]$, of which the first 5 (0.5 s)
-# are applied.
+# are applied (re-checked every 0.1 s, and re-planned if they stop being safe: chapter 5, 5.5b).
 
 # %%
 from selfevo_lite import paths
@@ -90,7 +90,8 @@ for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.
 # 1. $a, \lambda, \eta$ = `map_action(raw)`; $\tilde a$ = `basic_model.predict(s)` (frozen);
 # 2. $a_{mix} = \tilde a(1-\lambda) + a\lambda$;
 # 3. $n = \lfloor\kappa\eta + \sigma\rfloor$, $\delta f_{closest}$ = the grid point nearest to $d_f$;
-# 4. the RHO plans 20 steps towards $[v_f, \delta f_{closest}]$; the first 5 controls drive the env.
+# 4. the RHO plans 20 steps towards $[v_f, \delta f_{closest}]$; the first 5 controls drive the env
+#    (before each of the later four, the rest of the plan is re-checked and, if unsafe, re-planned).
 #
 # `info` carries every intermediate value, which is what the figures below plot.
 

@@ -41,7 +41,8 @@ torch.set_num_threads(1)
 # ## The protocol
 #
 # * **One decision = 0.5 s** (5 simulation steps of 0.1 s) for *every* method: RL holds its
-#   [accel, steer] for 0.5 s; the RHO methods apply the first 5 of their 20 planned controls; the rule
+#   [accel, steer] for 0.5 s; the RHO methods apply the first 5 of their 20 planned controls (re-checked
+#   at every 0.1 s step, and re-planned for the same target when they stop being safe); the rule
 #   driver decides every 0.5 s too. The env pays its reward per decision, so returns are comparable only
 #   at a common period. 0.5 s makes 200k decisions (≈ 28 h of simulated driving) affordable and gives
 #   $\gamma = 0.99$ an effective horizon of ≈ 100 decisions ≈ one episode.
