@@ -26,14 +26,16 @@ print("quick mode:", QUICK)
 
 # %%
 import json
+import math
 
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
 from IPython.display import HTML, Markdown, display
 
-from selfevo_lite import plots, replay3d
+from selfevo_lite import plots, replay3d, rho
 from selfevo_lite import scenarios as SC
+from selfevo_lite.env import EGO_LENGTH_M
 from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
 
@@ -348,6 +350,13 @@ for s, e, n_miss in stuck_runs:
         reach = np.ptp(np.asarray(lg.plans[-1]["states"])[:, :2], axis=0)
         print(f"  the last RHO plan (target {np.round(lg.plans[-1]['target'], 2).tolist()}) moves the ego "
               f"{reach[0]:.2f} m along and {reach[1]:.2f} m across the road over its horizon")
+    last = lg.frames[-1]
+    ahead = [p for p in last["parts"] if p[1] == "obstacle" and p[2] > ego["x"][-1]]
+    if ahead:  # bumper to the parked car's bounding box (its rotated footprint's x extent), as the RHO sees it
+        p = min(ahead, key=lambda q: q[2])
+        ex = 0.5 * (abs(math.cos(p[6])) * p[4] + abs(math.sin(p[6])) * p[5])
+        print(f"  the ego's front is {p[2] - ex - (ego['x'][-1] + EGO_LENGTH_M / 2):.2f} m from the parked car's bounding box "
+              f"(the RHO keeps at least margin_lon_m = {rho.RHOConfig().margin_lon_m} m)")
     spread = np.ptp(np.array([d["a_mix"] for d in lg.decisions[-10:]]), axis=0)
     moved = float(np.hypot(np.ptp(ego["x"][-50:]), np.ptp(ego["y"][-50:])))
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
