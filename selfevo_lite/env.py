@@ -571,10 +571,16 @@ class MixedTrafficEnv(AbstractEnv):
                              f"with k >= 1, got shape {u.shape}")
         ego = self.vehicle
         v_prev = ego.speed
-        v_last = float(np.clip(u[-1, 0], 0.0, self.env_cfg.v_max_mps))
-        v_before_last = float(np.clip(u[-2, 0], 0.0, self.env_cfg.v_max_mps)) if len(u) > 1 else v_prev
-        self._last_action = np.clip([(v_last - v_before_last) / DT_S / ACCEL_MAX_MPS2, u[-1, 1] / STEER_MAX_RAD], -1, 1)
+        self._note_last_control(u[-1, 0], u[-2, 0] if len(u) > 1 else None, u[-1, 1], v_prev)
         return self._advance([("control", float(r[0]), float(r[1])) for r in u])
+
+    def _note_last_control(self, v_last, v_before, delta, v_prev) -> None:
+        """The observation's last action from the last applied [v, δ_f] row: (Δv/T/a_max, δ_f/δ_max) in
+        [-1, 1]; ``v_before`` is the row before it (None: the speed ``v_prev`` before the decision)."""
+        vm = self.env_cfg.v_max_mps
+        v_last = float(np.clip(v_last, 0.0, vm))
+        v_before = v_prev if v_before is None else float(np.clip(v_before, 0.0, vm))
+        self._last_action = np.clip([(v_last - v_before) / DT_S / ACCEL_MAX_MPS2, delta / STEER_MAX_RAD], -1, 1)
 
     def step_control_fn(self, control_fn, k: int):
         """Like :meth:`step_controls`, but the control of each of the ``k`` sim steps comes from
@@ -594,10 +600,8 @@ class MixedTrafficEnv(AbstractEnv):
                     raise ValueError(f"MixedTrafficEnv.step_control_fn: control_fn({i}) must return a finite "
                                      f"[v_mps, delta_rad], got {u!r}")
                 applied.append((float(u[0]), float(u[1])))
-                # the observation's last action, as step_controls sets it: the last applied row's Δv and δ_f
-                v_last = float(np.clip(u[0], 0.0, self.env_cfg.v_max_mps))
-                v_before = float(np.clip(applied[-2][0], 0.0, self.env_cfg.v_max_mps)) if len(applied) > 1 else v_prev
-                self._last_action = np.clip([(v_last - v_before) / DT_S / ACCEL_MAX_MPS2, u[1] / STEER_MAX_RAD], -1, 1)
+                # the observation's last action, as step_controls sets it
+                self._note_last_control(u[0], applied[-2][0] if len(applied) > 1 else None, u[1], v_prev)
                 yield ("control", float(u[0]), float(u[1]))
 
         v_prev = self.vehicle.speed

@@ -102,12 +102,12 @@ SAFE_STOPS = ("every_step", "terminal")
 FALLBACK_LATERALS = ("clearest", "nearest")
 
 LEGACY_OVERRIDES = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallback_lateral": "nearest"}
-PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0}
-"""What the fields added in session 5 (``recheck``, ``merge_guard_mps``) were before they existed: a policy's
-``rho`` block without them was trained with these values (:func:`selfevo_lite.agents.policy_rho_config`)."""
 """The RHO of the first two sessions (the policies trained before the safe-stop rows of every step):
 ``RHOConfig(**LEGACY_OVERRIDES)`` reproduces it. A policy JSON without a ``rho`` block was trained with it
 (:func:`selfevo_lite.agents.policy_rho_config`)."""
+PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0}
+"""What the fields added in session 5 (``recheck``, ``merge_guard_mps``) were before they existed: a policy's
+``rho`` block without them was trained with these values (:func:`selfevo_lite.agents.policy_rho_config`)."""
 
 
 def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
@@ -494,8 +494,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
             cy[moving] = np.where(up[:, None], np.minimum(cy[moving], stop_up[:, None]),
                                   np.maximum(cy[moving], stop_dn[:, None]))
     ymin, ymax = cy - ey[:, None], cy + ey[:, None]
-    if merge_guard_mps > 0 and scene.lane_centers and len(scene.lane_centers) >= 3:
-        centres = np.sort(np.asarray(scene.lane_centers, dtype=float))
+    if merge_guard_mps > 0 and scene.lane_centers and len(scene.lane_centers) >= 3:  # (centres: sorted, above)
         lane_w = float(np.min(np.diff(centres)))
         ego = scene.ego
         lane_e = int(np.argmin(np.abs(centres - ego.y)))
@@ -955,9 +954,8 @@ class RecedingHorizonOptimizer:
                 ctrl = np.vstack([ctrl, np.repeat(ctrl[-1:], N - len(ctrl), axis=0)])
             ego = scene.ego
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], ctrl[:N], cfg.dt_s, cfg.wheelbase_m)
-            ok, _ = _check_plan(sim, scene, _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps),
-                                cfg.margin_lon_m - 1e-3,
-                                cfg.margin_lat_m - 1e-3)
+            pred = _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps)
+            ok, _ = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             return bool(ok and self._road_ok(sim, scene))
         except Exception:  # noqa: BLE001 - a check inside the control loop never raises
             return False
