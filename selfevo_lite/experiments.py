@@ -719,11 +719,9 @@ class Trainer:
         if state["seed"] != self.seed:
             raise ValueError(f"{self.ckpt_dir}: checkpoint of seed {state['seed']}, not {self.seed}")
         # the RHO is part of the environment's dynamics: a run continues only with the RHO it was trained with
-        # (checkpoints without a "rho" entry predate it and were trained with rho.LEGACY_OVERRIDES)
+        # (read like a policy's JSON: no "rho" entry = rho.LEGACY_OVERRIDES, missing fields = rho.PRE_RECHECK)
         if self.cfg.method in A.WRAPPED:
-            from selfevo_lite import rho as R
-
-            was = {**R.PRE_RECHECK, **(state.get("rho") or A.resolved_rho(self.cfg.method, R.LEGACY_OVERRIDES))}
+            was = A.resolved_rho(self.cfg.method, A.policy_rho_config(self.cfg.method, state))  # as for a policy
             now = A.resolved_rho(self.cfg.method, self.cfg.rho)
             rdiff = {k: (was.get(k), v) for k, v in now.items() if was.get(k) != v}
             self.rho_history = list(state.get("rho_history") or [])

@@ -319,7 +319,11 @@ def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
     with pytest.raises(ValueError, match="different RHO.*safe_stop"):
         E.Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000), 0, rd, ck, fake_factory,
                   progress=False).run(resume=True)
-    legacy = tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho=dict(R.LEGACY_OVERRIDES))
+    # the legacy RHO had neither the re-check nor the merge guard (rho.PRE_RECHECK)
+    with pytest.raises(ValueError, match="different RHO.*recheck"):
+        E.Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho=dict(R.LEGACY_OVERRIDES)), 0, rd, ck,
+                  fake_factory, progress=False).run(resume=True)
+    legacy = tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho={**R.PRE_RECHECK, **R.LEGACY_OVERRIDES})
     assert E.Trainer(legacy, 0, rd, ck, fake_factory, progress=False).run(resume=True)["num_timesteps"] >= 40
     assert "rho_history" not in json.loads((rd / "run.json").read_text())  # the same RHO throughout
 
