@@ -60,12 +60,17 @@ step); :meth:`RecedingHorizonOptimizer.solve` re-simulates the plan with the env
 this (:func:`plan_clearance`) before returning it. A necessary condition on the reachable x interval
 skips the solver when a behind/ahead row cannot be met (``infeasible_precheck``).
 
-Two guards against what constant-velocity predictions miss (session 5; ``recheck``, ``merge_guard_mps``):
+Two guards against what constant-velocity predictions miss (session 5; ``recheck``, ``merge_guard_mps``,
+and since session 6 ``merge_guard_cap``):
 between two decisions of the SAC (0.5 s, five sim steps) the rest of the plan is re-checked against each
 sim step's scene and re-solved when it no longer holds (:meth:`RecedingHorizonOptimizer.plan_still_safe`,
 called by :class:`~selfevo_lite.mixing.MixedPolicyWrapper`), so a car that starts to brake or change
 lanes is answered within 0.1 s; and a car two lanes away and alongside is predicted as if it might move
-into the lane between (:func:`_predict`), because MOBIL does not see a lane change the ego has only begun.
+into the lane between (:func:`_predict`), because MOBIL does not see a lane change the ego has only begun
+(highway-env counts a vehicle in the lane its centre is in). Since session 6 that car's box grows up to the
+boundary of the ego's own lane (``merge_guard_cap="boundary"``, at 4 m/s, about the 3.9 m/s peak lateral
+speed measured on a MOBIL lane change): the ego does not put a wheel into the lane between while such a car
+is alongside.
 
 Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
@@ -105,9 +110,13 @@ LEGACY_OVERRIDES = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallb
 """The RHO of the first two sessions (the policies trained before the safe-stop rows of every step):
 ``RHOConfig(**LEGACY_OVERRIDES)`` reproduces it. A policy JSON without a ``rho`` block was trained with it
 (:func:`selfevo_lite.agents.policy_rho_config`)."""
-PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0}
-"""What the fields added in session 5 (``recheck``, ``merge_guard_mps``) were before they existed: a policy's
-``rho`` block without them was trained with these values (:func:`selfevo_lite.agents.policy_rho_config`)."""
+PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0, "merge_guard_cap": "centre"}
+"""What the fields added since session 5 (``recheck``, ``merge_guard_mps``, ``merge_guard_cap``) were
+before they existed: a policy's ``rho`` block without them was trained with these values
+(:func:`selfevo_lite.agents.policy_rho_config`). A session-5 block has the first two (re-check on, guard
+at 2 m/s) but not ``merge_guard_cap``: its guard stopped at the next lane's centre plus the car's half
+width (``"centre"``)."""
+MERGE_GUARD_CAPS = ("centre", "boundary")
 
 
 def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
@@ -286,7 +295,8 @@ class RHOConfig:
     | mu_init | 1e-3 | – | IPOPT's initial barrier parameter (small suits warm starts; measured in the benchmark) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
     | verify | True | – | re-check a solved plan's clearances before returning it |
-    | merge_guard_mps | 2.0 | m/s | a vehicle two lanes away and alongside (within 20 m) may merge towards the ego: its predicted box grows towards the ego at this lateral speed, at most into the next lane (:func:`_predict`); 0 disables it |
+    | merge_guard_mps | 4.0 | m/s | a vehicle two lanes away and alongside (within 20 m) may merge towards the ego: its predicted box grows towards the ego at this lateral speed, at most into the next lane (:func:`_predict`); 0 disables it (session 5: 2.0) |
+    | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked), 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (session 5) |
     | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
 
@@ -326,7 +336,8 @@ class RHOConfig:
     hessian: str = "exact"
     verify: bool = True
     recheck: bool = True
-    merge_guard_mps: float = 2.0
+    merge_guard_mps: float = 4.0
+    merge_guard_cap: str = "boundary"
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -371,6 +382,8 @@ class RHOConfig:
         check(isinstance(self.recheck, bool), C, "recheck", self.recheck, "a bool")
         check(finite(self.merge_guard_mps) and 0 <= self.merge_guard_mps <= 10, C, "merge_guard_mps",
               self.merge_guard_mps, "a finite number in [0, 10] (m/s; 0 disables the merge guard)")
+        check(self.merge_guard_cap in MERGE_GUARD_CAPS, C, "merge_guard_cap", self.merge_guard_cap,
+              f"one of {MERGE_GUARD_CAPS}")
         check(isinstance(self.retry, bool), C, "retry", self.retry, "a bool")
         check(isinstance(self.lane_keep_retry, bool), C, "lane_keep_retry", self.lane_keep_retry, "a bool")
         check(self.hessian in HESSIANS, C, "hessian", self.hessian, f"one of {HESSIANS}")
@@ -446,7 +459,7 @@ class _Pred:
 
 
 def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
-             merge_window_m: float = 20.0) -> _Pred:
+             merge_window_m: float = 20.0, merge_guard_cap: str = "centre") -> _Pred:
     """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
 
     ``merge_guard_mps`` > 0: a vehicle two or more lanes from the ego's lane (nearest centres) and within
@@ -454,7 +467,10 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
     change towards the ego's side at any moment (MOBIL does not see a lane change the ego has begun):
     its predicted box grows towards the ego by ``merge_guard_mps``·t, at most into the next lane (from the
     lane it is in now; a car already drifting there grows no further), so the plan does not enter the lane
-    between them while it is alongside.
+    between them while it is alongside. How far: ``merge_guard_cap="centre"`` (session 5) stops the box's
+    near edge at the next lane's centre plus the car's half width ey (and grows by at most one lane width);
+    ``"boundary"`` stops it at the next lane's edge towards the ego (centre ± w_lane/2), so the ego keeps
+    out of the lane between altogether.
 
     ``ahead_m``: if given, participants that cannot come within [−(L/2 + 5 m), ahead_m] of the ego's x
     during the horizon (from their speed) are left out (they cannot meet the ego: its x advances by at
@@ -501,13 +517,18 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         lane_p = np.argmin(np.abs(centres[None, :] - y[:, None]), axis=1)
         near = np.abs(x - ego.x) < merge_window_m + 0.5 * (L + ego.length)
         veh = np.array([p.kind == "vehicle" for p in ps])
-        grow = np.minimum(merge_guard_mps * t, lane_w)[None, :]  # (1, N)
+        if merge_guard_cap == "boundary":  # up to the next lane's edge towards the ego
+            grow = (merge_guard_mps * t)[None, :]  # (1, N)
+            reach_hi = reach_lo = np.full_like(ey, 0.5 * lane_w)
+        else:  # "centre" (session 5): the next lane's centre plus the car's half width, ≤ one lane width
+            grow = np.minimum(merge_guard_mps * t, lane_w)[None, :]
+            reach_hi = reach_lo = ey
         below = veh & near & (lane_p <= lane_e - 2)
         above = veh & near & (lane_p >= lane_e + 2)
         # at most into the next lane towards the ego, counted from the lane it is in now (a car already
         # drifting there is not grown any further)
-        cap_hi = centres[np.minimum(lane_p + 1, len(centres) - 1)] + ey
-        cap_lo = centres[np.maximum(lane_p - 1, 0)] - ey
+        cap_hi = centres[np.minimum(lane_p + 1, len(centres) - 1)] + reach_hi
+        cap_lo = centres[np.maximum(lane_p - 1, 0)] - reach_lo
         ymax = np.where(below[:, None], np.maximum(ymax, np.minimum(ymax + grow, cap_hi[:, None])), ymax)
         ymin = np.where(above[:, None], np.minimum(ymin, np.maximum(ymin - grow, cap_lo[:, None])), ymin)
     return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], ymin, ymax,
@@ -954,7 +975,8 @@ class RecedingHorizonOptimizer:
                 ctrl = np.vstack([ctrl, np.repeat(ctrl[-1:], N - len(ctrl), axis=0)])
             ego = scene.ego
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], ctrl[:N], cfg.dt_s, cfg.wheelbase_m)
-            pred = _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps)
+            pred = _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps,
+                             merge_guard_cap=cfg.merge_guard_cap)
             ok, _ = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             return bool(ok and self._road_ok(sim, scene))
         except Exception:  # noqa: BLE001 - a check inside the control loop never raises
@@ -1003,7 +1025,8 @@ class RecedingHorizonOptimizer:
         ahead_m = v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0
         if cfg.safe_stop == "every_step" and cfg.terminal_brake_mps2 > 0:  # and whatever our stopping distance reaches
             ahead_m += v_max**2 / (2.0 * cfg.terminal_brake_mps2)
-        pred = _predict(scene, N, T, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps)
+        pred = _predict(scene, N, T, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
+                             merge_guard_cap=cfg.merge_guard_cap)
         u_prev = np.array([ego.speed, ego.steering])
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
@@ -1343,7 +1366,8 @@ class RecedingHorizonOptimizer:
         N, T, M = cfg.horizon_steps, cfg.dt_s, cfg.max_obstacles
         ego = scene.ego
         modes, slots = (rows[0], rows[1]) if rows else (np.zeros((M, N), int), np.full(M, -1, int))
-        pred = rows[2] if rows else _predict(scene, N, T, merge_guard_mps=cfg.merge_guard_mps)
+        pred = rows[2] if rows else _predict(scene, N, T, merge_guard_mps=cfg.merge_guard_mps,
+                             merge_guard_cap=cfg.merge_guard_cap)
         boxes = self._boxes(pred, slots)
         x0 = np.array([ego.x, ego.y, ego.heading])
         v_max = self._v_max(scene)

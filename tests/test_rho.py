@@ -402,6 +402,10 @@ def test_checkpoint_rho_config_roundtrip():
     older = {k: v for k, v in full.items() if k not in rho.PRE_RECHECK}  # a session-4 policy's block
     assert agents.policy_rho_config("proposed", {"rho": older}) == {**older, **rho.PRE_RECHECK}
     assert from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": older})).recheck is False
+    # a session-5 block (re-check, guard at 2 m/s) has no merge_guard_cap: its guard stopped at the lane centre
+    s5 = {k: v for k, v in full.items() if k != "merge_guard_cap"} | {"merge_guard_mps": 2.0}
+    s5_cfg = from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": s5}))
+    assert (s5_cfg.recheck, s5_cfg.merge_guard_mps, s5_cfg.merge_guard_cap) == (True, 2.0, "centre")
     assert agents.policy_rho_config("rl", {"rho": full}) is None
     with pytest.raises(ValueError, match="safe_stop"):
         rho.RHOConfig(safe_stop="sometimes")
@@ -465,6 +469,29 @@ def test_merge_guard_keeps_the_ego_out_of_the_lane_between():
     guard = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=2.0)).solve(sc, 10.0, 4.0)
     assert free.states[-1, 1] < 5.0, free.states[:, 1]  # without the guard it goes
     assert guard.safe and guard.states[:, 1].min() > 6.0, guard.states[:, 1]  # with it, it waits
+
+
+def test_merge_guard_boundary_cap_blocks_the_lane_between():
+    # session 6: the box of the car two lanes away grows at 4 m/s up to the edge of the ego's lane (y = 6 for
+    # lanes at 0, 4, 8), not only to the middle lane's centre plus its half width (y = 5, session 5)
+    car = Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0)
+    sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [car])
+    t = 0.1 * np.arange(1, 21)
+    off = rho._predict(sc, 20, 0.1)
+    b = rho._predict(sc, 20, 0.1, merge_guard_mps=4.0, merge_guard_cap="boundary")
+    c = rho._predict(sc, 20, 0.1, merge_guard_mps=4.0, merge_guard_cap="centre")
+    np.testing.assert_allclose(b.ymax[0], np.minimum(off.ymax[0] + 4.0 * t, 6.0))
+    np.testing.assert_allclose(c.ymax[0], np.minimum(off.ymax[0] + 4.0 * t, 5.0))
+    assert rho.RHOConfig().merge_guard_cap == "boundary" and rho.RHOConfig().merge_guard_mps == 4.0
+    # the plan (the episode-1037 situation in small: ego in the left lane asks for the right one while the
+    # car there is level with it) keeps the ego's footprint out of the middle lane: y ≥ 6 + m_lat + half width
+    cfg = rho.RHOConfig()
+    plan = rho.RecedingHorizonOptimizer(cfg).solve(sc, 10.0, 0.0)
+    assert plan.safe and plan.states[:, 1].min() >= 6.0 + cfg.margin_lat_m + 1.0 - 1e-2, plan.states[:, 1]
+    old = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=2.0, merge_guard_cap="centre")).solve(sc, 10.0, 0.0)
+    assert old.states[:, 1].min() < plan.states[:, 1].min() - 0.3, (old.states[:, 1], plan.states[:, 1])
+    with pytest.raises(ValueError, match="merge_guard_cap"):
+        rho.RHOConfig(merge_guard_cap="lane")
 
 
 def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():
