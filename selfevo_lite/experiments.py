@@ -256,6 +256,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
 
     Returns ``{"seed", "return", "decisions", "sim_time_s", "avg_speed", "crashed", "arrived",
     "fallback_rate", "lambda_mean", "eta_mean", "n_mean", "rho_replans" (re-solves between decisions; None
+    without an RHO), "rho_detours" (decisions whose lateral target the RHO's static detour moved; None
     without an RHO), "lambda_by_context", "wall_s"}`` and, with
     ``trace``, ``"trace"``: a list of per-decision dicts (time, ego pose, ã, a, λ, η, n, a_mix, δf, reward).
     """
@@ -264,7 +265,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
     if hasattr(agent, "reset"):
         agent.reset()
     ret, speeds, lams, etas, ns, fbs, rows = 0.0, [], [], [], [], [], []
-    replans = 0
+    replans = detours = 0
     statuses: list[str] = []
     prev_y = _ego_y(env)
     ctx: dict[str, list[float]] = {}
@@ -279,6 +280,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
         if "rho_status" in info:
             statuses.append(str(info["rho_status"]))
         replans += int(info.get("rho_replans", 0))
+        detours += int(abs(float(info.get("rho_detour_m", 0.0))) > 0)
         if "lam" in info:
             lams.append(info["lam"]); etas.append(info["eta"]); ns.append(info["n"]); fbs.append(info["rho_fallback"])
             ctx.setdefault(info.get("context", "free"), []).append(info["lam"])
@@ -313,6 +315,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int, trace: bool = False) -> dic
         "lambda_mean": _nanmean(lams) if lams else None, "eta_mean": _nanmean(etas) if etas else None,
         "n_mean": _nanmean(ns) if ns else None,
         "rho_replans": replans if fbs else None,
+        "rho_detours": detours if fbs else None,
         "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in ctx.items()},
         "wall_s": time.perf_counter() - t0,
     }
@@ -426,6 +429,8 @@ def summarise(method: str, episodes: list[dict]) -> dict:
         "success_rate": succ / n if n else None, "success_ci95": wilson(succ, n),
         "rho_fallback_rate": (sum(fb) / len(fb)) if fb else None,
         "rho_replans_per_decision": (sum(r for r, _ in rp) / max(1, sum(d for _, d in rp))) if rp else None,
+        "rho_detour_decisions": (sum(e["rho_detours"] for e in episodes if e.get("rho_detours") is not None)
+                                 if any(e.get("rho_detours") is not None for e in episodes) else None),
         "lambda_mean": (sum(lam) / len(lam)) if lam else None,
         "eta_mean": (sum(eta) / len(eta)) if eta else None,
         "n_mean": (sum(nn) / len(nn)) if nn else None,

@@ -283,8 +283,9 @@ class MixedPolicyWrapper(gym.Wrapper):
     ``info`` carries, besides the env's own keys: ``raw`` (the SAC action), ``a_tilde``, ``a``, ``lam``,
     ``eta``, ``n``, ``a_mix`` ([v_f, d_f] before snapping), ``d_closest``, ``rho_status``,
     ``rho_fallback``, ``rho_solve_ms``, ``basic_ms`` (basic-model inference time), ``context``
-    (:func:`scene_context`), ``rho_replans`` (re-solves inside the decision) and ``rho_replan_status``
-    (their statuses).
+    (:func:`scene_context`), ``rho_replans`` (re-solves inside the decision), ``rho_replan_status``
+    (their statuses) and ``rho_detour_m`` (how far the RHO's static detour moved the decision's lateral
+    target, m; 0 if not: chapter 7).
 
     With the planner's ``cfg.recheck`` on, step 4 is closed loop: before each later sim step of the
     decision, ``planner.plan_still_safe(scene, rest of the plan)`` checks the plan against the scene of
@@ -395,5 +396,6 @@ class MixedPolicyWrapper(gym.Wrapper):
             rho_fallback=bool(getattr(plan, "fallback", False)),
             rho_solve_ms=float(getattr(plan, "solve_time_ms", math.nan)), basic_ms=basic_ms,
             context=scene_context(scene), rho_replans=replans, rho_replan_status=statuses,
+            rho_detour_m=float(getattr(plan, "detour_m", 0.0)),
         )
         return obs, float(reward), bool(terminated), bool(truncated), info

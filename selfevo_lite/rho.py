@@ -296,6 +296,8 @@ class RHOConfig:
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
     | verify | True | – | re-check a solved plan's clearances before returning it |
     | merge_guard_mps | 4.0 | m/s | a vehicle two lanes away and alongside (within 20 m) may merge towards the ego: its predicted box grows towards the ego at this lateral speed, at most into the next lane (:func:`_predict`); 0 disables it (session 5: 2.0) |
+    | static_detour | True | – | a lateral target d_f whose band a *static* obstacle (``kind == "obstacle"``) ahead blocks is moved to the nearest clear y (:meth:`RecedingHorizonOptimizer.static_detour`); the training env has no static obstacles, so this never acts in training; False: the ego stops behind it (session 5) |
+    | static_detour_s | 4.0 | s | how far ahead the detour looks: obstacles whose rear is within max(15 m, v·static_detour_s) of the ego's front |
     | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked), 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (session 5) |
     | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
@@ -338,6 +340,8 @@ class RHOConfig:
     recheck: bool = True
     merge_guard_mps: float = 4.0
     merge_guard_cap: str = "boundary"
+    static_detour: bool = True
+    static_detour_s: float = 4.0
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -382,6 +386,9 @@ class RHOConfig:
         check(isinstance(self.recheck, bool), C, "recheck", self.recheck, "a bool")
         check(finite(self.merge_guard_mps) and 0 <= self.merge_guard_mps <= 10, C, "merge_guard_mps",
               self.merge_guard_mps, "a finite number in [0, 10] (m/s; 0 disables the merge guard)")
+        check(isinstance(self.static_detour, bool), C, "static_detour", self.static_detour, "a bool")
+        check(finite(self.static_detour_s) and 0 < self.static_detour_s <= 20, C, "static_detour_s",
+              self.static_detour_s, "a finite number in (0, 20] (s)")
         check(self.merge_guard_cap in MERGE_GUARD_CAPS, C, "merge_guard_cap", self.merge_guard_cap,
               f"one of {MERGE_GUARD_CAPS}")
         check(isinstance(self.retry, bool), C, "retry", self.retry, "a bool")
@@ -419,6 +426,7 @@ class PlanResult:
     | obstacle_boxes | (M, N_p, 4) | predicted [x_min, x_max, y_min, y_max] (m) of the slots |
     | active | dict | counts of binding rows at the plan: 'obstacle', 'road', 'rate', 'obstacle_rows' (rows in use) |
     | min_clearance_m | m | smallest clearance of the plan to any predicted participant (inf if none) |
+    | detour_m | m | how far the static detour moved the lateral target (d used − d_f asked; 0: not moved) |
     """
 
     status: str
@@ -438,6 +446,7 @@ class PlanResult:
     obstacle_boxes: np.ndarray
     active: dict
     min_clearance_m: float
+    detour_m: float = 0.0
 
 
 # --------------------------------------------------------------------------------------------------
@@ -938,8 +947,11 @@ class RecedingHorizonOptimizer:
         ``solver_status``; any exception inside is caught and answered with a fallback plan.
         """
         t_start = time.perf_counter()
+        self._detour_m = 0.0
         try:
-            return self._solve(scene, v_f, d_f, t_start)
+            res = self._solve(scene, v_f, d_f, t_start)
+            res.detour_m = self._detour_m
+            return res
         except Exception as exc:  # never raise inside the loop
             try:
                 return self._fallback(scene, np.array([np.nan, np.nan]), None,
@@ -983,6 +995,46 @@ class RecedingHorizonOptimizer:
             return False
 
     # -- internals ---------------------------------------------------------------------------------
+    def static_detour(self, scene: Scene, d_f: float) -> float:
+        """The lateral target (m) with a lane that a static obstacle ahead blocks avoided (``static_detour``).
+
+        Our addition to the paper's RHO (chapter 7): the policies never meet a static obstacle in training
+        (the training env has none), and one that asks for the lane of a parked car would stop behind it for
+        good (forward-only bicycle: from a standstill 1 m behind it, no plan can steer out). Static
+        obstacles (``kind == "obstacle"``) whose rear lies within max(15 m, v·``static_detour_s``) of the
+        ego's front and that the ego has not passed give bands [y_min, y_max] (axis-aligned footprint
+        boxes). If the ego's band at ``d_f`` (half width + ``margin_lat_m`` + ``select_margin_m``) meets
+        one, the target becomes the nearest y to ``d_f`` on a 5 cm grid of the road band that meets none
+        (ties: nearest to the ego's y); if there is none, ``d_f`` is kept (the ego stops behind it).
+        Returns ``d_f`` unchanged when nothing blocks it.
+        """
+        cfg, ego = self.cfg, scene.ego
+        window = max(15.0, ego.speed * cfg.static_detour_s)
+        front, rear = ego.x + ego.length / 2, ego.x - ego.length / 2
+        bands = []
+        for p in scene.participants:
+            if p.kind != "obstacle":
+                continue
+            c, s = abs(math.cos(p.heading)), abs(math.sin(p.heading))
+            ex, ey = 0.5 * (c * p.length + s * p.width), 0.5 * (s * p.length + c * p.width)
+            if p.x + ex < rear or (p.x - ex) - front > window:  # passed, or too far ahead
+                continue
+            bands.append((p.y - ey, p.y + ey))
+        if not bands:
+            return d_f
+        half = ego.width / 2 + cfg.margin_lat_m + cfg.select_margin_m
+
+        def clear(y):
+            return all(y + half <= lo or y - half >= hi for lo, hi in bands)
+
+        if clear(d_f):
+            return d_f
+        lo_y, hi_y = self._road_band(scene)
+        ys = [y for y in np.arange(lo_y, hi_y + 1e-9, 0.05) if clear(y)]
+        if not ys:
+            return d_f
+        return float(min(ys, key=lambda y: (round(abs(y - d_f), 6), abs(y - ego.y))))
+
     def _v_max(self, scene: Scene) -> float:
         return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps
 
@@ -1019,7 +1071,11 @@ class RecedingHorizonOptimizer:
         v_f = float(np.clip(v_f, 0.0, v_max))
         d_f = float(np.clip(d_f, lo_y, hi_y))
         target = np.array([v_f, d_f])
-        d_ref = ego.y + float(np.clip(d_f - ego.y, -cfg.max_lateral_step_m, cfg.max_lateral_step_m))
+        d_use = self.static_detour(scene, d_f) if cfg.static_detour else d_f
+        if d_use != d_f:
+            notes.append(f"static detour: d_f {d_f:.2f} -> {d_use:.2f} m")
+            self._detour_m = d_use - d_f
+        d_ref = ego.y + float(np.clip(d_use - ego.y, -cfg.max_lateral_step_m, cfg.max_lateral_step_m))
         ref = reference(scene, v_f, d_ref, N, T, cfg.decel_max_mps2)
         # participants that cannot reach the ego's reachable x interval in T_c are left out
         ahead_m = v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0

@@ -154,10 +154,10 @@ def test_solved_plans_keep_the_clearances(opt, name):
 
 def test_constraints_shape_the_plans(opt):
     cfg = opt.cfg
-    # stop behind the static obstacle: the front stays m_lon behind its rear
+    # stop behind the static obstacle: the front stays m_lon behind its rear (without the static detour,
+    # which would move the target off its lane: test_static_detour_moves_a_target_off_a_parked_car)
     ego, parts, v_f, d_f = SCENES["ahead_static"]
-    opt.reset()
-    plan = opt.solve(_scene(ego, parts), v_f, d_f)
+    plan = rho.RecedingHorizonOptimizer(rho.RHOConfig(static_detour=False)).solve(_scene(ego, parts), v_f, d_f)
     assert plan.states[-1, 0] + 2.5 <= 43.0 - cfg.margin_lon_m + 1e-3
     assert plan.active["obstacle"] > 0  # the behind-rows bind
     assert abs(plan.states[-1, 1] - 4.0) < 0.3
@@ -492,6 +492,49 @@ def test_merge_guard_boundary_cap_blocks_the_lane_between():
     assert old.states[:, 1].min() < plan.states[:, 1].min() - 0.3, (old.states[:, 1], plan.states[:, 1])
     with pytest.raises(ValueError, match="merge_guard_cap"):
         rho.RHOConfig(merge_guard_cap="lane")
+
+
+def test_static_detour_moves_a_target_off_a_parked_car():
+    # the chapter-7 course in small: a parked car in the left lane (y = 8), nose turned into the middle lane
+    # (axis-aligned box y in [4.7, 8.1]), 25 m ahead; the policy asks for the left lane
+    car = Participant("obstacle", 1, 45.0, 6.4, 4.6, 1.9, -0.36, 0.0)
+    sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [car])
+    opt = rho.RecedingHorizonOptimizer()
+    d = opt.static_detour(sc, 8.0)
+    half = 1.0 + opt.cfg.margin_lat_m + opt.cfg.select_margin_m
+    ey = 0.5 * (abs(np.sin(-0.36)) * 4.6 + abs(np.cos(-0.36)) * 1.9)
+    assert d <= 6.4 - ey - half + 1e-9 and d > 6.4 - ey - half - 0.06, d  # the nearest clear y, below it
+    plan = opt.solve(sc, 10.0, 8.0)
+    assert plan.detour_m == pytest.approx(d - 8.0) and "static detour" in plan.solver_status
+    assert plan.safe and plan.states[-1, 1] < 7.0, plan.states[:, 1]  # on its way round
+    # a clear target, a car already passed, one beyond the window, or a vehicle: nothing moves
+    assert opt.static_detour(sc, 0.0) == 0.0
+    assert opt.static_detour(_scene(EgoView(60.0, 8.0, 0.0, 10.0), [car]), 8.0) == 8.0
+    far = Participant("obstacle", 1, 200.0, 6.4, 4.6, 1.9, -0.36, 0.0)
+    assert opt.static_detour(_scene(EgoView(20.0, 8.0, 0.0, 10.0), [far]), 8.0) == 8.0
+    veh = Participant("vehicle", 1, 45.0, 8.0, 5.0, 2.0, 0.0, 0.0)
+    assert opt.static_detour(_scene(EgoView(20.0, 8.0, 0.0, 10.0), [veh]), 8.0) == 8.0
+    # the whole road blocked: the target stays (the ego stops behind it)
+    wall = Participant("obstacle", 1, 45.0, 4.0, 2.0, 12.0, 0.0, 0.0)
+    assert opt.static_detour(_scene(EgoView(20.0, 8.0, 0.0, 10.0), [wall]), 8.0) == 8.0
+    # switched off, the plan stays in the blocked lane and brakes
+    off = rho.RecedingHorizonOptimizer(rho.RHOConfig(static_detour=False)).solve(sc, 10.0, 8.0)
+    assert off.detour_m == 0.0 and off.states[:, 1].min() > 7.0
+    with pytest.raises(ValueError, match="static_detour_s"):
+        rho.RHOConfig(static_detour_s=0.0)
+
+
+def test_training_envs_have_no_static_obstacles():
+    """The static detour may apply to every shipped policy (it is not in rho.PRE_RECHECK) because it only acts
+    on static obstacles, and the training env of every RHO method has none."""
+    from selfevo_lite import agents as A
+    from selfevo_lite import env as ENV
+    from selfevo_lite import experiments as E
+
+    assert "static_detour" not in rho.PRE_RECHECK and ENV.EnvConfig().obstacles == []
+    for m in ("rl_rho", "proposed"):  # the SAC runs in the RHO wrapper (bc_rho is not trained in an env)
+        assert m in A.WRAPPED
+        assert not E.load_train_config(m).env.get("obstacles"), m
 
 
 def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():

@@ -218,9 +218,9 @@ def _shipped_proposed():
 
 
 def test_proposed_completes_real_vehicle_test_without_collision():
-    """Every shipped proposed policy drives the course without collision (hard); arriving is the issue's
-    goal too, and where a policy stops short of the end this test is reported as an expected failure
-    (xfail) that names the policy, instead of passing silently."""
+    """Every shipped proposed policy drives the course to its end without collision (both hard). Until
+    session 6 a policy that asked for the parked car's lane stopped behind it for good; the RHO's static
+    detour (``RHOConfig.static_detour``) now moves such a target off the blocked band."""
     pols = _shipped_proposed()
     if not pols:
         msg = ("no trained proposed policy shipped under data/runs/proposed/*/policy.pt: the "
@@ -243,9 +243,8 @@ def test_proposed_completes_real_vehicle_test_without_collision():
             if not o["arrived"]:
                 stuck.append(f"{pol.parent.name} ({meta.get('num_timesteps')} decisions) on seed {seed}: "
                              f"x = {log.frames[-1]['ego']['x']:.0f} m after {o['sim_time_s']:.0f} s")
-    if stuck:
-        pytest.xfail("no collisions, but these shipped proposed policies did not reach the end of the course "
-                     "(the issue's goal is missed; see chapter 7): " + "; ".join(stuck))
+    assert not stuck, ("no collisions, but these shipped proposed policies did not reach the end of the course "
+                       "(see chapter 7, 'stops short'): " + "; ".join(stuck))
 
 
 # ------------------------------------------------------------------------------------------ logs & traces

@@ -336,29 +336,46 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 #   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
 #   for the same target. `info["rho_replans"]` counts these re-solves. This is what "receding horizon"
 #   means at the sim's 10 Hz, while the policy still decides at 2 Hz.
-# * `merge_guard_mps=2.0`: a car two or more lanes from the ego and within 20 m along the road is
+# * `merge_guard_mps`: a car two or more lanes from the ego and within 20 m along the road is
 #   predicted as if it might start a lane change towards the ego at any moment. Its box grows towards the
-#   ego at 2 m/s, at most into the next lane, so a plan does not enter the lane between them while the
-#   car is alongside.
+#   ego at `merge_guard_mps`, so a plan does not enter the lane between them while the car is alongside.
+#   How far the box may grow is `merge_guard_cap`. Session 5 grew it at 2 m/s up to the middle lane's
+#   centre plus the car's half width (`"centre"`, y = 5 m below). That still let the ego put a wheel into
+#   the middle lane. In chapter 6's evaluation of the 85k policies the one collision of the proposed method
+#   was exactly that: the ego leaned into the middle lane with sideways speed just as the car two lanes over
+#   began its lane change (at up to 3.9 m/s sideways), and neither a new plan nor the brake could take it
+#   back. Since session 6 the box grows at 4 m/s up to the edge of the ego's own lane (`"boundary"`,
+#   y = 6 m): the ego stays in its lane while such a car is alongside.
 #
 # Below, the ego in the left lane (y = 8 m) asks for the middle lane while a car in the right lane is
-# level with it: without the guard the plan goes, with it the plan waits.
+# level with it: without the guard the plan goes, with session 5's guard it leans in, with today's it waits.
 
 # %%
 far = Scene(0.0, EgoView(20.0, 8.0, 0.0, 10.0), (Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0),), **LANES)
-fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
-for ax, g in zip(axs, (0.0, 2.0)):
-    p_g = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=g)).solve(far, 10.0, 4.0)
+guards = (("off", dict(merge_guard_mps=0.0)), ("session 5", dict(merge_guard_mps=2.0, merge_guard_cap="centre")),
+          ("today", {}))
+fig, axs = plt.subplots(1, 3, figsize=(15, 3.2), sharey=True)
+for ax, (name, kw) in zip(axs, guards):
+    g_cfg = rho.RHOConfig(**kw)
+    p_g = rho.RecedingHorizonOptimizer(g_cfg).solve(far, 10.0, 4.0)
     draw_plan(ax, far, p_g)
-    ax.set_title(f"merge_guard_mps = {g:g}: {p_g.status}, y at 2 s = {p_g.states[-1, 1]:.2f} m", fontsize=9)
-    print(f"merge_guard_mps = {g:g}: {p_g.status}, lowest y of the plan {p_g.states[:, 1].min():.2f} m")
+    label = f"guard {name} ({g_cfg.merge_guard_mps:g} m/s, cap {g_cfg.merge_guard_cap!r})"
+    ax.set_title(f"{label}: {p_g.status}, y at 2 s = {p_g.states[-1, 1]:.2f} m", fontsize=8)
+    print(f"{label}: {p_g.status}, lowest y of the plan {p_g.states[:, 1].min():.2f} m "
+          f"(lowest edge of the ego {p_g.states[:, 1].min() - far.ego.width / 2:.2f} m; the middle lane ends at y = "
+          f"{LANES['lane_centers'][1] + LANES['lane_width'] / 2:g} m)")
 plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# What the two additions did to the same policies: `scripts/rho_ablation.sh` drove the table's episodes
-# of the 60k proposed and RL+RHO policies twice. The first time it used the RHO they were trained with,
-# the second time today's. Neither the policies nor the episodes changed between the two runs.
+# What the changes did to the same policies: `scripts/rho_ablation.sh` drives the table's episodes of
+# the shipped proposed and RL+RHO policies twice, once with the RHO they were trained with and once with
+# a newer one; neither the policies nor the episodes change between the two runs. It ran twice:
+#
+# * `*_60k_*` (session 5): the 60k policies, trained with the first RHO of every-step safe stops, then
+#   driven with the re-check and session 5's guard (`recheck_guard`);
+# * `*_85k_*` (session 6): the 85k policies, trained since 65k with session 5's RHO, then driven with the
+#   guard up to the lane boundary at 4 m/s (`guard_boundary`).
 
 # %%
 abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []
