@@ -30,6 +30,7 @@ done
 if [ "${RERUN_BC:-0}" = 1 ]; then  # bc_rho runs today's RHO defaults: every bc_rho artefact follows them
   cmds+=("$PY -m selfevo_lite evaluate --method bc_rho --episodes 5 --seed 500000 --json data/results/curve_ref_bc_rho.json --no-progress")
   cmds+=("$PY -m selfevo_lite evaluate --method bc_rho --scenario real_vehicle_test --episodes 30 --seed 0 --json data/results/real_vehicle_test_bc_rho.json --no-progress")
+  cmds+=("$PY -m selfevo_lite evaluate --method bc_rho --scenario real_vehicle_test --episodes 30 --seed 0 --rho static_detour=false --rho-on-trained --json data/results/real_vehicle_test_bc_rho_no_detour.json --no-progress")
   cmds+=("$PY -m selfevo_lite record-episodes --scenario real_vehicle_test --methods bc_rho --seed 0")
   cmds+=("$PY -m selfevo_lite record-episodes --scenario mixed_traffic --methods bc_rho --seed 0")
 fi
@@ -38,6 +39,8 @@ for m in rule bc_rho; do
 done
 pols=$(ls data/runs/proposed/*/policy.pt 2>/dev/null | tr '\n' ' ')
 cmds+=("$PY -m selfevo_lite evaluate --method proposed --scenario real_vehicle_test --episodes 30 --seed 0 --policy $pols --json data/results/real_vehicle_test_proposed.json --no-progress")
+# chapter 7: the same course without the RHO's static detour (each policy's own RHO, detour off)
+cmds+=("$PY -m selfevo_lite evaluate --method proposed --scenario real_vehicle_test --episodes 30 --seed 0 --policy $pols --rho static_detour=false --rho-on-trained --json data/results/real_vehicle_test_proposed_no_detour.json --no-progress")
 cmds+=("$PY -m selfevo_lite record-episodes --scenario real_vehicle_test --methods proposed --seed 0 --policy-seed 0")
 cmds+=("$PY -m selfevo_lite record-episodes --scenario mixed_traffic --methods proposed --seed 0 --policy-seed 0")
 printf '%s\n' "${cmds[@]}" | xargs -P "$JOBS" -I{} bash -c 'echo "[$(date +%H:%M:%S)] {}"; {} || echo "FAILED: {}"'

@@ -926,8 +926,11 @@ def shipped_policies(method: str) -> list[tuple[int, Path]]:
 def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
              env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
              trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
-             command: str = "") -> dict:
+             command: str = "", rho_on_trained: bool = False) -> dict:
     """Evaluate ``method`` over ``episodes`` episodes (seeds seed + i) per training seed.
+
+    ``rho``: RHOConfig overrides on today's defaults instead of the RHO each policy was trained with; with
+    ``rho_on_trained`` they override each policy's own RHO instead (e.g. ``{"static_detour": False}``).
 
     Learned methods: each (train seed, policy) in ``policies`` (default: every shipped run); the env and
     wrapper settings come from the policy's JSON unless given. Returns the JSON dict of the issue's schema
@@ -962,6 +965,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         e_cfg = env_config if env_config is not None else meta.get("env", book_env_config())
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
         r_cfg = rho if rho is not None else A.policy_rho_config(method, meta)  # the RHO it was trained with
+        if rho is not None and rho_on_trained:
+            r_cfg = {**(A.policy_rho_config(method, meta) or {}), **rho}
         ev = env or A.make_env(method, e_cfg, w_cfg, rho_config=r_cfg)
         agent = A.make_agent(method, pol_path)
         eps = []
@@ -978,6 +983,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
                  pol_path.resolve().is_relative_to(paths.ROOT) else (str(pol_path) if pol_path else None),
                  policy_sha256=manifest.sha256_of(pol_path) if pol_path else None,
                  policy_steps=meta.get("num_timesteps"))
+        if method in A.WRAPPED:  # the full RHOConfig this seed's episodes ran with
+            s["rho"] = A.resolved_rho(method, r_cfg)
         per_seed.append(s)
         records += eps
     if bar is not None:
@@ -1011,7 +1018,7 @@ def truncate_evaluation(part: dict, first: int) -> dict:
     for ps in part["per_seed"]:
         sub = [r for r in recs if r.get("train_seed") == ps.get("train_seed")]
         new = summarise(part["method"], sub)
-        new.update({k: ps[k] for k in ("train_seed", "policy", "policy_sha256", "policy_steps") if k in ps})
+        new.update({k: ps[k] for k in ("train_seed", "policy", "policy_sha256", "policy_steps", "rho") if k in ps})
         out["per_seed"].append(new)
     frac = first / part["episodes"]
     out["eval_wall_s"] = part.get("eval_wall_s", 0.0) * frac
@@ -1112,7 +1119,12 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
                    help="run the RHO with these RHOConfig overrides on today's defaults (no values: the defaults) "
                         "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
+    p.add_argument("--rho-on-trained", action="store_true",
+                   help="apply the --rho overrides to each policy's own RHO instead of today's defaults "
+                        "(e.g. --rho static_detour=false --rho-on-trained: the trained RHO without the detour)")
     a = p.parse_args(argv)
+    if a.rho_on_trained and not a.rho:
+        p.error("--rho-on-trained needs --rho KEY=VALUE overrides")
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     rho_cfg = None if a.rho is None else _parse_set(a.rho)
     res = None
@@ -1137,10 +1149,11 @@ def cli_evaluate(argv: list[str]) -> int:
         if a.scenario not in SC.SCENARIOS:
             p.error(f"--scenario {a.scenario!r}: expected one of {sorted(SC.SCENARIOS)}")
         res = SC.evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, rho_config=rho_cfg,
-                                   trace_episodes=a.trace, progress=not a.no_progress, command=cmd)
+                                   trace_episodes=a.trace, progress=not a.no_progress, command=cmd,
+                                   rho_on_trained=a.rho_on_trained)
     if res is None:
         res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
-                       progress=not a.no_progress, command=cmd)
+                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained)
     out = Path(a.json)
     manifest.dump_json(res, out)
     if out.resolve().is_relative_to(paths.DATA):  # only shipped files are listed (a bad MANIFEST raises)

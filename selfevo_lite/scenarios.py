@@ -585,13 +585,15 @@ def make_scenario_env(name: Any, seed: int = 0, method: str | None = None, env_c
 
 def evaluate_scenario(method: str, scenario: str, episodes: int, seed: int = 0, policies: list | None = None,
                       wrapper: dict | None = None, rho_config: dict | None = None, trace_episodes: int = 0,
-                      progress: bool = True, command: str = "") -> dict:
+                      progress: bool = True, command: str = "", rho_on_trained: bool = False) -> dict:
     """Chapter 6's :func:`selfevo_lite.experiments.evaluate` on scenario ``scenario`` (same JSON schema, plus
     ``"scenario"``): episode i is the scenario variant of seed ``seed + i``.
 
     Learned methods use ``policies`` [(train seed, policy.pt), ...] (default: every shipped run); the env
     below the scenario gets the first policy's training ``env`` config (its ``decision_steps``), the
-    others the book's env config. This is what ``evaluate --scenario NAME`` runs.
+    others the book's env config. This is what ``evaluate --scenario NAME`` runs. ``rho_config``: RHO
+    overrides on today's defaults, or with ``rho_on_trained`` on the (first) policy's trained RHO (BC+RHO:
+    today's defaults).
     """
     import json as _json
     from pathlib import Path as _Path
@@ -610,6 +612,8 @@ def evaluate_scenario(method: str, scenario: str, episodes: int, seed: int = 0, 
     env_config = meta.get("env", E.book_env_config())
     if rho_config is None:  # the RHO the (first) policy was trained with
         rho_config = A.policy_rho_config(method, meta)
+    elif rho_on_trained:
+        rho_config = {**(A.policy_rho_config(method, meta) or {}), **rho_config}
     env = make_scenario_env(scenario, seed, method=method, env_config=env_config,
                             wrapper=wrapper if wrapper is not None else meta.get("wrapper", {}), rho_config=rho_config)
     res = E.evaluate(method, episodes, seed, policies, rho=rho_config, trace_episodes=trace_episodes, env=env,

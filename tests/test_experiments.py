@@ -380,3 +380,14 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
     with pytest.raises(Stop):
         SC.evaluate_scenario("proposed", "real_vehicle_test", 1, policies=[(0, pol)], progress=False)
     assert captured == [full]
+    # --rho ... --rho-on-trained: the overrides go on the policy's own RHO, not on today's defaults
+    with pytest.raises(Stop):
+        E.evaluate("proposed", 1, policies=[(0, pol)], rho={"static_detour": False}, rho_on_trained=True,
+                   progress=False)
+    assert seen[-1] == {**full, "static_detour": False}
+    with pytest.raises(Stop):
+        SC.evaluate_scenario("proposed", "real_vehicle_test", 1, policies=[(0, pol)], progress=False,
+                             rho_config={"static_detour": False}, rho_on_trained=True)
+    assert captured[-1] == {**full, "static_detour": False}
+    with pytest.raises(SystemExit):
+        E.cli_evaluate(["--method", "proposed", "--json", str(tmp_path / "x.json"), "--rho-on-trained"])

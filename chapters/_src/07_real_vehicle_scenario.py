@@ -33,6 +33,7 @@ import numpy as np
 import torch
 from IPython.display import HTML, Markdown, display
 
+from selfevo_lite import agents as A
 from selfevo_lite import plots, replay3d, rho
 from selfevo_lite import scenarios as SC
 from selfevo_lite.env import EGO_LENGTH_M
@@ -174,14 +175,23 @@ for lg in rv_logs:
 #   **safe-stop rows** for exactly this reason (chapter 5, `RHOConfig.terminal_brake_mps2`: at every step
 #   the plan stays behind a participant, $x_i + v_i^2/(2b) \le$ its worst-case stopping point $-$
 #   margins, also for participants beyond the 2 s reach); the next cell switches them off.
-# * **Safe but stuck.** BC+RHO never saw a parked car in its demonstrations, keeps asking for the
-#   middle lane, and with the fixed coarse η grid the only lateral targets are the lane centres; the
-#   RHO refuses every plan into the car and the ego waits behind it until the time limit. Safe, and
-#   useless — the paper's argument for learning λ and η on top of the basic model. (A policy trained
-#   only in the chapter-1 env has not seen parked cars either: none of the book's training scenes
-#   contains a static obstacle or a scripted cut-in, so this course is out of its training
-#   distribution too, and the per-seed evaluation below shows whether each trained policy learned to
-#   go around it anyway.)
+# * **Safe but stuck.** A policy that asks for the parked car's lane gets no plan into the car: the
+#   RHO stops the ego behind it. BC+RHO never saw a parked car in its demonstrations and keeps asking
+#   for the middle lane (with its fixed coarse η grid the only lateral targets are the lane centres). A
+#   policy trained only in the chapter-1 env has not seen parked cars either: none of the book's
+#   training scenes contains a static obstacle or a scripted cut-in, so this course is out of its
+#   training distribution too. Once the ego stands still 1 m behind the car, the forward-only kinematic
+#   bicycle cannot steer out any more, and it waits until the time limit. Safe, and useless. Until
+#   session 6 this is what BC+RHO did on the course, and so did one of the three proposed policies of
+#   that time; the evaluation without the detour below shows what today's policies do.
+#
+#   Since session 6 the RHO has a **static detour** (`RHOConfig.static_detour`, our addition, not in
+#   the paper): when the requested lateral target's band is blocked by a *static* obstacle ahead (within
+#   max(15 m, 4 s · v)), the target moves to the nearest y whose band is clear
+#   (`RecedingHorizonOptimizer.static_detour`). The policy's action is unchanged; `info["rho_detour_m"]`
+#   says how far the target moved. It acts only on static obstacles, and the training env has none, so
+#   it changes nothing in the environment the policies learned in (a test checks this). The evaluation
+#   below shows every policy with it, and without it (`--rho static_detour=false --rho-on-trained`).
 #
 # **The safe-stop rows, on and off.** The same policy on seeded variants of the course, with
 # the chapter-5 RHO as shipped and with `terminal_brake_mps2 = 0` (the paper's constraint set). Episodes
@@ -283,7 +293,7 @@ for lg in mt_logs:
 
 # %%
 rows = []
-for m in ("proposed", "bc_rho", "rule", "rl_rho", "rl"):
+for m in ("proposed", "proposed_no_detour", "bc_rho", "bc_rho_no_detour", "rule", "rl_rho", "rl"):
     p = paths.RESULTS / f"real_vehicle_test_{m}.json"
     if not p.exists():
         continue
@@ -297,20 +307,30 @@ if rows:
                      "|---|---|---|---|---|---|---|\n" + "\n".join(rows)))
 else:
     print("no data/results/real_vehicle_test_*.json shipped yet (run the command above)")
-p = paths.RESULTS / "real_vehicle_test_proposed.json"
-rvt = json.loads(p.read_text()) if p.exists() else None
-if rvt:  # a learned method's rate is a mix of its training seeds: each seed's policy on its own
-    for s in rvt["per_seed"]:
-        print(f"proposed, training seed {s['train_seed']} ({s['policy_steps']} decisions): {s['episodes_total']} "
-              f"episodes, {s['collisions']} collisions, arrival {s['success_rate']:.0%}, "
-              f"mean speed {s['avg_speed']['mean']:.2f} m/s")
+
+
+def load_result(name):
+    f = paths.RESULTS / f"{name}.json"
+    return json.loads(f.read_text()) if f.exists() else None
+
+
+rvt = load_result("real_vehicle_test_proposed")
+rvt_nd = load_result("real_vehicle_test_proposed_no_detour")
+for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
+    if res is None:
+        print(f"proposed {label}: not shipped (scripts/evaluate_parallel.sh writes it)")
+        continue
+    for s in res["per_seed"]:  # a learned method's rate is a mix of its training seeds: each seed on its own
+        print(f"proposed {label:22s} training seed {s['train_seed']} ({s['policy_steps']} decisions): "
+              f"{s['episodes_total']} episodes, {s['collisions']} collisions, arrival {s['success_rate']:.0%}, "
+              f"mean speed {s['avg_speed']['mean']:.2f} m/s, detour decisions {s.get('rho_detour_decisions')}")
 
 # %% [markdown]
-# ### Why a policy stops short
+# ### Why a policy stops short (without the detour)
 #
-# Where a training seed's policy did not arrive on some variant, the next cell drives that variant
-# again with that policy (the shipped evaluation's first such episode; the evaluation is deterministic,
-# so it is the same episode) and prints its last decisions: the ego's state, the basic model's
+# Where a training seed's policy did not arrive on some variant without the detour, the next cell drives
+# that variant again with that policy and the same RHO (the evaluation's first such episode; the
+# evaluation is deterministic, so it is the same episode) and prints its last decisions: the ego's state, the basic model's
 # $\tilde a = [v_f, d_f]$, the SAC's $a$, λ, the mixed $a_{mix}$, the grid size $n$ with the lateral
 # target it snaps to, and the RHO's status.
 # Look for a **fixed point**: once the ego stands still behind the parked car, nothing in its
@@ -322,22 +342,25 @@ if rvt:  # a learned method's rate is a mix of its training seeds: each seed's p
 # room that the obstacle constraints and safe-stop rows do not leave, and the kinematic bicycle cannot
 # reverse. Either way the RHO does its job — it never plans into the obstacle — and the lane is the
 # policy's choice, made (or not) early enough; a policy that never saw a parked car in training has no
-# reason to make it.
+# reason to make it. Last, the cell drives the same variant with the detour on.
 
 # %%
 stuck_runs = []
-if rvt:
-    for s in rvt["per_seed"]:
-        miss = [e for e in rvt["episode_records"]
+for res in (rvt_nd, rvt):  # without the detour first; a policy stuck even with it would show up second
+    for s in (res or {}).get("per_seed", []):
+        miss = [e for e in res["episode_records"]
                 if e["train_seed"] == s["train_seed"] and not e["arrived"] and not e["crashed"]]
-        if miss:
+        if miss and s["train_seed"] not in {r[0]["train_seed"] for r in stuck_runs}:
             stuck_runs.append((s, miss[0], len(miss)))
 if not stuck_runs:
-    print("every shipped proposed policy arrived (or none was evaluated): nothing to look at here")
+    print("every shipped proposed policy arrived, with and without the detour (or none was evaluated): "
+          "nothing to look at here")
 for s, e, n_miss in stuck_runs:
     pol_s = paths.ROOT / s["policy"]
-    lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
+    r_used = s.get("rho") or A.policy_rho_config("proposed", json.loads(pol_s.with_suffix(".json").read_text()))
+    lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s, rho_config=r_used,
                         max_decisions=paths.scale(120, 40))
+    print(f"RHO of this run: static_detour = {r_used.get('static_detour', rho.RHOConfig().static_detour)}")
     ego = lg.ego()
     print(f"training seed {s['train_seed']} ({s['policy_steps']} decisions): {n_miss} of {s['episodes_total']} "
           f"variants not arrived; variant {e['seed']} driven again for {len(lg.decisions)} decisions: "
@@ -362,6 +385,13 @@ for s, e, n_miss in stuck_runs:
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
           f"5 s the ego moved {moved:.2f} m: " + ("a fixed point" if spread.max() < 0.05 and moved < 0.1
                                                     else "not a fixed point"))
+    if not r_used.get("static_detour", True):  # the same variant with the detour on
+        lg2 = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
+                             rho_config={**r_used, "static_detour": True})
+        o2 = lg2.outcome
+        print(f"  with the static detour: "
+              f"{'COLLISION' if o2['crashed'] else ('arrived' if o2['arrived'] else 'time limit')} after "
+              f"{o2['sim_time_s']:.1f} s")
 
 # %% [markdown]
 # ## 3D replay
