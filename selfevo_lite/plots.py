@@ -150,15 +150,28 @@ def rho_changes(runs: dict) -> dict[int, list[str]]:
     return out
 
 
+def rho_change_groups(runs: dict) -> list[dict]:
+    """The RHO changes of the shipped runs, one group per set of changed fields (in step order):
+    ``[{"changed": [field, ...], "steps": [step, ...], "runs": ["method seed", ...]}, ...]``."""
+    groups: dict[tuple, dict] = {}
+    for m, by_seed in runs.items():
+        for sd, rec in sorted(by_seed.items()):
+            for h in (rec.get("run") or {}).get("rho_history", [])[1:]:
+                g = groups.setdefault(tuple(h.get("changed") or ()), {"changed": list(h.get("changed") or ()),
+                                                                       "steps": [], "runs": []})
+                g["steps"].append(int(h["from_step"]))
+                g["runs"].append(f"{m} {sd}")
+    return sorted(groups.values(), key=lambda g: min(g["steps"]))
+
+
 def _mark_rho_changes(ax, runs: dict) -> None:
-    ch = rho_changes(runs)
-    if not ch:
-        return
-    lo, hi = min(ch), max(ch)
-    if hi > lo:
-        ax.axvspan(lo, hi, color="0.5", alpha=0.25, lw=0)
-    ax.axvline(hi, color="0.35", ls=":", lw=1.2,
-               label="RHO changed (re-check, merge guard)" if lo == hi else f"RHO changed ({lo:,}–{hi:,})")
+    for g in rho_change_groups(runs):
+        lo, hi = min(g["steps"]), max(g["steps"])
+        if hi > lo:
+            ax.axvspan(lo, hi, color="0.5", alpha=0.25, lw=0)
+        what = ", ".join(g["changed"]) or "RHO"
+        ax.axvline(hi, color="0.35", ls=":", lw=1.2,
+                   label=f"RHO changed: {what}" + ("" if lo == hi else f" ({lo:,}–{hi:,})"))
 
 
 def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):

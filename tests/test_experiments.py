@@ -214,6 +214,17 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
     fig = plots.fig_learning_curve(runs, plots.load_results(res_dir), refs={})
     assert any("RHO changed" in t.get_text() for t in fig.axes[0].get_legend().get_texts())
     matplotlib.pyplot.close(fig)
+    # two changes of different fields (sessions 5 and 6) are two groups, each with its own line
+    info["rho_history"] = [{"from_step": 0, "rho": {}}, {"from_step": 10, "rho": {}, "changed": ["recheck"]},
+                           {"from_step": 20, "rho": {}, "changed": ["merge_guard_cap"]}]
+    rj.write_text(json.dumps(info))
+    runs = plots.load_runs(runs_root)
+    groups = plots.rho_change_groups(runs)
+    assert [(g["changed"], g["steps"]) for g in groups] == [(["recheck"], [10]), (["merge_guard_cap"], [20])]
+    fig = plots.fig_learning_curve(runs, plots.load_results(res_dir), refs={})
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert any("recheck" in t for t in labels) and any("merge_guard_cap" in t for t in labels), labels
+    matplotlib.pyplot.close(fig)
     loaded = plots.load_results(res_dir)
     assert set(loaded) == set(A.METHODS)
     st = plots.run_status(runs)

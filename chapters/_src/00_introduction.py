@@ -141,8 +141,9 @@ plt.show()
 #   virtual-real platform, is rebuilt as the same scenario in simulation (chapter 7). We have no car, and
 #   no sim-to-real claim is made.
 # * **Our additions to the RHO.** Safe-stop rows at every step, a re-check of the plan at every 0.1 s sim
-#   step between two decisions, and a guard for cars two lanes away that may merge into the lane the ego
-#   enters (chapter 5). The RHO changed while the book's runs were trained; chapter 6 says where.
+#   step between two decisions, a guard for cars two lanes away that may merge into the lane the ego
+#   enters (chapter 5), and a detour that moves a lateral target off a lane a parked car blocks
+#   (chapter 7). The RHO changed while the book's runs were trained; chapter 6 says where.
 # * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
 #   how many steps and seeds each curve really has. The missing details of the paper (network sizes,
 #   horizon lengths, weights, κ and σ) are our choices, documented in each chapter.

@@ -212,7 +212,7 @@ for r in plots.timing_rows(runs):
 # * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
-# * **The RHO changed twice between sessions**, and the RHO is part of what SAC learns in.
+# * **The RHO changed three times between sessions**, and the RHO is part of what SAC learns in.
 #   * The runs of the first two sessions were trained with one safe-stop row at the horizon's end
 #     (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`). Their RL+RHO and proposed policies collided in a
 #     few percent of the table's episodes, mostly rear-end hits on a braking car (chapter 5, 5.4b). Every
@@ -223,6 +223,13 @@ for r in plots.timing_rows(runs):
 #     (`train --resume --rho-change`) instead of starting over a second time. Each such run's
 #     `run.json` and policy JSON carry `rho_history`: each RHO with the step it started at. The learning
 #     curves mark the change with a dotted line.
+#   * In session 6 the merge guard changed: its box now grows at 4 m/s up to the edge of the ego's
+#     lane (`merge_guard_cap="boundary"`) instead of at 2 m/s to the middle lane's centre, after a
+#     collision of the session-5 evaluation that the old guard let through (chapter 5, 5.5b, with its
+#     ablation). The RHO runs continued under it the same way; the step is the next entry of each
+#     policy's `rho_history`, printed below. Session 6 also added
+#     the static detour of chapter 7; it acts only on static obstacles, which the training env does not
+#     have, so it did not change what the policies train in.
 #
 #   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
 #   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
@@ -238,7 +245,7 @@ for m in ("rl_rho", "proposed"):
             for k, h in enumerate(meta.get("rho_history", [])))
         print(f"{m:9s} seed {sd}: {meta.get('num_timesteps')} decisions; RHO now: safe_stop = "
               f"{r.get('safe_stop', 'every_step')!r}, recheck = {r.get('recheck')}, merge_guard_mps = "
-              f"{r.get('merge_guard_mps')}" + (f"\n{'':17s}RHO history: {hist}" if hist else ""))
+              f"{r.get('merge_guard_mps')}, merge_guard_cap = {r.get('merge_guard_cap')!r}" + (f"\n{'':17s}RHO history: {hist}" if hist else ""))
 for m in ("proposed", "rl_rho"):
     f = paths.RESULTS / f"crash_rerun_{m}.json"
     if not f.exists():
