@@ -68,9 +68,9 @@ called by :class:`~selfevo_lite.mixing.MixedPolicyWrapper`), so a car that start
 lanes is answered within 0.1 s; and a car two lanes away and alongside is predicted as if it might move
 into the lane between (:func:`_predict`), because MOBIL does not see a lane change the ego has only begun
 (highway-env counts a vehicle in the lane its centre is in). Since session 6 that car's box grows up to the
-boundary of the ego's own lane (``merge_guard_cap="boundary"``, at 4 m/s, about the 3.9 m/s peak lateral
-speed measured on a MOBIL lane change): the ego does not put a wheel into the lane between while such a car
-is alongside.
+boundary of the ego's own lane (``merge_guard_cap="boundary"``, at 4 m/s, about the peak lateral speed of
+the MOBIL lane change traced in the session-5 collision of chapter 5, 5.5b): the ego does not put a wheel
+into the lane between while such a car is alongside.
 
 Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.

@@ -341,10 +341,10 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 #   ego at `merge_guard_mps`, so a plan does not enter the lane between them while the car is alongside.
 #   How far the box may grow is `merge_guard_cap`. Session 5 grew it at 2 m/s up to the middle lane's
 #   centre plus the car's half width (`"centre"`, y = 5 m below). That still let the ego put a wheel into
-#   the middle lane. In chapter 6's evaluation of the 85k policies the one collision of the proposed method
-#   was exactly that: the ego leaned into the middle lane with sideways speed just as the car two lanes over
-#   began its lane change (at up to 3.9 m/s sideways), and neither a new plan nor the brake could take it
-#   back. Since session 6 the box grows at 4 m/s up to the edge of the ego's own lane (`"boundary"`,
+#   the middle lane. A collision of the proposed method in chapter 6's evaluation of the policies
+#   trained with that guard (the `*_85k_trained_rho` line of the ablation below) was exactly that: the ego
+#   leaned into the middle lane with sideways speed just as the car two lanes over began its lane change,
+#   faster sideways than the guard's 2 m/s, and neither a new plan nor the brake could take it back. Since session 6 the box grows at 4 m/s up to the edge of the ego's own lane (`"boundary"`,
 #   y = 6 m): the ego stays in its lane while such a car is alongside.
 #
 # Below, the ego in the left lane (y = 8 m) asks for the middle lane while a car in the right lane is
