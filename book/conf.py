@@ -3,17 +3,39 @@
 * Math is typeset by a MathJax 3 copy vendored at build time from the ``django-static-mathjax`` wheel
   (pinned in requirements.lock) into ``_static/mathjax/``: no CDN.
 * Notebook execution: ``SELFEVO_BOOK_EXECUTE`` = ``cache`` (default, ``make book``) or ``off`` (the test
-  suite builds the book from notebooks it has already executed in quick mode).
+  suite builds the book from notebooks it has already executed in quick mode). The cache is keyed on a
+  notebook's code only, but the pages print shipped data and the package's results: when
+  ``data/MANIFEST`` or any ``selfevo_lite/*.py`` changed since the last build, the execution cache and the
+  doctrees are dropped first, so every page is executed again (:func:`_drop_stale_cache`).
 * intersphinx and linkcheck are not used; the build runs with warnings as errors (``-W``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+
+
+def _drop_stale_cache(build: Path) -> None:
+    """Drop the notebook execution cache and the doctrees when the shipped data (data/MANIFEST) or the
+    package's code changed since the last build (fingerprint in ``_build/.inputs.sha256``)."""
+    root = HERE.parent
+    h = hashlib.sha256()
+    for f in [root / "data" / "MANIFEST", *sorted((root / "selfevo_lite").rglob("*.py"))]:
+        if f.exists():
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    stamp = build / ".inputs.sha256"
+    if stamp.exists() and stamp.read_text().strip() == h.hexdigest():
+        return
+    for d in (build / ".jupyter_cache", build / "html" / ".doctrees"):
+        shutil.rmtree(d, ignore_errors=True)
+    build.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(h.hexdigest() + "\n")
 
 project = "selfevo-lite"
 author = "the selfevo-lite authors"
@@ -32,6 +54,8 @@ suppress_warnings = ["mystnb.unknown_mime_type"]
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 nb_execution_mode = os.environ.get("SELFEVO_BOOK_EXECUTE", "cache")
 nb_execution_cache_path = str(HERE / "_build" / ".jupyter_cache")
+if nb_execution_mode == "cache":
+    _drop_stale_cache(HERE / "_build")
 nb_execution_timeout = int(os.environ.get("SELFEVO_BOOK_TIMEOUT", "900"))
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
