@@ -988,7 +988,7 @@ class RecedingHorizonOptimizer:
             ego = scene.ego
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], ctrl[:N], cfg.dt_s, cfg.wheelbase_m)
             pred = _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps,
-                             merge_guard_cap=cfg.merge_guard_cap)
+                            merge_guard_cap=cfg.merge_guard_cap)
             ok, _ = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             return bool(ok and self._road_ok(sim, scene))
         except Exception:  # noqa: BLE001 - a check inside the control loop never raises
@@ -1015,11 +1015,11 @@ class RecedingHorizonOptimizer:
         for p in scene.participants:
             if p.kind != "obstacle":
                 continue
-            c, s = abs(math.cos(p.heading)), abs(math.sin(p.heading))
-            ex, ey = 0.5 * (c * p.length + s * p.width), 0.5 * (s * p.length + c * p.width)
-            if p.x + ex < rear or (p.x - ex) - front > window:  # passed, or too far ahead
+            xmin, xmax, ymin, ymax = (float(v[0]) for v in _ego_extents(np.array([[p.x, p.y, p.heading]]),
+                                                                          p.length, p.width))
+            if xmax < rear or xmin - front > window:  # passed, or too far ahead
                 continue
-            bands.append((p.y - ey, p.y + ey))
+            bands.append((ymin, ymax))
         if not bands:
             return d_f
         half = ego.width / 2 + cfg.margin_lat_m + cfg.select_margin_m
@@ -1082,7 +1082,7 @@ class RecedingHorizonOptimizer:
         if cfg.safe_stop == "every_step" and cfg.terminal_brake_mps2 > 0:  # and whatever our stopping distance reaches
             ahead_m += v_max**2 / (2.0 * cfg.terminal_brake_mps2)
         pred = _predict(scene, N, T, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
-                             merge_guard_cap=cfg.merge_guard_cap)
+                        merge_guard_cap=cfg.merge_guard_cap)
         u_prev = np.array([ego.speed, ego.steering])
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
@@ -1423,7 +1423,7 @@ class RecedingHorizonOptimizer:
         ego = scene.ego
         modes, slots = (rows[0], rows[1]) if rows else (np.zeros((M, N), int), np.full(M, -1, int))
         pred = rows[2] if rows else _predict(scene, N, T, merge_guard_mps=cfg.merge_guard_mps,
-                             merge_guard_cap=cfg.merge_guard_cap)
+                                             merge_guard_cap=cfg.merge_guard_cap)
         boxes = self._boxes(pred, slots)
         x0 = np.array([ego.x, ego.y, ego.heading])
         v_max = self._v_max(scene)
