@@ -412,6 +412,7 @@ def summarise(method: str, episodes: list[dict]) -> dict:
     sp = mean_ci([e["avg_speed"] for e in episodes])
     fb = [e["fallback_rate"] for e in episodes if e.get("fallback_rate") is not None]
     rp = [(e["rho_replans"], e["decisions"]) for e in episodes if e.get("rho_replans") is not None]
+    dt = [e["rho_detours"] for e in episodes if e.get("rho_detours") is not None]
     lam = [e["lambda_mean"] for e in episodes if e.get("lambda_mean") is not None]
     eta = [e["eta_mean"] for e in episodes if e.get("eta_mean") is not None]
     nn = [e["n_mean"] for e in episodes if e.get("n_mean") is not None]
@@ -429,8 +430,7 @@ def summarise(method: str, episodes: list[dict]) -> dict:
         "success_rate": succ / n if n else None, "success_ci95": wilson(succ, n),
         "rho_fallback_rate": (sum(fb) / len(fb)) if fb else None,
         "rho_replans_per_decision": (sum(r for r, _ in rp) / max(1, sum(d for _, d in rp))) if rp else None,
-        "rho_detour_decisions": (sum(e["rho_detours"] for e in episodes if e.get("rho_detours") is not None)
-                                 if any(e.get("rho_detours") is not None for e in episodes) else None),
+        "rho_detour_decisions": sum(dt) if dt else None,
         "lambda_mean": (sum(lam) / len(lam)) if lam else None,
         "eta_mean": (sum(eta) / len(eta)) if eta else None,
         "n_mean": (sum(nn) / len(nn)) if nn else None,
@@ -964,9 +964,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
             meta = json.loads(pol_path.with_suffix(".json").read_text())
         e_cfg = env_config if env_config is not None else meta.get("env", book_env_config())
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
-        r_cfg = rho if rho is not None else A.policy_rho_config(method, meta)  # the RHO it was trained with
-        if rho is not None and rho_on_trained:
-            r_cfg = {**(A.policy_rho_config(method, meta) or {}), **rho}
+        trained = A.policy_rho_config(method, meta)  # the RHO it was trained with
+        r_cfg = trained if rho is None else ({**(trained or {}), **rho} if rho_on_trained else rho)
         ev = env or A.make_env(method, e_cfg, w_cfg, rho_config=r_cfg)
         agent = A.make_agent(method, pol_path)
         eps = []

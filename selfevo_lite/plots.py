@@ -141,12 +141,11 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
 
 def rho_changes(runs: dict) -> dict[int, list[str]]:
     """``{step: ["method seed", ...]}``: where a shipped run continued under a changed RHO (its run.json's
-    ``rho_history``, written by ``train --rho-change``)."""
+    ``rho_history``, written by ``train --rho-change``; :func:`rho_change_groups` by step)."""
     out: dict[int, list[str]] = {}
-    for m, by_seed in runs.items():
-        for sd, rec in sorted(by_seed.items()):
-            for h in (rec.get("run") or {}).get("rho_history", [])[1:]:
-                out.setdefault(int(h["from_step"]), []).append(f"{m} {sd}")
+    for g in rho_change_groups(runs):
+        for step, run in zip(g["steps"], g["runs"]):
+            out.setdefault(step, []).append(run)
     return out
 
 
