@@ -9,6 +9,10 @@
 #     NEW_RHO="recheck=true merge_guard_mps=2.0 merge_guard_cap=centre" TAG=recheck_guard scripts/rho_ablation.sh
 #   Session 6 (85k policies, trained with session 5's RHO; the guard up to the lane boundary at 4 m/s):
 #     NEW_RHO="recheck=true merge_guard_mps=4.0 merge_guard_cap=boundary" TAG=guard_boundary scripts/rho_ablation.sh
+#   Session 7 (110k policies, trained with session 6's RHO; walking pedestrians predicted to the ego's
+#   stopping time):
+#     NEW_RHO="pedestrian_lookahead=stopping" TAG=ped_lookahead scripts/rho_ablation.sh
+#   (METHODS=proposed / METHODS=rl_rho in two processes: one core each)
 #
 #   PY=.venv/bin/python scripts/rho_ablation.sh      # ~15 min on one core
 set -euo pipefail

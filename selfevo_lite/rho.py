@@ -110,13 +110,16 @@ LEGACY_OVERRIDES = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallb
 """The RHO of the first two sessions (the policies trained before the safe-stop rows of every step):
 ``RHOConfig(**LEGACY_OVERRIDES)`` reproduces it. A policy JSON without a ``rho`` block was trained with it
 (:func:`selfevo_lite.agents.policy_rho_config`)."""
-PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0, "merge_guard_cap": "centre"}
-"""What the fields added since session 5 (``recheck``, ``merge_guard_mps``, ``merge_guard_cap``) were
-before they existed: a policy's ``rho`` block without them was trained with these values
-(:func:`selfevo_lite.agents.policy_rho_config`). A session-5 block has the first two (re-check on, guard
-at 2 m/s) but not ``merge_guard_cap``: its guard stopped at the next lane's centre plus the car's half
-width (``"centre"``)."""
+PRE_RECHECK = {"recheck": False, "merge_guard_mps": 0.0, "merge_guard_cap": "centre",
+               "pedestrian_lookahead": "horizon"}
+"""What the fields added since session 5 (``recheck``, ``merge_guard_mps``, ``merge_guard_cap``,
+``pedestrian_lookahead``) were before they existed: a policy's ``rho`` block without them was trained with
+these values (:func:`selfevo_lite.agents.policy_rho_config`). A session-5 block has the first two (re-check
+on, guard at 2 m/s) but not ``merge_guard_cap``: its guard stopped at the next lane's centre plus the car's
+half width (``"centre"``); a session-6 block lacks ``pedestrian_lookahead``: a walking pedestrian's box was
+its position at each step only (``"horizon"``)."""
 MERGE_GUARD_CAPS = ("centre", "boundary")
+PEDESTRIAN_LOOKAHEADS = ("stopping", "horizon")
 
 
 def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
@@ -299,6 +302,7 @@ class RHOConfig:
     | static_detour | True | – | a lateral target d_f whose band a *static* obstacle (``kind == "obstacle"``) ahead blocks is moved to the nearest clear y (:meth:`RecedingHorizonOptimizer.static_detour`); the training env has no static obstacles, so this never acts in training; False: the ego stops behind it (session 5) |
     | static_detour_s | 4.0 | s | how far ahead the detour looks: obstacles whose rear is within max(15 m, v·static_detour_s) of the ego's front |
     | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked), 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (session 5) |
+    | pedestrian_lookahead | 'stopping' | – | 'stopping': a walking pedestrian's predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'horizon' (session 6): its position at t_i only, so one that reaches the band after the 2 s horizon did not |
     | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
 
@@ -342,6 +346,7 @@ class RHOConfig:
     merge_guard_cap: str = "boundary"
     static_detour: bool = True
     static_detour_s: float = 4.0
+    pedestrian_lookahead: str = "stopping"
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -391,6 +396,8 @@ class RHOConfig:
               self.static_detour_s, "a finite number in (0, 20] (s)")
         check(self.merge_guard_cap in MERGE_GUARD_CAPS, C, "merge_guard_cap", self.merge_guard_cap,
               f"one of {MERGE_GUARD_CAPS}")
+        check(self.pedestrian_lookahead in PEDESTRIAN_LOOKAHEADS, C, "pedestrian_lookahead", self.pedestrian_lookahead,
+              f"one of {PEDESTRIAN_LOOKAHEADS}")
         check(isinstance(self.retry, bool), C, "retry", self.retry, "a bool")
         check(isinstance(self.lane_keep_retry, bool), C, "lane_keep_retry", self.lane_keep_retry, "a bool")
         check(self.hessian in HESSIANS, C, "hessian", self.hessian, f"one of {HESSIANS}")
@@ -468,8 +475,12 @@ class _Pred:
 
 
 def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
-             merge_window_m: float = 20.0, merge_guard_cap: str = "centre") -> _Pred:
+             merge_window_m: float = 20.0, merge_guard_cap: str = "centre", pedestrian_sweep_s: float = 0.0) -> _Pred:
     """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
+
+    ``pedestrian_sweep_s`` = τ > 0: a walking pedestrian's box at step i is the bounding box of its
+    footprint along its straight path from t_i to t_i + τ (its position at t_i and at t_i + τ; it walks on
+    at constant velocity), so it occupies now where it will walk within τ (``RHOConfig.pedestrian_lookahead``).
 
     ``merge_guard_mps`` > 0: a vehicle two or more lanes from the ego's lane (nearest centres) and within
     ``merge_window_m`` of the ego along x (centre to centre, beyond half their lengths) may start a lane
@@ -519,6 +530,16 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
             cy[moving] = np.where(up[:, None], np.minimum(cy[moving], stop_up[:, None]),
                                   np.maximum(cy[moving], stop_dn[:, None]))
     ymin, ymax = cy - ey[:, None], cy + ey[:, None]
+    xmin, xmax = cx - ex[:, None], cx + ex[:, None]
+    if pedestrian_sweep_s > 0:  # a walking pedestrian's box covers its path over [t_i, t_i + τ]
+        walk = np.nonzero(np.array([p.kind == "pedestrian" for p in ps]) & (np.abs(v) > 0.05))[0]
+        if walk.size:
+            dx = (v * np.cos(h))[walk, None] * pedestrian_sweep_s
+            dy = vy[walk, None] * pedestrian_sweep_s
+            xmin[walk] = np.minimum(xmin[walk], xmin[walk] + dx)
+            xmax[walk] = np.maximum(xmax[walk], xmax[walk] + dx)
+            ymin[walk] = np.minimum(ymin[walk], ymin[walk] + dy)
+            ymax[walk] = np.maximum(ymax[walk], ymax[walk] + dy)
     if merge_guard_mps > 0 and scene.lane_centers and len(scene.lane_centers) >= 3:  # (centres: sorted, above)
         lane_w = float(np.min(np.diff(centres)))
         ego = scene.ego
@@ -540,8 +561,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         cap_lo = centres[np.maximum(lane_p - 1, 0)] - reach_lo
         ymax = np.where(below[:, None], np.maximum(ymax, np.minimum(ymax + grow, cap_hi[:, None])), ymax)
         ymin = np.where(above[:, None], np.minimum(ymin, np.maximum(ymin - grow, cap_lo[:, None])), ymin)
-    return _Pred(arr[:, 6].astype(int), cx - ex[:, None], cx + ex[:, None], ymin, ymax,
-                 x - scene.ego.x, y, ey, v * np.cos(h))
+    return _Pred(arr[:, 6].astype(int), xmin, xmax, ymin, ymax, x - scene.ego.x, y, ey, v * np.cos(h))
 
 
 def _ego_extents(states_rel: np.ndarray, length: float, width: float):
@@ -987,8 +1007,7 @@ class RecedingHorizonOptimizer:
                 ctrl = np.vstack([ctrl, np.repeat(ctrl[-1:], N - len(ctrl), axis=0)])
             ego = scene.ego
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], ctrl[:N], cfg.dt_s, cfg.wheelbase_m)
-            pred = _predict(scene, N, cfg.dt_s, merge_guard_mps=cfg.merge_guard_mps,
-                            merge_guard_cap=cfg.merge_guard_cap)
+            pred = self._predict(scene)
             ok, _ = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             return bool(ok and self._road_ok(sim, scene))
         except Exception:  # noqa: BLE001 - a check inside the control loop never raises
@@ -1034,6 +1053,15 @@ class RecedingHorizonOptimizer:
         if not ys:
             return d_f
         return float(min(ys, key=lambda y: (round(abs(y - d_f), 6), abs(y - ego.y))))
+
+    def _predict(self, scene: Scene, ahead_m: float | None = None) -> _Pred:
+        """:func:`_predict` over the horizon with this config's merge guard and pedestrian look-ahead."""
+        cfg = self.cfg
+        sweep = 0.0
+        if cfg.pedestrian_lookahead == "stopping" and cfg.terminal_brake_mps2 > 0:
+            sweep = max(0.0, float(scene.ego.speed)) / cfg.terminal_brake_mps2  # τ = v/b: the ego's time to stop
+        return _predict(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
+                        merge_guard_cap=cfg.merge_guard_cap, pedestrian_sweep_s=sweep)
 
     def _v_max(self, scene: Scene) -> float:
         return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps
@@ -1081,8 +1109,7 @@ class RecedingHorizonOptimizer:
         ahead_m = v_max * cfg.horizon_s + ego.length + cfg.margin_lon_m + 5.0
         if cfg.safe_stop == "every_step" and cfg.terminal_brake_mps2 > 0:  # and whatever our stopping distance reaches
             ahead_m += v_max**2 / (2.0 * cfg.terminal_brake_mps2)
-        pred = _predict(scene, N, T, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
-                        merge_guard_cap=cfg.merge_guard_cap)
+        pred = self._predict(scene, ahead_m)
         u_prev = np.array([ego.speed, ego.steering])
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
@@ -1422,8 +1449,7 @@ class RecedingHorizonOptimizer:
         N, T, M = cfg.horizon_steps, cfg.dt_s, cfg.max_obstacles
         ego = scene.ego
         modes, slots = (rows[0], rows[1]) if rows else (np.zeros((M, N), int), np.full(M, -1, int))
-        pred = rows[2] if rows else _predict(scene, N, T, merge_guard_mps=cfg.merge_guard_mps,
-                                             merge_guard_cap=cfg.merge_guard_cap)
+        pred = rows[2] if rows else self._predict(scene)
         boxes = self._boxes(pred, slots)
         x0 = np.array([ego.x, ego.y, ego.heading])
         v_max = self._v_max(scene)

@@ -548,3 +548,44 @@ def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():
     assert not opt.plan_still_safe(blocked, plan.controls[1:])
     for bad in (np.zeros((0, 2)), np.full((3, 2), np.nan), "junk"):
         assert opt.plan_still_safe(sc, bad) is False
+
+
+# ------------------------------------------------------------------------------ session 7: pedestrian look-ahead
+def test_pedestrian_sweep_covers_the_path_to_the_stopping_time():
+    # a pedestrian walking towards -y at 1.35 m/s: with τ = 3.7 s its box at step i reaches down to where it
+    # will be at t_i + τ; a standing pedestrian and a lane-changing car are not swept
+    walk = Participant("pedestrian", 1, 55.0, 8.6, 0.6, 0.6, -math.pi / 2, 1.35)
+    stand = Participant("pedestrian", 2, 60.0, 11.0, 0.6, 0.6, -math.pi / 2, 0.0)
+    car = Participant("vehicle", 3, 40.0, 2.0, 5.0, 2.0, 0.1, 10.0)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 14.8), [walk, stand, car])
+    off = rho._predict(sc, 20, 0.1)
+    on = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=3.7)
+    t = 0.1 * np.arange(1, 21)
+    np.testing.assert_allclose(on.ymin[0], 8.6 - 0.3 - 1.35 * (t + 3.7), atol=1e-9)
+    np.testing.assert_allclose(on.ymax[0], off.ymax[0])  # the side it walks away from stays where it is now
+    np.testing.assert_allclose(on.xmin[0], off.xmin[0], atol=1e-9)
+    for j in (1, 2):
+        for f in ("xmin", "xmax", "ymin", "ymax"):
+            np.testing.assert_allclose(getattr(on, f)[j], getattr(off, f)[j])
+    with pytest.raises(ValueError, match="pedestrian_lookahead"):
+        rho.RHOConfig(pedestrian_lookahead="far")
+
+
+def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
+    # evaluation seed 1005 of proposed seed 1 (110k) in small: ego in the middle lane at 14.8 m/s, a pedestrian
+    # 35 m ahead walking into the ego's lane, which its box reaches after 2.7 s (beyond the 2 s horizon; the
+    # ego's front is level with it after 2.2 s, a fraction of a second earlier). 'horizon' (session 6) plans
+    # at full speed past it; 'stopping' treats it as ahead in the lane now (behind rows + safe-stop rows) and
+    # brakes while it still can stop
+    ped = Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.35)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 14.8), [ped])
+    old = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="horizon")).solve(sc, 14.8, 4.0)
+    new = rho.RecedingHorizonOptimizer(rho.RHOConfig()).solve(sc, 14.8, 4.0)
+    assert rho.RHOConfig().pedestrian_lookahead == "stopping"
+    assert old.success and not (old.modes == rho.BEHIND).any()
+    assert new.success and new.safe and (new.modes == rho.BEHIND).any(), new.solver_status
+    assert new.controls[-1, 0] < old.controls[-1, 0] - 3.0, (new.controls[:, 0], old.controls[:, 0])
+    # and the ego still stops before it: x + L/2 + v²/(2b) at the horizon's end stays behind the pedestrian
+    cfg = rho.RHOConfig()
+    stop_x = new.states[-1, 0] + 2.5 + new.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
+    assert stop_x <= 55.0 - 0.3, stop_x
