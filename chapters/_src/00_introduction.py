@@ -142,7 +142,8 @@ plt.show()
 #   no sim-to-real claim is made.
 # * **Our additions to the RHO.** Safe-stop rows at every step, a re-check of the plan at every 0.1 s sim
 #   step between two decisions, a guard for cars two lanes away that may merge into the lane the ego
-#   enters (chapter 5), and a detour that moves a lateral target off a lane a parked car blocks
+#   enters (chapter 5), walking pedestrians predicted to the ego's stopping time, not only over the
+#   2 s horizon (chapter 5), and a detour that moves a lateral target off a lane a parked car blocks
 #   (chapter 7). The RHO changed while the book's runs were trained; chapter 6 says where.
 # * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
 #   how many steps and seeds each curve really has. The missing details of the paper (network sizes,

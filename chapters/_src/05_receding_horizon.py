@@ -368,6 +368,41 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
+# ### 5.5c A pedestrian who reaches the lane after the horizon
+#
+# The plan looks 2 s ahead. At 15 m/s the ego needs about 3.7 s (28 m) to stop at the safe-stop rows'
+# b = 4 m/s². A pedestrian who is still walking towards the ego's lane and gets there only after 2 s is in
+# no prediction step's path, so no row stops the plan. When it finally is, the ego is closer than its
+# stopping distance. One collision of the proposed method in chapter 6's evaluation of the 110k policies
+# was exactly that (the `*_110k_trained_rho` line of the ablation below).
+#
+# Since session 7, `pedestrian_lookahead="stopping"` (the default) predicts a **walking pedestrian** to
+# the ego's stopping time τ = v/b. Its box at step i covers its straight path from t_i to t_i + τ. A
+# pedestrian who will be in the ego's lane before the ego could stop is then treated as ahead in the lane
+# now: the plan gets behind rows and safe-stop rows for it and slows while it still can. As the ego slows,
+# τ shrinks, and once the pedestrian has crossed the lane its box has moved on. `"horizon"` is the session-6
+# RHO, with each pedestrian at its position at t_i only. Cars are not swept: their lateral moves end at a
+# lane centre, and the merge guard above covers the ones two lanes away. This is our addition; the paper
+# says nothing about pedestrians beyond its horizon.
+#
+# Below, the ego at 14.8 m/s in the middle lane and a pedestrian 35 m ahead walking into the lane at
+# 1.35 m/s. Its box reaches the ego's band after about 2.7 s. The ego's front would be level with it a
+# fraction of a second earlier.
+
+# %%
+ped_sc = Scene(0.0, EgoView(20.0, 4.0, 0.0, 14.8), (Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -np.pi / 2, 1.35),),
+               **LANES)
+fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
+for ax, look in zip(axs, ("horizon", "stopping")):
+    p_p = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look)).solve(ped_sc, 14.8, 4.0)
+    draw_plan(ax, ped_sc, p_p)
+    behind = bool((p_p.modes == rho.BEHIND).any())
+    ax.set_title(f"pedestrian_lookahead={look!r}: {p_p.status}, v at 2 s = {p_p.controls[-1, 0]:.1f} m/s", fontsize=8)
+    print(f"{look:9s}: {p_p.status}, speed at 2 s {p_p.controls[-1, 0]:.2f} m/s, behind rows for the pedestrian: {behind}")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
 # What the changes did to the same policies: `scripts/rho_ablation.sh` drives the table's episodes of
 # the shipped proposed and RL+RHO policies twice, once with the RHO they were trained with and once with
 # a newer one; neither the policies nor the episodes change between the two runs. It ran twice:
@@ -376,6 +411,8 @@ plt.show()
 #   driven with the re-check and session 5's guard (`recheck_guard`);
 # * `*_85k_*` (session 6): the 85k policies, trained since 65k with session 5's RHO, then driven with the
 #   guard up to the lane boundary at 4 m/s (`guard_boundary`).
+# * `*_110k_*` (session 7): the 110k policies, trained since 85k (90k) with session 6's RHO, then driven
+#   with walking pedestrians predicted to the ego's stopping time (`ped_lookahead`, 5.5c).
 
 # %%
 abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []
@@ -585,3 +622,4 @@ plt.show()
 # * Ours, added in session 5: the re-check of the plan at every sim step between two decisions, and the
 #   merge guard for cars two lanes away (5.5b). The paper re-plans at its own (unstated) rate and says
 #   nothing about such cars.
+# * Ours, added in session 7: walking pedestrians predicted to the ego's stopping time (5.5c).

@@ -212,7 +212,7 @@ for r in plots.timing_rows(runs):
 # * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
-# * **The RHO changed three times between sessions**, and the RHO is part of what SAC learns in.
+# * **The RHO changed four times between sessions**, and the RHO is part of what SAC learns in.
 #   * The runs of the first two sessions were trained with one safe-stop row at the horizon's end
 #     (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`). Their RL+RHO and proposed policies collided in a
 #     few percent of the table's episodes, mostly rear-end hits on a braking car (chapter 5, 5.4b). Every
@@ -230,6 +230,11 @@ for r in plots.timing_rows(runs):
 #     policy's `rho_history`, printed below. Session 6 also added
 #     the static detour of chapter 7; it acts only on static obstacles, which the training env does not
 #     have, so it did not change what the policies train in.
+#   * In session 7 walking pedestrians are predicted to the ego's stopping time
+#     (`pedestrian_lookahead="stopping"`, chapter 5, 5.5c, with its ablation on the 110k policies), after
+#     a collision of the 110k evaluation with a pedestrian who reached the ego's lane just after the 2 s
+#     horizon. The RHO runs continued under it the same way, from 110k or 115k (the fourth entry of
+#     each RHO run's `rho_history`).
 #
 #   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
 #   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
