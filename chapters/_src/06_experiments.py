@@ -235,6 +235,12 @@ for r in plots.timing_rows(runs):
 #     a collision of the 110k evaluation with a pedestrian who reached the ego's lane just after the 2 s
 #     horizon. The RHO runs continued under it the same way, from 110k or 115k (the fourth entry of
 #     each RHO run's `rho_history`).
+# * **The runs end where their checkpoints were lost.** In session 8 the machine that held the SB3
+#   checkpoints (critics, optimiser states, replay buffers in `runs_local/`, which the book does not
+#   ship) was shut down. `--resume` cannot continue the shipped runs exactly any more, and we do not
+#   continue them from the shipped actors alone: fresh critics and an empty buffer would be a different
+#   experiment from the one the curves show. The book's 3 × 200k needs the runs trained again from
+#   zero, with the commands above and the hours the cell above prints.
 #
 #   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
 #   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
