@@ -12,6 +12,9 @@
 #   Session 7 (110k policies, trained with session 6's RHO; walking pedestrians predicted to the ego's
 #   stopping time):
 #     NEW_RHO="pedestrian_lookahead=stopping" TAG=ped_lookahead scripts/rho_ablation.sh
+#   Session 8 (135k policies, trained with session 7's RHO; a crossing pedestrian ahead blocks the rest of
+#   its path, so the ego yields instead of passing in front of it):
+#     NEW_RHO="pedestrian_lookahead=yield" TAG=ped_yield scripts/rho_ablation.sh
 #   (METHODS=proposed / METHODS=rl_rho in two processes: one core each)
 #
 #   PY=.venv/bin/python scripts/rho_ablation.sh      # ~15 min on one core

@@ -589,3 +589,38 @@ def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
     cfg = rho.RHOConfig()
     stop_x = new.states[-1, 0] + 2.5 + new.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
     assert stop_x <= 55.0 - 0.3, stop_x
+
+
+def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_ahead_of_the_ego():
+    # 'yield': a walking pedestrian wholly ahead of the ego's front occupies, at every step, the rest of its
+    # path to the road edge it walks towards; one alongside the ego keeps the plain τ sweep
+    ahead = Participant("pedestrian", 1, 40.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.2)   # walking down, 20 m ahead
+    beside = Participant("pedestrian", 2, 21.0, 7.0, 0.6, 0.6, math.pi / 2, 1.2)   # walking up, alongside
+    car = Participant("vehicle", 3, 60.0, 4.0, 5.0, 2.0, 0.0, 10.0)
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [ahead, beside, car])
+    sweep = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0)
+    yld = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0, pedestrian_yield=True)
+    np.testing.assert_allclose(yld.ymin[0], sc.l_min - 0.3)       # to the far edge, at every step
+    np.testing.assert_allclose(yld.ymax[0], sweep.ymax[0])        # the side it has left stays free
+    for j in (1, 2):
+        for f in ("xmin", "xmax", "ymin", "ymax"):
+            np.testing.assert_allclose(getattr(yld, f)[j], getattr(sweep, f)[j])
+    assert rho.RHOConfig(pedestrian_lookahead="yield").pedestrian_lookahead == "yield"
+
+
+def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
+    # evaluation seed 1011 of proposed seed 0 (135k) in small: ego in lane 0 at 7.7 m/s, a pedestrian 11 m
+    # ahead, two lanes over, walking towards the ego's lane. 'stopping' sees it reach the ego's band only
+    # after the horizon plus the stopping time and plans to speed past in front of it (in the episode the
+    # ego then slowed, and braked to a stop in the pedestrian's path); 'yield' stops before its path: at the
+    # horizon's end the ego's front plus its braking distance stays behind the pedestrian's near side
+    ped = Participant("pedestrian", 1, 31.3, 7.0, 0.6, 0.6, -math.pi / 2, 1.2)
+    sc = _scene(EgoView(20.0, 0.0, 0.0, 7.7), [ped])
+    stop_x = {}
+    for look in ("stopping", "yield"):
+        cfg = rho.RHOConfig(pedestrian_lookahead=look)
+        p = rho.RecedingHorizonOptimizer(cfg).solve(sc, 19.0, 0.0)
+        assert p.success and p.safe, (look, p.solver_status)
+        stop_x[look] = p.states[-1, 0] + 2.5 + p.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
+    assert stop_x["stopping"] > 31.3 + 0.3, stop_x     # past the pedestrian's far side: in front of it
+    assert stop_x["yield"] <= 31.3 - 0.3, stop_x
