@@ -119,7 +119,7 @@ on, guard at 2 m/s) but not ``merge_guard_cap``: its guard stopped at the next l
 half width (``"centre"``); a session-6 block lacks ``pedestrian_lookahead``: a walking pedestrian's box was
 its position at each step only (``"horizon"``)."""
 MERGE_GUARD_CAPS = ("centre", "boundary")
-PEDESTRIAN_LOOKAHEADS = ("stopping", "horizon", "yield")
+PEDESTRIAN_LOOKAHEADS = ("yield", "stopping", "horizon")
 
 
 def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
@@ -302,7 +302,7 @@ class RHOConfig:
     | static_detour | True | – | a lateral target d_f whose band a *static* obstacle (``kind == "obstacle"``) ahead blocks is moved to the nearest clear y (:meth:`RecedingHorizonOptimizer.static_detour`); the training env has no static obstacles, so this never acts in training; False: the ego stops behind it (session 5) |
     | static_detour_s | 4.0 | s | how far ahead the detour looks: obstacles whose rear is within max(15 m, v·static_detour_s) of the ego's front |
     | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked), 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (session 5) |
-    | pedestrian_lookahead | 'stopping' | – | 'stopping': a walking pedestrian's predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'horizon' (session 6): its position at t_i only, so one that reaches the band after the 2 s horizon did not; 'yield' (session 8, an ablation): 'stopping', and a walking pedestrian wholly ahead of the ego's front also blocks the rest of its path to the road's edge, so the ego stops for it instead of passing in front of it |
+    | pedestrian_lookahead | 'yield' | – | 'yield' (session 8): as 'stopping', and a walking pedestrian the ego can still stop for (its near side more than v²/(2b) + margin_lon_m ahead of the ego's front) also blocks the rest of its path to the road's edge at every step, so the plan stops before its crossing (or passes behind it) instead of passing in front of it; 'stopping' (session 7): a walking pedestrian's predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'horizon' (session 6): its position at t_i only, so one that reaches the band after the 2 s horizon did not |
     | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
 
@@ -346,7 +346,7 @@ class RHOConfig:
     merge_guard_cap: str = "boundary"
     static_detour: bool = True
     static_detour_s: float = 4.0
-    pedestrian_lookahead: str = "stopping"
+    pedestrian_lookahead: str = "yield"
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -476,19 +476,21 @@ class _Pred:
 
 def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
              merge_window_m: float = 20.0, merge_guard_cap: str = "centre", pedestrian_sweep_s: float = 0.0,
-             pedestrian_yield: bool = False) -> _Pred:
+             pedestrian_yield_m: float | None = None) -> _Pred:
     """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
 
     ``pedestrian_sweep_s`` = τ > 0: a walking pedestrian's box at step i is the bounding box of its
     footprint along its straight path from t_i to t_i + τ (its position at t_i and at t_i + τ; it walks on
     at constant velocity), so it occupies now where it will walk within τ (``RHOConfig.pedestrian_lookahead``).
 
-    ``pedestrian_yield``: a walking pedestrian whose footprint lies wholly ahead of the ego's front now
-    also occupies, at every step, the rest of its path across the road: from where it is at t_i to the road
-    edge it walks towards (``scene.l_min`` / ``l_max``, plus its half width). The plan then cannot pass in
-    front of it, only stop before its path (or pass behind it, where it has already walked). One alongside
-    or behind the ego's front keeps the τ sweep: walling off the ego's own position would leave braking in
-    its path as the only plan.
+    ``pedestrian_yield_m`` = s (m), if given: a walking pedestrian whose footprint begins more than s ahead
+    of the ego's front now (s: the ego's stopping distance plus a margin, from the caller) also occupies,
+    at every step, the rest of its path across the road: from where it is at t_i to the road edge it walks
+    towards (``scene.l_min`` / ``l_max``, plus its half width). The plan then cannot pass in front of it,
+    only stop before its path (or pass behind it, where it has already walked). One nearer than s keeps
+    the τ sweep: the ego could not stop for it any more, and a wall it cannot stop before would leave
+    braking into the pedestrian's path as the only plan (the dilemma zone of a traffic light: stop if
+    you can, else go on).
 
     ``merge_guard_mps`` > 0: a vehicle two or more lanes from the ego's lane (nearest centres) and within
     ``merge_window_m`` of the ego along x (centre to centre, beyond half their lengths) may start a lane
@@ -548,8 +550,8 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
             xmax[walk] = np.maximum(xmax[walk], xmax[walk] + dx)
             ymin[walk] = np.minimum(ymin[walk], ymin[walk] + dy)
             ymax[walk] = np.maximum(ymax[walk], ymax[walk] + dy)
-    if pedestrian_yield:  # the rest of its crossing, for one wholly ahead of the ego's front
-        ahead = (x - scene.ego.x) - ex > 0.5 * scene.ego.length
+    if pedestrian_yield_m is not None:  # the rest of its crossing, for one the ego can still stop for
+        ahead = (x - scene.ego.x) - ex - 0.5 * scene.ego.length > pedestrian_yield_m
         ped = np.array([p.kind == "pedestrian" for p in ps]) & ahead
         up, dn = np.nonzero(ped & (vy > 0.05))[0], np.nonzero(ped & (vy < -0.05))[0]
         ymax[up] = np.maximum(ymax[up], scene.l_max + ey[up, None])
@@ -1071,12 +1073,15 @@ class RecedingHorizonOptimizer:
     def _predict(self, scene: Scene, ahead_m: float | None = None) -> _Pred:
         """:func:`_predict` over the horizon with this config's merge guard and pedestrian look-ahead."""
         cfg = self.cfg
-        sweep = 0.0
+        sweep, yield_m = 0.0, None
         if cfg.pedestrian_lookahead in ("stopping", "yield") and cfg.terminal_brake_mps2 > 0:
-            sweep = max(0.0, float(scene.ego.speed)) / cfg.terminal_brake_mps2  # τ = v/b: the ego's time to stop
+            v = max(0.0, float(scene.ego.speed))
+            sweep = v / cfg.terminal_brake_mps2  # τ = v/b: the ego's time to stop
+            if cfg.pedestrian_lookahead == "yield":  # yield to the ones it can still stop for: v²/(2b) + margin
+                yield_m = v * v / (2 * cfg.terminal_brake_mps2) + cfg.margin_lon_m
         return _predict(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
                         merge_guard_cap=cfg.merge_guard_cap, pedestrian_sweep_s=sweep,
-                        pedestrian_yield=cfg.pedestrian_lookahead == "yield")
+                        pedestrian_yield_m=yield_m)
 
     def _v_max(self, scene: Scene) -> float:
         return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps

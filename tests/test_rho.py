@@ -580,32 +580,36 @@ def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
     ped = Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.35)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 14.8), [ped])
     old = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="horizon")).solve(sc, 14.8, 4.0)
-    new = rho.RecedingHorizonOptimizer(rho.RHOConfig()).solve(sc, 14.8, 4.0)
-    assert rho.RHOConfig().pedestrian_lookahead == "stopping"
+    new = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="stopping")).solve(sc, 14.8, 4.0)
     assert old.success and not (old.modes == rho.BEHIND).any()
     assert new.success and new.safe and (new.modes == rho.BEHIND).any(), new.solver_status
     assert new.controls[-1, 0] < old.controls[-1, 0] - 3.0, (new.controls[:, 0], old.controls[:, 0])
     # and the ego still stops before it: x + L/2 + v²/(2b) at the horizon's end stays behind the pedestrian
-    cfg = rho.RHOConfig()
+    cfg = rho.RHOConfig(pedestrian_lookahead="stopping")
     stop_x = new.states[-1, 0] + 2.5 + new.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
     assert stop_x <= 55.0 - 0.3, stop_x
 
 
-def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_ahead_of_the_ego():
-    # 'yield': a walking pedestrian wholly ahead of the ego's front occupies, at every step, the rest of its
-    # path to the road edge it walks towards; one alongside the ego keeps the plain τ sweep
-    ahead = Participant("pedestrian", 1, 40.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.2)   # walking down, 20 m ahead
-    beside = Participant("pedestrian", 2, 21.0, 7.0, 0.6, 0.6, math.pi / 2, 1.2)   # walking up, alongside
+def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_where_the_ego_can_stop():
+    # 'yield': a walking pedestrian more than s = (stopping distance + margin) ahead of the ego's front
+    # occupies, at every step, the rest of its path to the road edge it walks towards; a nearer one (here
+    # 12 m ahead with s = 15 m) and one alongside keep the plain τ sweep
+    far = Participant("pedestrian", 1, 40.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.2)    # walking down, 17 m ahead
+    near = Participant("pedestrian", 4, 35.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.2)   # 12 m ahead
+    beside = Participant("pedestrian", 2, 21.0, 7.0, 0.6, 0.6, math.pi / 2, 1.2)  # walking up, alongside
     car = Participant("vehicle", 3, 60.0, 4.0, 5.0, 2.0, 0.0, 10.0)
-    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [ahead, beside, car])
+    sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [far, near, beside, car])
     sweep = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0)
-    yld = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0, pedestrian_yield=True)
+    yld = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0, pedestrian_yield_m=15.0)
     np.testing.assert_allclose(yld.ymin[0], sc.l_min - 0.3)       # to the far edge, at every step
     np.testing.assert_allclose(yld.ymax[0], sweep.ymax[0])        # the side it has left stays free
-    for j in (1, 2):
+    for j in (1, 2, 3):
         for f in ("xmin", "xmax", "ymin", "ymax"):
             np.testing.assert_allclose(getattr(yld, f)[j], getattr(sweep, f)[j])
-    assert rho.RHOConfig(pedestrian_lookahead="yield").pedestrian_lookahead == "yield"
+    assert rho.RHOConfig().pedestrian_lookahead == "yield"  # the default since session 8
+    # the optimiser's s: v²/(2b) + margin_lon_m (10 m/s, b = 4: 12.5 + 1): the far one yields, the near not
+    p = rho.RecedingHorizonOptimizer()._predict(sc)
+    assert p.ymin[0, 0] == pytest.approx(sc.l_min - 0.3) and p.ymin[1, 0] > 4.0
 
 
 def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
