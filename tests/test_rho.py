@@ -613,12 +613,13 @@ def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_where_the_ego_can
 
 
 def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
-    # evaluation seed 1011 of proposed seed 0 (135k) in small: ego in lane 0 at 7.7 m/s, a pedestrian 11 m
-    # ahead, two lanes over, walking towards the ego's lane. 'stopping' sees it reach the ego's band only
+    # evaluation seed 1011 of proposed seed 0 (135k) in small: ego in lane 0 at 7.7 m/s, a pedestrian 13 m
+    # ahead, two lanes over, walking towards the ego's lane (the ego can still stop for it: 10.2 m from the
+    # ego's front to its near side > 7.7²/8 + 1 = 8.4 m). 'stopping' sees it reach the ego's band only
     # after the horizon plus the stopping time and plans to speed past in front of it (in the episode the
     # ego then slowed, and braked to a stop in the pedestrian's path); 'yield' stops before its path: at the
     # horizon's end the ego's front plus its braking distance stays behind the pedestrian's near side
-    ped = Participant("pedestrian", 1, 31.3, 7.0, 0.6, 0.6, -math.pi / 2, 1.2)
+    ped = Participant("pedestrian", 1, 33.0, 7.0, 0.6, 0.6, -math.pi / 2, 1.2)
     sc = _scene(EgoView(20.0, 0.0, 0.0, 7.7), [ped])
     stop_x = {}
     for look in ("stopping", "yield"):
@@ -626,5 +627,5 @@ def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
         p = rho.RecedingHorizonOptimizer(cfg).solve(sc, 19.0, 0.0)
         assert p.success and p.safe, (look, p.solver_status)
         stop_x[look] = p.states[-1, 0] + 2.5 + p.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
-    assert stop_x["stopping"] > 31.3 + 0.3, stop_x     # past the pedestrian's far side: in front of it
-    assert stop_x["yield"] <= 31.3 - 0.3, stop_x
+    assert stop_x["stopping"] > 33.0 + 0.3, stop_x     # past the pedestrian's far side: in front of it
+    assert stop_x["yield"] <= 33.0 - 0.3, stop_x

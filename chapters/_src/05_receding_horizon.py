@@ -376,7 +376,7 @@ plt.show()
 # stopping distance. One collision of the proposed method in chapter 6's evaluation of the 110k policies
 # was exactly that (the `*_110k_trained_rho` line of the ablation below).
 #
-# Since session 7, `pedestrian_lookahead="stopping"` (the default) predicts a **walking pedestrian** to
+# Since session 7, `pedestrian_lookahead="stopping"` (session 7's default) predicts a **walking pedestrian** to
 # the ego's stopping time τ = v/b. Its box at step i covers its straight path from t_i to t_i + τ. A
 # pedestrian who will be in the ego's lane before the ego could stop is then treated as ahead in the lane
 # now: the plan gets behind rows and safe-stop rows for it and slows while it still can. As the ego slows,
@@ -403,9 +403,51 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
+# ### 5.5d Passing in front of a pedestrian, or yielding
+#
+# The stopping-time sweep of 5.5c still lets the plan pass in front of a pedestrian whose path reaches
+# the ego's lane later than the horizon plus the stopping time. That is sound while the ego is fast. But
+# it slows for the pedestrian, and then τ shrinks while the time it needs to get past grows. In chapter
+# 6's evaluation of the 135k policies, the one collision of the proposed method and the one of RL+RHO
+# were both like that (the `*_135k_trained_rho` lines of the ablation below). Both times the ego slowed
+# for a pedestrian walking towards its lane, moved on to pass in front of it, found no plan any more and
+# braked to a stop in the pedestrian's path. The pedestrian then walked into it. (Our pedestrians walk
+# on; they do not stop for a car standing in their way.) Chapter 6 replays the proposed one.
+#
+# `pedestrian_lookahead="yield"` (session 8) keeps the sweep and adds one rule, the one a driving test
+# asks for: a walking pedestrian the ego can still stop for also blocks **the rest of its path** to the
+# road edge it walks towards, at every step. "Can still stop" means its near side is more than
+# v²/(2b) + `margin_lon_m` ahead of the ego's front (b = 4 m/s², as in the safe-stop rows). The plan can
+# no longer pass in front of it. It can stop before its path, or pass behind it where it has already
+# walked. A nearer pedestrian keeps the plain sweep. A wall the ego cannot stop before would leave braking
+# into the pedestrian's path as the only plan; it is the dilemma zone of a traffic light: stop if you
+# can, else go on. The environment's pedestrians start only while every car could still stop for them
+# (chapter 1), so the rule applies from the moment one starts.
+#
+# `"yield"` is the default since session 8, so BC+RHO and any new run use it. The shipped RHO runs could
+# not be trained on under it: their checkpoints were lost before it existed (chapter 6). They are
+# evaluated with the RHO they were trained with (`"stopping"`), and for them the rule is an **ablation**:
+# the `*_135k_ped_yield` lines below show what it changes. Below: the ego at 7.7 m/s and a pedestrian
+# 13 m ahead, two lanes over, walking towards the ego's lane at 1.2 m/s.
+
+# %%
+yield_sc = Scene(0.0, EgoView(20.0, 0.0, 0.0, 7.7), (Participant("pedestrian", 1, 33.0, 7.0, 0.6, 0.6, -np.pi / 2, 1.2),),
+                 **LANES)
+fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
+for ax, look in zip(axs, ("stopping", "yield")):
+    p_y = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look)).solve(yield_sc, 19.0, 0.0)
+    draw_plan(ax, yield_sc, p_y)
+    ax.set_title(f"pedestrian_lookahead={look!r}: {p_y.status}, v at 2 s = {p_y.controls[-1, 0]:.1f} m/s", fontsize=8)
+    print(f"{look:9s}: {p_y.status}, speed at 2 s {p_y.controls[-1, 0]:.2f} m/s, ego front at 2 s "
+          f"{p_y.states[-1, 0] + 2.5 - 33.0:+.1f} m from the pedestrian's centre")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
 # What the changes did to the same policies: `scripts/rho_ablation.sh` drives the table's episodes of
 # the shipped proposed and RL+RHO policies twice, once with the RHO they were trained with and once with
-# a newer one; neither the policies nor the episodes change between the two runs. It ran twice:
+# a newer one; neither the policies nor the episodes change between the two runs. Each pair of lines
+# below is one such comparison:
 #
 # * `*_60k_*` (session 5): the 60k policies, trained with the first RHO of every-step safe stops, then
 #   driven with the re-check and session 5's guard (`recheck_guard`);
@@ -413,6 +455,8 @@ plt.show()
 #   guard up to the lane boundary at 4 m/s (`guard_boundary`).
 # * `*_110k_*` (session 7): the 110k policies, trained since 85k (90k) with session 6's RHO, then driven
 #   with walking pedestrians predicted to the ego's stopping time (`ped_lookahead`, 5.5c).
+# * `*_135k_*` (session 8): the 135k policies, trained since 110k (115k) with session 7's RHO, then
+#   driven with the yield rule (`ped_yield`, 5.5d). No run trained with it.
 
 # %%
 abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []

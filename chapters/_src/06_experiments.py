@@ -148,6 +148,11 @@ if crashes:
     print(f"episode seed {ep['seed']}, training seed {ep['train_seed']}: crashed={info['crashed']} "
           f"(with {info.get('collided_with')}) after {len(rows)} decisions")
     print("\n".join(rows[-6:]))
+    # the same episode and policy, its own RHO with the yield rule of chapter 5 (5.5d) added
+    again = E.evaluate("proposed", 1, seed=ep["seed"], policies=[(ep["train_seed"], pol)],
+                       rho={"pedestrian_lookahead": "yield"}, rho_on_trained=True, progress=False)["episode_records"][0]
+    print(f"the same episode with pedestrian_lookahead='yield': crashed={again['crashed']}, "
+          f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
 # %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
@@ -241,6 +246,9 @@ for r in plots.timing_rows(runs):
 #   continue them from the shipped actors alone: fresh critics and an empty buffer would be a different
 #   experiment from the one the curves show. The book's 3 × 200k needs the runs trained again from
 #   zero, with the commands above and the hours the cell above prints.
+#   The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came
+#   after the loss. It is the RHO's default since then (BC+RHO in the table uses it), but no learned
+#   run trained with it: for the shipped policies it is an ablation (chapter 5).
 #
 #   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
 #   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
