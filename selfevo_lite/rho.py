@@ -119,7 +119,7 @@ on, guard at 2 m/s) but not ``merge_guard_cap``: its guard stopped at the next l
 half width (``"centre"``); a session-6 block lacks ``pedestrian_lookahead``: a walking pedestrian's box was
 its position at each step only (``"horizon"``)."""
 MERGE_GUARD_CAPS = ("centre", "boundary")
-PEDESTRIAN_LOOKAHEADS = ("yield", "stopping", "horizon")
+PEDESTRIAN_LOOKAHEADS = ("stopping", "horizon", "yield")
 
 
 def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
@@ -302,7 +302,7 @@ class RHOConfig:
     | static_detour | True | – | a lateral target d_f whose band a *static* obstacle (``kind == "obstacle"``) ahead blocks is moved to the nearest clear y (:meth:`RecedingHorizonOptimizer.static_detour`); the training env has no static obstacles, so this never acts in training; False: the ego stops behind it (session 5) |
     | static_detour_s | 4.0 | s | how far ahead the detour looks: obstacles whose rear is within max(15 m, v·static_detour_s) of the ego's front |
     | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked), 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (session 5) |
-    | pedestrian_lookahead | 'yield' | – | 'yield' (session 8): as 'stopping', and a walking pedestrian the ego can still stop for (its near side more than v²/(2b) + margin_lon_m ahead of the ego's front) also blocks the rest of its path to the road's edge at every step, so the plan stops before its crossing (or passes behind it) instead of passing in front of it; 'stopping' (session 7): a walking pedestrian's predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'horizon' (session 6): its position at t_i only, so one that reaches the band after the 2 s horizon did not |
+    | pedestrian_lookahead | 'stopping' | – | 'yield' (session 8, an option: the shipped policies were trained with 'stopping', and with 'yield' BC+RHO stops fully more often and its basic model then creeps on at < 1 m/s, chapter 5, 5.5d): as 'stopping', and a walking pedestrian the ego can still stop for (its near side more than v²/(2b) + margin_lon_m ahead of the ego's front) also blocks the rest of its path to the road's edge at every step, so the plan stops before its crossing (or passes behind it) instead of passing in front of it; 'stopping' (session 7): a walking pedestrian's predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'horizon' (session 6): its position at t_i only, so one that reaches the band after the 2 s horizon did not |
     | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision |
     """
 
@@ -346,7 +346,7 @@ class RHOConfig:
     merge_guard_cap: str = "boundary"
     static_detour: bool = True
     static_detour_s: float = 4.0
-    pedestrian_lookahead: str = "yield"
+    pedestrian_lookahead: str = "stopping"
 
     def __post_init__(self) -> None:
         C = "RHOConfig"

@@ -606,9 +606,9 @@ def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_where_the_ego_can
     for j in (1, 2, 3):
         for f in ("xmin", "xmax", "ymin", "ymax"):
             np.testing.assert_allclose(getattr(yld, f)[j], getattr(sweep, f)[j])
-    assert rho.RHOConfig().pedestrian_lookahead == "yield"  # the default since session 8
+    assert rho.RHOConfig().pedestrian_lookahead == "stopping"  # 'yield' is an option (chapter 5, 5.5d)
     # the optimiser's s: v²/(2b) + margin_lon_m (10 m/s, b = 4: 12.5 + 1): the far one yields, the near not
-    p = rho.RecedingHorizonOptimizer()._predict(sc)
+    p = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="yield"))._predict(sc)
     assert p.ymin[0, 0] == pytest.approx(sc.l_min - 0.3) and p.ymin[1, 0] > 4.0
 
 
