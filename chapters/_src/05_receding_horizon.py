@@ -424,10 +424,14 @@ plt.show()
 # can, else go on. The environment's pedestrians start only while every car could still stop for them
 # (chapter 1), so the rule applies from the moment one starts.
 #
-# `"yield"` is the default since session 8, so BC+RHO and any new run use it. The shipped RHO runs could
-# not be trained on under it: their checkpoints were lost before it existed (chapter 6). They are
-# evaluated with the RHO they were trained with (`"stopping"`), and for them the rule is an **ablation**:
-# the `*_135k_ped_yield` lines below show what it changes. Below: the ego at 7.7 m/s and a pedestrian
+# `"yield"` is an **option**, not the default. The shipped RHO runs could not be trained on under it:
+# their checkpoints were lost before it existed (chapter 6). They are evaluated with the RHO they were
+# trained with (`"stopping"`), and for them the rule is an ablation: the `*_135k_ped_yield` lines below.
+# For BC+RHO the same ablation (the `bc_rho_ped_*` lines) shows the rule's price. The ego waits for
+# crossing pedestrians and comes to a full stop more often, and from standing still the basic model can
+# creep on at walking pace until the episode's time runs out. That is a weakness of the basic model
+# more than of the rule: its demonstrations hold few records at a standstill (chapter 2). The default stays `"stopping"`, so the table's BC+RHO line,
+# which the claims of chapter 6 compare against, uses the same RHO as the learned policies. Below: the ego at 7.7 m/s and a pedestrian
 # 13 m ahead, two lanes over, walking towards the ego's lane at 1.2 m/s.
 
 # %%
@@ -457,6 +461,8 @@ plt.show()
 #   with walking pedestrians predicted to the ego's stopping time (`ped_lookahead`, 5.5c).
 # * `*_135k_*` (session 8): the 135k policies, trained since 110k (115k) with session 7's RHO, then
 #   driven with the yield rule (`ped_yield`, 5.5d). No run trained with it.
+# * `bc_rho_ped_stopping` and `bc_rho_ped_yield` (session 8): BC+RHO, which has nothing to train, with
+#   the default RHO and with the yield rule.
 
 # %%
 abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []

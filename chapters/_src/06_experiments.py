@@ -247,8 +247,8 @@ for r in plots.timing_rows(runs):
 #   experiment from the one the curves show. The book's 3 × 200k needs the runs trained again from
 #   zero, with the commands above and the hours the cell above prints.
 #   The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came
-#   after the loss. It is the RHO's default since then (BC+RHO in the table uses it), but no learned
-#   run trained with it: for the shipped policies it is an ablation (chapter 5).
+#   after the loss. No run trained with it and the default stays `"stopping"`: for the shipped
+#   policies and for BC+RHO it is an ablation (chapter 5).
 #
 #   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
 #   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
