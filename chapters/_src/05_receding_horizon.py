@@ -392,15 +392,22 @@ plt.show()
 # %%
 ped_sc = Scene(0.0, EgoView(20.0, 4.0, 0.0, 14.8), (Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -np.pi / 2, 1.35),),
                **LANES)
-fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
-for ax, look in zip(axs, ("horizon", "stopping")):
-    p_p = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look)).solve(ped_sc, 14.8, 4.0)
-    draw_plan(ax, ped_sc, p_p)
-    behind = bool((p_p.modes == rho.BEHIND).any())
-    ax.set_title(f"pedestrian_lookahead={look!r}: {p_p.status}, v at 2 s = {p_p.controls[-1, 0]:.1f} m/s", fontsize=8)
-    print(f"{look:9s}: {p_p.status}, speed at 2 s {p_p.controls[-1, 0]:.2f} m/s, behind rows for the pedestrian: {behind}")
-plt.tight_layout()
-plt.show()
+
+
+def compare_lookaheads(sc, looks, v_f, d_f, detail):
+    """Solve scene ``sc`` for target [v_f, d_f] once per pedestrian_lookahead in ``looks``; draw and print."""
+    fig, axs = plt.subplots(1, len(looks), figsize=(12, 3.2), sharey=True)
+    for ax, look in zip(axs, looks):
+        plan = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look)).solve(sc, v_f, d_f)
+        draw_plan(ax, sc, plan)
+        ax.set_title(f"pedestrian_lookahead={look!r}: {plan.status}, v at 2 s = {plan.controls[-1, 0]:.1f} m/s", fontsize=8)
+        print(f"{look:9s}: {plan.status}, speed at 2 s {plan.controls[-1, 0]:.2f} m/s, {detail(plan)}")
+    plt.tight_layout()
+    plt.show()
+
+
+compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
+                   lambda plan: f"behind rows for the pedestrian: {bool((plan.modes == rho.BEHIND).any())}")
 
 # %% [markdown]
 # ### 5.5d Passing in front of a pedestrian, or yielding
@@ -430,22 +437,18 @@ plt.show()
 # For BC+RHO the same ablation (the `bc_rho_ped_*` lines) shows the rule's price. The ego waits for
 # crossing pedestrians and comes to a full stop more often, and from standing still the basic model can
 # creep on at walking pace until the episode's time runs out. That is a weakness of the basic model
-# more than of the rule: its demonstrations hold few records at a standstill (chapter 2). The default stays `"stopping"`, so the table's BC+RHO line,
-# which the claims of chapter 6 compare against, uses the same RHO as the learned policies. Below: the ego at 7.7 m/s and a pedestrian
-# 13 m ahead, two lanes over, walking towards the ego's lane at 1.2 m/s.
+# more than of the rule: its demonstrations hold few records at a standstill (chapter 2). The default
+# stays `"stopping"`, so the table's BC+RHO line, which the claims of chapter 6 compare against, uses
+# the same RHO as the learned policies.
+#
+# Below: the ego at 7.7 m/s and a pedestrian 13 m ahead, two lanes over, walking towards the ego's lane
+# at 1.2 m/s.
 
 # %%
 yield_sc = Scene(0.0, EgoView(20.0, 0.0, 0.0, 7.7), (Participant("pedestrian", 1, 33.0, 7.0, 0.6, 0.6, -np.pi / 2, 1.2),),
                  **LANES)
-fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
-for ax, look in zip(axs, ("stopping", "yield")):
-    p_y = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look)).solve(yield_sc, 19.0, 0.0)
-    draw_plan(ax, yield_sc, p_y)
-    ax.set_title(f"pedestrian_lookahead={look!r}: {p_y.status}, v at 2 s = {p_y.controls[-1, 0]:.1f} m/s", fontsize=8)
-    print(f"{look:9s}: {p_y.status}, speed at 2 s {p_y.controls[-1, 0]:.2f} m/s, ego front at 2 s "
-          f"{p_y.states[-1, 0] + 2.5 - 33.0:+.1f} m from the pedestrian's centre")
-plt.tight_layout()
-plt.show()
+compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
+                   lambda plan: f"ego front at 2 s {plan.states[-1, 0] + 2.5 - 33.0:+.1f} m from the pedestrian's centre")
 
 # %% [markdown]
 # What the changes did to the same policies: `scripts/rho_ablation.sh` drives the table's episodes of
