@@ -517,6 +517,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         return _Pred(np.zeros(0, int), z, z, z, z, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
     arr = np.array([(p.x, p.y, p.length, p.width, p.heading, p.speed, p.id) for p in ps], dtype=float)
     x, y, L, W, h, v = (arr[:, i] for i in range(6))
+    kinds = np.array([p.kind for p in ps])
     c, s = np.abs(np.cos(h)), np.abs(np.sin(h))
     ex = 0.5 * (c * L + s * W)  # half extents of the footprint's axis-aligned bounding box
     ey = 0.5 * (s * L + c * W)
@@ -528,8 +529,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
     # (IDM/MOBIL lane changes end on a lane centre); pedestrians walk straight on, obstacles stand still
     if scene.lane_centers:
         centres = np.sort(np.asarray(scene.lane_centers, dtype=float))
-        kinds = [p.kind for p in ps]
-        moving = np.nonzero((np.abs(vy) > 0.2) & np.array([k == "vehicle" for k in kinds]))[0]
+        moving = np.nonzero((np.abs(vy) > 0.2) & (kinds == "vehicle"))[0]
         if moving.size:
             yj, up = y[moving], vy[moving] > 0
             # next lane centre in the direction of motion (beyond the outer centres: no clip)
@@ -542,7 +542,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
     ymin, ymax = cy - ey[:, None], cy + ey[:, None]
     xmin, xmax = cx - ex[:, None], cx + ex[:, None]
     if pedestrian_sweep_s > 0:  # a walking pedestrian's box covers its path over [t_i, t_i + τ]
-        walk = np.nonzero(np.array([p.kind == "pedestrian" for p in ps]) & (np.abs(v) > 0.05))[0]
+        walk = np.nonzero((kinds == "pedestrian") & (np.abs(v) > 0.05))[0]
         if walk.size:
             dx = (v * np.cos(h))[walk, None] * pedestrian_sweep_s
             dy = vy[walk, None] * pedestrian_sweep_s
@@ -552,7 +552,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
             ymax[walk] = np.maximum(ymax[walk], ymax[walk] + dy)
     if pedestrian_yield_m is not None:  # the rest of its crossing, for one the ego can still stop for
         ahead = (x - scene.ego.x) - ex - 0.5 * scene.ego.length > pedestrian_yield_m
-        ped = np.array([p.kind == "pedestrian" for p in ps]) & ahead
+        ped = (kinds == "pedestrian") & ahead
         up, dn = np.nonzero(ped & (vy > 0.05))[0], np.nonzero(ped & (vy < -0.05))[0]
         ymax[up] = np.maximum(ymax[up], scene.l_max + ey[up, None])
         ymin[dn] = np.minimum(ymin[dn], scene.l_min - ey[dn, None])
@@ -562,7 +562,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         lane_e = int(np.argmin(np.abs(centres - ego.y)))
         lane_p = np.argmin(np.abs(centres[None, :] - y[:, None]), axis=1)
         near = np.abs(x - ego.x) < merge_window_m + 0.5 * (L + ego.length)
-        veh = np.array([p.kind == "vehicle" for p in ps])
+        veh = kinds == "vehicle"
         if merge_guard_cap == "boundary":  # up to the next lane's edge towards the ego
             grow = (merge_guard_mps * t)[None, :]  # (1, N)
             reach_hi = reach_lo = np.full_like(ey, 0.5 * lane_w)
