@@ -14,13 +14,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 import torch
 
-from selfevo_lite import agents as A
-from selfevo_lite import experiments as E
-from selfevo_lite import manifest, paths
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # this tree's package, as the other benches
+
+from selfevo_lite import agents as A  # noqa: E402
+from selfevo_lite import experiments as E  # noqa: E402
+from selfevo_lite import manifest, paths  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
