@@ -571,6 +571,11 @@ def test_pedestrian_sweep_covers_the_path_to_the_stopping_time():
         rho.RHOConfig(pedestrian_lookahead="far")
 
 
+def _stop_x(plan, cfg):
+    """Where the ego's front would stop (m): x + L/2 at the horizon's end plus v²/(2b) at the safe-stop rows' b."""
+    return plan.states[-1, 0] + 2.5 + plan.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
+
+
 def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
     # evaluation seed 1005 of proposed seed 1 (110k) in small: ego in the middle lane at 14.8 m/s, a pedestrian
     # 35 m ahead walking into the ego's lane, which its box reaches after 2.7 s (beyond the 2 s horizon; the
@@ -585,8 +590,7 @@ def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
     assert new.success and new.safe and (new.modes == rho.BEHIND).any(), new.solver_status
     assert new.controls[-1, 0] < old.controls[-1, 0] - 3.0, (new.controls[:, 0], old.controls[:, 0])
     # and the ego still stops before it: x + L/2 + v²/(2b) at the horizon's end stays behind the pedestrian
-    cfg = rho.RHOConfig(pedestrian_lookahead="stopping")
-    stop_x = new.states[-1, 0] + 2.5 + new.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
+    stop_x = _stop_x(new, rho.RHOConfig(pedestrian_lookahead="stopping"))
     assert stop_x <= 55.0 - 0.3, stop_x
 
 
@@ -626,6 +630,6 @@ def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
         cfg = rho.RHOConfig(pedestrian_lookahead=look)
         p = rho.RecedingHorizonOptimizer(cfg).solve(sc, 19.0, 0.0)
         assert p.success and p.safe, (look, p.solver_status)
-        stop_x[look] = p.states[-1, 0] + 2.5 + p.controls[-1, 0] ** 2 / (2 * cfg.terminal_brake_mps2)
+        stop_x[look] = _stop_x(p, cfg)
     assert stop_x["stopping"] > 33.0 + 0.3, stop_x     # past the pedestrian's far side: in front of it
     assert stop_x["yield"] <= 33.0 - 0.3, stop_x
