@@ -240,6 +240,10 @@ for r in plots.timing_rows(runs):
 #     a collision of the 110k evaluation with a pedestrian who reached the ego's lane just after the 2 s
 #     horizon. The RHO runs continued under it the same way, from 110k or 115k (the fourth entry of
 #     each RHO run's `rho_history`).
+#
+#   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
+#   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
+#   evaluation with the old and the new RHO (`bench/crash_rerun.py`).
 # * **The runs end where their checkpoints were lost.** In session 8 the machine that held the SB3
 #   checkpoints (critics, optimiser states, replay buffers in `runs_local/`, which the book does not
 #   ship) was shut down. `--resume` cannot continue the shipped runs exactly any more, and we do not
@@ -249,10 +253,6 @@ for r in plots.timing_rows(runs):
 #   The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came
 #   after the loss. No run trained with it and the default stays `"stopping"`: for the shipped
 #   policies and for BC+RHO it is an ablation (chapter 5).
-#
-#   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
-#   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
-#   evaluation with the old and the new RHO (`bench/crash_rerun.py`).
 
 # %%
 for m in ("rl_rho", "proposed"):
