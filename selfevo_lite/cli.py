@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("selfevo_lite.experiments:cli_train", "train rl / rl_rho / proposed with SAC (resumable) into data/runs/"),
     "evaluate": ("selfevo_lite.experiments:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
     "train-all": ("selfevo_lite.experiments:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
+    "train-status": ("selfevo_lite.experiments:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
     "evaluate-all": ("selfevo_lite.experiments:cli_evaluate_all", "evaluate every shipped policy per seed, merge into the table JSONs"),
     "figures": ("selfevo_lite.plots:cli_figures", "regenerate the chapter-3/6 figures and results table from shipped logs"),
     "record-episodes": ("selfevo_lite.episode_log:cli_record_episodes", "record chapter-7 episodes (real_vehicle_test / mixed_traffic) into data/episodes/"),

@@ -1202,6 +1202,96 @@ def cli_train_all(argv: list[str]) -> int:
     return 1 if failures else 0
 
 
+def train_status(root: str | Path | None = None, methods: tuple[str, ...] | list[str] = A.LEARNED,
+                 seeds: tuple[int, ...] | list[int] = BOOK_SEEDS, target: int = BOOK_STEPS,
+                 workers: int = 2) -> dict:
+    """Where each training run stands, read from its checkpoint's ``state.json`` (nothing is loaded or run).
+
+    Args:
+        root: the checkpoint root (:data:`LOCAL_RUNS`, i.e. ``$SELFEVO_CKPT`` or ``runs_local/``); runs are
+            read from ``<root>/<method>/<seed>/ckpt``.
+        methods, seeds: the runs to look at.
+        target: decisions each run should reach (200k for the book).
+        workers: runs trained at the same time, one core each, for the estimate of the wall time left.
+
+    Returns:
+        ``{"runs": [...], "remaining_decisions", "eta_h"}``. Each run has ``decisions`` (env steps done),
+        ``rate`` (decisions/s of its latest checkpointed segment, evaluations included; None before one),
+        ``wall_h`` (training hours so far, pauses included), ``last_eval`` (the newest periodic evaluation:
+        step, mean return, success rate), ``first_eval_return`` and ``min_eval_return`` (over the curve),
+        or ``missing`` with the reason. ``eta_h`` = Σ remaining/rate ÷ workers (hours), None if a rate is
+        unknown.
+    """
+    root = Path(root) if root is not None else LOCAL_RUNS
+    runs, cpu_s, known = [], 0.0, True
+    remaining_total = 0
+    for m in methods:
+        for s in seeds:
+            row: dict[str, Any] = {"method": m, "seed": int(s)}
+            try:
+                st = read_checkpoint_state(root / m / str(int(s)) / "ckpt")
+            except ValueError as exc:
+                row["missing"] = str(exc)
+                remaining_total += target
+                known = False
+                runs.append(row)
+                continue
+            segs = [g for g in st.get("segments", []) if g.get("wall_s")]
+            rate = (segs[-1]["end_step"] - segs[-1]["start_step"]) / segs[-1]["wall_s"] if segs else None
+            curve = st.get("curve", [])
+            rets = [c["eval_return_mean"] for c in curve]
+            done = int(st["num_timesteps"])
+            left = max(0, target - done)
+            remaining_total += left
+            if left and not rate:
+                known = False
+            elif left:
+                cpu_s += left / rate
+            row.update(decisions=done, rate=rate, wall_h=sum(g["wall_s"] for g in segs) / 3600,
+                       last_eval=({k: curve[-1][k] for k in ("step", "eval_return_mean", "success_rate")}
+                                  if curve else None),
+                       first_eval_return=rets[0] if rets else None, min_eval_return=min(rets) if rets else None)
+            runs.append(row)
+    return {"root": str(root), "target": int(target), "workers": int(workers), "runs": runs,
+            "remaining_decisions": remaining_total,
+            "eta_h": cpu_s / 3600 / max(1, int(workers)) if known else None}
+
+
+def cli_train_status(argv: list[str]) -> int:
+    """Print where each training run stands (decisions, rate, newest evaluation) and the hours left."""
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite train-status", description=cli_train_status.__doc__)
+    p.add_argument("--root", default=None, help="checkpoint root (default $SELFEVO_CKPT or runs_local/)")
+    p.add_argument("--methods", nargs="+", default=list(A.LEARNED), choices=A.LEARNED)
+    p.add_argument("--seeds", type=int, nargs="+", default=list(BOOK_SEEDS))
+    p.add_argument("--target", type=int, default=BOOK_STEPS, help="decisions per run (default %(default)s)")
+    p.add_argument("--workers", type=int, default=2, help="runs trained at once, for the estimate")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    a = p.parse_args(argv)
+    if a.target < 1 or a.workers < 1:
+        p.error("--target and --workers must be positive")
+    st = train_status(a.root, a.methods, a.seeds, a.target, a.workers)
+    if a.json:
+        print(json.dumps(st, indent=1))
+        return 0
+    print(f"checkpoints in {st['root']}, target {st['target']} decisions per run")
+    print(f"{'method':9s} {'seed':>4s} {'decisions':>9s} {'dec/s':>6s} {'hours':>6s} {'eval@step':>9s} "
+          f"{'return':>8s} {'success':>7s} {'first':>8s} {'min':>8s}")
+    for r in st["runs"]:
+        if "missing" in r:
+            print(f"{r['method']:9s} {r['seed']:4d}  missing: {r['missing']}")
+            continue
+        ev = r["last_eval"] or {}
+        fmt = lambda v, f: format(v, f) if v is not None else "-"  # noqa: E731
+        print(f"{r['method']:9s} {r['seed']:4d} {r['decisions']:9d} {fmt(r['rate'], '6.1f')} {r['wall_h']:6.2f} "
+              f"{fmt(ev.get('step'), '9d')} {fmt(ev.get('eval_return_mean'), '8.2f')} "
+              f"{fmt(ev.get('success_rate'), '7.2f')} {fmt(r['first_eval_return'], '8.2f')} "
+              f"{fmt(r['min_eval_return'], '8.2f')}")
+    eta = st["eta_h"]
+    print(f"{st['remaining_decisions']} decisions left; "
+          + (f"about {eta:.1f} h with {st['workers']} workers" if eta is not None else "time left unknown"))
+    return 0
+
+
 def cli_evaluate_all(argv: list[str]) -> int:
     """Evaluate every shipped policy per training seed (skipping up-to-date parts), then merge per method.
 

@@ -243,7 +243,7 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
 def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys):
     """`train` / `train --resume` / `evaluate` through the CLI in quick mode (real env, rl: no RHO needed)."""
     monkeypatch.setenv("SELFEVO_QUICK", "1")
-    rd, cd = tmp_path / "run", tmp_path / "ckpt"
+    rd, cd = tmp_path / "run", tmp_path / "root" / "rl" / "4" / "ckpt"
     common = ["--method", "rl", "--seed", "4", "--run-dir", str(rd), "--ckpt-dir", str(cd), "--no-progress",
               "--set", "env={decision_steps: 5, duration_s: 6.0}"]
     assert E.cli_train(common + ["--steps", "15"]) == 0
@@ -253,6 +253,17 @@ def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys)
     assert E.cli_train(common + ["--steps", "30", "--resume"]) == 0
     run = json.loads((rd / "run.json").read_text())
     assert run["num_timesteps"] >= 30 > first and len(run["timing"]["segments"]) == 2
+    # train-status reads the checkpoint: decisions done, the last segment's rate, what is left
+    st = E.train_status(tmp_path / "root", ["rl", "proposed"], [4], target=100, workers=1)
+    rl, missing = st["runs"]
+    assert rl["decisions"] == run["num_timesteps"] and rl["rate"] > 0 and "state.json" in missing["missing"]
+    assert st["remaining_decisions"] == 100 - rl["decisions"] + 100 and st["eta_h"] is None
+    assert E.train_status(tmp_path / "root", ["rl"], [4], target=100, workers=1)["eta_h"] == pytest.approx(
+        (100 - rl["decisions"]) / rl["rate"] / 3600)
+    capsys.readouterr()
+    assert E.cli_train_status(["--root", str(tmp_path / "root"), "--methods", "rl", "--seeds", "4",
+                               "--target", "100"]) == 0
+    assert f"rl           4 {rl['decisions']:9d}" in capsys.readouterr().out
     out = tmp_path / "eval.json"
     assert E.cli_evaluate(["--method", "rl", "--episodes", "2", "--seed", "1000", "--json", str(out),
                            "--policy", str(rd / "policy.pt"), "--no-progress"]) == 0
