@@ -6,7 +6,9 @@ This copies every file under the tree's ``data/`` that the tree *produced* (modi
 tree's own git HEAD, so files that changed here since the tree was checked out are not reverted) and that
 differs from ours, and takes the tree's ``data/MANIFEST`` line for each copied file (our other lines stay).
 Files listed nowhere are refused. ``--only PREFIX ...`` restricts the copy to paths under data/ that start
-with one of the prefixes (e.g. ``results/eval_bc_rho``).
+with one of the prefixes (e.g. ``results/eval_bc_rho``). A training run (``runs/<method>/<seed>/``) whose
+``run.json`` in the tree has fewer decisions than ours is refused as a whole (a run trained again from zero
+must not replace a longer shipped one before it passes it); ``--allow-shorter`` copies it anyway.
 
     python scripts/collect_runs.py ../train_tree            # copy and update data/MANIFEST
     python scripts/collect_runs.py ../train_tree --dry-run  # list what would change
@@ -15,6 +17,7 @@ with one of the prefixes (e.g. ``results/eval_bc_rho``).
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -23,11 +26,31 @@ from pathlib import Path
 from selfevo_lite import manifest, paths
 
 
+def _decisions(run_json: Path) -> int | None:
+    try:
+        return int(json.loads(run_json.read_text())["num_timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _shorter_runs(src: Path, changed: list[str]) -> list[tuple[str, int, int]]:
+    """(run folder, decisions in the tree, decisions shipped) for each changed run the tree has fewer of."""
+    runs = sorted({"/".join(rel.split("/")[:3]) for rel in changed if rel.startswith("runs/") and rel.count("/") >= 3})
+    out = []
+    for run in runs:
+        theirs, ours = _decisions(src / run / "run.json"), _decisions(paths.DATA / run / "run.json")
+        if ours is not None and (theirs is None or theirs < ours):
+            out.append((run, theirs, ours))
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("tree")
     p.add_argument("--dry-run", action="store_true")
     p.add_argument("--only", nargs="+", default=None, metavar="PREFIX", help="paths under data/ to consider")
+    p.add_argument("--allow-shorter", action="store_true",
+                   help="copy a run even if it has fewer decisions than the shipped one")
     a = p.parse_args(argv)
     src = Path(a.tree).resolve() / "data"
     status = subprocess.run(["git", "-C", str(src.parent), "status", "--porcelain", "--untracked-files=all", "--", "data"],
@@ -51,6 +74,10 @@ def main(argv: list[str] | None = None) -> int:
         if rel in theirs and theirs[rel]["sha256"] != manifest.sha256_of(f):
             raise SystemExit(f"{f}: sha256 differs from its line in {src / 'MANIFEST'}")
         changed.append(rel)
+    shorter = [] if a.allow_shorter else _shorter_runs(src, changed)
+    if shorter:
+        raise SystemExit("refusing to replace longer shipped runs (--allow-shorter to do it anyway):\n"
+                         + "\n".join(f"  {run}: {t} decisions in the tree, {o} shipped" for run, t, o in shorter))
     for rel in changed:
         print(("would copy " if a.dry_run else "copy ") + rel)
         if a.dry_run:

@@ -1,6 +1,7 @@
 """The CLI entry point, data paths, quick mode, config helpers and the manifest."""
 
 import dataclasses
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -192,4 +193,18 @@ def test_collect_runs_copies_only_what_the_tree_produced(tmp_path, monkeypatch):
     assert (ours / "data" / "results" / "b.json").read_text().startswith("b1")  # not reverted
     m = manifest.read(ours / "data" / "MANIFEST")
     assert m["results/a.json"]["command"] == "tree a.json" and m["results/b.json"]["command"] == "make b again"
+    assert manifest.verify(ours / "data" / "MANIFEST") == []
+    # a run trained again from zero does not replace a longer shipped one, unless asked
+    for d, steps in ((ours, 135_000), (tree, 20_000)):
+        run = d / "data" / "runs" / "rl" / "0"
+        run.mkdir(parents=True)
+        (run / "run.json").write_text(json.dumps({"num_timesteps": steps}))
+        (run / "policy.pt").write_text(f"actor at {steps}")
+        for name in ("run.json", "policy.pt"):
+            manifest.record(run / name, "train", d / "data" / "MANIFEST")
+    with pytest.raises(SystemExit, match=r"runs/rl/0: 20000 decisions in the tree, 135000 shipped"):
+        cr.main([str(tree)])
+    assert (ours / "data" / "runs" / "rl" / "0" / "policy.pt").read_text() == "actor at 135000"
+    assert cr.main([str(tree), "--allow-shorter"]) == 0
+    assert (ours / "data" / "runs" / "rl" / "0" / "policy.pt").read_text() == "actor at 20000"
     assert manifest.verify(ours / "data" / "MANIFEST") == []
