@@ -504,6 +504,15 @@ def read_checkpoint_state(ckpt_dir: str | Path) -> dict:
     return state
 
 
+def segment_timing(segments: list[dict]) -> tuple[int, float, float | None]:
+    """(decisions, wall seconds, decisions/s) over a run's training segments (``start_step``, ``end_step``,
+    ``wall_s`` each); segments that trained nothing are left out, the rate is None without wall time."""
+    segs = [g for g in segments if g["end_step"] > g["start_step"]]
+    dec = sum(g["end_step"] - g["start_step"] for g in segs)
+    wall = sum(g["wall_s"] for g in segs)
+    return dec, wall, (dec / wall if wall > 0 else None)
+
+
 CURVE_FIELDS = ["step", "sim_time_s", "wall_s", "eval_return_mean", "eval_return_std", "collision_rate",
                 "success_rate", "avg_speed", "lambda_mean", "eta_mean", "n_mean", "fallback_rate", "eval_episodes"]
 EPISODE_FIELDS = ["episode", "end_step", "return", "decisions", "avg_speed", "crashed", "arrived", "lambda_mean",
@@ -855,9 +864,7 @@ class Trainer:
 
     # -- shipped files ----------------------------------------------------------------------------
     def run_info(self) -> dict:
-        segs = [s for s in self.segments if s["end_step"] > s["start_step"]]
-        dec = sum(s["end_step"] - s["start_step"] for s in segs)
-        wall = sum(s["wall_s"] for s in segs)
+        dec, wall, rate = segment_timing(self.segments)
         k = None
         if self._eval_env is not None:
             k = int(getattr(self._eval_env.unwrapped, "config", {}).get("decision_steps", 1))
@@ -865,7 +872,7 @@ class Trainer:
             "method": self.cfg.method, "seed": self.seed, "config": C.asdict(self.cfg),
             "num_timesteps": int(self.model.num_timesteps), "total_steps_requested": self.cfg.total_steps,
             "decision_steps": k, "episodes": len(self.stats.rows),
-            "timing": {"decisions": dec, "wall_s": wall, "decisions_per_s": dec / wall if wall > 0 else None,
+            "timing": {"decisions": dec, "wall_s": wall, "decisions_per_s": rate,
                        "segments": self.segments,
                        "note": "wall time includes the periodic evaluations and checkpoint writes"},
             "provenance": manifest.provenance(self.command, self.seed),
@@ -1216,45 +1223,37 @@ def train_status(root: str | Path | None = None, methods: tuple[str, ...] | list
 
     Returns:
         ``{"runs": [...], "remaining_decisions", "eta_h"}``. Each run has ``decisions`` (env steps done),
-        ``rate`` (decisions/s of its latest checkpointed segment, evaluations included; None before one),
-        ``wall_h`` (training hours so far, pauses included), ``last_eval`` (the newest periodic evaluation:
+        ``rate`` (decisions/s over its checkpointed segments, as in ``run.json``'s timing: evaluations and
+        pauses included; None before a segment), ``wall_h`` (training hours so far), ``last_eval`` (the newest periodic evaluation:
         step, mean return, success rate), ``first_eval_return`` and ``min_eval_return`` (over the curve),
         or ``missing`` with the reason. ``eta_h`` = Σ remaining/rate ÷ workers (hours), None if a rate is
         unknown.
     """
     root = Path(root) if root is not None else LOCAL_RUNS
-    runs, cpu_s, known = [], 0.0, True
-    remaining_total = 0
+    runs, remaining, cpu_s = [], 0, 0.0
     for m in methods:
         for s in seeds:
             row: dict[str, Any] = {"method": m, "seed": int(s)}
+            runs.append(row)
             try:
                 st = read_checkpoint_state(root / m / str(int(s)) / "ckpt")
             except ValueError as exc:
                 row["missing"] = str(exc)
-                remaining_total += target
-                known = False
-                runs.append(row)
+                remaining, cpu_s = remaining + target, math.nan
                 continue
-            segs = [g for g in st.get("segments", []) if g.get("wall_s")]
-            rate = (segs[-1]["end_step"] - segs[-1]["start_step"]) / segs[-1]["wall_s"] if segs else None
+            _, wall, rate = segment_timing(st.get("segments", []))
             curve = st.get("curve", [])
             rets = [c["eval_return_mean"] for c in curve]
-            done = int(st["num_timesteps"])
-            left = max(0, target - done)
-            remaining_total += left
-            if left and not rate:
-                known = False
-            elif left:
-                cpu_s += left / rate
-            row.update(decisions=done, rate=rate, wall_h=sum(g["wall_s"] for g in segs) / 3600,
+            left = max(0, target - int(st["num_timesteps"]))
+            remaining += left
+            cpu_s += 0.0 if not left else (left / rate if rate else math.nan)
+            row.update(decisions=int(st["num_timesteps"]), rate=rate, wall_h=wall / 3600,
                        last_eval=({k: curve[-1][k] for k in ("step", "eval_return_mean", "success_rate")}
                                   if curve else None),
                        first_eval_return=rets[0] if rets else None, min_eval_return=min(rets) if rets else None)
-            runs.append(row)
     return {"root": str(root), "target": int(target), "workers": int(workers), "runs": runs,
-            "remaining_decisions": remaining_total,
-            "eta_h": cpu_s / 3600 / max(1, int(workers)) if known else None}
+            "remaining_decisions": remaining,
+            "eta_h": None if math.isnan(cpu_s) else cpu_s / 3600 / max(1, int(workers))}
 
 
 def cli_train_status(argv: list[str]) -> int:
