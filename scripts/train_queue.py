@@ -20,6 +20,7 @@ run resumes. Prints one line per task start and end (time, run, target, return c
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -46,6 +47,28 @@ def live_runs() -> set[tuple[str, int]]:
             except (IndexError, ValueError):
                 pass
     return out
+
+
+def checkpoint_decisions(ckpt_root: Path, method: str, seed: int) -> int:
+    """Decisions in a run's checkpoint (``state.json``'s ``num_timesteps``); 0 without a readable one (the
+    training process then names the problem itself)."""
+    try:
+        return int(json.loads((ckpt_root / method / str(seed) / "ckpt" / "state.json").read_text())["num_timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
+def pending_tasks(tasks: list[tuple[str, int, int]], done: dict[tuple[str, int], int]) -> list[tuple[str, int, int]]:
+    """The tasks left to start: of a run's stages its checkpoint already passed (``done[(method, seed)]``
+    decisions) only the last stays, a ~10 s no-op that rewrites that stage's exports, so a resumed queue does
+    not start one process per finished stage."""
+    keep = []
+    for m, s, t in tasks:
+        d = done.get((m, s), 0)
+        if t <= d and any(x[:2] == (m, s) and t < x[2] <= d for x in tasks):
+            continue
+        keep.append((m, s, t))
+    return keep
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
                SDL_VIDEODRIVER="offscreen", SELFEVO_CKPT=str(ckpt_root))
     env.pop("SELFEVO_QUICK", None)
     tasks = [(m, s, t) for t in a.stages for s in a.seeds for m in a.methods]
+    tasks = pending_tasks(tasks, {(m, s): checkpoint_decisions(ckpt_root, m, s) for m in a.methods for s in a.seeds})
     running: dict[tuple[str, int], tuple[subprocess.Popen, int, float]] = {}
     failed = 0
     while tasks or running:

@@ -208,3 +208,26 @@ def test_collect_runs_copies_only_what_the_tree_produced(tmp_path, monkeypatch):
     assert cr.main([str(tree), "--allow-shorter"]) == 0
     assert (ours / "data" / "runs" / "rl" / "0" / "policy.pt").read_text() == "actor at 20000"
     assert manifest.verify(ours / "data" / "MANIFEST") == []
+
+
+def test_train_queue_starts_one_task_per_run_for_the_stages_a_checkpoint_passed(tmp_path):
+    """scripts/train_queue.py: a resumed queue keeps, of the stages a run's checkpoint already passed, only
+    the last (it rewrites that stage's exports) and every stage beyond; an unreadable checkpoint counts 0."""
+    import importlib.util
+    import json
+
+    spec = importlib.util.spec_from_file_location("train_queue", paths.ROOT / "scripts" / "train_queue.py")
+    tq = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tq)
+    ck = tmp_path / "proposed" / "0" / "ckpt"
+    ck.mkdir(parents=True)
+    (ck / "state.json").write_text(json.dumps({"num_timesteps": 20014}))
+    (tmp_path / "rl" / "1" / "ckpt").mkdir(parents=True)
+    (tmp_path / "rl" / "1" / "ckpt" / "state.json").write_text("{broken")
+    done = {(m, s): tq.checkpoint_decisions(tmp_path, m, s) for m, s in [("proposed", 0), ("rl", 1), ("rl", 2)]}
+    assert done == {("proposed", 0): 20014, ("rl", 1): 0, ("rl", 2): 0}
+    tasks = [(m, s, t) for t in (10000, 15000, 20000, 25000) for m, s in [("proposed", 0), ("rl", 1)]]
+    left = tq.pending_tasks(tasks, done)
+    assert [t for m, s, t in left if m == "proposed"] == [20000, 25000]
+    assert [t for m, s, t in left if m == "rl"] == [10000, 15000, 20000, 25000]
+    assert left == sorted(left, key=tasks.index), "stage order must survive"
