@@ -20,12 +20,13 @@ run resumes. Prints one line per task start and end (time, run, target, return c
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from selfevo_lite.experiments import read_checkpoint_state
 
 METHODS = ("proposed", "rl_rho", "rl")
 SEEDS = (0, 1, 2)
@@ -53,8 +54,8 @@ def checkpoint_decisions(ckpt_root: Path, method: str, seed: int) -> int:
     """Decisions in a run's checkpoint (``state.json``'s ``num_timesteps``); 0 without a readable one (the
     training process then names the problem itself)."""
     try:
-        return int(json.loads((ckpt_root / method / str(seed) / "ckpt" / "state.json").read_text())["num_timesteps"])
-    except (OSError, ValueError, KeyError, TypeError):
+        return int(read_checkpoint_state(ckpt_root / method / str(seed) / "ckpt")["num_timesteps"])
+    except (ValueError, KeyError, TypeError):
         return 0
 
 

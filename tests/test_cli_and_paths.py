@@ -216,12 +216,14 @@ def test_train_queue_starts_one_task_per_run_for_the_stages_a_checkpoint_passed(
     import importlib.util
     import json
 
+    from selfevo_lite.experiments import CKPT_FORMAT
+
     spec = importlib.util.spec_from_file_location("train_queue", paths.ROOT / "scripts" / "train_queue.py")
     tq = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tq)
     ck = tmp_path / "proposed" / "0" / "ckpt"
     ck.mkdir(parents=True)
-    (ck / "state.json").write_text(json.dumps({"num_timesteps": 20014}))
+    (ck / "state.json").write_text(json.dumps({"format": CKPT_FORMAT, "num_timesteps": 20014}))
     (tmp_path / "rl" / "1" / "ckpt").mkdir(parents=True)
     (tmp_path / "rl" / "1" / "ckpt" / "state.json").write_text("{broken")
     done = {(m, s): tq.checkpoint_decisions(tmp_path, m, s) for m, s in [("proposed", 0), ("rl", 1), ("rl", 2)]}
