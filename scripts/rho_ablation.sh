@@ -2,7 +2,7 @@
 # The same RHO policies, two RHOs: the table's episodes (100 per training seed, seeds 1000+i) of the
 # shipped proposed and RL+RHO policies, driven once with the RHO they were trained with (the merge of their
 # shipped table parts) and once with the RHO given in NEW_RHO (RHOConfig fields; the fields not named take
-# today's defaults). Files: data/results/ablation/<method>_<k>k_{trained_rho,$TAG}.json.
+# today's defaults). Files: data/results/ablation/<method>_<k>k[_$RUN]_{trained_rho,$TAG}.json.
 #
 #   Session 5 (60k policies, trained with the legacy RHO; re-check + merge guard at 2 m/s, capped at the
 #   next lane's centre):
@@ -15,6 +15,9 @@
 #   Session 8 (135k policies, trained with session 7's RHO; a crossing pedestrian ahead blocks the rest of
 #   its path, so the ego yields instead of passing in front of it):
 #     NEW_RHO="pedestrian_lookahead=yield" TAG=ped_yield scripts/rho_ablation.sh
+#   Session 13 (the 135k policies of the rerun from zero, trained from step 0 with session 7's RHO; the
+#   file names carry RUN so they do not overwrite session 8's 135k lines):
+#     RUN=rerun NEW_RHO="pedestrian_lookahead=yield" TAG=ped_yield scripts/rho_ablation.sh
 #   (METHODS=proposed / METHODS=rl_rho in two processes: one core each)
 #
 #   PY=.venv/bin/python scripts/rho_ablation.sh      # ~15 min on one core
@@ -27,7 +30,7 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 MPLBACKEND=Agg SDL_VIDEODRIVER=offscr
 unset SELFEVO_QUICK
 mkdir -p data/results/ablation
 for m in ${METHODS:-proposed rl_rho}; do
-  steps=$($PY -c "import json; print(json.load(open('data/runs/$m/0/policy.json'))['num_timesteps'] // 1000)")k
+  steps=$($PY -c "import json; print(json.load(open('data/runs/$m/0/policy.json'))['num_timesteps'] // 1000)")k${RUN:+_$RUN}
   $PY -m selfevo_lite evaluate --merge data/results/parts/eval_${m}_s0.json data/results/parts/eval_${m}_s1.json \
       data/results/parts/eval_${m}_s2.json --json data/results/ablation/${m}_${steps}_trained_rho.json
   # shellcheck disable=SC2086  # NEW_RHO is a list of key=value words
