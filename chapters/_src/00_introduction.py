@@ -144,12 +144,14 @@ plt.show()
 #   step between two decisions, a guard for cars two lanes away that may merge into the lane the ego
 #   enters (chapter 5), walking pedestrians predicted to the ego's stopping time, not only over the
 #   2 s horizon (chapter 5), and a detour that moves a lateral target off a lane a parked car blocks
-#   (chapter 7). The RHO changed while the book's runs were trained; chapter 6 says where. The newest
-#   addition, a yield rule for crossing pedestrians (chapter 5), came after the last training stage: no
-#   shipped run trained with it, and chapter 5 shows it on their policies as an ablation.
+#   (chapter 7). The RHO changed while the book's first runs were trained; the shipped runs were trained
+#   again from zero with one RHO (chapter 6). The newest addition, a yield rule for crossing pedestrians
+#   (chapter 5), came after that RHO was fixed: no shipped run trained with it, and chapter 5 shows it on
+#   their policies as an ablation.
 # * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
-#   how many steps and seeds each curve really has. They stop short of the book's own 200k target
-#   because their checkpoints were lost between two sessions (chapter 6). The missing details of the paper (network sizes,
+#   how many steps and seeds each curve really has. They stop short of the book's own 200k target: the
+#   first runs' checkpoints were lost between two sessions, and the runs trained again from zero have not
+#   reached it yet (chapter 6). The missing details of the paper (network sizes,
 #   horizon lengths, weights, κ and σ) are our choices, documented in each chapter.
 
 # %% [markdown]

@@ -414,12 +414,13 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 #
 # The stopping-time sweep of 5.5c still lets the plan pass in front of a pedestrian whose path reaches
 # the ego's lane later than the horizon plus the stopping time. That is sound while the ego is fast. But
-# it slows for the pedestrian, and then τ shrinks while the time it needs to get past grows. In chapter
-# 6's evaluation of the 135k policies, the one collision of the proposed method and the one of RL+RHO
-# were both like that (the `*_135k_trained_rho` lines of the ablation below). Both times the ego slowed
-# for a pedestrian walking towards its lane, moved on to pass in front of it, found no plan any more and
-# braked to a stop in the pedestrian's path. The pedestrian then walked into it. (Our pedestrians walk
-# on; they do not stop for a car standing in their way.) Chapter 6 replays the proposed one.
+# it slows for the pedestrian, and then τ shrinks while the time it needs to get past grows. In session
+# 8's evaluation of the earlier 135k policies (the runs trained while the RHO changed, chapter 6), the one
+# collision of the proposed method and the one of RL+RHO were both like that (the `*_135k_trained_rho`
+# lines of the ablation below). Both times the ego slowed for a pedestrian walking towards its lane,
+# moved on to pass in front of it, found no plan any more and braked to a stop in the pedestrian's path.
+# The pedestrian then walked into it. (Our pedestrians walk on; they do not stop for a car standing in
+# their way.) Chapter 6 replays the first collision of the shipped evaluation, if it has one.
 #
 # `pedestrian_lookahead="yield"` (session 8) keeps the sweep and adds one rule, the one a driving test
 # asks for: a walking pedestrian the ego can still stop for also blocks **the rest of its path** to the
@@ -431,9 +432,9 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 # can, else go on. The environment's pedestrians start only while every car could still stop for them
 # (chapter 1), so the rule applies from the moment one starts.
 #
-# `"yield"` is an **option**, not the default. The shipped RHO runs could not be trained on under it:
-# their checkpoints were lost before it existed (chapter 6). They are evaluated with the RHO they were
-# trained with (`"stopping"`), and for them the rule is an ablation: the `*_135k_ped_yield` lines below.
+# `"yield"` is an **option**, not the default. The shipped RHO runs were trained from zero with
+# session 7's RHO, fixed before the rule existed (chapter 6). They are evaluated with the RHO they were
+# trained with (`"stopping"`), and for them the rule is an ablation: the `*_rerun_ped_yield` lines below.
 # For BC+RHO the same ablation (the `bc_rho_ped_*` lines) shows the rule's price. The ego waits for
 # crossing pedestrians and comes to a full stop more often, and from standing still the basic model can
 # creep on at walking pace until the episode's time runs out. That is a weakness of the basic model
@@ -462,8 +463,10 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
 #   guard up to the lane boundary at 4 m/s (`guard_boundary`).
 # * `*_110k_*` (session 7): the 110k policies, trained since 85k (90k) with session 6's RHO, then driven
 #   with walking pedestrians predicted to the ego's stopping time (`ped_lookahead`, 5.5c).
-# * `*_135k_*` (session 8): the 135k policies, trained since 110k (115k) with session 7's RHO, then
-#   driven with the yield rule (`ped_yield`, 5.5d). No run trained with it.
+# * `*_135k_*` without `rerun` (session 8): the earlier runs' 135k policies, trained since 110k (115k)
+#   with session 7's RHO, then driven with the yield rule (`ped_yield`, 5.5d). No run trained with it.
+# * `*_135k_rerun_*` (session 13): the shipped policies, trained from zero with session 7's RHO (one RHO
+#   from step 0, chapter 6), then driven with the yield rule.
 # * `bc_rho_ped_stopping` and `bc_rho_ped_yield` (session 8): BC+RHO, which has nothing to train, with
 #   the default RHO and with the yield rule.
 

@@ -217,42 +217,29 @@ for r in plots.timing_rows(runs):
 # * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
-# * **The RHO changed four times between sessions**, and the RHO is part of what SAC learns in.
-#   * The runs of the first two sessions were trained with one safe-stop row at the horizon's end
-#     (`safe_stop='terminal'`, `rho.LEGACY_OVERRIDES`). Their RL+RHO and proposed policies collided in a
-#     few percent of the table's episodes, mostly rear-end hits on a braking car (chapter 5, 5.4b). Every
-#     RHO run was then retrained from zero with safe-stop rows at every step.
-#   * At 65k decisions (session 5) the RHO gained the re-check between decisions and the merge guard
-#     (chapter 5, 5.5b). The ablation in 5.5b shows what they did for the same 60k policies. The RHO
-#     runs then **continued** from their 65k checkpoints under the new RHO
-#     (`train --resume --rho-change`) instead of starting over a second time. Each such run's
-#     `run.json` and policy JSON carry `rho_history`: each RHO with the step it started at. The learning
-#     curves mark the change with a dotted line.
-#   * In session 6 the merge guard changed: its box now grows at 4 m/s up to the edge of the ego's
-#     lane (`merge_guard_cap="boundary"`) instead of at 2 m/s to the middle lane's centre, after a
-#     collision of the session-5 evaluation that the old guard let through (chapter 5, 5.5b, with its
-#     ablation). The RHO runs continued under it the same way; the step is the next entry of each
-#     policy's `rho_history`, printed below. Session 6 also added
-#     the static detour of chapter 7; it acts only on static obstacles, which the training env does not
-#     have, so it did not change what the policies train in.
-#   * In session 7 walking pedestrians are predicted to the ego's stopping time
-#     (`pedestrian_lookahead="stopping"`, chapter 5, 5.5c, with its ablation on the 110k policies), after
-#     a collision of the 110k evaluation with a pedestrian who reached the ego's lane just after the 2 s
-#     horizon. The RHO runs continued under it the same way, from 110k or 115k (the fourth entry of
-#     each RHO run's `rho_history`).
-#
-#   Evaluation always uses the RHO in the policy's JSON, the one it was trained with last. The cell
-#   below prints it for each shipped policy. It also re-drives the crashed episodes of an earlier
-#   evaluation with the old and the new RHO (`bench/crash_rerun.py`).
-# * **The runs end where their checkpoints were lost.** In session 8 the machine that held the SB3
+# * **One RHO from step 0.** The RHO is part of the environment SAC learns in. The shipped runs were
+#   trained from zero in sessions 8–13 with one RHO, session 7's: safe-stop rows at every step, the
+#   re-check between decisions, the merge guard up to the edge of the ego's lane at 4 m/s, and walking
+#   pedestrians predicted to the ego's stopping time (chapter 5, 5.4b–5.5c). All of them were trained at one
+#   git revision, which each `run.json` names. Evaluation uses the RHO in each policy's JSON. The cell below
+#   prints it for each shipped policy. It also re-drives the crashed episodes of the evaluation with the
+#   trained RHO and newer ones (`bench/crash_rerun.py`).
+# * **How it got there.** The runs shipped before session 13 learned while the RHO changed four times.
+#   In sessions 1–2 the RHO had one safe-stop row at the horizon's end (`rho.LEGACY_OVERRIDES`), and
+#   those RL+RHO and proposed policies collided in a few percent of the table's episodes, mostly
+#   rear-end hits on a braking car (chapter 5, 5.4b). The RHO runs were then trained again from zero with
+#   safe-stop rows at every step. Later changes were the re-check and the merge guard (session 5, from
+#   65k decisions), the guard up to the lane's edge (session 6) and the stopping-time look-ahead for
+#   pedestrians (session 7, from 110k). Each time the runs continued from their checkpoints under the new
+#   RHO (`train --resume --rho-change`, which records `rho_history` in `run.json`). Chapter 5's ablation
+#   lines `*_60k_*` to `*_135k_*` are of those policies. In session 8 the machine that held their SB3
 #   checkpoints (critics, optimiser states, replay buffers in `runs_local/`, which the book does not
-#   ship) was shut down. `--resume` cannot continue the shipped runs exactly any more, and we do not
-#   continue them from the shipped actors alone: fresh critics and an empty buffer would be a different
-#   experiment from the one the curves show. The book's 3 × 200k needs the runs trained again from
-#   zero, with the commands above and the hours the cell above prints.
-#   The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came
-#   after the loss. No run trained with it and the default stays `"stopping"`: for the shipped
-#   policies and for BC+RHO it is an ablation (chapter 5).
+#   ship) was shut down. They could not be resumed exactly any more. Continuing them from the actors
+#   alone would have been another experiment, so the runs were trained again from zero with one RHO.
+#   The old runs are in the git history (`git show 21012c0:data/runs/proposed/0/run.json`).
+# * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
+#   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
+#   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_rerun_*` and `bc_rho_ped_*` lines).
 
 # %%
 for m in ("rl_rho", "proposed"):
