@@ -260,8 +260,11 @@ for m in ("proposed", "rl_rho"):
     steps = sorted({p["steps"] for p in cr.get("policies", {}).values()})
     ev = cr.get("evaluation", {})
     same = ev.get("sha256") == manifest.sha256_of(paths.ROOT / ev["file"]) if ev.get("file") else False
-    print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {'the shipped' if same else 'an earlier'} evaluation "
-          f"(sha256 {ev.get('sha256', '?')[:12]}, policies at {steps} decisions), driven again:")
+    which = f"{'the shipped' if same else 'an earlier'} evaluation (sha256 {ev.get('sha256', '?')[:12]})"
+    if not cr["episodes"]:
+        print(f"\n{m}: {which} has no crashed episode to drive again")
+        continue
+    print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {which}, policies at {steps} decisions, driven again:")
     for v in cr["variants"]:
         name = "the RHO it was trained with" if v["rho"] is None else ("today's RHO" if v["rho"] == {} else str(v["rho"]))
         print(f"  {name:28s} {v['crashed']:2d} crash, {v['arrived']:2d} arrive")
