@@ -232,7 +232,7 @@ for r in plots.timing_rows(runs):
 #   65k decisions), the guard up to the lane's edge (session 6) and the stopping-time look-ahead for
 #   pedestrians (session 7, from 110k). Each time the runs continued from their checkpoints under the new
 #   RHO (`train --resume --rho-change`, which records `rho_history` in `run.json`). Chapter 5's ablation
-#   lines `*_60k_*` to `*_135k_*` are of those policies. In session 8 the machine that held their SB3
+#   lines `*_60k_*` to `*_135k_*` without `rerun` are of those policies. In session 8 the machine that held their SB3
 #   checkpoints (critics, optimiser states, replay buffers in `runs_local/`, which the book does not
 #   ship) was shut down. They could not be resumed exactly any more. Continuing them from the actors
 #   alone would have been another experiment, so the runs were trained again from zero with one RHO.
@@ -257,13 +257,13 @@ for m in ("proposed", "rl_rho"):
     if not f.exists():
         continue
     cr = json.loads(f.read_text())
-    steps = sorted({p["steps"] for p in cr.get("policies", {}).values()})
     ev = cr.get("evaluation", {})
     same = ev.get("sha256") == manifest.sha256_of(paths.ROOT / ev["file"]) if ev.get("file") else False
     which = f"{'the shipped' if same else 'an earlier'} evaluation (sha256 {ev.get('sha256', '?')[:12]})"
     if not cr["episodes"]:
         print(f"\n{m}: {which} has no crashed episode to drive again")
         continue
+    steps = sorted({p["steps"] for p in cr.get("policies", {}).values()})
     print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {which}, policies at {steps} decisions, driven again:")
     for v in cr["variants"]:
         name = "the RHO it was trained with" if v["rho"] is None else ("today's RHO" if v["rho"] == {} else str(v["rho"]))
