@@ -234,8 +234,8 @@ for r in plots.timing_rows(runs):
 #   RHO (`train --resume --rho-change`, which records `rho_history` in `run.json`). Chapter 5's ablation
 #   lines `*_60k_*` to `*_135k_*` without `rerun` are of those policies. In session 8 the machine that
 #   held their SB3 checkpoints (critics, optimiser states, replay buffers in `runs_local/`, which the book
-#   does not ship) was shut down. They could not be resumed exactly any more. Continuing them from the actors
-#   alone would have been another experiment, so the runs were trained again from zero with one RHO.
+#   does not ship) was shut down. They could not be resumed exactly any more. Continuing them from the
+#   actors alone would have been another experiment, so the runs were trained again from zero with one RHO.
 #   The old runs are in the git history (`git show 21012c0:data/runs/proposed/0/run.json`).
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
 #   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
