@@ -2,9 +2,11 @@
 """Run the book's 9 trainings on several cores at once, in balanced stages, from a clean git work tree.
 
 Each task is one ``python -m selfevo_lite train --resume`` process that takes one run (method, seed) to
-the next stage target; ``--workers`` tasks run at once, never two of the same run. Tasks start in stage
-order (a run starts stage k+1 only when every run has started stage k), so a session that ends early
-leaves balanced, partial curves, and
+the next stage target; ``--workers`` tasks run at once, never two of the same run. With ``--order stage``
+(the default) tasks start in stage order (a run starts stage k+1 only when every run has started stage k),
+so a session that ends early leaves balanced, partial curves; with ``--order run`` the runs are trained to
+their last stage one after another, ``--workers`` at a time, so only that many runs are unfinished at any
+moment (their checkpoints are what a lost machine takes with it). Either way
 the next session resumes from the checkpoints (``SELFEVO_CKPT``, default ``runs_local/``).
 
 Running from a clean work tree (``--tree``, e.g. ``git worktree add ../train_tree main``) keeps the git
@@ -72,6 +74,14 @@ def pending_tasks(tasks: list[tuple[str, int, int]], done: dict[tuple[str, int],
     return keep
 
 
+def task_order(methods: list[str], seeds: list[int], stages: list[int], order: str = "stage") -> list[tuple[str, int, int]]:
+    """The (method, seed, target) tasks in start order: stage-major (``stage``) or run-major (``run``: all of
+    one run's stages, then the next run's, in the order seeds × methods as given)."""
+    if order == "run":
+        return [(m, s, t) for s in seeds for m in methods for t in stages]
+    return [(m, s, t) for t in stages for s in seeds for m in methods]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tree", required=True, help="work tree to train in (its selfevo_lite and data/ are used)")
@@ -80,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     p.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--order", choices=("stage", "run"), default="stage",
+                   help="stage: every run reaches stage k before any starts stage k+1 (balanced partial curves); "
+                        "run: one run after another, --workers at a time, so at most --workers runs are "
+                        "unfinished and a lost checkpoint folder costs only those")
     p.add_argument("--nice", type=int, default=5)
     p.add_argument("--rho-change", action="store_true",
                    help="pass --rho-change to every task (continue checkpoints trained with another RHO)")
@@ -98,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     env = dict(os.environ, OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg",
                SDL_VIDEODRIVER="offscreen", SELFEVO_CKPT=str(ckpt_root))
     env.pop("SELFEVO_QUICK", None)
-    tasks = [(m, s, t) for t in a.stages for s in a.seeds for m in a.methods]
+    tasks = task_order(a.methods, a.seeds, a.stages, a.order)
     tasks = pending_tasks(tasks, {(m, s): checkpoint_decisions(ckpt_root, m, s) for m in a.methods for s in a.seeds})
     running: dict[tuple[str, int], tuple[subprocess.Popen, int, float]] = {}
     failed = 0

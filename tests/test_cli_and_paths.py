@@ -233,3 +233,22 @@ def test_train_queue_starts_one_task_per_run_for_the_stages_a_checkpoint_passed(
     assert [t for m, s, t in left if m == "proposed"] == [20000, 25000]
     assert [t for m, s, t in left if m == "rl"] == [10000, 15000, 20000, 25000]
     assert left == sorted(left, key=tasks.index), "stage order must survive"
+
+
+def test_train_queue_run_order_trains_one_run_to_its_end_before_the_next():
+    """scripts/train_queue.py --order run: all stages of a run come before the next run's (so with W workers at
+    most W runs are unfinished); the default stage order starts no run's stage k+1 before every run's stage k."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("train_queue", paths.ROOT / "scripts" / "train_queue.py")
+    tq = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tq)
+    methods, seeds, stages = ["proposed", "rl"], [0, 1], [5000, 10000, 15000]
+    run = tq.task_order(methods, seeds, stages, "run")
+    assert run[:3] == [("proposed", 0, 5000), ("proposed", 0, 10000), ("proposed", 0, 15000)]
+    assert [(m, s) for m, s, _ in run[::3]] == [("proposed", 0), ("rl", 0), ("proposed", 1), ("rl", 1)]
+    stage = tq.task_order(methods, seeds, stages, "stage")
+    assert [t for _, _, t in stage] == [5000] * 4 + [10000] * 4 + [15000] * 4
+    assert sorted(run) == sorted(stage), "both orders hold the same tasks"
+    done = {("proposed", 0): 12000}
+    assert tq.pending_tasks(run, done)[:2] == [("proposed", 0, 10000), ("proposed", 0, 15000)]
