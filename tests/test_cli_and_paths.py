@@ -252,3 +252,62 @@ def test_train_queue_run_order_trains_one_run_to_its_end_before_the_next():
     assert sorted(run) == sorted(stage), "both orders hold the same tasks"
     done = {("proposed", 0): 12000}
     assert tq.pending_tasks(run, done)[:2] == [("proposed", 0, 10000), ("proposed", 0, 15000)]
+
+
+def test_stage_runs_keeps_finished_runs_apart_until_all_are_there(tmp_path, monkeypatch):
+    """scripts/stage_runs.py: a run of the tree with enough decisions is copied into data/runs_200k/ with its
+    MANIFEST lines (checked against the tree's); promote refuses until every method × seed is staged, then
+    replaces data/runs/ and moves the MANIFEST lines back."""
+    import importlib.util
+
+    from selfevo_lite import manifest
+
+    spec = importlib.util.spec_from_file_location("stage_runs", paths.ROOT / "scripts" / "stage_runs.py")
+    sr = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sr)
+    tree, ours = tmp_path / "tree" / "data", tmp_path / "ours" / "data"
+
+    def make_run(data, m, s, steps, tag):
+        run = data / "runs" / m / str(s)
+        run.mkdir(parents=True, exist_ok=True)
+        for f in sr.RUN_FILES:
+            text = json.dumps({"num_timesteps": steps}) if f == "run.json" else f"{tag} {m} {s} {f}"
+            (run / f).write_text(text)
+            manifest.record(run / f, f"train --method {m} --seed {s} --steps {steps}", data / "MANIFEST")
+
+    for m in sr.METHODS:
+        for s in sr.SEEDS:
+            make_run(ours, m, s, 135_000, "old")
+    make_run(tree, "proposed", 0, 200_010, "new")
+    make_run(tree, "rl", 1, 150_000, "half")
+    monkeypatch.setattr(paths, "DATA", ours)
+    monkeypatch.setattr(paths, "RUNS", ours / "runs")
+    monkeypatch.setattr(paths, "MANIFEST", ours / "MANIFEST")
+    assert sr.stage(tree.parent) == ["proposed/0"]
+    assert sr.stage(tree.parent) == []  # already there
+    assert (ours / "runs_200k" / "proposed" / "0" / "policy.pt").read_text() == "new proposed 0 policy.pt"
+    assert (ours / "runs" / "proposed" / "0" / "policy.pt").read_text() == "old proposed 0 policy.pt"
+    m = manifest.read(ours / "MANIFEST")
+    assert m["runs_200k/proposed/0/run.json"]["command"] == "train --method proposed --seed 0 --steps 200010"
+    assert manifest.verify(ours / "MANIFEST") == []
+    assert sr.staged() == {("proposed", 0): 200_010}
+    with pytest.raises(SystemExit, match=r"rl/1: not staged"):
+        sr.promote()
+    (tree / "runs" / "rl" / "1" / "run.json").write_text(json.dumps({"num_timesteps": 200_000}))
+    with pytest.raises(SystemExit, match=r"runs/rl/1/run.json: missing, or its sha256 differs"):
+        sr.stage(tree.parent)
+    for m_ in sr.METHODS:
+        for s in sr.SEEDS:
+            make_run(tree, m_, s, 200_000 + s, "new")
+    assert len(sr.stage(tree.parent)) == 9  # proposed/0 changed too
+    (ours / "runs_200k" / "rl" / "2" / "policy.pt").write_text("damaged")
+    with pytest.raises(SystemExit, match=r"runs_200k/rl/2/policy.pt: missing from .* or its sha256 differs"):
+        sr.promote()
+    assert sr.stage(tree.parent) == ["rl/2"]  # a damaged staged copy is staged again
+    sr.promote()
+    assert (ours / "runs" / "rl" / "2" / "policy.pt").read_text() == "new rl 2 policy.pt"
+    assert not (ours / "runs_200k").exists()
+    m = manifest.read(ours / "MANIFEST")
+    assert not any(k.startswith("runs_200k/") for k in m)
+    assert m["runs/rl/2/run.json"]["command"] == "train --method rl --seed 2 --steps 200002"
+    assert manifest.verify(ours / "MANIFEST") == []
