@@ -192,7 +192,12 @@ print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_
 # git worktree add ../train_tree main
 # python scripts/train_queue.py --tree ../train_tree --stages 10000 15000 20000 25000 --workers 2
 # python scripts/collect_runs.py ../train_tree
-# # ... both run, per method M ∈ {rl, rl_rho, proposed}, seed S ∈ {0, 1, 2} and stage target T:
+# # ... or one run after another, two at a time, committing each run as soon as it reaches 200k
+# # (what sessions 15 and later do; see "The 200k runs" below):
+# python scripts/train_queue.py --tree ../train_tree --order run --stages $(seq 5000 5000 200000) --workers 2
+# python scripts/stage_runs.py stage ../train_tree     # finished runs → data/runs_200k/ (committed)
+# python scripts/stage_runs.py promote                 # all nine there → data/runs/, then evaluate again
+# # ... all of them run, per method M ∈ {rl, rl_rho, proposed}, seed S ∈ {0, 1, 2} and stage target T:
 # python -m selfevo_lite train --method M --steps T --seed S --resume
 # # then the table (100 episodes per training seed) and the figures
 # python -m selfevo_lite evaluate --method M --episodes 100 --seed 1000 --trace 2 --json data/results/eval_M.json
@@ -237,6 +242,14 @@ for r in plots.timing_rows(runs):
 #   does not ship) was shut down. They could not be resumed exactly any more. Continuing them from the
 #   actors alone would have been another experiment, so the runs were trained again from zero with one RHO.
 #   The old runs are in the git history (`git show 21012c0:data/runs/proposed/0/run.json`).
+# * **The 200k runs.** After session 13 shipped these runs, training went on from their checkpoints
+#   towards 200k. Between sessions 14 and 15 the machine was replaced again, before the runs reached 200k,
+#   and the checkpoints were lost with it a second time. The shipped runs stay as they are. The 200k runs are
+#   trained again from zero at the same code, one run after another, two at a time
+#   (`train_queue.py --order run`), so that a lost machine costs at most the two unfinished runs. A run's
+#   resume state (replay buffer, optimiser states) is too big for git, but its exports are small, so each
+#   run is committed to `data/runs_200k/` as soon as it reaches 200k decisions (`scripts/stage_runs.py`).
+#   This chapter reads `data/runs/` only, and switches to the 200k runs when all nine are there.
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
 #   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
 #   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_rerun_*` and `bc_rho_ped_*` lines).
