@@ -255,6 +255,12 @@ for r in plots.timing_rows(runs):
 #   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_rerun_*` and `bc_rho_ped_*` lines).
 
 # %%
+# the 200k runs committed so far (data/runs_200k/, not used by this chapter until all nine are there)
+staged = {f.parent.relative_to(paths.DATA / "runs_200k").as_posix(): json.loads(f.read_text())["num_timesteps"]
+          for f in sorted(paths.DATA.glob("runs_200k/*/*/run.json"))}
+print(f"{len(staged)} of 9 runs at 200k committed" + "".join(f"\n  {k}: {v:,} decisions" for k, v in staged.items()))
+
+# %%
 for m in ("rl_rho", "proposed"):
     for sd, pol in E.shipped_policies(m):
         meta = json.loads(pol.with_suffix(".json").read_text())
