@@ -1226,33 +1226,46 @@ def train_status(root: str | Path | None = None, methods: tuple[str, ...] | list
         ``rate`` (decisions/s over its checkpointed segments, as in ``run.json``'s timing: evaluations and
         pauses included; None before a segment), ``wall_h`` (training hours so far), ``last_eval`` (the newest periodic evaluation:
         step, mean return, success rate), ``first_eval_return`` and ``min_eval_return`` (over the curve),
-        or ``missing`` with the reason. ``eta_h`` = Σ remaining/rate ÷ workers (hours), None if a rate is
-        unknown.
+        or ``missing`` with the reason. ``eta_h`` = Σ remaining/rate ÷ workers (hours). A run without a
+        rate of its own (not started, or no segment yet) is counted at the mean rate of the same method's
+        runs that have one, else of all runs that have one, and ``eta_estimated`` is then True; ``eta_h``
+        is None when no run has a rate.
     """
     root = Path(root) if root is not None else LOCAL_RUNS
-    runs, remaining, cpu_s = [], 0, 0.0
+    runs, remaining = [], 0
     for m in methods:
         for s in seeds:
-            row: dict[str, Any] = {"method": m, "seed": int(s)}
+            row: dict[str, Any] = {"method": m, "seed": int(s), "left": int(target), "rate": None}
             runs.append(row)
             try:
                 st = read_checkpoint_state(root / m / str(int(s)) / "ckpt")
             except ValueError as exc:
                 row["missing"] = str(exc)
-                remaining, cpu_s = remaining + target, math.nan
+                remaining += target
                 continue
             _, wall, rate = segment_timing(st.get("segments", []))
             curve = st.get("curve", [])
             rets = [c["eval_return_mean"] for c in curve]
-            left = max(0, target - int(st["num_timesteps"]))
+            row["left"] = left = max(0, target - int(st["num_timesteps"]))
             remaining += left
-            cpu_s += 0.0 if not left else (left / rate if rate else math.nan)
             row.update(decisions=int(st["num_timesteps"]), rate=rate, wall_h=wall / 3600,
                        last_eval=({k: curve[-1][k] for k in ("step", "eval_return_mean", "success_rate")}
                                   if curve else None),
                        first_eval_return=rets[0] if rets else None, min_eval_return=min(rets) if rets else None)
+    known = [r for r in runs if r["rate"]]
+    cpu_s, estimated = 0.0, False
+    for r in runs:
+        if not r["left"]:
+            continue
+        rate = r["rate"]
+        if not rate:
+            same = [k["rate"] for k in known if k["method"] == r["method"]] or [k["rate"] for k in known]
+            rate, estimated = (sum(same) / len(same) if same else None), True
+        cpu_s += r["left"] / rate if rate else math.nan
+    for r in runs:
+        del r["left"]
     return {"root": str(root), "target": int(target), "workers": int(workers), "runs": runs,
-            "remaining_decisions": remaining,
+            "remaining_decisions": remaining, "eta_estimated": estimated,
             "eta_h": None if math.isnan(cpu_s) else cpu_s / 3600 / max(1, int(workers))}
 
 
@@ -1287,7 +1300,9 @@ def cli_train_status(argv: list[str]) -> int:
               f"{fmt(r['min_eval_return'], '8.2f')}")
     eta = st["eta_h"]
     print(f"{st['remaining_decisions']} decisions left; "
-          + (f"about {eta:.1f} h with {st['workers']} workers" if eta is not None else "time left unknown"))
+          + (f"about {eta:.1f} h with {st['workers']} workers" if eta is not None else "time left unknown")
+          + (" (runs without a rate of their own counted at their method's, or else all runs', mean rate)"
+             if eta is not None and st["eta_estimated"] else ""))
     return 0
 
 

@@ -257,9 +257,13 @@ def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys)
     st = E.train_status(tmp_path / "root", ["rl", "proposed"], [4], target=100, workers=1)
     rl, missing = st["runs"]
     assert rl["decisions"] == run["num_timesteps"] and rl["rate"] > 0 and "state.json" in missing["missing"]
-    assert st["remaining_decisions"] == 100 - rl["decisions"] + 100 and st["eta_h"] is None
-    assert E.train_status(tmp_path / "root", ["rl"], [4], target=100, workers=1)["eta_h"] == pytest.approx(
-        (100 - rl["decisions"]) / rl["rate"] / 3600)
+    assert st["remaining_decisions"] == 100 - rl["decisions"] + 100
+    # the run not started yet is counted at the rate of the one that has a rate (no proposed run has one)
+    assert st["eta_estimated"] and st["eta_h"] == pytest.approx((200 - rl["decisions"]) / rl["rate"] / 3600)
+    alone = E.train_status(tmp_path / "root", ["rl"], [4], target=100, workers=1)
+    assert not alone["eta_estimated"] and alone["eta_h"] == pytest.approx((100 - rl["decisions"]) / rl["rate"] / 3600)
+    none = E.train_status(tmp_path / "root", ["proposed"], [4, 5], target=100, workers=2)
+    assert none["eta_h"] is None and none["remaining_decisions"] == 200
     capsys.readouterr()
     assert E.cli_train_status(["--root", str(tmp_path / "root"), "--methods", "rl", "--seeds", "4",
                                "--target", "100"]) == 0
