@@ -251,7 +251,8 @@ for r in plots.timing_rows(runs):
 #   run is committed to `data/runs_200k/` as soon as it reaches 200k decisions (`scripts/stage_runs.py`).
 #   This chapter reads `data/runs/` only, and switches to the 200k runs when all nine are there. On the
 #   new machine, a run trained again from the same seed matches the shipped one exactly over its first
-#   training episodes and then drifts apart (floating-point rounding on another CPU). So the 200k runs are
+#   training episodes and then drifts apart (the code, seeds and library versions are the same, so most
+#   likely floating-point rounding on another CPU). So the 200k runs are
 #   new samples of the same experiment, not continuations of the shipped 135k runs.
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
 #   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
