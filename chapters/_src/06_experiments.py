@@ -245,15 +245,16 @@ for r in plots.timing_rows(runs):
 # * **The 200k runs.** After session 13 shipped these runs, training went on from their checkpoints
 #   towards 200k. Between sessions 14 and 15 the machine was replaced again, before the runs reached 200k,
 #   and the checkpoints were lost with it a second time. The shipped runs stay as they are. The 200k runs are
-#   trained again from zero at the same code, one run after another, two at a time
+#   trained again from zero with the same training code (at a later git revision), one run after another,
+#   two at a time
 #   (`train_queue.py --order run`), so that a lost machine costs at most the two unfinished runs. A run's
 #   resume state (replay buffer, optimiser states) is too big for git, but its exports are small, so each
 #   run is committed to `data/runs_200k/` as soon as it reaches 200k decisions (`scripts/stage_runs.py`).
 #   This chapter reads `data/runs/` only, and switches to the 200k runs when all nine are there. On the
 #   new machine, a run trained again from the same seed matches the shipped one exactly over its first
 #   training episodes and then drifts apart (the code, seeds and library versions are the same, so most
-#   likely floating-point rounding on another CPU). So the 200k runs are
-#   new samples of the same experiment, not continuations of the shipped 135k runs.
+#   likely floating-point rounding on another CPU). So the 200k runs are new samples of the same
+#   experiment, not continuations of the shipped 135k runs.
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
 #   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
 #   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_rerun_*` and `bc_rho_ped_*` lines).
