@@ -25,12 +25,11 @@ import sys
 from pathlib import Path
 
 from selfevo_lite import manifest, paths
+from selfevo_lite.agents import LEARNED as METHODS
+from selfevo_lite.experiments import BOOK_SEEDS as SEEDS, BOOK_STEPS as TARGET
 
-METHODS = ("proposed", "rl_rho", "rl")
-SEEDS = (0, 1, 2)
 RUN_FILES = ("learning_curve.csv", "policy.json", "policy.pt", "run.json", "train_episodes.csv")
 STAGE = "runs_200k"
-TARGET = 200_000
 
 
 def _decisions(run_json: Path) -> int | None:

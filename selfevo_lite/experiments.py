@@ -1232,40 +1232,37 @@ def train_status(root: str | Path | None = None, methods: tuple[str, ...] | list
         is None when no run has a rate.
     """
     root = Path(root) if root is not None else LOCAL_RUNS
-    runs, remaining = [], 0
+    runs, left = [], []  # left[i]: decisions run i still needs
     for m in methods:
         for s in seeds:
-            row: dict[str, Any] = {"method": m, "seed": int(s), "left": int(target), "rate": None}
+            row: dict[str, Any] = {"method": m, "seed": int(s), "rate": None}
             runs.append(row)
             try:
                 st = read_checkpoint_state(root / m / str(int(s)) / "ckpt")
             except ValueError as exc:
                 row["missing"] = str(exc)
-                remaining += target
+                left.append(int(target))
                 continue
             _, wall, rate = segment_timing(st.get("segments", []))
             curve = st.get("curve", [])
             rets = [c["eval_return_mean"] for c in curve]
-            row["left"] = left = max(0, target - int(st["num_timesteps"]))
-            remaining += left
+            left.append(max(0, target - int(st["num_timesteps"])))
             row.update(decisions=int(st["num_timesteps"]), rate=rate, wall_h=wall / 3600,
                        last_eval=({k: curve[-1][k] for k in ("step", "eval_return_mean", "success_rate")}
                                   if curve else None),
                        first_eval_return=rets[0] if rets else None, min_eval_return=min(rets) if rets else None)
     known = [r for r in runs if r["rate"]]
     cpu_s, estimated = 0.0, False
-    for r in runs:
-        if not r["left"]:
+    for r, n in zip(runs, left):
+        if not n:
             continue
         rate = r["rate"]
         if not rate:
             same = [k["rate"] for k in known if k["method"] == r["method"]] or [k["rate"] for k in known]
             rate, estimated = (sum(same) / len(same) if same else None), True
-        cpu_s += r["left"] / rate if rate else math.nan
-    for r in runs:
-        del r["left"]
+        cpu_s += n / rate if rate else math.nan
     return {"root": str(root), "target": int(target), "workers": int(workers), "runs": runs,
-            "remaining_decisions": remaining, "eta_estimated": estimated,
+            "remaining_decisions": sum(left), "eta_estimated": estimated,
             "eta_h": None if math.isnan(cpu_s) else cpu_s / 3600 / max(1, int(workers))}
 
 
