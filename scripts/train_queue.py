@@ -82,6 +82,16 @@ def task_order(methods: list[str], seeds: list[int], stages: list[int], order: s
     return [(m, s, t) for t in stages for s in seeds for m in methods]
 
 
+def drop_staged(tasks: list[tuple[str, int, int]], staged: dict[tuple[str, int], int | None]) -> list[tuple[str, int, int]]:
+    """The tasks of runs not already finished and committed: a run staged in ``data/runs_200k/`` with at least
+    its last stage's decisions (``staged[(method, seed)]``, see ``scripts/stage_runs.py``) needs no training,
+    also when its checkpoint is gone with a replaced machine."""
+    last = {}
+    for m, s, t in tasks:
+        last[(m, s)] = max(t, last.get((m, s), 0))
+    return [x for x in tasks if (staged.get(x[:2]) or 0) < last[x[:2]]]
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tree", required=True, help="work tree to train in (its selfevo_lite and data/ are used)")
@@ -94,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="stage: every run reaches stage k before any starts stage k+1 (balanced partial curves); "
                         "run: one run after another, --workers at a time, so at most --workers runs are "
                         "unfinished and a lost checkpoint folder costs only those")
+    p.add_argument("--retrain-staged", action="store_true",
+                   help="also train the runs already finished and committed in data/runs_200k/ (skipped by default)")
     p.add_argument("--nice", type=int, default=5)
     p.add_argument("--rho-change", action="store_true",
                    help="pass --rho-change to every task (continue checkpoints trained with another RHO)")
@@ -114,6 +126,13 @@ def main(argv: list[str] | None = None) -> int:
     env.pop("SELFEVO_QUICK", None)
     tasks = task_order(a.methods, a.seeds, a.stages, a.order)
     tasks = pending_tasks(tasks, {(m, s): checkpoint_decisions(ckpt_root, m, s) for m in a.methods for s in a.seeds})
+    if not a.retrain_staged:
+        from stage_runs import staged  # scripts/stage_runs.py, beside this file
+
+        have = staged()
+        for run in sorted({x[:2] for x in tasks} - {x[:2] for x in drop_staged(tasks, have)}):
+            print(f"skip  {run[0]} {run[1]}: finished and committed in data/runs_200k/ ({have[run]} decisions)")
+        tasks = drop_staged(tasks, have)
     running: dict[tuple[str, int], tuple[subprocess.Popen, int, float]] = {}
     failed = 0
     while tasks or running:

@@ -252,6 +252,9 @@ def test_train_queue_run_order_trains_one_run_to_its_end_before_the_next():
     assert sorted(run) == sorted(stage), "both orders hold the same tasks"
     done = {("proposed", 0): 12000}
     assert tq.pending_tasks(run, done)[:2] == [("proposed", 0, 10000), ("proposed", 0, 15000)]
+    # a run finished and committed in data/runs_200k/ is not trained again; one staged short of the end is
+    left = tq.drop_staged(run, {("proposed", 0): 15010, ("rl", 0): 10000, ("rl", 1): None})
+    assert [(m, s) for m, s, _ in left[::3]] == [("rl", 0), ("proposed", 1), ("rl", 1)] and len(left) == 9
 
 
 def test_stage_runs_keeps_finished_runs_apart_until_all_are_there(tmp_path, monkeypatch):
