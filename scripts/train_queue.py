@@ -130,9 +130,10 @@ def main(argv: list[str] | None = None) -> int:
         from stage_runs import staged  # scripts/stage_runs.py, beside this file
 
         have = staged()
-        for run in sorted({x[:2] for x in tasks} - {x[:2] for x in drop_staged(tasks, have)}):
+        keep = drop_staged(tasks, have)
+        for run in sorted({x[:2] for x in tasks} - {x[:2] for x in keep}):
             print(f"skip  {run[0]} {run[1]}: finished and committed in data/runs_200k/ ({have[run]} decisions)")
-        tasks = drop_staged(tasks, have)
+        tasks = keep
     running: dict[tuple[str, int], tuple[subprocess.Popen, int, float]] = {}
     failed = 0
     while tasks or running:
