@@ -17,20 +17,13 @@ must not replace a longer shipped one before it passes it); ``--allow-shorter`` 
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 from selfevo_lite import manifest, paths
-
-
-def _decisions(run_json: Path) -> int | None:
-    try:
-        return int(json.loads(run_json.read_text())["num_timesteps"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
+from selfevo_lite.experiments import run_decisions
 
 
 def _shorter_runs(src: Path, changed: list[str]) -> list[tuple[str, int, int]]:
@@ -38,7 +31,7 @@ def _shorter_runs(src: Path, changed: list[str]) -> list[tuple[str, int, int]]:
     runs = sorted({"/".join(rel.split("/")[:3]) for rel in changed if rel.startswith("runs/") and rel.count("/") >= 3})
     out = []
     for run in runs:
-        theirs, ours = _decisions(src / run / "run.json"), _decisions(paths.DATA / run / "run.json")
+        theirs, ours = run_decisions(src / run / "run.json"), run_decisions(paths.DATA / run / "run.json")
         if ours is not None and (theirs is None or theirs < ours):
             out.append((run, theirs, ours))
     return out

@@ -19,24 +19,16 @@ every (method, seed) is staged with at least ``--min-decisions`` decisions, so t
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import sys
 from pathlib import Path
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LEARNED as METHODS
-from selfevo_lite.experiments import BOOK_SEEDS as SEEDS, BOOK_STEPS as TARGET
+from selfevo_lite.experiments import BOOK_SEEDS as SEEDS, BOOK_STEPS as TARGET, run_decisions
 
 RUN_FILES = ("learning_curve.csv", "policy.json", "policy.pt", "run.json", "train_episodes.csv")
 STAGE = "runs_200k"
-
-
-def _decisions(run_json: Path) -> int | None:
-    try:
-        return int(json.loads(run_json.read_text())["num_timesteps"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
 
 
 def stage(tree: Path, min_decisions: int = TARGET, dest: str = STAGE, dry_run: bool = False) -> list[str]:
@@ -49,7 +41,7 @@ def stage(tree: Path, min_decisions: int = TARGET, dest: str = STAGE, dry_run: b
     for m in METHODS:
         for s in SEEDS:
             run = src / "runs" / m / str(s)
-            d = _decisions(run / "run.json")
+            d = run_decisions(run / "run.json")
             if d is None or d < min_decisions:
                 continue
             rels = [f"runs/{m}/{s}/{f}" for f in RUN_FILES]
@@ -84,7 +76,7 @@ def staged(dest: str = STAGE) -> dict[tuple[str, int], int | None]:
         for s in SEEDS:
             rj = paths.DATA / dest / m / str(s) / "run.json"
             if rj.exists():
-                out[(m, s)] = _decisions(rj)
+                out[(m, s)] = run_decisions(rj)
     return out
 
 

@@ -452,6 +452,15 @@ def run_dirs(method: str, seed: int, run_dir: str | Path | None = None,
     return rd, cd
 
 
+def run_decisions(run_json: str | Path) -> int | None:
+    """Training decisions (``num_timesteps``) a shipped run's ``run.json`` records; ``None`` when the file is
+    missing, unreadable or has no such number (the callers treat that as "no run")."""
+    try:
+        return int(json.loads(Path(run_json).read_text())["num_timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def _default_env_factory(cfg: TrainConfig) -> gym.Env:
     return A.make_env(cfg.method, cfg.env, cfg.wrapper, rho_config=cfg.rho)
 

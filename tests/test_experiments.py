@@ -112,6 +112,11 @@ def test_shipped_files_and_policy_export(tmp_path):
     assert pol.act(obs).shape == (5, 3)
     run = json.loads((rd / "run.json").read_text())
     assert run["timing"]["decisions"] == tr.model.num_timesteps and run["timing"]["decisions_per_s"] > 0
+    assert E.run_decisions(rd / "run.json") == tr.model.num_timesteps
+    (tmp_path / "bad.json").write_text("{not json")
+    (tmp_path / "nokey.json").write_text('{"config": {}}')
+    for bad in ("missing.json", "bad.json", "nokey.json"):  # what the staging scripts treat as "no run"
+        assert E.run_decisions(tmp_path / bad) is None, bad
     # a damaged policy file is refused with the file's name
     (rd / "policy.pt").write_bytes(b"junk")
     with pytest.raises(ValueError, match="policy.pt"):
