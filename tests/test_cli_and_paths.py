@@ -314,3 +314,52 @@ def test_stage_runs_keeps_finished_runs_apart_until_all_are_there(tmp_path, monk
     assert not any(k.startswith("runs_200k/") for k in m)
     assert m["runs/rl/2/run.json"]["command"] == "train --method rl --seed 2 --steps 200002"
     assert manifest.verify(ours / "MANIFEST") == []
+
+
+def test_reevaluate_runs_in_a_clean_worktree_of_head_and_refuses_otherwise(tmp_path):
+    """scripts/reevaluate.sh (DRY=1 prints its commands): it refuses uncommitted data/code and a tree that is
+    not a clean worktree of HEAD, makes the tree when missing, and runs the evaluation, both ablations and
+    both crash re-runs with the same RHO change before collecting the tree's files back."""
+    repo = tmp_path / "repo"
+    (repo / "scripts").mkdir(parents=True)
+    (repo / "data").mkdir()
+    (repo / "data" / "MANIFEST").write_text("")
+    (repo / "scripts" / "reevaluate.sh").write_bytes((ROOT / "scripts" / "reevaluate.sh").read_bytes())
+    (repo / "scripts" / "reevaluate.sh").chmod(0o755)
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-c", "commit.gpgsign=false"]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run(git + ["-C", str(repo), "add", "-A"], check=True)
+    subprocess.run(git + ["-C", str(repo), "commit", "-qm", "x"], check=True)
+
+    def run(tree, **env):
+        import os
+        e = dict(os.environ, DRY="1", PY=sys.executable, **env)
+        return subprocess.run(["bash", str(repo / "scripts" / "reevaluate.sh"), str(tree)], capture_output=True,
+                              text=True, env=e, timeout=60)
+
+    tree = tmp_path / "eval_tree"
+    r = run(tree, NEW_RHO="pedestrian_lookahead=yield margin_lon_m=2.0")
+    assert r.returncode == 0, r.stderr
+    out = r.stdout
+    assert "git worktree add --detach" in out and not tree.exists()  # a dry run makes nothing
+    order = [out.index(s) for s in ("evaluate_parallel.sh", "rho_ablation.sh", "crash_rerun.py", "collect_runs.py")]
+    assert order == sorted(order), out
+    for m in ("proposed", "rl_rho"):
+        assert f"METHODS={m}" in out and f"--method {m} --set \"pedestrian_lookahead=yield;margin_lon_m=2.0\"" in out
+    assert "NEW_RHO=pedestrian_lookahead=yield margin_lon_m=2.0" in out
+
+    (repo / "data" / "new.json").write_text("{}")  # uncommitted data: the tree would not have it
+    r = run(tree)
+    assert r.returncode == 2 and "commit data/" in r.stderr
+    (repo / "data" / "new.json").unlink()
+
+    subprocess.run(git + ["-C", str(repo), "worktree", "add", "-q", "--detach", str(tree), "HEAD"], check=True)
+    assert run(tree).returncode == 0  # an existing clean tree at HEAD is used as it is
+    (tree / "data" / "MANIFEST").write_text("changed\n")
+    r = run(tree)
+    assert r.returncode == 2 and "has changes" in r.stderr
+    subprocess.run(["git", "-C", str(tree), "checkout", "-q", "--", "."], check=True)
+    (repo / "data" / "MANIFEST").write_text("next\n")
+    subprocess.run(git + ["-C", str(repo), "commit", "-qam", "y"], check=True)
+    r = run(tree)
+    assert r.returncode == 2 and "not at this tree's HEAD" in r.stderr

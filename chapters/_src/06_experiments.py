@@ -196,7 +196,8 @@ print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_
 # # (what sessions 15 and later do; see "The 200k runs" below):
 # python scripts/train_queue.py --tree ../train_tree --order run --stages $(seq 5000 5000 200000) --workers 2
 # python scripts/stage_runs.py stage ../train_tree     # finished runs → data/runs_200k/ (committed)
-# python scripts/stage_runs.py promote                 # all nine there → data/runs/, then evaluate again
+# python scripts/stage_runs.py promote                 # all nine there → data/runs/, then evaluate again:
+# scripts/reevaluate.sh ../eval_tree   # in a clean worktree of HEAD: table, chapter 7, figures, ablation
 # # ... all of them run, per method M ∈ {rl, rl_rho, proposed}, seed S ∈ {0, 1, 2} and stage target T:
 # python -m selfevo_lite train --method M --steps T --seed S --resume
 # # then the table (100 episodes per training seed) and the figures
