@@ -261,10 +261,18 @@ for r in plots.timing_rows(runs):
 #   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_rerun_*` and `bc_rho_ped_*` lines).
 
 # %%
-# the 200k runs committed so far (data/runs_200k/, not used by this chapter until all nine are there)
-staged = {f.parent.relative_to(paths.DATA / "runs_200k").as_posix(): json.loads(f.read_text())["num_timesteps"]
-          for f in sorted(paths.DATA.glob("runs_200k/*/*/run.json"))}
-print(f"{len(staged)} of 9 runs at 200k committed" + "".join(f"\n  {k}: {v:,} decisions" for k, v in staged.items()))
+# the runs this chapter reads (data/runs/) and the 200k runs committed so far (data/runs_200k/, not used
+# by this chapter until all nine are there and `stage_runs.py promote` has moved them to data/runs/)
+def decisions_of(folder):
+    return {f.parent.relative_to(folder).as_posix(): E.run_decisions(f) for f in sorted(folder.glob("*/*/run.json"))}
+
+
+shipped = decisions_of(paths.RUNS)
+print(f"data/runs/: {len(shipped)} runs, {min(shipped.values()):,} to {max(shipped.values()):,} decisions")
+if (paths.DATA / "runs_200k").is_dir():
+    staged = decisions_of(paths.DATA / "runs_200k")
+    print(f"{len(staged)} of 9 runs at 200k committed in data/runs_200k/"
+          + "".join(f"\n  {k}: {v:,} decisions" for k, v in staged.items()))
 
 # %%
 for m in ("rl_rho", "proposed"):
