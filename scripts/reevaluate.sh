@@ -53,7 +53,8 @@ for m in proposed rl_rho; do
     (cd "$TREE" && OMP_NUM_THREADS=1 MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen \
        "$PY" bench/crash_rerun.py --method "$m" --set "$sets" > "$out.tmp" \
        && mv "$out.tmp" "$out" \
-       && "$PY" -c "import sys; sys.path.insert(0, '.'); from selfevo_lite import manifest; manifest.record('$out', '$cmd > $out')")
+       && "$PY" -c "import sys; sys.path.insert(0, '.'); from selfevo_lite import manifest; manifest.record(*sys.argv[1:])" \
+            "$out" "$cmd > $out")
   fi
 done
 run "$PY" scripts/collect_runs.py "$TREE"
