@@ -149,9 +149,9 @@ plt.show()
 #   (chapter 5), came after that RHO was fixed: no shipped run trained with it, and chapter 5 shows it on
 #   their policies as an ablation.
 # * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
-#   how many steps and seeds each curve really has. They stop short of the book's own 200k target: the
-#   first runs' checkpoints were lost between two sessions, and the runs trained again from zero have not
-#   reached it yet (chapter 6). The missing details of the paper (network sizes,
+#   how many steps and seeds each curve really has: 3 seeds × 200k decisions per method, a quarter of
+#   the paper's steps. The checkpoints of earlier runs were lost twice between sessions, so the shipped
+#   runs were trained again from zero (chapter 6). The missing details of the paper (network sizes,
 #   horizon lengths, weights, κ and σ) are our choices, documented in each chapter.
 
 # %% [markdown]

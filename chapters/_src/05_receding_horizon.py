@@ -465,8 +465,10 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
 #   with walking pedestrians predicted to the ego's stopping time (`ped_lookahead`, 5.5c).
 # * `*_135k_*` without `rerun` (session 8): the earlier runs' 135k policies, trained since 110k (115k)
 #   with session 7's RHO, then driven with the yield rule (`ped_yield`, 5.5d). No run trained with it.
-# * `*_135k_rerun_*` (session 13): the shipped policies, trained from zero with session 7's RHO (one RHO
-#   from step 0, chapter 6), then driven with the yield rule.
+# * `*_135k_rerun_*` (session 13): the 135k policies shipped before the 200k runs, trained from zero with
+#   session 7's RHO (one RHO from step 0, chapter 6), then driven with the yield rule.
+# * `*_200k_*` (after the 200k runs were shipped): the shipped policies, trained from zero to 200k with
+#   session 7's RHO, driven with it (`trained_rho`) and with the yield rule (`ped_yield`).
 # * `bc_rho_ped_stopping` and `bc_rho_ped_yield` (session 8): BC+RHO, which has nothing to train, with
 #   the default RHO and with the yield rule.
 

@@ -223,13 +223,13 @@ for r in plots.timing_rows(runs):
 # * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
 #   runs are trained across sessions, and **this chapter always shows what is actually there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
-# * **One RHO from step 0.** The RHO is part of the environment SAC learns in. The shipped runs were
-#   trained from zero in sessions 8–13 with one RHO, session 7's: safe-stop rows at every step, the
-#   re-check between decisions, the merge guard up to the edge of the ego's lane at 4 m/s, and walking
-#   pedestrians predicted to the ego's stopping time (chapter 5, 5.4b–5.5c). All of them were trained at one
-#   git revision, which each `run.json` names. Evaluation uses the RHO in each policy's JSON. The cell below
-#   prints it for each shipped policy. It also re-drives the crashed episodes of the evaluation with the
-#   trained RHO and newer ones (`bench/crash_rerun.py`).
+# * **One RHO from step 0.** The RHO is part of the environment SAC learns in. The shipped runs were trained
+#   from zero to 200k decisions (sessions 15 and later) with one RHO, session 7's: safe-stop rows at every
+#   step, the re-check between decisions, the merge guard up to the edge of the ego's lane at 4 m/s, and
+#   walking pedestrians predicted to the ego's stopping time (chapter 5, 5.4b–5.5c). All of them were
+#   trained at one git revision, which each `run.json` names. Evaluation uses the RHO in each policy's JSON.
+#   The cell below prints it for each shipped policy. It also re-drives the crashed episodes of the
+#   evaluation with the trained RHO and newer ones (`bench/crash_rerun.py`).
 # * **How it got there.** The runs shipped before session 13 learned while the RHO changed four times.
 #   In sessions 1–2 the RHO had one safe-stop row at the horizon's end (`rho.LEGACY_OVERRIDES`), and
 #   those RL+RHO and proposed policies collided in a few percent of the table's episodes, mostly
@@ -243,26 +243,27 @@ for r in plots.timing_rows(runs):
 #   does not ship) was shut down. They could not be resumed exactly any more. Continuing them from the
 #   actors alone would have been another experiment, so the runs were trained again from zero with one RHO.
 #   The old runs are in the git history (`git show 21012c0:data/runs/proposed/0/run.json`).
-# * **The 200k runs.** After session 13 shipped these runs, training went on from their checkpoints
-#   towards 200k. Between sessions 14 and 15 the machine was replaced again, before the runs reached 200k,
-#   and the checkpoints were lost with it a second time. The shipped runs stay as they are. The 200k runs are
-#   trained again from zero with the same training code (at a later git revision), one run after another,
-#   two at a time
-#   (`train_queue.py --order run`), so that a lost machine costs at most the two unfinished runs. A run's
-#   resume state (replay buffer, optimiser states) is too big for git, but its exports are small, so each
-#   run is committed to `data/runs_200k/` as soon as it reaches 200k decisions (`scripts/stage_runs.py`).
-#   This chapter reads `data/runs/` only, and switches to the 200k runs when all nine are there. On the
-#   new machine, a run trained again from the same seed matches the shipped one exactly over its first
-#   training episodes and then drifts apart (the code, seeds and library versions are the same, so most
-#   likely floating-point rounding on another CPU). So the 200k runs are new samples of the same
-#   experiment, not continuations of the shipped 135k runs.
+# * **The 200k runs.** Session 13 shipped runs trained from zero to 135k decisions (sessions 8–13), and
+#   training went on from their checkpoints towards 200k. Between sessions 14 and 15 the machine was
+#   replaced again, before the runs reached 200k, and the checkpoints were lost with it a second time. So
+#   the runs shipped now were trained again from zero with the same training code (at a later git
+#   revision), one run after another, two or three at a time (`train_queue.py --order run`), so that a
+#   lost machine would cost only the unfinished runs. A run's resume state (replay buffer, optimiser
+#   states) is too big for git, but its exports are small, so each run was committed to `data/runs_200k/`
+#   as soon as it reached 200k decisions (`scripts/stage_runs.py`), and all nine then replaced the 135k
+#   runs in `data/runs/` at once; the table, the figures and chapter 7 were measured again. The 135k runs
+#   are in the git history (`git log -- data/runs`). On the new machine, a run trained again from the same
+#   seed matched the 135k one exactly over its first training episodes and then drifted apart (the code,
+#   seeds and library versions are the same, so most likely floating-point rounding on another CPU). So
+#   the 200k runs are new samples of the same experiment, not continuations of the 135k runs. Their
+#   `run.json` decision rates are lower for the runs trained while three processes shared two cores.
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
 #   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
-#   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_rerun_*` and `bc_rho_ped_*` lines).
+#   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_200k_*` and `bc_rho_ped_*` lines).
 
 # %%
-# the runs this chapter reads (data/runs/) and the 200k runs committed so far (data/runs_200k/, not used
-# by this chapter until all nine are there and `stage_runs.py promote` has moved them to data/runs/)
+# the runs this chapter reads (data/runs/), and any runs committed to data/runs_200k/ but not yet moved
+# to data/runs/ by `stage_runs.py promote` (this chapter does not use those)
 def decisions_of(folder):
     return {f.parent.relative_to(folder).as_posix(): E.run_decisions(f) for f in sorted(folder.glob("*/*/run.json"))}
 
