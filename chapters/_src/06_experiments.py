@@ -70,10 +70,20 @@ print("evaluations shipped:", sorted(results))
 # Mean evaluation return over the training seeds (band: min–max over seeds) for RL, RL+RHO and the
 # proposed method; BC+RHO and the rule driver, which do not learn, are horizontal lines (their mean
 # over the table's evaluation episodes). The title states how much training is behind each curve.
+# A band covers only the evaluations every seed of the method has. The trainer evaluates every 2500
+# decisions, at the next episode end, and adds no evaluation when a run stops (so a run trained in stages
+# has the curve of one trained in a single go); a run that stops right on an episode end at its target
+# therefore has its last evaluation one interval earlier. The cell prints where each band ends.
 
 # %%
 fig = plots.fig_learning_curve(runs, results)
 plt.show()
+for m in A.LEARNED:
+    x, _, _, _, n = plots.curve_stats(runs, m)
+    if n:
+        last = {sd: int(rec["curve"][-1]["step"]) for sd, rec in sorted(runs[m].items()) if rec["curve"]}
+        print(f"{m:9s} band over {n} seed(s): {len(x)} evaluations, steps {int(x[0]):,} to {int(x[-1]):,}; "
+              f"last evaluation per seed {last}")
 fig = plots.fig_curve_panels(runs)
 plt.show()
 
