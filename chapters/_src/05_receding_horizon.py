@@ -434,7 +434,8 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 #
 # `"yield"` is an **option**, not the default. The shipped RHO runs were trained from zero with
 # session 7's RHO, fixed before the rule existed (chapter 6). They are evaluated with the RHO they were
-# trained with (`"stopping"`), and for them the rule is an ablation: the `*_rerun_ped_yield` lines below.
+# trained with (`"stopping"`), and for them the rule is an ablation: the `*_200k_ped_yield` lines below
+# (`*_rerun_ped_yield` for the 135k runs shipped before them).
 # For BC+RHO the same ablation (the `bc_rho_ped_*` lines) shows the rule's price. The ego waits for
 # crossing pedestrians and comes to a full stop more often, and from standing still the basic model can
 # creep on at walking pace until the episode's time runs out. That is a weakness of the basic model
