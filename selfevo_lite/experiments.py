@@ -1114,6 +1114,15 @@ def cli_train(argv: list[str]) -> int:
     return 0
 
 
+def _cli_path(p: str | Path) -> str:
+    """``p`` as a recorded command line should show it: relative to the working directory when it lies
+    under it (so ``data/MANIFEST`` does not name the machine's folders), else as given."""
+    try:
+        return str(Path(p).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
 def cli_evaluate(argv: list[str]) -> int:
     """Evaluate one method over N episodes per training seed; writes the table's JSON."""
     p = argparse.ArgumentParser(prog="python -m selfevo_lite evaluate", description=cli_evaluate.__doc__)
@@ -1333,7 +1342,7 @@ def cli_evaluate_all(argv: list[str]) -> int:
             out = paths.RESULTS / f"eval_{m}.json"
             if out.exists() and json.loads(out.read_text()).get("episodes", 0) >= a.episodes:
                 continue
-            cli_evaluate(["--method", m, "--json", str(out)] + common)
+            cli_evaluate(["--method", m, "--json", _cli_path(out)] + common)
             continue
         parts = []
         for sd in a.seeds:
@@ -1347,9 +1356,9 @@ def cli_evaluate_all(argv: list[str]) -> int:
                 fresh = not (old.get("episodes", 0) >= a.episodes and old.get("seed") == a.seed
                              and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
             if fresh:
-                cli_evaluate(["--method", m, "--policy", str(pol), "--json", str(out)] + common)
+                cli_evaluate(["--method", m, "--policy", _cli_path(pol), "--json", _cli_path(out)] + common)
             parts.append(out)
         if parts:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
-            cli_evaluate(["--merge"] + [str(x) for x in parts] + ["--episodes", str(a.episodes),
-                                                                   "--json", str(paths.RESULTS / f"eval_{m}.json")])
+            cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
+                                                                         "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")])
     return 0

@@ -363,3 +363,25 @@ def test_reevaluate_runs_in_a_clean_worktree_of_head_and_refuses_otherwise(tmp_p
     subprocess.run(git + ["-C", str(repo), "commit", "-qam", "y"], check=True)
     r = run(tree)
     assert r.returncode == 2 and "not at this tree's HEAD" in r.stderr
+
+
+def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, monkeypatch):
+    """evaluate-all's commands (and so data/MANIFEST) name data/... as run from the repository root, not
+    the machine's folders (an evaluation worktree such as /work/eval_tree); a path outside stays as given."""
+    from selfevo_lite import experiments as E
+
+    root = tmp_path / "repo"
+    (root / "data" / "runs" / "rl" / "0").mkdir(parents=True)
+    (root / "data" / "runs" / "rl" / "0" / "policy.pt").write_text("actor")
+    monkeypatch.setattr(paths, "RUNS", root / "data" / "runs")
+    monkeypatch.setattr(paths, "RESULTS", root / "data" / "results")
+    calls = []
+    monkeypatch.setattr(E, "cli_evaluate", lambda argv: calls.append(argv) or 0)
+    monkeypatch.chdir(root)
+    assert E.cli_evaluate_all(["--methods", "rl", "--seeds", "0", "--episodes", "3"]) == 0
+    evaluate, merge = calls
+    assert evaluate[evaluate.index("--policy") + 1] == "data/runs/rl/0/policy.pt"
+    assert evaluate[evaluate.index("--json") + 1] == "data/results/parts/eval_rl_s0.json"
+    assert merge[:2] == ["--merge", "data/results/parts/eval_rl_s0.json"]
+    assert merge[merge.index("--json") + 1] == "data/results/eval_rl.json"
+    assert E._cli_path(tmp_path / "elsewhere.json") == str(tmp_path / "elsewhere.json")
