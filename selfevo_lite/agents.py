@@ -143,17 +143,11 @@ def resolved_rho(method: str, overrides: dict | None = None) -> dict | None:
 
 
 def policy_rho_config(method: str, meta: dict) -> dict | None:
-    """The RHO overrides a policy was trained with, from its JSON (``meta``): its ``rho`` block; a learned
-    RHO policy without one predates that block and was trained with ``rho.LEGACY_OVERRIDES``; fields
-    the block lacks take their values from before they existed (``rho.PRE_RECHECK``). None for
-    methods without an RHO or without a policy."""
+    """The RHO overrides a policy was trained with, from its JSON (``meta``): its ``rho`` block (empty: the
+    defaults). None for methods without an RHO or without a policy."""
     if method not in ("rl_rho", "proposed") or not meta:
         return None
-    from selfevo_lite import rho
-
-    if "rho" in meta:  # fields added after the policy was trained take the value they had before
-        return {**rho.PRE_RECHECK, **dict(meta["rho"])}
-    return {**rho.PRE_RECHECK, **rho.LEGACY_OVERRIDES}
+    return dict(meta.get("rho") or {})
 
 
 def _make_planner(rho_mod: Any, rho_config: dict | None) -> Any:

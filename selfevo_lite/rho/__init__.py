@@ -1,0 +1,119 @@
+"""Chapter 5: the receding horizon optimiser (RHO), the actor approximator's safety layer (paper Section V).
+
+Given a scene (:mod:`selfevo_lite.scene`) and a target ``a_mix = [v_f, δf_closest]`` (m/s, road-frame
+y in m) the RHO returns N_p controls ``u = [v, δ_f]`` for the 0.1 s simulation steps to come:
+
+1. **Quintic reference** (:func:`quintic`, :func:`reference`): a fifth-degree polynomial in time from the
+   current lateral position/velocity/acceleration to (δf_closest, 0, 0), and another one for the
+   longitudinal motion from (0, v, a) to (s_f, v_f, 0), both over T_c = N_p·T. Together they are the
+   smooth trajectory f_traj; its end is the terminal target ζ_des = [x, y, φ](T_c). (The lateral move
+   per horizon is capped at ``max_lateral_step_m``.)
+2. **Bicycle model** (:func:`bicycle_step`, re-exported from :mod:`selfevo_lite.kinematics`):
+   ζ_{i+1} = f(ζ_i, u_i) by *forward Euler* with T = 0.1 s at the vehicle centre, ζ = [x, y, φ],
+   u = [v, δ_f]; the env integrates exactly this model, so planner and plant agree.
+3. **The NLP** (:class:`RecedingHorizonOptimizer`; built once with CasADi SX, ``expand=True``, the scene
+   as parameters and bounds; solved with IPOPT, or fatrop)::
+
+       min  Σ_j ||ζ_{N_p} − ζ_des^j||²_{Q_j}  +  Σ_i ||u_i||²_{R_u}  +  Σ_i ||Δu_i||²_{R_du}
+            (+ w_track Σ_i ||[x_i, y_i] − f_traj(iT)||²   light tracking of the quintic, our addition)
+       s.t. ζ_{i+1} = f(ζ_i, u_i)                         bicycle dynamics
+            Δu_min ≤ u_i − u_{i−1} ≤ Δu_max             accel / steer-rate limits (u_{−1} = current v, δ_f)
+            0 ≤ v_i ≤ v_max,  |δ_i| ≤ δ_max,  |φ_i| ≤ φ_max
+            l_min + w/2 ≤ y_i ≤ l_max − w/2              road band of the ego's centre
+            obstacle rows (below) at every prediction step i = 1..N_p
+            (+ ``extra_constraint`` rows of your own)
+
+   In *rate form* (decision variables Δu_i and z_{i+1} = [x, y, φ, v, δ_f]) all the bounds above are
+   simple variable bounds and every row belongs to one stage (:class:`_NLP`), which fatrop needs.
+4. **Fallback ladder** (never raises): if the NLP for the target fails (infeasible, iteration cap, or its
+   plan fails the clearance re-check), the same NLP is solved for the nearest lane centre at no more than
+   the current speed (``fallback_lane_keep``); else the previous plan shifted by the elapsed steps is
+   used if it still keeps the clearances against the new predictions (``fallback_shifted``); else a
+   lane-keeping emergency brake (``fallback_brake``). :class:`PlanResult` says which, with the solver's
+   own status, the solve time and the predicted trajectory.
+
+**Obstacle constraints (our extension of the paper's).** The paper constrains only the horizon end: for
+an obstacle that overlaps the ego longitudinally at t+N_p, the ego's lateral position (with a heading
+term Δx·φ) must stay on one side of the obstacle's lateral band. We apply the same kind of row at
+*every* prediction step i = 1..N_p, to *moving* participants predicted with constant velocity (a
+vehicle's lateral drift stops at the next lane centre), and add longitudinal rows:
+
+* ``LEFT`` / ``RIGHT``: ``y_i + w/2 + (L/2)|φ_i| ≤ y_obs,min − m_lat`` (or the mirror image);
+* ``BEHIND``: ``x_i + L/2 + (w/2)|φ_i| ≤ x_obs,min − m_lon`` (car following, stopping for a pedestrian);
+* ``AHEAD``: ``x_i − L/2 − (w/2)|φ_i| ≥ x_obs,max + m_lon`` (after overtaking);
+* safe-stop rows (``safe_stop='every_step'``): at every step from which the plan stays behind a participant
+  to the horizon's end, ``x_i + (w/2)|φ_i| + v_i²/(2b) ≤ x_stop − m_lon − L/2`` with x_stop its worst-case
+  stopping point (``x_obs,min`` now + v_o|v_o|/(2 b_o)), for participants beyond the 2 s reach too: the
+  plan stays able to stop in time whatever the participant ahead does (recursive feasibility against a
+  braking leader). ``safe_stop='terminal'`` puts a single row at i = N_p instead,
+  against the constant-velocity prediction there.
+
+"Which side" is non-convex; we choose it *before* the solve, per participant and per step, from the
+quintic reference (:func:`_mode_sequence`: the region the reference is in, kept consistent over time,
+with room checks against the lateral corridor other rows leave and the steering reach) — no integer
+variables, no big-M. Followers in our own band are not constrained (IDM brakes for us); steps at which
+a participant lies outside the ego's reachable x interval, or off the road, need no row. |φ| enters as
+the smooth sqrt(φ² + ε²) ≥ |φ| (and |sin φ| ≤ |φ|, cos φ ≤ 1), so the rows are conservative; their
+coefficients are NLP parameters filled into ``rows_per_step`` rows per step, unused rows get infinite
+bounds. Because the choice is fixed before the solve, **a plan the solver reports feasible keeps the
+clearances** (separation ≥ m_lon along x or ≥ m_lat along y from every predicted bounding box at every
+step); :meth:`RecedingHorizonOptimizer.solve` re-simulates the plan with the env's model and re-checks
+this (:func:`plan_clearance`) before returning it. A necessary condition on the reachable x interval
+skips the solver when a behind/ahead row cannot be met (``infeasible_precheck``).
+
+Two guards against what constant-velocity predictions miss (``recheck``, ``merge_guard_mps``,
+``merge_guard_cap``): between two decisions of the SAC (0.5 s, five sim steps) the rest of the plan is
+re-checked against each sim step's scene and re-solved when it no longer holds
+(:meth:`RecedingHorizonOptimizer.plan_still_safe`, called by :class:`~selfevo_lite.mixing.MixedPolicyWrapper`),
+so a car that starts to brake or change lanes is answered within 0.1 s; and a car two lanes away and
+alongside is predicted as if it might move into the lane between (:func:`_predict`), because MOBIL does not
+see a lane change the ego has only begun (highway-env counts a vehicle in the lane its centre is in). That
+car's box grows at 4 m/s (about the peak lateral speed of a MOBIL lane change, chapter 5, 5.5b) up to the
+boundary of the ego's own lane (``merge_guard_cap="boundary"``): the ego does not put a wheel into the lane
+between while such a car is alongside.
+
+Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
+stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
+
+The package, in the order of the method:
+
+| module | what |
+|---|---|
+| :mod:`~selfevo_lite.rho.reference` | the quintic reference and ζ_des |
+| :mod:`~selfevo_lite.rho.config` | :class:`RHOConfig`, :class:`PlanResult` |
+| :mod:`~selfevo_lite.rho.predict` | rollout, constant-velocity predictions, clearance check |
+| :mod:`~selfevo_lite.rho.nlp` | the parametric NLP (CasADi) |
+| :mod:`~selfevo_lite.rho.rows` | the side/behind/ahead choice and the obstacle rows |
+| :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
+| :mod:`~selfevo_lite.rho.closed_loop` | :func:`gap_target`, :class:`RHOController`, :func:`drive`, :func:`braking_leader` |
+| :mod:`~selfevo_lite.rho.timing` | the benchmark behind ``python -m selfevo_lite rho-bench`` (imports the env; not imported here) |
+"""
+
+from selfevo_lite.kinematics import bicycle_step
+from selfevo_lite.rho.closed_loop import DRIVE_FIELDS, RHOController, braking_leader, drive, gap_target
+from selfevo_lite.rho.config import (
+    FALLBACK_LATERALS,
+    HESSIANS,
+    MERGE_GUARD_CAPS,
+    PEDESTRIAN_LOOKAHEADS,
+    SAFE_STOPS,
+    SOLVERS,
+    WARM_STARTS,
+    PlanResult,
+    RHOConfig,
+)
+from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
+from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer, emergency_brake
+from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance
+from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
+from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, _mode_sequence
+
+__all__ = [
+    "AHEAD", "BEHIND", "DRIVE_FIELDS", "FALLBACK_LATERALS", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
+    "NONE", "PEDESTRIAN_LOOKAHEADS", "RIGHT", "SABS_EPS", "SAFE_STOPS", "SOLVERS", "WARM_STARTS",
+    "PlanResult", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
+    "bicycle_rollout", "bicycle_step", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
+    "quintic", "quintic_eval", "reference",
+    # internals the chapter shows and the tests probe
+    "_NLP", "_bicycle_sx", "_mode_sequence", "_predict", "_quintic_fast",
+]
