@@ -30,7 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "figures": ("selfevo_lite.plots:cli_figures", "regenerate the chapter-3/6 figures and results table from shipped logs"),
     "record-episodes": ("selfevo_lite.episode_log:cli_record_episodes", "record chapter-7 episodes (real_vehicle_test / mixed_traffic) into data/episodes/"),
     "replay3d": ("selfevo_lite.replay3d:cli_replay3d", "write the self-contained meshcat 3D replay (HTML) of a recorded episode"),
-    "rho-bench": ("selfevo_lite.rho:cli_rho_bench", "benchmark the chapter-5 RHO on recorded env scenes (JSON: timings, convergence, fallbacks)"),
+    "rho-bench": ("selfevo_lite.rho.timing:cli_rho_bench", "time the chapter-5 RHO on recorded env scenes; write data/results/rho_bench.json (timings, convergence, fallbacks)"),
 }
 
 
