@@ -1,16 +1,25 @@
 """The RHO (paper V): quintic, bicycle, the NLP's clearances, the fallback, determinism, the closed loop."""
 
+import json
 import math
-from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from selfevo_lite import kinematics, rho
+from selfevo_lite.agents import WRAPPED, policy_rho_config, resolved_rho
 from selfevo_lite.config import from_dict
+from selfevo_lite.env import EnvConfig, MixedTrafficEnv
+from selfevo_lite.experiments import load_train_config
+from selfevo_lite.rho import timing
 from selfevo_lite.scene import EgoView, Participant, Scene
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
+#: the weaker stopping settings the tests compare against: one safe-stop row at the horizon's end
+#: (``safe_stop='terminal'``), the participant ahead assumed to brake no harder than the ego may
+#: (``obstacle_decel_mps2=None``), the emergency brake steering to the nearest lane centre
+TERMINAL_STOP = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallback_lateral": "nearest"}
 
 
 def _scene(ego, parts=(), t=0.0):
@@ -69,8 +78,6 @@ def test_bicycle_step_by_hand_and_is_the_envs_model():
 
 
 def test_symbolic_bicycle_equals_numpy_and_rollout():
-    import casadi as ca
-
     zs, us = ca.SX.sym("z", 3), ca.SX.sym("u", 2)
     f = ca.Function("f", [zs, us], [rho._bicycle_sx(zs, us, 0.1, 2.5)])
     rng = np.random.default_rng(2)
@@ -272,8 +279,6 @@ def test_config_validation():
 
 # ------------------------------------------------------------------------------------------ closed loop
 def test_closed_loop_in_the_env_and_controller():
-    from selfevo_lite.env import MixedTrafficEnv
-
     env = MixedTrafficEnv({"pedestrians_count": 2, "vehicles_count": 10})
     log = rho.drive(env, rho.gap_target, steps=60, seed=3)
     assert len(log["x"]) == 60 and log["steps_per_s"] > 0
@@ -307,14 +312,14 @@ def test_terminal_safe_stop_behind_a_standing_pedestrian(opt):
     assert free.controls[-1, 0] > vN + 1.0  # without the terminal row it would not
 
 
-def test_legacy_terminal_row_assumes_the_leader_may_brake_at_obstacle_decel():
-    # legacy rows (safe_stop 'terminal'): a vehicle 15 m ahead in our lane at 10 m/s, we come at 16 m/s: the
+def test_terminal_row_assumes_the_leader_may_brake_at_obstacle_decel():
+    # safe_stop 'terminal': a vehicle 15 m ahead in our lane at 10 m/s, we come at 16 m/s: the
     # harder the leader may brake (b_o), the nearer its stopping point, the slower our plan must end
     lead = Participant("vehicle", 1, 35.0, 4.0, 5.0, 2.0, 0.0, 10.0)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 16.0), [lead])
     ends = {}
     for bo in (3.0, 8.0):
-        plan = rho.RecedingHorizonOptimizer({**rho.LEGACY_OVERRIDES, "obstacle_decel_mps2": bo}).solve(sc, 16.0, 4.0)
+        plan = rho.RecedingHorizonOptimizer({**TERMINAL_STOP, "obstacle_decel_mps2": bo}).solve(sc, 16.0, 4.0)
         assert plan.status == "optimal", (bo, plan.status)
         xN, vN = plan.states[-1, 0], plan.controls[-1, 0]
         xo = 35.0 + 10.0 * 2.0 - 2.5  # the leader's rear at the horizon's end (constant velocity)
@@ -330,7 +335,7 @@ def _stop_margin(plan, x_stop, cfg):
 
 
 def test_every_step_rows_keep_the_plan_able_to_stop_behind_the_leaders_worst_case_stop():
-    # a leader 30 m ahead at 10 m/s, we come at 16 m/s. The legacy rows do not see it at all (outside the
+    # a leader 30 m ahead at 10 m/s, we come at 16 m/s. The terminal row does not see it at all (outside the
     # 2 s reach) and the plan ends at ~16 m/s; with safe_stop 'every_step' every state of the plan can still
     # stop behind where the leader stops if it brakes at b_o = 6 m/s² now
     lead = Participant("vehicle", 1, 50.0, 4.0, 5.0, 2.0, 0.0, 10.0)
@@ -342,26 +347,26 @@ def test_every_step_rows_keep_the_plan_able_to_stop_behind_the_leaders_worst_cas
     x_stop = 50.0 - 2.5 + 10.0**2 / (2 * 6.0)
     assert _stop_margin(plan, x_stop, cfg).min() >= -1e-3
     assert plan.controls[-1, 0] < 13.0  # it brakes
-    legacy = rho.RecedingHorizonOptimizer(rho.LEGACY_OVERRIDES).solve(sc, 16.0, 4.0)
-    assert legacy.status == "optimal"
-    assert legacy.controls[-1, 0] > 15.0 and _stop_margin(legacy, x_stop, cfg).min() < -3.0
+    terminal = rho.RecedingHorizonOptimizer(TERMINAL_STOP).solve(sc, 16.0, 4.0)
+    assert terminal.status == "optimal"
+    assert terminal.controls[-1, 0] > 15.0 and _stop_margin(terminal, x_stop, cfg).min() < -3.0
 
 
 @pytest.mark.parametrize("decel", [3.0, 6.0])
 def test_closed_loop_behind_a_leader_braking_to_a_stop(decel):
     # 0.5 s decisions, the leader brakes to a stop 1 s in; the RHO only ever predicts it at constant
-    # velocity. Today's rows keep at least the margin; the legacy ones ran into it (why the 30k policies crashed)
+    # velocity. The rows at every step keep at least the margin; the terminal row runs into it
     for gap in (15.0, 25.0, 40.0):
         res = rho.braking_leader(None, leader_decel_mps2=decel, gap_m=gap)
         assert res["min_gap_m"] >= rho.RHOConfig().margin_lon_m - 0.05, (gap, res["min_gap_m"], res["status"])
         assert res["ego_v_mps"][-1] < 0.5 and res["lead_v_mps"][-1] == 0.0
-    legacy = rho.braking_leader(rho.LEGACY_OVERRIDES, leader_decel_mps2=decel, gap_m=25.0)
-    assert legacy["min_gap_m"] < 0.0
+    terminal = rho.braking_leader(TERMINAL_STOP, leader_decel_mps2=decel, gap_m=25.0)
+    assert terminal["min_gap_m"] < 0.0
 
 
 def test_emergency_brake_does_not_steer_into_a_car_beside_it():
     # half-way into a lane change to the right (y = 6.2, nearest centre 8), a car level with us at y = 8:
-    # 'clearest' brakes holding the lateral position or going back; 'nearest' (legacy) steers into it
+    # 'clearest' brakes holding the lateral position or going back; 'nearest' steers into it
     car = Participant("vehicle", 1, 21.0, 8.8, 5.0, 2.0, 0.0, 10.0)
     ego = EgoView(20.0, 6.2, 0.0, 10.0)
     sc = _scene(ego, [car])
@@ -378,59 +383,47 @@ def test_emergency_brake_does_not_steer_into_a_car_beside_it():
 def test_no_cutting_in_front_of_a_fast_follower():
     # a car 7 m behind us (centres; 2 m bumper gap) in the right lane at 12 m/s, we drive 10 m/s and want
     # that lane: braking at b = 4 it could not stop behind where we stop braking at 5 (needs 8 m), so
-    # today's RHO keeps our side; the legacy one cut in front of it
+    # the default RHO keeps our side; with the terminal row it cuts in front of it
     fol = Participant("vehicle", 1, 13.0, 8.0, 5.0, 2.0, 0.0, 12.0)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [fol])
     plan = rho.RecedingHorizonOptimizer().solve(sc, 10.0, 8.0)
     assert not plan.fallback and plan.safe
     y_side = 8.0 - 1.0 - 0.3 - 1.0  # its left edge − m_lat − our half width: we stay on our side of it
     assert plan.states[:, 1].max() <= y_side + 1e-3, plan.states[:, 1]
-    legacy = rho.RecedingHorizonOptimizer(rho.LEGACY_OVERRIDES).solve(sc, 10.0, 8.0)
-    assert legacy.states[:, 1].max() > y_side + 0.5, legacy.states[:, 1]
+    terminal = rho.RecedingHorizonOptimizer(TERMINAL_STOP).solve(sc, 10.0, 8.0)
+    assert terminal.states[:, 1].max() > y_side + 0.5, terminal.states[:, 1]
 
 
 def test_checkpoint_rho_config_roundtrip():
-    from selfevo_lite import agents
-
-    full = agents.resolved_rho("proposed", {"margin_lon_m": 2.0})
+    full = resolved_rho("proposed", {"margin_lon_m": 2.0})
     assert full["margin_lon_m"] == 2.0 and full["safe_stop"] == "every_step"
     assert from_dict(rho.RHOConfig, full) == rho.RHOConfig(margin_lon_m=2.0)
-    assert agents.resolved_rho("rl") is None
-    # trained before the block: the legacy RHO, and the session-5 fields as they were before they existed
-    assert agents.policy_rho_config("proposed", {"env": {}}) == {**rho.PRE_RECHECK, **rho.LEGACY_OVERRIDES}
-    assert agents.policy_rho_config("proposed", {"rho": full}) == full
-    older = {k: v for k, v in full.items() if k not in rho.PRE_RECHECK}  # a session-4 policy's block
-    assert agents.policy_rho_config("proposed", {"rho": older}) == {**older, **rho.PRE_RECHECK}
-    assert from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": older})).recheck is False
-    # a session-5 block (re-check, guard at 2 m/s) has no merge_guard_cap: its guard stopped at the lane centre
-    s5 = {k: v for k, v in full.items() if k != "merge_guard_cap"} | {"merge_guard_mps": 2.0}
-    s5_cfg = from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": s5}))
-    assert (s5_cfg.recheck, s5_cfg.merge_guard_mps, s5_cfg.merge_guard_cap) == (True, 2.0, "centre")
-    assert agents.policy_rho_config("rl", {"rho": full}) is None
+    assert resolved_rho("rl") is None
+    assert policy_rho_config("proposed", {"rho": full}) == full
+    assert policy_rho_config("rl", {"rho": full}) is None
     with pytest.raises(ValueError, match="safe_stop"):
         rho.RHOConfig(safe_stop="sometimes")
 
 
-def test_bench_smoke(tmp_path):
-    """bench/rho_bench.py end to end on a handful of scenes: the JSON has the promised keys."""
-    import importlib.util
-    import json
-
-    spec = importlib.util.spec_from_file_location("rho_bench", Path(__file__).resolve().parent.parent / "bench/rho_bench.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+def test_rho_bench_writes_the_timing_json(tmp_path):
+    """``rho-bench`` end to end on a handful of scenes: the JSON has the promised keys (written outside data/:
+    no MANIFEST line)."""
     out = tmp_path / "b.json"
-    assert bench.main(["--scenes", "12", "--rebuild", "2", "--closed-loop-steps", "5", "--no-progress",
-                       "--out", str(out)]) == 0
+    assert timing.cli_rho_bench(["--scenes", "12", "--rebuild", "2", "--closed-loop-steps", "5", "--no-progress",
+                                 "--out", str(out)]) == 0
     res = json.loads(out.read_text())
     for key in ("n_scenes", "median_ms", "p99_ms", "converged_rate", "fallback_rate", "rebuild_median_ms",
                 "speedup_vs_rebuild", "closed_loop_steps_per_s"):
         assert key in res and np.isfinite(res[key]), key
     assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
     assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
+    assert res["provenance"]["command"].startswith("python -m selfevo_lite rho-bench --scenes 12")
+    with pytest.raises(SystemExit) as err:
+        timing.cli_rho_bench(["--scenes", "0", "--out", str(out)])
+    assert err.value.code == 2
 
 
-# ------------------------------------------------------------------------------ session 5: re-check, merge guard
+# ------------------------------------------------------------------------------ re-check, merge guard
 def test_merge_guard_grows_a_far_lane_car_towards_the_ego_only():
     # ego in the left lane (y = 8); a car two lanes away (y = 0) level with it, one in the middle lane, one
     # two lanes away but 60 m ahead: only the first grows towards the ego, by 2 m/s·t up to one lane (4 m)
@@ -451,7 +444,7 @@ def test_merge_guard_grows_a_far_lane_car_towards_the_ego_only():
     on2, off2 = rho._predict(sc2, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc2, 20, 0.1)
     np.testing.assert_allclose(off2.ymin[0] - on2.ymin[0], np.minimum(2.0 * t, 4.0))
     # a car two lanes away that already drifts towards the middle lane grows no further than that lane
-    # (seed 1024 of proposed seed 1 with the first guard: grown into the ego's own lane, every plan failed)
+    # (grown into the ego's own lane instead, it would leave the ego no plan at all)
     drift = Participant("vehicle", 1, 28.0, 7.3, 5.0, 2.0, -0.27, 10.2)
     sc3 = _scene(EgoView(20.0, 0.0, 0.0, 18.0), [drift])
     on3, off3 = rho._predict(sc3, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc3, 20, 0.1)
@@ -472,8 +465,8 @@ def test_merge_guard_keeps_the_ego_out_of_the_lane_between():
 
 
 def test_merge_guard_boundary_cap_blocks_the_lane_between():
-    # session 6: the box of the car two lanes away grows at 4 m/s up to the edge of the ego's lane (y = 6 for
-    # lanes at 0, 4, 8), not only to the middle lane's centre plus its half width (y = 5, session 5)
+    # 'boundary': the box of the car two lanes away grows at 4 m/s up to the edge of the ego's lane (y = 6 for
+    # lanes at 0, 4, 8); 'centre': only to the middle lane's centre plus its half width (y = 5)
     car = Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0)
     sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [car])
     t = 0.1 * np.arange(1, 21)
@@ -488,8 +481,8 @@ def test_merge_guard_boundary_cap_blocks_the_lane_between():
     cfg = rho.RHOConfig()
     plan = rho.RecedingHorizonOptimizer(cfg).solve(sc, 10.0, 0.0)
     assert plan.safe and plan.states[:, 1].min() >= 6.0 + cfg.margin_lat_m + 1.0 - 1e-2, plan.states[:, 1]
-    old = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=2.0, merge_guard_cap="centre")).solve(sc, 10.0, 0.0)
-    assert old.states[:, 1].min() < plan.states[:, 1].min() - 0.3, (old.states[:, 1], plan.states[:, 1])
+    centre = rho.RecedingHorizonOptimizer(rho.RHOConfig(merge_guard_mps=2.0, merge_guard_cap="centre")).solve(sc, 10.0, 0.0)
+    assert centre.states[:, 1].min() < plan.states[:, 1].min() - 0.3, (centre.states[:, 1], plan.states[:, 1])
     with pytest.raises(ValueError, match="merge_guard_cap"):
         rho.RHOConfig(merge_guard_cap="lane")
 
@@ -525,16 +518,12 @@ def test_static_detour_moves_a_target_off_a_parked_car():
 
 
 def test_training_envs_have_no_static_obstacles():
-    """The static detour may apply to every shipped policy (it is not in rho.PRE_RECHECK) because it only acts
-    on static obstacles, and the training env of every RHO method has none."""
-    from selfevo_lite import agents as A
-    from selfevo_lite import env as ENV
-    from selfevo_lite import experiments as E
-
-    assert "static_detour" not in rho.PRE_RECHECK and ENV.EnvConfig().obstacles == []
+    """The static detour never acts in training: it only acts on static obstacles, and the training env of every
+    RHO method has none."""
+    assert EnvConfig().obstacles == []
     for m in ("rl_rho", "proposed"):  # the SAC runs in the RHO wrapper (bc_rho is not trained in an env)
-        assert m in A.WRAPPED
-        assert not E.load_train_config(m).env.get("obstacles"), m
+        assert m in WRAPPED
+        assert not load_train_config(m).env.get("obstacles"), m
 
 
 def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():
@@ -550,7 +539,7 @@ def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():
         assert opt.plan_still_safe(sc, bad) is False
 
 
-# ------------------------------------------------------------------------------ session 7: pedestrian look-ahead
+# ------------------------------------------------------------------------------ pedestrian look-ahead
 def test_pedestrian_sweep_covers_the_path_to_the_stopping_time():
     # a pedestrian walking towards -y at 1.35 m/s: with τ = 3.7 s its box at step i reaches down to where it
     # will be at t_i + τ; a standing pedestrian and a lane-changing car are not swept
@@ -577,20 +566,20 @@ def _stop_x(plan, cfg):
 
 
 def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
-    # evaluation seed 1005 of proposed seed 1 (110k) in small: ego in the middle lane at 14.8 m/s, a pedestrian
+    # an evaluation episode in small: ego in the middle lane at 14.8 m/s, a pedestrian
     # 35 m ahead walking into the ego's lane, which its box reaches after 2.7 s (beyond the 2 s horizon; the
-    # ego's front is level with it after 2.2 s, a fraction of a second earlier). 'horizon' (session 6) plans
+    # ego's front is level with it after 2.2 s, a fraction of a second earlier). 'horizon' plans
     # at full speed past it; 'stopping' treats it as ahead in the lane now (behind rows + safe-stop rows) and
     # brakes while it still can stop
     ped = Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.35)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 14.8), [ped])
-    old = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="horizon")).solve(sc, 14.8, 4.0)
-    new = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="stopping")).solve(sc, 14.8, 4.0)
-    assert old.success and not (old.modes == rho.BEHIND).any()
-    assert new.success and new.safe and (new.modes == rho.BEHIND).any(), new.solver_status
-    assert new.controls[-1, 0] < old.controls[-1, 0] - 3.0, (new.controls[:, 0], old.controls[:, 0])
+    horizon = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="horizon")).solve(sc, 14.8, 4.0)
+    stopping = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="stopping")).solve(sc, 14.8, 4.0)
+    assert horizon.success and not (horizon.modes == rho.BEHIND).any()
+    assert stopping.success and stopping.safe and (stopping.modes == rho.BEHIND).any(), stopping.solver_status
+    assert stopping.controls[-1, 0] < horizon.controls[-1, 0] - 3.0, (stopping.controls[:, 0], horizon.controls[:, 0])
     # and the ego still stops before it: x + L/2 + v²/(2b) at the horizon's end stays behind the pedestrian
-    stop_x = _stop_x(new, rho.RHOConfig(pedestrian_lookahead="stopping"))
+    stop_x = _stop_x(stopping, rho.RHOConfig(pedestrian_lookahead="stopping"))
     assert stop_x <= 55.0 - 0.3, stop_x
 
 
@@ -617,7 +606,7 @@ def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_where_the_ego_can
 
 
 def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
-    # evaluation seed 1011 of proposed seed 0 (135k) in small: ego in lane 0 at 7.7 m/s, a pedestrian 13 m
+    # an evaluation episode in small: ego in lane 0 at 7.7 m/s, a pedestrian 13 m
     # ahead, two lanes over, walking towards the ego's lane (the ego can still stop for it: 10.2 m from the
     # ego's front to its near side > 7.7²/8 + 1 = 8.4 m). 'stopping' sees it reach the ego's band only
     # after the horizon plus the stopping time and plans to speed past in front of it (in the episode the
