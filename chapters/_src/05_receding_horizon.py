@@ -206,10 +206,12 @@ print(rho._mode_sequence.__doc__)
 # a stop 1 s later, and the RHO, which always predicts it at constant velocity, re-plans every 0.5 s.
 
 # %%
+# one safe-stop row at the horizon's end, the leader assumed to brake no harder than the ego, brake to the nearest lane
+TERMINAL_STOP = {"safe_stop": "terminal", "obstacle_decel_mps2": None, "fallback_lateral": "nearest"}
 fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))
 for decel, ls in ((3.0, "-"), (6.0, "--")):
-    for name, cfg, col in (("safe_stop='every_step' (today)", None, "C0"),
-                           ("safe_stop='terminal' (legacy)", rho.LEGACY_OVERRIDES, "C3")):
+    for name, cfg, col in (("safe_stop='every_step'", None, "C0"),
+                           ("safe_stop='terminal'", TERMINAL_STOP, "C3")):
         res = rho.braking_leader(cfg, leader_decel_mps2=decel, gap_m=25.0)
         lab = f"{name}, leader brakes {decel:g} m/s²"
         axs[0].plot(res["t_s"], res["gap_m"], ls=ls, color=col, label=lab)
@@ -352,8 +354,8 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 
 # %%
 far = Scene(0.0, EgoView(20.0, 8.0, 0.0, 10.0), (Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0),), **LANES)
-guards = (("off", dict(merge_guard_mps=0.0)), ("session 5", dict(merge_guard_mps=2.0, merge_guard_cap="centre")),
-          ("today", {}))
+guards = (("off", dict(merge_guard_mps=0.0)), ("to the next centre", dict(merge_guard_mps=2.0, merge_guard_cap="centre")),
+          ("default", {}))
 fig, axs = plt.subplots(1, 3, figsize=(15, 3.2), sharey=True)
 for ax, (name, kw) in zip(axs, guards):
     g_cfg = rho.RHOConfig(**kw)
@@ -613,7 +615,7 @@ if bench_path.exists():
         plt.tight_layout()
         plt.show()
 else:
-    print("no shipped benchmark; run: python bench/rho_bench.py --variants --out data/results/rho_bench.json --record")
+    print("no shipped benchmark; run: python -m selfevo_lite rho-bench --variants")
 
 # %% [markdown]
 # ### Exercise 2 — add a constraint and see it bind
