@@ -333,10 +333,7 @@ def test_checkpoint_has_no_pickle_and_damage_is_named(tmp_path):
 
 
 def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
-    """The RHO is part of the env's dynamics: the checkpoint and policy JSON carry the full RHOConfig; a
-    checkpoint from before that (no "rho": the legacy RHO) resumes only with rho.LEGACY_OVERRIDES."""
-    from selfevo_lite import rho as R
-
+    """The RHO is part of the env's dynamics: the checkpoint and policy JSON carry the full RHOConfig."""
     cfg = tiny_cfg("rl_rho", total_steps=25, eval_every=1000)
     ck, rd = tmp_path / "ckpt", tmp_path / "run"
     E.Trainer(cfg, 0, rd, ck, fake_factory, progress=False).run()
@@ -345,17 +342,9 @@ def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
     assert A.policy_rho_config("rl_rho", meta) == meta["rho"]
     state = json.loads((ck / "state.json").read_text())
     assert state["rho"] == meta["rho"]
-    del state["rho"]  # as written before the block existed
-    (ck / "state.json").write_text(json.dumps(state))
-    with pytest.raises(ValueError, match="different RHO.*safe_stop"):
-        E.Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000), 0, rd, ck, fake_factory,
-                  progress=False).run(resume=True)
-    # the legacy RHO had neither the re-check nor the merge guard (rho.PRE_RECHECK)
-    with pytest.raises(ValueError, match="different RHO.*recheck"):
-        E.Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho=dict(R.LEGACY_OVERRIDES)), 0, rd, ck,
+    with pytest.raises(ValueError, match="different RHO.*margin_lon_m"):
+        E.Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho={"margin_lon_m": 2.0}), 0, rd, ck,
                   fake_factory, progress=False).run(resume=True)
-    legacy = tiny_cfg("rl_rho", total_steps=40, eval_every=1000, rho={**R.PRE_RECHECK, **R.LEGACY_OVERRIDES})
-    assert E.Trainer(legacy, 0, rd, ck, fake_factory, progress=False).run(resume=True)["num_timesteps"] >= 40
     assert "rho_history" not in json.loads((rd / "run.json").read_text())  # the same RHO throughout
 
 
@@ -381,9 +370,8 @@ def test_rho_change_continues_a_run_under_a_new_rho_and_records_it(tmp_path):
 
 
 def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatch):
-    """evaluate / evaluate_scenario build the env with the policy JSON's RHO (legacy JSON: the legacy RHO),
+    """evaluate / evaluate_scenario build the env with the policy JSON's RHO (no rho block: the defaults),
     unless an RHO is given explicitly."""
-    from selfevo_lite import rho as R
     from selfevo_lite import scenarios as SC
 
     seen = []
@@ -397,7 +385,7 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
 
     monkeypatch.setattr(A, "make_env", spy)
     pol = tmp_path / "policy.pt"
-    A.ExportedPolicy(259, 4, (8,)).save(pol, extra={"env": ENV, "wrapper": {}})  # no "rho": trained before it
+    A.ExportedPolicy(259, 4, (8,)).save(pol, extra={"env": ENV, "wrapper": {}})  # no "rho" block
     for rho_arg in (None, {"margin_lon_m": 2.0}):
         with pytest.raises(Stop):
             E.evaluate("proposed", 1, policies=[(0, pol)], rho=rho_arg, progress=False)
@@ -405,7 +393,7 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
     A.ExportedPolicy(259, 4, (8,)).save(pol, extra={"env": ENV, "wrapper": {}, "rho": full})
     with pytest.raises(Stop):
         E.evaluate("proposed", 1, policies=[(0, pol)], progress=False)
-    assert seen == [{**R.PRE_RECHECK, **R.LEGACY_OVERRIDES}, {"margin_lon_m": 2.0}, full]
+    assert seen == [{}, {"margin_lon_m": 2.0}, full]
     captured = []
     monkeypatch.setattr(SC, "make_scenario_env", lambda *a, **k: captured.append(k["rho_config"]) or (_ for _ in ()).throw(Stop()))
     with pytest.raises(Stop):
