@@ -23,7 +23,7 @@ BLOCKS: dict[str, tuple[float, float, float, float, str, str]] = {
     "critic": (7.2, 1.1, 3.0, 1.4, "#f2f2f2", "SAC critics Q(s, raw)\n(stable-baselines3)"),
     "mix": (10.9, 6.6, 2.4, 1.6, "#fff2cc", "policy mixing\na_mix = ã(1−λ) + aλ\n(mixing.py)"),
     "disc": (10.9, 3.9, 2.4, 1.7, "#e4dff0", "η discretisation\nn = ⌊κη+σ⌋, snap d_f\n(discretise.py)"),
-    "rho": (14.0, 3.5, 1.9, 2.3, "#dbe9f6", "receding-horizon\noptimiser\nbicycle, quintic,\nobstacle bands\nIPOPT (rho.py)"),
+    "rho": (14.0, 3.5, 1.9, 2.3, "#dbe9f6", "receding-horizon\noptimiser\nbicycle, quintic,\nobstacle bands\nIPOPT (rho/)"),
 }
 
 #: arrows: (from block, from side, to block, to side, label, connection style); sides are N/S/E/W or

@@ -1,7 +1,7 @@
 """Timing of the receding horizon optimiser (chapter 5) on scenes recorded from the chapter-1 env.
 
-1. **Record**: drive ``MixedTrafficEnv`` (random traffic density, pedestrians, some sudden pedestrians and
-   static obstacles, one seed per episode) with the RHO and a randomised target policy standing in for
+1. **Record**: drive ``MixedTrafficEnv`` (random traffic density and pedestrians, static obstacles in
+   some episodes, one seed per episode) with the RHO and a randomised target policy standing in for
    the SAC: every ~2 s a new lane (any lane, biased to the neighbours) and speed, d_f with noise snapped
    on the η grid with a random η ∈ [1, 12]. Each decision's (scene, v_f, δf_closest) is stored.
 2. **Replay** the recorded sequence through a fresh optimiser built once (warm starts as in the loop):
