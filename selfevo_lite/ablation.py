@@ -24,6 +24,7 @@ an unknown key or a value the RHOConfig rejects ends the command with one ``erro
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import sys
 from pathlib import Path
@@ -114,8 +115,14 @@ def ablation_name(method: str, policies: list[tuple[int, Path]], run: str | None
 
 
 def cli_rho_ablation(argv: list[str]) -> int:
-    """Evaluate the shipped RHO policies with the RHO they were trained with and with --rho overrides."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite rho-ablation", description=__doc__,
+    """Evaluate the shipped RHO policies with the RHO they were trained with and with --rho overrides.
+
+    Writes data/results/ablation/<method>_<k>k[_<run>]_trained_rho.json (the merge of the table parts
+    data/results/parts/eval_<method>_s<seed>.json, nothing driven) and <method>_<k>k[_<run>]_<tag>.json
+    (every shipped policy over the same episodes with the changed RHO), each with its data/MANIFEST line.
+    """
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite rho-ablation",
+                                description=inspect.cleandoc(cli_rho_ablation.__doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--methods", nargs="+", default=list(RHO_POLICIES), choices=RHO_POLICIES)
     p.add_argument("--rho", nargs="+", required=True, metavar="KEY=VALUE",
@@ -198,8 +205,14 @@ def crash_rerun(method: str, variants: list[dict], command: str) -> dict:
 
 
 def cli_crash_rerun(argv: list[str]) -> int:
-    """Drive the crashed episodes of a table evaluation again under RHO overrides."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite crash-rerun", description=__doc__,
+    """Drive the crashed episodes of the table's evaluation again under RHO overrides.
+
+    Every episode of data/results/eval_<method>.json that ended in a collision is driven again with its
+    training seed's policy: with the RHO the policy was trained with, with the RHOConfig defaults, and with
+    each --rho variant. Writes data/results/crash_rerun_<method>.json and its data/MANIFEST line.
+    """
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite crash-rerun",
+                                description=inspect.cleandoc(cli_crash_rerun.__doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--method", default="proposed", choices=RHO_POLICIES)
     p.add_argument("--rho", nargs="+", action="append", default=[], metavar="KEY=VALUE",
