@@ -2,6 +2,7 @@
 exercised by that chapter's tests/test_exercises_chNN.py (which checks the reference passes and a wrong
 answer fails with a helpful message)."""
 
+import importlib
 import re
 from pathlib import Path
 
@@ -31,6 +32,19 @@ def test_chapter_exercises_are_covered(chapter):
     nb_text = nb[0].read_text()
     for name in names:
         assert re.search(re.escape(name), nb_text), f"{name} is not offered in {nb[0].name}"
+
+
+def test_every_exercise_declares_course_metadata():
+    infos = list_exercises()
+    assert len(infos) >= 13 and set(infos) >= {n for c in CHAPTER_MODULES for n in list_exercises(c)}
+    for name, info in infos.items():
+        assert info.name == name and len(info.objective.split()) >= 6, f"{name}: give a learning objective"
+        assert info.difficulty in (1, 2, 3), f"{name}: difficulty {info.difficulty!r}"
+        assert 0 < info.minutes <= 60, f"{name}: {info.minutes} minutes"
+        assert info.points > 0 and info.doc, name
+        for spec in info.forbidden:
+            module, attr = spec.split(":")
+            assert hasattr(importlib.import_module(module), attr), f"{name}: forbidden {spec} does not exist"
 
 
 def test_solutions_live_apart_from_the_notebooks():

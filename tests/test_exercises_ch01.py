@@ -81,3 +81,25 @@ def test_lidar_ray_forgotten_heading_floor_and_degrees():
 
     v = check("ch01.lidar_ray", out_of_range, verbose=False)
     assert v.score == 0 and "0..239" in _msgs(v)
+
+
+def test_package_answers_are_refused():
+    from selfevo_lite import reward, state
+    from selfevo_lite.reward import reward_terms  # what a student may import at the top of the notebook
+
+    def via_name(x_prev, x_next, speed, v_max, crashed, arrived, cfg):
+        return reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg)
+
+    def via_module(*args):
+        return reward.reward_terms(*args)
+
+    for shortcut in (reward_terms, via_name, via_module):
+        v = check("ch01.reward_terms", shortcut, verbose=False)
+        assert v.score == 0 and "implement this yourself" in _msgs(v), v.report()
+        assert "selfevo_lite.reward.reward_terms" in _msgs(v)
+    assert reward.reward_terms is reward_terms  # restored
+
+    v = check("ch01.lidar_ray", lambda *a: state.ray_index_of_point(*a), verbose=False)
+    assert v.score == 0 and "selfevo_lite.state.ray_index_of_point" in _msgs(v)
+    v = check("ch01.lidar_ray", state.ray_index_of_point, verbose=False)
+    assert v.score == 0 and "implement this yourself" in _msgs(v)

@@ -3,7 +3,7 @@
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
-from _solutions import load_solutions  # noqa: E402
+from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
 sol = load_solutions("ch03")
 
@@ -65,3 +65,28 @@ def test_lambda_step_wrong_sign_fails_the_trend():
 
     v = check("ch03.lambda_trend", unprojected, verbose=False)
     assert not v.passed and "projected" in v.report()
+
+
+def test_action_map_hard_coded_ranges_fail():
+    def book_ranges_only(raw, v_max, d_lo, d_hi, e0, e1):  # ignores the range arguments
+        return sol.map_action(raw, 20.0, 0.0, 8.0, 1.0, 12.0)
+
+    v = check("ch03.action_map", book_ranges_only, verbose=False)
+    assert [n for n, ok, _ in v.results if not ok] == ["other ranges: v_max = 30 m/s, d_f ∈ [-2, 10] m, η ∈ [2, 20]"]
+    assert "from the arguments" in _msgs(v)
+
+
+def test_package_answers_are_refused():
+    from selfevo_lite import mixing
+    from selfevo_lite.exercises import ch03
+
+    v = check("ch03.mix", lambda at, a, lam: mixing.mix(at, a, lam), verbose=False)
+    assert v.score == 0 and "selfevo_lite.mixing.mix" in _msgs(v)
+
+    def map_shortcut(raw, v_max, d_lo, d_hi, e0, e1):
+        return mixing.map_action(raw, mixing.ActionMap(v_max, d_lo, d_hi, e0, e1))
+
+    v = check("ch03.action_map", map_shortcut, verbose=False)
+    assert v.score == 0 and "selfevo_lite.mixing.map_action" in _msgs(v)
+    v = check("ch03.lambda_trend", ch03._ref_step, verbose=False)
+    assert v.score == 0 and "implement this yourself" in _msgs(v)

@@ -13,10 +13,21 @@ def test_reference_solution_passes():
     assert v.passed, v.report()
 
 
-def test_library_function_passes_too():
-    from selfevo_lite.discretise import snap_lateral
+def test_package_answer_is_refused():
+    from selfevo_lite import discretise
+    from selfevo_lite.discretise import lateral_grid, snap_lateral
 
-    assert check("ch04.snap_lateral", snap_lateral, verbose=False).passed
+    def via_module(d, lo, hi, n):
+        return discretise.snap_lateral(d, lo, hi, n)
+
+    def via_grid(d, lo, hi, n):  # the grid from the package, only the argmin written
+        grid = lateral_grid(lo, hi, n)
+        return float(grid[np.argmin(np.abs(grid - d))])
+
+    for shortcut in (snap_lateral, via_module, via_grid):
+        v = check("ch04.snap_lateral", shortcut, verbose=False)
+        assert v.score == 0 and "implement this yourself" in _msgs(v), v.report()
+    assert discretise.snap_lateral is snap_lateral
 
 
 def test_rounding_without_clipping_fails():

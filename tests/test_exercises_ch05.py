@@ -60,3 +60,11 @@ def test_constraint_on_the_wrong_quantity_is_reported():
 
     v = check("ch05.lateral_accel", double, verbose=False)
     assert not v.passed and "does not bind" in _msgs(v)
+
+
+def test_quintic_package_answer_is_refused():
+    from selfevo_lite import rho
+
+    for shortcut in (rho.quintic, lambda *bc: rho.quintic(*bc)):
+        v = check("ch05.quintic", shortcut, verbose=False)
+        assert v.score == 0 and "selfevo_lite.rho.quintic" in _msgs(v), v.report()

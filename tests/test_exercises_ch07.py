@@ -12,36 +12,41 @@ def _failed(v):
     return [n for n, ok, _ in v.results if not ok]
 
 
-def test_reference_solutions_pass(monkeypatch):
-    # the grader is under test here, not the policy: pin the always-available rule driver (the proposed
-    # method's own collision-freeness is tested in test_scenarios.py)
-    monkeypatch.setenv("SELFEVO_CH07_METHOD", "rule")
+def test_reference_solutions_pass():
     for name, fn in [("ch07.sensor_signals", sol.sensor_signals), ("ch07.two_pedestrians", sol.two_pedestrians)]:
         v = check(name, fn, verbose=False)
         assert v.passed, v.report()
-    assert "pinned by SELFEVO_CH07_METHOD" in v.report() and "rule" in v.results[-1][0]
 
 
-def test_collision_message_tells_scenario_from_method():
-    from selfevo_lite.episode_log import record_episode
-    from selfevo_lite.exercises.ch07 import _fairness
+def test_two_pedestrians_grades_the_scenario_alone():
+    # no case drives a shipped policy: every case name is about the config
+    v = check("ch07.two_pedestrians", sol.two_pedestrians, verbose=False)
+    assert [n for n, _, _ in v.results] == [
+        "a valid config with two pedestrians, well placed", "deterministic in the seed, and seeded",
+        "both pedestrians cross a non-reacting ego's path", "each step-out leaves an attentive driver room to stop"]
+    assert v.max_score == 5
 
-    class Blind:  # drives straight at 12 m/s whatever happens: the method is at fault, not the scenario
-        def predict(self, obs):
-            return np.array([12.0, 0.0])
 
-        def solve(self, scene, v_f, d_f):
-            class Plan:
-                controls = np.tile([12.0, 0.0], (20, 1))
-                status, fallback = "blind", False
-            return Plan()
+def test_two_pedestrians_unavoidable_step_out_fails():
+    def unavoidable(seed):  # a sprinter whose step-out rule lets her appear right in front of the bumper
+        cfg = sol.two_pedestrians(seed)
+        cfg["scripted"]["pedestrians"][1].update(speed_mps=8.0, brake_mps2=40.0, margin_m=0.0, reaction_s=0.0)
+        return cfg
 
-    cfg = sol.two_pedestrians(0)
-    cfg["ego_lane"] = 0
-    log = record_episode("bc_rho", lambda s: cfg, 0, basic_model=Blind(), planner=Blind())
-    assert log.outcome["collided_with"] == "pedestrian"
-    msg = _fairness(log)
-    assert "left room to stop" in msg and "needs" in msg
+    v = check("ch07.two_pedestrians", unavoidable, verbose=False)
+    assert _failed(v) == ["each step-out leaves an attentive driver room to stop"] and v.score == 3
+    assert "No driver could avoid her" in _msgs(v) and "needs" in _msgs(v)
+
+
+def test_sensor_signals_package_answer_is_refused():
+    from selfevo_lite import episode_log
+
+    def shortcut(t, heading, speed):
+        r = episode_log.yaw_rate(np.unwrap(heading), float(np.diff(t)[0]))
+        return r, np.asarray(speed)[1:] * r
+
+    v = check("ch07.sensor_signals", shortcut, verbose=False)
+    assert v.score == 0 and "selfevo_lite.episode_log.yaw_rate" in _msgs(v), v.report()
 
 
 def test_sensor_signals_template_fails_cleanly():
@@ -97,12 +102,10 @@ def test_sensor_signals_wrong_answers_get_specific_hints():
     assert not v.passed and "not v² · r" in _msgs(v)
 
 
-def test_two_pedestrians_wrong_scenarios_fail_helpfully(monkeypatch):
-    monkeypatch.setenv("SELFEVO_CH07_METHOD", "rule")
+def test_two_pedestrians_wrong_scenarios_fail_helpfully():
     from selfevo_lite.scenarios import real_vehicle_test
 
     v = check("ch07.two_pedestrians", real_vehicle_test, verbose=False)  # the template: one pedestrian
-    assert "not driven: fix the scenario first" in _msgs(v)
     assert "expected 2 scripted pedestrians" in _msgs(v) and not v.passed
 
     def same_place(seed):

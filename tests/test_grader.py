@@ -1,14 +1,32 @@
-"""The exercise grader itself: verdicts, helpful messages, time limits, unknown names."""
+"""The exercise grader itself: verdicts, helpful messages, time limits, unknown names, forbidden
+shortcuts, the machine-readable record."""
 
+import functools
+import json
+import math
 import time
+from math import sqrt as imported_sqrt
 
 import pytest
 
 from selfevo_lite.exercises import grader
-from selfevo_lite.exercises.grader import Case, GradeError, check, exercise, expect_close, expect_equal
+from selfevo_lite.exercises.grader import (
+    GRADE_LOG_ENV,
+    Case,
+    GradeError,
+    ShortcutError,
+    check,
+    exercise,
+    expect_close,
+    expect_equal,
+    forbid,
+)
+
+REAL = {"sqrt": math.sqrt}  # a dict entry: forbid patches module globals, not containers
+ORIGINAL_SQRT = REAL["sqrt"]
 
 
-@exercise("chtest.square", doc="square a number")
+@exercise("chtest.square", doc="square a number", objective="multiply", difficulty=1, minutes=1)
 def _square_cases():
     def case(f):
         expect_close(f(3.0), 9.0, "f(3.0)")
@@ -64,6 +82,88 @@ def test_expect_helpers_messages():
     expect_close([1.0, 2.0], [1.0, 2.0 + 1e-9], "close")
 
 
-def test_bad_name():
+def test_bad_name_and_metadata():
     with pytest.raises(ValueError):
-        grader.exercise("nodot")
+        grader.exercise("nodot", objective="x", difficulty=1, minutes=1)
+    with pytest.raises(ValueError, match="difficulty"):
+        grader.exercise("chtest.x", objective="x", difficulty=4, minutes=1)
+    with pytest.raises(ValueError, match="minutes"):
+        grader.exercise("chtest.x", objective="x", difficulty=1, minutes=0)
+    with pytest.raises(ValueError, match="module:attribute"):
+        grader.exercise("chtest.x", objective="x", difficulty=1, minutes=1, forbidden=("math.sqrt",))
+
+
+@exercise("chtest.root", doc="a square root without math.sqrt", objective="Newton's method", difficulty=2,
+          minutes=5, forbidden=("math:sqrt",))
+def _root_cases():
+    return [Case("sqrt(9)", lambda f: expect_close(f(9.0), 3.0, "root(9)")),
+            Case("sqrt(2)", lambda f: expect_close(f(2.0), 2.0 ** 0.5, "root(2)", atol=1e-9))]
+
+
+def newton(x):
+    r = x
+    for _ in range(60):
+        r = 0.5 * (r + x / r)
+    return r
+
+
+def test_own_code_passes_a_forbidding_exercise():
+    assert check("chtest.root", newton, verbose=False).passed
+    assert math.sqrt is ORIGINAL_SQRT
+
+
+def _shortcut_failed(v):
+    return v.score == 0 and all("implement this yourself" in m and "math.sqrt" in m for _, _, m in v.results)
+
+
+def test_shortcut_through_the_module_attribute_fails():
+    v = check("chtest.root", lambda x: math.sqrt(x), verbose=False)
+    assert _shortcut_failed(v), v.report()
+    assert math.sqrt is ORIGINAL_SQRT
+
+
+def test_shortcut_handed_in_directly_or_wrapped_fails():
+    for shortcut in (math.sqrt, functools.partial(math.sqrt)):
+        v = check("chtest.root", shortcut, verbose=False)
+        assert _shortcut_failed(v), v.report()
+
+
+def test_shortcut_imported_by_name_fails():
+    def via_import(x):  # `from math import sqrt as imported_sqrt` at the top of this file
+        return imported_sqrt(x)
+
+    def via_default(x, _s=math.sqrt):
+        return _s(x)
+
+    def outer():
+        s = math.sqrt
+
+        def inner(x):
+            return s(x)
+        return inner
+
+    for shortcut in (via_import, via_default, outer()):
+        v = check("chtest.root", shortcut, verbose=False)
+        assert _shortcut_failed(v), v.report()
+    assert imported_sqrt is ORIGINAL_SQRT and via_default.__defaults__[0] is ORIGINAL_SQRT
+
+
+def test_forbid_restores_even_on_error():
+    with pytest.raises(RuntimeError):
+        with forbid(("math:sqrt",), newton, "chtest.root"):
+            assert math.sqrt is not REAL["sqrt"]
+            with pytest.raises(ShortcutError, match="implement this yourself"):
+                math.sqrt(4.0)
+            raise RuntimeError("a failing case")
+    assert math.sqrt is REAL["sqrt"] and imported_sqrt is REAL["sqrt"] and ORIGINAL_SQRT is REAL["sqrt"]
+
+
+def test_check_appends_a_json_record(tmp_path, monkeypatch):
+    log = tmp_path / "grades.jsonl"
+    monkeypatch.setenv(GRADE_LOG_ENV, str(log))
+    check("chtest.square", lambda x: x * x, verbose=False)
+    check("chtest.square", lambda x: 2 * x, verbose=False)
+    recs = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [r["score"] for r in recs] == [2.0, 1.0] and recs[1]["max_score"] == 2.0
+    assert recs[1]["cases"][0]["passed"] is False and "expected 9.0" in recs[1]["cases"][0]["message"]
+    assert [c["points"] for c in recs[0]["cases"]] == [1.0, 1.0]

@@ -49,7 +49,9 @@ def _compare(f, args, what, cfg=None):
             raise GradeError(f"{exc} — {hints[k]}") from None
 
 
-@exercise("ch01.reward_terms", doc="the paper's four reward terms r_d, r_v, r_c, r_s and their total")
+@exercise("ch01.reward_terms", doc="the paper's four reward terms r_d, r_v, r_c, r_s and their total",
+          objective="turn the paper's reward equations into code, reading every coefficient from the config",
+          difficulty=1, minutes=10, forbidden=("selfevo_lite.reward:reward_terms",))
 def _reward_cases():
     from selfevo_lite.reward import RewardConfig
 
@@ -114,7 +116,11 @@ def _check_points(f, pts, what):
             raise GradeError(f"{what}: " + _diagnose(got, want, args))
 
 
-@exercise("ch01.lidar_ray", doc="which of the 240 lidar rays (ray 0 ahead, clockwise) sees a point")
+@exercise("ch01.lidar_ray", doc="which of the 240 lidar rays (ray 0 ahead, clockwise) sees a point",
+          objective="reason in the road frame: relative angles, the clockwise convention (+y to the right), "
+                    "wrapping and rounding to the nearest ray",
+          difficulty=2, minutes=15,
+          forbidden=("selfevo_lite.state:ray_index_of_point", "selfevo_lite.state:ray_angles"))
 def _lidar_cases():
     def randomised(f):
         rng = np.random.default_rng(3)

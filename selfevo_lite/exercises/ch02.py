@@ -36,6 +36,11 @@ def _check_slicing(student, lengths, horizon_s, what, dt=0.1):
         raise GradeError(f"{what}: return a tuple (index, labels), got {type(out).__name__}")
     idx, lab = np.asarray(out[0]), np.asarray(out[1])
     want_idx, want_lab = make_labels(t, v, y, ep, horizon_s)
+    if dt != 0.1 and (idx.shape != want_idx.shape or not np.array_equal(idx, want_idx)):
+        fixed_idx, _ = make_labels(t * (0.1 / dt), v, y, ep, horizon_s)
+        if idx.shape == fixed_idx.shape and np.array_equal(idx, fixed_idx):
+            raise GradeError(f"{what}: these records are {dt:g} s apart: take Δt from the time stamps t_s "
+                             "(T_c in records = T_c / Δt), not a fixed 0.1 s")
     if idx.shape != want_idx.shape:
         raise GradeError(f"{what}: expected {want_idx.size} labelled records (records whose window "
                          f"[t, t+T_c] runs past their episode's end are dropped), got {idx.size}")
@@ -43,7 +48,11 @@ def _check_slicing(student, lengths, horizon_s, what, dt=0.1):
     expect_close(lab, want_lab, f"{what}: labels [v_f, d_f] (speed and y T_c later)", atol=1e-5)
 
 
-@exercise("ch02.label_slicing", doc="slice trajectories over T_c into labels [v_f, d_f]")
+@exercise("ch02.label_slicing", doc="slice trajectories over T_c into labels [v_f, d_f]",
+          objective="build behaviour-cloning labels from logged trajectories without crossing episode "
+                    "boundaries, with the record period taken from the time stamps",
+          difficulty=2, minutes=20,
+          forbidden=("selfevo_lite.demos:make_labels", "selfevo_lite.demos:labels_for"))
 def _label_cases():
     def single(f):
         # one episode of 5 records, T_c = 0.2 s = 2 steps: labels are records 2, 3, 4
@@ -64,13 +73,15 @@ def _label_cases():
         Case("an episode shorter than T_c yields no labels",
              lambda f: _check_slicing(f, [30, 12, 40], 2.0, "a 1.2 s episode in the middle")),
         Case("horizon other than 2 s", lambda f: _check_slicing(f, [50, 50], 0.5, "T_c = 0.5 s")),
+        Case("records 0.05 s apart: Δt from the time stamps",
+             lambda f: _check_slicing(f, [45, 30], 1.0, "Δt = 0.05 s, T_c = 1 s", dt=0.05)),
     ]
 
 
 # ----------------------------------------------------------------------------------------- attention
 def _check_attention(student, shape_q, shape_k, d_v, seed, what, scale=1.0):
     import torch
-    import torch.nn.functional as F
+    from torch.nn.functional import scaled_dot_product_attention
 
     g = torch.Generator().manual_seed(seed)
     q = torch.randn(*shape_q, generator=g) * scale
@@ -81,7 +92,7 @@ def _check_attention(student, shape_q, shape_k, d_v, seed, what, scale=1.0):
         got = got[0]
     if not isinstance(got, torch.Tensor):
         raise GradeError(f"{what}: return a torch.Tensor Θ, got {type(got).__name__}")
-    want = F.scaled_dot_product_attention(q, k, v)
+    want = scaled_dot_product_attention(q, k, v)
     if tuple(got.shape) != tuple(want.shape):
         raise GradeError(f"{what}: expected Θ of shape {tuple(want.shape)}, got {tuple(got.shape)}")
     g = got.detach().double()
@@ -95,7 +106,14 @@ def _check_attention(student, shape_q, shape_k, d_v, seed, what, scale=1.0):
                          f"{float(want[i]):.4f}, got {float(got[i]):.4f}); check the scaling and the softmax axis")
 
 
-@exercise("ch02.attention", doc="scaled dot-product attention, compared with torch's")
+@exercise("ch02.attention", doc="scaled dot-product attention, compared with torch's",
+          objective="write scaled dot-product attention from its equation: the √d_k scaling, the softmax "
+                    "axis, batched shapes and numerical stability",
+          difficulty=2, minutes=15,
+          forbidden=("torch.nn.functional:scaled_dot_product_attention",
+                     "torch.nn.functional:multi_head_attention_forward", "torch.nn:MultiheadAttention",
+                     "selfevo_lite.basic_model:scaled_dot_product_attention",
+                     "selfevo_lite.basic_model:MultiHeadSelfAttention"))
 def _attention_cases():
     return [
         Case("one head, 3 tokens", lambda f: _check_attention(f, (3, 4), (3, 4), 4, 0, "(3, 4) inputs")),
@@ -136,7 +154,11 @@ def _check_es(student, losses, patience, what):
                          f"(best, stop) = {want}, got {got}")
 
 
-@exercise("ch02.early_stopping", doc="early stopping on a validation curve (the overfitting exercise)")
+@exercise("ch02.early_stopping", doc="early stopping on a validation curve (the overfitting exercise)",
+          objective="recognise overfitting on a validation curve and state early stopping's rule exactly "
+                    "(strict improvement, patience, which weights to keep)",
+          difficulty=1, minutes=10,
+          forbidden=("selfevo_lite.exercises.ch02:early_stopping_reference",))
 def _es_cases():
     u = [1.0, 0.6, 0.4, 0.35, 0.37, 0.41, 0.48, 0.55, 0.63, 0.7]  # the few-demonstrations U shape
     return [

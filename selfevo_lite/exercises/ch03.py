@@ -15,7 +15,9 @@ from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_clo
 
 
 # ------------------------------------------------------------------------------------------- mix
-@exercise("ch03.mix", doc="the policy-mixing equation a_mix = ã(1 − λ) + aλ")
+@exercise("ch03.mix", doc="the policy-mixing equation a_mix = ã(1 − λ) + aλ",
+          objective="implement the paper's policy-mixing equation, vectorised over a batch with one λ per row",
+          difficulty=1, minutes=10, forbidden=("selfevo_lite.mixing:mix",))
 def _mix_cases():
     def scalar(f):
         expect_close(f(np.array([10.0, 4.0]), np.array([20.0, 0.0]), 0.25), [12.5, 3.0],
@@ -50,20 +52,28 @@ def _ref_map(raw, v_max, d_lo, d_hi, eta_min, eta_max):
     return map_action(raw, ActionMap(v_max, d_lo, d_hi, eta_min, eta_max), "proposed")
 
 
-def _check_map(f, raw, what):
-    args = (20.0, 0.0, 8.0, 1.0, 12.0)
+#: the book's ranges: v_max (m/s), d_f ∈ [d_lo, d_hi] (m), η ∈ [eta_min, eta_max]
+BOOK_RANGES = (20.0, 0.0, 8.0, 1.0, 12.0)
+
+
+def _check_map(f, raw, what, args=BOOK_RANGES):
+    v_max, d_lo, d_hi, e0, e1 = args
     out = f(np.asarray(raw, dtype=float), *args)
     if not (isinstance(out, tuple) and len(out) == 3):
         raise GradeError(f"{what}: return a tuple (a, lam, eta), got {type(out).__name__}")
     a, lam, eta = out
     wa, wl, we = _ref_map(raw, *args)
-    expect_close(a, wa, f"{what}: a = [v_f, d_f] for raw {list(np.round(raw, 3))} (v_f ∈ [0, 20] m/s, d_f ∈ [0, 8] m)",
-                 atol=1e-6)
+    expect_close(a, wa, f"{what}: a = [v_f, d_f] for raw {list(np.round(raw, 3))} (v_f ∈ [0, {v_max:g}] m/s, "
+                 f"d_f ∈ [{d_lo:g}, {d_hi:g}] m, from the arguments)", atol=1e-6)
     expect_close(lam, wl, f"{what}: λ = (raw[2] + 1)/2", atol=1e-6)
-    expect_close(eta, we, f"{what}: η ∈ [1, 12] from raw[3]", atol=1e-6)
+    expect_close(eta, we, f"{what}: η ∈ [{e0:g}, {e1:g}] from raw[3]", atol=1e-6)
 
 
-@exercise("ch03.action_map", doc="map the 4-d SAC action in [-1, 1] to (a, λ, η)")
+@exercise("ch03.action_map", doc="map the 4-d SAC action in [-1, 1] to (a, λ, η)",
+          objective="map a squashed SAC action onto the physical ranges of (a, λ, η), clipping what "
+                    "leaves [-1, 1]",
+          difficulty=1, minutes=10,
+          forbidden=("selfevo_lite.mixing:map_action", "selfevo_lite.mixing:unmap_action"))
 def _map_cases():
     rng = np.random.default_rng(7)
     return [
@@ -72,6 +82,9 @@ def _map_cases():
         Case("the centre", lambda f: _check_map(f, [0, 0, 0, 0], "all 0")),
         Case("random actions", lambda f: [_check_map(f, r, "random") for r in rng.uniform(-1, 1, (5, 4))]),
         Case("out-of-range actions are clipped to [-1, 1]", lambda f: _check_map(f, [1.7, -3.0, 2.0, -1.2], "clipped")),
+        Case("other ranges: v_max = 30 m/s, d_f ∈ [-2, 10] m, η ∈ [2, 20]",
+             lambda f: [_check_map(f, r, "other ranges", args=(30.0, -2.0, 10.0, 2.0, 20.0))
+                        for r in ([-1, -1, -1, -1], [1, 1, 1, 1], [0.3, -0.4, 0.1, 0.6])]),
     ]
 
 
@@ -83,7 +96,10 @@ def _ref_step(a_tilde, a, a_star, lam, lr):
     return float(np.clip(lam + lr * grad, 0.0, 1.0))
 
 
-@exercise("ch03.lambda_trend", doc="one projected gradient-ascent step on λ; where does λ go?")
+@exercise("ch03.lambda_trend", doc="one projected gradient-ascent step on λ; where does λ go?",
+          objective="derive dr/dλ of a quadratic reward, take a projected gradient step and predict "
+                    "where λ converges when ã or a is right",
+          difficulty=2, minutes=20, forbidden=("selfevo_lite.exercises.ch03:_ref_step",))
 def _trend_cases():
     def gradient(f):
         rng = np.random.default_rng(11)

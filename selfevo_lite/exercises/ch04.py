@@ -34,7 +34,12 @@ def _ask(student, d, lo, hi, n, what):
                          f"got {val:g}{hint}")
 
 
-@exercise("ch04.snap_lateral", doc="δf_closest: the η grid point closest to d_f")
+@exercise("ch04.snap_lateral", doc="δf_closest: the η grid point closest to d_f",
+          objective="discretise a continuous lateral target onto the η grid P_i = l_min + iΔx, with "
+                    "targets outside the span and ties handled",
+          difficulty=1, minutes=10,
+          forbidden=("selfevo_lite.discretise:snap_lateral", "selfevo_lite.discretise:lateral_grid",
+                     "selfevo_lite.discretise:snap_for_scene"))
 def _cases():
     def edges(f):
         for d in (-1.9, 0.9, 1.1, 3.0, 5.4, 8.6, 9.9):

@@ -50,7 +50,10 @@ def _check_quintic(f, bc, what):
     expect_close(c, quintic(*bc), f"{what}: coefficients", atol=1e-6, rtol=1e-6)
 
 
-@exercise("ch05.quintic", doc="solve the quintic's 6×6 linear system")
+@exercise("ch05.quintic", doc="solve the quintic's 6×6 linear system",
+          objective="write the six boundary conditions of a quintic as a linear system in its "
+                    "coefficients and solve it for any duration T",
+          difficulty=2, minutes=20, forbidden=("selfevo_lite.rho:quintic",))
 def _quintic_cases():
     rng = np.random.default_rng(5)
     rand = [tuple(rng.uniform(-8, 8, 6)) + (float(rng.uniform(0.5, 4.0)),) for _ in range(20)]
@@ -143,7 +146,10 @@ def _check_binds(f):
                          f"plan reaches {np.max(np.abs(free)):.2f})")
 
 
-@exercise("ch05.lateral_accel", doc="add a lateral-acceleration constraint to the RHO and watch it bind")
+@exercise("ch05.lateral_accel", doc="add a lateral-acceleration constraint to the RHO and watch it bind",
+          objective="express a physical limit as a CasADi constraint row of the receding-horizon optimiser "
+                    "and check in a solved plan that it binds",
+          difficulty=3, minutes=30)
 def _constraint_cases():
     return [
         Case("the row is a_y = v² tan(δ_f) / L", _check_value),

@@ -3,7 +3,7 @@
 | exercise | the student writes | checked against |
 |---|---|---|
 | ``ch07.sensor_signals`` | ``sensor_signals(t, heading, speed) -> (yaw_rate, a_lat)``: arrays (K−1,) in rad/s and m/s² | :func:`selfevo_lite.episode_log.sensor_traces` (r_k = (φ_k − φ_{k−1})/Δt_k, a_y,k = v_k r_k) |
-| ``ch07.two_pedestrians`` | ``two_pedestrians(seed) -> dict``: a :class:`~selfevo_lite.scenarios.ScenarioEnv` config with two sudden pedestrians | deterministic, valid, both cross a non-reacting ego's path, and the best shipped method (proposed → bc_rho → rule) stays collision-free |
+| ``ch07.two_pedestrians`` | ``two_pedestrians(seed) -> dict``: a :class:`~selfevo_lite.scenarios.ScenarioEnv` config with two sudden pedestrians | the config alone: deterministic, valid, both cross a non-reacting ego's path, each leaves an attentive driver (0.5 s, 5 m/s²) room to stop |
 """
 
 from __future__ import annotations
@@ -70,7 +70,12 @@ def _case_recorded(f):
     expect_close(ay, s["accel_lat_mps2"], "recorded episode: a_lat vs episode_log.sensor_traces", atol=1e-6)
 
 
-@exercise("ch07.sensor_signals", doc="yaw rate and lateral acceleration from logged heading and speed")
+@exercise("ch07.sensor_signals", doc="yaw rate and lateral acceleration from logged heading and speed",
+          objective="derive sensor signals from a state log: finite differences over the logged time stamps, "
+                    "angle unwrapping, units",
+          difficulty=2, minutes=15,
+          forbidden=("selfevo_lite.episode_log:sensor_traces", "selfevo_lite.episode_log:yaw_rate",
+                     "selfevo_lite.episode_log:lateral_acceleration"))
 def _sensor_cases():
     T = 0.1
     t = np.arange(0, 41) * T
@@ -158,17 +163,23 @@ def _case_deterministic(f):
                          "placements a little (e.g. x ± 5 m) so that evaluation episodes differ")
 
 
+def _ghost_run(cfg: dict, seed: int):
+    """The scenario driven by a ghost ego (no collisions) holding its initial speed and lane: the env after
+    the episode, with its frames and events."""
+    env = _env(cfg, f"seed {seed}")
+    env.reset(seed=seed)
+    env.vehicle.collidable = False  # a ghost ego that ignores everything
+    v = float(env.vehicle.speed) or 8.0
+    for _ in range(3000):
+        _, _, term, trunc, _ = env.step_controls([[v, 0.0]])
+        if term or trunc:
+            break
+    return env, v
+
+
 def _case_cross(f):
     for seed in (0, 1):
-        cfg = _config(f, seed)
-        env = _env(cfg, f"seed {seed}")
-        env.reset(seed=seed)
-        env.vehicle.collidable = False  # a ghost ego that ignores everything
-        v = float(env.vehicle.speed) or 8.0
-        for _ in range(3000):
-            _, _, term, trunc, _ = env.step_controls([[v, 0.0]])
-            if term or trunc:
-                break
+        env, v = _ghost_run(_config(f, seed), seed)
         w = env.env_cfg.lane_width_m
         lane_c = env.lane_of(env.frames[0]["ego"]["y"]) * w
         ids = [e["id"] for e in env.events if e["kind"] == "pedestrian_steps_out"]
@@ -184,92 +195,38 @@ def _case_cross(f):
                                  "non-reacting ego arrives; the event would test nothing")
 
 
-MAX_EPISODE_S = 75.0
-"""The method check drives at most this long (s): enough to pass 430 m with two stops."""
+#: the attentive driver of the room-to-stop case: reaction time (s) and braking (m/s²)
+ATTENTIVE_REACTION_S = 0.5
+ATTENTIVE_BRAKE_MPS2 = 5.0
 
 
-def _capped(cfg: dict) -> dict:
-    cfg = dict(cfg)
-    cfg["duration_s"] = min(float(cfg.get("duration_s", MAX_EPISODE_S)), MAX_EPISODE_S)
-    return cfg
+def _case_room_to_stop(f):
+    for seed in (0, 1):
+        env, _ = _ghost_run(_config(f, seed), seed)
+        for out in (e for e in env.events if e["kind"] == "pedestrian_steps_out"):
+            fr = next(fr for fr in env.frames if fr["t"] >= out["t"] - 1e-9)
+            v = fr["ego"]["speed"]
+            gap = out["x"] - 0.3 - (fr["ego"]["x"] + 2.5)
+            need = v * ATTENTIVE_REACTION_S + v * v / (2 * ATTENTIVE_BRAKE_MPS2)
+            if gap < need:
+                raise GradeError(
+                    f"seed {seed}: the pedestrian at x = {out['x']:.0f} m steps out {gap:.1f} m ahead of an ego "
+                    f"driving {v:.1f} m/s; reacting in {ATTENTIVE_REACTION_S:g} s and braking at "
+                    f"{ATTENTIVE_BRAKE_MPS2:g} m/s² needs {need:.1f} m. No driver could avoid her: keep a walking "
+                    "speed (about 1–2 m/s) and the step-out rule's brake_mps2, margin_m and reaction_s at their "
+                    "defaults (or stricter)")
 
 
-METHOD_ENV = "SELFEVO_CH07_METHOD"
-"""Environment variable that pins the method the two-pedestrian check drives (rule / bc_rho / proposed)."""
-
-
-def _fairness(log) -> str:
-    """Why a collision with a pedestrian happened: was there room to stop when she stepped out?"""
-    last = log.frames[-1]
-    ex = last["ego"]["x"]
-    peds = [p for p in last["parts"] if p[1] == "pedestrian"]
-    if not peds:
-        return ""
-    hit = min(peds, key=lambda p: abs(p[2] - ex))
-    out = next((e for e in log.events if e["kind"] == "pedestrian_steps_out" and e["id"] == hit[0]), None)
-    if out is None:
-        return ""
-    f = next(fr for fr in log.frames if fr["t"] >= out["t"] - 1e-9)
-    v = f["ego"]["speed"]
-    gap = hit[2] - 0.3 - (f["ego"]["x"] + 2.5)
-    need = v * 0.5 + v * v / (2 * 5.0)
-    if gap >= need:
-        return (f" When she stepped out the ego drove {v:.1f} m/s, {gap:.0f} m away; reacting in 0.5 s and braking "
-                f"at 5 m/s² needs {need:.0f} m: your scenario left room to stop, the method did not use it "
-                "(see the evaluation section of this chapter).")
-    return (f" When she stepped out the ego drove {v:.1f} m/s only {gap:.0f} m away ({need:.0f} m needed to stop): "
-            "two events too close together? (the step-out rule assumes the ego is free to brake)")
-
-
-def _method_case():
-    import os
-
-    forced = os.environ.get(METHOD_ENV, "").strip()
-    try:
-        from selfevo_lite.episode_log import best_available_method, method_status
-
-        if forced:
-            ok, why, policy = method_status(forced)
-            if not ok:
-                raise ValueError(f"{METHOD_ENV}={forced}: {why}")
-            method, why = forced, f"{why}; pinned by {METHOD_ENV}"
-        else:
-            method, policy, why = best_available_method()
-    except Exception as exc:  # noqa: BLE001
-        method, policy, why = "rule", None, f"fallback ({exc})"
-
-    from selfevo_lite import paths
-
-    seeds = tuple(range(paths.scale(2, 1)))
-
-    def run(f):
-        from selfevo_lite.episode_log import record_episode
-
-        try:
-            _case_valid(f)
-        except GradeError as exc:
-            raise GradeError(f"not driven: fix the scenario first ({exc})") from None
-        for seed in seeds:
-            log = record_episode(method, lambda s: _capped(_config(f, s)), seed, policy=policy)
-            o = log.outcome
-            if o["crashed"]:
-                why_ = _fairness(log) if o["collided_with"] == "pedestrian" else (
-                    f" Your scenario keeps a {o['collided_with']} event: is that what you meant?")
-                raise GradeError(f"seed {seed}: {method} collided with {o['collided_with']} at t = {o['sim_time_s']:.1f} s "
-                                 f"(x = {log.frames[-1]['ego']['x']:.0f} m).{why_}")
-            if not (o["arrived"] or o["truncated"]):
-                raise GradeError(f"seed {seed}: the episode ended without arrival: {o}")
-
-    return Case(f"{method} ({why}) stays collision-free on seed(s) {', '.join(map(str, seeds))} "
-                f"(at most {MAX_EPISODE_S:.0f} s each)", run,
-                points=2.0, time_limit_s=240.0)
-
-
-@exercise("ch07.two_pedestrians", doc="build a scenario with two sudden pedestrians; the method must stay collision-free")
+@exercise("ch07.two_pedestrians",
+          doc="build a scenario with two sudden pedestrians: valid, seeded, both in the ego's path, avoidable",
+          objective="design a test scenario: turn a safety question (two sudden pedestrians) into a seeded, "
+                    "valid config whose events reach the ego and leave it room to stop",
+          difficulty=3, minutes=30)
 def _two_ped_cases():
     return [
         Case("a valid config with two pedestrians, well placed", _case_valid),
         Case("deterministic in the seed, and seeded", _case_deterministic),
         Case("both pedestrians cross a non-reacting ego's path", _case_cross, time_limit_s=60.0),
-        _method_case(),
+        Case("each step-out leaves an attentive driver room to stop", _case_room_to_stop, points=2.0,
+             time_limit_s=60.0),
     ]

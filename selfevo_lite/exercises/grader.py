@@ -4,31 +4,50 @@
   seeded inputs and raises :class:`GradeError` with a message that says what was expected and what came
   back (never a bare ``assert``).
 * Each case runs under a time limit (``signal.alarm`` where available).
+* While an exercise is checked, the package's own answer to it and the library shortcuts it lists as
+  ``forbidden`` are replaced by stubs (:func:`forbid`): the student's code that calls one fails that case
+  with "implement this yourself"; the grader's own comparisons still reach the real functions.
 * :func:`check` runs every case, prints a readable verdict and returns a :class:`Verdict` (score,
-  messages) so tests can inspect it.
+  messages) so tests can inspect it. When the environment variable :data:`GRADE_LOG_ENV` names a file,
+  it also appends the verdict there as one JSON line (what ``python -m selfevo_lite grade`` collects).
 
 Register exercises in a chapter module::
 
-    @exercise("ch01.reward_terms", doc="the paper's four reward terms")
+    @exercise("ch01.reward_terms", doc="the paper's four reward terms",
+              objective="write a reward from its equations", difficulty=1, minutes=10,
+              forbidden=("selfevo_lite.reward:reward_terms",))
     def _cases():
         return [Case("driving term", lambda f: ...), ...]
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import importlib
+import json
 import math
+import os
 import signal
+import sys
+import sysconfig
 import threading
 import traceback
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
+
+#: environment variable naming a JSON-lines file that :func:`check` appends each verdict to
+GRADE_LOG_ENV = "SELFEVO_GRADE_LOG"
 
 
 class GradeError(Exception):
     """A case failed; the message is shown to the student."""
+
+
+class ShortcutError(GradeError):
+    """The student's code called the package's own answer (or a library shortcut) the exercise forbids."""
 
 
 class _Timeout(Exception):
@@ -47,12 +66,13 @@ class Case:
 
 @dataclass
 class Verdict:
-    """The result of :func:`check`."""
+    """The result of :func:`check`: ``results`` holds ``(case name, passed, message, points)``."""
 
     exercise: str
     score: float
     max_score: float
     results: list[tuple[str, bool, str]] = field(default_factory=list)
+    points: list[float] = field(default_factory=list)
 
     @property
     def passed(self) -> bool:
@@ -64,6 +84,12 @@ class Verdict:
             lines.append(f"  [{'pass' if ok else 'FAIL'}] {name}" + (f": {msg}" if msg else ""))
         return "\n".join(lines)
 
+    def record(self) -> dict:
+        """The machine-readable verdict: exercise, score, max_score and one entry per case."""
+        return {"exercise": self.exercise, "score": self.score, "max_score": self.max_score,
+                "cases": [{"name": n, "passed": ok, "message": m, "points": p}
+                          for (n, ok, m), p in zip(self.results, self.points)]}
+
     def _repr_pretty_(self, p, cycle):  # IPython shows the report
         p.text(self.report())
 
@@ -71,22 +97,71 @@ class Verdict:
         return self.report()
 
 
-_REGISTRY: dict[str, tuple[Callable[[], list[Case]], str]] = {}
+@dataclass(frozen=True)
+class ExerciseInfo:
+    """Course metadata of one exercise, as :func:`list_exercises` returns it.
+
+    ``difficulty`` runs 1 (apply one equation) … 3 (design something that must work in the simulator);
+    ``minutes`` is the expected working time of a student who has read the chapter; ``points`` the
+    exercise's maximum score; ``forbidden`` the ``"module:attribute"`` names replaced by stubs while it
+    is checked.
+    """
+
+    name: str
+    doc: str
+    objective: str
+    difficulty: int
+    minutes: int
+    points: float
+    forbidden: tuple[str, ...]
 
 
-def exercise(name: str, doc: str = "") -> Callable:
-    """Decorator registering a function that returns the :class:`Case` list of exercise ``name``."""
+@dataclass(frozen=True)
+class _Entry:
+    cases: Callable[[], list[Case]]
+    doc: str
+    objective: str
+    difficulty: int
+    minutes: int
+    forbidden: tuple[str, ...]
+
+
+_REGISTRY: dict[str, _Entry] = {}
+
+
+def exercise(name: str, doc: str = "", *, objective: str, difficulty: int, minutes: int,
+             forbidden: tuple[str, ...] = ()) -> Callable:
+    """Decorator registering a function that returns the :class:`Case` list of exercise ``name``.
+
+    Args:
+        name: ``"chNN.short_name"``.
+        doc: one line: what the student writes.
+        objective: the learning objective, one sentence ("after it the student can …").
+        difficulty: 1, 2 or 3.
+        minutes: expected working time (min, > 0).
+        forbidden: ``"module:attribute"`` names of the package's own answer and of library shortcuts;
+            while the exercise is checked each is replaced by a stub (see :func:`forbid`).
+    """
     if "." not in name:
         raise ValueError(f"exercise names look like 'ch01.reward_terms', got {name!r}")
+    if difficulty not in (1, 2, 3):
+        raise ValueError(f"{name}: difficulty = {difficulty!r}: expected 1, 2 or 3")
+    if not (isinstance(minutes, int) and minutes > 0):
+        raise ValueError(f"{name}: minutes = {minutes!r}: expected a positive whole number of minutes")
+    if not objective.strip():
+        raise ValueError(f"{name}: give the exercise's learning objective")
+    for spec in forbidden:
+        if spec.count(":") != 1:
+            raise ValueError(f"{name}: forbidden entry {spec!r}: expected 'module:attribute'")
 
     def deco(fn: Callable[[], list[Case]]):
-        _REGISTRY[name] = (fn, doc)
+        _REGISTRY[name] = _Entry(fn, doc, objective, difficulty, minutes, tuple(forbidden))
         return fn
 
     return deco
 
 
-def _load(name: str) -> Callable[[], list[Case]]:
+def _entry(name: str) -> _Entry:
     chapter = name.split(".", 1)[0]
     if name not in _REGISTRY and not any(k.startswith(chapter + ".") for k in _REGISTRY):
         try:
@@ -96,16 +171,174 @@ def _load(name: str) -> Callable[[], list[Case]]:
     if name not in _REGISTRY:
         known = sorted(k for k in _REGISTRY if k.startswith(chapter + "."))
         raise KeyError(f"unknown exercise {name!r}; chapter {chapter} has {known}")
-    return _REGISTRY[name][0]
+    return _REGISTRY[name]
 
 
-def list_exercises(chapter: str | None = None) -> dict[str, str]:
-    """``{name: description}`` of the registered exercises (loads the chapter's module)."""
+def _load(name: str) -> Callable[[], list[Case]]:
+    return _entry(name).cases
+
+
+def list_exercises(chapter: str | None = None) -> dict[str, ExerciseInfo]:
+    """``{name: ExerciseInfo}`` of the registered exercises, by name (loads the chapter's module, or all
+    chapters' modules when ``chapter`` is None)."""
     if chapter:
         importlib.import_module(f"selfevo_lite.exercises.{chapter}")
-    return {k: v[1] for k, v in sorted(_REGISTRY.items()) if chapter is None or k.startswith(chapter + ".")}
+    else:
+        from pathlib import Path
+
+        for p in sorted(Path(__file__).parent.glob("ch[0-9][0-9].py")):
+            importlib.import_module(f"selfevo_lite.exercises.{p.stem}")
+    out = {}
+    for k, e in sorted(_REGISTRY.items()):
+        if chapter is None or k.startswith(chapter + "."):
+            points = float(sum(c.points for c in e.cases()))
+            out[k] = ExerciseInfo(k, e.doc, e.objective, e.difficulty, e.minutes, points, e.forbidden)
+    return out
 
 
+# ------------------------------------------------------------------------------------------ shortcuts
+_LIBRARY_DIRS = tuple(sorted({os.path.realpath(sysconfig.get_paths()[k]) + os.sep
+                              for k in ("stdlib", "platstdlib", "purelib", "platlib")}))
+
+
+def _is_library(filename: str) -> bool:
+    return filename.startswith("<frozen") or os.path.realpath(filename).startswith(_LIBRARY_DIRS)
+
+
+def _called_by_grader(frame) -> bool:
+    """Whether the innermost frame that is neither the package nor an installed library belongs to the
+    grader (``selfevo_lite.exercises``): then a stub hands the call to the real function. A frame of the
+    student's code (a notebook cell, a script) comes first when the student called the shortcut."""
+    while frame is not None:
+        name = frame.f_globals.get("__name__") or ""
+        if name.startswith("selfevo_lite.exercises"):
+            return True
+        if not (name == "selfevo_lite" or name.startswith("selfevo_lite.") or _is_library(frame.f_code.co_filename)):
+            return False
+        frame = frame.f_back
+    return False
+
+
+def _shortcut_message(spec: str, exercise_name: str) -> str:
+    mod, attr = spec.split(":")
+    return (f"implement this yourself: your code uses {mod}.{attr}, which {exercise_name} forbids "
+            "(it is the package's own answer or a library shortcut); write the computation out")
+
+
+def _stub(original: Any, spec: str, exercise_name: str, strict: bool = False) -> Any:
+    """A stand-in for ``original`` that raises :class:`ShortcutError` when the student's code calls it
+    (``strict``: whoever calls it) and otherwise calls the real thing."""
+    msg = _shortcut_message(spec, exercise_name)
+
+    def allowed() -> bool:
+        return not strict and _called_by_grader(sys._getframe(2))
+
+    if isinstance(original, type):
+        def __init__(self, *args, **kwargs):
+            if not allowed():
+                raise ShortcutError(msg)
+            original.__init__(self, *args, **kwargs)
+
+        return type(original.__name__, (original,), {"__init__": __init__, "__module__": original.__module__})
+
+    def stub(*args, **kwargs):
+        if not allowed():
+            raise ShortcutError(msg)
+        return original(*args, **kwargs)
+
+    stub.__name__ = getattr(original, "__name__", "stub")
+    stub.__doc__ = msg
+    return stub
+
+
+def _unwrapped(obj: Any) -> Iterator[Any]:
+    """``obj`` and what it wraps: functools.partial's func, bound methods' __func__, ``__wrapped__``."""
+    seen = set()
+    while obj is not None and id(obj) not in seen:
+        seen.add(id(obj))
+        yield obj
+        if isinstance(obj, functools.partial):
+            obj = obj.func
+        elif hasattr(obj, "__func__"):
+            obj = obj.__func__
+        else:
+            obj = getattr(obj, "__wrapped__", None)
+
+
+def _is_same(obj: Any, original: Any) -> bool:
+    code = getattr(original, "__code__", None)
+    return obj is original or (code is not None and getattr(obj, "__code__", None) is code)
+
+
+@contextlib.contextmanager
+def forbid(specs: tuple[str, ...], student: Any, exercise_name: str) -> Iterator[Any]:
+    """Replace the ``"module:attribute"`` objects ``specs`` by stubs while the block runs; restore them
+    after, even on error. Yields the object to grade: ``student`` itself, or a stub that always raises
+    when ``student`` *is* one of the forbidden objects (handed in directly, wrapped in a partial, or a
+    function sharing its code).
+
+    Patched are: every loaded module of the same top-level package holding the object (re-exports
+    included), and the student's function's globals, closure cells and default arguments holding it
+    (``from selfevo_lite.reward import reward_terms as ref`` at the top of a notebook).
+    """
+    undo: list[Callable[[], None]] = []
+    graded = student
+    try:
+        originals = []
+        for spec in specs:
+            mod_name, attr = spec.split(":")
+            try:
+                original = getattr(importlib.import_module(mod_name), attr)
+            except (ImportError, AttributeError):
+                continue  # an optional library that is not installed cannot be a shortcut either
+            originals.append((spec, original, _stub(original, spec, exercise_name)))
+        for spec, original, stub in originals:
+            if any(_is_same(o, original) for o in _unwrapped(student)):
+                graded = _stub(original, spec, exercise_name, strict=True)
+            top = spec.split(".", 1)[0].split(":", 1)[0]
+            for name, module in list(sys.modules.items()):
+                if module is None or not (name == top or name.startswith(top + ".")):
+                    continue
+                namespace = getattr(module, "__dict__", None)
+                if not isinstance(namespace, dict):
+                    continue
+                for key in [k for k, v in list(namespace.items()) if v is original]:
+                    setattr(module, key, stub)
+                    undo.append(functools.partial(setattr, module, key, original))
+        for fn in _unwrapped(student):
+            _patch_function(fn, originals, undo)
+        yield graded
+    finally:
+        for step in reversed(undo):
+            step()
+
+
+def _patch_function(fn: Any, originals: list, undo: list) -> None:
+    """Point the globals, closure cells and defaults of ``fn`` that hold a forbidden object at its stub."""
+    g = getattr(fn, "__globals__", None)
+    if isinstance(g, dict):
+        for _, original, stub in originals:
+            for key in [k for k, v in list(g.items()) if v is original]:
+                g[key] = stub
+                undo.append(functools.partial(g.__setitem__, key, original))
+    for cell in getattr(fn, "__closure__", None) or ():
+        try:
+            value = cell.cell_contents
+        except ValueError:  # an empty cell
+            continue
+        for _, original, stub in originals:
+            if value is original:
+                cell.cell_contents = stub
+                undo.append(functools.partial(setattr, cell, "cell_contents", original))
+    defaults = getattr(fn, "__defaults__", None)
+    if defaults:
+        swapped = tuple(next((s for _, o, s in originals if d is o), d) for d in defaults)
+        if any(a is not b for a, b in zip(swapped, defaults)):
+            fn.__defaults__ = swapped
+            undo.append(functools.partial(setattr, fn, "__defaults__", defaults))
+
+
+# ------------------------------------------------------------------------------------------- checking
 def _run_with_limit(fn: Callable[[], None], limit_s: float) -> None:
     use_alarm = hasattr(signal, "SIGALRM") and threading.current_thread() is threading.main_thread()
     if not use_alarm:
@@ -125,29 +358,38 @@ def _run_with_limit(fn: Callable[[], None], limit_s: float) -> None:
 
 
 def check(name: str, student: Any, verbose: bool = True) -> Verdict:
-    """Grade ``student`` (a function or class) on exercise ``name``; print and return the verdict."""
-    cases = _load(name)()
+    """Grade ``student`` (a function or class) on exercise ``name``; print and return the verdict.
+
+    Appends the verdict's :meth:`Verdict.record` as a JSON line to the file named by the environment
+    variable :data:`GRADE_LOG_ENV`, if set.
+    """
+    entry = _entry(name)
+    cases = entry.cases()
     verdict = Verdict(name, 0.0, sum(c.points for c in cases))
-    for case in cases:
-        try:
-            _run_with_limit(lambda: case.run(student), case.time_limit_s)
-        except GradeError as exc:
-            verdict.results.append((case.name, False, str(exc)))
-        except _Timeout:
-            verdict.results.append((case.name, False, f"took longer than {case.time_limit_s:g} s"))
-        except Exception as exc:  # the student's code raised: show where
-            tb = traceback.extract_tb(exc.__traceback__)[-1]
-            verdict.results.append(
-                (case.name, False, f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno} of {tb.name})")
-            )
-        else:
-            verdict.score += case.points
-            verdict.results.append((case.name, True, ""))
+    with forbid(entry.forbidden, student, name) as graded:
+        for case in cases:
+            try:
+                _run_with_limit(lambda: case.run(graded), case.time_limit_s)
+            except GradeError as exc:
+                verdict.results.append((case.name, False, str(exc)))
+            except _Timeout:
+                verdict.results.append((case.name, False, f"took longer than {case.time_limit_s:g} s"))
+            except Exception as exc:  # the student's code raised: show where
+                tb = traceback.extract_tb(exc.__traceback__)[-1]
+                verdict.results.append(
+                    (case.name, False, f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno} of {tb.name})")
+                )
+            else:
+                verdict.score += case.points
+                verdict.results.append((case.name, True, ""))
+            verdict.points.append(case.points)
+    log = os.environ.get(GRADE_LOG_ENV)
+    if log:
+        with open(log, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(verdict.record()) + "\n")
     if verbose:
         print(verdict.report())
     return verdict
-
-
 def _fmt(x: Any) -> str:
     a = np.asarray(x)
     if a.ndim == 0:
