@@ -31,6 +31,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "record-episodes": ("selfevo_lite.episode_log:cli_record_episodes", "record chapter-7 episodes (real_vehicle_test / mixed_traffic) into data/episodes/"),
     "replay3d": ("selfevo_lite.replay3d:cli_replay3d", "write the self-contained meshcat 3D replay (HTML) of a recorded episode"),
     "rho-bench": ("selfevo_lite.rho:cli_rho_bench", "benchmark the chapter-5 RHO on recorded env scenes (JSON: timings, convergence, fallbacks)"),
+    "grade": ("selfevo_lite.exercises.submission:cli_grade", "execute a student's notebook headless and grade its exercises (Gradescope results.json)"),
+    "grade-all": ("selfevo_lite.exercises.submission:cli_grade_all", "grade a folder of student notebooks into one CSV (one column per exercise, total)"),
 }
 
 

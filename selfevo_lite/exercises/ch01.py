@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close, expect_equal
+from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
 
 KEYS = {"r_d", "r_v", "r_c", "r_s", "total"}
 

@@ -1,0 +1,364 @@
+"""Grade a student's notebook headless and write the grades as files (Gradescope's ``results.json``, a CSV).
+
+``python -m selfevo_lite grade SUBMISSION.ipynb --json results.json`` executes the notebook with nbclient
+in quick mode (``SELFEVO_QUICK=1``, ``MPLBACKEND=Agg``) under a per-cell time limit, collects every
+:func:`~selfevo_lite.exercises.grader.check` verdict (``check`` appends one JSON line per call to the file
+named by :data:`~selfevo_lite.exercises.grader.GRADE_LOG_ENV`, which the grader points at a temporary
+file) and writes one Gradescope test per exercise. ``python -m selfevo_lite grade-all DIR --csv grades.csv``
+grades every ``*.ipynb`` of a folder into one table.
+
+Which exercises a submission is graded on: those of the chapters given with ``--chapter``; without it,
+those of every chapter that the notebook's code names in a ``check("chNN.…", …)`` call or that its file
+name starts with (``01_…`` → ch01), so a deleted exercise cell still counts. An exercise whose check did
+not report (the notebook raised, hung, lost its kernel or lost the cell) scores 0 with a line
+"not graded: …" saying why; the grader itself never fails on a submission.
+
+The verdicts come from the student's own kernel, as with any notebook autograder that runs the student's
+code in process: they are as trustworthy as that run (re-run suspicious submissions yourself).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from selfevo_lite import paths
+from selfevo_lite.exercises.grader import GRADE_LOG_ENV, list_exercises
+
+#: per-cell time limit (s), the same as the book's notebook test (tests/test_notebooks.py)
+CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
+#: how long the kernel may take to start (s)
+KERNEL_STARTUP_S = 120
+
+_CHECK_CALL = re.compile(r"""check\(\s*["'](ch\d\d\.\w+)["']""")
+_CHAPTER_FILE = re.compile(r"^(\d\d)_")
+
+
+@dataclass
+class ExerciseGrade:
+    """One exercise of one submission: the verdict's score, or 0 with ``output`` "not graded: …"."""
+
+    name: str
+    score: float
+    max_score: float
+    output: str
+    graded: bool
+
+
+@dataclass
+class SubmissionGrade:
+    """Every expected exercise of one submission, and what stopped its execution (``problem``, or "")."""
+
+    path: Path
+    exercises: list[ExerciseGrade] = field(default_factory=list)
+    execution_time_s: float = 0.0
+    problem: str = ""
+
+    @property
+    def score(self) -> float:
+        return float(sum(e.score for e in self.exercises))
+
+    @property
+    def max_score(self) -> float:
+        return float(sum(e.max_score for e in self.exercises))
+
+    def gradescope(self) -> dict:
+        """Gradescope's autograder ``results.json``: one test per exercise (its case report as output)."""
+        summary = f"{self.path.name}: {self.score:g}/{self.max_score:g} points"
+        return {
+            "score": self.score,
+            "execution_time": int(round(self.execution_time_s)),
+            "output": summary + (f"\n{self.problem}" if self.problem else ""),
+            "stdout_visibility": "hidden",
+            "extra_data": {"max_score": self.max_score, "submission": self.path.name},
+            "tests": [{"name": e.name, "number": str(i), "score": e.score, "max_score": e.max_score,
+                       "status": "passed" if e.graded and e.score == e.max_score else "failed",
+                       "output": e.output} for i, e in enumerate(self.exercises, 1)],
+        }
+
+    def report(self) -> str:
+        lines = [f"{e.name:24s} {e.score:g}/{e.max_score:g}" + ("" if e.graded else f"  {e.output}")
+                 for e in self.exercises]
+        return "\n".join(lines + [f"{'total':24s} {self.score:g}/{self.max_score:g}"])
+
+
+class SubmissionError(ValueError):
+    """A submission or option the grader cannot work with (one line: file and what was expected)."""
+
+
+# ------------------------------------------------------------------------------------------- reading
+def read_notebook(path: Path):
+    """The notebook at ``path`` (nbformat v4), or :class:`SubmissionError`."""
+    import nbformat  # the notebook stack is only needed by the grade commands
+
+    try:
+        return nbformat.read(str(path), as_version=4)
+    except FileNotFoundError:
+        raise SubmissionError(f"{path}: no such file; expected a Jupyter notebook (.ipynb)") from None
+    except Exception as exc:  # nbformat raises several kinds on a broken file
+        raise SubmissionError(f"{path}: not a readable Jupyter notebook ({type(exc).__name__}: {exc})") from None
+
+
+def _check_cells(nb) -> dict[str, int]:
+    """``{exercise: index of the first code cell calling check on it}`` (0-based cell index)."""
+    out: dict[str, int] = {}
+    for i, cell in enumerate(nb.cells):
+        if cell.cell_type == "code":
+            for name in _CHECK_CALL.findall(cell.source):
+                out.setdefault(name, i)
+    return out
+
+
+def inferred_chapters(nb, path: Path) -> set[str]:
+    """The chapters a submission belongs to: named in its check calls, or its file name's ``NN_`` prefix."""
+    chapters = {name.split(".")[0] for name in _check_cells(nb)}
+    m = _CHAPTER_FILE.match(path.name)
+    if m:
+        chapters.add(f"ch{m.group(1)}")
+    return chapters
+
+
+def exercises_of(chapters: set[str]) -> dict[str, float]:
+    """``{exercise: points}`` of the given chapters (a chapter without exercises contributes none)."""
+    bad = sorted(c for c in chapters if not re.fullmatch(r"ch\d\d", c))
+    if bad:
+        raise SubmissionError(f"--chapter {', '.join(bad)}: expected chapter ids like ch01")
+    return {n: info.points for n, info in list_exercises().items() if n.split(".")[0] in chapters}
+
+
+# ------------------------------------------------------------------------------------------- running
+def _kernel_env(log: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env.update({GRADE_LOG_ENV: str(log), "SELFEVO_QUICK": "1", "MPLBACKEND": "Agg",
+                "SDL_VIDEODRIVER": "offscreen", "PYTHONHASHSEED": "0"})
+    # the kernel imports this very package, wherever the submission lies
+    env["PYTHONPATH"] = os.pathsep.join([str(paths.ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return env
+
+
+def _first_line(source: str) -> str:
+    line = next((ln.strip() for ln in source.splitlines() if ln.strip()), "")
+    return line if len(line) <= 60 else line[:57] + "…"
+
+
+def _cell_error(cell) -> str:
+    for out in cell.get("outputs", []):
+        if out.get("output_type") == "error":
+            return f"{out.get('ename')}: {out.get('evalue')}"
+    return ""
+
+
+def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | None]:
+    """Run ``nb`` in place; ``(problem, index of the cell where execution stopped or None)``."""
+    from nbclient import NotebookClient  # the notebook stack is only needed by the grade commands
+    from nbclient.exceptions import CellTimeoutError, DeadKernelError
+
+    client = NotebookClient(nb, timeout=timeout_s, startup_timeout=KERNEL_STARTUP_S, kernel_name="python3",
+                            allow_errors=True, resources={"metadata": {"path": str(path.parent)}})
+    current: list[int] = []
+
+    def on_cell_start(cell, cell_index):
+        current.append(cell_index)
+
+    client.on_cell_start = on_cell_start
+    try:
+        client.execute(env=_kernel_env(log))
+    except CellTimeoutError:
+        i = current[-1] if current else 0
+        return (f"execution stopped: cell {i + 1} ({_first_line(nb.cells[i].source)!r}) ran longer than "
+                f"{timeout_s:g} s (an endless loop?)"), i
+    except DeadKernelError:
+        i = current[-1] if current else 0
+        return f"execution stopped: the kernel died in cell {i + 1} ({_first_line(nb.cells[i].source)!r})", i
+    except Exception as exc:  # a kernel that does not start, a broken cell structure, …
+        i = current[-1] if current else None
+        return f"execution stopped: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", i
+    return "", None
+
+
+def _records(log: Path) -> dict[str, dict]:
+    """The last verdict record per exercise in the JSON-lines ``log`` (a re-run check replaces the first)."""
+    out: dict[str, dict] = {}
+    if log.exists():
+        for line in log.read_text(encoding="utf-8").splitlines():
+            try:
+                rec = json.loads(line)
+                out[str(rec["exercise"])] = rec
+            except (ValueError, KeyError, TypeError):
+                continue  # a line the student's code wrote half: not a verdict
+    return out
+
+
+def _case_output(rec: dict) -> str:
+    lines = [f"{rec['exercise']}: {rec['score']:g}/{rec['max_score']:g} points"]
+    for c in rec.get("cases", []):
+        lines.append(f"  [{'pass' if c['passed'] else 'FAIL'}] {c['name']}" + (f": {c['message']}" if c["message"] else ""))
+    return "\n".join(lines)
+
+
+def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, problem: str) -> str:
+    j = cells.get(name)
+    if j is None:
+        return (f'not graded: no cell calls check("{name}", …) (was the exercise cell deleted or renamed?)'
+                + (f"; {problem}" if problem else ""))
+    if stopped is not None and j > stopped:
+        return f"not graded: {problem}, before this exercise's check in cell {j + 1}"
+    if stopped == j:
+        return f"not graded: {problem}"
+    err = _cell_error(nb.cells[j])
+    return (f"not graded: cell {j + 1} ran but its check did not report"
+            + (f" (the cell raised {err})" if err else " (is check(...) inside a branch that did not run?)"))
+
+
+def grade_notebook(path: Path, expected: dict[str, float] | None = None,
+                   timeout_s: float = CELL_TIMEOUT_S) -> SubmissionGrade:
+    """Execute the notebook at ``path`` and grade it on ``expected`` (``{exercise: points}``; default: its
+    inferred chapters' exercises, plus any exercise it checked)."""
+    nb = read_notebook(path)
+    inferred = expected is None
+    if inferred:
+        expected = exercises_of(inferred_chapters(nb, path))
+    cells = _check_cells(nb)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="selfevo_grade_") as tmp:
+        log = Path(tmp) / "verdicts.jsonl"
+        problem, stopped = _execute(nb, path, log, timeout_s)
+        records = _records(log)
+    grade = SubmissionGrade(path, execution_time_s=time.perf_counter() - t0, problem=problem)
+    if inferred:  # an exercise checked under a name the source does not show (a variable, say)
+        known = list_exercises()
+        expected = {**expected, **{n: known[n].points for n in records if n in known}}
+    for name in sorted(expected):
+        rec = records.get(name)
+        if rec is not None:
+            score = min(float(rec["score"]), float(expected[name]))
+            grade.exercises.append(ExerciseGrade(name, score, float(expected[name]), _case_output(rec), True))
+        else:
+            grade.exercises.append(ExerciseGrade(name, 0.0, float(expected[name]),
+                                                 _not_graded(name, nb, cells, stopped, problem), False))
+    return grade
+
+
+# ------------------------------------------------------------------------------------------- writing
+def write_results_json(grade: SubmissionGrade, path: Path) -> Path:
+    """Write Gradescope's ``results.json`` for one submission."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(grade.gradescope(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
+    return path
+
+
+def write_csv(grades: list[SubmissionGrade], exercises: list[str], path: Path) -> Path:
+    """One row per submission: file name, one score column per exercise, total, maximum, problem."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["submission", *exercises, "total", "max_total", "problem"])
+        for g in grades:
+            by = {e.name: e for e in g.exercises}
+            w.writerow([g.path.name, *(f"{by[n].score:g}" if n in by else "" for n in exercises),
+                        f"{g.score:g}", f"{g.max_score:g}", g.problem])
+    return path
+
+
+# ------------------------------------------------------------------------------------------- commands
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--timeout", type=float, default=CELL_TIMEOUT_S, metavar="S",
+                        help=f"per-cell time limit in seconds (default {CELL_TIMEOUT_S}, as the book's notebook test)")
+    parser.add_argument("--chapter", action="append", default=[], metavar="chNN",
+                        help="grade these chapters' exercises (repeatable); default: the chapters the notebook "
+                             "checks or its file name starts with")
+
+
+def _expected(chapters: list[str]) -> dict[str, float] | None:
+    if not chapters:
+        return None
+    wanted = {c.strip() for arg in chapters for c in arg.split(",") if c.strip()}
+    expected = exercises_of(wanted)
+    if not expected:
+        raise SubmissionError(f"--chapter {', '.join(sorted(wanted))}: these chapters have no graded exercises")
+    return expected
+
+
+def _positive(timeout: float) -> float:
+    if not timeout > 0:
+        raise SubmissionError(f"--timeout {timeout:g}: expected a positive number of seconds")
+    return timeout
+
+
+def cli_grade(argv: list[str]) -> int:
+    """Execute one student's notebook headless and grade its exercises (Gradescope results.json)."""
+    parser = argparse.ArgumentParser(prog="python -m selfevo_lite grade", description=cli_grade.__doc__)
+    parser.add_argument("submission", type=Path, help="the student's notebook (.ipynb)")
+    parser.add_argument("--json", type=Path, default=None, metavar="results.json",
+                        help="write Gradescope's autograder results.json here")
+    _common(parser)
+    args = parser.parse_args(argv)
+    try:
+        timeout = _positive(args.timeout)
+        expected = _expected(args.chapter)
+        if expected is None and not exercises_of(inferred_chapters(read_notebook(args.submission), args.submission)):
+            raise SubmissionError(f"{args.submission}: cannot tell which exercises it is graded on (no "
+                                  "check(\"chNN.…\") call, no NN_ file-name prefix); pass --chapter chNN")
+        grade = grade_notebook(args.submission, expected, timeout)
+    except SubmissionError as exc:
+        print(exc)
+        return 2
+    print(grade.report())
+    if grade.problem:
+        print(grade.problem)
+    if args.json:
+        print(f"wrote {write_results_json(grade, args.json)}")
+    return 0
+
+
+def cli_grade_all(argv: list[str]) -> int:
+    """Grade every notebook of a folder into one CSV (one column per exercise, and the total)."""
+    parser = argparse.ArgumentParser(prog="python -m selfevo_lite grade-all", description=cli_grade_all.__doc__)
+    parser.add_argument("folder", type=Path, help="a folder of student notebooks (*.ipynb)")
+    parser.add_argument("--csv", type=Path, required=True, metavar="grades.csv", help="write the table here")
+    parser.add_argument("--json-dir", type=Path, default=None, metavar="DIR",
+                        help="also write each submission's Gradescope results as DIR/<notebook name>.json")
+    _common(parser)
+    args = parser.parse_args(argv)
+    try:
+        timeout = _positive(args.timeout)
+        if not args.folder.is_dir():
+            raise SubmissionError(f"{args.folder}: not a folder; expected a folder of student notebooks")
+        subs = sorted(p for p in args.folder.glob("*.ipynb") if not p.name.startswith("."))
+        if not subs:
+            raise SubmissionError(f"{args.folder}: no *.ipynb submissions in it")
+        expected = _expected(args.chapter)
+        if expected is None:  # one assignment for everyone: the union of what the submissions show
+            chapters: set[str] = set()
+            for p in subs:
+                try:
+                    chapters |= inferred_chapters(read_notebook(p), p)
+                except SubmissionError:
+                    continue
+            expected = exercises_of(chapters)
+            if not expected:
+                raise SubmissionError(f"{args.folder}: cannot tell which exercises the submissions are graded "
+                                      "on; pass --chapter chNN")
+    except SubmissionError as exc:
+        print(exc)
+        return 2
+    grades = []
+    for p in subs:
+        try:
+            g = grade_notebook(p, expected, timeout)
+        except SubmissionError as exc:  # an unreadable file: every exercise not graded
+            g = SubmissionGrade(p, [ExerciseGrade(n, 0.0, pts, f"not graded: {exc}", False)
+                                    for n, pts in sorted(expected.items())], problem=str(exc))
+        grades.append(g)
+        print(f"{p.name}: {g.score:g}/{g.max_score:g}" + (f"  ({g.problem})" if g.problem else ""))
+        if args.json_dir:
+            write_results_json(g, args.json_dir / f"{p.stem}.json")
+    print(f"wrote {write_csv(grades, sorted(expected), args.csv)}")
+    return 0
