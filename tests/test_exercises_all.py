@@ -35,7 +35,7 @@ def test_chapter_exercises_are_covered(chapter):
 
 
 def test_every_exercise_declares_course_metadata():
-    infos = list_exercises()
+    infos = {n: i for n, i in list_exercises().items() if re.match(r"ch\d\d\.", n)}  # not the grader's own tests
     assert len(infos) >= 13 and set(infos) >= {n for c in CHAPTER_MODULES for n in list_exercises(c)}
     for name, info in infos.items():
         assert info.name == name and len(info.objective.split()) >= 6, f"{name}: give a learning objective"
