@@ -159,3 +159,15 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert "expected chapter ids like ch01" in capsys.readouterr().out
     assert cli.main(["grade-all", str(tmp_path / "nowhere"), "--csv", str(tmp_path / "g.csv")]) == 2
     assert "not a folder" in capsys.readouterr().out
+
+
+def test_records_of_another_shape_are_skipped(tmp_path):
+    from selfevo_lite.exercises.submission import _records
+
+    good = {"exercise": "ch01.lidar_ray", "score": 2.0, "max_score": 5.0,
+            "cases": [{"name": "ahead", "passed": True, "message": "", "points": 1.0}]}
+    log = tmp_path / "verdicts.jsonl"
+    log.write_text("\n".join([json.dumps(good), '{"exercise": "ch01.lidar_ray", "score": "5"}', "{half",
+                              json.dumps({"exercise": "ch01.reward_terms", "score": 6, "max_score": 6,
+                                          "cases": [{"name": 1}]})]) + "\n")
+    assert _records(log) == {"ch01.lidar_ray": good}

@@ -183,22 +183,34 @@ def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | No
     return "", None
 
 
+def _is_record(rec) -> bool:
+    """Whether ``rec`` has the shape :meth:`~selfevo_lite.exercises.grader.Verdict.record` writes."""
+    number = (int, float)
+    return (isinstance(rec, dict) and isinstance(rec.get("exercise"), str)
+            and isinstance(rec.get("score"), number) and isinstance(rec.get("max_score"), number)
+            and isinstance(rec.get("cases"), list)
+            and all(isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("passed"), bool)
+                    and isinstance(c.get("message"), str) for c in rec["cases"]))
+
+
 def _records(log: Path) -> dict[str, dict]:
-    """The last verdict record per exercise in the JSON-lines ``log`` (a re-run check replaces the first)."""
+    """The last verdict record per exercise in the JSON-lines ``log`` (a re-run check replaces the first);
+    lines of another shape (half written, or written by the student's code) are skipped."""
     out: dict[str, dict] = {}
     if log.exists():
-        for line in log.read_text(encoding="utf-8").splitlines():
+        for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
             try:
                 rec = json.loads(line)
-                out[str(rec["exercise"])] = rec
-            except (ValueError, KeyError, TypeError):
-                continue  # a line the student's code wrote half: not a verdict
+            except ValueError:
+                continue
+            if _is_record(rec):
+                out[rec["exercise"]] = rec
     return out
 
 
 def _case_output(rec: dict) -> str:
     lines = [f"{rec['exercise']}: {rec['score']:g}/{rec['max_score']:g} points"]
-    for c in rec.get("cases", []):
+    for c in rec["cases"]:
         lines.append(f"  [{'pass' if c['passed'] else 'FAIL'}] {c['name']}" + (f": {c['message']}" if c["message"] else ""))
     return "\n".join(lines)
 
