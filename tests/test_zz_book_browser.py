@@ -126,7 +126,8 @@ def test_book_in_browser(driver, server, built_book):
     toc = driver.execute_script(
         "return Array.from(document.querySelectorAll('.toctree-wrapper a.reference.internal'))"
         ".map(a => a.href)")
-    chapters = sorted({u.split("#")[0] for u in toc})
+    assert any(Path(urlparse(u).path).stem == "reproduce" for u in toc), f"no reproduction page in {toc}"
+    chapters = sorted({u.split("#")[0] for u in toc if "/chapters/" in urlparse(u).path})
     expected = sorted(p.stem for p in (ROOT / "chapters").glob("[0-9][0-9]_*.ipynb"))
     assert [Path(urlparse(u).path).stem for u in chapters] == expected, (
         f"table of contents lists {chapters}, chapters/ has {expected}")

@@ -197,19 +197,21 @@ print(rho._mode_sequence.__doc__)
 # %% [markdown]
 # ### 5.4b Why the safe-stop rows sit at every step: a leader braking to a stop
 #
-# The first two sessions of this book shipped a weaker version: one safe-stop row at the horizon's end,
-# against the leader's *constant-velocity* position there, and only for participants inside the 2 s
-# reach (`safe_stop='terminal'`, kept as `rho.LEGACY_OVERRIDES`). The RL+RHO and proposed policies
-# trained with it collided in a few percent of chapter 6's evaluation episodes, most of them rear-end hits
-# on a braking car after a run of emergency brakes (chapter 6 re-drives those episodes).
+# The plan predicts every participant at constant velocity. The simplest safety row asks for one thing at
+# the horizon's end: that the ego could still stop behind the leader's *predicted* position there, and only
+# for participants inside the 2 s reach (`safe_stop='terminal'`, the values in `rho.LEGACY_OVERRIDES`).
+# That row trusts the prediction, and a braking leader breaks it: the prediction keeps promising room that
+# the leader is taking away. `safe_stop='every_step'` puts a row at every prediction step instead, against
+# the leader's **worst-case stopping point** (where it would stand if it braked at $b$ from now on), so the
+# plan keeps a gap that is safe whatever the leader does next.
 # `rho.braking_leader` isolates the situation without the env: we follow a car at 12 m/s, it brakes to
 # a stop 1 s later, and the RHO, which always predicts it at constant velocity, re-plans every 0.5 s.
 
 # %%
 fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))
 for decel, ls in ((3.0, "-"), (6.0, "--")):
-    for name, cfg, col in (("safe_stop='every_step' (today)", None, "C0"),
-                           ("safe_stop='terminal' (legacy)", rho.LEGACY_OVERRIDES, "C3")):
+    for name, cfg, col in (("safe_stop='every_step'", None, "C0"),
+                           ("safe_stop='terminal'", rho.LEGACY_OVERRIDES, "C3")):
         res = rho.braking_leader(cfg, leader_decel_mps2=decel, gap_m=25.0)
         lab = f"{name}, leader brakes {decel:g} m/s²"
         axs[0].plot(res["t_s"], res["gap_m"], ls=ls, color=col, label=lab)
@@ -223,14 +225,16 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# With the legacy rows the gap goes negative for either braking rate: the constant-velocity prediction
+# With the terminal row the gap goes negative for either braking rate: the constant-velocity prediction
 # keeps promising room that the braking leader takes away, and when the NLP finally turns infeasible the
 # emergency brake starts too late. With the rows at every step, against the leader's worst-case stopping
 # point, the ego brakes early and ends at the 1 m margin. The same change has two companions
 # (`RHOConfig` documents all three): a lane change may only end *in front of* a car behind in the target
 # lane if that car, braking at $b$, could stop behind where we stop braking at 5 m/s²; and the emergency
 # brake keeps its lateral position (or goes back) when steering to the nearest lane centre would hit a
-# car beside it (`fallback_lateral='clearest'`).
+# car beside it (`fallback_lateral='clearest'`). A reader would switch to `'terminal'` only to see this
+# failure in the env: the rows at every step cost a few more constraints per solve, not a different plan
+# when nobody brakes.
 
 # %% [markdown]
 # One solve, drawn: a slow car 12 m ahead in our lane, a car just behind us in the left lane, a
@@ -317,43 +321,44 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 # %% [markdown]
 # ### 5.5b Between two decisions: the re-check, and the car two lanes over
 #
-# The SAC of chapter 3 decides every 0.5 s, and a decision runs five 0.1 s sim steps. Until session 4
-# the first five rows of one plan ran **open loop** for the whole decision, and the plan's predictions are
-# constant-velocity ones. In chapter 6's evaluation of the 60k-decision policies, every collision of the
-# proposed method and of RL+RHO happened during a lane change. (The ablation below prints their counts:
-# the `trained_rho` lines.) We traced them episode by episode and found two reasons:
+# The SAC of chapter 3 decides every 0.5 s, and a decision runs five 0.1 s sim steps. Run **open loop**,
+# the first five rows of one plan would drive the whole decision on constant-velocity predictions made at
+# its start. Two things break that during a lane change, the manoeuvre that takes longest to undo:
 #
-# * a car started to brake or to change lanes *inside* the 0.5 s, and the ego only noticed at the next
-#   decision, when no plan and no emergency brake could avoid it any more;
-# * a car **two lanes away**, level with the ego, moved into the middle lane at the moment the ego did.
+# * a car starts to brake or to change lanes *inside* the 0.5 s, and the ego would notice only at the
+#   next decision, when no plan and no emergency brake may avoid it any more;
+# * a car **two lanes away**, level with the ego, moves into the middle lane at the moment the ego does.
 #   MOBIL, highway-env's lane-change rule, checks the car behind it in the lane it enters, and the ego
-#   counts as being in that lane only once its centre has crossed the lane line.
+#   counts as being in that lane only once its centre has crossed the lane line, so neither car yields.
 #
-# Two additions to the RHO answer them. Both are `RHOConfig` fields, on by default since session 5:
+# Two `RHOConfig` fields answer them, both on by default:
 #
 # * `recheck=True`: before each later sim step of a decision, the wrapper checks the rest of the current
 #   plan against the scene of that moment (`RecedingHorizonOptimizer.plan_still_safe`: one rollout and
 #   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
 #   for the same target. `info["rho_replans"]` counts these re-solves. This is what "receding horizon"
-#   means at the sim's 10 Hz, while the policy still decides at 2 Hz.
+#   means at the sim's 10 Hz, while the policy still decides at 2 Hz. How often it fires is in chapter 6's
+#   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies about 0.03
+#   per decision, i.e. once every 30-odd decisions a plan made 0.1–0.4 s earlier is no longer safe. Switch
+#   it off (`recheck=False`) to measure what those re-solves prevent, or to time the optimiser alone.
 # * `merge_guard_mps`: a car two or more lanes from the ego and within 20 m along the road is
 #   predicted as if it might start a lane change towards the ego at any moment. Its box grows towards the
 #   ego at `merge_guard_mps`, so a plan does not enter the lane between them while the car is alongside.
-#   How far the box may grow is `merge_guard_cap`. Session 5 grew it at 2 m/s up to the middle lane's
-#   centre plus the car's half width (`"centre"`, y = 5 m below). That still let the ego put a wheel into
-#   the middle lane. A collision of the proposed method in chapter 6's evaluation of the policies
-#   trained with that guard (the `*_85k_trained_rho` line of the ablation below) was exactly that: the ego
-#   leaned into the middle lane with sideways speed just as the car two lanes over began its lane change,
-#   faster sideways than the guard's 2 m/s, and neither a new plan nor the brake could take it back. Since session 6 the box grows at 4 m/s up to the edge of the ego's own lane (`"boundary"`,
-#   y = 6 m): the ego stays in its lane while such a car is alongside.
+#   How far the box may grow is `merge_guard_cap`. With `"centre"` it stops at the middle lane's centre
+#   plus the car's half width (y = 5 m below): the plan may still put a wheel into the middle lane, and
+#   an ego that leans in with sideways speed just as the far car starts its own lane change cannot take
+#   it back. The default, `"boundary"` at 4 m/s, grows the box up to the edge of the ego's own lane
+#   (y = 6 m): the ego stays in its lane while such a car is alongside. `merge_guard_mps=0` turns the
+#   guard off, for a reader who wants to see the MOBIL conflict happen.
 #
 # Below, the ego in the left lane (y = 8 m) asks for the middle lane while a car in the right lane is
-# level with it: without the guard the plan goes, with session 5's guard it leans in, with today's it waits.
+# level with it: without the guard the plan goes, with the guard capped at the centre it leans in, with
+# the default it waits.
 
 # %%
 far = Scene(0.0, EgoView(20.0, 8.0, 0.0, 10.0), (Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0),), **LANES)
-guards = (("off", dict(merge_guard_mps=0.0)), ("session 5", dict(merge_guard_mps=2.0, merge_guard_cap="centre")),
-          ("today", {}))
+guards = (("off", dict(merge_guard_mps=0.0)), ("centre cap", dict(merge_guard_mps=2.0, merge_guard_cap="centre")),
+          ("default", {}))
 fig, axs = plt.subplots(1, 3, figsize=(15, 3.2), sharey=True)
 for ax, (name, kw) in zip(axs, guards):
     g_cfg = rho.RHOConfig(**kw)
@@ -373,15 +378,15 @@ plt.show()
 # The plan looks 2 s ahead. At 15 m/s the ego needs about 3.7 s (28 m) to stop at the safe-stop rows'
 # b = 4 m/s². A pedestrian who is still walking towards the ego's lane and gets there only after 2 s is in
 # no prediction step's path, so no row stops the plan. When it finally is, the ego is closer than its
-# stopping distance. One collision of the proposed method in chapter 6's evaluation of the 110k policies
-# was exactly that (the `*_110k_trained_rho` line of the ablation below).
+# stopping distance, and the only plan left is an emergency brake that ends in the pedestrian's path.
 #
-# Since session 7, `pedestrian_lookahead="stopping"` (session 7's default) predicts a **walking pedestrian** to
+# `pedestrian_lookahead="stopping"` (the default) predicts a **walking pedestrian** to
 # the ego's stopping time τ = v/b. Its box at step i covers its straight path from t_i to t_i + τ. A
 # pedestrian who will be in the ego's lane before the ego could stop is then treated as ahead in the lane
 # now: the plan gets behind rows and safe-stop rows for it and slows while it still can. As the ego slows,
-# τ shrinks, and once the pedestrian has crossed the lane its box has moved on. `"horizon"` is the session-6
-# RHO, with each pedestrian at its position at t_i only. Cars are not swept: their lateral moves end at a
+# τ shrinks, and once the pedestrian has crossed the lane its box has moved on. `"horizon"` keeps each
+# pedestrian at its position at t_i only, the paper's reading of a 2 s horizon; switch to it to see the
+# late brake below. Cars are not swept: their lateral moves end at a
 # lane centre, and the merge guard above covers the ones two lanes away. This is our addition; the paper
 # says nothing about pedestrians beyond its horizon.
 #
@@ -414,15 +419,14 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 #
 # The stopping-time sweep of 5.5c still lets the plan pass in front of a pedestrian whose path reaches
 # the ego's lane later than the horizon plus the stopping time. That is sound while the ego is fast. But
-# it slows for the pedestrian, and then τ shrinks while the time it needs to get past grows. In session
-# 8's evaluation of the earlier 135k policies (the runs trained while the RHO changed, chapter 6), the one
-# collision of the proposed method and the one of RL+RHO were both like that (the `*_135k_trained_rho`
-# lines of the ablation below). Both times the ego slowed for a pedestrian walking towards its lane,
-# moved on to pass in front of it, found no plan any more and braked to a stop in the pedestrian's path.
-# The pedestrian then walked into it. (Our pedestrians walk on; they do not stop for a car standing in
-# their way.) Chapter 6 replays the first collision of the shipped evaluation, if it has one.
+# it slows for the pedestrian, and then τ shrinks while the time it needs to get past grows. The ego can
+# then slow for a pedestrian walking towards its lane, move on to pass in front of it, find no plan any
+# more and brake to a stop in the pedestrian's path; the pedestrian walks into it. (Our pedestrians walk
+# on; they do not stop for a car standing in their way.) Every collision of the shipped RHO policies in
+# chapter 6's evaluation is a pedestrian one (`results.md`, "What the collisions were": 1 of the proposed
+# method, 2 of RL+RHO, in 300 episodes each), and chapter 6 replays the first of them.
 #
-# `pedestrian_lookahead="yield"` (session 8) keeps the sweep and adds one rule, the one a driving test
+# `pedestrian_lookahead="yield"` keeps the sweep and adds one rule, the one a driving test
 # asks for: a walking pedestrian the ego can still stop for also blocks **the rest of its path** to the
 # road edge it walks towards, at every step. "Can still stop" means its near side is more than
 # v²/(2b) + `margin_lon_m` ahead of the ego's front (b = 4 m/s², as in the safe-stop rows). The plan can
@@ -432,10 +436,10 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 # can, else go on. The environment's pedestrians start only while every car could still stop for them
 # (chapter 1), so the rule applies from the moment one starts.
 #
-# `"yield"` is an **option**, not the default. The shipped RHO runs were trained from zero with
-# session 7's RHO, fixed before the rule existed (chapter 6). They are evaluated with the RHO they were
-# trained with (`"stopping"`), and for them the rule is an ablation: the `*_200k_ped_yield` lines below
-# (`*_rerun_ped_yield` for the 135k runs shipped before them).
+# `"yield"` is an **option**, not the default. The RHO is part of the environment SAC learns in, and the
+# shipped RHO policies were trained with `"stopping"`; they are evaluated with the RHO they were trained
+# with, and for them the rule is an ablation (the lines below). Re-driven with the rule, the three
+# collided episodes of the shipped evaluation all arrive (`data/results/crash_rerun_*.json`).
 # For BC+RHO the same ablation (the `bc_rho_ped_*` lines) shows the rule's price. The ego waits for
 # crossing pedestrians and comes to a full stop more often, and from standing still the basic model can
 # creep on at walking pace until the episode's time runs out. That is a weakness of the basic model
@@ -453,24 +457,15 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
                    lambda plan: f"ego front at 2 s {plan.states[-1, 0] + 2.5 - 33.0:+.1f} m from the pedestrian's centre")
 
 # %% [markdown]
-# What the changes did to the same policies: `scripts/rho_ablation.sh` drives the table's episodes of
-# the shipped proposed and RL+RHO policies twice, once with the RHO they were trained with and once with
-# a newer one; neither the policies nor the episodes change between the two runs. Each pair of lines
-# below is one such comparison:
+# What the rule does to the same policies: `python -m selfevo_lite rho-ablation` drives the table's
+# episodes of the shipped policies twice, once with the RHO they were trained with and once with the
+# yield rule; neither the policies nor the episodes change between the two runs. Each pair of lines below
+# is one such comparison:
 #
-# * `*_60k_*` (session 5): the 60k policies, trained with the first RHO of every-step safe stops, then
-#   driven with the re-check and session 5's guard (`recheck_guard`);
-# * `*_85k_*` (session 6): the 85k policies, trained since 65k with session 5's RHO, then driven with the
-#   guard up to the lane boundary at 4 m/s (`guard_boundary`).
-# * `*_110k_*` (session 7): the 110k policies, trained since 85k (90k) with session 6's RHO, then driven
-#   with walking pedestrians predicted to the ego's stopping time (`ped_lookahead`, 5.5c).
-# * `*_135k_*` without `rerun` (session 8): the earlier runs' 135k policies, trained since 110k (115k)
-#   with session 7's RHO, then driven with the yield rule (`ped_yield`, 5.5d). No run trained with it.
-# * `*_135k_rerun_*` (session 13): the 135k policies shipped before the 200k runs, trained from zero with
-#   session 7's RHO (one RHO from step 0, chapter 6), then driven with the yield rule.
-# * `*_200k_*` (after the 200k runs were shipped): the shipped policies, trained from zero to 200k with
-#   session 7's RHO, driven with it (`trained_rho`) and with the yield rule (`ped_yield`).
-# * `bc_rho_ped_stopping` and `bc_rho_ped_yield` (session 8): BC+RHO, which has nothing to train, with
+# * `proposed_200k_*`, `rl_rho_200k_*`: the shipped proposed and RL+RHO policies (3 seeds × 200k
+#   decisions, 300 episodes), driven with the RHO they were trained with (`trained_rho`, the table's
+#   numbers) and with the yield rule (`ped_yield`).
+# * `bc_rho_ped_stopping`, `bc_rho_ped_yield`: BC+RHO (100 episodes), which has nothing to train, with
 #   the default RHO and with the yield rule.
 
 # %%
@@ -482,12 +477,14 @@ for f in abl:
           f"speed {r['avg_speed']['mean']:.2f} m/s, return {r['cumulative_reward']['mean']:.1f}, "
           f"fallback rate {r['rho_fallback_rate']:.1%}")
 if not abl:
-    print("no ablation results shipped (data/results/ablation/): run scripts/rho_ablation.sh")
+    print("no ablation results shipped (data/results/ablation/): run python -m selfevo_lite rho-ablation")
 
 # %% [markdown]
-# The guard has a price: it is conservative. A lane change waits while a car two lanes over is
-# alongside, although most such cars never move. The ablation shows the price as the change in average
-# speed.
+# For the learned policies the rule removes the pedestrian collisions and costs a little speed; for
+# BC+RHO it costs arrivals. Every addition of this section has such a price, because each is
+# conservative: the merge guard makes a lane change wait while a car two lanes over is alongside,
+# although most such cars never move, and the stopping-time sweep slows the ego for pedestrians who
+# would have cleared the lane in time. The defaults are the set the shipped policies were trained with.
 #
 # ## 5.6 Closed loop: the RHO driving the chapter-1 environment
 #
@@ -678,7 +675,7 @@ plt.show()
 # * Rate-form NLP (Δu as variables), built once, warm-started; IPOPT tolerances tuned on the benchmark
 #   (`tol` 1e-4, `mu_init` 1e-3); fatrop offered as a second back-end.
 # * A fallback ladder instead of failure: lane keeping, the shifted previous plan, an emergency brake.
-# * Ours, added in session 5: the re-check of the plan at every sim step between two decisions, and the
-#   merge guard for cars two lanes away (5.5b). The paper re-plans at its own (unstated) rate and says
-#   nothing about such cars.
-# * Ours, added in session 7: walking pedestrians predicted to the ego's stopping time (5.5c).
+# * Ours: the re-check of the plan at every sim step between two decisions, and the merge guard for cars
+#   two lanes away (5.5b). The paper re-plans at its own (unstated) rate and says nothing about such cars.
+# * Ours: walking pedestrians predicted to the ego's stopping time (5.5c), and the optional yield rule
+#   for crossing pedestrians (5.5d).
