@@ -115,14 +115,15 @@ plt.show()
 #
 # | task | command | cost |
 # |---|---|---|
-# | read the book with shipped artefacts | `make book` | minutes (every chapter executes) |
-# | run all tests, notebooks in quick mode | `make test` | target < 15 min |
+# | read the book with shipped artefacts | `make book` | about 4 min (every chapter executes) |
+# | run all tests, notebooks in quick mode | `make test` | about 5 min |
 # | regenerate demonstrations | `python -m selfevo_lite make-demos` | minutes |
-# | train the basic model | `python -m selfevo_lite train-bc` | target ≤ 10 min |
-# | one SAC training run, 200k steps | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | hours (≈ 40 min per 100k SAC steps without the optimiser; the optimiser adds its solve time per step) |
-# | the paper's 800k-step runs, 3 methods × 3 seeds | see chapter 6 | days on 2 cores: resumable across sessions |
+# | train the basic model | `python -m selfevo_lite train-bc` | about 4 min (`train_time_s` in `data/models/basic_model.json`) |
+# | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | 3.4–6.6 h on one core (the shipped runs' `run.json`), for every method |
+# | the paper's 800k-step runs, 3 methods × 3 seeds | `train ... --steps 800000 --resume` (chapter 6) | days on 2 cores; every run can be interrupted and resumed |
 #
-# Chapter 6 records the measured decisions per second and wall time of each run beside its results.
+# Chapter 6 records the measured decisions per second and wall time of each run beside its results, and
+# the book's page *Reproducing the results* says what to run in which order.
 
 # %% [markdown]
 # ## Where we deviate from the paper — plainly
@@ -144,14 +145,12 @@ plt.show()
 #   step between two decisions, a guard for cars two lanes away that may merge into the lane the ego
 #   enters (chapter 5), walking pedestrians predicted to the ego's stopping time, not only over the
 #   2 s horizon (chapter 5), and a detour that moves a lateral target off a lane a parked car blocks
-#   (chapter 7). The RHO changed while the book's first runs were trained; the shipped runs were trained
-#   again from zero with one RHO (chapter 6). The newest addition, a yield rule for crossing pedestrians
-#   (chapter 5), came after that RHO was fixed: no shipped run trained with it, and chapter 5 shows it on
+#   (chapter 7). Every shipped run was trained with this RHO from step 0 (chapter 6). A yield rule for
+#   crossing pedestrians (chapter 5) is an option no shipped run trained with; chapter 5 shows it on
 #   their policies as an ablation.
 # * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
 #   how many steps and seeds each curve really has: 3 seeds × 200k decisions per method, a quarter of
-#   the paper's steps. The checkpoints of earlier runs were lost twice between sessions, so the shipped
-#   runs were trained again from zero (chapter 6). The missing details of the paper (network sizes,
+#   the paper's steps. The missing details of the paper (network sizes,
 #   horizon lengths, weights, κ and σ) are our choices, documented in each chapter.
 
 # %% [markdown]

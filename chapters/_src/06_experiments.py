@@ -52,8 +52,8 @@ torch.set_num_threads(1)
 # * **Seeds.** Training run $S$ resets episode $i$ with seed $10^7(S+1) + i$; the periodic evaluation
 #   (every 2500 decisions, deterministic policy) uses the 5 fixed episodes 500000–500004; the table uses
 #   episodes 1000 + i — the three sets never overlap.
-# * Checkpoints every 2500 decisions (at the next episode end) make every run resumable exactly, so the
-#   book's runs are trained across sessions with `scripts/train_all.sh`.
+# * Checkpoints every 2500 decisions (at the next episode end) make every run resumable exactly: an
+#   interrupted run continues with `train ... --resume` and takes the same updates it would have taken.
 
 # %%
 runs = plots.load_runs()
@@ -192,26 +192,17 @@ print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_
 # ## Full mode: the exact commands
 #
 # Everything shipped in `data/runs/` and `data/results/` was produced by these commands (each file's
-# command is also in `data/MANIFEST`):
+# command is also in `data/MANIFEST`); the book's page *Reproducing the results* (`book/reproduce.md`)
+# says in which order to run them, where the checkpoints go and how to resume:
 #
 # ```bash
-# # the 9 training runs, in stages (5k, 10k, 25k, 50k, 100k, 200k decisions), resuming checkpoints
-# nohup nice -n 10 scripts/train_all.sh > runs_local/train_all.log 2>&1 &
-# # ... or on 2 cores at once, from a clean git work tree (so run.json records a clean revision),
-# # in balanced 5k stages, then copy data/ back (what the second session did):
-# git worktree add ../train_tree main
-# python scripts/train_queue.py --tree ../train_tree --stages 10000 15000 20000 25000 --workers 2
-# python scripts/collect_runs.py ../train_tree
-# # ... or one run after another, two at a time, committing each run as soon as it reaches 200k
-# # (what sessions 15 and later do; see "The 200k runs" below):
-# python scripts/train_queue.py --tree ../train_tree --order run --stages $(seq 5000 5000 200000) --workers 2
-# python scripts/stage_runs.py stage ../train_tree     # finished runs → data/runs_200k/ (committed)
-# python scripts/stage_runs.py promote                 # all nine there → data/runs/, then evaluate again:
-# scripts/reevaluate.sh ../eval_tree   # in a clean worktree of HEAD: table, chapter 7, figures, ablation
-# # ... all of them run, per method M ∈ {rl, rl_rho, proposed}, seed S ∈ {0, 1, 2} and stage target T:
-# python -m selfevo_lite train --method M --steps T --seed S --resume
-# # then the table (100 episodes per training seed) and the figures
-# python -m selfevo_lite evaluate --method M --episodes 100 --seed 1000 --trace 2 --json data/results/eval_M.json
+# # one training run, per method M ∈ {rl, rl_rho, proposed} and seed S ∈ {0, 1, 2}, resumable:
+# python -m selfevo_lite train --method M --steps 200000 --seed S --resume
+# # ... or all nine in stages (5k, 10k, 25k, 50k, 100k, 200k decisions), and where each one stands:
+# python -m selfevo_lite train-all
+# python -m selfevo_lite train-status
+# # the table (100 episodes per training seed), then the figures and results.md
+# python -m selfevo_lite evaluate-all
 # python -m selfevo_lite figures
 # # the paper's length:
 # python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000
@@ -230,60 +221,26 @@ for r in plots.timing_rows(runs):
 #
 # * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1).
 # * A 0.5 s decision period for every method (the paper does not give its period).
-# * Far fewer training steps than the paper's 800k unless the status line above says otherwise: the
-#   runs are trained across sessions, and **this chapter always shows what is actually there**.
+# * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps; the status line at the top
+#   of the chapter prints what the shipped runs have, and **this chapter always shows what is there**.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
-# * **One RHO from step 0.** The RHO is part of the environment SAC learns in. The shipped runs were trained
-#   from zero to 200k decisions (sessions 15 and later) with one RHO, session 7's: safe-stop rows at every
-#   step, the re-check between decisions, the merge guard up to the edge of the ego's lane at 4 m/s, and
-#   walking pedestrians predicted to the ego's stopping time (chapter 5, 5.4b–5.5c). All of them were
-#   trained at one git revision, which each `run.json` names. Evaluation uses the RHO in each policy's JSON.
-#   The cell below prints it for each shipped policy. It also re-drives the crashed episodes of the
-#   evaluation with the trained RHO and newer ones (`bench/crash_rerun.py`).
-# * **How it got there.** The runs shipped before session 13 learned while the RHO changed four times.
-#   In sessions 1–2 the RHO had one safe-stop row at the horizon's end (`rho.LEGACY_OVERRIDES`), and
-#   those RL+RHO and proposed policies collided in a few percent of the table's episodes, mostly
-#   rear-end hits on a braking car (chapter 5, 5.4b). The RHO runs were then trained again from zero with
-#   safe-stop rows at every step. Later changes were the re-check and the merge guard (session 5, from
-#   65k decisions), the guard up to the lane's edge (session 6) and the stopping-time look-ahead for
-#   pedestrians (session 7, from 110k). Each time the runs continued from their checkpoints under the new
-#   RHO (`train --resume --rho-change`, which records `rho_history` in `run.json`). Chapter 5's ablation
-#   lines `*_60k_*` to `*_135k_*` without `rerun` are of those policies. In session 8 the machine that
-#   held their SB3 checkpoints (critics, optimiser states, replay buffers in `runs_local/`, which the book
-#   does not ship) was shut down. They could not be resumed exactly any more. Continuing them from the
-#   actors alone would have been another experiment, so the runs were trained again from zero with one RHO.
-#   The old runs are in the git history (`git show 21012c0:data/runs/proposed/0/run.json`).
-# * **The 200k runs.** Session 13 shipped runs trained from zero to 135k decisions (sessions 8–13), and
-#   training went on from their checkpoints towards 200k. Between sessions 14 and 15 the machine was
-#   replaced again, before the runs reached 200k, and the checkpoints were lost with it a second time. So
-#   the runs shipped now were trained again from zero with the same training code (at a later git
-#   revision), one run after another, two or three at a time (`train_queue.py --order run`), so that a
-#   lost machine would cost only the unfinished runs. A run's resume state (replay buffer, optimiser
-#   states) is too big for git, but its exports are small, so each run was committed to `data/runs_200k/`
-#   as soon as it reached 200k decisions (`scripts/stage_runs.py`), and all nine then replaced the 135k
-#   runs in `data/runs/` at once; the table, the figures and chapter 7 were measured again. The 135k runs
-#   are in the git history (`git log -- data/runs`). On the new machine, a run trained again from the same
-#   seed matched the 135k one exactly over its first training episodes and then drifted apart (the code,
-#   seeds and library versions are the same, so most likely floating-point rounding on another CPU). So
-#   the 200k runs are new samples of the same experiment, not continuations of the 135k runs. Their
-#   `run.json` decision rates are lower for the runs trained while three processes shared two cores.
-# * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) came after
-#   the RHO of these runs was fixed. No run trained with it and the default stays `"stopping"`. For the
-#   shipped policies and for BC+RHO it is an ablation (chapter 5, the `*_200k_*` and `bc_rho_ped_*` lines).
-
-# %%
-# the runs this chapter reads (data/runs/), and any runs committed to data/runs_200k/ but not yet moved
-# to data/runs/ by `stage_runs.py promote` (this chapter does not use those)
-def decisions_of(folder):
-    return {f.parent.relative_to(folder).as_posix(): E.run_decisions(f) for f in sorted(folder.glob("*/*/run.json"))}
-
-
-shipped = decisions_of(paths.RUNS)
-print(f"data/runs/: {len(shipped)} runs, {min(shipped.values()):,} to {max(shipped.values()):,} decisions")
-if (paths.DATA / "runs_200k").is_dir():
-    staged = decisions_of(paths.DATA / "runs_200k")
-    print(f"{len(staged)} of 9 runs at 200k committed in data/runs_200k/"
-          + "".join(f"\n  {k}: {v:,} decisions" for k, v in staged.items()))
+# * **One RHO from step 0.** The RHO is part of the environment SAC learns in: it decides which actions
+#   are feasible, how a target becomes controls, and so which transitions fill the replay buffer. A run
+#   whose RHO changed midway would learn from two environments at once, and its curve would measure
+#   neither. So every shipped run was trained with one RHO from step 0, the `RHOConfig` defaults of
+#   chapter 5: safe-stop rows at every step, the re-check between decisions, the merge guard up to the
+#   edge of the ego's lane at 4 m/s, and walking pedestrians predicted to the ego's stopping time
+#   (5.4b–5.5c). All nine were trained at one git revision, which each `run.json` names. Evaluation
+#   uses the RHO in each policy's JSON (`train --resume --rho-change` could change it on purpose and
+#   would record `rho_history`; no shipped run has one). The cell below prints each shipped policy's
+#   RHO. It also re-drives the crashed episodes of the evaluation with the trained RHO, the defaults and
+#   the yield rule (`python -m selfevo_lite crash-rerun`).
+# * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) is an
+#   option, not the default: no run trained with it. For the shipped policies and for BC+RHO it is an
+#   ablation (chapter 5, the `*_200k_*` and `bc_rho_ped_*` lines).
+# * **Wall time is not a property of the method.** The decision rates in the "Training cost" table vary
+#   between runs of the same method (8.4–16.5 decisions/s) because the runs shared the 2 cores with
+#   other processes; compare the methods by decisions, as the curve does, not by hours.
 
 # %%
 for m in ("rl_rho", "proposed"):
@@ -310,5 +267,5 @@ for m in ("proposed", "rl_rho"):
     steps = sorted({p["steps"] for p in cr.get("policies", {}).values()})
     print(f"\n{m}: the {len(cr['episodes'])} crashed episodes of {which}, policies at {steps} decisions, driven again:")
     for v in cr["variants"]:
-        name = "the RHO it was trained with" if v["rho"] is None else ("today's RHO" if v["rho"] == {} else str(v["rho"]))
+        name = "the RHO it was trained with" if v["rho"] is None else ("the RHOConfig defaults" if v["rho"] == {} else str(v["rho"]))
         print(f"  {name:28s} {v['crashed']:2d} crash, {v['arrived']:2d} arrive")

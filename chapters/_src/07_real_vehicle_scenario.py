@@ -181,11 +181,11 @@ for lg in rv_logs:
 #   policy trained only in the chapter-1 env has not seen parked cars either: none of the book's
 #   training scenes contains a static obstacle or a scripted cut-in, so this course is out of its
 #   training distribution too. Once the ego stands still 1 m behind the car, the forward-only kinematic
-#   bicycle cannot steer out any more, and it waits until the time limit. Safe, and useless. Until
-#   session 6 this is what BC+RHO did on the course, and so did one of the three proposed policies of
-#   that time; the evaluation without the detour below shows what today's policies do.
+#   bicycle cannot steer out any more, and it waits until the time limit. Safe, and useless. The
+#   evaluation without the detour below shows how often BC+RHO and the shipped proposed policies end
+#   that way.
 #
-#   Since session 6 the RHO has a **static detour** (`RHOConfig.static_detour`, our addition, not in
+#   The RHO therefore has a **static detour** (`RHOConfig.static_detour`, our addition, not in
 #   the paper): when the requested lateral target's band is blocked by a *static* obstacle ahead (within
 #   max(15 m, 4 s · v)), the target moves to the nearest y whose band is clear
 #   (`RecedingHorizonOptimizer.static_detour`). The policy's action is unchanged; `info["rho_detour_m"]`
