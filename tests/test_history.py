@@ -35,6 +35,7 @@ HEX_WORD = re.compile(r"(?<![\w\-])[0-9a-fA-F]{7,40}(?![\w\-])")
 # Binary artefacts and data tables: not text a reader reads as prose.
 BINARY_SUFFIXES = {".npz", ".pt", ".png", ".gz", ".jpg", ".jpeg", ".gif", ".pdf", ".zip", ".pkl", ".csv"}
 # Text files whose hashes (and command lines) are records, not prose: each is listed with its reason.
+THIS_FILE = "tests/test_history.py"  # the rules' own examples and their self-test
 PROVENANCE_RECORDS = {
     # sha256 of every shipped file and the exact command that produced it (`verify-data` reads it)
     "data/MANIFEST",
@@ -171,6 +172,8 @@ def test_rules_catch_history() -> None:
 def test_no_development_history_in_tracked_text() -> None:
     found = []
     for path in tracked_text_files():
+        if path == THIS_FILE:
+            continue
         try:
             text = (ROOT / path).read_text(encoding="utf-8")
         except UnicodeDecodeError:
