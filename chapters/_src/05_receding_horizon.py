@@ -232,9 +232,9 @@ plt.show()
 # (`RHOConfig` documents all three): a lane change may only end *in front of* a car behind in the target
 # lane if that car, braking at $b$, could stop behind where we stop braking at 5 m/s²; and the emergency
 # brake keeps its lateral position (or goes back) when steering to the nearest lane centre would hit a
-# car beside it (`fallback_lateral='clearest'`). A reader would switch to `'terminal'` only to see this
-# failure in the env: the rows at every step cost a few more constraints per solve, not a different plan
-# when nobody brakes.
+# car beside it (`fallback_lateral='clearest'`). Switch to `'terminal'` to see the failure in the
+# closed loop; the price of the rows at every step is a longer gap to the car ahead, which the plan keeps
+# whether or not that car brakes.
 
 # %% [markdown]
 # One solve, drawn: a slow car 12 m ahead in our lane, a car just behind us in the left lane, a
