@@ -1,4 +1,4 @@
-"""Chapter 2 — demonstration logs: label slicing, file format and errors, the expert, the recorder."""
+"""Chapter 2 — demonstration logs: label slicing, file format and errors (demos), the expert (expert), the recorder (demo_recorder)."""
 
 import json
 import os
@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from selfevo_lite import demos, manifest, paths
+from selfevo_lite import demo_recorder, demos, expert, manifest, paths
 
 
 # ----------------------------------------------------------------------------------------- labels
@@ -125,10 +125,10 @@ def test_expert_short_episode_is_collision_free_and_seeded():
     import selfevo_lite.env  # noqa: F401
 
     env = gym.make("selfevo_lite/MixedTraffic-v0")
-    p = demos.CarefulExpert.sample(np.random.default_rng([0, 0]))
+    p = expert.CarefulExpert.sample(np.random.default_rng([0, 0]))
     runs = []
     for _ in range(2):
-        log, info = demos.run_expert_episode(env, demos.CarefulExpert(p, seed=3), seed=0, max_steps=120)
+        log, info = expert.run_expert_episode(env, expert.CarefulExpert(p, seed=3), seed=0, max_steps=120)
         runs.append(log)
         assert info["outcome"] not in ("collision", "off_road"), info
     np.testing.assert_array_equal(runs[0].obs, runs[1].obs)
@@ -139,7 +139,7 @@ def test_expert_short_episode_is_collision_free_and_seeded():
 def test_expert_guard_brakes_for_an_obstacle_ahead():
     from selfevo_lite.scene import EgoView, Participant, Scene
 
-    ex = demos.CarefulExpert(demos.ExpertParams(steer_noise=0.0))
+    ex = expert.CarefulExpert(expert.ExpertParams(steer_noise=0.0))
     ego = EgoView(x=0.0, y=0.0, heading=0.0, speed=12.0)
     far = Scene(0.0, ego, ())
     near = Scene(0.1, ego, (Participant("pedestrian", 1, 14.0, 0.0, 0.6, 0.6, 1.57, 0.0),))
@@ -168,7 +168,7 @@ def test_recorder_keyboard_injected_events_write_a_loadable_log(tmp_path, monkey
         if step == 20:
             pygame.event.post(_ev(pygame, pygame.KEYDOWN, key=pygame.K_ESCAPE, **key))
 
-    log = demos.record_human(env_config={"ego_lane": 1}, seed=5, n_episodes=3, realtime=False, event_hook=hook,
+    log = demo_recorder.record_human(env_config={"ego_lane": 1}, seed=5, n_episodes=3, realtime=False, event_hook=hook,
                              window=(300, 120))
     out = demos.save_demos(log, tmp_path / "human.npz")
     back = demos.load_demos(out)
@@ -188,24 +188,24 @@ def test_recorder_joystick_axis_mapping(tmp_path, monkeypatch):
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     import pygame
 
-    mapping = demos.InputMapping(device="joystick", steer_axis=0, throttle_axis=2, brake_axis=3)
+    mapping = demo_recorder.InputMapping(device="joystick", steer_axis=0, throttle_axis=2, brake_axis=3)
 
     def hook(step):
         if step == 0:  # G29: wheel slightly right, throttle half down (+1 up … −1 down)
             pygame.event.post(_ev(pygame, pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=0, value=0.02 + 0.05))
             pygame.event.post(_ev(pygame, pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=2, value=0.0))
 
-    log = demos.record_human(env_config={"ego_lane": 1}, mapping=mapping, seed=2, n_episodes=1, realtime=False,
+    log = demo_recorder.record_human(env_config={"ego_lane": 1}, mapping=mapping, seed=2, n_episodes=1, realtime=False,
                              event_hook=hook, max_steps=6, window=(300, 120))
     np.testing.assert_allclose(log.action[:, 0], 0.5, atol=1e-6)
     np.testing.assert_allclose(log.action[:, 1], 0.07, atol=1e-6)
 
-    st = demos.InputState(demos.InputMapping(device="joystick", throttle_axis=1, brake_axis=1, invert_steer=True))
+    st = demo_recorder.InputState(demo_recorder.InputMapping(device="joystick", throttle_axis=1, brake_axis=1, invert_steer=True))
     st.handle(_ev(pygame, pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=1, value=0.6))   # stick down = brake
     st.handle(_ev(pygame, pygame.JOYAXISMOTION, joy=0, instance_id=0, axis=0, value=0.5))
     np.testing.assert_allclose(st.action(), [-0.6, -0.5], atol=1e-6)
     with pytest.raises(ValueError, match="InputMapping.device"):
-        demos.InputMapping(device="wheel")
+        demo_recorder.InputMapping(device="wheel")
 
 
 def test_cli_help():
