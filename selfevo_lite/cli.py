@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train-all": ("selfevo_lite.experiments:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
     "train-status": ("selfevo_lite.experiments:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
     "evaluate-all": ("selfevo_lite.experiments:cli_evaluate_all", "evaluate every shipped policy per seed, merge into the table JSONs"),
-    "figures": ("selfevo_lite.plots:cli_figures", "regenerate the chapter-3/6 figures and results table from shipped logs"),
+    "figures": ("selfevo_lite.figures:cli_figures", "regenerate every figure (chapters 3, 6, 7) and the results table from shipped logs"),
     "record-episodes": ("selfevo_lite.episode_log:cli_record_episodes", "record chapter-7 episodes (real_vehicle_test / mixed_traffic) into data/episodes/"),
     "replay3d": ("selfevo_lite.replay3d:cli_replay3d", "write the self-contained meshcat 3D replay (HTML) of a recorded episode"),
     "rho-bench": ("selfevo_lite.rho:cli_rho_bench", "benchmark the chapter-5 RHO on recorded env scenes (JSON: timings, convergence, fallbacks)"),

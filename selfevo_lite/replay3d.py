@@ -36,12 +36,16 @@ from typing import Any
 import numpy as np
 
 from selfevo_lite.episode_log import EpisodeLog
+from selfevo_lite.figstyle import rgb_int
 
 PARK_Z = -100.0
 CAR_HEIGHT_M = 1.5
 PED_HEIGHT_M = 1.75
 OBSTACLE_HEIGHT_M = 1.4
-COLORS = {"ego": 0x1f77b4, "vehicle": 0x7f7f7f, "cut_in": 0x8c564b, "obstacle": 0xd62728, "pedestrian": 0xe377c2,
+#: Road users in the book's palette (:mod:`selfevo_lite.figstyle`); the 3D scene's own surfaces (asphalt,
+#: lane paint, grass) and the planned path add theirs.
+COLORS = {"ego": rgb_int("ego"), "vehicle": rgb_int("vehicle"), "obstacle": rgb_int("obstacle"),
+          "pedestrian": rgb_int("pedestrian"), "cut_in": rgb_int("cut_in"),
           "road": 0x3a3a3a, "line": 0xffffff, "plan": 0xffd700, "grass": 0x6b8e23}
 
 

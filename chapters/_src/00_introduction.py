@@ -12,6 +12,7 @@
 # claim, the chapter says so.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths, __version__
 
 QUICK = paths.quick()

@@ -13,6 +13,7 @@
 #   and the expert behind chapter 2's demonstrations.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()

@@ -16,6 +16,7 @@
 # `selfevo_lite.basic_model`.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()

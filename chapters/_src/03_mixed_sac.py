@@ -16,6 +16,7 @@
 # are applied (re-checked every 0.1 s, and re-planned if they stop being safe: chapter 5, 5.5b).
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()

@@ -18,6 +18,7 @@
 # The RL agent trades the two off per scene by choosing $\eta$. Module: `selfevo_lite.discretise`.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()

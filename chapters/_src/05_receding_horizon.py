@@ -14,6 +14,7 @@
 # and shows what happens when no safe plan exists.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()
@@ -29,24 +30,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from selfevo_lite import kinematics, rho
+from selfevo_lite import bev, kinematics, rho
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.exercises.grader import check
+from selfevo_lite.figstyle import COLORS
 from selfevo_lite.scene import EgoView, Participant, Scene
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
 
 
 def road(ax, x0, x1):
-    """Draw the three-lane road (y axis downwards: y grows to the right of a car driving towards +x)."""
-    for yl in (-2.0, 10.0):
-        ax.axhline(yl, color="k", lw=2)
-    for yl in (2.0, 6.0):
-        ax.axhline(yl, color="k", lw=0.6, ls="--")
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(11, -3)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    """The three-lane road of LANES in [x0, x1] (bev.draw_road: y grows downwards, to the car's right)."""
+    return bev.draw_road(ax, x0, x1, LANES["l_min"], LANES["l_max"], LANES["lane_centers"], pad_m=1.0)
 
 
 # %% [markdown]
@@ -264,17 +259,13 @@ def draw_plan(ax, scene, plan, every=5):
             ax.add_patch(Rectangle((x0 + scene.ego.x, y0), x1 - x0, y1 - y0, color="tab:red",
                                    alpha=0.15 + 0.6 * (1 - k / len(plan.states))))
     for p in scene.participants:
-        ax.add_patch(Rectangle((p.x - p.length / 2, p.y - p.width / 2) if abs(math.sin(p.heading)) < 0.5
-                               else (p.x - p.width / 2, p.y - p.length / 2),
-                               p.length if abs(math.sin(p.heading)) < 0.5 else p.width,
-                               p.width if abs(math.sin(p.heading)) < 0.5 else p.length, fill=False, ec="tab:red"))
+        bev.draw_box(ax, p.x, p.y, p.length, p.width, p.heading, fill=False, ec=COLORS[p.kind], lw=1.2)
     e = scene.ego
-    ax.add_patch(Rectangle((e.x - e.length / 2, e.y - e.width / 2), e.length, e.width, fill=False, ec="tab:blue"))
+    bev.draw_box(ax, e.x, e.y, e.length, e.width, e.heading, fill=False, ec=COLORS["ego"])
     ax.plot(plan.reference.x, plan.reference.y, "--", color="0.4", label="quintic reference f_traj")
-    ax.plot(plan.states[:, 0], plan.states[:, 1], "-", color="tab:blue", lw=2.5, label="planned trajectory")
+    ax.plot(plan.states[:, 0], plan.states[:, 1], "-", color=COLORS["ego"], lw=2.5, label="planned trajectory")
     xe, ye, pe = plan.states[-1]
-    ax.add_patch(Rectangle((xe - e.length / 2, ye - e.width / 2), e.length, e.width, angle=math.degrees(pe),
-                           rotation_point="center", fill=False, ec="tab:blue", ls=":"))
+    bev.draw_box(ax, xe, ye, e.length, e.width, pe, fill=False, ec=COLORS["ego"], ls=":")
     ax.legend(loc="lower right", fontsize=8)
 
 
@@ -519,13 +510,10 @@ print(f"RHO solve time: median {np.median(log['solve_ms']):.2f} ms, p99 {np.perc
 # %%
 ep0 = log["episode"] == 0
 fig, axs = plt.subplots(4, 1, figsize=(12, 10), sharex=True)
+road(axs[0], float(log["x"][ep0].min()), float(log["x"][ep0].max()))
 axs[0].scatter(log["x"][ep0], log["y"][ep0], c=log["speed"][ep0], s=4, cmap="viridis")
-for yl in (-2.0, 10.0):
-    axs[0].axhline(yl, color="k", lw=2)
-for yl in (2.0, 6.0):
-    axs[0].axhline(yl, color="k", lw=0.6, ls="--")
 axs[0].plot(log["x"][ep0], log["d_target"][ep0], color="tab:orange", lw=0.8, label="target d_f")
-axs[0].set_ylim(11, -3); axs[0].set_ylabel("y (m)"); axs[0].legend(fontsize=8)
+axs[0].legend(fontsize=8)
 axs[0].set_title("episode 0: path coloured by speed")
 axs[1].plot(log["x"][ep0], log["speed"][ep0], label="speed"); axs[1].plot(log["x"][ep0], log["v_f"][ep0], "--", label="v_f")
 axs[1].set_ylabel("m/s"); axs[1].legend(fontsize=8)

@@ -18,6 +18,7 @@
 # sentence per claim saying whether it holds for us.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()

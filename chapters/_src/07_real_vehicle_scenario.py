@@ -19,6 +19,7 @@
 # not measurements.
 
 # %%
+%matplotlib inline
 from selfevo_lite import paths
 
 QUICK = paths.quick()
@@ -34,7 +35,7 @@ import torch
 from IPython.display import HTML, Markdown, display
 
 from selfevo_lite import agents as A
-from selfevo_lite import plots, replay3d, rho
+from selfevo_lite import plots_ch7, replay3d, rho
 from selfevo_lite import scenarios as SC
 from selfevo_lite.env import EGO_LENGTH_M
 from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
@@ -221,7 +222,7 @@ else:
 # this book the $y$ axis points *down* (the ego's right), and it is stretched: lanes are 4 m wide.
 
 # %%
-fig = plots.figure_real_vehicle_bev(rv_logs)
+fig = plots_ch7.figure_real_vehicle_bev(rv_logs)
 plt.show()
 
 # %%
@@ -253,7 +254,7 @@ display(Markdown("| method | time (s) | mean speed (m/s) | closest obstacle (m) 
 # holds to machine precision (tested). The dashed lines mark the pedestrian stepping out and the cut-in.
 
 # %%
-fig = plots.figure_sensor_traces(rv_logs)
+fig = plots_ch7.figure_sensor_traces(rv_logs)
 plt.show()
 
 # %% [markdown]
@@ -274,7 +275,7 @@ plt.show()
 
 # %%
 mt_logs = pick_logs("mixed_traffic")
-fig = plots.figure_mixed_traffic_response(mt_logs)
+fig = plots_ch7.figure_mixed_traffic_response(mt_logs)
 plt.show()
 for lg in mt_logs:
     for line in diagnose(lg):

@@ -1,0 +1,64 @@
+"""``python -m selfevo_lite figures``: regenerate every shipped figure and the results table from the
+shipped logs, in seconds (nothing here trains or evaluates).
+
+:func:`write_all` draws the chapter-3/6 figures (:data:`selfevo_lite.plots.FIGURES`) and the chapter-7
+figures (:func:`selfevo_lite.plots_ch7.chapter7_figures`) into ``<out>/figures/`` and writes the table as
+``<out>/results.md`` + ``results.json`` (:func:`selfevo_lite.plots.results_table`); files written under
+``data/`` get their ``data/MANIFEST`` line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import matplotlib
+import matplotlib.pyplot as plt
+
+from selfevo_lite import manifest, paths
+from selfevo_lite.plots import FIGURES, load_results, load_runs, results_table
+from selfevo_lite.plots_ch7 import chapter7_figures
+
+#: Sub-folder of the output folder that holds the PNGs.
+FIG_DIR_NAME = "figures"
+
+
+def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
+    """Draw every figure into ``out_dir/figures/`` and write the table into ``out_dir`` (default
+    data/results); record the files in data/MANIFEST when ``record`` and they lie under data/.
+    Returns the files written."""
+    matplotlib.use("Agg")  # files only: no window, whatever backend the environment names
+    out_dir = Path(out_dir or paths.RESULTS)
+    figdir = out_dir / FIG_DIR_NAME
+    figdir.mkdir(parents=True, exist_ok=True)
+    runs, res = load_runs(), load_results()
+    written = []
+    for name, fn in FIGURES.items():
+        fig = fn(runs, res)
+        fig.savefig(figdir / name, dpi=110, metadata={"Software": None})
+        plt.close(fig)
+        written.append(figdir / name)
+    written += chapter7_figures(figdir)
+    md, data = results_table(res, runs)
+    (out_dir / "results.md").write_text(md)
+    manifest.dump_json(data, out_dir / "results.json")
+    written += [out_dir / "results.md", out_dir / "results.json"]
+    if record:
+        if out_dir.resolve().is_relative_to(paths.DATA):  # only shipped files are listed
+            for p in written:
+                manifest.record(p, "python -m selfevo_lite figures")
+    return written
+
+
+def cli_figures(argv: list[str]) -> int:
+    """Regenerate every figure (data/results/figures/) and the results table (results.md/json)."""
+    p = argparse.ArgumentParser(prog="python -m selfevo_lite figures", description=cli_figures.__doc__)
+    p.add_argument("--out", default=None, help="output folder (default data/results)")
+    a = p.parse_args(argv)
+    t0 = time.perf_counter()
+    files = write_all(Path(a.out) if a.out else None)
+    for f in files:
+        print(f)
+    print(f"{len(files)} files in {time.perf_counter() - t0:.1f} s")
+    return 0
