@@ -1,7 +1,7 @@
 # selfevo-lite: two commands on a fresh machine.
 #   make book   bootstrap .venv, execute every chapter (full mode), build the HTML book
 #   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check
-#   make lab    open the chapters in JupyterLab
+#   make lab    open the chapters in JupyterLab (LAB_ARGS="--no-browser --port 8890" passes options on)
 #   make clean  remove build outputs (keeps .venv)
 SHELL := /bin/bash
 .SHELLFLAGS := -o pipefail -c
@@ -12,6 +12,9 @@ STAMP := $(VENV)/.selfevo-installed
 PIPQ := 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }
 HEADLESS := MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen PYTHONHASHSEED=0 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# Jupyter refuses to start as root (in a container, say) unless told that this is intended
+ALLOW_ROOT := $(shell [ "$$(id -u)" = 0 ] && echo --allow-root)
+LAB_ARGS ?=
 
 .PHONY: all book test lab clean bootstrap chromium
 
@@ -38,7 +41,7 @@ test: bootstrap chromium
 	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 tests
 
 lab: bootstrap
-	$(BIN)/jupyter lab chapters/
+	$(BIN)/jupyter lab $(ALLOW_ROOT) $(LAB_ARGS) chapters/
 
 clean:
 	rm -rf book/_build book/_static/mathjax build .pytest_cache .jupyter_cache

@@ -1,6 +1,10 @@
 """Every chapter notebook: committed without outputs, up to date with its source, and executed headless
 in quick mode (SELFEVO_QUICK=1) under a timeout. A failure shows the failing cell and its traceback.
 
+The kernel runs with ``MPLBACKEND=Agg``, as in many readers' shells and CI setups: each chapter's first
+cell (``%matplotlib inline``) must still put its figures into the page, so every executed chapter is
+checked for image/png outputs.
+
 Executed copies are written to ``build/quick_book/chapters/`` so the browser test can build the book
 from them without executing anything twice.
 """
@@ -36,6 +40,14 @@ def test_committed_without_outputs(path):
     assert not dirty, f"{path.name}: cells {dirty} have outputs; regenerate with chapters/_src/build.py"
 
 
+@pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
+def test_first_code_cell_selects_the_inline_backend(path):
+    nb = nbformat.read(path, as_version=4)
+    first = next(c for c in nb.cells if c.cell_type == "code")
+    assert first.source.splitlines()[0] == "%matplotlib inline", \
+        f"{path.name}: the first code cell must start with %matplotlib inline (figures show whatever MPLBACKEND says)"
+
+
 def test_notebooks_match_their_sources():
     r = subprocess.run([sys.executable, str(ROOT / "chapters/_src/build.py"), "--check"],
                        capture_output=True, text=True)
@@ -46,8 +58,8 @@ def test_notebooks_match_their_sources():
 @pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
 def test_notebook_executes_in_quick_mode(path, monkeypatch):
     monkeypatch.setenv("SELFEVO_QUICK", "1")
-    # the kernel must use ipykernel's inline backend (Agg would swallow every figure from the book)
-    monkeypatch.delenv("MPLBACKEND", raising=False)
+    # a reader's environment may name a file-only backend; the chapter must show its figures anyway
+    monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
     nb = nbformat.read(path, as_version=4)
     client = NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
@@ -62,3 +74,6 @@ def test_notebook_executes_in_quick_mode(path, monkeypatch):
     EXECUTED.mkdir(parents=True, exist_ok=True)
     nb.metadata["selfevo_quick_exec_s"] = round(time.perf_counter() - t0, 1)
     nbformat.write(nb, EXECUTED / path.name)
+    pngs = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"
+            for o in c.get("outputs", []) if "image/png" in o.get("data", {})]
+    assert pngs, f"{path.name}: executed with MPLBACKEND=Agg, it shows no figure (no image/png output)"
