@@ -50,11 +50,11 @@ COLORS = {"ego": rgb_int("ego"), "vehicle": rgb_int("vehicle"), "obstacle": rgb_
 
 
 def _meshcat():
-    import meshcat  # noqa: F401
-    import meshcat.geometry as g
-    import meshcat.transformations as tf
+    """``(meshcat, meshcat.geometry, meshcat.transformations)``, imported on first use."""
+    import meshcat  # optional dependency, only needed for the 3D replay
+    from meshcat import geometry, transformations
 
-    return meshcat, g, tf
+    return meshcat, geometry, transformations
 
 
 def meshcat_bundle_path() -> Path:
@@ -215,16 +215,16 @@ def iframe_html(page: str, height_px: int = 480) -> str:
 PLAN_SEGMENTS = 20
 
 
-def _pose(tf, x: float, y: float, z: float, heading: float) -> np.ndarray:
+def _pose(transforms, x: float, y: float, z: float, heading: float) -> np.ndarray:
     """Road-frame pose → meshcat 4×4 (x, −y, z; rotation −φ about z)."""
-    T = tf.rotation_matrix(-heading, [0, 0, 1])
+    T = transforms.rotation_matrix(-heading, [0, 0, 1])
     T[:3, 3] = [x, -y, z]
     return T
 
 
 def build_scene(vis: Any, log: EpisodeLog) -> dict[int, str]:
     """Draw the static road and create one object per participant; returns {participant id: node path}."""
-    _, g, tf = _meshcat()
+    _, geometry, transforms = _meshcat()
     road = log.road
     length = float(road["road_length"]) + 60.0
     l_min, l_max = float(road["l_min"]), float(road["l_max"])
@@ -233,12 +233,13 @@ def build_scene(vis: Any, log: EpisodeLog) -> dict[int, str]:
     vis["/Axes"].set_property("visible", False)
     world = vis["replay"]["world"]
     # road surface and verges (thin boxes just under z = 0)
-    T = tf.translation_matrix([length / 2 - 30.0, -(l_min + l_max) / 2, -0.06])
-    world["road"].set_object(g.Box([length, l_max - l_min, 0.1]), g.MeshLambertMaterial(color=COLORS["road"]))
+    T = transforms.translation_matrix([length / 2 - 30.0, -(l_min + l_max) / 2, -0.06])
+    world["road"].set_object(geometry.Box([length, l_max - l_min, 0.1]),
+                             geometry.MeshLambertMaterial(color=COLORS["road"]))
     world["road"].set_transform(T)
     for name, yc in (("verge_left", l_min - 5.0), ("verge_right", l_max + 5.0)):
-        world[name].set_object(g.Box([length, 10.0, 0.1]), g.MeshLambertMaterial(color=COLORS["grass"]))
-        world[name].set_transform(tf.translation_matrix([length / 2 - 30.0, -yc, -0.07]))
+        world[name].set_object(geometry.Box([length, 10.0, 0.1]), geometry.MeshLambertMaterial(color=COLORS["grass"]))
+        world[name].set_transform(transforms.translation_matrix([length / 2 - 30.0, -yc, -0.07]))
     # lane lines: edges continuous, inner lines dashed (3 m dash, 6 m gap)
     pts = []
     for yl in (l_min, l_max):
@@ -247,18 +248,19 @@ def build_scene(vis: Any, log: EpisodeLog) -> dict[int, str]:
         yl = l_min + i * w
         for x0 in np.arange(0.0, length - 30.0, 9.0):
             pts += [[x0, -yl, 0.01], [x0 + 3.0, -yl, 0.01]]
-    world["lines"].set_object(g.LineSegments(g.PointsGeometry(np.asarray(pts, dtype=np.float32).T),
-                                             g.LineBasicMaterial(color=COLORS["line"])))
+    world["lines"].set_object(geometry.LineSegments(geometry.PointsGeometry(np.asarray(pts, dtype=np.float32).T),
+                                                    geometry.LineBasicMaterial(color=COLORS["line"])))
     # destination line
     x_end = float(road["road_length"])
-    world["finish"].set_object(g.Box([0.4, l_max - l_min, 0.02]), g.MeshLambertMaterial(color=0xffffff))
-    world["finish"].set_transform(tf.translation_matrix([x_end, -(l_min + l_max) / 2, 0.01]))
+    world["finish"].set_object(geometry.Box([0.4, l_max - l_min, 0.02]), geometry.MeshLambertMaterial(color=0xffffff))
+    world["finish"].set_transform(transforms.translation_matrix([x_end, -(l_min + l_max) / 2, 0.01]))
     # ego and participants
     e = log.frames[0]["ego"]
     ego_len = float(log.meta.get("ego_length", 5.0))
     ego_w = float(log.meta.get("ego_width", 2.0))
-    world["ego"].set_object(g.Box([ego_len, ego_w, CAR_HEIGHT_M]), g.MeshLambertMaterial(color=COLORS["ego"]))
-    world["ego"].set_transform(_pose(tf, e["x"], e["y"], CAR_HEIGHT_M / 2, e["heading"]))
+    world["ego"].set_object(geometry.Box([ego_len, ego_w, CAR_HEIGHT_M]),
+                            geometry.MeshLambertMaterial(color=COLORS["ego"]))
+    world["ego"].set_transform(_pose(transforms, e["x"], e["y"], CAR_HEIGHT_M / 2, e["heading"]))
     nodes: dict[int, str] = {}
     cut_ids = {ev["id"] for ev in log.events if ev["kind"].startswith("cut_in")}
     for pid in log.participant_ids():
@@ -267,35 +269,37 @@ def build_scene(vis: Any, log: EpisodeLog) -> dict[int, str]:
         name = f"{kind}_{pid}"
         if kind == "pedestrian":
             # meshcat's cylinder axis is its local y: rotate it upright in the intrinsic transform
-            obj = g.Cylinder(PED_HEIGHT_M, radius=0.5 * tr["width"])
-            world[name].set_object(obj, g.MeshLambertMaterial(color=COLORS["pedestrian"]))
+            obj = geometry.Cylinder(PED_HEIGHT_M, radius=0.5 * tr["width"])
+            world[name].set_object(obj, geometry.MeshLambertMaterial(color=COLORS["pedestrian"]))
         elif kind == "obstacle":
-            world[name].set_object(g.Box([tr["length"], tr["width"], OBSTACLE_HEIGHT_M]),
-                                   g.MeshLambertMaterial(color=COLORS["obstacle"]))
+            world[name].set_object(geometry.Box([tr["length"], tr["width"], OBSTACLE_HEIGHT_M]),
+                                   geometry.MeshLambertMaterial(color=COLORS["obstacle"]))
         else:
             color = COLORS["cut_in"] if pid in cut_ids else COLORS["vehicle"]
-            world[name].set_object(g.Box([tr["length"], tr["width"], CAR_HEIGHT_M]), g.MeshLambertMaterial(color=color))
+            world[name].set_object(geometry.Box([tr["length"], tr["width"], CAR_HEIGHT_M]),
+                                   geometry.MeshLambertMaterial(color=color))
         nodes[pid] = name
     if log.plans:
         for j in range(PLAN_SEGMENTS):
-            world["plan"][f"seg{j:02d}"].set_object(g.Box([1.0, 0.25, 0.06]), g.MeshBasicMaterial(color=COLORS["plan"]))
+            world["plan"][f"seg{j:02d}"].set_object(geometry.Box([1.0, 0.25, 0.06]),
+                                                    geometry.MeshBasicMaterial(color=COLORS["plan"]))
     return nodes
 
 
-def _part_pose(tf, kind: str, x: float, y: float, heading: float) -> np.ndarray:
+def _part_pose(transforms, kind: str, x: float, y: float, heading: float) -> np.ndarray:
     if kind == "pedestrian":
-        T = tf.rotation_matrix(math.pi / 2, [1, 0, 0])  # cylinder axis (local y) → z
+        T = transforms.rotation_matrix(math.pi / 2, [1, 0, 0])  # cylinder axis (local y) → z
         T[:3, 3] = [x, -y, PED_HEIGHT_M / 2]
         return T
     h = OBSTACLE_HEIGHT_M if kind == "obstacle" else CAR_HEIGHT_M
-    return _pose(tf, x, y, h / 2, heading)
+    return _pose(transforms, x, y, h / 2, heading)
 
 
 def build_animation(vis: Any, log: EpisodeLog, nodes: dict[int, str], stride: int = 2, follow: bool = True):
     """Keyframe every ``stride``-th frame (and the last); returns the ``meshcat.animation.Animation``."""
     from meshcat.animation import Animation
 
-    _, _, tf = _meshcat()
+    _, _, transforms = _meshcat()
     if stride < 1:
         raise ValueError(f"build_animation: stride = {stride!r}: expected an integer >= 1")
     fps = 1.0 / log.dt_s
@@ -305,7 +309,7 @@ def build_animation(vis: Any, log: EpisodeLog, nodes: dict[int, str], stride: in
     if ks[-1] != K - 1:
         ks.append(K - 1)
     world = vis["replay"]["world"]
-    parked = tf.translation_matrix([0.0, 0.0, PARK_Z])
+    parked = transforms.translation_matrix([0.0, 0.0, PARK_Z])
     for k in ks:
         f = log.frames[k]
         e = f["ego"]
@@ -313,14 +317,14 @@ def build_animation(vis: Any, log: EpisodeLog, nodes: dict[int, str], stride: in
         with anim.at_frame(vis, k) as fr:
             w = fr["replay"]["world"]
             if follow:
-                w.set_transform(tf.translation_matrix([-e["x"], 0.0, 0.0]))
-            w["ego"].set_transform(_pose(tf, e["x"], e["y"], CAR_HEIGHT_M / 2, e["heading"]))
+                w.set_transform(transforms.translation_matrix([-e["x"], 0.0, 0.0]))
+            w["ego"].set_transform(_pose(transforms, e["x"], e["y"], CAR_HEIGHT_M / 2, e["heading"]))
             for pid, name in nodes.items():
                 p = present.get(pid)
                 if p is None:
                     w[name].set_transform(parked)
                 else:
-                    w[name].set_transform(_part_pose(tf, p[1], p[2], p[3], p[6]))
+                    w[name].set_transform(_part_pose(transforms, p[1], p[2], p[3], p[6]))
             if log.plans:
                 plan = log.plan_at(k)
                 st = None if plan is None else np.asarray(plan["states"], dtype=float)
@@ -331,7 +335,7 @@ def build_animation(vis: Any, log: EpisodeLog, nodes: dict[int, str], stride: in
                         continue
                     (x0, y0), (x1, y1) = st[j, :2], st[j + 1, :2]
                     L = max(math.hypot(x1 - x0, y1 - y0), 1e-3)
-                    T = _pose(tf, 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.08, math.atan2(y1 - y0, x1 - x0))
+                    T = _pose(transforms, 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.08, math.atan2(y1 - y0, x1 - x0))
                     seg.set_transform(T)
                     seg.set_property("scale", "vector3", [L, 1.0, 1.0])
     del world
