@@ -398,8 +398,8 @@ for s, e, n_miss in stuck_runs:
 # ## 3D replay
 #
 # The same episode in 3D with [meshcat](https://github.com/meshcat-dev/meshcat-python): the road and
-# its lines, vehicles as boxes (ego blue, other traffic grey, the cut-in vehicle brown, the obstacle red), the pedestrian
-# as a pink cylinder and the ego's current RHO plan as a yellow line (for the RHO methods). The
+# its lines, vehicles as boxes (ego blue, other traffic grey, the cut-in vehicle cyan, the obstacle brown), the pedestrian
+# as a red cylinder and the ego's current RHO plan as a yellow line (for the RHO methods). The
 # viewer follows the ego; drag to rotate, scroll to zoom, and use *Open Controls → Animations* to
 # play, pause or scrub.
 #
