@@ -41,7 +41,7 @@ torch.set_num_threads(1)
 #
 # **Deviation from the paper.** The paper recorded a human driver on a Logitech G29 simulator. We have
 # no human here, so the shipped log `data/demos/expert_demos.npz` comes from a *scripted expert*,
-# `demos.CarefulExpert`: the chapter-1 rule driver (IDM car following that treats walking pedestrians as
+# `expert.CarefulExpert`: the chapter-1 rule driver (IDM car following that treats walking pedestrians as
 # obstacles, MOBIL overtaking, pure-pursuit lane keeping) whose style is drawn anew in every episode
 # (desired speed, headway, acceleration, politeness and lane-change threshold, look-ahead, a small
 # Ornstein–Uhlenbeck steering noise), plus a privileged look-ahead guard that brakes when the true
