@@ -9,7 +9,9 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   ego's front (x + length/2) passes the destination.
 * **Traffic**: highway-env ``IDMVehicle`` (IDM + MOBIL lane changes); count and target speeds drawn
   from the seed. Like ``highway-fast-v0`` only the ego checks collisions (traffic–traffic and
-  traffic–pedestrian contacts are not simulated).
+  traffic–pedestrian contacts are not simulated). Their neighbour queries are answered from per-lane
+  orders built once per sim step (:class:`selfevo_lite.traffic.TrafficRoad`, exactly highway-env's
+  answers; ``fast_neighbours=False`` uses highway-env's own scan).
 * **Pedestrians**: :class:`Pedestrian`, a ``Vehicle`` subclass in ``road.vehicles`` (highway-env never
   steps ``road.objects``), so IDM traffic brakes for them (``Road.neighbour_vehicles`` sees every
   entry of ``road.vehicles`` on the lane), the lidar sees them and touching one is a collision. Each
@@ -52,7 +54,7 @@ from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.envs.common.action import ContinuousAction
 from highway_env.envs.common.observation import ObservationType
 from highway_env.road.lane import LineType, StraightLane
-from highway_env.road.road import Road, RoadNetwork
+from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
@@ -70,6 +72,7 @@ from selfevo_lite.kinematics import (
 )
 from selfevo_lite.reward import RewardConfig, reward_terms
 from selfevo_lite.scene import EgoView, Participant, Scene
+from selfevo_lite.traffic import TrafficRoad
 
 ENV_ID = "selfevo_lite/MixedTraffic-v0"
 RUNOUT_M = 150.0
@@ -111,6 +114,7 @@ class EnvConfig:
     | ego_lane | None | – | ego start lane index; None → random |
     | ego_initial_speed_range_mps | (6.0, 10.0) | m/s | ego start speed, uniform |
     | reward | {} | – | RewardConfig overrides {c_d, c_v, c_c, c_s} |
+    | fast_neighbours | True | – | traffic's neighbour queries from per-lane orders built once per sim step (:mod:`selfevo_lite.traffic`); False → highway-env's own scan per query (same answers, slower) |
     """
 
     lanes_count: int = 3
@@ -133,6 +137,7 @@ class EnvConfig:
     ego_lane: int | None = None
     ego_initial_speed_range_mps: tuple = (6.0, 10.0)
     reward: dict = field(default_factory=dict)
+    fast_neighbours: bool = True
 
     def __post_init__(self) -> None:
         C = "MixedTrafficEnv config"
@@ -166,6 +171,7 @@ class EnvConfig:
         check(finite(self.pedestrian_margin_m) and self.pedestrian_margin_m >= 0, C, "pedestrian_margin_m",
               self.pedestrian_margin_m, "a number >= 0")
         check(isinstance(self.sudden_pedestrians, bool), C, "sudden_pedestrians", self.sudden_pedestrians, "a bool")
+        check(isinstance(self.fast_neighbours, bool), C, "fast_neighbours", self.fast_neighbours, "a bool")
         check(isinstance(self.obstacles, (list, tuple)), C, "obstacles", self.obstacles, "a list of dicts")
         for i, ob in enumerate(self.obstacles):
             keys = {"x", "y", "length", "width", "heading"}
@@ -458,7 +464,8 @@ class MixedTrafficEnv(AbstractEnv):
                   LineType.CONTINUOUS_LINE if i == n - 1 else LineType.NONE)
             net.add_lane("a", "b", StraightLane([0.0, i * w], [cfg.road_length_m + RUNOUT_M, i * w], width=w,
                                                 line_types=lt, speed_limit=cfg.v_max_mps))
-        self.road = Road(network=net, np_random=rng, record_history=self.config["show_trajectories"])
+        self.road = TrafficRoad(network=net, np_random=rng, record_history=self.config["show_trajectories"],
+                                fast_neighbours=cfg.fast_neighbours)
         self._id_counter = 0
 
         # ego

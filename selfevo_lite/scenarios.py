@@ -54,7 +54,6 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-from highway_env.road.road import Road
 
 from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.env import (
@@ -65,6 +64,7 @@ from selfevo_lite.env import (
     _fast_lane_update,
 )
 from selfevo_lite.kinematics import DT_S
+from selfevo_lite.traffic import TrafficRoad
 
 # ------------------------------------------------------------------------------------------ the script
 PEDESTRIAN_BRAKE_MPS2 = 4.0
@@ -249,8 +249,8 @@ def _sudden_gate(env: "ScenarioEnv", sp: ScriptedPedestrian) -> Callable[[Pedest
     return gate
 
 
-class _HookedRoad(Road):
-    """highway-env's Road with the scenario's hooks: before every ``act`` and after every ``step``."""
+class _HookedRoad(TrafficRoad):
+    """The env's road with the scenario's hooks: before every ``act`` and after every ``step``."""
 
     scenario_env: "ScenarioEnv"
 
