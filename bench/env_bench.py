@@ -6,31 +6,33 @@ actions, simulation and policy frequency 10 Hz (same 0.1 s step). Both are drive
 random actions; only the time inside ``step`` is counted (resets excluded), interleaved in rounds so
 that load on the shared CPUs hits both alike.
 
-Prints JSON: ``ours_steps_per_s``, ``reference_steps_per_s``, ``cost_ratio`` (our time per step over the
-reference's; goal ≤ 1.25) and the settings. Usage: ``python bench/env_bench.py [--steps N]``.
+Ours is timed twice in the same rounds: with the traffic's neighbour queries answered from per-lane
+orders built once per sim step (``fast_neighbours=True``, the default, :mod:`selfevo_lite.traffic`)
+and with highway-env's own scan per query (``fast_neighbours=False``); both give the same trajectories.
+
+Prints JSON: ``ours_steps_per_s``, ``ours_scan_steps_per_s``, ``reference_steps_per_s``,
+``fast_neighbours_speedup`` (time per step with the scan over time per step with the orders),
+``cost_ratio`` and ``cost_ratio_scan`` (our time per step over the reference's; goal ≤ 1.25) and the
+settings. Usage: ``python bench/env_bench.py [--steps N] [--rounds R]``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import sys
 import time
 import warnings
 
+import gymnasium as gym
+import highway_env  # noqa: F401  (registers highway-fast-v0)
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+import selfevo_lite  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
 
 
 def _make():
-    import gymnasium as gym
-    import highway_env  # noqa: F401
-
-    import selfevo_lite  # noqa: F401
-
-    ours = gym.make("selfevo_lite/MixedTraffic-v0")
+    ours = gym.make("selfevo_lite/MixedTraffic-v0", config={"fast_neighbours": True})
+    scan = gym.make("selfevo_lite/MixedTraffic-v0", config={"fast_neighbours": False})
     ref = gym.make(
         "highway-fast-v0",
         config={
@@ -40,7 +42,7 @@ def _make():
             "policy_frequency": 10,
         },
     )
-    return ours, ref
+    return ours, scan, ref
 
 
 def _time_steps(env, n: int, rng: np.random.Generator, seed: int) -> tuple[float, int]:
@@ -65,25 +67,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ns = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
-    ours, ref = _make()
-    rng_o, rng_r = np.random.default_rng(0), np.random.default_rng(0)
-    _time_steps(ours, 50, rng_o, 999)  # warm-up
-    _time_steps(ref, 50, rng_r, 999)
-    t_o = t_r = 0.0
-    n_o = n_r = 0
+    envs = dict(zip(("ours", "scan", "ref"), _make()))
+    rngs = {k: np.random.default_rng(0) for k in envs}
+    for k, env in envs.items():
+        _time_steps(env, 50, rngs[k], 999)  # warm-up
+    time_s = dict.fromkeys(envs, 0.0)
+    steps = dict.fromkeys(envs, 0)
     per = max(1, ns.steps // ns.rounds)
-    for k in range(ns.rounds):
-        dt, n = _time_steps(ours, per, rng_o, 100 * k)
-        t_o, n_o = t_o + dt, n_o + n
-        dt, n = _time_steps(ref, per, rng_r, 100 * k)
-        t_r, n_r = t_r + dt, n_r + n
-    ours_sps, ref_sps = n_o / t_o, n_r / t_r
+    for r in range(ns.rounds):
+        for k, env in envs.items():  # same seeds and actions for each env; interleaved so load hits all alike
+            dt, n = _time_steps(env, per, rngs[k], 100 * r)
+            time_s[k], steps[k] = time_s[k] + dt, steps[k] + n
+    per_step = {k: time_s[k] / steps[k] for k in envs}
     print(json.dumps({
-        "ours_steps_per_s": round(ours_sps, 1),
-        "reference_steps_per_s": round(ref_sps, 1),
-        "cost_ratio": round((t_o / n_o) / (t_r / n_r), 3),
-        "steps_each": n_o,
-        "ours": "selfevo_lite/MixedTraffic-v0 default config, 259-d state (240-ray lidar), pedestrians",
+        "ours_steps_per_s": round(1.0 / per_step["ours"], 1),
+        "ours_scan_steps_per_s": round(1.0 / per_step["scan"], 1),
+        "reference_steps_per_s": round(1.0 / per_step["ref"], 1),
+        "fast_neighbours_speedup": round(per_step["scan"] / per_step["ours"], 3),
+        "cost_ratio": round(per_step["ours"] / per_step["ref"], 3),
+        "cost_ratio_scan": round(per_step["scan"] / per_step["ref"], 3),
+        "steps_each": steps["ours"],
+        "ours": "selfevo_lite/MixedTraffic-v0 default config, 259-d state (240-ray lidar), pedestrians; "
+                "fast_neighbours True (ours) and False (ours_scan)",
         "reference": "highway-fast-v0, LidarObservation cells=240, ContinuousAction, 10 Hz sim and policy",
     }, indent=1))
     return 0
