@@ -12,8 +12,9 @@ and with highway-env's own scan per query (``fast_neighbours=False``); both give
 
 Prints JSON: ``ours_steps_per_s``, ``ours_scan_steps_per_s``, ``reference_steps_per_s``,
 ``fast_neighbours_speedup`` (time per step with the scan over time per step with the orders),
-``cost_ratio`` and ``cost_ratio_scan`` (our time per step over the reference's; goal ≤ 1.25) and the
-settings. Usage: ``python bench/env_bench.py [--steps N] [--rounds R]``.
+``cost_ratio`` and ``cost_ratio_scan`` (our time per step over the reference's; goal ≤ 1.25),
+``traffic_ms_per_step`` and ``traffic_scan_ms_per_step`` (of that, the time in ``TrafficRoad.act``: the
+traffic's decisions with their neighbour queries) and the settings. Usage: ``python bench/env_bench.py [--steps N] [--rounds R]``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,17 @@ import highway_env  # noqa: F401  (registers highway-fast-v0)
 import numpy as np
 
 import selfevo_lite  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
+from selfevo_lite.traffic import TrafficRoad
+
+ACT_S: dict[bool, float] = {True: 0.0, False: 0.0}
+"""Seconds inside ``TrafficRoad.act`` (the traffic's IDM + MOBIL decisions) by ``fast_neighbours``."""
+_ACT = TrafficRoad.act
+
+
+def _timed_act(road: TrafficRoad) -> None:
+    t0 = time.perf_counter()
+    _ACT(road)
+    ACT_S[road.fast_neighbours] += time.perf_counter() - t0
 
 
 def _make():
@@ -67,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=5)
     ns = ap.parse_args(argv)
     warnings.filterwarnings("ignore")
+    TrafficRoad.act = _timed_act
     envs = dict(zip(("ours", "scan", "ref"), _make()))
     rngs = {k: np.random.default_rng(0) for k in envs}
     for k, env in envs.items():
@@ -74,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     time_s = dict.fromkeys(envs, 0.0)
     steps = dict.fromkeys(envs, 0)
     per = max(1, ns.steps // ns.rounds)
+    ACT_S[True] = ACT_S[False] = 0.0
     for r in range(ns.rounds):
         for k, env in envs.items():  # same seeds and actions for each env; interleaved so load hits all alike
             dt, n = _time_steps(env, per, rngs[k], 100 * r)
@@ -86,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
         "fast_neighbours_speedup": round(per_step["scan"] / per_step["ours"], 3),
         "cost_ratio": round(per_step["ours"] / per_step["ref"], 3),
         "cost_ratio_scan": round(per_step["scan"] / per_step["ref"], 3),
+        "traffic_ms_per_step": round(1e3 * ACT_S[True] / steps["ours"], 3),
+        "traffic_scan_ms_per_step": round(1e3 * ACT_S[False] / steps["scan"], 3),
         "steps_each": steps["ours"],
         "ours": "selfevo_lite/MixedTraffic-v0 default config, 259-d state (240-ray lidar), pedestrians; "
                 "fast_neighbours True (ours) and False (ours_scan)",
