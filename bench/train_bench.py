@@ -22,11 +22,13 @@ its own time, without the parts it calls:
 | ``wrapper`` | ``MixedPolicyWrapper.step``: mixing, snapping, info |
 | ``other`` | the rest of SB3's rollout step (actor sampling, replay buffer, episode resets, statistics) |
 
-Prints JSON: per method ``decisions_per_s`` and ``split_ms`` (ms per decision); for proposed also
-``outside_sac_ms`` (ms per decision not spent in SAC updates) and ``sac_bound_fraction`` (its
-decisions/s × its mean SAC-update seconds: the share of training time in SAC updates, the most a
-faster simulation could remove is 1 − that). Usage:
-``python bench/train_bench.py [--quick] [--decisions N] [--methods rl,rl_rho,proposed] [--scan]``
+Prints JSON: per method ``decisions_per_s``, ``timed_decisions`` (at least ``--decisions``: the
+book's loop stops at the first episode end after its total), ``sac_update_mean_ms`` (one SAC update,
+ms) and ``split_ms`` (ms per decision); for proposed also ``outside_sac_ms`` (ms per decision not spent
+in SAC updates) and ``sac_bound_fraction`` (its decisions/s × its mean SAC-update seconds: the share of
+training time in SAC updates; a faster simulation can remove at most the rest).
+
+Usage: ``python bench/train_bench.py [--quick] [--decisions N] [--methods rl,rl_rho,proposed] [--scan]``
 (``--scan``: the env's ``fast_neighbours=False``, highway-env's own neighbour scan; SELFEVO_QUICK=1
 is ``--quick``).
 """
@@ -137,10 +139,10 @@ def bench_method(method: str, decisions: int, warmup: int, learning_starts: int,
     n = state["n"]
     split = {k: 1e3 * v / n for k, v in timer.own.items()}
     split["other"] = 1e3 * state["total"] / n - sum(split.values())
-    out = {"decisions_per_s": round(n / state["total"], 2), "timed_decisions": n,
-           "sac_updates": int(state["sac"]), "ms_per_decision": round(1e3 * state["total"] / n, 2),
-           "split_ms": {k: round(v, 2) for k, v in split.items()}}
-    return out
+    return {"decisions_per_s": round(n / state["total"], 2), "timed_decisions": n,
+            "sac_updates": int(state["sac"]), "ms_per_decision": round(1e3 * state["total"] / n, 2),
+            "sac_update_mean_ms": round(1e3 * timer.own["sac_update"] / max(1, state["sac"]), 2),
+            "split_ms": {k: round(v, 2) for k, v in split.items()}}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -183,9 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{m}: {res[m]['decisions_per_s']} decisions/s", file=sys.stderr)
     if "proposed" in res:
         p = res["proposed"]
-        sac_s = p["split_ms"]["sac_update"] / 1e3
         p["outside_sac_ms"] = round(p["ms_per_decision"] - p["split_ms"]["sac_update"], 2)
-        p["sac_bound_fraction"] = round(p["decisions_per_s"] * sac_s, 3)
+        p["sac_bound_fraction"] = round(p["decisions_per_s"] * p["sac_update_mean_ms"] / 1e3, 3)
     print(json.dumps(res, indent=1))
     return 0
 
