@@ -22,7 +22,8 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # this tree's package, as the other benches
 
 from selfevo_lite import agents as A  # noqa: E402
-from selfevo_lite import experiments as E  # noqa: E402
+from selfevo_lite.evaluation import evaluate  # noqa: E402
+from selfevo_lite.train_config import parse_set  # noqa: E402
 from selfevo_lite import manifest, paths  # noqa: E402
 
 
@@ -35,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     res = json.loads((paths.RESULTS / f"eval_{a.method}.json").read_text())
     crashed = [r for r in res["episode_records"] if r["crashed"]]
     # None: the RHO each policy was trained with (its JSON); {}: today's defaults; then one per --set
-    variants = [None, {}] + [E._parse_set(item.split(";")) for item in a.set]
+    variants = [None, {}] + [parse_set(item.split(";")) for item in a.set]
     pols = {r["train_seed"]: paths.RUNS / a.method / str(r["train_seed"]) / "policy.pt" for r in crashed}
     out = {"method": a.method, "episodes": [(r["train_seed"], r["seed"]) for r in crashed],
            "evaluation": {"file": f"data/results/eval_{a.method}.json",
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     for rho in variants:
         rows = []
         for r in crashed:
-            ev = E.evaluate(a.method, 1, seed=r["seed"], policies=[(r["train_seed"], pols[r["train_seed"]])], rho=rho,
+            ev = evaluate(a.method, 1, seed=r["seed"], policies=[(r["train_seed"], pols[r["train_seed"]])], rho=rho,
                             progress=False)
             e = ev["episode_records"][0]
             rows.append({"train_seed": r["train_seed"], "seed": r["seed"], "crashed": e["crashed"],

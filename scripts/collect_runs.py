@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 from selfevo_lite import manifest, paths
-from selfevo_lite.experiments import run_decisions
+from selfevo_lite.training import run_decisions
 
 
 def _shorter_runs(src: Path, changed: list[str]) -> list[tuple[str, int, int]]:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from selfevo_lite import experiments as E
+from selfevo_lite import training as E  # Trainer, TrainConfig, CKPT_FILES and _load_buffer live in training
 
 
 def migrate(ckpt: Path) -> str:

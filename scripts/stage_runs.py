@@ -25,7 +25,8 @@ from pathlib import Path
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LEARNED as METHODS
-from selfevo_lite.experiments import BOOK_SEEDS as SEEDS, BOOK_STEPS as TARGET, run_decisions
+from selfevo_lite.train_config import BOOK_SEEDS as SEEDS, BOOK_STEPS as TARGET
+from selfevo_lite.training import run_decisions
 
 RUN_FILES = ("learning_curve.csv", "policy.json", "policy.pt", "run.json", "train_episodes.csv")
 STAGE = "runs_200k"

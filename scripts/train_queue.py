@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from selfevo_lite.experiments import read_checkpoint_state
+from selfevo_lite.training import read_checkpoint_state
 
 METHODS = ("proposed", "rl_rho", "rl")
 SEEDS = (0, 1, 2)

@@ -22,20 +22,26 @@ identical for every method), so their returns, which the env accumulates per dec
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 import torch
 from torch import nn
 
-from selfevo_lite import config as C
-from selfevo_lite import manifest, paths
-from selfevo_lite.mixing import MixedPolicyWrapper, WrapperConfig, unmap_action, ActionMap
+from selfevo_lite import discretise, manifest, paths
+from selfevo_lite.basic_model import load_basic_model
+from selfevo_lite.config import UserError, asdict, from_dict
+from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.mixing import ActionMap, MixedPolicyWrapper, WrapperConfig, unmap_action
+from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
+from selfevo_lite.rule_driver import RuleDriver
+from selfevo_lite.scenarios import ScenarioEnv
 
 METHODS = ("rl", "rule", "bc_rho", "rl_rho", "proposed")
 LEARNED = ("rl", "rl_rho", "proposed")
@@ -44,8 +50,9 @@ LABELS = {"rl": "RL", "rule": "Rule based", "bc_rho": "BC+RHO", "rl_rho": "RL+RH
 
 
 def check_method(method: str, allowed: tuple[str, ...] = METHODS) -> str:
+    """``method`` itself; :class:`~selfevo_lite.config.UserError` unless it is one of ``allowed``."""
     if method not in allowed:
-        raise ValueError(f"method = {method!r}: expected one of {list(allowed)}")
+        raise UserError(f"method = {method!r}: expected one of {list(allowed)}")
     return method
 
 
@@ -54,114 +61,75 @@ def check_method(method: str, allowed: tuple[str, ...] = METHODS) -> str:
 # --------------------------------------------------------------------------------------------------
 def base_env(env_config: dict | None = None) -> gym.Env:
     """The chapter-1 env (``MixedTrafficEnv``), no gymnasium wrappers, ``render_mode='rgb_array'``."""
-    from selfevo_lite.env import MixedTrafficEnv
-
     return MixedTrafficEnv(dict(env_config or {}))
 
 
-def discretise_defaults() -> dict[str, float]:
-    """κ, σ, η range and the bc_rho η from :mod:`selfevo_lite.discretise`'s documented defaults."""
-    from selfevo_lite import discretise as D
-
-    out: dict[str, float] = {}
-    for ours, names in {"kappa": ("KAPPA", "kappa"), "sigma": ("SIGMA", "sigma"), "eta_min": ("ETA_MIN", "eta_min"),
-                        "eta_max": ("ETA_MAX", "eta_max"), "eta_fixed": ("ETA_DEFAULT", "eta_default", "ETA_FIXED")}.items():
-        for n in names:
-            if hasattr(D, n):
-                out[ours] = float(getattr(D, n))
-                break
-    dc = getattr(D, "DiscretiseConfig", None)
-    if dc is not None and hasattr(dc, "__dataclass_fields__"):
-        inst = dc()
-        for ours, n in (("kappa", "kappa"), ("sigma", "sigma"), ("eta_min", "eta_min"), ("eta_max", "eta_max"),
-                        ("eta_fixed", "eta_default")):
-            if hasattr(inst, n) and ours not in out:
-                out[ours] = float(getattr(inst, n))
-    return out
-
-
 def wrapper_config(method: str, overrides: dict | None = None, v_max: float | None = None) -> WrapperConfig:
-    """The :class:`WrapperConfig` of a wrapped method: discretise's defaults, then ``overrides``."""
+    """The :class:`WrapperConfig` of a wrapped method: discretise's κ, σ, η range and grid span
+    (bc_rho: also its fixed η, ``discretise.ETA_DEFAULT``), the env's ``v_max``, then ``overrides``."""
     check_method(method, WRAPPED)
-    vals: dict[str, Any] = {}
-    try:
-        vals.update(discretise_defaults())
-        from selfevo_lite import discretise as D
-
-        vals["lateral_span"] = D.DEFAULT_SPAN
-    except ImportError:
-        pass
-    if method != "bc_rho":
-        vals.pop("eta_fixed", None)  # learned η
-    elif "eta_fixed" not in vals:
-        vals["eta_fixed"] = 0.5 * (vals.get("eta_min", 0.0) + vals.get("eta_max", 1.0))
+    vals: dict[str, Any] = {"kappa": discretise.KAPPA, "sigma": discretise.SIGMA, "eta_min": discretise.ETA_MIN,
+                            "eta_max": discretise.ETA_MAX, "lateral_span": discretise.DEFAULT_SPAN}
+    if method == "bc_rho":
+        vals["eta_fixed"] = discretise.ETA_DEFAULT
     if v_max is not None:
         vals["v_max"] = float(v_max)
     vals.update(dict(overrides or {}))
     vals["mode"] = method
-    return C.from_dict(WrapperConfig, vals)
+    return from_dict(WrapperConfig, vals)
 
 
 def make_env(method: str, env_config: dict | None = None, wrapper: dict | None = None,
-             basic_model: Any = None, planner: Any = None, rho_config: dict | None = None) -> gym.Env:
-    """The env ``method`` acts in (see the module table).
+             basic_model: Any = None, planner: Any = None, rho: RHOConfig | None = None,
+             scenario: Any = None, seed: int = 0, record: bool = True) -> gym.Env:
+    """The env ``method`` acts in (see the module table): the only place the wrapper is wired.
 
     Args:
         method: one of :data:`METHODS`.
-        env_config: chapter-1 env config overrides (``decision_steps`` etc.).
+        env_config: chapter-1 env config overrides (``decision_steps`` etc.); with ``scenario`` they are
+            applied *under* the scenario (``base_config`` of :class:`~selfevo_lite.scenarios.ScenarioEnv`):
+            they count wherever the scenario does not set the key, its placements always win.
         wrapper: :class:`WrapperConfig` overrides for the wrapped methods.
         basic_model: a frozen basic model (default: the shipped one, :func:`load_basic_model`).
-        planner: an RHO (default: ``RecedingHorizonOptimizer(rho_config)``).
+        planner: an RHO (default: ``RecedingHorizonOptimizer(rho)``).
+        rho: the :class:`~selfevo_lite.rho.RHOConfig` of the default planner (default: ``RHOConfig()``;
+            a policy's own comes from :func:`load_policy`).
+        scenario: None → the mixed-traffic env; a key of :data:`~selfevo_lite.scenarios.SCENARIOS` or a
+            function ``seed -> config`` → that chapter-7 scenario (reset once with ``seed``; every later
+            ``reset(seed=s)`` re-derives the scenario from s).
+        seed, record: the scenario's construction seed; keep per-step frames and events.
+
+    Raises:
+        ValueError: unknown method or scenario.
     """
     check_method(method)
-    env = base_env(env_config)
+    if scenario is None:
+        env = base_env(env_config)
+    else:
+        env = ScenarioEnv(scenario=scenario, record=record, base_config=dict(env_config or {}))
+        env.reset(seed=int(seed))
     if method in ("rl", "rule"):
         return env
-    from selfevo_lite import discretise, rho
-
-    v_max = float(env.unwrapped.config.get("v_max_mps", 20.0))
-    cfg = wrapper_config(method, wrapper, v_max=v_max)
+    cfg = wrapper_config(method, wrapper, v_max=float(env.unwrapped.env_cfg.v_max_mps))
     if method != "rl_rho" and basic_model is None:
-        from selfevo_lite.basic_model import load_basic_model
-
         basic_model = load_basic_model()
     if planner is None:
-        planner = _make_planner(rho, rho_config)
+        planner = RecedingHorizonOptimizer(rho if rho is not None else RHOConfig())
     return MixedPolicyWrapper(env, cfg, basic_model if method != "rl_rho" else None, planner,
                               discretise.layer_count, discretise.snap_lateral, discretise.grid_span)
 
 
-def resolved_rho(method: str, overrides: dict | None = None) -> dict | None:
-    """The full RHOConfig a wrapped method runs with (``overrides`` on the defaults) as a JSON dict; None
-    for methods without an RHO. Stored with checkpoints and shipped policies, so that evaluation and resumed
-    training use the RHO a policy was trained with."""
+def rho_config(method: str, overrides: dict | None = None) -> RHOConfig | None:
+    """The :class:`~selfevo_lite.rho.RHOConfig` a wrapped method runs with (``overrides`` on the
+    defaults); None for methods without an RHO."""
     if method not in WRAPPED:
         return None
-    from selfevo_lite import rho
-
-    return json.loads(json.dumps(C.asdict(C.from_dict(rho.RHOConfig, dict(overrides or {})))))
+    return from_dict(RHOConfig, dict(overrides or {}))
 
 
-def policy_rho_config(method: str, meta: dict) -> dict | None:
-    """The RHO overrides a policy was trained with, from its JSON (``meta``): its ``rho`` block; a learned
-    RHO policy without one predates that block and was trained with ``rho.LEGACY_OVERRIDES``; fields
-    the block lacks take their values from before they existed (``rho.PRE_RECHECK``). None for
-    methods without an RHO or without a policy."""
-    if method not in ("rl_rho", "proposed") or not meta:
-        return None
-    from selfevo_lite import rho
-
-    if "rho" in meta:  # fields added after the policy was trained take the value they had before
-        return {**rho.PRE_RECHECK, **dict(meta["rho"])}
-    return {**rho.PRE_RECHECK, **rho.LEGACY_OVERRIDES}
-
-
-def _make_planner(rho_mod: Any, rho_config: dict | None) -> Any:
-    cls = rho_mod.RecedingHorizonOptimizer
-    cfg_cls = getattr(rho_mod, "RHOConfig", None) or getattr(rho_mod, "RhoConfig", None)
-    if cfg_cls is not None:
-        return cls(C.from_dict(cfg_cls, rho_config or {}))
-    return cls(rho_config or {})
+def rho_record(cfg: RHOConfig | None) -> dict | None:
+    """An RHOConfig as the JSON dict stored with checkpoints, policies and evaluations (None stays None)."""
+    return None if cfg is None else json.loads(json.dumps(asdict(cfg)))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -229,25 +197,64 @@ class ExportedPolicy(nn.Module):
 
     @classmethod
     def load(cls, path: str | Path) -> "ExportedPolicy":
-        """Load a policy written by :meth:`save`; ``ValueError`` naming the file on any mismatch."""
+        """Load a policy written by :meth:`save`.
+
+        Raises:
+            UserError: the file or its JSON is missing, unreadable, or they do not match (named).
+        """
         path = Path(path)
         js = path.with_suffix(".json")
-        if not path.exists() or not js.exists():
-            raise ValueError(f"{path}: policy file or its JSON {js.name} not found "
-                             "(train one with 'python -m selfevo_lite train --method ...')")
-        meta = json.loads(js.read_text())
+        if not path.is_file() or not js.is_file():
+            raise UserError(f"{path}: policy file or its JSON {js.name} not found; expected a policy.pt state_dict "
+                            "beside its JSON (train one with 'python -m selfevo_lite train --method ...')")
+        try:
+            meta = json.loads(js.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise UserError(f"{js}: unreadable policy JSON ({exc}); expected the JSON of ExportedPolicy.save") from None
+        if not isinstance(meta, dict):
+            raise UserError(f"{js}: expected a JSON object (the JSON of ExportedPolicy.save), got {type(meta).__name__}")
         if meta.get("weights_sha256") and meta["weights_sha256"] != manifest.sha256_of(path):
-            raise ValueError(f"{path}: sha256 differs from {js.name}: corrupted or replaced file")
+            raise UserError(f"{path}: sha256 differs from {js.name}: corrupted or replaced file")
         try:
             with torch.random.fork_rng(devices=[]):
                 pol = cls(meta["obs_dim"], meta["act_dim"], meta["net_arch"], meta.get("activation", "relu"))
             pol.load_state_dict(torch.load(path, map_location="cpu", weights_only=True), strict=True)
-        except (KeyError, RuntimeError) as exc:
-            raise ValueError(f"{path}: state_dict does not match {js.name} ({exc})") from None
+        except Exception as exc:  # noqa: BLE001 - any damage of the pair is reported with the file's name
+            raise UserError(f"{path}: not a state_dict matching {js.name} ({type(exc).__name__}: {exc})") from None
         pol.meta.update({k: v for k, v in meta.items() if k not in pol.meta})
         pol.eval()
         pol.requires_grad_(False)
         return pol
+
+
+def load_policy(path: str | Path) -> tuple[ExportedPolicy, RHOConfig | None]:
+    """A shipped policy and the :class:`~selfevo_lite.rho.RHOConfig` it was trained with.
+
+    The RHO is part of the environment's dynamics for SAC, so a policy is evaluated with its own: the
+    ``rho`` block of its JSON, turned into an ``RHOConfig`` here, once. ``None`` for a policy without an
+    RHO (``rl``).
+
+    Raises:
+        ValueError: the policy or its JSON is missing or damaged, or a wrapped method's JSON has no
+            (or a bad) ``rho`` block; the message names the file.
+    """
+    pol = ExportedPolicy.load(path)
+    js = Path(path).with_suffix(".json")
+    if "rho" not in pol.meta:
+        if pol.meta.get("method") in WRAPPED:
+            raise UserError(f"{js}: no 'rho' block; expected the RHOConfig the {pol.meta['method']} policy "
+                             "was trained with")
+        return pol, None
+    try:
+        return pol, from_dict(RHOConfig, pol.meta["rho"])
+    except (TypeError, ValueError) as exc:
+        raise UserError(f"{js}: bad 'rho' block ({exc})") from None
+
+
+def rho_with(base: RHOConfig, overrides: dict) -> RHOConfig:
+    """``base`` with the fields in ``overrides`` replaced (validated; an unknown key is named)."""
+    return from_dict(RHOConfig, {**{f.name: getattr(base, f.name) for f in dataclasses.fields(base)},
+                                 **dict(overrides)})
 
 
 def init_actor_towards(model: Any, raw0: np.ndarray, dims: list[int], weight_scale: float = 0.01) -> None:
@@ -274,20 +281,26 @@ def proposed_init_raw(wcfg: WrapperConfig, lam0: float, eta0: float) -> np.ndarr
 # --------------------------------------------------------------------------------------------------
 # agents
 # --------------------------------------------------------------------------------------------------
+class Agent(Protocol):
+    """What :func:`selfevo_lite.evaluation.run_episode` drives: ``reset()`` at each episode start, then
+    ``act(obs (259,), env) -> action`` once per decision."""
+
+    def reset(self) -> None: ...
+
+    def act(self, obs: np.ndarray, env: gym.Env) -> np.ndarray: ...
+
+
 class RuleAgent:
     """The ``rule`` baseline: IDM + MOBIL from chapter 1, acting on the scene view."""
 
     name = "rule"
 
     def __init__(self) -> None:
-        from selfevo_lite.rule_driver import RuleDriver
-
         self.driver = RuleDriver()
 
     def reset(self) -> None:
         """Forget the previous episode (target lane, lane-change cooldown)."""
-        if hasattr(self.driver, "reset"):
-            self.driver.reset()
+        self.driver.reset()
 
     def act(self, obs: np.ndarray, env: gym.Env) -> np.ndarray:
         return np.asarray(self.driver.act(env.unwrapped.scene()), dtype=np.float32)
@@ -297,6 +310,9 @@ class BCRhoAgent:
     """The ``bc_rho`` baseline: the wrapper ignores the action (λ ≡ 0, fixed η); this sends zeros."""
 
     name = "bc_rho"
+
+    def reset(self) -> None:
+        """Nothing to forget: the wrapper holds the basic model and the RHO."""
 
     def act(self, obs: np.ndarray, env: gym.Env) -> np.ndarray:
         return np.zeros(env.action_space.shape, dtype=np.float32)
@@ -308,6 +324,9 @@ class PolicyAgent:
     def __init__(self, name: str, policy: Any) -> None:
         self.name = name
         self.policy = policy
+
+    def reset(self) -> None:
+        """Nothing to forget: the policy is a function of the observation."""
 
     def act(self, obs: np.ndarray, env: gym.Env) -> np.ndarray:
         if isinstance(self.policy, ExportedPolicy):

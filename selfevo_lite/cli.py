@@ -2,7 +2,11 @@
 
 Each command lives in the module that owns it as ``def cli_<name>(argv: list[str]) -> int`` and is
 listed in :data:`COMMANDS` as ``"module:function"``; it is imported only when called, so ``--help``
-stays fast.
+stays fast (it imports neither highway-env nor torch).
+
+Bad user input (a bad value, a missing or damaged file) raises
+:class:`selfevo_lite.config.UserError`; :func:`main` prints it as one line, ``error: <message>``, on
+stderr and returns 2. Any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -11,7 +15,8 @@ import argparse
 import importlib
 import sys
 
-from selfevo_lite import __version__
+from selfevo_lite import __version__, manifest, paths
+from selfevo_lite.config import UserError
 
 #: command -> ("module:function", one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -22,11 +27,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "make-demos": ("selfevo_lite.demos:cli_make_demos", "drive the scripted careful expert and write data/demos/ + data card"),
     "record-demos": ("selfevo_lite.demos:cli_record_demos", "drive yourself (keyboard / joystick / G29) and record demonstrations"),
     "train-bc": ("selfevo_lite.basic_model:cli_train_bc", "train the transformer basic model (or --model mlp) by BC into data/models/"),
-    "train": ("selfevo_lite.experiments:cli_train", "train rl / rl_rho / proposed with SAC (resumable) into data/runs/"),
-    "evaluate": ("selfevo_lite.experiments:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
-    "train-all": ("selfevo_lite.experiments:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
-    "train-status": ("selfevo_lite.experiments:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
-    "evaluate-all": ("selfevo_lite.experiments:cli_evaluate_all", "evaluate every shipped policy per seed, merge into the table JSONs"),
+    "train": ("selfevo_lite.training:cli_train", "train rl / rl_rho / proposed with SAC (resumable) into data/runs/"),
+    "evaluate": ("selfevo_lite.evaluation:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
+    "train-all": ("selfevo_lite.training:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
+    "train-status": ("selfevo_lite.training:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
+    "evaluate-all": ("selfevo_lite.evaluation:cli_evaluate_all", "evaluate every shipped policy per seed, merge into the table JSONs"),
     "figures": ("selfevo_lite.plots:cli_figures", "regenerate the chapter-3/6 figures and results table from shipped logs"),
     "record-episodes": ("selfevo_lite.episode_log:cli_record_episodes", "record chapter-7 episodes (real_vehicle_test / mixed_traffic) into data/episodes/"),
     "replay3d": ("selfevo_lite.replay3d:cli_replay3d", "write the self-contained meshcat 3D replay (HTML) of a recorded episode"),
@@ -36,8 +41,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 def cli_paths(argv: list[str]) -> int:
     """Print the data locations and quick mode."""
-    from selfevo_lite import paths
-
     argparse.ArgumentParser(prog="python -m selfevo_lite paths", description=cli_paths.__doc__).parse_args(argv)
     for name in ("ROOT", "DATA", "DEMOS", "MODELS", "RUNS", "RESULTS", "MANIFEST"):
         print(f"{name:9s} {getattr(paths, name)}")
@@ -47,8 +50,6 @@ def cli_paths(argv: list[str]) -> int:
 
 def cli_verify_data(argv: list[str]) -> int:
     """Check data/ against data/MANIFEST; exit 1 and list the problems if any."""
-    from selfevo_lite import manifest
-
     argparse.ArgumentParser(prog="python -m selfevo_lite verify-data", description=cli_verify_data.__doc__).parse_args(argv)
     problems = manifest.verify()
     for p in problems:
@@ -75,4 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     target, _ = COMMANDS[ns.command]
     mod, fn = target.split(":")
-    return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)
+    try:
+        return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2

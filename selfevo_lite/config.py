@@ -3,12 +3,16 @@
 Every module keeps its own config dataclass (with a docstring line per field giving units). This module
 holds the two helpers they share:
 
-* :func:`from_dict` builds a dataclass from a plain dict and raises ``ValueError`` naming any unknown key;
-* :func:`check` raises ``ValueError`` with the field name, the value and what was expected.
+* :func:`from_dict` builds a dataclass from a plain dict and raises :class:`UserError` naming any unknown key;
+* :func:`check` raises :class:`UserError` with the field name, the value and what was expected.
+
+:class:`UserError` is a ``ValueError`` that the command line reports as one line (``error: ...``, exit
+status 2) instead of a traceback: a bad value or a missing or damaged file the user named, never a bug.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 from typing import Any, Mapping, TypeVar
@@ -16,8 +20,13 @@ from typing import Any, Mapping, TypeVar
 T = TypeVar("T")
 
 
+class UserError(ValueError):
+    """Bad user input: the message names the value or file and what was expected (``cli.main`` prints it
+    as ``error: <message>`` and exits with status 2)."""
+
+
 def from_dict(cls: type[T], values: Mapping[str, Any] | None = None, **overrides: Any) -> T:
-    """Build ``cls`` from ``values`` (and keyword overrides); unknown keys raise ``ValueError``.
+    """Build ``cls`` from ``values`` (and keyword overrides); unknown keys raise :class:`UserError`.
 
     The dataclass's own ``__post_init__`` does the range checks.
     """
@@ -28,16 +37,16 @@ def from_dict(cls: type[T], values: Mapping[str, Any] | None = None, **overrides
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(merged) - names)
     if unknown:
-        raise ValueError(
+        raise UserError(
             f"{cls.__name__}: unknown config key(s) {unknown}; valid keys are {sorted(names)}"
         )
     return cls(**merged)
 
 
 def check(ok: bool, cls_name: str, field: str, value: Any, expected: str) -> None:
-    """Raise ``ValueError`` unless ``ok``: "<Cls>.<field> = <value>: expected <expected>"."""
+    """Raise :class:`UserError` unless ``ok``: "<Cls>.<field> = <value>: expected <expected>"."""
     if not ok:
-        raise ValueError(f"{cls_name}.{field} = {value!r}: expected {expected}")
+        raise UserError(f"{cls_name}.{field} = {value!r}: expected {expected}")
 
 
 def finite(x: Any) -> bool:
@@ -54,3 +63,30 @@ def asdict(cfg: Any) -> dict[str, Any]:
             return {k: conv(x) for k, x in v.items()}
         return v
     return {k: conv(v) for k, v in dataclasses.asdict(cfg).items()}
+
+
+def non_negative_int(text: str) -> int:
+    """argparse ``type`` of a count (episodes, seeds, decisions): an int >= 0."""
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an int >= 0")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse ``type`` of a size that must be at least one (workers, a target step count): an int >= 1."""
+    v = non_negative_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an int >= 1")
+    return v
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose usage errors raise :class:`UserError` (one line, exit 2 in
+    ``cli.main``) instead of printing the usage and exiting."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UserError(f"{self.prog}: {message}")

@@ -45,7 +45,15 @@ from typing import Any
 import numpy as np
 
 from selfevo_lite import manifest, paths
-from selfevo_lite.kinematics import DT_S, WHEELBASE_M
+from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method, default_policy_path, load_policy,
+                                 make_agent, make_env)
+from selfevo_lite.basic_model import load_basic_model
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int
+from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
+from selfevo_lite.mixing import DECISION_KEY, Decision
+from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
+from selfevo_lite.scenarios import SCENARIOS
+from selfevo_lite.train_config import book_env_config
 
 EPISODES: Path = paths.DATA / "episodes"
 FORMAT_VERSION = 1
@@ -134,8 +142,6 @@ class EpisodeLog:
 
     @property
     def label(self) -> str:
-        from selfevo_lite.agents import LABELS
-
         return LABELS.get(self.meta.get("method", ""), self.meta.get("method", "?"))
 
     # ------------------------------------------------------------------ io
@@ -333,7 +339,7 @@ def diagnose(log: EpisodeLog, decel_mps2: float = 5.0) -> list[str]:
 
 # ---------------------------------------------------------------------------------------------- recording
 class RecordingPlanner:
-    """Wraps an RHO (``solve(scene, v_f, d_f) -> PlanResult``) and keeps every plan it returns.
+    """Wraps an RHO (a :class:`~selfevo_lite.mixing.PlannerLike`) and keeps every plan it returns.
 
     ``plans`` entries: ``t`` (scene time, s), ``states`` (N_p+1, 3) predicted ζ — the PlanResult's own
     ``states`` when it has them, else the controls rolled out with the same Euler bicycle — ``target``,
@@ -344,21 +350,27 @@ class RecordingPlanner:
         self.planner = planner
         self.plans: list[dict] = []
 
-    def __getattr__(self, name: str) -> Any:  # everything else is the real planner's
-        return getattr(self.__dict__["planner"], name)
+    @property
+    def cfg(self) -> Any:
+        """The real planner's config."""
+        return self.planner.cfg
+
+    def reset(self) -> None:
+        self.planner.reset()
+
+    def plan_still_safe(self, scene: Any, controls: Any) -> bool:
+        return self.planner.plan_still_safe(scene, controls)
 
     def solve(self, scene: Any, v_f: float, d_f: float) -> Any:
         res = self.planner.solve(scene, v_f, d_f)
-        states = getattr(res, "states", None)
+        states = res.states
         if states is None or np.ndim(states) != 2:
-            from selfevo_lite.kinematics import bicycle_rollout
-
             e = scene.ego
             states = bicycle_rollout([e.x, e.y, e.heading], np.asarray(res.controls, dtype=float),
                                      wheelbase=getattr(e, "wheelbase", WHEELBASE_M))
         self.plans.append({"t": float(scene.time_s), "states": np.asarray(states, dtype=float)[:, :3].copy(),
-                           "target": [float(v_f), float(d_f)], "status": str(getattr(res, "status", "")),
-                           "fallback": bool(getattr(res, "fallback", False))})
+                           "target": [float(v_f), float(d_f)], "status": str(res.status),
+                           "fallback": bool(res.fallback)})
         return res
 
 
@@ -370,8 +382,8 @@ def _policy_meta(policy: Any) -> dict:
     return {}
 
 
-def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None, env_config: dict | None = None,
-                   wrapper: dict | None = None, rho_config: dict | None = None, basic_model: Any = None,
+def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None, env_config: dict | None = None,
+                   wrapper: dict | None = None, rho: RHOConfig | None = None, basic_model: Any = None,
                    planner: Any = None, max_decisions: int | None = None, command: str = "") -> EpisodeLog:
     """Drive one episode of ``method`` in ``scenario`` (reset seed ``seed``) and return its log.
 
@@ -379,45 +391,37 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
         method: one of :data:`selfevo_lite.agents.METHODS`.
         scenario: a key of :data:`selfevo_lite.scenarios.SCENARIOS`, or a function ``seed -> config``.
         seed: the reset seed (scenario variant and env randomness).
-        policy: for learned methods, a ``policy.pt`` path (its JSON's ``env``/``wrapper`` are used unless
-            given), an :class:`~selfevo_lite.agents.ExportedPolicy` or an SB3 model.
-        env_config: env keys on top of the scenario (default: the policy's ``env``, else the book's env
-            config from :func:`selfevo_lite.experiments.book_env_config`, i.e. the same decision period
+        policy: for learned methods, a ``policy.pt`` path (its JSON's ``env``/``wrapper`` and its RHO are
+            used unless given), an :class:`~selfevo_lite.agents.ExportedPolicy` or an SB3 model.
+        env_config: env keys under the scenario (default: the policy's ``env``, else the book's env
+            config from :func:`selfevo_lite.train_config.book_env_config`, i.e. the same decision period
             for every method).
-        wrapper, rho_config, basic_model, planner: as for :func:`selfevo_lite.scenarios.make_scenario_env`.
+        wrapper, rho, basic_model, planner: as for :func:`selfevo_lite.agents.make_env` (``rho``: default
+            the policy's own RHO, else the defaults).
         max_decisions: stop early after this many decisions (tests; the outcome then says so).
     """
-    from selfevo_lite import agents as A
-    from selfevo_lite import scenarios as SC
-
-    A.check_method(method)
-    meta_p = _policy_meta(policy)
+    check_method(method)
+    meta_p: dict = {}
+    pol_path = str(policy) if isinstance(policy, (str, Path)) else None
+    if pol_path is not None:
+        policy, trained = load_policy(policy)
+        meta_p = policy.meta
+        if rho is None:
+            rho = trained
     if env_config is None:
-        env_config = meta_p.get("env")
-        if env_config is None:
-            from selfevo_lite.experiments import book_env_config
-
-            env_config = book_env_config()
+        env_config = meta_p.get("env", book_env_config())
     if wrapper is None:
         wrapper = meta_p.get("wrapper", {})
-    if rho_config is None and planner is None:  # the RHO the policy was trained with
-        rho_config = A.policy_rho_config(method, meta_p)
     rec = None
-    if method in A.WRAPPED:
-        if planner is None:
-            from selfevo_lite import rho
-
-            planner = A._make_planner(rho, rho_config)
-        rec = RecordingPlanner(planner)
-    env = SC.make_scenario_env(scenario, seed, method=method, env_config=env_config, wrapper=wrapper,
-                               rho_config=rho_config, basic_model=basic_model, planner=rec)
-    agent = A.make_agent(method, policy)
+    if method in WRAPPED:
+        rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or RHOConfig()))
+    env = make_env(method, env_config, wrapper, basic_model=basic_model, planner=rec, scenario=scenario, seed=seed)
+    agent = make_agent(method, policy)
     base = env.unwrapped
     obs, info = env.reset(seed=int(seed))
     if rec is not None:
         rec.plans.clear()
-    if hasattr(agent, "reset"):
-        agent.reset()
+    agent.reset()
     decisions, ret, n = [], 0.0, 0
     term = trunc = False
     while True:
@@ -427,12 +431,12 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
         n += 1
         ret += float(r)
         row = {"k": k_before, "t": float(base.frames[k_before]["t"]), "reward": float(r)}
-        for key in ("lam", "eta", "n", "d_closest", "context", "rho_status", "rho_fallback"):
-            if key in info:
-                row[key] = info[key]
-        for key in ("a_tilde", "a", "a_mix"):
-            if key in info:
-                row[key] = [float(x) for x in np.asarray(info[key]).reshape(-1)]
+        dec: Decision | None = info.get(DECISION_KEY)
+        if dec is not None:
+            row.update(lam=dec.lam, eta=dec.eta, n=dec.n, d_closest=dec.d_closest, context=dec.context,
+                       rho_status=dec.rho_status, rho_fallback=dec.rho_fallback)
+            for key in ("a_tilde", "a", "a_mix"):
+                row[key] = [float(x) for x in np.asarray(getattr(dec, key)).reshape(-1)]
         decisions.append(row)
         if term or trunc or (max_decisions is not None and n >= max_decisions):
             break
@@ -447,12 +451,11 @@ def record_episode(method: str, scenario: str, seed: int = 0, policy: Any = None
     cfg = base.env_cfg
     road = {"lanes_count": cfg.lanes_count, "lane_width": cfg.lane_width_m, "road_length": cfg.road_length_m,
             "l_min": base.l_min, "l_max": base.l_max, "lane_centers": list(base.lane_centers)}
-    pol_path = str(policy) if isinstance(policy, (str, Path)) else None
     meta = {
         "scenario": base.scenario_name, "method": method, "seed": int(seed), "dt_s": DT_S,
         "decision_steps": int(cfg.decision_steps),
         "policy": pol_path,
-        "policy_sha256": manifest.sha256_of(policy) if pol_path and Path(policy).exists() else None,
+        "policy_sha256": manifest.sha256_of(Path(pol_path)) if pol_path else None,
         "policy_steps": meta_p.get("num_timesteps"),
         "basic_model_sha256": _basic_model_sha(method),
         "scenario_config": _jsonable(base.scenario_config),
@@ -486,15 +489,13 @@ def _jsonable(d: Any) -> Any:
 
 def shipped_policy(method: str, policy_seed: int | None = None) -> Path | None:
     """data/runs/<method>/<policy_seed>/policy.pt, or with ``policy_seed=None`` the lowest shipped seed's; None if absent."""
-    from selfevo_lite import agents as A
-
     if policy_seed is not None:
-        p = A.default_policy_path(method, policy_seed)
+        p = default_policy_path(method, policy_seed)
         return p if p.exists() else None
     root = paths.RUNS / method
     seeds = sorted(int(d.name) for d in root.iterdir() if d.is_dir() and d.name.isdigit()
                    and (d / "policy.pt").exists()) if root.exists() else []
-    return A.default_policy_path(method, seeds[0]) if seeds else None
+    return default_policy_path(method, seeds[0]) if seeds else None
 
 
 def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, str, Path | None]:
@@ -503,24 +504,15 @@ def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, st
     rule: always; bc_rho: the shipped basic model loads and the RHO imports; learned methods also need
     ``data/runs/<method>/<policy_seed>/policy.pt`` (None: the lowest shipped seed).
     """
-    from selfevo_lite import agents as A
-
-    A.check_method(method)
+    check_method(method)
     if method == "rule":
         return True, "IDM + MOBIL, nothing to load", None
-    if method != "rl":
-        try:
-            from selfevo_lite import rho  # noqa: F401
-        except Exception as exc:  # noqa: BLE001 - any import failure means "not available"
-            return False, f"the RHO does not import ({type(exc).__name__}: {exc})", None
     if method in ("bc_rho", "proposed"):
         try:
-            from selfevo_lite.basic_model import load_basic_model
-
             load_basic_model()
         except Exception as exc:  # noqa: BLE001
             return False, f"no usable basic model ({exc})", None
-    if method in A.LEARNED:
+    if method in LEARNED:
         pol = shipped_policy(method, policy_seed)
         if pol is None:
             where = f"data/runs/{method}/{policy_seed if policy_seed is not None else '*'}/policy.pt"
@@ -550,16 +542,11 @@ def episode_path(scenario: str, method: str, seed: int, folder: Path | None = No
 
 def cli_record_episodes(argv: list[str]) -> int:
     """Record episodes of methods in a scenario into data/episodes/ (gzip JSON) for the chapter-7 figures and replay."""
-    import argparse
-
-    from selfevo_lite import agents as A
-    from selfevo_lite import scenarios as SC
-
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite record-episodes", description=cli_record_episodes.__doc__)
-    p.add_argument("--scenario", required=True, choices=sorted(SC.SCENARIOS))
-    p.add_argument("--methods", nargs="+", default=["proposed", "bc_rho", "rule"], choices=A.METHODS)
-    p.add_argument("--seed", type=int, default=0, help="reset seed of the episode")
-    p.add_argument("--policy-seed", type=int, default=None,
+    p = ArgumentParser(prog="python -m selfevo_lite record-episodes", description=cli_record_episodes.__doc__)
+    p.add_argument("--scenario", required=True, choices=sorted(SCENARIOS))
+    p.add_argument("--methods", nargs="+", default=["proposed", "bc_rho", "rule"], choices=METHODS)
+    p.add_argument("--seed", type=non_negative_int, default=0, help="reset seed of the episode")
+    p.add_argument("--policy-seed", type=non_negative_int, default=None,
                    help="learned methods: use data/runs/<method>/<policy-seed>/policy.pt (default: the lowest shipped seed)")
     p.add_argument("--out", default=None, help="folder (default data/episodes)")
     p.add_argument("--skip-missing", action="store_true", help="skip learned methods without a shipped policy")
@@ -567,14 +554,14 @@ def cli_record_episodes(argv: list[str]) -> int:
     folder = Path(a.out) if a.out else EPISODES
     for method in a.methods:
         policy = None
-        if method in A.LEARNED:
+        if method in LEARNED:
             policy = shipped_policy(method, a.policy_seed)
             if policy is None:
                 msg = f"{method}: no shipped policy under data/runs/{method}/"
                 if a.skip_missing:
                     print(msg + " (skipped)")
                     continue
-                raise SystemExit(msg + " (train one, or pass --skip-missing)")
+                raise UserError(msg + " (train one, or pass --skip-missing)")
         cmd = (f"python -m selfevo_lite record-episodes --scenario {a.scenario} --methods {method} --seed {a.seed}"
                + (f" --policy-seed {policy.parent.name}" if policy is not None else ""))
         log = record_episode(method, a.scenario, a.seed, policy=policy, command=cmd)

@@ -38,7 +38,6 @@ return, and a dead dimension would only add entropy noise to SAC's objective.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Protocol
@@ -216,31 +215,101 @@ class BasicModelLike(Protocol):
     def predict(self, obs: np.ndarray) -> np.ndarray: ...  # (259,) -> [v_f m/s, d_f m]
 
 
+class PlanLike(Protocol):
+    """What the wrapper reads of a plan (:class:`selfevo_lite.rho.PlanResult`)."""
+
+    controls: np.ndarray  # (N_p, 2): u_i = [v (m/s), δ_f (rad)]
+    status: str  # 'optimal' or the fallback taken
+    fallback: bool  # a fallback plan was returned
+    solve_time_ms: float  # wall time of the solve (ms)
+    detour_m: float  # how far the RHO's static detour moved the lateral target (m; 0: not moved)
+
+
+class PlannerCfgLike(Protocol):
+    recheck: bool  # re-check the rest of the plan before each later sim step of a decision
+
+
 class PlannerLike(Protocol):
-    def solve(self, scene: Any, v_f: float, d_f: float) -> Any: ...  # PlanResult: .controls (N_p, 2)
+    """What the wrapper calls of a planner (:class:`selfevo_lite.rho.RecedingHorizonOptimizer`)."""
+
+    cfg: PlannerCfgLike
+
+    def reset(self) -> None: ...  # forget the previous episode's plan (warm start, fallback)
+
+    def solve(self, scene: Any, v_f: float, d_f: float) -> PlanLike: ...  # plan towards [v_f m/s, d_f m]
+
+    def plan_still_safe(self, scene: Any, controls: np.ndarray) -> bool: ...  # rest of a plan (k, 2) still safe?
+
+
+DECISION_KEY = "decision"
+"""The ``info`` key under which :class:`MixedPolicyWrapper` puts its :class:`Decision`."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """One decision of :class:`MixedPolicyWrapper`, in ``info[DECISION_KEY]``.
+
+    | field | shape / type | unit | meaning |
+    |---|---|---|---|
+    | raw | (4,) or (3,) float | – | the SAC action in [-1, 1] (rl_rho: 3-d) |
+    | a_tilde | (2,) float | [m/s, m] | ã = [v_f, d_f] of the basic model (NaN for rl_rho) |
+    | a | (2,) float | [m/s, m] | the additional policy a = [v_f, d_f] |
+    | lam | float | – | λ ∈ [0, 1] (rl_rho ≡ 1, bc_rho ≡ 0) |
+    | eta | float | – | η, the discretisation factor |
+    | n | int | layers | n = ⌊κη + σ⌋, clamped to [1, n_max] |
+    | a_mix | (2,) float | [m/s, m] | a_mix = ã(1 − λ) + aλ, v_f clipped to [0, v_max] (before snapping) |
+    | d_closest | float | m | δf_closest: a_mix's d_f snapped to the η grid |
+    | rho_status | str | – | the status of the decision's first RHO solve |
+    | rho_fallback | bool | – | that solve returned a fallback plan |
+    | rho_solve_ms | float | ms | its wall time |
+    | basic_ms | float | ms | basic-model inference time (0 for rl_rho) |
+    | context | str | – | :func:`scene_context` at the decision ('pedestrian', 'vehicle', 'free') |
+    | rho_replans | int | – | re-solves inside the decision (planner ``cfg.recheck``) |
+    | rho_replan_status | tuple of str | – | their statuses |
+    | rho_detour_m | float | m | how far the RHO's static detour moved the lateral target (0: not moved) |
+    """
+
+    raw: np.ndarray
+    a_tilde: np.ndarray
+    a: np.ndarray
+    lam: float
+    eta: float
+    n: int
+    a_mix: np.ndarray
+    d_closest: float
+    rho_status: str
+    rho_fallback: bool
+    rho_solve_ms: float
+    basic_ms: float
+    context: str
+    rho_replans: int
+    rho_replan_status: tuple[str, ...]
+    rho_detour_m: float
 
 
 @dataclass(frozen=True)
 class WrapperConfig:
-    """The actor approximator's settings.
+    """The actor approximator's settings. κ, σ and the η range have no defaults here: they are the
+    discretisation's (:mod:`selfevo_lite.discretise`), which :func:`selfevo_lite.agents.wrapper_config`
+    passes in.
 
     | field | unit | meaning |
     |---|---|---|
     | mode | – | 'proposed', 'rl_rho' or 'bc_rho' (see the module docstring) |
     | eta_min, eta_max | – | η range of the SAC's η output |
-    | eta_fixed | – | η used by ``bc_rho`` (and by the others when not None: η then is not learned) |
     | kappa, sigma | – | n = ⌊κη + σ⌋ (paper eq. IV.D) |
+    | eta_fixed | – | η used by ``bc_rho`` (and by the others when not None: η then is not learned) |
     | n_max | – | upper clamp on n (layers) |
     | v_max | m/s | v_f range [0, v_max] of the additional policy a; ã and a_mix are clipped to it |
     | lateral_span | – | the span of a's d_f and of the η grid: 'lane_centres' (outer lane centres, discretise's default) or 'edges' (road edges l_min..l_max, the paper's literal choice) |
     """
 
-    mode: str = "proposed"
-    eta_min: float = 0.0
-    eta_max: float = 1.0
+    mode: str
+    eta_min: float
+    eta_max: float
+    kappa: float
+    sigma: float
     eta_fixed: float | None = None
-    kappa: float = 8.0
-    sigma: float = 1.0
     n_max: int = 64
     v_max: float = 20.0
     lateral_span: str = "lane_centres"
@@ -261,12 +330,6 @@ class WrapperConfig:
                   "a number for mode 'bc_rho' (its η is fixed)")
 
 
-def _default_span(scene: Any, span: str) -> tuple[float, float]:
-    if span == "lane_centres" and len(scene.lane_centers) >= 2:
-        return float(min(scene.lane_centers)), float(max(scene.lane_centers))
-    return float(scene.l_min), float(scene.l_max)
-
-
 class MixedPolicyWrapper(gym.Wrapper):
     """The actor approximator as SAC's environment: basic model + mixing + η grid + RHO + env.
 
@@ -280,12 +343,8 @@ class MixedPolicyWrapper(gym.Wrapper):
        ``plan.controls`` go to ``env.unwrapped.step_controls`` (the RHO never raises: on failure it
        returns its fallback).
 
-    ``info`` carries, besides the env's own keys: ``raw`` (the SAC action), ``a_tilde``, ``a``, ``lam``,
-    ``eta``, ``n``, ``a_mix`` ([v_f, d_f] before snapping), ``d_closest``, ``rho_status``,
-    ``rho_fallback``, ``rho_solve_ms``, ``basic_ms`` (basic-model inference time), ``context``
-    (:func:`scene_context`), ``rho_replans`` (re-solves inside the decision), ``rho_replan_status``
-    (their statuses) and ``rho_detour_m`` (how far the RHO's static detour moved the decision's lateral
-    target, m; 0 if not: chapter 7).
+    ``info`` carries, besides the env's own keys, the decision's :class:`Decision` under
+    ``info[DECISION_KEY]`` (ã, a, λ, η, n, a_mix, δf_closest, the RHO's status and timing, ...).
 
     With the planner's ``cfg.recheck`` on, step 4 is closed loop: before each later sim step of the
     decision, ``planner.plan_still_safe(scene, rest of the plan)`` checks the plan against the scene of
@@ -300,7 +359,7 @@ class MixedPolicyWrapper(gym.Wrapper):
         planner: object with ``solve(scene, v_f, d_f) -> PlanResult``.
         layer_count: ``(eta, kappa, sigma) -> n``.
         snap_lateral: ``(d_f, l_min, l_max, n) -> δf_closest``.
-        grid_span: ``(scene, span) -> (lo, hi)`` (default: outer lane centres or road edges).
+        grid_span: ``(scene, span) -> (lo, hi)``, the span of the η grid.
     """
 
     def __init__(
@@ -311,7 +370,7 @@ class MixedPolicyWrapper(gym.Wrapper):
         planner: PlannerLike,
         layer_count: Callable[[float, float, float], int],
         snap_lateral: Callable[[float, float, float, int], float],
-        grid_span: Callable[[Any, str], tuple[float, float]] | None = None,
+        grid_span: Callable[[Any, str], tuple[float, float]],
     ) -> None:
         super().__init__(env)
         if cfg.mode != "rl_rho" and basic_model is None:
@@ -321,7 +380,7 @@ class MixedPolicyWrapper(gym.Wrapper):
         self.planner = planner
         self._layer_count = layer_count
         self._snap = snap_lateral
-        self._span = grid_span or _default_span
+        self._span = grid_span
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3 if cfg.mode == "rl_rho" else 4,), dtype=np.float32)
         self._obs: np.ndarray | None = None
         self.decision_steps = int(self.env.unwrapped.config.get("decision_steps", 1))
@@ -341,8 +400,7 @@ class MixedPolicyWrapper(gym.Wrapper):
     # -- gym API -----------------------------------------------------------------------------------
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
-        if hasattr(self.planner, "reset"):  # forget the previous episode's plan (warm start, fallback)
-            self.planner.reset()
+        self.planner.reset()  # forget the previous episode's plan (warm start, fallback)
         self._obs = obs
         return obs, info
 
@@ -367,7 +425,7 @@ class MixedPolicyWrapper(gym.Wrapper):
         d_closest = float(self._snap(float(a_mix[1]), amap.d_lo, amap.d_hi, n))
         plan = self.planner.solve(scene, float(a_mix[0]), d_closest)
         replans, statuses = 0, []
-        if getattr(getattr(self.planner, "cfg", None), "recheck", False) and self.decision_steps > 1:
+        if self.planner.cfg.recheck and self.decision_steps > 1:
             # closed loop inside the decision: before each later sim step the rest of the plan is checked
             # against the scene of that moment; if it no longer keeps the clearances, re-solve (same target)
             cur = {"plan": plan, "row": 0}
@@ -379,7 +437,7 @@ class MixedPolicyWrapper(gym.Wrapper):
                     if not self.planner.plan_still_safe(sc, rest):
                         cur["plan"], cur["row"] = self.planner.solve(sc, float(a_mix[0]), d_closest), 0
                         replans += 1
-                        statuses.append(str(getattr(cur["plan"], "status", "")))
+                        statuses.append(str(cur["plan"].status))
                 u = np.asarray(cur["plan"].controls, dtype=float)[cur["row"]]
                 cur["row"] += 1
                 return u
@@ -390,12 +448,10 @@ class MixedPolicyWrapper(gym.Wrapper):
             obs, reward, terminated, truncated, info = self.env.unwrapped.step_controls(controls)
         self._obs = obs
         info = dict(info)
-        info.update(
+        info[DECISION_KEY] = Decision(
             raw=np.asarray(action, dtype=float).copy(), a_tilde=a_tilde, a=a, lam=float(lam), eta=float(eta), n=n,
-            a_mix=a_mix, d_closest=d_closest, rho_status=str(getattr(plan, "status", "")),
-            rho_fallback=bool(getattr(plan, "fallback", False)),
-            rho_solve_ms=float(getattr(plan, "solve_time_ms", math.nan)), basic_ms=basic_ms,
-            context=scene_context(scene), rho_replans=replans, rho_replan_status=statuses,
-            rho_detour_m=float(getattr(plan, "detour_m", 0.0)),
+            a_mix=a_mix, d_closest=d_closest, rho_status=str(plan.status), rho_fallback=bool(plan.fallback),
+            rho_solve_ms=float(plan.solve_time_ms), basic_ms=basic_ms, context=scene_context(scene),
+            rho_replans=replans, rho_replan_status=tuple(statuses), rho_detour_m=float(plan.detour_m),
         )
         return obs, float(reward), bool(terminated), bool(truncated), info

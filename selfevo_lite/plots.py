@@ -41,7 +41,7 @@ FIG_DIR_NAME = "figures"
 # --------------------------------------------------------------------------------------------------
 def load_runs(runs_root: Path | None = None) -> dict[str, dict[int, dict]]:
     """``{method: {seed: {"curve": rows, "episodes": rows, "run": run.json}}}`` of the shipped runs."""
-    from selfevo_lite.experiments import read_csv
+    from selfevo_lite.training import read_csv
 
     root = Path(runs_root or paths.RUNS)
     out: dict[str, dict[int, dict]] = {}
@@ -256,7 +256,7 @@ def fig_curve_panels(runs: dict | None = None):
 # --------------------------------------------------------------------------------------------------
 def _view(method: str, res: dict, first: int | None) -> dict:
     """Summary of the method's episode records: all of them, or the first ``first`` of the first seed."""
-    from selfevo_lite.experiments import summarise
+    from selfevo_lite.stats import summarise
 
     recs = res["episode_records"]
     if first is not None:
@@ -389,7 +389,7 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         lines.append("## What the collisions were")
         lines.append("")
         lines.append("Read from the final scene of every evaluation episode that ended in a collision "
-                     "(`experiments.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
+                     "(`evaluation.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
         lines.append("")
         for m in crashed:
             causes = full[m].get("crash_causes") or {}

@@ -6,7 +6,8 @@ obstacle diagonally intruding into the current lane, a suddenly crossing pedestr
 vehicle cutting into the current lane". We have no car and no ROS platform; we rebuild the same
 course in :class:`selfevo_lite.env.MixedTrafficEnv` and drive it with the same policies.
 
-Scenarios (registry :data:`SCENARIOS`: ``name -> (seed -> config dict)``; :func:`make_scenario_env`)
+Scenarios (registry :data:`SCENARIOS`: ``name -> (seed -> config dict)``; a method's env on one:
+``agents.make_env(method, scenario=name)``)
 
 ``real_vehicle_test`` — 3 lanes of 4 m (lane i centred at y = 4i m; road y ∈ [−2, 10] m), 430 m long,
 no random traffic, no random pedestrians. The ego starts at x = 20 m in the middle lane (lane 1,
@@ -514,7 +515,7 @@ SCENARIOS: dict[str, Callable[[int], dict]] = {
     "real_vehicle_test": real_vehicle_test,
     "mixed_traffic": mixed_traffic,
 }
-"""Scenario name → (seed → :class:`ScenarioEnv` config). Build the env with :func:`make_scenario_env`."""
+"""Scenario name → (seed → :class:`ScenarioEnv` config). Build a method's env on it with :func:`selfevo_lite.agents.make_env` (``scenario=name``)."""
 
 
 def resolve_scenario(scenario: Any) -> Callable[[int], dict]:
@@ -532,92 +533,3 @@ def _build(builder: Callable[[int], dict], seed: int) -> dict:
         raise ValueError(f"scenario builder {getattr(builder, '__name__', builder)!r} returned "
                          f"{type(cfg).__name__}: expected a config dict")
     return dict(cfg)
-
-
-def make_scenario_env(name: Any, seed: int = 0, method: str | None = None, env_config: dict | None = None,
-                      wrapper: dict | None = None, rho_config: dict | None = None, basic_model: Any = None,
-                      planner: Any = None, record: bool = True):
-    """The env of scenario ``name``, optionally wrapped for one of the five methods.
-
-    Args:
-        name: a key of :data:`SCENARIOS` (or a function ``seed -> config``, see :class:`ScenarioEnv`).
-        seed: the scenario seed used at construction (each ``reset(seed=s)`` re-derives the scenario from s).
-        method: None → the bare :class:`ScenarioEnv`; 'rl' / 'rule' → the same (they act on it directly);
-            'bc_rho' / 'rl_rho' / 'proposed' → a :class:`~selfevo_lite.mixing.MixedPolicyWrapper` around
-            it, built as :func:`selfevo_lite.agents.make_env` builds it.
-        env_config: env keys applied *under* the scenario (``base_config`` of :class:`ScenarioEnv`): the
-            policy's training env (``decision_steps``, ``v_max_mps``, ``reward``...) counts wherever
-            the scenario does not set the key; the scenario's placements always win.
-        wrapper, rho_config, basic_model, planner: as for :func:`selfevo_lite.agents.make_env`.
-        record: keep per-step frames and events (:class:`ScenarioEnv`).
-
-    Raises:
-        ValueError: unknown scenario or method.
-    """
-    resolve_scenario(name)
-    env = ScenarioEnv(scenario=name, record=record, base_config=dict(env_config or {}))
-    env.reset(seed=int(seed))
-    if method is None or method in ("rl", "rule"):
-        if method is not None:
-            from selfevo_lite.agents import check_method
-
-            check_method(method)
-        return env
-    from selfevo_lite import agents as A
-    from selfevo_lite import discretise
-    from selfevo_lite.mixing import MixedPolicyWrapper
-
-    A.check_method(method)
-    if method not in A.WRAPPED:
-        raise ValueError(f"method = {method!r}: expected one of {list(A.METHODS)}")
-    cfg = A.wrapper_config(method, wrapper, v_max=float(env.env_cfg.v_max_mps))
-    if method != "rl_rho" and basic_model is None:
-        from selfevo_lite.basic_model import load_basic_model
-
-        basic_model = load_basic_model()
-    if planner is None:
-        from selfevo_lite import rho
-
-        planner = A._make_planner(rho, rho_config)
-    return MixedPolicyWrapper(env, cfg, basic_model if method != "rl_rho" else None, planner,
-                              discretise.layer_count, discretise.snap_lateral)
-
-
-def evaluate_scenario(method: str, scenario: str, episodes: int, seed: int = 0, policies: list | None = None,
-                      wrapper: dict | None = None, rho_config: dict | None = None, trace_episodes: int = 0,
-                      progress: bool = True, command: str = "", rho_on_trained: bool = False) -> dict:
-    """Chapter 6's :func:`selfevo_lite.experiments.evaluate` on scenario ``scenario`` (same JSON schema, plus
-    ``"scenario"``): episode i is the scenario variant of seed ``seed + i``.
-
-    Learned methods use ``policies`` [(train seed, policy.pt), ...] (default: every shipped run); the env
-    below the scenario gets the first policy's training ``env`` config (its ``decision_steps``), the
-    others the book's env config. This is what ``evaluate --scenario NAME`` runs. ``rho_config``: RHO
-    overrides on today's defaults, or with ``rho_on_trained`` on the (first) policy's trained RHO (BC+RHO:
-    today's defaults).
-    """
-    import json as _json
-    from pathlib import Path as _Path
-
-    from selfevo_lite import agents as A
-    from selfevo_lite import experiments as E
-
-    A.check_method(method)
-    resolve_scenario(scenario)
-    meta: dict = {}
-    if method in A.LEARNED:
-        policies = policies if policies is not None else E.shipped_policies(method)
-        if policies:
-            js = _Path(policies[0][1]).with_suffix(".json")
-            meta = _json.loads(js.read_text()) if js.exists() else {}
-    env_config = meta.get("env", E.book_env_config())
-    if rho_config is None:  # the RHO the (first) policy was trained with
-        rho_config = A.policy_rho_config(method, meta)
-    elif rho_on_trained:
-        rho_config = {**(A.policy_rho_config(method, meta) or {}), **rho_config}
-    env = make_scenario_env(scenario, seed, method=method, env_config=env_config,
-                            wrapper=wrapper if wrapper is not None else meta.get("wrapper", {}), rho_config=rho_config)
-    res = E.evaluate(method, episodes, seed, policies, rho=rho_config, trace_episodes=trace_episodes, env=env,
-                     progress=progress, command=command or f"python -m selfevo_lite evaluate --method {method} "
-                     f"--scenario {scenario} --episodes {episodes} --seed {seed}")
-    res["scenario"] = scenario if isinstance(scenario, str) else getattr(scenario, "__name__", "custom")
-    return res

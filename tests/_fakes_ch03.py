@@ -32,17 +32,41 @@ class FakeBasicModel(nn.Module):
 
 @dataclass
 class FakePlan:
+    """A plan with the fields :class:`selfevo_lite.mixing.PlanLike` asks for."""
+
     controls: np.ndarray
     fallback: bool = False
     status: str = "fake"
     solve_time_ms: float = 0.0
+    detour_m: float = 0.0
+    states: np.ndarray | None = None  # the fake predicts no states: the recorder rolls the controls out
 
 
-class FakePlanner:
-    """'RHO' that keeps speed v_f and steers proportionally towards the target lateral y (no optimisation)."""
+@dataclass
+class FakePlannerCfg:
+    recheck: bool = False
+
+
+class PlannerFakeBase:
+    """The parts of :class:`selfevo_lite.mixing.PlannerLike` a test planner does not care about: open loop
+    (``cfg.recheck`` off), no state between episodes. Subclasses define ``solve``."""
+
+    cfg = FakePlannerCfg()
+
+    def reset(self) -> None:
+        """No state to forget between episodes."""
+
+    def plan_still_safe(self, scene, controls) -> bool:
+        return True
+
+
+class FakePlanner(PlannerFakeBase):
+    """'RHO' that keeps speed v_f and steers proportionally towards the target lateral y (no optimisation);
+    a :class:`selfevo_lite.mixing.PlannerLike` (open loop: ``cfg.recheck`` off)."""
 
     def __init__(self, n_p: int = 20) -> None:
         self.n_p = n_p
+        self.cfg = FakePlannerCfg()
         self.calls = []
 
     def solve(self, scene, v_f, d_f):

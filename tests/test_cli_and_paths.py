@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from selfevo_lite import __version__, config, manifest, paths
-from selfevo_lite.cli import COMMANDS
+from selfevo_lite.cli import COMMANDS, main
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -19,6 +19,13 @@ def test_help_lists_every_command():
     assert r.returncode == 0, r.stderr
     for name in COMMANDS:
         assert name in r.stdout
+
+
+def test_help_imports_neither_highway_env_nor_torch():
+    code = ("import sys\nfrom selfevo_lite.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print([m for m in ('highway_env', 'torch', 'gymnasium') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr
 
 
 def test_every_command_has_help():
@@ -103,7 +110,7 @@ def test_evaluate_on_a_scenario_writes_the_chapter6_schema(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "rule", "--scenario",
                           "nowhere", "--episodes", "1", "--json", str(tmp_path / "x.json")],
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert bad.returncode != 0 and "real_vehicle_test" in bad.stderr
+    assert bad.returncode == 2 and "real_vehicle_test" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_evaluate_takes_a_relative_policy_path_and_names_a_missing_one(tmp_path):
@@ -118,7 +125,42 @@ def test_evaluate_takes_a_relative_policy_path_and_names_a_missing_one(tmp_path)
     bad = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "proposed", "--policy",
                           "nowhere/policy.pt", "--episodes", "1", "--json", str(tmp_path / "x.json")],
                          capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert bad.returncode != 0 and "nowhere/policy.pt" in bad.stderr and "no such policy file" in bad.stderr
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert bad.stderr.strip().count("\n") == 0 and "nowhere/policy.pt" in bad.stderr and "not found" in bad.stderr
+
+
+def _one_error_line(capsys, argv):
+    """Run the CLI in-process on bad input: exit status 2 and one line 'error: ...' on stderr (returned)."""
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
+    js = ["--json", str(tmp_path / "x.json"), "--no-progress"]
+    err = _one_error_line(capsys, ["evaluate", "--method", "rule", "--episodes", "-3"] + js)
+    assert "--episodes" in err and "'-3'" in err and "int >= 0" in err
+    err = _one_error_line(capsys, ["evaluate", "--method", "rule", "--episodes", "0"] + js)
+    assert "episodes = 0" in err and ">= 1" in err
+    err = _one_error_line(capsys, ["evaluate", "--method", "proposed", "--policy", str(tmp_path / "none.pt")] + js)
+    assert "none.pt" in err and "not found" in err
+    # a damaged policy.pt or policy.json, named
+    src = ROOT / "data" / "runs" / "proposed" / "0" / "policy.pt"
+    pol = tmp_path / "policy.pt"
+    pol.write_bytes(b"junk")
+    pol.with_suffix(".json").write_text(src.with_suffix(".json").read_text())
+    err = _one_error_line(capsys, ["evaluate", "--method", "proposed", "--policy", str(pol)] + js)
+    assert str(pol) in err and "sha256 differs" in err
+    pol.with_suffix(".json").write_text("{not json")
+    err = _one_error_line(capsys, ["evaluate", "--method", "proposed", "--policy", str(pol)] + js)
+    assert "policy.json: unreadable policy JSON" in err
+    # a bad config value, a bad count
+    err = _one_error_line(capsys, ["train", "--method", "rl", "--set", "gamma=1.5", "--no-progress"])
+    assert "TrainConfig.gamma = 1.5" in err and "(0, 1)" in err
+    err = _one_error_line(capsys, ["train-status", "--workers", "0"])
+    assert "--workers" in err and "int >= 1" in err
 
 
 def test_git_revision_is_dirty_for_code_changes_not_for_data_outputs(tmp_path, monkeypatch):
@@ -216,7 +258,7 @@ def test_train_queue_starts_one_task_per_run_for_the_stages_a_checkpoint_passed(
     import importlib.util
     import json
 
-    from selfevo_lite.experiments import CKPT_FORMAT
+    from selfevo_lite.training import CKPT_FORMAT
 
     spec = importlib.util.spec_from_file_location("train_queue", paths.ROOT / "scripts" / "train_queue.py")
     tq = importlib.util.module_from_spec(spec)
@@ -367,8 +409,8 @@ def test_reevaluate_runs_in_a_clean_worktree_of_head_and_refuses_otherwise(tmp_p
 
 def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, monkeypatch):
     """evaluate-all's commands (and so data/MANIFEST) name data/... as run from the repository root, not
-    the machine's folders (an evaluation worktree such as /work/eval_tree); a path outside stays as given."""
-    from selfevo_lite import experiments as E
+    the folders of the machine it ran on; a path outside the working directory stays as given."""
+    from selfevo_lite import evaluation
 
     root = tmp_path / "repo"
     (root / "data" / "runs" / "rl" / "0").mkdir(parents=True)
@@ -376,12 +418,12 @@ def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, 
     monkeypatch.setattr(paths, "RUNS", root / "data" / "runs")
     monkeypatch.setattr(paths, "RESULTS", root / "data" / "results")
     calls = []
-    monkeypatch.setattr(E, "cli_evaluate", lambda argv: calls.append(argv) or 0)
+    monkeypatch.setattr(evaluation, "cli_evaluate", lambda argv: calls.append(argv) or 0)
     monkeypatch.chdir(root)
-    assert E.cli_evaluate_all(["--methods", "rl", "--seeds", "0", "--episodes", "3"]) == 0
+    assert evaluation.cli_evaluate_all(["--methods", "rl", "--seeds", "0", "--episodes", "3"]) == 0
     evaluate, merge = calls
     assert evaluate[evaluate.index("--policy") + 1] == "data/runs/rl/0/policy.pt"
     assert evaluate[evaluate.index("--json") + 1] == "data/results/parts/eval_rl_s0.json"
     assert merge[:2] == ["--merge", "data/results/parts/eval_rl_s0.json"]
     assert merge[merge.index("--json") + 1] == "data/results/eval_rl.json"
-    assert E._cli_path(tmp_path / "elsewhere.json") == str(tmp_path / "elsewhere.json")
+    assert evaluation._cli_path(tmp_path / "elsewhere.json") == str(tmp_path / "elsewhere.json")

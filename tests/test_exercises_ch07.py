@@ -3,6 +3,7 @@
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
+from _fakes_ch03 import FakePlan, PlannerFakeBase  # noqa: E402
 from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
 sol = load_solutions("ch07")
@@ -26,15 +27,12 @@ def test_collision_message_tells_scenario_from_method():
     from selfevo_lite.episode_log import record_episode
     from selfevo_lite.exercises.ch07 import _fairness
 
-    class Blind:  # drives straight at 12 m/s whatever happens: the method is at fault, not the scenario
+    class Blind(PlannerFakeBase):  # drives straight at 12 m/s whatever happens: the method is at fault, not the scenario
         def predict(self, obs):
             return np.array([12.0, 0.0])
 
         def solve(self, scene, v_f, d_f):
-            class Plan:
-                controls = np.tile([12.0, 0.0], (20, 1))
-                status, fallback = "blind", False
-            return Plan()
+            return FakePlan(np.tile([12.0, 0.0], (20, 1)), status="blind")
 
     cfg = sol.two_pedestrians(0)
     cfg["ego_lane"] = 0

@@ -10,10 +10,11 @@ import pytest
 import umsgpack
 
 from selfevo_lite import replay3d as R
+from _fakes_ch03 import FakePlan, PlannerFakeBase
 from selfevo_lite.episode_log import record_episode
 
 
-class LaneKeeper:
+class LaneKeeper(PlannerFakeBase):
     def predict(self, obs):
         return np.array([9.0, 0.0])
 
@@ -21,10 +22,7 @@ class LaneKeeper:
         e = scene.ego
         delta = float(np.clip(0.08 * (d_f - e.y) - 0.8 * e.heading, -0.2, 0.2))
 
-        class Plan:
-            controls = np.tile([float(v_f), delta], (20, 1))
-            status, fallback = "test", False
-        return Plan()
+        return FakePlan(np.tile([float(v_f), delta], (20, 1)), status="test")
 
 
 @pytest.fixture(scope="module")

@@ -392,21 +392,11 @@ def test_no_cutting_in_front_of_a_fast_follower():
 def test_checkpoint_rho_config_roundtrip():
     from selfevo_lite import agents
 
-    full = agents.resolved_rho("proposed", {"margin_lon_m": 2.0})
+    cfg = agents.rho_config("proposed", {"margin_lon_m": 2.0})
+    full = agents.rho_record(cfg)
     assert full["margin_lon_m"] == 2.0 and full["safe_stop"] == "every_step"
-    assert from_dict(rho.RHOConfig, full) == rho.RHOConfig(margin_lon_m=2.0)
-    assert agents.resolved_rho("rl") is None
-    # trained before the block: the legacy RHO, and the session-5 fields as they were before they existed
-    assert agents.policy_rho_config("proposed", {"env": {}}) == {**rho.PRE_RECHECK, **rho.LEGACY_OVERRIDES}
-    assert agents.policy_rho_config("proposed", {"rho": full}) == full
-    older = {k: v for k, v in full.items() if k not in rho.PRE_RECHECK}  # a session-4 policy's block
-    assert agents.policy_rho_config("proposed", {"rho": older}) == {**older, **rho.PRE_RECHECK}
-    assert from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": older})).recheck is False
-    # a session-5 block (re-check, guard at 2 m/s) has no merge_guard_cap: its guard stopped at the lane centre
-    s5 = {k: v for k, v in full.items() if k != "merge_guard_cap"} | {"merge_guard_mps": 2.0}
-    s5_cfg = from_dict(rho.RHOConfig, agents.policy_rho_config("proposed", {"rho": s5}))
-    assert (s5_cfg.recheck, s5_cfg.merge_guard_mps, s5_cfg.merge_guard_cap) == (True, 2.0, "centre")
-    assert agents.policy_rho_config("rl", {"rho": full}) is None
+    assert from_dict(rho.RHOConfig, full) == cfg == rho.RHOConfig(margin_lon_m=2.0)
+    assert agents.rho_config("rl") is None and agents.rho_record(None) is None
     with pytest.raises(ValueError, match="safe_stop"):
         rho.RHOConfig(safe_stop="sometimes")
 
@@ -529,7 +519,7 @@ def test_training_envs_have_no_static_obstacles():
     on static obstacles, and the training env of every RHO method has none."""
     from selfevo_lite import agents as A
     from selfevo_lite import env as ENV
-    from selfevo_lite import experiments as E
+    from selfevo_lite import train_config as E
 
     assert "static_detour" not in rho.PRE_RECHECK and ENV.EnvConfig().obstacles == []
     for m in ("rl_rho", "proposed"):  # the SAC runs in the RHO wrapper (bc_rho is not trained in an env)

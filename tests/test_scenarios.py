@@ -8,7 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from selfevo_lite import scenarios as SC
+from selfevo_lite import scenarios
+from selfevo_lite.agents import make_env
 from selfevo_lite.episode_log import (
     EpisodeLog,
     crossing_intervals,
@@ -19,10 +20,14 @@ from selfevo_lite.episode_log import (
     yaw_rate,
 )
 from selfevo_lite.kinematics import WHEELBASE_M
+from selfevo_lite.evaluation import run_episode
 from selfevo_lite.scene import Participant
+from selfevo_lite.stats import summarise
+
+from _fakes_ch03 import FakePlan, PlannerFakeBase
 
 
-class LaneKeeper:
+class LaneKeeper(PlannerFakeBase):
     """Test-only 'basic model' + 'planner' pair for the wrapped methods (no learning, no NLP)."""
 
     def __init__(self, v=8.0, y=0.0, n_p=20):
@@ -35,10 +40,7 @@ class LaneKeeper:
         e = scene.ego
         delta = float(np.clip(0.08 * (d_f - e.y) - 0.8 * e.heading, -0.2, 0.2))
 
-        class Plan:
-            controls = np.tile([float(v_f), delta], (self.n_p, 1))
-            status, fallback = "test", False
-        return Plan()
+        return FakePlan(np.tile([float(v_f), delta], (self.n_p, 1)), status="test")
 
 
 def drive_constant(env, v=8.0, ghost=False, max_steps=2000):
@@ -55,27 +57,27 @@ def drive_constant(env, v=8.0, ghost=False, max_steps=2000):
 
 
 def make(seed=0, **cfg):
-    env = SC.ScenarioEnv(cfg, scenario="real_vehicle_test")
+    env = scenarios.ScenarioEnv(cfg, scenario="real_vehicle_test")
     env._test_seed = seed
     return env
 
 
 # ------------------------------------------------------------------------------------------ construction
 def test_scenario_configs_are_deterministic_and_seeded():
-    a, b = SC.real_vehicle_test(3), SC.real_vehicle_test(3)
+    a, b = scenarios.real_vehicle_test(3), scenarios.real_vehicle_test(3)
     assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
-    c = SC.real_vehicle_test(4)
+    c = scenarios.real_vehicle_test(4)
     assert a["obstacles"][0]["x"] != c["obstacles"][0]["x"]
-    n0, n1 = SC.real_vehicle_test(0, jitter=False), SC.real_vehicle_test(99, jitter=False)
+    n0, n1 = scenarios.real_vehicle_test(0, jitter=False), scenarios.real_vehicle_test(99, jitter=False)
     assert n0 == n1
     assert n0["obstacles"][0]["x"] == 100.0 and n0["scripted"]["pedestrians"][0]["x_m"] == 200.0
     assert n0["road_length_m"] == 430.0
     for s in range(20):  # jitter stays inside the documented ranges
-        cfg = SC.real_vehicle_test(s)
+        cfg = scenarios.real_vehicle_test(s)
         assert 95.0 <= cfg["obstacles"][0]["x"] <= 105.0
         assert 195.0 <= cfg["scripted"]["pedestrians"][0]["x_m"] <= 205.0
         assert 245.0 <= cfg["scripted"]["cut_in"]["activate_x_m"] <= 255.0
-    assert set(SC.SCENARIOS) == {"real_vehicle_test", "mixed_traffic"}
+    assert set(scenarios.SCENARIOS) == {"real_vehicle_test", "mixed_traffic"}
 
 
 def test_same_seed_same_episode_different_seed_different():
@@ -93,15 +95,15 @@ def test_same_seed_same_episode_different_seed_different():
 
 def test_bad_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="scenario"):
-        SC.make_scenario_env("no_such_scenario")
+        make_env("rule", scenario="no_such_scenario")
     with pytest.raises(ValueError, match="scripted"):
-        SC.ScenarioEnv({"scripted": {"pedestrian": []}})
+        scenarios.ScenarioEnv({"scripted": {"pedestrian": []}})
     with pytest.raises(ValueError, match="speed_mps"):
-        SC.ScenarioEnv({"scripted": {"pedestrians": [{"x_m": 50.0, "speed_mps": -1.0}]}})
+        scenarios.ScenarioEnv({"scripted": {"pedestrians": [{"x_m": 50.0, "speed_mps": -1.0}]}})
     with pytest.raises(ValueError, match="side"):
-        SC.ScenarioEnv({"scripted": {"cut_in": {"side": "up"}}})
+        scenarios.ScenarioEnv({"scripted": {"cut_in": {"side": "up"}}})
     with pytest.raises(ValueError, match="road_length_m"):
-        SC.ScenarioEnv({"road_length_m": 100.0, "scripted": {"pedestrians": [{"x_m": 150.0}]}})
+        scenarios.ScenarioEnv({"road_length_m": 100.0, "scripted": {"pedestrians": [{"x_m": 150.0}]}})
 
 
 # ------------------------------------------------------------------------------------------ the events
@@ -174,7 +176,7 @@ def test_cut_in_vehicle_changes_into_the_ego_lane_ahead_of_it():
 
 
 def test_mixed_traffic_is_dense_with_random_pedestrians():
-    env = SC.make_scenario_env("mixed_traffic", 0)
+    env = make_env("rule", scenario="mixed_traffic", seed=0)
     xs = []
     for seed in (0, 1):
         env.reset(seed=seed)
@@ -304,26 +306,15 @@ def test_event_helpers(rule_log):
 
 
 def test_policy_env_config_fills_in_but_never_moves_the_course():
-    env = SC.make_scenario_env("real_vehicle_test", 0, env_config={"decision_steps": 5, "pedestrians_count": 3,
-                                                                  "vehicles_count": 10, "v_max_mps": 18.0})
+    env = make_env("rule", {"decision_steps": 5, "pedestrians_count": 3, "vehicles_count": 10, "v_max_mps": 18.0},
+                   scenario="real_vehicle_test", seed=0)
     env.reset(seed=0)
     assert env.env_cfg.decision_steps == 5 and env.env_cfg.v_max_mps == 18.0
     kinds = [p.kind for p in env.scene().participants]
     assert kinds.count("vehicle") == 0 and kinds.count("pedestrian") == 1, kinds
-    env = SC.ScenarioEnv({"ego_lane": 0}, scenario="real_vehicle_test")  # explicit config does override
+    env = scenarios.ScenarioEnv({"ego_lane": 0}, scenario="real_vehicle_test")  # explicit config does override
     env.reset(seed=0)
     assert env.env_cfg.ego_lane == 0
-
-
-def test_evaluate_scenario_has_chapter6_schema():
-    from selfevo_lite import experiments as E
-
-    res = SC.evaluate_scenario("rule", "real_vehicle_test", 2, seed=0, progress=False)
-    ref = E.evaluate("rule", 1, seed=0, env=SC.make_scenario_env("mixed_traffic", 0), progress=False)
-    assert set(res) == set(ref) | {"scenario"} and res["scenario"] == "real_vehicle_test"
-    assert res["episodes_total"] == 2 and res["collision_rate"] == 0.0 and res["success_rate"] == 1.0
-    r0, r1 = res["episode_records"]
-    assert r0["seed"] == 0 and r1["seed"] == 1 and r0["return"] != r1["return"]  # seeded variants
 
 
 def test_diagnose_reads_the_outcome(rule_log):
@@ -336,14 +327,15 @@ def test_diagnose_reads_the_outcome(rule_log):
 
 
 def test_crash_report_says_what_was_hit_and_how():
-    from selfevo_lite import experiments as E
-
     class Straight:  # no throttle, no steering: the ego rolls on in its lane
+        def reset(self):
+            pass
+
         def act(self, obs, env):
             return np.zeros(2)
 
-    eps = [E.run_episode(make(0), Straight(), 0), E.run_episode(make(0, ego_lane=0), Straight(), 0)]
+    eps = [run_episode(make(0), Straight(), 0), run_episode(make(0, ego_lane=0), Straight(), 0)]
     rep = [e["crash"] for e in eps]
     assert rep[0]["with"] == "obstacle" and rep[0]["cause"] == "obstacle ahead, in lane", rep[0]
     assert rep[1]["with"] == "pedestrian" and rep[1]["dx_m"] > 0 and not rep[1]["lane_change"], rep[1]
-    assert E.summarise("rule", eps)["crash_causes"] == {rep[0]["cause"]: 1, rep[1]["cause"]: 1}
+    assert summarise("rule", eps)["crash_causes"] == {rep[0]["cause"]: 1, rep[1]["cause"]: 1}

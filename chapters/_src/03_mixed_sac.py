@@ -30,7 +30,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from selfevo_lite import agents as A, experiments as E, mixing as M, plots
+from selfevo_lite import agents, mixing, plots
+from selfevo_lite.basic_model import load_basic_model
+from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
+from selfevo_lite.training import Trainer
 
 torch.set_num_threads(1)
 
@@ -54,9 +57,9 @@ torch.set_num_threads(1)
 # $$ a_{mix} = \tilde a\,(1-\lambda) + a\,\lambda, \qquad \lambda \in [0, 1] $$
 
 # %%
-src = inspect.getsource(M.mix)
+src = inspect.getsource(mixing.mix)
 print(src[src.index("    a_t = np.asarray"):])  # the numpy branch (a torch branch above it does the same on tensors)
-print("mix([10, 4], [20, 0], 0.25) =", M.mix([10.0, 4.0], [20.0, 0.0], 0.25))
+print("mix([10, 4], [20, 0], 0.25) =", mixing.mix([10.0, 4.0], [20.0, 0.0], 0.25))
 
 # %% [markdown]
 # ## From the SAC's raw action to $(a, \lambda, \eta)$
@@ -77,9 +80,9 @@ print("mix([10, 4], [20, 0], 0.25) =", M.mix([10.0, 4.0], [20.0, 0.0], 0.25))
 # ($n = 2$: the three lane centres) and learns nothing.
 
 # %%
-amap = M.ActionMap(v_max=20.0, d_lo=0.0, d_hi=8.0, eta_min=1.0, eta_max=12.0)
+amap = mixing.ActionMap(v_max=20.0, d_lo=0.0, d_hi=8.0, eta_min=1.0, eta_max=12.0)
 for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.727]):
-    a, lam, eta = M.map_action(raw, amap)
+    a, lam, eta = mixing.map_action(raw, amap)
     print(f"raw {raw!s:28s} -> a = [{a[0]:5.2f} m/s, {a[1]:5.2f} m]  λ = {lam:.3f}  η = {eta:5.2f}")
 
 # %% [markdown]
@@ -96,27 +99,19 @@ for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.
 # `info` carries every intermediate value, which is what the figures below plot.
 
 # %%
-have_model = (paths.MODELS / "basic_model.pt").exists()
-if have_model:
-    from selfevo_lite.basic_model import load_basic_model
+bm = load_basic_model()
+print("basic model: the shipped", paths.MODELS / "basic_model.pt", "— frozen:",
+      not any(p.requires_grad for p in bm.parameters()))
 
-    bm = load_basic_model()
-    print("basic model: the shipped", paths.MODELS / "basic_model.pt", "— frozen:",
-          not any(p.requires_grad for p in bm.parameters()))
-else:
-    from selfevo_lite.basic_model import BasicModel
-
-    bm = BasicModel().eval().requires_grad_(False)
-    print("WARNING: no shipped basic model yet; using an UNTRAINED frozen transformer for the plumbing demo")
-
-env_cfg = E.book_env_config()
-env = A.make_env("proposed", env_cfg, basic_model=bm)
+env_cfg = book_env_config()
+env = agents.make_env("proposed", env_cfg, basic_model=bm)
 obs, _ = env.reset(seed=1000)
 for raw in ([0.0, 0.0, -0.96, -0.727], [0.4, 1.0, 0.9, 0.5]):
     obs, r, term, trunc, info = env.step(np.array(raw, dtype=np.float32))
-    print(f"raw {raw}: ã = {np.round(info['a_tilde'], 2)}, a = {np.round(info['a'], 2)}, λ = {info['lam']:.2f}, "
-          f"a_mix = {np.round(info['a_mix'], 2)}, η = {info['eta']:.2f} → n = {info['n']}, "
-          f"δf_closest = {info['d_closest']:.2f} m, RHO {info['rho_status']} in {info['rho_solve_ms']:.1f} ms, r = {r:.2f}")
+    d = info[mixing.DECISION_KEY]
+    print(f"raw {raw}: ã = {np.round(d.a_tilde, 2)}, a = {np.round(d.a, 2)}, λ = {d.lam:.2f}, "
+          f"a_mix = {np.round(d.a_mix, 2)}, η = {d.eta:.2f} → n = {d.n}, "
+          f"δf_closest = {d.d_closest:.2f} m, RHO {d.rho_status} in {d.rho_solve_ms:.1f} ms, r = {r:.2f}")
 
 # %% [markdown]
 # **Where the proposed actor starts.** We initialise the actor so that its deterministic output is
@@ -136,18 +131,18 @@ for raw in ([0.0, 0.0, -0.96, -0.727], [0.4, 1.0, 0.9, 0.5]):
 
 # %%
 steps = paths.scale(400, 60)
-over = dict(E.quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
+over = dict(quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
             learning_starts=min(50, steps // 2),
-            env=dict(E.book_env_config(), duration_s=float(paths.scale(90, 15))))  # quick: 15 s episodes
-cfg = E.load_train_config("proposed", **over)
+            env=dict(book_env_config(), duration_s=float(paths.scale(90, 15))))  # quick: 15 s episodes
+cfg = load_train_config("proposed", **over)
 tmp = Path(tempfile.mkdtemp(prefix="ch03_"))
 
 
 def factory(c):
-    return A.make_env(c.method, c.env, c.wrapper, basic_model=bm, rho_config=c.rho)
+    return agents.make_env(c.method, c.env, c.wrapper, basic_model=bm, rho=agents.rho_config(c.method, c.rho))
 
 
-tr = E.Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", env_factory=factory, progress=False)
+tr = Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", env_factory=factory, progress=False)
 info = tr.run()
 print(f"{info['num_timesteps']} decisions, {info['episodes']} training episodes, "
       f"{info['timing']['decisions_per_s']:.1f} decisions/s (evaluations included)")

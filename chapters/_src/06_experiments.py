@@ -1,7 +1,7 @@
 # %% [markdown]
 # # 6 · Experiments: the learning curve and the table, reproduced honestly
 #
-# Paper section VI.A. The paper compares five methods in a mixed-traffic scenario with crossing
+# Paper section VI.agents. The paper compares five methods in a mixed-traffic scenario with crossing
 # pedestrians:
 #
 # | method | what acts | learning |
@@ -33,7 +33,10 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents as A, experiments as E, manifest, plots
+from selfevo_lite import agents, manifest, mixing, plots
+from selfevo_lite.evaluation import evaluate, shipped_policies
+from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
+from selfevo_lite.training import Trainer, run_decisions
 
 torch.set_num_threads(1)
 
@@ -60,7 +63,7 @@ runs = plots.load_runs()
 results = plots.load_results()
 st = plots.run_status(runs)
 print(plots.status_line(st))
-for m in A.LEARNED:
+for m in agents.LEARNED:
     print(f"  {m:9s} seeds {st[m]['seeds']}  decisions {st[m]['steps']}")
 print("evaluations shipped:", sorted(results))
 
@@ -78,7 +81,7 @@ print("evaluations shipped:", sorted(results))
 # %%
 fig = plots.fig_learning_curve(runs, results)
 plt.show()
-for m in A.LEARNED:
+for m in agents.LEARNED:
     x, _, _, _, n = plots.curve_stats(runs, m)
     if n:
         last = {sd: int(rec["curve"][-1]["step"]) for sd, rec in sorted(runs[m].items()) if rec["curve"]}
@@ -122,7 +125,7 @@ if results:
     full = data["views"].get("full", {})
     for m, row in full.items():
         cr = row["cumulative_reward"]
-        print(f"{A.LABELS[m]:12s} n={row['episodes_total']:4d}  return {cr['mean']:7.2f} ± {cr['std']:6.2f}  "
+        print(f"{agents.LABELS[m]:12s} n={row['episodes_total']:4d}  return {cr['mean']:7.2f} ± {cr['std']:6.2f}  "
               f"collisions {row['collisions']:3d}  speed {row['avg_speed']['mean']:.2f} m/s")
 
 # %% [markdown]
@@ -138,28 +141,29 @@ print(f"proposed: {len(crashes)} collision(s) in {len(results.get('proposed', {}
       "evaluation episodes")
 if crashes:
     ep = crashes[0]
-    pol = A.default_policy_path("proposed", ep["train_seed"])
-    meta = json.loads(pol.with_suffix(".json").read_text())
-    env = A.make_env("proposed", E.book_env_config(), meta.get("wrapper", {}),
-                     rho_config=A.policy_rho_config("proposed", meta))  # the RHO its evaluation used
-    agent = A.make_agent("proposed", pol)
+    pol = agents.default_policy_path("proposed", ep["train_seed"])
+    policy, trained = agents.load_policy(pol)
+    env = agents.make_env("proposed", book_env_config(), policy.meta.get("wrapper", {}),
+                          rho=trained)  # the RHO its evaluation used
+    agent = agents.make_agent("proposed", policy)
     obs, _ = env.reset(seed=ep["seed"])
     rows = []
     while True:
         sc = env.unwrapped.scene()
         obs, r, term, trunc, info = env.step(agent.act(obs, env))
+        d = info[mixing.DECISION_KEY]
         near = sorted(((p.kind, round(p.x - sc.ego.x, 1), round(p.y - sc.ego.y, 1), round(p.speed, 1))
                        for p in sc.participants if -10 < p.x - sc.ego.x < 40), key=lambda t: abs(t[1]))[:2]
-        rows.append(f"t={sc.time_s:5.1f}s v={sc.ego.speed:4.1f} y={sc.ego.y:4.1f} ã={np.round(info['a_tilde'], 1)} "
-                    f"a={np.round(info['a'], 1)} λ={info['lam']:.2f} a_mix={np.round(info['a_mix'], 1)} n={info['n']} "
-                    f"δf={info['d_closest']:.1f} {info['rho_status']} {near}")
+        rows.append(f"t={sc.time_s:5.1f}s v={sc.ego.speed:4.1f} y={sc.ego.y:4.1f} ã={np.round(d.a_tilde, 1)} "
+                    f"a={np.round(d.a, 1)} λ={d.lam:.2f} a_mix={np.round(d.a_mix, 1)} n={d.n} "
+                    f"δf={d.d_closest:.1f} {d.rho_status} {near}")
         if term or trunc:
             break
     print(f"episode seed {ep['seed']}, training seed {ep['train_seed']}: crashed={info['crashed']} "
           f"(with {info.get('collided_with')}) after {len(rows)} decisions")
     print("\n".join(rows[-6:]))
     # the same episode and policy, its own RHO with the yield rule of chapter 5 (5.5d) added
-    again = E.evaluate("proposed", 1, seed=ep["seed"], policies=[(ep["train_seed"], pol)],
+    again = evaluate("proposed", 1, seed=ep["seed"], policies=[(ep["train_seed"], pol)],
                        rho={"pedestrian_lookahead": "yield"}, rho_on_trained=True, progress=False)["episode_records"][0]
     print(f"the same episode with pedestrian_lookahead='yield': crashed={again['crashed']}, "
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
@@ -173,17 +177,15 @@ if crashes:
 # %%
 tmp = Path(tempfile.mkdtemp(prefix="ch06_"))
 steps = paths.scale(300, 60)
-over = dict(E.quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
+over = dict(quick_overrides(), total_steps=steps, eval_every=max(steps // 2, 1), checkpoint_every=max(steps // 2, 1),
             learning_starts=min(50, steps // 2),
-            env=dict(E.book_env_config(), duration_s=float(paths.scale(90, 15))))  # quick: 15 s episodes
-method = "proposed" if (paths.MODELS / "basic_model.pt").exists() else "rl_rho"
-if method != "proposed":
-    print("WARNING: no shipped basic model (data/models/basic_model.pt) yet: the quick run trains rl_rho instead")
-cfg = E.load_train_config(method, **over)
-tr = E.Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", progress=False)
+            env=dict(book_env_config(), duration_s=float(paths.scale(90, 15))))  # quick: 15 s episodes
+method = "proposed"
+cfg = load_train_config(method, **over)
+tr = Trainer(cfg, seed=0, run_dir=tmp / "run", ckpt_dir=tmp / "ckpt", progress=False)
 info = tr.run()
 print(f"trained {method} for {info['num_timesteps']} decisions at {info['timing']['decisions_per_s']:.1f} decisions/s")
-res = E.evaluate(method, paths.scale(3, 1), seed=1000, policies=[(0, tmp / "run" / "policy.pt")], progress=False)
+res = evaluate(method, paths.scale(3, 1), seed=1000, policies=[(0, tmp / "run" / "policy.pt")], progress=False)
 print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_reward", "avg_speed",
                                       "collision_rate", "success_rate", "rho_fallback_rate", "lambda_mean",
                                       "eta_mean")}, indent=1))
@@ -275,7 +277,7 @@ for r in plots.timing_rows(runs):
 # the runs this chapter reads (data/runs/), and any runs committed to data/runs_200k/ but not yet moved
 # to data/runs/ by `stage_runs.py promote` (this chapter does not use those)
 def decisions_of(folder):
-    return {f.parent.relative_to(folder).as_posix(): E.run_decisions(f) for f in sorted(folder.glob("*/*/run.json"))}
+    return {f.parent.relative_to(folder).as_posix(): run_decisions(f) for f in sorted(folder.glob("*/*/run.json"))}
 
 
 shipped = decisions_of(paths.RUNS)
@@ -287,15 +289,11 @@ if (paths.DATA / "runs_200k").is_dir():
 
 # %%
 for m in ("rl_rho", "proposed"):
-    for sd, pol in E.shipped_policies(m):
-        meta = json.loads(pol.with_suffix(".json").read_text())
-        r = A.policy_rho_config(m, meta) or {}
-        hist = ", then ".join(f"from {h['from_step']:,}: " + ("the first RHO" if k == 0 else ", ".join(
-            f"{c} = {h['rho'].get(c)}" for c in h.get("changed", [])))
-            for k, h in enumerate(meta.get("rho_history", [])))
-        print(f"{m:9s} seed {sd}: {meta.get('num_timesteps')} decisions; RHO now: safe_stop = "
-              f"{r.get('safe_stop', 'every_step')!r}, recheck = {r.get('recheck')}, merge_guard_mps = "
-              f"{r.get('merge_guard_mps')}, merge_guard_cap = {r.get('merge_guard_cap')!r}" + (f"\n{'':17s}RHO history: {hist}" if hist else ""))
+    for sd, pol in shipped_policies(m):
+        policy, r = agents.load_policy(pol)
+        print(f"{m:9s} seed {sd}: {policy.meta.get('num_timesteps')} decisions; RHO: safe_stop = "
+              f"{r.safe_stop!r}, recheck = {r.recheck}, merge_guard_mps = "
+              f"{r.merge_guard_mps}, merge_guard_cap = {r.merge_guard_cap!r}")
 for m in ("proposed", "rl_rho"):
     f = paths.RESULTS / f"crash_rerun_{m}.json"
     if not f.exists():

@@ -33,9 +33,8 @@ import numpy as np
 import torch
 from IPython.display import HTML, Markdown, display
 
-from selfevo_lite import agents as A
-from selfevo_lite import plots, replay3d, rho
-from selfevo_lite import scenarios as SC
+from selfevo_lite import agents, plots, replay3d, rho, scenarios
+from selfevo_lite.config import from_dict
 from selfevo_lite.env import EGO_LENGTH_M
 from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
@@ -69,7 +68,7 @@ torch.set_num_threads(1)
 # episode $i$ (seed $S+i$) is variant $i$, and a seed always gives the same episode.
 
 # %%
-cfg0 = SC.real_vehicle_test(0)
+cfg0 = scenarios.real_vehicle_test(0)
 print(json.dumps({k: cfg0[k] for k in ("obstacles", "scripted", "ego_lane", "ego_initial_speed_range_mps")},
                  indent=1, default=str))
 
@@ -78,7 +77,7 @@ print(json.dumps({k: cfg0[k] for k in ("obstacles", "scripted", "ego_lane", "ego
 # through the course and print the event log; then the same ego with collisions on.
 
 # %%
-env = SC.make_scenario_env("real_vehicle_test", seed=0)
+env = agents.make_env("rule", scenario="real_vehicle_test", seed=0)  # the bare scenario env
 env.reset(seed=0)
 env.vehicle.collidable = False
 while True:
@@ -89,7 +88,7 @@ for e in env.events:
     print(f"t = {e['t']:5.1f} s  {e['kind']:24s} x = {e['x']:6.1f} m  {e['note']}")
 
 for lane in (1, 0):
-    env2 = SC.ScenarioEnv({"ego_lane": lane}, scenario="real_vehicle_test")
+    env2 = scenarios.ScenarioEnv({"ego_lane": lane}, scenario="real_vehicle_test")
     env2.reset(seed=0)
     while True:
         _, _, term, trunc, info = env2.step_controls([[8.0, 0.0]])
@@ -202,12 +201,12 @@ ok, why, pol = method_status("proposed")
 if not ok:
     print("no proposed policy shipped:", why)
 else:
-    short = lambda s: {**SC.real_vehicle_test(s), "duration_s": 45.0}
+    short = lambda s: {**scenarios.real_vehicle_test(s), "duration_s": 45.0}
     print("proposed:", why)
     for tb in (4.0, 0.0):
         res = []
         for seed in range(paths.scale(4, 2)):
-            lg = record_episode("proposed", short, seed, policy=pol, rho_config={"terminal_brake_mps2": tb})
+            lg = record_episode("proposed", short, seed, policy=pol, rho=rho.RHOConfig(terminal_brake_mps2=tb))
             res.append("collision (" + str(lg.outcome["collided_with"]) + ")" if lg.outcome["crashed"]
                        else ("arrived" if lg.outcome["arrived"] else "no collision, not arrived"))
         print(f"terminal_brake_mps2 = {tb}: " + "; ".join(f"seed {i}: {r}" for i, r in enumerate(res)))
@@ -357,10 +356,10 @@ if not stuck_runs:
           "nothing to look at here")
 for s, e, n_miss in stuck_runs:
     pol_s = paths.ROOT / s["policy"]
-    r_used = s.get("rho") or A.policy_rho_config("proposed", json.loads(pol_s.with_suffix(".json").read_text()))
-    lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s, rho_config=r_used,
+    r_used = from_dict(rho.RHOConfig, s["rho"]) if s.get("rho") else agents.load_policy(pol_s)[1]
+    lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s, rho=r_used,
                         max_decisions=paths.scale(120, 40))
-    print(f"RHO of this run: static_detour = {r_used.get('static_detour', rho.RHOConfig().static_detour)}")
+    print(f"RHO of this run: static_detour = {r_used.static_detour}")
     ego = lg.ego()
     print(f"training seed {s['train_seed']} ({s['policy_steps']} decisions): {n_miss} of {s['episodes_total']} "
           f"variants not arrived; variant {e['seed']} driven again for {len(lg.decisions)} decisions: "
@@ -385,9 +384,9 @@ for s, e, n_miss in stuck_runs:
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
           f"5 s the ego moved {moved:.2f} m: " + ("a fixed point" if spread.max() < 0.05 and moved < 0.1
                                                     else "not a fixed point"))
-    if not r_used.get("static_detour", True):  # the same variant with the detour on
+    if not r_used.static_detour:  # the same variant with the detour on
         lg2 = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
-                             rho_config={**r_used, "static_detour": True})
+                             rho=agents.rho_with(r_used, {"static_detour": True}))
         o2 = lg2.outcome
         print(f"  with the static detour: "
               f"{'COLLISION' if o2['crashed'] else ('arrived' if o2['arrived'] else 'time limit')} after "
@@ -486,14 +485,14 @@ except Exception as exc:  # the notebook keeps running whatever happens
 # **2. A course of your own: two pedestrians.** Write `two_pedestrians(seed)` returning a
 # `ScenarioEnv` config with **two** sudden pedestrians (`cfg["scripted"]["pedestrians"]`, a list of
 # dicts with `x_m`, `side` 'left'/'right', `speed_mps`), at least 30 m apart, seeded by
-# `np.random.default_rng(seed)`. Start from `SC.real_vehicle_test(seed)`. The grader checks that it is
+# `np.random.default_rng(seed)`. Start from `scenarios.real_vehicle_test(seed)`. The grader checks that it is
 # a valid, deterministic config, that both pedestrians cross a non-reacting ego's path, and that the
 # best shipped method (proposed, else BC+RHO, else the rule driver — it says which) drives it on two
 # seeds without a collision.
 
 # %%
 def two_pedestrians(seed):
-    cfg = SC.real_vehicle_test(seed)
+    cfg = scenarios.real_vehicle_test(seed)
     # TODO: replace cfg["scripted"] with two pedestrians (and decide whether to keep the cut-in vehicle)
     return cfg
 

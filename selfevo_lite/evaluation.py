@@ -1,0 +1,432 @@
+"""Chapter 6: evaluation of the five methods (paper section VI.A) and of chapter 7's scenarios.
+
+Commands (``python -m selfevo_lite <cmd> --help`` for options):
+
+* ``evaluate --method {rl,rule,bc_rho,rl_rho,proposed} --episodes N --seed S --json PATH`` — the
+  table's statistics over N episodes (per training seed for learned methods); ``--scenario NAME`` runs
+  them on a chapter-7 scenario (:func:`evaluate_scenario`);
+* ``evaluate-all`` — every shipped policy per training seed, merged per method.
+
+Episode ``i`` of an evaluation resets with seed ``seed + i``; every policy is evaluated with the RHO it
+was trained with (the ``rho`` block of its JSON) unless ``--rho`` says otherwise.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+from selfevo_lite import agents, manifest, paths
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int
+from selfevo_lite.kinematics import DT_S
+from selfevo_lite.mixing import DECISION_KEY, Decision
+from selfevo_lite.rho import RHOConfig
+from selfevo_lite.scenarios import SCENARIOS, resolve_scenario
+from selfevo_lite.stats import nanmean, summarise
+from selfevo_lite.train_config import BOOK_SEEDS, EVAL_SEED_LIMIT, book_env_config, parse_set
+
+TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
+
+
+def decision_period_s(env: gym.Env) -> float:
+    """One decision of ``env`` in simulated seconds: its ``decision_steps`` × the sim step T."""
+    return env.unwrapped.env_cfg.decision_steps * DT_S
+
+
+def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = False) -> dict:
+    """Run one episode (reset with ``seed``) with ``agent.act(obs, env)``; return its statistics.
+
+    Returns ``{"seed", "return", "decisions", "sim_time_s", "avg_speed", "crashed", "arrived",
+    "fallback_rate", "lambda_mean", "eta_mean", "n_mean", "rho_replans" (re-solves between decisions; None
+    without an RHO), "rho_detours" (decisions whose lateral target the RHO's static detour moved; None
+    without an RHO), "lambda_by_context", "wall_s"}`` and, with
+    ``trace``, ``"trace"``: a list of per-decision dicts (time, ego pose, ã, a, λ, η, n, a_mix, δf, reward),
+    read from the wrapper's :class:`~selfevo_lite.mixing.Decision` (methods without one: the raw action).
+    """
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=int(seed))
+    agent.reset()
+    ret, speeds, lams, etas, ns, fbs, rows = 0.0, [], [], [], [], [], []
+    replans = detours = 0
+    statuses: list[str] = []
+    prev_y = env.unwrapped.scene().ego.y
+    ctx: dict[str, list[float]] = {}
+    k = env.unwrapped.env_cfg.decision_steps
+    decisions = 0
+    while True:
+        action = agent.act(obs, env)
+        obs, r, term, trunc, info = env.step(action)
+        decisions += 1
+        ret += float(r)
+        speeds.append(float(info.get("speed", math.nan)))
+        dec: Decision | None = info.get(DECISION_KEY)
+        if dec is not None:
+            statuses.append(dec.rho_status)
+            replans += dec.rho_replans
+            detours += int(abs(dec.rho_detour_m) > 0)
+            lams.append(dec.lam); etas.append(dec.eta); ns.append(dec.n); fbs.append(dec.rho_fallback)
+            ctx.setdefault(dec.context, []).append(dec.lam)
+        if trace:
+            ego = env.unwrapped.scene().ego
+            row = {"decision": decisions - 1, "time_s": decisions * k * DT_S, "reward": float(r),
+                   "speed": float(info.get("speed", math.nan)), "x": ego.x, "y": ego.y}
+            if dec is not None:
+                for key in ("a_tilde", "a", "a_mix"):
+                    v = getattr(dec, key)
+                    row[f"{key}_v"], row[f"{key}_d"] = float(v[0]), float(v[1])
+                row.update({key: float(getattr(dec, key)) for key in TRACE_KEYS})
+                row.update(context=dec.context, rho_status=dec.rho_status)
+            else:
+                row.update({f"action_{j}": float(v) for j, v in enumerate(np.asarray(action).reshape(-1))})
+            rows.append(row)
+        if term or trunc:
+            break
+        prev_y = env.unwrapped.scene().ego.y
+    out = {
+        "seed": int(seed), "return": ret, "decisions": decisions, "sim_time_s": decisions * k * DT_S,
+        "avg_speed": nanmean(speeds), "crashed": bool(info.get("crashed", False)),
+        "arrived": bool(info.get("arrived", False)),
+        "fallback_rate": nanmean([float(f) for f in fbs]) if fbs else None,
+        "lambda_mean": nanmean(lams) if lams else None, "eta_mean": nanmean(etas) if etas else None,
+        "n_mean": nanmean(ns) if ns else None,
+        "rho_replans": replans if fbs else None,
+        "rho_detours": detours if fbs else None,
+        "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in ctx.items()},
+        "wall_s": time.perf_counter() - t0,
+    }
+    if out["crashed"]:
+        out["crash"] = crash_report(env, info, prev_y, decision_period_s(env), statuses[-3:], lams[-1] if lams else None)
+    if trace:
+        out["trace"] = rows
+    return out
+
+
+def crash_report(env: gym.Env, info: dict, prev_y: float | None, period_s: float, last_status: list[str],
+                 last_lambda: float | None) -> dict:
+    """What a collision was, read from the final scene (computed, for the table's "why" section).
+
+    Returns ``{"with", "cause", "dx_m", "dy_m", "other_speed_mps", "ego_speed_mps", "ego_lateral_mps",
+    "lane_change", "rho_status_last", "lambda_last"}``: the kind of participant hit (or 'road edge'), its
+    position relative to the ego (m, road frame, y to the ego's right), the ego's lateral speed over the
+    last decision (m/s), whether the ego was between lanes (more than 1 m from a lane centre or moving
+    sideways faster than 0.5 m/s), and a one-phrase ``cause`` such as 'vehicle ahead, during a lane change'
+    ('ahead' / 'behind': the other's centre more than 1 m in front of / behind the ego's, else 'beside').
+    """
+    rep: dict[str, Any] = {"with": info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown"),
+                           "rho_status_last": list(last_status), "lambda_last": last_lambda}
+    sc = env.unwrapped.scene()
+    ego = sc.ego
+    lat = (ego.y - prev_y) / period_s if prev_y is not None else 0.0
+    off_centre = min(abs(ego.y - c) for c in sc.lane_centers) if sc.lane_centers else 0.0
+    lane_change = bool(off_centre > 1.0 or abs(lat) > 0.5)
+    rep.update(ego_speed_mps=float(ego.speed), ego_lateral_mps=float(lat), lane_change=lane_change)
+    cands = [q for q in sc.participants if q.kind == rep["with"]]
+    where = ""
+    if cands:
+        q = min(cands, key=lambda q: math.hypot(q.x - ego.x, q.y - ego.y))
+        rep.update(dx_m=float(q.x - ego.x), dy_m=float(q.y - ego.y), other_speed_mps=float(q.speed))
+        where = " ahead" if q.x - ego.x > 1.0 else (" beside" if q.x - ego.x > -1.0 else " behind")
+        if rep["with"] == "vehicle" and where == " ahead" and q.speed < 0.5 * ego.speed:
+            where += " (much slower)"
+    rep["cause"] = rep["with"] + where + (", during a lane change" if lane_change else ", in lane")
+    return rep
+
+
+# --------------------------------------------------------------------------------------------------
+# evaluation
+# --------------------------------------------------------------------------------------------------
+def shipped_policies(method: str) -> list[tuple[int, Path]]:
+    """(training seed, policy.pt) of every shipped run of ``method``, by seed."""
+    root = paths.RUNS / method
+    out = []
+    if root.exists():
+        for d in root.iterdir():
+            if d.is_dir() and d.name.isdigit() and (d / "policy.pt").exists():
+                out.append((int(d.name), d / "policy.pt"))
+    return sorted(out)
+
+
+def _run_rho(method: str, trained: RHOConfig | None, rho: dict | None, rho_on_trained: bool) -> RHOConfig | None:
+    """The RHO an evaluation runs ``method`` with: the policy's own (``trained``; the defaults for bc_rho),
+    or ``rho`` overrides on the defaults, or with ``rho_on_trained`` on the policy's own. None without an RHO."""
+    if method not in agents.WRAPPED:
+        return None
+    base = trained if trained is not None else RHOConfig()
+    if rho is None:
+        return base
+    return agents.rho_with(base if rho_on_trained else RHOConfig(), rho)
+
+
+def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
+             env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
+             trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
+             command: str = "", rho_on_trained: bool = False, scenario: Any = None) -> dict:
+    """Evaluate ``method`` over ``episodes`` episodes (seeds seed + i) per training seed.
+
+    ``rho``: RHOConfig overrides on the defaults instead of the RHO each policy was trained with; with
+    ``rho_on_trained`` they override each policy's own RHO instead (e.g. ``{"static_detour": False}``).
+
+    Learned methods: each (train seed, policy) in ``policies`` (default: every shipped run); the env and
+    wrapper settings come from the policy's JSON unless given. ``scenario``: run every episode on that
+    chapter-7 scenario (:func:`evaluate_scenario`); its env is built once, with the first policy's env,
+    wrapper and RHO. ``env``: run on this env instead of building one. Returns the table's JSON dict plus
+    ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
+    policy, per-decision).
+    """
+    agents.check_method(method)
+    if episodes < 1:
+        raise UserError(f"evaluate: episodes = {episodes}: expected >= 1")
+    if not (0 <= seed and seed + episodes <= EVAL_SEED_LIMIT):
+        raise UserError(f"evaluate: seed = {seed}: evaluation seeds must lie in [0, {EVAL_SEED_LIMIT}) "
+                        "(training episodes use the seeds above)")
+    if method in agents.LEARNED:
+        policies = policies if policies is not None else shipped_policies(method)
+        if not policies:
+            raise UserError(f"evaluate: no policy for {method!r}: none shipped under {paths.RUNS / method} "
+                            "and none given with --policy")
+        jobs = [(s, Path(p)) for s, p in policies]
+    else:
+        jobs = [(None, None)]
+    per_seed, records, traces = [], [], []
+    t0 = time.perf_counter()
+    bar = tqdm(total=episodes * len(jobs), desc=f"evaluate {method}", unit="ep", file=sys.stderr) if progress else None
+    scenario_rho = None
+    for train_seed, pol_path in jobs:
+        policy, trained, meta = None, None, {}
+        if pol_path is not None:
+            policy, trained = agents.load_policy(pol_path)
+            meta = policy.meta
+        run_rho = _run_rho(method, trained, rho, rho_on_trained)
+        e_cfg = env_config if env_config is not None else meta.get("env", book_env_config())
+        w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
+        if env is None and scenario is not None:  # one scenario env, with the first policy's settings
+            env = agents.make_env(method, e_cfg, w_cfg, rho=run_rho, scenario=scenario, seed=seed)
+            scenario_rho = run_rho
+        if scenario_rho is not None:
+            run_rho = scenario_rho
+        ev = env or agents.make_env(method, e_cfg, w_cfg, rho=run_rho)
+        agent = agents.make_agent(method, policy)
+        eps = []
+        for i in range(episodes):
+            ep = run_episode(ev, agent, seed + i, trace=len(traces) < trace_episodes)
+            if "trace" in ep:
+                traces.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace")})
+            ep["train_seed"] = train_seed
+            eps.append(ep)
+            if bar is not None:
+                bar.update(1)
+        s = summarise(method, eps)
+        s.update(train_seed=train_seed, policy=str(pol_path.relative_to(paths.ROOT)) if pol_path and
+                 pol_path.resolve().is_relative_to(paths.ROOT) else (str(pol_path) if pol_path else None),
+                 policy_sha256=manifest.sha256_of(pol_path) if pol_path else None,
+                 policy_steps=meta.get("num_timesteps"))
+        if method in agents.WRAPPED:  # the full RHOConfig this seed's episodes ran with
+            s["rho"] = agents.rho_record(run_rho)
+        per_seed.append(s)
+        records += eps
+    if bar is not None:
+        bar.close()
+    out = summarise(method, records)
+    wall = time.perf_counter() - t0
+    out.update({
+        "method": method, "episodes": episodes, "seed": seed,
+        "train_seeds": [s for s, _ in jobs if s is not None],
+        "policy_steps": [p.get("policy_steps") for p in per_seed] if method in agents.LEARNED else None,
+        "per_seed": per_seed, "episode_records": records, "traces": traces,
+        "eval_wall_s": wall, "decisions_per_s": out["decisions"] / wall if wall > 0 else None,
+        "provenance": manifest.provenance(command or f"python -m selfevo_lite evaluate --method {method} "
+                                          f"--episodes {episodes} --seed {seed}", seed),
+    })
+    return out
+
+
+def evaluate_scenario(method: str, scenario: Any, episodes: int, seed: int = 0, policies: list | None = None,
+                      wrapper: dict | None = None, rho: dict | None = None, trace_episodes: int = 0,
+                      progress: bool = True, command: str = "", rho_on_trained: bool = False) -> dict:
+    """:func:`evaluate` on chapter 7's scenario ``scenario`` (same JSON schema, plus ``"scenario"``):
+    episode i is the scenario variant of seed ``seed + i``.
+
+    Learned methods use ``policies`` [(train seed, policy.pt), ...] (default: every shipped run); the env
+    below the scenario gets the first policy's training ``env`` config (its ``decision_steps``), the
+    others the book's env config, and every episode runs with the first policy's RHO (``rho``: overrides
+    on the defaults, or with ``rho_on_trained`` on that RHO). This is what ``evaluate --scenario NAME`` runs.
+    """
+    resolve_scenario(scenario)
+    res = evaluate(method, episodes, seed, policies, wrapper=wrapper, rho=rho, trace_episodes=trace_episodes,
+                   progress=progress, rho_on_trained=rho_on_trained, scenario=scenario,
+                   command=command or f"python -m selfevo_lite evaluate --method {method} "
+                   f"--scenario {scenario} --episodes {episodes} --seed {seed}")
+    res["scenario"] = scenario if isinstance(scenario, str) else getattr(scenario, "__name__", "custom")
+    return res
+
+
+def truncate_evaluation(part: dict, first: int) -> dict:
+    """An evaluation reduced to its first ``first`` episodes per training seed (seeds seed..seed+first−1)."""
+    if part["episodes"] < first:
+        raise UserError(f"truncate_evaluation: {part['method']} has {part['episodes']} episodes per seed, "
+                         f"fewer than {first}")
+    if part["episodes"] == first:
+        return part
+    out = dict(part)
+    recs = [r for r in part["episode_records"] if r["seed"] < part["seed"] + first]
+    out["episode_records"] = recs
+    out["episodes"] = first
+    out["per_seed"] = []
+    for ps in part["per_seed"]:
+        sub = [r for r in recs if r.get("train_seed") == ps.get("train_seed")]
+        new = summarise(part["method"], sub)
+        new.update({k: ps[k] for k in ("train_seed", "policy", "policy_sha256", "policy_steps", "rho") if k in ps})
+        out["per_seed"].append(new)
+    frac = first / part["episodes"]
+    out["eval_wall_s"] = part.get("eval_wall_s", 0.0) * frac
+    return out
+
+
+def merge_evaluations(parts: list[dict], command: str = "", first: int | None = None) -> dict:
+    """Merge evaluations of one method run separately per training seed (same --seed; with ``first``, the
+    first ``first`` episodes of each part, else all parts must have the same --episodes)."""
+    if not parts:
+        raise UserError("merge_evaluations: nothing to merge")
+    if first is not None:
+        parts = [truncate_evaluation(p, first) for p in parts]
+    m = {p["method"] for p in parts}
+    eps = {p["episodes"] for p in parts}
+    sd = {p["seed"] for p in parts}
+    if len(m) != 1 or len(eps) != 1 or len(sd) != 1:
+        raise UserError(f"merge_evaluations: parts differ in method/episodes/seed: {sorted(m)}, {sorted(eps)}, {sorted(sd)}")
+    method = m.pop()
+    parts = sorted(parts, key=lambda p: (p.get("train_seeds") or [-1])[0])
+    records = [r for p in parts for r in p["episode_records"]]
+    out = summarise(method, records)
+    wall = sum(p.get("eval_wall_s", 0.0) for p in parts)
+    out.update({
+        "method": method, "episodes": eps.pop(), "seed": sd.pop(),
+        "train_seeds": [s for p in parts for s in p.get("train_seeds", [])],
+        "policy_steps": [s for p in parts for s in (p.get("policy_steps") or [])] if method in agents.LEARNED else None,
+        "per_seed": [s for p in parts for s in p["per_seed"]], "episode_records": records,
+        "traces": [t for p in parts for t in p.get("traces", [])][:max(len(parts[0].get("traces", [])), 1)],
+        "eval_wall_s": wall, "decisions_per_s": out["decisions"] / wall if wall > 0 else None,
+        "merged_from": [p["provenance"]["command"] for p in parts],
+        "provenance": manifest.provenance(command or "python -m selfevo_lite evaluate --merge ...", None),
+    })
+    return out
+
+# --------------------------------------------------------------------------------------------------
+# CLI
+
+def _cli_path(p: str | Path) -> str:
+    """``p`` as a recorded command line should show it: relative to the working directory when it lies
+    under it (so ``data/MANIFEST`` does not name the machine's folders), else as given."""
+    try:
+        return str(Path(p).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
+def cli_evaluate(argv: list[str]) -> int:
+    """Evaluate one method over N episodes per training seed; writes the table's JSON."""
+    p = ArgumentParser(prog="python -m selfevo_lite evaluate", description=cli_evaluate.__doc__)
+    p.add_argument("--method", choices=agents.METHODS, help="required unless --merge")
+    p.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                   help="merge per-training-seed evaluation JSONs of one method into --json instead of evaluating")
+    p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2),
+                   help="episodes per training seed (with --merge: keep the first N of each part; 0 = all)")
+    p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (< 10 000 000)")
+    p.add_argument("--json", required=True, help="output path")
+    p.add_argument("--policy", nargs="*", default=None,
+                   help="policy.pt path(s) (default: every shipped data/runs/<method>/<seed>/policy.pt)")
+    p.add_argument("--trace", type=non_negative_int, default=0, help="record per-decision traces of the first K episodes")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--scenario", default=None, choices=sorted(SCENARIOS),
+                   help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
+                        "default mixed traffic; same JSON plus 'scenario'")
+    p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="run the RHO with these RHOConfig overrides on the RHOConfig defaults (no values: the defaults) "
+                        "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
+    p.add_argument("--rho-on-trained", action="store_true",
+                   help="apply the --rho overrides to each policy's own RHO instead of the RHOConfig defaults "
+                        "(e.g. --rho static_detour=false --rho-on-trained: the trained RHO without the detour)")
+    a = p.parse_args(argv)
+    if a.rho_on_trained and not a.rho:
+        p.error("--rho-on-trained needs --rho KEY=VALUE overrides")
+    cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
+    rho_cfg = None if a.rho is None else parse_set(a.rho)
+    res = None
+    if a.merge:
+        first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
+        res = merge_evaluations([json.loads(Path(f).read_text()) for f in a.merge], cmd, first=first)
+    elif not a.method:
+        p.error("--method is required (unless --merge)")
+    pols = None
+    if a.policy:
+        pols = []
+        for i, path in enumerate(a.policy):
+            path = Path(path).resolve()
+            pols.append((int(agents.ExportedPolicy.load(path).meta.get("seed", i)), path))
+    if res is None and a.scenario:
+        res = evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, rho=rho_cfg,
+                                trace_episodes=a.trace, progress=not a.no_progress, command=cmd,
+                                rho_on_trained=a.rho_on_trained)
+    if res is None:
+        res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
+                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained)
+    out = Path(a.json)
+    manifest.dump_json(res, out)
+    if out.resolve().is_relative_to(paths.DATA):  # only shipped files are listed (a bad MANIFEST raises)
+        manifest.record(out, cmd)
+    cr = res["cumulative_reward"]
+    print(f"{res['method']}: {res['episodes_total']} episodes, return {cr['mean']:.2f} ± {cr['std']:.2f}, "
+          f"collision rate {res['collision_rate']:.3f}, success {res['success_rate']:.3f}, "
+          f"speed {res['avg_speed']['mean']:.2f} m/s -> {out}")
+    return 0
+
+
+def cli_evaluate_all(argv: list[str]) -> int:
+    """Evaluate every shipped policy per training seed (skipping up-to-date parts), then merge per method.
+
+    Parts go to data/results/parts/eval_<method>_s<seed>.json (recomputed when the policy's sha256 or the
+    episode count changed); data/results/eval_<method>.json is the merge of the parts present. rule and
+    bc_rho are evaluated once (no training seeds).
+    """
+    p = ArgumentParser(prog="python -m selfevo_lite evaluate-all", description=cli_evaluate_all.__doc__)
+    p.add_argument("--methods", nargs="+", default=list(agents.METHODS), choices=agents.METHODS)
+    p.add_argument("--seeds", type=non_negative_int, nargs="+", default=list(BOOK_SEEDS))
+    p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2))
+    p.add_argument("--seed", type=non_negative_int, default=1000)
+    p.add_argument("--trace", type=non_negative_int, default=2)
+    a = p.parse_args(argv)
+    parts_dir = paths.RESULTS / "parts"
+    for m in a.methods:
+        common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
+        if m not in agents.LEARNED:
+            out = paths.RESULTS / f"eval_{m}.json"
+            if out.exists() and json.loads(out.read_text()).get("episodes", 0) >= a.episodes:
+                continue
+            cli_evaluate(["--method", m, "--json", _cli_path(out)] + common)
+            continue
+        parts = []
+        for sd in a.seeds:
+            pol = paths.RUNS / m / str(sd) / "policy.pt"
+            if not pol.exists():
+                continue
+            out = parts_dir / f"eval_{m}_s{sd}.json"
+            fresh = True
+            if out.exists():
+                old = json.loads(out.read_text())
+                fresh = not (old.get("episodes", 0) >= a.episodes and old.get("seed") == a.seed
+                             and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
+            if fresh:
+                cli_evaluate(["--method", m, "--policy", _cli_path(pol), "--json", _cli_path(out)] + common)
+            parts.append(out)
+        if parts:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
+            cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
+                                                                         "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")])
+    return 0

@@ -1,0 +1,94 @@
+"""Chapter 6: the statistics of the results table (t-intervals of means, Wilson intervals of rates).
+
+| function | returns |
+|---|---|
+| :func:`t_quantile_975` (df) | Student-t 97.5 % quantile |
+| :func:`mean_ci` (x) | mean, sample std, 95 % t-interval of the mean |
+| :func:`wilson` (k, n) | Wilson 95 % interval of the proportion k/n |
+| :func:`summarise` (method, episodes) | the table's row over :func:`selfevo_lite.evaluation.run_episode` results |
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import Counter
+
+
+def nanmean(x: list[float]) -> float:
+    """Mean of the non-NaN values of ``x``; NaN when there are none."""
+    x = [v for v in x if v == v]
+    return float(sum(x) / len(x)) if x else math.nan
+
+
+def t_quantile_975(df: int) -> float:
+    """Student-t 97.5 % quantile (Cornish–Fisher expansion around the normal; exact table for df ≤ 5)."""
+    table = {1: 12.7062, 2: 4.3027, 3: 3.1824, 4: 2.7764, 5: 2.5706}
+    if df < 1:
+        return math.nan
+    if df in table:
+        return table[df]
+    z = 1.959963984540054
+    return (z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
+            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * df**3))
+
+
+def mean_ci(x: list[float]) -> dict:
+    """``{"mean", "std", "ci95": [lo, hi], "n"}``: sample std (ddof 1), t-interval of the mean."""
+    x = [float(v) for v in x]
+    n = len(x)
+    if n == 0:
+        return {"mean": None, "std": None, "ci95": [None, None], "n": 0}
+    m = sum(x) / n
+    s = statistics.stdev(x) if n > 1 else 0.0
+    h = t_quantile_975(n - 1) * s / math.sqrt(n) if n > 1 else math.nan
+    return {"mean": m, "std": s, "ci95": [m - h, m + h] if n > 1 else [None, None], "n": n}
+
+
+def wilson(k: int, n: int) -> list[float | None]:
+    """Wilson 95 % interval of a proportion k/n."""
+    if n == 0:
+        return [None, None]
+    z = 1.959963984540054
+    p = k / n
+    den = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / den
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return [max(0.0, c - h), min(1.0, c + h)]
+
+
+def summarise(method: str, episodes: list[dict]) -> dict:
+    """The table's statistics over a list of :func:`run_episode` results."""
+    n = len(episodes)
+    crashes = sum(1 for e in episodes if e["crashed"])
+    succ = sum(1 for e in episodes if e["arrived"])
+    sp = mean_ci([e["avg_speed"] for e in episodes])
+    fb = [e["fallback_rate"] for e in episodes if e.get("fallback_rate") is not None]
+    rp = [(e["rho_replans"], e["decisions"]) for e in episodes if e.get("rho_replans") is not None]
+    dt = [e["rho_detours"] for e in episodes if e.get("rho_detours") is not None]
+    lam = [e["lambda_mean"] for e in episodes if e.get("lambda_mean") is not None]
+    eta = [e["eta_mean"] for e in episodes if e.get("eta_mean") is not None]
+    nn = [e["n_mean"] for e in episodes if e.get("n_mean") is not None]
+    by_ctx: dict[str, list[float]] = {}
+    for e in episodes:
+        for c, (s, k) in e.get("lambda_by_context", {}).items():
+            acc = by_ctx.setdefault(c, [0.0, 0])
+            acc[0] += s
+            acc[1] += k
+    return {
+        "method": method, "episodes_total": n,
+        "cumulative_reward": mean_ci([e["return"] for e in episodes]),
+        "avg_speed": {"mean": sp["mean"], "std": sp["std"]},
+        "collision_rate": crashes / n if n else None, "collision_ci95": wilson(crashes, n), "collisions": crashes,
+        "success_rate": succ / n if n else None, "success_ci95": wilson(succ, n),
+        "rho_fallback_rate": (sum(fb) / len(fb)) if fb else None,
+        "rho_replans_per_decision": (sum(r for r, _ in rp) / max(1, sum(d for _, d in rp))) if rp else None,
+        "rho_detour_decisions": sum(dt) if dt else None,
+        "lambda_mean": (sum(lam) / len(lam)) if lam else None,
+        "eta_mean": (sum(eta) / len(eta)) if eta else None,
+        "n_mean": (sum(nn) / len(nn)) if nn else None,
+        "lambda_by_context": {c: {"mean": s / k, "decisions": k} for c, (s, k) in sorted(by_ctx.items()) if k},
+        "decisions": sum(e["decisions"] for e in episodes),
+        "wall_s": sum(e["wall_s"] for e in episodes),
+        "crash_causes": dict(sorted(Counter(e["crash"]["cause"] for e in episodes if e.get("crash")).items())),
+    }

@@ -1,0 +1,163 @@
+"""Chapter 6: the training configuration of the learned methods, the book's seeds and run length.
+
+:class:`TrainConfig` is the single source of every training setting; ``selfevo_lite/configs/<method>.yaml``
+holds only what differs per method (see ``configs/common.md``).
+
+**Steps** are SAC decisions (transitions in the replay buffer). One decision = the env's
+``decision_steps`` simulation steps, identical for every method, so "200k steps" means the same
+simulated time for rl, rl_rho and proposed.
+
+**Seeds.** Training run ``S`` seeds SB3 with ``S`` and resets training episode ``i`` with
+``train_episode_seed(S, i) = 10_000_000·(S+1) + i``; evaluation episodes use seeds below 10 000 000
+(periodic evaluation: ``eval_seed + i``, default 500 000; ``evaluate --seed`` default 1000), so the two
+never overlap (checked).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from selfevo_lite import agents
+from selfevo_lite.config import UserError, check, finite, from_dict
+
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+EVAL_SEED_LIMIT = 10_000_000
+BOOK_SEEDS = (0, 1, 2)
+BOOK_STEPS = 200_000
+PAPER_STEPS = 800_000
+STAGES = (5_000, 10_000, 25_000, 50_000, 100_000, BOOK_STEPS)
+
+
+def train_episode_seed(seed: int, episode: int) -> int:
+    """Reset seed of training episode ``episode`` of run ``seed`` (disjoint from evaluation seeds)."""
+    return EVAL_SEED_LIMIT * (int(seed) + 1) + int(episode)
+
+
+# --------------------------------------------------------------------------------------------------
+# configuration
+# --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrainConfig:
+    """SAC training of one method (``selfevo_lite/configs/<method>.yaml``).
+
+    | field | unit | meaning |
+    |---|---|---|
+    | method | – | 'rl', 'rl_rho' or 'proposed' |
+    | total_steps | decisions | SAC environment steps (one decision = env ``decision_steps`` × 0.1 s) |
+    | learning_rate | – | Adam step size of actor, critics and entropy coefficient |
+    | buffer_size | transitions | replay buffer capacity |
+    | batch_size | transitions | minibatch per gradient step |
+    | tau | – | target-critic Polyak factor |
+    | gamma | – | discount per decision |
+    | learning_starts | decisions | uniformly random actions before the first update |
+    | train_freq, gradient_steps | decisions, updates | one update per decision by default |
+    | ent_coef | – | 'auto' (learned, target entropy −dim A) or a number |
+    | net_arch | units | hidden layers of actor and critics |
+    | eval_every | decisions | periodic deterministic evaluation interval (also at step 0) |
+    | eval_episodes | episodes | episodes per periodic evaluation, seeds eval_seed + i |
+    | eval_seed | – | first periodic-evaluation seed (< 10 000 000) |
+    | checkpoint_every | decisions | checkpoint at the first episode end after each multiple |
+    | init_lambda | – | proposed only: start the actor at λ ≈ init_lambda (None: SB3's default init) |
+    | init_eta | – | proposed only: start at this η (None: bc_rho's η + 0.5/κ, the middle of the band giving bc_rho's n) |
+    | init_weight_scale | – | scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets |
+    | env, wrapper, rho | – | overrides of the env config, :class:`~selfevo_lite.mixing.WrapperConfig`, RHO config |
+    | torch_threads | – | ``torch.set_num_threads`` |
+    """
+
+    method: str = "proposed"
+    total_steps: int = BOOK_STEPS
+    learning_rate: float = 3e-4
+    buffer_size: int = 200_000
+    batch_size: int = 256
+    tau: float = 0.005
+    gamma: float = 0.99
+    learning_starts: int = 1000
+    train_freq: int = 1
+    gradient_steps: int = 1
+    ent_coef: Any = "auto"
+    net_arch: tuple = (256, 256)
+    eval_every: int = 5000
+    eval_episodes: int = 5
+    eval_seed: int = 500_000
+    checkpoint_every: int = 5000
+    init_lambda: float | None = 0.02
+    init_eta: float | None = None
+    init_weight_scale: float = 0.01
+    env: dict = field(default_factory=dict)
+    wrapper: dict = field(default_factory=dict)
+    rho: dict = field(default_factory=dict)
+    torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        n = "TrainConfig"
+        check(self.method in agents.LEARNED, n, "method", self.method, f"one of {list(agents.LEARNED)}")
+        for f in ("total_steps", "buffer_size", "batch_size", "train_freq", "eval_every", "eval_episodes",
+                  "checkpoint_every", "torch_threads"):
+            v = getattr(self, f)
+            check(isinstance(v, int) and not isinstance(v, bool) and v >= 1, n, f, v, "an int >= 1")
+        for f in ("learning_starts", "gradient_steps", "eval_seed"):
+            v = getattr(self, f)
+            check(isinstance(v, int) and not isinstance(v, bool) and v >= 0, n, f, v, "an int >= 0")
+        check(self.eval_seed + self.eval_episodes <= EVAL_SEED_LIMIT, n, "eval_seed", self.eval_seed,
+                f"eval_seed + eval_episodes <= {EVAL_SEED_LIMIT} (training seeds start there)")
+        check(finite(self.learning_rate) and self.learning_rate > 0, n, "learning_rate", self.learning_rate, "> 0")
+        check(finite(self.tau) and 0 < self.tau <= 1, n, "tau", self.tau, "in (0, 1]")
+        check(finite(self.gamma) and 0 < self.gamma < 1, n, "gamma", self.gamma, "in (0, 1)")
+        check(self.ent_coef == "auto" or str(self.ent_coef).startswith("auto_") or
+                (finite(self.ent_coef) and self.ent_coef > 0), n, "ent_coef", self.ent_coef, "'auto' or a number > 0")
+        arch = tuple(self.net_arch)
+        check(len(arch) >= 1 and all(isinstance(h, int) and h >= 1 for h in arch), n, "net_arch", self.net_arch,
+                "a non-empty list of positive ints")
+        object.__setattr__(self, "net_arch", arch)
+        if self.init_lambda is not None:
+            check(finite(self.init_lambda) and 0 < self.init_lambda < 1, n, "init_lambda", self.init_lambda,
+                    "None or in (0, 1)")
+        for f in ("env", "wrapper", "rho"):
+            check(isinstance(getattr(self, f), dict), n, f, getattr(self, f), "a mapping")
+
+
+def load_train_config(method: str, path: str | Path | None = None, **overrides: Any) -> TrainConfig:
+    """The method's YAML config (``selfevo_lite/configs/<method>.yaml`` unless ``path``), then overrides."""
+    agents.check_method(method, agents.LEARNED)
+    path = Path(path) if path else CONFIG_DIR / f"{method}.yaml"
+    if not path.exists():
+        raise UserError(f"{path}: training config not found")
+    try:
+        vals = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(vals, dict):
+        raise UserError(f"{path}: expected a mapping of TrainConfig fields, got {type(vals).__name__}")
+    vals["method"] = method
+    vals.update(overrides)
+    try:
+        return from_dict(TrainConfig, vals)
+    except ValueError as exc:
+        raise UserError(f"{path}: {exc}") from None
+
+
+def book_env_config() -> dict:
+    """The env config every method is trained and evaluated in (the ``env`` block of the configs)."""
+    return dict(load_train_config("proposed").env)
+
+
+def quick_overrides() -> dict[str, Any]:
+    """Tiny sizes for quick mode (same code path): a few hundred decisions, small nets."""
+    return dict(total_steps=120, learning_starts=30, batch_size=32, buffer_size=2000, net_arch=(32, 32),
+                eval_every=60, eval_episodes=1, checkpoint_every=60)
+
+
+
+def parse_set(items: list[str]) -> dict:
+    """``["k=v", ...]`` → ``{k: v}`` with each value parsed as YAML (``--set`` / ``--rho`` options)."""
+    out = {}
+    for it in items or []:
+        if "=" not in it:
+            raise UserError(f"--set {it!r}: expected key=value (value parsed as YAML)")
+        k, v = it.split("=", 1)
+        out[k.strip()] = yaml.safe_load(v)
+    return out
