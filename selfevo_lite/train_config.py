@@ -40,57 +40,64 @@ def train_episode_seed(seed: int, episode: int) -> int:
 # --------------------------------------------------------------------------------------------------
 # configuration
 # --------------------------------------------------------------------------------------------------
+def _book_env() -> dict:
+    return {"decision_steps": 5}
+
+
 @dataclass(frozen=True)
 class TrainConfig:
-    """SAC training of one method (``selfevo_lite/configs/<method>.yaml``).
+    """SAC training of one method: the single source of every training setting.
 
-    | field | unit | meaning |
-    |---|---|---|
-    | method | – | 'rl', 'rl_rho' or 'proposed' |
-    | total_steps | decisions | SAC environment steps (one decision = env ``decision_steps`` × 0.1 s) |
-    | learning_rate | – | Adam step size of actor, critics and entropy coefficient |
-    | buffer_size | transitions | replay buffer capacity |
-    | batch_size | transitions | minibatch per gradient step |
-    | tau | – | target-critic Polyak factor |
-    | gamma | – | discount per decision |
-    | learning_starts | decisions | uniformly random actions before the first update |
-    | train_freq, gradient_steps | decisions, updates | one update per decision by default |
-    | ent_coef | – | 'auto' (learned, target entropy −dim A) or a number |
-    | net_arch | units | hidden layers of actor and critics |
-    | eval_every | decisions | periodic deterministic evaluation interval (also at step 0) |
-    | eval_episodes | episodes | episodes per periodic evaluation, seeds eval_seed + i |
-    | eval_seed | – | first periodic-evaluation seed (< 10 000 000) |
-    | checkpoint_every | decisions | checkpoint at the first episode end after each multiple |
-    | init_lambda | – | proposed only: start the actor at λ ≈ init_lambda (None: SB3's default init) |
-    | init_eta | – | proposed only: start at this η (None: bc_rho's η + 0.5/κ, the middle of the band giving bc_rho's n) |
-    | init_weight_scale | – | scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets |
-    | env, wrapper, rho | – | overrides of the env config, :class:`~selfevo_lite.mixing.WrapperConfig`, RHO config |
-    | torch_threads | – | ``torch.set_num_threads`` |
+    ``selfevo_lite/configs/<method>.yaml`` holds only what differs per method (see ``configs/common.md``);
+    ``train --set key=value`` overrides any field. Each field's docstring gives its unit.
     """
 
     method: str = "proposed"
+    """'rl', 'rl_rho' or 'proposed' (the learned methods of :mod:`selfevo_lite.agents`)."""
     total_steps: int = BOOK_STEPS
+    """SAC decisions (environment steps; one decision = the env's ``decision_steps`` sim steps)."""
     learning_rate: float = 3e-4
+    """Adam step size of actor, critics and entropy coefficient."""
     buffer_size: int = 200_000
+    """Replay buffer capacity, transitions (the book's run length; the paper's 800k run: 1 000 000)."""
     batch_size: int = 256
+    """Minibatch per gradient step, transitions."""
     tau: float = 0.005
+    """Polyak factor of the target critics."""
     gamma: float = 0.99
+    """Discount per decision (0.5 s: an effective horizon of about 100 decisions, one episode)."""
     learning_starts: int = 1000
+    """Decisions of uniformly random actions before the first update."""
     train_freq: int = 1
+    """Decisions between updates."""
     gradient_steps: int = 1
+    """Gradient steps per update."""
     ent_coef: Any = "auto"
+    """Entropy coefficient: 'auto' (learned, target entropy −dim A), 'auto_<init>' or a number > 0."""
     net_arch: tuple = (256, 256)
-    eval_every: int = 5000
+    """Hidden layer widths (units) of actor and critics."""
+    eval_every: int = 2500
+    """Decisions between periodic deterministic evaluations (also one at step 0)."""
     eval_episodes: int = 5
+    """Episodes per periodic evaluation, seeds ``eval_seed + i``."""
     eval_seed: int = 500_000
-    checkpoint_every: int = 5000
-    init_lambda: float | None = 0.02
+    """First periodic-evaluation seed (< 10 000 000, below every training seed)."""
+    checkpoint_every: int = 2500
+    """Decisions between checkpoints (taken at the first episode end after each multiple)."""
+    init_lambda: float | None = None
+    """proposed only: start the actor at λ ≈ init_lambda (None: SB3's default initialisation)."""
     init_eta: float | None = None
+    """proposed only: start at this η (None: bc_rho's η + 0.5/κ, the middle of the band giving bc_rho's n)."""
     init_weight_scale: float = 0.01
-    env: dict = field(default_factory=dict)
+    """Scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets."""
+    env: dict = field(default_factory=_book_env)
+    """Env config overrides (``decision_steps`` 5: one decision = 0.5 s for every method)."""
     wrapper: dict = field(default_factory=dict)
+    """:class:`~selfevo_lite.mixing.WrapperConfig` overrides (rl_rho, proposed)."""
     rho: dict = field(default_factory=dict)
+    """:class:`~selfevo_lite.rho.RHOConfig` overrides (rl_rho, proposed)."""
     torch_threads: int = 1
+    """``torch.set_num_threads`` while training."""
 
     def __post_init__(self) -> None:
         n = "TrainConfig"

@@ -4,17 +4,14 @@ shipped evaluations reproduced episode by episode."""
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
-from _fakes_ch06 import ENV, actor_params, fake_factory, tiny_cfg  # noqa: E402
+from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
 from selfevo_lite import agents, paths  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402

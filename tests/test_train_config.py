@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 import json
-import math
-import sys
-from pathlib import Path
 
-import numpy as np
 import pytest
-import torch
+import yaml
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
-from _fakes_ch06 import ENV, actor_params, fake_factory, tiny_cfg  # noqa: E402
-
-from selfevo_lite import agents  # noqa: E402
-from selfevo_lite.evaluation import evaluate  # noqa: E402
-from selfevo_lite.train_config import EVAL_SEED_LIMIT, load_train_config, train_episode_seed  # noqa: E402
+from selfevo_lite import agents, paths
+from selfevo_lite.config import asdict
+from selfevo_lite.evaluation import evaluate
+from selfevo_lite.train_config import CONFIG_DIR, EVAL_SEED_LIMIT, TrainConfig, load_train_config, train_episode_seed
 
 
 def test_config_validation_names_the_field(tmp_path):
@@ -42,3 +35,17 @@ def test_train_and_eval_seeds_are_disjoint():
     assert not evals & trains
     with pytest.raises(ValueError, match="seed"):
         evaluate("rule", 1, seed=EVAL_SEED_LIMIT)
+
+
+@pytest.mark.parametrize("method", agents.LEARNED)
+def test_yaml_holds_only_what_differs_and_reruns_train_the_shipped_runs(method):
+    """TrainConfig's defaults are the single source: each YAML sets only fields that differ from them, and
+    the loaded config equals the one every shipped run of the method recorded (a rerun trains the same)."""
+    vals = yaml.safe_load((CONFIG_DIR / f"{method}.yaml").read_text()) or {}
+    defaults = asdict(TrainConfig(method=method))
+    assert all(defaults[k] != v for k, v in vals.items()), vals
+    cfg = asdict(load_train_config(method))
+    runs = sorted((paths.RUNS / method).glob("*/run.json"))
+    assert runs, f"no shipped {method} run"
+    for run in runs:
+        assert json.loads(run.read_text())["config"] == cfg, run

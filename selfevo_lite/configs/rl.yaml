@@ -1,20 +1,2 @@
-# TrainConfig for method 'rl' (see common.md beside this file; units in experiments.TrainConfig)
-total_steps: 200000
-learning_rate: 0.0003
-buffer_size: 200000
-batch_size: 256
-tau: 0.005
-gamma: 0.99
-learning_starts: 1000
-train_freq: 1
-gradient_steps: 1
-ent_coef: auto
-net_arch: [256, 256]
-eval_every: 2500
-eval_episodes: 5
-eval_seed: 500000
-checkpoint_every: 2500
-torch_threads: 1
-env:
-  decision_steps: 5
-init_lambda: null
+# TrainConfig overrides for method 'rl' (every other field: the defaults of train_config.TrainConfig;
+# see common.md beside this file). rl trains SAC on [accel, steer] directly: nothing differs.
