@@ -44,6 +44,7 @@ from typing import Any, Callable, Protocol
 
 import gymnasium as gym
 import numpy as np
+import torch
 
 from selfevo_lite.config import check, finite
 
@@ -67,20 +68,16 @@ def mix(a_tilde: Any, a: Any, lam: Any) -> Any:
     Raises:
         ValueError: if λ lies outside [0, 1] or the shapes do not broadcast.
     """
-    try:  # torch tensors: same arithmetic, no numpy conversion (keeps the graph)
-        import torch
-
-        if isinstance(a_tilde, torch.Tensor) or isinstance(a, torch.Tensor) or isinstance(lam, torch.Tensor):
-            a_t = torch.as_tensor(a_tilde, dtype=torch.float32)
-            a_a = torch.as_tensor(a, dtype=torch.float32)
-            l_t = torch.as_tensor(lam, dtype=torch.float32)
-            if bool(((l_t < 0) | (l_t > 1)).any()):
-                raise ValueError(f"mix: lam must lie in [0, 1], got min {float(l_t.min())}, max {float(l_t.max())}")
-            if l_t.dim() > 0 and l_t.dim() == a_a.dim() - 1:
-                l_t = l_t.unsqueeze(-1)
-            return a_t * (1.0 - l_t) + a_a * l_t
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
+    if isinstance(a_tilde, torch.Tensor) or isinstance(a, torch.Tensor) or isinstance(lam, torch.Tensor):
+        # torch tensors: same arithmetic, no numpy conversion (keeps the graph)
+        a_t = torch.as_tensor(a_tilde, dtype=torch.float32)
+        a_a = torch.as_tensor(a, dtype=torch.float32)
+        l_t = torch.as_tensor(lam, dtype=torch.float32)
+        if bool(((l_t < 0) | (l_t > 1)).any()):
+            raise ValueError(f"mix: lam must lie in [0, 1], got min {float(l_t.min())}, max {float(l_t.max())}")
+        if l_t.dim() > 0 and l_t.dim() == a_a.dim() - 1:
+            l_t = l_t.unsqueeze(-1)
+        return a_t * (1.0 - l_t) + a_a * l_t
     a_t = np.asarray(a_tilde, dtype=float)
     a_a = np.asarray(a, dtype=float)
     l_a = np.asarray(lam, dtype=float)

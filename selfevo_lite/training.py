@@ -606,7 +606,7 @@ def cli_train_all(argv: list[str]) -> int:
         print(f"[train-all] {time.strftime('%H:%M:%S')} {method} seed {seed} -> {target} decisions", flush=True)
         try:
             info = tr.run(resume=True)
-        except (ValueError, ImportError, OSError) as exc:  # e.g. no basic model yet: go on with the others
+        except (ValueError, OSError) as exc:  # a missing or damaged file, a bad config: go on with the others
             print(f"[train-all] {method} seed {seed}: FAILED: {type(exc).__name__}: {exc}", flush=True)
             return False
         t = info["timing"]

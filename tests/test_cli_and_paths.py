@@ -156,6 +156,9 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
     pol.with_suffix(".json").write_text("{not json")
     err = _one_error_line(capsys, ["evaluate", "--method", "proposed", "--policy", str(pol)] + js)
     assert "policy.json: unreadable policy JSON" in err
+    (tmp_path / "part.json").write_text("[1, 2]")
+    err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--json", str(tmp_path / "m.json")])
+    assert "part.json: not an evaluation JSON" in err
     # a bad config value, a bad count
     err = _one_error_line(capsys, ["train", "--method", "rl", "--set", "gamma=1.5", "--no-progress"])
     assert "TrainConfig.gamma = 1.5" in err and "(0, 1)" in err

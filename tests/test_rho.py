@@ -519,12 +519,12 @@ def test_training_envs_have_no_static_obstacles():
     on static obstacles, and the training env of every RHO method has none."""
     from selfevo_lite import agents as A
     from selfevo_lite import env as ENV
-    from selfevo_lite import train_config as E
+    from selfevo_lite.train_config import load_train_config
 
     assert "static_detour" not in rho.PRE_RECHECK and ENV.EnvConfig().obstacles == []
     for m in ("rl_rho", "proposed"):  # the SAC runs in the RHO wrapper (bc_rho is not trained in an env)
         assert m in A.WRAPPED
-        assert not E.load_train_config(m).env.get("obstacles"), m
+        assert not load_train_config(m).env.get("obstacles"), m
 
 
 def test_plan_still_safe_checks_the_rest_of_a_plan_in_a_newer_scene():
