@@ -28,7 +28,7 @@ def _make():
     import gymnasium as gym
     import highway_env  # noqa: F401
 
-    import selfevo_lite  # noqa: F401
+    import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
 
     ours = gym.make("selfevo_lite/MixedTraffic-v0")
     ref = gym.make(

@@ -304,7 +304,7 @@ def cli_rule_eval(argv: list[str]) -> int:
 
     import gymnasium as gym
 
-    import selfevo_lite  # noqa: F401  (registers the env)
+    import selfevo_lite.env  # noqa: F401  (registers the env)
 
     ap = argparse.ArgumentParser(prog="python -m selfevo_lite rule-eval", description=cli_rule_eval.__doc__)
     ap.add_argument("--episodes", type=int, default=30)

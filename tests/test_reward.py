@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import selfevo_lite  # noqa: F401
+import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
 from selfevo_lite.reward import RewardConfig, reward_terms
 
 

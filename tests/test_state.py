@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import selfevo_lite  # noqa: F401
+import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
 from selfevo_lite import state as S
 from selfevo_lite.scene import EgoView, Participant, Scene
 

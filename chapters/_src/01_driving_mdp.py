@@ -25,7 +25,7 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-import selfevo_lite  # registers selfevo_lite/MixedTraffic-v0
+import selfevo_lite.env  # registers selfevo_lite/MixedTraffic-v0
 from selfevo_lite import bev, env as E, kinematics as K, reward as R, state as S
 from selfevo_lite.rule_driver import RuleDriver, run_episode
 
