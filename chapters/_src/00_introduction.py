@@ -81,7 +81,7 @@ plt.show()
 # | 3 | the λ-mixed SAC (policy mixing) | IV.A, IV.C | `mixing`, `agents` |
 # | 4 | the η discretisation of the lateral target | IV.D | `discretise` |
 # | 5 | the receding-horizon optimiser | V | `rho` |
-# | 6 | experiments: learning curves and the results table | VI.A | `experiments`, `plots` |
+# | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `evaluation`, `stats`, `plots` |
 # | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `replay3d` |
 #
 # Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the

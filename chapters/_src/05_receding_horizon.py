@@ -334,7 +334,7 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 # * `recheck=True`: before each later sim step of a decision, the wrapper checks the rest of the current
 #   plan against the scene of that moment (`RecedingHorizonOptimizer.plan_still_safe`: one rollout and
 #   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
-#   for the same target. `info["rho_replans"]` counts these re-solves. This is what "receding horizon"
+#   for the same target. `info["decision"].rho_replans` (a `mixing.Decision`) counts these re-solves. This is what "receding horizon"
 #   means at the sim's 10 Hz, while the policy still decides at 2 Hz.
 # * `merge_guard_mps`: a car two or more lanes from the ego and within 20 m along the road is
 #   predicted as if it might start a lane change towards the ego at any moment. Its box grows towards the

@@ -187,7 +187,7 @@ for lg in rv_logs:
 #   Since session 6 the RHO has a **static detour** (`RHOConfig.static_detour`, our addition, not in
 #   the paper): when the requested lateral target's band is blocked by a *static* obstacle ahead (within
 #   max(15 m, 4 s · v)), the target moves to the nearest y whose band is clear
-#   (`RecedingHorizonOptimizer.static_detour`). The policy's action is unchanged; `info["rho_detour_m"]`
+#   (`RecedingHorizonOptimizer.static_detour`). The policy's action is unchanged; `info["decision"].rho_detour_m`
 #   says how far the target moved. It acts only on static obstacles, and the training env has none, so
 #   it changes nothing in the environment the policies learned in (a test checks this). The evaluation
 #   below shows every policy with it, and without it (`--rho static_detour=false --rho-on-trained`).
