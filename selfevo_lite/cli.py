@@ -79,5 +79,5 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)
     except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print("error: " + " ".join(str(exc).split()), file=sys.stderr)  # one line, whatever the message holds
         return 2

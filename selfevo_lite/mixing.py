@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
@@ -226,6 +226,7 @@ class PlannerCfgLike(Protocol):
     recheck: bool  # re-check the rest of the plan before each later sim step of a decision
 
 
+@runtime_checkable
 class PlannerLike(Protocol):
     """What the wrapper calls of a planner (:class:`selfevo_lite.rho.RecedingHorizonOptimizer`)."""
 

@@ -166,5 +166,8 @@ def parse_set(items: list[str]) -> dict:
         if "=" not in it:
             raise UserError(f"--set {it!r}: expected key=value (value parsed as YAML)")
         k, v = it.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
+        try:
+            out[k.strip()] = yaml.safe_load(v)
+        except yaml.YAMLError as exc:
+            raise UserError(f"{it!r}: the value is not valid YAML ({exc})") from None
     return out

@@ -162,6 +162,8 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
     # a bad config value, a bad count
     err = _one_error_line(capsys, ["train", "--method", "rl", "--set", "gamma=1.5", "--no-progress"])
     assert "TrainConfig.gamma = 1.5" in err and "(0, 1)" in err
+    err = _one_error_line(capsys, ["train", "--method", "rl", "--set", "net_arch=[1, 2", "--no-progress"])
+    assert "net_arch=[1, 2" in err and "not valid YAML" in err
     err = _one_error_line(capsys, ["train-status", "--workers", "0"])
     assert "--workers" in err and "int >= 1" in err
 

@@ -107,6 +107,14 @@ def test_wrapper_step_info_and_planner_inputs(mode, dim):
     assert env.unwrapped.steps == 5  # one decision = decision_steps sim steps
 
 
+def test_the_fake_and_the_real_planner_are_planner_like():
+    from selfevo_lite.rho import RecedingHorizonOptimizer
+
+    assert isinstance(FakePlanner(), mixing.PlannerLike)
+    assert isinstance(RecedingHorizonOptimizer(), mixing.PlannerLike)
+    assert not isinstance(object(), mixing.PlannerLike)
+
+
 def test_scene_context():
     ego = EgoView(x=50.0, y=0.0, heading=0.0, speed=10.0)
     ped = Participant("pedestrian", 1, 70.0, -3.0, 0.6, 0.6, 1.57, 1.0)
