@@ -11,7 +11,10 @@
 All five share the env's ``decision_steps`` (one decision = ``decision_steps`` × 0.1 s of simulation,
 identical for every method), so their returns, which the env accumulates per decision, are comparable.
 
-* :func:`make_env` builds the env a method acts in;
+* :func:`make_env` builds the env a method acts in, on the mixed-traffic road or on a chapter-7 scenario
+  (``scenario=``): the one place the wrapper is wired;
+* :func:`load_policy` loads a shipped policy with the :class:`~selfevo_lite.rho.RHOConfig` it was trained
+  with (the RHO is part of the environment's dynamics, so a policy always travels with its own);
 * :func:`make_agent` returns an object with ``act(obs, env) -> action`` (learned methods take a
   policy: an :class:`ExportedPolicy` or an SB3 model);
 * :class:`ExportedPolicy` is the SAC actor as a plain ``torch.nn.Module`` (``state_dict`` + JSON, loaded
