@@ -123,22 +123,28 @@ def test_evaluate_scenario_has_chapter6_schema():
     assert r0["seed"] == 0 and r1["seed"] == 1 and r0["return"] != r1["return"]  # seeded variants
 
 
-SHIPPED_SAMPLE = [("bc_rho", "eval_bc_rho.json", None, 0.0), ("proposed", "parts/eval_proposed_s0.json", 0, 1e-5)]
+SHIPPED_SAMPLE = [("bc_rho", "eval_bc_rho.json", None, None, 0.0),
+                  ("proposed", "parts/eval_proposed_s0.json", 0, None, 1e-5),
+                  ("bc_rho", "real_vehicle_test_bc_rho.json", None, "real_vehicle_test", 0.0)]
 
 
-@pytest.mark.parametrize("method,result,train_seed,return_tol", SHIPPED_SAMPLE)
-def test_shipped_evaluation_is_reproduced(method, result, train_seed, return_tol):
-    """The first shipped episode of bc_rho and of proposed (training seed 0), rerun with the shipped policy
-    and the RHO its JSON records: the same decisions, collision, arrival and RHO, and the same return.
+@pytest.mark.parametrize("method,result,train_seed,scenario,return_tol", SHIPPED_SAMPLE)
+def test_shipped_evaluation_is_reproduced(method, result, train_seed, scenario, return_tol):
+    """The first shipped episode of bc_rho and of proposed (training seed 0), and of bc_rho on chapter 7's
+    course, rerun with the shipped policy and the RHO its JSON records: the same decisions, collision,
+    arrival and RHO, and the same return.
 
-    bc_rho's return is reproduced bit for bit. The SAC actor's float32 matrix products round differently
+    bc_rho's returns are reproduced bit for bit. The SAC actor's float32 matrix products round differently
     on CPUs with other vector units (torch picks the kernel at run time), and the RHO then sees targets
     that differ in the last bits: proposed's return is compared to 1e-5 (its 65 decisions are equal).
     """
     shipped = json.loads((paths.RESULTS / result).read_text())
     rec = shipped["episode_records"][0]
     pols = [(train_seed, paths.RUNS / method / str(train_seed) / "policy.pt")] if train_seed is not None else None
-    res = evaluate(method, 1, seed=rec["seed"], policies=pols, progress=False)
+    if scenario is None:
+        res = evaluate(method, 1, seed=rec["seed"], policies=pols, progress=False)
+    else:
+        res = evaluate_scenario(method, scenario, 1, seed=rec["seed"], policies=pols, progress=False)
     got = res["episode_records"][0]
     keys = ("seed", "decisions", "crashed", "arrived", "rho_replans", "rho_detours")
     assert {k: got[k] for k in keys} == {k: rec[k] for k in keys}
