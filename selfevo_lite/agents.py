@@ -275,9 +275,10 @@ def init_actor_towards(model: Any, raw0: np.ndarray, dims: list[int], weight_sca
 
 
 def proposed_init_raw(wcfg: WrapperConfig, lam0: float, eta0: float) -> np.ndarray:
-    """The raw action giving λ = lam0 and η = eta0 (v_f and d_f entries are placeholders)."""
-    amap = ActionMap(v_max=wcfg.v_max, eta_min=wcfg.eta_min, eta_max=wcfg.eta_max)
-    return unmap_action([0.0, 4.0], lam0, eta0, amap, "proposed")
+    """The raw action giving λ = lam0 and η = eta0 (its v_f and d_f entries are placeholders: only the λ and
+    η entries are used, and they do not depend on the d_f span)."""
+    amap = ActionMap(v_max=wcfg.v_max, d_lo=0.0, d_hi=1.0, eta_min=wcfg.eta_min, eta_max=wcfg.eta_max)
+    return unmap_action([0.0, 0.5], lam0, eta0, amap, "proposed")
 
 
 # --------------------------------------------------------------------------------------------------

@@ -107,14 +107,15 @@ class ActionMap:
     | d_lo, d_hi | m | d_f ∈ [d_lo, d_hi] (road-frame y; the wrapper uses the η grid's span) |
     | eta_min, eta_max | – | η ∈ [eta_min, eta_max] |
 
-    Each raw component r ∈ [-1, 1] maps as ``lo + (r + 1)/2 · (hi − lo)``; λ = (r + 1)/2.
+    Each raw component r ∈ [-1, 1] maps as ``lo + (r + 1)/2 · (hi − lo)``; λ = (r + 1)/2. No field has
+    a default: the wrapper builds one per scene from its :class:`WrapperConfig` and the grid span.
     """
 
-    v_max: float = 20.0
-    d_lo: float = 0.0
-    d_hi: float = 8.0
-    eta_min: float = 0.0
-    eta_max: float = 1.0
+    v_max: float
+    d_lo: float
+    d_hi: float
+    eta_min: float
+    eta_max: float
 
     def __post_init__(self) -> None:
         for name in ("v_max", "d_lo", "d_hi", "eta_min", "eta_max"):

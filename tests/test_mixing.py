@@ -58,7 +58,7 @@ def test_action_map_bounds_and_inverse():
     with pytest.raises(ValueError, match="mode"):
         mixing.map_action([0, 0, 0, 0], amap, "sac")
     with pytest.raises(ValueError, match="d_hi"):
-        mixing.ActionMap(d_lo=3.0, d_hi=1.0)
+        mixing.ActionMap(v_max=20.0, d_lo=3.0, d_hi=1.0, eta_min=1.0, eta_max=12.0)
 
 
 def test_wrapper_config_validation():
