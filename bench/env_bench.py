@@ -28,7 +28,7 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers highway-fast-v0)
 import numpy as np
 
-import selfevo_lite  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
+import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
 from selfevo_lite.traffic import TrafficRoad
 
 ACT_S: dict[bool, float] = {True: 0.0, False: 0.0}

@@ -31,7 +31,8 @@ import numpy as np
 
 from selfevo_lite import paths
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.experiments import read_csv, summarise
+from selfevo_lite.stats import summarise
+from selfevo_lite.training import read_csv
 from selfevo_lite.figstyle import COLORS
 
 #: The book's training target: seeds per learned method and decisions per run.
@@ -382,7 +383,7 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         lines.append("## What the collisions were")
         lines.append("")
         lines.append("Read from the final scene of every evaluation episode that ended in a collision "
-                     "(`experiments.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
+                     "(`evaluation.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
         lines.append("")
         for m in crashed:
             causes = full[m].get("crash_causes") or {}

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from selfevo_lite import kinematics, rho
-from selfevo_lite.agents import WRAPPED, policy_rho_config, resolved_rho
+from selfevo_lite.agents import WRAPPED, rho_config, rho_record
 from selfevo_lite.config import from_dict
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv
-from selfevo_lite.experiments import load_train_config
+from selfevo_lite.train_config import load_train_config
 from selfevo_lite.rho import timing
 from selfevo_lite.scene import EgoView, Participant, Scene
 
@@ -395,12 +395,11 @@ def test_no_cutting_in_front_of_a_fast_follower():
 
 
 def test_checkpoint_rho_config_roundtrip():
-    full = resolved_rho("proposed", {"margin_lon_m": 2.0})
+    cfg = rho_config("proposed", {"margin_lon_m": 2.0})
+    full = rho_record(cfg)
     assert full["margin_lon_m"] == 2.0 and full["safe_stop"] == "every_step"
-    assert from_dict(rho.RHOConfig, full) == rho.RHOConfig(margin_lon_m=2.0)
-    assert resolved_rho("rl") is None
-    assert policy_rho_config("proposed", {"rho": full}) == full
-    assert policy_rho_config("rl", {"rho": full}) is None
+    assert from_dict(rho.RHOConfig, full) == cfg == rho.RHOConfig(margin_lon_m=2.0)
+    assert rho_config("rl") is None and rho_record(None) is None
     with pytest.raises(ValueError, match="safe_stop"):
         rho.RHOConfig(safe_stop="sometimes")
 

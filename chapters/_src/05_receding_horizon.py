@@ -329,7 +329,7 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 # * `recheck=True`: before each later sim step of a decision, the wrapper checks the rest of the current
 #   plan against the scene of that moment (`RecedingHorizonOptimizer.plan_still_safe`: one rollout and
 #   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
-#   for the same target. `info["rho_replans"]` counts these re-solves. This is what "receding horizon"
+#   for the same target. `info["decision"].rho_replans` (a `mixing.Decision`) counts these re-solves. This is what "receding horizon"
 #   means at the sim's 10 Hz, while the policy still decides at 2 Hz. How often it fires is in chapter 6's
 #   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies about 0.03
 #   per decision, i.e. once every 30-odd decisions a plan made 0.1–0.4 s earlier is no longer safe. Switch
