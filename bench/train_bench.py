@@ -2,7 +2,7 @@
 decision's time goes (chapter 6).
 
 Each method (``rl``, ``rl_rho``, ``proposed``) is trained by the book's own loop
-(:class:`selfevo_lite.experiments.Trainer`, the book's config: nets, batch, RHO, ``decision_steps``)
+(:class:`selfevo_lite.training.Trainer`, the book's config: nets, batch, RHO, ``decision_steps``)
 from a fixed seed in a temporary folder, on one CPU core with one torch thread. Only
 ``learning_starts`` is lowered (SAC's update cost does not depend on how full the buffer is) and the
 periodic evaluation and checkpoints are pushed out of the run, so the timed part is pure training:
@@ -49,7 +49,8 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from selfevo_lite import paths, rho
 from selfevo_lite.env import MixedTrafficEnv
-from selfevo_lite.experiments import Trainer, load_train_config
+from selfevo_lite.train_config import load_train_config
+from selfevo_lite.training import Trainer
 from selfevo_lite.mixing import MixedPolicyWrapper
 from selfevo_lite.traffic import TrafficRoad
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import inspect
 import json
-import sys
 from pathlib import Path
 
 import torch
@@ -34,16 +33,11 @@ import yaml
 
 from selfevo_lite import config, manifest, paths, rho
 from selfevo_lite.agents import LEARNED, WRAPPED
-from selfevo_lite.experiments import evaluate, merge_evaluations, shipped_policies
+from selfevo_lite.config import UserError
+from selfevo_lite.evaluation import evaluate, merge_evaluations, shipped_policies
 
 #: the methods with a trained policy driving through an RHO
 RHO_POLICIES: tuple[str, ...] = tuple(m for m in LEARNED if m in WRAPPED)
-
-
-def user_error(message: str) -> SystemExit:
-    """Print ``error: message`` (one line) to stderr; the caller raises the returned ``SystemExit(2)``."""
-    print(f"error: {message}", file=sys.stderr)
-    return SystemExit(2)
 
 
 def parse_rho_overrides(words: list[str], option: str = "--rho") -> dict:
@@ -137,24 +131,24 @@ def cli_rho_ablation(argv: list[str]) -> int:
     try:
         overrides = parse_rho_overrides(a.rho)
     except ValueError as exc:
-        raise user_error(str(exc)) from None
+        raise UserError(str(exc)) from None
     for word, value in (("--tag", a.tag), ("--run", a.run)):
         if value is not None and (not value or not value.replace("_", "").isalnum()):
-            raise user_error(f"{word} {value!r}: expected letters, digits and '_' (it becomes part of a file name)")
+            raise UserError(f"{word} {value!r}: expected letters, digits and '_' (it becomes part of a file name)")
     if a.episodes < 1:
-        raise user_error(f"--episodes {a.episodes}: expected >= 1")
+        raise UserError(f"--episodes {a.episodes}: expected >= 1")
     torch.set_num_threads(1)
     command = "python -m selfevo_lite rho-ablation " + " ".join(argv)
     out_dir = paths.RESULTS / "ablation"
     for method in a.methods:
         policies = shipped_policies(method)
         if not policies:
-            raise user_error(f"{data_relative(paths.RUNS / method)}: no shipped {method} policy (policy.pt)")
+            raise UserError(f"{data_relative(paths.RUNS / method)}: no shipped {method} policy (policy.pt)")
         name = ablation_name(method, policies, a.run)
         try:
             trained = trained_rho_evaluation(method, policies, a.episodes, command)
         except ValueError as exc:
-            raise user_error(str(exc)) from None
+            raise UserError(str(exc)) from None
         _write(trained, out_dir / f"{name}_trained_rho.json", command)
         changed = evaluate(method, a.episodes, a.seed, policies, rho=overrides, progress=not a.no_progress,
                            command=command)
@@ -221,13 +215,13 @@ def cli_crash_rerun(argv: list[str]) -> int:
     try:
         variants = [parse_rho_overrides(words) for words in a.rho]
     except ValueError as exc:
-        raise user_error(str(exc)) from None
+        raise UserError(str(exc)) from None
     torch.set_num_threads(1)
     command = "python -m selfevo_lite crash-rerun " + " ".join(argv)
     try:
         res = crash_rerun(a.method, variants, command)
     except ValueError as exc:
-        raise user_error(str(exc)) from None
+        raise UserError(str(exc)) from None
     out = paths.RESULTS / f"crash_rerun_{a.method}.json"
     _write(res, out, command)
     for v in res["variants"]:

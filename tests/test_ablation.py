@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from selfevo_lite import cli, manifest, paths
-from selfevo_lite.experiments import truncate_evaluation
+from selfevo_lite.evaluation import truncate_evaluation
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "data"
@@ -116,9 +116,7 @@ def test_rho_ablation_refuses_a_table_part_of_another_policy(tmp_path):
 def test_bad_arguments_give_one_error_line_and_exit_2(argv, names, capsys, tmp_path, monkeypatch):
     monkeypatch.setattr(paths, "DATA", tmp_path)  # nothing may be written, anywhere
     monkeypatch.setattr(paths, "RESULTS", tmp_path / "results")
-    with pytest.raises(SystemExit) as exc:
-        cli.main(argv)
-    assert exc.value.code == 2
+    assert cli.main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("error: ")
     for name in names:

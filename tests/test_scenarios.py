@@ -220,9 +220,9 @@ def _shipped_proposed():
 
 
 def test_proposed_completes_real_vehicle_test_without_collision():
-    """Every shipped proposed policy drives the course to its end without collision (both hard). Until
-    session 6 a policy that asked for the parked car's lane stopped behind it for good; the RHO's static
-    detour (``RHOConfig.static_detour``) now moves such a target off the blocked band."""
+    """Every shipped proposed policy drives the course to its end without collision (both hard). Without the
+    RHO's static detour (``RHOConfig.static_detour``) a policy that asks for the parked car's lane stops behind
+    it for good; the detour moves such a target off the blocked band."""
     pols = _shipped_proposed()
     if not pols:
         msg = ("no trained proposed policy shipped under data/runs/proposed/*/policy.pt: the "
