@@ -85,6 +85,7 @@ dependencies:
       - meshcat==0.3.2
       - mistune==3.4.0
       - mpmath==1.3.0
+      - msgpack==1.2.4
       - myst-nb==1.4.0
       - myst-parser==5.2.0
       - nbclient==0.11.0
@@ -107,6 +108,7 @@ dependencies:
       - pluggy==1.7.0
       - prometheus_client==0.26.0
       - prompt_toolkit==3.0.53
+      - protobuf==7.37.0
       - psutil==7.2.2
       - ptyprocess==0.7.0
       - pure_eval==0.2.4
@@ -123,6 +125,7 @@ dependencies:
       - python-json-logger==4.2.0
       - PyYAML==6.0.4
       - pyzmq==27.3.0
+      - ray==2.60.0
       - referencing==0.37.0
       - requests==2.34.2
       - rfc3339-validator==0.1.4

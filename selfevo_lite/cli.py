@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train-bc": ("selfevo_lite.basic_model:cli_train_bc", "train the transformer basic model (or --model mlp) by BC into data/models/"),
     "train": ("selfevo_lite.training:cli_train", "train rl / rl_rho / proposed with SAC (resumable) into data/runs/"),
     "evaluate": ("selfevo_lite.evaluation:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
+    "sweep": ("selfevo_lite.sweep:cli_sweep", "train method x seed runs as Ray tasks, here or on a Ray cluster; resumes what exists"),
     "train-all": ("selfevo_lite.training:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
     "train-status": ("selfevo_lite.training:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
     "evaluate-all": ("selfevo_lite.evaluation:cli_evaluate_all", "evaluate every shipped policy per seed, merge into the table JSONs"),

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -25,9 +26,10 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.config import ArgumentParser, UserError, non_negative_int
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.mixing import DECISION_KEY, Decision
+from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.scenarios import SCENARIOS, resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
@@ -400,12 +402,34 @@ def cli_evaluate(argv: list[str]) -> int:
     return 0
 
 
+def _evaluate_task(job: tuple[str, list[str]]) -> bytes:
+    """One Ray task of ``evaluate-all --jobs``: ``evaluate ARGV`` run from the repository root ``job[0]``;
+    returns the JSON file it wrote, for the command that started the tasks to land."""
+    root, argv = job
+    os.chdir(root)
+    cli_evaluate(argv)
+    return Path(argv[argv.index("--json") + 1]).read_bytes()
+
+
+def _land_part(job: tuple[str, list[str]], data: bytes) -> None:
+    """Write a finished task's JSON where ``evaluate`` would have (unchanged bytes stay) and list it."""
+    argv = job[1]
+    out = Path(argv[argv.index("--json") + 1])
+    if not out.exists() or out.read_bytes() != data:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(data)
+    if out.resolve().is_relative_to(paths.DATA):
+        manifest.record(out, "python -m selfevo_lite evaluate " + " ".join(argv))
+
+
 def cli_evaluate_all(argv: list[str]) -> int:
     """Evaluate every shipped policy per training seed (skipping up-to-date parts), then merge per method.
 
     Parts go to data/results/parts/eval_<method>_s<seed>.json (recomputed when the policy's sha256 or the
     episode count changed); data/results/eval_<method>.json is the merge of the parts present. rule and
-    bc_rho are evaluated once (no training seeds).
+    bc_rho are evaluated once (no training seeds). With ``--jobs N`` (or ``--address``) the evaluations
+    run as Ray tasks of one CPU each, N at a time on this machine or spread over a Ray cluster; the
+    files are the same as one at a time.
     """
     p = ArgumentParser(prog="python -m selfevo_lite evaluate-all", description=cli_evaluate_all.__doc__)
     p.add_argument("--methods", nargs="+", default=list(agents.METHODS), choices=agents.METHODS)
@@ -413,15 +437,19 @@ def cli_evaluate_all(argv: list[str]) -> int:
     p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2))
     p.add_argument("--seed", type=non_negative_int, default=1000)
     p.add_argument("--trace", type=non_negative_int, default=2)
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help="evaluations at once, as Ray tasks on a local Ray instance (default 1: in this process)")
+    p.add_argument("--address", default=None, help="run the evaluations on a running Ray cluster ('auto' or HOST:PORT)")
     a = p.parse_args(argv)
     parts_dir = paths.RESULTS / "parts"
+    jobs: list[list[str]] = []  # evaluate argv of every evaluation to (re)compute
+    merges: list[tuple[str, list[Path]]] = []
     for m in a.methods:
         common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
         if m not in agents.LEARNED:
             out = paths.RESULTS / f"eval_{m}.json"
-            if out.exists() and json.loads(out.read_text()).get("episodes", 0) >= a.episodes:
-                continue
-            cli_evaluate(["--method", m, "--json", _cli_path(out)] + common)
+            if not (out.exists() and json.loads(out.read_text()).get("episodes", 0) >= a.episodes):
+                jobs.append(["--method", m, "--json", _cli_path(out)] + common)
             continue
         parts = []
         for sd in a.seeds:
@@ -435,9 +463,17 @@ def cli_evaluate_all(argv: list[str]) -> int:
                 fresh = not (old.get("episodes", 0) >= a.episodes and old.get("seed") == a.seed
                              and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
             if fresh:
-                cli_evaluate(["--method", m, "--policy", _cli_path(pol), "--json", _cli_path(out)] + common)
+                jobs.append(["--method", m, "--policy", _cli_path(pol), "--json", _cli_path(out)] + common)
             parts.append(out)
-        if parts:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
-            cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
-                                                                         "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")])
+        if parts:
+            merges.append((m, parts))
+    if a.jobs > 1 or a.address is not None:
+        root = str(Path.cwd())
+        map_tasks(_evaluate_task, [(root, j) for j in jobs], address=a.address, cpus=a.jobs, on_done=_land_part)
+    else:
+        for j in jobs:
+            cli_evaluate(j)
+    for m, parts in merges:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
+        cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
+                                                                     "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")])
     return 0

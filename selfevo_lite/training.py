@@ -166,6 +166,8 @@ def _load_buffer(buf: Any, path: Path) -> None:
 CKPT_FORMAT = 2
 """Version of the checkpoint layout written by :meth:`Trainer.save_checkpoint` (checked on resume)."""
 CKPT_FILES = ("sac.pt", "buffer.npz", "rng.npz", "state.json")
+#: the files of a run the book ships in data/runs/<method>/<seed>/ (written by :meth:`Trainer.write_shipped`)
+SHIPPED_FILES = ("learning_curve.csv", "train_episodes.csv", "policy.pt", "policy.json", "run.json")
 
 
 def read_checkpoint_state(ckpt_dir: str | Path) -> dict:
@@ -536,7 +538,7 @@ class Trainer:
                                           **({"rho": agents.rho_record(self.rho)} if self.rho is not None else {})})
         manifest.dump_json(info, rd / "run.json")
         if self.record_manifest:
-            for name in ("learning_curve.csv", "train_episodes.csv", "policy.pt", "policy.json", "run.json"):
+            for name in SHIPPED_FILES:
                 manifest.record(rd / name, self.command)
 
 

@@ -201,8 +201,8 @@ print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_
 # ```bash
 # # one training run, per method M ∈ {rl, rl_rho, proposed} and seed S ∈ {0, 1, 2}, resumable:
 # python -m selfevo_lite train --method M --steps 200000 --seed S --resume
-# # ... or all nine in stages (5k, 10k, 25k, 50k, 100k, 200k decisions), and where each one stands:
-# python -m selfevo_lite train-all
+# # ... or all nine as Ray tasks on every core (or a Ray cluster: --address auto), and where each one stands:
+# python -m selfevo_lite sweep --methods proposed rl_rho rl --seeds 0 1 2 --steps 200000
 # python -m selfevo_lite train-status
 # # the table (100 episodes per training seed), then the figures and results.md
 # python -m selfevo_lite evaluate-all
@@ -234,8 +234,8 @@ for r in plots.timing_rows(runs):
 #   chapter 5: safe-stop rows at every step, the re-check between decisions, the merge guard up to the
 #   edge of the ego's lane at 4 m/s, and walking pedestrians predicted to the ego's stopping time
 #   (5.4b–5.5c). All nine were trained at one git revision, which each `run.json` names. Evaluation
-#   uses the RHO in each policy's JSON (`train --resume --rho-change` could change it on purpose and
-#   would record `rho_history`; no shipped run has one). The cell below prints each shipped policy's
+#   uses the RHO in each policy's JSON, and `train --resume` refuses a checkpoint made with another RHO.
+#   The cell below prints each shipped policy's
 #   RHO. It also re-drives the crashed episodes of the evaluation with the trained RHO, the defaults and
 #   the yield rule (`python -m selfevo_lite crash-rerun`).
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) is an

@@ -1,0 +1,170 @@
+"""The Ray sweep: trains method × seed runs as Ray tasks, resumes after an interruption, refuses bad addresses.
+
+Every test that starts Ray shuts it down and checks that no Ray process is left behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from selfevo_lite.cli import main
+from selfevo_lite.config import UserError
+from selfevo_lite.raytasks import check_address
+from selfevo_lite.sweep import plan, progress_line, run_state, summary_table, sweep
+from selfevo_lite.training import SHIPPED_FILES
+
+ROOT = Path(__file__).resolve().parent.parent
+STEPS = 60  # quick mode: a checkpoint and evaluations at 0 and 60 decisions (quick_overrides)
+
+
+def ray_processes() -> list[str]:
+    """Command lines of Ray's daemons (gcs_server, raylet) and workers on this machine."""
+    out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout.splitlines()
+    return [line for line in out if any(k in line for k in ("gcs_server", "raylet", "ray::", "default_worker.py"))]
+
+
+@pytest.fixture()
+def no_stray_ray():
+    before = ray_processes()
+    yield
+    deadline = time.monotonic() + 20
+    while ray_processes() != before and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert ray_processes() == before, f"Ray processes left behind: {ray_processes()}"
+
+
+def digest(run_dir: Path) -> dict[str, str]:
+    return {n: hashlib.sha256((run_dir / n).read_bytes()).hexdigest() for n in SHIPPED_FILES}
+
+
+def test_plan_orders_seeds_outermost_and_names_the_train_command(tmp_path):
+    specs = plan(["rl", "proposed"], [0, 1], 500, tmp_path / "runs", tmp_path / "ckpt", {"batch_size": 64})
+    assert [(s.method, s.seed) for s in specs] == [("rl", 0), ("proposed", 0), ("rl", 1), ("proposed", 1)]
+    assert specs[1].run_dir == tmp_path / "runs" / "proposed" / "0"
+    assert specs[1].ckpt_dir == tmp_path / "ckpt" / "proposed" / "0" / "ckpt"
+    assert specs[1].command == ("python -m selfevo_lite train --method proposed --steps 500 --seed 0 --resume "
+                                "--set batch_size=64")
+    with pytest.raises(UserError, match="bc_rho"):
+        plan(["bc_rho"], [0], 10)
+
+
+def test_run_state_of_a_fresh_run_and_its_progress_line(tmp_path):
+    spec = plan(["rl"], [3], 1000, tmp_path / "runs", tmp_path / "ckpt")[0]
+    st = run_state(spec)
+    assert (st.decisions, st.shipped_decisions, st.rate, st.finished) == (0, None, None, False)
+    assert progress_line(spec, st) == "rl seed 3:       0/1000 decisions  - decisions/s  - left"
+    table = summary_table([{"method": "rl", "seed": 3, "status": "trained", "decisions": 1000,
+                            "decisions_per_s": 12.345, "last_eval_return": 600.0}])
+    assert "| rl | 3 | trained | 1000 | 12.3 | 600.00 |" in table
+
+
+def test_a_shipped_run_without_its_checkpoint_is_not_retrained_from_zero(tmp_path):
+    spec = plan(["rl"], [0], 1000, tmp_path / "runs", tmp_path / "ckpt")[0]
+    spec.run_dir.mkdir(parents=True)
+    (spec.run_dir / "run.json").write_text(json.dumps({"num_timesteps": 500}))
+    with pytest.raises(UserError, match="no checkpoint"):
+        sweep([spec])
+    (spec.run_dir / "run.json").write_text(json.dumps({"num_timesteps": 1000}))
+    assert sweep([spec])[0]["status"] == "finished before"  # nothing to train: Ray is not even started
+
+
+@pytest.mark.parametrize("address, message", [
+    ("nonsense", "expected 'auto' or HOST:PORT"),
+    ("127.0.0.1:1", "no Ray head node answers there"),
+    ("ray://127.0.0.1:10001", "ray\\[client\\]"),
+])
+def test_a_bad_address_is_one_clear_line(address, message, capsys, tmp_path, no_stray_ray):
+    with pytest.raises(UserError, match=message):
+        check_address(address)
+    rc = main(["sweep", "--methods", "rl", "--seeds", "0", "--steps", "10", "--address", address, "--allow-dirty",
+               "--runs-root", str(tmp_path / "runs"), "--ckpt-root", str(tmp_path / "ckpt")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("error: --address"), err
+
+
+def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray):
+    """2 methods × 2 seeds on a local Ray instance of 1 CPU (one run at a time, so the kill lands after the first
+    run finished and before the last); started again with 2 CPUs it trains only what is unfinished."""
+    runs, ckpt = tmp_path / "runs", tmp_path / "ckpt"
+    args = [sys.executable, "-m", "selfevo_lite", "sweep", "--methods", "rl", "rl_rho", "--seeds", "0", "1",
+            "--steps", str(STEPS), "--runs-root", str(runs), "--ckpt-root", str(ckpt), "--poll", "1",
+            "--allow-dirty"]
+    env = dict(os.environ, SELFEVO_QUICK="1", PYTHONPATH=str(ROOT))
+    log = (tmp_path / "first.log").open("w")
+    proc = subprocess.Popen(args + ["--cpus", "1"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            start_new_session=True)
+    first = runs / "rl" / "0"
+    try:
+        deadline = time.monotonic() + 240
+        while not (first / "run.json").exists() or not json.loads((first / "run.json").read_text()).get("num_timesteps", 0) >= STEPS:
+            assert proc.poll() is None, (tmp_path / "first.log").read_text()
+            assert time.monotonic() < deadline, "the first run did not finish in 240 s"
+            time.sleep(0.5)
+        time.sleep(1.0)  # let the driver land the first run's files
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the sweep shuts Ray down, checkpoints stay
+        proc.wait(timeout=60)
+    before = digest(first)
+    mtimes = {n: (first / n).stat().st_mtime_ns for n in SHIPPED_FILES}
+    last = runs / "rl_rho" / "1"
+    assert not (last / "run.json").exists() or json.loads((last / "run.json").read_text())["num_timesteps"] < STEPS
+
+    res = subprocess.run(args + ["--cpus", "2"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "| rl | 0 | finished before |" in res.stdout, res.stdout
+    for m in ("rl", "rl_rho"):
+        for s in (0, 1):
+            info = json.loads((runs / m / str(s) / "run.json").read_text())
+            assert info["num_timesteps"] >= STEPS and info["method"] == m and info["seed"] == s
+            assert (ckpt / m / str(s) / "ckpt" / "state.json").exists()
+    assert digest(first) == before
+    assert {n: (first / n).stat().st_mtime_ns for n in SHIPPED_FILES} == mtimes
+    # a sweep's run is the plain trainer's run: the same actor and episodes as `train` with the same settings
+    alone = tmp_path / "alone"
+    res = subprocess.run([sys.executable, "-m", "selfevo_lite", "train", "--method", "rl", "--seed", "0", "--steps",
+                          str(STEPS), "--run-dir", str(alone / "run"), "--ckpt-dir", str(alone / "ckpt"),
+                          "--no-progress"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    for name in ("policy.pt", "train_episodes.csv"):
+        assert (alone / "run" / name).read_bytes() == (first / name).read_bytes(), name
+
+
+def _without_timing(obj):
+    """An evaluation JSON without what depends on the machine's speed or the folder it ran in."""
+    if isinstance(obj, dict):
+        return {k: _without_timing(v) for k, v in obj.items()
+                if k not in ("wall_s", "eval_wall_s", "decisions_per_s", "policy")}
+    if isinstance(obj, list):
+        return [_without_timing(v) for v in obj]
+    return obj
+
+
+def test_evaluate_all_as_ray_tasks_writes_what_one_process_writes(tmp_path, no_stray_ray):
+    results = {}
+    for how, extra in (("one", []), ("ray", ["--jobs", "2"])):
+        data = tmp_path / how / "data"
+        for s in ("0", "1"):
+            shutil.copytree(ROOT / "data" / "runs" / "rl" / s, data / "runs" / "rl" / s)
+        (data / "MANIFEST").write_text("")
+        env = dict(os.environ, SELFEVO_QUICK="1", SELFEVO_DATA=str(data), PYTHONPATH=str(ROOT))
+        res = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate-all", "--methods", "rl", "--episodes",
+                              "1", "--trace", "0"] + extra, cwd=tmp_path / how, env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert res.returncode == 0, res.stderr
+        results[how] = {p.relative_to(data).as_posix(): _without_timing(json.loads(p.read_text()))
+                        for p in sorted((data / "results").rglob("*.json"))}
+        manifest_lines = [x for x in (data / "MANIFEST").read_text().splitlines() if x and not x.startswith("#")]
+        assert sorted(line.split()[1] for line in manifest_lines) == sorted(results[how])
+    assert sorted(results["one"]) == ["results/eval_rl.json", "results/parts/eval_rl_s0.json",
+                                      "results/parts/eval_rl_s1.json"]
+    assert results["ray"] == results["one"]
