@@ -59,7 +59,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
-from selfevo_lite import state as S
+from selfevo_lite import state
 from selfevo_lite.config import check, finite
 from selfevo_lite.kinematics import (
     ACCEL_MAX_MPS2,
@@ -349,7 +349,7 @@ class _StateObservation(ObservationType):
         super().__init__(env)
 
     def space(self) -> spaces.Space:
-        return spaces.Box(0.0, 1.0, shape=(S.STATE_DIM,), dtype=np.float32)
+        return spaces.Box(0.0, 1.0, shape=(state.STATE_DIM,), dtype=np.float32)
 
     def observe(self) -> np.ndarray:
         return self.env._observe()
@@ -710,7 +710,7 @@ class MixedTrafficEnv(AbstractEnv):
         return sc
 
     def _observe(self) -> np.ndarray:
-        return S.build_state(self.scene(), self._last_action)
+        return state.build_state(self.scene(), self._last_action)
 
     def pedestrians(self) -> list[Pedestrian]:
         """The pedestrian objects (with their ``state``: waiting / crossing / done)."""

@@ -1,14 +1,13 @@
 """Chapter 2 — the transformer basic model: attention, shapes, the pre-LN block, training, checkpoints."""
 
 import json
-import shutil
 
 import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
 
-from selfevo_lite import basic_model as bm
+from selfevo_lite import basic_model
 from selfevo_lite import demos, manifest, paths
 
 torch.set_num_threads(1)
@@ -17,13 +16,13 @@ torch.set_num_threads(1)
 def test_own_attention_matches_torch():
     g = torch.Generator().manual_seed(0)
     q, k, v = (torch.randn(3, 4, 28, 16, generator=g) for _ in range(3))
-    theta, w = bm.scaled_dot_product_attention(q, k, v)
+    theta, w = basic_model.scaled_dot_product_attention(q, k, v)
     torch.testing.assert_close(theta, F.scaled_dot_product_attention(q, k, v), atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(w.sum(-1), torch.ones(3, 4, 28))
 
 
 def test_shapes_and_token_layout():
-    m = bm.BasicModel().eval()
+    m = basic_model.BasicModel().eval()
     c = m.cfg
     assert c.n_tokens == 1 + 1 + 2 + 24
     s = torch.rand(5, 259)
@@ -46,7 +45,7 @@ def test_shapes_and_token_layout():
 
 def test_tokenizer_uses_the_right_slices():
     """Changing lidar sector k only changes token 4 + k before attention."""
-    m = bm.BasicModel().eval()
+    m = basic_model.BasicModel().eval()
     s = torch.rand(1, 259)
     s2 = s.clone()
     s2[0, 19 + 30: 19 + 40] += 1.0  # sector 3 = rays 30..39
@@ -56,13 +55,13 @@ def test_tokenizer_uses_the_right_slices():
 
 def test_encoder_block_is_the_papers_pre_ln_form():
     torch.manual_seed(0)
-    blk = bm.EncoderBlock(32, 4, 2.0).eval()
+    blk = basic_model.EncoderBlock(32, 4, 2.0).eval()
     z = torch.randn(2, 10, 32)
     out, _ = blk(z)
     z1 = blk.msa(blk.ln1(z))[0] + z            # z'_l = MSA(LN(z_{l-1})) + z_{l-1}
     z2 = blk.mlp(blk.ln2(z1)) + z1             # z_l = MLP(LN(z'_l)) + z'_l
     torch.testing.assert_close(out, z2)
-    m = bm.BasicModel({"d_model": 32, "n_heads": 4, "n_layers": 1}).eval()
+    m = basic_model.BasicModel({"d_model": 32, "n_heads": 4, "n_layers": 1}).eval()
     s = torch.rand(3, 259)
     y, _ = m.encode(s)
     torch.testing.assert_close(y, m.ln_f(m.blocks[0](m.tokenizer(s))[0]))  # y = LN(z_L)
@@ -70,13 +69,13 @@ def test_encoder_block_is_the_papers_pre_ln_form():
 
 def test_config_validation():
     with pytest.raises(ValueError, match="d_model"):
-        bm.BasicModelConfig(d_model=30, n_heads=4)
+        basic_model.BasicModelConfig(d_model=30, n_heads=4)
     with pytest.raises(ValueError, match="n_lidar_tokens"):
-        bm.BasicModelConfig(n_lidar_tokens=7)
+        basic_model.BasicModelConfig(n_lidar_tokens=7)
     with pytest.raises(ValueError, match="unknown config key"):
-        bm.BasicModel({"width": 3})
+        basic_model.BasicModel({"width": 3})
     with pytest.raises(ValueError, match="val_fraction"):
-        bm.TrainConfig(val_fraction=1.5)
+        basic_model.TrainConfig(val_fraction=1.5)
 
 
 def _synthetic_log(n_ep=16, n=40, seed=0):
@@ -99,7 +98,7 @@ def _synthetic_log(n_ep=16, n=40, seed=0):
 def test_training_reduces_loss_and_splits_by_episode(kind):
     log = _synthetic_log()
     mcfg = {"kind": kind, "d_model": 16, "n_heads": 2, "n_layers": 1, "mlp_hidden": [32]}
-    res = bm.train_bc(log, mcfg, {"max_steps": 200, "eval_every": 20, "batch_size": 64, "lr": 1e-2,
+    res = basic_model.train_bc(log, mcfg, {"max_steps": 200, "eval_every": 20, "batch_size": 64, "lr": 1e-2,
                                   "patience": 100, "horizon_s": 0.5}, progress=False)
     h = res.history
     assert h["train_loss"][-1] < 0.5 * h["train_loss"][0]
@@ -111,27 +110,27 @@ def test_training_reduces_loss_and_splits_by_episode(kind):
 
 def test_split_is_seeded_and_by_episode():
     ep = np.repeat(np.arange(10), 5)
-    a = bm.split_episodes(ep, 0.2, 3)
-    b = bm.split_episodes(ep, 0.2, 3)
+    a = basic_model.split_episodes(ep, 0.2, 3)
+    b = basic_model.split_episodes(ep, 0.2, 3)
     assert [x.tolist() for x in a] == [x.tolist() for x in b]
     assert len(a[1]) == 2 and len(a[0]) == 8
     with pytest.raises(ValueError, match="2 episodes"):
-        bm.split_episodes(np.zeros(5), 0.2, 0)
+        basic_model.split_episodes(np.zeros(5), 0.2, 0)
 
 
 def _save_tiny(tmp_path):
     log = _synthetic_log(n_ep=3, n=40)
     d = demos.save_demos(log, tmp_path / "d.npz")
-    cfg = bm.TrainConfig(max_steps=5, eval_every=5, batch_size=16, horizon_s=0.5)
-    res = bm.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1}, cfg, progress=False)
+    cfg = basic_model.TrainConfig(max_steps=5, eval_every=5, batch_size=16, horizon_s=0.5)
+    res = basic_model.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1}, cfg, progress=False)
     p = tmp_path / "m.pt"
-    bm.save_model(res, p, "test", d, cfg)
+    basic_model.save_model(res, p, "test", d, cfg)
     return p, res
 
 
 def test_save_load_roundtrip_frozen(tmp_path):
     p, res = _save_tiny(tmp_path)
-    m = bm.load_basic_model(p)
+    m = basic_model.load_basic_model(p)
     x = np.random.rand(4, 259).astype(np.float32)
     np.testing.assert_allclose(m.predict(x), res.model.predict(x), atol=1e-6)
     assert not m.training and not any(q.requires_grad for q in m.parameters())
@@ -142,34 +141,34 @@ def test_save_load_roundtrip_frozen(tmp_path):
 def test_corrupted_truncated_missing_checkpoint_raise_naming_the_file(tmp_path):
     p, _ = _save_tiny(tmp_path)
     raw = p.read_bytes()
-    with pytest.raises(bm.CheckpointError, match="nothere.pt.*not found"):
-        bm.load_basic_model(tmp_path / "nothere.pt")
+    with pytest.raises(basic_model.CheckpointError, match="nothere.pt.*not found"):
+        basic_model.load_basic_model(tmp_path / "nothere.pt")
     p.write_bytes(raw[: len(raw) // 2])
-    with pytest.raises(bm.CheckpointError, match=r"m\.pt.*corrupted or truncated"):
-        bm.load_basic_model(p)
+    with pytest.raises(basic_model.CheckpointError, match=r"m\.pt.*corrupted or truncated"):
+        basic_model.load_basic_model(p)
     b = bytearray(raw)
     b[-200] ^= 0xFF
     p.write_bytes(bytes(b))
-    with pytest.raises(bm.CheckpointError, match=r"m\.pt.*sha256"):
-        bm.load_basic_model(p)
+    with pytest.raises(basic_model.CheckpointError, match=r"m\.pt.*sha256"):
+        basic_model.load_basic_model(p)
     # a consistent hash but garbage bytes: torch.load itself must fail with a clear error
     p.write_bytes(b"not a zip" * 10)
     meta = json.loads(p.with_suffix(".json").read_text())
     meta["weights_sha256"] = manifest.sha256_of(p)
     p.with_suffix(".json").write_text(json.dumps(meta))
-    with pytest.raises(bm.CheckpointError, match=r"m\.pt.*corrupted or truncated"):
-        bm.load_basic_model(p)
+    with pytest.raises(basic_model.CheckpointError, match=r"m\.pt.*corrupted or truncated"):
+        basic_model.load_basic_model(p)
     p.with_suffix(".json").unlink()
-    with pytest.raises(bm.CheckpointError, match=r"m\.json.*not found"):
-        bm.load_basic_model(p)
+    with pytest.raises(basic_model.CheckpointError, match=r"m\.json.*not found"):
+        basic_model.load_basic_model(p)
 
 
 # --------------------------------------------------------------------------------- shipped models
 @pytest.mark.parametrize("kind", ["transformer", "mlp"])
 def test_shipped_checkpoint_loads_and_reproduces_its_val_mae(kind):
-    path = bm.DEFAULT_PATHS[kind]
-    m = bm.load_basic_model(path)  # checks sha256 against its JSON and data/MANIFEST
-    meta = bm.read_model_json(path)
+    path = basic_model.DEFAULT_PATHS[kind]
+    m = basic_model.load_basic_model(path)  # checks sha256 against its JSON and data/MANIFEST
+    meta = basic_model.read_model_json(path)
     assert meta["kind"] == kind and meta["data_sha256"] == manifest.sha256_of(demos.DEFAULT_DEMOS)
     for f in (path, path.with_suffix(".json")):
         assert manifest.read()[f.relative_to(paths.DATA).as_posix()]["sha256"] == manifest.sha256_of(f)
@@ -182,7 +181,7 @@ def test_shipped_checkpoint_loads_and_reproduces_its_val_mae(kind):
     assert err[0] < 0.5 * meta["metrics"]["baseline_val_mae_v_mps"]  # learnt something real
     assert meta["train_time_s"] > 0 and meta["provenance"]["command"].startswith("python -m selfevo_lite train-bc")
     if kind == "transformer":
-        assert isinstance(bm.BasicModel.load(), bm.BasicModel)
+        assert isinstance(basic_model.BasicModel.load(), basic_model.BasicModel)
 
 
 def test_cli_quick_mode_trains_a_few_hundred_steps(tmp_path):
@@ -190,12 +189,12 @@ def test_cli_quick_mode_trains_a_few_hundred_steps(tmp_path):
 
     out = tmp_path / "q.pt"
     assert main(["train-bc", "--quick", "--model", "mlp", "--out", str(out), "--steps", "60"]) == 0
-    meta = bm.read_model_json(out)
-    assert meta["metrics"]["steps_run"] <= 60 and bm.load_basic_model(out).predict(np.zeros(259)).shape == (2,)
+    meta = basic_model.read_model_json(out)
+    assert meta["metrics"]["steps_run"] <= 60 and basic_model.load_basic_model(out).predict(np.zeros(259)).shape == (2,)
 
 
 def test_neutral_features_hide_the_action_history():
-    m = bm.BasicModel({"neutral_features": ["last_accel", "last_steer"]}).eval()
+    m = basic_model.BasicModel({"neutral_features": ["last_accel", "last_steer"]}).eval()
     s = torch.rand(2, 259)
     s2 = s.clone()
     s2[:, 5:7] = torch.rand(2, 2)  # last_accel, last_steer
@@ -203,7 +202,7 @@ def test_neutral_features_hide_the_action_history():
     s2[:, 3] += 0.1  # speed is still seen
     assert not torch.allclose(m(s), m(s2))
     with pytest.raises(ValueError, match="neutral_features"):
-        bm.BasicModelConfig(neutral_features=("speedd",))
+        basic_model.BasicModelConfig(neutral_features=("speedd",))
     from selfevo_lite.cli import main
 
     with pytest.raises(SystemExit) as e:
@@ -213,7 +212,7 @@ def test_neutral_features_hide_the_action_history():
 
 def test_training_is_seeded_and_reproducible():
     log = _synthetic_log(n_ep=4, n=30)
-    runs = [bm.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1},
+    runs = [basic_model.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1},
                         {"max_steps": 15, "eval_every": 5, "batch_size": 32, "horizon_s": 0.5, "seed": s},
                         progress=False) for s in (1, 1, 2)]
     sd = [r.model.state_dict() for r in runs]

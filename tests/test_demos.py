@@ -1,8 +1,5 @@
 """Chapter 2 — demonstration logs: label slicing, file format and errors (demos), the expert (expert), the recorder (demo_recorder)."""
 
-import json
-import os
-
 import numpy as np
 import pytest
 

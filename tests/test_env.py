@@ -6,8 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import selfevo_lite  # noqa: F401
-from selfevo_lite import env as E
+from selfevo_lite.env import MixedTrafficEnv, Pedestrian, TrafficVehicle
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
 from selfevo_lite.rule_driver import RuleDriver, run_episode
 from selfevo_lite.scene import Scene
@@ -39,7 +38,7 @@ def test_registered_and_seeded_determinism():
 def test_spaces_obs_and_info():
     env = gym.make(ID)
     obs, info = env.reset(seed=1)
-    assert isinstance(env.unwrapped, E.MixedTrafficEnv)
+    assert isinstance(env.unwrapped, MixedTrafficEnv)
     assert env.observation_space.shape == (259,) and env.action_space.shape == (2,)
     assert obs.dtype == np.float32 and obs.shape == (259,)
     for _ in range(60):
@@ -112,7 +111,7 @@ def test_pedestrian_crosses_and_traffic_brakes_for_it():
     u = env.unwrapped
     env.reset(seed=5)
     (ped,) = u.pedestrians()
-    assert ped in u.road.vehicles and isinstance(ped, E.Pedestrian)
+    assert ped in u.road.vehicles and isinstance(ped, Pedestrian)
     y0 = ped.position[1]
     assert y0 < u.l_min or y0 > u.l_max
     states = set()
@@ -125,7 +124,7 @@ def test_pedestrian_crosses_and_traffic_brakes_for_it():
     env.reset(seed=5)
     (ped,) = u.pedestrians()
     ped.position = np.array([150.0, 8.0]); ped.state = "crossing"; ped.walk_speed = ped.speed = 1e-3
-    car = E.TrafficVehicle(u.road, [100.0, 8.0], 0.0, 10.0, target_lane_index=("a", "b", 2), target_speed=10.0)
+    car = TrafficVehicle(u.road, [100.0, 8.0], 0.0, 10.0, target_lane_index=("a", "b", 2), target_speed=10.0)
     car.sl_id, car.enable_lane_change = 99, False
     u.road.vehicles.append(car)
     assert u.road.neighbour_vehicles(car)[0] is ped
@@ -149,7 +148,7 @@ def test_pedestrian_gate_keeps_stopping_distance():
             for p, st in before.items():
                 if st == "waiting" and p.state != "waiting":
                     for v in u.road.vehicles:
-                        if isinstance(v, E.Pedestrian):
+                        if isinstance(v, Pedestrian):
                             continue
                         # positions moved one step since the gate check: allow one step of travel (v·0.1 s)
                         gap = p.position[0] - p.LENGTH / 2 - (v.position[0] + v.LENGTH / 2) + v.speed * 0.1
@@ -223,7 +222,7 @@ def test_obstacle_collision_offroad_arrival_and_time_limit():
 ])
 def test_bad_config_raises_value_error_naming_the_key(bad, key):
     with pytest.raises(ValueError, match=key):
-        E.MixedTrafficEnv(bad)
+        MixedTrafficEnv(bad)
 
 
 def test_zero_pedestrians_and_reset_options_config():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import umsgpack
 
-from selfevo_lite import replay3d as R
+from selfevo_lite import replay3d
 from _fakes_ch03 import FakePlan, PlannerFakeBase
 from selfevo_lite.episode_log import record_episode
 
@@ -33,7 +33,7 @@ def log():
 
 @pytest.fixture(scope="module")
 def page_and_window(log):
-    vis = R.replay(log, stride=2)
+    vis = replay3d.replay(log, stride=2)
     return vis.static_html(), vis.window
 
 
@@ -45,16 +45,16 @@ def _decoded(page):
 
 def test_static_html_is_self_contained(page_and_window):
     page, _ = page_and_window
-    assert R.external_urls(page) == []
+    assert replay3d.external_urls(page) == []
     assert "<script src" not in page.lower() and "<link" not in page.lower()
     assert "fetch(" not in page.split("</script>", 1)[1], "commands must be inline, not fetched"
-    bundle = R.meshcat_bundle_path().read_text(encoding="utf-8")
+    bundle = replay3d.meshcat_bundle_path().read_text(encoding="utf-8")
     assert bundle[:2000] in page and len(page) > len(bundle), "meshcat's three.js bundle must be inline"
     # the checker itself catches what it should
     bad = page.replace("<body", '<body><img src="https://cdn.example.org/x.png"><script src="//cdn.example.org/a.js"></script', 1)
-    found = R.external_urls(bad)
+    found = replay3d.external_urls(bad)
     assert "https://cdn.example.org/x.png" in found and "//cdn.example.org/a.js" in found
-    assert R.external_urls("new WebSocket('wss://example.com/socket')") == ["wss://example.com/socket"]
+    assert replay3d.external_urls("new WebSocket('wss://example.com/socket')") == ["wss://example.com/socket"]
 
 
 def test_page_contains_every_object_and_the_animation(log, page_and_window):
@@ -69,7 +69,7 @@ def test_page_contains_every_object_and_the_animation(log, page_and_window):
     for pid, kind in kinds.items():
         geom = objs[f"{world}/{kind}_{pid}"]["object"]["geometries"][0]["type"]
         assert geom == ("CylinderGeometry" if kind == "pedestrian" else "BoxGeometry"), (kind, geom)
-    assert sum(p.startswith(f"{world}/plan/seg") for p in objs) == R.PLAN_SEGMENTS
+    assert sum(p.startswith(f"{world}/plan/seg") for p in objs) == replay3d.PLAN_SEGMENTS
     anims = [c for c in cmds if c["type"] == "set_animation"]
     assert len(anims) == 1
     clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
@@ -100,21 +100,21 @@ def test_parked_before_appearing():
     cut = [e for e in log.events if e["kind"] == "cut_in_appears"]
     if not cut:
         pytest.fail(f"the cut-in vehicle never appeared (outcome {log.outcome})")
-    page = R.replay(log, stride=5).static_html()
+    page = replay3d.replay(log, stride=5).static_html()
     cmds = _decoded(page)
     anim = next(c for c in cmds if c["type"] == "set_animation")
     clips = {a["path"]: a["clip"] for a in anim["animations"]}
     pos = next(t for t in clips[f"/meshcat/replay/world/vehicle_{cut[0]['id']}"]["tracks"] if t["name"] == ".position")
     t_app = cut[0]["t"]
     z = [(k["time"] * 0.1, k["value"][2]) for k in pos["keys"]]
-    assert all(v == R.PARK_Z for t, v in z if t < t_app - 0.2)
+    assert all(v == replay3d.PARK_Z for t, v in z if t < t_app - 0.2)
     assert all(v > 0 for t, v in z if t > t_app + 0.2)
 
 
 def test_offline_window_is_not_a_server():
-    win = R.OfflineWindow()
+    win = replay3d.OfflineWindow()
     assert win.web_url is None
     with pytest.raises(RuntimeError):
         win.open()
-    html = R.iframe_html(R.static_page([]))
+    html = replay3d.iframe_html(replay3d.static_page([]))
     assert 'class="selfevo-replay3d"' in html and "srcdoc=" in html and "<script" not in html.split("srcdoc=")[0]

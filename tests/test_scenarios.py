@@ -2,7 +2,6 @@
 methods drive the course, sensor traces match the states, logs round-trip."""
 
 import json
-import math
 import warnings
 
 import numpy as np
@@ -21,7 +20,6 @@ from selfevo_lite.episode_log import (
 )
 from selfevo_lite.kinematics import WHEELBASE_M
 from selfevo_lite.evaluation import run_episode
-from selfevo_lite.scene import Participant
 from selfevo_lite.stats import summarise
 
 from _fakes_ch03 import FakePlan, PlannerFakeBase

@@ -26,8 +26,8 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-import selfevo_lite.env  # registers selfevo_lite/MixedTraffic-v0
-from selfevo_lite import bev, env as E, kinematics as K, reward as R, state as S
+from selfevo_lite import bev, kinematics, state
+from selfevo_lite.env import EnvConfig  # importing selfevo_lite.env registers selfevo_lite/MixedTraffic-v0
 from selfevo_lite.rule_driver import RuleDriver, run_episode
 
 # %% [markdown]
@@ -54,7 +54,7 @@ from selfevo_lite.rule_driver import RuleDriver, run_episode
 env = gym.make("selfevo_lite/MixedTraffic-v0")
 base = env.unwrapped
 obs, info = env.reset(seed=1)
-for k, v in sorted(E.EnvConfig().__dict__.items()):
+for k, v in sorted(EnvConfig().__dict__.items()):
     print(f"{k:30s} {v}")
 
 # %%
@@ -98,19 +98,19 @@ def highway_env_bicycle(z, v, delta, dt, length=5.0):
     return np.array([x + v * math.cos(phi + beta) * dt, y + v * math.sin(phi + beta) * dt,
                      phi + v * math.sin(beta) / (length / 2) * dt])
 
-z_ours = K.bicycle_rollout([0, 0, 0], np.tile([10.0, 0.2], (80, 1)), K.DT_S, K.WHEELBASE_M)
+z_ours = kinematics.bicycle_rollout([0, 0, 0], np.tile([10.0, 0.2], (80, 1)), kinematics.DT_S, kinematics.WHEELBASE_M)
 z_he = [np.zeros(3)]
 for _ in range(80):
-    z_he.append(highway_env_bicycle(z_he[-1], 10.0, 0.2, K.DT_S))
+    z_he.append(highway_env_bicycle(z_he[-1], 10.0, 0.2, kinematics.DT_S))
 z_he = np.array(z_he)
 fig, ax = plt.subplots(figsize=(5, 5))
-ax.plot(z_ours[:, 0], z_ours[:, 1], label=f"paper / ours: R = L/tan δ = {K.WHEELBASE_M / math.tan(0.2):.2f} m")
+ax.plot(z_ours[:, 0], z_ours[:, 1], label=f"paper / ours: R = L/tan δ = {kinematics.WHEELBASE_M / math.tan(0.2):.2f} m")
 ax.plot(z_he[:, 0], z_he[:, 1], "--", label=f"highway-env (slip β): R = {2.5 / math.sin(math.atan(0.5 * math.tan(0.2))):.2f} m")
 ax.set_aspect("equal"); ax.invert_yaxis(); ax.legend(fontsize=8)
 ax.set_xlabel("x (m)"); ax.set_ylabel("y (m, +y = right)"); ax.set_title("8 s at v = 10 m/s, δ_f = 0.2 rad (turns right)")
 plt.show()
-print("constants:", dict(WHEELBASE_M=K.WHEELBASE_M, ACCEL_MAX_MPS2=K.ACCEL_MAX_MPS2,
-                         STEER_MAX_RAD=round(K.STEER_MAX_RAD, 4), DT_S=K.DT_S))
+print("constants:", dict(WHEELBASE_M=kinematics.WHEELBASE_M, ACCEL_MAX_MPS2=kinematics.ACCEL_MAX_MPS2,
+                         STEER_MAX_RAD=round(kinematics.STEER_MAX_RAD, 4), DT_S=kinematics.DT_S))
 
 # %% [markdown]
 # In `env.step([a₀, a₁])` the action maps to $a = 5a_0$ m/s² and $\delta_f = a_1\pi/6$ rad, and the
@@ -122,9 +122,9 @@ print("constants:", dict(WHEELBASE_M=K.WHEELBASE_M, ACCEL_MAX_MPS2=K.ACCEL_MAX_M
 # The paper follows MetaDrive; so do we (MetaDrive's `LidarStateObservation`):
 
 # %%
-print("EGO  ", S.EGO, S.EGO_FEATURES)
-print("NAVI ", S.NAVI, S.NAVI_FEATURES)
-print("LIDAR", S.LIDAR, f"{S.LIDAR_DIM} rays, {S.LIDAR_RANGE_M:.0f} m range, distance / range (1 = nothing)")
+print("EGO  ", state.EGO, state.EGO_FEATURES)
+print("NAVI ", state.NAVI, state.NAVI_FEATURES)
+print("LIDAR", state.LIDAR, f"{state.LIDAR_DIM} rays, {state.LIDAR_RANGE_M:.0f} m range, distance / range (1 = nothing)")
 
 # %% [markdown]
 # The ego features are distances to the left and right road edges over the road width, the heading
@@ -157,7 +157,7 @@ while True:
     log["t"].append(info["time_s"]); log["x"].append(info["x"]); log["v"].append(info["speed"])
     log["ped_y"].append(near.y if near is not None else np.nan)
     log["ped_dx"].append(near.x - sc.ego.x if near is not None else np.nan)
-    lid = obs[S.LIDAR] * S.LIDAR_RANGE_M
+    lid = obs[state.LIDAR] * state.LIDAR_RANGE_M
     log["front_lidar_m"].append(min(lid[:11].min(), lid[-10:].min()))  # rays within ±15° of ahead
     for k in ("r_d", "r_v", "r_c", "r_s"):
         log[k].append(info["rewards"][k])
@@ -170,13 +170,13 @@ print(f"episode: {len(log['t'])} steps, arrived={info['arrived']}, crashed={info
 sc, o = snap
 fig = plt.figure(figsize=(13, 4.2))
 ax = fig.add_subplot(1, 2, 1)
-bev.draw_scene(ax, sc, behind_m=20, ahead_m=55, lidar=o[S.LIDAR], title=f"t = {sc.time_s:.1f} s: bird's-eye view with the lidar hits")
+bev.draw_scene(ax, sc, behind_m=20, ahead_m=55, lidar=o[state.LIDAR], title=f"t = {sc.time_s:.1f} s: bird's-eye view with the lidar hits")
 ax.legend(loc="lower right", fontsize=7)
 axp = fig.add_subplot(1, 2, 2, projection="polar")
-bev.draw_lidar_polar(axp, o[S.LIDAR], title="the same scan: ray 0 up (ahead), clockwise")
+bev.draw_lidar_polar(axp, o[state.LIDAR], title="the same scan: ray 0 up (ahead), clockwise")
 plt.tight_layout(); plt.show()
-for k, v in S.describe(o).items():
-    if k in S.EGO_FEATURES:
+for k, v in state.describe(o).items():
+    if k in state.EGO_FEATURES:
         print(f"{k:16s} {v:.3f}")
 
 # %% [markdown]
@@ -188,12 +188,12 @@ boxes = [dict(x=35.0, y=4.0, length=2.0, width=2.0), dict(x=20.0, y=14.0, length
          dict(x=0.0, y=4.0, length=2.0, width=2.0), dict(x=20.0, y=-8.0, length=2.0, width=2.0)]
 genv = gym.make("selfevo_lite/MixedTraffic-v0", config=dict(vehicles_count=0, pedestrians_count=0, ego_lane=1, obstacles=boxes))
 gobs, _ = genv.reset(seed=0)
-lid = gobs[S.LIDAR] * S.LIDAR_RANGE_M
+lid = gobs[state.LIDAR] * state.LIDAR_RANGE_M
 for ray, where in ((0, "ahead"), (60, "right (+y)"), (120, "behind"), (180, "left (-y)")):
     print(f"ray {ray:3d} ({where:10s}): {lid[ray]:.3f} m")
 fig = plt.figure(figsize=(11, 3.5))
-bev.draw_scene(fig.add_subplot(1, 2, 1), genv.unwrapped.scene(), behind_m=25, ahead_m=25, lidar=gobs[S.LIDAR])
-bev.draw_lidar_polar(fig.add_subplot(1, 2, 2, projection="polar"), gobs[S.LIDAR])
+bev.draw_scene(fig.add_subplot(1, 2, 1), genv.unwrapped.scene(), behind_m=25, ahead_m=25, lidar=gobs[state.LIDAR])
+bev.draw_lidar_polar(fig.add_subplot(1, 2, 2, projection="polar"), gobs[state.LIDAR])
 plt.tight_layout(); plt.show()
 
 # %% [markdown]

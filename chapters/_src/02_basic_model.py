@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from selfevo_lite import basic_model as bm
+from selfevo_lite import basic_model
 from selfevo_lite import demos, state
 from selfevo_lite.exercises.grader import check
 
@@ -164,14 +164,14 @@ except Exception as exc:  # the notebook keeps running whatever happens
 # sector 12 behind, sector 18 the left.
 
 # %%
-model = bm.load_basic_model()  # data/models/basic_model.pt, sha256-checked, frozen
+model = basic_model.load_basic_model()  # data/models/basic_model.pt, sha256-checked, frozen
 cfg = model.cfg
 print(cfg)
 print(f"{model.n_params():,} parameters; tokens: {model.tokenizer.token_names()[:5]} ... {model.tokenizer.token_names()[-1]}")
 
 # the pedestrian state used below: a validation record with a pedestrian on the road 8-25 m ahead
 # while the expert yields (its speed 2 s later is at least 2 m/s lower than now)
-meta = bm.read_model_json()
+meta = basic_model.read_model_json()
 idx_l, lab_l = demos.make_labels(log.t, log.speed, log.y, log.episode)
 v_later = np.full(len(log), np.nan)
 v_later[idx_l] = lab_l[:, 0]
@@ -219,9 +219,9 @@ plt.show()
 # from `torch.nn.TransformerEncoder`:
 
 # %%
-print(inspect.getsource(bm.scaled_dot_product_attention))
-print(inspect.getsource(bm.EncoderBlock.forward))
-print(inspect.getsource(bm.BasicModel.encode))
+print(inspect.getsource(basic_model.scaled_dot_product_attention))
+print(inspect.getsource(basic_model.EncoderBlock.forward))
+print(inspect.getsource(basic_model.BasicModel.encode))
 
 # %% [markdown]
 # The regression head is one linear layer on $\mathbf y$ at the readout token; it outputs the
@@ -262,12 +262,12 @@ except Exception as exc:
 
 # %%
 RETRAIN = False
-models = {"transformer": model, "mlp": bm.load_basic_model(bm.DEFAULT_PATHS["mlp"])}
-metas = {k: bm.read_model_json(p) for k, p in bm.DEFAULT_PATHS.items()}
+models = {"transformer": model, "mlp": basic_model.load_basic_model(basic_model.DEFAULT_PATHS["mlp"])}
+metas = {k: basic_model.read_model_json(p) for k, p in basic_model.DEFAULT_PATHS.items()}
 if RETRAIN:
     for kind in ("transformer", "mlp"):
-        res = bm.train_bc(log, bm.BasicModelConfig(kind=kind),
-                          bm.TrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
+        res = basic_model.train_bc(log, basic_model.BasicModelConfig(kind=kind),
+                          basic_model.TrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
         models[kind] = res.model
         metas[kind] = {**metas[kind], "history": res.history, "metrics": res.metrics,
                        "train_time_s": res.train_time_s}
@@ -408,7 +408,7 @@ for kind, m in models.items():
 # %%
 few = {}
 for n_ep in (2, 0):  # 0 = all training episodes
-    r = bm.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
+    r = basic_model.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
                                            "patience": 10_000, "max_train_episodes": n_ep}, progress=False)
     few["2 episodes" if n_ep else "all training episodes"] = r
 fig, ax = plt.subplots(figsize=(7, 3.2))

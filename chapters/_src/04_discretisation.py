@@ -30,7 +30,7 @@ import inspect
 import matplotlib.pyplot as plt
 import numpy as np
 
-from selfevo_lite import discretise as D
+from selfevo_lite import discretise
 from selfevo_lite.exercises.grader import check
 from selfevo_lite.scene import EgoView, Scene
 
@@ -55,18 +55,18 @@ from selfevo_lite.scene import EgoView, Scene
 # lane-centre span of a three-lane road). The code is the equations, vectorised:
 
 # %%
-print(f"KAPPA = {D.KAPPA}, SIGMA = {D.SIGMA}, eta in [{D.ETA_MIN}, {D.ETA_MAX}], bc_rho's fixed eta = {D.ETA_DEFAULT}")
-for fn in (D.layer_count, D.lateral_grid, D.snap_lateral):
+print(f"KAPPA = {discretise.KAPPA}, SIGMA = {discretise.SIGMA}, eta in [{discretise.ETA_MIN}, {discretise.ETA_MAX}], bc_rho's fixed eta = {discretise.ETA_DEFAULT}")
+for fn in (discretise.layer_count, discretise.lateral_grid, discretise.snap_lateral):
     src = inspect.getsource(fn)
     body = src[src.index('"""', src.index('"""') + 3) + 3:]  # drop the docstring
     print(src.split("\n")[0], body.rstrip(), sep="", end="\n\n")
 
 # %%
-print("n for eta = 1, 1.9, 2, 3.5, 12:", [D.layer_count(e) for e in (1, 1.9, 2, 3.5, 12)])
-print("grid on the road edges, n = 4:", D.lateral_grid(-2.0, 10.0, 4))
-print("snap 5.3 m with n = 4:", D.snap_lateral(5.3, -2.0, 10.0, 4), "| with n = 12:", D.snap_lateral(5.3, -2.0, 10.0, 12))
+print("n for eta = 1, 1.9, 2, 3.5, 12:", [discretise.layer_count(e) for e in (1, 1.9, 2, 3.5, 12)])
+print("grid on the road edges, n = 4:", discretise.lateral_grid(-2.0, 10.0, 4))
+print("snap 5.3 m with n = 4:", discretise.snap_lateral(5.3, -2.0, 10.0, 4), "| with n = 12:", discretise.snap_lateral(5.3, -2.0, 10.0, 12))
 try:
-    D.lateral_grid(10.0, -2.0, 4)
+    discretise.lateral_grid(10.0, -2.0, 4)
 except ValueError as exc:
     print("bad input is refused:", exc)
 
@@ -98,12 +98,12 @@ except ValueError as exc:
 scene = Scene(0.0, EgoView(0.0, 4.0, 0.0, 10.0), (), -2.0, 10.0, (0.0, 4.0, 8.0), 4.0)
 etas = [1, 2, 3, 4, 6, 12]
 fig, axs = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
-for ax, span in zip(axs, D.SPANS):
-    lo, hi = D.grid_span(scene, span)
+for ax, span in zip(axs, discretise.SPANS):
+    lo, hi = discretise.grid_span(scene, span)
     for k, eta in enumerate(etas):
-        g = D.lateral_grid(lo, hi, D.layer_count(eta))
+        g = discretise.lateral_grid(lo, hi, discretise.layer_count(eta))
         ax.plot(np.full_like(g, k), g, "o", ms=6, label=None)
-        ax.text(k, hi + 1.2, f"n={D.layer_count(eta)}", ha="center", fontsize=8)
+        ax.text(k, hi + 1.2, f"n={discretise.layer_count(eta)}", ha="center", fontsize=8)
     for yl in (-2.0, 10.0):
         ax.axhline(yl, color="k", lw=2)
     for yl in (2.0, 6.0):
@@ -126,10 +126,10 @@ plt.show()
 
 # %%
 def draw_snap(eta=3.0, d_f=5.3, span="lane_centres", ax=None):
-    lo, hi = D.grid_span(scene, span)
-    n = D.layer_count(eta)
-    g = D.lateral_grid(lo, hi, n)
-    snapped = D.snap_lateral(d_f, lo, hi, n)
+    lo, hi = discretise.grid_span(scene, span)
+    n = discretise.layer_count(eta)
+    g = discretise.lateral_grid(lo, hi, n)
+    snapped = discretise.snap_lateral(d_f, lo, hi, n)
     own = ax is None
     if own:
         fig, ax = plt.subplots(figsize=(9, 1.9))
@@ -148,9 +148,9 @@ def draw_snap(eta=3.0, d_f=5.3, span="lane_centres", ax=None):
 try:
     import ipywidgets as widgets
 
-    widgets.interact(draw_snap, eta=widgets.FloatSlider(value=3.0, min=D.ETA_MIN, max=D.ETA_MAX, step=0.1),
+    widgets.interact(draw_snap, eta=widgets.FloatSlider(value=3.0, min=discretise.ETA_MIN, max=discretise.ETA_MAX, step=0.1),
                      d_f=widgets.FloatSlider(value=5.3, min=-2.0, max=10.0, step=0.05),
-                     span=widgets.Dropdown(options=list(D.SPANS), value="lane_centres"), ax=widgets.fixed(None))
+                     span=widgets.Dropdown(options=list(discretise.SPANS), value="lane_centres"), ax=widgets.fixed(None))
 except ImportError:
     print("ipywidgets is not installed: the static figure below shows the same thing")
 
