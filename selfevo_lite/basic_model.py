@@ -45,10 +45,12 @@ import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+from tqdm.auto import tqdm
 
 from selfevo_lite import demos, manifest, paths
 from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.config import asdict as cfg_asdict
+from selfevo_lite.state import EGO_FEATURES
 
 OBS_DIM = demos.OBS_DIM
 EGO_DIM, NAVI_DIM, LIDAR_DIM = 9, 10, 240
@@ -92,8 +94,6 @@ class BasicModelConfig:
 
     def __post_init__(self) -> None:
         n = type(self).__name__
-        from selfevo_lite.state import EGO_FEATURES
-
         self.neutral_features = tuple(self.neutral_features)
         bad = [f for f in self.neutral_features if f not in EGO_FEATURES]
         check(not bad, n, "neutral_features", self.neutral_features, f"names from {EGO_FEATURES}")
@@ -207,8 +207,6 @@ class _Normalised(nn.Module):
     cfg: BasicModelConfig
 
     def _init_stats(self) -> None:
-        from selfevo_lite.state import EGO_FEATURES
-
         self.register_buffer("y_mean", torch.zeros(2))
         self.register_buffer("y_std", torch.ones(2))
         self._neutral_idx = [EGO_FEATURES.index(f) for f in self.cfg.neutral_features]
@@ -494,8 +492,6 @@ def _norm_mse(model: _Normalised, x: np.ndarray, y: np.ndarray) -> float:
 
 
 def _tqdm(total: int, desc: str, enable: bool):
-    from tqdm.auto import tqdm
-
     return tqdm(total=total, desc=desc, disable=not enable, leave=False, mininterval=1.0)
 
 

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from selfevo_lite import paths
+from selfevo_lite import manifest, paths
 from selfevo_lite.kinematics import DT_S
 
 #: Format version written into ``meta_json``.
@@ -181,8 +181,6 @@ def load_demos(path: str | Path | None = None, check_manifest: bool = True) -> D
 
 def _check_manifest(path: Path, err: type[Exception], what: str) -> None:
     """If ``path`` lies under data/ and is listed in data/MANIFEST, compare its sha256."""
-    from selfevo_lite import manifest
-
     try:
         rel = path.resolve().relative_to(paths.DATA).as_posix()
     except ValueError:

@@ -60,7 +60,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from selfevo_lite import state
-from selfevo_lite.config import check, finite
+from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.kinematics import (
     ACCEL_MAX_MPS2,
     DT_S,
@@ -197,8 +197,6 @@ class EnvConfig:
     def reward_config(self) -> RewardConfig:
         if isinstance(self.reward, RewardConfig):
             return self.reward
-        from selfevo_lite.config import from_dict
-
         return from_dict(RewardConfig, self.reward)
 
 

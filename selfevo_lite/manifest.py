@@ -11,12 +11,14 @@ versions to store beside a result.
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
 import platform
 import subprocess
 import sys
+from importlib import metadata
 from pathlib import Path
 
 from selfevo_lite import paths
@@ -57,8 +59,6 @@ def render(entries: dict[str, dict]) -> str:
 
 def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
     """Add or replace the manifest line of ``path`` (a file under data/); returns its sha256."""
-    import fcntl
-
     manifest = manifest or paths.MANIFEST
     path = Path(path).resolve()
     rel = path.relative_to(manifest.parent.resolve()).as_posix()
@@ -115,8 +115,6 @@ def git_revision() -> str:
 
 def provenance(command: str, seed: int | None = None, **extra) -> dict:
     """What to store beside a result: command, seed, git revision, Python and library versions."""
-    from importlib import metadata
-
     versions = {}
     for pkg in ("torch", "numpy", "casadi", "highway-env", "gymnasium", "stable-baselines3", "matplotlib"):
         try:

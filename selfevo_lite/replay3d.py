@@ -26,10 +26,12 @@ keyframed (position, rotation, length) onto the latest plan's predicted ζ_0..ζ
 
 from __future__ import annotations
 
+import argparse
 import base64
 import html as _html
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -52,14 +54,14 @@ COLORS = {"ego": rgb_int("ego"), "vehicle": rgb_int("vehicle"), "obstacle": rgb_
 def _meshcat():
     """``(meshcat, meshcat.geometry, meshcat.transformations)``, imported on first use."""
     import meshcat  # optional dependency, only needed for the 3D replay
-    from meshcat import geometry, transformations
+    from meshcat import geometry, transformations  # optional: meshcat is only needed for the 3D replay
 
     return meshcat, geometry, transformations
 
 
 def meshcat_bundle_path() -> Path:
     """meshcat's three.js viewer bundle (``viewer/dist/main.min.js``)."""
-    import meshcat
+    import meshcat  # optional: meshcat is only needed for the 3D replay
 
     return Path(meshcat.__file__).resolve().parent / "viewer" / "dist" / "main.min.js"
 
@@ -76,14 +78,14 @@ class OfflineWindow:
     web_url = None
 
     def __init__(self) -> None:
-        from meshcat.servers.tree import SceneTree
+        from meshcat.servers.tree import SceneTree  # optional: meshcat is only needed for the 3D replay
 
         self._SceneTree = SceneTree
         self.tree = SceneTree()
 
     def send(self, command: Any) -> None:
-        import umsgpack
-        from meshcat.servers.tree import find_node
+        import umsgpack  # optional: meshcat is only needed for the 3D replay
+        from meshcat.servers.tree import find_node  # optional: meshcat is only needed for the 3D replay
 
         data = command.lower()
         kind = data["type"]
@@ -111,7 +113,7 @@ class OfflineWindow:
 
     def commands(self) -> list[bytes]:
         """The msgpack blobs in the order meshcat's server would send them."""
-        from meshcat.servers.tree import walk
+        from meshcat.servers.tree import walk  # optional: meshcat is only needed for the 3D replay
 
         out = []
         for node in walk(self.tree):
@@ -198,7 +200,7 @@ def static_page(commands: list[bytes], title: str = "selfevo-lite 3D replay") ->
 
 def offline_visualizer():
     """``meshcat.Visualizer`` on an :class:`OfflineWindow` (no server)."""
-    import meshcat
+    import meshcat  # optional: meshcat is only needed for the 3D replay
 
     return meshcat.Visualizer(window=OfflineWindow())
 
@@ -297,7 +299,7 @@ def _part_pose(transforms, kind: str, x: float, y: float, heading: float) -> np.
 
 def build_animation(vis: Any, log: EpisodeLog, nodes: dict[int, str], stride: int = 2, follow: bool = True):
     """Keyframe every ``stride``-th frame (and the last); returns the ``meshcat.animation.Animation``."""
-    from meshcat.animation import Animation
+    from meshcat.animation import Animation  # optional: meshcat is only needed for the 3D replay
 
     _, _, transforms = _meshcat()
     if stride < 1:
@@ -362,7 +364,7 @@ def replay(log: EpisodeLog, live: bool = False, stride: int = 2, play: bool = Tr
     """
     if vis is None:
         if live:
-            import meshcat
+            import meshcat  # optional: meshcat is only needed for the 3D replay
 
             vis = meshcat.Visualizer()
         else:
@@ -385,8 +387,6 @@ def external_urls(page: str) -> list[str]:
     (``http://www.w3.org/...``, which name a namespace and are never fetched) and the bundle's
     ``ws://${location.host}`` template (same origin, used only by ``viewer.connect()``, which a static
     page never calls)."""
-    import re
-
     out = []
     for m in re.finditer(r"""(?:https?|wss?)://[^\s"'<>)\\]+""", page):
         u = m.group(0)
@@ -408,8 +408,6 @@ def write_replay(log: EpisodeLog, path: str | os.PathLike, stride: int = 2) -> P
 
 def cli_replay3d(argv: list[str]) -> int:
     """Write the self-contained 3D replay page (static HTML, opens offline) of a recorded episode."""
-    import argparse
-
     p = argparse.ArgumentParser(prog="python -m selfevo_lite replay3d", description=cli_replay3d.__doc__)
     p.add_argument("episode", help="an episode log (data/episodes/*.json.gz, from 'record-episodes')")
     p.add_argument("--out", required=True, help="output .html path")

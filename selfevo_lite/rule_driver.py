@@ -21,12 +21,16 @@
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
 from dataclasses import dataclass
 
+import gymnasium as gym
 import numpy as np
 
-from selfevo_lite.config import check, finite
+import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0 for rule-eval)
+from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S, STEER_MAX_RAD
 from selfevo_lite.scene import Participant, Scene
 
@@ -94,8 +98,6 @@ class RuleDriver:
 
     def __init__(self, config: RuleDriverConfig | None = None, **overrides) -> None:
         if config is None:
-            from selfevo_lite.config import from_dict
-
             config = from_dict(RuleDriverConfig, overrides)
         elif overrides:
             raise ValueError("RuleDriver: pass either a RuleDriverConfig or keyword overrides, not both")
@@ -299,13 +301,6 @@ def run_episode(env, driver: RuleDriver | None = None, seed: int = 0, use_contro
 
 def cli_rule_eval(argv: list[str]) -> int:
     """Run the rule-based driver for N seeded episodes and print collision/arrival rates as JSON."""
-    import argparse
-    import json
-
-    import gymnasium as gym
-
-    import selfevo_lite.env  # noqa: F401  (registers the env)
-
     ap = argparse.ArgumentParser(prog="python -m selfevo_lite rule-eval", description=cli_rule_eval.__doc__)
     ap.add_argument("--episodes", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")

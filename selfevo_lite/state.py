@@ -46,7 +46,7 @@ from typing import Sequence
 
 import numpy as np
 
-from selfevo_lite.kinematics import STEER_MAX_RAD
+from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD
 from selfevo_lite.scene import Scene
 
 EGO_DIM: int = 9
@@ -149,8 +149,6 @@ def _u(x: float) -> float:
 
 def ego_features(scene: Scene, last_action: Sequence[float] | None = None) -> np.ndarray:
     """S_ego (9,) in [0, 1]; ``last_action`` in [-1, 1]² (default: the ego's accel/steering, normalised)."""
-    from selfevo_lite.kinematics import ACCEL_MAX_MPS2
-
     e = scene.ego
     width = scene.l_max - scene.l_min
     if last_action is None:

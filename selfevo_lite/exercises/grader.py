@@ -34,6 +34,7 @@ import sysconfig
 import threading
 import traceback
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Iterator
 
 import numpy as np
@@ -184,8 +185,6 @@ def list_exercises(chapter: str | None = None) -> dict[str, ExerciseInfo]:
     if chapter:
         importlib.import_module(f"selfevo_lite.exercises.{chapter}")
     else:
-        from pathlib import Path
-
         for p in sorted(Path(__file__).parent.glob("ch[0-9][0-9].py")):
             importlib.import_module(f"selfevo_lite.exercises.{p.stem}")
     out = {}
