@@ -31,7 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("selfevo_lite.evaluation:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
     "sweep": ("selfevo_lite.sweep:cli_sweep", "train method x seed runs as Ray tasks, here or on a Ray cluster; resumes what exists"),
     "train-all": ("selfevo_lite.training:cli_train_all", "the book's 9 training runs in stages, resuming what exists"),
-    "train-status": ("selfevo_lite.training:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
+    "train-status": ("selfevo_lite.train_status:cli_train_status", "where each training run stands (from its checkpoint) and the hours left"),
     "evaluate-all": ("selfevo_lite.evaluation:cli_evaluate_all", "evaluate every shipped policy per seed, merge into the table JSONs"),
     "rho-ablation": ("selfevo_lite.ablation:cli_rho_ablation", "evaluate the shipped RHO policies with their trained RHO and with --rho overrides"),
     "crash-rerun": ("selfevo_lite.ablation:cli_crash_rerun", "drive the table's crashed episodes again under --rho overrides"),

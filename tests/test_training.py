@@ -18,8 +18,8 @@ from selfevo_lite import agents  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
 from selfevo_lite.evaluation import cli_evaluate  # noqa: E402
-from selfevo_lite.training import (CKPT_FILES, CKPT_FORMAT, Trainer, cli_train, cli_train_status, read_csv,  # noqa: E402
-                                   run_decisions, train_status)
+from selfevo_lite.train_status import cli_train_status, train_status  # noqa: E402
+from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, cli_train, read_csv, run_decisions  # noqa: E402
 
 
 def test_resume_reproduces_the_uninterrupted_run(tmp_path):
