@@ -1,5 +1,8 @@
 # selfevo-lite: two commands on a fresh machine.
-#   make book   bootstrap .venv, execute every chapter (full mode), build the HTML book
+#   make book   bootstrap .venv, execute every chapter (full mode), build the HTML book (student edition:
+#               exercises and hints, no solutions)
+#   make book-instructor   the instructor edition: every solution, the answers to the open questions
+#               and the instructor guide (course plan, exercise table, grading commands)
 #   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check
 #   make lab    open the chapters in JupyterLab
 #   make clean  remove build outputs (keeps .venv)
@@ -13,7 +16,7 @@ PIPQ := 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || t
 HEADLESS := MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen PYTHONHASHSEED=0 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: all book test lab clean bootstrap chromium
+.PHONY: all book book-instructor test lab clean bootstrap chromium
 
 all: test
 
@@ -33,6 +36,10 @@ chromium:
 book: bootstrap
 	$(HEADLESS) MPLBACKEND=module://matplotlib_inline.backend_inline $(BIN)/python -m sphinx -W --keep-going -q -b html book book/_build/html
 	@echo "book: $(CURDIR)/book/_build/html/index.html"
+
+book-instructor: bootstrap
+	$(HEADLESS) MPLBACKEND=module://matplotlib_inline.backend_inline SELFEVO_EDITION=instructor $(BIN)/python -m sphinx -W --keep-going -q -b html book book/_build/instructor/html
+	@echo "instructor book: $(CURDIR)/book/_build/instructor/html/index.html"
 
 test: bootstrap chromium
 	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 tests

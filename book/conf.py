@@ -7,6 +7,10 @@
   notebook's code only, but the pages print shipped data and the package's results: when
   ``data/MANIFEST`` or any ``selfevo_lite/*.py`` changed since the last build, the execution cache and the
   doctrees are dropped first, so every page is executed again (:func:`_drop_stale_cache`).
+* Editions: ``SELFEVO_EDITION`` = ``student`` (default, ``make book``: exercises and hints, no
+  solutions, into ``_build/html``) or ``instructor`` (``make book-instructor``: every solution and the
+  answers to the open questions in drop-downs, and the instructor guide ``instructor.md``, into
+  ``_build/instructor/html``). The extension ``_ext/editions.py`` swaps in the instructor notebooks.
 * intersphinx and linkcheck are not used; the build runs with warnings as errors (``-W``).
 """
 
@@ -15,9 +19,12 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE / "_ext"))  # the book's own Sphinx extension (editions.py)
+selfevo_edition = os.environ.get("SELFEVO_EDITION", "student")
 
 
 def _drop_stale_cache(build: Path) -> None:
@@ -32,7 +39,8 @@ def _drop_stale_cache(build: Path) -> None:
     stamp = build / ".inputs.sha256"
     if stamp.exists() and stamp.read_text().strip() == h.hexdigest():
         return
-    for d in (build / ".jupyter_cache", build / "html" / ".doctrees"):
+    for d in (build / ".jupyter_cache", build / ".jupyter_cache_instructor", build / "html" / ".doctrees",
+              build / "instructor" / "html" / ".doctrees"):
         shutil.rmtree(d, ignore_errors=True)
     build.mkdir(parents=True, exist_ok=True)
     stamp.write_text(h.hexdigest() + "\n")
@@ -42,18 +50,21 @@ author = "the selfevo-lite authors"
 copyright = "2026, the selfevo-lite authors"
 from selfevo_lite import __version__ as release  # noqa: E402
 
-extensions = ["myst_nb", "sphinx_exercise", "sphinx_togglebutton"]
+extensions = ["myst_nb", "sphinx_exercise", "sphinx_togglebutton", "editions"]
 root_doc = "index"
 exclude_patterns = [
     "_build", "**/.ipynb_checkpoints", "chapters/_src", "chapters/solutions", "chapters/README.md",
-    "**/__pycache__", "_static",
+    "**/__pycache__", "_static", "_ext",
 ]
+if selfevo_edition != "instructor":
+    exclude_patterns.append("instructor.md")
 suppress_warnings = ["mystnb.unknown_mime_type"]
 
 # ---- MyST / myst-nb --------------------------------------------------------------------------------
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "deflist"]
 nb_execution_mode = os.environ.get("SELFEVO_BOOK_EXECUTE", "cache")
-nb_execution_cache_path = str(HERE / "_build" / ".jupyter_cache")
+nb_execution_cache_path = str(HERE / "_build" / (".jupyter_cache" if selfevo_edition == "student"
+                                                   else ".jupyter_cache_instructor"))
 if nb_execution_mode == "cache":
     _drop_stale_cache(HERE / "_build")
 nb_execution_timeout = int(os.environ.get("SELFEVO_BOOK_TIMEOUT", "900"))

@@ -1,0 +1,31 @@
+"""Reference solutions of the chapter-6 exercises (instructors; the notebook's templates are incomplete).
+
+    from selfevo_lite.exercises.grader import check
+    from chapters.solutions.ch06_solutions import arrival_return, wilson_interval
+    check("ch06.arrival_return", arrival_return); check("ch06.wilson", wilson_interval)
+"""
+
+from __future__ import annotations
+
+import math
+
+from selfevo_lite.reward import RewardConfig
+
+
+def arrival_return(route_m, v_max, dt, cfg=RewardConfig()):
+    """Return of an episode that arrives after ``route_m`` metres (decision period ``dt`` s).
+
+    Σ r_d = c_d Σ (x_{t+1} − x_t) = c_d · route (telescopes); each decision moves v_t·dt, so
+    Σ r_v = c_v Σ v_t / v_max = c_v · route / (v_max · dt); the last decision adds c_s; no c_c.
+    """
+    return cfg.c_d * route_m + cfg.c_v * route_m / (v_max * dt) + cfg.c_s
+
+
+def wilson_interval(k, n):
+    """Wilson 95 % score interval (lo, hi) of the proportion k/n."""
+    z = 1.959963984540054  # the 97.5 % normal quantile
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)

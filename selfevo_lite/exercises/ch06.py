@@ -1,0 +1,149 @@
+"""Chapter 6 exercises: why every arrival scores the same return, and the collision rate's interval.
+
+| exercise | the student writes | checked against |
+|---|---|---|
+| ``ch06.arrival_return`` | ``arrival_return(route_m, v_max, dt, cfg) -> float``: the return of an episode that arrives | the reward summed over synthetic episodes with many speed profiles (:func:`selfevo_lite.reward.reward_terms`) |
+| ``ch06.wilson`` | ``wilson_interval(k, n) -> (lo, hi)``: the Wilson 95 % interval of k collisions in n episodes | :func:`selfevo_lite.experiments.wilson` |
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+
+
+# ------------------------------------------------------------------------------------- arrival return
+def _episode_return(speeds: np.ndarray, route_m: float, v_max: float, dt: float, cfg) -> float:
+    """Sum of the paper's reward over one synthetic arriving episode.
+
+    Each decision moves the ego v_t·dt along x (``speeds`` (m/s), repeated until the route is done); the
+    decision that reaches ``route_m`` moves only what is left (its speed is that distance / dt) and ends
+    the episode with ``arrived``.
+    """
+    from selfevo_lite.reward import reward_terms
+
+    x, total, t = 0.0, 0.0, 0
+    while True:
+        v = float(speeds[t % len(speeds)])
+        arrived = x + v * dt >= route_m
+        if arrived:
+            v = (route_m - x) / dt
+        x_next = route_m if arrived else x + v * dt
+        total += reward_terms(x, x_next, v, v_max, False, arrived, cfg=cfg)["total"]
+        x, t = x_next, t + 1
+        if arrived:
+            return total
+
+
+def _profiles(v_max: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    return {
+        "steady at v_max / 2": np.array([v_max / 2]),
+        "slow, 1 m/s": np.array([1.0]),
+        "stop-and-go": np.array([0.0, 0.0, 2.0, v_max, 0.5 * v_max, 0.0]),
+        "random speeds": rng.uniform(0.0, v_max, 200),
+    }
+
+
+def _diagnose_return(got: float, route_m: float, v_max: float, dt: float, cfg) -> str:
+    r_d, r_v, r_s = cfg.c_d * route_m, cfg.c_v * route_m / (v_max * dt), cfg.c_s
+    guesses = [
+        (r_d + cfg.c_v * route_m / v_max + r_s,
+         "your speed term misses Δt: r_v is paid once per decision, and the ego needs distance / (v·Δt) "
+         "decisions, so Σ c_v v_t / v_max = c_v · route / (v_max · Δt)"),
+        (r_d + r_v, "an arriving episode's last decision also pays the success reward c_s"),
+        (r_d + r_s, "the speed term is missing: Σ_t c_v v_t / v_max does not vanish, it telescopes too"),
+        (r_d + r_v + r_s + cfg.c_c, "an arriving episode never collides: no c_c"),
+    ]
+    for value, hint in guesses:
+        if math.isclose(got, value, rel_tol=1e-6, abs_tol=1e-6):
+            return " — " + hint
+    return ""
+
+
+def _check_return(f, route_m: float, v_max: float, dt: float, cfg, what: str) -> None:
+    rng = np.random.default_rng(int(route_m * 10) + int(dt * 100))
+    got = f(route_m, v_max, dt, cfg)
+    try:
+        got = float(got)
+    except (TypeError, ValueError):
+        raise GradeError(f"{what}: return the episode's return as one number, got {got!r}") from None
+    for name, speeds in _profiles(v_max, rng).items():
+        want = _episode_return(speeds, route_m, v_max, dt, cfg)
+        try:
+            expect_close(got, want, f"{what}, speed profile '{name}'", atol=1e-6 * max(1.0, abs(want)))
+        except GradeError as exc:
+            raise GradeError(str(exc) + _diagnose_return(got, route_m, v_max, dt, cfg)) from None
+
+
+@exercise("ch06.arrival_return", doc="the closed-form return of an episode that arrives",
+          objective="show that the paper's reward telescopes: every arriving episode scores "
+                    "c_d·L + c_v·L/(v_max·Δt) + c_s whatever its speed profile, and read the results table with it",
+          difficulty=2, minutes=20, forbidden=("selfevo_lite.reward:reward_terms",))
+def _arrival_cases():
+    from selfevo_lite.reward import RewardConfig
+
+    paper = RewardConfig()
+    return [
+        Case("the book's road: 410 m, v_max 20 m/s, Δt 0.5 s",
+             lambda f: _check_return(f, 410.0, 20.0, 0.5, paper, "410 m")),
+        Case("coefficients come from cfg", lambda f: _check_return(
+            f, 300.0, 20.0, 0.5, RewardConfig(c_d=2.0, c_v=1.0, c_c=-3.0, c_s=7.0), "cfg = RewardConfig(2, 1, -3, 7)")),
+        Case("another decision period: Δt 0.1 s", lambda f: _check_return(f, 410.0, 20.0, 0.1, paper, "Δt = 0.1 s")),
+        Case("another v_max and route", lambda f: _check_return(f, 137.5, 15.0, 0.25, paper, "137.5 m, v_max 15 m/s")),
+    ]
+
+
+# ------------------------------------------------------------------------------------------- Wilson
+def _call_wilson(f, k: int, n: int) -> tuple[float, float]:
+    out = f(k, n)
+    try:
+        lo, hi = (float(v) for v in out)
+    except (TypeError, ValueError):
+        raise GradeError(f"wilson_interval({k}, {n}): return two numbers (lo, hi), got {out!r}") from None
+    return lo, hi
+
+
+def _check_wilson(f, pairs, what: str) -> None:
+    from selfevo_lite.experiments import wilson
+
+    z = 1.959963984540054
+    for k, n in pairs:
+        got = _call_wilson(f, k, n)
+        want = wilson(k, n)
+        p = k / n
+        wald = (p - z * math.sqrt(p * (1 - p) / n), p + z * math.sqrt(p * (1 - p) / n))
+        try:
+            expect_close(got, want, f"{what}: {k} collisions in {n} episodes", atol=1e-4)
+        except GradeError as exc:
+            hint = ""
+            if np.allclose(got, wald, atol=1e-4) or np.allclose(got, np.clip(wald, 0, 1), atol=1e-4):
+                hint = (" — that is the Wald interval p ± z·√(p(1−p)/n): at k = 0 it has zero width. Wilson's "
+                        "centre is (p + z²/2n)/(1 + z²/n) and its half-width z·√(p(1−p)/n + z²/4n²)/(1 + z²/n)")
+            elif got[0] > got[1]:
+                hint = " — return (lower, upper)"
+            raise GradeError(str(exc) + hint) from None
+
+
+@exercise("ch06.wilson", doc="the Wilson 95 % interval of a collision rate k/n",
+          objective="compute the Wilson score interval of a proportion and explain why 0 collisions in 30 "
+                    "runs does not mean a collision rate of 0",
+          difficulty=1, minutes=15,
+          forbidden=("selfevo_lite.experiments:wilson",))
+def _wilson_cases():
+    def randomised(f):
+        rng = np.random.default_rng(6)
+        pairs = []
+        for _ in range(20):
+            n = int(rng.integers(1, 1000))
+            pairs.append((int(rng.integers(0, n + 1)), n))
+        _check_wilson(f, pairs, "random counts")
+
+    return [
+        Case("no collision in 30 runs (the paper's table)", lambda f: _check_wilson(f, [(0, 30)], "k = 0")),
+        Case("a few collisions", lambda f: _check_wilson(f, [(1, 30), (3, 300), (7, 100)], "small k")),
+        Case("half and all", lambda f: _check_wilson(f, [(15, 30), (30, 30), (1, 1)], "k = n/2 and k = n")),
+        Case("20 random counts", randomised),
+    ]
