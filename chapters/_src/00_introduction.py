@@ -102,8 +102,11 @@ plt.show()
 #
 # **Instructors** assign the exercises at the end of each chapter. A student calls, e.g.,
 # `check("ch01.reward_terms", reward_terms)` and gets a verdict with points and messages that say what
-# was expected and what came back. Reference solutions live in `chapters/solutions/`, apart from the
-# student notebooks.
+# was expected and what came back. The instructor edition of the book (`make book-instructor`) has
+# every solution in a drop-down after its exercise, the answers to the open questions, and an
+# instructor guide (course plan, exercise table, grading with `python -m selfevo_lite grade`); the
+# student edition and these notebooks have none. Reference solutions for the tests live in
+# `chapters/solutions/`.
 #
 # **Quick mode.** `SELFEVO_QUICK=1` (set by `make test`) runs every notebook with fewer episodes, steps
 # and epochs. It is the same code, only smaller: a quick-mode number is a smoke test, not a result.
@@ -162,3 +165,60 @@ plt.show()
 # * **Time.** $T = 0.1$ s per simulation step and optimiser step; the basic model's label horizon
 #   $T_c = N_p T$ equals the optimiser's horizon.
 # * **Seeds.** Every entry point takes a seed; episode $i$ of an evaluation uses seed $+\,i$.
+
+# %% [markdown]
+# ## Exercise
+#
+# :::{exercise} Which part does what?
+# :label: ch00-method-roles
+#
+# Answer each question with **one** of the method's parts: `"basic_model"`, `"sac_actor"`, `"mixing"`,
+# `"discretisation"` or `"rho"` (the receding-horizon optimiser). Everything you need is on this page.
+#
+# * `guarantees_safety`: which part makes sure the car only executes actions that avoid a collision?
+# * `frozen_during_rl`: which part does SAC training never change?
+# * `acts_at_lambda_0` and `acts_at_lambda_1`: whose target does $a_{mix}$ equal at $\lambda = 0$, and at
+#   $\lambda = 1$?
+# * `chooses_grid_fineness`: which part decides how fine the lateral grid is (the value of $\eta$)?
+# :::
+
+# %%
+from selfevo_lite.exercises import check
+
+answers = {
+    "guarantees_safety": "sac_actor",  # TODO: is it a network that keeps the car safe?
+    "frozen_during_rl": "",
+    "acts_at_lambda_0": "",
+    "acts_at_lambda_1": "",
+    "chooses_grid_fineness": "",
+}
+
+try:
+    check("ch00.method_roles", answers)
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch00-method-roles
+# :class: dropdown
+# ```
+#
+# Safety comes from the optimiser, not from a network: the SAC actor and the basic model only propose a
+# target, and the RHO executes what it found feasible. The basic model stays frozen; the mixing equation
+# $a_{mix} = \tilde a(1-\lambda) + a\lambda$ returns the basic model's $\tilde a$ at $\lambda = 0$ and the
+# actor's $a$ at $\lambda = 1$. $\eta$ is the actor's third output; the discretisation only applies the
+# grid it chose.
+
+# %% tags=["solution"]
+solution_answers = {
+    "guarantees_safety": "rho",
+    "frozen_during_rl": "basic_model",
+    "acts_at_lambda_0": "basic_model",
+    "acts_at_lambda_1": "sac_actor",
+    "chooses_grid_fineness": "sac_actor",
+}
+check("ch00.method_roles", solution_answers);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```

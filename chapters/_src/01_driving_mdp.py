@@ -292,8 +292,12 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 #
 # ## Exercises
 #
-# **1. The reward.** Write the paper's four terms. The grader compares with `selfevo_lite.reward` on
-# fixed and random steps and tells you which term is wrong.
+# :::{exercise} The reward
+# :label: ch01-reward-terms
+#
+# Write the paper's four terms. The grader compares with `selfevo_lite.reward` on fixed and random
+# steps and tells you which term is wrong.
+# :::
 
 # %%
 from selfevo_lite.exercises import check
@@ -314,10 +318,36 @@ try:
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
 
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch01-reward-terms
+# :class: dropdown
+# ```
+#
+# Every coefficient comes from `cfg`; the collision penalty is `c_c` itself (a negative number).
+
+# %% tags=["solution"]
+def solution_reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfig()):
+    r_d = cfg.c_d * (x_next - x_prev)          # progress along x
+    r_v = cfg.c_v * speed / v_max              # speed at the end of the decision
+    r_c = cfg.c_c if crashed else 0.0          # c_c < 0
+    r_s = cfg.c_s if arrived else 0.0
+    return {"r_d": r_d, "r_v": r_v, "r_c": r_c, "r_s": r_s, "total": r_d + r_v + r_c + r_s}
+
+
+check("ch01.reward_terms", solution_reward_terms);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
 # %% [markdown]
-# **2. Which ray sees it?** Return the index (0…239) of the lidar ray closest in direction to the point
-# $(p_x, p_y)$, seen from the ego at $(x, y)$ with heading $\varphi$. Remember: ray 0 is ahead, rays run
-# clockwise, and in this frame $+y$ is the ego's right.
+# :::{exercise} Which ray sees it?
+# :label: ch01-lidar-ray
+#
+# Return the index (0…239) of the lidar ray closest in direction to the point $(p_x, p_y)$, seen from
+# the ego at $(x, y)$ with heading $\varphi$. Remember: ray 0 is ahead, rays run clockwise, and in this
+# frame $+y$ is the ego's right.
+# :::
 
 # %%
 def ray_index(ego_x, ego_y, ego_heading, px, py):
@@ -330,14 +360,63 @@ try:
 except Exception as exc:
     print("grader error:", exc)
 
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch01-lidar-ray
+# :class: dropdown
+# ```
+#
+# With $+y$ to the right, `atan2(dy, dx)` already grows clockwise; subtract the heading, wrap, and
+# round to the nearest multiple of the ray spacing $2\pi/240$.
+
+# %% tags=["solution"]
+def solution_ray_index(ego_x, ego_y, ego_heading, px, py):
+    rel = (math.atan2(py - ego_y, px - ego_x) - ego_heading) % (2 * math.pi)
+    return int(round(rel / (2 * math.pi / 240))) % 240
+
+
+check("ch01.lidar_ray", solution_ray_index);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
 # %% [markdown]
-# **3. Open question.** The pedestrian gate guarantees a stopping distance $v^2/(2b) + m$ to *every*
-# vehicle when a pedestrian steps out. Is that enough for the ego to be always able to avoid a
-# collision? Think of a pedestrian that starts at the far kerb while the ego is in the near lane, a
-# car that changes lanes in front of the ego, and the 0.5 m/s slowest walkers (how long do they block
-# the road?). What would you change in the env to make the paper's "0 % collisions" a claim about the
-# *policy* rather than about the scenario? (Try `sudden_pedestrians=True` with the rule driver:
+# :::{exercise} Open question: is the pedestrian gate enough?
+# :label: ch01-gate
+#
+# The pedestrian gate guarantees a stopping distance $v^2/(2b) + m$ to *every* vehicle when a
+# pedestrian steps out. Is that enough for the ego to be always able to avoid a collision? Think of a
+# pedestrian that starts at the far kerb while the ego is in the near lane, a car that changes lanes in
+# front of the ego, and the 0.5 m/s slowest walkers (how long do they block the road?). What would you
+# change in the env to make the paper's "0 % collisions" a claim about the *policy* rather than about
+# the scenario? (Try `sudden_pedestrians=True` with the rule driver:
 # `python -m selfevo_lite rule-eval --sudden`.)
+# :::
+
+# %% [markdown] tags=["solution"]
+# :::{solution} ch01-gate
+# :class: dropdown
+#
+# **Not always.** The gate is checked once, at the moment of stepping out, against the distance the
+# vehicles have *then*:
+#
+# * A pedestrian starting at the far kerb needs several seconds to reach the ego's lane (12 m of road at
+#   0.5–2 m/s). The gate said nothing about the ego's speed when the pedestrian *arrives* in its lane:
+#   an ego that accelerates meanwhile can lose the margin.
+# * A car that changes lanes in front of the ego hides the pedestrian from the lidar (occlusion); IDM
+#   traffic brakes for pedestrians, so the car then brakes hard right in front of the ego and takes away
+#   the gap the gate measured to the pedestrian.
+# * The slowest walkers block the 12 m road for up to 24 s: the ego may have to stop and wait, and a
+#   policy that learnt to pass "just behind" faster walkers meets a pedestrian still in its lane.
+#
+# So with the gate, "0 % collisions" partly measures the scenario: it was built to leave room to stop.
+# To make it a claim about the policy: step pedestrians out *without* the gate, at distances that leave
+# an attentive driver (reaction time, comfortable deceleration) just enough room (that is what
+# `sudden_pedestrians=True` and the chapter-7 course do), and label every collision as *avoidable* or not
+# by checking, at the step-out, whether a braking ego could still have stopped; then report the avoidable
+# collisions with their Wilson interval (chapter 6). Compare the rule driver's collision rate with and
+# without `--sudden`: the difference is what the gate, not the driver, contributed.
+# :::
 #
 # ## What we changed, and what is ours
 #

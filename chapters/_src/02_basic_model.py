@@ -124,11 +124,15 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# ### Exercise 1 — implement the label slicing
+# :::{exercise} Implement the label slicing
+# :label: ch02-label-slicing
 #
 # Write `slice_labels(t_s, speed_mps, y_m, episode, horizon_s)` returning `(index, labels)`: the
-# indices of the records that have a label (ascending) and the (M, 2) labels $[v_f, d_f]$. The log's
-# records are 0.1 s apart and contiguous per episode. Never cross an episode boundary.
+# indices of the records that have a label (ascending) and the (M, 2) labels $[v_f, d_f]$. The records
+# are evenly spaced in time and contiguous per episode, but do not assume the spacing: take the record
+# period $\Delta t$ from the time stamps `t_s` (the grader also tries logs recorded at other rates), so
+# that $T_c$ is `round(horizon_s / Δt)` records. Never cross an episode boundary.
+# :::
 
 # %%
 def slice_labels(t_s, speed_mps, y_m, episode, horizon_s):
@@ -141,6 +145,29 @@ try:
     check("ch02.label_slicing", slice_labels)
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch02-label-slicing
+# :class: dropdown
+# ```
+#
+# $\Delta t$ is the median step of `t_s` *inside* episodes (the step across a boundary is not a record
+# period); record $i$ has a label when record $i + k$ exists and belongs to the same episode.
+
+# %% tags=["solution"]
+def solution_slice_labels(t_s, speed_mps, y_m, episode, horizon_s):
+    t, ep = np.asarray(t_s, float), np.asarray(episode)
+    dt = np.median(np.diff(t)[np.diff(ep) == 0])  # the record period, from the time stamps
+    k = int(round(horizon_s / dt))  # T_c in records
+    idx = np.flatnonzero(ep[k:] == ep[:len(ep) - k])  # i + k still in episode ep[i]
+    return idx, np.stack([np.asarray(speed_mps, float)[idx + k], np.asarray(y_m, float)[idx + k]], axis=1)
+
+
+check("ch02.label_slicing", solution_slice_labels);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## 2.3 From a 259-d vector to a token sequence
@@ -215,10 +242,9 @@ plt.show()
 #
 # with multi-head scaled dot-product attention (Eq. QKA)
 # $\Theta = \mathrm{softmax}\!\left(QK^\top/\sqrt{d_k}\right) V$. Our code, written out rather than taken
-# from `torch.nn.TransformerEncoder`:
+# from `torch.nn.TransformerEncoder` (the attention function itself is exercise 2 below):
 
 # %%
-print(inspect.getsource(bm.scaled_dot_product_attention))
 print(inspect.getsource(bm.EncoderBlock.forward))
 print(inspect.getsource(bm.BasicModel.encode))
 
@@ -229,10 +255,12 @@ print(inspect.getsource(bm.BasicModel.encode))
 # every decision step.
 
 # %% [markdown]
-# ### Exercise 2 — scaled dot-product attention
+# :::{exercise} Scaled dot-product attention
+# :label: ch02-attention
 #
 # Implement `attention(q, k, v)` for tensors of shape `(..., T, d_k)` and compare it with
 # `torch.nn.functional.scaled_dot_product_attention`. The template forgets something.
+# :::
 
 # %%
 def attention(q, k, v):
@@ -244,6 +272,28 @@ try:
     check("ch02.attention", attention)
 except Exception as exc:
     print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch02-attention
+# :class: dropdown
+# ```
+#
+# The template forgets the $1/\sqrt{d_k}$: without it the scores grow with $d_k$, the softmax saturates
+# and its gradients vanish. `torch.softmax` subtracts each row's maximum, so large scores do not
+# overflow. The package's version, which also returns the attention weights the chapter plots:
+
+# %% tags=["solution"]
+def solution_attention(q, k, v):
+    scores = q @ k.transpose(-2, -1) / q.shape[-1] ** 0.5  # (..., T, T)
+    return torch.softmax(scores, dim=-1) @ v  # softmax over the keys
+
+
+check("ch02.attention", solution_attention);
+print(inspect.getsource(bm.scaled_dot_product_attention))
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## 2.5 Training
@@ -388,11 +438,33 @@ for kind, m in models.items():
 # *copycat* / causal-confusion problem of behaviour cloning (de Haan et al., 2019): the shortcut works on
 # logged data, where the expert chose the last action, and fails in closed loop, where the last action
 # was the model's (here: the optimiser's) own. It is one reason the paper does not drive with the basic
-# model alone but mixes it with a learnt policy and filters everything through the optimiser. Exercise:
-# train with the four action-history features zeroed and compare the validation error and this check.
+# model alone but mixes it with a learnt policy and filters everything through the optimiser.
+#
+# :::{exercise} Open question: without the action history
+# :label: ch02-copycat
+#
+# Train with the four action-history features zeroed and compare the validation error and this check.
+# :::
+
+# %% [markdown] tags=["solution"]
+# :::{solution} ch02-copycat
+# :class: dropdown
+#
+# Set the four action-history entries of $S_{ego}$ (the names the cell above loops over, at
+# `state.EGO_FEATURES.index(name)`) to their neutral value in the training states `log.obs` and in the
+# states the check feeds in, train with the same budget
+# (`bm.train_bc(log_without_history, {"kind": "mlp"}, ...)` or the transformer), and compare
+# `val_mae_v_mps` and the four predictions above. What to look for: the validation error gets *worse*
+# on logged data — the last command was a genuinely predictive feature there — while the prediction now
+# has to move with the pedestrian's rays and the gap to the leader. That trade is the point of the
+# copycat problem: the open-loop validation error rewards the shortcut that hurts in closed loop, so it
+# cannot be the only criterion for choosing the basic model; the closed-loop evaluation of chapter 6
+# (BC+RHO) is the test that counts.
+# :::
 
 # %% [markdown]
-# ### Exercise 3 — overfitting with fewer demonstrations
+# :::{exercise} Overfitting with fewer demonstrations
+# :label: ch02-early-stopping
 #
 # The paper trains on "a small number" of demonstrations. How small is too small? Below, the same MLP is
 # trained on 2 episodes and on all training episodes, with the same step budget and validation episodes.
@@ -403,6 +475,7 @@ for kind, m in models.items():
 # lowest validation loss seen before stopping, `stop` the index of the evaluation at which training stops —
 # the first one that completes `patience` evaluations in a row without a *strict* improvement on the best
 # so far (or the last index if that never happens).
+# :::
 
 # %%
 few = {}
@@ -434,11 +507,65 @@ try:
 except Exception as exc:
     print("grader error:", exc)
 
-# %% [markdown]
-# **Question.** Early stopping picks the best validation point, but with 2 episodes even that point is
-# far worse than training on all of them. How many episodes does it take before the validation MAE of
-# $v_f$ stops improving? (Loop over `max_train_episodes` in 2, 4, 8, 16, 32.)
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch02-early-stopping
+# :class: dropdown
+# ```
 #
+# Keep the best loss and its index; count the evaluations since the last *strict* improvement (an equal
+# loss is no improvement); stop at the evaluation that makes the count reach `patience`.
+
+# %% tags=["solution"]
+def solution_early_stopping(val_losses, patience):
+    best, best_i, bad = float("inf"), -1, 0
+    for i, loss in enumerate(val_losses):
+        if loss < best:
+            best, best_i, bad = loss, i, 0
+        else:
+            bad += 1
+            if bad >= patience:
+                return best_i, i
+    return best_i, len(val_losses) - 1
+
+
+check("ch02.early_stopping", solution_early_stopping);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
+# %% [markdown]
+# :::{exercise} Open question: how many demonstrations?
+# :label: ch02-how-many
+#
+# Early stopping picks the best validation point, but with 2 episodes even that point is far worse than
+# training on all of them. How many episodes does it take before the validation MAE of $v_f$ stops
+# improving? (Loop over `max_train_episodes` in 2, 4, 8, 16, 32.)
+# :::
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch02-how-many
+# :class: dropdown
+# ```
+#
+# The loop, with the same MLP, step budget and validation episodes as above (early stopping on, so each
+# run keeps its best weights). The MAE falls steeply over the first doublings and then flattens; where
+# it flattens is the answer for this expert and road (read it off the printed table, it depends on the
+# shipped log). More demonstrations of the *same* expert stop helping once the common situations are
+# covered; what is still missing are rare ones, which is why the paper learns the rest with RL.
+
+# %% tags=["solution"]
+for n_ep in (2, 4, 8, 16, 32):
+    r = bm.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
+                                           "patience": 8, "max_train_episodes": n_ep}, progress=False)
+    print(f"{n_ep:3d} episodes ({r.metrics['n_train_records']:6d} records): val MAE v "
+          f"{r.metrics['val_mae_v_mps']:.3f} m/s, d {r.metrics['val_mae_d_m']:.3f} m")
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
+# %% [markdown]
 # ## Summary and deviations
 #
 # * Demonstrations come from a scripted, privileged, stochastic expert instead of a human on a G29

@@ -49,13 +49,14 @@ torch.set_num_threads(1)
 # is poor (situations the demonstrations did not cover) the return pushes $\lambda$ towards 1 and the
 # SAC's own action takes over. Nothing the basic model knows is ever destroyed.
 #
-# ## The mixing equation, next to the code
+# ## The mixing equation
 #
 # $$ a_{mix} = \tilde a\,(1-\lambda) + a\,\lambda, \qquad \lambda \in [0, 1] $$
+#
+# `selfevo_lite.mixing.mix` computes it for one action or a batch (writing it is exercise 1 at the end of
+# the chapter):
 
 # %%
-src = inspect.getsource(M.mix)
-print(src[src.index("    a_t = np.asarray"):])  # the numpy branch (a torch branch above it does the same on tensors)
 print("mix([10, 4], [20, 0], 0.25) =", M.mix([10.0, 4.0], [20.0, 0.0], 0.25))
 
 # %% [markdown]
@@ -209,8 +210,11 @@ plt.show()
 # %% [markdown]
 # ## Exercises
 #
-# **1. The mixing equation.** Implement `mix(a_tilde, a, lam)`; λ is a scalar or one value per row of a
-# batch.
+# :::{exercise} The mixing equation
+# :label: ch03-mix
+#
+# Implement `mix(a_tilde, a, lam)`; λ is a scalar or one value per row of a batch.
+# :::
 
 # %%
 from selfevo_lite.exercises.grader import check
@@ -226,9 +230,37 @@ try:
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
 
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch03-mix
+# :class: dropdown
+# ```
+#
+# The template swaps the weights ($\tilde a$ gets $1-\lambda$). For a batch, λ of shape `(B,)` must
+# broadcast over the action's last axis: give it a trailing axis. The package's numpy branch:
+
+# %% tags=["solution"]
+def solution_mix(a_tilde, a, lam):
+    a_tilde, a, lam = np.asarray(a_tilde, float), np.asarray(a, float), np.asarray(lam, float)
+    if lam.ndim == a.ndim - 1 and lam.ndim > 0:  # one λ per row of a batch
+        lam = lam[..., None]
+    return a_tilde * (1.0 - lam) + a * lam
+
+
+check("ch03.mix", solution_mix);
+src = inspect.getsource(M.mix)
+print(src[src.index("    a_t = np.asarray"):])  # the numpy branch (a torch branch above it does the same on tensors)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
 # %% [markdown]
-# **2. The action map.** Map a raw SAC action $r \in [-1, 1]^4$ to $(a, \lambda, \eta)$ as in the table
-# above (clip $r$ to $[-1, 1]$ first).
+# :::{exercise} The action map
+# :label: ch03-action-map
+#
+# Map a raw SAC action $r \in [-1, 1]^4$ to $(a, \lambda, \eta)$ as in the table above (clip $r$ to
+# $[-1, 1]$ first).
+# :::
 
 # %%
 def map_action(raw, v_max, d_lo, d_hi, eta_min, eta_max):
@@ -242,12 +274,36 @@ try:
 except Exception as exc:
     print("grader error:", exc)
 
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch03-action-map
+# :class: dropdown
+# ```
+#
+# Every component maps affinely from $[-1, 1]$: $u = (r + 1)/2 \in [0, 1]$, then $lo + u\,(hi - lo)$.
+
+# %% tags=["solution"]
+def solution_map_action(raw, v_max, d_lo, d_hi, eta_min, eta_max):
+    u = (np.clip(np.asarray(raw, float), -1.0, 1.0) + 1.0) / 2.0
+    a = np.array([u[0] * v_max, d_lo + u[1] * (d_hi - d_lo)])
+    return a, float(u[2]), float(eta_min + u[3] * (eta_max - eta_min))
+
+
+check("ch03.action_map", solution_map_action);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
 # %% [markdown]
-# **3. Predict λ's trend.** Take a toy reward $r(\lambda) = -\lVert a_{mix}(\lambda) - a^*\rVert^2$ with a
+# :::{exercise} Predict λ's trend
+# :label: ch03-lambda-trend
+#
+# Take a toy reward $r(\lambda) = -\lVert a_{mix}(\lambda) - a^*\rVert^2$ with a
 # fixed $\tilde a$, $a$ and a best action $a^*$. *Before running anything*: if $a^* = \tilde a$ (the basic
 # model is right), where does gradient ascent take λ? And if $a^* = a$? Then write one projected
 # gradient-ascent step `lambda_step(a_tilde, a, a_star, lam, lr)` ($\lambda \leftarrow \mathrm{clip}(\lambda +
 # \mathrm{lr}\cdot dr/d\lambda, 0, 1)$); the grader iterates your step to check your prediction.
+# :::
 
 # %%
 def lambda_step(a_tilde, a, a_star, lam, lr):
@@ -261,6 +317,32 @@ try:
     check("ch03.lambda_trend", lambda_step)
 except Exception as exc:
     print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch03-lambda-trend
+# :class: dropdown
+# ```
+#
+# $da_{mix}/d\lambda = a - \tilde a$, so $dr/d\lambda = -2\,(a_{mix} - a^*)\cdot(a - \tilde a)$. If
+# $a^* = \tilde a$, then $a_{mix} - a^* = \lambda(a - \tilde a)$ and $dr/d\lambda = -2\lambda\lVert a -
+# \tilde a\rVert^2 \le 0$: λ falls to 0 (trust the basic model). If $a^* = a$, then $a_{mix} - a^* =
+# (1-\lambda)(\tilde a - a)$ and $dr/d\lambda = 2(1-\lambda)\lVert a - \tilde a\rVert^2 \ge 0$: λ rises to 1.
+# This is the trend the paper describes per scenario: λ small where the demonstrations cover the
+# situation, large where they do not.
+
+# %% tags=["solution"]
+def solution_lambda_step(a_tilde, a, a_star, lam, lr):
+    a_tilde, a, a_star = (np.asarray(x, float) for x in (a_tilde, a, a_star))
+    a_mix = a_tilde * (1 - lam) + a * lam
+    grad = -2.0 * float(np.dot(a_mix - a_star, a - a_tilde))  # dr/dλ
+    return float(np.clip(lam + lr * grad, 0.0, 1.0))
+
+
+check("ch03.lambda_trend", solution_lambda_step);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## What is ours, not the paper's

@@ -51,11 +51,12 @@ from selfevo_lite.scene import EgoView, Scene
 # The paper gives no numbers for $\kappa$, $\sigma$ or the range of $\eta$. **Our choice:**
 # $\kappa = 1$, $\sigma = 0$, so $n = \lfloor\eta\rfloor$, and the SAC's $\eta$ output is mapped to
 # $[\eta_{min}, \eta_{max}] = [1, 12]$: from two points ($n = 1$) to 13 points (under 0.7 m apart on the
-# lane-centre span of a three-lane road). The code is the equations, vectorised:
+# lane-centre span of a three-lane road). The code is the equations, vectorised (the third one,
+# `snap_lateral`, is the exercise of this chapter):
 
 # %%
 print(f"KAPPA = {D.KAPPA}, SIGMA = {D.SIGMA}, eta in [{D.ETA_MIN}, {D.ETA_MAX}], bc_rho's fixed eta = {D.ETA_DEFAULT}")
-for fn in (D.layer_count, D.lateral_grid, D.snap_lateral):
+for fn in (D.layer_count, D.lateral_grid):
     src = inspect.getsource(fn)
     body = src[src.index('"""', src.index('"""') + 3) + 3:]  # drop the docstring
     print(src.split("\n")[0], body.rstrip(), sep="", end="\n\n")
@@ -165,12 +166,14 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# ### Exercise — implement `snap_lateral`
+# :::{exercise} Implement `snap_lateral`
+# :label: ch04-snap-lateral
 #
 # Write `snap_lateral(d_f, l_min, l_max, n)` returning the grid point $\delta f_{closest}$ (a float, m).
 # Build the $n+1$ points $P_i$, then pick the one closest to $d_f$. Targets outside $[l_{min}, l_{max}]$
 # snap to the nearest end; on an exact tie take the lower index (what `argmin` does). The template below
 # rounds to the nearest multiple of $\Delta x$ — close, but not right.
+# :::
 
 # %%
 def snap_lateral(d_f, l_min, l_max, n):
@@ -182,6 +185,29 @@ try:
     check("ch04.snap_lateral", snap_lateral)
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch04-snap-lateral
+# :class: dropdown
+# ```
+#
+# The template's rounding leaves the span for targets outside it (and can land off the grid by a
+# rounding error). Building the $n+1$ points and taking the `argmin` handles both, and ties go to the
+# lower index. The package's version, next to it:
+
+# %% tags=["solution"]
+def solution_snap_lateral(d_f, l_min, l_max, n):
+    grid = l_min + (l_max - l_min) / n * np.arange(n + 1)  # P_0 .. P_n
+    return float(grid[np.argmin(np.abs(grid - d_f))])
+
+
+check("ch04.snap_lateral", solution_snap_lateral);
+src = inspect.getsource(D.snap_lateral)
+print(src.split("\n")[0], src[src.index('"""', src.index('"""') + 3) + 3:].rstrip(), sep="")
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## 4.4 Measured: how often does the target change, and what does it cost?

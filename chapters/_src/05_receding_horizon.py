@@ -109,10 +109,12 @@ plt.tight_layout()
 plt.show()
 
 # %% [markdown]
-# ### Exercise 1 — solve the quintic's linear system
+# :::{exercise} Solve the quintic's linear system
+# :label: ch05-quintic
 #
 # Write `quintic(p0, v0, a0, p1, v1, a1, T)` returning the six coefficients (an array). The template
 # writes the system for $T = 1$ only.
+# :::
 
 # %%
 def quintic(p0, v0, a0, p1, v1, a1, T):
@@ -125,6 +127,30 @@ try:
     check("ch05.quintic", quintic)
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch05-quintic
+# :class: dropdown
+# ```
+#
+# One row per boundary condition: $p$, $\dot p$, $\ddot p$ of $\sum_k c_k t^k$ at $t = 0$ and at $t = T$.
+
+# %% tags=["solution"]
+def solution_quintic(p0, v0, a0, p1, v1, a1, T):
+    A = np.array([[1, 0, 0, 0, 0, 0],                               # p(0)
+                  [0, 1, 0, 0, 0, 0],                               # ṗ(0)
+                  [0, 0, 2, 0, 0, 0],                               # p̈(0)
+                  [1, T, T**2, T**3, T**4, T**5],                   # p(T)
+                  [0, 1, 2 * T, 3 * T**2, 4 * T**3, 5 * T**4],      # ṗ(T)
+                  [0, 0, 2, 6 * T, 12 * T**2, 20 * T**3]], dtype=float)  # p̈(T)
+    return np.linalg.solve(A, np.array([p0, v0, a0, p1, v1, a1], dtype=float))
+
+
+check("ch05.quintic", solution_quintic);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## 5.3 Cost and constraints
@@ -615,12 +641,14 @@ else:
     print("no shipped benchmark; run: python -m selfevo_lite rho-bench --variants")
 
 # %% [markdown]
-# ### Exercise 2 — add a constraint and see it bind
+# :::{exercise} Add a constraint and see it bind
+# :label: ch05-lateral-accel
 #
 # Comfort is not in the paper's cost. Add a **lateral acceleration limit**
 # $|a_y| = |v^2 \tan\delta_f / L| \le 2$ m/s² at every step. `RecedingHorizonOptimizer` accepts
 # `extra_constraint(state, control) -> (expression, lower, upper)`, called with the CasADi symbols of each
 # prediction step (`control = [v, δ_f]`; use `ca.tan`). The template returns the wrong quantity.
+# :::
 
 # %%
 import casadi as ca
@@ -631,38 +659,66 @@ def lateral_accel_constraint(state, control):
     return v * ca.tan(delta), -2.0, 2.0  # TODO: the lateral acceleration is v² tan(δ_f) / L
 
 
+verdict_lat = None
 try:
-    check("ch05.lateral_accel", lateral_accel_constraint)
+    verdict_lat = check("ch05.lateral_accel", lateral_accel_constraint)
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
 
 # %% [markdown]
-# With the reference solution plugged in, the same lane change as in §5.2 — watch the limit bind:
+# Once your constraint passes, the cell below plugs it into the optimiser for the same lane change as in
+# §5.2 — watch the limit bind:
 
 # %%
 def a_lat(ctrl):
     return ctrl[:, 0] ** 2 * np.tan(ctrl[:, 1]) / 2.5
 
 
-def reference_constraint(state, control):
-    return control[0] ** 2 * ca.tan(control[1]) / 2.5, -2.0, 2.0
+def show_limit(constraint):
+    """Solve §5.2's lane change without and with ``constraint``; plot a_y and the path."""
+    free = rho.RecedingHorizonOptimizer().solve(sc_free, 12.0, 4.0)
+    limited = rho.RecedingHorizonOptimizer(extra_constraint=constraint).solve(sc_free, 12.0, 4.0)
+    print("binding rows with the limit:", limited.active.get("extra"), "| y at T_c:", round(free.states[-1, 1], 2),
+          "→", round(limited.states[-1, 1], 2))
+    fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))
+    tt = np.arange(1, 21) * 0.1
+    axs[0].plot(tt, a_lat(free.controls), label="paper's cost only")
+    axs[0].plot(tt, a_lat(limited.controls), label="with |a_y| ≤ 2 m/s²")
+    axs[0].axhline(2, color="k", ls=":"); axs[0].axhline(-2, color="k", ls=":")
+    axs[0].set_xlabel("t (s)"); axs[0].set_ylabel("a_y (m/s²)"); axs[0].legend(fontsize=8)
+    axs[1].plot(free.states[:, 0], free.states[:, 1], label="paper's cost only")
+    axs[1].plot(limited.states[:, 0], limited.states[:, 1], label="with the limit")
+    axs[1].set_ylim(5, -1); axs[1].set_xlabel("x (m)"); axs[1].set_ylabel("y (m)"); axs[1].legend(fontsize=8)
+    plt.tight_layout()
+    plt.show()
 
 
-free = rho.RecedingHorizonOptimizer().solve(sc_free, 12.0, 4.0)
-limited = rho.RecedingHorizonOptimizer(extra_constraint=reference_constraint).solve(sc_free, 12.0, 4.0)
-print("binding rows with the limit:", limited.active.get("extra"), "| y at T_c:", round(free.states[-1, 1], 2),
-      "→", round(limited.states[-1, 1], 2))
-fig, axs = plt.subplots(1, 2, figsize=(11, 3.2))
-tt = np.arange(1, 21) * 0.1
-axs[0].plot(tt, a_lat(free.controls), label="paper's cost only")
-axs[0].plot(tt, a_lat(limited.controls), label="with |a_y| ≤ 2 m/s²")
-axs[0].axhline(2, color="k", ls=":"); axs[0].axhline(-2, color="k", ls=":")
-axs[0].set_xlabel("t (s)"); axs[0].set_ylabel("a_y (m/s²)"); axs[0].legend(fontsize=8)
-axs[1].plot(free.states[:, 0], free.states[:, 1], label="paper's cost only")
-axs[1].plot(limited.states[:, 0], limited.states[:, 1], label="with the limit")
-axs[1].set_ylim(5, -1); axs[1].set_xlabel("x (m)"); axs[1].set_ylabel("y (m)"); axs[1].legend(fontsize=8)
-plt.tight_layout()
-plt.show()
+if verdict_lat is not None and verdict_lat.passed:
+    show_limit(lateral_accel_constraint)
+else:
+    print("exercise 2 does not pass yet: fix lateral_accel_constraint above, then run this cell again")
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch05-lateral-accel
+# :class: dropdown
+# ```
+#
+# The template returns $v\tan\delta_f$, the yaw rate times $L$, not the lateral acceleration
+# $v \cdot \dot\varphi = v^2\tan\delta_f / L$ with the wheelbase $L = 2.5$ m. With it plugged in, the
+# limit binds during the lane change (the binding rows printed below) and caps a_y at 2 m/s²:
+
+# %% tags=["solution"]
+def solution_lateral_accel_constraint(state, control):
+    v, delta = control[0], control[1]
+    return v**2 * ca.tan(delta) / 2.5, -2.0, 2.0  # a_y = v² tan(δ_f) / L, L = 2.5 m
+
+
+check("ch05.lateral_accel", solution_lateral_accel_constraint);
+show_limit(solution_lateral_accel_constraint)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## Summary of deviations from the paper

@@ -89,9 +89,9 @@ plt.show()
 
 # %% [markdown]
 # **Reading the return.** With $c_d = 1.5$ per metre, the driving term alone is worth
-# $1.5 \times 410 \approx 615$ for a completed 430 m run, plus $\approx 20$ of speed reward (the speed
-# term summed over decisions is $c_v \sum_t v_t / v_{max} \approx c_v\,\text{distance}/(0.5\,v_{max})$,
-# nearly independent of how fast one drives) and 10 for arriving. So **every arrival scores ≈ 640-645**,
+# $1.5 \times 410 \approx 615$ for a completed 430 m run, plus $\approx 20$ of speed reward (nearly
+# independent of how fast one drives: exercise 1 at the end of the chapter asks why) and 10 for
+# arriving. So **every arrival scores ≈ 640-645**,
 # a collision at $x$ m scores $\approx 1.5x - 5$, and a policy that stops scores only its speed reward.
 # The return therefore separates safe from unsafe and moving from stopped, not fast from slow — the
 # paper's own numbers (337–415) suggest a shorter road or other scaling in MetaDrive; we keep the
@@ -215,6 +215,132 @@ for r in plots.timing_rows(runs):
     rate = r["decisions_per_s"]
     print(f"{r['method']:9s} seed {r['seed']}: {r['decisions']:,} decisions so far at {rate:.1f}/s → "
           f"200k ≈ {200_000 / rate / 3600:.1f} h, 800k ≈ {800_000 / rate / 3600:.1f} h")
+
+# %% [markdown]
+# ## Exercises
+#
+# :::{exercise} Why every arrival scores the same
+# :label: ch06-arrival-return
+#
+# Episodes end on arrival. Show that the return of an arriving episode does not depend on its speed
+# profile: sum $r_d = c_d(x_{t+1} - x_t)$ over the episode, then $r_v = c_v v_t / v_{max}$ — assume each
+# decision of $\Delta t$ seconds moves the ego $v_t\,\Delta t$ — and add what the last decision pays.
+# Write `arrival_return(route_m, v_max, dt, cfg)`: the return of an episode that arrives after
+# `route_m` metres, with the coefficients of `cfg` (a `RewardConfig`). The grader sums the paper's reward
+# over synthetic episodes with very different speed profiles (steady, slow, stop-and-go, random) and
+# compares; the cell then holds your formula against the shipped evaluations' arriving episodes.
+# :::
+
+# %%
+from selfevo_lite.env import EGO_LENGTH_M, EnvConfig
+from selfevo_lite.exercises import check
+from selfevo_lite.kinematics import DT_S
+from selfevo_lite.reward import RewardConfig
+
+
+def arrival_return(route_m, v_max, dt, cfg=RewardConfig()):
+    """The return (sum of r_d + r_v + r_c + r_s) of an episode that arrives after route_m metres."""
+    return cfg.c_d * route_m + cfg.c_s  # TODO: the speed term does not vanish
+
+
+try:
+    check("ch06.arrival_return", arrival_return)
+    env_cfg = EnvConfig(**E.book_env_config())
+    route = env_cfg.road_length_m - env_cfg.ego_start_x_m - EGO_LENGTH_M / 2  # the front reaches the end
+    formula = arrival_return(route, env_cfg.v_max_mps, env_cfg.decision_steps * DT_S)
+    for m, res in sorted(results.items()):
+        got = [r["return"] for r in res.get("episode_records", []) if r["arrived"]]
+        if got:
+            print(f"{m:9s} {len(got):4d} arrivals: return {min(got):.1f} … {max(got):.1f} "
+                  f"(your formula for {route:g} m: {formula:.1f})")
+except Exception as exc:  # the notebook keeps running whatever happens
+    print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch06-arrival-return
+# :class: dropdown
+# ```
+#
+# $\sum_t r_d = c_d\sum_t (x_{t+1} - x_t) = c_d\,(x_T - x_0) = c_d L$: the sum telescopes. With
+# $x_{t+1} - x_t = v_t\,\Delta t$, $\sum_t r_v = \frac{c_v}{v_{max}}\sum_t v_t =
+# \frac{c_v}{v_{max}\,\Delta t}\sum_t (x_{t+1} - x_t) = \frac{c_v L}{v_{max}\,\Delta t}$: it telescopes
+# too — a slow driver earns less per decision but drives more decisions. The arriving decision adds
+# $c_s$, and an arriving episode never collides: $G = c_d L + c_v L/(v_{max}\Delta t) + c_s$. With the
+# book's road ($L \approx 407.5$ m, $v_{max} = 20$ m/s, $\Delta t = 0.5$ s) that is
+# $611 + 20 + 10 \approx 641.6$. The shipped arrivals (printed above) lie within a few points of it,
+# mostly above: in the env $v_t$ is the speed at the *end* of a decision, not its mean over the
+# decision, and the last decision overshoots the line.
+# So the return separates arriving from crashing (a crash at $x$ scores $\approx c_d x + c_c$) and from
+# stopping, but it cannot rank two safe policies by speed; the table's average speed does that.
+
+# %% tags=["solution"]
+def solution_arrival_return(route_m, v_max, dt, cfg=RewardConfig()):
+    return cfg.c_d * route_m + cfg.c_v * route_m / (v_max * dt) + cfg.c_s
+
+
+check("ch06.arrival_return", solution_arrival_return);
+print(f"the book's road: {solution_arrival_return(route, env_cfg.v_max_mps, env_cfg.decision_steps * DT_S):.1f}")
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
+# %% [markdown]
+# :::{exercise} How sure is "0 collisions"?
+# :label: ch06-wilson
+#
+# The table gives each collision rate a Wilson 95 % interval. Write `wilson_interval(k, n)` returning
+# `(lo, hi)` for $k$ collisions in $n$ episodes, with $z = 1.96$ (the 97.5 % normal quantile):
+#
+# $$\hat p = \frac{k}{n},\qquad \text{centre} = \frac{\hat p + z^2/2n}{1 + z^2/n},\qquad
+#   \text{half-width} = \frac{z}{1 + z^2/n}\sqrt{\frac{\hat p(1-\hat p)}{n} + \frac{z^2}{4n^2}} .$$
+#
+# Then answer: the paper reports 0 collisions in 30 runs for its method. What collision rates are
+# still compatible with that? How many collision-free episodes would it take to claim "below 1 %"?
+# :::
+
+# %%
+def wilson_interval(k, n):
+    p = k / n
+    h = 1.96 * (p * (1 - p) / n) ** 0.5  # TODO: this is the Wald interval — zero width at k = 0
+    return p - h, p + h
+
+
+try:
+    check("ch06.wilson", wilson_interval)
+    print("0 collisions in 30 runs:", wilson_interval(0, 30))
+except Exception as exc:
+    print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch06-wilson
+# :class: dropdown
+# ```
+#
+# The formula as written, clipped to $[0, 1]$. At $k = 0$ the upper bound is $z^2/(n + z^2)$: for
+# $n = 30$ about 11 %, so "0 collisions in 30 runs" is compatible with a collision rate of one episode
+# in ten. The bound falls below 1 % only for $n \ge 381$ collision-free episodes ($z^2/(n+z^2) < 0.01$);
+# the printout below finds that $n$ with your function. This is why the book evaluates 100 episodes per
+# training seed and gives every rate its interval.
+
+# %% tags=["solution"]
+def solution_wilson_interval(k, n):
+    z = 1.959963984540054
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * (p * (1 - p) / n + z * z / (4 * n * n)) ** 0.5 / den
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+check("ch06.wilson", solution_wilson_interval);
+print("0 collisions in 30 runs:", solution_wilson_interval(0, 30))
+print("fewest collision-free episodes for an upper bound below 1 %:",
+      next(n for n in range(1, 10_000) if solution_wilson_interval(0, n)[1] < 0.01))
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## What differs from the paper

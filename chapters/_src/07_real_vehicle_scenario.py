@@ -459,12 +459,16 @@ print(f"yaw rate from the clean heading: std {clean.std():.2f} deg/s; from a hea
 # %% [markdown]
 # ## Exercises
 #
-# **1. Yaw rate and lateral acceleration from the log.** Given the logged time stamps $t_k$ (s),
+# :::{exercise} Yaw rate and lateral acceleration from the log
+# :label: ch07-sensor-signals
+#
+# Given the logged time stamps $t_k$ (s),
 # headings $\varphi_k$ (rad) and speeds $v_k$ (m/s), $k = 0..K-1$, return the yaw rate
 # $r_k = (\varphi_k - \varphi_{k-1})/(t_k - t_{k-1})$ in rad/s and $a_{y,k} = v_k r_k$ in m/s², both
 # for $k = 1..K-1$ (arrays of $K-1$ values). The grader checks straight driving, a steady turn, an
 # S-bend while braking, a different sampling interval, a heading that wraps through ±π, and a recorded
 # episode against `episode_log.sensor_traces`.
+# :::
 
 # %%
 from selfevo_lite.exercises import check
@@ -482,14 +486,43 @@ try:
 except Exception as exc:  # the notebook keeps running whatever happens
     print("grader error:", exc)
 
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch07-sensor-signals
+# :class: dropdown
+# ```
+#
+# Divide by each interval's own $t_k - t_{k-1}$ (logs need not be sampled at 0.1 s), unwrap the heading
+# before differencing (a jump from $+\pi$ to $-\pi$ is a small turn, not $-2\pi$), and pair $r_k$ with
+# $v_k$, the speed at the end of the interval, as `episode_log.sensor_traces` does.
+
+# %% tags=["solution"]
+def solution_sensor_signals(t, heading, speed):
+    t, phi, v = (np.asarray(a, dtype=float) for a in (t, heading, speed))
+    yaw_rate = np.diff(np.unwrap(phi)) / np.diff(t)  # rad/s, k = 1..K-1
+    return yaw_rate, v[1:] * yaw_rate  # a_y,k = v_k r_k (m/s²)
+
+
+check("ch07.sensor_signals", solution_sensor_signals);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
 # %% [markdown]
-# **2. A course of your own: two pedestrians.** Write `two_pedestrians(seed)` returning a
-# `ScenarioEnv` config with **two** sudden pedestrians (`cfg["scripted"]["pedestrians"]`, a list of
-# dicts with `x_m`, `side` 'left'/'right', `speed_mps`), at least 30 m apart, seeded by
-# `np.random.default_rng(seed)`. Start from `SC.real_vehicle_test(seed)`. The grader checks that it is
-# a valid, deterministic config, that both pedestrians cross a non-reacting ego's path, and that the
-# best shipped method (proposed, else BC+RHO, else the rule driver — it says which) drives it on two
-# seeds without a collision.
+# :::{exercise} A course of your own: two pedestrians
+# :label: ch07-two-pedestrians
+#
+# Write `two_pedestrians(seed)` returning a `ScenarioEnv` config with **two** sudden pedestrians
+# (`cfg["scripted"]["pedestrians"]`, a list of dicts with `x_m`, `side` 'left'/'right', `speed_mps`), at
+# least 30 m apart, seeded by `np.random.default_rng(seed)`. Start from `SC.real_vehicle_test(seed)`.
+# The grader checks the **config alone**, on two seeds: that `ScenarioEnv` accepts it, with both
+# crossings between 40 m ahead of the ego's start and 20 m before the road's end; that it is
+# deterministic in the seed and that the seed moves it; that both pedestrians step into the lane of an
+# ego that drives straight on without reacting; and that each step-out leaves an attentive driver
+# (0.5 s reaction, braking at 5 m/s²) room to stop — a course nobody could drive without a collision
+# tests nothing. Whether a policy then drives your course without a collision is a question about the
+# policy: evaluate it as in *Evaluation on the course* above.
+# :::
 
 # %%
 def two_pedestrians(seed):
@@ -502,6 +535,37 @@ try:
     check("ch07.two_pedestrians", two_pedestrians)
 except Exception as exc:
     print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch07-two-pedestrians
+# :class: dropdown
+# ```
+#
+# Drop the course's other events (the obstacle and the cut-in vehicle), so each pedestrian is the only
+# event in its stretch, and place one from each kerb far enough apart; the seed moves each crossing by
+# ±5 m. Walking speeds of 1.2–1.4 m/s with the step-out rule's defaults leave an attentive driver room
+# to stop.
+
+# %% tags=["solution"]
+def solution_two_pedestrians(seed):
+    rng = np.random.default_rng(seed)
+    cfg = SC.real_vehicle_test(seed)
+    cfg["obstacles"] = []
+    cfg["scripted"] = {
+        "pedestrians": [
+            {"x_m": 160.0 + float(rng.uniform(-5, 5)), "side": "left", "speed_mps": 1.4},
+            {"x_m": 280.0 + float(rng.uniform(-5, 5)), "side": "right", "speed_mps": 1.2},
+        ],
+        "cut_in": None,
+    }
+    return cfg
+
+
+check("ch07.two_pedestrians", solution_two_pedestrians);
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
 
 # %% [markdown]
 # ## What we changed, and what is ours
