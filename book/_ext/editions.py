@@ -27,6 +27,7 @@ from docutils.parsers.rst import Directive
 from sphinx.application import Sphinx
 from sphinx.errors import ConfigError
 
+import selfevo_lite
 from selfevo_lite.exercises import list_exercises
 
 EDITIONS = ("student", "instructor")
@@ -43,11 +44,14 @@ instructor
 
 def chapter_sources(confdir: Path) -> Path:
     """``chapters/_src`` of the repository that holds the book's folder ``confdir`` (the first one found
-    walking up, so a copy of the book inside the repository finds it too)."""
-    for d in (confdir, *confdir.parents):
+    walking up, so a copy of the book inside the repository finds it too), else of the repository the
+    imported ``selfevo_lite`` package lives in (a copy of the book elsewhere)."""
+    package_repo = Path(selfevo_lite.__file__).resolve().parents[1]
+    for d in (confdir, *confdir.parents, package_repo):
         if (d / "chapters" / "_src" / "build.py").exists():
             return d / "chapters" / "_src"
-    raise ConfigError(f"no chapters/_src/build.py above {confdir}: the instructor edition needs the sources")
+    raise ConfigError(f"no chapters/_src/build.py above {confdir} or in {package_repo}: the instructor "
+                      "edition is built from the chapter sources")
 
 
 def _load_build(src_dir: Path):

@@ -51,12 +51,12 @@ from selfevo_lite.scene import EgoView, Scene
 # The paper gives no numbers for $\kappa$, $\sigma$ or the range of $\eta$. **Our choice:**
 # $\kappa = 1$, $\sigma = 0$, so $n = \lfloor\eta\rfloor$, and the SAC's $\eta$ output is mapped to
 # $[\eta_{min}, \eta_{max}] = [1, 12]$: from two points ($n = 1$) to 13 points (under 0.7 m apart on the
-# lane-centre span of a three-lane road). The code is the equations, vectorised (the third one,
-# `snap_lateral`, is the exercise of this chapter):
+# lane-centre span of a three-lane road). The layer count in code (the grid and the snapping,
+# `lateral_grid` and `snap_lateral`, are the exercise of this chapter):
 
 # %%
 print(f"KAPPA = {D.KAPPA}, SIGMA = {D.SIGMA}, eta in [{D.ETA_MIN}, {D.ETA_MAX}], bc_rho's fixed eta = {D.ETA_DEFAULT}")
-for fn in (D.layer_count, D.lateral_grid):
+for fn in (D.layer_count,):
     src = inspect.getsource(fn)
     body = src[src.index('"""', src.index('"""') + 3) + 3:]  # drop the docstring
     print(src.split("\n")[0], body.rstrip(), sep="", end="\n\n")
@@ -193,7 +193,7 @@ except Exception as exc:  # the notebook keeps running whatever happens
 #
 # The template's rounding leaves the span for targets outside it (and can land off the grid by a
 # rounding error). Building the $n+1$ points and taking the `argmin` handles both, and ties go to the
-# lower index. The package's version, next to it:
+# lower index. The package's grid and snapping, next to it:
 
 # %% tags=["solution"]
 def solution_snap_lateral(d_f, l_min, l_max, n):
@@ -202,8 +202,9 @@ def solution_snap_lateral(d_f, l_min, l_max, n):
 
 
 check("ch04.snap_lateral", solution_snap_lateral);
-src = inspect.getsource(D.snap_lateral)
-print(src.split("\n")[0], src[src.index('"""', src.index('"""') + 3) + 3:].rstrip(), sep="")
+for fn in (D.lateral_grid, D.snap_lateral):
+    src = inspect.getsource(fn)
+    print(src.split("\n")[0], src[src.index('"""', src.index('"""') + 3) + 3:].rstrip(), sep="", end="\n\n")
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
