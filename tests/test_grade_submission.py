@@ -143,7 +143,7 @@ def test_chapters_are_inferred_from_checks_and_the_file_name(tmp_path):
 
     nb = read_notebook(_write(tmp_path, "03_mixing", [SETUP, CHECK_RAY]))
     assert inferred_chapters(nb, tmp_path / "03_mixing.ipynb") == {"ch01", "ch03"}
-    assert set(exercises_of({"ch01"})) == {"ch01.reward_terms", "ch01.lidar_ray"} and exercises_of({"ch06"}) == {}
+    assert set(exercises_of({"ch01"})) == {"ch01.reward_terms", "ch01.lidar_ray"} and exercises_of({"ch99"}) == {}
 
 
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):

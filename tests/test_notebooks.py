@@ -1,10 +1,13 @@
 """Every chapter notebook: committed without outputs, up to date with its source, and executed headless
 in quick mode (SELFEVO_QUICK=1) under a timeout. A failure shows the failing cell and its traceback.
 
-Executed copies are written to ``build/quick_book/chapters/`` so the browser test can build the book
-from them without executing anything twice.
+The test executes the instructor edition of each chapter (the student notebook's cells in the same
+order, plus the solution cells after each check), so every solution runs too. Executed copies of the
+student notebooks (the solution cells dropped) are written to ``build/quick_book/chapters/`` so the
+browser test can build the book from them without executing anything twice.
 """
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -21,6 +24,9 @@ ROOT = Path(__file__).resolve().parent.parent
 CHAPTERS = sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb"))
 EXECUTED = ROOT / "build" / "quick_book" / "chapters"
 CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
+_spec = importlib.util.spec_from_file_location("chapter_build", ROOT / "chapters" / "_src" / "build.py")
+build = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(build)
 
 
 def test_there_are_chapters():
@@ -49,7 +55,7 @@ def test_notebook_executes_in_quick_mode(path, monkeypatch):
     # the kernel must use ipykernel's inline backend (Agg would swallow every figure from the book)
     monkeypatch.delenv("MPLBACKEND", raising=False)
     monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
-    nb = nbformat.read(path, as_version=4)
+    nb = build.instructor_notebook(ROOT / "chapters" / "_src" / (path.stem + ".py"))
     client = NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
                             resources={"metadata": {"path": str(path.parent)}})
     t0 = time.perf_counter()
@@ -61,4 +67,5 @@ def test_notebook_executes_in_quick_mode(path, monkeypatch):
         pytest.fail(f"{path.name}: a cell failed in quick mode\n{exc}")
     EXECUTED.mkdir(parents=True, exist_ok=True)
     nb.metadata["selfevo_quick_exec_s"] = round(time.perf_counter() - t0, 1)
+    nb.cells = [c for c in nb.cells if build.SOLUTION_TAG not in c.metadata.get("tags", [])]
     nbformat.write(nb, EXECUTED / path.name)
