@@ -123,6 +123,10 @@ def test_every_chapter_with_exercises_has_solutions():
         solved = set(re.findall(r"^# [`:]{3,}\{solution(?:-start)?\} (\S+)", text, flags=re.M))
         assert labels, f"{src.name}: no exercise directive with a label"
         assert set(labels) == solved, f"{src.name}: exercises without a solution {sorted(set(labels) - solved)}"
+        solutions = "\n".join(c.source for c in _solution_cells(src) if c.cell_type == "code")
+        for name in list_exercises(f"ch{src.name[:2]}"):
+            assert f'assert check("{name}", solution_' in solutions, (
+                f"{src.name}: no solution cell asserts that its solution to {name} passes")
         student = build.edition_notebook(src, "student")
         answers = set().union(*[_bound(c.source) for c in student.cells
                                 if c.cell_type == "code" and "check(" in c.source])

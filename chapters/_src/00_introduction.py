@@ -217,7 +217,7 @@ solution_answers = {
     "acts_at_lambda_1": "sac_actor",
     "chooses_grid_fineness": "sac_actor",
 }
-check("ch00.method_roles", solution_answers);
+assert check("ch00.method_roles", solution_answers).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}

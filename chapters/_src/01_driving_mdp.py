@@ -334,7 +334,7 @@ def solution_reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=Re
     return {"r_d": r_d, "r_v": r_v, "r_c": r_c, "r_s": r_s, "total": r_d + r_v + r_c + r_s}
 
 
-check("ch01.reward_terms", solution_reward_terms);
+assert check("ch01.reward_terms", solution_reward_terms).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
@@ -374,7 +374,7 @@ def solution_ray_index(ego_x, ego_y, ego_heading, px, py):
     return int(round(rel / (2 * math.pi / 240))) % 240
 
 
-check("ch01.lidar_ray", solution_ray_index);
+assert check("ch01.lidar_ray", solution_ray_index).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}

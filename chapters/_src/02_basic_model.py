@@ -163,7 +163,7 @@ def solution_slice_labels(t_s, speed_mps, y_m, episode, horizon_s):
     return idx, np.stack([np.asarray(speed_mps, float)[idx + k], np.asarray(y_m, float)[idx + k]], axis=1)
 
 
-check("ch02.label_slicing", solution_slice_labels);
+assert check("ch02.label_slicing", solution_slice_labels).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
@@ -288,7 +288,7 @@ def solution_attention(q, k, v):
     return torch.softmax(scores, dim=-1) @ v  # softmax over the keys
 
 
-check("ch02.attention", solution_attention);
+assert check("ch02.attention", solution_attention).passed  # the solution scores full marks
 print(inspect.getsource(bm.scaled_dot_product_attention))
 
 # %% [markdown] tags=["solution"]
@@ -528,7 +528,7 @@ def solution_early_stopping(val_losses, patience):
     return best_i, len(val_losses) - 1
 
 
-check("ch02.early_stopping", solution_early_stopping);
+assert check("ch02.early_stopping", solution_early_stopping).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}

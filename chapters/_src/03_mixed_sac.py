@@ -246,7 +246,7 @@ def solution_mix(a_tilde, a, lam):
     return a_tilde * (1.0 - lam) + a * lam
 
 
-check("ch03.mix", solution_mix);
+assert check("ch03.mix", solution_mix).passed  # the solution scores full marks
 src = inspect.getsource(M.mix)
 print(src[src.index("    a_t = np.asarray"):])  # the numpy branch (a torch branch above it does the same on tensors)
 
@@ -288,7 +288,7 @@ def solution_map_action(raw, v_max, d_lo, d_hi, eta_min, eta_max):
     return a, float(u[2]), float(eta_min + u[3] * (eta_max - eta_min))
 
 
-check("ch03.action_map", solution_map_action);
+assert check("ch03.action_map", solution_map_action).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
@@ -338,7 +338,7 @@ def solution_lambda_step(a_tilde, a, a_star, lam, lr):
     return float(np.clip(lam + lr * grad, 0.0, 1.0))
 
 
-check("ch03.lambda_trend", solution_lambda_step);
+assert check("ch03.lambda_trend", solution_lambda_step).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}

@@ -201,7 +201,7 @@ def solution_snap_lateral(d_f, l_min, l_max, n):
     return float(grid[np.argmin(np.abs(grid - d_f))])
 
 
-check("ch04.snap_lateral", solution_snap_lateral);
+assert check("ch04.snap_lateral", solution_snap_lateral).passed  # the solution scores full marks
 for fn in (D.lateral_grid, D.snap_lateral):
     src = inspect.getsource(fn)
     print(src.split("\n")[0], src[src.index('"""', src.index('"""') + 3) + 3:].rstrip(), sep="", end="\n\n")

@@ -146,7 +146,7 @@ def solution_quintic(p0, v0, a0, p1, v1, a1, T):
     return np.linalg.solve(A, np.array([p0, v0, a0, p1, v1, a1], dtype=float))
 
 
-check("ch05.quintic", solution_quintic);
+assert check("ch05.quintic", solution_quintic).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
@@ -713,7 +713,7 @@ def solution_lateral_accel_constraint(state, control):
     return v**2 * ca.tan(delta) / 2.5, -2.0, 2.0  # a_y = v² tan(δ_f) / L, L = 2.5 m
 
 
-check("ch05.lateral_accel", solution_lateral_accel_constraint);
+assert check("ch05.lateral_accel", solution_lateral_accel_constraint).passed  # the solution scores full marks
 show_limit(solution_lateral_accel_constraint)
 
 # %% [markdown] tags=["solution"]

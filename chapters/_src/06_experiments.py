@@ -278,7 +278,7 @@ def solution_arrival_return(route_m, v_max, dt, cfg=RewardConfig()):
     return cfg.c_d * route_m + cfg.c_v * route_m / (v_max * dt) + cfg.c_s
 
 
-check("ch06.arrival_return", solution_arrival_return);
+assert check("ch06.arrival_return", solution_arrival_return).passed  # the solution scores full marks
 print(f"the book's road: {solution_arrival_return(route, env_cfg.v_max_mps, env_cfg.decision_steps * DT_S):.1f}")
 
 # %% [markdown] tags=["solution"]
@@ -333,7 +333,7 @@ def solution_wilson_interval(k, n):
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-check("ch06.wilson", solution_wilson_interval);
+assert check("ch06.wilson", solution_wilson_interval).passed  # the solution scores full marks
 print("0 collisions in 30 runs:", solution_wilson_interval(0, 30))
 print("fewest collision-free episodes for an upper bound below 1 %:",
       next(n for n in range(1, 10_000) if solution_wilson_interval(0, n)[1] < 0.01))

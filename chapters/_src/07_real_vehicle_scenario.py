@@ -502,7 +502,7 @@ def solution_sensor_signals(t, heading, speed):
     return yaw_rate, v[1:] * yaw_rate  # a_y,k = v_k r_k (m/s²)
 
 
-check("ch07.sensor_signals", solution_sensor_signals);
+assert check("ch07.sensor_signals", solution_sensor_signals).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
@@ -561,7 +561,7 @@ def solution_two_pedestrians(seed):
     return cfg
 
 
-check("ch07.two_pedestrians", solution_two_pedestrians);
+assert check("ch07.two_pedestrians", solution_two_pedestrians).passed  # the solution scores full marks
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
