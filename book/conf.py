@@ -108,3 +108,4 @@ html_theme_options = {
 }
 html_last_updated_fmt = None
 html_copy_source = False
+html_css_files = ["selfevo.css"]  # widths of the instructor guide's generated tables

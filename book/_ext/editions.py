@@ -85,7 +85,7 @@ def _check_edition(app: Sphinx, config) -> None:
 
 # ------------------------------------------------------------------------------------------- tables
 def _table(header: list[str], rows: list[list[str]], widths: list[int]) -> nodes.table:
-    table = nodes.table(classes=["selfevo-course-table"])
+    table = nodes.table(classes=["selfevo-course-table", "colwidths-given"])
     group = nodes.tgroup(cols=len(header))
     table += group
     for w in widths:
@@ -121,13 +121,11 @@ class ExerciseTable(Directive):
 
     def run(self):
         infos = _chapter_exercises()
-        rows = [[f"{int(i.name[2:4])}", i.name, i.objective, str(i.difficulty), str(i.minutes), f"{i.points:g}"]
-                for i in infos.values()]
+        rows = [[i.name, i.objective, str(i.difficulty), str(i.minutes), f"{i.points:g}"] for i in infos.values()]
         n_min = sum(i.minutes for i in infos.values())
         n_pts = sum(i.points for i in infos.values())
-        rows.append(["", f"{len(infos)} exercises", "", "", str(n_min), f"{n_pts:g}"])
-        return [_table(["chapter", "exercise", "objective", "difficulty", "minutes", "points"], rows,
-                       [6, 18, 56, 8, 7, 7])]
+        rows.append([f"{len(infos)} exercises", "", "", str(n_min), f"{n_pts:g}"])
+        return [_table(["exercise", "objective", "difficulty", "minutes", "points"], rows, [24, 46, 12, 10, 8])]
 
 
 class CoursePlan(Directive):
@@ -155,8 +153,8 @@ class CoursePlan(Directive):
         missing = sorted(set(infos) - used)
         if missing:
             raise self.error(f"the course plan assigns no class to {missing}")
-        return [_table(["class", "exercises", "exercise minutes", "points", "what runs, and how long"], rows,
-                       [16, 30, 8, 7, 39])]
+        return [_table(["class", "exercises", "minutes", "points", "what runs, and how long"], rows,
+                       [18, 24, 10, 9, 39])]
 
 
 def setup(app: Sphinx) -> dict:
