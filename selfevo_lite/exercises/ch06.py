@@ -79,8 +79,8 @@ def _check_return(f, route_m: float, v_max: float, dt: float, cfg, what: str) ->
 
 
 @exercise("ch06.arrival_return", doc="the closed-form return of an episode that arrives",
-          objective="show that the paper's reward telescopes: every arriving episode scores "
-                    "c_d·L + c_v·L/(v_max·Δt) + c_s whatever its speed profile, and read the results table with it",
+          objective="show that the paper's reward telescopes, so that every arriving episode scores the same "
+                    "return whatever its speed profile, and read the results table with it",
           difficulty=2, minutes=20, forbidden=("selfevo_lite.reward:reward_terms",))
 def _arrival_cases():
     from selfevo_lite.reward import RewardConfig
