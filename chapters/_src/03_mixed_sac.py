@@ -103,7 +103,7 @@ for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.
 # %%
 bm = load_basic_model()
 print("basic model: the shipped", paths.MODELS / "basic_model.pt", "— frozen:",
-      not any(p.requires_grad for p in basic_model.parameters()))
+      not any(p.requires_grad for p in bm.parameters()))
 
 env_cfg = book_env_config()
 env = agents.make_env("proposed", env_cfg, basic_model=bm)
