@@ -67,6 +67,9 @@ class RHOConfig:
     | static_detour_s | 4.0 | s | how far ahead the detour looks: obstacles whose rear is within max(15 m, v·static_detour_s) of the ego's front |
     | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked while such a car is alongside); 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (the ego may still put a wheel into the lane between: less cautious, more lane changes) |
     | pedestrian_lookahead | 'stopping' | – | how far ahead in time a walking pedestrian is seen: 'horizon': its constant-velocity position at t_i only, so one that reaches the ego's band after the 2 s horizon does not constrain the plan yet; 'stopping': its predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'yield': as 'stopping', and a walking pedestrian the ego can still stop for (its near side more than v²/(2b) + margin_lon_m ahead of the ego's front) also blocks the rest of its path to the road's edge at every step, so the plan stops before its crossing (or passes behind it) instead of passing in front of it — a stricter yield rule; the shipped policies were trained with 'stopping', and under 'yield' BC+RHO stops fully more often (chapter 5, 5.5d) |
+    | soft_constraints | False | – | False: the obstacle, safe-stop and road-edge rows are hard, and a target whose NLP is infeasible runs IPOPT into its restoration phase and the iteration cap; True: each prediction step gets one slack σ_i ≥ 0 (m) that relaxes all its obstacle, safe-stop and road-edge rows, with the exact L1 penalty slack_weight·Σσ_i in the cost, so the NLP is always feasible and converges in a few iterations; a plan is applied only when every σ_i ≤ slack_tol_m (else the fallback ladder runs), so no relaxed plan is ever returned (a feasible NLP's solution is the hard one: the penalty is exact) |
+    | slack_weight | 1000.0 | 1/m | the L1 penalty on σ (cost units per metre of violation; above the rows' multipliers, so the penalty is exact) |
+    | slack_tol_m | 1e-4 | m | largest slack a plan may keep and still be applied (numerically zero) |
     | recheck | True | – | inside one decision (several sim steps), the wrapper re-checks the rest of the current plan against each sim step's fresh scene and re-solves (same target) when it no longer keeps the clearances (:meth:`RecedingHorizonOptimizer.plan_still_safe`); False: the plan's first rows run open loop for the whole decision (one solve per decision, cheaper, but a car that starts to brake or change lanes is answered only at the next decision) |
     """
 
@@ -106,6 +109,9 @@ class RHOConfig:
     hessian: str = "exact"
     verify: bool = True
     recheck: bool = True
+    soft_constraints: bool = False
+    slack_weight: float = 1000.0
+    slack_tol_m: float = 1e-4
     merge_guard_mps: float = 4.0
     merge_guard_cap: str = "boundary"
     static_detour: bool = True
@@ -153,6 +159,11 @@ class RHOConfig:
         check(isinstance(self.ipopt_options, dict), C, "ipopt_options", self.ipopt_options, "a dict")
         check(isinstance(self.verify, bool), C, "verify", self.verify, "a bool")
         check(isinstance(self.recheck, bool), C, "recheck", self.recheck, "a bool")
+        check(isinstance(self.soft_constraints, bool), C, "soft_constraints", self.soft_constraints, "a bool")
+        check(finite(self.slack_weight) and self.slack_weight > 0, C, "slack_weight", self.slack_weight,
+              "a finite number > 0 (cost per m)")
+        check(finite(self.slack_tol_m) and 0 < self.slack_tol_m <= 0.01, C, "slack_tol_m", self.slack_tol_m,
+              "a finite number in (0, 0.01] (m)")
         check(finite(self.merge_guard_mps) and 0 <= self.merge_guard_mps <= 10, C, "merge_guard_mps",
               self.merge_guard_mps, "a finite number in [0, 10] (m/s; 0 disables the merge guard)")
         check(isinstance(self.static_detour, bool), C, "static_detour", self.static_detour, "a bool")

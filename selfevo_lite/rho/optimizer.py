@@ -19,7 +19,7 @@ import numpy as np
 from selfevo_lite.config import finite, from_dict
 from selfevo_lite.kinematics import _step_scalar
 from selfevo_lite.rho.config import PlanResult, RHOConfig
-from selfevo_lite.rho.nlp import _NLP
+from selfevo_lite.rho.nlp import _NLP, SABS_EPS
 from selfevo_lite.rho.predict import _check_plan, _ego_extents, _predict, _Pred, bicycle_rollout, road_band
 from selfevo_lite.rho.reference import Reference, reference
 from selfevo_lite.rho.rows import obstacle_rows
@@ -272,9 +272,16 @@ class RecedingHorizonOptimizer:
             lbg[nlp.stop_idx.reshape(-1)] = bS.reshape(-1)
             ubg[nlp.stop_idx.reshape(-1)] = np.inf
         lbw, ubw = nlp.lbw.copy(), nlp.ubw.copy()
-        lbw[:, 5], ubw[:, 5] = 0.0, v_max  # 0 ≤ v ≤ v_max
-        lbw[:, 3], ubw[:, 3] = lo_y, hi_y  # road band
+        o = nlp.NU  # column of x in a stage row [Δu, z]
+        lbw[:, o + 3], ubw[:, o + 3] = 0.0, v_max  # 0 ≤ v ≤ v_max
+        if nlp.soft:  # the road band as rows relaxed by σ
+            lbg[nlp.road_idx[:, 0]], lbg[nlp.road_idx[:, 1]] = lo_y, -hi_y
+            ubg[nlp.road_idx.reshape(-1)] = np.inf
+        else:
+            lbw[:, o + 1], ubw[:, o + 1] = lo_y, hi_y  # road band
         w0, lam_g0, lam_w0 = self._initial_guess(scene, ref, u_prev, lbw, ubw, cold=cold)
+        if nlp.soft:  # σ of the initial guess: its largest row violation per step (a feasible start)
+            w0 = self._slack_guess(w0, A, b, As, bS, lo_y, hi_y)
         args = dict(x0=w0, p=p, lbx=lbw.reshape(-1), ubx=ubw.reshape(-1), lbg=lbg, ubg=ubg)
         if lam_g0 is not None and cfg.warm_start == "primal_dual" and not cold:
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_w0
@@ -288,9 +295,14 @@ class RecedingHorizonOptimizer:
             status = f"fatrop:{status}" + ("" if success else " (failed)")
         out.update(success=success, status=status, iters=int(stats.get("iter_count", -1)))
         W = np.asarray(sol["x"], dtype=float).reshape(N, nlp.NU + nlp.NZ)
+        if success and nlp.soft and np.all(np.isfinite(W)):
+            out["slack_m"] = slack = float(np.max(W[:, o + 5]))
+            if slack > cfg.slack_tol_m:  # the hard NLP is infeasible: this relaxed plan is never applied
+                out["status"] = f"slack {slack:.3g} m ({status})"
+                return out
         if success and np.all(np.isfinite(W)):
             # re-simulate the planned inputs with the env's own model (= the NLP's states to solver tolerance)
-            controls = np.clip(W[:, 5:7], [0.0, -cfg.steer_max_rad], [v_max, cfg.steer_max_rad])
+            controls = np.clip(W[:, o + 3:o + 5], [0.0, -cfg.steer_max_rad], [v_max, cfg.steer_max_rad])
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], controls, T, cfg.wheelbase_m)
             ok, min_clear = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             if ok or not cfg.verify:
@@ -323,15 +335,19 @@ class RecedingHorizonOptimizer:
         tol = 1e-3
         nlp = self.nlp
 
-        cols = [0, 1, 3, 5, 6]  # Δv, Δδ, y (road band), v, δ
+        o = nlp.NU
+        cols = [0, 1, o + 1, o + 3, o + 4]  # Δv, Δδ, y (road band), v, δ
         vals, lo, hi = W[:, cols], lbw[:, cols], ubw[:, cols]
         hit = ((np.abs(vals - lo) < tol) | (np.abs(vals - hi) < tol)).sum(axis=0)
         out = {"rate": int(hit[0] + hit[1]), "road": int(hit[2]), "speed": int(hit[3]), "steer": int(hit[4])}
+        if nlp.soft:  # the road band's rows
+            r = nlp.road_idx.reshape(-1)
+            out["road"] = int(np.sum(np.abs(g[r] - lbg[r]) < tol))
         if nlp.extra_idx.size:
             e = nlp.extra_idx
             out["extra"] = int(np.sum((np.abs(g[e] - lbg[e]) < tol) | (np.abs(g[e] - nlp.ubg0[e]) < tol)))
         if nlp.M or nlp.S:
-            obs = np.concatenate([nlp.obs_idx.reshape(-1), nlp.stop_idx.reshape(-1)])  # plain and safe-stop rows
+            obs = np.concatenate([nlp.obs_idx.reshape(-1), nlp.stop_idx.reshape(-1)]).astype(int)  # plain, safe-stop
             used = obs[np.isfinite(lbg[obs])]
             out["obstacle_rows"] = int(used.size)
             out["obstacle"] = int(np.sum(np.abs(g[used] - lbg[used]) < tol)) if used.size else 0
@@ -351,17 +367,18 @@ class RecedingHorizonOptimizer:
             k = int(round((scene.time_s - prev["time_s"]) / T))
             if 1 <= k < N:
                 Wp = prev["W"]
-                zk = Wp[k - 1, 2:5] + [prev["x"], 0, 0]  # predicted ego pose at step k vs now
+                o = nlp.NU
+                zk = Wp[k - 1, o:o + 3] + [prev["x"], 0, 0]  # predicted ego pose at step k vs now
                 if abs(zk[0] - ego.x) < 1.0 and abs(zk[1] - ego.y) < 0.5 and abs(zk[2] - ego.heading) < 0.1:
-                    W = np.empty_like(Wp)
+                    W = np.zeros_like(Wp)
                     W[: N - k] = Wp[k:]
-                    x, y, phi, v, d = Wp[-1, 2:7].tolist()
+                    x, y, phi, v, d = Wp[-1, o:o + 5].tolist()
                     for r in range(N - k, N):  # tail: hold the last input
                         x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
-                        W[r] = 0.0, 0.0, x, y, phi, v, d
-                    W[:, 2] -= ego.x - prev["x"]
+                        W[r, o:o + 5] = x, y, phi, v, d
+                    W[:, o] -= ego.x - prev["x"]
                     # the first Δu is relative to the input actually applied now
-                    W[0, 0:2] = W[0, 5:7] - u_prev
+                    W[0, 0:2] = W[0, o + 3:o + 5] - u_prev
                     W = np.clip(W, lbw, ubw)
                     lam_g = lam_x = None
                     if cfg.warm_start == "primal_dual" and prev.get("lam_g") is not None:
@@ -370,7 +387,8 @@ class RecedingHorizonOptimizer:
                         lam_x = np.vstack([lx[k:], np.repeat(lx[-1:], k, axis=0)]).reshape(-1)
                     return W.reshape(-1), lam_g, lam_x
         # cold start: follow the reference speed, steering decaying to 0 (within the rate limits)
-        W = np.empty((N, nlp.NU + nlp.NZ))
+        W = np.zeros((N, nlp.NU + nlp.NZ))
+        o = nlp.NU
         x, y, phi = 0.0, float(ego.y), float(ego.heading)
         vprev, dprev = float(u_prev[0]), float(u_prev[1])
         dv_lo, dv_hi = -cfg.decel_max_mps2 * T, cfg.accel_max_mps2 * T
@@ -378,10 +396,29 @@ class RecedingHorizonOptimizer:
             v = min(max(vr, vprev + dv_lo), vprev + dv_hi)
             d = dprev * 0.7
             x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
-            W[r] = v - vprev, d - dprev, x, y, phi, v, d
+            W[r, 0:2] = v - vprev, d - dprev
+            W[r, o:o + 5] = x, y, phi, v, d
             vprev, dprev = v, d
         W = np.clip(W, lbw, ubw)
         return W.reshape(-1), None, None
+
+    def _slack_guess(self, w0: np.ndarray, A: np.ndarray, b: np.ndarray, As: np.ndarray, bS: np.ndarray,
+                     lo_y: float, hi_y: float) -> np.ndarray:
+        """The initial guess with σ_i (and s_i) = the largest violation of step i's relaxed rows at it, + 1e-3 m."""
+        nlp = self.nlp
+        o = nlp.NU
+        W = w0.reshape(nlp.N, nlp.NU + nlp.NZ).copy()
+        x, y, phi, v = W[:, o], W[:, o + 1], W[:, o + 2], W[:, o + 3]
+        sabs = np.sqrt(phi**2 + SABS_EPS**2)
+        viol = np.maximum(lo_y - y, y - hi_y)
+        if nlp.M:
+            rows = A[..., 0] * x[:, None] + A[..., 1] * y[:, None] + A[..., 2] * sabs[:, None]
+            viol = np.maximum(viol, np.max(np.where(np.isfinite(b), b - rows, -np.inf), axis=1))
+        if nlp.S:
+            rows = As[..., 0] * x[:, None] + As[..., 1] * sabs[:, None] + As[..., 2] * (v**2)[:, None]
+            viol = np.maximum(viol, np.max(np.where(np.isfinite(bS), bS - rows, -np.inf), axis=1))
+        W[:, o + 5] = W[:, 2] = np.maximum(viol, 0.0) + 1e-3
+        return W.reshape(-1)
 
     def _shift_rows(self, lam_g: np.ndarray, k: int) -> np.ndarray:
         """Constraint multipliers shifted by k stages (the tail repeats the last stage's)."""
@@ -399,8 +436,9 @@ class RecedingHorizonOptimizer:
 
     def _remember(self, scene: Scene, W: np.ndarray, sol: dict | None) -> None:
         dual = sol is not None and self.cfg.warm_start == "primal_dual"
+        o = self.nlp.NU
         self._prev = {"time_s": float(scene.time_s), "x": float(scene.ego.x), "W": W.copy(),
-                      "controls": W[:, 5:7].copy(),
+                      "controls": W[:, o + 3:o + 5].copy(),
                       "lam_g": np.asarray(sol["lam_g"], dtype=float).reshape(-1) if dual else None,
                       "lam_x": np.asarray(sol["lam_x"], dtype=float).reshape(self.cfg.horizon_steps, -1) if dual else None}
 
@@ -462,10 +500,11 @@ class RecedingHorizonOptimizer:
     def _w_from(self, ctrl: np.ndarray, x0: np.ndarray, ego) -> np.ndarray:
         cfg = self.cfg
         sim = bicycle_rollout(x0, ctrl, cfg.dt_s, cfg.wheelbase_m)
-        W = np.empty((len(ctrl), 7))
+        o = self.nlp.NU
+        W = np.zeros((len(ctrl), o + self.nlp.NZ))
         W[:, 0:2] = ctrl - np.vstack([[ego.speed, ego.steering], ctrl[:-1]])
-        W[:, 2:5] = sim[1:] - [x0[0], 0, 0]
-        W[:, 5:7] = ctrl
+        W[:, o:o + 3] = sim[1:] - [x0[0], 0, 0]
+        W[:, o + 3:o + 5] = ctrl
         return W
 
     def _controls_ok(self, ctrl: np.ndarray, ego, v_max: float) -> bool:
