@@ -97,21 +97,23 @@ from selfevo_lite.rho.config import (
     MERGE_GUARD_CAPS,
     PEDESTRIAN_LOOKAHEADS,
     SAFE_STOPS,
+    FAST,
     SOLVERS,
     WARM_STARTS,
     PlanResult,
     RHOConfig,
 )
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
+from selfevo_lite.rho.opti import OptiSolver
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer, emergency_brake
 from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance
 from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
 from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, _mode_sequence
 
 __all__ = [
-    "AHEAD", "BEHIND", "DRIVE_FIELDS", "FALLBACK_LATERALS", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
+    "AHEAD", "BEHIND", "DRIVE_FIELDS", "FALLBACK_LATERALS", "FAST", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
     "NONE", "PEDESTRIAN_LOOKAHEADS", "RIGHT", "SABS_EPS", "SAFE_STOPS", "SOLVERS", "WARM_STARTS",
-    "PlanResult", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
+    "OptiSolver", "PlanResult", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
     "bicycle_rollout", "bicycle_step", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
     "quintic", "quintic_eval", "reference",
     # internals the chapter shows and the tests probe

@@ -185,6 +185,13 @@ class RHOConfig:
         return self.horizon_steps * self.dt_s
 
 
+#: The fast configuration (``python -m selfevo_lite rho-bench`` times it beside the default): soft rows with
+#: exact L1 slacks (always feasible, so no run to the iteration cap; a plan with a slack is never applied),
+#: solved by fatrop. The shipped policies were trained and evaluated with the defaults; a retraining adopts
+#: this with ``RHOConfig(**FAST)`` (or the same keys in a policy's ``rho`` block).
+FAST = {"soft_constraints": True, "solver": "fatrop"}
+
+
 @dataclass
 class PlanResult:
     """What :meth:`RecedingHorizonOptimizer.solve` returns (never raises).
@@ -209,6 +216,8 @@ class PlanResult:
     | active | dict | counts of binding rows at the plan: 'obstacle', 'road', 'rate', 'obstacle_rows' (rows in use) |
     | min_clearance_m | m | smallest clearance of the plan to any predicted participant (inf if none) |
     | detour_m | m | how far the static detour moved the lateral target (d used − d_f asked; 0: not moved) |
+    | solver_calls | – | NLP solves this call ran (0 when the pre-check sent the target and the lane keep straight on) |
+    | solver_converged | – | how many of them the solver reports converged (a converged soft NLP may still keep a slack) |
     """
 
     status: str
@@ -229,3 +238,5 @@ class PlanResult:
     active: dict
     min_clearance_m: float
     detour_m: float = 0.0
+    solver_calls: int = 0
+    solver_converged: int = 0

@@ -20,6 +20,7 @@ from selfevo_lite.config import finite, from_dict
 from selfevo_lite.kinematics import _step_scalar
 from selfevo_lite.rho.config import PlanResult, RHOConfig
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS
+from selfevo_lite.rho.opti import OptiSolver
 from selfevo_lite.rho.predict import _check_plan, _ego_extents, _predict, _Pred, bicycle_rollout, road_band
 from selfevo_lite.rho.reference import Reference, reference
 from selfevo_lite.rho.rows import obstacle_rows
@@ -35,7 +36,9 @@ class RecedingHorizonOptimizer:
     teleported ego is detected and treated as a reset too).
 
     ``rebuild_every_solve=True`` is the naive variant the benchmark compares against: the NLP and the
-    solver are constructed again inside every :meth:`solve`.
+    solver are constructed again inside every :meth:`solve`. ``opti=True`` is the other one: the same NLP
+    through CasADi's ``Opti`` stack, MX without ``expand`` (:class:`~selfevo_lite.rho.opti.OptiSolver`;
+    IPOPT only).
 
     ``extra_constraint(state, control) -> (expression, lower, upper)`` adds your own rows at every
     prediction step i = 1..N_p: ``state`` = [x, y, φ] (x relative to the ego now) and ``control`` =
@@ -45,7 +48,7 @@ class RecedingHorizonOptimizer:
     """
 
     def __init__(self, cfg: RHOConfig | dict | None = None, rebuild_every_solve: bool = False,
-                 extra_constraint: Callable | None = None):
+                 extra_constraint: Callable | None = None, opti: bool = False):
         if cfg is None:
             cfg = RHOConfig()
         elif isinstance(cfg, dict):
@@ -57,7 +60,10 @@ class RecedingHorizonOptimizer:
         self.extra_constraint = extra_constraint
         t0 = time.perf_counter()
         self.nlp = _NLP(cfg, extra_constraint)
+        if opti:  # the same rows and indices, solved through the Opti stack instead
+            self.nlp.solver = OptiSolver(cfg, extra_constraint)
         self.build_time_ms = (time.perf_counter() - t0) * 1e3
+        self._calls = [0, 0]
         self.reset()
 
     # -- state ------------------------------------------------------------------------------------
@@ -74,9 +80,11 @@ class RecedingHorizonOptimizer:
         """
         t_start = time.perf_counter()
         self._detour_m = 0.0
+        self._calls = [0, 0]  # solver calls in this solve, and how many of them converged
         try:
             res = self._solve(scene, v_f, d_f, t_start)
             res.detour_m = self._detour_m
+            res.solver_calls, res.solver_converged = self._calls
             return res
         except Exception as exc:  # never raise inside the loop
             try:
@@ -291,6 +299,8 @@ class RecedingHorizonOptimizer:
         stats = solver.stats()
         success = bool(stats.get("success", False))
         status = str(stats.get("return_status", "unknown"))
+        self._calls[0] += 1
+        self._calls[1] += int(success)
         if cfg.solver == "fatrop":
             status = f"fatrop:{status}" + ("" if success else " (failed)")
         out.update(success=success, status=status, iters=int(stats.get("iter_count", -1)))
@@ -417,7 +427,7 @@ class RecedingHorizonOptimizer:
         if nlp.S:
             rows = As[..., 0] * x[:, None] + As[..., 1] * sabs[:, None] + As[..., 2] * (v**2)[:, None]
             viol = np.maximum(viol, np.max(np.where(np.isfinite(bS), bS - rows, -np.inf), axis=1))
-        W[:, o + 5] = W[:, 2] = np.maximum(viol, 0.0) + 1e-3
+        W[:, o + 5] = W[:, 2] = np.maximum(viol, 0.0) + 1e-2
         return W.reshape(-1)
 
     def _shift_rows(self, lam_g: np.ndarray, k: int) -> np.ndarray:

@@ -41,7 +41,9 @@ from tqdm.auto import tqdm
 from selfevo_lite import discretise, manifest, paths
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.rho.closed_loop import drive, gap_target
+from selfevo_lite.rho.config import FAST, RHOConfig
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
+from selfevo_lite.rho.predict import bicycle_rollout, plan_clearance, road_band
 
 #: IPOPT / back-end variants replayed with ``--variants`` (name → RHOConfig overrides)
 VARIANTS = {
@@ -151,14 +153,33 @@ def record(n: int, seed: int, progress: bool = True, per_episode: int = 100, mix
     return scenes, targets, crashes, episodes
 
 
-def replay(scenes, targets, cfg: dict | None = None, rebuild: bool = False, progress: bool = False) -> dict:
-    """Solve the recorded sequence in order with one optimiser; per-scene timings and outcomes."""
-    opt = RecedingHorizonOptimizer(cfg or {}, rebuild_every_solve=rebuild)
-    out = {k: [] for k in ("wall_ms", "cpu_ms", "solver_ms", "iterations", "success", "fallback", "status", "safe")}
+def returned_plan_safe(plan, scene, cfg: RHOConfig) -> bool:
+    """The independent check of a returned plan, whatever its status: its controls re-simulated from the ego
+    now keep the clearances to every participant's constant-velocity prediction (:func:`plan_clearance`), the
+    road band and the heading bound, within 1 mm / 1e-6 rad."""
+    ego = scene.ego
+    sim = bicycle_rollout([ego.x, ego.y, ego.heading], np.asarray(plan.controls, dtype=float), cfg.dt_s,
+                          cfg.wheelbase_m)
+    ok, _ = plan_clearance(sim, scene, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3, cfg.dt_s)
+    lo, hi = road_band(scene, cfg.margin_road_m)
+    return bool(ok and np.all(sim[1:, 1] >= lo - 1e-3) and np.all(sim[1:, 1] <= hi + 1e-3)
+                and np.all(np.abs(sim[1:, 2]) <= cfg.heading_max_rad + 1e-6))
+
+
+def replay(scenes, targets, cfg: dict | None = None, rebuild: bool = False, progress: bool = False,
+           opti: bool = False) -> dict:
+    """Solve the recorded sequence in order with one optimiser; per-scene timings and outcomes.
+
+    ``rebuild``: the NLP is built again inside every solve; ``opti``: the same NLP through the Opti stack
+    (:class:`~selfevo_lite.rho.opti.OptiSolver`, IPOPT, no expand)."""
+    opt = RecedingHorizonOptimizer(cfg or {}, rebuild_every_solve=rebuild, opti=opti)
+    out = {k: [] for k in ("wall_ms", "cpu_ms", "solver_ms", "iterations", "success", "fallback", "status", "safe",
+                           "checked_safe", "solver_calls", "solver_converged")}
     prev_t = None
     it = zip(scenes, targets)
     if progress:
-        it = tqdm(list(it), desc="replay" + (" (rebuild)" if rebuild else ""), leave=False, file=sys.stderr)
+        it = tqdm(list(it), desc="replay" + (" (rebuild)" if rebuild else " (opti)" if opti else ""), leave=False,
+                  file=sys.stderr)
     for sc, (v_f, d_f) in it:
         if prev_t is not None and sc.time_s < prev_t:
             opt.reset()  # a new episode
@@ -174,34 +195,88 @@ def replay(scenes, targets, cfg: dict | None = None, rebuild: bool = False, prog
         out["fallback"].append(plan.fallback)
         out["status"].append(plan.status)
         out["safe"].append(plan.safe)
+        out["checked_safe"].append(returned_plan_safe(plan, sc, opt.cfg))
+        out["solver_calls"].append(plan.solver_calls)
+        out["solver_converged"].append(plan.solver_converged)
     return {k: np.asarray(v) for k, v in out.items()} | {"build_ms": opt.build_time_ms}
+
+
+def paired(scenes, targets, cfg: dict, progress: bool = False) -> dict:
+    """Built once, rebuilt every solve and through Opti, scene by scene in turn (so that a drift of the machine's
+    speed hits all three alike): wall and CPU ms per scene of each, and the medians' ratios."""
+    opts = {"once": RecedingHorizonOptimizer(cfg), "rebuild": RecedingHorizonOptimizer(cfg, rebuild_every_solve=True),
+            "opti": RecedingHorizonOptimizer(dict(cfg, solver="ipopt"), opti=True)}
+    wall = {k: [] for k in opts}
+    cpu = {k: [] for k in opts}
+    it = zip(scenes, targets)
+    if progress:
+        it = tqdm(list(it), desc="rebuild / opti", leave=False, file=sys.stderr)
+    for sc, (v_f, d_f) in it:
+        for k, o in opts.items():
+            o.reset()  # the subset's scenes are far apart: every variant starts cold
+            c0 = time.thread_time()
+            t0 = time.perf_counter()
+            o.solve(sc, v_f, d_f)
+            wall[k].append((time.perf_counter() - t0) * 1e3)
+            cpu[k].append((time.thread_time() - c0) * 1e3)
+    med = {k: float(np.median(v)) for k, v in wall.items()}
+    med_cpu = {k: float(np.median(v)) for k, v in cpu.items()}
+    return {"n": len(wall["once"]), "subset_median_ms": med["once"], "rebuild_median_ms": med["rebuild"],
+            "opti_median_ms": med["opti"], "rebuild_median_cpu_ms": med_cpu["rebuild"],
+            "opti_median_cpu_ms": med_cpu["opti"], "subset_median_cpu_ms": med_cpu["once"],
+            "speedup_vs_rebuild": med["rebuild"] / med["once"], "speedup_vs_opti": med["opti"] / med["once"],
+            "speedup_vs_rebuild_cpu": med_cpu["rebuild"] / med_cpu["once"],
+            "speedup_vs_opti_cpu": med_cpu["opti"] / med_cpu["once"]}
 
 
 def summary(r: dict) -> dict:
     w, c, s, it = r["wall_ms"], r["cpu_ms"], r["solver_ms"], r["iterations"]
+    calls = int(np.sum(r["solver_calls"]))
     return {
         "n": int(len(w)),
         "median_ms": float(np.median(w)), "p99_ms": float(np.percentile(w, 99)), "max_ms": float(np.max(w)),
+        "p99_over_median": float(np.percentile(w, 99) / np.median(w)),
         "median_cpu_ms": float(np.median(c)), "p99_cpu_ms": float(np.percentile(c, 99)),
+        "p99_over_median_cpu": float(np.percentile(c, 99) / np.median(c)),
         "solver_median_ms": float(np.median(s)), "solver_p99_ms": float(np.percentile(s, 99)),
         "iterations_median": float(np.median(it)), "iterations_p99": float(np.percentile(it, 99)),
         "converged_rate": float(np.mean(r["success"])), "fallback_rate": float(np.mean(r["fallback"])),
+        "solver_calls": calls,
+        "solver_converged_rate": float(np.sum(r["solver_converged"]) / calls) if calls else 1.0,
+        "precheck_rate": float(np.mean(r["solver_calls"] == 0)),
         "fallback_shifted_rate": float(np.mean(r["status"] == "fallback_shifted")),
         "fallback_brake_rate": float(np.mean(r["status"] == "fallback_brake")),
-        "unsafe_returned_rate": float(np.mean(~r["safe"])), "build_ms": float(r["build_ms"]),
+        "unsafe_flagged_rate": float(np.mean(~r["safe"])),
+        "unsafe_returned_rate": float(np.mean(~r["checked_safe"])),
+        "unsafe_returned_nonbrake_rate": float(np.mean(~r["checked_safe"] & (r["status"] != "fallback_brake"))),
+        "build_ms": float(r["build_ms"]),
     }
 
 
-def closed_loop(steps: int, seed: int) -> dict:
+def closed_loop(steps: int, seed: int, cfg: dict | None = None) -> dict:
     env = MixedTrafficEnv({})
-    log = drive(env, gap_target, steps=steps, seed=seed)
+    log = drive(env, gap_target, steps=steps, seed=seed, optimizer=RecedingHorizonOptimizer(cfg or {}))
     return {"closed_loop_steps_per_s": float(log["steps_per_s"]), "closed_loop_steps": int(len(log["x"])),
             "closed_loop_crashes": int(log["crashes"]), "closed_loop_episodes": int(log["episodes"]),
             "closed_loop_fallback_rate": float(np.mean(log["fallback"]))}
 
 
+#: the goals of a configuration, each a ratio measured in one run (absolute times drift with the machine's load)
+GOALS = {
+    "speedup_vs_rebuild>=40": lambda r: r["speedup_vs_rebuild"] >= 40,
+    "speedup_vs_opti>=8": lambda r: r["speedup_vs_opti"] >= 8,
+    "p99_over_median<=4": lambda r: r["p99_over_median"] <= 4,
+    "solver_converged>=0.995": lambda r: r["solver_converged_rate"] >= 0.995,
+    "unsafe_returned_rate==0": lambda r: r["unsafe_returned_rate"] == 0,
+}
+
+
 def run(n_scenes: int = 1000, seed: int = 0, n_rebuild: int = 100, variants: bool = False,
         closed_loop_steps: int = 400, progress: bool = True) -> dict:
+    """Record, replay and compare the default configuration and :data:`~selfevo_lite.rho.config.FAST`.
+
+    The top-level timing keys are the default configuration's; ``fast`` holds the same keys for the fast one
+    (and its ``config``); ``goals`` says for both which of :data:`GOALS` they meet."""
     try:  # torch is heavy and not needed here: only pin its threads if it is installed
         import torch
 
@@ -211,38 +286,40 @@ def run(n_scenes: int = 1000, seed: int = 0, n_rebuild: int = 100, variants: boo
     t_all = time.perf_counter()
     scenes, targets, crashes, episodes = record(n_scenes, seed, progress)
     main = replay(scenes, targets, progress=progress)
+    fast = replay(scenes, targets, FAST, progress=progress)
     res = {"n_scenes": len(scenes), "episodes": episodes, "recording_crashes": crashes}
     sm = summary(main)
     res.update({k: v for k, v in sm.items() if k != "n"})
-    # naive rebuild on an evenly spread subset, against the built-once times on the same scenes
+    # rebuilt every solve and through Opti, on an evenly spread subset, against built-once times on the same scenes
     idx = np.unique(np.linspace(0, len(scenes) - 1, min(n_rebuild, len(scenes))).astype(int))
-    reb = replay([scenes[i] for i in idx], [targets[i] for i in idx], rebuild=True, progress=progress)
-    cold = replay([scenes[i] for i in idx], [targets[i] for i in idx], progress=False)  # same subset, built once
-    res["rebuild_n"] = int(len(idx))
-    res["rebuild_median_ms"] = float(np.median(reb["wall_ms"]))
-    res["rebuild_median_cpu_ms"] = float(np.median(reb["cpu_ms"]))
-    res["subset_median_ms"] = float(np.median(cold["wall_ms"]))
-    res["speedup_vs_rebuild"] = res["rebuild_median_ms"] / res["subset_median_ms"]
-    res["speedup_vs_rebuild_cpu"] = res["rebuild_median_cpu_ms"] / float(np.median(cold["cpu_ms"]))
+    sub_s, sub_t = [scenes[i] for i in idx], [targets[i] for i in idx]
+    pd = paired(sub_s, sub_t, {}, progress=progress)
+    res["rebuild_n"] = pd.pop("n")
+    res.update(pd)
+    res["fast"] = {"config": dict(FAST)} | {k: v for k, v in summary(fast).items() if k != "n"} | \
+        {k: v for k, v in paired(sub_s, sub_t, FAST, progress=progress).items() if k != "n"}
     res.update(closed_loop(closed_loop_steps, seed))
+    res["fast"].update(closed_loop(closed_loop_steps, seed, FAST))
     # the random-target stress distribution (mix = 0), same env configs
     n_stress = max(1, n_scenes // 2)
     st_scenes, st_targets, st_crashes, st_eps = record(n_stress, seed + 10_000, progress, mix=0.0)
     stress = summary(replay(st_scenes, st_targets, progress=progress))
     stress.update(recording_crashes=st_crashes, episodes=st_eps)
     res["stress_random_targets"] = stress
+    res["fast"]["stress_random_targets"] = summary(replay(st_scenes, st_targets, FAST))
     if variants:
         res["variants"] = {name: summary(replay(scenes, targets, cfg)) for name, cfg in VARIANTS.items()}
         res["variants"]["ipopt_default"] = sm
+        res["variants"]["fast"] = summary(fast)
     res["samples"] = {"wall_ms": [round(float(x), 4) for x in main["wall_ms"]],
                       "iterations": [int(x) for x in main["iterations"]],
-                      "status": [str(s) for s in main["status"]]}
+                      "status": [str(s) for s in main["status"]],
+                      "fast_wall_ms": [round(float(x), 4) for x in fast["wall_ms"]]}
     if variants:
         fat = replay(scenes, targets, VARIANTS["fatrop"])
         res["samples"]["fatrop_wall_ms"] = [round(float(x), 4) for x in fat["wall_ms"]]
-    res["goals"] = {"median_ms<=2": res["median_ms"] <= 2.0, "p99_ms<=10": res["p99_ms"] <= 10.0,
-                    "converged>=0.995": res["converged_rate"] >= 0.995, "speedup>=15": res["speedup_vs_rebuild"] >= 15,
-                    "closed_loop>=100/s": res["closed_loop_steps_per_s"] >= 100}
+    res["goals"] = {"default": {k: bool(f(res)) for k, f in GOALS.items()},
+                    "fast": {k: bool(f(res["fast"])) for k, f in GOALS.items()}}
     res["total_s"] = time.perf_counter() - t_all
     res["cpu_count"] = os.cpu_count()
     try:
@@ -271,9 +348,10 @@ def run_from_args(ap: argparse.ArgumentParser, ns: argparse.Namespace) -> dict:
 
 def short(res: dict) -> dict:
     """The headline numbers of a :func:`run` result (no samples, variants or provenance)."""
-    out = {k: v for k, v in res.items() if k not in ("samples", "variants", "provenance", "stress_random_targets")}
+    out = {k: v for k, v in res.items() if k not in ("samples", "variants", "provenance", "stress_random_targets", "fast")}
     out["stress_random_targets"] = {k: res["stress_random_targets"][k] for k in
                                     ("n", "median_ms", "p99_ms", "converged_rate", "fallback_rate", "recording_crashes")}
+    out["fast"] = {k: v for k, v in res["fast"].items() if k != "stress_random_targets"}
     return out
 
 
