@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from selfevo_lite import kinematics, rho
+from selfevo_lite import kinematics, paths, rho
 from selfevo_lite.agents import WRAPPED, policy_rho_config, resolved_rho
 from selfevo_lite.config import from_dict
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv
@@ -413,8 +413,12 @@ def test_rho_bench_writes_the_timing_json(tmp_path):
                                  "--out", str(out)]) == 0
     res = json.loads(out.read_text())
     for key in ("n_scenes", "median_ms", "p99_ms", "converged_rate", "fallback_rate", "rebuild_median_ms",
-                "speedup_vs_rebuild", "closed_loop_steps_per_s"):
+                "speedup_vs_rebuild", "closed_loop_steps_per_s", "speedup_vs_opti", "p99_over_median",
+                "unsafe_returned_rate", "solver_converged_rate"):
         assert key in res and np.isfinite(res[key]), key
+        assert key == "n_scenes" or np.isfinite(res["fast"].get(key, res[key])), key
+    assert res["fast"]["config"] == rho.FAST and set(res["goals"]) == {"default", "fast"}
+    assert set(res["goals"]["fast"]) == set(timing.GOALS)
     assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
     assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
     assert res["provenance"]["command"].startswith("python -m selfevo_lite rho-bench --scenes 12")
@@ -622,3 +626,123 @@ def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
         stop_x[look] = _stop_x(p, cfg)
     assert stop_x["stopping"] > 33.0 + 0.3, stop_x     # past the pedestrian's far side: in front of it
     assert stop_x["yield"] <= 33.0 - 0.3, stop_x
+
+
+# ------------------------------------------------------------------------------ soft rows, Opti baseline
+#: a car in the target lane 6 m ahead of our front bumper, slower than us: no plan can end behind it and
+#: still be able to stop behind where it could stop (the hard NLP runs to the iteration cap), and the x-interval
+#: pre-check does not see it (a lane change is possible, the conflict is in the safe-stop rows)
+SQUEEZE = (EgoView(20.0, 4.0, 0.0, 12.0), [Participant("vehicle", 1, 31.0, 0.0, 5.0, 2.0, 0.0, 11.0)], 12.0, 0.0)
+
+
+def test_soft_rows_never_apply_a_plan_with_a_positive_slack():
+    ego, parts, v_f, d_f = SQUEEZE
+    sc = _scene(ego, parts, t=5.0)
+    hard = rho.RecedingHorizonOptimizer().solve(sc, v_f, d_f)
+    assert hard.status != "optimal" and "precheck" not in hard.solver_status  # infeasible, not pre-checked
+    soft = rho.RecedingHorizonOptimizer(rho.FAST)
+    # the relaxed NLP itself converges, to a plan that keeps a slack: that plan is not applied
+    att = soft._attempt(sc, rho.reference(sc, v_f, d_f), soft._predict(sc, 200.0), np.array([ego.speed, 0.0]),
+                        20.0, soft.nlp.solver, cold=True)
+    assert att["success"] and att["slack_m"] > soft.cfg.slack_tol_m and not att["ok"]
+    plan = soft.solve(sc, v_f, d_f)
+    assert plan.status != "optimal" and plan.fallback and not plan.success and plan.safe
+    assert "slack" in plan.solver_status and plan.solver_calls >= 1 and plan.solver_converged == plan.solver_calls
+    assert timing.returned_plan_safe(plan, sc, soft.cfg)
+    assert _independent_clearance_ok(plan, sc, soft.cfg)
+    # the slack alone rejects it: without the clearance re-check of solved plans it is still not applied
+    unchecked = rho.RecedingHorizonOptimizer(dict(rho.FAST, verify=False)).solve(sc, v_f, d_f)
+    assert unchecked.status != "optimal" and "slack" in unchecked.solver_status
+    assert timing.returned_plan_safe(unchecked, sc, soft.cfg)
+
+
+def test_soft_rows_agree_with_the_hard_ones_where_those_are_feasible(opt):
+    soft = rho.RecedingHorizonOptimizer(rho.FAST)
+    for name, (ego, parts, v_f, d_f) in SCENES.items():
+        sc = _scene(ego, parts)
+        opt.reset()
+        soft.reset()
+        a, b = opt.solve(sc, v_f, d_f), soft.solve(sc, v_f, d_f)
+        assert a.status == b.status, (name, a.solver_status, b.solver_status)
+        if a.status == "optimal":
+            assert np.array_equal(a.modes, b.modes), name
+            np.testing.assert_allclose(a.controls, b.controls, atol=5e-3, err_msg=name)
+
+
+#: the scenes chapter 5 builds (5.3 obstacle demo, 5.5 box ahead and close behind, merge guard, 5.5c/5.5d
+#: pedestrians): target, and the RHOConfig fields the chapter sets
+CHAPTER5 = {
+    "demo": (EgoView(20.0, 4.0, 0.0, 11.0), [Participant("vehicle", 1, 32.0, 4.0, 5.0, 2.0, 0.0, 6.0),
+                                              Participant("vehicle", 2, 16.0, 0.0, 5.0, 2.0, 0.0, 11.0),
+                                              Participant("pedestrian", 3, 48.0, 10.5, 0.6, 0.6, -math.pi / 2, 1.4)],
+             14.0, 0.0, {}, 0.0),
+    "box_ahead": (EgoView(20.0, 4.0, 0.0, 15.0), [Participant("obstacle", 1, 27.5, 4.0, 4.0, 2.0, 0.0, 0.0)],
+                  15.0, 4.0, {}, 0.0),
+    "close_behind": (EgoView(184.3, 7.9, 0.0, 6.0), [Participant("vehicle", 1, 190.3, 8.0, 5, 2, 0.0, 6.0)],
+                     16.0, 3.56, {}, 8.4),
+    "merge_guard": (EgoView(20.0, 8.0, 0.0, 10.0), [Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0)],
+                    10.0, 4.0, {}, 0.0),
+    "pedestrian_horizon": (EgoView(20.0, 4.0, 0.0, 14.8),
+                           [Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -np.pi / 2, 1.35)], 14.8, 4.0,
+                           {"pedestrian_lookahead": "horizon"}, 0.0),
+    "pedestrian_stopping": (EgoView(20.0, 4.0, 0.0, 14.8),
+                            [Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -np.pi / 2, 1.35)], 14.8, 4.0,
+                            {"pedestrian_lookahead": "stopping"}, 0.0),
+    "yield_stopping": (EgoView(20.0, 0.0, 0.0, 7.7), [Participant("pedestrian", 1, 33.0, 7.0, 0.6, 0.6, -np.pi / 2, 1.2)],
+                       19.0, 0.0, {"pedestrian_lookahead": "stopping"}, 0.0),
+    "yield_yield": (EgoView(20.0, 0.0, 0.0, 7.7), [Participant("pedestrian", 1, 33.0, 7.0, 0.6, 0.6, -np.pi / 2, 1.2)],
+                    19.0, 0.0, {"pedestrian_lookahead": "yield"}, 0.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CHAPTER5))
+def test_fast_configuration_makes_chapter_5s_decisions(name):
+    ego, parts, v_f, d_f, kw, t = CHAPTER5[name]
+    sc = Scene(t, ego, tuple(parts), **LANES)
+    a = rho.RecedingHorizonOptimizer(kw).solve(sc, v_f, d_f)
+    b = rho.RecedingHorizonOptimizer(dict(kw, **rho.FAST)).solve(sc, v_f, d_f)
+    assert a.status == b.status and np.array_equal(a.modes, b.modes) and np.array_equal(a.obstacle_ids, b.obstacle_ids)
+    np.testing.assert_allclose(a.controls, b.controls, atol=5e-3)
+    cfg = rho.RHOConfig(**dict(kw, **rho.FAST))
+    assert cfg.soft_constraints and (timing.returned_plan_safe(b, sc, cfg) or b.status == "fallback_brake")
+
+
+@pytest.mark.parametrize("decel", [3.0, 6.0])
+def test_fast_configuration_behind_chapter_5s_braking_leader(decel):
+    a = rho.braking_leader(None, leader_decel_mps2=decel, gap_m=25.0)
+    b = rho.braking_leader(rho.FAST, leader_decel_mps2=decel, gap_m=25.0)
+    assert b["min_gap_m"] >= 0.9 and abs(a["min_gap_m"] - b["min_gap_m"]) < 0.05
+    assert list(a["status"]) == list(b["status"])
+
+
+def test_fast_configuration_never_raises_on_the_bench_scenes():
+    """The bench's recorded scenes (quick mode: a few dozen): every plan has finite controls, every returned
+    plan but an emergency brake passes the independent clearance check, and the soft NLP always converges."""
+    n = 40 if paths.quick() else 200
+    scenes, targets, _, _ = timing.record(n, 0, progress=False)
+    r = timing.replay(scenes, targets, rho.FAST)
+    assert len(r["status"]) == n and set(r["status"]) <= {"optimal", "fallback_lane_keep", "fallback_shifted",
+                                                          "fallback_brake"}
+    assert np.all(r["checked_safe"] | (r["status"] == "fallback_brake"))
+    assert np.sum(r["solver_converged"]) == np.sum(r["solver_calls"])
+
+
+def test_opti_baseline_solves_the_same_nlp(opt):
+    opti = rho.RecedingHorizonOptimizer(opti=True)
+    for name in ("ahead_static", "crossing"):
+        ego, parts, v_f, d_f = SCENES[name]
+        sc = _scene(ego, parts)
+        opt.reset()
+        a, b = opt.solve(sc, v_f, d_f), opti.solve(sc, v_f, d_f)
+        opti.reset()
+        assert a.status == b.status == "optimal", b.solver_status
+        np.testing.assert_allclose(a.controls, b.controls, atol=5e-3)
+    with pytest.raises(ValueError, match="IPOPT"):
+        rho.OptiSolver(rho.RHOConfig(solver="fatrop"))
+
+
+def test_soft_config_validation():
+    for bad in (dict(soft_constraints=1), dict(slack_weight=0.0), dict(slack_tol_m=0.1)):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            rho.RHOConfig(**bad)
+    assert rho.RHOConfig().soft_constraints is False  # the shipped policies' RHO

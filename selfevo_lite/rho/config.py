@@ -186,11 +186,12 @@ class RHOConfig:
 
 
 #: The fast configuration (``python -m selfevo_lite rho-bench`` times it beside the default): soft rows with
-#: exact L1 slacks (always feasible, so no run to the iteration cap; a plan with a slack is never applied),
-#: solved by fatrop. The shipped policies were trained and evaluated with the defaults; a retraining adopts
-#: this with ``RHOConfig(**FAST)`` (or the same keys in a policy's ``rho`` block).
-FAST = {"soft_constraints": True, "solver": "fatrop"}
-
+#: exact L1 slacks, so the NLP is always feasible and no solve runs to the iteration cap (a plan that keeps a
+#: slack is never applied: the fallback ladder runs), and IPOPT's adaptive barrier update, which takes the
+#: soft NLP's infeasible-target solves to their slack optimum in a few iterations (with the monotone update
+#: some still take 30–50). The shipped policies were trained and evaluated with the defaults; a retraining
+#: adopts this with ``RHOConfig(**FAST)`` (or the same keys in a policy's ``rho`` block).
+FAST = {"soft_constraints": True, "ipopt_options": {"mu_strategy": "adaptive"}}
 
 @dataclass
 class PlanResult:

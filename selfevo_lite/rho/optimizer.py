@@ -427,7 +427,7 @@ class RecedingHorizonOptimizer:
         if nlp.S:
             rows = As[..., 0] * x[:, None] + As[..., 1] * sabs[:, None] + As[..., 2] * (v**2)[:, None]
             viol = np.maximum(viol, np.max(np.where(np.isfinite(bS), bS - rows, -np.inf), axis=1))
-        W[:, o + 5] = W[:, 2] = np.maximum(viol, 0.0) + 1e-2
+        W[:, o + 5] = W[:, 2] = np.maximum(viol, 0.0) + 1e-3
         return W.reshape(-1)
 
     def _shift_rows(self, lam_g: np.ndarray, k: int) -> np.ndarray:

@@ -55,6 +55,8 @@ VARIANTS = {
     "ipopt_mu_adaptive": {"ipopt_options": {"mu_strategy": "adaptive"}},
     "ipopt_retry": {"retry": True},
     "fatrop": {"solver": "fatrop"},
+    "soft_ipopt_monotone": {"soft_constraints": True},  # FAST without the adaptive barrier update
+    "soft_fatrop": {"soft_constraints": True, "solver": "fatrop"},
 }
 
 
