@@ -1,9 +1,9 @@
 """Time the receding horizon optimiser (chapter 5) and print the result as JSON; writes nothing.
 
 The timing itself lives in the package (:mod:`selfevo_lite.rho.timing`: record env scenes, replay them
-built-once and rebuilt, back-end variants, closed loop, random-target stress). ``python -m selfevo_lite
-rho-bench`` runs the same and writes the shipped ``data/results/rho_bench.json``; this script is for a
-quick look at another machine or setting.
+with the default and the fast configuration, built once, rebuilt and through Opti, back-end variants,
+closed loop, random-target stress). ``python -m selfevo_lite rho-bench`` runs the same and writes the
+shipped ``data/results/rho_bench.json``; this script is for a quick look at another machine or setting.
 
 Usage: ``python bench/rho_bench.py [--scenes 1000] [--seed 0] [--variants] [--full]``
 (``--scenes 200`` finishes in under a minute on two cores). Needs the package installed

@@ -438,7 +438,7 @@ class RecedingHorizonOptimizer:
         gap = [np.arange(NZ)] + [nlp.obs_start[i - 1] - NZ + np.arange(NZ) for i in range(1, N)]
         for i in range(N):
             out[gap[i]] = lam_g[gap[min(i + k, N - 1)]]
-        for idx in (nlp.obs_idx, nlp.stop_idx):
+        for idx in (nlp.obs_idx, nlp.stop_idx, nlp.road_idx):
             if idx.shape[1]:
                 for i in range(N):
                     out[idx[i]] = lam_g[idx[min(i + k, N - 1)]]

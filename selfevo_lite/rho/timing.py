@@ -1,27 +1,40 @@
 """Timing of the receding horizon optimiser (chapter 5) on scenes recorded from the chapter-1 env.
 
+Every number is measured for two configurations in the same run: the default :class:`RHOConfig` (the one the
+shipped policies were trained with; top-level keys) and :data:`~selfevo_lite.rho.config.FAST` (soft rows with
+exact L1 slacks, IPOPT's adaptive barrier; the ``fast`` block). The machine is shared and absolute times drift,
+so the goals (:data:`GOALS`) are ratios measured in one run.
+
 1. **Record**: drive ``MixedTrafficEnv`` (random traffic density and pedestrians, static obstacles in
    some episodes, one seed per episode) with the RHO and a randomised target policy standing in for
    the SAC: every ~2 s a new lane (any lane, biased to the neighbours) and speed, d_f with noise snapped
    on the η grid with a random η ∈ [1, 12]. Each decision's (scene, v_f, δf_closest) is stored.
 2. **Replay** the recorded sequence through a fresh optimiser built once (warm starts as in the loop):
    wall time of each ``solve`` call (set-up + solver + check), the solver call alone, its thread CPU
-   time (robust to other jobs on the shared cores), iterations, converged and fallback shares.
-3. **Rebuild**: the naive variant that constructs the NLP and IPOPT inside every solve, on an evenly
-   spread subset of the scenes; ``speedup_vs_rebuild`` = its median over the built-once median on the
-   same subset.
+   time (robust to other jobs on the shared cores), iterations, ``p99_over_median``, the share of decisions
+   whose requested target was solved (``converged_rate``), the share of solver calls that converged
+   (``solver_converged_rate``; the pre-check sends hopeless targets on without a call, ``precheck_rate``),
+   fallback shares, and ``unsafe_returned_rate``: returned plans (any status) whose controls, re-simulated,
+   break a clearance to a constant-velocity prediction, the road band or the heading bound
+   (:func:`returned_plan_safe`, independent of the solver's status).
+3. **Rebuild and Opti** (:func:`paired`), on an evenly spread subset of the scenes, scene by scene in turn:
+   the naive variant that constructs the NLP and its solver inside every solve, and the same NLP written
+   with CasADi's ``Opti`` stack and solved by IPOPT without ``expand`` (:class:`~selfevo_lite.rho.opti.OptiSolver`,
+   the pattern of safe-control-gym's MPC); ``speedup_vs_rebuild`` / ``speedup_vs_opti`` = their medians
+   over the built-once median on the same scenes.
 4. **Back-ends and IPOPT options** (``--variants``): the same replay for fatrop and for IPOPT with other
-   warm starts / tolerances / the Gauss-Newton Hessian.
+   warm starts / tolerances / the Gauss-Newton Hessian, and the soft rows with other solvers.
 5. **Closed loop**: decisions per second of env + RHO on one thread (``gap_target`` driving).
 6. **Stress**: half as many scenes recorded with purely random targets (``stress_random_targets``).
 
 ``python -m selfevo_lite rho-bench`` (:func:`cli_rho_bench`) runs :func:`run` and writes the JSON the
 chapter reads, ``data/results/rho_bench.json`` (``n_scenes``, ``median_ms``, ``p99_ms``,
-``converged_rate``, ``fallback_rate``, ``rebuild_median_ms``, ``speedup_vs_rebuild``,
-``closed_loop_steps_per_s`` and more: ``*_cpu_ms``, ``solver_*``, ``iterations_*``, ``variants``,
-``samples`` for the chapter's histogram, ``provenance``), with its line in data/MANIFEST. The shipped
-file: ``python -m selfevo_lite rho-bench --scenes 1000 --variants --no-progress`` (``--scenes 200``
-finishes in under a minute on two cores). ``bench/rho_bench.py`` runs the same timing and only prints it.
+``converged_rate``, ``fallback_rate``, ``rebuild_median_ms``, ``speedup_vs_rebuild``, ``speedup_vs_opti``,
+``p99_over_median``, ``unsafe_returned_rate``, ``closed_loop_steps_per_s`` and more: ``*_cpu_ms``,
+``solver_*``, ``iterations_*``, ``fast``, ``goals``, ``variants``, ``samples`` for the chapter's histogram,
+``provenance``), with its line in data/MANIFEST. The shipped file: ``python -m selfevo_lite rho-bench
+--scenes 1000 --variants --no-progress`` (``--scenes 200`` finishes in under a minute on two cores).
+``bench/rho_bench.py`` runs the same timing and only prints it.
 
 This module imports the chapter-1 env (to record scenes), so ``selfevo_lite.rho`` does not import it.
 """
