@@ -570,8 +570,13 @@ plt.show()
 # recorded from the env with a randomised target policy, plus the naive variant that **rebuilds** the NLP
 # and IPOPT at every step, a stress set of purely random targets, and a list of IPOPT options. Its shipped
 # result (`data/results/rho_bench.json`, measured on the book's 2-core machine while other jobs ran, so
-# we also report thread CPU time) is summarised here; the goals were median ≤ 2 ms, p99 ≤ 10 ms, ≥ 99.5 %
-# converged, ≥ 15× faster than rebuilding, ≥ 100 closed-loop decisions/s.
+# we also report thread CPU time) is summarised here. Absolute times drift with the machine's load, so the
+# goals are ratios measured in one run: ≥ 40× faster than rebuilding the NLP every step, ≥ 8× faster than
+# the same NLP written with CasADi's `Opti` and solved without `expand`, p99 ≤ 4× the median, ≥ 99.5 % of
+# the solver calls converged, and no returned plan that breaks a clearance when its controls are
+# re-simulated. Each is measured for the default RHO and for `rho.FAST`: the obstacle, safe-stop and
+# road-edge rows made soft by one slack per step with an exact L1 penalty (the NLP is always feasible; a
+# plan that keeps a slack is never applied, the fallback ladder runs), solved with IPOPT's adaptive barrier.
 
 # %%
 bench_path = paths.RESULTS / "rho_bench.json"
@@ -582,7 +587,13 @@ if bench_path.exists():
     print(f"IPOPT  median {B['median_ms']:.2f} ms (CPU {B['median_cpu_ms']:.2f}), p99 {B['p99_ms']:.2f} ms "
           f"(CPU {B['p99_cpu_ms']:.2f}); converged {100 * B['converged_rate']:.1f} %, fallback {100 * B['fallback_rate']:.1f} %")
     print(f"rebuild every step: median {B['rebuild_median_ms']:.1f} ms → speed-up {B['speedup_vs_rebuild']:.1f}× "
-          f"(CPU {B['speedup_vs_rebuild_cpu']:.1f}×)")
+          f"(CPU {B['speedup_vs_rebuild_cpu']:.1f}×); Opti without expand: median {B['opti_median_ms']:.1f} ms "
+          f"→ speed-up {B['speedup_vs_opti']:.1f}×")
+    for name, R in (("default", B), ("FAST", B["fast"])):
+        print(f"{name:7s}: median {R['median_ms']:.2f} ms, p99/median {R['p99_over_median']:.1f} "
+              f"(CPU {R['p99_over_median_cpu']:.1f}), solver calls converged {100 * R['solver_converged_rate']:.1f} %, "
+              f"× rebuild {R['speedup_vs_rebuild']:.1f}, × Opti {R['speedup_vs_opti']:.1f}, "
+              f"unsafe returned {R['unsafe_returned_rate']:.3f}")
     print(f"closed loop: {B['closed_loop_steps_per_s']:.0f} decisions/s; random-target stress set: converged "
           f"{100 * B['stress_random_targets']['converged_rate']:.1f} %")
     print("goals met:", B["goals"])
