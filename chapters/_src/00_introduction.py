@@ -77,13 +77,13 @@ plt.show()
 # | chapter | topic | paper | package modules |
 # |---|---|---|---|
 # | 0 | introduction (this page) | I–II | `diagram` |
-# | 1 | the driving MDP: mixed traffic with crossing pedestrians, the 259-d state, the reward | III.A–C | `env`, `state`, `reward`, `kinematics`, `rule_driver`, `scene` |
-# | 2 | demonstrations and the transformer-encoder basic model | IV.B | `demos`, `basic_model` |
+# | 1 | the driving MDP: mixed traffic with crossing pedestrians, the 259-d state, the reward | III.A–C | `env`, `traffic`, `state`, `reward`, `kinematics`, `rule_driver`, `scene` |
+# | 2 | demonstrations and the transformer-encoder basic model | IV.B | `demos`, `expert`, `demo_recorder`, `basic_model` |
 # | 3 | the λ-mixed SAC (policy mixing) | IV.A, IV.C | `mixing`, `agents` |
 # | 4 | the η discretisation of the lateral target | IV.D | `discretise` |
-# | 5 | the receding-horizon optimiser | V | `rho` |
-# | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `evaluation`, `stats`, `plots` |
-# | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `replay3d` |
+# | 5 | the receding-horizon optimiser | V | `rho` (a package: `reference`, `config`, `predict`, `rows`, `nlp`, `optimizer`, `closed_loop`, `timing`) |
+# | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `ablation`, `plots`, `figures` |
+# | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `episode_log`, `plots_ch7`, `bev`, `replay3d` |
 #
 # Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the
 # package the dependency runs the other way (the SAC wrapper *uses* the discretisation and the
