@@ -179,3 +179,48 @@ def test_book_in_browser(driver, server, built_book):
             problems.append(f"{name}: the meshcat 3D replay (iframe.selfevo-replay3d) is not embedded")
     assert not problems, "\n".join(problems)
     assert (SHOTS / "index.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def instructor_server(built_book):
+    """The instructor edition (``make book-instructor``) of the same executed chapters, served locally."""
+    out = QUICK_BOOK / "_build" / "instructor"
+    env = dict(os.environ, SELFEVO_BOOK_EXECUTE="off", SELFEVO_EDITION="instructor")
+    env.pop("MPLBACKEND", None)
+    r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+                        str(QUICK_BOOK), str(out)], capture_output=True, text=True, env=env, cwd=ROOT)
+    assert r.returncode == 0, f"instructor edition: sphinx failed (warnings are errors):\n{r.stdout}\n{r.stderr}"
+    handler = functools.partial(_QuietHandler, directory=str(out))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+
+
+def test_instructor_edition_in_browser(driver, instructor_server):
+    """The guide is listed and renders its exercise table; a chapter's solutions are collapsed drop-downs
+    that open on a click; nothing is fetched from outside."""
+    driver.get(instructor_server + "/index.html")
+    toc = driver.execute_script(
+        "return Array.from(document.querySelectorAll('.toctree-wrapper a.reference.internal')).map(a => a.href)")
+    guide = [u for u in toc if Path(urlparse(u).path).stem == "instructor"]
+    assert guide, f"no instructor guide in {toc}"
+    driver.get(guide[0])
+    rows = _wait(lambda: driver.execute_script("return document.querySelectorAll('article table tbody tr').length"))
+    assert rows >= 10, f"the guide's exercise table has {rows} rows"
+    driver.get(instructor_server + "/chapters/01_driving_mdp.html")
+    n = _wait(lambda: driver.execute_script("return document.querySelectorAll('.solution.dropdown').length"))
+    assert n >= 1, "chapter 1 shows no solution drop-down"
+    shown = ("const s = document.querySelector('.solution.dropdown');"
+             "const b = Array.from(s.children).filter(c => !c.classList.contains('admonition-title')"
+             " && !c.classList.contains('toggle-button'))[0];"
+             "return !!(b && getComputedStyle(b).visibility === 'visible' && b.getBoundingClientRect().height > 0);")
+    assert _wait(lambda: not driver.execute_script(shown)), "the first solution is open before a click"
+    driver.execute_script("arguments[0].scrollIntoView()", driver.find_element("css selector", ".solution.dropdown"))
+    driver.execute_script("const s = document.querySelector('.solution.dropdown');"
+                          "(s.querySelector('button.toggle-button') || s.querySelector('.admonition-title')).click();")
+    assert _wait(lambda: driver.execute_script(shown)), "the first solution does not open on a click"
+    driver.save_screenshot(str(SHOTS / "instructor_01.png"))
+    outside = sorted({u for u in _requests(driver) if urlparse(u).scheme in ("http", "https", "ws", "wss")
+                      and urlparse(u).hostname not in ("127.0.0.1", "localhost")})
+    assert not outside, f"requests left localhost: {outside}"
