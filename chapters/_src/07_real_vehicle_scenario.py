@@ -318,7 +318,7 @@ rvt = load_result("real_vehicle_test_proposed")
 rvt_nd = load_result("real_vehicle_test_proposed_no_detour")
 for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
     if res is None:
-        print(f"proposed {label}: not shipped (scripts/evaluate_parallel.sh writes it)")
+        print(f"proposed {label}: not shipped (the command in book/reproduce.md, section 3, writes it)")
         continue
     for s in res["per_seed"]:  # a learned method's rate is a mix of its training seeds: each seed on its own
         print(f"proposed {label:22s} training seed {s['train_seed']} ({s['policy_steps']} decisions): "
