@@ -44,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium as gym
 import numpy as np
@@ -364,6 +364,8 @@ class MixedTrafficEnv(AbstractEnv):
         self._last_action = np.zeros(2)
         self._scene_cache: Scene | None = None
         self._id_counter = 0
+        #: called with the scene after every 0.1 s sim step (observers that only read, e.g. the evaluation's metrics)
+        self.sim_step_listeners: list[Callable[[Scene], None]] = []
         super().__init__(config, render_mode)
 
     # -------------------------------------------------------------------- configuration
@@ -626,6 +628,11 @@ class MixedTrafficEnv(AbstractEnv):
             self.road.step(DT_S)
             self.steps += 1
             self.time = round(self.steps * DT_S, 9)
+            if self.sim_step_listeners:
+                self._scene_cache = None
+                sc = self.scene()
+                for listener in self.sim_step_listeners:
+                    listener(sc)
             off_road = self._off_road()
             arrived = ego.position[0] + 0.5 * ego.LENGTH >= cfg.road_length_m
             if ego.crashed or off_road or arrived:

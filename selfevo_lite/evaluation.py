@@ -9,6 +9,31 @@ Commands (``python -m selfevo_lite <cmd> --help`` for options):
 
 Episode ``i`` of an evaluation resets with seed ``seed + i``; every policy is evaluated with the RHO it
 was trained with (the ``rho`` block of its JSON) unless ``--rho`` says otherwise.
+
+The metrics that separate the methods beyond return, speed and collisions, in every episode record
+(computed by :class:`selfevo_lite.metrics.EpisodeMeter` from the scene after every 0.1 s sim step and the
+wrapper's :class:`~selfevo_lite.mixing.Decision`; None where not defined):
+
+| field | unit | meaning |
+|---|---|---|
+| route_completion | – | fraction of the route (ego's front at reset → destination x) driven; 1.0 on arrival |
+| time_to_destination_s | s | simulated time to arrival (sim steps × 0.1 s); None unless arrived |
+| distance_m | m | path length driven (sum of the sim steps' displacements) |
+| collision_type | – | 'vehicle', 'pedestrian', 'obstacle' or 'road edge'; None without a collision |
+| min_ttc_lead_s | s | smallest time to collision with the lead vehicle in the ego's lane (None: never closing) |
+| min_ttc_pedestrian_s | s | smallest time until the ego's front reaches a pedestrian whose path crosses its corridor |
+| min_clearance_pedestrian_m | m | smallest footprint distance to a pedestrian within 60 m (≥ 0; None: none came near) |
+| peak_abs_jerk_mps3 | m/s³ | peak |d|a|/dt|, |a| = √(a_x² + a_y²) (nuPlan's ``ego_jerk``) |
+| peak_abs_lon_jerk_mps3 | m/s³ | peak |da_x/dt| |
+| peak_abs_lat_accel_mps2 | m/s² | peak |a_y| = |v · yaw rate| |
+| comfortable_share | – | share of sim steps within nuPlan's ``ego_is_comfortable`` limits (:data:`~selfevo_lite.metrics.NUPLAN_COMFORT`) |
+| rho_speed_gap_mps | m/s | mean over decisions of |v_f(a_mix) − the speed at the decision's end| (RHO methods) |
+| rho_lateral_gap_m | m | mean over decisions of |d_f(a_mix) − the ego's y at the decision's end| (RHO methods) |
+| rho_target_shift_m | m | mean over decisions of |δf_closest + detour − d_f(a_mix)|: how far the η snap and the RHO's detour moved the lateral target |
+
+Their summary (:func:`selfevo_lite.stats.summarise`, key ``"metrics"``): for each scalar field above
+``{"mean", "std", "ci95", "n"}`` over the episodes where it is defined, plus ``km_driven`` (km) and
+``collisions_per_1000km`` ``{type: rate, "all": rate}`` (collisions per 1,000 km driven).
 """
 
 from __future__ import annotations
@@ -28,6 +53,7 @@ from tqdm.auto import tqdm
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
 from selfevo_lite.kinematics import DT_S
+from selfevo_lite.metrics import EpisodeMeter
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rho import RHOConfig
@@ -49,13 +75,26 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
     Returns ``{"seed", "return", "decisions", "sim_time_s", "avg_speed", "crashed", "arrived",
     "fallback_rate", "lambda_mean", "eta_mean", "n_mean", "rho_replans" (re-solves between decisions; None
     without an RHO), "rho_detours" (decisions whose lateral target the RHO's static detour moved; None
-    without an RHO), "lambda_by_context", "wall_s"}`` and, with
+    without an RHO), "lambda_by_context", "wall_s"}``, the metric fields of the module docstring and, with
     ``trace``, ``"trace"``: a list of per-decision dicts (time, ego pose, ã, a, λ, η, n, a_mix, δf, reward),
     read from the wrapper's :class:`~selfevo_lite.mixing.Decision` (methods without one: the raw action).
     """
     t0 = time.perf_counter()
+    base = env.unwrapped
     obs, info = env.reset(seed=int(seed))
     agent.reset()
+    meter = EpisodeMeter.from_reset(base.scene())
+    base.sim_step_listeners.append(meter.on_sim_step)
+    try:
+        out = _drive(env, agent, seed, trace, meter, obs, t0)
+    finally:
+        base.sim_step_listeners.remove(meter.on_sim_step)
+    return out
+
+
+def _drive(env: gym.Env, agent: agents.Agent, seed: int, trace: bool, meter: EpisodeMeter, obs: np.ndarray,
+           t0: float) -> dict:
+    """The decision loop of :func:`run_episode` from the reset observation ``obs``."""
     ret, speeds, lams, etas, ns, fbs, rows = 0.0, [], [], [], [], [], []
     replans = detours = 0
     statuses: list[str] = []
@@ -76,6 +115,7 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
             detours += int(abs(dec.rho_detour_m) > 0)
             lams.append(dec.lam); etas.append(dec.eta); ns.append(dec.n); fbs.append(dec.rho_fallback)
             ctx.setdefault(dec.context, []).append(dec.lam)
+            meter.on_decision(dec, env.unwrapped.scene())
         if trace:
             ego = env.unwrapped.scene().ego
             row = {"decision": decisions - 1, "time_s": decisions * k * DT_S, "reward": float(r),
@@ -102,8 +142,11 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
         "rho_replans": replans if fbs else None,
         "rho_detours": detours if fbs else None,
         "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in ctx.items()},
-        "wall_s": time.perf_counter() - t0,
     }
+    collision = (info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown")) \
+        if out["crashed"] else None
+    out.update(meter.record(out["arrived"], collision))
+    out["wall_s"] = time.perf_counter() - t0
     if out["crashed"]:
         out["crash"] = crash_report(env, info, prev_y, decision_period_s(env), statuses[-3:], lams[-1] if lams else None)
     if trace:

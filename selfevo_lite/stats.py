@@ -91,4 +91,29 @@ def summarise(method: str, episodes: list[dict]) -> dict:
         "decisions": sum(e["decisions"] for e in episodes),
         "wall_s": sum(e["wall_s"] for e in episodes),
         "crash_causes": dict(sorted(Counter(e["crash"]["cause"] for e in episodes if e.get("crash")).items())),
+        "metrics": summarise_metrics(episodes),
     }
+
+
+#: the per-episode metric fields summarised by :func:`summarise_metrics` (see :mod:`selfevo_lite.evaluation`)
+METRIC_FIELDS = ("route_completion", "time_to_destination_s", "min_ttc_lead_s", "min_ttc_pedestrian_s",
+                 "min_clearance_pedestrian_m", "peak_abs_jerk_mps3", "peak_abs_lon_jerk_mps3",
+                 "peak_abs_lat_accel_mps2", "comfortable_share", "rho_speed_gap_mps", "rho_lateral_gap_m",
+                 "rho_target_shift_m")
+COLLISION_TYPES = ("vehicle", "pedestrian", "obstacle", "road edge")
+
+
+def summarise_metrics(episodes: list[dict]) -> dict:
+    """``{field: mean_ci over the episodes where it is defined, ..., "km_driven", "collisions_per_1000km"}``;
+    episodes evaluated without the metric fields count as undefined (``n`` 0, ``km_driven`` None)."""
+    out: dict = {f: mean_ci([e[f] for e in episodes if e.get(f) is not None]) for f in METRIC_FIELDS}
+    metered = [e for e in episodes if "distance_m" in e]
+    km = sum(e["distance_m"] for e in metered) / 1000.0
+    out["km_driven"] = km if metered else None
+    per: dict = {}
+    if metered and km > 0:
+        kinds = Counter(e["collision_type"] for e in metered if e.get("collision_type"))
+        per = {k: 1000.0 * kinds.get(k, 0) / km for k in COLLISION_TYPES + tuple(sorted(set(kinds) - set(COLLISION_TYPES)))}
+        per["all"] = 1000.0 * sum(kinds.values()) / km
+    out["collisions_per_1000km"] = per or None
+    return out
