@@ -31,9 +31,18 @@ import numpy as np
 
 from selfevo_lite import paths
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.stats import summarise
+from selfevo_lite.stats import FAILS, HOLDS, UNSEPARATED, pooled_mean_ci, separation, speed_ci, summarise, verdict
 from selfevo_lite.training import read_csv
 from selfevo_lite.figstyle import COLORS
+
+#: The paper's Table I (30 runs each; no RL+RHO column): cumulative reward, average speed (m/s) ± its std,
+#: collision rate.
+PAPER_TABLE = {
+    "rl": {"reward": 343.67, "speed": 12.94, "speed_std": 2.95, "collision_rate": 0.10},
+    "rule": {"reward": 378.91, "speed": 7.07, "speed_std": 0.98, "collision_rate": 0.033},
+    "bc_rho": {"reward": 337.78, "speed": 9.28, "speed_std": 0.74, "collision_rate": 0.066},
+    "proposed": {"reward": 415.04, "speed": 9.33, "speed_std": 0.48, "collision_rate": 0.0},
+}
 
 #: The book's training target: seeds per learned method and decisions per run.
 TARGET_SEEDS = 3
@@ -267,62 +276,95 @@ def table_rows(results: dict, first: int | None) -> dict[str, dict]:
     return {m: _view(m, results[m], first) for m in METHODS if m in results}
 
 
+def _curve_ci(runs: dict, method: str, step: int) -> dict:
+    """Pooled 95 % t-interval of the periodic-evaluation returns of every seed of ``method`` at ``step``
+    (each seed's row: mean, std and episodes of its evaluation)."""
+    groups = []
+    for rec in runs.get(method, {}).values():
+        for r in rec["curve"]:
+            if int(r["step"]) == int(step):
+                groups.append((r["eval_return_mean"], r["eval_return_std"], int(r.get("eval_episodes") or 0)))
+    return pooled_mean_ci(groups)
+
+
+def _ci_txt(ci: list, digits: int = 1, scale: float = 1.0) -> str:
+    return "–" if ci[0] is None else f"[{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]"
+
+
+def _claim(claim: str, source: str, verdict_: str, evidence: str) -> dict:
+    return {"claim": claim, "source": source, "verdict": verdict_,
+            "holds": {HOLDS: True, FAILS: False}.get(verdict_), "evidence": evidence}
+
+
 def claims(results: dict, runs: dict, refs: dict | None = None) -> list[dict]:
-    """The paper's claims checked against our numbers: ``[{"claim", "holds", "evidence"}]``."""
+    """The paper's claims (and our own target) checked against our numbers, noise-aware:
+    ``[{"claim", "source" ('paper' / 'ours'), "verdict", "holds" (True / False / None), "evidence"}]``.
+
+    A verdict is :data:`~selfevo_lite.stats.HOLDS` only when the 95 % intervals separate the methods in the
+    claimed direction, :data:`~selfevo_lite.stats.FAILS` only when they separate in the other direction,
+    else :data:`~selfevo_lite.stats.UNSEPARATED`. Intervals: returns and speeds, the t-interval of the
+    mean; collision rates, Wilson; learning-curve points, the t-interval of the seeds' periodic-evaluation
+    episodes pooled (:func:`~selfevo_lite.stats.pooled_mean_ci`).
+    """
     out = []
     refs = load_curve_refs() if refs is None else refs
     full = table_rows(results, None)
     if len(full) == len(METHODS):
+        others = [m for m in METHODS if m != "proposed"]
+        rci = {m: full[m]["cumulative_reward"]["ci95"] for m in METHODS}
         ret = {m: full[m]["cumulative_reward"]["mean"] for m in METHODS}
-        best = max(ret, key=ret.get)
-        lo_p = full["proposed"]["cumulative_reward"]["ci95"][0]
-        others_hi = max((full[m]["cumulative_reward"]["ci95"][1] or -math.inf) for m in METHODS if m != "proposed")
-        out.append({"claim": "the proposed method has the highest cumulative reward",
-                    "holds": best == "proposed",
-                    "evidence": "means: " + ", ".join(f"{LABELS[m]} {ret[m]:.1f}" for m in METHODS)
-                    + (f"; the highest is {LABELS[best]}" if best != "proposed" else "")
-                    + ("; its 95 % CI is separated from every other method's" if lo_p is not None and lo_p > others_hi
-                       else "; the 95 % CIs overlap, so the ranking is not significant")})
-        col = full["proposed"]["collisions"]
-        out.append({"claim": "the proposed method has 0 collisions",
-                    "holds": col == 0,
-                    "evidence": f"{col} collisions in {full['proposed']['episodes_total']} episodes "
-                                f"(95 % CI of the rate {_fmt_ci([100 * c for c in full['proposed']['collision_ci95']])} %)"})
-        sp = {m: full[m]["avg_speed"]["mean"] for m in METHODS}
-        cr = {m: full[m]["collision_rate"] for m in METHODS}
-        fastest, most = max(sp, key=sp.get), max(cr, key=cr.get)
-        out.append({"claim": "RL is the fastest but collides the most",
-                    "holds": fastest == "rl" and cr["rl"] == cr[most],
-                    "evidence": "speed: " + ", ".join(f"{LABELS[m]} {sp[m]:.2f}" for m in METHODS)
-                    + " m/s; collision rate: " + ", ".join(f"{LABELS[m]} {100 * cr[m]:.1f} %" for m in METHODS)})
+        out.append(_claim(
+            "the proposed method has the highest cumulative reward", "paper",
+            verdict([separation(rci["proposed"], rci[m]) for m in others]),
+            "means [95 % t-interval]: " + ", ".join(f"{LABELS[m]} {ret[m]:.1f} {_ci_txt(rci[m])}" for m in METHODS)))
+        wci = {m: full[m]["collision_ci95"] for m in METHODS}
+        out.append(_claim(
+            "the proposed method collides least (the paper: 0 % against 3.3–10 %)", "paper",
+            verdict([separation(wci[m], wci["proposed"]) for m in others]),
+            "collisions / episodes [Wilson 95 %]: " + ", ".join(
+                f"{LABELS[m]} {full[m]['collisions']}/{full[m]['episodes_total']} {_ci_txt(wci[m], 1, 100)} %" for m in METHODS)))
+        sci = {m: speed_ci(full[m]["avg_speed"], full[m]["episodes_total"]) for m in METHODS}
+        rl_others = [m for m in METHODS if m != "rl"]
+        signs = [separation(sci["rl"], sci[m]) for m in rl_others] + [separation(wci["rl"], wci[m]) for m in rl_others]
+        out.append(_claim(
+            "RL is the fastest but collides the most", "paper", verdict(signs),
+            "speed (m/s) [95 % t-interval]: " + ", ".join(f"{LABELS[m]} {full[m]['avg_speed']['mean']:.2f} "
+                                                          f"{_ci_txt(sci[m], 2)}" for m in METHODS)
+            + "; collision rate: " + ", ".join(f"{LABELS[m]} {100 * full[m]['collision_rate']:.1f} %" for m in METHODS)))
     x, mu, _, _, n = curve_stats(runs, "proposed")
     bref = _ref(results, refs, "bc_rho")
     if n and bref is not None:
-        ref = bref[0]
-        d = mu[0] - ref
-        out.append({"claim": "the proposed method avoids the early low-return phase (first evaluation ≥ bc_rho)",
-                    "holds": bool(d >= 0),
-                    "evidence": f"proposed at step {int(x[0])}: {mu[0]:.2f} (mean of {n} seed(s)), bc_rho {ref:.2f} "
-                                f"({bref[1]}), difference {d:+.2f} ({100 * d / abs(ref):+.2f} %); lowest proposed "
-                                f"evaluation over the curve {np.nanmin(mu):.2f} at step {int(x[int(np.nanargmin(mu))])}"})
+        bsrc = refs.get("bc_rho") or results.get("bc_rho")
+        bci = bsrc["cumulative_reward"]["ci95"]
+        p0 = _curve_ci(runs, "proposed", int(x[0]))
+        out.append(_claim(
+            "the proposed method avoids the early low-return phase (its first evaluation above bc_rho's return)",
+            "paper", verdict([separation(p0["ci95"], bci)]),
+            f"proposed at step {int(x[0])}: {p0['mean']:.2f} {_ci_txt(p0['ci95'], 2)} ({p0['n']} episodes over {n} "
+            f"seed(s)), bc_rho {bref[0]:.2f} {_ci_txt(bci, 2)} ({bref[1]}); lowest proposed evaluation over the "
+            f"curve {np.nanmin(mu):.2f} at step {int(x[int(np.nanargmin(mu))])}"))
         xr, mur, _, _, nr = curve_stats(runs, "rl_rho")
         if nr:
             i_r, i_p = int(np.nanargmin(mur)), int(np.nanargmin(mu))
-            out.append({"claim": "rl_rho goes through a low-return phase that the proposed method avoids "
-                                 "(the proposed curve's minimum is above rl_rho's)",
-                        "holds": bool(np.nanmin(mu) > np.nanmin(mur)),
-                        "evidence": f"first evaluation: rl_rho {mur[0]:.1f}, proposed {mu[0]:.1f}; lowest evaluation: "
-                                    f"rl_rho {mur[i_r]:.1f} at step {int(xr[i_r])}, proposed {mu[i_p]:.1f} at step "
-                                    f"{int(x[i_p])} (mean over seeds; 5 periodic-evaluation episodes each)"})
-            final = mur[-1]
-            hit = [s for s, v in zip(x, mu) if v >= final]
-            note = ""
-            if hit and hit[0] == x[0]:
-                note = " — trivially, since rl_rho's last evaluation is below the proposed method's start"
-            out.append({"claim": "target: proposed reaches rl_rho's final return in ≤ 25 % of the steps",
-                        "holds": bool(hit and hit[0] <= 0.25 * xr[-1]),
-                        "evidence": f"rl_rho's last evaluation (step {int(xr[-1])}): {final:.1f}; proposed first reaches it at "
-                                    + (f"step {int(hit[0])}" if hit else "no evaluated step") + note})
+            lo_r, lo_p = _curve_ci(runs, "rl_rho", int(xr[i_r])), _curve_ci(runs, "proposed", int(x[i_p]))
+            out.append(_claim(
+                "rl_rho goes through a low-return phase that the proposed method avoids "
+                "(the proposed curve's lowest point above rl_rho's)", "paper",
+                verdict([separation(lo_p["ci95"], lo_r["ci95"])]),
+                f"first evaluation: rl_rho {mur[0]:.1f}, proposed {mu[0]:.1f}; lowest evaluation: rl_rho "
+                f"{mur[i_r]:.1f} {_ci_txt(lo_r['ci95'])} at step {int(xr[i_r])}, proposed {mu[i_p]:.1f} "
+                f"{_ci_txt(lo_p['ci95'])} at step {int(x[i_p])} (seeds' periodic-evaluation episodes pooled)"))
+            fin = _curve_ci(runs, "rl_rho", int(xr[-1]))
+            early = [s for s in x if s <= 0.25 * xr[-1]]
+            signs = [separation(_curve_ci(runs, "proposed", int(s))["ci95"], fin["ci95"]) for s in early]
+            above = [int(s) for s, g in zip(early, signs) if g > 0]
+            v = HOLDS if above else (FAILS if signs and all(g < 0 for g in signs) else UNSEPARATED)
+            out.append(_claim(
+                "our target (not the paper's): the proposed method reaches rl_rho's final return in ≤ 25 % of the steps",
+                "ours", v,
+                f"rl_rho's last evaluation (step {int(xr[-1])}): {mur[-1]:.1f} {_ci_txt(fin['ci95'])}; proposed "
+                + (f"lies above it first at step {above[0]}" if above else
+                   f"lies above it at none of its {len(early)} evaluations up to step {int(0.25 * xr[-1])}")))
     return out
 
 
@@ -358,6 +400,18 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         def row(name, f):
             lines.append(f"| {name} | " + " | ".join(f(m) for m in ms) + " |")
 
+        def paper(m, f):
+            return f(PAPER_TABLE[m]) if m in PAPER_TABLE else "–"
+
+        def metric(m, key, fmt, scale=1.0):
+            mt = rows[m].get("metrics") or {}
+            v = (mt.get(key) or {}).get("mean")
+            return "–" if v is None else fmt.format(scale * v)
+
+        def per_km(m, kind):
+            per = (rows[m].get("metrics") or {}).get("collisions_per_1000km")
+            return "–" if not per else f"{per.get(kind, 0.0):.2f}"
+
         row("Episodes", lambda m: str(rows[m]["episodes_total"]))
         row("Training seeds × decisions", lambda m: "–" if m not in LEARNED else
             f"{len(results[m].get('train_seeds', []))} × {', '.join(str(s) for s in results[m].get('policy_steps') or [])}")
@@ -367,6 +421,24 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         row("Collision rate", lambda m: f"{100 * rows[m]['collision_rate']:.1f} % "
             f"[{100 * rows[m]['collision_ci95'][0]:.1f}, {100 * rows[m]['collision_ci95'][1]:.1f}]")
         row("Success rate", lambda m: f"{100 * rows[m]['success_rate']:.1f} %")
+        row("*Paper (Table I, 30 runs):* cumulative reward", lambda m: paper(m, lambda p: f"{p['reward']:.2f}"))
+        row("*Paper:* avg. speed (m/s)", lambda m: paper(m, lambda p: f"{p['speed']:.2f} ± {p['speed_std']:.2f}"))
+        row("*Paper:* collision rate", lambda m: paper(m, lambda p: f"{100 * p['collision_rate']:.1f} %"))
+        row("Route completion", lambda m: metric(m, "route_completion", "{:.1f} %", 100))
+        row("Time to destination (s, arrivals)", lambda m: metric(m, "time_to_destination_s", "{:.1f}"))
+        row("Collisions per 1,000 km (all)", lambda m: per_km(m, "all"))
+        row("… with pedestrians / vehicles / road edge", lambda m: "–" if per_km(m, "all") == "–" else
+            " / ".join(per_km(m, k) for k in ("pedestrian", "vehicle", "road edge")))
+        row("Min. TTC to the lead vehicle (s, mean of episode minima)", lambda m: metric(m, "min_ttc_lead_s", "{:.2f}"))
+        row("Min. TTC to crossing pedestrians (s, mean of episode minima)",
+            lambda m: metric(m, "min_ttc_pedestrian_s", "{:.2f}"))
+        row("Min. clearance to pedestrians (m, mean of episode minima)",
+            lambda m: metric(m, "min_clearance_pedestrian_m", "{:.2f}"))
+        row("Peak \\|jerk\\| (m/s³, mean of episode peaks)", lambda m: metric(m, "peak_abs_jerk_mps3", "{:.1f}"))
+        row("Peak \\|a_y\\| (m/s², mean of episode peaks)", lambda m: metric(m, "peak_abs_lat_accel_mps2", "{:.2f}"))
+        row("Steps within nuPlan's comfort limits", lambda m: metric(m, "comfortable_share", "{:.1f} %", 100))
+        row("RHO: \\|v_f(a_mix) − speed\\| (m/s)", lambda m: metric(m, "rho_speed_gap_mps", "{:.2f}"))
+        row("RHO: \\|d_f(a_mix) − y\\| (m)", lambda m: metric(m, "rho_lateral_gap_m", "{:.2f}"))
         row("RHO fallback rate", lambda m: "–" if rows[m]["rho_fallback_rate"] is None else f"{100 * rows[m]['rho_fallback_rate']:.1f} %")
         row("RHO re-solves between decisions", lambda m: "–" if rows[m].get("rho_replans_per_decision") is None
             else f"{rows[m]['rho_replans_per_decision']:.3f} per decision")
@@ -375,7 +447,10 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         lines.append("")
         data["views"]["first30" if first else "full"] = {m: {k: v for k, v in rows[m].items()} for m in ms}
     lines.append("Evaluation episodes use seeds 1000 + i (disjoint from training and periodic-evaluation seeds); "
-                 "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval.")
+                 "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval. "
+                 "The paper's rows are its Table I (30 runs each; it has no RL+RHO column and gives no interval of the "
+                 "reward). The metric rows are defined in `selfevo_lite.evaluation` (units there); \"–\" where an "
+                 "evaluation was run before they were recorded, until the next `evaluate`.")
     lines.append("")
     full = table_rows(results, None)
     crashed = [m for m in METHODS if m in full and full[m]["collisions"]]
@@ -397,10 +472,13 @@ def results_table(results: dict | None = None, runs: dict | None = None,
     cl = claims(results, runs, refs)
     data["claims"] = cl
     if cl:
-        lines.append("## The paper's claims against these numbers")
+        lines.append("## The paper's claims (and our own target) against these numbers")
+        lines.append("")
+        lines.append("\"holds\" only where the 95 % intervals separate the methods in the claimed direction, \"does not "
+                     "hold\" only where they separate the other way; otherwise \"not separable at this sample size\".")
         lines.append("")
         for c in cl:
-            lines.append(f"- **{'holds' if c['holds'] else 'does not hold'}** — {c['claim']}: {c['evidence']}.")
+            lines.append(f"- **{c['verdict']}** — {c['claim']}: {c['evidence']}.")
         lines.append("")
     tim = timing_rows(runs)
     data["timing"] = tim

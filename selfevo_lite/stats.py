@@ -6,6 +6,10 @@
 | :func:`mean_ci` (x) | mean, sample std, 95 % t-interval of the mean |
 | :func:`wilson` (k, n) | Wilson 95 % interval of the proportion k/n |
 | :func:`summarise` (method, episodes) | the table's row over :func:`selfevo_lite.evaluation.run_episode` results |
+| :func:`summarise_metrics` (episodes) | the summary of the episode metrics (see :mod:`selfevo_lite.evaluation`) |
+| :func:`pooled_mean_ci` (groups) | :func:`mean_ci` of groups given as (mean, std, n) |
+| :func:`speed_ci` (avg_speed, n) | t-interval of a mean speed from its mean and std |
+| :func:`separation` (a, b), :func:`verdict` (signs) | whether two 95 % intervals separate; a claim's verdict |
 """
 
 from __future__ import annotations
@@ -117,3 +121,47 @@ def summarise_metrics(episodes: list[dict]) -> dict:
         per["all"] = 1000.0 * sum(kinds.values()) / km
     out["collisions_per_1000km"] = per or None
     return out
+
+
+def pooled_mean_ci(groups: list[tuple[float, float, int]]) -> dict:
+    """:func:`mean_ci` of the union of groups given as (mean, sample std (ddof 1), n), e.g. the per-seed
+    rows of a learning curve: the pooled mean, the pooled sample std and its t-interval."""
+    groups = [(float(m), float(s) if s == s else 0.0, int(n)) for m, s, n in groups if n > 0]
+    n = sum(k for _, _, k in groups)
+    if n == 0:
+        return {"mean": None, "std": None, "ci95": [None, None], "n": 0}
+    m = sum(mu * k for mu, _, k in groups) / n
+    ss = sum((k - 1) * s * s + k * (mu - m) ** 2 for mu, s, k in groups)
+    s = math.sqrt(ss / (n - 1)) if n > 1 else 0.0
+    h = t_quantile_975(n - 1) * s / math.sqrt(n) if n > 1 else math.nan
+    return {"mean": m, "std": s, "ci95": [m - h, m + h] if n > 1 else [None, None], "n": n}
+
+
+def speed_ci(avg_speed: dict, n: int) -> list[float | None]:
+    """The 95 % t-interval of a mean speed from the table's ``{"mean", "std"}`` over ``n`` episodes."""
+    if n < 2 or avg_speed.get("std") is None:
+        return [None, None]
+    h = t_quantile_975(n - 1) * avg_speed["std"] / math.sqrt(n)
+    return [avg_speed["mean"] - h, avg_speed["mean"] + h]
+
+
+HOLDS, FAILS, UNSEPARATED = "holds", "does not hold", "not separable at this sample size"
+
+
+def separation(a: list, b: list) -> int:
+    """+1 when interval ``a`` = [lo, hi] lies wholly above ``b``, −1 wholly below, 0 when they overlap or
+    either is undefined."""
+    if None in (a[0], a[1], b[0], b[1]):
+        return 0
+    return 1 if a[0] > b[1] else (-1 if a[1] < b[0] else 0)
+
+
+def verdict(signs: list[int]) -> str:
+    """A claim that one method is better than each of the others, from the :func:`separation` of its
+    interval from each other's in the claimed direction: :data:`HOLDS` when every one separates that way,
+    :data:`FAILS` when any separates the other way, else :data:`UNSEPARATED`."""
+    if signs and all(s > 0 for s in signs):
+        return HOLDS
+    if any(s < 0 for s in signs):
+        return FAILS
+    return UNSEPARATED
