@@ -1,23 +1,29 @@
-"""Chapter 6 evaluation: the JSON schema, every figure end to end, the RHO each policy runs with, and the
-shipped evaluations reproduced episode by episode."""
+"""Chapter 6 evaluation: the JSON schema, every figure end to end, the RHO each policy runs with, the
+shipped evaluations reproduced episode by episode, the episode metrics (on hand-built traces and on real
+episodes) and the claims' verdicts."""
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
 from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
-from selfevo_lite import agents, paths  # noqa: E402
+from selfevo_lite import agents, metrics, paths  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
 from selfevo_lite.evaluation import cli_evaluate, evaluate, evaluate_scenario  # noqa: E402
-from selfevo_lite.train_config import load_train_config  # noqa: E402
+from selfevo_lite.kinematics import DT_S  # noqa: E402
+from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
+from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
+from selfevo_lite.train_config import book_env_config, load_train_config  # noqa: E402
 from selfevo_lite.training import Trainer  # noqa: E402
 
 
@@ -73,8 +79,9 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
     assert "PARTIAL" in plots.status_line(st) and "1 seed(s)" in plots.status_line(st)
     md, data = plots.results_table(loaded, runs, refs={})
     assert "30-run view" in md and "Full view" in md and "PARTIAL" in md
-    assert {c["claim"] for c in data["claims"]} >= {"the proposed method has 0 collisions",
+    assert {c["claim"] for c in data["claims"]} >= {"the proposed method collides least (the paper: 0 % against 3.3–10 %)",
                                                     "the proposed method has the highest cumulative reward"}
+    assert {c["verdict"] for c in data["claims"]} <= {HOLDS, FAILS, UNSEPARATED}
     assert data["views"]["full"]["rule"]["episodes_total"] == 2
     for name, fn in plots.FIGURES.items():
         fig = fn(runs, loaded)
@@ -153,3 +160,123 @@ def test_shipped_evaluation_is_reproduced(method, result, train_seed, scenario, 
     else:
         assert got["return"] == rec["return"]
     assert res["per_seed"][0]["rho"] == shipped["per_seed"][0]["rho"]
+
+
+# --------------------------------------------------------------------------------------------------
+# the episode metrics
+# --------------------------------------------------------------------------------------------------
+def _scene(ego_speed=10.0, parts=(), ego_y=0.0):
+    return Scene(time_s=0.0, ego=EgoView(0.0, ego_y, 0.0, ego_speed), participants=tuple(parts))
+
+
+def _ped(x, y, heading, speed, size=0.5):
+    return Participant("pedestrian", 7, x, y, size, size, heading, speed)
+
+
+def test_comfort_of_hand_built_traces():
+    dt, k = 0.1, np.arange(10)
+    # a = j t: v = j t² / 2; backward differences give the jerk j exactly
+    c = metrics.comfort(0.5 * 2.0 * (k * dt) ** 2, np.zeros(10), dt)
+    assert c["peak_abs_lon_jerk_mps3"] == pytest.approx(2.0) and c["peak_abs_jerk_mps3"] == pytest.approx(2.0)
+    assert c["peak_abs_lat_accel_mps2"] == 0.0 and c["comfortable_share"] == 1.0
+    c = metrics.comfort(0.5 * 5.0 * (k * dt) ** 2, np.zeros(10), dt)  # 5 > 4.13 m/s³ from the second step on
+    assert c["peak_abs_lon_jerk_mps3"] == pytest.approx(5.0) and c["comfortable_share"] == pytest.approx(1 / 9)
+    # 10 m/s on a yaw rate of 0.5 rad/s: a_y = 5 m/s² > 4.89
+    c = metrics.comfort(np.full(10, 10.0), 0.05 * k, dt)
+    assert c["peak_abs_lat_accel_mps2"] == pytest.approx(5.0) and c["comfortable_share"] == 0.0
+    assert c["peak_abs_lon_jerk_mps3"] == pytest.approx(0.0, abs=1e-9)
+    assert metrics.comfort([3.0], [0.0])["comfortable_share"] is None
+
+
+def test_ttc_clearance_and_route_completion_of_hand_built_scenes():
+    lead = Participant("vehicle", 1, 30.0, 0.0, 5.0, 2.0, 0.0, 5.0)
+    assert metrics.lead_ttc(_scene(10.0, [lead])) == pytest.approx(25.0 / 5.0)  # 25 m bumper gap, closing 5 m/s
+    assert metrics.lead_ttc(_scene(4.0, [lead])) is None  # the lead is faster
+    assert metrics.lead_ttc(_scene(10.0, [Participant("vehicle", 1, 30.0, 4.0, 5.0, 2.0, 0.0, 0.0)])) is None  # next lane
+    # a pedestrian walking towards the ego's path (+y at 1.5 m/s) from 3 m to its left, its near edge 17.5 m
+    # ahead of the ego's front: the ego's front gets there in 1.75 s, when the pedestrian is at y = -0.375
+    towards = _ped(20.25, -3.0, math.pi / 2, 1.5)
+    assert metrics.pedestrian_ttc(_scene(10.0, [towards])) == pytest.approx(1.75)
+    assert metrics.pedestrian_ttc(_scene(10.0, [_ped(20.25, -3.0, -math.pi / 2, 1.5)])) is None  # walking away
+    assert metrics.pedestrian_ttc(_scene(10.0, [_ped(20.25, 0.5, 0.0, 0.0)])) == pytest.approx(1.75)  # standing in the path
+    assert metrics.pedestrian_ttc(_scene(10.0, [_ped(20.25, 5.0, 0.0, 0.0)])) is None  # standing on the kerb
+    assert metrics.pedestrian_clearance(_scene(0.0, [_ped(5.0, 0.0, 0.0, 0.0)])) == pytest.approx(2.25)
+    assert metrics.pedestrian_clearance(_scene(0.0, [_ped(4.5, 3.0, 0.0, 0.0)])) == pytest.approx(math.sqrt(2) * 1.75)
+    assert metrics.pedestrian_clearance(_scene(0.0, [_ped(2.0, 0.5, 0.3, 0.0)])) == 0.0  # overlapping
+    assert metrics.pedestrian_clearance(_scene(0.0, [lead])) is None
+    assert metrics.route_completion(10.0, 60.0, 110.0, False) == 0.5
+    assert metrics.route_completion(10.0, 200.0, 110.0, False) == 1.0
+    assert metrics.route_completion(10.0, 20.0, 110.0, True) == 1.0
+
+
+def test_collisions_per_1000km():
+    eps = [{"distance_m": 500.0, "collision_type": "pedestrian"}, {"distance_m": 1500.0, "collision_type": None}]
+    per = summarise_metrics(eps)["collisions_per_1000km"]
+    assert per["pedestrian"] == pytest.approx(500.0) and per["all"] == pytest.approx(500.0) and per["vehicle"] == 0.0
+    old = summarise_metrics([{"return": 1.0}])  # an evaluation recorded before the metrics: undefined, not zero
+    assert old["km_driven"] is None and old["collisions_per_1000km"] is None and old["route_completion"]["n"] == 0
+
+
+@pytest.mark.parametrize("method", ["rule", "bc_rho"])
+def test_metrics_of_real_episodes(method):
+    """One evaluation episode of a method with the real env (and for bc_rho the shipped basic model and the
+    RHO): every metric field is there, finite where defined, and consistent with the episode."""
+    res = evaluate(method, 1, seed=1000, progress=False)
+    e = res["episode_records"][0]
+    env = agents.make_env(method, book_env_config())  # the env evaluate runs them in
+    period = env.unwrapped.env_cfg.decision_steps * DT_S
+    fields = set(METRIC_FIELDS) | {"distance_m", "collision_type"}
+    assert fields <= set(e)
+    for f in METRIC_FIELDS:
+        assert e[f] is None or math.isfinite(e[f]), f
+    assert e["arrived"] and not e["crashed"] and e["collision_type"] is None
+    assert e["route_completion"] == 1.0
+    assert (e["decisions"] - 1) * period < e["time_to_destination_s"] <= e["decisions"] * period + 1e-9
+    start = env.unwrapped.env_cfg.ego_start_x_m
+    assert 0.95 * (env.unwrapped.env_cfg.road_length_m - start - 5.0) < e["distance_m"] < 1.1 * (
+        env.unwrapped.env_cfg.road_length_m - start)
+    assert e["min_clearance_pedestrian_m"] is None or e["min_clearance_pedestrian_m"] >= 0.0
+    for f in ("min_ttc_lead_s", "min_ttc_pedestrian_s", "peak_abs_jerk_mps3", "peak_abs_lat_accel_mps2"):
+        assert e[f] is None or e[f] >= 0.0, f
+    assert 0.0 <= e["comfortable_share"] <= 1.0 and e["peak_abs_jerk_mps3"] is not None
+    wrapped = method in agents.WRAPPED
+    for f in ("rho_speed_gap_mps", "rho_lateral_gap_m", "rho_target_shift_m"):
+        assert (e[f] is not None and e[f] >= 0.0) if wrapped else e[f] is None, f
+    m = res["metrics"]
+    assert m["route_completion"]["n"] == 1 and m["km_driven"] == pytest.approx(e["distance_m"] / 1000.0)
+    assert m["collisions_per_1000km"]["all"] == 0.0
+
+
+def _records(returns, speeds, crashes):
+    return [{"seed": 1000 + i, "return": r, "avg_speed": v, "crashed": c, "arrived": not c, "decisions": 80,
+             "wall_s": 1.0, "train_seed": 0} for i, (r, v, c) in enumerate(zip(returns, speeds, crashes))]
+
+
+def test_claim_verdicts_need_separated_intervals():
+    """'holds' only when the 95 % intervals separate in the claimed direction, 'does not hold' only the other
+    way, 'not separable at this sample size' otherwise."""
+    from selfevo_lite import plots
+
+    rng = np.random.default_rng(0)
+
+    def results(proposed_mean, rl_crashes):
+        out = {}
+        for m in agents.METHODS:
+            mu = proposed_mean if m == "proposed" else 600.0
+            sp = 14.0 if m == "rl" else 8.0
+            crash = [i < rl_crashes for i in range(100)] if m == "rl" else [False] * 100
+            recs = _records(list(mu + rng.normal(0, 5, 100)), list(sp + rng.normal(0, 1, 100)), crash)
+            out[m] = dict(summarise(m, recs), episode_records=recs)
+        return out
+
+    def verdicts(res):
+        return {c["claim"]: c["verdict"] for c in plots.claims(res, {}, refs={})}
+
+    v = verdicts(results(650.0, 30))
+    assert v["the proposed method has the highest cumulative reward"] == HOLDS
+    assert v["RL is the fastest but collides the most"] == HOLDS
+    assert v["the proposed method collides least (the paper: 0 % against 3.3–10 %)"] == UNSEPARATED  # 0 and 0
+    v = verdicts(results(550.0, 0))
+    assert v["the proposed method has the highest cumulative reward"] == FAILS
+    assert v["RL is the fastest but collides the most"] == UNSEPARATED  # fastest, but no collision at all
+    assert verdicts(results(600.5, 30))["the proposed method has the highest cumulative reward"] == UNSEPARATED
