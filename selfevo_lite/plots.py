@@ -466,7 +466,7 @@ def results_table(results: dict | None = None, runs: dict | None = None,
             txt = ", ".join(f"{c}: {k}" for c, k in sorted(causes.items(), key=lambda kv: -kv[1]))
             if told < full[m]["collisions"]:
                 txt += (", " if txt else "") + f"not recorded: {full[m]['collisions'] - told} (evaluated before crash reports)"
-            lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collisions): {txt}.")
+            lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collision{'s' * (full[m]['collisions'] != 1)}): {txt}.")
         lines.append("")
         data["crash_causes"] = {m: full[m].get("crash_causes") or {} for m in crashed}
     cl = claims(results, runs, refs)
