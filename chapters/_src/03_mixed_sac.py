@@ -33,7 +33,8 @@ import torch
 
 from selfevo_lite import agents, mixing, plots
 from selfevo_lite.basic_model import load_basic_model
-from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
+from selfevo_lite.kinematics import DT_S
+from selfevo_lite.train_config import TrainConfig, book_env_config, load_train_config, quick_overrides
 from selfevo_lite.training import Trainer
 
 torch.set_num_threads(1)
@@ -103,7 +104,7 @@ for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.
 # %%
 bm = load_basic_model()
 print("basic model: the shipped", paths.MODELS / "basic_model.pt", "— frozen:",
-      not any(p.requires_grad for p in basic_model.parameters()))
+      not any(p.requires_grad for p in bm.parameters()))
 
 env_cfg = book_env_config()
 env = agents.make_env("proposed", env_cfg, basic_model=bm)
@@ -116,14 +117,77 @@ for raw in ([0.0, 0.0, -0.96, -0.727], [0.4, 1.0, 0.9, 0.5]):
           f"δf_closest = {d.d_closest:.2f} m, RHO {d.rho_status} in {d.rho_solve_ms:.1f} ms, r = {r:.2f}")
 
 # %% [markdown]
+# ## What SAC optimises, and the settings we train it with
+#
+# The paper states the objective in two equations (its eqs. 1 and 2, in its notation; the expectation
+# sign $\mathbb{E}_\pi$ and the limits of the sum, garbled in its source, are restored). The action value
+# of a policy $\pi$ is the expected discounted return after taking $a$ in $s$:
+#
+# $$ q_\pi(s,a) \doteq \mathbb{E}_\pi\left[G_t \mid S_t = s, A_t = a\right]
+#    = \mathbb{E}_\pi\left[\sum_{k=0}^{\infty} \gamma^k R_{t+k+1} \mid S_t = s, A_t = a\right], $$
+#
+# and SAC looks for the policy that maximises the return *plus* the entropy of its action distribution,
+# weighted by the temperature $\alpha$ (with $\alpha \to 0$ it becomes the conventional objective):
+#
+# $$ \pi^* = \arg\max_\pi\ \mathbb{E}_{(s_t, a_t)\sim\rho_\pi}\left[\sum_t r(s_t, a_t)
+#    + \alpha\,\mathcal{H}\left(\pi(\cdot \mid s_t)\right)\right]. $$
+#
+# Here the "action" is the SAC's raw 4-vector $(a, \lambda, \eta)$ of the table above, one per decision
+# of 0.5 s. The paper gives none of SAC's settings; ours are those of `TrainConfig` (Stable-Baselines3's
+# SAC defaults, printed here from the code rather than typed): the discount $\gamma$ per decision; a
+# *learned* temperature (`ent_coef = 'auto'`: $\alpha$ is adjusted so that the policy's entropy stays
+# near the target $-\dim A$, printed below for the proposed method and rl_rho); the Polyak factor $\tau$
+# of the target critics; the minibatch; gradient steps per decision; and `learning_starts`, the
+# decisions taken before the first update.
+
+# %%
+tc, tp = TrainConfig(), load_train_config("proposed")
+for f in ("gamma", "ent_coef", "tau", "batch_size", "train_freq", "gradient_steps", "learning_starts",
+          "learning_rate", "buffer_size", "net_arch"):
+    print(f"{f:16s} {getattr(tc, f)!s:12s} (proposed: {getattr(tp, f)})")
+dims = {m: agents.make_env(m, book_env_config(), basic_model=bm if m == "proposed" else None).action_space.shape[0]
+        for m in ("proposed", "rl_rho")}
+print("target entropy −dim A:", {m: -d for m, d in dims.items()})
+print(f"effective horizon 1/(1 − γ) = {1 / (1 - tc.gamma):.0f} decisions = "
+      f"{book_env_config()['decision_steps'] * DT_S / (1 - tc.gamma):.0f} s of driving")
+
+# %% [markdown]
 # **Where the proposed actor starts.** We initialise the actor so that its deterministic output is
 # $\lambda \approx 0.02$ and $\eta = 2.5$ (so $n = \lfloor\eta\rfloor = 2$, the bc_rho grid; $\eta = 2$ itself sits on
 # the edge between $n = 1$ and $n = 2$) in every state: the last layer's λ and η rows
 # are scaled by 0.01 and their biases set to the matching pre-tanh values
 # (`selfevo_lite.agents.init_actor_towards`). The paper does not say how its actor is initialised; this
-# is our reading of "evolution starting from a basic model": at step 0 the proposed method *is*
-# BC+RHO. SAC's exploration noise is untouched, so the stochastic training actions still spread λ over
-# $[0, 1]$.
+# is our reading of "evolution starting from a basic model".
+#
+# ## The start of training: what "starts from the basic model" means here
+#
+# At step 0 the *deterministic* actor is near BC+RHO (λ ≈ 0.02), and that is what the periodic
+# evaluation at step 0 measures. The training itself does **not** start there: for the first
+# `learning_starts` decisions SB3's SAC ignores the actor and draws every raw action uniformly from
+# $[-1, 1]^4$, so λ is uniform on $[0, 1]$ (mean 0.5), and $a$ and η are uniform over their ranges. Those
+# random decisions fill the replay buffer before the first gradient step; only then does the actor
+# act (stochastically, with SAC's noise, so λ still spreads over $[0, 1]$). What protects the early
+# returns is therefore the RHO, which keeps even random targets safe, not the basic model. The cell
+# measures it on the shipped runs: the training episodes that ended inside the random warm-up against
+# the first periodic evaluation.
+
+# %%
+shipped_runs = plots.load_runs()
+for sd, rec in sorted(shipped_runs.get("proposed", {}).items()):
+    ls = int(rec["run"].get("config", {}).get("learning_starts", tp.learning_starts))
+    warm = [r for r in rec["episodes"] if int(r["end_step"]) <= ls]
+    ev0 = rec["curve"][0]
+    if warm:
+        print(f"seed {sd}: {len(warm)} training episodes inside the {ls} random decisions: mean λ "
+              f"{np.mean([r['lambda_mean'] for r in warm]):.3f}, return {np.mean([r['return'] for r in warm]):.1f}, "
+              f"{sum(int(r['crashed']) for r in warm)} collisions, speed {np.mean([r['avg_speed'] for r in warm]):.2f} m/s"
+              f" | first evaluation (step {int(ev0['step'])}, {int(ev0['eval_episodes'])} episodes, deterministic): "
+              f"λ {ev0['lambda_mean']:.3f}, return {ev0['eval_return_mean']:.1f}, speed {ev0['avg_speed']:.2f} m/s")
+
+# %% [markdown]
+# The random warm-up decisions have λ ≈ 0.5, the evaluation at step 0 λ ≈ 0.02: the two agree on the
+# return (every arrival scores ≈ 640, chapter 6) because the RHO lets neither collide, not because the
+# warm-up drove like the basic model.
 #
 # ## A short live training run
 #
@@ -191,6 +255,48 @@ if "proposed" in results:
               "per-policy setting, with small per-situation differences.")
     else:
         print("=> λ depends on the situation at least as much as on the training seed.")
+
+# %% [markdown]
+# **What the shipped numbers show, and why.** The paper expects λ → 0 where the basic model is good.
+# Ours stays high everywhere (the cell above prints it per seed and situation; over all evaluation
+# episodes the mean is in the chapter-6 table, ≈ 0.8), lowest with a vehicle ahead. Two readings are
+# possible: λ ≈ 1 could be harmless, if the SAC's $a$ were close to $\tilde a$ (then any λ gives the same
+# $a_{mix}$ and the SAC has no reason to prefer a small one), or it could mean the SAC really drives its
+# own way. The recorded decision traces of the evaluation (`eval_proposed.json`, `traces`) decide
+# between them: the cell below compares $a_{mix}$ with $\tilde a$ decision by decision.
+
+# %%
+tr_rows = [r for t in results.get("proposed", {}).get("traces", []) for r in t["rows"]]
+if tr_rows:
+    def mean_abs(k1, k2):
+        return np.mean([abs(r[k1] - r[k2]) for r in tr_rows])
+
+    print(f"{len(tr_rows)} traced decisions: mean λ {np.mean([r['lam'] for r in tr_rows]):.3f}")
+    print(f"  |a − ã|:     v_f {mean_abs('a_v', 'a_tilde_v'):.2f} m/s, d_f {mean_abs('a_d', 'a_tilde_d'):.2f} m")
+    print(f"  |a_mix − ã|: v_f {mean_abs('a_mix_v', 'a_tilde_v'):.2f} m/s, d_f {mean_abs('a_mix_d', 'a_tilde_d'):.2f} m")
+    print(f"  mean v_f: ã {np.mean([r['a_tilde_v'] for r in tr_rows]):.2f}, a {np.mean([r['a_v'] for r in tr_rows]):.2f}, "
+          f"a_mix {np.mean([r['a_mix_v'] for r in tr_rows]):.2f} m/s")
+    # the discounted value of an arrival worth G, paid evenly over N decisions: G/N · (1 − γ^N)/(1 − γ)
+    g = TrainConfig().gamma
+    for m in ("bc_rho", "proposed"):
+        arr = [r for r in results.get(m, {}).get("episode_records", []) if r["arrived"]]
+        if arr:
+            n_dec, ret = np.mean([r["decisions"] for r in arr]), np.mean([r["return"] for r in arr])
+            print(f"  {m:9s} arrives in {n_dec:.0f} decisions on average: its {ret:.0f} points are worth "
+                  f"{ret / n_dec * (1 - g ** n_dec) / (1 - g):.0f} discounted (γ = {g})")
+
+# %% [markdown]
+# The traces answer it: $a$ asks for a much higher speed than $\tilde a$, and with λ ≈ 0.8 the executed
+# $a_{mix}$ is far from $\tilde a$ — the high λ is not an equivalent action, the SAC overrides the basic
+# model's speed. The reason is in the objective: the reward pays per metre, so every arrival is worth
+# about the same *undiscounted* return (chapter 6), but SAC maximises the *discounted* return, and
+# reaching the destination in fewer decisions collects the same metres earlier (the last lines above: a
+# faster arrival is worth more once discounted). The RHO keeps the faster targets collision-free, so
+# driving faster than the basic model costs almost nothing, and nothing in the reward penalises λ
+# itself. Where a vehicle ahead caps the speed anyway, overriding gains little, and that is where λ is
+# lowest. λ → 0 would need a reason to prefer $\tilde a$: a reward that the basic model's slower
+# driving earns (comfort, or a penalty on λ), or a basic model that already drives at the speed the
+# discounted return prefers.
 
 # %% [markdown]
 # ## ã, a and a_mix over one episode; η and n
@@ -349,3 +455,5 @@ assert check("ch03.lambda_trend", solution_lambda_step).passed  # the solution s
 # * `rl_rho` uses a 3-d action (no λ) instead of a 4-d one with λ fixed.
 # * The decision period of 0.5 s (5 simulation steps; the RHO plans 2 s) for every method — see chapter 6.
 # * The scenario labels for "λ per scenario type" are ours (the paper describes the trend in words only).
+# * SAC's settings (γ, the learned temperature, τ, batch, updates per decision, `learning_starts`): the
+#   paper gives none; ours are printed above from `TrainConfig`.

@@ -1,7 +1,7 @@
 # %% [markdown]
 # # 6 · Experiments: the learning curve and the table, reproduced honestly
 #
-# Paper section VI.agents. The paper compares five methods in a mixed-traffic scenario with crossing
+# Paper section VI.A. The paper compares five methods in a mixed-traffic scenario with crossing
 # pedestrians:
 #
 # | method | what acts | learning |
@@ -14,8 +14,9 @@
 #
 # and reports (i) the average return against training steps (800k steps) and (ii) a table of
 # cumulative reward, average speed and collision rate over 30 runs. This chapter loads **our** shipped
-# runs and evaluations and draws both — with the numbers of seeds and steps we actually have, and a
-# sentence per claim saying whether it holds for us.
+# runs and evaluations and draws both — with the numbers of seeds and steps we actually have, the
+# paper's numbers beside ours, and a verdict per claim that says whether our 95 % intervals separate the
+# methods the way the paper claims, separate them the other way, or cannot tell at this sample size.
 
 # %%
 %matplotlib inline
@@ -105,7 +106,26 @@ plt.show()
 #
 # All five methods, every evaluation episode (100 per training seed when complete), with 95 % intervals:
 # a t-interval for the mean return and a Wilson interval for the collision rate. The paper used 30 runs;
-# the first view reproduces that size (the first 30 episodes of the first training seed).
+# the first view reproduces that size (the first 30 episodes of the first training seed). The rows in
+# italics are the paper's Table I (no RL+RHO column there, and no interval of the reward). Our returns
+# are on another scale (every arrival scores ≈ 640 here, see above), so compare the rankings, not the
+# values.
+#
+# Return, speed and collisions alone barely separate the RHO methods: all of them arrive. The rows below
+# them measure *how* each method drives (definitions and units in the `selfevo_lite.evaluation`
+# docstring): route completion and time to destination; collisions per 1,000 km driven, by what was
+# hit; the smallest time to collision with the lead vehicle in the ego's lane and with pedestrians
+# crossing its path, and the smallest clearance to a pedestrian; comfort as the peak jerk, the peak
+# lateral acceleration and the share of 0.1 s steps within nuPlan's comfort limits; and, for the RHO
+# methods, how far the executed speed and lateral position end from $a_{mix}$ after each decision. They
+# are computed in every evaluation from the scene of every simulation step; an evaluation JSON written
+# before they existed shows "–" until it is evaluated again.
+#
+# **The claims.** A claim "holds" only when the 95 % intervals separate the methods in the claimed
+# direction (return and speed: the t-interval of each method's mean; collision rates: Wilson; points of
+# the learning curve: the t-interval of the seeds' periodic-evaluation episodes pooled), "does not hold"
+# only when they separate the other way, and is otherwise "not separable at this sample size". The last
+# one, reaching rl_rho's final return in a quarter of the steps, is our own target, not the paper's.
 
 # %%
 md_path = paths.RESULTS / "results.md"
@@ -121,8 +141,8 @@ else:
 if results:
     md, data = plots.results_table(results, runs)
     for c in data["claims"]:
-        print(("HOLDS        " if c["holds"] else "DOES NOT HOLD") + " — " + c["claim"])
-        print("              " + c["evidence"])
+        print(f"{c['verdict'].upper()} ({c['source']}) — {c['claim']}")
+        print("    " + c["evidence"])
     full = data["views"].get("full", {})
     for m, row in full.items():
         cr = row["cumulative_reward"]
@@ -190,6 +210,9 @@ res = evaluate(method, paths.scale(3, 1), seed=1000, policies=[(0, tmp / "run" /
 print(json.dumps({k: res[k] for k in ("method", "episodes", "seed", "cumulative_reward", "avg_speed",
                                       "collision_rate", "success_rate", "rho_fallback_rate", "lambda_mean",
                                       "eta_mean")}, indent=1))
+print("the episode metrics of this evaluation:")
+for k, v in res["metrics"].items():
+    print(f"  {k:28s} {v['mean'] if isinstance(v, dict) and 'mean' in v else v}")
 
 # %% [markdown]
 # ## Full mode: the exact commands
@@ -352,7 +375,9 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 # * A 0.5 s decision period for every method (the paper does not give its period).
 # * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps; the status line at the top
 #   of the chapter prints what the shipped runs have, and **this chapter always shows what is there**.
-# * The table adds 95 % intervals, a success rate, the RHO fallback rate and the mean λ, η.
+# * The table adds 95 % intervals, a success rate, the RHO fallback rate, the mean λ, η, and the episode
+#   metrics (route completion, time to destination, collisions per 1,000 km, time to collision,
+#   pedestrian clearance, comfort, the RHO's departure from $a_{mix}$); the paper reports none of them.
 # * **One RHO from step 0.** The RHO is part of the environment SAC learns in: it decides which actions
 #   are feasible, how a target becomes controls, and so which transitions fill the replay buffer. A run
 #   whose RHO changed midway would learn from two environments at once, and its curve would measure
