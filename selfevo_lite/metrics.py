@@ -129,28 +129,22 @@ def _corners(x: float, y: float, heading: float, length: float, width: float) ->
     return np.column_stack([x + c * d[:, 0] - s * d[:, 1], y + s * d[:, 0] + c * d[:, 1]])
 
 
-def _point_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
-    ab = b - a
-    t = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
-    return float(np.hypot(*(a + t * ab - p)))
+def _points_to_edges(p: np.ndarray, q: np.ndarray) -> float:
+    """Smallest distance (m) from the points ``p`` (k, 2) to the edges of the polygon ``q`` (4, 2)."""
+    a, ab = q, np.roll(q, -1, axis=0) - q
+    ap = p[:, None, :] - a[None, :, :]
+    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    return float(np.sqrt(((ap - t[..., None] * ab) ** 2).sum(-1)).min())
 
 
 def box_distance(a: np.ndarray, b: np.ndarray) -> float:
-    """Distance (m) between two convex quadrilaterals given as (4, 2) corner arrays; 0.0 when they overlap."""
-    for poly in (a, b):  # separating axis test over both boxes' edge normals
-        separated = False
-        for i in range(4):
-            e = poly[(i + 1) % 4] - poly[i]
-            n = np.array([-e[1], e[0]])
-            pa, pb = a @ n, b @ n
-            if pa.max() < pb.min() or pb.max() < pa.min():
-                separated = True
-                break
-        if separated:
-            break
-    else:
+    """Distance (m) between two rectangles given as (4, 2) corner arrays in order; 0.0 when they overlap."""
+    edges = np.vstack([a[1:3] - a[0:2], b[1:3] - b[0:2]])
+    axes = np.column_stack([-edges[:, 1], edges[:, 0]])  # the rectangles' edge normals (separating axes)
+    pa, pb = a @ axes.T, b @ axes.T
+    if not np.any((pa.max(0) < pb.min(0)) | (pb.max(0) < pa.min(0))):
         return 0.0
-    return min(min(_point_segment(p, q[i], q[(i + 1) % 4]) for i in range(4) for p in r) for r, q in ((a, b), (b, a)))
+    return min(_points_to_edges(a, b), _points_to_edges(b, a))
 
 
 def pedestrian_clearance(sc: Scene) -> float | None:
@@ -158,9 +152,13 @@ def pedestrian_clearance(sc: Scene) -> float | None:
     ego = sc.ego
     best = None
     box = None
+    r_ego = 0.5 * math.hypot(ego.length, ego.width)
     for p in sc.participants:
-        if p.kind != "pedestrian" or math.hypot(p.x - ego.x, p.y - ego.y) > CLEARANCE_RANGE_M:
+        if p.kind != "pedestrian":
             continue
+        centres = math.hypot(p.x - ego.x, p.y - ego.y)
+        if centres > CLEARANCE_RANGE_M or (best is not None and centres - r_ego - 0.5 * math.hypot(p.length, p.width) >= best):
+            continue  # too far, or farther than the best so far whatever the orientations
         if box is None:
             box = _corners(ego.x, ego.y, ego.heading, ego.length, ego.width)
         d = box_distance(box, _corners(p.x, p.y, p.heading, p.length, p.width))
