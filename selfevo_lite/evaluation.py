@@ -81,7 +81,7 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
     """
     t0 = time.perf_counter()
     base = env.unwrapped
-    obs, info = env.reset(seed=int(seed))
+    obs, _ = env.reset(seed=int(seed))
     agent.reset()
     meter = EpisodeMeter.from_reset(base.scene())
     base.sim_step_listeners.append(meter.on_sim_step)
