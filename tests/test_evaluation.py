@@ -159,7 +159,12 @@ def test_shipped_evaluation_is_reproduced(method, result, train_seed, scenario, 
         assert got["return"] == pytest.approx(rec["return"], rel=0, abs=return_tol)
     else:
         assert got["return"] == rec["return"]
-    assert res["per_seed"][0]["rho"] == shipped["per_seed"][0]["rho"]
+    got_rho, shipped_rho = res["per_seed"][0]["rho"], shipped["per_seed"][0]["rho"]
+    assert {k: got_rho[k] for k in shipped_rho} == shipped_rho
+    # RHOConfig fields the shipped record does not name sit at their defaults (they leave its RHO as it was)
+    defaults = agents.rho_record(RHOConfig())
+    assert {k: v for k, v in got_rho.items() if k not in shipped_rho} == {
+        k: defaults[k] for k in got_rho if k not in shipped_rho}
 
 
 # --------------------------------------------------------------------------------------------------
