@@ -21,7 +21,6 @@ title with the real numbers, and the table's header states the steps and seeds b
 from __future__ import annotations
 
 import json
-import math
 import textwrap
 from pathlib import Path
 from typing import Any
@@ -148,46 +147,11 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
     return (np.array(common, dtype=float), np.nanmean(vals, 0), np.nanmin(vals, 0), np.nanmax(vals, 0), len(tables))
 
 
-def rho_changes(runs: dict) -> dict[int, list[str]]:
-    """``{step: ["method seed", ...]}``: where a shipped run continued under a changed RHO (its run.json's
-    ``rho_history``, written by ``train --rho-change``; :func:`rho_change_groups` by step)."""
-    out: dict[int, list[str]] = {}
-    for g in rho_change_groups(runs):
-        for step, run in zip(g["steps"], g["runs"]):
-            out.setdefault(step, []).append(run)
-    return out
-
-
-def rho_change_groups(runs: dict) -> list[dict]:
-    """The RHO changes of the shipped runs, one group per set of changed fields (in step order):
-    ``[{"changed": [field, ...], "steps": [step, ...], "runs": ["method seed", ...]}, ...]``."""
-    groups: dict[tuple, dict] = {}
-    for m, by_seed in runs.items():
-        for sd, rec in sorted(by_seed.items()):
-            for h in (rec.get("run") or {}).get("rho_history", [])[1:]:
-                g = groups.setdefault(tuple(h.get("changed") or ()), {"changed": list(h.get("changed") or ()),
-                                                                       "steps": [], "runs": []})
-                g["steps"].append(int(h["from_step"]))
-                g["runs"].append(f"{m} {sd}")
-    return sorted(groups.values(), key=lambda g: min(g["steps"]))
-
-
-def _mark_rho_changes(ax, runs: dict) -> None:
-    for g in rho_change_groups(runs):
-        lo, hi = min(g["steps"]), max(g["steps"])
-        if hi > lo:
-            ax.axvspan(lo, hi, color="0.5", alpha=0.25, lw=0)
-        what = ", ".join(g["changed"]) or "RHO"
-        ax.axvline(hi, color="0.35", ls=":", lw=1.2,
-                   label=f"RHO changed: {what}" + ("" if lo == hi else f" ({lo:,}–{hi:,})"))
-
-
 def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):
     """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
 
     Left: the whole range; right: a zoom on the RHO methods (every arrival scores ≈ 640, so their
-    differences are small). A dotted vertical line marks where runs continued under a changed RHO
-    (:func:`rho_changes`). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
+    differences are small). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
     (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which).
     """
     runs = load_runs() if runs is None else runs
@@ -216,7 +180,6 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
             if ref is not None:
                 a.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
                 zoom_vals.append(ref[0])
-        _mark_rho_changes(a, runs)
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")
@@ -246,7 +209,6 @@ def fig_curve_panels(runs: dict | None = None):
                 ax.plot(x, mu, color=COLORS[m], marker="o", ms=3, label=LABELS[m])
                 if n > 1:
                     ax.fill_between(x, lo, hi, color=COLORS[m], alpha=0.15)
-        _mark_rho_changes(ax, runs)
         ax.set_xlabel("decisions")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
