@@ -463,6 +463,9 @@ def _land_part(job: tuple[str, list[str]], data: bytes) -> None:
         out.write_bytes(data)
     if out.resolve().is_relative_to(paths.DATA):
         manifest.record(out, "python -m selfevo_lite evaluate " + " ".join(argv))
+    res = json.loads(data)
+    print(f"[evaluate-all {time.strftime('%H:%M:%S')}] {_cli_path(out)}: {res['episodes_total']} episodes, "
+          f"{res['eval_wall_s'] / 60:.1f} min", flush=True)
 
 
 def cli_evaluate_all(argv: list[str]) -> int:
@@ -511,6 +514,8 @@ def cli_evaluate_all(argv: list[str]) -> int:
         if parts:
             merges.append((m, parts))
     if a.jobs > 1 or a.address is not None:
+        print(f"[evaluate-all] {len(jobs)} evaluations as Ray tasks ({a.address or f'{a.jobs} CPUs here'}); "
+              "a line as each one lands", flush=True)
         root = str(Path.cwd())
         map_tasks(_evaluate_task, [(root, j) for j in jobs], address=a.address, cpus=a.jobs, on_done=_land_part)
     else:
