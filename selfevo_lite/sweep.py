@@ -37,7 +37,8 @@ from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LEARNED
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
 from selfevo_lite.raytasks import connect
-from selfevo_lite.train_config import BOOK_SEEDS, BOOK_STEPS, load_train_config, parse_set, quick_overrides
+from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PRESET_HELP, PRESETS, check_preset, load_train_config, parse_set,
+                                       quick_overrides)
 from selfevo_lite.training import (LOCAL_RUNS, SHIPPED_FILES, Trainer, read_checkpoint_state, run_decisions,
                                    segment_timing)
 
@@ -53,6 +54,7 @@ class RunSpec:
     | run_dir | path | the shipped outputs (``data/runs/<method>/<seed>``) |
     | ckpt_dir | path | the resumable checkpoint |
     | overrides | – | TrainConfig overrides (``--set``), the same for every run |
+    | preset | – | the :data:`~selfevo_lite.train_config.PRESETS` entry under the overrides (``--preset``) |
     """
 
     method: str
@@ -61,6 +63,7 @@ class RunSpec:
     run_dir: Path
     ckpt_dir: Path
     overrides: dict = field(default_factory=dict)
+    preset: str = "default"
 
     @property
     def key(self) -> tuple[str, int]:
@@ -75,7 +78,8 @@ class RunSpec:
         """The ``train`` command that trains (or resumes) this run alone; recorded in run.json and data/MANIFEST."""
         sets = "".join(f" {k}={v}" for k, v in sorted(self.overrides.items()))
         return (f"python -m selfevo_lite train --method {self.method} --steps {self.steps} --seed {self.seed} "
-                f"--resume" + (f" --set{sets}" if sets else ""))
+                f"--resume" + (f" --preset {self.preset}" if self.preset != "default" else "")
+                + (f" --set{sets}" if sets else ""))
 
 
 @dataclass(frozen=True)
@@ -97,15 +101,16 @@ class RunState:
 
 
 def plan(methods: list[str], seeds: list[int], steps: int, runs_root: Path | None = None,
-         ckpt_root: Path | None = None, overrides: dict | None = None) -> list[RunSpec]:
+         ckpt_root: Path | None = None, overrides: dict | None = None, preset: str = "default") -> list[RunSpec]:
     """One :class:`RunSpec` per (method, seed), seeds outermost so the first runs cover every method."""
     runs_root = Path(runs_root) if runs_root else paths.RUNS
     ckpt_root = Path(ckpt_root) if ckpt_root else LOCAL_RUNS
     for m in methods:
         if m not in LEARNED:
             raise UserError(f"--methods {m!r}: expected some of {list(LEARNED)}")
+    check_preset(preset)
     return [RunSpec(m, int(s), int(steps), runs_root / m / str(int(s)), ckpt_root / m / str(int(s)) / "ckpt",
-                    dict(overrides or {})) for s in seeds for m in methods]
+                    dict(overrides or {}), preset) for s in seeds for m in methods]
 
 
 def run_state(spec: RunSpec) -> RunState:
@@ -131,7 +136,7 @@ def _train_task(spec: RunSpec) -> dict:
     ov = dict(quick_overrides() if paths.quick() else {})
     ov.update(spec.overrides)
     ov.update(total_steps=spec.steps, torch_threads=1)
-    cfg = load_train_config(spec.method, **ov)
+    cfg = load_train_config(spec.method, preset=spec.preset, **ov)
     trainer = Trainer(cfg, spec.seed, run_dir=spec.run_dir, ckpt_dir=spec.ckpt_dir, command=spec.command,
                       record_manifest=False, progress=False)
     info = trainer.run(resume=True)
@@ -247,6 +252,7 @@ def cli_sweep(argv: list[str]) -> int:
     p.add_argument("--cpus", type=positive_int, default=None, help="CPUs of the local Ray instance (default: all); ignored with --address")
     p.add_argument("--address", default=None, help="join a running Ray cluster: 'auto' on its head node, or HOST:PORT")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides for every run")
+    p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--runs-root", default=None, help="shipped outputs (default data/runs)")
     p.add_argument("--ckpt-root", default=None, help="checkpoints (default $SELFEVO_CKPT or runs_local/)")
     p.add_argument("--poll", type=float, default=60.0, help="seconds between progress lines (default %(default)s)")
@@ -261,7 +267,7 @@ def cli_sweep(argv: list[str]) -> int:
         raise UserError("tracked code has uncommitted changes: commit them first (each run.json records the git "
                         "revision that trained it) or pass --allow-dirty")
     specs = plan(a.methods, a.seeds, a.steps, a.runs_root and Path(a.runs_root), a.ckpt_root and Path(a.ckpt_root),
-                 parse_set(a.set))
+                 parse_set(a.set), a.preset)
     rows = sweep(specs, a.address, a.cpus, a.poll, out=lambda s: print(f"[sweep {time.strftime('%H:%M:%S')}] {s}",
                                                                        flush=True))
     print(summary_table(rows))

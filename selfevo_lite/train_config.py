@@ -11,6 +11,12 @@ simulated time for rl, rl_rho and proposed.
 ``train_episode_seed(S, i) = 10_000_000·(S+1) + i``; evaluation episodes use seeds below 10 000 000
 (periodic evaluation: ``eval_seed + i``, default 500 000; ``evaluate --seed`` default 1000), so the two
 never overlap (checked).
+
+**Presets** (``train/train-all/sweep --preset``): :data:`PRESETS` are named sets of TrainConfig
+overrides laid over the method's YAML (and under ``--set``). ``default`` is the book's configuration
+(the shipped runs); ``fast`` trades per-decision learning for wall time on a reader's laptop (see
+:data:`PRESETS` for each value's reason). A preset applies to new runs only; every run records its full
+config and RHO in run.json / policy.json, so a shipped policy keeps the RHO it was trained with.
 """
 
 from __future__ import annotations
@@ -127,9 +133,53 @@ class TrainConfig:
             check(isinstance(getattr(self, f), dict), n, f, getattr(self, f), "a mapping")
 
 
-def load_train_config(method: str, path: str | Path | None = None, **overrides: Any) -> TrainConfig:
-    """The method's YAML config (``selfevo_lite/configs/<method>.yaml`` unless ``path``), then overrides."""
+#: Named TrainConfig overrides. ``default``: the book's configuration. ``fast`` (chosen with
+#: ``bench/train_bench.py``, which times both in one run):
+#:
+#: | field | value | why |
+#: |---|---|---|
+#: | ``batch_size`` | 128 | one SAC update (actor + 2 critics, 256×256 nets, one core) costs about half of batch 256's; batch 64 saves little more (the fixed per-step overhead dominates) |
+#: | ``train_freq`` | 2 | one gradient step every 2 decisions instead of every decision: half the updates, each on a fresh minibatch of a buffer that grows at the same rate |
+#:
+#: The RHO stays the book's: :data:`selfevo_lite.rho.FAST` (soft safety rows + IPOPT's adaptive barrier)
+#: shortens the tail of slow solves but not the median solve, and in the training loop it cost more RHO
+#: time per decision than the default (``train_bench`` times ``fast`` with it as a variant); a reader who
+#: wants it passes ``--set 'rho={soft_constraints: true, ipopt_options: {mu_strategy: adaptive}}'``.
+#:
+#: Fewer and smaller updates per decision are not free: whether a fast run reaches the default run's
+#: final evaluation at the same decision count takes full-length runs to tell (chapter 6).
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "fast": {"batch_size": 128, "train_freq": 2},
+}
+
+
+#: ``--preset`` help of ``train``, ``train-all`` and ``sweep``.
+PRESET_HELP = ("TrainConfig preset laid over the method's config, under --set: 'default' (the book's runs) or "
+               "'fast' (batch 128, one update every 2 decisions; chapter 6 times both)")
+
+
+def check_preset(name: str) -> str:
+    """``name`` if it is one of :data:`PRESETS`, else :class:`UserError` naming it and the choices."""
+    if name not in PRESETS:
+        raise UserError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
+    return name
+
+
+def preset_overrides(name: str, method: str) -> dict[str, Any]:
+    """The preset's TrainConfig overrides for ``method`` (a ``rho`` block only for methods with an RHO)."""
+    vals = {k: (dict(v) if isinstance(v, dict) else v) for k, v in PRESETS[check_preset(name)].items()}
+    if method not in agents.WRAPPED:
+        vals.pop("rho", None)
+    return vals
+
+
+def load_train_config(method: str, path: str | Path | None = None, preset: str = "default",
+                      **overrides: Any) -> TrainConfig:
+    """The method's YAML config (``selfevo_lite/configs/<method>.yaml`` unless ``path``), then the preset's
+    values (:data:`PRESETS`; its ``rho`` keys laid over the YAML's ``rho`` block), then ``overrides``."""
     agents.check_method(method, agents.LEARNED)
+    check_preset(preset)
     path = Path(path) if path else CONFIG_DIR / f"{method}.yaml"
     if not path.exists():
         raise UserError(f"{path}: training config not found")
@@ -140,6 +190,8 @@ def load_train_config(method: str, path: str | Path | None = None, **overrides: 
     if not isinstance(vals, dict):
         raise UserError(f"{path}: expected a mapping of TrainConfig fields, got {type(vals).__name__}")
     vals["method"] = method
+    for k, v in preset_overrides(preset, method).items():
+        vals[k] = {**(vals.get(k) or {}), **v} if isinstance(v, dict) else v
     vals.update(overrides)
     try:
         return from_dict(TrainConfig, vals)

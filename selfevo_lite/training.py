@@ -52,8 +52,8 @@ from selfevo_lite.evaluation import run_episode
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, STAGES, TrainConfig, load_train_config,
-                                       parse_set, quick_overrides, train_episode_seed)
+from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, PRESET_HELP, PRESETS, STAGES, TrainConfig,
+                                       load_train_config, parse_set, quick_overrides, train_episode_seed)
 
 LOCAL_RUNS = Path(os.environ.get("SELFEVO_CKPT", paths.ROOT / "runs_local"))
 """Checkpoint root (git-ignored ``runs_local/`` by default; ``SELFEVO_CKPT`` moves it, e.g. outside a work
@@ -543,13 +543,15 @@ class Trainer:
 
 
 def train(method: str, steps: int | None = None, seed: int = 0, config: str | Path | None = None,
-          resume: bool = False, fresh: bool = False, overrides: dict | None = None, **kw: Any) -> dict:
-    """Python entry point of ``train``: load the config, apply overrides (quick mode shrinks), run."""
+          resume: bool = False, fresh: bool = False, overrides: dict | None = None, preset: str = "default",
+          **kw: Any) -> dict:
+    """Python entry point of ``train``: load the config, lay the preset (:data:`~selfevo_lite.train_config.PRESETS`)
+    and the overrides over it (quick mode shrinks), run."""
     ov = dict(quick_overrides() if paths.quick() else {})
     ov.update(overrides or {})
     if steps is not None:
         ov["total_steps"] = int(steps)
-    cfg = load_train_config(method, config, **ov)
+    cfg = load_train_config(method, config, preset, **ov)
     if paths.quick():  # quick-mode runs never land in data/runs (they are not the book's runs)
         if kw.get("run_dir") is None:
             kw["run_dir"] = LOCAL_RUNS / "quick" / method / str(int(seed)) / "run"
@@ -573,11 +575,12 @@ def cli_train(argv: list[str]) -> int:
     p.add_argument("--run-dir", default=None, help="shipped outputs (default data/runs/<method>/<seed>)")
     p.add_argument("--ckpt-dir", default=None, help="checkpoints (default runs_local/<method>/<seed>/ckpt)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides, e.g. eval_every=2000")
+    p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
     info = train(a.method, a.steps, a.seed, a.config, resume=a.resume, fresh=a.fresh, overrides=parse_set(a.set),
-                 run_dir=a.run_dir, ckpt_dir=a.ckpt_dir, command=cmd, progress=not a.no_progress)
+                 preset=a.preset, run_dir=a.run_dir, ckpt_dir=a.ckpt_dir, command=cmd, progress=not a.no_progress)
     t = info["timing"]
     print(f"{a.method} seed {a.seed}: {info['num_timesteps']} decisions, {info['episodes']} episodes; "
           f"this run's segments: {t['decisions']} decisions in {t['wall_s']:.0f} s "
@@ -595,13 +598,15 @@ def cli_train_all(argv: list[str]) -> int:
     p.add_argument("--stages", type=positive_int, nargs="+", default=list(STAGES))
     p.add_argument("--methods", nargs="+", default=list(agents.LEARNED), choices=agents.LEARNED)
     p.add_argument("--seeds", type=non_negative_int, nargs="+", default=list(BOOK_SEEDS))
+    p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     failures = 0
+    preset_arg = "" if a.preset == "default" else f" --preset {a.preset}"
 
     def one(method: str, seed: int, target: int) -> bool:
-        cmd = f"python -m selfevo_lite train --method {method} --steps {BOOK_STEPS} --seed {seed} --resume"
-        cfg = load_train_config(method, total_steps=target)
+        cmd = f"python -m selfevo_lite train --method {method} --steps {BOOK_STEPS} --seed {seed} --resume{preset_arg}"
+        cfg = load_train_config(method, preset=a.preset, total_steps=target)
         tr = Trainer(cfg, seed, command=cmd, progress=not a.no_progress)
         if tr.has_checkpoint and read_checkpoint_state(tr.ckpt_dir)["num_timesteps"] >= target:
             return True
