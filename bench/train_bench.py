@@ -42,9 +42,11 @@ decision without / with it, decisions/s with over without), ``goals``
 (:data:`GOALS`, each with its value and whether it is met) and ``estimates`` (hours of the book's
 3 methods × 3 seeds × 200k sweep on 2 cores and of one 800k proposed run on one core, at these rates).
 
+``--quick`` is a smoke run: a few decisions per configuration in 3 s episodes, no variants.
+
 Usage: ``python bench/train_bench.py [--quick] [--decisions N] [--rounds R] [--methods rl,rl_rho,proposed]
 [--scan] [--no-variants] [--out data/results/train_bench.json]`` (SELFEVO_QUICK=1 is ``--quick``;
-``--scan``: ``fast_neighbours=False`` for every method). The JSON goes to stdout; a file is written only
+``--scan``: ``fast_neighbours=False`` for every method; times are this process's CPU seconds unless ``--wall``). The JSON goes to stdout; a file is written only
 with ``--out``, and a file under data/ gets its data/MANIFEST line.
 """
 
@@ -87,6 +89,10 @@ METHODS = ("rl", "rl_rho", "proposed")
 #: the reference: highway-env's fast highway with a lidar and continuous [accel, steer], one decision per 0.5 s
 REFERENCE_ENV = "highway-fast-v0"
 LIDAR_CELLS = 240
+#: the clock of every timing here: this process's CPU seconds (its one thread), so that other jobs on a shared
+#: machine slow the wall clock, not the measurement; ``--wall`` switches to wall seconds
+CLOCK = time.process_time
+QUICK_EPISODE_S = 3.0  # quick mode's episode time limit, s (the book's: 90 s)
 GOALS = {"ratio": 2.0, "sac_bound_fraction": 0.85, "fast_preset_speedup": 3.0}
 
 
@@ -103,11 +109,11 @@ class PartTimer:
 
         def timed(*args, **kwargs):
             timer._stack.append([0.0])
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             try:
                 return fn(*args, **kwargs)
             finally:
-                dt = time.perf_counter() - t0
+                dt = CLOCK() - t0
                 children = timer._stack.pop()[0]
                 if timer._stack:
                     timer._stack[-1][0] += dt
@@ -153,10 +159,10 @@ def timed_learning(start: int, run) -> Tally:
     def collect(model, *args, **kwargs):
         before = model.num_timesteps
         timer.on = before >= start
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         out = orig_collect(model, *args, **kwargs)
         if timer.on:
-            tally.total_s += time.perf_counter() - t0
+            tally.total_s += CLOCK() - t0
             tally.decisions += model.num_timesteps - before
         return out
 
@@ -166,10 +172,10 @@ def timed_learning(start: int, run) -> Tally:
         sac_train = SAC.train
 
         def train(model, *args, **kwargs):  # the loop's update after each rollout: counted with it
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             out = sac_train(model, *args, **kwargs)
             if timer.on:
-                tally.total_s += time.perf_counter() - t0
+                tally.total_s += CLOCK() - t0
                 tally.sac_updates += int(kwargs.get("gradient_steps", args[0] if args else 1))
             return out
 
@@ -185,13 +191,16 @@ def timed_learning(start: int, run) -> Tally:
 
 
 def bench_method(method: str, preset: str, decisions: int, warmup: int, learning_starts: int, seed: int,
-                 scan: bool, rho_fast: bool = False) -> Tally:
+                 scan: bool, rho_fast: bool = False, episode_s: float | None = None) -> Tally:
     """Train ``method`` with ``preset`` through the book's Trainer; the tally of its timed decisions
-    (``scan``: highway-env's neighbour scan; ``rho_fast``: :data:`selfevo_lite.rho.FAST` on the RHO)."""
+    (``scan``: highway-env's neighbour scan; ``rho_fast``: :data:`selfevo_lite.rho.FAST` on the RHO;
+    ``episode_s``: a shorter episode time limit, s, so that a smoke run's loop stops soon after its total)."""
     base = load_train_config(method, preset=preset)
     env = dict(base.env)
     if scan:
         env["fast_neighbours"] = False
+    if episode_s is not None:
+        env["duration_s"] = episode_s
     extra = {"rho": {**base.rho, **rho.FAST}} if rho_fast else {}
     cfg = load_train_config(method, preset=preset, **extra, learning_starts=learning_starts,
                             total_steps=learning_starts + warmup + decisions, eval_every=10 ** 9, eval_episodes=1,
@@ -307,6 +316,7 @@ def main(argv: list[str] | None = None) -> int:
                     "every method")
     ap.add_argument("--no-variants", action="store_true", help="do not also time proposed with the scan "
                     "(default preset) and with rho.FAST (fast preset)")
+    ap.add_argument("--wall", action="store_true", help="time in wall seconds instead of this process's CPU seconds")
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU core")
     ap.add_argument("--out", default=None, help="also write the JSON here; a file under data/ gets its "
                     "data/MANIFEST line")
@@ -330,9 +340,14 @@ def main(argv: list[str] | None = None) -> int:
         cpu = min(os.sched_getaffinity(0))
         os.sched_setaffinity(0, {cpu})
     torch.set_num_threads(1)
+    global CLOCK
+    if ns.wall:
+        CLOCK = time.perf_counter
+    episode_s = QUICK_EPISODE_S if quick else None
     confs = configurations(methods, ns.scan, not ns.no_variants and not quick)
     res: dict = {"settings": {"decisions": decisions, "rounds": rounds, "warmup": warmup, "learning_starts": starts,
-                              "seed": ns.seed, "fast_neighbours": not ns.scan, "cpu": cpu, "torch_threads": 1,
+                              "seed": ns.seed, "episode_s": episode_s, "fast_neighbours": not ns.scan, "cpu": cpu, "torch_threads": 1,
+                              "clock": "wall s" if ns.wall else "process CPU s",
                               "presets": {k: v for k, v in PRESETS.items()},
                               "reference": {"env": REFERENCE_ENV, "lidar_cells": LIDAR_CELLS,
                                             "action": "ContinuousAction", "decision_s": 0.5},
@@ -347,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
             if name == "reference":
                 t = bench_reference(n, warmup, starts, ns.seed + r)
             else:
-                t = bench_method(name, preset, n, warmup, starts, ns.seed + r, scan, rho_fast)
+                t = bench_method(name, preset, n, warmup, starts, ns.seed + r, scan, rho_fast, episode_s)
             k = key(name, preset, scan, rho_fast)
             tallies[k].add(t)
             print(f"round {r + 1}/{rounds} {k}: {t.decisions / t.total_s:.1f} decisions/s",

@@ -56,6 +56,11 @@ def test_plan_orders_seeds_outermost_and_names_the_train_command(tmp_path):
                                 "--set batch_size=64")
     with pytest.raises(UserError, match="bc_rho"):
         plan(["bc_rho"], [0], 10)
+    fast = plan(["proposed"], [0], 500, tmp_path / "runs", tmp_path / "ckpt", preset="fast")
+    assert fast[0].preset == "fast"
+    assert fast[0].command == "python -m selfevo_lite train --method proposed --steps 500 --seed 0 --resume --preset fast"
+    with pytest.raises(UserError, match="--preset 'quick'"):
+        plan(["rl"], [0], 10, preset="quick")
 
 
 def test_run_state_of_a_fresh_run_and_its_progress_line(tmp_path):

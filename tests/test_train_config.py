@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 import yaml
 
 from selfevo_lite import agents, paths
+from selfevo_lite.cli import main
 from selfevo_lite.config import asdict
 from selfevo_lite.evaluation import evaluate
-from selfevo_lite.train_config import CONFIG_DIR, EVAL_SEED_LIMIT, TrainConfig, load_train_config, train_episode_seed
+from selfevo_lite.train_config import (CONFIG_DIR, EVAL_SEED_LIMIT, PRESETS, TrainConfig, load_train_config,
+                                       quick_overrides, train_episode_seed)
+
+ROOT = paths.ROOT
 
 
 def test_config_validation_names_the_field(tmp_path):
@@ -49,3 +55,62 @@ def test_yaml_holds_only_what_differs_and_reruns_train_the_shipped_runs(method):
     assert runs, f"no shipped {method} run"
     for run in runs:
         assert json.loads(run.read_text())["config"] == cfg, run
+
+
+@pytest.mark.parametrize("method", agents.LEARNED)
+def test_every_preset_is_a_valid_config_and_default_is_the_book(method):
+    assert asdict(load_train_config(method, preset="default")) == asdict(load_train_config(method))
+    for name, vals in PRESETS.items():
+        cfg = load_train_config(method, preset=name)
+        assert isinstance(cfg, TrainConfig)
+        for k, v in vals.items():
+            if k != "rho":
+                assert getattr(cfg, k) == v, (name, k)
+    fast = load_train_config("proposed", preset="fast")
+    assert (fast.batch_size, fast.train_freq) != (TrainConfig().batch_size, TrainConfig().train_freq)
+    # --set lies over the preset
+    assert load_train_config(method, preset="fast", batch_size=64).batch_size == 64
+
+
+def test_a_preset_rho_block_merges_into_the_rho_methods_only(monkeypatch):
+    monkeypatch.setitem(PRESETS, "soft", {"rho": {"soft_constraints": True}})
+    assert load_train_config("proposed", preset="soft").rho == {"soft_constraints": True}
+    assert load_train_config("rl", preset="soft").rho == {}
+    assert agents.rho_config("rl_rho", load_train_config("rl_rho", preset="soft").rho).soft_constraints
+
+
+@pytest.mark.parametrize("argv", [["train", "--method", "rl"], ["train-all"], ["sweep"]])
+def test_a_bad_preset_is_one_line_and_exit_2(argv, capsys):
+    assert main(argv + ["--preset", "quick"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--preset" in err[0] and "'quick'" in err[0] and "fast" in err[0], err
+    with pytest.raises(ValueError, match="--preset 'quick'"):
+        load_train_config("rl", preset="quick")
+
+
+def test_train_preset_fast_reaches_the_trainer(tmp_path):
+    """A tiny ``train --preset fast`` run records the preset's values in run.json (quick mode shrinks the rest)."""
+    assert main(["train", "--method", "rl", "--preset", "fast", "--steps", "40", "--run-dir", str(tmp_path / "run"),
+                 "--ckpt-dir", str(tmp_path / "ckpt"), "--no-progress"]) == 0
+    cfg = json.loads((tmp_path / "run" / "run.json").read_text())["config"]
+    sizes = (quick_overrides() if paths.quick() else {}) | {"total_steps": 40}
+    want = asdict(load_train_config("rl", preset="fast", **sizes))
+    assert cfg == want
+    assert cfg["train_freq"] == PRESETS["fast"]["train_freq"] != TrainConfig().train_freq
+
+
+def test_train_bench_quick_prints_the_keys():
+    """Smoke run of bench/train_bench.py: proposed with both presets and the reference, a few decisions each."""
+    res = subprocess.run([sys.executable, "bench/train_bench.py", "--quick", "--methods", "proposed", "--decisions",
+                          "4", "--warmup", "0", "--learning-starts", "16"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    for k in ("ours_decisions_per_s", "reference_decisions_per_s", "ratio", "fast_preset_speedup", "split_ms",
+              "outside_sac_ms", "sac_bound_fraction", "goals", "estimates"):
+        assert k in out, k
+    assert set(out["goals"]) == {"ratio", "sac_bound_fraction", "fast_preset_speedup"}
+    assert all(isinstance(g["met"], bool) for g in out["goals"].values())
+    assert set(out["proposed"]) >= {"default", "fast"} and out["reference"]["timed_decisions"] >= 4
+    assert out["proposed"]["fast"]["sac_updates"] < out["proposed"]["fast"]["timed_decisions"]
+    assert out["ratio"] == pytest.approx(out["ours_decisions_per_s"] / out["reference_decisions_per_s"], rel=1e-2)
