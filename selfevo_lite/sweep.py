@@ -4,6 +4,8 @@
 (method, seed) as one Ray task of one CPU (torch threads 1) through the resumable :class:`Trainer`.
 Started again after an interruption it skips the finished runs and resumes the others from their last
 checkpoint, so one command trains the whole chapter-6 experiment however often it is stopped.
+``--preset fast`` trains every run with the fast :data:`~selfevo_lite.train_config.PRESETS` entry (each
+run's ``train`` command then carries it).
 
 | where | command | what happens |
 |---|---|---|

@@ -15,7 +15,7 @@ never overlap (checked).
 **Presets** (``train/train-all/sweep --preset``): :data:`PRESETS` are named sets of TrainConfig
 overrides laid over the method's YAML (and under ``--set``). ``default`` is the book's configuration
 (the shipped runs); ``fast`` trades per-decision learning for wall time on a reader's laptop (see
-:data:`PRESETS` for each value's reason). A preset applies to new runs only; every run records its full
+:data:`PRESETS` for each value's reason). A preset applies to the runs started with it; every run records its full
 config and RHO in run.json / policy.json, so a shipped policy keeps the RHO it was trained with.
 """
 

@@ -2,9 +2,10 @@
 
 Commands (``python -m selfevo_lite <cmd> --help`` for options):
 
-* ``train --method {rl,rl_rho,proposed} --steps N --seed S [--resume]`` — SB3 SAC on the method's env
-  (:func:`selfevo_lite.agents.make_env`), periodic deterministic evaluation, checkpoints, final policy;
-* ``train-all`` — every (method, seed) run of the book in sequence, in stages, resuming what exists;
+* ``train --method {rl,rl_rho,proposed} --steps N --seed S [--resume] [--preset {default,fast}]`` — SB3 SAC
+  on the method's env (:func:`selfevo_lite.agents.make_env`), periodic deterministic evaluation,
+  checkpoints, final policy; ``--preset`` picks a :data:`~selfevo_lite.train_config.PRESETS` entry;
+* ``train-all [--preset ...]`` — every (method, seed) run of the book in sequence, in stages, resuming what exists;
 * ``train-status`` — where each run stands, read from its checkpoint.
 
 Steps and seeds: see :mod:`selfevo_lite.train_config`. The CSVs also log the simulated time.
