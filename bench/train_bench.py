@@ -368,6 +368,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"round {r + 1}/{rounds} {k}: {t.decisions / t.total_s:.1f} decisions/s",
                   file=sys.stderr, flush=True)
     res["settings"]["total_s"] = round(time.perf_counter() - t_start, 1)
+    res["provenance"] = manifest.provenance("python bench/train_bench.py " + " ".join(
+        argv if argv is not None else sys.argv[1:]), ns.seed)
     summarise(res, tallies, methods)
     text = json.dumps(res, indent=1)
     print(text)

@@ -220,6 +220,123 @@ for r in plots.timing_rows(runs):
           f"200k ≈ {200_000 / rate / 3600:.1f} h, 800k ≈ {800_000 / rate / 3600:.1f} h")
 
 # %% [markdown]
+# ## What a decision costs, and the fast preset
+#
+# `bench/train_bench.py` trains each learned method through the book's own loop (`Trainer`, the book's
+# config) with each preset of `selfevo_lite.train_config.PRESETS`, on one CPU core with one torch thread,
+# and times its learning decisions part by part; it times plain SB3 SAC with the same SAC settings on
+# highway-env's `highway-fast-v0` (a 240-cell lidar, continuous [accel, steer], one decision per 0.5 s)
+# as a reference. The configurations take turns in rounds, and the clock is the process's CPU time, so
+# other work on the machine slows the wall clock but not the comparison. It writes
+# `data/results/train_bench.json` only when asked:
+#
+# ```bash
+# python bench/train_bench.py --out data/results/train_bench.json
+# ```
+#
+# Each bar is one decision of training, split into the parts that the bench times: the SAC update, the
+# traffic's IDM + MOBIL decisions (their neighbour queries), the rest of the simulation step (sim steps,
+# collisions, reward, the 259-d observation), the basic model's ã, the RHO, the wrapper's mixing, and
+# the rest of SB3's rollout step. For the reference, highway-env's simulation and lidar are in "other".
+
+# %%
+bench = json.loads((paths.RESULTS / "train_bench.json").read_text())
+rho_bench = json.loads((paths.RESULTS / "rho_bench.json").read_text())
+parts = ["sac_update", "traffic", "sim", "bc", "rho", "wrapper", "other"]
+bars = [(f"{m}\n{p}", bench[m][p]["split_ms"]) for m in agents.LEARNED for p in ("default", "fast")]
+bars.append(("reference\nhighway-fast", bench["reference"]["split_ms"]))
+fig, ax = plt.subplots(figsize=(9, 4))
+bottom = np.zeros(len(bars))
+for part in parts:
+    vals = np.array([split[part] for _, split in bars])
+    ax.bar(range(len(bars)), vals, bottom=bottom, label=part.replace("_", " "))
+    bottom += vals
+ax.set_xticks(range(len(bars)), [name for name, _ in bars], fontsize=8)
+ax.set_ylabel("CPU ms per learning decision")
+ax.set_title("Where a decision of training goes (one core, one torch thread)")
+ax.set_ylim(0, 1.35 * bottom.max())
+ax.legend(ncol=4, fontsize=8, loc="upper left")
+plt.show()
+
+# %% [markdown]
+# What made it fast, and what did not. The traffic's neighbour queries are answered from per-lane orders
+# built once per simulation step (`fast_neighbours=True`, the env's default; `False` uses highway-env's
+# own scan, with the same answers). The RHO's soft constraints with IPOPT's adaptive barrier
+# (`rho.FAST`, timed on recorded scenes by `bench/rho_bench.py`) shorten the tail of slow solves; the
+# bench times it inside the training loop too. The SAC update is where the time is, and only fewer or
+# smaller updates shrink it — that is the `fast` preset.
+
+# %%
+p, pf = bench["proposed"]["default"], bench["proposed"]["fast"]
+scan = bench["proposed"]["default_scan"]
+lines = [
+    f"* **proposed, default preset:** {p['ms_per_decision']:.1f} ms per decision ({p['decisions_per_s']:.1f} "
+    f"decisions/s); SAC updates {p['split_ms']['sac_update']:.1f} ms of it (share {bench['sac_bound_fraction']:.2f}), "
+    f"everything else {bench['outside_sac_ms']:.1f} ms, of which the RHO {p['split_ms']['rho']:.1f} ms and the "
+    f"traffic {p['split_ms']['traffic']:.1f} ms.",
+    f"* **traffic queries:** with highway-env's scan the traffic takes {scan['split_ms']['traffic']:.1f} ms per "
+    f"decision, with the per-lane orders {p['split_ms']['traffic']:.1f} ms; training runs "
+    f"{bench['fast_neighbours_speedup']:.2f}× as many decisions per second.",
+    f"* **RHO on recorded scenes** (`rho_bench.json`, CPU time): median solve {rho_bench['median_cpu_ms']:.1f} ms "
+    f"with the default, {rho_bench['fast']['median_cpu_ms']:.1f} ms with `rho.FAST`; p99 "
+    f"{rho_bench['p99_cpu_ms']:.1f} → {rho_bench['fast']['p99_cpu_ms']:.1f} ms.",
+    f"* **RHO in the training loop** (proposed, fast preset): {bench['rho_fast_ms']['default']:.1f} ms per "
+    f"decision with the default RHO, {bench['rho_fast_ms']['fast']:.1f} ms with `rho.FAST` "
+    f"({bench['rho_fast_speedup']:.2f}× the decisions per second) — "
+    + ("so the preset keeps the book's RHO." if bench["rho_fast_speedup"] < 1.0 else
+       "faster here, but the fast preset keeps the book's RHO so that its policies plan like the shipped ones."),
+    f"* **fast preset:** {pf['decisions_per_s']:.1f} decisions/s, {bench['fast_preset_speedup']:.2f}× the default "
+    f"preset; if SAC updates cost nothing, proposed could reach at most "
+    f"{p['ms_per_decision'] / bench['outside_sac_ms']:.2f}× (the {bench['outside_sac_ms']:.1f} ms outside SAC stay).",
+    f"* **against the reference:** proposed learns at {bench['ratio']:.2f}× the decisions per second of SB3 SAC on "
+    f"highway-fast ({bench['ours_decisions_per_s']:.1f} vs {bench['reference_decisions_per_s']:.1f}/s), while "
+    f"running a basic model and an RHO per decision that the reference does not have.",
+]
+ref = bench["reference"]
+limits = [
+    f"* **what limits the ratio:** twice the reference's rate means {ref['ms_per_decision'] / 2:.1f} ms per decision, "
+    f"less than proposed's SAC update alone ({p['split_ms']['sac_update']:.1f} ms; the reference's, with the same "
+    f"nets and batch on its 480-d lidar input, {ref['split_ms']['sac_update']:.1f} ms).",
+    f"* **what limits the SAC share:** {bench['outside_sac_ms']:.1f} ms outside SAC, the RHO "
+    f"{p['split_ms']['rho']:.1f} ms of it ({p['split_ms']['rho'] / bench['outside_sac_ms']:.0%}); a share of "
+    f"{bench['goals']['sac_bound_fraction']['goal']} would need at most "
+    f"{p['split_ms']['sac_update'] * (1 / bench['goals']['sac_bound_fraction']['goal'] - 1):.1f} ms outside SAC.",
+    f"* **what limits the fast preset:** halving the updates and the batch cut proposed's SAC time from "
+    f"{p['split_ms']['sac_update']:.1f} to {pf['split_ms']['sac_update']:.1f} ms per decision; the "
+    f"{pf['ms_per_decision'] - pf['split_ms']['sac_update']:.1f} ms outside SAC are now "
+    f"{1 - pf['split_ms']['sac_update'] / pf['ms_per_decision']:.0%} of a decision.",
+]
+goals = "; ".join(f"{k} {g['value']:.2f} (goal ≥ {g['goal']}: {'met' if g['met'] else 'not met'})"
+                  for k, g in bench["goals"].items())
+display(Markdown("\n".join(lines) + f"\n\nThe bench's goals: {goals}.\n\n" + "\n".join(limits)))
+
+# %% [markdown]
+# The presets, per method: decisions per second with SAC learning on, on one core.
+
+# %%
+rows = ["| method | preset | batch | updates per decision | decisions/s | × default |", "|---|---|---|---|---|---|"]
+for m in agents.LEARNED:
+    for pr in ("default", "fast"):
+        c = load_train_config(m, preset=pr)
+        r = bench[m][pr]
+        rows.append(f"| {m} | {pr} | {c.batch_size} | {c.gradient_steps / c.train_freq:g} | {r['decisions_per_s']:.1f} "
+                    f"| {r['decisions_per_s'] / bench[m]['default']['decisions_per_s']:.2f} |")
+est = bench["estimates"]
+display(Markdown("\n".join(rows) + "\n\n" + " ".join(
+    f"With the **{pr}** preset the full experiment (3 methods × 3 seeds × 200k decisions, two runs at a time on "
+    f"2 cores) takes ≈ {est[pr]['book_sweep_2_cores_h']:.0f} h and one 800k proposed run on one core "
+    f"≈ {est[pr]['proposed_800k_1_core_h']:.0f} h." for pr in ("default", "fast"))
+    + " (CPU time of training alone, at the rates above; the periodic evaluations and checkpoints add to it.)"))
+
+# %% [markdown]
+# Choose it with `--preset fast` on `train`, `train-all` or `sweep`; every run records its full config in
+# `run.json`. The shipped runs are the default preset's. Half as many gradient steps per decision, each
+# on half the minibatch, is a different learner: whether a fast run reaches the default run's final
+# evaluation at the same number of decisions takes full-length runs of both presets (the estimates
+# above), which the book has not made. Until then, `fast` is the way to watch the method learn on a
+# laptop, not a way to reproduce the table.
+
+# %% [markdown]
 # ## Exercises
 #
 # :::{exercise} Why every arrival scores the same
