@@ -138,7 +138,7 @@ class TrainConfig:
 #:
 #: | field | value | why |
 #: |---|---|---|
-#: | ``batch_size`` | 128 | one SAC update (actor + 2 critics, 256×256 nets, one core) costs about half of batch 256's; batch 64 saves little more (the fixed per-step overhead dominates) |
+#: | ``batch_size`` | 128 | a cheaper SAC update (actor + 2 critics, 256×256 nets, one core; ``train_bench`` prints both presets' ``sac_update_mean_ms``); a batch of 64 saves little more, as the fixed cost of a gradient step dominates there |
 #: | ``train_freq`` | 2 | one gradient step every 2 decisions instead of every decision: half the updates, each on a fresh minibatch of a buffer that grows at the same rate |
 #:
 #: The RHO stays the book's: :data:`selfevo_lite.rho.FAST` (soft safety rows + IPOPT's adaptive barrier)
