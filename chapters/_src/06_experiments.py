@@ -293,10 +293,14 @@ lines = [
     f"running a basic model and an RHO per decision that the reference does not have.",
 ]
 ref = bench["reference"]
+need = ref["ms_per_decision"] / bench["goals"]["ratio"]["goal"]  # ms per decision for the ratio goal
 limits = [
-    f"* **what limits the ratio:** twice the reference's rate means {ref['ms_per_decision'] / 2:.1f} ms per decision, "
-    f"less than proposed's SAC update alone ({p['split_ms']['sac_update']:.1f} ms; the reference's, with the same "
-    f"nets and batch on its 480-d lidar input, {ref['split_ms']['sac_update']:.1f} ms).",
+    f"* **what limits the ratio:** {bench['goals']['ratio']['goal']}× the reference's rate means {need:.1f} ms per "
+    f"decision; proposed's SAC update alone takes {p['split_ms']['sac_update']:.1f} ms (the reference's, with the same "
+    f"nets and batch on its 480-d lidar input, {ref['split_ms']['sac_update']:.1f} ms), "
+    + ("more than that budget." if p["split_ms"]["sac_update"] >= need else
+       f"leaving {need - p['split_ms']['sac_update']:.1f} ms for everything else, against the "
+       f"{bench['outside_sac_ms']:.1f} ms it takes now."),
     f"* **what limits the SAC share:** {bench['outside_sac_ms']:.1f} ms outside SAC, the RHO "
     f"{p['split_ms']['rho']:.1f} ms of it ({p['split_ms']['rho'] / bench['outside_sac_ms']:.0%}); a share of "
     f"{bench['goals']['sac_bound_fraction']['goal']} would need at most "
