@@ -20,8 +20,22 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   (the ego included) is farther than its comfortable stopping distance* ``v²/(2 b) + margin`` with
   ``b = pedestrian_brake_decel_mps2`` (3 m/s²) and ``margin = pedestrian_margin_m`` (10 m), measured
   from the vehicle's front to the pedestrian's near side. A careful driver can therefore always stop.
+  *Close step-outs* (``pedestrian_close_share`` > 0, the ``calibrated`` variant): that share of the
+  pedestrians (drawn per pedestrian from the seed) ignores the ego's stopping distance and times the
+  step-out to enter the ego's path (her near side at the near side of an ego in the middle of its
+  current lane) just when an ego that does not brake gets there: she steps out when the ego's front
+  is ``max(v·t_enter, d_min)`` from the crossing, v the ego's speed, t_enter her walk into that path,
+  and ``d_min = v_c t_r + v_c²/(2 b_c) + m_c`` (:attr:`EnvConfig.close_step_out_min_m`) the stopping distance of a *cautious* driver at
+  ``v_c = pedestrian_cautious_speed_mps`` who reacts within ``t_r`` and brakes at ``b_c``. A driver no
+  faster than v_c can always stop; a faster one can be surprised (fair, but not forgiving). Traffic
+  keeps the gate (she waits while another vehicle is within its stopping distance), so a close
+  step-out surprises the ego only; she never steps out with the ego's front closer than d_min (then
+  she waits until it has passed and the stopping-distance gate lets her go).
   ``sudden_pedestrians=True`` drops the gate: each pedestrian steps out when the ego's front is a
   random 10–35 m away (a stress test; collisions may be unavoidable).
+* **Variants** (:data:`ENV_VARIANTS`, :func:`env_variant`): ``book`` (the defaults above, every
+  pedestrian gated) and ``calibrated`` (close step-outs and denser traffic, calibrated so that the
+  rule driver collides in a few per cent of the episodes while a cautious one does not).
 * **Obstacles**: static highway-env ``Obstacle`` boxes from ``obstacles`` (list of dicts).
 * **Ego**: :class:`EgoVehicle` integrates exactly :func:`selfevo_lite.kinematics.bicycle_step` (the
   paper's kinematic bicycle at the centre, forward Euler, T = 0.1 s). Speed is clipped to
@@ -60,7 +74,7 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from selfevo_lite import state
-from selfevo_lite.config import check, finite, from_dict
+from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.kinematics import (
     ACCEL_MAX_MPS2,
     DT_S,
@@ -105,6 +119,11 @@ class EnvConfig:
     | pedestrian_start_window_s | (0.0, 40.0) | s | earliest crossing start time, uniform |
     | pedestrian_brake_decel_mps2 | 3.0 | m/s² | b in the stopping-distance gate v²/(2b) + margin |
     | pedestrian_margin_m | 10.0 | m | margin in that gate |
+    | pedestrian_close_share | 0.0 | – | probability (per pedestrian, from the seed) of a close step-out timed on the ego (module docstring); 0 → every pedestrian is gated. The ``calibrated`` variant sets it to make the scene hard for a driver who goes too fast |
+    | pedestrian_cautious_speed_mps | 8.0 | m/s | v_c: a driver no faster than this can stop for every close step-out (the fairness bound) |
+    | pedestrian_close_reaction_s | 0.5 | s | t_r of that bound: one decision period (5 × 0.1 s) of the book's methods |
+    | pedestrian_close_decel_mps2 | 4.0 | m/s² | b_c of that bound: firm braking, below the ego's 5 m/s² limit |
+    | pedestrian_close_margin_m | 3.0 | m | m_c of that bound: the gap left when the cautious driver stops |
     | sudden_pedestrians | False | – | True: step out when the ego is 10–35 m away, no gate |
     | obstacles | [] | – | list of {x, y, length, width, heading} (m, m, m, m, rad) static boxes |
     | decision_steps | 1 | – | 0.1 s sim steps per ``step`` (decision period = decision_steps × 0.1 s) |
@@ -128,6 +147,11 @@ class EnvConfig:
     pedestrian_start_window_s: tuple = (0.0, 40.0)
     pedestrian_brake_decel_mps2: float = 3.0
     pedestrian_margin_m: float = 10.0
+    pedestrian_close_share: float = 0.0
+    pedestrian_cautious_speed_mps: float = 8.0
+    pedestrian_close_reaction_s: float = 0.5
+    pedestrian_close_decel_mps2: float = 4.0
+    pedestrian_close_margin_m: float = 3.0
     sudden_pedestrians: bool = False
     obstacles: list = field(default_factory=list)
     decision_steps: int = 1
@@ -170,6 +194,13 @@ class EnvConfig:
         positive("pedestrian_brake_decel_mps2")
         check(finite(self.pedestrian_margin_m) and self.pedestrian_margin_m >= 0, C, "pedestrian_margin_m",
               self.pedestrian_margin_m, "a number >= 0")
+        check(finite(self.pedestrian_close_share) and 0.0 <= self.pedestrian_close_share <= 1.0, C,
+              "pedestrian_close_share", self.pedestrian_close_share, "a probability in [0, 1]")
+        positive("pedestrian_cautious_speed_mps")
+        positive("pedestrian_close_decel_mps2")
+        for name in ("pedestrian_close_reaction_s", "pedestrian_close_margin_m"):
+            v = getattr(self, name)
+            check(finite(v) and v >= 0, C, name, v, "a number >= 0")
         check(isinstance(self.sudden_pedestrians, bool), C, "sudden_pedestrians", self.sudden_pedestrians, "a bool")
         check(isinstance(self.fast_neighbours, bool), C, "fast_neighbours", self.fast_neighbours, "a bool")
         check(isinstance(self.obstacles, (list, tuple)), C, "obstacles", self.obstacles, "a list of dicts")
@@ -194,6 +225,14 @@ class EnvConfig:
         check(isinstance(self.reward, (dict, RewardConfig)), C, "reward", self.reward, "a dict of RewardConfig fields")
 
     @property
+    def close_step_out_min_m(self) -> float:
+        """d_min (m): the cautious driver's stopping distance v_c t_r + v_c²/(2 b_c) + m_c, the closest a
+        close step-out comes to the ego's front."""
+        v = self.pedestrian_cautious_speed_mps
+        return (v * self.pedestrian_close_reaction_s + v * v / (2.0 * self.pedestrian_close_decel_mps2)
+                + self.pedestrian_close_margin_m)
+
+    @property
     def reward_config(self) -> RewardConfig:
         if isinstance(self.reward, RewardConfig):
             return self.reward
@@ -201,6 +240,34 @@ class EnvConfig:
 
 
 _ENV_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig))
+
+ENV_VARIANTS: dict[str, dict[str, Any]] = {
+    "book": {},
+    "calibrated": {
+        "pedestrian_close_share": 0.3,
+    },
+}
+"""Named scenario variants (overrides of the :class:`EnvConfig` defaults; :func:`env_variant`).
+
+``book``: the defaults, every pedestrian gated by the stopping distance (a careful driver always stops;
+the shipped policies are trained and evaluated here). ``calibrated``: close step-outs (the field
+table's ``pedestrian_close_*`` rows) that surprise a driver faster than ``pedestrian_cautious_speed_mps``,
+calibrated so that the rule driver collides in a few per cent of the episodes (the paper's rule
+baseline: 3.3 %) while the cautious rule driver does not (``python -m selfevo_lite calibrate-env``)."""
+
+
+def env_variant(name: str) -> dict[str, Any]:
+    """The env config overrides of variant ``name`` of :data:`ENV_VARIANTS`: every key any variant
+    sets, at this variant's value or else the default (so it also undoes another variant's keys).
+
+    Raises:
+        UserError: an unknown name (the message lists the variants).
+    """
+    if name not in ENV_VARIANTS:
+        raise UserError(f"env variant {name!r}: expected one of {sorted(ENV_VARIANTS)}")
+    defaults = EnvConfig()
+    keys = sorted({k for v in ENV_VARIANTS.values() for k in v})
+    return {k: ENV_VARIANTS[name].get(k, getattr(defaults, k)) for k in keys}
 _HIGHWAY_KEYS = (
     "observation", "action", "simulation_frequency", "policy_frequency", "other_vehicles_type",
     "screen_width", "screen_height", "centering_position", "scaling", "show_trajectories", "render_agent",
@@ -301,13 +368,22 @@ class Pedestrian(Vehicle):
 
     States: ``"waiting"`` (speed 0, off the road), ``"crossing"``, ``"done"`` (stopped at the far kerb).
     It steps out once its clock passes ``start_time_s`` and ``gate()`` allows it (see the module docstring).
+    ``close``: a close step-out (timed on the ego) instead of the stopping-distance gate. When it steps
+    out, ``ego_gap_at_step_out_m`` (the front of the vehicle ``watch``, the env's ego, to its near side,
+    m) and ``ego_speed_at_step_out_mps`` record that vehicle's situation (None while waiting or without
+    ``watch``).
     """
 
     LENGTH = PEDESTRIAN_SIZE_M
     WIDTH = PEDESTRIAN_SIZE_M
 
-    def __init__(self, road, position, heading, walk_speed_mps, start_time_s, y_target, gate):
+    def __init__(self, road, position, heading, walk_speed_mps, start_time_s, y_target, gate, close=False,
+                 watch: Vehicle | None = None):
         super().__init__(road, position, heading, 0.0)
+        self.close = bool(close)
+        self.watch = watch
+        self.ego_gap_at_step_out_m: float | None = None
+        self.ego_speed_at_step_out_mps: float | None = None
         self.walk_speed = float(walk_speed_mps)
         self.start_time_s = float(start_time_s)
         self.y_target = float(y_target)
@@ -322,6 +398,9 @@ class Pedestrian(Vehicle):
             self.state = "crossing"
             self.speed = self.walk_speed
             self.crossed_at_s = self.clock
+            if self.watch is not None:
+                self.ego_gap_at_step_out_m = float(_front_gap(self.watch, self))
+                self.ego_speed_at_step_out_mps = float(self.watch.speed)
 
     def step(self, dt: float) -> None:
         self.clock += dt
@@ -332,6 +411,11 @@ class Pedestrian(Vehicle):
                 y, self.speed, self.state = self.y_target, 0.0, "done"
             self.position = np.array([self.position[0], y])
         _fast_lane_update(self)
+
+
+def _front_gap(vehicle: Vehicle, ped: Pedestrian) -> float:
+    """x distance (m) from ``vehicle``'s front to the pedestrian's near side (negative once past it)."""
+    return ped.position[0] - 0.5 * ped.LENGTH - (vehicle.position[0] + 0.5 * vehicle.LENGTH)
 
 
 def _kind(obj) -> str:
@@ -510,13 +594,16 @@ class MixedTrafficEnv(AbstractEnv):
             y_left = self.l_min - PEDESTRIAN_KERB_OFFSET_M
             y_right = self.l_max + PEDESTRIAN_KERB_OFFSET_M
             y0, y1, heading = (y_left, y_right, math.pi / 2) if from_left else (y_right, y_left, -math.pi / 2)
+            close = False
             if cfg.sudden_pedestrians:
                 trigger = float(rng.uniform(10.0, 35.0))
                 gate = self._sudden_gate(trigger)
                 t0 = 0.0
+            elif cfg.pedestrian_close_share > 0 and float(rng.uniform()) < cfg.pedestrian_close_share:
+                gate, t0, close = self._close_gate, 0.0, True  # (no draw at share 0: the book's episodes stay)
             else:
                 gate = self._safe_gate
-            p = Pedestrian(self.road, [x, y0], heading, speed, t0, y1, gate)
+            p = Pedestrian(self.road, [x, y0], heading, speed, t0, y1, gate, close, watch=ego)
             p.sl_id = self._next_id()
             self.road.vehicles.append(p)
 
@@ -528,13 +615,13 @@ class MixedTrafficEnv(AbstractEnv):
             o.sl_id = self._next_id()
             self.road.objects.append(o)
 
-    def _safe_gate(self, ped: Pedestrian) -> bool:
-        """True while every vehicle approaching the crossing is beyond v²/(2b) + margin of it."""
+    def _safe_gate(self, ped: Pedestrian, skip: Vehicle | None = None) -> bool:
+        """True while every vehicle approaching the crossing (but ``skip``) is beyond v²/(2b) + margin of it."""
         cfg = self.env_cfg
         b, margin = cfg.pedestrian_brake_decel_mps2, cfg.pedestrian_margin_m
         x_near = ped.position[0] - 0.5 * ped.LENGTH
         for v in self.road.vehicles:
-            if isinstance(v, Pedestrian):
+            if isinstance(v, Pedestrian) or v is skip:
                 continue
             gap = x_near - (v.position[0] + 0.5 * v.LENGTH)  # front of v to the crossing's near side
             if gap < -(v.LENGTH + ped.LENGTH):  # fully past the crossing
@@ -542,6 +629,23 @@ class MixedTrafficEnv(AbstractEnv):
             if gap <= v.speed ** 2 / (2 * b) + margin:
                 return False
         return True
+
+    def _close_gate(self, ped: Pedestrian) -> bool:
+        """True while the ego's front is within [d_min, max(v·t_enter, d_min)] of the crossing and the
+        traffic keeps the stopping-distance gate (module docstring); once the ego is past, that gate decides."""
+        ego = self.vehicle
+        gap = _front_gap(ego, ped)
+        if gap <= 0.0:
+            return self._safe_gate(ped)
+        cfg = self.env_cfg
+        lane_y = min(max(round(ego.position[1] / cfg.lane_width_m), 0), cfg.lanes_count - 1) * cfg.lane_width_m
+        # her near side reaches the ego's near side: the walk until she is in the ego's path
+        walk = abs(lane_y - ped.position[1]) - 0.5 * (ego.WIDTH + ped.WIDTH)
+        t_enter = max(walk, 0.0) / ped.walk_speed
+        d_min = cfg.close_step_out_min_m
+        if gap < d_min or gap > max(ego.speed * t_enter, d_min):
+            return False  # never closer than d_min: she waits for the ego to pass
+        return self._safe_gate(ped, skip=ego)
 
     def _sudden_gate(self, trigger_m: float):
         def gate(ped: Pedestrian) -> bool:
