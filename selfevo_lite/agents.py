@@ -294,12 +294,13 @@ class Agent(Protocol):
 
 
 class RuleAgent:
-    """The ``rule`` baseline: IDM + MOBIL from chapter 1, acting on the scene view."""
+    """The ``rule`` baseline: IDM + MOBIL from chapter 1, acting on the scene view (``config``: another
+    :class:`~selfevo_lite.rule_driver.RuleDriverConfig`, e.g. a lower target speed; default the baseline's)."""
 
     name = "rule"
 
-    def __init__(self) -> None:
-        self.driver = RuleDriver()
+    def __init__(self, config: RuleDriverConfig | None = None) -> None:
+        self.driver = RuleDriver(config)
 
     def reset(self) -> None:
         """Forget the previous episode (target lane, lane-change cooldown)."""

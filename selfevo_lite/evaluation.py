@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
+from selfevo_lite.env import ENV_VARIANTS, env_variant
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.raytasks import map_tasks
@@ -170,7 +171,8 @@ def _run_rho(method: str, trained: RHOConfig | None, rho: dict | None, rho_on_tr
 def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
              env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
              trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
-             command: str = "", rho_on_trained: bool = False, scenario: Any = None) -> dict:
+             command: str = "", rho_on_trained: bool = False, scenario: Any = None,
+             variant: str | None = None) -> dict:
     """Evaluate ``method`` over ``episodes`` episodes (seeds seed + i) per training seed.
 
     ``rho``: RHOConfig overrides on the defaults instead of the RHO each policy was trained with; with
@@ -179,7 +181,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     Learned methods: each (train seed, policy) in ``policies`` (default: every shipped run); the env and
     wrapper settings come from the policy's JSON unless given. ``scenario``: run every episode on that
     chapter-7 scenario (:func:`evaluate_scenario`); its env is built once, with the first policy's env,
-    wrapper and RHO. ``env``: run on this env instead of building one. Returns the table's JSON dict plus
+    wrapper and RHO. ``variant``: the keys of that env variant (:func:`selfevo_lite.env.env_variant`,
+    e.g. ``"calibrated"``) on top of each policy's env config (recorded as ``"env_variant"``). ``env``: run on this env instead of building one. Returns the table's JSON dict plus
     ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
     policy, per-decision).
     """
@@ -208,6 +211,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
             meta = policy.meta
         run_rho = _run_rho(method, trained, rho, rho_on_trained)
         e_cfg = env_config if env_config is not None else meta.get("env", book_env_config())
+        if variant is not None:
+            e_cfg = {**e_cfg, **env_variant(variant)}
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
             env = agents.make_env(method, e_cfg, w_cfg, rho=run_rho, scenario=scenario, seed=seed)
@@ -247,6 +252,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         "provenance": manifest.provenance(command or f"python -m selfevo_lite evaluate --method {method} "
                                           f"--episodes {episodes} --seed {seed}", seed),
     })
+    if variant is not None:
+        out["env_variant"] = variant
     return out
 
 
@@ -361,6 +368,9 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--scenario", default=None, choices=sorted(SCENARIOS),
                    help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
                         "default mixed traffic; same JSON plus 'scenario'")
+    p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
+                   help=f"evaluate in this env variant ({', '.join(sorted(ENV_VARIANTS))}): its keys on top of each "
+                        "policy's env config (default: the policy's env, the book variant)")
     p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
                    help="run the RHO with these RHOConfig overrides on the RHOConfig defaults (no values: the defaults) "
                         "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
@@ -370,6 +380,8 @@ def cli_evaluate(argv: list[str]) -> int:
     a = p.parse_args(argv)
     if a.rho_on_trained and not a.rho:
         p.error("--rho-on-trained needs --rho KEY=VALUE overrides")
+    if a.env and a.scenario:
+        p.error("--env and --scenario exclude each other (a chapter-7 scenario sets its own env)")
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     rho_cfg = None if a.rho is None else parse_set(a.rho)
     res = None
@@ -390,7 +402,7 @@ def cli_evaluate(argv: list[str]) -> int:
                                 rho_on_trained=a.rho_on_trained)
     if res is None:
         res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
-                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained)
+                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env)
     out = Path(a.json)
     manifest.dump_json(res, out)
     if out.resolve().is_relative_to(paths.DATA):  # only shipped files are listed (a bad MANIFEST raises)

@@ -23,6 +23,7 @@ import yaml
 
 from selfevo_lite import agents
 from selfevo_lite.config import UserError, check, finite, from_dict
+from selfevo_lite.env import env_variant
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 EVAL_SEED_LIMIT = 10_000_000
@@ -150,6 +151,17 @@ def load_train_config(method: str, path: str | Path | None = None, **overrides: 
 def book_env_config() -> dict:
     """The env config every method is trained and evaluated in (the ``env`` block of the configs)."""
     return dict(load_train_config("proposed").env)
+
+
+def variant_env_config(variant: str = "book") -> dict:
+    """:func:`book_env_config` with the keys of env variant ``variant`` on top
+    (:data:`selfevo_lite.env.ENV_VARIANTS`: ``book``, ``calibrated``); an unknown name raises UserError."""
+    return {**book_env_config(), **env_variant(variant)}
+
+
+def calibrated_env_config() -> dict:
+    """The ``calibrated`` scenario in the book's env config: ``agents.make_env(method, calibrated_env_config())``."""
+    return variant_env_config("calibrated")
 
 
 def quick_overrides() -> dict[str, Any]:

@@ -1,0 +1,117 @@
+"""Chapter 1's scenario variants measured: how often the rule driver, and a cautious one, collide in each.
+
+The ``calibrated`` variant (:data:`selfevo_lite.env.ENV_VARIANTS`) is meant to be as hard as the paper's
+scenario for a driver who goes too fast — the paper's rule baseline collides in 3.3 % of its episodes
+(Table I) — and fair: a driver who keeps to the cautious speed ``pedestrian_cautious_speed_mps`` never
+has to collide. ``python -m selfevo_lite calibrate-env`` checks both claims on seeded episodes:
+
+| driver | what it is |
+|---|---|
+| ``rule`` | the rule baseline exactly as the table evaluates it (:class:`~selfevo_lite.rule_driver.RuleDriver` defaults, target speed 12 m/s) |
+| ``rule_cautious`` | the same IDM + MOBIL with its target speed at the variant's ``pedestrian_cautious_speed_mps`` |
+
+Every episode runs in the book's env config with the variant's keys on top
+(:func:`~selfevo_lite.train_config.variant_env_config`: a 0.5 s decision period, as every method of the table), seeds
+``seed + i`` like ``evaluate``. The JSON (``data/results/calibration.json``) holds, per variant, its
+env config, d_min (:attr:`~selfevo_lite.env.EnvConfig.close_step_out_min_m`) and per driver the
+summary of :func:`~selfevo_lite.stats.summarise` (collision rate with its Wilson 95 % interval,
+success rate, mean speed) plus the seeds and kinds of its collisions and its close step-outs.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from selfevo_lite import agents, manifest, paths
+from selfevo_lite.config import ArgumentParser, non_negative_int, positive_int
+from selfevo_lite.env import ENV_VARIANTS, EnvConfig, env_variant
+from selfevo_lite.evaluation import run_episode
+from selfevo_lite.raytasks import map_tasks
+from selfevo_lite.rule_driver import RuleDriverConfig
+from selfevo_lite.stats import summarise
+from selfevo_lite.train_config import EVAL_SEED_LIMIT, variant_env_config
+
+DRIVERS = ("rule", "rule_cautious")
+
+
+def driver_config(driver: str, variant: str) -> RuleDriverConfig:
+    """The rule driver ``driver`` (one of :data:`DRIVERS`) in ``variant``: the defaults, or (cautious)
+    the target speed at the variant's ``pedestrian_cautious_speed_mps``."""
+    if driver == "rule":
+        return RuleDriverConfig()
+    v_c = EnvConfig(**env_variant(variant)).pedestrian_cautious_speed_mps
+    return RuleDriverConfig(target_speed_mps=v_c)
+
+
+def measure(variant: str, driver: str, episodes: int, seed: int = 1000) -> dict:
+    """Drive ``episodes`` seeded episodes (seeds seed + i) of ``variant`` with ``driver``; the summary of
+    :func:`~selfevo_lite.stats.summarise` plus ``crashes`` [{seed, collided_with}] and ``close_step_outs``
+    (close pedestrians that stepped out, over all episodes)."""
+    env = agents.make_env("rule", variant_env_config(variant))
+    agent = agents.RuleAgent(driver_config(driver, variant))
+    eps, crashes, close = [], [], 0
+    for i in range(episodes):
+        ep = run_episode(env, agent, seed + i)
+        base = env.unwrapped
+        close += sum(p.close and p.state != "waiting" for p in base.pedestrians())
+        if ep["crashed"]:
+            crashes.append({"seed": seed + i, "collided_with": base.vehicle.collided_with})
+        eps.append(ep)
+    out = summarise(driver, eps)
+    out.update(driver=driver, target_speed_mps=agent.driver.cfg.target_speed_mps, crashes=crashes,
+               close_step_outs=close)
+    return out
+
+
+def _measure_task(job: tuple[str, str, int, int]) -> dict:
+    """One Ray task of ``calibrate-env --jobs``: :func:`measure` of (variant, driver, episodes, seed)."""
+    return measure(*job)
+
+
+def calibrate(variants: list[str], episodes: int, seed: int = 1000, jobs: int = 1, command: str = "") -> dict:
+    """Both drivers of :data:`DRIVERS` in each of ``variants`` (the JSON of ``calibrate-env``)."""
+    for v in variants:
+        env_variant(v)  # validates the name
+    work = [(v, d, episodes, seed) for v in variants for d in DRIVERS]
+    t0 = time.perf_counter()
+    if jobs > 1:
+        results = map_tasks(_measure_task, work, cpus=jobs)
+    else:
+        results = [measure(*w) for w in work]
+    out: dict = {"episodes": episodes, "seed": seed, "variants": {}}
+    for (v, d, _, _), res in zip(work, results):
+        entry = out["variants"].setdefault(v, {"env": variant_env_config(v),
+                                               "close_step_out_min_m": EnvConfig(**env_variant(v)).close_step_out_min_m})
+        entry[d] = res
+    out["wall_s"] = time.perf_counter() - t0
+    out["provenance"] = manifest.provenance(command or "python -m selfevo_lite calibrate-env", seed)
+    return out
+
+
+def cli_calibrate_env(argv: list[str]) -> int:
+    """Measure the rule driver and the cautious rule driver in each env variant; write the calibration JSON."""
+    p = ArgumentParser(prog="python -m selfevo_lite calibrate-env", description=cli_calibrate_env.__doc__)
+    p.add_argument("--variants", nargs="+", default=sorted(ENV_VARIANTS), choices=sorted(ENV_VARIANTS),
+                   help="env variants to measure (default: all)")
+    p.add_argument("--episodes", type=positive_int, default=paths.scale(300, 2), help="episodes per driver and variant")
+    p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (as evaluate)")
+    p.add_argument("--jobs", type=positive_int, default=1, help="measurements at once, as Ray tasks (default 1: in this process)")
+    p.add_argument("--json", default=str(paths.RESULTS / "calibration.json"), help="output path")
+    a = p.parse_args(argv)
+    if a.seed + a.episodes > EVAL_SEED_LIMIT:
+        p.error(f"--seed {a.seed}: evaluation seeds must lie below {EVAL_SEED_LIMIT}")
+    cmd = "python -m selfevo_lite calibrate-env " + " ".join(argv)
+    res = calibrate(list(a.variants), a.episodes, a.seed, a.jobs, cmd)
+    out = Path(a.json)
+    manifest.dump_json(res, out)
+    if out.resolve().is_relative_to(paths.DATA):
+        manifest.record(out, cmd)
+    for v, entry in res["variants"].items():
+        for d in DRIVERS:
+            r = entry[d]
+            print(f"{v:11s} {d:14s} collisions {r['collisions']}/{r['episodes_total']} "
+                  f"({100 * r['collision_rate']:.1f} %), success {100 * r['success_rate']:.1f} %, "
+                  f"speed {r['avg_speed']['mean']:.2f} m/s")
+    print(f"-> {out}")
+    return 0
