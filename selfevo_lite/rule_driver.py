@@ -8,7 +8,9 @@
   lane (the lane centre ± (ego width/2 + ``corridor_margin_m``)). Pedestrians count as standing
   obstacles (Δv = v) when they are **in or about to enter** that corridor: walking (speed > 0.05 m/s)
   and not yet past it, or standing inside it. A pedestrian waiting at the kerb (speed 0, off the
-  road) is ignored — the env's gate never lets one step out closer than v²/(2b) + margin.
+  road) is ignored — in the book's env the gate never lets one step out closer than v²/(2b) + margin;
+  the ``calibrated`` variant's close step-outs come as close as a cautious driver's stopping distance,
+  which the driver at its default 12 m/s cannot always keep (``calibrate-env``).
 * **Lateral: MOBIL** lane changes (incentive a_new − a_old + p·(followers' change) > threshold, and the
   new follower must not have to brake harder than ``max_imposed_braking_mps2``), with a cooldown; the
   lane is tracked with pure pursuit from the ego's centre (look-ahead max(``lookahead_min_m``,
@@ -21,7 +23,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import dataclass
@@ -29,8 +30,8 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0 for rule-eval)
-from selfevo_lite.config import check, finite, from_dict
+from selfevo_lite.config import ArgumentParser, check, finite, from_dict
+from selfevo_lite.env import ENV_VARIANTS, env_variant  # (importing env registers selfevo_lite/MixedTraffic-v0)
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S, STEER_MAX_RAD
 from selfevo_lite.scene import Participant, Scene
 
@@ -301,16 +302,21 @@ def run_episode(env, driver: RuleDriver | None = None, seed: int = 0, use_contro
 
 def cli_rule_eval(argv: list[str]) -> int:
     """Run the rule-based driver for N seeded episodes and print collision/arrival rates as JSON."""
-    ap = argparse.ArgumentParser(prog="python -m selfevo_lite rule-eval", description=cli_rule_eval.__doc__)
+    ap = ArgumentParser(prog="python -m selfevo_lite rule-eval", description=cli_rule_eval.__doc__)
     ap.add_argument("--episodes", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
     ap.add_argument("--controls", action="store_true", help="drive through step_controls([v, delta]) instead of step([a, steer])")
     ap.add_argument("--sudden", action="store_true", help="sudden_pedestrians=True (stress test)")
+    ap.add_argument("--env", default="book", choices=sorted(ENV_VARIANTS), metavar="VARIANT",
+                    help=f"env variant ({', '.join(sorted(ENV_VARIANTS))}; default book)")
+    ap.add_argument("--target-speed", type=float, default=RuleDriverConfig.target_speed_mps, metavar="MPS",
+                    help="the driver's IDM target speed (m/s; a lower one drives cautiously)")
     ns = ap.parse_args(argv)
-    env = gym.make("selfevo_lite/MixedTraffic-v0", config={"sudden_pedestrians": ns.sudden})
+    env = gym.make("selfevo_lite/MixedTraffic-v0", config={**env_variant(ns.env), "sudden_pedestrians": ns.sudden})
+    driver = RuleDriver(target_speed_mps=ns.target_speed)
     rows = []
     for i in range(ns.episodes):
-        r = run_episode(env, seed=ns.seed + i, use_controls=ns.controls)
+        r = run_episode(env, driver, seed=ns.seed + i, use_controls=ns.controls)
         rows.append({"seed": ns.seed + i, "return": round(r["return"], 2), "crashed": r["crashed"],
                      "arrived": r["arrived"], "collided_with": r["collided_with"], "mean_speed": round(r["mean_speed"], 2),
                      "steps": r["steps"]})

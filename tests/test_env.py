@@ -6,13 +6,19 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from selfevo_lite.env import MixedTrafficEnv, Pedestrian, TrafficVehicle
+from selfevo_lite.config import UserError
+from selfevo_lite.env import EnvConfig, MixedTrafficEnv, Pedestrian, TrafficVehicle, env_variant
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
 from selfevo_lite.rule_driver import RuleDriver, run_episode
 from selfevo_lite.scene import Scene
+from selfevo_lite.train_config import book_env_config, calibrated_env_config, variant_env_config
 
 ID = "selfevo_lite/MixedTraffic-v0"
 QUIET = dict(vehicles_count=0, pedestrians_count=0)
+CLOSE_SEED = 1007
+"""A calibrated episode (evaluation seed) with a close step-out."""
+HARD_SEEDS = (1007, 1011)
+"""Calibrated evaluation seeds on which the rule driver at 12 m/s hits a close pedestrian."""
 
 
 def _rollout(seed, n=120):
@@ -292,3 +298,89 @@ def test_step_control_fn_is_step_controls_in_closed_loop():
         env_b.unwrapped.step_control_fn(lambda i, sc: [np.nan, 0.0], 2)
     with pytest.raises(ValueError, match="k must be"):
         env_b.unwrapped.step_control_fn(fn, 0)
+
+
+# ------------------------------------------------------------------------------- the env variants
+def _variant_rollout(variant, seed, n=60):
+    env = gym.make(ID, config=variant_env_config(variant))
+    obs, _ = env.reset(seed=seed)
+    drv, out = RuleDriver(), [obs]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(drv.act(env.unwrapped.scene()))
+        out += [obs, np.array([r, info["x"], info["y"], info["speed"]])]
+        if term or trunc:
+            break
+    return np.concatenate(out)
+
+
+def test_env_variants_valid_named_and_deterministic():
+    defaults = EnvConfig()
+    book, cal = env_variant("book"), env_variant("calibrated")
+    assert book.keys() == cal.keys() and all(getattr(defaults, k) == v for k, v in book.items())
+    assert EnvConfig(**cal).pedestrian_close_share > 0  # the calibrated variant has close step-outs
+    assert calibrated_env_config() == {**book_env_config(), **cal}
+    with pytest.raises(UserError, match="'hard'.*book.*calibrated"):
+        env_variant("hard")
+    a, b, c = _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 5)
+    assert np.array_equal(a, b) and (a.shape != c.shape or not np.array_equal(a, c))
+    # the book variant is the default env: the same episode
+    assert np.array_equal(_variant_rollout("book", 4), _rollout_cfg(book_env_config(), 4))
+
+
+def _rollout_cfg(cfg, seed, n=60):
+    env = gym.make(ID, config=cfg)
+    obs, _ = env.reset(seed=seed)
+    drv, out = RuleDriver(), [obs]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(drv.act(env.unwrapped.scene()))
+        out += [obs, np.array([r, info["x"], info["y"], info["speed"]])]
+        if term or trunc:
+            break
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("bad", [dict(pedestrian_close_share=1.5), dict(pedestrian_cautious_speed_mps=0.0),
+                                 dict(pedestrian_close_reaction_s=-0.1), dict(pedestrian_close_decel_mps2=-1.0)])
+def test_close_step_out_config_checked(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        MixedTrafficEnv(bad)
+
+
+def _step_outs(cfg, seed, driver):
+    """(pedestrian, ego gap m, ego speed m/s) of every step-out of a seeded episode, and its last info."""
+    env = gym.make(ID, config=cfg)
+    u = env.unwrapped
+    env.reset(seed=seed)
+    driver.reset()
+    while True:
+        _, _, term, trunc, info = env.step(driver.act(u.scene()))
+        if term or trunc:
+            break
+    return [(p, p.ego_gap_at_step_out_m, p.ego_speed_at_step_out_mps) for p in u.pedestrians()
+            if p.ego_gap_at_step_out_m is not None], info, u.env_cfg
+
+
+def test_calibrated_episode_has_a_close_step_out_the_book_gate_forbids():
+    """The property that makes the variant hard: a pedestrian steps out inside the ego's comfortable
+    stopping distance v²/(2b) + margin (the book's gate), yet never closer than d_min."""
+    outs, _, cfg = _step_outs(calibrated_env_config(), CLOSE_SEED, RuleDriver())
+    close = [(g, v) for p, g, v in outs if p.close and g > 0]
+    assert close
+    b, margin = cfg.pedestrian_brake_decel_mps2, cfg.pedestrian_margin_m
+    assert any(g < v * v / (2 * b) + margin for g, v in close)
+    assert all(g >= cfg.close_step_out_min_m - 1e-9 for g, v in close)
+    book_outs, _, _ = _step_outs(book_env_config(), CLOSE_SEED, RuleDriver())
+    assert book_outs and not any(p.close for p, _, _ in book_outs)
+
+
+def test_calibrated_is_fair_the_cautious_driver_stops():
+    """On seeds where the rule driver (12 m/s) hits a close pedestrian, the cautious one (v_c) does not."""
+    cfg = calibrated_env_config()
+    v_c = EnvConfig(**cfg).pedestrian_cautious_speed_mps
+    hits = 0
+    for seed in HARD_SEEDS:
+        _, info, _ = _step_outs(cfg, seed, RuleDriver())
+        hits += info["crashed"] and info["collided_with"] == "pedestrian"
+        _, info, _ = _step_outs(cfg, seed, RuleDriver(target_speed_mps=v_c))
+        assert not info["crashed"], (seed, info["collided_with"])
+    assert hits >= 1

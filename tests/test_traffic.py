@@ -13,6 +13,7 @@ from selfevo_lite.env import ENV_ID, Pedestrian, TrafficVehicle
 from selfevo_lite.rule_driver import RuleDriver
 from selfevo_lite.scenarios import ScenarioEnv
 from selfevo_lite.traffic import TrafficRoad
+from selfevo_lite.train_config import calibrated_env_config
 
 
 def _state(road) -> np.ndarray:
@@ -78,6 +79,16 @@ def test_rule_driver_episodes_bit_identical(seed):
     slow, _, _ = _drive(False, seed, 260, config=dict(pedestrian_start_window_s=(0.0, 8.0)))
     assert len(fast) > 100 and _same(fast, slow)
     assert changed and crossing  # the episodes contain MOBIL lane changes and pedestrians on the road
+
+
+@pytest.mark.parametrize("seed", [1007, 1011])
+def test_calibrated_variant_episodes_bit_identical(seed):
+    """The same equality in the calibrated variant (close step-outs: traffic brakes for pedestrians in its lane)."""
+    cfg = calibrated_env_config()
+    fast, changed, crossing = _drive(True, seed, 200, config=cfg)
+    slow, _, _ = _drive(False, seed, 200, config=cfg)
+    assert len(fast) > 20 and _same(fast, slow)
+    assert crossing
 
 
 def test_scripted_ego_lane_changes_and_dense_traffic_bit_identical():
