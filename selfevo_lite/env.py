@@ -34,8 +34,8 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   ``sudden_pedestrians=True`` drops the gate: each pedestrian steps out when the ego's front is a
   random 10–35 m away (a stress test; collisions may be unavoidable).
 * **Variants** (:data:`ENV_VARIANTS`, :func:`env_variant`): ``book`` (the defaults above, every
-  pedestrian gated) and ``calibrated`` (close step-outs and denser traffic, calibrated so that the
-  rule driver collides in a few per cent of the episodes while a cautious one does not).
+  pedestrian gated) and ``calibrated`` (close step-outs, their share calibrated so that the rule
+  driver collides in a few per cent of the episodes while a cautious one hits no pedestrian).
 * **Obstacles**: static highway-env ``Obstacle`` boxes from ``obstacles`` (list of dicts).
 * **Ego**: :class:`EgoVehicle` integrates exactly :func:`selfevo_lite.kinematics.bicycle_step` (the
   paper's kinematic bicycle at the centre, forward Euler, T = 0.1 s). Speed is clipped to
@@ -253,7 +253,7 @@ ENV_VARIANTS: dict[str, dict[str, Any]] = {
 the shipped policies are trained and evaluated here). ``calibrated``: close step-outs (the field
 table's ``pedestrian_close_*`` rows) that surprise a driver faster than ``pedestrian_cautious_speed_mps``,
 calibrated so that the rule driver collides in a few per cent of the episodes (the paper's rule
-baseline: 3.3 %) while the cautious rule driver does not (``python -m selfevo_lite calibrate-env``)."""
+baseline: 3.3 %) while the cautious rule driver hits no pedestrian (``python -m selfevo_lite calibrate-env``)."""
 
 
 def env_variant(name: str) -> dict[str, Any]:

@@ -15,9 +15,9 @@ from selfevo_lite.train_config import book_env_config, calibrated_env_config, va
 
 ID = "selfevo_lite/MixedTraffic-v0"
 QUIET = dict(vehicles_count=0, pedestrians_count=0)
-CLOSE_SEED = 1007
+CLOSE_SEED = 1023
 """A calibrated episode (evaluation seed) with a close step-out."""
-HARD_SEEDS = (1007, 1011)
+HARD_SEEDS = (1023, 1092)
 """Calibrated evaluation seeds on which the rule driver at 12 m/s hits a close pedestrian."""
 
 

@@ -81,7 +81,7 @@ def test_rule_driver_episodes_bit_identical(seed):
     assert changed and crossing  # the episodes contain MOBIL lane changes and pedestrians on the road
 
 
-@pytest.mark.parametrize("seed", [1007, 1011])
+@pytest.mark.parametrize("seed", [1023, 1092])
 def test_calibrated_variant_episodes_bit_identical(seed):
     """The same equality in the calibrated variant (close step-outs: traffic brakes for pedestrians in its lane)."""
     cfg = calibrated_env_config()

@@ -20,14 +20,16 @@ QUICK = paths.quick()
 print("quick mode:", QUICK)
 
 # %%
+import json
 import math
+from collections import Counter
 
 import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
 from selfevo_lite import bev, kinematics, state
-from selfevo_lite.env import EnvConfig  # importing selfevo_lite.env registers selfevo_lite/MixedTraffic-v0
+from selfevo_lite.env import EnvConfig, env_variant  # importing selfevo_lite.env registers selfevo_lite/MixedTraffic-v0
 from selfevo_lite.rule_driver import RuleDriver, run_episode
 
 # %% [markdown]
@@ -75,7 +77,9 @@ plt.show()
 #
 # so the paper's 0 % collision rate is attainable. Once on the road it walks on to the far kerb.
 # `sudden_pedestrians=True` removes the gate (a pedestrian steps out when the ego is 10–35 m away) for
-# stress tests. The paper does not describe its pedestrians' rules; this gate is our choice.
+# stress tests. The paper does not describe its pedestrians' rules; this gate is our choice. It is the
+# **book** variant of the scenario, the one the shipped policies are trained and evaluated in; the end
+# of this chapter adds a harder, **calibrated** variant.
 #
 # ## The ego: the paper's kinematic bicycle, exactly
 #
@@ -291,6 +295,70 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # highway-env, our own pedestrian rules), so the returns are not comparable in absolute terms; what
 # carries over is the *role* of this driver — a safe but conservative baseline.
 #
+# ## Two variants of the scenario: the book's, and one as hard as the paper's
+#
+# The gate above makes the scenario forgiving: every pedestrian steps out beyond the stopping
+# distance of *every* driver, so any method that brakes for what it sees — the rule driver, and every
+# method with the RHO of chapter 5 — arrives without collisions, with no learning at all. The paper's
+# baselines do collide (Table I: rule based 3.3 %, BC+RHO 6.6 %, RL 10 %; the proposed method 0 %), so
+# in the book's variant the comparison of chapter 6 cannot show what the paper claims.
+#
+# The **calibrated** variant (`env_variant("calibrated")`, or `train_config.calibrated_env_config()`
+# for the book's env config with it) keeps everything else and adds **close step-outs**: a share
+# `pedestrian_close_share` of the pedestrians (drawn per pedestrian from the seed) ignores the ego's
+# stopping distance and steps out to enter the ego's path just when an ego that does not brake gets
+# there — when the ego's front is $\max(v\,t_{enter},\ d_{min})$ from the crossing, $t_{enter}$ her walk
+# into the path of an ego in the middle of its lane. She never comes closer than
+#
+# $$ d_{min} = v_c\,t_r + rac{v_c^2}{2 b_c} + m_c , $$
+#
+# the stopping distance of a *cautious* driver at $v_c$ = `pedestrian_cautious_speed_mps` who reacts
+# within $t_r$ (one decision period) and brakes at $b_c$. That is the fairness guarantee: a driver no
+# faster than $v_c$ can always stop. A faster one, like the rule driver at its 12 m/s, sometimes cannot.
+# Traffic keeps the gate, so the surprise is for the ego alone.
+#
+# The share was calibrated so that the rule driver collides about as often as the paper's rule
+# baseline. `python -m selfevo_lite calibrate-env` measures it: the rule driver, and the same driver
+# with its target speed at $v_c$ (*cautious*), in both variants, on the same seeded episodes, in the
+# book's env config (a 0.5 s decision period, as in chapter 6's table). Traffic is drawn before the
+# pedestrians, so the two variants share their traffic seed for seed: a collision of the cautious
+# driver that the book's variant has too is not the pedestrians' doing. BC+RHO (chapter 5) ran in the
+# calibrated variant with `evaluate --method bc_rho --env calibrated`.
+
+# %%
+print({k: v for k, v in env_variant("calibrated").items()},
+      f"-> d_min = {EnvConfig(**env_variant('calibrated')).close_step_out_min_m:.1f} m")
+cal_path = paths.RESULTS / "calibration.json"
+cal = json.loads(cal_path.read_text())
+print(f"{cal['episodes']} episodes per driver and variant, seeds {cal['seed']}–{cal['seed'] + cal['episodes'] - 1}:",
+      cal["provenance"]["command"])
+book_crashes = {c["seed"] for c in cal["variants"]["book"]["rule_cautious"]["crashes"]}
+for name, entry in cal["variants"].items():
+    for drv in ("rule", "rule_cautious"):
+        r = entry[drv]
+        lo, hi = r["collision_ci95"]
+        kinds = dict(Counter(c["collided_with"] for c in r["crashes"]))
+        print(f"  {name:10s} {drv:13s} v0 = {r['target_speed_mps']:4.1f} m/s: collisions {r['collisions']:2d} "
+              f"({100 * r['collision_rate']:.1f} %, 95 % CI {100 * lo:.1f}–{100 * hi:.1f} %) {kinds}, "
+              f"arrived {100 * r['success_rate']:.0f} %, speed {r['avg_speed']['mean']:.1f} m/s")
+cautious = cal["variants"]["calibrated"]["rule_cautious"]["crashes"]
+print("cautious driver, calibrated: pedestrian collisions",
+      sum(c["collided_with"] == "pedestrian" for c in cautious),
+      "| collisions the book's variant has too (same traffic):", sum(c["seed"] in book_crashes for c in cautious),
+      "of", len(cautious))
+bc = json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text())
+lo, hi = bc["collision_ci95"]
+print(f"  calibrated bc_rho: collisions {bc['collisions']}/{bc['episodes_total']} ({100 * bc['collision_rate']:.1f} %, "
+      f"95 % CI {100 * lo:.1f}–{100 * hi:.1f} %), arrived {100 * bc['success_rate']:.0f} %, speed "
+      f"{bc['avg_speed']['mean']:.1f} m/s, causes {bc['crash_causes']}")
+print("paper, Table I (30 runs): rule based 3.3 %, BC+RHO 6.6 %, RL 10 %, proposed 0 %")
+
+# %% [markdown]
+# The calibrated variant is a named env configuration, not the default: the shipped policies were
+# trained and are evaluated in the book's variant, and their numbers stay reproducible. Any
+# evaluation can run in it (`python -m selfevo_lite evaluate --method rule --env calibrated ...`);
+# training in it means training again.
+#
 # ## Exercises
 #
 # :::{exercise} The reward
@@ -423,8 +491,9 @@ assert check("ch01.lidar_ray", solution_ray_index).passed  # the solution scores
 #
 # * Simulator: highway-env instead of MetaDrive (same IDM/MOBIL traffic models); the road is straight.
 # * The ego integrates the paper's Euler bicycle at its centre, not highway-env's slip-angle model.
-# * Pedestrian behaviour (kerbs, random start, stopping-distance gate, constant walking speed) is ours;
-#   the paper only says "random initial locations and speeds". Traffic–pedestrian and traffic–traffic
+# * Pedestrian behaviour (kerbs, random start, stopping-distance gate, constant walking speed, and the
+#   calibrated variant's close step-outs bounded by a cautious driver's stopping distance) is ours; the
+#   paper only says "random initial locations and speeds". Traffic–pedestrian and traffic–traffic
 #   contacts are not simulated (as in `highway-fast-v0`, only the ego checks collisions), and IDM
 #   vehicles never reverse (highway-env's IDM can roll backwards behind a stopped leader; we clamp).
 # * Leaving the road (the ego's centre outside $[l_{min}, l_{max}]$, or heading more than 90° off)
