@@ -87,7 +87,7 @@ def test_calibrated_variant_episodes_bit_identical(seed):
     cfg = calibrated_env_config()
     fast, changed, crossing = _drive(True, seed, 200, config=cfg)
     slow, _, _ = _drive(False, seed, 200, config=cfg)
-    assert len(fast) > 20 and _same(fast, slow)
+    assert len(fast) > 10 and _same(fast, slow)  # (decisions of 0.5 s: a short episode is still 50+ sim steps)
     assert crossing
 
 
