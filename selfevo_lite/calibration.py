@@ -44,10 +44,9 @@ def driver_config(driver: str, variant: str) -> RuleDriverConfig:
     return RuleDriverConfig(target_speed_mps=v_c)
 
 
-def measure(variant: str, driver: str, episodes: int, seed: int = 1000) -> dict:
-    """Drive ``episodes`` seeded episodes (seeds seed + i) of ``variant`` with ``driver``; the summary of
-    :func:`~selfevo_lite.stats.summarise` plus ``crashes`` [{seed, collided_with}] and ``close_step_outs``
-    (close pedestrians that stepped out, over all episodes)."""
+def _drive(variant: str, driver: str, episodes: int, seed: int) -> tuple[list[dict], list[dict], int]:
+    """(episode records, crashes [{seed, collided_with, ego_speed_mps}], close step-outs) of ``episodes``
+    seeded episodes (seeds seed + i) of ``variant`` driven by ``driver``."""
     env = agents.make_env("rule", variant_env_config(variant))
     agent = agents.RuleAgent(driver_config(driver, variant))
     eps, crashes, close = [], [], 0
@@ -56,34 +55,55 @@ def measure(variant: str, driver: str, episodes: int, seed: int = 1000) -> dict:
         base = env.unwrapped
         close += sum(p.close and p.state != "waiting" for p in base.pedestrians())
         if ep["crashed"]:
-            crashes.append({"seed": seed + i, "collided_with": base.vehicle.collided_with})
+            crashes.append({"seed": seed + i, "collided_with": base.vehicle.collided_with,
+                            "ego_speed_mps": float(base.vehicle.speed)})
         eps.append(ep)
+    return eps, crashes, close
+
+
+def _summary(variant: str, driver: str, parts: list[tuple[list[dict], list[dict], int]]) -> dict:
+    eps = [e for p in parts for e in p[0]]
     out = summarise(driver, eps)
-    out.update(driver=driver, target_speed_mps=agent.driver.cfg.target_speed_mps, crashes=crashes,
-               close_step_outs=close)
+    out.update(driver=driver, target_speed_mps=driver_config(driver, variant).target_speed_mps,
+               crashes=[c for p in parts for c in p[1]], close_step_outs=sum(p[2] for p in parts))
     return out
 
 
-def _measure_task(job: tuple[str, str, int, int]) -> dict:
-    """One Ray task of ``calibrate-env --jobs``: :func:`measure` of (variant, driver, episodes, seed)."""
-    return measure(*job)
+def measure(variant: str, driver: str, episodes: int, seed: int = 1000) -> dict:
+    """Drive ``episodes`` seeded episodes (seeds seed + i) of ``variant`` with ``driver``; the summary of
+    :func:`~selfevo_lite.stats.summarise` plus ``crashes`` [{seed, collided_with, ego_speed_mps}] and
+    ``close_step_outs`` (close pedestrians that stepped out, over all episodes)."""
+    return _summary(variant, driver, [_drive(variant, driver, episodes, seed)])
 
 
-def calibrate(variants: list[str], episodes: int, seed: int = 1000, jobs: int = 1, command: str = "") -> dict:
-    """Both drivers of :data:`DRIVERS` in each of ``variants`` (the JSON of ``calibrate-env``)."""
+def _drive_task(job: tuple[str, str, int, int]) -> tuple[list[dict], list[dict], int]:
+    """One Ray task of ``calibrate-env --jobs``: :func:`_drive` of (variant, driver, episodes, seed)."""
+    return _drive(*job)
+
+
+def calibrate(variants: list[str], episodes: int, seed: int = 1000, jobs: int = 1, command: str = "",
+              chunk: int | None = None) -> dict:
+    """Both drivers of :data:`DRIVERS` in each of ``variants`` (the JSON of ``calibrate-env``).
+
+    ``jobs`` > 1: the drives run as Ray tasks of ``chunk`` episodes each (default: all ``episodes``);
+    the numbers are the same as in one process (each episode depends only on its seed).
+    """
     for v in variants:
         env_variant(v)  # validates the name
-    work = [(v, d, episodes, seed) for v in variants for d in DRIVERS]
+    chunk = chunk or episodes
+    work = [(v, d, min(chunk, episodes - k), seed + k) for v in variants for d in DRIVERS
+            for k in range(0, episodes, chunk)]
     t0 = time.perf_counter()
     if jobs > 1:
-        results = map_tasks(_measure_task, work, cpus=jobs)
+        results = map_tasks(_drive_task, work, cpus=jobs)
     else:
-        results = [measure(*w) for w in work]
+        results = [_drive(*w) for w in work]
     out: dict = {"episodes": episodes, "seed": seed, "variants": {}}
-    for (v, d, _, _), res in zip(work, results):
-        entry = out["variants"].setdefault(v, {"env": variant_env_config(v),
-                                               "close_step_out_min_m": EnvConfig(**env_variant(v)).close_step_out_min_m})
-        entry[d] = res
+    for v in variants:
+        entry = {"env": variant_env_config(v), "close_step_out_min_m": EnvConfig(**env_variant(v)).close_step_out_min_m}
+        for d in DRIVERS:
+            entry[d] = _summary(v, d, [r for w, r in zip(work, results) if w[:2] == (v, d)])
+        out["variants"][v] = entry
     out["wall_s"] = time.perf_counter() - t0
     out["provenance"] = manifest.provenance(command or "python -m selfevo_lite calibrate-env", seed)
     return out
@@ -97,12 +117,14 @@ def cli_calibrate_env(argv: list[str]) -> int:
     p.add_argument("--episodes", type=positive_int, default=paths.scale(300, 2), help="episodes per driver and variant")
     p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (as evaluate)")
     p.add_argument("--jobs", type=positive_int, default=1, help="measurements at once, as Ray tasks (default 1: in this process)")
+    p.add_argument("--chunk", type=positive_int, default=None, metavar="N",
+                   help="with --jobs: episodes per task (default: all episodes of one driver and variant)")
     p.add_argument("--json", default=str(paths.RESULTS / "calibration.json"), help="output path")
     a = p.parse_args(argv)
     if a.seed + a.episodes > EVAL_SEED_LIMIT:
         p.error(f"--seed {a.seed}: evaluation seeds must lie below {EVAL_SEED_LIMIT}")
     cmd = "python -m selfevo_lite calibrate-env " + " ".join(argv)
-    res = calibrate(list(a.variants), a.episodes, a.seed, a.jobs, cmd)
+    res = calibrate(list(a.variants), a.episodes, a.seed, a.jobs, cmd, chunk=a.chunk)
     out = Path(a.json)
     manifest.dump_json(res, out)
     if out.resolve().is_relative_to(paths.DATA):
