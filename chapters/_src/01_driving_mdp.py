@@ -22,7 +22,6 @@ print("quick mode:", QUICK)
 # %%
 import json
 import math
-from collections import Counter
 
 import gymnasium as gym
 import matplotlib.pyplot as plt
@@ -318,12 +317,14 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # Traffic keeps the gate, so the surprise is for the ego alone.
 #
 # The share was calibrated so that the rule driver collides about as often as the paper's rule
-# baseline. `python -m selfevo_lite calibrate-env` measures it: the rule driver, and the same driver
-# with its target speed at $v_c$ (*cautious*), in both variants, on the same seeded episodes, in the
-# book's env config (a 0.5 s decision period, as in chapter 6's table). Traffic is drawn before the
-# pedestrians, so the two variants share their traffic seed for seed: a collision of the cautious
-# driver that the book's variant has too is not the pedestrians' doing. BC+RHO (chapter 5) ran in the
-# calibrated variant with `evaluate --method bc_rho --env calibrated`.
+# baseline. `python -m selfevo_lite calibrate-env --variants calibrated` measures it: the rule driver,
+# and the same driver with its target speed at $v_c$ (*cautious*), on the same seeded evaluation
+# episodes, in the book's env config (a 0.5 s decision period, as in chapter 6's table). Each collision
+# is listed with what was hit and the ego's speed: a pedestrian hit by the cautious driver would break
+# the guarantee. A vehicle collision is the rule driver's own lane-change conflict with MOBIL traffic,
+# which the guarantee does not cover (traffic is drawn before the pedestrians, so both variants have
+# the same traffic, seed for seed). The book variant's numbers are chapter 6's shipped evaluation of the rule driver, and
+# BC+RHO (chapter 5) ran in the calibrated variant with `evaluate --method bc_rho --env calibrated`.
 
 # %%
 print({k: v for k, v in env_variant("calibrated").items()},
@@ -332,25 +333,25 @@ cal_path = paths.RESULTS / "calibration.json"
 cal = json.loads(cal_path.read_text())
 print(f"{cal['episodes']} episodes per driver and variant, seeds {cal['seed']}–{cal['seed'] + cal['episodes'] - 1}:",
       cal["provenance"]["command"])
-book_crashes = {c["seed"] for c in cal["variants"]["book"]["rule_cautious"]["crashes"]}
+
+
+def rate_line(label, r):
+    lo, hi = r["collision_ci95"]
+    return (f"  {label:26s} collisions {r['collisions']:2d}/{r['episodes_total']} ({100 * r['collision_rate']:.1f} %, "
+            f"95 % CI {100 * lo:.1f}–{100 * hi:.1f} %), arrived {100 * r['success_rate']:.0f} %, "
+            f"speed {r['avg_speed']['mean']:.1f} m/s")
+
+
 for name, entry in cal["variants"].items():
     for drv in ("rule", "rule_cautious"):
         r = entry[drv]
-        lo, hi = r["collision_ci95"]
-        kinds = dict(Counter(c["collided_with"] for c in r["crashes"]))
-        print(f"  {name:10s} {drv:13s} v0 = {r['target_speed_mps']:4.1f} m/s: collisions {r['collisions']:2d} "
-              f"({100 * r['collision_rate']:.1f} %, 95 % CI {100 * lo:.1f}–{100 * hi:.1f} %) {kinds}, "
-              f"arrived {100 * r['success_rate']:.0f} %, speed {r['avg_speed']['mean']:.1f} m/s")
-cautious = cal["variants"]["calibrated"]["rule_cautious"]["crashes"]
-print("cautious driver, calibrated: pedestrian collisions",
-      sum(c["collided_with"] == "pedestrian" for c in cautious),
-      "| collisions the book's variant has too (same traffic):", sum(c["seed"] in book_crashes for c in cautious),
-      "of", len(cautious))
+        print(rate_line(f"{name} {drv} ({r['target_speed_mps']:.0f} m/s)", r))
+        for c in r["crashes"]:
+            print(f"      seed {c['seed']}: {c['collided_with']} at {c['ego_speed_mps']:.1f} m/s")
+print(rate_line("book rule (chapter 6)", json.loads((paths.RESULTS / "eval_rule.json").read_text())))
+print(rate_line("book bc_rho (chapter 6)", json.loads((paths.RESULTS / "eval_bc_rho.json").read_text())))
 bc = json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text())
-lo, hi = bc["collision_ci95"]
-print(f"  calibrated bc_rho: collisions {bc['collisions']}/{bc['episodes_total']} ({100 * bc['collision_rate']:.1f} %, "
-      f"95 % CI {100 * lo:.1f}–{100 * hi:.1f} %), arrived {100 * bc['success_rate']:.0f} %, speed "
-      f"{bc['avg_speed']['mean']:.1f} m/s, causes {bc['crash_causes']}")
+print(rate_line(f"{bc['env_variant']} bc_rho", bc), bc["crash_causes"])
 print("paper, Table I (30 runs): rule based 3.3 %, BC+RHO 6.6 %, RL 10 %, proposed 0 %")
 
 # %% [markdown]
