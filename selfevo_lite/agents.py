@@ -42,7 +42,7 @@ from selfevo_lite.config import UserError, asdict, from_dict
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.mixing import ActionMap, MixedPolicyWrapper, WrapperConfig, unmap_action
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
-from selfevo_lite.rule_driver import RuleDriver
+from selfevo_lite.rule_driver import RuleDriver, RuleDriverConfig
 from selfevo_lite.scenarios import ScenarioEnv
 
 METHODS = ("rl", "rule", "bc_rho", "rl_rho", "proposed")

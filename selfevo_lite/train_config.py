@@ -29,7 +29,7 @@ import yaml
 
 from selfevo_lite import agents
 from selfevo_lite.config import UserError, check, finite, from_dict
-from selfevo_lite.env import env_variant
+from selfevo_lite.env_config import env_variant
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 EVAL_SEED_LIMIT = 10_000_000
