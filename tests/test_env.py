@@ -21,8 +21,9 @@ HARD_SEEDS = (1023, 1092)
 """Calibrated evaluation seeds on which the rule driver at 12 m/s hits a close pedestrian."""
 
 
-def _rollout(seed, n=120):
-    env = gym.make(ID)
+def _rollout(seed, n=120, config=None):
+    """The rule driver's episode ``seed`` (at most ``n`` decisions) as one array: observations, rewards, x, y, speed."""
+    env = gym.make(ID, config=config) if config is not None else gym.make(ID)
     obs, _ = env.reset(seed=seed)
     drv = RuleDriver()
     out = [obs]
@@ -302,15 +303,7 @@ def test_step_control_fn_is_step_controls_in_closed_loop():
 
 # ------------------------------------------------------------------------------- the env variants
 def _variant_rollout(variant, seed, n=60):
-    env = gym.make(ID, config=variant_env_config(variant))
-    obs, _ = env.reset(seed=seed)
-    drv, out = RuleDriver(), [obs]
-    for _ in range(n):
-        obs, r, term, trunc, info = env.step(drv.act(env.unwrapped.scene()))
-        out += [obs, np.array([r, info["x"], info["y"], info["speed"]])]
-        if term or trunc:
-            break
-    return np.concatenate(out)
+    return _rollout(seed, n, config=variant_env_config(variant))
 
 
 def test_env_variants_valid_named_and_deterministic():
