@@ -57,13 +57,9 @@ from typing import Any, Callable
 import numpy as np
 
 from selfevo_lite.config import check, finite, from_dict
-from selfevo_lite.env import (
-    PEDESTRIAN_KERB_OFFSET_M,
-    MixedTrafficEnv,
-    Pedestrian,
-    TrafficVehicle,
-    _fast_lane_update,
-)
+from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.env_config import PEDESTRIAN_KERB_OFFSET_M
+from selfevo_lite.road_users import Pedestrian, TrafficVehicle, _fast_lane_update
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.traffic import TrafficRoad
 

@@ -77,7 +77,7 @@ plt.show()
 # | chapter | topic | paper | package modules |
 # |---|---|---|---|
 # | 0 | introduction (this page) | I–II | `diagram` |
-# | 1 | the driving MDP: mixed traffic with crossing pedestrians, the 259-d state, the reward | III.A–C | `env`, `traffic`, `state`, `reward`, `kinematics`, `rule_driver`, `scene` |
+# | 1 | the driving MDP: mixed traffic with crossing pedestrians, the 259-d state, the reward | III.A–C | `env`, `env_config`, `road_users`, `traffic`, `state`, `reward`, `kinematics`, `rule_driver`, `scene` |
 # | 2 | demonstrations and the transformer-encoder basic model | IV.B | `demos`, `expert`, `demo_recorder`, `basic_model` |
 # | 3 | the λ-mixed SAC (policy mixing) | IV.A, IV.C | `mixing`, `agents` |
 # | 4 | the η discretisation of the lateral target | IV.D | `discretise` |
