@@ -29,12 +29,12 @@ import json
 from pathlib import Path
 
 import torch
-import yaml
 
 from selfevo_lite import config, manifest, paths, rho
 from selfevo_lite.agents import LEARNED, WRAPPED
 from selfevo_lite.config import UserError
 from selfevo_lite.evaluation import evaluate, merge_evaluations, shipped_policies
+from selfevo_lite.train_config import parse_set
 
 #: the methods with a trained policy driving through an RHO
 RHO_POLICIES: tuple[str, ...] = tuple(m for m in LEARNED if m in WRAPPED)
@@ -43,15 +43,7 @@ RHO_POLICIES: tuple[str, ...] = tuple(m for m in LEARNED if m in WRAPPED)
 def parse_rho_overrides(words: list[str], option: str = "--rho") -> dict:
     """``["key=value", ...]`` → RHOConfig overrides ``{key: value}`` (values read as YAML), checked by
     building the RHOConfig they give on the defaults; ``ValueError`` names the word or field at fault."""
-    out: dict = {}
-    for word in words:
-        key, eq, value = word.partition("=")
-        if not eq or not key.strip():
-            raise ValueError(f"{option} {word!r}: expected key=value (value read as YAML)")
-        try:
-            out[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{option} {word!r}: the value is not YAML ({exc.problem})") from None
+    out = parse_set(words, option)
     try:
         config.from_dict(rho.RHOConfig, out)
     except (TypeError, ValueError) as exc:

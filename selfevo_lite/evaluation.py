@@ -426,7 +426,7 @@ def cli_evaluate(argv: list[str]) -> int:
     if a.env and a.scenario:
         p.error("--env and --scenario exclude each other (a chapter-7 scenario sets its own env)")
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
-    rho_cfg = None if a.rho is None else parse_set(a.rho)
+    rho_cfg = None if a.rho is None else parse_set(a.rho, "--rho")
     res = None
     if a.merge:
         first = a.episodes if "--episodes" in argv and a.episodes > 0 else None

@@ -223,15 +223,16 @@ def quick_overrides() -> dict[str, Any]:
 
 
 
-def parse_set(items: list[str]) -> dict:
-    """``["k=v", ...]`` → ``{k: v}`` with each value parsed as YAML (``--set`` / ``--rho`` options)."""
+def parse_set(items: list[str], option: str = "--set") -> dict:
+    """``["k=v", ...]`` → ``{k: v}`` with each value parsed as YAML (the ``--set`` / ``--rho`` options;
+    ``option`` names the option in the error)."""
     out = {}
     for it in items or []:
-        if "=" not in it:
-            raise UserError(f"--set {it!r}: expected key=value (value parsed as YAML)")
-        k, v = it.split("=", 1)
+        k, eq, v = it.partition("=")
+        if not eq or not k.strip():
+            raise UserError(f"{option} {it!r}: expected key=value (value parsed as YAML)")
         try:
             out[k.strip()] = yaml.safe_load(v)
         except yaml.YAMLError as exc:
-            raise UserError(f"{it!r}: the value is not valid YAML ({exc})") from None
+            raise UserError(f"{option} {it!r}: the value is not valid YAML ({exc})") from None
     return out
