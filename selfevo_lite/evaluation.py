@@ -470,11 +470,7 @@ def _land_part(job: tuple[str, list[str]], data: bytes) -> None:
     """Write a finished task's JSON where ``evaluate`` would have (unchanged bytes stay) and list it."""
     argv = job[1]
     out = Path(argv[argv.index("--json") + 1])
-    if not out.exists() or out.read_bytes() != data:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_bytes(data)
-    if out.resolve().is_relative_to(paths.DATA):
-        manifest.record(out, "python -m selfevo_lite evaluate " + " ".join(argv))
+    manifest.land(out, data, "python -m selfevo_lite evaluate " + " ".join(argv))
     res = json.loads(data)
     print(f"[evaluate-all {time.strftime('%H:%M:%S')}] {_cli_path(out)}: {res['episodes_total']} episodes, "
           f"{res['eval_wall_s'] / 60:.1f} min", flush=True)

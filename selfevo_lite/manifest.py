@@ -77,6 +77,17 @@ def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
     return digest
 
 
+def land(path: str | Path, data: bytes, command: str) -> None:
+    """Write ``data`` (a file computed elsewhere, e.g. by a Ray task) to ``path`` unless it already holds
+    exactly those bytes, and list it in data/MANIFEST with ``command`` when it lies under data/."""
+    path = Path(path)
+    if not path.exists() or path.read_bytes() != data:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    if path.resolve().is_relative_to(paths.DATA):
+        record(path, command)
+
+
 def verify(manifest: Path | None = None) -> list[str]:
     """Problems with the shipped files: missing, wrong hash, or present but not listed."""
     manifest = manifest or paths.MANIFEST

@@ -148,17 +148,8 @@ def _train_task(spec: RunSpec) -> dict:
 
 def _land(spec: RunSpec, files: dict[str, bytes]) -> None:
     """Write a finished task's files into ``spec.run_dir`` (unchanged ones are left alone) and list them."""
-    spec.run_dir.mkdir(parents=True, exist_ok=True)
-    for name, data in files.items():
-        path = spec.run_dir / name
-        if not path.exists() or path.read_bytes() != data:
-            path.write_bytes(data)
-    try:
-        spec.run_dir.resolve().relative_to(paths.DATA)
-    except ValueError:
-        return  # runs outside data/ (tests, scratch sweeps) are not shipped files
-    for name in files:
-        manifest.record(spec.run_dir / name, spec.command)
+    for name, data in files.items():  # runs outside data/ (tests, scratch sweeps) are not listed
+        manifest.land(spec.run_dir / name, data, spec.command)
 
 
 def _last_eval_return(curve_csv: bytes) -> float | None:
