@@ -523,17 +523,6 @@ def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, st
     return True, "shipped basic model + RHO", None
 
 
-def best_available_method(preference: tuple[str, ...] = ("proposed", "bc_rho", "rule")) -> tuple[str, Path | None, str]:
-    """The first of ``preference`` that :func:`method_status` can drive: ``(method, policy, reason)``."""
-    reasons = []
-    for m in preference:
-        ok, why, pol = method_status(m)
-        if ok:
-            return m, pol, why
-        reasons.append(f"{m}: {why}")
-    raise ValueError("none of the methods can be driven: " + "; ".join(reasons))
-
-
 # ---------------------------------------------------------------------------------------------- CLI
 def episode_path(scenario: str, method: str, seed: int, folder: Path | None = None) -> Path:
     """data/episodes/<scenario>__<method>__seed<seed>.json.gz"""
