@@ -63,8 +63,7 @@ def data_relative(path: Path) -> str:
 def _write(result: dict, out: Path, command: str) -> None:
     """Write ``result`` to ``out`` and, for a file under data/, its data/MANIFEST line."""
     manifest.dump_json(result, out)
-    if out.resolve().is_relative_to(paths.DATA):
-        manifest.record(out, command)
+    manifest.record_if_shipped(out, command)
 
 
 # --------------------------------------------------------------------------------------------------

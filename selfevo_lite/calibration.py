@@ -127,8 +127,7 @@ def cli_calibrate_env(argv: list[str]) -> int:
     res = calibrate(list(a.variants), a.episodes, a.seed, a.jobs, cmd, chunk=a.chunk)
     out = Path(a.json)
     manifest.dump_json(res, out)
-    if out.resolve().is_relative_to(paths.DATA):
-        manifest.record(out, cmd)
+    manifest.record_if_shipped(out, cmd)
     for v, entry in res["variants"].items():
         for d in DRIVERS:
             r = entry[d]

@@ -555,8 +555,7 @@ def cli_record_episodes(argv: list[str]) -> int:
                + (f" --policy-seed {policy.parent.name}" if policy is not None else ""))
         log = record_episode(method, a.scenario, a.seed, policy=policy, command=cmd)
         path = log.save(episode_path(a.scenario, method, a.seed, folder))
-        if path.resolve().is_relative_to(paths.DATA):  # only shipped files are listed
-            manifest.record(path, cmd)
+        manifest.record_if_shipped(path, cmd)
         o = log.outcome
         print(f"{method:9s} {a.scenario}: {o['sim_time_s']:.1f} s, crashed={o['crashed']} ({o['collided_with']}), "
               f"arrived={o['arrived']}, mean speed {o['avg_speed_mps']:.2f} m/s, {len(log.plans)} plans -> {path}")

@@ -448,8 +448,7 @@ def cli_evaluate(argv: list[str]) -> int:
                        progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env)
     out = Path(a.json)
     manifest.dump_json(res, out)
-    if out.resolve().is_relative_to(paths.DATA):  # only shipped files are listed (a bad MANIFEST raises)
-        manifest.record(out, cmd)
+    manifest.record_if_shipped(out, cmd)  # a bad MANIFEST raises
     cr = res["cumulative_reward"]
     print(f"{res['method']}: {res['episodes_total']} episodes, return {cr['mean']:.2f} ± {cr['std']:.2f}, "
           f"collision rate {res['collision_rate']:.3f}, success {res['success_rate']:.3f}, "

@@ -77,6 +77,15 @@ def record(path: str | Path, command: str, manifest: Path | None = None) -> str:
     return digest
 
 
+def record_if_shipped(path: str | Path, command: str) -> bool:
+    """:func:`record` ``path`` when it lies under data/ (a shipped file); files written elsewhere (tests,
+    scratch folders) are not listed. True when a line was written."""
+    if Path(path).resolve().is_relative_to(paths.DATA):
+        record(path, command)
+        return True
+    return False
+
+
 def land(path: str | Path, data: bytes, command: str) -> None:
     """Write ``data`` (a file computed elsewhere, e.g. by a Ray task) to ``path`` unless it already holds
     exactly those bytes, and list it in data/MANIFEST with ``command`` when it lies under data/."""
@@ -84,8 +93,7 @@ def land(path: str | Path, data: bytes, command: str) -> None:
     if not path.exists() or path.read_bytes() != data:
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(data)
-    if path.resolve().is_relative_to(paths.DATA):
-        record(path, command)
+    record_if_shipped(path, command)
 
 
 def verify(manifest: Path | None = None) -> list[str]:
