@@ -33,9 +33,14 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   she waits until it has passed and the stopping-distance gate lets her go).
   ``sudden_pedestrians=True`` drops the gate: each pedestrian steps out when the ego's front is a
   random 10–35 m away (a stress test; collisions may be unavoidable).
+  Pedestrians walk straight on and do not look: with ``pedestrian_at_fault_only`` (the ``calibrated``
+  variant) only a touch the ego drives into is a collision, by nuPlan's at-fault classes (the ego
+  moves faster than 0.05 m/s and she is ahead of the car's centre); one who walks into a standing ego or
+  into its rear half steps round it. Without it every touch ends the episode.
 * **Variants** (:data:`ENV_VARIANTS`, :func:`env_variant`): ``book`` (the defaults above, every
   pedestrian gated) and ``calibrated`` (close step-outs, their share calibrated so that the rule
-  driver collides in a few per cent of the episodes while a cautious one hits no pedestrian).
+  driver collides in a few per cent of the episodes while a cautious one hits no pedestrian, and only
+  the ego's at-fault pedestrian contacts counted).
 * **Obstacles**: static highway-env ``Obstacle`` boxes from ``obstacles`` (list of dicts).
 * **Ego**: :class:`EgoVehicle` integrates exactly :func:`selfevo_lite.kinematics.bicycle_step` (the
   paper's kinematic bicycle at the centre, forward Euler, T = 0.1 s). Speed is clipped to
@@ -227,6 +232,7 @@ class MixedTrafficEnv(AbstractEnv):
         lane = int(rng.integers(n)) if cfg.ego_lane is None else int(cfg.ego_lane)
         v0 = float(rng.uniform(*cfg.ego_initial_speed_range_mps))
         ego = EgoVehicle(self.road, [cfg.ego_start_x_m, lane * w], 0.0, v0, v_max=cfg.v_max_mps)
+        ego.pedestrian_at_fault_only = cfg.pedestrian_at_fault_only
         ego.sl_id = 0
         self.road.vehicles.append(ego)
         self.controlled_vehicles = [ego]

@@ -51,6 +51,7 @@ class EnvConfig:
     | pedestrian_close_reaction_s | 0.5 | s | t_r of that bound: one decision period (5 × 0.1 s) of the book's methods |
     | pedestrian_close_decel_mps2 | 4.0 | m/s² | b_c of that bound: firm braking, below the ego's 5 m/s² limit |
     | pedestrian_close_margin_m | 3.0 | m | m_c of that bound: the gap left when the cautious driver stops |
+    | pedestrian_at_fault_only | False | – | False: every touch between the ego and a pedestrian is a collision, also one where she walks into a car that stands or into its rear half (our pedestrians walk straight on and do not look); True (the ``calibrated`` variant): only a touch the ego drives into counts, by nuPlan's at-fault classes — the ego moves (> 0.05 m/s, nuPlan's stopped threshold) and she is ahead of the car's centre; otherwise she steps round the car |
     | sudden_pedestrians | False | – | True: step out when the ego is 10–35 m away, no gate |
     | obstacles | [] | – | list of {x, y, length, width, heading} (m, m, m, m, rad) static boxes |
     | decision_steps | 1 | – | 0.1 s sim steps per ``step`` (decision period = decision_steps × 0.1 s) |
@@ -79,6 +80,7 @@ class EnvConfig:
     pedestrian_close_reaction_s: float = 0.5
     pedestrian_close_decel_mps2: float = 4.0
     pedestrian_close_margin_m: float = 3.0
+    pedestrian_at_fault_only: bool = False
     sudden_pedestrians: bool = False
     obstacles: list = field(default_factory=list)
     decision_steps: int = 1
@@ -128,6 +130,8 @@ class EnvConfig:
         for name in ("pedestrian_close_reaction_s", "pedestrian_close_margin_m"):
             v = getattr(self, name)
             check(finite(v) and v >= 0, C, name, v, "a number >= 0")
+        check(isinstance(self.pedestrian_at_fault_only, bool), C, "pedestrian_at_fault_only",
+              self.pedestrian_at_fault_only, "a bool")
         check(isinstance(self.sudden_pedestrians, bool), C, "sudden_pedestrians", self.sudden_pedestrians, "a bool")
         check(isinstance(self.fast_neighbours, bool), C, "fast_neighbours", self.fast_neighbours, "a bool")
         check(isinstance(self.obstacles, (list, tuple)), C, "obstacles", self.obstacles, "a list of dicts")
@@ -172,6 +176,7 @@ ENV_VARIANTS: dict[str, dict[str, Any]] = {
     "book": {},
     "calibrated": {
         "pedestrian_close_share": 0.3,
+        "pedestrian_at_fault_only": True,
     },
 }
 """Named scenario variants (overrides of the :class:`EnvConfig` defaults; :func:`env_variant`).
@@ -180,7 +185,9 @@ ENV_VARIANTS: dict[str, dict[str, Any]] = {
 the shipped policies are trained and evaluated here). ``calibrated``: close step-outs (the field
 table's ``pedestrian_close_*`` rows) that surprise a driver faster than ``pedestrian_cautious_speed_mps``,
 calibrated so that the rule driver collides in a few per cent of the episodes (the paper's rule
-baseline: 3.3 %) while the cautious rule driver hits no pedestrian (``python -m selfevo_lite calibrate-env``)."""
+baseline: 3.3 %) while the cautious rule driver hits no pedestrian (``python -m selfevo_lite calibrate-env``);
+a pedestrian who walks into the standing ego or into its rear half is not a collision there
+(``pedestrian_at_fault_only``), so every pedestrian collision counted is one the driver drove into."""
 
 
 def env_variant(name: str) -> dict[str, Any]:

@@ -28,6 +28,10 @@ from selfevo_lite.kinematics import (
 )
 
 
+STOPPED_SPEED_MPS = 0.05
+"""nuPlan's threshold (m/s) below which the ego counts as stationary (its at-fault collision classes)."""
+
+
 def _fast_lane_update(v: Vehicle) -> None:
     """Straight-road shortcut for highway-env's ``on_state_update`` (closest lane by y), much cheaper."""
     road = v.road
@@ -63,6 +67,11 @@ class EgoVehicle(Vehicle):
     Two input modes, set before each sim step: :meth:`set_accel_steer` (a in m/s², δ_f in rad; the
     position update uses the current v, then v ← v + a·T) or :meth:`set_control` (u = [v, δ_f], v used
     directly in the Euler step). v is clipped to [0, v_max], δ_f to ±STEER_MAX_RAD.
+
+    ``pedestrian_at_fault_only``: False → every touch of a pedestrian is a collision; True → only one
+    the ego drives into, by nuPlan's at-fault classes: not while the ego stands (speed ≤
+    :data:`STOPPED_SPEED_MPS`) and not when she touches the rear half of the car (she walked into it);
+    she then steps round the car.
     """
 
     LENGTH = EGO_LENGTH_M
@@ -77,6 +86,14 @@ class EgoVehicle(Vehicle):
         self._mode = "accel"
         self._cmd = (0.0, 0.0)
         self.collided_with: str | None = None
+        self.pedestrian_at_fault_only = False
+
+    def _drives_into(self, ped: "Pedestrian") -> bool:
+        """True when a touch of ``ped`` is the ego's doing: it moves (speed > STOPPED_SPEED_MPS) and her
+        centre lies ahead of the car's centre along its heading (front half)."""
+        ahead = ((ped.position[0] - self.position[0]) * math.cos(self.heading)
+                 + (ped.position[1] - self.position[1]) * math.sin(self.heading))
+        return self.speed > STOPPED_SPEED_MPS and ahead > 0.0
 
     def set_accel_steer(self, accel_mps2: float, steer_rad: float) -> None:
         self._mode, self._cmd = "accel", (float(accel_mps2), float(steer_rad))
@@ -109,6 +126,8 @@ class EgoVehicle(Vehicle):
         _fast_lane_update(self)
 
     def handle_collisions(self, other, dt: float = 0) -> None:
+        if self.pedestrian_at_fault_only and isinstance(other, Pedestrian) and not self._drives_into(other):
+            return  # she walked into a standing car or its rear half: she steps round it
         was = self.crashed
         super().handle_collisions(other, dt)
         if self.crashed and not was:
@@ -144,6 +163,12 @@ class Pedestrian(Vehicle):
         self.clock = 0.0
         self.check_collisions = False
         self.crossed_at_s: float | None = None
+
+    def handle_collisions(self, other, dt: float = 0) -> None:
+        if isinstance(other, EgoVehicle):  # the ego decides (its at-fault rule)
+            other.handle_collisions(self, dt)
+            return
+        super().handle_collisions(other, dt)
 
     def act(self, action=None) -> None:
         if self.state == "waiting" and self.clock >= self.start_time_s and self.gate(self):
