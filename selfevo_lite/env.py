@@ -48,6 +48,7 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
 * **Actions**: ``env.step(a)``, a = [acceleration, steering] ∈ [-1, 1]² ↦ [±ACCEL_MAX_MPS2, ±STEER_MAX_RAD]
   (v ← v + a·T), held for ``decision_steps`` sim steps; or ``env.unwrapped.step_controls(u)`` with
   u of shape (k, 2) = [v (m/s), δ_f (rad)] per 0.1 s sim step (the RHO's inputs).
+  With ``steer_rate_max_radps`` set, δ_f follows the commanded steering at that rate (direct control only).
 * **Termination**: collision with a vehicle, pedestrian or obstacle, or leaving the road (the ego's
   centre outside [l_min, l_max] or heading more than 90° off the road) → terminated with r_c; arrival →
   terminated with r_s; ``duration_s`` → truncated.
@@ -233,6 +234,7 @@ class MixedTrafficEnv(AbstractEnv):
         v0 = float(rng.uniform(*cfg.ego_initial_speed_range_mps))
         ego = EgoVehicle(self.road, [cfg.ego_start_x_m, lane * w], 0.0, v0, v_max=cfg.v_max_mps)
         ego.pedestrian_at_fault_only = cfg.pedestrian_at_fault_only
+        ego.steer_rate_max_radps = cfg.steer_rate_max_radps
         ego.sl_id = 0
         self.road.vehicles.append(ego)
         self.controlled_vehicles = [ego]

@@ -72,6 +72,10 @@ class EgoVehicle(Vehicle):
     the ego drives into, by nuPlan's at-fault classes: not while the ego stands (speed ≤
     :data:`STOPPED_SPEED_MPS`) and not when she touches the rear half of the car (she walked into it);
     she then steps round the car.
+
+    ``steer_rate_max_radps``: None → in accel/steer mode δ_f jumps to the commanded angle each sim step;
+    a rate r → δ_f moves towards it by at most r·T per step (a steering actuator; the RHO's plans obey
+    the same limit, ``RHOConfig.steer_rate_max_radps``). Control mode (the RHO's inputs) is not limited here.
     """
 
     LENGTH = EGO_LENGTH_M
@@ -87,6 +91,7 @@ class EgoVehicle(Vehicle):
         self._cmd = (0.0, 0.0)
         self.collided_with: str | None = None
         self.pedestrian_at_fault_only = False
+        self.steer_rate_max_radps: float | None = None
 
     def _drives_into(self, ped: "Pedestrian") -> bool:
         """True when a touch of ``ped`` is the ego's doing: it moves (speed > STOPPED_SPEED_MPS) and her
@@ -115,6 +120,9 @@ class EgoVehicle(Vehicle):
             self.speed = v
         else:
             a = max(-ACCEL_MAX_MPS2, min(ACCEL_MAX_MPS2, a_or_v))
+            if self.steer_rate_max_radps is not None:
+                step = self.steer_rate_max_radps * dt
+                delta = max(self.steering - step, min(self.steering + step, delta))
             x, y, phi = _step_scalar(x, y, self.heading, self.speed, delta, dt, self.WHEELBASE)
             v_new = max(0.0, min(self.v_max, self.speed + a * dt))
             self.accel = (v_new - self.speed) / dt

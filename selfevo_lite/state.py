@@ -23,8 +23,10 @@ Ego features (``EGO_FEATURES``; the normalisation, all clipped to [0, 1]):
 | 7 | yaw_rate | ½ + ½·φ'/φ'_max, φ' = v tan δ_f / L, φ'_max = 1 rad/s |
 | 8 | lane_lateral | ½ + (y − y_lane)/w_lane, y_lane the nearest lane centre; 0.5 = centred |
 
-Our steering acts instantly (kinematic bicycle), so ``steering`` and ``last_steer`` carry the same
-information; MetaDrive keeps both because its steering has dynamics, and we keep its layout.
+By default our steering acts instantly (kinematic bicycle), so ``steering`` and ``last_steer`` carry the
+same information; MetaDrive keeps both because its steering has dynamics, and we keep its layout. With the
+env's ``steer_rate_max_radps`` (a steering actuator for direct control) they differ: ``steering`` is the
+angle reached, ``last_steer`` the one commanded.
 
 Navigation (``NAVI_FEATURES_PER_CHECKPOINT`` for each of two checkpoints): the checkpoints are the
 centre of the ego's current lane at the next two multiples of ``NAVI_SEGMENT_M`` = 50 m along x

@@ -377,3 +377,52 @@ def test_calibrated_is_fair_the_cautious_driver_stops():
         _, info, _ = _step_outs(cfg, seed, RuleDriver(target_speed_mps=v_c))
         assert not info["crashed"], (seed, info["collided_with"])
     assert hits >= 1
+
+
+def _ped_walks_into(config, ego_speed, side):
+    """One pedestrian walking at 1.5 m/s into the ego's ``side`` ('front' or 'rear' half) from the left
+    while the ego holds ``ego_speed`` straight on; returns the env's last info."""
+    env = gym.make(ID, config=dict(config, vehicles_count=0, pedestrians_count=1, ego_lane=1,
+                                   ego_initial_speed_range_mps=(ego_speed, ego_speed)))
+    u = env.unwrapped
+    env.reset(seed=0)
+    (ped,) = u.pedestrians()
+    e = u.vehicle
+    dx = 1.5 if side == "front" else -1.5
+    ped.position = np.array([e.position[0] + dx + ego_speed * 1.0, e.position[1] - 3.0])
+    ped.heading, ped.state, ped.walk_speed, ped.speed, ped.y_target = math.pi / 2, "crossing", 1.5, 1.5, 20.0
+    info = {}
+    for _ in range(40):
+        _, _, term, _, info = env.step(np.array([0.0, 0.0]))
+        if term:
+            break
+    return info
+
+
+@pytest.mark.parametrize("speed, side, counted", [(0.0, "front", False), (0.0, "rear", False),
+                                                  (4.0, "rear", False), (4.0, "front", True)])
+def test_at_fault_only_counts_what_the_ego_drives_into(speed, side, counted):
+    """pedestrian_at_fault_only: a touch counts only when the ego moves and she is ahead of its centre;
+    with the default every touch counts."""
+    info = _ped_walks_into({"pedestrian_at_fault_only": True}, speed, side)
+    assert bool(info["crashed"]) is counted
+    assert _ped_walks_into({}, speed, side)["crashed"] and env_variant("calibrated")["pedestrian_at_fault_only"]
+
+
+def test_steer_rate_limit_on_direct_control():
+    """steer_rate_max_radps: δ_f follows the command at r·T per 0.1 s step; without it δ_f jumps."""
+    env = gym.make(ID, config=dict(QUIET, decision_steps=5, steer_rate_max_radps=0.6))
+    u = env.unwrapped
+    env.reset(seed=3)
+    env.step(np.array([0.0, 1.0]))
+    assert u.vehicle.steering == pytest.approx(5 * 0.06)
+    env.step(np.array([0.0, -1.0]))
+    assert u.vehicle.steering == pytest.approx(0.0, abs=1e-12)
+    u.step_controls(np.array([[8.0, 0.4]]))  # the RHO's inputs are not limited here
+    assert u.vehicle.steering == pytest.approx(0.4)
+    free = gym.make(ID, config=dict(QUIET, decision_steps=5))
+    free.reset(seed=3)
+    free.step(np.array([0.0, 1.0]))
+    assert free.unwrapped.vehicle.steering == pytest.approx(STEER_MAX_RAD)
+    with pytest.raises(ValueError, match="steer_rate_max_radps"):
+        MixedTrafficEnv(dict(steer_rate_max_radps=0.0))
