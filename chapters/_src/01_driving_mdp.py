@@ -316,6 +316,14 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # faster than $v_c$ can always stop. A faster one, like the rule driver at its 12 m/s, sometimes cannot.
 # Traffic keeps the gate, so the surprise is for the ego alone.
 #
+# Our pedestrians walk straight on and never look, so without a rule a pedestrian walks into the side
+# or the back of a car that has already stopped for her, and that would count as the driver's
+# collision: a careful driver would be punished for stopping. The calibrated variant therefore counts
+# only the contacts the ego drives into (`pedestrian_at_fault_only`), by nuPlan's at-fault collision
+# classes: the ego moves (faster than nuPlan's stopped threshold of 0.05 m/s) and she is ahead of the
+# car's centre. Every other touch is a pedestrian stepping round the car (`tests/test_env.py` drives
+# each case). The book's variant keeps the strict rule, so its shipped numbers stay as they are.
+#
 # The share was calibrated so that the rule driver collides about as often as the paper's rule
 # baseline. `python -m selfevo_lite calibrate-env --variants calibrated` measures it: the rule driver,
 # and the same driver with its target speed at $v_c$ (*cautious*), on the same seeded evaluation
