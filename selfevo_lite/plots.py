@@ -221,13 +221,42 @@ def fig_curve_panels(runs: dict | None = None):
 # --------------------------------------------------------------------------------------------------
 # chapter 6: the table
 # --------------------------------------------------------------------------------------------------
-def _view(method: str, res: dict, first: int | None) -> dict:
-    """Summary of the method's episode records: all of them, or the first ``first`` of the first seed."""
+def view_episodes(res: dict, first: int | None) -> list[dict]:
+    """The episode records a table view tabulates: all of them (``first`` None), or the first ``first``
+    of the first training seed (the paper's 30-run view)."""
     recs = res["episode_records"]
     if first is not None:
         s0 = recs[0].get("train_seed") if recs else None
         recs = [r for r in recs if r.get("train_seed") == s0][:first]
-    return summarise(method, recs)
+    return recs
+
+
+#: the per-episode minimum TTC fields (s) the table reports as medians, not means
+TTC_FIELDS = ("min_ttc_lead_s", "min_ttc_pedestrian_s")
+
+
+def median_of_minima(episodes: list[dict], field: str) -> dict:
+    """Median of an episode-minimum field over the episodes where it is defined, and how often it is.
+
+    A minimum TTC is undefined (None) in an episode where the gap never closes, and nearly unbounded in one
+    where it barely closes (a TTC of thousands of seconds), so its mean is set by a few such episodes; the
+    median is not. Returns ``{"median": s or None, "defined": episodes with a value, "episodes": episodes
+    that recorded the field, "share": defined / episodes or None}``; episodes evaluated before the field
+    existed (no such key) count in neither.
+    """
+    recorded = [e[field] for e in episodes if field in e]
+    vals = [float(v) for v in recorded if v is not None]
+    return {"median": float(np.median(vals)) if vals else None, "defined": len(vals), "episodes": len(recorded),
+            "share": len(vals) / len(recorded) if recorded else None}
+
+
+def _view(method: str, res: dict, first: int | None) -> dict:
+    """Summary of the view's episodes (:func:`view_episodes`), with ``"ttc_median"``:
+    ``{field: median_of_minima}`` for the :data:`TTC_FIELDS`."""
+    recs = view_episodes(res, first)
+    out = summarise(method, recs)
+    out["ttc_median"] = {f: median_of_minima(recs, f) for f in TTC_FIELDS}
+    return out
 
 
 def _fmt_ci(ci: list) -> str:
@@ -370,6 +399,12 @@ def results_table(results: dict | None = None, runs: dict | None = None,
             v = (mt.get(key) or {}).get("mean")
             return "–" if v is None else fmt.format(scale * v)
 
+        def ttc(m, key):
+            t = rows[m]["ttc_median"][key]
+            if t["share"] is None:
+                return "–"
+            return ("–" if t["median"] is None else f"{t['median']:.2f}") + f" ({100 * t['share']:.0f} %)"
+
         def per_km(m, kind):
             per = (rows[m].get("metrics") or {}).get("collisions_per_1000km")
             return "–" if not per else f"{per.get(kind, 0.0):.2f}"
@@ -391,9 +426,10 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         row("Collisions per 1,000 km (all)", lambda m: per_km(m, "all"))
         row("… with pedestrians / vehicles / road edge", lambda m: "–" if per_km(m, "all") == "–" else
             " / ".join(per_km(m, k) for k in ("pedestrian", "vehicle", "road edge")))
-        row("Min. TTC to the lead vehicle (s, mean of episode minima)", lambda m: metric(m, "min_ttc_lead_s", "{:.2f}"))
-        row("Min. TTC to crossing pedestrians (s, mean of episode minima)",
-            lambda m: metric(m, "min_ttc_pedestrian_s", "{:.2f}"))
+        row("Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)",
+            lambda m: ttc(m, "min_ttc_lead_s"))
+        row("Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)",
+            lambda m: ttc(m, "min_ttc_pedestrian_s"))
         row("Min. clearance to pedestrians (m, mean of episode minima)",
             lambda m: metric(m, "min_clearance_pedestrian_m", "{:.2f}"))
         row("Peak \\|jerk\\| (m/s³, mean of episode peaks)", lambda m: metric(m, "peak_abs_jerk_mps3", "{:.1f}"))
@@ -412,7 +448,9 @@ def results_table(results: dict | None = None, runs: dict | None = None,
                  "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval. "
                  "The paper's rows are its Table I (30 runs each; it has no RL+RHO column and gives no interval of the "
                  "reward). The metric rows are defined in `selfevo_lite.evaluation` (units there); \"–\" where an "
-                 "evaluation was run before they were recorded, until the next `evaluate`.")
+                 "evaluation was run before they were recorded, until the next `evaluate`. The TTC rows give the median of "
+                 "the episode minima over the episodes in which one was defined (their share in brackets): a gap "
+                 "that barely closes has a TTC of minutes, and a few such episodes would set a mean.")
     lines.append("")
     full = table_rows(results, None)
     crashed = [m for m in METHODS if m in full and full[m]["collisions"]]

@@ -1,0 +1,57 @@
+"""The table's and the learning-curve figure's computations on hand-built evaluation records and runs."""
+
+import matplotlib
+import matplotlib.pyplot
+import numpy as np
+import pytest
+
+from selfevo_lite import plots
+from selfevo_lite.agents import LABELS
+from selfevo_lite.figstyle import COLORS
+from selfevo_lite.stats import summarise
+
+
+def _episode(train_seed: int, i: int, ttc_lead, ttc_ped) -> dict:
+    return {"seed": 1000 + i, "train_seed": train_seed, "return": 600.0, "avg_speed": 8.0, "crashed": False,
+            "arrived": True, "decisions": 80, "wall_s": 1.0, "min_ttc_lead_s": ttc_lead, "min_ttc_pedestrian_s": ttc_ped}
+
+
+def _ttc_results() -> dict:
+    """rl_rho's records: training seed 0 with 35 episodes (6 never closing on a lead, one barely closing at
+    5000 s, 23 at 2.5 s, then 5 at 4.0 s), seed 1 with 20 episodes at 4.0 s; no pedestrian TTC anywhere."""
+    lead = [None] * 6 + [5000.0] + [2.5] * 23 + [4.0] * 5
+    recs = [_episode(0, i, v, None) for i, v in enumerate(lead)] + [_episode(1, i, 4.0, None) for i in range(20)]
+    return {"rl_rho": dict(summarise("rl_rho", recs), episode_records=recs)}
+
+
+def _row(md: str, view: str, name: str) -> str:
+    """The cell of the one method in row ``name`` of the table under the heading starting with ``view``."""
+    section = md.split("## " + view, 1)[1].split("\n## ", 1)[0]
+    line = next(ln for ln in section.splitlines() if ln.startswith(f"| {name}"))
+    return line.split(" | ")[-1].rstrip(" |")
+
+
+def test_ttc_rows_are_medians_over_the_views_episodes_with_the_share_defined():
+    res = _ttc_results()
+    md, data = plots.results_table(res, {}, refs={})
+    lead = "Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)"
+    ped = "Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)"
+    # 30-run view: the first 30 episodes of seed 0: 24 with a lead TTC (23 × 2.5 s and one 5000 s); the mean
+    # would be 210.73 s
+    assert _row(md, "30-run view", lead) == "2.50 (80 %)"
+    # full view: 49 of 55 episodes with one, 23 × 2.5 s, 25 × 4.0 s and the 5000 s: the median is 4.0 s
+    assert _row(md, "Full view", lead) == "4.00 (89 %)"
+    assert _row(md, "30-run view", ped) == "– (0 %)"
+    t30 = data["views"]["first30"]["rl_rho"]["ttc_median"]["min_ttc_lead_s"]
+    assert t30 == {"median": 2.5, "defined": 24, "episodes": 30, "share": 0.8}
+    assert data["views"]["full"]["rl_rho"]["metrics"]["min_ttc_lead_s"]["mean"] > 100  # what the rows replaced
+
+
+def test_median_of_minima_counts_only_episodes_that_recorded_the_field():
+    eps = [{"min_ttc_lead_s": 3.0}, {"min_ttc_lead_s": None}, {"min_ttc_lead_s": 1.0}, {"min_ttc_lead_s": 1e4}, {}]
+    assert plots.median_of_minima(eps, "min_ttc_lead_s") == {"median": 3.0, "defined": 3, "episodes": 4, "share": 0.75}
+    assert plots.median_of_minima([{}, {}], "min_ttc_lead_s") == {"median": None, "defined": 0, "episodes": 0,
+                                                                   "share": None}
+    bare = [{k: v for k, v in _episode(0, 0, 1.0, 2.0).items() if not k.startswith("min_ttc")}]
+    md, _ = plots.results_table({"rule": dict(summarise("rule", bare), episode_records=bare)}, {}, refs={})
+    assert _row(md, "Full view", "Min. TTC to the lead vehicle") == "–"  # evaluated before the field existed
