@@ -1,9 +1,7 @@
 """The table's and the learning-curve figure's computations on hand-built evaluation records and runs."""
 
-import matplotlib
+import matplotlib.colors
 import matplotlib.pyplot
-import numpy as np
-import pytest
 
 from selfevo_lite import plots
 from selfevo_lite.agents import LABELS
@@ -55,3 +53,45 @@ def test_median_of_minima_counts_only_episodes_that_recorded_the_field():
     bare = [{k: v for k, v in _episode(0, 0, 1.0, 2.0).items() if not k.startswith("min_ttc")}]
     md, _ = plots.results_table({"rule": dict(summarise("rule", bare), episode_records=bare)}, {}, refs={})
     assert _row(md, "Full view", "Min. TTC to the lead vehicle") == "–"  # evaluated before the field existed
+
+
+def _runs(curves: dict[str, list[list[float]]], steps: list[int]) -> dict:
+    """``load_runs``' shape: ``{method: {seed: {"curve": rows, "episodes": [], "run": {}}}}``, one list of
+    evaluation returns per seed at ``steps`` (a seed's list may be longer when ``steps`` is)."""
+    return {m: {s: {"curve": [{"step": st, "eval_return_mean": v} for st, v in zip(steps, vals)], "episodes": [],
+                    "run": {}} for s, vals in enumerate(seeds)} for m, seeds in curves.items()}
+
+
+def test_first_reach_step_compares_seed_means_with_the_references_last_common_step():
+    steps = [0, 100, 200, 300]
+    # rl_rho's seeds end at 600 and 620 at step 200 (their last common step; seed 1's 900 at 300 is alone)
+    ref = [[500.0, 550.0, 600.0], [500.0, 560.0, 620.0, 900.0]]
+    # proposed's seed means: 595, 605 (one seed above, the mean below 610), 610, 640
+    runs = _runs({"rl_rho": ref, "proposed": [[590.0, 600.0, 620.0, 640.0], [600.0, 610.0, 600.0, 640.0]]}, steps)
+    assert plots.first_reach_step(runs, "proposed", "rl_rho") == 200  # mean 610.0 ≥ 610.0 first at step 200
+    never = _runs({"rl_rho": ref, "proposed": [[590.0, 600.0, 609.0, 609.5]]}, steps)
+    assert plots.first_reach_step(never, "proposed", "rl_rho") is None
+    assert plots.first_reach_step(_runs({"rl_rho": ref}, steps), "proposed", "rl_rho") is None
+    assert plots.first_reach_step(_runs({"proposed": ref}, steps), "proposed", "rl_rho") is None
+
+
+def test_learning_curve_marks_the_first_reach_on_both_panels_and_nothing_without_one():
+    steps = [0, 100, 200, 300]
+    runs = _runs({"rl_rho": [[500.0, 550.0, 600.0]], "proposed": [[590.0, 599.0, 620.0]]}, steps)
+
+    def marks(r):
+        fig = plots.fig_learning_curve(r, {}, refs={})
+        out = [[ln for ln in a.get_lines() if ln.get_linestyle() == ":"] for a in fig.axes]
+        labels = [ln.get_label() for lines in out for ln in lines]
+        matplotlib.pyplot.close(fig)
+        return out, labels
+
+    out, labels = marks(runs)
+    assert [len(lines) for lines in out] == [1, 1]
+    for lines in out:
+        assert list(lines[0].get_xdata()) == [200, 200]
+        assert matplotlib.colors.same_color(lines[0].get_color(), COLORS["proposed"])
+    assert labels[0] == f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at 200 decisions"
+    never = _runs({"rl_rho": [[500.0, 550.0, 600.0]], "proposed": [[590.0, 595.0, 599.0]]}, steps)
+    assert marks(never)[0] == [[], []]
+    assert marks(_runs({"proposed": [[590.0, 605.0, 620.0]]}, steps))[0] == [[], []]
