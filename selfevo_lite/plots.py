@@ -147,12 +147,29 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
     return (np.array(common, dtype=float), np.nanmean(vals, 0), np.nanmin(vals, 0), np.nanmax(vals, 0), len(tables))
 
 
+def first_reach_step(runs: dict, method: str, reference: str) -> int | None:
+    """The first periodic-evaluation step (decisions) at which ``method``'s seed-mean evaluation return is
+    ≥ ``reference``'s seed-mean return at its last common step (:func:`curve_stats` of each).
+
+    ``runs`` as :func:`load_runs` returns it. None when ``method`` never reaches it, or when either method
+    has no runs (or no evaluation step common to all its seeds). A plain comparison of means: the table's
+    claims check (:func:`claims`) asks the same with 95 % intervals.
+    """
+    x, mu, _, _, n = curve_stats(runs, method)
+    xr, mur, _, _, nr = curve_stats(runs, reference)
+    if not n or not nr or not len(x) or not len(xr):
+        return None
+    hit = np.flatnonzero(mu >= mur[-1])  # False wherever a mean is NaN
+    return int(x[hit[0]]) if len(hit) else None
+
+
 def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):
     """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
 
     Left: the whole range; right: a zoom on the RHO methods (every arrival scores ≈ 640, so their
     differences are small). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
-    (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which).
+    (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which). A dotted
+    vertical line marks :func:`first_reach_step` of proposed against rl_rho, where there is one.
     """
     runs = load_runs() if runs is None else runs
     results = load_results() if results is None else results
@@ -163,6 +180,7 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
     else:
         fig, axes = ax.figure, [ax]
     zoom_vals = []
+    reach = first_reach_step(runs, "proposed", "rl_rho")
     for k, a in enumerate(axes):
         for m in LEARNED:
             if k == 1 and m == "rl":
@@ -180,6 +198,9 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
             if ref is not None:
                 a.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
                 zoom_vals.append(ref[0])
+        if reach is not None:
+            a.axvline(reach, color=COLORS["proposed"], ls=":", lw=1.5,
+                      label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions")
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")
@@ -221,13 +242,42 @@ def fig_curve_panels(runs: dict | None = None):
 # --------------------------------------------------------------------------------------------------
 # chapter 6: the table
 # --------------------------------------------------------------------------------------------------
-def _view(method: str, res: dict, first: int | None) -> dict:
-    """Summary of the method's episode records: all of them, or the first ``first`` of the first seed."""
+def view_episodes(res: dict, first: int | None) -> list[dict]:
+    """The episode records a table view tabulates: all of them (``first`` None), or the first ``first``
+    of the first training seed (the paper's 30-run view)."""
     recs = res["episode_records"]
     if first is not None:
         s0 = recs[0].get("train_seed") if recs else None
         recs = [r for r in recs if r.get("train_seed") == s0][:first]
-    return summarise(method, recs)
+    return recs
+
+
+#: the per-episode minimum TTC fields (s) the table reports as medians, not means
+TTC_FIELDS = ("min_ttc_lead_s", "min_ttc_pedestrian_s")
+
+
+def median_of_minima(episodes: list[dict], field: str) -> dict:
+    """Median of an episode-minimum field over the episodes where it is defined, and how often it is.
+
+    A minimum TTC is undefined (None) in an episode where the gap never closes, and nearly unbounded in one
+    where it barely closes (a TTC of thousands of seconds), so its mean is set by a few such episodes; the
+    median is not. Returns ``{"median": s or None, "defined": episodes with a value, "episodes": episodes
+    that recorded the field, "share": defined / episodes or None}``; episodes evaluated before the field
+    existed (no such key) count in neither.
+    """
+    recorded = [e[field] for e in episodes if field in e]
+    vals = [float(v) for v in recorded if v is not None]
+    return {"median": float(np.median(vals)) if vals else None, "defined": len(vals), "episodes": len(recorded),
+            "share": len(vals) / len(recorded) if recorded else None}
+
+
+def _view(method: str, res: dict, first: int | None) -> dict:
+    """Summary of the view's episodes (:func:`view_episodes`), with ``"ttc_median"``:
+    ``{field: median_of_minima}`` for the :data:`TTC_FIELDS`."""
+    recs = view_episodes(res, first)
+    out = summarise(method, recs)
+    out["ttc_median"] = {f: median_of_minima(recs, f) for f in TTC_FIELDS}
+    return out
 
 
 def _fmt_ci(ci: list) -> str:
@@ -370,6 +420,12 @@ def results_table(results: dict | None = None, runs: dict | None = None,
             v = (mt.get(key) or {}).get("mean")
             return "–" if v is None else fmt.format(scale * v)
 
+        def ttc(m, key):
+            t = rows[m]["ttc_median"][key]
+            if t["share"] is None:
+                return "–"
+            return ("–" if t["median"] is None else f"{t['median']:.2f}") + f" ({100 * t['share']:.0f} %)"
+
         def per_km(m, kind):
             per = (rows[m].get("metrics") or {}).get("collisions_per_1000km")
             return "–" if not per else f"{per.get(kind, 0.0):.2f}"
@@ -391,9 +447,10 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         row("Collisions per 1,000 km (all)", lambda m: per_km(m, "all"))
         row("… with pedestrians / vehicles / road edge", lambda m: "–" if per_km(m, "all") == "–" else
             " / ".join(per_km(m, k) for k in ("pedestrian", "vehicle", "road edge")))
-        row("Min. TTC to the lead vehicle (s, mean of episode minima)", lambda m: metric(m, "min_ttc_lead_s", "{:.2f}"))
-        row("Min. TTC to crossing pedestrians (s, mean of episode minima)",
-            lambda m: metric(m, "min_ttc_pedestrian_s", "{:.2f}"))
+        row("Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)",
+            lambda m: ttc(m, "min_ttc_lead_s"))
+        row("Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)",
+            lambda m: ttc(m, "min_ttc_pedestrian_s"))
         row("Min. clearance to pedestrians (m, mean of episode minima)",
             lambda m: metric(m, "min_clearance_pedestrian_m", "{:.2f}"))
         row("Peak \\|jerk\\| (m/s³, mean of episode peaks)", lambda m: metric(m, "peak_abs_jerk_mps3", "{:.1f}"))
@@ -412,7 +469,9 @@ def results_table(results: dict | None = None, runs: dict | None = None,
                  "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval. "
                  "The paper's rows are its Table I (30 runs each; it has no RL+RHO column and gives no interval of the "
                  "reward). The metric rows are defined in `selfevo_lite.evaluation` (units there); \"–\" where an "
-                 "evaluation was run before they were recorded, until the next `evaluate`.")
+                 "evaluation was run before they were recorded, until the next `evaluate`. The TTC rows give the median of "
+                 "the episode minima over the episodes in which one was defined (their share in brackets): a gap "
+                 "that barely closes has a TTC of minutes, and a few such episodes would set a mean.")
     lines.append("")
     full = table_rows(results, None)
     crashed = [m for m in METHODS if m in full and full[m]["collisions"]]
