@@ -3,7 +3,7 @@ shipped logs, in seconds (nothing here trains or evaluates).
 
 :func:`write_all` draws the chapter-3/6 figures (:data:`selfevo_lite.plots.FIGURES`) and the chapter-7
 figures (:func:`selfevo_lite.plots_ch7.chapter7_figures`) into ``<out>/figures/`` and writes the table as
-``<out>/results.md`` + ``results.json`` (:func:`selfevo_lite.plots.results_table`); files written under
+``<out>/results.md`` + ``results.json`` (:func:`selfevo_lite.results_table.results_table`); files written under
 ``data/`` get their ``data/MANIFEST`` line.
 """
 
@@ -17,7 +17,8 @@ import matplotlib
 import matplotlib.pyplot as plt
 
 from selfevo_lite import manifest, paths
-from selfevo_lite.plots import FIGURES, load_results, load_runs, results_table
+from selfevo_lite.plots import FIGURES, load_results, load_runs
+from selfevo_lite.results_table import results_table
 from selfevo_lite.plots_ch7 import chapter7_figures
 
 #: Sub-folder of the output folder that holds the PNGs.

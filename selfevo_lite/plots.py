@@ -1,8 +1,9 @@
-"""Every figure and table of chapters 3 and 6, drawn from the shipped logs (``data/runs``, ``data/results``).
+"""Every figure of chapters 3 and 6, drawn from the shipped logs (``data/runs``, ``data/results``), and
+the loaders the table (:mod:`selfevo_lite.results_table`) shares.
 
 ``python -m selfevo_lite figures`` (:mod:`selfevo_lite.figures`) regenerates them all (PNG in
 ``data/results/figures/``, the table as ``data/results/results.md`` + ``results.json``) in seconds; the
-notebooks call the same functions. Chapter 7's figures are in :mod:`selfevo_lite.plots_ch7`, the colours
+notebooks call the same functions. The results table is :mod:`selfevo_lite.results_table`, chapter 7's figures are in :mod:`selfevo_lite.plots_ch7`, the colours
 in :mod:`selfevo_lite.figstyle`.
 
 Nothing here trains or evaluates: it only reads CSV/JSON written by ``train`` / ``evaluate``. Where the
@@ -12,7 +13,6 @@ title with the real numbers, and the table's header states the steps and seeds b
 | function | shows | reads |
 |---|---|---|
 | :func:`fig_learning_curve` | paper Fig. "average return": mean evaluation return vs decisions, band over seeds, bc_rho / rule lines | learning_curve.csv, eval_*.json |
-| :func:`results_table` | paper Table I, 30-run and full views, 95 % CIs, the claims check | eval_*.json, run.json |
 | :func:`fig_lambda_training` | λ (and η) over training | train_episodes.csv, learning_curve.csv |
 | :func:`fig_lambda_context` | λ per scenario type | eval_proposed.json |
 | :func:`fig_mixing_trace` | ã vs a vs a_mix, η and n over one episode | eval_proposed.json traces |
@@ -23,25 +23,15 @@ from __future__ import annotations
 import json
 import textwrap
 from pathlib import Path
-from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from selfevo_lite import paths
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.stats import FAILS, HOLDS, UNSEPARATED, pooled_mean_ci, separation, speed_ci, summarise, verdict
 from selfevo_lite.training import read_csv
 from selfevo_lite.figstyle import COLORS
 
-#: The paper's Table I (30 runs each; no RL+RHO column): cumulative reward, average speed (m/s) ± its std,
-#: collision rate.
-PAPER_TABLE = {
-    "rl": {"reward": 343.67, "speed": 12.94, "speed_std": 2.95, "collision_rate": 0.10},
-    "rule": {"reward": 378.91, "speed": 7.07, "speed_std": 0.98, "collision_rate": 0.033},
-    "bc_rho": {"reward": 337.78, "speed": 9.28, "speed_std": 0.74, "collision_rate": 0.066},
-    "proposed": {"reward": 415.04, "speed": 9.33, "speed_std": 0.48, "collision_rate": 0.0},
-}
 
 #: The book's training target: seeds per learned method and decisions per run.
 TARGET_SEEDS = 3
@@ -91,7 +81,7 @@ def load_curve_refs(results_dir: Path | None = None) -> dict[str, dict]:
     return out
 
 
-def _ref(results: dict, refs: dict | None, m: str) -> tuple[float, str] | None:
+def reference_return(results: dict, refs: dict | None, m: str) -> tuple[float, str] | None:
     """The horizontal reference of ``m``: on the curve's own episodes if evaluated, else the table's."""
     if refs and m in refs:
         r = refs[m]
@@ -194,7 +184,7 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
             if m != "rl":
                 zoom_vals += list(lo) + list(hi)
         for m in ("bc_rho", "rule"):
-            ref = _ref(results, refs, m)
+            ref = reference_return(results, refs, m)
             if ref is not None:
                 a.axhline(ref[0], color=COLORS[m], ls="--", lw=1.5, label=f"{LABELS[m]} ({ref[1]})")
                 zoom_vals.append(ref[0])
@@ -237,302 +227,6 @@ def fig_curve_panels(runs: dict | None = None):
     fig.suptitle(_wrap(status_line(run_status(runs)), 140), fontsize=8)
     fig.tight_layout()
     return fig
-
-
-# --------------------------------------------------------------------------------------------------
-# chapter 6: the table
-# --------------------------------------------------------------------------------------------------
-def view_episodes(res: dict, first: int | None) -> list[dict]:
-    """The episode records a table view tabulates: all of them (``first`` None), or the first ``first``
-    of the first training seed (the paper's 30-run view)."""
-    recs = res["episode_records"]
-    if first is not None:
-        s0 = recs[0].get("train_seed") if recs else None
-        recs = [r for r in recs if r.get("train_seed") == s0][:first]
-    return recs
-
-
-#: the per-episode minimum TTC fields (s) the table reports as medians, not means
-TTC_FIELDS = ("min_ttc_lead_s", "min_ttc_pedestrian_s")
-
-
-def median_of_minima(episodes: list[dict], field: str) -> dict:
-    """Median of an episode-minimum field over the episodes where it is defined, and how often it is.
-
-    A minimum TTC is undefined (None) in an episode where the gap never closes, and nearly unbounded in one
-    where it barely closes (a TTC of thousands of seconds), so its mean is set by a few such episodes; the
-    median is not. Returns ``{"median": s or None, "defined": episodes with a value, "episodes": episodes
-    that recorded the field, "share": defined / episodes or None}``; episodes evaluated before the field
-    existed (no such key) count in neither.
-    """
-    recorded = [e[field] for e in episodes if field in e]
-    vals = [float(v) for v in recorded if v is not None]
-    return {"median": float(np.median(vals)) if vals else None, "defined": len(vals), "episodes": len(recorded),
-            "share": len(vals) / len(recorded) if recorded else None}
-
-
-def _view(method: str, res: dict, first: int | None) -> dict:
-    """Summary of the view's episodes (:func:`view_episodes`), with ``"ttc_median"``:
-    ``{field: median_of_minima}`` for the :data:`TTC_FIELDS`."""
-    recs = view_episodes(res, first)
-    out = summarise(method, recs)
-    out["ttc_median"] = {f: median_of_minima(recs, f) for f in TTC_FIELDS}
-    return out
-
-
-def _fmt_ci(ci: list) -> str:
-    return "–" if not ci or ci[0] is None else f"[{ci[0]:.1f}, {ci[1]:.1f}]"
-
-
-def table_rows(results: dict, first: int | None) -> dict[str, dict]:
-    return {m: _view(m, results[m], first) for m in METHODS if m in results}
-
-
-def _curve_ci(runs: dict, method: str, step: int) -> dict:
-    """Pooled 95 % t-interval of the periodic-evaluation returns of every seed of ``method`` at ``step``
-    (each seed's row: mean, std and episodes of its evaluation)."""
-    groups = []
-    for rec in runs.get(method, {}).values():
-        for r in rec["curve"]:
-            if int(r["step"]) == int(step):
-                groups.append((r["eval_return_mean"], r["eval_return_std"], int(r.get("eval_episodes") or 0)))
-    return pooled_mean_ci(groups)
-
-
-def _ci_txt(ci: list, digits: int = 1, scale: float = 1.0) -> str:
-    return "–" if ci[0] is None else f"[{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]"
-
-
-def _claim(claim: str, source: str, verdict_: str, evidence: str) -> dict:
-    return {"claim": claim, "source": source, "verdict": verdict_,
-            "holds": {HOLDS: True, FAILS: False}.get(verdict_), "evidence": evidence}
-
-
-def claims(results: dict, runs: dict, refs: dict | None = None) -> list[dict]:
-    """The paper's claims (and our own target) checked against our numbers, noise-aware:
-    ``[{"claim", "source" ('paper' / 'ours'), "verdict", "holds" (True / False / None), "evidence"}]``.
-
-    A verdict is :data:`~selfevo_lite.stats.HOLDS` only when the 95 % intervals separate the methods in the
-    claimed direction, :data:`~selfevo_lite.stats.FAILS` only when they separate in the other direction,
-    else :data:`~selfevo_lite.stats.UNSEPARATED`. Intervals: returns and speeds, the t-interval of the
-    mean; collision rates, Wilson; learning-curve points, the t-interval of the seeds' periodic-evaluation
-    episodes pooled (:func:`~selfevo_lite.stats.pooled_mean_ci`).
-    """
-    out = []
-    refs = load_curve_refs() if refs is None else refs
-    full = table_rows(results, None)
-    if len(full) == len(METHODS):
-        others = [m for m in METHODS if m != "proposed"]
-        rci = {m: full[m]["cumulative_reward"]["ci95"] for m in METHODS}
-        ret = {m: full[m]["cumulative_reward"]["mean"] for m in METHODS}
-        out.append(_claim(
-            "the proposed method has the highest cumulative reward", "paper",
-            verdict([separation(rci["proposed"], rci[m]) for m in others]),
-            "means [95 % t-interval]: " + ", ".join(f"{LABELS[m]} {ret[m]:.1f} {_ci_txt(rci[m])}" for m in METHODS)))
-        wci = {m: full[m]["collision_ci95"] for m in METHODS}
-        out.append(_claim(
-            "the proposed method collides least (the paper: 0 % against 3.3–10 %)", "paper",
-            verdict([separation(wci[m], wci["proposed"]) for m in others]),
-            "collisions / episodes [Wilson 95 %]: " + ", ".join(
-                f"{LABELS[m]} {full[m]['collisions']}/{full[m]['episodes_total']} {_ci_txt(wci[m], 1, 100)} %" for m in METHODS)))
-        sci = {m: speed_ci(full[m]["avg_speed"], full[m]["episodes_total"]) for m in METHODS}
-        rl_others = [m for m in METHODS if m != "rl"]
-        signs = [separation(sci["rl"], sci[m]) for m in rl_others] + [separation(wci["rl"], wci[m]) for m in rl_others]
-        out.append(_claim(
-            "RL is the fastest but collides the most", "paper", verdict(signs),
-            "speed (m/s) [95 % t-interval]: " + ", ".join(f"{LABELS[m]} {full[m]['avg_speed']['mean']:.2f} "
-                                                          f"{_ci_txt(sci[m], 2)}" for m in METHODS)
-            + "; collision rate: " + ", ".join(f"{LABELS[m]} {100 * full[m]['collision_rate']:.1f} %" for m in METHODS)))
-    x, mu, _, _, n = curve_stats(runs, "proposed")
-    bref = _ref(results, refs, "bc_rho")
-    if n and bref is not None:
-        bsrc = refs.get("bc_rho") or results.get("bc_rho")
-        bci = bsrc["cumulative_reward"]["ci95"]
-        p0 = _curve_ci(runs, "proposed", int(x[0]))
-        out.append(_claim(
-            "the proposed method avoids the early low-return phase (its first evaluation above bc_rho's return)",
-            "paper", verdict([separation(p0["ci95"], bci)]),
-            f"proposed at step {int(x[0])}: {p0['mean']:.2f} {_ci_txt(p0['ci95'], 2)} ({p0['n']} episodes over {n} "
-            f"seed(s)), bc_rho {bref[0]:.2f} {_ci_txt(bci, 2)} ({bref[1]}); lowest proposed evaluation over the "
-            f"curve {np.nanmin(mu):.2f} at step {int(x[int(np.nanargmin(mu))])}"))
-        xr, mur, _, _, nr = curve_stats(runs, "rl_rho")
-        if nr:
-            i_r, i_p = int(np.nanargmin(mur)), int(np.nanargmin(mu))
-            lo_r, lo_p = _curve_ci(runs, "rl_rho", int(xr[i_r])), _curve_ci(runs, "proposed", int(x[i_p]))
-            out.append(_claim(
-                "rl_rho goes through a low-return phase that the proposed method avoids "
-                "(the proposed curve's lowest point above rl_rho's)", "paper",
-                verdict([separation(lo_p["ci95"], lo_r["ci95"])]),
-                f"first evaluation: rl_rho {mur[0]:.1f}, proposed {mu[0]:.1f}; lowest evaluation: rl_rho "
-                f"{mur[i_r]:.1f} {_ci_txt(lo_r['ci95'])} at step {int(xr[i_r])}, proposed {mu[i_p]:.1f} "
-                f"{_ci_txt(lo_p['ci95'])} at step {int(x[i_p])} (seeds' periodic-evaluation episodes pooled)"))
-            fin = _curve_ci(runs, "rl_rho", int(xr[-1]))
-            early = [s for s in x if s <= 0.25 * xr[-1]]
-            signs = [separation(_curve_ci(runs, "proposed", int(s))["ci95"], fin["ci95"]) for s in early]
-            above = [int(s) for s, g in zip(early, signs) if g > 0]
-            v = HOLDS if above else (FAILS if signs and all(g < 0 for g in signs) else UNSEPARATED)
-            out.append(_claim(
-                "our target (not the paper's): the proposed method reaches rl_rho's final return in ≤ 25 % of the steps",
-                "ours", v,
-                f"rl_rho's last evaluation (step {int(xr[-1])}): {mur[-1]:.1f} {_ci_txt(fin['ci95'])}; proposed "
-                + (f"lies above it first at step {above[0]}" if above else
-                   f"lies above it at none of its {len(early)} evaluations up to step {int(0.25 * xr[-1])}")))
-    return out
-
-
-def results_table(results: dict | None = None, runs: dict | None = None,
-                  refs: dict | None = None) -> tuple[str, dict]:
-    """The paper's table (30-run and full views) as markdown, plus the same numbers as a dict."""
-    results = load_results() if results is None else results
-    runs = load_runs() if runs is None else runs
-    refs = load_curve_refs() if refs is None else refs
-    st = run_status(runs)
-    lines = ["# Results: the five methods (generated by `python -m selfevo_lite figures`; do not edit)", ""]
-    lines.append(f"Training status: {status_line(st)}.")
-    allsteps = [v for m in LEARNED for v in st[m]["steps"].values()]
-    if allsteps and not all(st[m]["complete"] for m in LEARNED):
-        lo_, hi_ = min(allsteps), max(allsteps)
-        lines.append(f"The learned policies below were trained for {lo_:,}–{hi_:,} decisions: "
-                     f"{100 * lo_ / TARGET_STEPS:.1f}–{100 * hi_ / TARGET_STEPS:.1f} % of the book's {TARGET_STEPS:,} and "
-                     f"{100 * lo_ / 800_000:.2f}–{100 * hi_ / 800_000:.2f} % of the paper's 800,000, so they show an early "
-                     "stage of learning, not converged policies.")
-    lines.append("")
-    data: dict[str, Any] = {"status": st, "views": {}}
-    for title, first in (("30-run view (first 30 evaluation episodes of the first training seed, as in the paper)", 30),
-                         ("Full view (every evaluation episode of every training seed)", None)):
-        rows = table_rows(results, first)
-        if not rows:
-            continue
-        ms = [m for m in METHODS if m in rows]
-        lines.append(f"## {title}")
-        lines.append("")
-        lines.append("| Stats | " + " | ".join(LABELS[m] for m in ms) + " |")
-        lines.append("|---|" + "---|" * len(ms))
-
-        def row(name, f):
-            lines.append(f"| {name} | " + " | ".join(f(m) for m in ms) + " |")
-
-        def paper(m, f):
-            return f(PAPER_TABLE[m]) if m in PAPER_TABLE else "–"
-
-        def metric(m, key, fmt, scale=1.0):
-            mt = rows[m].get("metrics") or {}
-            v = (mt.get(key) or {}).get("mean")
-            return "–" if v is None else fmt.format(scale * v)
-
-        def ttc(m, key):
-            t = rows[m]["ttc_median"][key]
-            if t["share"] is None:
-                return "–"
-            return ("–" if t["median"] is None else f"{t['median']:.2f}") + f" ({100 * t['share']:.0f} %)"
-
-        def per_km(m, kind):
-            per = (rows[m].get("metrics") or {}).get("collisions_per_1000km")
-            return "–" if not per else f"{per.get(kind, 0.0):.2f}"
-
-        row("Episodes", lambda m: str(rows[m]["episodes_total"]))
-        row("Training seeds × decisions", lambda m: "–" if m not in LEARNED else
-            f"{len(results[m].get('train_seeds', []))} × {', '.join(str(s) for s in results[m].get('policy_steps') or [])}")
-        row("Cumulative reward", lambda m: f"{rows[m]['cumulative_reward']['mean']:.2f} ± {rows[m]['cumulative_reward']['std']:.2f}")
-        row("95 % CI of the mean", lambda m: _fmt_ci(rows[m]["cumulative_reward"]["ci95"]))
-        row("Avg. speed (m/s)", lambda m: f"{rows[m]['avg_speed']['mean']:.2f} ± {rows[m]['avg_speed']['std']:.2f}")
-        row("Collision rate", lambda m: f"{100 * rows[m]['collision_rate']:.1f} % "
-            f"[{100 * rows[m]['collision_ci95'][0]:.1f}, {100 * rows[m]['collision_ci95'][1]:.1f}]")
-        row("Success rate", lambda m: f"{100 * rows[m]['success_rate']:.1f} %")
-        row("*Paper (Table I, 30 runs):* cumulative reward", lambda m: paper(m, lambda p: f"{p['reward']:.2f}"))
-        row("*Paper:* avg. speed (m/s)", lambda m: paper(m, lambda p: f"{p['speed']:.2f} ± {p['speed_std']:.2f}"))
-        row("*Paper:* collision rate", lambda m: paper(m, lambda p: f"{100 * p['collision_rate']:.1f} %"))
-        row("Route completion", lambda m: metric(m, "route_completion", "{:.1f} %", 100))
-        row("Time to destination (s, arrivals)", lambda m: metric(m, "time_to_destination_s", "{:.1f}"))
-        row("Collisions per 1,000 km (all)", lambda m: per_km(m, "all"))
-        row("… with pedestrians / vehicles / road edge", lambda m: "–" if per_km(m, "all") == "–" else
-            " / ".join(per_km(m, k) for k in ("pedestrian", "vehicle", "road edge")))
-        row("Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)",
-            lambda m: ttc(m, "min_ttc_lead_s"))
-        row("Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)",
-            lambda m: ttc(m, "min_ttc_pedestrian_s"))
-        row("Min. clearance to pedestrians (m, mean of episode minima)",
-            lambda m: metric(m, "min_clearance_pedestrian_m", "{:.2f}"))
-        row("Peak \\|jerk\\| (m/s³, mean of episode peaks)", lambda m: metric(m, "peak_abs_jerk_mps3", "{:.1f}"))
-        row("Peak \\|a_y\\| (m/s², mean of episode peaks)", lambda m: metric(m, "peak_abs_lat_accel_mps2", "{:.2f}"))
-        row("Steps within nuPlan's comfort limits", lambda m: metric(m, "comfortable_share", "{:.1f} %", 100))
-        row("RHO: \\|v_f(a_mix) − speed\\| (m/s)", lambda m: metric(m, "rho_speed_gap_mps", "{:.2f}"))
-        row("RHO: \\|d_f(a_mix) − y\\| (m)", lambda m: metric(m, "rho_lateral_gap_m", "{:.2f}"))
-        row("RHO fallback rate", lambda m: "–" if rows[m]["rho_fallback_rate"] is None else f"{100 * rows[m]['rho_fallback_rate']:.1f} %")
-        row("RHO re-solves between decisions", lambda m: "–" if rows[m].get("rho_replans_per_decision") is None
-            else f"{rows[m]['rho_replans_per_decision']:.3f} per decision")
-        row("Mean λ", lambda m: "–" if rows[m]["lambda_mean"] is None else f"{rows[m]['lambda_mean']:.3f}")
-        row("Mean η", lambda m: "–" if rows[m]["eta_mean"] is None else f"{rows[m]['eta_mean']:.2f}")
-        lines.append("")
-        data["views"]["first30" if first else "full"] = {m: {k: v for k, v in rows[m].items()} for m in ms}
-    lines.append("Evaluation episodes use seeds 1000 + i (disjoint from training and periodic-evaluation seeds); "
-                 "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval. "
-                 "The paper's rows are its Table I (30 runs each; it has no RL+RHO column and gives no interval of the "
-                 "reward). The metric rows are defined in `selfevo_lite.evaluation` (units there); \"–\" where an "
-                 "evaluation was run before they were recorded, until the next `evaluate`. The TTC rows give the median of "
-                 "the episode minima over the episodes in which one was defined (their share in brackets): a gap "
-                 "that barely closes has a TTC of minutes, and a few such episodes would set a mean.")
-    lines.append("")
-    full = table_rows(results, None)
-    crashed = [m for m in METHODS if m in full and full[m]["collisions"]]
-    if crashed:
-        lines.append("## What the collisions were")
-        lines.append("")
-        lines.append("Read from the final scene of every evaluation episode that ended in a collision "
-                     "(`evaluation.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
-        lines.append("")
-        for m in crashed:
-            causes = full[m].get("crash_causes") or {}
-            told = sum(causes.values())
-            txt = ", ".join(f"{c}: {k}" for c, k in sorted(causes.items(), key=lambda kv: -kv[1]))
-            if told < full[m]["collisions"]:
-                txt += (", " if txt else "") + f"not recorded: {full[m]['collisions'] - told} (evaluated before crash reports)"
-            lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collision{'s' * (full[m]['collisions'] != 1)}): {txt}.")
-        lines.append("")
-        data["crash_causes"] = {m: full[m].get("crash_causes") or {} for m in crashed}
-    cl = claims(results, runs, refs)
-    data["claims"] = cl
-    if cl:
-        lines.append("## The paper's claims (and our own target) against these numbers")
-        lines.append("")
-        lines.append("\"holds\" only where the 95 % intervals separate the methods in the claimed direction, \"does not "
-                     "hold\" only where they separate the other way; otherwise \"not separable at this sample size\".")
-        lines.append("")
-        for c in cl:
-            lines.append(f"- **{c['verdict']}** — {c['claim']}: {c['evidence']}.")
-        lines.append("")
-    tim = timing_rows(runs)
-    data["timing"] = tim
-    if tim:
-        lines.append("## Training cost (measured)")
-        lines.append("")
-        lines.append("| method | seed | decisions | wall time (h) | decisions/s | training segments |")
-        lines.append("|---|---|---|---|---|---|")
-        for r in tim:
-            lines.append(f"| {r['method']} | {r['seed']} | {r['decisions']:,} | {r['wall_h']:.2f} | "
-                         f"{r['decisions_per_s']:.1f} | {r['segments']} |")
-        lines.append("")
-        lines.append("Wall time includes the periodic evaluations and checkpoint writes; one CPU core, torch threads 1, "
-                     "shared with other work. The paper's 800k steps: "
-                     "`python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000`.")
-    evs = [(m, results[m]) for m in METHODS if m in results]
-    if evs:
-        lines.append("")
-        lines.append("Evaluation speed (decisions per wall-clock second, no learning; measured while other jobs "
-                     "shared the 2 cores, so only a rough guide): " + ", ".join(
-                         f"{m} {r['decisions_per_s']:.1f}" for m, r in evs if r.get("decisions_per_s")) + ".")
-    return "\n".join(lines) + "\n", data
-
-
-def timing_rows(runs: dict) -> list[dict]:
-    out = []
-    for m in LEARNED:
-        for s, rec in sorted(runs.get(m, {}).items()):
-            t = rec["run"].get("timing", {})
-            if t.get("decisions"):
-                out.append({"method": m, "seed": s, "decisions": int(t["decisions"]), "wall_h": t["wall_s"] / 3600,
-                            "decisions_per_s": t["decisions_per_s"] or 0.0, "segments": len(t.get("segments", []))})
-    return out
 
 
 # --------------------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ import math
 import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 import pytest
 
@@ -16,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
 from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
-from selfevo_lite import agents, metrics, paths  # noqa: E402
+from selfevo_lite import agents, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
 from selfevo_lite.evaluation import cli_evaluate, evaluate, evaluate_scenario  # noqa: E402
@@ -51,11 +52,7 @@ def test_evaluate_json_schema(tmp_path):
 
 def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
     """Quick mode end to end: train rl_rho + proposed briefly, evaluate all five methods, draw every figure."""
-    import matplotlib
-
     matplotlib.use("Agg")
-    from selfevo_lite import plots
-
     runs_root, res_dir = tmp_path / "runs", tmp_path / "results"
     for m in ("rl", "rl_rho", "proposed"):
         cfg = tiny_cfg(m, total_steps=15, eval_every=10, checkpoint_every=10)
@@ -77,7 +74,7 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
     assert set(loaded) == set(agents.METHODS)
     st = plots.run_status(runs)
     assert "PARTIAL" in plots.status_line(st) and "1 seed(s)" in plots.status_line(st)
-    md, data = plots.results_table(loaded, runs, refs={})
+    md, data = results_table.results_table(loaded, runs, refs={})
     assert "30-run view" in md and "Full view" in md and "PARTIAL" in md
     assert {c["claim"] for c in data["claims"]} >= {"the proposed method collides least (the paper: 0 % against 3.3–10 %)",
                                                     "the proposed method has the highest cumulative reward"}
@@ -260,8 +257,6 @@ def _records(returns, speeds, crashes):
 def test_claim_verdicts_need_separated_intervals():
     """'holds' only when the 95 % intervals separate in the claimed direction, 'does not hold' only the other
     way, 'not separable at this sample size' otherwise."""
-    from selfevo_lite import plots
-
     rng = np.random.default_rng(0)
 
     def results(proposed_mean, rl_crashes):
@@ -275,7 +270,7 @@ def test_claim_verdicts_need_separated_intervals():
         return out
 
     def verdicts(res):
-        return {c["claim"]: c["verdict"] for c in plots.claims(res, {}, refs={})}
+        return {c["claim"]: c["verdict"] for c in results_table.claims(res, {}, refs={})}
 
     v = verdicts(results(650.0, 30))
     assert v["the proposed method has the highest cumulative reward"] == HOLDS

@@ -3,7 +3,7 @@
 import matplotlib.colors
 import matplotlib.pyplot
 
-from selfevo_lite import plots
+from selfevo_lite import plots, results_table
 from selfevo_lite.agents import LABELS
 from selfevo_lite.figstyle import COLORS
 from selfevo_lite.stats import summarise
@@ -31,7 +31,7 @@ def _row(md: str, view: str, name: str) -> str:
 
 def test_ttc_rows_are_medians_over_the_views_episodes_with_the_share_defined():
     res = _ttc_results()
-    md, data = plots.results_table(res, {}, refs={})
+    md, data = results_table.results_table(res, {}, refs={})
     lead = "Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)"
     ped = "Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)"
     # 30-run view: the first 30 episodes of seed 0: 24 with a lead TTC (23 × 2.5 s and one 5000 s); the mean
@@ -47,11 +47,11 @@ def test_ttc_rows_are_medians_over_the_views_episodes_with_the_share_defined():
 
 def test_median_of_minima_counts_only_episodes_that_recorded_the_field():
     eps = [{"min_ttc_lead_s": 3.0}, {"min_ttc_lead_s": None}, {"min_ttc_lead_s": 1.0}, {"min_ttc_lead_s": 1e4}, {}]
-    assert plots.median_of_minima(eps, "min_ttc_lead_s") == {"median": 3.0, "defined": 3, "episodes": 4, "share": 0.75}
-    assert plots.median_of_minima([{}, {}], "min_ttc_lead_s") == {"median": None, "defined": 0, "episodes": 0,
+    assert results_table.median_of_minima(eps, "min_ttc_lead_s") == {"median": 3.0, "defined": 3, "episodes": 4, "share": 0.75}
+    assert results_table.median_of_minima([{}, {}], "min_ttc_lead_s") == {"median": None, "defined": 0, "episodes": 0,
                                                                    "share": None}
     bare = [{k: v for k, v in _episode(0, 0, 1.0, 2.0).items() if not k.startswith("min_ttc")}]
-    md, _ = plots.results_table({"rule": dict(summarise("rule", bare), episode_records=bare)}, {}, refs={})
+    md, _ = results_table.results_table({"rule": dict(summarise("rule", bare), episode_records=bare)}, {}, refs={})
     assert _row(md, "Full view", "Min. TTC to the lead vehicle") == "–"  # evaluated before the field existed
 
 

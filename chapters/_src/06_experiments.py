@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents, manifest, mixing, plots
+from selfevo_lite import agents, manifest, mixing, plots, results_table
 from selfevo_lite.evaluation import evaluate, shipped_policies
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.training import Trainer, run_decisions
@@ -139,7 +139,7 @@ else:
 
 # %%
 if results:
-    md, data = plots.results_table(results, runs)
+    md, data = results_table.results_table(results, runs)
     for c in data["claims"]:
         print(f"{c['verdict'].upper()} ({c['source']}) — {c['claim']}")
         print("    " + c["evidence"])
@@ -237,7 +237,7 @@ for k, v in res["metrics"].items():
 # Expected wall time, from the measured rates in the table's "Training cost" section (one CPU core):
 
 # %%
-for r in plots.timing_rows(runs):
+for r in results_table.timing_rows(runs):
     rate = r["decisions_per_s"]
     print(f"{r['method']:9s} seed {r['seed']}: {r['decisions']:,} decisions so far at {rate:.1f}/s → "
           f"200k ≈ {200_000 / rate / 3600:.1f} h, 800k ≈ {800_000 / rate / 3600:.1f} h")
