@@ -82,7 +82,7 @@ plt.show()
 # | 3 | the λ-mixed SAC (policy mixing) | IV.A, IV.C | `mixing`, `agents` |
 # | 4 | the η discretisation of the lateral target | IV.D | `discretise` |
 # | 5 | the receding-horizon optimiser | V | `rho` (a package: `reference`, `config`, `predict`, `rows`, `nlp`, `optimizer`, `closed_loop`, `timing`) |
-# | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `ablation`, `plots`, `figures` |
+# | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `metrics`, `ablation`, `plots`, `results_table`, `figures` |
 # | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `episode_log`, `plots_ch7`, `bev`, `replay3d` |
 #
 # Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the
