@@ -98,7 +98,8 @@ class TrainConfig:
     init_weight_scale: float = 0.01
     """Scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets."""
     env: dict = field(default_factory=_book_env)
-    """Env config overrides (``decision_steps`` 5: one decision = 0.5 s for every method)."""
+    """Env config overrides (``decision_steps`` 5: one decision = 0.5 s for every method); a YAML or
+    ``--set`` ``env`` block is laid over this default key by key (:func:`load_train_config`)."""
     wrapper: dict = field(default_factory=dict)
     """:class:`~selfevo_lite.mixing.WrapperConfig` overrides (rl_rho, proposed)."""
     rho: dict = field(default_factory=dict)
@@ -178,7 +179,9 @@ def preset_overrides(name: str, method: str) -> dict[str, Any]:
 def load_train_config(method: str, path: str | Path | None = None, preset: str = "default",
                       **overrides: Any) -> TrainConfig:
     """The method's YAML config (``selfevo_lite/configs/<method>.yaml`` unless ``path``), then the preset's
-    values (:data:`PRESETS`; its ``rho`` keys laid over the YAML's ``rho`` block), then ``overrides``."""
+    values (:data:`PRESETS`; its ``rho`` keys laid over the YAML's ``rho`` block), then ``overrides``.
+    ``env`` blocks are laid key by key over the book's env (:attr:`TrainConfig.env`'s default): a YAML
+    or ``--set env={...}`` names only the keys it changes."""
     agents.check_method(method, agents.LEARNED)
     check_preset(preset)
     path = Path(path) if path else CONFIG_DIR / f"{method}.yaml"
@@ -193,11 +196,21 @@ def load_train_config(method: str, path: str | Path | None = None, preset: str =
     vals["method"] = method
     for k, v in preset_overrides(preset, method).items():
         vals[k] = {**(vals.get(k) or {}), **v} if isinstance(v, dict) else v
+    env = {**_book_env(), **_mapping(vals.get("env"), path, "env")}
     vals.update(overrides)
+    vals["env"] = {**env, **_mapping(overrides.get("env"), "--set", "env")}
     try:
         return from_dict(TrainConfig, vals)
     except ValueError as exc:
         raise UserError(f"{path}: {exc}") from None
+
+
+def _mapping(v: Any, where: Any, name: str) -> dict:
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise UserError(f"{where}: {name} = {v!r}: expected a mapping of env config keys")
+    return v
 
 
 def book_env_config() -> dict:

@@ -114,3 +114,16 @@ def test_train_bench_quick_prints_the_keys():
     assert set(out["proposed"]) >= {"default", "fast"} and out["reference"]["timed_decisions"] >= 4
     assert out["proposed"]["fast"]["sac_updates"] < out["proposed"]["fast"]["timed_decisions"]
     assert out["ratio"] == pytest.approx(out["ours_decisions_per_s"] / out["reference_decisions_per_s"], rel=1e-2)
+
+
+def test_env_blocks_are_laid_over_the_book_env(tmp_path):
+    """A YAML or --set env block names only the keys it changes; the book's env keeps the rest."""
+    book = TrainConfig().env
+    assert load_train_config("rl", env={"duration_s": 6.0}).env == {**book, "duration_s": 6.0}
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("env: {duration_s: 7.0}\n")
+    assert load_train_config("rl", cfg).env == {**book, "duration_s": 7.0}
+    assert load_train_config("rl", cfg, env={"vehicles_count": 3}).env == {**book, "duration_s": 7.0,
+                                                                          "vehicles_count": 3}
+    with pytest.raises(ValueError, match="env = 3"):
+        load_train_config("rl", env=3)
