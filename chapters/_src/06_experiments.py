@@ -115,7 +115,9 @@ plt.show()
 # them measure *how* each method drives (definitions and units in the `selfevo_lite.evaluation`
 # docstring): route completion and time to destination; collisions per 1,000 km driven, by what was
 # hit; the smallest time to collision with the lead vehicle in the ego's lane and with pedestrians
-# crossing its path, and the smallest clearance to a pedestrian; comfort as the peak jerk, the peak
+# crossing its path (the median of the episodes' minima, with the share of episodes that had one: in an
+# episode where a gap barely closes the minimum is minutes, and a mean would report those), and the
+# smallest clearance to a pedestrian; comfort as the peak jerk, the peak
 # lateral acceleration and the share of 0.1 s steps within nuPlan's comfort limits; and, for the RHO
 # methods, how far the executed speed and lateral position end from $a_{mix}$ after each decision. They
 # are computed in every evaluation from the scene of every simulation step; an evaluation JSON written
