@@ -48,7 +48,8 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
 * **Actions**: ``env.step(a)``, a = [acceleration, steering] ∈ [-1, 1]² ↦ [±ACCEL_MAX_MPS2, ±STEER_MAX_RAD]
   (v ← v + a·T), held for ``decision_steps`` sim steps; or ``env.unwrapped.step_controls(u)`` with
   u of shape (k, 2) = [v (m/s), δ_f (rad)] per 0.1 s sim step (the RHO's inputs).
-  With ``steer_rate_max_radps`` set, δ_f follows the commanded steering at that rate (direct control only).
+  With ``steer_rate_max_radps`` set, δ_f follows the commanded steering at that rate, and with
+  ``direct_steer_max_rad`` set, a[1] = ±1 ↦ ± that angle instead (direct control only).
 * **Termination**: collision with a vehicle, pedestrian or obstacle, or leaving the road (the ego's
   centre outside [l_min, l_max] or heading more than 90° off the road) → terminated with r_c; arrival →
   terminated with r_s; ``duration_s`` → truncated.
@@ -344,7 +345,8 @@ class MixedTrafficEnv(AbstractEnv):
             raise ValueError(f"MixedTrafficEnv.step: action must be 2 finite numbers [accel, steer] in [-1, 1], got {action!r}")
         a = np.clip(a, -1.0, 1.0)
         ego = self.vehicle
-        acc, steer = a[0] * ACCEL_MAX_MPS2, a[1] * STEER_MAX_RAD
+        steer_max = self.env_cfg.direct_steer_max_rad or STEER_MAX_RAD
+        acc, steer = a[0] * ACCEL_MAX_MPS2, a[1] * steer_max
         self._last_action = a
         return self._advance([("accel", acc, steer)] * self.env_cfg.decision_steps)
 

@@ -53,6 +53,7 @@ class EnvConfig:
     | pedestrian_close_margin_m | 3.0 | m | m_c of that bound: the gap left when the cautious driver stops |
     | pedestrian_at_fault_only | False | – | False: every touch between the ego and a pedestrian is a collision, also one where she walks into a car that stands or into its rear half (our pedestrians walk straight on and do not look); True (the ``calibrated`` variant): only a touch the ego drives into counts, by nuPlan's at-fault classes — the ego moves (> 0.05 m/s, nuPlan's stopped threshold) and she is ahead of the car's centre; otherwise she steps round the car |
     | steer_rate_max_radps | None | rad/s | None: ``step(a)`` sets δ_f to the commanded angle at once (±30° within one 0.1 s step); r: δ_f follows the command at most r·0.1 s per sim step, the steering actuator the RHO plans with (its ``steer_rate_max_radps``, 0.6 rad/s). Acts on direct control (the ``rl`` baseline) only; the RHO's plans already obey it |
+    | direct_steer_max_rad | None | rad | None: ``step(a)`` maps a[1] = ±1 to ±STEER_MAX_RAD (30°); δ: to ±δ, a finer steering range for direct control (the ``rl`` baseline: at 13 m/s a 30° wheel held for one 0.5 s decision turns the car by about 1.5 rad). Clipped to STEER_MAX_RAD; the RHO's controls are not affected |
     | sudden_pedestrians | False | – | True: step out when the ego is 10–35 m away, no gate |
     | obstacles | [] | – | list of {x, y, length, width, heading} (m, m, m, m, rad) static boxes |
     | decision_steps | 1 | – | 0.1 s sim steps per ``step`` (decision period = decision_steps × 0.1 s) |
@@ -83,6 +84,7 @@ class EnvConfig:
     pedestrian_close_margin_m: float = 3.0
     pedestrian_at_fault_only: bool = False
     steer_rate_max_radps: float | None = None
+    direct_steer_max_rad: float | None = None
     sudden_pedestrians: bool = False
     obstacles: list = field(default_factory=list)
     decision_steps: int = 1
@@ -136,6 +138,8 @@ class EnvConfig:
               self.pedestrian_at_fault_only, "a bool")
         if self.steer_rate_max_radps is not None:
             positive("steer_rate_max_radps")
+        if self.direct_steer_max_rad is not None:
+            positive("direct_steer_max_rad")
         check(isinstance(self.sudden_pedestrians, bool), C, "sudden_pedestrians", self.sudden_pedestrians, "a bool")
         check(isinstance(self.fast_neighbours, bool), C, "fast_neighbours", self.fast_neighbours, "a bool")
         check(isinstance(self.obstacles, (list, tuple)), C, "obstacles", self.obstacles, "a list of dicts")
