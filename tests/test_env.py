@@ -426,3 +426,16 @@ def test_steer_rate_limit_on_direct_control():
     assert free.unwrapped.vehicle.steering == pytest.approx(STEER_MAX_RAD)
     with pytest.raises(ValueError, match="steer_rate_max_radps"):
         MixedTrafficEnv(dict(steer_rate_max_radps=0.0))
+
+
+def test_direct_steer_range():
+    """direct_steer_max_rad: a[1] = ±1 ↦ ± that angle on step(); the RHO's controls keep the full range."""
+    env = gym.make(ID, config=dict(QUIET, direct_steer_max_rad=0.1))
+    u = env.unwrapped
+    env.reset(seed=3)
+    env.step(np.array([0.0, -0.5]))
+    assert u.vehicle.steering == pytest.approx(-0.05)
+    u.step_controls(np.array([[8.0, 0.4]]))
+    assert u.vehicle.steering == pytest.approx(0.4)
+    with pytest.raises(ValueError, match="direct_steer_max_rad"):
+        MixedTrafficEnv(dict(direct_steer_max_rad=-1.0))
