@@ -486,6 +486,10 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
 #   numbers) and with the yield rule (`ped_yield`).
 # * `bc_rho_ped_stopping`, `bc_rho_ped_yield`: BC+RHO (100 episodes), which has nothing to train, with
 #   the default RHO and with the yield rule.
+# * `calibrated_*`: the same comparisons in the calibrated variant of chapter 1 (close step-outs, and
+#   only the pedestrian contacts the ego drives into counted), 300 episodes each: the shipped proposed
+#   policies with the default RHO (`calibrated_proposed_ped_stopping`) and with the yield rule, and
+#   BC+RHO with the yield rule (its default-RHO line is chapter 1's `calibration_bc_rho.json`).
 
 # %%
 abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []
@@ -499,8 +503,17 @@ if not abl:
     print("no ablation results shipped (data/results/ablation/): run python -m selfevo_lite rho-ablation")
 
 # %% [markdown]
-# For the learned policies the rule removes the pedestrian collisions and costs a little speed; for
-# BC+RHO it costs arrivals. Every addition of this section has such a price, because each is
+# In the book's variant, for the learned policies the rule removes the pedestrian collisions and costs
+# a little speed; for BC+RHO it costs arrivals. Those collisions were pedestrians walking into an ego
+# that had stopped in their path, which the calibrated variant no longer counts. What the calibrated
+# variant adds are close step-outs: a pedestrian who steps out when the ego, at its speed, can no longer
+# stop before her path. The rule acts only on pedestrians the ego can still stop for, so it cannot
+# prevent those, and the `calibrated_proposed_*` lines show it. That is why the runs of chapter 6 keep
+# the default (`"stopping"`): in the scenario they are trained in, the rule's benefit is gone and its
+# price is not. Avoiding a close step-out takes a lower speed near a kerb where someone waits, which
+# is for the policy to learn.
+#
+# Every addition of this section has such a price, because each is
 # conservative: the merge guard makes a lane change wait while a car two lanes over is alongside,
 # although most such cars never move, and the stopping-time sweep slows the ego for pedestrians who
 # would have cleared the lane in time. The defaults are the set the shipped policies were trained with.

@@ -38,7 +38,8 @@ from IPython.display import Markdown, display
 from selfevo_lite import agents, manifest, mixing, plots, results_table
 from selfevo_lite.evaluation import evaluate, shipped_policies
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
-from selfevo_lite.training import Trainer, run_decisions
+from selfevo_lite.kinematics import bicycle_rollout
+from selfevo_lite.training import Trainer, read_csv, run_decisions
 
 torch.set_num_threads(1)
 
@@ -190,6 +191,58 @@ if crashes:
                        rho={"pedestrian_lookahead": "yield"}, rho_on_trained=True, progress=False)["episode_records"][0]
     print(f"the same episode with pedestrian_lookahead='yield': crashed={again['crashed']}, "
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
+
+# %% [markdown]
+# ## The RL baseline: why it leaves the road, and what we tried
+#
+# RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle
+# to $a_1 \cdot 30°$ at once, and the angle is held for the whole 0.5 s decision. Most of its collisions
+# are not with anyone: it leaves the road while changing lanes (the shipped evaluation's causes below).
+# The kinematic bicycle says why. One decision at a steering angle $\delta$ turns the car by
+# $\Delta\varphi = v \tan\delta / L \cdot 0.5\,$s, and the next decision starts from that heading:
+
+# %%
+for v in (6.6, 13.0):
+    for delta in (np.radians(30.0), np.radians(10.0), 0.1):
+        z = bicycle_rollout([0.0, 0.0, 0.0], [[v, delta]] * 5)  # one decision = 5 sim steps of 0.1 s
+        print(f"v = {v:4.1f} m/s, δ = {np.degrees(delta):4.1f}°: heading after one decision {np.degrees(z[-1, 2]):5.1f}°, "
+              f"lateral move {z[-1, 1]:.2f} m, and {v * np.sin(z[-1, 2]):.1f} m/s towards the road edge from then on")
+rl_eval = results.get("rl", {})
+print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_eval.get("episodes_total"), "episodes:",
+      rl_eval.get("crash_causes"))
+
+# %% [markdown]
+# A 4 m lane leaves no room for a heading error of tens of degrees: a lane change needs a few degrees
+# held for a second or two, which a policy that can only pick a whole 0.5 s of wheel angle in $[-30°,
+# 30°]$ must hit with a precision of a few per cent of its range, every decision. Two changes keep the
+# reward and the decision period and give direct control a steering a driver would recognise; each was
+# trained with seed 0 for 25k decisions in the book's variant, like the first 25k decisions of the
+# shipped RL run, and its 25k policy evaluated on the table's first 100 episodes:
+#
+# * `steer_rate`: a steering actuator (`env.steer_rate_max_radps = 0.6`, the RHO's own rate limit): the
+#   wheel follows the command at 0.6 rad/s, so one decision changes it by at most 17°;
+# * `steer_range`: a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
+#
+# `baseline` is the same 25k decisions without either change (the shipped configuration). The commands
+# are in `data/MANIFEST` beside each file of `data/results/rl_variants/`.
+
+# %%
+variants_dir = paths.RESULTS / "rl_variants"
+for vdir in sorted(p for p in variants_dir.glob("*") if p.is_dir()) if variants_dir.exists() else []:
+    run = json.loads((vdir / "run.json").read_text())
+    eps = [e for e in read_csv(vdir / "train_episodes.csv") if int(e["end_step"]) > run["num_timesteps"] // 2]
+    share = {k: sum(float(e[k]) for e in eps) / len(eps) for k in ("crashed", "arrived")}
+    line = (f"{vdir.name:12s} env {({k: v for k, v in run['config']['env'].items() if k != 'decision_steps'})}: "
+            f"training episodes of the second half: {100 * share['crashed']:.0f} % crashed, "
+            f"{100 * share['arrived']:.0f} % arrived")
+    if (vdir / "eval.json").exists():
+        ev = json.loads((vdir / "eval.json").read_text())
+        line += (f"; evaluation of the {ev['policy_steps'][0]}-decision policy: {ev['collisions']}/{ev['episodes_total']} "
+                 f"collisions {ev['crash_causes']}, {100 * ev['success_rate']:.0f} % arrived, "
+                 f"{ev['avg_speed']['mean']:.1f} m/s")
+    print(line)
+if not variants_dir.exists():
+    print("no RL variants shipped (data/results/rl_variants/)")
 
 # %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
