@@ -216,15 +216,17 @@ print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_
 # held for a second or two, which a policy that can only pick a whole 0.5 s of wheel angle in $[-30°,
 # 30°]$ must hit with a precision of a few per cent of its range, every decision. Two changes keep the
 # reward and the decision period and give direct control a steering a driver would recognise; each was
-# trained with seed 0 for 25k decisions in the book's variant, like the first 25k decisions of the
-# shipped RL run, and its 25k policy evaluated on the table's first 100 episodes:
+# trained with seed 0 for 25k decisions in the book's variant, and its 25k policy evaluated on the
+# table's first 100 episodes:
 #
 # * `steer_rate`: a steering actuator (`env.steer_rate_max_radps = 0.6`, the RHO's own rate limit): the
 #   wheel follows the command at 0.6 rad/s, so one decision changes it by at most 17°;
 # * `steer_range`: a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
 #
-# `baseline` is the same 25k decisions without either change (the shipped configuration). The commands
-# are in `data/MANIFEST` beside each file of `data/results/rl_variants/`.
+# `baseline` is the same 25k decisions without either change (the shipped configuration), trained the
+# same way as the two variants. The commands are in `data/MANIFEST` beside each file of
+# `data/results/rl_variants/`. 25k decisions is an eighth of a table run and one seed: these lines can
+# show a change that breaks the baseline, not a small gain.
 
 # %%
 variants_dir = paths.RESULTS / "rl_variants"
