@@ -215,13 +215,17 @@ print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_
 # A 4 m lane leaves no room for a heading error of tens of degrees: a lane change needs a few degrees
 # held for a second or two, which a policy that can only pick a whole 0.5 s of wheel angle in $[-30°,
 # 30°]$ must hit with a precision of a few per cent of its range, every decision. Two changes keep the
-# reward and the decision period and give direct control a steering a driver would recognise; each was
-# trained with seed 0 for 25k decisions in the book's variant, and its 25k policy evaluated on the
-# table's first 100 episodes:
+# reward and the decision period and give direct control a steering a driver would recognise:
 #
-# * `steer_rate`: a steering actuator (`env.steer_rate_max_radps = 0.6`, the RHO's own rate limit): the
-#   wheel follows the command at 0.6 rad/s, so one decision changes it by at most 17°;
-# * `steer_range`: a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
+# * a steering actuator (`env.steer_rate_max_radps = 0.6`, the RHO's own rate limit): the wheel follows
+#   the command at 0.6 rad/s, so one decision changes it by at most 17°;
+# * a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
+#
+# Below, `steer_range` is the second, trained with seed 0 for 25k decisions in the book's variant, and
+# its 25k policy evaluated on the table's first 100 episodes. The actuator makes the steering angle a
+# state the policy has to steer back from, and over its first 25k decisions it crashed in about half of
+# its training episodes, four times as often as the baseline, so it is not pursued (that run is not
+# shipped; its command is the one of `steer_range` with `env={steer_rate_max_radps: 0.6}`).
 #
 # `baseline` is the same 25k decisions without either change (the shipped configuration), trained the
 # same way as the two variants. The commands are in `data/MANIFEST` beside each file of
