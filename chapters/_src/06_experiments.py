@@ -223,9 +223,9 @@ print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_
 #
 # Below, `steer_range` is the second, trained with seed 0 for 25k decisions in the book's variant, and
 # its 25k policy evaluated on the table's first 100 episodes. The actuator makes the steering angle a
-# state the policy has to steer back from, and over its first 25k decisions it crashed in about half of
-# its training episodes, four times as often as the baseline, so it is not pursued (that run is not
-# shipped; its command is the one of `steer_range` with `env={steer_rate_max_radps: 0.6}`).
+# state the policy has to steer back from (a command of 0 no longer straightens the wheels), a harder
+# problem for SAC; to try it, run the `steer_range` command of `data/MANIFEST` with
+# `--set 'env={steer_rate_max_radps: 0.6}'` and another `--run-dir`.
 #
 # `baseline` is the same 25k decisions without either change (the shipped configuration), trained the
 # same way as the two variants. The commands are in `data/MANIFEST` beside each file of
