@@ -35,10 +35,11 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents, manifest, mixing, plots
+from selfevo_lite import agents, manifest, mixing, plots, results_table
 from selfevo_lite.evaluation import evaluate, shipped_policies
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
-from selfevo_lite.training import Trainer, run_decisions
+from selfevo_lite.kinematics import bicycle_rollout
+from selfevo_lite.training import Trainer, read_csv, run_decisions
 
 torch.set_num_threads(1)
 
@@ -115,7 +116,9 @@ plt.show()
 # them measure *how* each method drives (definitions and units in the `selfevo_lite.evaluation`
 # docstring): route completion and time to destination; collisions per 1,000 km driven, by what was
 # hit; the smallest time to collision with the lead vehicle in the ego's lane and with pedestrians
-# crossing its path, and the smallest clearance to a pedestrian; comfort as the peak jerk, the peak
+# crossing its path (the median of the episodes' minima, with the share of episodes that had one: in an
+# episode where a gap barely closes the minimum is minutes, and a mean would report those), and the
+# smallest clearance to a pedestrian; comfort as the peak jerk, the peak
 # lateral acceleration and the share of 0.1 s steps within nuPlan's comfort limits; and, for the RHO
 # methods, how far the executed speed and lateral position end from $a_{mix}$ after each decision. They
 # are computed in every evaluation from the scene of every simulation step; an evaluation JSON written
@@ -139,7 +142,7 @@ else:
 
 # %%
 if results:
-    md, data = plots.results_table(results, runs)
+    md, data = results_table.results_table(results, runs)
     for c in data["claims"]:
         print(f"{c['verdict'].upper()} ({c['source']}) — {c['claim']}")
         print("    " + c["evidence"])
@@ -190,6 +193,64 @@ if crashes:
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
 # %% [markdown]
+# ## The RL baseline: why it leaves the road, and what we tried
+#
+# RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle
+# to $a_1 \cdot 30°$ at once, and the angle is held for the whole 0.5 s decision. Most of its collisions
+# are not with anyone: it leaves the road while changing lanes (the shipped evaluation's causes below).
+# The kinematic bicycle says why. One decision at a steering angle $\delta$ turns the car by
+# $\Delta\varphi = v \tan\delta / L \cdot 0.5\,$s, and the next decision starts from that heading:
+
+# %%
+for v in (6.6, 13.0):
+    for delta in (np.radians(30.0), np.radians(10.0), 0.1):
+        z = bicycle_rollout([0.0, 0.0, 0.0], [[v, delta]] * 5)  # one decision = 5 sim steps of 0.1 s
+        print(f"v = {v:4.1f} m/s, δ = {np.degrees(delta):4.1f}°: heading after one decision {np.degrees(z[-1, 2]):5.1f}°, "
+              f"lateral move {z[-1, 1]:.2f} m, and {v * np.sin(z[-1, 2]):.1f} m/s towards the road edge from then on")
+rl_eval = results.get("rl", {})
+print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_eval.get("episodes_total"), "episodes:",
+      rl_eval.get("crash_causes"))
+
+# %% [markdown]
+# A 4 m lane leaves no room for a heading error of tens of degrees: a lane change needs a few degrees
+# held for a second or two, which a policy that can only pick a whole 0.5 s of wheel angle in $[-30°,
+# 30°]$ must hit with a precision of a few per cent of its range, every decision. Two changes keep the
+# reward and the decision period and give direct control a steering a driver would recognise:
+#
+# * a steering actuator (`env.steer_rate_max_radps = 0.6`, the RHO's own rate limit): the wheel follows
+#   the command at 0.6 rad/s, so one decision changes it by at most 17°;
+# * a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
+#
+# Below, `steer_range` is the second, trained with seed 0 for 25k decisions in the book's variant, and
+# its 25k policy evaluated on the table's first 100 episodes. The actuator makes the steering angle a
+# state the policy has to steer back from (a command of 0 no longer straightens the wheels), a harder
+# problem for SAC; to try it, run the `steer_range` command of `data/MANIFEST` with
+# `--set 'env={steer_rate_max_radps: 0.6}'` and another `--run-dir`.
+#
+# `baseline` is the same 25k decisions without either change (the shipped configuration), trained the
+# same way as the two variants. The commands are in `data/MANIFEST` beside each file of
+# `data/results/rl_variants/`. 25k decisions is an eighth of a table run and one seed: these lines can
+# show a change that breaks the baseline, not a small gain.
+
+# %%
+variants_dir = paths.RESULTS / "rl_variants"
+for vdir in sorted(p for p in variants_dir.glob("*") if p.is_dir()) if variants_dir.exists() else []:
+    run = json.loads((vdir / "run.json").read_text())
+    eps = [e for e in read_csv(vdir / "train_episodes.csv") if int(e["end_step"]) > run["num_timesteps"] // 2]
+    share = {k: sum(float(e[k]) for e in eps) / len(eps) for k in ("crashed", "arrived")}
+    line = (f"{vdir.name:12s} env {({k: v for k, v in run['config']['env'].items() if k != 'decision_steps'})}: "
+            f"training episodes of the second half: {100 * share['crashed']:.0f} % crashed, "
+            f"{100 * share['arrived']:.0f} % arrived")
+    if (vdir / "eval.json").exists():
+        ev = json.loads((vdir / "eval.json").read_text())
+        line += (f"; evaluation of the {ev['policy_steps'][0]}-decision policy: {ev['collisions']}/{ev['episodes_total']} "
+                 f"collisions {ev['crash_causes']}, {100 * ev['success_rate']:.0f} % arrived, "
+                 f"{ev['avg_speed']['mean']:.1f} m/s")
+    print(line)
+if not variants_dir.exists():
+    print("no RL variants shipped (data/results/rl_variants/)")
+
+# %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
 #
 # The same commands as the book's, with tiny sizes (quick mode: ~60 decisions), into a temporary
@@ -237,7 +298,7 @@ for k, v in res["metrics"].items():
 # Expected wall time, from the measured rates in the table's "Training cost" section (one CPU core):
 
 # %%
-for r in plots.timing_rows(runs):
+for r in results_table.timing_rows(runs):
     rate = r["decisions_per_s"]
     print(f"{r['method']:9s} seed {r['seed']}: {r['decisions']:,} decisions so far at {rate:.1f}/s → "
           f"200k ≈ {200_000 / rate / 3600:.1f} h, 800k ≈ {800_000 / rate / 3600:.1f} h")
