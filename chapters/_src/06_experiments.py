@@ -251,6 +251,13 @@ if not variants_dir.exists():
     print("no RL variants shipped (data/results/rl_variants/)")
 
 # %% [markdown]
+# With the finer range the policy stays on the road, drives and arrives; the baseline of the same length
+# has learnt mostly to crawl. It meets more pedestrians because it drives past more of them, which is
+# the comparison the RL column of the table is for. One seed and 25k decisions cannot rank the two
+# finely, but they can say which steering a direct-control baseline needs; the table's RL column is
+# still the shipped configuration.
+
+# %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
 #
 # The same commands as the book's, with tiny sizes (quick mode: ~60 decisions), into a temporary
