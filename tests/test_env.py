@@ -317,19 +317,7 @@ def test_env_variants_valid_named_and_deterministic():
     a, b, c = _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 5)
     assert np.array_equal(a, b) and (a.shape != c.shape or not np.array_equal(a, c))
     # the book variant is the default env: the same episode
-    assert np.array_equal(_variant_rollout("book", 4), _rollout_cfg(book_env_config(), 4))
-
-
-def _rollout_cfg(cfg, seed, n=60):
-    env = gym.make(ID, config=cfg)
-    obs, _ = env.reset(seed=seed)
-    drv, out = RuleDriver(), [obs]
-    for _ in range(n):
-        obs, r, term, trunc, info = env.step(drv.act(env.unwrapped.scene()))
-        out += [obs, np.array([r, info["x"], info["y"], info["speed"]])]
-        if term or trunc:
-            break
-    return np.concatenate(out)
+    assert np.array_equal(_variant_rollout("book", 4), _rollout(4, 60, book_env_config()))
 
 
 @pytest.mark.parametrize("bad", [dict(pedestrian_close_share=1.5), dict(pedestrian_cautious_speed_mps=0.0),
