@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.plots import TARGET_STEPS, reference_return, curve_stats, load_curve_refs, load_results, load_runs, run_status, status_line
+from selfevo_lite.plots import (TARGET_STEPS, curve_stats, load_curve_refs, load_results, load_runs, reference_return,
+                                run_status, status_line)
 from selfevo_lite.stats import FAILS, HOLDS, UNSEPARATED, pooled_mean_ci, separation, speed_ci, summarise, verdict
 
 #: The paper's Table I (30 runs each; no RL+RHO column): cumulative reward, average speed (m/s) ± its std,
@@ -30,6 +31,7 @@ PAPER_TABLE = {
     "bc_rho": {"reward": 337.78, "speed": 9.28, "speed_std": 0.74, "collision_rate": 0.066},
     "proposed": {"reward": 415.04, "speed": 9.33, "speed_std": 0.48, "collision_rate": 0.0},
 }
+
 
 def view_episodes(res: dict, first: int | None) -> list[dict]:
     """The episode records a table view tabulates: all of them (``first`` None), or the first ``first``
