@@ -309,7 +309,7 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # there — when the ego's front is $\max(v\,t_{enter},\ d_{min})$ from the crossing, $t_{enter}$ her walk
 # into the path of an ego in the middle of its lane. She never comes closer than
 #
-# $$ d_{min} = v_c\,t_r + rac{v_c^2}{2 b_c} + m_c , $$
+# $$ d_{min} = v_c\,t_r + \frac{v_c^2}{2 b_c} + m_c , $$
 #
 # the stopping distance of a *cautious* driver at $v_c$ = `pedestrian_cautious_speed_mps` who reacts
 # within $t_r$ (one decision period) and brakes at $b_c$. That is the fairness guarantee: a driver no
