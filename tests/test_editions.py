@@ -221,7 +221,7 @@ def test_build_script_writes_instructor_notebooks(tmp_path):
 @pytest.mark.parametrize("src", SOURCES, ids=lambda p: p.stem)
 def test_chapter_sources_hold_no_control_characters(src):
     """A backslash lost in a generated string turns ``\\frac`` into a form feed and ``rac`` on the page:
-    no chapter source holds a control character other than the newline."""
+    no chapter source holds a control character other than the tab and the newline."""
     bad = [(i, line) for i, line in enumerate(src.read_text().split("\n"), 1)  # (splitlines would split at it)
            if re.search(r"[\x00-\x08\x0b-\x1f\x7f]", line)]
     assert not bad, [f"{src.name}:{i}: {line!r}" for i, line in bad]
