@@ -48,7 +48,7 @@ import torch.nn.functional as F
 from tqdm.auto import tqdm
 
 from selfevo_lite import demos, manifest, paths
-from selfevo_lite.config import check, finite, from_dict
+from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as cfg_asdict
 from selfevo_lite.state import EGO_FEATURES
 
@@ -57,7 +57,7 @@ EGO_DIM, NAVI_DIM, LIDAR_DIM = 9, 10, 240
 DEFAULT_PATHS = {"transformer": paths.MODELS / "basic_model.pt", "mlp": paths.MODELS / "mlp_model.pt"}
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError):
     """A model checkpoint is missing, truncated, corrupted or does not match its JSON (names the file)."""
 
 
@@ -557,11 +557,11 @@ def read_model_json(path: str | Path | None = None) -> dict:
 def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> _Normalised:
     """Load a checkpoint written by :func:`save_model` (transformer or MLP, as its JSON says).
 
-    Checks, in order, each failure raising :class:`CheckpointError` (a ``ValueError``) naming the file:
-    the ``.pt`` and ``.json`` exist; the ``.pt``'s sha256 equals the JSON's ``weights_sha256`` and, when
-    listed, ``data/MANIFEST``; ``torch.load(weights_only=True)`` succeeds; the state_dict matches the
-    config. With ``freeze`` the model is returned in eval mode with ``requires_grad=False`` (how the SAC
-    wrapper uses it).
+    Checks, in order, each failure raising :class:`CheckpointError` naming the file (a ``UserError``, so
+    the command line prints it as one line): the ``.pt`` and ``.json`` exist; the ``.pt``'s sha256
+    equals the JSON's ``weights_sha256`` and, when listed, ``data/MANIFEST``;
+    ``torch.load(weights_only=True)`` succeeds; the state_dict matches the config. With ``freeze`` the
+    model is returned in eval mode with ``requires_grad=False`` (how the SAC wrapper uses it).
     """
     path = Path(path or DEFAULT_PATHS["transformer"])
     if not path.exists():
