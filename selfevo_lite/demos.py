@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from selfevo_lite import manifest, paths
+from selfevo_lite.config import UserError
 from selfevo_lite.kinematics import DT_S
 
 #: Format version written into ``meta_json``.
@@ -64,7 +65,7 @@ _ARRAYS = {  # name -> (trailing shape, dtype)
 NO_PEDESTRIAN_M = 999.0
 
 
-class DemoFileError(ValueError):
+class DemoFileError(UserError):
     """A demonstration log is missing, truncated, corrupted or malformed (the message names the file)."""
 
 

@@ -212,3 +212,16 @@ def test_cli_help():
         with pytest.raises(SystemExit) as e:
             main([cmd, "--help"])
         assert e.value.code == 0
+
+
+@pytest.mark.parametrize("content", [None, b"not an npz"], ids=["missing", "damaged"])
+def test_a_bad_demonstration_log_is_a_one_line_error_on_the_command_line(tmp_path, capsys, content):
+    """train-bc on a missing or damaged log exits 2 with one line naming the file, no traceback."""
+    from selfevo_lite.cli import main
+
+    log = tmp_path / "demos.npz"
+    if content is not None:
+        log.write_bytes(content)
+    assert main(["train-bc", "--demos", str(log), "--out", str(tmp_path / "m.pt"), "--no-record"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "demos.npz" in err[0], err
