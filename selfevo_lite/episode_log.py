@@ -160,18 +160,18 @@ class EpisodeLog:
 
     @classmethod
     def load(cls, path: str | Path) -> "EpisodeLog":
-        """Read a log written by :meth:`save`; ``ValueError`` naming the file if it is not one."""
+        """Read a log written by :meth:`save`; UserError naming the file if it is missing or not one."""
         path = Path(path)
         if not path.exists():
-            raise ValueError(f"{path}: episode log not found (record it with 'python -m selfevo_lite record-episodes')")
+            raise UserError(f"{path}: episode log not found (record it with 'python -m selfevo_lite record-episodes')")
         try:
             with gzip.open(path, "rt") as f:
                 d = json.load(f)
         except (OSError, json.JSONDecodeError, EOFError) as exc:
-            raise ValueError(f"{path}: not a gzip-JSON episode log ({type(exc).__name__}: {exc})") from None
+            raise UserError(f"{path}: not a gzip-JSON episode log ({type(exc).__name__}: {exc})") from None
         missing = {"meta", "road", "frames"} - set(d)
         if missing or d.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"{path}: expected an episode log of format_version {FORMAT_VERSION} with keys meta, "
+            raise UserError(f"{path}: expected an episode log of format_version {FORMAT_VERSION} with keys meta, "
                              f"road, frames; got format_version {d.get('format_version')!r}, missing {sorted(missing)}")
         for p in d.get("plans", []):
             p["states"] = np.asarray(p["states"], dtype=float)

@@ -22,6 +22,7 @@ from importlib import metadata
 from pathlib import Path
 
 from selfevo_lite import paths
+from selfevo_lite.config import UserError
 
 
 def sha256_of(path: str | Path) -> str:
@@ -44,7 +45,7 @@ def read(manifest: Path | None = None) -> dict[str, dict]:
             continue
         parts = line.split(None, 3)
         if len(parts) < 3 or len(parts[0]) != 64 or not parts[2].isdigit():
-            raise ValueError(f"{manifest}:{n}: expected '<sha256> <path> <size> <command>', got {line!r}")
+            raise UserError(f"{manifest}:{n}: expected '<sha256> <path> <size> <command>', got {line!r}")
         out[parts[1]] = {"sha256": parts[0], "size": int(parts[2]),
                          "command": parts[3] if len(parts) > 3 else ""}
     return out
@@ -144,6 +145,19 @@ def provenance(command: str, seed: int | None = None, **extra) -> dict:
            "python": sys.version.split()[0], "platform": platform.platform(), "versions": versions}
     out.update(extra)
     return out
+
+
+def read_json(path: str | Path, what: str) -> dict:
+    """The JSON object in ``path``, a shipped file of kind ``what`` (e.g. "evaluation JSON"); a damaged
+    or unreadable file raises UserError naming it and what was expected."""
+    try:
+        obj = json.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: unreadable {what} ({exc}); expected a JSON object (regenerate it with the "
+                        "command data/MANIFEST lists for it)") from None
+    if not isinstance(obj, dict):
+        raise UserError(f"{path}: expected a JSON object ({what}), got {type(obj).__name__}")
+    return obj
 
 
 def dump_json(obj, path: str | Path) -> None:

@@ -20,14 +20,13 @@ title with the real numbers, and the table's header states the steps and seeds b
 
 from __future__ import annotations
 
-import json
 import textwrap
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from selfevo_lite import paths
+from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
 from selfevo_lite.training import read_csv
 from selfevo_lite.figstyle import COLORS
@@ -54,7 +53,7 @@ def load_runs(runs_root: Path | None = None) -> dict[str, dict[int, dict]]:
                 continue
             rec = {"curve": read_csv(sd / "learning_curve.csv")}
             rec["episodes"] = read_csv(sd / "train_episodes.csv") if (sd / "train_episodes.csv").exists() else []
-            rec["run"] = json.loads((sd / "run.json").read_text()) if (sd / "run.json").exists() else {}
+            rec["run"] = manifest.read_json(sd / "run.json", "run JSON") if (sd / "run.json").exists() else {}
             out.setdefault(m, {})[int(sd.name)] = rec
     return out
 
@@ -66,7 +65,7 @@ def load_results(results_dir: Path | None = None) -> dict[str, dict]:
     for m in METHODS:
         p = d / f"eval_{m}.json"
         if p.exists():
-            out[m] = json.loads(p.read_text())
+            out[m] = manifest.read_json(p, "evaluation JSON")
     return out
 
 
@@ -77,7 +76,7 @@ def load_curve_refs(results_dir: Path | None = None) -> dict[str, dict]:
     for m in ("bc_rho", "rule"):
         p = d / f"curve_ref_{m}.json"
         if p.exists():
-            out[m] = json.loads(p.read_text())
+            out[m] = manifest.read_json(p, "evaluation JSON")
     return out
 
 

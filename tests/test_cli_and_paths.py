@@ -223,3 +223,23 @@ def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, 
     assert merge[:2] == ["--merge", "data/results/parts/eval_rl_s0.json"]
     assert merge[merge.index("--json") + 1] == "data/results/eval_rl.json"
     assert evaluation._cli_path(tmp_path / "elsewhere.json") == str(tmp_path / "elsewhere.json")
+
+
+def test_a_damaged_manifest_or_result_file_is_a_one_line_error(tmp_path, monkeypatch, capsys):
+    """verify-data on a garbled MANIFEST line and figures on a damaged evaluation JSON: exit 2, one line
+    naming the file."""
+    from selfevo_lite import plots
+    from selfevo_lite.cli import main
+
+    man = tmp_path / "MANIFEST"
+    man.write_text("garbage line\n")
+    monkeypatch.setattr(paths, "MANIFEST", man)
+    assert main(["verify-data"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "MANIFEST:1" in err[0], err
+    bad = tmp_path / "eval_rule.json"
+    bad.write_text("{")
+    with pytest.raises(config.UserError, match="eval_rule.json: unreadable evaluation JSON"):
+        manifest.read_json(bad, "evaluation JSON")
+    with pytest.raises(config.UserError, match="eval_rule.json"):
+        plots.load_results(tmp_path)

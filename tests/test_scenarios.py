@@ -18,6 +18,7 @@ from selfevo_lite.episode_log import (
     sensor_traces,
     yaw_rate,
 )
+from selfevo_lite.config import UserError
 from selfevo_lite.kinematics import WHEELBASE_M
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.stats import summarise
@@ -289,9 +290,9 @@ def test_log_round_trip_and_deterministic_bytes(tmp_path, controls_log):
     assert np.allclose(back.plans[3]["states"], controls_log.plans[3]["states"], atol=1e-4)
     assert back.events == json.loads(json.dumps(controls_log.events)) or len(back.events) == len(controls_log.events)
     (tmp_path / "bad.json.gz").write_bytes(b"not gzip")
-    with pytest.raises(ValueError, match="bad.json.gz"):
+    with pytest.raises(UserError, match="bad.json.gz"):  # a UserError: one line on the command line
         EpisodeLog.load(tmp_path / "bad.json.gz")
-    with pytest.raises(ValueError, match="not found"):
+    with pytest.raises(UserError, match="not found"):
         EpisodeLog.load(tmp_path / "missing.json.gz")
 
 
