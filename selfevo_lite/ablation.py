@@ -32,7 +32,7 @@ import torch
 
 from selfevo_lite import config, manifest, paths, rho
 from selfevo_lite.agents import LEARNED, WRAPPED
-from selfevo_lite.config import UserError
+from selfevo_lite.config import ArgumentParser, UserError
 from selfevo_lite.evaluation import evaluate, merge_evaluations, shipped_policies
 from selfevo_lite.train_config import parse_set
 
@@ -106,7 +106,7 @@ def cli_rho_ablation(argv: list[str]) -> int:
     data/results/parts/eval_<method>_s<seed>.json, nothing driven) and <method>_<k>k[_<run>]_<tag>.json
     (every shipped policy over the same episodes with the changed RHO), each with its data/MANIFEST line.
     """
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite rho-ablation",
+    p = ArgumentParser(prog="python -m selfevo_lite rho-ablation",
                                 description=inspect.cleandoc(cli_rho_ablation.__doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--methods", nargs="+", default=list(RHO_POLICIES), choices=RHO_POLICIES)
@@ -196,7 +196,7 @@ def cli_crash_rerun(argv: list[str]) -> int:
     training seed's policy: with the RHO the policy was trained with, with the RHOConfig defaults, and with
     each --rho variant. Writes data/results/crash_rerun_<method>.json and its data/MANIFEST line.
     """
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite crash-rerun",
+    p = ArgumentParser(prog="python -m selfevo_lite crash-rerun",
                                 description=inspect.cleandoc(cli_crash_rerun.__doc__),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--method", default="proposed", choices=RHO_POLICIES)

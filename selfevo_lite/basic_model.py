@@ -33,7 +33,6 @@ training command, seed, data sha256, metrics, curves); same for ``mlp_model``. L
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -48,7 +47,7 @@ import torch.nn.functional as F
 from tqdm.auto import tqdm
 
 from selfevo_lite import demos, manifest, paths
-from selfevo_lite.config import UserError, check, finite, from_dict
+from selfevo_lite.config import ArgumentParser, UserError, check, finite, from_dict, output_file
 from selfevo_lite.config import asdict as cfg_asdict
 from selfevo_lite.state import EGO_FEATURES
 
@@ -590,10 +589,10 @@ def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> _No
 # ---------------------------------------------------------------------------------------------- CLI
 def cli_train_bc(argv: list[str]) -> int:
     """Train the basic model (transformer, or the MLP baseline) on the demonstration log and ship it."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite train-bc", description=cli_train_bc.__doc__)
+    p = ArgumentParser(prog="python -m selfevo_lite train-bc", description=cli_train_bc.__doc__)
     p.add_argument("--model", choices=("transformer", "mlp"), default="transformer")
     p.add_argument("--demos", type=Path, default=demos.DEFAULT_DEMOS, help="demonstration log (.npz)")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=output_file, default=None,
                    help="checkpoint path (default data/models/<basic|mlp>_model.pt; quick mode runs_local/quick_*.pt)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=None,

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.config import ArgumentParser, non_negative_int, positive_int
+from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
 from selfevo_lite.env import ENV_VARIANTS, EnvConfig, env_variant
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.raytasks import map_tasks
@@ -119,7 +119,7 @@ def cli_calibrate_env(argv: list[str]) -> int:
     p.add_argument("--jobs", type=positive_int, default=1, help="measurements at once, as Ray tasks (default 1: in this process)")
     p.add_argument("--chunk", type=positive_int, default=None, metavar="N",
                    help="with --jobs: episodes per task (default: all episodes of one driver and variant)")
-    p.add_argument("--json", default=str(paths.RESULTS / "calibration.json"), help="output path")
+    p.add_argument("--json", default=str(paths.RESULTS / "calibration.json"), type=output_file, help="output path")
     a = p.parse_args(argv)
     if a.seed + a.episodes > EVAL_SEED_LIMIT:
         p.error(f"--seed {a.seed}: evaluation seeds must lie below {EVAL_SEED_LIMIT}")

@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import tempfile
+from pathlib import Path
 from typing import Any, Mapping, TypeVar
 
 T = TypeVar("T")
@@ -82,6 +84,34 @@ def positive_int(text: str) -> int:
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: expected an int >= 1")
     return v
+
+
+def _writable_folder(folder: Path) -> None:
+    """Create ``folder`` (and its parents) and write a scratch file into it, or ArgumentTypeError."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{str(folder)!r}: cannot write into this folder "
+                                         f"({exc.strerror or exc})") from None
+
+
+def output_file(text: str) -> Path:
+    """argparse ``type`` of a file a command writes (``--json``, ``--out``): its folder must be writable,
+    checked before any work starts, so a long run does not fail at its last step."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: is a folder; expected a file name")
+    _writable_folder(path.parent if str(path.parent) else Path("."))
+    return path
+
+
+def output_folder(text: str) -> Path:
+    """argparse ``type`` of a folder a command writes into: created if missing, and writable."""
+    path = Path(text)
+    _writable_folder(path)
+    return path
 
 
 class ArgumentParser(argparse.ArgumentParser):

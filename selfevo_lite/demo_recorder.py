@@ -8,18 +8,16 @@ log in the :mod:`selfevo_lite.demos` format, the same as the shipped expert log,
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import selfevo_lite.env  # noqa: F401  (registers the env)
 from selfevo_lite import paths
-from selfevo_lite.config import check, finite
+from selfevo_lite.config import ArgumentParser, check, finite, output_file
 from selfevo_lite.demos import FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos
 from selfevo_lite.kinematics import DT_S
 
@@ -237,7 +235,7 @@ def _draw(screen, font, env, info, action, ep, n_ep) -> None:
 # ---------------------------------------------------------------------------------------------- CLI
 def cli_record_demos(argv: list[str]) -> int:
     """Drive the env yourself (keyboard, joystick or Logitech G29 wheel) and record demonstrations."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite record-demos", description=cli_record_demos.__doc__,
+    p = ArgumentParser(prog="python -m selfevo_lite record-demos", description=cli_record_demos.__doc__,
                                 epilog="Keyboard: arrows or WASD, R restarts the episode, Esc/Q finishes and saves. "
                                        "Then train on your log: python -m selfevo_lite train-bc --demos <out>")
     p.add_argument("--device", choices=("keyboard", "joystick"), default="keyboard")
@@ -252,7 +250,7 @@ def cli_record_demos(argv: list[str]) -> int:
     p.add_argument("--pedal-pressed", type=float, default=InputMapping.pedal_pressed)
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=1000, help="episode i uses env seed seed + i")
-    p.add_argument("--out", type=Path, default=None, help="output .npz (default runs_local/human_demos_<time>.npz)")
+    p.add_argument("--out", type=output_file, default=None, help="output .npz (default runs_local/human_demos_<time>.npz)")
     p.add_argument("--keep-crashes", action="store_true", help="keep episodes that end in a collision")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at 10 Hz")
     p.add_argument("--max-steps", type=int, default=None)

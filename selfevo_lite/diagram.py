@@ -6,13 +6,14 @@
 
 from __future__ import annotations
 
-import argparse
 
 import matplotlib
 
 matplotlib.use(matplotlib.get_backend() if matplotlib.get_backend().lower() != "macosx" else "Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import FancyArrowPatch, FancyBboxPatch  # noqa: E402
+
+from selfevo_lite.config import ArgumentParser, output_file  # noqa: E402
 
 #: block name -> (x, y, width, height, face colour, text); axes units 0..16 × 0..9
 BLOCKS: dict[str, tuple[float, float, float, float, str, str]] = {
@@ -83,8 +84,8 @@ def draw_architecture(figsize: tuple[float, float] = (12.0, 6.8)):
 
 def cli_architecture(argv: list[str]) -> int:
     """Save the architecture diagram as a PNG."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite architecture", description=cli_architecture.__doc__)
-    p.add_argument("--out", default="architecture.png", help="output PNG path (default: %(default)s)")
+    p = ArgumentParser(prog="python -m selfevo_lite architecture", description=cli_architecture.__doc__)
+    p.add_argument("--out", default="architecture.png", type=output_file, help="output PNG path (default: %(default)s)")
     ns = p.parse_args(argv)
     fig = draw_architecture()
     fig.savefig(ns.out, dpi=120)

@@ -48,7 +48,7 @@ from selfevo_lite import manifest, paths
 from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method, default_policy_path, load_policy,
                                  make_agent, make_env)
 from selfevo_lite.basic_model import load_basic_model
-from selfevo_lite.config import ArgumentParser, UserError, non_negative_int
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
@@ -537,7 +537,7 @@ def cli_record_episodes(argv: list[str]) -> int:
     p.add_argument("--seed", type=non_negative_int, default=0, help="reset seed of the episode")
     p.add_argument("--policy-seed", type=non_negative_int, default=None,
                    help="learned methods: use data/runs/<method>/<policy-seed>/policy.pt (default: the lowest shipped seed)")
-    p.add_argument("--out", default=None, help="folder (default data/episodes)")
+    p.add_argument("--out", default=None, type=output_folder, help="folder (default data/episodes)")
     p.add_argument("--skip-missing", action="store_true", help="skip learned methods without a shipped policy")
     a = p.parse_args(argv)
     folder = Path(a.out) if a.out else EPISODES

@@ -51,7 +51,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_file, positive_int
 from selfevo_lite.env import ENV_VARIANTS, env_variant
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.metrics import EpisodeMeter
@@ -403,7 +403,7 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2),
                    help="episodes per training seed (with --merge: keep the first N of each part; 0 = all)")
     p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (< 10 000 000)")
-    p.add_argument("--json", required=True, help="output path")
+    p.add_argument("--json", required=True, type=output_file, help="output path")
     p.add_argument("--policy", nargs="*", default=None,
                    help="policy.pt path(s) (default: every shipped data/runs/<method>/<seed>/policy.pt)")
     p.add_argument("--trace", type=non_negative_int, default=0, help="record per-decision traces of the first K episodes")

@@ -9,7 +9,6 @@ in the :mod:`selfevo_lite.demos` format and the data card (:func:`write_data_car
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from dataclasses import asdict, dataclass
@@ -21,6 +20,7 @@ from tqdm.auto import tqdm
 
 import selfevo_lite.env  # noqa: F401  (registers the env)
 from selfevo_lite import manifest, paths
+from selfevo_lite.config import ArgumentParser, output_file
 from selfevo_lite.demos import (DEFAULT_DEMOS, DEFAULT_HORIZON_S, FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos,
                                 summarise)
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S
@@ -318,10 +318,10 @@ model predicts the optimiser's terminal target); records whose window runs past 
 # ---------------------------------------------------------------------------------------------- CLI
 def cli_make_demos(argv: list[str]) -> int:
     """Drive the scripted careful expert and write the demonstration log + data card."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite make-demos", description=cli_make_demos.__doc__)
+    p = ArgumentParser(prog="python -m selfevo_lite make-demos", description=cli_make_demos.__doc__)
     p.add_argument("--episodes", type=int, default=None, help="episodes to keep (default 40; quick mode 2)")
     p.add_argument("--seed", type=int, default=0, help="attempt j uses env seed seed + j")
-    p.add_argument("--out", type=Path, default=None,
+    p.add_argument("--out", type=output_file, default=None,
                    help="output .npz (default data/demos/expert_demos.npz; quick mode runs_local/quick_demos.npz)")
     p.add_argument("--no-record", action="store_true", help="do not write the data/MANIFEST line")
     p.add_argument("--no-progress", action="store_true")

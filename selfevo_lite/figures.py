@@ -9,7 +9,6 @@ figures (:func:`selfevo_lite.plots_ch7.chapter7_figures`) into ``<out>/figures/`
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 
 from selfevo_lite import manifest, paths
+from selfevo_lite.config import ArgumentParser, output_folder
 from selfevo_lite.plots import FIGURES, load_results, load_runs
 from selfevo_lite.results_table import results_table
 from selfevo_lite.plots_ch7 import chapter7_figures
@@ -54,8 +54,8 @@ def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
 
 def cli_figures(argv: list[str]) -> int:
     """Regenerate every figure (data/results/figures/) and the results table (results.md/json)."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite figures", description=cli_figures.__doc__)
-    p.add_argument("--out", default=None, help="output folder (default data/results)")
+    p = ArgumentParser(prog="python -m selfevo_lite figures", description=cli_figures.__doc__)
+    p.add_argument("--out", default=None, type=output_folder, help="output folder (default data/results)")
     a = p.parse_args(argv)
     t0 = time.perf_counter()
     files = write_all(Path(a.out) if a.out else None)

@@ -26,7 +26,6 @@ keyframed (position, rotation, length) onto the latest plan's predicted ζ_0..ζ
 
 from __future__ import annotations
 
-import argparse
 import base64
 import html as _html
 import math
@@ -37,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from selfevo_lite.config import ArgumentParser, output_file
 from selfevo_lite.episode_log import EpisodeLog
 from selfevo_lite.figstyle import rgb_int
 
@@ -408,9 +408,9 @@ def write_replay(log: EpisodeLog, path: str | os.PathLike, stride: int = 2) -> P
 
 def cli_replay3d(argv: list[str]) -> int:
     """Write the self-contained 3D replay page (static HTML, opens offline) of a recorded episode."""
-    p = argparse.ArgumentParser(prog="python -m selfevo_lite replay3d", description=cli_replay3d.__doc__)
+    p = ArgumentParser(prog="python -m selfevo_lite replay3d", description=cli_replay3d.__doc__)
     p.add_argument("episode", help="an episode log (data/episodes/*.json.gz, from 'record-episodes')")
-    p.add_argument("--out", required=True, help="output .html path")
+    p.add_argument("--out", required=True, type=output_file, help="output .html path")
     p.add_argument("--stride", type=int, default=2, help="keyframe every N frames of 0.1 s")
     a = p.parse_args(argv)
     path = write_replay(EpisodeLog.load(a.episode), a.out, stride=a.stride)

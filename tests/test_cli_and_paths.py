@@ -243,3 +243,29 @@ def test_a_damaged_manifest_or_result_file_is_a_one_line_error(tmp_path, monkeyp
         manifest.read_json(bad, "evaluation JSON")
     with pytest.raises(config.UserError, match="eval_rule.json"):
         plots.load_results(tmp_path)
+
+
+@pytest.mark.parametrize("argv", [
+    ["evaluate", "--method", "rule", "--episodes", "1", "--json", "/proc/selfevo_test/x.json"],
+    ["figures", "--out", "/proc/selfevo_test"],
+    ["calibrate-env", "--episodes", "1", "--json", "/proc/selfevo_test.json"],
+], ids=["evaluate", "figures", "calibrate-env"])
+def test_an_unwritable_output_is_refused_before_any_work(argv, capsys):
+    """An output path whose folder cannot be written is a one-line error at once (exit 2), not a
+    traceback after the evaluation or figures have been computed."""
+    from selfevo_lite.cli import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "cannot write into this folder" in err[0], err
+
+
+def test_output_path_types_create_the_folder_and_reject_a_folder_as_file(tmp_path):
+    import argparse
+
+    out = config.output_file(str(tmp_path / "new" / "x.json"))
+    assert out == tmp_path / "new" / "x.json" and out.parent.is_dir() and not out.exists()
+    assert list(out.parent.iterdir()) == []  # the write check leaves nothing behind
+    with pytest.raises(argparse.ArgumentTypeError, match="is a folder"):
+        config.output_file(str(tmp_path))
+    assert config.output_folder(str(tmp_path / "figs")).is_dir()

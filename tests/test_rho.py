@@ -9,7 +9,7 @@ import pytest
 
 from selfevo_lite import kinematics, paths, rho
 from selfevo_lite.agents import WRAPPED, rho_config, rho_record
-from selfevo_lite.config import from_dict
+from selfevo_lite.config import UserError, from_dict
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv
 from selfevo_lite.train_config import load_train_config
 from selfevo_lite.rho import timing
@@ -421,9 +421,8 @@ def test_rho_bench_writes_the_timing_json(tmp_path):
     assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
     assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
     assert res["provenance"]["command"].startswith("python -m selfevo_lite rho-bench --scenes 12")
-    with pytest.raises(SystemExit) as err:
+    with pytest.raises(UserError, match="must be >= 1"):  # one line, exit 2 on the command line
         timing.cli_rho_bench(["--scenes", "0", "--out", str(out)])
-    assert err.value.code == 2
 
 
 # ------------------------------------------------------------------------------ re-check, merge guard

@@ -52,6 +52,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import discretise, manifest, paths
+from selfevo_lite.config import ArgumentParser, output_file
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.rho.closed_loop import drive, gap_target
 from selfevo_lite.rho.config import FAST, RHOConfig
@@ -372,9 +373,9 @@ def short(res: dict) -> dict:
 
 def cli_rho_bench(argv: list[str]) -> int:
     """``python -m selfevo_lite rho-bench [...]``: time the RHO, write data/results/rho_bench.json + its MANIFEST line."""
-    ap = argparse.ArgumentParser(prog="python -m selfevo_lite rho-bench", description=__doc__.split("\n\n")[0])
+    ap = ArgumentParser(prog="python -m selfevo_lite rho-bench", description=__doc__.split("\n\n")[0])
     add_arguments(ap)
-    ap.add_argument("--out", default=str(paths.RESULTS / "rho_bench.json"),
+    ap.add_argument("--out", default=str(paths.RESULTS / "rho_bench.json"), type=output_file,
                     help="where to write the JSON (default data/results/rho_bench.json; under data/ it is "
                          "also recorded in data/MANIFEST)")
     ns = ap.parse_args(argv)
