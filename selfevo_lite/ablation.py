@@ -107,8 +107,8 @@ def cli_rho_ablation(argv: list[str]) -> int:
     (every shipped policy over the same episodes with the changed RHO), each with its data/MANIFEST line.
     """
     p = ArgumentParser(prog="python -m selfevo_lite rho-ablation",
-                                description=inspect.cleandoc(cli_rho_ablation.__doc__),
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=inspect.cleandoc(cli_rho_ablation.__doc__),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--methods", nargs="+", default=list(RHO_POLICIES), choices=RHO_POLICIES)
     p.add_argument("--rho", nargs="+", required=True, metavar="KEY=VALUE",
                    help="RHOConfig overrides on the defaults, e.g. pedestrian_lookahead=yield")
@@ -197,8 +197,8 @@ def cli_crash_rerun(argv: list[str]) -> int:
     each --rho variant. Writes data/results/crash_rerun_<method>.json and its data/MANIFEST line.
     """
     p = ArgumentParser(prog="python -m selfevo_lite crash-rerun",
-                                description=inspect.cleandoc(cli_crash_rerun.__doc__),
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                       description=inspect.cleandoc(cli_crash_rerun.__doc__),
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--method", default="proposed", choices=RHO_POLICIES)
     p.add_argument("--rho", nargs="+", action="append", default=[], metavar="KEY=VALUE",
                    help="one variant: RHOConfig overrides on the defaults; repeat --rho for more variants")

@@ -103,7 +103,7 @@ def output_file(text: str) -> Path:
     path = Path(text)
     if path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r}: is a folder; expected a file name")
-    _writable_folder(path.parent if str(path.parent) else Path("."))
+    _writable_folder(path.parent)
     return path
 
 

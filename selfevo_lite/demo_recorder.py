@@ -236,8 +236,8 @@ def _draw(screen, font, env, info, action, ep, n_ep) -> None:
 def cli_record_demos(argv: list[str]) -> int:
     """Drive the env yourself (keyboard, joystick or Logitech G29 wheel) and record demonstrations."""
     p = ArgumentParser(prog="python -m selfevo_lite record-demos", description=cli_record_demos.__doc__,
-                                epilog="Keyboard: arrows or WASD, R restarts the episode, Esc/Q finishes and saves. "
-                                       "Then train on your log: python -m selfevo_lite train-bc --demos <out>")
+                       epilog="Keyboard: arrows or WASD, R restarts the episode, Esc/Q finishes and saves. "
+                              "Then train on your log: python -m selfevo_lite train-bc --demos <out>")
     p.add_argument("--device", choices=("keyboard", "joystick"), default="keyboard")
     p.add_argument("--joystick-index", type=int, default=0)
     p.add_argument("--steer-axis", type=int, default=InputMapping.steer_axis)

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-
 import matplotlib
 
 matplotlib.use(matplotlib.get_backend() if matplotlib.get_backend().lower() != "macosx" else "Agg")

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from selfevo_lite import paths
-from selfevo_lite.config import ArgumentParser
+from selfevo_lite.config import ArgumentParser, output_file, output_folder
 from selfevo_lite.exercises.grader import GRADE_LOG_ENV, list_exercises
 
 #: per-cell time limit (s), the same as the book's notebook test (tests/test_notebooks.py)
@@ -309,7 +309,7 @@ def cli_grade(argv: list[str]) -> int:
     """Execute one student's notebook headless and grade its exercises (Gradescope results.json)."""
     parser = ArgumentParser(prog="python -m selfevo_lite grade", description=cli_grade.__doc__)
     parser.add_argument("submission", type=Path, help="the student's notebook (.ipynb)")
-    parser.add_argument("--json", type=Path, default=None, metavar="results.json",
+    parser.add_argument("--json", type=output_file, default=None, metavar="results.json",
                         help="write Gradescope's autograder results.json here")
     _common(parser)
     args = parser.parse_args(argv)
@@ -335,8 +335,8 @@ def cli_grade_all(argv: list[str]) -> int:
     """Grade every notebook of a folder into one CSV (one column per exercise, and the total)."""
     parser = ArgumentParser(prog="python -m selfevo_lite grade-all", description=cli_grade_all.__doc__)
     parser.add_argument("folder", type=Path, help="a folder of student notebooks (*.ipynb)")
-    parser.add_argument("--csv", type=Path, required=True, metavar="grades.csv", help="write the table here")
-    parser.add_argument("--json-dir", type=Path, default=None, metavar="DIR",
+    parser.add_argument("--csv", type=output_file, required=True, metavar="grades.csv", help="write the table here")
+    parser.add_argument("--json-dir", type=output_folder, default=None, metavar="DIR",
                         help="also write each submission's Gradescope results as DIR/<notebook name>.json")
     _common(parser)
     args = parser.parse_args(argv)
