@@ -385,8 +385,11 @@ def _cli_path(p: str | Path) -> str:
 
 def _read_evaluation(path: Path) -> dict:
     """An evaluation JSON written by ``evaluate``; a missing or damaged file is named."""
-    res = manifest.read_json(path, "evaluation JSON")
-    if not {"method", "episodes", "seed", "episode_records"} <= set(res):
+    try:
+        res = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: unreadable evaluation JSON ({exc}); expected the --json file of an evaluate run") from None
+    if not isinstance(res, dict) or not {"method", "episodes", "seed", "episode_records"} <= set(res):
         raise UserError(f"{path}: not an evaluation JSON (expected method, episodes, seed, episode_records)")
     return res
 
