@@ -383,15 +383,8 @@ def _cli_path(p: str | Path) -> str:
         return str(p)
 
 
-def _read_evaluation(path: Path) -> dict:
-    """An evaluation JSON written by ``evaluate``; a missing or damaged file is named."""
-    try:
-        res = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{path}: unreadable evaluation JSON ({exc}); expected the --json file of an evaluate run") from None
-    if not isinstance(res, dict) or not {"method", "episodes", "seed", "episode_records"} <= set(res):
-        raise UserError(f"{path}: not an evaluation JSON (expected method, episodes, seed, episode_records)")
-    return res
+#: the keys every evaluation JSON has (what ``evaluate --merge`` checks in each part)
+EVALUATION_KEYS = ("method", "episodes", "seed", "episode_records")
 
 
 def cli_evaluate(argv: list[str]) -> int:
@@ -430,7 +423,9 @@ def cli_evaluate(argv: list[str]) -> int:
     res = None
     if a.merge:
         first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
-        res = merge_evaluations([_read_evaluation(Path(f)) for f in a.merge], cmd, first=first)
+        parts = [manifest.read_json(f, "evaluation JSON", EVALUATION_KEYS, "the --json file of an evaluate run")
+                 for f in a.merge]
+        res = merge_evaluations(parts, cmd, first=first)
     elif not a.method:
         p.error("--method is required (unless --merge)")
     pols = None

@@ -147,16 +147,20 @@ def provenance(command: str, seed: int | None = None, **extra) -> dict:
     return out
 
 
-def read_json(path: str | Path, what: str) -> dict:
-    """The JSON object in ``path``, a shipped file of kind ``what`` (e.g. "evaluation JSON"); a damaged
-    or unreadable file raises UserError naming it and what was expected."""
+def read_json(path: str | Path, what: str, keys: tuple[str, ...] = (),
+              expected: str = "regenerate it with the command data/MANIFEST lists for it") -> dict:
+    """The JSON object in ``path``, a file of kind ``what`` (e.g. "evaluation JSON") that has every key in
+    ``keys``; a missing, damaged or unreadable file raises UserError naming it, what was expected and, for an
+    unreadable one, ``expected`` (where a good copy comes from)."""
     try:
         obj = json.loads(Path(path).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{path}: unreadable {what} ({exc}); expected a JSON object (regenerate it with the "
-                        "command data/MANIFEST lists for it)") from None
+        raise UserError(f"{path}: unreadable {what} ({exc}); expected a JSON object ({expected})") from None
     if not isinstance(obj, dict):
-        raise UserError(f"{path}: expected a JSON object ({what}), got {type(obj).__name__}")
+        raise UserError(f"{path}: not a valid {what}: expected a JSON object, got {type(obj).__name__}")
+    missing = [k for k in keys if k not in obj]
+    if missing:
+        raise UserError(f"{path}: not a valid {what}: it lacks {', '.join(missing)} (expected {', '.join(keys)})")
     return obj
 
 

@@ -158,7 +158,10 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
     assert "policy.json: unreadable policy JSON" in err
     (tmp_path / "part.json").write_text("[1, 2]")
     err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--json", str(tmp_path / "m.json")])
-    assert "part.json: not an evaluation JSON" in err
+    assert "part.json: not a valid evaluation JSON" in err and "JSON object" in err
+    (tmp_path / "part.json").write_text('{"method": "rule", "seed": 1000}')
+    err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--json", str(tmp_path / "m.json")])
+    assert "part.json: not a valid evaluation JSON" in err and "lacks episodes, episode_records" in err
     # a bad config value, a bad count
     err = _one_error_line(capsys, ["train", "--method", "rl", "--set", "gamma=1.5", "--no-progress"])
     assert "TrainConfig.gamma = 1.5" in err and "(0, 1)" in err
