@@ -54,6 +54,11 @@ from selfevo_lite.state import EGO_FEATURES
 OBS_DIM = demos.OBS_DIM
 EGO_DIM, NAVI_DIM, LIDAR_DIM = 9, 10, 240
 DEFAULT_PATHS = {"transformer": paths.MODELS / "basic_model.pt", "mlp": paths.MODELS / "mlp_model.pt"}
+#: The ego features that echo the driver's own commands: wheel angle, yaw rate, last acceleration and
+#: last steering command (``train-bc --neutral-features action_history`` hides them). In closed loop the
+#: last command is the RHO's, and a model that leans on it asks for the speed the car already has
+#: (chapter 2, the copycat check).
+ACTION_HISTORY: tuple[str, ...] = ("steering", "yaw_rate", "last_accel", "last_steer")
 
 
 class CheckpointError(UserError):
@@ -583,6 +588,7 @@ def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> _No
     model.eval()
     if freeze:
         model.requires_grad_(False)
+    model.weights_sha256 = digest  # which model drives: policies trained or evaluated with it record it
     return model
 
 
@@ -602,8 +608,8 @@ def cli_train_bc(argv: list[str]) -> int:
                    help="torch CPU threads (1 is fastest when other jobs share the 2 cores)")
     p.add_argument("--horizon", type=float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
     p.add_argument("--neutral-features", default="",
-                   help="comma-separated ego features hidden from the model, e.g. "
-                        "steering,last_accel,last_steer,yaw_rate (the action history)")
+                   help="comma-separated ego features hidden from the model, or 'action_history' for "
+                        + ",".join(ACTION_HISTORY))
     p.add_argument("--no-record", action="store_true", help="do not write data/MANIFEST lines")
     a = p.parse_args(argv)
     quick = a.quick or paths.quick()
@@ -614,7 +620,8 @@ def cli_train_bc(argv: list[str]) -> int:
                     else DEFAULT_PATHS[a.model])
     log = demos.load_demos(a.demos)
     cmd = "python -m selfevo_lite train-bc " + " ".join(argv)
-    neutral = tuple(f for f in a.neutral_features.split(",") if f)
+    neutral = ACTION_HISTORY if a.neutral_features == "action_history" else \
+        tuple(f for f in a.neutral_features.split(",") if f)
     res = train_bc(log, BasicModelConfig(kind=a.model, neutral_features=neutral), cfg)
     save_model(res, out, cmd.strip(), a.demos, cfg, record=not a.no_record)
     m = res.metrics

@@ -106,6 +106,9 @@ class TrainConfig:
     """:class:`~selfevo_lite.rho.RHOConfig` overrides (rl_rho, proposed)."""
     torch_threads: int = 1
     """``torch.set_num_threads`` while training."""
+    basic_model: str = ""
+    """proposed only: the basic model's checkpoint (a ``.pt`` path, relative to the repository root or
+    absolute; ``""``: the shipped ``data/models/basic_model.pt``). The policy records its sha256."""
 
     def __post_init__(self) -> None:
         n = "TrainConfig"
@@ -133,6 +136,7 @@ class TrainConfig:
                     "None or in (0, 1)")
         for f in ("env", "wrapper", "rho"):
             check(isinstance(getattr(self, f), dict), n, f, getattr(self, f), "a mapping")
+        check(isinstance(self.basic_model, str), n, "basic_model", self.basic_model, "a path to a .pt file, or ''")
 
 
 #: Named TrainConfig overrides. ``default``: the book's configuration. ``fast`` (chosen with

@@ -48,6 +48,7 @@ from stable_baselines3.common.utils import set_random_seed
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
+from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, asdict, non_negative_int, positive_int
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.kinematics import DT_S
@@ -134,7 +135,8 @@ def run_decisions(run_json: str | Path) -> int | None:
 
 
 def _default_env_factory(cfg: TrainConfig) -> gym.Env:
-    return agents.make_env(cfg.method, cfg.env, cfg.wrapper, rho=agents.rho_config(cfg.method, cfg.rho))
+    bm = load_basic_model(paths.ROOT / cfg.basic_model) if cfg.basic_model and cfg.method != "rl_rho" else None
+    return agents.make_env(cfg.method, cfg.env, cfg.wrapper, basic_model=bm, rho=agents.rho_config(cfg.method, cfg.rho))
 
 
 def _save_buffer(buf: Any, path: Path) -> None:
@@ -387,8 +389,9 @@ class Trainer:
         """
         state = read_checkpoint_state(self.ckpt_dir)
         saved = asdict(self.cfg)
-        diff = {k: (state["cfg"].get(k), v) for k, v in saved.items()
-                if k not in ("total_steps", "rho") and state["cfg"].get(k) != v}  # the RHO: compared resolved, below
+        defaults = asdict(TrainConfig(method=self.cfg.method))  # a field the checkpoint predates ran at its default
+        diff = {k: (state["cfg"].get(k, defaults[k]), v) for k, v in saved.items()
+                if k not in ("total_steps", "rho") and state["cfg"].get(k, defaults[k]) != v}  # the RHO: below
         if diff:
             raise UserError(f"{self.ckpt_dir}: the checkpoint was made with a different config {diff}; "
                              "use --fresh (or another --ckpt-dir) to start over")
@@ -524,6 +527,16 @@ class Trainer:
             "provenance": manifest.provenance(self.command, self.seed),
         }
 
+    def basic_model_sha256(self) -> str | None:
+        """sha256 of the basic model inside the training env (None for a method without one)."""
+        env = self.model.get_env().envs[0] if self.model is not None else None
+        while env is not None:
+            bm = getattr(env, "basic_model", None)
+            if bm is not None:
+                return getattr(bm, "weights_sha256", None)
+            env = getattr(env, "env", None)
+        return None
+
     def write_shipped(self) -> None:
         """learning_curve.csv, train_episodes.csv, policy.pt/.json and run.json in run_dir (+ MANIFEST)."""
         rd = self.run_dir
@@ -536,7 +549,8 @@ class Trainer:
                                           "num_timesteps": int(self.model.num_timesteps),
                                           "command": self.command, "decision_steps": info["decision_steps"],
                                           "wrapper": self.cfg.wrapper, "env": self.cfg.env,
-                                          **({"rho": agents.rho_record(self.rho)} if self.rho is not None else {})})
+                                          **({"rho": agents.rho_record(self.rho)} if self.rho is not None else {}),
+                                          **({"basic_model_sha256": bm} if (bm := self.basic_model_sha256()) else {})})
         manifest.dump_json(info, rd / "run.json")
         if self.record_manifest:
             for name in SHIPPED_FILES:
