@@ -45,7 +45,7 @@ def driver_config(driver: str, variant: str) -> RuleDriverConfig:
 
 
 def _drive(variant: str, driver: str, episodes: int, seed: int) -> tuple[list[dict], list[dict], int]:
-    """(episode records, crashes [{seed, collided_with, ego_speed_mps}], close step-outs) of ``episodes``
+    """(episode records, crashes [{seed, collided_with, close_step_out, ego_speed_mps}], close step-outs) of ``episodes``
     seeded episodes (seeds seed + i) of ``variant`` driven by ``driver``."""
     env = agents.make_env("rule", variant_env_config(variant))
     agent = agents.RuleAgent(driver_config(driver, variant))
@@ -56,6 +56,7 @@ def _drive(variant: str, driver: str, episodes: int, seed: int) -> tuple[list[di
         close += sum(p.close and p.state != "waiting" for p in base.pedestrians())
         if ep["crashed"]:
             crashes.append({"seed": seed + i, "collided_with": base.vehicle.collided_with,
+                            "close_step_out": bool(base.vehicle.collided_close_step_out),
                             "ego_speed_mps": float(base.vehicle.speed)})
         eps.append(ep)
     return eps, crashes, close
@@ -71,7 +72,7 @@ def _summary(variant: str, driver: str, parts: list[tuple[list[dict], list[dict]
 
 def measure(variant: str, driver: str, episodes: int, seed: int = 1000) -> dict:
     """Drive ``episodes`` seeded episodes (seeds seed + i) of ``variant`` with ``driver``; the summary of
-    :func:`~selfevo_lite.stats.summarise` plus ``crashes`` [{seed, collided_with, ego_speed_mps}] and
+    :func:`~selfevo_lite.stats.summarise` plus ``crashes`` [{seed, collided_with, close_step_out, ego_speed_mps}] and
     ``close_step_outs`` (close pedestrians that stepped out, over all episodes)."""
     return _summary(variant, driver, [_drive(variant, driver, episodes, seed)])
 

@@ -450,6 +450,7 @@ class MixedTrafficEnv(AbstractEnv):
             "arrived": bool(arrived),
             "off_road": bool(off_road),
             "collided_with": ego.collided_with,
+            "collided_close_step_out": bool(ego.collided_close_step_out),
             "speed": float(ego.speed),
             "x": float(ego.position[0]),
             "y": float(ego.position[1]),

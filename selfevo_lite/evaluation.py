@@ -159,14 +159,18 @@ def crash_report(env: gym.Env, info: dict, prev_y: float | None, period_s: float
                  last_lambda: float | None) -> dict:
     """What a collision was, read from the final scene (computed, for the table's "why" section).
 
-    Returns ``{"with", "cause", "dx_m", "dy_m", "other_speed_mps", "ego_speed_mps", "ego_lateral_mps",
-    "lane_change", "rho_status_last", "lambda_last"}``: the kind of participant hit (or 'road edge'), its
+    Returns ``{"with", "cause", "close_step_out", "dx_m", "dy_m", "other_speed_mps", "ego_speed_mps",
+    "ego_lateral_mps", "lane_change", "rho_status_last", "lambda_last"}``: the kind of participant hit (or
+    'road edge'), whether she was a close step-out (env info ``collided_close_step_out``: a pedestrian of
+    the ``calibrated`` scenario who stepped out inside a fast driver's stopping distance but beyond the
+    cautious driver's, so that driving no faster than ``pedestrian_cautious_speed_mps`` avoids her), its
     position relative to the ego (m, road frame, y to the ego's right), the ego's lateral speed over the
     last decision (m/s), whether the ego was between lanes (more than 1 m from a lane centre or moving
     sideways faster than 0.5 m/s), and a one-phrase ``cause`` such as 'vehicle ahead, during a lane change'
     ('ahead' / 'behind': the other's centre more than 1 m in front of / behind the ego's, else 'beside').
     """
     rep: dict[str, Any] = {"with": info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown"),
+                           "close_step_out": bool(info.get("collided_close_step_out", False)),
                            "rho_status_last": list(last_status), "lambda_last": last_lambda}
     sc = env.unwrapped.scene()
     ego = sc.ego
@@ -182,7 +186,8 @@ def crash_report(env: gym.Env, info: dict, prev_y: float | None, period_s: float
         where = " ahead" if q.x - ego.x > 1.0 else (" beside" if q.x - ego.x > -1.0 else " behind")
         if rep["with"] == "vehicle" and where == " ahead" and q.speed < 0.5 * ego.speed:
             where += " (much slower)"
-    rep["cause"] = rep["with"] + where + (", during a lane change" if lane_change else ", in lane")
+    rep["cause"] = (rep["with"] + where + (", during a lane change" if lane_change else ", in lane")
+                    + (", close step-out" if rep["close_step_out"] else ""))
     return rep
 
 

@@ -90,6 +90,7 @@ class EgoVehicle(Vehicle):
         self._mode = "accel"
         self._cmd = (0.0, 0.0)
         self.collided_with: str | None = None
+        self.collided_close_step_out = False
         self.pedestrian_at_fault_only = False
         self.steer_rate_max_radps: float | None = None
 
@@ -140,6 +141,8 @@ class EgoVehicle(Vehicle):
         super().handle_collisions(other, dt)
         if self.crashed and not was:
             self.collided_with = _kind(other)
+            # a close step-out: she stepped out inside a fast driver's stopping distance but beyond a cautious one's
+            self.collided_close_step_out = bool(getattr(other, "close", False))
 
 
 class Pedestrian(Vehicle):

@@ -362,6 +362,8 @@ def test_calibrated_is_fair_the_cautious_driver_stops():
     for seed in HARD_SEEDS:
         _, info, _ = _step_outs(cfg, seed, RuleDriver())
         hits += info["crashed"] and info["collided_with"] == "pedestrian"
+        # the info says which pedestrian: one of the close step-outs
+        assert info["collided_close_step_out"] is (info["crashed"] and info["collided_with"] == "pedestrian")
         _, info, _ = _step_outs(cfg, seed, RuleDriver(target_speed_mps=v_c))
         assert not info["crashed"], (seed, info["collided_with"])
     assert hits >= 1
@@ -394,6 +396,7 @@ def test_at_fault_only_counts_what_the_ego_drives_into(speed, side, counted):
     with the default every touch counts."""
     info = _ped_walks_into({"pedestrian_at_fault_only": True}, speed, side)
     assert bool(info["crashed"]) is counted
+    assert info["collided_close_step_out"] is False  # a gated pedestrian, not a close step-out
     assert _ped_walks_into({}, speed, side)["crashed"] and env_variant("calibrated")["pedestrian_at_fault_only"]
 
 
