@@ -37,7 +37,7 @@ import torch
 from torch import nn
 
 from selfevo_lite import discretise, manifest, paths
-from selfevo_lite.basic_model import load_basic_model
+from selfevo_lite.basic_model import load_basic_model, model_with_sha256
 from selfevo_lite.config import UserError, asdict, from_dict
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.mixing import ActionMap, MixedPolicyWrapper, WrapperConfig, unmap_action
@@ -342,6 +342,27 @@ class PolicyAgent:
 def default_policy_path(method: str, train_seed: int) -> Path:
     """Where the shipped final policy of a training run lives: data/runs/<method>/<seed>/policy.pt."""
     return paths.RUNS / method / str(int(train_seed)) / "policy.pt"
+
+
+def policy_basic_model(method: str, meta: dict, path: str | Path | None = None) -> Any:
+    """The frozen basic model a ``method`` episode drives with (None for methods without one).
+
+    ``path``: this checkpoint (``evaluate --basic-model``); else the one a proposed policy's JSON names by
+    ``basic_model_sha256`` (found among the shipped models); else the shipped ``data/models/basic_model.pt``.
+
+    Raises:
+        UserError: ``path`` is not the model the policy was trained with, or no shipped model has its sha256.
+    """
+    if method not in ("bc_rho", "proposed"):
+        return None
+    want = meta.get("basic_model_sha256") if method == "proposed" else None
+    if path is None and want:
+        path = model_with_sha256(want)
+    model = load_basic_model(path)
+    if want and model.weights_sha256 != want:
+        raise UserError(f"{path}: the policy was trained with the basic model of sha256 {want[:12]}…, this one "
+                        f"is {model.weights_sha256[:12]}…; drop --basic-model to use the policy's own")
+    return model
 
 
 def make_agent(method: str, policy: Any = None) -> Any:

@@ -592,6 +592,21 @@ def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> _No
     return model
 
 
+def model_with_sha256(sha256: str, where: Path | None = None) -> Path:
+    """The shipped model checkpoint (``data/models/*.pt``) whose sha256 is ``sha256``.
+
+    Raises:
+        CheckpointError: none has it (the message lists what is there).
+    """
+    where = Path(where or paths.MODELS)
+    found = sorted(where.glob("*.pt")) if where.is_dir() else []
+    for pt in found:
+        if manifest.sha256_of(pt) == sha256:
+            return pt
+    raise CheckpointError(f"{where}: no model checkpoint with sha256 {sha256[:12]}… (there: "
+                          f"{', '.join(p.name for p in found) or 'none'}); pass its .pt with --basic-model")
+
+
 # ---------------------------------------------------------------------------------------------- CLI
 def cli_train_bc(argv: list[str]) -> int:
     """Train the basic model (transformer, or the MLP baseline) on the demonstration log and ship it."""

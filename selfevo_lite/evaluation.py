@@ -51,6 +51,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
+from selfevo_lite.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_file, positive_int
 from selfevo_lite.env import ENV_VARIANTS, env_variant
 from selfevo_lite.kinematics import DT_S
@@ -220,7 +221,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
              env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
              trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
              command: str = "", rho_on_trained: bool = False, scenario: Any = None,
-             variant: str | None = None) -> dict:
+             variant: str | None = None, basic_model: str | Path | None = None) -> dict:
     """Evaluate ``method`` over ``episodes`` episodes (seeds seed + i) per training seed.
 
     ``rho``: RHOConfig overrides on the defaults instead of the RHO each policy was trained with; with
@@ -230,7 +231,11 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     wrapper settings come from the policy's JSON unless given. ``scenario``: run every episode on that
     chapter-7 scenario (:func:`evaluate_scenario`); its env is built once, with the first policy's env,
     wrapper and RHO. ``variant``: the keys of that env variant (:func:`selfevo_lite.env.env_variant`,
-    e.g. ``"calibrated"``) on top of each policy's env config (recorded as ``"env_variant"``). ``env``: run on this env instead of building one. Returns the table's JSON dict plus
+    e.g. ``"calibrated"``) on top of each policy's env config (recorded as ``"env_variant"``).
+    ``basic_model``: the checkpoint bc_rho and proposed drive with (default: a proposed policy's own, by
+    the sha256 its JSON records, else the shipped one; :func:`selfevo_lite.agents.policy_basic_model`);
+    its sha256 is recorded as ``basic_model_sha256``. ``env``: run on this env instead of building one.
+    Returns the table's JSON dict plus
     ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
     policy, per-decision).
     """
@@ -262,12 +267,14 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         if variant is not None:
             e_cfg = {**e_cfg, **env_variant(variant)}
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
+        bm = agents.policy_basic_model(method, meta, basic_model) if env is None else None
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
-            env = agents.make_env(method, e_cfg, w_cfg, rho=run_rho, scenario=scenario, seed=seed)
+            env = agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho, scenario=scenario, seed=seed)
             scenario_rho = run_rho
         if scenario_rho is not None:
             run_rho = scenario_rho
-        ev = env or agents.make_env(method, e_cfg, w_cfg, rho=run_rho)
+        ev = env or agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho)
+        bm_sha = getattr(getattr(ev, "basic_model", None), "weights_sha256", None)
         agent = agents.make_agent(method, policy)
         eps = []
         for i in range(episodes):
@@ -285,6 +292,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
                  policy_steps=meta.get("num_timesteps"))
         if method in agents.WRAPPED:  # the full RHOConfig this seed's episodes ran with
             s["rho"] = agents.rho_record(run_rho)
+        if bm_sha:
+            s["basic_model_sha256"] = bm_sha
         per_seed.append(s)
         records += eps
     if bar is not None:
@@ -302,6 +311,9 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     })
     if variant is not None:
         out["env_variant"] = variant
+    shas = {p["basic_model_sha256"] for p in per_seed if p.get("basic_model_sha256")}
+    if len(shas) == 1:
+        out["basic_model_sha256"] = shas.pop()
     return out
 
 
@@ -415,6 +427,9 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
                    help="run the RHO with these RHOConfig overrides on the RHOConfig defaults (no values: the defaults) "
                         "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
+    p.add_argument("--basic-model", default=None, type=Path, metavar="PT",
+                   help="bc_rho / proposed: drive with this basic model checkpoint (default: a proposed policy's "
+                        "own, else data/models/basic_model.pt)")
     p.add_argument("--rho-on-trained", action="store_true",
                    help="apply the --rho overrides to each policy's own RHO instead of the RHOConfig defaults "
                         "(e.g. --rho static_detour=false --rho-on-trained: the trained RHO without the detour)")
@@ -445,7 +460,8 @@ def cli_evaluate(argv: list[str]) -> int:
                                 rho_on_trained=a.rho_on_trained)
     if res is None:
         res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
-                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env)
+                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env,
+                       basic_model=a.basic_model)
     out = Path(a.json)
     manifest.dump_json(res, out)
     manifest.record_if_shipped(out, cmd)  # a bad MANIFEST raises
@@ -480,7 +496,8 @@ def cli_evaluate_all(argv: list[str]) -> int:
 
     Parts go to data/results/parts/eval_<method>_s<seed>.json (recomputed when the policy's sha256 or the
     episode count changed); data/results/eval_<method>.json is the merge of the parts present. rule and
-    bc_rho are evaluated once (no training seeds). With ``--jobs N`` (or ``--address``) the evaluations
+    bc_rho are evaluated once (no training seeds); bc_rho again when its file records another basic model
+    than the shipped one (or none). With ``--jobs N`` (or ``--address``) the evaluations
     run as Ray tasks of one CPU each, N at a time on this machine or spread over a Ray cluster; the
     files are the same as one at a time.
     """
@@ -501,7 +518,9 @@ def cli_evaluate_all(argv: list[str]) -> int:
         common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
         if m not in agents.LEARNED:
             out = paths.RESULTS / f"eval_{m}.json"
-            if not (out.exists() and json.loads(out.read_text()).get("episodes", 0) >= a.episodes):
+            old = json.loads(out.read_text()) if out.exists() else {}
+            stale = m == "bc_rho" and old.get("basic_model_sha256") != manifest.sha256_of(DEFAULT_PATHS["transformer"])
+            if not old or old.get("episodes", 0) < a.episodes or stale:  # stale: another basic model drove it
                 jobs.append(["--method", m, "--json", _cli_path(out)] + common)
             continue
         parts = []

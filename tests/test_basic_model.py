@@ -128,6 +128,17 @@ def _save_tiny(tmp_path):
     return p, res
 
 
+def test_a_model_is_found_by_its_sha256(tmp_path):
+    """model_with_sha256: the checkpoint in a folder with that sha256, else an error listing what is there;
+    a loaded model carries its sha256 (policies record it)."""
+    p, _ = _save_tiny(tmp_path)
+    sha = manifest.sha256_of(p)
+    assert basic_model.model_with_sha256(sha, tmp_path) == p
+    assert basic_model.load_basic_model(p).weights_sha256 == sha
+    with pytest.raises(basic_model.CheckpointError, match=r"no model checkpoint with sha256 000000000000.*m\.pt"):
+        basic_model.model_with_sha256("0" * 64, tmp_path)
+
+
 def test_save_load_roundtrip_frozen(tmp_path):
     p, res = _save_tiny(tmp_path)
     m = basic_model.load_basic_model(p)

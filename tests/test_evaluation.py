@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
 from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
-from selfevo_lite import agents, metrics, paths, plots, results_table  # noqa: E402
+from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
 from selfevo_lite.evaluation import cli_evaluate, evaluate, evaluate_scenario  # noqa: E402
@@ -116,6 +116,56 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
         assert seen[-1] == (want, "real_vehicle_test")
     with pytest.raises(UserError, match="--rho-on-trained needs --rho"):
         cli_evaluate(["--method", "proposed", "--json", str(tmp_path / "x.json"), "--rho-on-trained"])
+
+
+def test_a_policy_drives_with_the_basic_model_it_was_trained_with(tmp_path, monkeypatch):
+    """evaluate gives a proposed policy the shipped model its JSON names by sha256; a --basic-model that
+    is another one is refused; bc_rho drives with --basic-model when given."""
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(method, env_config=None, wrapper=None, basic_model=None, **kw):
+        seen.append(basic_model.weights_sha256)
+        raise Stop
+
+    monkeypatch.setattr(agents, "make_env", spy)
+    mlp = paths.MODELS / "mlp_model.pt"
+    sha = manifest.sha256_of(mlp)
+    pol = tmp_path / "policy.pt"
+    agents.ExportedPolicy(259, 4, (8,)).save(pol, extra={"method": "proposed", "env": ENV, "wrapper": {},
+                                                         "rho": agents.rho_record(RHOConfig()),
+                                                         "basic_model_sha256": sha})
+    with pytest.raises(Stop):
+        evaluate("proposed", 1, policies=[(0, pol)], progress=False)
+    assert seen == [sha]
+    with pytest.raises(UserError, match="trained with the basic model of sha256"):
+        evaluate("proposed", 1, policies=[(0, pol)], progress=False, basic_model=paths.MODELS / "basic_model.pt")
+    with pytest.raises(Stop):
+        evaluate("bc_rho", 1, progress=False, basic_model=mlp)
+    assert seen[-1] == sha
+    with pytest.raises(Stop):
+        evaluate("bc_rho", 1, progress=False)
+    assert seen[-1] == manifest.sha256_of(paths.MODELS / "basic_model.pt")
+
+
+def test_evaluate_all_redoes_bc_rho_driven_by_another_basic_model(tmp_path, monkeypatch):
+    """evaluate-all keeps eval_bc_rho.json only when it records the shipped basic model."""
+    from selfevo_lite import evaluation
+
+    monkeypatch.setattr(paths, "RUNS", tmp_path / "runs")
+    monkeypatch.setattr(paths, "RESULTS", tmp_path / "results")
+    (tmp_path / "results").mkdir()
+    calls = []
+    monkeypatch.setattr(evaluation, "cli_evaluate", lambda argv: calls.append(argv) or 0)
+    out = tmp_path / "results" / "eval_bc_rho.json"
+    shipped = manifest.sha256_of(paths.MODELS / "basic_model.pt")
+    for recorded, redone in ((shipped, False), ("0" * 64, True), (None, True)):
+        out.write_text(json.dumps({"episodes": 3, **({"basic_model_sha256": recorded} if recorded else {})}))
+        calls.clear()
+        assert evaluation.cli_evaluate_all(["--methods", "bc_rho", "--episodes", "3"]) == 0
+        assert bool(calls) is redone, recorded
 
 
 def test_evaluate_scenario_has_chapter6_schema():
