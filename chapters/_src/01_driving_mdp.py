@@ -328,8 +328,10 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # baseline. `python -m selfevo_lite calibrate-env --variants calibrated` measures it: the rule driver,
 # and the same driver with its target speed at $v_c$ (*cautious*), on the same seeded evaluation
 # episodes, in the book's env config (a 0.5 s decision period, as in chapter 6's table). Each collision
-# is listed with what was hit and the ego's speed: a pedestrian hit by the cautious driver would break
-# the guarantee. A vehicle collision is the rule driver's own lane-change conflict with MOBIL traffic,
+# is listed with what was hit and the ego's speed, and a pedestrian with whether she was a close
+# step-out (the env's info says so: `collided_close_step_out`): a pedestrian hit by the cautious driver
+# would break the guarantee, and a gated one hit by the fast driver would be a pedestrian that even the
+# book's variant has. A vehicle collision is the rule driver's own lane-change conflict with MOBIL traffic,
 # which the guarantee does not cover (traffic is drawn before the pedestrians, so both variants have
 # the same traffic, seed for seed). The book variant's numbers are chapter 6's shipped evaluation of the rule driver, and
 # BC+RHO (chapter 5) ran in the calibrated variant with `evaluate --method bc_rho --env calibrated`.
@@ -355,7 +357,8 @@ for name, entry in cal["variants"].items():
         r = entry[drv]
         print(rate_line(f"{name} {drv} ({r['target_speed_mps']:.0f} m/s)", r))
         for c in r["crashes"]:
-            print(f"      seed {c['seed']}: {c['collided_with']} at {c['ego_speed_mps']:.1f} m/s")
+            print(f"      seed {c['seed']}: {c['collided_with']} at {c['ego_speed_mps']:.1f} m/s"
+                  + (" (a close step-out)" if c["close_step_out"] else ""))
 print(rate_line("book rule (chapter 6)", json.loads((paths.RESULTS / "eval_rule.json").read_text())))
 print(rate_line("book bc_rho (chapter 6)", json.loads((paths.RESULTS / "eval_bc_rho.json").read_text())))
 bc = json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text())

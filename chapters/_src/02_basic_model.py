@@ -307,16 +307,22 @@ print(inspect.getsource(basic_model.scaled_dot_product_attention))
 #
 #     python -m selfevo_lite train-bc                # transformer → data/models/basic_model.pt
 #     python -m selfevo_lite train-bc --model mlp    # MLP baseline → data/models/mlp_model.pt
+#     python -m selfevo_lite train-bc --neutral-features action_history --out data/models/basic_model_nohistory.pt
+#
+# The third is the transformer with the four ego features that echo the driver's own commands hidden
+# (`basic_model.ACTION_HISTORY`; section 2.7 says why it exists).
 #
 # Set `RETRAIN = True` to train here instead (minutes on 2 CPU cores; in quick mode a few steps).
 
 # %%
 RETRAIN = False
-models = {"transformer": model, "mlp": basic_model.load_basic_model(basic_model.DEFAULT_PATHS["mlp"])}
-metas = {k: basic_model.read_model_json(p) for k, p in basic_model.DEFAULT_PATHS.items()}
+model_paths = {**basic_model.DEFAULT_PATHS, "no history": paths.MODELS / "basic_model_nohistory.pt"}
+model_cfgs = {"transformer": {}, "mlp": {"kind": "mlp"}, "no history": {"neutral_features": basic_model.ACTION_HISTORY}}
+models = {"transformer": model, **{k: basic_model.load_basic_model(p) for k, p in model_paths.items() if k != "transformer"}}
+metas = {k: basic_model.read_model_json(p) for k, p in model_paths.items()}
 if RETRAIN:
-    for kind in ("transformer", "mlp"):
-        res = basic_model.train_bc(log, basic_model.BasicModelConfig(kind=kind),
+    for kind, mcfg in model_cfgs.items():
+        res = basic_model.train_bc(log, basic_model.BasicModelConfig(**mcfg),
                           basic_model.TrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
         models[kind] = res.model
         metas[kind] = {**metas[kind], "history": res.history, "metrics": res.metrics,
@@ -363,7 +369,7 @@ for name, ev, ed, n in rows:
 # %%
 fig, axs = plt.subplots(1, 2, figsize=(11, 4))
 for c, (ax, name, unit) in enumerate(zip(axs, ("v_f", "d_f"), ("m/s", "m"))):
-    for kind, mk in (("mlp", "x"), ("transformer", ".")):
+    for kind, mk in (("mlp", "x"), ("transformer", "."), ("no history", "+")):
         ax.scatter(labels[val, c], preds[kind][:, c], s=3, marker=mk, alpha=0.4, label=kind)
     lo, hi = labels[val, c].min(), labels[val, c].max()
     ax.plot([lo, hi], [lo, hi], "k-", lw=0.8)
@@ -422,7 +428,7 @@ print("basic model's prediction [v_f, d_f]:", np.round(model.predict(s_ped), 2))
 s_nop = s_ped.copy()
 s_nop[state.LIDAR.start + ped_rays] = 1.0           # pedestrian erased from the lidar
 s_calm = s_ped.copy()
-for name in ("steering", "last_accel", "last_steer", "yaw_rate"):  # "the last action was: do nothing"
+for name in basic_model.ACTION_HISTORY:  # "the last action was: do nothing"
     s_calm[state.EGO_FEATURES.index(name)] = 0.5
 s_both = s_calm.copy()
 s_both[state.LIDAR.start + ped_rays] = 1.0
@@ -433,34 +439,61 @@ for kind, m in models.items():
           f"last action neutral {m.predict(s_calm)[0]:5.2f} | both {m.predict(s_both)[0]:5.2f} m/s")
 
 # %% [markdown]
-# Look at which change moves $v_f$. In the shipped models the pedestrian's one or two lidar rays matter
-# little, while the ego's *own last command* (`last_accel`, part of $S_{ego}$) matters a lot: the expert
-# is already braking, and "keep doing what you were doing" predicts the next 2 s well. This is the
+# Look at which change moves $v_f$. In the two models that see all of $S_{ego}$ the pedestrian's one or
+# two lidar rays matter little, while the ego's *own last command* (`last_accel`) matters a lot: the
+# expert is already braking, and "keep doing what you were doing" predicts the next 2 s well. This is the
 # *copycat* / causal-confusion problem of behaviour cloning (de Haan et al., 2019): the shortcut works on
 # logged data, where the expert chose the last action, and fails in closed loop, where the last action
-# was the model's (here: the optimiser's) own. It is one reason the paper does not drive with the basic
-# model alone but mixes it with a learnt policy and filters everything through the optimiser.
+# was the model's (here: the optimiser's) own. The third model, `no history`, cannot take it: the four
+# echoes of the driver's own commands (`basic_model.ACTION_HISTORY`: wheel angle, yaw rate, last
+# acceleration, last steering) are held at their neutral value, so its "last action neutral" column is
+# its "as recorded" one, and its validation error in section 2.6 is the price of not copying.
 #
-# :::{exercise} Open question: without the action history
+# The price is paid on logged data only. Below, BC+RHO drives chapter 1's calibrated scenario (its
+# close step-outs make the car stop often) with each transformer, on the same 300 seeded episodes:
+
+# %%
+closed = {"transformer": paths.RESULTS / "calibration_bc_rho.json",
+          "no history": paths.RESULTS / "ablation" / "calibrated_bc_rho_nohistory.json"}
+for kind, f in closed.items():
+    r = json.loads(f.read_text())
+    timeouts = sum(not e["arrived"] and not e["crashed"] for e in r["episode_records"])
+    print(f"BC+RHO with {kind:12s}: {r['collisions']}/{r['episodes_total']} collisions, "
+          f"{100 * r['success_rate']:.1f} % arrived, {timeouts} ran out of time, "
+          f"{r['avg_speed']['mean']:.2f} m/s  ({r['provenance']['command']})")
+
+# %% [markdown]
+# In closed loop the order flips. When the RHO has brought the car to a stop for a pedestrian, the last
+# command is "hold", and a model that copies it asks for the speed the car already has, decision after
+# decision, until the episode's time runs out; the model that never saw its own commands has to read
+# the free road ahead and asks to drive on. The open-loop validation error rewards the shortcut that
+# hurts in closed loop, so it cannot be the only criterion for choosing a basic model: a closed-loop
+# evaluation is the test that counts. (The shipped runs of chapter 6 mix with `basic_model.pt`, the
+# model that sees the action history; a policy records the sha256 of the model it was trained with, and
+# `evaluate` drives it with that one.)
+#
+# :::{exercise} Open question: which echo is the shortcut?
 # :label: ch02-copycat
 #
-# Train with the four action-history features zeroed and compare the validation error and this check.
+# `no history` hides all four action-history features. Hide one at a time, retrain with the same budget
+# and repeat the counter-check above. Which single feature carries the shortcut, and does hiding only
+# that one keep the other three's information?
 # :::
 
 # %% [markdown] tags=["solution"]
 # :::{solution} ch02-copycat
 # :class: dropdown
 #
-# Set the four action-history entries of $S_{ego}$ (the names the cell above loops over, at
-# `state.EGO_FEATURES.index(name)`) to their neutral value in the training states `log.obs` and in the
-# states the check feeds in, train with the same budget
-# (`basic_model.train_bc(log_without_history, {"kind": "mlp"}, ...)` or the transformer), and compare
-# `val_mae_v_mps` and the four predictions above. What to look for: the validation error gets *worse*
-# on logged data — the last command was a genuinely predictive feature there — while the prediction now
-# has to move with the pedestrian's rays and the gap to the leader. That trade is the point of the
-# copycat problem: the open-loop validation error rewards the shortcut that hurts in closed loop, so it
-# cannot be the only criterion for choosing the basic model; the closed-loop evaluation of chapter 6
-# (BC+RHO) is the test that counts.
+# Train with `basic_model.train_bc(log, basic_model.BasicModelConfig(neutral_features=(name,)), cfg)`
+# for each `name` of `basic_model.ACTION_HISTORY` (or `python -m selfevo_lite train-bc
+# --neutral-features NAME --no-record --out runs_local/bm_NAME.pt`) and feed each model `s_ped` and
+# `s_calm`. What to look for: the feature whose hiding closes the gap between the "as recorded" and
+# "last action neutral" predictions of $v_f$ is the longitudinal shortcut, and its model's validation
+# MAE of $v_f$ rises towards `no history`'s; the wheel angle, yaw rate and last steering echo the lateral
+# command, so check $d_f$ for them the same way. Whether keeping the others is safe is again a
+# closed-loop question: drive BC+RHO with the model
+# (`python -m selfevo_lite evaluate --method bc_rho --env calibrated --basic-model PT ...`) and count the
+# episodes that run out of time.
 # :::
 
 # %% [markdown]
