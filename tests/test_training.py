@@ -216,3 +216,33 @@ def test_a_run_continues_only_with_the_rho_it_was_trained_with(tmp_path):
     (rd / "policy.json").write_text(json.dumps(meta))
     with pytest.raises(UserError, match="policy.json: no 'rho' block"):
         agents.load_policy(rd / "policy.pt")
+
+
+def test_a_checkpoint_resumes_at_the_default_of_a_field_it_predates(tmp_path):
+    """A config field the checkpoint has no record of ran at its default: resuming with the default
+    continues, with another value it is refused, naming the field."""
+    cfg = tiny_cfg("rl_rho", total_steps=25, eval_every=1000)
+    ck, rd = tmp_path / "ckpt", tmp_path / "run"
+    Trainer(cfg, 0, rd, ck, fake_factory, progress=False).run()
+    state = json.loads((ck / "state.json").read_text())
+    del state["cfg"]["basic_model"]
+    (ck / "state.json").write_text(json.dumps(state))
+    with pytest.raises(UserError, match="different config.*basic_model"):
+        Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000, basic_model="other.pt"), 0, rd, ck,
+                fake_factory, progress=False).run(resume=True)
+    assert Trainer(tiny_cfg("rl_rho", total_steps=40, eval_every=1000), 0, rd, ck, fake_factory,
+                   progress=False).run(resume=True)["num_timesteps"] >= 40
+
+
+def test_a_proposed_policy_records_its_basic_model(tmp_path):
+    """The policy JSON of a proposed run names the basic model it mixed with by sha256."""
+    class Named(FakeBasicModel):
+        weights_sha256 = "ab" * 32
+
+    def factory(cfg):
+        return agents.make_env(cfg.method, cfg.env, cfg.wrapper, basic_model=Named(), planner=FakePlanner())
+
+    rd = tmp_path / "run"
+    Trainer(tiny_cfg("proposed", total_steps=25, eval_every=1000), 0, rd, tmp_path / "ckpt", factory,
+            progress=False).run()
+    assert json.loads((rd / "policy.json").read_text())["basic_model_sha256"] == "ab" * 32
