@@ -358,7 +358,7 @@ for name, entry in cal["variants"].items():
         print(rate_line(f"{name} {drv} ({r['target_speed_mps']:.0f} m/s)", r))
         for c in r["crashes"]:
             print(f"      seed {c['seed']}: {c['collided_with']} at {c['ego_speed_mps']:.1f} m/s"
-                  + (" (a close step-out)" if c["close_step_out"] else ""))
+                  + (" (a close step-out)" if c.get("close_step_out") else ""))
 print(rate_line("book rule (chapter 6)", json.loads((paths.RESULTS / "eval_rule.json").read_text())))
 print(rate_line("book bc_rho (chapter 6)", json.loads((paths.RESULTS / "eval_bc_rho.json").read_text())))
 bc = json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text())
