@@ -29,6 +29,7 @@ import yaml
 
 from selfevo_lite import agents
 from selfevo_lite.config import UserError, check, finite, from_dict
+from selfevo_lite.config import asdict as config_asdict
 from selfevo_lite.env_config import env_variant
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -207,6 +208,12 @@ def load_train_config(method: str, path: str | Path | None = None, preset: str =
         return from_dict(TrainConfig, vals)
     except ValueError as exc:
         raise UserError(f"{path}: {exc}") from None
+
+
+def recorded_config(cfg: dict) -> dict:
+    """A TrainConfig as a run or checkpoint recorded it (``asdict``), with every field it predates at its
+    default: a field added later ran at its default in a run that has no record of it."""
+    return {**config_asdict(TrainConfig(method=cfg.get("method", "proposed"))), **cfg}
 
 
 def _mapping(v: Any, where: Any, name: str) -> dict:

@@ -55,7 +55,8 @@ from selfevo_lite.kinematics import DT_S
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.stats import nanmean, summarise
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, PRESET_HELP, PRESETS, STAGES, TrainConfig,
-                                       load_train_config, parse_set, quick_overrides, train_episode_seed)
+                                       load_train_config, parse_set, quick_overrides, recorded_config,
+                                       train_episode_seed)
 
 LOCAL_RUNS = Path(os.environ.get("SELFEVO_CKPT", paths.ROOT / "runs_local"))
 """Checkpoint root (git-ignored ``runs_local/`` by default; ``SELFEVO_CKPT`` moves it, e.g. outside a work
@@ -388,10 +389,9 @@ class Trainer:
             ValueError: a file is missing or unreadable (named), or the checkpoint's config or seed differs.
         """
         state = read_checkpoint_state(self.ckpt_dir)
-        saved = asdict(self.cfg)
-        defaults = asdict(TrainConfig(method=self.cfg.method))  # a field the checkpoint predates ran at its default
-        diff = {k: (state["cfg"].get(k, defaults[k]), v) for k, v in saved.items()
-                if k not in ("total_steps", "rho") and state["cfg"].get(k, defaults[k]) != v}  # the RHO: below
+        saved, was = asdict(self.cfg), recorded_config(state["cfg"])
+        diff = {k: (was.get(k), v) for k, v in saved.items()
+                if k not in ("total_steps", "rho") and was.get(k) != v}  # the RHO: compared resolved, below
         if diff:
             raise UserError(f"{self.ckpt_dir}: the checkpoint was made with a different config {diff}; "
                              "use --fresh (or another --ckpt-dir) to start over")

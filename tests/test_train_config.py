@@ -14,7 +14,7 @@ from selfevo_lite.cli import main
 from selfevo_lite.config import asdict
 from selfevo_lite.evaluation import evaluate
 from selfevo_lite.train_config import (CONFIG_DIR, EVAL_SEED_LIMIT, PRESETS, TrainConfig, load_train_config,
-                                       quick_overrides, train_episode_seed)
+                                       quick_overrides, recorded_config, train_episode_seed)
 
 ROOT = paths.ROOT
 
@@ -54,7 +54,7 @@ def test_yaml_holds_only_what_differs_and_reruns_train_the_shipped_runs(method):
     runs = sorted((paths.RUNS / method).glob("*/run.json"))
     assert runs, f"no shipped {method} run"
     for run in runs:
-        assert json.loads(run.read_text())["config"] == cfg, run
+        assert recorded_config(json.loads(run.read_text())["config"]) == cfg, run
 
 
 @pytest.mark.parametrize("method", agents.LEARNED)

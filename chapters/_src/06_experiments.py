@@ -193,6 +193,66 @@ if crashes:
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
 # %% [markdown]
+# ## The calibrated scenario: where the methods differ
+#
+# In the book's variant every pedestrian waits until the ego could stop, so every method that brakes
+# for what it sees arrives without collisions, and the table above cannot rank them. Chapter 1's
+# **calibrated** variant adds close step-outs: pedestrians who step out inside the stopping distance of
+# a driver faster than $v_c$ = 8 m/s but never inside a cautious driver's. It was calibrated so that the
+# rule driver collides about as often as the paper's rule baseline. Here is every method this book has
+# evaluated there, on the same seeded episodes (seeds from 1000), next to the paper's Table I. The
+# commands are in `data/MANIFEST` beside each file.
+
+# %%
+CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's collision rate %)
+    ("rule driver, 12 m/s", "calibration.json", "rule", 3.3),
+    ("cautious rule driver, 8 m/s", "calibration.json", "rule_cautious", None),
+    ("BC+RHO (model sees the action history)", "calibration_bc_rho.json", None, 6.6),
+    ("BC+RHO (model without it, ch. 2)", "ablation/calibrated_bc_rho_nohistory.json", None, None),
+    ("proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
+]
+cal_rows = {}
+print(f"{'':42s} {'collisions':>18s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
+for label, name, entry, paper in CALIBRATED:
+    r = json.loads((paths.RESULTS / name).read_text())
+    r = r["variants"]["calibrated"][entry] if entry else r
+    recs = r.get("episode_records")
+    lo, hi = r["collision_ci95"]
+    crashes = r["crashes"] if entry else [e["crash"] for e in recs if e.get("crashed")]  # calibrate-env lists its own
+    close = sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
+    timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
+    cal_rows[label] = r
+    print(f"{label:42s} {r['collisions']:3d}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %) "
+          f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
+          f"{'–' if timed_out is None else timed_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
+          + ("–" if paper is None else f"{paper:.1f} %"))
+
+# %% [markdown]
+# ("close": how many of the collisions were close step-outs, where the file records it; "timed out":
+# episodes that ended at the 90 s limit without arriving or colliding; the interval is Wilson's.)
+#
+# What the rows say about the paper's claims, in this scenario:
+#
+# * The rule driver collides at a rate of the paper's order, and the same driver at $v_c$ does not hit a
+#   pedestrian: the scenario is hard and fair, as chapter 1 set out.
+# * BC+RHO never collides, where the paper's collides in 6.6 % of its runs. Its failure is of another
+#   kind: with the basic model that sees its own last commands it stops for a pedestrian and then asks
+#   for the speed it already has until the time runs out (chapter 2). Without the action history the
+#   same optimiser arrives far more often and faster, with no collision either.
+# * The proposed policies that the table's column is made of were trained in the book's variant, where
+#   no pedestrian surprises anyone. In the calibrated scenario they drive as fast as they learnt to, and
+#   collide more often than the rule driver, almost all with pedestrians ahead. The paper's "0 %" is a
+#   claim about a policy trained where it is tested; these policies were not, so this row tests how far
+#   they carry, not the method.
+#
+# Training in the calibrated scenario is what tests the method. A run trains there with the variant's
+# keys laid over the book's env,
+#
+#     python -m selfevo_lite train --method proposed --seed 0 --set 'env={pedestrian_close_share: 0.3, pedestrian_at_fault_only: true}' --run-dir ...
+#
+# and the nine runs of the table take the time that the section on cost below estimates.
+
+# %% [markdown]
 # ## The RL baseline: why it leaves the road, and what we tried
 #
 # RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle
