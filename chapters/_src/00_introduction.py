@@ -136,6 +136,14 @@ plt.show()
 #   with our own straight 3-lane, 430 m road, IDM+MOBIL traffic and crossing pedestrians written as
 #   moving participants. The state keeps the paper's layout (ego 9 | navigation 10 | lidar 240) but the
 #   features are computed by our code, not by MetaDrive's.
+# * **Pedestrians.** In the book's default scenario a pedestrian steps out only where every driver
+#   could still stop, so every method with the optimiser arrives without collisions and chapter 6's
+#   table cannot rank them. The paper's baselines do collide. Chapter 1's `calibrated` variant adds
+#   close step-outs that surprise a driver faster than 8 m/s but never a cautious one, calibrated so that
+#   the rule driver collides about as often as the paper's; chapter 6 compares the methods there too.
+# * **The basic model's inputs.** Chapter 2 ships a second transformer that does not see the ego's own
+#   last commands, and shows why: in closed loop a model that copies its last command stalls after a
+#   stop. The shipped runs mix with the first one (it sees every feature of the paper's state).
 # * **Ego kinematics.** The simulated ego car follows the paper's kinematic bicycle model (chapter 1
 #   says exactly which variant), so the optimiser's model matches the simulator — a cleaner setting than
 #   MetaDrive's physics engine or a real car.
