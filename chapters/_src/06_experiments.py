@@ -238,10 +238,11 @@ for label, name, entry, paper in CALIBRATED:
 # * BC+RHO never collides, where the paper's collides in 6.6 % of its runs. Its failure is of another
 #   kind: with the basic model that sees its own last commands it stops for a pedestrian and then asks
 #   for the speed it already has until the time runs out (chapter 2). Without the action history the
-#   same optimiser arrives far more often and faster, with no collision either.
+#   same optimiser arrives in every episode, and faster, with no collision either.
 # * The proposed policies that the table's column is made of were trained in the book's variant, where
-#   no pedestrian surprises anyone. In the calibrated scenario they drive as fast as they learnt to, and
-#   collide more often than the rule driver, almost all with pedestrians ahead. The paper's "0 %" is a
+#   no pedestrian surprises anyone. In the calibrated scenario they drive as fast as they learnt to, faster
+#   than the rule driver, and collide at least as often (the intervals above overlap), every time with a
+#   pedestrian ahead. The paper's "0 %" is a
 #   claim about a policy trained where it is tested; these policies were not, so this row tests how far
 #   they carry, not the method.
 #
