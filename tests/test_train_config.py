@@ -12,6 +12,7 @@ import yaml
 from selfevo_lite import agents, paths
 from selfevo_lite.cli import main
 from selfevo_lite.config import asdict
+from selfevo_lite.env_config import env_variant
 from selfevo_lite.evaluation import evaluate
 from selfevo_lite.train_config import (CONFIG_DIR, EVAL_SEED_LIMIT, PRESETS, TrainConfig, load_train_config,
                                        quick_overrides, recorded_config, train_episode_seed)
@@ -127,3 +128,20 @@ def test_env_blocks_are_laid_over_the_book_env(tmp_path):
                                                                           "vehicles_count": 3}
     with pytest.raises(ValueError, match="env = 3"):
         load_train_config("rl", env=3)
+
+
+def test_train_env_variant_is_the_same_as_its_keys_in_set(monkeypatch):
+    """``train --env calibrated`` trains with the variant's keys in the env block, as ``--set env={...}``
+    with the same keys does; an env given with --set wins over the variant's."""
+    from selfevo_lite import training
+
+    seen = []
+    monkeypatch.setattr(training, "train", lambda *a, overrides=None, **kw: seen.append(overrides) or
+                        {"timing": {"decisions": 0, "wall_s": 0, "decisions_per_s": 0}, "num_timesteps": 0, "episodes": 0})
+    assert main(["train", "--method", "rl", "--env", "calibrated", "--no-progress"]) == 0
+    assert main(["train", "--method", "rl", "--no-progress", "--set",
+                 "env={pedestrian_close_share: 0.3, pedestrian_at_fault_only: true}"]) == 0
+    assert seen[0] == seen[1] == {"env": env_variant("calibrated")}
+    assert main(["train", "--method", "rl", "--env", "calibrated", "--no-progress", "--set", "env={pedestrian_close_share: 0.1}"]) == 0
+    assert seen[2]["env"]["pedestrian_close_share"] == 0.1 and seen[2]["env"]["pedestrian_at_fault_only"] is True
+    assert main(["train", "--method", "rl", "--env", "hard"]) == 2

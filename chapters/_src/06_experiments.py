@@ -246,10 +246,11 @@ for label, name, entry, paper in CALIBRATED:
 #   claim about a policy trained where it is tested; these policies were not, so this row tests how far
 #   they carry, not the method.
 #
-# Training in the calibrated scenario is what tests the method. A run trains there with the variant's
-# keys laid over the book's env,
+# Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
+# variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
+# pedestrian_at_fault_only: true}'`):
 #
-#     python -m selfevo_lite train --method proposed --seed 0 --set 'env={pedestrian_close_share: 0.3, pedestrian_at_fault_only: true}' --run-dir ...
+#     python -m selfevo_lite train --method proposed --seed 0 --env calibrated --run-dir runs_local/calibrated/proposed/0
 #
 # and the nine runs of the table take the time that the section on cost below estimates.
 
