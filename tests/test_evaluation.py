@@ -177,9 +177,9 @@ def test_evaluate_scenario_has_chapter6_schema():
     assert r0["seed"] == 0 and r1["seed"] == 1 and r0["return"] != r1["return"]  # seeded variants
 
 
-SHIPPED_SAMPLE = [("bc_rho", "eval_bc_rho.json", None, None, 0.0),
-                  ("proposed", "parts/eval_proposed_s0.json", 0, None, 1e-5),
-                  ("bc_rho", "real_vehicle_test_bc_rho.json", None, "real_vehicle_test", 0.0)]
+SHIPPED_SAMPLE = [("bc_rho", "eval_bc_rho.json", None, None, 1e-4),
+                  ("proposed", "parts/eval_proposed_s0.json", 0, None, 1e-4),
+                  ("bc_rho", "real_vehicle_test_bc_rho.json", None, "real_vehicle_test", 1e-4)]
 
 
 @pytest.mark.parametrize("method,result,train_seed,scenario,return_tol", SHIPPED_SAMPLE)
@@ -188,9 +188,10 @@ def test_shipped_evaluation_is_reproduced(method, result, train_seed, scenario, 
     course, rerun with the shipped policy and the RHO its JSON records: the same decisions, collision,
     arrival and RHO, and the same return.
 
-    bc_rho's returns are reproduced bit for bit. The SAC actor's float32 matrix products round differently
-    on CPUs with other vector units (torch picks the kernel at run time), and the RHO then sees targets
-    that differ in the last bits: proposed's return is compared to 1e-5 (its 65 decisions are equal).
+    The decisions are reproduced exactly, the return to 1e-4: the basic model's and the SAC actor's float32
+    matrix products round differently on CPUs with other vector units (torch picks the kernel at run
+    time), and the RHO then sees targets that differ in the last bits (a return of ≈ 642 that differed by
+    3e-5 between two machines). A change to the method moves the decisions or the return far more.
     """
     shipped = json.loads((paths.RESULTS / result).read_text())
     rec = shipped["episode_records"][0]
