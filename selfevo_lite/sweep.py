@@ -30,6 +30,8 @@ from __future__ import annotations
 
 import csv
 import io
+import json
+import shlex
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,9 +40,10 @@ from typing import Callable
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LEARNED
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
+from selfevo_lite.env_config import ENV_VARIANTS
 from selfevo_lite.raytasks import connect
-from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PRESET_HELP, PRESETS, check_preset, load_train_config, parse_set,
-                                       quick_overrides)
+from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PRESET_HELP, PRESETS, check_preset,
+                                       load_train_config, parse_set, quick_overrides, with_env_variant)
 from selfevo_lite.training import (LOCAL_RUNS, SHIPPED_FILES, Trainer, read_checkpoint_state, run_decisions,
                                    segment_timing)
 
@@ -78,7 +81,8 @@ class RunSpec:
     @property
     def command(self) -> str:
         """The ``train`` command that trains (or resumes) this run alone; recorded in run.json and data/MANIFEST."""
-        sets = "".join(f" {k}={v}" for k, v in sorted(self.overrides.items()))
+        sets = "".join(" " + shlex.quote(f"{k}={json.dumps(v) if isinstance(v, (dict, list)) else v}")
+                       for k, v in sorted(self.overrides.items()))  # a mapping as JSON (valid YAML), shell-quoted
         return (f"python -m selfevo_lite train --method {self.method} --steps {self.steps} --seed {self.seed} "
                 f"--resume" + (f" --preset {self.preset}" if self.preset != "default" else "")
                 + (f" --set{sets}" if sets else ""))
@@ -246,6 +250,8 @@ def cli_sweep(argv: list[str]) -> int:
     p.add_argument("--address", default=None, help="join a running Ray cluster: 'auto' on its head node, or HOST:PORT")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides for every run")
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
+    p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
+                   help=ENV_HELP.format(", ".join(sorted(ENV_VARIANTS))))
     p.add_argument("--runs-root", default=None, help="shipped outputs (default data/runs)")
     p.add_argument("--ckpt-root", default=None, help="checkpoints (default $SELFEVO_CKPT or runs_local/)")
     p.add_argument("--poll", type=float, default=60.0, help="seconds between progress lines (default %(default)s)")
@@ -260,7 +266,7 @@ def cli_sweep(argv: list[str]) -> int:
         raise UserError("tracked code has uncommitted changes: commit them first (each run.json records the git "
                         "revision that trained it) or pass --allow-dirty")
     specs = plan(a.methods, a.seeds, a.steps, a.runs_root and Path(a.runs_root), a.ckpt_root and Path(a.ckpt_root),
-                 parse_set(a.set), a.preset)
+                 with_env_variant(parse_set(a.set), a.env), a.preset)
     rows = sweep(specs, a.address, a.cpus, a.poll, out=lambda s: print(f"[sweep {time.strftime('%H:%M:%S')}] {s}",
                                                                        flush=True))
     print(summary_table(rows))

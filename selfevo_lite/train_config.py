@@ -161,6 +161,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+#: ``--env`` help of ``train`` and ``sweep``.
+ENV_HELP = "train in this scenario variant: its env keys laid over the env block, under --set env=... (choices: {})"
+
 #: ``--preset`` help of ``train``, ``train-all`` and ``sweep``.
 PRESET_HELP = ("TrainConfig preset laid over the method's config, under --set: 'default' (the book's runs) or "
                "'fast' (batch 128, one update every 2 decisions; chapter 6 times both)")
@@ -208,6 +211,14 @@ def load_train_config(method: str, path: str | Path | None = None, preset: str =
         return from_dict(TrainConfig, vals)
     except ValueError as exc:
         raise UserError(f"{path}: {exc}") from None
+
+
+def with_env_variant(overrides: dict, variant: str | None) -> dict:
+    """TrainConfig ``overrides`` (``--set``) with env variant ``variant``'s keys under their ``env`` block
+    (``train/sweep --env VARIANT``; None: unchanged). An unknown name raises UserError listing the variants."""
+    if variant is None:
+        return overrides
+    return {**overrides, "env": {**env_variant(variant), **(overrides.get("env") or {})}}
 
 
 def recorded_config(cfg: dict) -> dict:

@@ -50,14 +50,14 @@ from tqdm.auto import tqdm
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, asdict, non_negative_int, positive_int
-from selfevo_lite.env_config import ENV_VARIANTS, env_variant
+from selfevo_lite.env_config import ENV_VARIANTS
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, PRESET_HELP, PRESETS, STAGES, TrainConfig,
-                                       load_train_config, parse_set, quick_overrides, recorded_config,
-                                       train_episode_seed)
+from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PAPER_STEPS, PRESET_HELP, PRESETS, STAGES,
+                                       TrainConfig, load_train_config, parse_set, quick_overrides, recorded_config,
+                                       train_episode_seed, with_env_variant)
 
 LOCAL_RUNS = Path(os.environ.get("SELFEVO_CKPT", paths.ROOT / "runs_local"))
 """Checkpoint root (git-ignored ``runs_local/`` by default; ``SELFEVO_CKPT`` moves it, e.g. outside a work
@@ -593,14 +593,11 @@ def cli_train(argv: list[str]) -> int:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides, e.g. eval_every=2000")
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                   help="train in this scenario variant (its keys laid over the env block, under --set env=...): "
-                        + ", ".join(sorted(ENV_VARIANTS)))
+                   help=ENV_HELP.format(", ".join(sorted(ENV_VARIANTS))))
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
-    overrides = parse_set(a.set)
-    if a.env:
-        overrides["env"] = {**env_variant(a.env), **(overrides.get("env") or {})}
+    overrides = with_env_variant(parse_set(a.set), a.env)
     info = train(a.method, a.steps, a.seed, a.config, resume=a.resume, fresh=a.fresh, overrides=overrides,
                  preset=a.preset, run_dir=a.run_dir, ckpt_dir=a.ckpt_dir, command=cmd, progress=not a.no_progress)
     t = info["timing"]

@@ -8,6 +8,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -19,8 +20,10 @@ import pytest
 
 from selfevo_lite.cli import main
 from selfevo_lite.config import UserError
+from selfevo_lite.env_config import env_variant
 from selfevo_lite.raytasks import check_address
 from selfevo_lite.sweep import plan, progress_line, run_state, summary_table, sweep
+from selfevo_lite.train_config import parse_set, with_env_variant
 from selfevo_lite.training import SHIPPED_FILES
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,6 +59,10 @@ def test_plan_orders_seeds_outermost_and_names_the_train_command(tmp_path):
                                 "--set batch_size=64")
     with pytest.raises(UserError, match="bc_rho"):
         plan(["bc_rho"], [0], 10)
+    # an env block (sweep --env calibrated) is written so that the shell and --set read it back
+    cal = plan(["rl"], [0], 500, tmp_path / "runs", tmp_path / "ckpt", with_env_variant({}, "calibrated"))[0]
+    argv = shlex.split(cal.command)
+    assert parse_set(argv[argv.index("--set") + 1:]) == {"env": env_variant("calibrated")}
     fast = plan(["proposed"], [0], 500, tmp_path / "runs", tmp_path / "ckpt", preset="fast")
     assert fast[0].preset == "fast"
     assert fast[0].command == "python -m selfevo_lite train --method proposed --steps 500 --seed 0 --resume --preset fast"
