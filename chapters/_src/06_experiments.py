@@ -209,6 +209,8 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
     ("cautious rule driver, 8 m/s", "calibration.json", "rule_cautious", None),
     ("BC+RHO (model sees the action history)", "calibration_bc_rho.json", None, 6.6),
     ("BC+RHO (model without it, ch. 2)", "ablation/calibrated_bc_rho_nohistory.json", None, None),
+    ("RL, trained in the book's variant", "ablation/calibrated_rl.json", None, 10.0),
+    ("RL+RHO, trained in the book's variant", "ablation/calibrated_rl_rho.json", None, None),
     ("proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
 ]
 cal_rows = {}
@@ -252,7 +254,8 @@ for label, name, entry, paper in CALIBRATED:
 #
 #     python -m selfevo_lite train --method proposed --seed 0 --env calibrated --run-dir runs_local/calibrated/proposed/0
 #
-# and the nine runs of the table take the time that the section on cost below estimates.
+# `sweep --env calibrated` trains the nine runs of the table there, in the time that the section on cost
+# below estimates.
 
 # %% [markdown]
 # ## The RL baseline: why it leaves the road, and what we tried
