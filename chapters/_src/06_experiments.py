@@ -625,7 +625,10 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 # %% [markdown]
 # ## What differs from the paper
 #
-# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1).
+# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1). The table's
+#   runs are trained and evaluated in the book's variant, whose pedestrians never step out where a driver
+#   cannot stop; the calibrated variant (the section above) is the harder scenario the paper's numbers
+#   suggest, and the shipped policies were not trained in it.
 # * A 0.5 s decision period for every method (the paper does not give its period).
 # * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps; the status line at the top
 #   of the chapter prints what the shipped runs have, and **this chapter always shows what is there**.
