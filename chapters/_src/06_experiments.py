@@ -241,12 +241,18 @@ for label, name, entry, paper in CALIBRATED:
 #   kind: with the basic model that sees its own last commands it stops for a pedestrian and then asks
 #   for the speed it already has until the time runs out (chapter 2). Without the action history the
 #   same optimiser arrives in every episode, and faster, with no collision either.
-# * The proposed policies that the table's column is made of were trained in the book's variant, where
-#   no pedestrian surprises anyone. In the calibrated scenario they drive as fast as they learnt to, faster
-#   than the rule driver, and collide at least as often (the intervals above overlap), every time with a
-#   pedestrian ahead. The paper's "0 %" is a
-#   claim about a policy trained where it is tested; these policies were not, so this row tests how far
-#   they carry, not the method.
+# * RL, the shipped direct-control baseline, collides most, as in the paper, but far more often (about a
+#   quarter of the episodes, against the paper's 10 %): most of its collisions are the road edge during a
+#   lane change (the section on the RL baseline below says why), and it drives slowly where the paper's
+#   RL is the fastest method.
+# * The RL+RHO and proposed policies of the table were trained in the book's variant, where no
+#   pedestrian surprises anyone. In the calibrated scenario they drive as fast as they learnt to, faster
+#   than the rule driver, and collide at least as often (the intervals above overlap), almost every time
+#   with a pedestrian ahead; where the file records it, nearly every one is a close step-out. The
+#   optimiser keeps them on the road and clear of traffic, but no optimiser stops a car at 13 m/s for a
+#   pedestrian who steps out inside its stopping distance: the speed they learnt where it cost nothing
+#   is what costs them here. The paper's "0 %" is a claim about a policy trained where it is tested;
+#   these were not, so these rows test how far the policies carry, not the method.
 #
 # Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
 # variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
