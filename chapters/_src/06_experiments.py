@@ -214,7 +214,7 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
     ("proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
 ]
 cal_rows = {}
-print(f"{'':42s} {'collisions':>18s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
+print(f"{'':42s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
 for label, name, entry, paper in CALIBRATED:
     r = json.loads((paths.RESULTS / name).read_text())
     r = r["variants"]["calibrated"][entry] if entry else r
@@ -224,7 +224,8 @@ for label, name, entry, paper in CALIBRATED:
     close = sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
     timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
     cal_rows[label] = r
-    print(f"{label:42s} {r['collisions']:3d}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %) "
+    rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
+    print(f"{label:42s} {rate:>20s} "
           f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
           f"{'–' if timed_out is None else timed_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
           + ("–" if paper is None else f"{paper:.1f} %"))
