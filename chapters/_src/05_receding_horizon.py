@@ -490,6 +490,9 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
 #   only the pedestrian contacts the ego drives into counted), 300 episodes each: the shipped proposed
 #   policies with the default RHO (`calibrated_proposed_ped_stopping`) and with the yield rule, and
 #   BC+RHO with the yield rule (its default-RHO line is chapter 1's `calibration_bc_rho.json`).
+#   `calibrated_bc_rho_nohistory` (BC+RHO with the basic model that does not see the action history,
+#   chapter 2) and `calibrated_rl`, `calibrated_rl_rho` (the shipped RL and RL+RHO policies, chapter 6)
+#   sit beside them with the default RHO: they are not comparisons of the RHO.
 
 # %%
 abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []
@@ -498,7 +501,7 @@ for f in abl:
     n = r["episodes_total"]
     print(f"{f.stem:32s} {n} episodes: {round(r['collision_rate'] * n)} collisions, success {r['success_rate']:.1%}, "
           f"speed {r['avg_speed']['mean']:.2f} m/s, return {r['cumulative_reward']['mean']:.1f}, "
-          f"fallback rate {r['rho_fallback_rate']:.1%}")
+          + ("no RHO" if r["rho_fallback_rate"] is None else f"fallback rate {r['rho_fallback_rate']:.1%}"))
 if not abl:
     print("no ablation results shipped (data/results/ablation/): run python -m selfevo_lite rho-ablation")
 
