@@ -251,7 +251,7 @@ def cli_sweep(argv: list[str]) -> int:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides for every run")
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                   help=ENV_HELP.format(", ".join(sorted(ENV_VARIANTS))))
+                   help=ENV_HELP)
     p.add_argument("--runs-root", default=None, help="shipped outputs (default data/runs)")
     p.add_argument("--ckpt-root", default=None, help="checkpoints (default $SELFEVO_CKPT or runs_local/)")
     p.add_argument("--poll", type=float, default=60.0, help="seconds between progress lines (default %(default)s)")

@@ -30,7 +30,7 @@ import yaml
 from selfevo_lite import agents
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as config_asdict
-from selfevo_lite.env_config import env_variant
+from selfevo_lite.env_config import ENV_VARIANTS, env_variant
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 EVAL_SEED_LIMIT = 10_000_000
@@ -162,7 +162,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 #: ``--env`` help of ``train`` and ``sweep``.
-ENV_HELP = "train in this scenario variant: its env keys laid over the env block, under --set env=... (choices: {})"
+ENV_HELP = ("train in this scenario variant: its env keys laid over the env block, under --set env=... (choices: "
+            + ", ".join(sorted(ENV_VARIANTS)) + ")")
 
 #: ``--preset`` help of ``train``, ``train-all`` and ``sweep``.
 PRESET_HELP = ("TrainConfig preset laid over the method's config, under --set: 'default' (the book's runs) or "

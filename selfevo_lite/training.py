@@ -137,7 +137,7 @@ def run_decisions(run_json: str | Path) -> int | None:
 
 
 def _default_env_factory(cfg: TrainConfig) -> gym.Env:
-    bm = load_basic_model(paths.ROOT / cfg.basic_model) if cfg.basic_model and cfg.method != "rl_rho" else None
+    bm = load_basic_model(paths.ROOT / cfg.basic_model) if cfg.basic_model and cfg.method == "proposed" else None
     return agents.make_env(cfg.method, cfg.env, cfg.wrapper, basic_model=bm, rho=agents.rho_config(cfg.method, cfg.rho))
 
 
@@ -593,7 +593,7 @@ def cli_train(argv: list[str]) -> int:
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides, e.g. eval_every=2000")
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                   help=ENV_HELP.format(", ".join(sorted(ENV_VARIANTS))))
+                   help=ENV_HELP)
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
