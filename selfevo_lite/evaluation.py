@@ -359,11 +359,43 @@ def truncate_evaluation(part: dict, first: int) -> dict:
     return out
 
 
+def _policies_of(part: dict) -> tuple:
+    return tuple(s.get("policy_sha256") for s in part["per_seed"])
+
+
+def merge_chunks(parts: list[dict]) -> dict:
+    """One evaluation from chunks of it: the same policies on consecutive episode seeds (``--seed S
+    --episodes N``, then ``--seed S+N ...``), as if run at once from the first seed."""
+    parts = sorted(parts, key=lambda p: p["seed"])
+    method = parts[0]["method"]
+    per_seed, records = [], []
+    for first in parts[0]["per_seed"]:
+        recs = [r for p in parts for r in p["episode_records"] if r.get("train_seed") == first.get("train_seed")]
+        per_seed.append({**first, **summarise(method, recs)})
+        records += recs
+    return {**parts[0], **summarise(method, records), "episodes": sum(p["episodes"] for p in parts),
+            "per_seed": per_seed, "episode_records": records,
+            "eval_wall_s": sum(p.get("eval_wall_s", 0.0) for p in parts)}
+
+
 def merge_evaluations(parts: list[dict], command: str = "", first: int | None = None) -> dict:
     """Merge evaluations of one method run separately per training seed (same --seed; with ``first``, the
-    first ``first`` episodes of each part, else all parts must have the same --episodes)."""
+    first ``first`` episodes of each part, else all parts must have the same --episodes). Parts of the same
+    policies on consecutive episode seeds (chunks of one evaluation) are joined first (:func:`merge_chunks`)."""
     if not parts:
         raise UserError("merge_evaluations: nothing to merge")
+    commands = [p["provenance"]["command"] for p in parts]
+    by_pol: dict[tuple, list[dict]] = {}
+    for p in parts:
+        by_pol.setdefault(_policies_of(p), []).append(p)
+    joined = []
+    for group in by_pol.values():
+        group = sorted(group, key=lambda p: p["seed"])
+        if len(group) > 1 and all(a["seed"] + a["episodes"] == b["seed"] for a, b in zip(group, group[1:])):
+            joined.append(merge_chunks(group))
+        else:
+            joined += group
+    parts = joined
     if first is not None:
         parts = [truncate_evaluation(p, first) for p in parts]
     m = {p["method"] for p in parts}
@@ -383,9 +415,13 @@ def merge_evaluations(parts: list[dict], command: str = "", first: int | None = 
         "per_seed": [s for p in parts for s in p["per_seed"]], "episode_records": records,
         "traces": [t for p in parts for t in p.get("traces", [])][:max(len(parts[0].get("traces", [])), 1)],
         "eval_wall_s": wall, "decisions_per_s": out["decisions"] / wall if wall > 0 else None,
-        "merged_from": [p["provenance"]["command"] for p in parts],
+        "merged_from": commands,
         "provenance": manifest.provenance(command or "python -m selfevo_lite evaluate --merge ...", None),
     })
+    for k in ("env_variant", "scenario", "basic_model_sha256"):  # what every part shares stays recorded
+        vals = {p.get(k) for p in parts}
+        if len(vals) == 1 and None not in vals:
+            out[k] = vals.pop()
     return out
 
 # --------------------------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
-from selfevo_lite.evaluation import cli_evaluate, evaluate, evaluate_scenario  # noqa: E402
+from selfevo_lite.evaluation import cli_evaluate, evaluate, evaluate_scenario, merge_evaluations  # noqa: E402
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
@@ -48,6 +48,28 @@ def test_evaluate_json_schema(tmp_path):
     json.dumps(res)  # serialisable
     with pytest.raises(ValueError, match="no policy"):
         evaluate("rl", 1, policies=[], progress=False)
+
+
+def test_chunks_of_one_evaluation_merge_into_it(tmp_path):
+    """evaluate --merge of the same policy on consecutive episode seeds (2 + 2 episodes) gives the
+    evaluation of all 4 at once: the same episodes, statistics and recorded keys."""
+    cfg = tiny_cfg("proposed", total_steps=10, eval_every=1000)
+    Trainer(cfg, 0, tmp_path / "run", tmp_path / "ckpt", fake_factory, progress=False).run()
+    pol = [(0, tmp_path / "run" / "policy.pt")]
+    env = fake_factory(cfg)
+    whole = evaluate("proposed", 4, seed=1000, policies=pol, env=env, progress=False)
+    parts = [evaluate("proposed", 2, seed=s, policies=pol, env=env, progress=False) for s in (1002, 1000)]
+    for p, s in zip(parts, (1002, 1000)):
+        p["provenance"]["command"] = f"evaluate --seed {s}"
+    merged = merge_evaluations(parts)
+    strip = lambda e: {k: v for k, v in e.items() if k != "wall_s"}  # noqa: E731
+    assert [strip(e) for e in merged["episode_records"]] == [strip(e) for e in whole["episode_records"]]
+    assert (merged["seed"], merged["episodes"], merged["collisions"]) == (1000, 4, whole["collisions"])
+    assert merged["cumulative_reward"] == whole["cumulative_reward"]
+    assert merged["per_seed"][0]["cumulative_reward"] == whole["per_seed"][0]["cumulative_reward"]
+    assert merged["merged_from"] == ["evaluate --seed 1002", "evaluate --seed 1000"]
+    with pytest.raises(UserError, match="differ in method/episodes/seed"):  # a gap is not a chunk
+        merge_evaluations([parts[1], evaluate("proposed", 2, seed=1003, policies=pol, env=env, progress=False)])
 
 
 def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
