@@ -212,6 +212,7 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
     ("RL, trained in the book's variant", "ablation/calibrated_rl.json", None, 10.0),
     ("RL+RHO, trained in the book's variant", "ablation/calibrated_rl_rho.json", None, None),
     ("proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
+    ("proposed, trained here (seed 0, fast)", "eval_calibrated_proposed_fast.json", None, 0.0),
 ]
 cal_rows = {}
 print(f"{'':42s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
@@ -254,6 +255,29 @@ for label, name, entry, paper in CALIBRATED:
 #   pedestrian who steps out inside its stopping distance: the speed they learnt where it cost nothing
 #   is what costs them here. The paper's "0 %" is a claim about a policy trained where it is tested;
 #   these were not, so these rows test how far the policies carry, not the method.
+#
+# The last row is the one run of the proposed method trained in the calibrated scenario itself: seed 0,
+# 200k decisions, with the fast preset (the section on cost below), mixing with the basic model that does
+# not see the action history (chapter 2), and evaluated on the same 300 episodes. Its learning curve,
+# with the periodic evaluations in the calibrated scenario:
+
+# %%
+fast_runs = plots.load_runs(paths.DATA / "runs_fast")
+fig = plots.fig_curve_panels(fast_runs)
+plt.show()
+fr = fast_runs["proposed"][0]["run"]
+print(f"proposed seed 0, fast preset, calibrated scenario: {fr['num_timesteps']} decisions, "
+      f"{fr['timing']['decisions_per_s']:.1f} decisions/s over {fr['timing']['wall_s'] / 3600:.1f} h of wall time")
+
+# %% [markdown]
+# Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
+# collisions on the 100 episodes are all close step-outs, at a speed above the rule driver's and a mean λ
+# near 0.9, so it leans on its own action, not on the basic model's (which, driven alone as BC+RHO,
+# never collides there). Its periodic evaluations (the same five episodes each time) have a collision
+# at 34 of their 81 points, in the first half of the run as in the second: over 200k decisions it did
+# not learn to slow down for what it cannot see. One seed with the fast preset is one sample of the method,
+# not the table's three seeds at the default preset: the intervals above say how little 100 episodes
+# separate, and the runs of the table still have to be trained here.
 #
 # Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
 # variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
