@@ -46,7 +46,7 @@ import numpy as np
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method, default_policy_path, load_policy,
-                                 make_agent, make_env)
+                                 make_agent, make_env, policy_basic_model)
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
@@ -412,6 +412,8 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         env_config = meta_p.get("env", book_env_config())
     if wrapper is None:
         wrapper = meta_p.get("wrapper", {})
+    if basic_model is None:
+        basic_model = policy_basic_model(method, meta_p)  # a proposed policy's own model, by sha256
     rec = None
     if method in WRAPPED:
         rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or RHOConfig()))
@@ -457,7 +459,7 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         "policy": pol_path,
         "policy_sha256": manifest.sha256_of(Path(pol_path)) if pol_path else None,
         "policy_steps": meta_p.get("num_timesteps"),
-        "basic_model_sha256": _basic_model_sha(method),
+        "basic_model_sha256": getattr(basic_model, "weights_sha256", None),
         "scenario_config": _jsonable(base.scenario_config),
         "command": command,
         "provenance": manifest.provenance(command or f"record_episode({method!r}, {scenario!r}, seed={seed})", seed),
@@ -467,14 +469,6 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
                "truncated": bool(trunc), "stopped_early": not (term or trunc),
                "sim_time_s": float(base.frames[-1]["t"]), "avg_speed_mps": float(np.mean(e)), "decisions": n}
     return EpisodeLog(meta, road, [dict(f) for f in base.frames], plans, decisions, list(base.events), outcome)
-
-
-def _basic_model_sha(method: str) -> str | None:
-    """sha256 of the shipped basic model a method with a basic model used (provenance), else None."""
-    if method not in ("bc_rho", "proposed"):
-        return None
-    p = paths.MODELS / "basic_model.pt"
-    return manifest.sha256_of(p) if p.exists() else None
 
 
 def _jsonable(d: Any) -> Any:

@@ -248,6 +248,21 @@ def test_proposed_completes_real_vehicle_test_without_collision():
                        "(see chapter 7, 'stops short'): " + "; ".join(stuck))
 
 
+def test_recorded_proposed_episode_drives_with_the_policys_own_basic_model():
+    """A proposed policy trained with another basic model than the default is recorded driving with that
+    model (found by the sha256 its JSON records), and the log says which one drove."""
+    from selfevo_lite import manifest, paths
+
+    pol = paths.DATA / "runs_fast" / "proposed" / "0" / "policy.pt"
+    want = json.loads(pol.with_suffix(".json").read_text())["basic_model_sha256"]
+    assert want != manifest.sha256_of(paths.MODELS / "basic_model.pt")  # the case this test is about
+    log = record_episode("proposed", "real_vehicle_test", 0, policy=pol, max_decisions=2)
+    assert log.meta["basic_model_sha256"] == want
+    bc = record_episode("bc_rho", "real_vehicle_test", 0, max_decisions=2)
+    assert bc.meta["basic_model_sha256"] == manifest.sha256_of(paths.MODELS / "basic_model.pt")
+    assert record_episode("rule", "real_vehicle_test", 0, max_decisions=2).meta["basic_model_sha256"] is None
+
+
 # ------------------------------------------------------------------------------------------ logs & traces
 @pytest.fixture(scope="module")
 def rule_log():
