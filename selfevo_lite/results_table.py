@@ -10,6 +10,7 @@ figures``, :mod:`selfevo_lite.figures`) from the evaluation JSONs and the runs' 
 | :func:`claims` | each claim of the paper with a noise-aware verdict (holds only when the 95 % intervals separate) | eval_*.json, learning_curve.csv |
 | :func:`median_of_minima` | the TTC rows: median of the episode minima and the share of episodes with one | episode records |
 | :func:`timing_rows` | wall time and decisions/s of each run | run.json |
+| :func:`agreement` | two evaluations of one method (e.g. two presets) metric by metric: do their 95 % intervals separate? | two eval JSONs |
 """
 
 from __future__ import annotations
@@ -324,3 +325,39 @@ def timing_rows(runs: dict) -> list[dict]:
                 out.append({"method": m, "seed": s, "decisions": int(t["decisions"]), "wall_h": t["wall_s"] / 3600,
                             "decisions_per_s": t["decisions_per_s"] or 0.0, "segments": len(t.get("segments", []))})
     return out
+
+
+#: The metrics :func:`agreement` compares: (key, label, unit, where the interval is in an evaluation JSON).
+AGREEMENT_METRICS = (
+    ("collision_rate", "collision rate", "", lambda r: (r["collision_rate"], r["collision_ci95"])),
+    ("success_rate", "arrived", "", lambda r: (r["success_rate"], r["success_ci95"])),
+    ("return", "return", "", lambda r: (r["cumulative_reward"]["mean"], r["cumulative_reward"]["ci95"])),
+    ("avg_speed", "average speed", "m/s", lambda r: (r["avg_speed"]["mean"], speed_ci(r["avg_speed"], r["episodes_total"]))),
+    ("time_to_destination_s", "time to destination", "s",
+     lambda r: (r["metrics"]["time_to_destination_s"]["mean"], r["metrics"]["time_to_destination_s"]["ci95"])),
+)
+
+
+def agreement(a: dict, b: dict) -> dict:
+    """Two evaluations of one method on the same episodes (e.g. a fast-preset and a default-preset run of the
+    same seed), compared metric by metric.
+
+    ``a``, ``b``: evaluation JSONs (``evaluate``'s output). Returns ``{"rows": [{"key", "label", "unit", "a":
+    value, "a_ci95": [lo, hi], "b", "b_ci95", "separation": +1 (a above b) / −1 / 0 (the 95 % intervals
+    overlap)}], "same": True when no metric separates}``. "Same" is what this sample size can say: the
+    intervals overlap, not that the learners are equal.
+
+    Raises:
+        ValueError: the two are evaluations of different methods or of different episodes.
+    """
+    if a["method"] != b["method"]:
+        raise ValueError(f"agreement: evaluations of {a['method']} and {b['method']}, not of one method")
+    if (a["seed"], a["episodes"]) != (b["seed"], b["episodes"]):
+        raise ValueError(f"agreement: episodes from seed {a['seed']} ({a['episodes']} per policy) and from seed "
+                         f"{b['seed']} ({b['episodes']}): not the same episodes")
+    rows = []
+    for key, label, unit, get in AGREEMENT_METRICS:
+        (va, ca), (vb, cb) = get(a), get(b)
+        rows.append({"key": key, "label": label, "unit": unit, "a": va, "a_ci95": list(ca), "b": vb,
+                     "b_ci95": list(cb), "separation": separation(list(ca), list(cb))})
+    return {"rows": rows, "same": all(r["separation"] == 0 for r in rows)}

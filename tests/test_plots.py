@@ -95,3 +95,26 @@ def test_learning_curve_marks_the_first_reach_on_both_panels_and_nothing_without
     never = _runs({"rl_rho": [[500.0, 550.0, 600.0]], "proposed": [[590.0, 595.0, 599.0]]}, steps)
     assert marks(never)[0] == [[], []]
     assert marks(_runs({"proposed": [[590.0, 605.0, 620.0]]}, steps))[0] == [[], []]
+
+
+def test_agreement_separates_only_intervals_that_do_not_overlap_and_refuses_other_episodes():
+    import copy
+    import json
+
+    import pytest
+
+    from selfevo_lite import paths
+
+    a = json.loads((paths.RESULTS / "eval_calibrated_proposed_fast.json").read_text())
+    same = results_table.agreement(a, a)
+    assert same["same"] and {r["key"] for r in same["rows"]} == {k for k, *_ in results_table.AGREEMENT_METRICS}
+    b = copy.deepcopy(a)
+    b["collision_rate"], b["collision_ci95"] = 0.4, [0.31, 0.5]  # wholly above a's 2.2–11.2 %
+    b["avg_speed"]["mean"] = a["avg_speed"]["mean"] + 0.1  # inside a's interval
+    rows = {r["key"]: r for r in results_table.agreement(a, b)["rows"]}
+    assert rows["collision_rate"]["separation"] == -1 and rows["avg_speed"]["separation"] == 0
+    assert not results_table.agreement(a, b)["same"]
+    with pytest.raises(ValueError, match="not the same episodes"):
+        results_table.agreement(a, dict(b, seed=2000))
+    with pytest.raises(ValueError, match="not of one method"):
+        results_table.agreement(a, dict(b, method="rl_rho"))

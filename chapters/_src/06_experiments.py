@@ -211,9 +211,14 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
     ("BC+RHO (model without it, ch. 2)", "ablation/calibrated_bc_rho_nohistory.json", None, None),
     ("RL, trained in the book's variant", "ablation/calibrated_rl.json", None, 10.0),
     ("RL+RHO, trained in the book's variant", "ablation/calibrated_rl_rho.json", None, None),
-    ("proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
-    ("proposed, trained here (seed 0, fast)", "eval_calibrated_proposed_fast.json", None, 0.0),
+    ("Proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
 ]
+PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; the paper has no RL+RHO row
+for m in agents.LEARNED:  # the runs trained in the calibrated scenario itself (data/runs_fast/), where shipped
+    if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists():
+        seeds = json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text())["train_seeds"]
+        CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, seeds))}, fast)",
+                           f"eval_calibrated_{m}_fast.json", None, PAPER_COLLISION_PCT[m]))
 cal_rows = {}
 print(f"{'':42s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
 for label, name, entry, paper in CALIBRATED:
@@ -263,11 +268,18 @@ for label, name, entry, paper in CALIBRATED:
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
+fig = plots.fig_learning_curve(fast_runs, results={}, refs={})
+plt.show()
 fig = plots.fig_curve_panels(fast_runs)
 plt.show()
-fr = fast_runs["proposed"][0]["run"]
-print(f"proposed seed 0, fast preset, calibrated scenario: {fr['num_timesteps']} decisions, "
-      f"{fr['timing']['decisions_per_s']:.1f} decisions/s over {fr['timing']['wall_s'] / 3600:.1f} h of wall time")
+for m, seeds in fast_runs.items():
+    for s, rec in seeds.items():
+        fr = rec["run"]
+        steer = fr["config"]["env"].get("direct_steer_max_rad")
+        print(f"{agents.LABELS[m]} seed {s}, fast preset, calibrated scenario"
+              + (f", steering range ±{steer} rad" if steer else "")
+              + f": {fr['num_timesteps']} decisions, {fr['timing']['decisions_per_s']:.1f} decisions/s over "
+              f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time")
 
 # %% [markdown]
 # Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
@@ -519,13 +531,44 @@ display(Markdown("\n".join(rows) + "\n\n" + " ".join(
     f"≈ {est[pr]['proposed_800k_1_core_h']:.0f} h." for pr in ("default", "fast"))
     + " (CPU time of training alone, at the rates above; the periodic evaluations and checkpoints add to it.)"))
 
+# the runs trained with the fast preset (data/runs_fast/), two at a time on the 2 cores: their wall-clock rate
+real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m]["fast"]["decisions_per_s"])
+        for m, seeds in plots.load_runs(paths.DATA / "runs_fast").items() for s, rec in seeds.items()]
+if real:
+    share = float(np.mean([r / b for _, _, r, b in real]))
+    display(Markdown("Measured in wall time, the fast runs of the calibrated section above: " + "; ".join(
+        f"{agents.LABELS[m]} seed {s} {r:.1f} decisions/s against the bench's {b:.1f}" for m, s, r, b in real)
+        + f". A real run reaches {share:.0%} of the bench's rate (it shares the machine with another run, drives "
+        f"the calibrated scenario where the bench drives the book's variant, evaluates every "
+        f"2,500 decisions and writes checkpoints), so the fast sweep takes ≈ "
+        f"{est['fast']['book_sweep_2_cores_h'] / share:.0f} h of wall time on 2 cores, not "
+        f"{est['fast']['book_sweep_2_cores_h']:.0f}."))
+
 # %% [markdown]
 # Choose it with `--preset fast` on `train`, `train-all` or `sweep`; every run records its full config in
 # `run.json`. The shipped runs are the default preset's. Half as many gradient steps per decision, each
 # on half the minibatch, is a different learner: whether a fast run reaches the default run's final
-# evaluation at the same number of decisions takes full-length runs of both presets (the estimates
-# above), which the book has not made. Until then, `fast` is the way to watch the method learn on a
-# laptop, not a way to reproduce the table.
+# evaluation at the same number of decisions takes full-length runs of both presets on the same seed, in
+# the same scenario, evaluated on the same episodes. The cell compares every pair the book ships
+# (`eval_calibrated_<method>_fast.json` against `eval_calibrated_<method>_default.json`) with
+# `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
+
+# %%
+pairs = []  # (method, fast evaluation, default evaluation)
+for m in agents.LEARNED:
+    files = [paths.RESULTS / f"eval_calibrated_{m}_{pr}.json" for pr in ("fast", "default")]
+    if all(f.exists() for f in files):
+        pairs.append((m, *(json.loads(f.read_text()) for f in files)))
+for m, fast_ev, default_ev in pairs:
+    ag = results_table.agreement(fast_ev, default_ev)
+    print(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset, {fast_ev['episodes_total']} episodes each"
+          f" — {'no metric separates' if ag['same'] else 'the presets differ'}")
+    for r in ag["rows"]:
+        print(f"  {r['label']:20s} fast {r['a']:8.3f} [{r['a_ci95'][0]:.3f}, {r['a_ci95'][1]:.3f}]   default {r['b']:8.3f} "
+              f"[{r['b_ci95'][0]:.3f}, {r['b_ci95'][1]:.3f}] {r['unit']:4s} {'separate' if r['separation'] else ''}")
+if not pairs:
+    print("no method has both a fast and a default run evaluated in the calibrated scenario yet: until one has, "
+          "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
 
 # %% [markdown]
 # ## Exercises
