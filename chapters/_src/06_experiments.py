@@ -216,11 +216,13 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
 PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; the paper has no RL+RHO row
 for m in agents.LEARNED:  # the runs trained in the calibrated scenario itself (data/runs_fast/), where shipped
     if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists():
-        seeds = json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text())["train_seeds"]
-        CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, seeds))}, fast)",
+        ev = json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text())
+        pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
+        steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
+        CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, fast{steer})",
                            f"eval_calibrated_{m}_fast.json", None, PAPER_COLLISION_PCT[m]))
 cal_rows = {}
-print(f"{'':42s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
+print(f"{'':50s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
 for label, name, entry, paper in CALIBRATED:
     r = json.loads((paths.RESULTS / name).read_text())
     r = r["variants"]["calibrated"][entry] if entry else r
@@ -231,7 +233,7 @@ for label, name, entry, paper in CALIBRATED:
     timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
     cal_rows[label] = r
     rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
-    print(f"{label:42s} {rate:>20s} "
+    print(f"{label:50s} {rate:>20s} "
           f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
           f"{'–' if timed_out is None else timed_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
           + ("–" if paper is None else f"{paper:.1f} %"))
