@@ -10,7 +10,7 @@ figures``, :mod:`selfevo_lite.figures`) from the evaluation JSONs and the runs' 
 | :func:`claims` | each claim of the paper with a noise-aware verdict (holds only when the 95 % intervals separate) | eval_*.json, learning_curve.csv |
 | :func:`median_of_minima` | the TTC rows: median of the episode minima and the share of episodes with one | episode records |
 | :func:`timing_rows` | wall time and decisions/s of each run | run.json |
-| :func:`agreement` | two evaluations of one method (e.g. two presets) metric by metric: do their 95 % intervals separate? | two eval JSONs |
+| :func:`agreement` | two evaluations on the same episodes (two presets, two methods) metric by metric: do their 95 % intervals separate? | two eval JSONs |
 """
 
 from __future__ import annotations
@@ -339,19 +339,17 @@ AGREEMENT_METRICS = (
 
 
 def agreement(a: dict, b: dict) -> dict:
-    """Two evaluations of one method on the same episodes (e.g. a fast-preset and a default-preset run of the
-    same seed), compared metric by metric.
+    """Two evaluations on the same episodes compared metric by metric: a fast-preset and a default-preset
+    run of one method and seed, or two methods.
 
     ``a``, ``b``: evaluation JSONs (``evaluate``'s output). Returns ``{"rows": [{"key", "label", "unit", "a":
     value, "a_ci95": [lo, hi], "b", "b_ci95", "separation": +1 (a above b) / −1 / 0 (the 95 % intervals
     overlap)}], "same": True when no metric separates}``. "Same" is what this sample size can say: the
-    intervals overlap, not that the learners are equal.
+    intervals overlap, not that the two are equal.
 
     Raises:
-        ValueError: the two are evaluations of different methods or of different episodes.
+        ValueError: the two are evaluations of different episodes (first seed or episodes per policy).
     """
-    if a["method"] != b["method"]:
-        raise ValueError(f"agreement: evaluations of {a['method']} and {b['method']}, not of one method")
     if (a["seed"], a["episodes"]) != (b["seed"], b["episodes"]):
         raise ValueError(f"agreement: episodes from seed {a['seed']} ({a['episodes']} per policy) and from seed "
                          f"{b['seed']} ({b['episodes']}): not the same episodes")

@@ -116,5 +116,3 @@ def test_agreement_separates_only_intervals_that_do_not_overlap_and_refuses_othe
     assert not results_table.agreement(a, b)["same"]
     with pytest.raises(ValueError, match="not the same episodes"):
         results_table.agreement(a, dict(b, seed=2000))
-    with pytest.raises(ValueError, match="not of one method"):
-        results_table.agreement(a, dict(b, method="rl_rho"))

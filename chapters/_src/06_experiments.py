@@ -263,10 +263,12 @@ for label, name, entry, paper in CALIBRATED:
 #   is what costs them here. The paper's "0 %" is a claim about a policy trained where it is tested;
 #   these were not, so these rows test how far the policies carry, not the method.
 #
-# The last row is the one run of the proposed method trained in the calibrated scenario itself: seed 0,
-# 200k decisions, with the fast preset (the section on cost below), mixing with the basic model that does
-# not see the action history (chapter 2), and evaluated on the same 300 episodes. Its learning curve,
-# with the periodic evaluations in the calibrated scenario:
+# The rows marked *trained here* are runs trained in the calibrated scenario itself: seed 0, 200k
+# decisions each, with the fast preset (the section on cost below), evaluated on the first 100 of the
+# same episodes. The proposed run mixes with the basic model that does not see the action history
+# (chapter 2); the RL run steers with the finer range of the RL study below (±0.1 rad, 5.7°), which a
+# direct-control baseline needs to stay on the road. Their learning curves, from the periodic
+# evaluations in the calibrated scenario (the same five episodes each time):
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
@@ -278,20 +280,61 @@ for m, seeds in fast_runs.items():
     for s, rec in seeds.items():
         fr = rec["run"]
         steer = fr["config"]["env"].get("direct_steer_max_rad")
+        cv = rec["curve"]
+        half = len(cv) // 2
+        hits = [sum(float(r["collision_rate"]) > 0 for r in part) for part in (cv[:half], cv[half:])]
         print(f"{agents.LABELS[m]} seed {s}, fast preset, calibrated scenario"
               + (f", steering range ±{steer} rad" if steer else "")
               + f": {fr['num_timesteps']} decisions, {fr['timing']['decisions_per_s']:.1f} decisions/s over "
-              f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time")
+              f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
+              f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}")
+
+# %% [markdown]
+# Each run trained here against the same method trained in the book's variant, on the same episodes, and
+# the proposed run against each other run trained here: a metric *separates* when the two 95 % intervals
+# do not overlap (`results_table.agreement`), and "higher"/"lower" is the first evaluation's side.
+
+# %%
+COUNTERPART = {"rl": "ablation/calibrated_rl.json", "rl_rho": "ablation/calibrated_rl_rho.json",
+               "proposed": "ablation/calibrated_proposed_ped_stopping.json"}
+here = {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text()) for m in agents.LEARNED
+        if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}
+
+
+def crash_kinds(ev: dict) -> str:
+    crashes = [e["crash"] for e in ev["episode_records"] if e["crashed"]]
+    edge = sum(c["cause"].startswith("road edge") for c in crashes)
+    close = (f"{sum(bool(c['close_step_out']) for c in crashes)} close step-outs"
+             if all("close_step_out" in c for c in crashes) else "close step-outs not recorded")
+    return f"{len(crashes)} collisions: {edge} road edge, {close}"
+
+
+def show_agreement(title: str, a: dict, b: dict) -> None:
+    print(title)
+    for r in results_table.agreement(a, b)["rows"]:
+        side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
+        print(f"   {r['label']:20s} {r['a']:7.2f} [{r['a_ci95'][0]:6.2f}, {r['a_ci95'][1]:6.2f}]  vs "
+              f"{r['b']:7.2f} [{r['b_ci95'][0]:6.2f}, {r['b_ci95'][1]:6.2f}] {r['unit']:4s} {side}")
+
+
+for m, ev in here.items():
+    base = json.loads((paths.RESULTS / COUNTERPART[m]).read_text())
+    show_agreement(f"{agents.LABELS[m]} trained here ({crash_kinds(ev)}) vs trained in the book's variant "
+                   f"({crash_kinds(base)}):", ev, base)
+for m, ev in here.items():
+    if m != "proposed" and "proposed" in here:
+        show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here:", here["proposed"], ev)
 
 # %% [markdown]
 # Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
-# collisions on the 100 episodes are all close step-outs, at a speed above the rule driver's and a mean λ
-# near 0.9, so it leans on its own action, not on the basic model's (which, driven alone as BC+RHO,
-# never collides there). Its periodic evaluations (the same five episodes each time) have a collision
-# at 34 of their 81 points, in the first half of the run as in the second: over 200k decisions it did
-# not learn to slow down for what it cannot see. One seed with the fast preset is one sample of the method,
-# not the table's three seeds at the default preset: the intervals above say how little 100 episodes
-# separate, and the runs of the table still have to be trained here.
+# collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9, so it leans
+# on its own action, not on the basic model's (which, driven alone as BC+RHO, never collides there). Its
+# periodic evaluations have collisions in the second half of the run as in the first: over 200k
+# decisions it did not learn to slow down for what it cannot see. The RL run with the finer steering
+# drives faster than the RL of the table and arrives more often, and it is still the method that
+# collides most, as in the paper; fewer of its collisions are the road edge. One seed with the fast
+# preset is one sample of each method, not the table's three seeds at the default preset: the
+# intervals say how little 100 episodes separate, and the runs of the table still have to be trained here.
 #
 # Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
 # variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
