@@ -136,29 +136,41 @@ def curve_stats(runs: dict, method: str, key: str = "eval_return_mean") -> tuple
     return (np.array(common, dtype=float), np.nanmean(vals, 0), np.nanmin(vals, 0), np.nanmax(vals, 0), len(tables))
 
 
-def first_reach_step(runs: dict, method: str, reference: str) -> int | None:
-    """The first periodic-evaluation step (decisions) at which ``method``'s seed-mean evaluation return is
-    ≥ ``reference``'s seed-mean return at its last common step (:func:`curve_stats` of each).
+#: Periodic evaluations averaged on each side by the learning curve's first-reach mark (8 × 2,500 decisions):
+#: one evaluation is 5 episodes, and a single collision moves its mean return by ≈ 10 %.
+REACH_WINDOW = 8
 
-    ``runs`` as :func:`load_runs` returns it. None when ``method`` never reaches it, or when either method
-    has no runs (or no evaluation step common to all its seeds). A plain comparison of means: the table's
-    claims check (:func:`claims`) asks the same with 95 % intervals.
+
+def first_reach_step(runs: dict, method: str, reference: str, window: int = 1) -> int | None:
+    """The first periodic-evaluation step (decisions) at which ``method``'s seed-mean evaluation return,
+    averaged over its last ``window`` evaluations, is ≥ ``reference``'s final return: its seed-mean return
+    averaged over its last ``window`` common steps (:func:`curve_stats` of each).
+
+    ``runs`` as :func:`load_runs` returns it; ``window`` is cut to the shorter curve's length (1: single
+    evaluations). None when ``method`` never reaches it, or when either method has no runs (or no
+    evaluation step common to all its seeds). A plain comparison of means: the table's claims check
+    (:func:`claims`) asks the same with 95 % intervals.
     """
     x, mu, _, _, n = curve_stats(runs, method)
     xr, mur, _, _, nr = curve_stats(runs, reference)
     if not n or not nr or not len(x) or not len(xr):
         return None
-    hit = np.flatnonzero(mu >= mur[-1])  # False wherever a mean is NaN
-    return int(x[hit[0]]) if len(hit) else None
+    w = max(1, min(int(window), len(mu), len(mur)))
+    final = float(np.mean(mur[-w:]))
+    trailing = np.convolve(mu, np.ones(w) / w, mode="valid")  # trailing[k]: the mean of mu[k : k + w]
+    hit = np.flatnonzero(trailing >= final)  # False wherever a mean is NaN
+    return int(x[hit[0] + w - 1]) if len(hit) else None
 
 
-def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None):
+def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None,
+                       reach_window: int = REACH_WINDOW):
     """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
 
     Left: the whole range; right: a zoom on the RHO methods (every arrival scores ≈ 640, so their
     differences are small). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
     (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which). A dotted
-    vertical line marks :func:`first_reach_step` of proposed against rl_rho, where there is one.
+    vertical line marks :func:`first_reach_step` of proposed against rl_rho, where there is one, with
+    ``reach_window`` evaluations averaged on each side.
     """
     runs = load_runs() if runs is None else runs
     results = load_results() if results is None else results
@@ -169,7 +181,8 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
     else:
         fig, axes = ax.figure, [ax]
     zoom_vals = []
-    reach = first_reach_step(runs, "proposed", "rl_rho")
+    reach = first_reach_step(runs, "proposed", "rl_rho", reach_window)
+    w = min([reach_window] + [len(curve_stats(runs, m)[0]) for m in ("proposed", "rl_rho") if m in runs])
     for k, a in enumerate(axes):
         for m in LEARNED:
             if k == 1 and m == "rl":
@@ -189,7 +202,8 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
                 zoom_vals.append(ref[0])
         if reach is not None:
             a.axvline(reach, color=COLORS["proposed"], ls=":", lw=1.5,
-                      label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions")
+                      label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions"
+                      + (f" (means of {w} evaluations)" if w > 1 else ""))
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")

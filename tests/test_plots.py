@@ -75,12 +75,26 @@ def test_first_reach_step_compares_seed_means_with_the_references_last_common_st
     assert plots.first_reach_step(_runs({"proposed": ref}, steps), "proposed", "rl_rho") is None
 
 
+def test_first_reach_step_averages_a_window_of_evaluations_on_both_sides():
+    steps = list(range(0, 800, 100))
+    # rl_rho ends on one low evaluation (a collision in 5 episodes): its last point alone is 595, the mean
+    # of its last 3 evaluations is 630
+    ref = [[500.0, 550.0, 600.0, 620.0, 640.0, 650.0, 645.0, 595.0]]
+    prop = [[642.0, 566.0, 642.0, 595.0, 642.0, 642.0, 642.0, 642.0]]
+    runs = _runs({"rl_rho": ref, "proposed": prop}, steps)
+    assert plots.first_reach_step(runs, "proposed", "rl_rho") == 0  # 642 ≥ 595 at the first evaluation
+    # trailing means of 3: 616.7, 601, 626.3, 626.3, 642 (ending at step 600) ≥ 630 first at step 600
+    assert plots.first_reach_step(runs, "proposed", "rl_rho", window=3) == 600
+    # a window longer than the curves is cut to their 8 evaluations: 626.6 ≥ 600 once, at the last step
+    assert plots.first_reach_step(runs, "proposed", "rl_rho", window=50) == 700
+
+
 def test_learning_curve_marks_the_first_reach_on_both_panels_and_nothing_without_one():
     steps = [0, 100, 200, 300]
     runs = _runs({"rl_rho": [[500.0, 550.0, 600.0]], "proposed": [[590.0, 599.0, 620.0]]}, steps)
 
     def marks(r):
-        fig = plots.fig_learning_curve(r, {}, refs={})
+        fig = plots.fig_learning_curve(r, {}, refs={}, reach_window=1)
         out = [[ln for ln in a.get_lines() if ln.get_linestyle() == ":"] for a in fig.axes]
         labels = [ln.get_label() for lines in out for ln in lines]
         matplotlib.pyplot.close(fig)

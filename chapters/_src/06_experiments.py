@@ -330,11 +330,19 @@ for m, ev in here.items():
 # collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9, so it leans
 # on its own action, not on the basic model's (which, driven alone as BC+RHO, never collides there). Its
 # periodic evaluations have collisions in the second half of the run as in the first: over 200k
-# decisions it did not learn to slow down for what it cannot see. The RL run with the finer steering
-# drives faster than the RL of the table and arrives more often, and it is still the method that
-# collides most, as in the paper; fewer of its collisions are the road edge. One seed with the fast
-# preset is one sample of each method, not the table's three seeds at the default preset: the
-# intervals say how little 100 episodes separate, and the runs of the table still have to be trained here.
+# decisions it did not learn to slow down for what it cannot see. RL+RHO, trained the same way without
+# a basic model, cannot be told apart from it on any metric: as many collisions, all of them close
+# step-outs, as many arrivals, speeds and times to destination whose intervals overlap. So in this
+# scenario the paper's two claims for the basic model, fewer collisions and a better learner, are not
+# separable from what the optimiser alone gives a SAC policy. The dotted line of the return figure
+# marks where proposed first reaches RL+RHO's final return (both averaged over
+# `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth with a single
+# collision); both curves start at the return of an arrival, so that mark says little about learning
+# efficiency here. The RL run with the finer steering drives faster than the RL of the table and arrives
+# more often, and it is still the method that collides most, as in the paper; fewer of its collisions
+# are the road edge. One seed with the fast preset is one sample of each method, not the table's three
+# seeds at the default preset: the intervals say how little 100 episodes separate, and the runs of the
+# table still have to be trained here.
 #
 # Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
 # variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
