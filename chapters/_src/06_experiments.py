@@ -324,11 +324,17 @@ for m, ev in here.items():
 for m, ev in here.items():
     if m != "proposed" and "proposed" in here:
         show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here:", here["proposed"], ev)
+if "proposed" in here:  # chapter 3's λ per context, for the policy trained here
+    lc = here["proposed"]["per_seed"][0]["lambda_by_context"]
+    print("Proposed trained here, mean λ per context: "
+          + ", ".join(f"{c} {v['mean']:.2f} ({v['decisions']} decisions)" for c, v in lc.items()))
 
 # %% [markdown]
 # Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
-# collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9, so it leans
-# on its own action, not on the basic model's (which, driven alone as BC+RHO, never collides there). Its
+# collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9 in every
+# context, pedestrians included, so it leans on its own action, not on the basic model's (which, driven
+# alone as BC+RHO, never collides there): the paper's λ → 0 where the basic model is good does not
+# happen, even where the basic model is the safer driver. Its
 # periodic evaluations have collisions in the second half of the run as in the first: over 200k
 # decisions it did not learn to slow down for what it cannot see. RL+RHO, trained the same way without
 # a basic model, cannot be told apart from it on any metric: as many collisions, all of them close
