@@ -71,3 +71,21 @@ def reward_terms(
     r_c = cfg.c_c if crashed else 0.0  # r_c = c_c on collision
     r_s = cfg.c_s if arrived else 0.0  # r_s = c_s on success
     return {"r_d": r_d, "r_v": r_v, "r_c": float(r_c), "r_s": float(r_s), "total": r_d + r_v + r_c + r_s}
+
+
+def discounted_return_estimate(ret: float, decisions: int, arrived: bool, crashed: bool, gamma: float,
+                               cfg: RewardConfig = RewardConfig()) -> float:
+    """An estimate of Σ_t γ^t r_t, the objective SAC maximises, of an episode of which only the undiscounted
+    return is recorded (an evaluation's ``episode_records``).
+
+    The terminal term (c_s on arrival, c_c on a collision) is paid at the last of the ``decisions`` and
+    discounted by γ^(N−1); the rest of ``ret`` is taken as paid evenly over the N decisions, which is exact
+    for a steady speed and close for an episode whose speed changes little: (ret − terminal)/N ·
+    (1 − γ^N)/(1 − γ). ``gamma`` in (0, 1) per decision; ``decisions`` ≥ 1.
+    """
+    if not (0.0 < gamma < 1.0) or decisions < 1:
+        raise ValueError(f"discounted_return_estimate: gamma = {gamma!r}, decisions = {decisions!r}: expected "
+                         "0 < gamma < 1 and decisions >= 1")
+    n = int(decisions)
+    terminal = (cfg.c_s if arrived else 0.0) + (cfg.c_c if crashed else 0.0)
+    return (float(ret) - terminal) / n * (1.0 - gamma ** n) / (1.0 - gamma) + terminal * gamma ** (n - 1)

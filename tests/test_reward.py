@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
-from selfevo_lite.reward import RewardConfig, reward_terms
+from selfevo_lite.reward import RewardConfig, discounted_return_estimate, reward_terms
 
 
 def test_paper_coefficients():
@@ -53,3 +53,21 @@ def test_env_reward_is_sum_of_terms_over_decision_period():
     assert r2 == pytest.approx(info2["speed"] / 20.0)
     with pytest.raises(ValueError, match="c_x"):
         gym.make("selfevo_lite/MixedTraffic-v0", config=dict(reward={"c_x": 1.0}))
+
+
+def test_discounted_return_estimate_is_exact_for_even_pay_and_a_terminal_term():
+    g, cfg = 0.99, RewardConfig()
+    # an arrival after 60 decisions paying 10 each, plus c_s at the last one
+    rewards = [10.0] * 60
+    rewards[-1] += cfg.c_s
+    exact = sum(r * g ** t for t, r in enumerate(rewards))
+    assert discounted_return_estimate(sum(rewards), 60, True, False, g) == pytest.approx(exact, rel=1e-12)
+    # a collision after 20 decisions paying 7 each, c_c at the last one
+    rewards = [7.0] * 20
+    rewards[-1] += cfg.c_c
+    exact = sum(r * g ** t for t, r in enumerate(rewards))
+    assert discounted_return_estimate(sum(rewards), 20, False, True, g) == pytest.approx(exact, rel=1e-12)
+    # the same metres collected sooner are worth more once discounted
+    assert discounted_return_estimate(640.0, 60, True, False, g) > discounted_return_estimate(640.0, 110, True, False, g)
+    with pytest.raises(ValueError, match="gamma"):
+        discounted_return_estimate(640.0, 60, True, False, 1.0)

@@ -35,10 +35,11 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents, manifest, mixing, plots, results_table
+from selfevo_lite import agents, manifest, mixing, plots, results_table, stats
 from selfevo_lite.evaluation import evaluate, shipped_policies
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.kinematics import bicycle_rollout
+from selfevo_lite.reward import discounted_return_estimate
 from selfevo_lite.training import Trainer, read_csv, run_decisions
 
 torch.set_num_threads(1)
@@ -349,6 +350,47 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 # are the road edge. One seed with the fast preset is one sample of each method, not the table's three
 # seeds at the default preset: the intervals say how little 100 episodes separate, and the runs of the
 # table still have to be trained here.
+#
+# ### What the objective prefers here
+#
+# SAC maximises the *discounted* return (chapter 3), and the exercise below shows that the undiscounted
+# return of an arrival does not depend on its speed. Discounted, it does: the same metres collected in
+# fewer decisions are worth more. The cell estimates the discounted return of every episode of the
+# calibrated evaluations on the same 100 episodes (`reward.discounted_return_estimate`: the terminal
+# reward at the last decision, the rest paid evenly over the episode), and how much more a collision
+# would have to cost for the basic model's safe driving to be worth as much as each policy trained here.
+
+# %%
+gamma = load_train_config("proposed").gamma
+safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
+objective_rows = [("BC+RHO (model without the action history)", safe)] + [
+    (f"{agents.LABELS[m]}, trained here", ev) for m, ev in here.items()]
+values = {}
+for label, ev in objective_rows:
+    recs = [r for r in ev["episode_records"] if ev["seed"] <= r["seed"] < ev["seed"] + 100]
+    disc = [discounted_return_estimate(r["return"], r["decisions"], r["arrived"], r["crashed"], gamma) for r in recs]
+    crash_weight = float(np.mean([r["crashed"] * gamma ** (r["decisions"] - 1) for r in recs]))
+    values[label] = (stats.mean_ci(disc), crash_weight)
+    ci = values[label][0]
+    line = (f"{label:44s} return {np.mean([r['return'] for r in recs]):6.1f}, discounted ≈ {ci['mean']:6.1f} "
+            f"[{ci['ci95'][0]:.1f}, {ci['ci95'][1]:.1f}], {sum(r['crashed'] for r in recs):2d} collisions")
+    v_safe = values[objective_rows[0][0]][0]["mean"]
+    if crash_weight > 0 and ci["mean"] > v_safe:
+        line += f"; break-even: a collision costing {(ci['mean'] - v_safe) / crash_weight:,.0f} more"
+    print(line)
+print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_c = −5)")
+
+# %% [markdown]
+# The policies that drive fast and collide in about one episode in twenty are worth far more to the
+# objective than the basic model's slower driving, which never collides: a collision would have to cost
+# tens (RL) to hundreds (the methods with the optimiser) of times the paper's $c_c = -5$ before the safe
+# driving pays. Slowing down only for the
+# pedestrians who may step out would win back a few points, the collisions' share, against the tens
+# that speed brings, so over 200k decisions SAC found the speed and not the caution. This is a
+# property of the paper's reward at γ = 0.99 in a scenario where speed itself is the risk, not of our
+# learner; the paper does not say whether its scenario posed that trade-off. A run with a larger
+# penalty of the break-even's order, `--set 'env={reward: {c_c: -2000}}'` on top of `--env calibrated`, tests it; the book has not
+# trained one yet.
 #
 # Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
 # variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
