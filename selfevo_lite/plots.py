@@ -182,7 +182,6 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
         fig, axes = ax.figure, [ax]
     zoom_vals = []
     reach = first_reach_step(runs, "proposed", "rl_rho", reach_window)
-    w = min([reach_window] + [len(curve_stats(runs, m)[0]) for m in ("proposed", "rl_rho") if m in runs])
     for k, a in enumerate(axes):
         for m in LEARNED:
             if k == 1 and m == "rl":
@@ -203,7 +202,7 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
         if reach is not None:
             a.axvline(reach, color=COLORS["proposed"], ls=":", lw=1.5,
                       label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions"
-                      + (f" (means of {w} evaluations)" if w > 1 else ""))
+                      + (f" (means over up to {reach_window} evaluations)" if reach_window > 1 else ""))
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")

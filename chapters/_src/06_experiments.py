@@ -215,13 +215,14 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
     ("Proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
 ]
 PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; the paper has no RL+RHO row
-for m in agents.LEARNED:  # the runs trained in the calibrated scenario itself (data/runs_fast/), where shipped
-    if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists():
-        ev = json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text())
-        pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
-        steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
-        CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, fast{steer})",
-                           f"eval_calibrated_{m}_fast.json", None, PAPER_COLLISION_PCT[m]))
+# the runs trained in the calibrated scenario itself (data/runs_fast/), where shipped: {method: evaluation}
+here = {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text()) for m in agents.LEARNED
+        if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}
+for m, ev in here.items():
+    pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
+    steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
+    CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, fast{steer})",
+                       f"eval_calibrated_{m}_fast.json", None, PAPER_COLLISION_PCT[m]))
 cal_rows = {}
 print(f"{'':50s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
 for label, name, entry, paper in CALIBRATED:
@@ -298,8 +299,6 @@ for m, seeds in fast_runs.items():
 # %%
 COUNTERPART = {"rl": "ablation/calibrated_rl.json", "rl_rho": "ablation/calibrated_rl_rho.json",
                "proposed": "ablation/calibrated_proposed_ped_stopping.json"}
-here = {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text()) for m in agents.LEARNED
-        if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}
 
 
 def crash_kinds(ev: dict) -> str:
