@@ -223,6 +223,11 @@ for m, ev in here.items():
     steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
     CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, fast{steer})",
                        f"eval_calibrated_{m}_fast.json", None, PAPER_COLLISION_PCT[m]))
+def close_step_outs(crashes: list[dict]) -> int | None:
+    """How many of these crash reports are close step-outs; None when a report predates the flag."""
+    return sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
+
+
 cal_rows = {}
 print(f"{'':50s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
 for label, name, entry, paper in CALIBRATED:
@@ -231,7 +236,7 @@ for label, name, entry, paper in CALIBRATED:
     recs = r.get("episode_records")
     lo, hi = r["collision_ci95"]
     crashes = r["crashes"] if entry else [e["crash"] for e in recs if e.get("crashed")]  # calibrate-env lists its own
-    close = sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
+    close = close_step_outs(crashes)
     timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
     cal_rows[label] = r
     rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
@@ -304,17 +309,20 @@ COUNTERPART = {"rl": "ablation/calibrated_rl.json", "rl_rho": "ablation/calibrat
 def crash_kinds(ev: dict) -> str:
     crashes = [e["crash"] for e in ev["episode_records"] if e["crashed"]]
     edge = sum(c["cause"].startswith("road edge") for c in crashes)
-    close = (f"{sum(bool(c['close_step_out']) for c in crashes)} close step-outs"
-             if all("close_step_out" in c for c in crashes) else "close step-outs not recorded")
-    return f"{len(crashes)} collisions: {edge} road edge, {close}"
+    close = close_step_outs(crashes)
+    return (f"{len(crashes)} collisions: {edge} road edge, "
+            + ("close step-outs not recorded" if close is None else f"{close} close step-outs"))
 
 
-def show_agreement(title: str, a: dict, b: dict) -> None:
+def show_agreement(title: str, a: dict, b: dict) -> dict:
+    """Print :func:`results_table.agreement` of ``a`` and ``b`` under ``title``; return it."""
     print(title)
-    for r in results_table.agreement(a, b)["rows"]:
+    ag = results_table.agreement(a, b)
+    for r in ag["rows"]:
         side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
         print(f"   {r['label']:20s} {r['a']:7.2f} [{r['a_ci95'][0]:6.2f}, {r['a_ci95'][1]:6.2f}]  vs "
               f"{r['b']:7.2f} [{r['b_ci95'][0]:6.2f}, {r['b_ci95'][1]:6.2f}] {r['unit']:4s} {side}")
+    return ag
 
 
 for m, ev in here.items():
@@ -364,16 +372,15 @@ gamma = load_train_config("proposed").gamma
 safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
 objective_rows = [("BC+RHO (model without the action history)", safe)] + [
     (f"{agents.LABELS[m]}, trained here", ev) for m, ev in here.items()]
-values = {}
+v_safe = None
 for label, ev in objective_rows:
     recs = [r for r in ev["episode_records"] if ev["seed"] <= r["seed"] < ev["seed"] + 100]
     disc = [discounted_return_estimate(r["return"], r["decisions"], r["arrived"], r["crashed"], gamma) for r in recs]
     crash_weight = float(np.mean([r["crashed"] * gamma ** (r["decisions"] - 1) for r in recs]))
-    values[label] = (stats.mean_ci(disc), crash_weight)
-    ci = values[label][0]
+    ci = stats.mean_ci(disc)
+    v_safe = ci["mean"] if v_safe is None else v_safe  # the first row: the safe driver
     line = (f"{label:44s} return {np.mean([r['return'] for r in recs]):6.1f}, discounted ≈ {ci['mean']:6.1f} "
             f"[{ci['ci95'][0]:.1f}, {ci['ci95'][1]:.1f}], {sum(r['crashed'] for r in recs):2d} collisions")
-    v_safe = values[objective_rows[0][0]][0]["mean"]
     if crash_weight > 0 and ci["mean"] > v_safe:
         line += f"; break-even: a collision costing {(ci['mean'] - v_safe) / crash_weight:,.0f} more"
     print(line)
@@ -633,7 +640,7 @@ display(Markdown("\n".join(rows) + "\n\n" + " ".join(
 
 # the runs trained with the fast preset (data/runs_fast/), two at a time on the 2 cores: their wall-clock rate
 real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m]["fast"]["decisions_per_s"])
-        for m, seeds in plots.load_runs(paths.DATA / "runs_fast").items() for s, rec in seeds.items()]
+        for m, seeds in fast_runs.items() for s, rec in seeds.items()]
 if real:
     share = float(np.mean([r / b for _, _, r, b in real]))
     display(Markdown("Measured in wall time, the fast runs of the calibrated section above: " + "; ".join(
@@ -660,12 +667,9 @@ for m in agents.LEARNED:
     if all(f.exists() for f in files):
         pairs.append((m, *(json.loads(f.read_text()) for f in files)))
 for m, fast_ev, default_ev in pairs:
-    ag = results_table.agreement(fast_ev, default_ev)
-    print(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset, {fast_ev['episodes_total']} episodes each"
-          f" — {'no metric separates' if ag['same'] else 'the presets differ'}")
-    for r in ag["rows"]:
-        print(f"  {r['label']:20s} fast {r['a']:8.3f} [{r['a_ci95'][0]:.3f}, {r['a_ci95'][1]:.3f}]   default {r['b']:8.3f} "
-              f"[{r['b_ci95'][0]:.3f}, {r['b_ci95'][1]:.3f}] {r['unit']:4s} {'separate' if r['separation'] else ''}")
+    ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset, "
+                        f"{fast_ev['episodes_total']} episodes each:", fast_ev, default_ev)
+    print("   " + ("no metric separates" if ag["same"] else "the presets differ"))
 if not pairs:
     print("no method has both a fast and a default run evaluated in the calibrated scenario yet: until one has, "
           "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
