@@ -338,14 +338,15 @@ def evaluate_scenario(method: str, scenario: Any, episodes: int, seed: int = 0, 
 
 
 def truncate_evaluation(part: dict, first: int) -> dict:
-    """An evaluation reduced to its first ``first`` episodes per training seed (seeds seed..seed+first−1)."""
+    """An evaluation reduced to its first ``first`` episodes per training seed (seeds seed..seed+first−1),
+    every summary (the top level's and each seed's) recomputed from those episodes."""
     if part["episodes"] < first:
         raise UserError(f"truncate_evaluation: {part['method']} has {part['episodes']} episodes per seed, "
                          f"fewer than {first}")
     if part["episodes"] == first:
         return part
-    out = dict(part)
     recs = [r for r in part["episode_records"] if r["seed"] < part["seed"] + first]
+    out = {**part, **summarise(part["method"], recs)}
     out["episode_records"] = recs
     out["episodes"] = first
     out["per_seed"] = []

@@ -20,7 +20,8 @@ from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
-from selfevo_lite.evaluation import cli_evaluate, evaluate, evaluate_scenario, merge_evaluations  # noqa: E402
+from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, merge_evaluations,  # noqa: E402
+                                     truncate_evaluation)
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
@@ -70,6 +71,12 @@ def test_chunks_of_one_evaluation_merge_into_it(tmp_path):
     assert merged["merged_from"] == ["evaluate --seed 1002", "evaluate --seed 1000"]
     with pytest.raises(UserError, match="differ in method/episodes/seed"):  # a gap is not a chunk
         merge_evaluations([parts[1], evaluate("proposed", 2, seed=1003, policies=pol, env=env, progress=False)])
+    # the first 2 of the 4 are the evaluation of 2: every summary recomputed, the top level's included
+    first = truncate_evaluation(whole, 2)
+    assert [strip(e) for e in first["episode_records"]] == [strip(e) for e in parts[1]["episode_records"]]
+    for key in ("episodes", "collisions", "collision_ci95", "success_rate", "cumulative_reward", "avg_speed"):
+        assert first[key] == parts[1][key], key
+    assert first["per_seed"][0]["cumulative_reward"] == parts[1]["per_seed"][0]["cumulative_reward"]
 
 
 def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):

@@ -36,7 +36,7 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, manifest, mixing, plots, results_table, stats
-from selfevo_lite.evaluation import evaluate, shipped_policies
+from selfevo_lite.evaluation import evaluate, shipped_policies, truncate_evaluation
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.kinematics import bicycle_rollout
 from selfevo_lite.reward import discounted_return_estimate
@@ -358,6 +358,33 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 # seeds at the default preset: the intervals say how little 100 episodes separate, and the runs of the
 # table still have to be trained here.
 #
+# ### The first evaluation: the proposed method at step 0
+#
+# Chapter 3 initialises the actor so that its deterministic action is λ ≈ 0.02 with the η that gives
+# BC+RHO's n: at step 0 the proposed method should drive like the basic model through the optimiser,
+# and the paper's claim that it *starts* from the basic model's performance rests on that. The 5-episode
+# point at step 0 of the curve is too small a sample to test it, so the actor as initialised was exported
+# and driven on the same 100 calibrated episodes as the rows above. `train --steps 1` exports it: the
+# run stops at the end of its first training episode, which lies inside the random warm-up of chapter 3,
+# so no gradient step has been made
+# (`train --method proposed --seed 0 --steps 1 --env calibrated --set basic_model=data/models/basic_model_nohistory.pt`,
+# shipped as `data/runs_calibrated/step0/proposed/0/`). Against BC+RHO with the same basic model:
+
+# %%
+step0 = json.loads((paths.RESULTS / "eval_calibrated_proposed_step0.json").read_text())
+safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
+show_agreement(f"Proposed at step 0 (λ = {step0['lambda_mean']:.2f}, n = {step0['n_mean']:.1f}; "
+               f"{crash_kinds(step0)}) vs BC+RHO (n = {safe['n_mean']:.1f}), the same basic model:",
+               step0, truncate_evaluation(safe, step0["episodes"]))
+print("the same basic model:", step0["basic_model_sha256"] == safe["basic_model_sha256"])
+
+# %% [markdown]
+# No metric separates the two: at step 0 the proposed method is BC+RHO, within what 100 episodes can
+# tell, and its first evaluation is not below BC+RHO's on any metric, as the paper's method requires.
+# What it learns from there comes from the replay buffer, whose first 1,000 decisions are the random
+# warm-up of chapter 3; after 200k decisions it is the faster driver of the rows above, with their
+# collisions.
+#
 # ### What the objective prefers here
 #
 # SAC maximises the *discounted* return (chapter 3), and the exercise below shows that the undiscounted
@@ -369,7 +396,6 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 
 # %%
 gamma = load_train_config("proposed").gamma
-safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
 objective_rows = [("BC+RHO (model without the action history)", safe)] + [
     (f"{agents.LABELS[m]}, trained here", ev) for m, ev in here.items()]
 v_safe = None
