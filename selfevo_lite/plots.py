@@ -13,6 +13,7 @@ title with the real numbers, and the table's header states the steps and seeds b
 | function | shows | reads |
 |---|---|---|
 | :func:`fig_learning_curve` | paper Fig. "average return": mean evaluation return vs decisions, band over seeds, bc_rho / rule lines | learning_curve.csv, eval_*.json |
+| :func:`fig_preset_pairs` | two presets of one method and seed: training-episode collision share and speed vs decisions | train_episodes.csv of both runs |
 | :func:`fig_lambda_training` | λ (and η) over training | train_episodes.csv, learning_curve.csv |
 | :func:`fig_lambda_context` | λ per scenario type | eval_proposed.json |
 | :func:`fig_mixing_trace` | ã vs a vs a_mix, η and n over one episode | eval_proposed.json traces |
@@ -237,6 +238,56 @@ def fig_curve_panels(runs: dict | None = None):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle(_wrap(status_line(run_status(runs)), 140), fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+#: Training episodes per point of :func:`fig_preset_pairs` (a moving window).
+PAIR_WINDOW = 100
+
+
+def rolling_episodes(episodes: list[dict], key: str, window: int = PAIR_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """Moving mean of ``key`` over ``window`` consecutive training episodes (``train_episodes.csv`` rows).
+
+    Returns ``(x, y)``: the decision count at the end of each window's last episode and the window's mean;
+    both of length ``len(episodes) − window + 1`` (empty when there are fewer episodes than ``window``).
+    """
+    if len(episodes) < window:
+        return np.zeros(0), np.zeros(0)
+    x = np.array([float(r["end_step"]) for r in episodes])
+    y = np.array([float(r[key]) for r in episodes])
+    return x[window - 1:], np.convolve(y, np.ones(window) / window, mode="valid")
+
+
+def fig_preset_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast", "default"),
+                     window: int = PAIR_WINDOW):
+    """The same method and seed trained with two presets: the share of training episodes that ended in a
+    collision and their mean speed, each a moving mean over ``window`` episodes, vs decisions.
+
+    ``runs_a``, ``runs_b``: :func:`load_runs` of the two roots (``a`` dashed, ``b`` solid); only the
+    (method, seed) pairs present in both are drawn. Training episodes run the stochastic policy, so they
+    are many and show the learner's path; the deterministic evaluations of the table say where it ends.
+    """
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    drawn = 0
+    for m in LEARNED:
+        for s in sorted(set(runs_a.get(m, {})) & set(runs_b.get(m, {}))):
+            for runs, style, lab in ((runs_a, "--", labels[0]), (runs_b, "-", labels[1])):
+                eps = runs[m][s]["episodes"]
+                for ax, key in ((axes[0], "crashed"), (axes[1], "avg_speed")):
+                    x, y = rolling_episodes(eps, key, window)
+                    ax.plot(x, y, style, color=COLORS[m], lw=1.2, label=f"{LABELS[m]} seed {s}, {lab}")
+            drawn += 1
+    for ax, lab in ((axes[0], f"collision share of the last {window} training episodes"),
+                    (axes[1], f"mean speed of the last {window} training episodes (m/s)")):
+        ax.set_xlabel("decisions")
+        ax.set_ylabel(lab, fontsize=8)
+        ax.grid(alpha=0.3)
+    if drawn:
+        axes[0].legend(fontsize=7)
+    else:
+        axes[0].text(0.5, 0.5, "no method and seed trained with both presets", ha="center", transform=axes[0].transAxes)
+    fig.suptitle(f"The same runs with the {labels[0]} (dashed) and the {labels[1]} preset (solid)", fontsize=9)
     fig.tight_layout()
     return fig
 

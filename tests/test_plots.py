@@ -130,3 +130,28 @@ def test_agreement_separates_only_intervals_that_do_not_overlap_and_refuses_othe
     assert not results_table.agreement(a, b)["same"]
     with pytest.raises(ValueError, match="not the same episodes"):
         results_table.agreement(a, dict(b, seed=2000))
+
+
+def test_rolling_episodes_is_a_moving_mean_ending_at_each_windows_last_episode():
+    eps = [{"end_step": 10 * (i + 1), "crashed": int(i % 2 == 0)} for i in range(6)]  # 1 0 1 0 1 0
+    x, y = plots.rolling_episodes(eps, "crashed", window=2)
+    assert list(x) == [20.0, 30.0, 40.0, 50.0, 60.0] and list(y) == [0.5] * 5
+    x, y = plots.rolling_episodes(eps, "crashed", window=3)
+    assert list(x) == [30.0, 40.0, 50.0, 60.0] and [round(v, 6) for v in y] == [0.666667, 0.333333, 0.666667, 0.333333]
+    assert [len(v) for v in plots.rolling_episodes(eps, "crashed", window=7)] == [0, 0]
+
+
+def test_preset_pairs_draw_only_the_runs_present_with_both_presets():
+    eps = [{"end_step": 10 * (i + 1), "crashed": 0, "avg_speed": 8.0} for i in range(5)]
+    run = {"episodes": eps, "curve": [], "run": {}}
+    fast = {"rl": {0: run, 1: run}, "proposed": {0: run}}
+    default = {"rl": {0: run}, "rl_rho": {0: run}}
+    fig = plots.fig_preset_pairs(fast, default, window=2)
+    for ax in fig.axes:
+        lines = ax.get_lines()
+        assert [ln.get_linestyle() for ln in lines] == ["--", "-"]  # rl seed 0 only: fast dashed, default solid
+        assert all(matplotlib.colors.same_color(ln.get_color(), COLORS["rl"]) for ln in lines)
+    matplotlib.pyplot.close(fig)
+    fig = plots.fig_preset_pairs({"proposed": {0: run}}, default, window=2)
+    assert [len(ax.get_lines()) for ax in fig.axes] == [0, 0]
+    matplotlib.pyplot.close(fig)

@@ -701,6 +701,18 @@ if not pairs:
           "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
 
 # %% [markdown]
+# The evaluations say where each pair ends; the training episodes say how it got there. Each run logs
+# every training episode (`train_episodes.csv`, the stochastic policy SAC explores with), thousands per
+# run, so a moving mean over `plots.PAIR_WINDOW` of them shows the learner's path with far less noise
+# than the 5-episode evaluations. Pairs shipped with both presets (`data/runs_fast/` dashed,
+# `data/runs_calibrated/` solid):
+
+# %%
+default_runs = plots.load_runs(paths.DATA / "runs_calibrated")
+fig = plots.fig_preset_pairs(fast_runs, default_runs)
+plt.show()
+
+# %% [markdown]
 # ## Exercises
 #
 # :::{exercise} Why every arrival scores the same
