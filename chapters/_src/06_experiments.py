@@ -215,14 +215,18 @@ CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's colli
     ("Proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
 ]
 PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; the paper has no RL+RHO row
-# the runs trained in the calibrated scenario itself (data/runs_fast/), where shipped: {method: evaluation}
-here = {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_fast.json").read_text()) for m in agents.LEARNED
-        if (paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}
-for m, ev in here.items():
-    pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
-    steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
-    CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, fast{steer})",
-                       f"eval_calibrated_{m}_fast.json", None, PAPER_COLLISION_PCT[m]))
+# the runs trained in the calibrated scenario itself, where shipped: {preset: {method: evaluation}}
+# (data/runs_fast/ with the fast preset, data/runs_calibrated/ with the default one)
+trained_here = {pr: {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").read_text())
+                     for m in agents.LEARNED if (paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").exists()}
+                for pr in ("fast", "default")}
+here = trained_here["fast"]  # the comparisons below: one preset for every method
+for pr, evs in trained_here.items():
+    for m, ev in evs.items():
+        pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
+        steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
+        CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, {pr}{steer})",
+                           f"eval_calibrated_{m}_{pr}.json", None, PAPER_COLLISION_PCT[m]))
 def close_step_outs(crashes: list[dict]) -> int | None:
     """How many of these crash reports are close step-outs; None when a report predates the flag."""
     return sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
@@ -271,11 +275,13 @@ for label, name, entry, paper in CALIBRATED:
 #   these were not, so these rows test how far the policies carry, not the method.
 #
 # The rows marked *trained here* are runs trained in the calibrated scenario itself: seed 0, 200k
-# decisions each, with the fast preset (the section on cost below), evaluated on the first 100 of the
-# same episodes. The proposed run mixes with the basic model that does not see the action history
-# (chapter 2); the RL run steers with the finer range of the RL study below (±0.1 rad, 5.7°), which a
-# direct-control baseline needs to stay on the road. Their learning curves, from the periodic
-# evaluations in the calibrated scenario (the same five episodes each time):
+# decisions each, with the fast or the default preset (the section on cost below compares the two),
+# evaluated on the first 100 or 300 of the same episodes (the collisions column gives the count). The
+# proposed runs mix with the basic model that does not see the action history (chapter 2); the RL runs
+# steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
+# needs to stay on the road. The comparisons that follow take the fast runs, which every method has.
+# Their learning curves, from the periodic evaluations in the calibrated scenario (the same five
+# episodes each time):
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
@@ -315,9 +321,11 @@ def crash_kinds(ev: dict) -> str:
 
 
 def show_agreement(title: str, a: dict, b: dict) -> dict:
-    """Print :func:`results_table.agreement` of ``a`` and ``b`` under ``title``; return it."""
-    print(title)
-    ag = results_table.agreement(a, b)
+    """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on (the
+    first of them, per training seed) under ``title``; return it."""
+    n = min(a["episodes"], b["episodes"])
+    print(f"{title} [{n} episodes per policy]")
+    ag = results_table.agreement(truncate_evaluation(a, n), truncate_evaluation(b, n))
     for r in ag["rows"]:
         side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
         print(f"   {r['label']:20s} {r['a']:7.2f} [{r['a_ci95'][0]:6.2f}, {r['a_ci95'][1]:6.2f}]  vs "
@@ -327,8 +335,10 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
 
 for m, ev in here.items():
     base = json.loads((paths.RESULTS / COUNTERPART[m]).read_text())
-    show_agreement(f"{agents.LABELS[m]} trained here ({crash_kinds(ev)}) vs trained in the book's variant "
-                   f"({crash_kinds(base)}):", ev, base)
+    n = min(ev["episodes"], base["episodes"])  # the crash counts of the title on the compared episodes
+    ev_n, base_n = truncate_evaluation(ev, n), truncate_evaluation(base, n)
+    show_agreement(f"{agents.LABELS[m]} trained here ({crash_kinds(ev_n)}) vs trained in the book's variant "
+                   f"({crash_kinds(base_n)}):", ev_n, base_n)
 for m, ev in here.items():
     if m != "proposed" and "proposed" in here:
         show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here:", here["proposed"], ev)
@@ -374,8 +384,7 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 step0 = json.loads((paths.RESULTS / "eval_calibrated_proposed_step0.json").read_text())
 safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
 show_agreement(f"Proposed at step 0 (λ = {step0['lambda_mean']:.2f}, n = {step0['n_mean']:.1f}; "
-               f"{crash_kinds(step0)}) vs BC+RHO (n = {safe['n_mean']:.1f}), the same basic model:",
-               step0, truncate_evaluation(safe, step0["episodes"]))
+               f"{crash_kinds(step0)}) vs BC+RHO (n = {safe['n_mean']:.1f}), the same basic model:", step0, safe)
 print("the same basic model:", step0["basic_model_sha256"] == safe["basic_model_sha256"])
 
 # %% [markdown]
@@ -687,14 +696,11 @@ if real:
 # `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
 
 # %%
-pairs = []  # (method, fast evaluation, default evaluation)
-for m in agents.LEARNED:
-    files = [paths.RESULTS / f"eval_calibrated_{m}_{pr}.json" for pr in ("fast", "default")]
-    if all(f.exists() for f in files):
-        pairs.append((m, *(json.loads(f.read_text()) for f in files)))
+pairs = [(m, ev, trained_here["default"][m]) for m, ev in trained_here["fast"].items()
+         if m in trained_here["default"]]  # (method, fast evaluation, default evaluation)
 for m, fast_ev, default_ev in pairs:
-    ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset, "
-                        f"{fast_ev['episodes_total']} episodes each:", fast_ev, default_ev)
+    ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset",
+                        fast_ev, default_ev)
     print("   " + ("no metric separates" if ag["same"] else "the presets differ"))
 if not pairs:
     print("no method has both a fast and a default run evaluated in the calibrated scenario yet: until one has, "
@@ -711,6 +717,17 @@ if not pairs:
 default_runs = plots.load_runs(paths.DATA / "runs_calibrated")
 fig = plots.fig_preset_pairs(fast_runs, default_runs)
 plt.show()
+
+# %% [markdown]
+# For RL the two presets are not the same learner. On 300 episodes the fast run collides more often,
+# arrives less often and gets there sooner; only the return, which an arrival fixes and a collision
+# barely moves, does not separate. The training episodes show no single trend behind it: the two paths
+# cross, the default run exploring faster and colliding more in the middle of training, the fast one
+# ending the faster of the two deterministic drivers. One pair is one sample of each: two runs that
+# differ in any setting part ways at the first gradient step, so some of the gap may be the run-to-run
+# spread that only more seeds measure. It still settles the question this section asked, whether the
+# fast preset has been shown to reach the default's final evaluation: it has not, so the runs of the
+# book's table are trained with SB3's defaults, and `fast` is for watching the method learn on a laptop.
 
 # %% [markdown]
 # ## Exercises
