@@ -322,10 +322,11 @@ def crash_kinds(ev: dict) -> str:
 
 def show_agreement(title: str, a: dict, b: dict) -> dict:
     """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on (the
-    first of them, per training seed) under ``title``; return it."""
+    first of them, per training seed) under ``title``, with the collisions of each by kind; return it."""
     n = min(a["episodes"], b["episodes"])
-    print(f"{title} [{n} episodes per policy]")
-    ag = results_table.agreement(truncate_evaluation(a, n), truncate_evaluation(b, n))
+    a, b = truncate_evaluation(a, n), truncate_evaluation(b, n)
+    print(f"{title} [{n} episodes per policy; {crash_kinds(a)} vs {crash_kinds(b)}]")
+    ag = results_table.agreement(a, b)
     for r in ag["rows"]:
         side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
         print(f"   {r['label']:20s} {r['a']:7.2f} [{r['a_ci95'][0]:6.2f}, {r['a_ci95'][1]:6.2f}]  vs "
@@ -335,10 +336,7 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
 
 for m, ev in here.items():
     base = json.loads((paths.RESULTS / COUNTERPART[m]).read_text())
-    n = min(ev["episodes"], base["episodes"])  # the crash counts of the title on the compared episodes
-    ev_n, base_n = truncate_evaluation(ev, n), truncate_evaluation(base, n)
-    show_agreement(f"{agents.LABELS[m]} trained here ({crash_kinds(ev_n)}) vs trained in the book's variant "
-                   f"({crash_kinds(base_n)}):", ev_n, base_n)
+    show_agreement(f"{agents.LABELS[m]} trained here vs trained in the book's variant:", ev, base)
 for m, ev in here.items():
     if m != "proposed" and "proposed" in here:
         show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here:", here["proposed"], ev)
@@ -383,8 +381,8 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 # %%
 step0 = json.loads((paths.RESULTS / "eval_calibrated_proposed_step0.json").read_text())
 safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
-show_agreement(f"Proposed at step 0 (λ = {step0['lambda_mean']:.2f}, n = {step0['n_mean']:.1f}; "
-               f"{crash_kinds(step0)}) vs BC+RHO (n = {safe['n_mean']:.1f}), the same basic model:", step0, safe)
+show_agreement(f"Proposed at step 0 (λ = {step0['lambda_mean']:.2f}, n = {step0['n_mean']:.1f}) vs BC+RHO "
+               f"(n = {safe['n_mean']:.1f}), the same basic model:", step0, safe)
 print("the same basic model:", step0["basic_model_sha256"] == safe["basic_model_sha256"])
 
 # %% [markdown]
@@ -699,7 +697,7 @@ if real:
 pairs = [(m, ev, trained_here["default"][m]) for m, ev in trained_here["fast"].items()
          if m in trained_here["default"]]  # (method, fast evaluation, default evaluation)
 for m, fast_ev, default_ev in pairs:
-    ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset",
+    ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset:",
                         fast_ev, default_ev)
     print("   " + ("no metric separates" if ag["same"] else "the presets differ"))
 if not pairs:
