@@ -158,7 +158,7 @@ def first_reach_step(runs: dict, method: str, reference: str, window: int = 1) -
         return None
     w = max(1, min(int(window), len(mu), len(mur)))
     final = float(np.mean(mur[-w:]))
-    trailing = np.convolve(mu, np.ones(w) / w, mode="valid")  # trailing[k]: the mean of mu[k : k + w]
+    trailing = _smooth(mu, w)  # trailing[k]: the mean of mu[k : k + w] (w ≤ len(mu))
     hit = np.flatnonzero(trailing >= final)  # False wherever a mean is NaN
     return int(x[hit[0] + w - 1]) if len(hit) else None
 
@@ -256,7 +256,7 @@ def rolling_episodes(episodes: list[dict], key: str, window: int = PAIR_WINDOW) 
         return np.zeros(0), np.zeros(0)
     x = np.array([float(r["end_step"]) for r in episodes])
     y = np.array([float(r[key]) for r in episodes])
-    return x[window - 1:], np.convolve(y, np.ones(window) / window, mode="valid")
+    return x[window - 1:], _smooth(y, window)
 
 
 def fig_preset_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast", "default"),
@@ -296,6 +296,8 @@ def fig_preset_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fas
 # chapter 3: λ, η, traces
 # --------------------------------------------------------------------------------------------------
 def _smooth(y: np.ndarray, w: int) -> np.ndarray:
+    """Moving mean of ``y`` over ``w`` consecutive values (length ``len(y) − w + 1``); ``y`` itself when it
+    is shorter than ``w`` or ``w`` ≤ 1."""
     if len(y) < w or w <= 1:
         return y
     k = np.ones(w) / w
