@@ -8,7 +8,8 @@ Commands (``python -m selfevo_lite <cmd> --help`` for options):
 * ``evaluate-all`` — every shipped policy per training seed, merged per method.
 
 Episode ``i`` of an evaluation resets with seed ``seed + i``; every policy is evaluated with the RHO it
-was trained with (the ``rho`` block of its JSON) unless ``--rho`` says otherwise.
+was trained with (the ``rho`` block of its JSON) unless ``--rho`` says otherwise, and scored with the
+paper's reward whatever reward it was trained with (:func:`scoring_env_config`).
 
 The metrics that separate the methods beyond return, speed and collisions, in every episode record
 (computed by :class:`selfevo_lite.metrics.EpisodeMeter` from the scene after every 0.1 s sim step and the
@@ -217,6 +218,15 @@ def _run_rho(method: str, trained: RHOConfig | None, rho: dict | None, rho_on_tr
     return agents.rho_with(base if rho_on_trained else RHOConfig(), rho)
 
 
+def scoring_env_config(policy_env: dict) -> dict:
+    """The env config an evaluation drives a policy in: the policy's own (its scenario, sensors, action
+    range), with the paper's reward (``reward: {}``, :class:`selfevo_lite.reward.RewardConfig`'s defaults)
+    whatever reward coefficients it was trained with, so that the returns of every evaluation compare.
+    A policy trained with a collision penalty of ‑2000, say, is scored with c_c = ‑5 like the others; its
+    evaluation records the coefficients it was trained with as ``trained_reward`` per training seed."""
+    return {**policy_env, "reward": {}}
+
+
 def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
              env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
              trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
@@ -263,7 +273,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
             policy, trained = agents.load_policy(pol_path)
             meta = policy.meta
         run_rho = _run_rho(method, trained, rho, rho_on_trained)
-        e_cfg = env_config if env_config is not None else meta.get("env", book_env_config())
+        e_cfg = env_config if env_config is not None else scoring_env_config(meta.get("env", book_env_config()))
         if variant is not None:
             e_cfg = {**e_cfg, **env_variant(variant)}
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
@@ -290,6 +300,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
                  pol_path.resolve().is_relative_to(paths.ROOT) else (str(pol_path) if pol_path else None),
                  policy_sha256=manifest.sha256_of(pol_path) if pol_path else None,
                  policy_steps=meta.get("num_timesteps"))
+        if (meta.get("env") or {}).get("reward"):  # trained with other coefficients, scored with the paper's
+            s["trained_reward"] = dict(meta["env"]["reward"])
         if method in agents.WRAPPED:  # the full RHOConfig this seed's episodes ran with
             s["rho"] = agents.rho_record(run_rho)
         if bm_sha:

@@ -147,6 +147,31 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
         cli_evaluate(["--method", "proposed", "--json", str(tmp_path / "x.json"), "--rho-on-trained"])
 
 
+def test_a_policy_trained_with_another_reward_is_scored_with_the_papers(tmp_path, monkeypatch):
+    """evaluate builds the env of a policy trained with c_c = -2000 with the paper's reward (``reward: {}``)
+    and keeps the rest of its env config, in a variant too; the policy's own reward is not lost."""
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(method, env_config=None, wrapper=None, basic_model=None, planner=None, rho=None, scenario=None,
+            seed=0, record=True):
+        seen.append(env_config)
+        raise Stop
+
+    monkeypatch.setattr(agents, "make_env", spy)
+    pol = tmp_path / "policy.pt"
+    trained_env = {**ENV, "direct_steer_max_rad": 0.1, "reward": {"c_c": -2000.0}}
+    agents.ExportedPolicy(259, 2, (8,)).save(pol, extra={"method": "rl", "env": trained_env, "wrapper": {}})
+    for variant in (None, "calibrated"):
+        with pytest.raises(Stop):
+            evaluate("rl", 1, policies=[(0, pol)], progress=False, variant=variant)
+        assert seen[-1]["reward"] == {} and seen[-1]["direct_steer_max_rad"] == 0.1
+        assert (seen[-1].get("pedestrian_close_share", 0) > 0) == (variant == "calibrated")
+    assert agents.ExportedPolicy.load(pol).meta["env"]["reward"] == {"c_c": -2000.0}
+
+
 def test_a_policy_drives_with_the_basic_model_it_was_trained_with(tmp_path, monkeypatch):
     """evaluate gives a proposed policy the shipped model its JSON names by sha256; a --basic-model that
     is another one is refused; bc_rho drives with --basic-model when given."""
