@@ -13,7 +13,7 @@ title with the real numbers, and the table's header states the steps and seeds b
 | function | shows | reads |
 |---|---|---|
 | :func:`fig_learning_curve` | paper Fig. "average return": mean evaluation return vs decisions, band over seeds, bc_rho / rule lines | learning_curve.csv, eval_*.json |
-| :func:`fig_preset_pairs` | two presets of one method and seed: training-episode collision share and speed vs decisions | train_episodes.csv of both runs |
+| :func:`fig_run_pairs` | one method and seed trained two ways (two presets, two rewards): training-episode collision share and speed vs decisions | train_episodes.csv of both runs |
 | :func:`fig_lambda_training` | λ (and η) over training | train_episodes.csv, learning_curve.csv |
 | :func:`fig_lambda_context` | λ per scenario type | eval_proposed.json |
 | :func:`fig_mixing_trace` | ã vs a vs a_mix, η and n over one episode | eval_proposed.json traces |
@@ -242,7 +242,7 @@ def fig_curve_panels(runs: dict | None = None):
     return fig
 
 
-#: Training episodes per point of :func:`fig_preset_pairs` (a moving window).
+#: Training episodes per point of :func:`fig_run_pairs` (a moving window).
 PAIR_WINDOW = 100
 
 
@@ -259,13 +259,14 @@ def rolling_episodes(episodes: list[dict], key: str, window: int = PAIR_WINDOW) 
     return x[window - 1:], _smooth(y, window)
 
 
-def fig_preset_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast", "default"),
-                     window: int = PAIR_WINDOW):
-    """The same method and seed trained with two presets: the share of training episodes that ended in a
-    collision and their mean speed, each a moving mean over ``window`` episodes, vs decisions.
+def fig_run_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast preset", "default preset"),
+                  window: int = PAIR_WINDOW):
+    """The same method and seed trained two ways (two presets, say, or two rewards): the share of training
+    episodes that ended in a collision and their mean speed, each a moving mean over ``window`` episodes,
+    vs decisions.
 
-    ``runs_a``, ``runs_b``: :func:`load_runs` of the two roots (``a`` dashed, ``b`` solid); only the
-    (method, seed) pairs present in both are drawn. Training episodes run the stochastic policy, so they
+    ``runs_a``, ``runs_b``: :func:`load_runs` of the two roots (``a`` dashed, ``b`` solid), named by
+    ``labels`` in the legend and title; only the (method, seed) pairs present in both are drawn. Training episodes run the stochastic policy, so they
     are many and show the learner's path; the deterministic evaluations of the table say where it ends.
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
@@ -286,8 +287,9 @@ def fig_preset_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fas
     if drawn:
         axes[0].legend(fontsize=7)
     else:
-        axes[0].text(0.5, 0.5, "no method and seed trained with both presets", ha="center", transform=axes[0].transAxes)
-    fig.suptitle(f"The same runs with the {labels[0]} (dashed) and the {labels[1]} preset (solid)", fontsize=9)
+        axes[0].text(0.5, 0.5, f"no method and seed trained both ways ({labels[0]}, {labels[1]})", ha="center",
+                     transform=axes[0].transAxes)
+    fig.suptitle(f"The same method and seed: {labels[0]} (dashed), {labels[1]} (solid)", fontsize=9)
     fig.tight_layout()
     return fig
 

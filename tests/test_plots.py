@@ -141,17 +141,17 @@ def test_rolling_episodes_is_a_moving_mean_ending_at_each_windows_last_episode()
     assert [len(v) for v in plots.rolling_episodes(eps, "crashed", window=7)] == [0, 0]
 
 
-def test_preset_pairs_draw_only_the_runs_present_with_both_presets():
+def test_run_pairs_draw_only_the_runs_present_in_both_roots():
     eps = [{"end_step": 10 * (i + 1), "crashed": 0, "avg_speed": 8.0} for i in range(5)]
     run = {"episodes": eps, "curve": [], "run": {}}
     fast = {"rl": {0: run, 1: run}, "proposed": {0: run}}
     default = {"rl": {0: run}, "rl_rho": {0: run}}
-    fig = plots.fig_preset_pairs(fast, default, window=2)
+    fig = plots.fig_run_pairs(fast, default, window=2)
     for ax in fig.axes:
         lines = ax.get_lines()
         assert [ln.get_linestyle() for ln in lines] == ["--", "-"]  # rl seed 0 only: fast dashed, default solid
         assert all(matplotlib.colors.same_color(ln.get_color(), COLORS["rl"]) for ln in lines)
     matplotlib.pyplot.close(fig)
-    fig = plots.fig_preset_pairs({"proposed": {0: run}}, default, window=2)
+    fig = plots.fig_run_pairs({"proposed": {0: run}}, default, window=2)
     assert [len(ax.get_lines()) for ax in fig.axes] == [0, 0]
     matplotlib.pyplot.close(fig)

@@ -713,7 +713,7 @@ if not pairs:
 
 # %%
 default_runs = plots.load_runs(paths.DATA / "runs_calibrated")
-fig = plots.fig_preset_pairs(fast_runs, default_runs)
+fig = plots.fig_run_pairs(fast_runs, default_runs)
 plt.show()
 
 # %% [markdown]
