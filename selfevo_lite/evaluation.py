@@ -365,10 +365,37 @@ def truncate_evaluation(part: dict, first: int) -> dict:
     for ps in part["per_seed"]:
         sub = [r for r in recs if r.get("train_seed") == ps.get("train_seed")]
         new = summarise(part["method"], sub)
-        new.update({k: ps[k] for k in ("train_seed", "policy", "policy_sha256", "policy_steps", "rho") if k in ps})
+        new.update({k: ps[k] for k in PER_SEED_RECORD if k in ps})
         out["per_seed"].append(new)
     frac = first / part["episodes"]
     out["eval_wall_s"] = part.get("eval_wall_s", 0.0) * frac
+    return out
+
+
+#: What a per-seed entry records of its policy besides the statistics (kept where an evaluation is cut).
+PER_SEED_RECORD = ("train_seed", "policy", "policy_sha256", "policy_steps", "rho", "basic_model_sha256",
+                   "trained_reward")
+
+
+def evaluation_of_seeds(ev: dict, train_seeds: list[int]) -> dict:
+    """An evaluation of several training seeds' policies reduced to those of ``train_seeds`` (the same
+    episodes), the top level's summary recomputed from their episodes: to set one seed of a merged
+    evaluation against a run of the same seed."""
+    keep = [int(s) for s in train_seeds]
+    missing = sorted(set(keep) - set(ev.get("train_seeds") or []))
+    if missing:
+        raise UserError(f"evaluation_of_seeds: {ev['method']} was not evaluated for training seed(s) {missing} "
+                        f"(it has {ev.get('train_seeds')})")
+    if sorted(keep) == sorted(ev["train_seeds"]):
+        return ev
+    recs = [r for r in ev["episode_records"] if r.get("train_seed") in keep]
+    per_seed = [ps for ps in ev["per_seed"] if ps.get("train_seed") in keep]
+    out = {**ev, **summarise(ev["method"], recs), "per_seed": per_seed, "episode_records": recs,
+           "train_seeds": [s for s in ev["train_seeds"] if s in keep],
+           "traces": [t for t in ev.get("traces", []) if t.get("train_seed") in keep]}
+    if ev.get("policy_steps") is not None:
+        out["policy_steps"] = [ps.get("policy_steps") for ps in per_seed]
+    out["eval_wall_s"] = ev.get("eval_wall_s", 0.0) * len(recs) / max(len(ev["episode_records"]), 1)
     return out
 
 

@@ -20,8 +20,8 @@ from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
-from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, merge_evaluations,  # noqa: E402
-                                     truncate_evaluation)
+from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, evaluation_of_seeds,  # noqa: E402
+                                     merge_evaluations, truncate_evaluation)
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
@@ -77,6 +77,19 @@ def test_chunks_of_one_evaluation_merge_into_it(tmp_path):
     for key in ("episodes", "collisions", "collision_ci95", "success_rate", "cumulative_reward", "avg_speed"):
         assert first[key] == parts[1][key], key
     assert first["per_seed"][0]["cumulative_reward"] == parts[1]["per_seed"][0]["cumulative_reward"]
+    # two training seeds merged, then one of them taken back: that seed's evaluation
+    Trainer(cfg, 1, tmp_path / "run1", tmp_path / "ckpt1", fake_factory, progress=False).run()
+    other = evaluate("proposed", 4, seed=1000, policies=[(1, tmp_path / "run1" / "policy.pt")], env=env, progress=False)
+    whole["provenance"]["command"], other["provenance"]["command"] = "evaluate seed 0", "evaluate seed 1"
+    both = merge_evaluations([other, whole])
+    assert both["train_seeds"] == [0, 1] and both["episodes_total"] == 8
+    one = evaluation_of_seeds(both, [0])
+    assert [strip(e) for e in one["episode_records"]] == [strip(e) for e in whole["episode_records"]]
+    for key in ("train_seeds", "episodes_total", "collisions", "cumulative_reward", "avg_speed", "policy_steps"):
+        assert one[key] == whole[key], key
+    assert evaluation_of_seeds(both, [1, 0]) is both
+    with pytest.raises(UserError, match=r"training seed\(s\) \[2\]"):
+        evaluation_of_seeds(both, [2])
 
 
 def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
