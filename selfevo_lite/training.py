@@ -22,8 +22,10 @@ Steps and seeds: see :mod:`selfevo_lite.train_config`. The CSVs also log the sim
 
 Resume restores the step count, the replay buffer, the optimiser states, every RNG (torch, numpy,
 python, the action space) and the episode counter. Checkpoints are taken at the first episode end after
-every ``checkpoint_every`` steps, so the resumed run starts the very episode the uninterrupted run
-started next and reproduces its updates exactly (tested).
+every ``checkpoint_every`` steps that is also the last decision of a rollout (with ``train_freq`` 2, the
+fast preset, an episode may end on the first of a rollout's two decisions, and the next episode has then
+begun), so the resumed run starts the very episode the uninterrupted run started next and reproduces its
+updates exactly (tested with ``train_freq`` 1 and 2).
 """
 
 from __future__ import annotations
@@ -74,11 +76,17 @@ class SeededResets(gym.Wrapper):
         super().__init__(env)
         self.seed_fn = seed_fn
         self.next_index = 0
+        self.at_start = True
 
     def reset(self, *, seed=None, options=None):
         s = self.seed_fn(self.next_index)
         self.next_index += 1
+        self.at_start = True  # no decision of this episode made yet (a checkpoint may be written)
         return self.env.reset(seed=s, options=options)
+
+    def step(self, action):
+        self.at_start = False
+        return self.env.step(action)
 
 
 class EpisodeStats(gym.Wrapper):
@@ -502,7 +510,9 @@ class Trainer:
                 m.train(batch_size=m.batch_size, gradient_steps=m.gradient_steps)
             if bar is not None:
                 bar.update(1)
-            boundary = rollout.n_episodes > 0
+            # at an episode start only when the rollout's last decision ended an episode: with train_freq > 1
+            # an episode can end on an earlier decision of the rollout, and the next one has begun
+            boundary = self.seeder.at_start
             if boundary and next_ckpt <= m.num_timesteps < self.cfg.total_steps:
                 self.save_checkpoint()
                 next_ckpt = (m.num_timesteps // self.cfg.checkpoint_every + 1) * self.cfg.checkpoint_every

@@ -12,7 +12,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
-from _fakes_ch06 import actor_params, fake_factory, tiny_cfg  # noqa: E402
+from _fakes_ch06 import ENV, actor_params, fake_factory, tiny_cfg  # noqa: E402
 
 from selfevo_lite import agents  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
@@ -22,13 +22,17 @@ from selfevo_lite.train_status import cli_train_status, train_status  # noqa: E4
 from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, cli_train, read_csv, run_decisions  # noqa: E402
 
 
-def test_resume_reproduces_the_uninterrupted_run(tmp_path):
-    """Train 90 decisions in one go vs. stop at the first checkpoint (~30), reload, continue: same updates."""
-    cfg = tiny_cfg(total_steps=90)
+@pytest.mark.parametrize("train_freq", [1, 2])
+def test_resume_reproduces_the_uninterrupted_run(tmp_path, train_freq):
+    """Train 90 decisions in one go vs. stop at the first checkpoint (~30), reload, continue: same updates.
+    With one update every 2 decisions (the fast preset) an episode can end on the first of the two, so a
+    checkpoint must wait for an episode that ends on the second."""
+    env = {**ENV, "duration_s": 15.5}  # 31 decisions: an episode that times out ends on an odd decision
+    cfg = tiny_cfg(total_steps=90, train_freq=train_freq, env=env)
     full = Trainer(cfg, 3, tmp_path / "a" / "run", tmp_path / "a" / "ckpt", fake_factory, progress=False)
     info_full = full.run()
     assert info_full["num_timesteps"] >= 90
-    part_cfg = tiny_cfg(total_steps=30)
+    part_cfg = tiny_cfg(total_steps=30, train_freq=train_freq, env=env)
     part = Trainer(part_cfg, 3, tmp_path / "b" / "run", tmp_path / "b" / "ckpt", fake_factory, progress=False)
     info_part = part.run()
     stopped = info_part["num_timesteps"]
