@@ -282,6 +282,7 @@ def fig_run_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast p
     for ax, lab in ((axes[0], f"collision share of the last {window} training episodes"),
                     (axes[1], f"mean speed of the last {window} training episodes (m/s)")):
         ax.set_xlabel("decisions")
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(alpha=0.3)
     if drawn:

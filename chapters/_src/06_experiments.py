@@ -36,7 +36,7 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, manifest, mixing, plots, results_table, stats
-from selfevo_lite.evaluation import evaluate, shipped_policies, truncate_evaluation
+from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, truncate_evaluation
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.kinematics import bicycle_rollout
 from selfevo_lite.reward import discounted_return_estimate
@@ -227,6 +227,8 @@ for pr, evs in trained_here.items():
         steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
         CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, {pr}{steer})",
                            f"eval_calibrated_{m}_{pr}.json", None, PAPER_COLLISION_PCT[m]))
+CALIBRATED.append(("Proposed with c_c = −2000 (seed 0, fast)",  # the reward test below
+                   "eval_calibrated_proposed_collision_cost_2000.json", None, None))
 def close_step_outs(crashes: list[dict]) -> int | None:
     """How many of these crash reports are close step-outs; None when a report predates the flag."""
     return sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
@@ -428,8 +430,7 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 # that speed brings, so over 200k decisions SAC found the speed and not the caution. This is a
 # property of the paper's reward at γ = 0.99 in a scenario where speed itself is the risk, not of our
 # learner; the paper does not say whether its scenario posed that trade-off. A run with a larger
-# penalty of the break-even's order, `--set 'env={reward: {c_c: -2000}}'` on top of `--env calibrated`, tests it; the book has not
-# trained one yet.
+# penalty of the break-even's order tests it (the next section).
 #
 # Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
 # variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
@@ -439,6 +440,45 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 #
 # `sweep --env calibrated` trains the nine runs of the table there, in the time that the section on cost
 # below estimates.
+
+# %% [markdown]
+# ### A collision priced at the break-even
+#
+# The break-even above says what a collision would have to cost before the basic model's safe driving
+# pays. One run tests it: the fast proposed run of this section with one change, a collision penalty of
+# 2000 instead of 5, of the order the cell printed for the proposed policy
+# (`train --method proposed --seed 0 --preset fast --run-dir data/runs_fast/collision_cost_2000/proposed/0
+# --set 'env={pedestrian_close_share: 0.3, pedestrian_at_fault_only: true, reward: {c_c: -2000}}'
+# basic_model=data/models/basic_model_nohistory.pt`). Same seed, same scenario, same basic model, same
+# RHO, so the two runs differ by the reward alone. `evaluate` scores every policy with the paper's reward
+# whatever it was trained with (`evaluation.scoring_env_config`), so the returns below compare; the run's
+# own learning curve is under its own reward. Both on the same 300 calibrated episodes:
+
+# %%
+cc_runs = plots.load_runs(paths.DATA / "runs_fast" / "collision_cost_2000")
+cc = json.loads((paths.RESULTS / "eval_calibrated_proposed_collision_cost_2000.json").read_text())
+print("trained with", cc["per_seed"][0]["trained_reward"], "| scored with the paper's reward")
+show_agreement("Proposed with c_c = -2000 vs the paper's c_c = -5, both seed 0, fast preset:", cc, here["proposed"])
+show_agreement("Proposed with c_c = -2000 vs BC+RHO, the same basic model:", cc, safe)
+for label, ev in (("c_c = -2000", cc), ("c_c = -5", here["proposed"])):
+    lc = ev["per_seed"][0]["lambda_by_context"]
+    print(f"mean λ per context, {label}: " + ", ".join(f"{c} {v['mean']:.2f}" for c, v in lc.items()))
+fig = plots.fig_run_pairs(fast_runs, cc_runs, labels=("c_c = −5", "c_c = −2000"))
+plt.show()
+
+# %% [markdown]
+# Priced at the break-even, a collision did not become rarer. The run with the larger penalty collides
+# as often as the run with the paper's, every collision again a close step-out, although mostly in other
+# episodes; what changed is the speed: it drives slower and takes longer to arrive, and its λ near
+# pedestrians is lower, so there it leans more on the basic model. It is still faster than BC+RHO and
+# still collides where BC+RHO does not. The training episodes tell the same story from the start: under
+# both rewards the stochastic policy collides about as often all the way, and the run with the larger
+# penalty drives slower from about 50k decisions on. So SAC answered the penalty by driving slower
+# everywhere, not by slowing for the pedestrians who may step out, and within its 150k decisions the
+# slower driving did not buy fewer collisions. One seed and three quarters of the other run's
+# decisions cannot say that no penalty would work: a longer run, more seeds, or a reward that charges
+# speed near a pedestrian might. What the run shows is that this penalty alone does not turn the
+# proposed method into the paper's 0 % here.
 
 # %% [markdown]
 # ## The RL baseline: why it leaves the road, and what we tried
@@ -694,8 +734,9 @@ if real:
 # `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
 
 # %%
-pairs = [(m, ev, trained_here["default"][m]) for m, ev in trained_here["fast"].items()
-         if m in trained_here["default"]]  # (method, fast evaluation, default evaluation)
+pairs = [(m, ev, evaluation_of_seeds(trained_here["default"][m], ev["train_seeds"]))
+         for m, ev in trained_here["fast"].items()  # (method, fast evaluation, default one of the same seeds)
+         if set(ev["train_seeds"]) <= set(trained_here["default"].get(m, {}).get("train_seeds", []))]
 for m, fast_ev, default_ev in pairs:
     ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset:",
                         fast_ev, default_ev)
