@@ -266,8 +266,9 @@ def fig_run_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast p
     vs decisions.
 
     ``runs_a``, ``runs_b``: :func:`load_runs` of the two roots (``a`` dashed, ``b`` solid), named by
-    ``labels`` in the legend and title; only the (method, seed) pairs present in both are drawn. Training episodes run the stochastic policy, so they
-    are many and show the learner's path; the deterministic evaluations of the table say where it ends.
+    ``labels`` in the legend and title; only the (method, seed) pairs present in both are drawn. Training
+    episodes run the stochastic policy, so they are many and show the learner's path; the deterministic
+    evaluations of the table say where it ends.
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     drawn = 0
