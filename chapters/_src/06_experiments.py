@@ -446,11 +446,12 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 #
 # The break-even above says what a collision would have to cost before the basic model's safe driving
 # pays. One run tests it: the fast proposed run of this section with one change, a collision penalty of
-# 2000 instead of 5, of the order the cell printed for the proposed policy
-# (`train --method proposed --seed 0 --preset fast --run-dir data/runs_fast/collision_cost_2000/proposed/0
-# --set 'env={pedestrian_close_share: 0.3, pedestrian_at_fault_only: true, reward: {c_c: -2000}}'
-# basic_model=data/models/basic_model_nohistory.pt`). Same seed, same scenario, same basic model, same
-# RHO, so the two runs differ by the reward alone. `evaluate` scores every policy with the paper's reward
+# 2000 instead of 5, of the order the cell printed for the proposed policy, trained for 150k decisions
+# (`train --method proposed --seed 0 --preset fast --steps 150000 --run-dir
+# data/runs_fast/collision_cost_2000/proposed/0 --set 'env={pedestrian_close_share: 0.3,
+# pedestrian_at_fault_only: true, reward: {c_c: -2000}}' basic_model=data/models/basic_model_nohistory.pt`).
+# Same seed, same scenario, same basic model, same RHO, so the two runs differ by the reward and by the
+# last 50k decisions of the other run. `evaluate` scores every policy with the paper's reward
 # whatever it was trained with (`evaluation.scoring_env_config`), so the returns below compare; the run's
 # own learning curve is under its own reward. Both on the same 300 calibrated episodes:
 
@@ -460,6 +461,8 @@ cc = json.loads((paths.RESULTS / "eval_calibrated_proposed_collision_cost_2000.j
 print("trained with", cc["per_seed"][0]["trained_reward"], "| scored with the paper's reward")
 show_agreement("Proposed with c_c = -2000 vs the paper's c_c = -5, both seed 0, fast preset:", cc, here["proposed"])
 show_agreement("Proposed with c_c = -2000 vs BC+RHO, the same basic model:", cc, safe)
+hit = [{r["seed"] for r in ev["episode_records"] if r["crashed"]} for ev in (cc, here["proposed"])]
+print(f"collided episodes: {len(hit[0])} with c_c = -2000, {len(hit[1])} with c_c = -5, {len(hit[0] & hit[1])} in both")
 for label, ev in (("c_c = -2000", cc), ("c_c = -5", here["proposed"])):
     lc = ev["per_seed"][0]["lambda_by_context"]
     print(f"mean λ per context, {label}: " + ", ".join(f"{c} {v['mean']:.2f}" for c, v in lc.items()))
@@ -474,7 +477,7 @@ plt.show()
 # still collides where BC+RHO does not. The training episodes tell the same story from the start: under
 # both rewards the stochastic policy collides about as often all the way, and the run with the larger
 # penalty drives slower from about 50k decisions on. So SAC answered the penalty by driving slower
-# everywhere, not by slowing for the pedestrians who may step out, and within its 150k decisions the
+# overall, not by slowing for the pedestrians who may step out, and within its 150k decisions the
 # slower driving did not buy fewer collisions. One seed and three quarters of the other run's
 # decisions cannot say that no penalty would work: a longer run, more seeds, or a reward that charges
 # speed near a pedestrian might. What the run shows is that this penalty alone does not turn the
