@@ -497,8 +497,10 @@ class Trainer:
         if self.progress:
             bar = tqdm(total=self.cfg.total_steps, initial=m.num_timesteps, desc=f"{self.cfg.method} seed {self.seed}",
                        unit="dec", mininterval=5.0, file=sys.stderr)
-        boundary = True  # at an episode start (fresh runs and checkpoints always are)
-        while not (m.num_timesteps >= self.cfg.total_steps and boundary):
+        # the run stops, and checkpoints are written, only at an episode start: when the rollout's last decision
+        # ended an episode (with train_freq > 1 an episode can end on an earlier decision of the rollout, and
+        # the next one has then begun); fresh and resumed runs start at one
+        while not (m.num_timesteps >= self.cfg.total_steps and self.seeder.at_start):
             if m.num_timesteps % self.cfg.eval_every == 0 and m.num_timesteps not in done_evals:
                 self.evaluate_now()
                 done_evals.add(m.num_timesteps)
@@ -510,10 +512,7 @@ class Trainer:
                 m.train(batch_size=m.batch_size, gradient_steps=m.gradient_steps)
             if bar is not None:
                 bar.update(1)
-            # at an episode start only when the rollout's last decision ended an episode: with train_freq > 1
-            # an episode can end on an earlier decision of the rollout, and the next one has begun
-            boundary = self.seeder.at_start
-            if boundary and next_ckpt <= m.num_timesteps < self.cfg.total_steps:
+            if self.seeder.at_start and next_ckpt <= m.num_timesteps < self.cfg.total_steps:
                 self.save_checkpoint()
                 next_ckpt = (m.num_timesteps // self.cfg.checkpoint_every + 1) * self.cfg.checkpoint_every
         if bar is not None:
