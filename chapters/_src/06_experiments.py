@@ -445,7 +445,7 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 # ### A collision priced at the break-even
 #
 # The break-even above says what a collision would have to cost before the basic model's safe driving
-# pays. One run tests it: the fast proposed run of this section with one change, a collision penalty of
+# pays. One run tests it: the fast proposed run above with one change, a collision penalty of
 # 2000 instead of 5, of the order the cell printed for the proposed policy, trained for 150k decisions
 # (`train --method proposed --seed 0 --preset fast --steps 150000 --run-dir
 # data/runs_fast/collision_cost_2000/proposed/0 --set 'env={pedestrian_close_share: 0.3,
