@@ -235,7 +235,7 @@ def close_step_outs(crashes: list[dict]) -> int | None:
 
 
 cal_rows = {}
-print(f"{'':50s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
+print(f"{'':54s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
 for label, name, entry, paper in CALIBRATED:
     r = json.loads((paths.RESULTS / name).read_text())
     r = r["variants"]["calibrated"][entry] if entry else r
@@ -246,7 +246,7 @@ for label, name, entry, paper in CALIBRATED:
     timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
     cal_rows[label] = r
     rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
-    print(f"{label:50s} {rate:>20s} "
+    print(f"{label:54s} {rate:>20s} "
           f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
           f"{'–' if timed_out is None else timed_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
           + ("–" if paper is None else f"{paper:.1f} %"))
@@ -276,9 +276,10 @@ for label, name, entry, paper in CALIBRATED:
 #   is what costs them here. The paper's "0 %" is a claim about a policy trained where it is tested;
 #   these were not, so these rows test how far the policies carry, not the method.
 #
-# The rows marked *trained here* are runs trained in the calibrated scenario itself: seed 0, 200k
-# decisions each, with the fast or the default preset (the section on cost below compares the two),
-# evaluated on the first 100 or 300 of the same episodes (the collisions column gives the count). The
+# The rows marked *trained here* are runs trained in the calibrated scenario itself, 200k decisions
+# each, with the fast or the default preset (the section on cost below compares the two): seed 0, and
+# where a row names more seeds, their policies pooled, each evaluated on the first 100 or 300 of the
+# same episodes (the collisions column counts them over all of a row's seeds). The
 # proposed runs mix with the basic model that does not see the action history (chapter 2); the RL runs
 # steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
 # needs to stay on the road. The comparisons that follow take the fast runs, which every method has.
@@ -749,6 +750,39 @@ if not pairs:
           "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
 
 # %% [markdown]
+# A pair is one run of each preset, and two runs that differ in any setting part ways at the first
+# gradient step. How far apart two runs land with *the same* settings is what a second seed of the
+# default preset measures, on the same episodes: a preset's difference means something only where it
+# exceeds this spread.
+
+# %%
+seed_spread = {}  # method -> agreement of its first two default-preset seeds
+for m, ev in trained_here["default"].items():
+    if len(ev["train_seeds"]) >= 2:
+        a, b = ev["train_seeds"][:2]
+        seed_spread[m] = show_agreement(f"{agents.LABELS[m]}, default preset: seed {a} vs seed {b}:",
+                                        evaluation_of_seeds(ev, [a]), evaluation_of_seeds(ev, [b]))
+        print("   " + ("no metric separates" if seed_spread[m]["same"] else "the seeds differ"))
+if not seed_spread:
+    print("no method has two default-preset seeds evaluated in the calibrated scenario yet")
+# where a fast run lies against every default seed: beyond all of them on the same side, or among them
+for m in seed_spread:
+    if m not in trained_here["fast"]:
+        continue
+    fast_ev, default_ev = trained_here["fast"][m], trained_here["default"][m]
+    n = min(fast_ev["episodes"], default_ev["episodes"])
+    vs_seeds = [results_table.agreement(truncate_evaluation(fast_ev, n),
+                                        truncate_evaluation(evaluation_of_seeds(default_ev, [s]), n))["rows"]
+                for s in default_ev["train_seeds"]]
+    beyond = [r["label"] for i, r in enumerate(vs_seeds[0])
+              if r["separation"] != 0 and all(rows[i]["separation"] == r["separation"] for rows in vs_seeds)]
+    among = [r["label"] for r in vs_seeds[0] if r["label"] not in beyond]
+    display(Markdown(f"{agents.LABELS[m]}, the fast run (seed {', '.join(map(str, fast_ev['train_seeds']))}) "
+                     f"against each default seed ({', '.join(map(str, default_ev['train_seeds']))}): beyond all "
+                     f"of them, on the same side, in **{', '.join(beyond) or 'no metric'}**; among them in "
+                     f"{', '.join(among) or 'no metric'}."))
+
+# %% [markdown]
 # The evaluations say where each pair ends; the training episodes say how it got there. Each run logs
 # every training episode (`train_episodes.csv`, the stochastic policy SAC explores with), thousands per
 # run, so a moving mean over `plots.PAIR_WINDOW` of them shows the learner's path with far less noise
@@ -762,13 +796,16 @@ plt.show()
 
 # %% [markdown]
 # For RL the two presets are not the same learner. On 300 episodes the fast run collides more often,
-# arrives less often and gets there sooner; only the return, which an arrival fixes and a collision
-# barely moves, does not separate. The training episodes show no single trend behind it: the two paths
-# cross, the default run exploring faster and colliding more in the middle of training, the fast one
-# ending the faster of the two deterministic drivers. One pair is one sample of each: two runs that
-# differ in any setting part ways at the first gradient step, so some of the gap may be the run-to-run
-# spread that only more seeds measure. It still settles the question this section asked, whether the
-# fast preset has been shown to reach the default's final evaluation: it has not, so the runs of the
+# arrives less often and gets there sooner than the default run of its seed; only the return, which an
+# arrival fixes and a collision barely moves, does not separate. The second default seed sizes the
+# spread from one run to the next: seeds 0 and 1 collide alike, but they differ in speed and time to
+# destination by more than the presets do, and the fast run's speed lies between theirs. Against both
+# default seeds the fast run collides more often and arrives less often, so its collisions are the one
+# difference beyond what another seed gives (two seeds size the spread roughly; each further seed sizes
+# it better). The training episodes show no single trend behind it: the two paths cross, the default
+# run exploring faster and colliding more in the middle of training, the fast one ending the faster of
+# the two deterministic drivers. This settles the question this section asked, whether the fast preset
+# has been shown to reach the default's final evaluation: it has not, so the runs of the
 # book's table are trained with SB3's defaults, and `fast` is for watching the method learn on a laptop.
 
 # %% [markdown]
