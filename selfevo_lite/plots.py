@@ -13,7 +13,8 @@ title with the real numbers, and the table's header states the steps and seeds b
 | function | shows | reads |
 |---|---|---|
 | :func:`fig_learning_curve` | paper Fig. "average return": mean evaluation return vs decisions, band over seeds, bc_rho / rule lines | learning_curve.csv, eval_*.json |
-| :func:`fig_run_pairs` | one method and seed trained two ways (two presets, two rewards): training-episode collision share and speed vs decisions | train_episodes.csv of both runs |
+| :func:`fig_training_paths` | several runs' training-episode collision share and speed vs decisions (seeds of one config, say) | train_episodes.csv |
+| :func:`fig_run_pairs` | one method and seed trained two ways (two presets, two rewards): :func:`fig_training_paths` of each pair | train_episodes.csv of both runs |
 | :func:`fig_lambda_training` | λ (and η) over training | train_episodes.csv, learning_curve.csv |
 | :func:`fig_lambda_context` | λ per scenario type | eval_proposed.json |
 | :func:`fig_mixing_trace` | ã vs a vs a_mix, η and n over one episode | eval_proposed.json traces |
@@ -242,7 +243,7 @@ def fig_curve_panels(runs: dict | None = None):
     return fig
 
 
-#: Training episodes per point of :func:`fig_run_pairs` (a moving window).
+#: Training episodes per point of :func:`fig_training_paths` (a moving window).
 PAIR_WINDOW = 100
 
 
@@ -259,41 +260,51 @@ def rolling_episodes(episodes: list[dict], key: str, window: int = PAIR_WINDOW) 
     return x[window - 1:], _smooth(y, window)
 
 
-def fig_run_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast preset", "default preset"),
-                  window: int = PAIR_WINDOW):
-    """The same method and seed trained two ways (two presets, say, or two rewards): the share of training
-    episodes that ended in a collision and their mean speed, each a moving mean over ``window`` episodes,
+def fig_training_paths(lines: list[tuple[str, list[dict], str, str]], window: int = PAIR_WINDOW, title: str = "",
+                       empty: str = "no runs to draw"):
+    """Training-episode paths of several runs side by side: the share of training episodes that ended in a
+    collision and their mean speed, each a moving mean over ``window`` episodes (:func:`rolling_episodes`),
     vs decisions.
 
-    ``runs_a``, ``runs_b``: :func:`load_runs` of the two roots (``a`` dashed, ``b`` solid), named by
-    ``labels`` in the legend and title; only the (method, seed) pairs present in both are drawn. Training
-    episodes run the stochastic policy, so they are many and show the learner's path; the deterministic
-    evaluations of the table say where it ends.
+    ``lines``: ``(label, episodes, linestyle, colour)`` per run, ``episodes`` the rows of its
+    ``train_episodes.csv`` (``load_runs(...)[method][seed]["episodes"]``); ``empty`` is written on the
+    figure when ``lines`` is empty. Training episodes run the stochastic policy, so they are many and show
+    the learner's path; the deterministic evaluations of the table say where it ends.
     """
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    drawn = 0
-    for m in LEARNED:
-        for s in sorted(set(runs_a.get(m, {})) & set(runs_b.get(m, {}))):
-            for runs, style, lab in ((runs_a, "--", labels[0]), (runs_b, "-", labels[1])):
-                eps = runs[m][s]["episodes"]
-                for ax, key in ((axes[0], "crashed"), (axes[1], "avg_speed")):
-                    x, y = rolling_episodes(eps, key, window)
-                    ax.plot(x, y, style, color=COLORS[m], lw=1.2, label=f"{LABELS[m]} seed {s}, {lab}")
-            drawn += 1
+    for label, eps, style, colour in lines:
+        for ax, key in ((axes[0], "crashed"), (axes[1], "avg_speed")):
+            x, y = rolling_episodes(eps, key, window)
+            ax.plot(x, y, style, color=colour, lw=1.2, label=label)
     for ax, lab in ((axes[0], f"collision share of the last {window} training episodes"),
                     (axes[1], f"mean speed of the last {window} training episodes (m/s)")):
         ax.set_xlabel("decisions")
         ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(alpha=0.3)
-    if drawn:
+    if lines:
         axes[0].legend(fontsize=7)
     else:
-        axes[0].text(0.5, 0.5, f"no method and seed trained both ways ({labels[0]}, {labels[1]})", ha="center",
-                     transform=axes[0].transAxes)
-    fig.suptitle(f"The same method and seed: {labels[0]} (dashed), {labels[1]} (solid)", fontsize=9)
+        axes[0].text(0.5, 0.5, empty, ha="center", transform=axes[0].transAxes)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def fig_run_pairs(runs_a: dict, runs_b: dict, labels: tuple[str, str] = ("fast preset", "default preset"),
+                  window: int = PAIR_WINDOW):
+    """The same method and seed trained two ways (two presets, say, or two rewards): :func:`fig_training_paths`
+    of each pair.
+
+    ``runs_a``, ``runs_b``: :func:`load_runs` of the two roots (``a`` dashed, ``b`` solid, in the method's
+    colour), named by ``labels`` in the legend and title; only the (method, seed) pairs present in both
+    are drawn.
+    """
+    lines = [(f"{LABELS[m]} seed {s}, {lab}", runs[m][s]["episodes"], style, COLORS[m])
+             for m in LEARNED for s in sorted(set(runs_a.get(m, {})) & set(runs_b.get(m, {})))
+             for runs, style, lab in ((runs_a, "--", labels[0]), (runs_b, "-", labels[1]))]
+    return fig_training_paths(lines, window, title=f"The same method and seed: {labels[0]} (dashed), {labels[1]} "
+                              "(solid)", empty=f"no method and seed trained both ways ({labels[0]}, {labels[1]})")
 
 
 # --------------------------------------------------------------------------------------------------

@@ -155,3 +155,18 @@ def test_run_pairs_draw_only_the_runs_present_in_both_roots():
     fig = plots.fig_run_pairs({"proposed": {0: run}}, default, window=2)
     assert [len(ax.get_lines()) for ax in fig.axes] == [0, 0]
     matplotlib.pyplot.close(fig)
+
+
+def test_training_paths_draw_one_line_per_run_in_its_style():
+    eps = [{"end_step": 10 * (i + 1), "crashed": i % 2, "avg_speed": 8.0 + i} for i in range(5)]
+    fig = plots.fig_training_paths([("seed 0", eps, "-", "C0"), ("seed 1", eps[:3], ":", "C1")], window=2)
+    for ax in fig.axes:
+        lines = ax.get_lines()
+        assert [ln.get_linestyle() for ln in lines] == ["-", ":"]
+        assert [len(ln.get_xdata()) for ln in lines] == [4, 2]  # len(episodes) − window + 1
+    assert list(fig.axes[1].get_lines()[0].get_ydata()) == [8.5, 9.5, 10.5, 11.5]
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["seed 0", "seed 1"]
+    matplotlib.pyplot.close(fig)
+    fig = plots.fig_training_paths([], empty="nothing here")
+    assert [t.get_text() for t in fig.axes[0].texts] == ["nothing here"]
+    matplotlib.pyplot.close(fig)

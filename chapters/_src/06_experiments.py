@@ -35,7 +35,7 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents, manifest, mixing, plots, results_table, stats
+from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_table, stats
 from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, truncate_evaluation
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.kinematics import bicycle_rollout
@@ -715,18 +715,22 @@ display(Markdown("\n".join(rows) + "\n\n" + " ".join(
     f"≈ {est[pr]['proposed_800k_1_core_h']:.0f} h." for pr in ("default", "fast"))
     + " (CPU time of training alone, at the rates above; the periodic evaluations and checkpoints add to it.)"))
 
-# the runs trained with the fast preset (data/runs_fast/), two at a time on the 2 cores: their wall-clock rate
-real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m]["fast"]["decisions_per_s"])
-        for m, seeds in fast_runs.items() for s, rec in seeds.items()]
-if real:
+# the runs trained in the calibrated scenario, two at a time on the 2 cores: their wall-clock rate per preset
+# (data/runs_fast/ with the fast preset, data/runs_calibrated/ with the default one)
+preset_runs = {"fast": fast_runs, "default": plots.load_runs(paths.DATA / "runs_calibrated")}
+for pr, runs in preset_runs.items():
+    real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m][pr]["decisions_per_s"])
+            for m, seeds in runs.items() for s, rec in seeds.items()]
+    if not real:
+        continue
     share = float(np.mean([r / b for _, _, r, b in real]))
-    display(Markdown("Measured in wall time, the fast runs of the calibrated section above: " + "; ".join(
+    display(Markdown(f"Measured in wall time, the {pr}-preset runs of the calibrated section above: " + "; ".join(
         f"{agents.LABELS[m]} seed {s} {r:.1f} decisions/s against the bench's {b:.1f}" for m, s, r, b in real)
         + f". A real run reaches {share:.0%} of the bench's rate (it shares the machine with another run, drives "
         f"the calibrated scenario where the bench drives the book's variant, evaluates every "
-        f"2,500 decisions and writes checkpoints), so the fast sweep takes ≈ "
-        f"{est['fast']['book_sweep_2_cores_h'] / share:.0f} h of wall time on 2 cores, not "
-        f"{est['fast']['book_sweep_2_cores_h']:.0f}."))
+        f"2,500 decisions and writes checkpoints), so the {pr} sweep takes ≈ "
+        f"{est[pr]['book_sweep_2_cores_h'] / share:.0f} h of wall time on 2 cores, not "
+        f"{est[pr]['book_sweep_2_cores_h']:.0f}."))
 
 # %% [markdown]
 # Choose it with `--preset fast` on `train`, `train-all` or `sweep`; every run records its full config in
@@ -748,6 +752,17 @@ for m, fast_ev, default_ev in pairs:
 if not pairs:
     print("no method has both a fast and a default run evaluated in the calibrated scenario yet: until one has, "
           "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
+
+# %% [markdown]
+# The evaluations say where each pair ends; the training episodes say how it got there. Each run logs
+# every training episode (`train_episodes.csv`, the stochastic policy SAC explores with), thousands per
+# run, so a moving mean over `plots.PAIR_WINDOW` of them shows the learner's path with far less noise
+# than the 5-episode evaluations. Pairs shipped with both presets (`data/runs_fast/` dashed,
+# `data/runs_calibrated/` solid):
+
+# %%
+fig = plots.fig_run_pairs(fast_runs, preset_runs["default"])
+plt.show()
 
 # %% [markdown]
 # A pair is one run of each preset, and two runs that differ in any setting part ways at the first
@@ -781,18 +796,14 @@ for m in seed_spread:
                      f"against each default seed ({', '.join(map(str, default_ev['train_seeds']))}): beyond all "
                      f"of them, on the same side, in **{', '.join(beyond) or 'no metric'}**; among them in "
                      f"{', '.join(among) or 'no metric'}."))
-
-# %% [markdown]
-# The evaluations say where each pair ends; the training episodes say how it got there. Each run logs
-# every training episode (`train_episodes.csv`, the stochastic policy SAC explores with), thousands per
-# run, so a moving mean over `plots.PAIR_WINDOW` of them shows the learner's path with far less noise
-# than the 5-episode evaluations. Pairs shipped with both presets (`data/runs_fast/` dashed,
-# `data/runs_calibrated/` solid):
-
-# %%
-default_runs = plots.load_runs(paths.DATA / "runs_calibrated")
-fig = plots.fig_run_pairs(fast_runs, default_runs)
-plt.show()
+    # the same runs' training episodes: the fast run dashed, the default seeds solid and dotted
+    lines = [(f"seed {s}, fast preset", preset_runs["fast"][m][s]["episodes"], "--", "0.45")
+             for s in fast_ev["train_seeds"] if s in preset_runs["fast"].get(m, {})]
+    lines += [(f"seed {s}, default preset", preset_runs["default"][m][s]["episodes"], style, figstyle.COLORS[m])
+              for s, style in zip(default_ev["train_seeds"], ("-", ":", "-."))
+              if s in preset_runs["default"].get(m, {})]
+    fig = plots.fig_training_paths(lines, title=f"{agents.LABELS[m]}: the default preset's seeds and the fast run")
+    plt.show()
 
 # %% [markdown]
 # For RL the two presets are not the same learner. On 300 episodes the fast run collides more often,
@@ -802,10 +813,12 @@ plt.show()
 # destination by more than the presets do, and the fast run's speed lies between theirs. Against both
 # default seeds the fast run collides more often and arrives less often, so its collisions are the one
 # difference beyond what another seed gives (two seeds size the spread roughly; each further seed sizes
-# it better). The training episodes show no single trend behind it: the two paths cross, the default
-# run exploring faster and colliding more in the middle of training, the fast one ending the faster of
-# the two deterministic drivers. This settles the question this section asked, whether the fast preset
-# has been shown to reach the default's final evaluation: it has not, so the runs of the
+# it better). The training episodes show no single trend behind it. In training the two default seeds
+# part as widely as the presets do: through the second half seed 0's episodes collide about twice as
+# often as seed 1's, with the fast run between them; the fast run's training episodes are slower than
+# either seed's, while its deterministic driver ends between them in speed. This settles the question
+# this section asked, whether the fast preset has been shown to reach the default's final evaluation:
+# it has not, so the runs of the
 # book's table are trained with SB3's defaults, and `fast` is for watching the method learn on a laptop.
 
 # %% [markdown]
