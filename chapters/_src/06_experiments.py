@@ -742,12 +742,11 @@ for pr, runs in preset_runs.items():
 # `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
 
 # %%
-pairs = [(m, ev, evaluation_of_seeds(trained_here["default"][m], ev["train_seeds"]))
-         for m, ev in trained_here["fast"].items()  # (method, fast evaluation, default one of the same seeds)
-         if set(ev["train_seeds"]) <= set(trained_here["default"].get(m, {}).get("train_seeds", []))]
-for m, fast_ev, default_ev in pairs:
-    ag = show_agreement(f"{agents.LABELS[m]}, seed {fast_ev['train_seeds']}: fast vs default preset:",
-                        fast_ev, default_ev)
+pairs = [(m, s, evaluation_of_seeds(ev, [s]), evaluation_of_seeds(trained_here["default"][m], [s]))
+         for m, ev in trained_here["fast"].items() for s in ev["train_seeds"]  # (method, seed, fast, default)
+         if s in trained_here["default"].get(m, {}).get("train_seeds", [])]
+for m, s, fast_ev, default_ev in pairs:
+    ag = show_agreement(f"{agents.LABELS[m]}, seed {s}: fast vs default preset:", fast_ev, default_ev)
     print("   " + ("no metric separates" if ag["same"] else "the presets differ"))
 if not pairs:
     print("no method has both a fast and a default run evaluated in the calibrated scenario yet: until one has, "
@@ -772,6 +771,7 @@ plt.show()
 
 # %%
 seed_spread = {}  # method -> agreement of its first two default-preset seeds
+SEED_STYLES = ("-", "--", ":", "-.")  # the figure's line style per seed
 for m, ev in trained_here["default"].items():
     if len(ev["train_seeds"]) >= 2:
         a, b = ev["train_seeds"][:2]
@@ -780,29 +780,29 @@ for m, ev in trained_here["default"].items():
         print("   " + ("no metric separates" if seed_spread[m]["same"] else "the seeds differ"))
 if not seed_spread:
     print("no method has two default-preset seeds evaluated in the calibrated scenario yet")
-# where a fast run lies against every default seed: beyond all of them on the same side, or among them
+# where each fast run lies against every default seed: beyond all of them on the same side, or among them
 for m in seed_spread:
     if m not in trained_here["fast"]:
         continue
-    fast_ev, default_ev = trained_here["fast"][m], trained_here["default"][m]
-    n = min(fast_ev["episodes"], default_ev["episodes"])
-    vs_seeds = [results_table.agreement(truncate_evaluation(fast_ev, n),
-                                        truncate_evaluation(evaluation_of_seeds(default_ev, [s]), n))["rows"]
-                for s in default_ev["train_seeds"]]
-    beyond = [r["label"] for i, r in enumerate(vs_seeds[0])
-              if r["separation"] != 0 and all(rows[i]["separation"] == r["separation"] for rows in vs_seeds)]
-    among = [r["label"] for r in vs_seeds[0] if r["label"] not in beyond]
-    display(Markdown(f"{agents.LABELS[m]}, the fast run (seed {', '.join(map(str, fast_ev['train_seeds']))}) "
-                     f"against each default seed ({', '.join(map(str, default_ev['train_seeds']))}): beyond all "
-                     f"of them, on the same side, in **{', '.join(beyond) or 'no metric'}**; among them in "
-                     f"{', '.join(among) or 'no metric'}."))
-    # the same runs' training episodes: the fast run dashed, the default seeds solid and dotted
-    lines = [(f"seed {s}, fast preset", preset_runs["fast"][m][s]["episodes"], "--", "0.45")
-             for s in fast_ev["train_seeds"] if s in preset_runs["fast"].get(m, {})]
-    lines += [(f"seed {s}, default preset", preset_runs["default"][m][s]["episodes"], style, figstyle.COLORS[m])
-              for s, style in zip(default_ev["train_seeds"], ("-", ":", "-."))
-              if s in preset_runs["default"].get(m, {})]
-    fig = plots.fig_training_paths(lines, title=f"{agents.LABELS[m]}: the default preset's seeds and the fast run")
+    default_ev = trained_here["default"][m]
+    for fs in trained_here["fast"][m]["train_seeds"]:
+        fast_ev = evaluation_of_seeds(trained_here["fast"][m], [fs])
+        n = min(fast_ev["episodes"], default_ev["episodes"])
+        vs_seeds = [results_table.agreement(truncate_evaluation(fast_ev, n),
+                                            truncate_evaluation(evaluation_of_seeds(default_ev, [s]), n))["rows"]
+                    for s in default_ev["train_seeds"]]
+        beyond = [r["label"] for i, r in enumerate(vs_seeds[0])
+                  if r["separation"] != 0 and all(rows[i]["separation"] == r["separation"] for rows in vs_seeds)]
+        among = [r["label"] for r in vs_seeds[0] if r["label"] not in beyond]
+        display(Markdown(f"{agents.LABELS[m]}, the fast run of seed {fs} against each default seed "
+                         f"({', '.join(map(str, default_ev['train_seeds']))}): beyond all of them, on the same side, "
+                         f"in **{', '.join(beyond) or 'no metric'}**; among them in {', '.join(among) or 'no metric'}."))
+    # the same runs' training episodes: the fast runs grey, the default ones in the method's colour, a line
+    # style per seed
+    lines = [(f"seed {s}, {pr} preset", preset_runs[pr][m][s]["episodes"], SEED_STYLES[i % len(SEED_STYLES)], colour)
+             for pr, colour in (("fast", "0.45"), ("default", figstyle.COLORS[m]))
+             for i, s in enumerate(sorted(preset_runs[pr].get(m, {})))]
+    fig = plots.fig_training_paths(lines, title=f"{agents.LABELS[m]}: its runs of each preset, one line per seed")
     plt.show()
 
 # %% [markdown]
