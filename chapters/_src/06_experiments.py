@@ -278,8 +278,8 @@ for label, name, entry, paper in CALIBRATED:
 #
 # The rows marked *trained here* are runs trained in the calibrated scenario itself, 200k decisions
 # each, with the fast or the default preset (the section on cost below compares the two): seed 0, and
-# where a row names more seeds, their policies pooled, each evaluated on the first 100 or 300 of the
-# same episodes (the collisions column counts them over all of a row's seeds). The
+# where a row names more seeds, their policies pooled, each evaluated on the first 300 of the same
+# episodes (the collisions column counts them over all of a row's seeds). The
 # proposed runs mix with the basic model that does not see the action history (chapter 2); the RL runs
 # steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
 # needs to stay on the road. The comparisons that follow take the fast runs, which every method has.
@@ -356,18 +356,22 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 # happen, even where the basic model is the safer driver. Its
 # periodic evaluations have collisions in the second half of the run as in the first: over 200k
 # decisions it did not learn to slow down for what it cannot see. RL+RHO, trained the same way without
-# a basic model, cannot be told apart from it on any metric: as many collisions, all of them close
-# step-outs, as many arrivals, speeds and times to destination whose intervals overlap. So in this
-# scenario the paper's two claims for the basic model, fewer collisions and a better learner, are not
-# separable from what the optimiser alone gives a SAC policy. The dotted line of the return figure
+# a basic model, collides exactly as often, all of them close step-outs too (about half of them in the
+# same episodes), and arrives as often; the proposed policy drives faster and arrives sooner, and on
+# 300 episodes those two intervals separate. So in this scenario the paper's claim of fewer collisions
+# for the basic model is not borne out: the optimiser alone gives a SAC policy the same safety. What
+# the basic model adds here is speed at the same collision rate, which makes the proposed method the
+# quickest to arrive of every method in the table that collides no more often than it, the paper's
+# own ranking on time, with one seed at the fast preset behind it. The dotted line of the return figure
 # marks where proposed first reaches RL+RHO's final return (both averaged over
 # `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth with a single
 # collision); both curves start at the return of an arrival, so that mark says little about learning
 # efficiency here. The RL run with the finer steering drives faster than the RL of the table and arrives
 # more often, and it is still the method that collides most, as in the paper; fewer of its collisions
 # are the road edge. One seed with the fast preset is one sample of each method, not the table's three
-# seeds at the default preset: the intervals say how little 100 episodes separate, and the runs of the
-# table still have to be trained here.
+# seeds at the default preset: the intervals say what 300 episodes of one policy separate, not how far
+# another seed would land (the section on cost below measures that for RL), and the runs of the table
+# still have to be trained here.
 #
 # ### The first evaluation: the proposed method at step 0
 #
@@ -375,7 +379,7 @@ if "proposed" in here:  # chapter 3's λ per context, for the policy trained her
 # BC+RHO's n: at step 0 the proposed method should drive like the basic model through the optimiser,
 # and the paper's claim that it *starts* from the basic model's performance rests on that. The 5-episode
 # point at step 0 of the curve is too small a sample to test it, so the actor as initialised was exported
-# and driven on the same 100 calibrated episodes as the rows above. `train --steps 1` exports it: the
+# and driven on the first 100 of the calibrated episodes of the rows above. `train --steps 1` exports it: the
 # run stops at the end of its first training episode, which lies inside the random warm-up of chapter 3,
 # so no gradient step has been made
 # (`train --method proposed --seed 0 --steps 1 --env calibrated --set basic_model=data/models/basic_model_nohistory.pt`,
