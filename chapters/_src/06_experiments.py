@@ -220,7 +220,9 @@ PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; 
 trained_here = {pr: {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").read_text())
                      for m in agents.LEARNED if (paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").exists()}
                 for pr in ("fast", "default")}
-here = trained_here["fast"]  # the comparisons below: one preset for every method
+# the comparisons below: one preset and one seed, the first, for every method (the section on cost sets
+# further seeds against each other)
+here = {m: evaluation_of_seeds(ev, ev["train_seeds"][:1]) for m, ev in trained_here["fast"].items()}
 for pr, evs in trained_here.items():
     for m, ev in evs.items():
         pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
@@ -282,7 +284,8 @@ for label, name, entry, paper in CALIBRATED:
 # episodes (the collisions column counts them over all of a row's seeds). The
 # proposed runs mix with the basic model that does not see the action history (chapter 2); the RL runs
 # steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
-# needs to stay on the road. The comparisons that follow take the fast runs, which every method has.
+# needs to stay on the road. The comparisons that follow take the fast run of seed 0, which every method
+# has.
 # Their learning curves, from the periodic evaluations in the calibrated scenario (the same five
 # episodes each time):
 
@@ -810,19 +813,19 @@ for m in seed_spread:
     plt.show()
 
 # %% [markdown]
-# For RL the two presets are not the same learner. On 300 episodes the fast run collides more often,
-# arrives less often and gets there sooner than the default run of its seed; only the return, which an
-# arrival fixes and a collision barely moves, does not separate. The second default seed sizes the
-# spread from one run to the next: seeds 0 and 1 collide alike, but they differ in speed and time to
-# destination by more than the presets do, and the fast run's speed lies between theirs. Against both
-# default seeds the fast run collides more often and arrives less often, so its collisions are the one
-# difference beyond what another seed gives (two seeds size the spread roughly; each further seed sizes
-# it better). The training episodes show no single trend behind it. In training the two default seeds
-# part as widely as the presets do: through the second half seed 0's episodes collide about twice as
-# often as seed 1's, with the fast run between them; the fast run's training episodes are slower than
-# either seed's, while its deterministic driver ends between them in speed. This settles the question
-# this section asked, whether the fast preset has been shown to reach the default's final evaluation:
-# it has not, so the runs of the
+# For RL the two presets are not the same learner, but the two pairs do not part the same way. Seed
+# 0's fast run collides more often and arrives less often than its default run, and drives faster;
+# seed 1's fast run collides no more often than its default run but drives far slower and takes half
+# as long again to arrive. Only the return, which an arrival fixes and a collision barely moves,
+# separates in neither pair. The two default seeds differ from each other in speed and time to
+# destination but not in collisions, and each fast run lies beyond both of them on some metric: seed
+# 0's on collisions and arrivals, seed 1's on speed and time. The training episodes show the one
+# difference both pairs share: both default runs speed up from about 75k decisions on, while both fast
+# runs stay slower throughout, and the collision shares of all four overlap. With half the gradient
+# steps per decision, each on half the minibatch, RL learns to drive fast later, and where its
+# deterministic driver ends (fast and colliding, or slow and safe) varied more from seed to seed than
+# with the default preset. This settles the question this section asked, whether the fast preset has
+# been shown to reach the default's final evaluation: it has not, so the runs of the
 # book's table are trained with SB3's defaults, and `fast` is for watching the method learn on a laptop.
 
 # %% [markdown]
