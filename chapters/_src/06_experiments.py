@@ -326,11 +326,16 @@ def crash_kinds(ev: dict) -> str:
             + ("close step-outs not recorded" if close is None else f"{close} close step-outs"))
 
 
-def show_agreement(title: str, a: dict, b: dict) -> dict:
-    """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on (the
-    first of them, per training seed) under ``title``, with the collisions of each by kind; return it."""
+def on_shared_episodes(a: dict, b: dict) -> tuple[dict, dict]:
+    """``a`` and ``b`` reduced to the episodes both were evaluated on (the first of them, per training seed)."""
     n = min(a["episodes"], b["episodes"])
-    a, b = truncate_evaluation(a, n), truncate_evaluation(b, n)
+    return truncate_evaluation(a, n), truncate_evaluation(b, n)
+
+
+def show_agreement(title: str, a: dict, b: dict) -> dict:
+    """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on
+    (:func:`on_shared_episodes`) under ``title``, with the collisions of each by kind; return it."""
+    a, b = on_shared_episodes(a, b)
     print(f"{title} [{n} episodes per policy; {crash_kinds(a)} vs {crash_kinds(b)}]")
     ag = results_table.agreement(a, b)
     for r in ag["rows"]:
@@ -794,9 +799,7 @@ for m in seed_spread:
     default_ev = trained_here["default"][m]
     for fs in trained_here["fast"][m]["train_seeds"]:
         fast_ev = evaluation_of_seeds(trained_here["fast"][m], [fs])
-        n = min(fast_ev["episodes"], default_ev["episodes"])
-        vs_seeds = [results_table.agreement(truncate_evaluation(fast_ev, n),
-                                            truncate_evaluation(evaluation_of_seeds(default_ev, [s]), n))["rows"]
+        vs_seeds = [results_table.agreement(*on_shared_episodes(fast_ev, evaluation_of_seeds(default_ev, [s])))["rows"]
                     for s in default_ev["train_seeds"]]
         beyond = [r["label"] for i, r in enumerate(vs_seeds[0])
                   if r["separation"] != 0 and all(rows[i]["separation"] == r["separation"] for rows in vs_seeds)]
