@@ -286,27 +286,34 @@ for label, name, entry, paper in CALIBRATED:
 # steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
 # needs to stay on the road. The comparisons that follow take the fast run of seed 0, which every method
 # has.
-# Their learning curves, from the periodic evaluations in the calibrated scenario (the same five
-# episodes each time):
+# The learning curves of the fast runs, from the periodic evaluations in the calibrated scenario (the
+# same five episodes each time), and a line per run trained here, of either preset, on its periodic
+# evaluations and its training episodes:
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
+preset_runs = {"fast": fast_runs, "default": plots.load_runs(paths.DATA / "runs_calibrated")}
 fig = plots.fig_learning_curve(fast_runs, results={}, refs={})
 plt.show()
 fig = plots.fig_curve_panels(fast_runs)
 plt.show()
-for m, seeds in fast_runs.items():
-    for s, rec in seeds.items():
-        fr = rec["run"]
-        steer = fr["config"]["env"].get("direct_steer_max_rad")
-        cv = rec["curve"]
-        half = len(cv) // 2
-        hits = [sum(float(r["collision_rate"]) > 0 for r in part) for part in (cv[:half], cv[half:])]
-        print(f"{agents.LABELS[m]} seed {s}, fast preset, calibrated scenario"
-              + (f", steering range ±{steer} rad" if steer else "")
-              + f": {fr['num_timesteps']} decisions, {fr['timing']['decisions_per_s']:.1f} decisions/s over "
-              f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
-              f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}")
+EDGE = 25_000  # decisions: the training episodes at the start and at the end of a run that the line compares
+for pr, runs in preset_runs.items():
+    for m, seeds in runs.items():
+        for s, rec in seeds.items():
+            fr = rec["run"]
+            steer = fr["config"]["env"].get("direct_steer_max_rad")
+            cv = rec["curve"]
+            half = len(cv) // 2
+            hits = [sum(float(r["collision_rate"]) > 0 for r in part) for part in (cv[:half], cv[half:])]
+            end = [float(e["crashed"]) for e in rec["episodes"] if int(e["end_step"]) > fr["num_timesteps"] - EDGE]
+            start = [float(e["crashed"]) for e in rec["episodes"] if int(e["end_step"]) <= EDGE]
+            print(f"{agents.LABELS[m]} seed {s}, {pr} preset"
+                  + (f", steering range ±{steer} rad" if steer else "")
+                  + f": {fr['num_timesteps']} decisions, {fr['timing']['decisions_per_s']:.1f} decisions/s over "
+                  f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
+                  f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}; training episodes "
+                  f"with a collision: {np.mean(start):.1%} in the first {EDGE:,} decisions, {np.mean(end):.1%} in the last")
 
 # %% [markdown]
 # Each run trained here against the same method trained in the book's variant, on the same episodes, and
@@ -336,7 +343,7 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
     """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on
     (:func:`on_shared_episodes`) under ``title``, with the collisions of each by kind; return it."""
     a, b = on_shared_episodes(a, b)
-    print(f"{title} [{n} episodes per policy; {crash_kinds(a)} vs {crash_kinds(b)}]")
+    print(f"{title} [{a['episodes']} episodes per policy; {crash_kinds(a)} vs {crash_kinds(b)}]")
     ag = results_table.agreement(a, b)
     for r in ag["rows"]:
         side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
@@ -351,19 +358,24 @@ for m, ev in here.items():
 for m, ev in here.items():
     if m != "proposed" and "proposed" in here:
         show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here:", here["proposed"], ev)
-if "proposed" in here:  # chapter 3's λ per context, for the policy trained here
-    lc = here["proposed"]["per_seed"][0]["lambda_by_context"]
-    print("Proposed trained here, mean λ per context: "
-          + ", ".join(f"{c} {v['mean']:.2f} ({v['decisions']} decisions)" for c, v in lc.items()))
+for pr, evs in trained_here.items():  # chapter 3's λ per context, for every proposed policy trained here
+    for ps in evs.get("proposed", {}).get("per_seed", []):
+        print(f"Proposed trained here (seed {ps['train_seed']}, {pr}), mean λ per context: "
+              + ", ".join(f"{c} {v['mean']:.2f} ({v['decisions']} decisions)" for c, v in ps["lambda_by_context"].items())
+              + f"; mean n {ps['n_mean']:.1f}")
 
 # %% [markdown]
 # Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
 # collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9 in every
-# context, pedestrians included, so it leans on its own action, not on the basic model's (which, driven
+# context, pedestrians included (with either preset), so it leans on its own action, not on the basic model's (which, driven
 # alone as BC+RHO, never collides there): the paper's λ → 0 where the basic model is good does not
 # happen, even where the basic model is the safer driver. Its
 # periodic evaluations have collisions in the second half of the run as in the first: over 200k
-# decisions it did not learn to slow down for what it cannot see. RL+RHO, trained the same way without
+# decisions it did not learn to slow down for what it cannot see. The default-preset run of the same
+# seed shows that five fixed episodes cannot tell whether it did: none of its periodic evaluations in the
+# second half of the run has a collision, yet it collides in 22 of the 300 held-out episodes (its row
+# above), all close step-outs, and its training episodes end in a collision more often in its last 25k
+# decisions than in its first. RL+RHO, trained the same way without
 # a basic model, collides exactly as often, all of them close step-outs too (about half of them in the
 # same episodes), and arrives as often; the proposed policy drives faster and arrives sooner, and on
 # 300 episodes those two intervals separate. So in this scenario the paper's claim of fewer collisions
@@ -729,7 +741,6 @@ display(Markdown("\n".join(rows) + "\n\n" + " ".join(
 
 # the runs trained in the calibrated scenario, two at a time on the 2 cores: their wall-clock rate per preset
 # (data/runs_fast/ with the fast preset, data/runs_calibrated/ with the default one)
-preset_runs = {"fast": fast_runs, "default": plots.load_runs(paths.DATA / "runs_calibrated")}
 for pr, runs in preset_runs.items():
     real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m][pr]["decisions_per_s"])
             for m, seeds in runs.items() for s, rec in seeds.items()]
@@ -830,6 +841,14 @@ for m in seed_spread:
 # with the default preset. This settles the question this section asked, whether the fast preset has
 # been shown to reach the default's final evaluation: it has not, so the runs of the
 # book's table are trained with SB3's defaults, and `fast` is for watching the method learn on a laptop.
+#
+# The proposed method's pair (seed 0) separates on no metric: the default run collides in 22 of the 300
+# episodes and the fast run in 15, every one a close step-out (7 of the episodes are the same), and both
+# drive at about 13 m/s with the same λ per context (the calibrated section above prints it); what
+# differs is η, whose grid the default run keeps coarser (a mean n of 3.5 against 8.9). Their training
+# episodes (the figure of pairs) keep close in speed and collisions all the way. One pair that agrees does
+# not make the presets equivalent, though: RL's first pair parted on collisions and its second on speed,
+# so a single seed can agree by chance where the next parts.
 
 # %% [markdown]
 # ## Exercises
