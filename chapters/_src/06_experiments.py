@@ -367,9 +367,9 @@ for pr, evs in trained_here.items():  # chapter 3's λ per context, for every pr
 # %% [markdown]
 # Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
 # collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9 in every
-# context, pedestrians included (with either preset), so it leans on its own action, not on the basic model's (which, driven
-# alone as BC+RHO, never collides there): the paper's λ → 0 where the basic model is good does not
-# happen, even where the basic model is the safer driver. Its
+# context, pedestrians included (with either preset), so it leans on its own action, not on the basic
+# model's (which, driven alone as BC+RHO, never collides there): the paper's λ → 0 where the basic model
+# is good does not happen, even where the basic model is the safer driver. Its
 # periodic evaluations have collisions in the second half of the run as in the first: over 200k
 # decisions it did not learn to slow down for what it cannot see. The default-preset run of the same
 # seed shows that five fixed episodes cannot tell whether it did: none of its periodic evaluations in the
