@@ -206,19 +206,21 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
                       label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions"
                       + (f" (means over up to {reach_window} evaluations)" if reach_window > 1 else ""))
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
+        a.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")
-    axes[0].legend(fontsize=8, loc="lower right")
-    if len(axes) > 1:
+    if len(axes) == 1:
+        axes[0].legend(fontsize=8, loc="lower right")
+    else:  # one legend for both panels, below them, where it hides no curve (the zoom leaves RL out)
+        fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=8)
         zv = [v for v in zoom_vals if v == v]
         if zv:
             lo_, hi_ = min(zv), max(zv)
             pad = max(2.0, 0.1 * (hi_ - lo_))
             axes[1].set_ylim(lo_ - pad, hi_ + pad)
         axes[1].set_title("zoom: the RHO methods", fontsize=8)
-        axes[1].legend(fontsize=7, loc="lower left")
     fig.suptitle("Average return vs training steps — " + _wrap(status_line(st), 150), fontsize=8)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.0 if len(axes) == 1 else 0.1, 1, 1))
     return fig
 
 
@@ -235,6 +237,7 @@ def fig_curve_panels(runs: dict | None = None):
                 if n > 1:
                     ax.fill_between(x, lo, hi, color=COLORS[m], alpha=0.15)
         ax.set_xlabel("decisions")
+        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)

@@ -220,9 +220,11 @@ PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; 
 trained_here = {pr: {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").read_text())
                      for m in agents.LEARNED if (paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").exists()}
                 for pr in ("fast", "default")}
-# the comparisons below: one preset and one seed, the first, for every method (the section on cost sets
-# further seeds against each other)
-here = {m: evaluation_of_seeds(ev, ev["train_seeds"][:1]) for m, ev in trained_here["fast"].items()}
+# the comparisons below: each preset's first seed, for every method (the section on cost sets further
+# seeds against each other); `here` is the fast preset's, which every method has
+first_seed = {pr: {m: evaluation_of_seeds(ev, ev["train_seeds"][:1]) for m, ev in evs.items()}
+              for pr, evs in trained_here.items()}
+here = first_seed["fast"]
 for pr, evs in trained_here.items():
     for m, ev in evs.items():
         pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
@@ -284,19 +286,25 @@ for label, name, entry, paper in CALIBRATED:
 # episodes (the collisions column counts them over all of a row's seeds). The
 # proposed runs mix with the basic model that does not see the action history (chapter 2); the RL runs
 # steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
-# needs to stay on the road. The comparisons that follow take the fast run of seed 0, which every method
-# has.
+# needs to stay on the road. The comparisons that follow take the run of seed 0, with the fast preset,
+# which every method has, and with the default one where two methods have it.
 # The learning curves of the fast runs, from the periodic evaluations in the calibrated scenario (the
-# same five episodes each time), and a line per run trained here, of either preset, on its periodic
-# evaluations and its training episodes:
+# same five episodes each time), the same curve for the default preset's runs once proposed and RL+RHO
+# both have one, and a line per run trained here, of either preset, on its periodic evaluations and its
+# training episodes:
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
 preset_runs = {"fast": fast_runs, "default": plots.load_runs(paths.DATA / "runs_calibrated")}
 fig = plots.fig_learning_curve(fast_runs, results={}, refs={})
+fig.suptitle("Fast preset — " + fig.get_suptitle(), fontsize=8)
 plt.show()
 fig = plots.fig_curve_panels(fast_runs)
 plt.show()
+if {"proposed", "rl_rho"} <= set(preset_runs["default"]):  # the same curve for the default preset's runs
+    fig = plots.fig_learning_curve(preset_runs["default"], results={}, refs={})
+    fig.suptitle("Default preset — " + fig.get_suptitle(), fontsize=8)
+    plt.show()
 EDGE = 25_000  # decisions: the training episodes at the start and at the end of a run that the line compares
 for pr, runs in preset_runs.items():
     for m, seeds in runs.items():
@@ -314,6 +322,10 @@ for pr, runs in preset_runs.items():
                   f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
                   f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}; training episodes "
                   f"with a collision: {np.mean(start):.1%} in the first {EDGE:,} decisions, {np.mean(end):.1%} in the last")
+for pr, runs in preset_runs.items():  # the dotted line of each return figure
+    reach = plots.first_reach_step(runs, "proposed", "rl_rho", plots.REACH_WINDOW)
+    if reach is not None:
+        print(f"{pr} preset: proposed first reaches RL+RHO's final return at {reach:,} decisions")
 
 # %% [markdown]
 # Each run trained here against the same method trained in the book's variant, on the same episodes, and
@@ -355,9 +367,11 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
 for m, ev in here.items():
     base = json.loads((paths.RESULTS / COUNTERPART[m]).read_text())
     show_agreement(f"{agents.LABELS[m]} trained here vs trained in the book's variant:", ev, base)
-for m, ev in here.items():
-    if m != "proposed" and "proposed" in here:
-        show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here:", here["proposed"], ev)
+for pr, evs in first_seed.items():  # the proposed run against each other method's, same preset and seed
+    for m, ev in evs.items():
+        if m != "proposed" and "proposed" in evs and ev["train_seeds"] == evs["proposed"]["train_seeds"]:
+            show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here ({pr} preset, seed "
+                           f"{ev['train_seeds'][0]}):", evs["proposed"], ev)
 for pr, evs in trained_here.items():  # chapter 3's λ per context, for every proposed policy trained here
     for ps in evs.get("proposed", {}).get("per_seed", []):
         print(f"Proposed trained here (seed {ps['train_seed']}, {pr}), mean λ per context: "
@@ -368,30 +382,36 @@ for pr, evs in trained_here.items():  # chapter 3's λ per context, for every pr
 # Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
 # collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9 in every
 # context, pedestrians included (with either preset), so it leans on its own action, not on the basic
-# model's (which, driven alone as BC+RHO, never collides there): the paper's λ → 0 where the basic model
-# is good does not happen, even where the basic model is the safer driver. Its
-# periodic evaluations have collisions in the second half of the run as in the first: over 200k
-# decisions it did not learn to slow down for what it cannot see. The default-preset run of the same
-# seed shows that five fixed episodes cannot tell whether it did: none of its periodic evaluations in the
-# second half of the run has a collision, yet it collides in 22 of the 300 held-out episodes (its row
-# above), all close step-outs, and its training episodes end in a collision more often in its last 25k
-# decisions than in its first. RL+RHO, trained the same way without
-# a basic model, collides exactly as often, all of them close step-outs too (about half of them in the
-# same episodes), and arrives as often; the proposed policy drives faster and arrives sooner, and on
-# 300 episodes those two intervals separate. So in this scenario the paper's claim of fewer collisions
-# for the basic model is not borne out: the optimiser alone gives a SAC policy the same safety. What
-# the basic model adds here is speed at the same collision rate, which makes the proposed method the
-# quickest to arrive of every method in the table that collides no more often than it, the paper's
-# own ranking on time, with one seed at the fast preset behind it. The dotted line of the return figure
-# marks where proposed first reaches RL+RHO's final return (both averaged over
-# `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth with a single
-# collision); both curves start at the return of an arrival, so that mark says little about learning
-# efficiency here. The RL run with the finer steering drives faster than the RL of the table and arrives
-# more often, and it is still the method that collides most, as in the paper; fewer of its collisions
-# are the road edge. One seed with the fast preset is one sample of each method, not the table's three
-# seeds at the default preset: the intervals say what 300 episodes of one policy separate, not how far
-# another seed would land (the section on cost below measures that for RL), and the runs of the table
-# still have to be trained here.
+# model's (which, driven alone as BC+RHO, never collides there): the paper's λ → 0 where the basic
+# model is good does not happen, even where the basic model is the safer driver. Its periodic
+# evaluations have collisions in the second half of the run as in the first: over 200k decisions it did
+# not learn to slow down for what it cannot see. The default-preset run of the same seed shows that
+# five fixed episodes cannot tell whether it did: none of its periodic evaluations in the second half
+# of the run has a collision, yet it collides in 22 of the 300 held-out episodes (its row above), all
+# close step-outs, and its training episodes end in a collision more often in its last 25k decisions
+# than in its first. With the fast preset, RL+RHO, trained the same way without a basic model, collides
+# exactly as often, all of them close step-outs too (about half of them in the same episodes), and
+# arrives as often; the proposed policy drives faster and arrives sooner, and on 300 episodes those two
+# intervals separate. The default preset's runs of the same seed do not repeat that lead: there RL+RHO
+# collides in 13 of the 300 episodes against the proposed run's 22, drives as fast and arrives as soon,
+# and no metric separates the two. So in this scenario the paper's claim of fewer collisions for the
+# basic model is not borne out: the optimiser alone gives a SAC policy the same safety. The speed that
+# the basic model seemed to add at the same collision rate, which made the proposed method the quickest
+# to arrive of every method in the table that collides no more often than it (the paper's own ranking
+# on time), shows in one preset's pair and not in the other's, so with one seed of each it is not
+# shown. The dotted line of each return figure marks where proposed first reaches RL+RHO's final return
+# (both averaged over `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a
+# tenth with a single collision); it falls at the same early step with either preset (printed below the
+# figures), because both curves start at the return of an arrival, so that mark says little about
+# learning efficiency here. RL+RHO's default run shows the same limit of the periodic evaluations as
+# the proposed one, the other way round: more of them have a collision in the second half of the run
+# than in the first (its line above), yet on the 300 held-out episodes it has the fewest collisions of
+# the learned runs trained here (13; the intervals overlap). The RL run with the finer steering drives
+# faster than the RL of the table and arrives more often, and it is still the method that collides
+# most, as in the paper; fewer of its collisions are the road edge. One seed of each preset is
+# one sample of each method, not the table's three seeds: the intervals say what
+# 300 episodes of one policy separate, not how far another seed would land (the section on cost below
+# measures that for RL), and the runs of the table still have to be trained here.
 #
 # ### The first evaluation: the proposed method at step 0
 #
@@ -849,6 +869,15 @@ for m in seed_spread:
 # episodes (the figure of pairs) keep close in speed and collisions all the way. One pair that agrees does
 # not make the presets equivalent, though: RL's first pair parted on collisions and its second on speed,
 # so a single seed can agree by chance where the next parts.
+#
+# RL+RHO's pair (seed 0) separates on speed alone: its fast run drives slower than its default run,
+# with as many collisions (15 and 13 of the 300 episodes, all close step-outs) and arrivals, and a time
+# to destination inside the intervals. Their training episodes keep within a metre per second of each
+# other and at the same collision share all the way (the figure of pairs), so the difference is in where
+# the deterministic policy ends, not in how it got there. It is the second pair, after RL's seed 1,
+# whose fast run ends slower; RL's seed 0 ends faster. Three of the four pairs part on some metric, and
+# not on the same side, which is the verdict above: the fast preset has not been shown to reach the
+# default's final evaluation.
 
 # %% [markdown]
 # ## Exercises
