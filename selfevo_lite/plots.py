@@ -120,6 +120,11 @@ def status_line(st: dict) -> str:
     return head + "; ".join(parts) + ("" if done else f" (book target {TARGET_SEEDS} × {TARGET_STEPS:,})")
 
 
+def _in_thousands(x: float, _pos=None) -> str:
+    """A tick label of decisions in thousands (``25k``), for every axis of decisions."""
+    return f"{x / 1000:.0f}k"
+
+
 def _wrap(text: str, width: int = 110) -> str:
     return "\n".join(textwrap.wrap(text, width))
 
@@ -206,7 +211,7 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
                       label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions"
                       + (f" (means over up to {reach_window} evaluations)" if reach_window > 1 else ""))
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
-        a.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
+        a.xaxis.set_major_formatter(_in_thousands)
         a.grid(alpha=0.3)
     axes[0].set_ylabel("evaluation return (deterministic policy)")
     if len(axes) == 1:
@@ -237,7 +242,7 @@ def fig_curve_panels(runs: dict | None = None):
                 if n > 1:
                     ax.fill_between(x, lo, hi, color=COLORS[m], alpha=0.15)
         ax.set_xlabel("decisions")
-        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
+        ax.xaxis.set_major_formatter(_in_thousands)
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -282,7 +287,7 @@ def fig_training_paths(lines: list[tuple[str, list[dict], str, str]], window: in
     for ax, lab in ((axes[0], f"collision share of the last {window} training episodes"),
                     (axes[1], f"mean speed of the last {window} training episodes (m/s)")):
         ax.set_xlabel("decisions")
-        ax.xaxis.set_major_formatter(lambda x, _: f"{x / 1000:.0f}k")
+        ax.xaxis.set_major_formatter(_in_thousands)
         ax.set_ylabel(lab, fontsize=8)
         ax.grid(alpha=0.3)
     if lines:

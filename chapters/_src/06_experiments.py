@@ -322,8 +322,7 @@ for pr, runs in preset_runs.items():
                   f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
                   f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}; training episodes "
                   f"with a collision: {np.mean(start):.1%} in the first {EDGE:,} decisions, {np.mean(end):.1%} in the last")
-for pr, runs in preset_runs.items():  # the dotted line of each return figure
-    reach = plots.first_reach_step(runs, "proposed", "rl_rho", plots.REACH_WINDOW)
+    reach = plots.first_reach_step(runs, "proposed", "rl_rho", plots.REACH_WINDOW)  # the return figure's dotted line
     if reach is not None:
         print(f"{pr} preset: proposed first reaches RL+RHO's final return at {reach:,} decisions")
 
