@@ -37,10 +37,11 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   variant) only a touch the ego drives into is a collision, by nuPlan's at-fault classes (the ego
   moves faster than 0.05 m/s and she is ahead of the car's centre); one who walks into a standing ego or
   into its rear half steps round it. Without it every touch ends the episode.
-* **Variants** (:data:`ENV_VARIANTS`, :func:`env_variant`): ``book`` (the defaults above, every
-  pedestrian gated) and ``calibrated`` (close step-outs, their share calibrated so that the rule
+* **Variants** (:data:`ENV_VARIANTS`, :func:`env_variant`): ``calibrated``, the scenario the book
+  trains and evaluates every method in (close step-outs, their share calibrated so that the rule
   driver collides in a few per cent of the episodes while a cautious one hits no pedestrian, and only
-  the ego's at-fault pedestrian contacts counted).
+  the ego's at-fault pedestrian contacts counted; the training configs lay its keys over the
+  defaults), and ``gated`` (the defaults above, every pedestrian gated).
 * **Obstacles**: static highway-env ``Obstacle`` boxes from ``obstacles`` (list of dicts).
 * **Ego**: :class:`EgoVehicle` integrates exactly :func:`selfevo_lite.kinematics.bicycle_step` (the
   paper's kinematic bicycle at the centre, forward Euler, T = 0.1 s). Speed is clipped to

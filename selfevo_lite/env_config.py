@@ -181,21 +181,25 @@ class EnvConfig:
 _ENV_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig))
 
 ENV_VARIANTS: dict[str, dict[str, Any]] = {
-    "book": {},
     "calibrated": {
         "pedestrian_close_share": 0.3,
         "pedestrian_at_fault_only": True,
     },
+    "gated": {},
 }
 """Named scenario variants (overrides of the :class:`EnvConfig` defaults; :func:`env_variant`).
 
-``book``: the defaults, every pedestrian gated by the stopping distance (a careful driver always stops;
-the shipped policies are trained and evaluated here). ``calibrated``: close step-outs (the field
-table's ``pedestrian_close_*`` rows) that surprise a driver faster than ``pedestrian_cautious_speed_mps``,
-calibrated so that the rule driver collides in a few per cent of the episodes (the paper's rule
-baseline: 3.3 %) while the cautious rule driver hits no pedestrian (``python -m selfevo_lite calibrate-env``);
-a pedestrian who walks into the standing ego or into its rear half is not a collision there
-(``pedestrian_at_fault_only``), so every pedestrian collision counted is one the driver drove into."""
+``calibrated``: the book's scenario, the one every method is trained and evaluated in (the training
+configs' ``env`` block lays these keys over the defaults, :func:`selfevo_lite.train_config.book_env_config`).
+Close step-outs (the field table's ``pedestrian_close_*`` rows) surprise a driver faster than
+``pedestrian_cautious_speed_mps``; their share is calibrated so that the rule driver collides in a few
+per cent of the episodes (the paper's rule baseline: 3.3 %) while the cautious rule driver hits no
+pedestrian (``python -m selfevo_lite calibrate-env``); a pedestrian who walks into the standing ego or
+into its rear half is not a collision there (``pedestrian_at_fault_only``), so every pedestrian
+collision counted is one the driver drove into. ``gated``: the :class:`EnvConfig` defaults, every
+pedestrian gated by the ego's stopping distance, so a driver that brakes for what it sees never hits
+one; a reader switches to it (``--env gated``) to see how little the table separates the methods when
+nobody is surprised (chapter 1)."""
 
 
 def env_variant(name: str) -> dict[str, Any]:

@@ -53,7 +53,7 @@ from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.scenarios import SCENARIOS
-from selfevo_lite.train_config import book_env_config
+from selfevo_lite.train_config import book_basic_model, book_env_config
 
 EPISODES: Path = paths.DATA / "episodes"
 FORMAT_VERSION = 1
@@ -412,8 +412,8 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         env_config = meta_p.get("env", book_env_config())
     if wrapper is None:
         wrapper = meta_p.get("wrapper", {})
-    if basic_model is None:
-        basic_model = policy_basic_model(method, meta_p)  # a proposed policy's own model, by sha256
+    if basic_model is None:  # a proposed policy's own model, by sha256; bc_rho's: the book's
+        basic_model = policy_basic_model(method, meta_p, book_basic_model() if method == "bc_rho" else None)
     rec = None
     if method in WRAPPED:
         rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or RHOConfig()))

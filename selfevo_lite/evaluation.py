@@ -52,7 +52,6 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_file, positive_int
 from selfevo_lite.env import ENV_VARIANTS, env_variant
 from selfevo_lite.kinematics import DT_S
@@ -62,7 +61,7 @@ from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.scenarios import SCENARIOS, resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import BOOK_SEEDS, EVAL_SEED_LIMIT, book_env_config, parse_set
+from selfevo_lite.train_config import BOOK_SEEDS, EVAL_SEED_LIMIT, book_basic_model, book_env_config, parse_set
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
 
@@ -243,7 +242,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     wrapper and RHO. ``variant``: the keys of that env variant (:func:`selfevo_lite.env.env_variant`,
     e.g. ``"calibrated"``) on top of each policy's env config (recorded as ``"env_variant"``).
     ``basic_model``: the checkpoint bc_rho and proposed drive with (default: a proposed policy's own, by
-    the sha256 its JSON records, else the shipped one; :func:`selfevo_lite.agents.policy_basic_model`);
+    the sha256 its JSON records; bc_rho's, the book's, :func:`~selfevo_lite.train_config.book_basic_model`);
     its sha256 is recorded as ``basic_model_sha256``. ``env``: run on this env instead of building one.
     Returns the table's JSON dict plus
     ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
@@ -277,7 +276,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         if variant is not None:
             e_cfg = {**e_cfg, **env_variant(variant)}
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
-        bm = agents.policy_basic_model(method, meta, basic_model) if env is None else None
+        bm_path = book_basic_model() if basic_model is None and method == "bc_rho" else basic_model
+        bm = agents.policy_basic_model(method, meta, bm_path) if env is None else None
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
             env = agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho, scenario=scenario, seed=seed)
             scenario_rho = run_rho
@@ -399,6 +399,16 @@ def evaluation_of_seeds(ev: dict, train_seeds: list[int]) -> dict:
     return out
 
 
+def seed_parts(method: str, results_dir: Path | None = None) -> dict | None:
+    """Every shipped run of ``method`` on all the episodes its part holds (``parts/eval_<method>_s<seed>.json``
+    of :func:`cli_evaluate_all`, 300 per seed where the table takes the first 100), merged; None when no
+    shipped seed has a part. Chapter 6 sets runs against each other on these."""
+    d = Path(results_dir or paths.RESULTS) / "parts"
+    parts = [manifest.read_json(f, "evaluation JSON", EVALUATION_KEYS) for s, _ in shipped_policies(method)
+             if (f := d / f"eval_{method}_s{s}.json").exists()]
+    return merge_evaluations(parts) if parts else None
+
+
 def _policies_of(part: dict) -> tuple:
     return tuple(s.get("policy_sha256") for s in part["per_seed"])
 
@@ -499,13 +509,13 @@ def cli_evaluate(argv: list[str]) -> int:
                         "default mixed traffic; same JSON plus 'scenario'")
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
                    help=f"evaluate in this env variant ({', '.join(sorted(ENV_VARIANTS))}): its keys on top of each "
-                        "policy's env config (default: the policy's env, the book variant)")
+                        "policy's env config (default: the policy's own env; calibrated for rule and bc_rho)")
     p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
                    help="run the RHO with these RHOConfig overrides on the RHOConfig defaults (no values: the defaults) "
                         "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
     p.add_argument("--basic-model", default=None, type=Path, metavar="PT",
                    help="bc_rho / proposed: drive with this basic model checkpoint (default: a proposed policy's "
-                        "own, else data/models/basic_model.pt)")
+                        "own; for bc_rho the one configs/proposed.yaml names)")
     p.add_argument("--rho-on-trained", action="store_true",
                    help="apply the --rho overrides to each policy's own RHO instead of the RHOConfig defaults "
                         "(e.g. --rho static_detour=false --rho-on-trained: the trained RHO without the detour)")
@@ -595,7 +605,7 @@ def cli_evaluate_all(argv: list[str]) -> int:
         if m not in agents.LEARNED:
             out = paths.RESULTS / f"eval_{m}.json"
             old = json.loads(out.read_text()) if out.exists() else {}
-            stale = m == "bc_rho" and old.get("basic_model_sha256") != manifest.sha256_of(DEFAULT_PATHS["transformer"])
+            stale = m == "bc_rho" and old.get("basic_model_sha256") != manifest.sha256_of(book_basic_model())
             if not old or old.get("episodes", 0) < a.episodes or stale:  # stale: another basic model drove it
                 jobs.append(["--method", m, "--json", _cli_path(out)] + common)
             continue

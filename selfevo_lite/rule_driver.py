@@ -307,8 +307,8 @@ def cli_rule_eval(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=0, help="episode i uses seed + i")
     ap.add_argument("--controls", action="store_true", help="drive through step_controls([v, delta]) instead of step([a, steer])")
     ap.add_argument("--sudden", action="store_true", help="sudden_pedestrians=True (stress test)")
-    ap.add_argument("--env", default="book", choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                    help=f"env variant ({', '.join(sorted(ENV_VARIANTS))}; default book)")
+    ap.add_argument("--env", default="calibrated", choices=sorted(ENV_VARIANTS), metavar="VARIANT",
+                    help=f"env variant ({', '.join(sorted(ENV_VARIANTS))}; default calibrated)")
     ap.add_argument("--target-speed", type=float, default=RuleDriverConfig.target_speed_mps, metavar="MPS",
                     help="the driver's IDM target speed (m/s; a lower one drives cautiously)")
     ns = ap.parse_args(argv)

@@ -58,7 +58,7 @@ import numpy as np
 
 from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.env import MixedTrafficEnv
-from selfevo_lite.env_config import PEDESTRIAN_KERB_OFFSET_M
+from selfevo_lite.env_config import PEDESTRIAN_KERB_OFFSET_M, env_variant
 from selfevo_lite.road_users import Pedestrian, TrafficVehicle, _fast_lane_update
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.traffic import TrafficRoad
@@ -454,6 +454,12 @@ LANES = 3
 LANE_WIDTH_M = 4.0
 
 
+#: The pedestrian rules of both scenarios: those of the ``gated`` variant (every random pedestrian waits
+#: for the ego's stopping distance, every touch is a collision), set here so that a scene does not change
+#: with the variant a policy was trained in (the book's ``calibrated`` one lays its keys under a scenario).
+PEDESTRIAN_RULES = env_variant("gated")
+
+
 def real_vehicle_test(seed: int = 0, jitter: bool = True) -> dict:
     """The paper's real-vehicle course (module docstring table) as a :class:`ScenarioEnv` config.
 
@@ -487,6 +493,7 @@ def real_vehicle_test(seed: int = 0, jitter: bool = True) -> dict:
         "ego_start_x_m": 20.0, "ego_lane": 1, "ego_initial_speed_range_mps": (v0, v0),
         "duration_s": 120.0,
         "scripted": {"pedestrians": [ped], "cut_in": cut},
+        **PEDESTRIAN_RULES,
     }
 
 
@@ -504,6 +511,7 @@ def mixed_traffic(seed: int = 0) -> dict:
         "sudden_pedestrians": False, "obstacles": [], "ego_start_x_m": 20.0, "ego_lane": None,
         "ego_initial_speed_range_mps": (6.0, 10.0), "duration_s": 90.0,
         "scripted": {"pedestrians": [], "cut_in": None},
+        **PEDESTRIAN_RULES,
     }
 
 

@@ -27,7 +27,8 @@ from typing import Any
 
 import yaml
 
-from selfevo_lite import agents
+from selfevo_lite import agents, paths
+from selfevo_lite.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as config_asdict
 from selfevo_lite.env_config import ENV_VARIANTS, env_variant
@@ -49,7 +50,7 @@ def train_episode_seed(seed: int, episode: int) -> int:
 # configuration
 # --------------------------------------------------------------------------------------------------
 def _book_env() -> dict:
-    return {"decision_steps": 5}
+    return {"decision_steps": 5, **env_variant("calibrated")}
 
 
 @dataclass(frozen=True)
@@ -99,8 +100,9 @@ class TrainConfig:
     init_weight_scale: float = 0.01
     """Scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets."""
     env: dict = field(default_factory=_book_env)
-    """Env config overrides (``decision_steps`` 5: one decision = 0.5 s for every method); a YAML or
-    ``--set`` ``env`` block is laid over this default key by key (:func:`load_train_config`)."""
+    """Env config overrides: ``decision_steps`` 5 (one decision = 0.5 s for every method) and the keys of
+    the ``calibrated`` scenario (:data:`~selfevo_lite.env_config.ENV_VARIANTS`); a YAML or ``--set``
+    ``env`` block is laid over this default key by key (:func:`load_train_config`)."""
     wrapper: dict = field(default_factory=dict)
     """:class:`~selfevo_lite.mixing.WrapperConfig` overrides (rl_rho, proposed)."""
     rho: dict = field(default_factory=dict)
@@ -163,7 +165,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 #: ``--env`` help of ``train`` and ``sweep``.
 ENV_HELP = ("train in this scenario variant: its env keys laid over the env block, under --set env=... (choices: "
-            + ", ".join(sorted(ENV_VARIANTS)) + ")")
+            + ", ".join(sorted(ENV_VARIANTS)) + "; default: the env block's own, calibrated)")
 
 #: ``--preset`` help of ``train``, ``train-all`` and ``sweep``.
 PRESET_HELP = ("TrainConfig preset laid over the method's config, under --set: 'default' (the book's runs) or "
@@ -241,14 +243,23 @@ def book_env_config() -> dict:
     return dict(load_train_config("proposed").env)
 
 
-def variant_env_config(variant: str = "book") -> dict:
+def book_basic_model() -> Path:
+    """The basic model the book's BC+RHO drives and its proposed method mixes with: the ``basic_model`` of
+    the proposed config (``configs/proposed.yaml``), else the shipped ``data/models/basic_model.pt``."""
+    name = load_train_config("proposed").basic_model
+    return paths.ROOT / name if name else DEFAULT_PATHS["transformer"]
+
+
+def variant_env_config(variant: str = "calibrated") -> dict:
     """:func:`book_env_config` with the keys of env variant ``variant`` on top
-    (:data:`selfevo_lite.env.ENV_VARIANTS`: ``book``, ``calibrated``); an unknown name raises UserError."""
+    (:data:`selfevo_lite.env.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
+    raises UserError."""
     return {**book_env_config(), **env_variant(variant)}
 
 
 def calibrated_env_config() -> dict:
-    """The ``calibrated`` scenario in the book's env config: ``agents.make_env(method, calibrated_env_config())``."""
+    """The ``calibrated`` scenario in the book's env config (the same as :func:`book_env_config`, whatever
+    another variant's keys a config laid on it): ``agents.make_env(method, calibrated_env_config())``."""
     return variant_env_config("calibrated")
 
 

@@ -96,7 +96,7 @@ def test_rho_ablation_writes_the_trained_and_the_changed_rho_evaluations(tmp_pat
 
 def test_rho_ablation_refuses_a_table_part_of_another_policy(tmp_path):
     data = _data_dir(tmp_path)
-    part = json.loads((SHIPPED / "results" / "parts" / "eval_rl_rho_s1.json").read_text())
+    part = json.loads((SHIPPED / "results" / "eval_calibrated_rl_rho_fast.json").read_text())  # another RL+RHO policy
     manifest.dump_json(truncate_evaluation(part, 1), data / "results" / "parts" / "eval_rl_rho_s0.json")
     r = _run(data, "rho-ablation", "--methods", "rl_rho", "--episodes", "1", "--rho", "recheck=true",
              "--tag", "recheck")

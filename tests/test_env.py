@@ -308,16 +308,17 @@ def _variant_rollout(variant, seed, n=60):
 
 def test_env_variants_valid_named_and_deterministic():
     defaults = EnvConfig()
-    book, cal = env_variant("book"), env_variant("calibrated")
-    assert book.keys() == cal.keys() and all(getattr(defaults, k) == v for k, v in book.items())
+    gated, cal = env_variant("gated"), env_variant("calibrated")
+    assert gated.keys() == cal.keys() and all(getattr(defaults, k) == v for k, v in gated.items())
     assert EnvConfig(**cal).pedestrian_close_share > 0  # the calibrated variant has close step-outs
-    assert calibrated_env_config() == {**book_env_config(), **cal}
-    with pytest.raises(UserError, match="'hard'.*book.*calibrated"):
+    # the book trains and evaluates in the calibrated scenario
+    assert calibrated_env_config() == book_env_config() == {**book_env_config(), **cal}
+    with pytest.raises(UserError, match="'hard'.*calibrated.*gated"):
         env_variant("hard")
     a, b, c = _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 5)
     assert np.array_equal(a, b) and (a.shape != c.shape or not np.array_equal(a, c))
-    # the book variant is the default env: the same episode
-    assert np.array_equal(_variant_rollout("book", 4), _rollout(4, 60, book_env_config()))
+    # the calibrated variant is the book's env: the same episode
+    assert np.array_equal(_variant_rollout("calibrated", 4), _rollout(4, 60, book_env_config()))
 
 
 @pytest.mark.parametrize("bad", [dict(pedestrian_close_share=1.5), dict(pedestrian_cautious_speed_mps=0.0),
@@ -341,17 +342,17 @@ def _step_outs(cfg, seed, driver):
             if p.ego_gap_at_step_out_m is not None], info, u.env_cfg
 
 
-def test_calibrated_episode_has_a_close_step_out_the_book_gate_forbids():
+def test_calibrated_episode_has_a_close_step_out_the_gate_forbids():
     """The property that makes the variant hard: a pedestrian steps out inside the ego's comfortable
-    stopping distance v²/(2b) + margin (the book's gate), yet never closer than d_min."""
+    stopping distance v²/(2b) + margin (the gated variant's gate), yet never closer than d_min."""
     outs, _, cfg = _step_outs(calibrated_env_config(), CLOSE_SEED, RuleDriver())
     close = [(g, v) for p, g, v in outs if p.close and g > 0]
     assert close
     b, margin = cfg.pedestrian_brake_decel_mps2, cfg.pedestrian_margin_m
     assert any(g < v * v / (2 * b) + margin for g, v in close)
     assert all(g >= cfg.close_step_out_min_m - 1e-9 for g, v in close)
-    book_outs, _, _ = _step_outs(book_env_config(), CLOSE_SEED, RuleDriver())
-    assert book_outs and not any(p.close for p, _, _ in book_outs)
+    gated_outs, _, _ = _step_outs(variant_env_config("gated"), CLOSE_SEED, RuleDriver())
+    assert gated_outs and not any(p.close for p, _, _ in gated_outs)
 
 
 def test_calibrated_is_fair_the_cautious_driver_stops():

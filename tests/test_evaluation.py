@@ -25,7 +25,7 @@ from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, 
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
-from selfevo_lite.train_config import book_env_config, load_train_config  # noqa: E402
+from selfevo_lite.train_config import book_basic_model, book_env_config, load_train_config  # noqa: E402
 from selfevo_lite.training import Trainer  # noqa: E402
 
 
@@ -214,11 +214,11 @@ def test_a_policy_drives_with_the_basic_model_it_was_trained_with(tmp_path, monk
     assert seen[-1] == sha
     with pytest.raises(Stop):
         evaluate("bc_rho", 1, progress=False)
-    assert seen[-1] == manifest.sha256_of(paths.MODELS / "basic_model.pt")
+    assert seen[-1] == manifest.sha256_of(book_basic_model())  # the book's BC+RHO: the proposed config's model
 
 
 def test_evaluate_all_redoes_bc_rho_driven_by_another_basic_model(tmp_path, monkeypatch):
-    """evaluate-all keeps eval_bc_rho.json only when it records the shipped basic model."""
+    """evaluate-all keeps eval_bc_rho.json only when it records the book's basic model."""
     from selfevo_lite import evaluation
 
     monkeypatch.setattr(paths, "RUNS", tmp_path / "runs")
@@ -227,7 +227,7 @@ def test_evaluate_all_redoes_bc_rho_driven_by_another_basic_model(tmp_path, monk
     calls = []
     monkeypatch.setattr(evaluation, "cli_evaluate", lambda argv: calls.append(argv) or 0)
     out = tmp_path / "results" / "eval_bc_rho.json"
-    shipped = manifest.sha256_of(paths.MODELS / "basic_model.pt")
+    shipped = manifest.sha256_of(book_basic_model())
     for recorded, redone in ((shipped, False), ("0" * 64, True), (None, True)):
         out.write_text(json.dumps({"episodes": 3, **({"basic_model_sha256": recorded} if recorded else {})}))
         calls.clear()

@@ -21,6 +21,7 @@ from selfevo_lite.episode_log import (
 from selfevo_lite.config import UserError
 from selfevo_lite.kinematics import WHEELBASE_M
 from selfevo_lite.evaluation import run_episode
+from selfevo_lite.train_config import book_basic_model
 from selfevo_lite.stats import summarise
 
 from _fakes_ch03 import FakePlan, PlannerFakeBase
@@ -258,8 +259,8 @@ def test_recorded_proposed_episode_drives_with_the_policys_own_basic_model():
     assert want != manifest.sha256_of(paths.MODELS / "basic_model.pt")  # the case this test is about
     log = record_episode("proposed", "real_vehicle_test", 0, policy=pol, max_decisions=2)
     assert log.meta["basic_model_sha256"] == want
-    bc = record_episode("bc_rho", "real_vehicle_test", 0, max_decisions=2)
-    assert bc.meta["basic_model_sha256"] == manifest.sha256_of(paths.MODELS / "basic_model.pt")
+    bc = record_episode("bc_rho", "real_vehicle_test", 0, max_decisions=2)  # the book's BC+RHO: its model
+    assert bc.meta["basic_model_sha256"] == manifest.sha256_of(book_basic_model())
     assert record_episode("rule", "real_vehicle_test", 0, max_decisions=2).meta["basic_model_sha256"] is None
 
 

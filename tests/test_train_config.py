@@ -118,16 +118,18 @@ def test_train_bench_quick_prints_the_keys():
 
 
 def test_env_blocks_are_laid_over_the_book_env(tmp_path):
-    """A YAML or --set env block names only the keys it changes; the book's env keeps the rest."""
+    """A YAML or --set env block names only the keys it changes; the book's env keeps the rest (rl_rho's
+    config has no env block of its own), the calibrated scenario's keys included."""
     book = TrainConfig().env
-    assert load_train_config("rl", env={"duration_s": 6.0}).env == {**book, "duration_s": 6.0}
+    assert {k: book[k] for k in env_variant("calibrated")} == env_variant("calibrated")
+    assert load_train_config("rl_rho", env={"duration_s": 6.0}).env == {**book, "duration_s": 6.0}
     cfg = tmp_path / "c.yaml"
     cfg.write_text("env: {duration_s: 7.0}\n")
-    assert load_train_config("rl", cfg).env == {**book, "duration_s": 7.0}
-    assert load_train_config("rl", cfg, env={"vehicles_count": 3}).env == {**book, "duration_s": 7.0,
+    assert load_train_config("rl_rho", cfg).env == {**book, "duration_s": 7.0}
+    assert load_train_config("rl_rho", cfg, env={"vehicles_count": 3}).env == {**book, "duration_s": 7.0,
                                                                           "vehicles_count": 3}
     with pytest.raises(ValueError, match="env = 3"):
-        load_train_config("rl", env=3)
+        load_train_config("rl_rho", env=3)
 
 
 def test_train_env_variant_is_the_same_as_its_keys_in_set(monkeypatch):

@@ -123,7 +123,7 @@ plt.show()
 # | run all tests, notebooks in quick mode | `make test` | about 5 min |
 # | regenerate demonstrations | `python -m selfevo_lite make-demos` | minutes |
 # | train the basic model | `python -m selfevo_lite train-bc` | about 4 min (`train_time_s` in `data/models/basic_model.json`) |
-# | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | 3.4–6.6 h on one core (the shipped runs' `run.json`), for every method |
+# | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | 2.4–4.2 h on one core beside a second run (the shipped runs' `run.json`), for every method |
 # | the paper's 800k-step runs, 3 methods × 3 seeds | `train ... --steps 800000 --resume` (chapter 6) | days on 2 cores; every run can be interrupted and resumed |
 #
 # Chapter 6 records the measured decisions per second and wall time of each run beside its results, and
@@ -136,14 +136,15 @@ plt.show()
 #   with our own straight 3-lane, 430 m road, IDM+MOBIL traffic and crossing pedestrians written as
 #   moving participants. The state keeps the paper's layout (ego 9 | navigation 10 | lidar 240) but the
 #   features are computed by our code, not by MetaDrive's.
-# * **Pedestrians.** In the book's default scenario a pedestrian steps out only where every driver
-#   could still stop, so every method with the optimiser arrives without collisions and chapter 6's
-#   table cannot rank them. The paper's baselines do collide. Chapter 1's `calibrated` variant adds
+# * **Pedestrians.** Where a pedestrian steps out only when every driver could still stop (chapter 1's
+#   `gated` variant), every method with the optimiser arrives without collisions and no table can rank
+#   them; the paper's baselines do collide. The book's scenario, chapter 1's `calibrated` variant, adds
 #   close step-outs that surprise a driver faster than 8 m/s but never a cautious one, calibrated so that
-#   the rule driver collides about as often as the paper's; chapter 6 compares the methods there too.
+#   the rule driver collides about as often as the paper's; every method is trained and evaluated there.
 # * **The basic model's inputs.** Chapter 2 ships a second transformer that does not see the ego's own
 #   last commands, and shows why: in closed loop a model that copies its last command stalls after a
-#   stop. The shipped runs mix with the first one (it sees every feature of the paper's state).
+#   stop. The proposed method mixes with that one, and BC+RHO drives with it; the first one sees every
+#   feature of the paper's state.
 # * **Ego kinematics.** The simulated ego car follows the paper's kinematic bicycle model (chapter 1
 #   says exactly which variant), so the optimiser's model matches the simulator — a cleaner setting than
 #   MetaDrive's physics engine or a real car.

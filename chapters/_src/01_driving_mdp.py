@@ -294,16 +294,18 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # highway-env, our own pedestrian rules), so the returns are not comparable in absolute terms; what
 # carries over is the *role* of this driver — a safe but conservative baseline.
 #
-# ## Two variants of the scenario: the book's, and one as hard as the paper's
+# ## Two variants of the scenario: a forgiving one, and one as hard as the paper's
 #
 # The gate above makes the scenario forgiving: every pedestrian steps out beyond the stopping
 # distance of *every* driver, so any method that brakes for what it sees — the rule driver, and every
 # method with the RHO of chapter 5 — arrives without collisions, with no learning at all. The paper's
 # baselines do collide (Table I: rule based 3.3 %, BC+RHO 6.6 %, RL 10 %; the proposed method 0 %), so
-# in the book's variant the comparison of chapter 6 cannot show what the paper claims.
+# in this **gated** variant (`env_variant("gated")`, the `EnvConfig` defaults) the comparison of
+# chapter 6 cannot show what the paper claims.
 #
-# The **calibrated** variant (`env_variant("calibrated")`, or `train_config.calibrated_env_config()`
-# for the book's env config with it) keeps everything else and adds **close step-outs**: a share
+# The **calibrated** variant (`env_variant("calibrated")`) is the book's scenario: the training
+# configs' env block carries its keys, so `train_config.book_env_config()`, every training run and every
+# evaluation of chapter 6 have them. It keeps everything else and adds **close step-outs**: a share
 # `pedestrian_close_share` of the pedestrians (drawn per pedestrian from the seed) ignores the ego's
 # stopping distance and steps out to enter the ego's path just when an ego that does not brake gets
 # there — when the ego's front is $\max(v\,t_{enter},\ d_{min})$ from the crossing, $t_{enter}$ her walk
@@ -322,19 +324,20 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # only the contacts the ego drives into (`pedestrian_at_fault_only`), by nuPlan's at-fault collision
 # classes: the ego moves (faster than nuPlan's stopped threshold of 0.05 m/s) and she is ahead of the
 # car's centre. Every other touch is a pedestrian stepping round the car (`tests/test_env.py` drives
-# each case). The book's variant keeps the strict rule, so its shipped numbers stay as they are.
+# each case). The gated variant keeps the strict rule.
 #
 # The share was calibrated so that the rule driver collides about as often as the paper's rule
-# baseline. `python -m selfevo_lite calibrate-env --variants calibrated` measures it: the rule driver,
+# baseline. `python -m selfevo_lite calibrate-env` measures it in both variants: the rule driver,
 # and the same driver with its target speed at $v_c$ (*cautious*), on the same seeded evaluation
 # episodes, in the book's env config (a 0.5 s decision period, as in chapter 6's table). Each collision
 # is listed with what was hit and the ego's speed, and a pedestrian with whether she was a close
 # step-out (the env's info says so: `collided_close_step_out`): a pedestrian hit by the cautious driver
 # would break the guarantee, and a gated one hit by the fast driver would be a pedestrian that even the
-# book's variant has. A vehicle collision is the rule driver's own lane-change conflict with MOBIL traffic,
-# which the guarantee does not cover (traffic is drawn before the pedestrians, so both variants have
-# the same traffic, seed for seed). The book variant's numbers are chapter 6's shipped evaluation of the rule driver, and
-# BC+RHO (chapter 5) ran in the calibrated variant with `evaluate --method bc_rho --env calibrated`.
+# gated variant has. A vehicle collision is the rule driver's own lane-change conflict with MOBIL
+# traffic, which the guarantee does not cover (traffic is drawn before the pedestrians, so both variants
+# have the same traffic, seed for seed). Below them, BC+RHO (chapter 5) in the calibrated variant with
+# each basic model of chapter 2 (`evaluate --method bc_rho --basic-model ...`): the one that sees its
+# own last commands, and the book's, which does not.
 
 # %%
 print({k: v for k, v in env_variant("calibrated").items()},
@@ -359,17 +362,17 @@ for name, entry in cal["variants"].items():
         for c in r["crashes"]:
             print(f"      seed {c['seed']}: {c['collided_with']} at {c['ego_speed_mps']:.1f} m/s"
                   + (" (a close step-out)" if c.get("close_step_out") else ""))
-print(rate_line("book rule (chapter 6)", json.loads((paths.RESULTS / "eval_rule.json").read_text())))
-print(rate_line("book bc_rho (chapter 6)", json.loads((paths.RESULTS / "eval_bc_rho.json").read_text())))
-bc = json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text())
-print(rate_line(f"{bc['env_variant']} bc_rho", bc), bc["crash_causes"])
+for label, name in (("bc_rho, action history", "calibration_bc_rho.json"),
+                    ("bc_rho, the book's model", "ablation/calibrated_bc_rho_nohistory.json")):
+    bc = json.loads((paths.RESULTS / name).read_text())
+    timed_out = sum(not e["arrived"] and not e["crashed"] for e in bc["episode_records"])
+    print(rate_line(f"{bc['env_variant']} {label}", bc), bc["crash_causes"], f"{timed_out} timed out")
 print("paper, Table I (30 runs): rule based 3.3 %, BC+RHO 6.6 %, RL 10 %, proposed 0 %")
 
 # %% [markdown]
-# The calibrated variant is a named env configuration, not the default: the shipped policies were
-# trained and are evaluated in the book's variant, and their numbers stay reproducible. Any
-# evaluation can run in it (`python -m selfevo_lite evaluate --method rule --env calibrated ...`);
-# training in it means training again.
+# Every method of chapter 6 is trained and evaluated in the calibrated variant. The gated one stays a
+# named variant for comparison: `--env gated` on `train` or `evaluate` lays its keys over the book's
+# env block (`python -m selfevo_lite evaluate --method rule --env gated ...`).
 #
 # ## Exercises
 #

@@ -449,8 +449,9 @@ for kind, m in models.items():
 # acceleration, last steering) are held at their neutral value, so its "last action neutral" column is
 # its "as recorded" one, and its validation error in section 2.6 is the price of not copying.
 #
-# The price is paid on logged data only. Below, BC+RHO drives chapter 1's calibrated scenario (its
-# close step-outs make the car stop often) with each transformer, on the same 300 seeded episodes:
+# The price is paid on logged data only. Below, BC+RHO drives the book's scenario, chapter 1's
+# calibrated variant (its close step-outs make the car stop often), with each transformer, on the same
+# 300 seeded episodes:
 
 # %%
 closed = {"transformer": paths.RESULTS / "calibration_bc_rho.json",
@@ -468,9 +469,10 @@ for kind, f in closed.items():
 # decision, until the episode's time runs out; the model that never saw its own commands has to read
 # the free road ahead and asks to drive on. The open-loop validation error rewards the shortcut that
 # hurts in closed loop, so it cannot be the only criterion for choosing a basic model: a closed-loop
-# evaluation is the test that counts. (The shipped runs of chapter 6 mix with `basic_model.pt`, the
-# model that sees the action history; a policy records the sha256 of the model it was trained with, and
-# `evaluate` drives it with that one.)
+# evaluation is the test that counts, and this one chooses the book's: the proposed method of chapter 6
+# mixes with `basic_model_nohistory.pt` (`configs/proposed.yaml`), and BC+RHO drives with the same
+# model (`train_config.book_basic_model()`). A policy records the sha256 of the model it was trained
+# with, and `evaluate` drives it with that one.
 #
 # :::{exercise} Open question: which echo is the shortcut?
 # :label: ch02-copycat
@@ -492,7 +494,7 @@ for kind, f in closed.items():
 # MAE of $v_f$ rises towards `no history`'s; the wheel angle, yaw rate and last steering echo the lateral
 # command, so check $d_f$ for them the same way. Whether keeping the others is safe is again a
 # closed-loop question: drive BC+RHO with the model
-# (`python -m selfevo_lite evaluate --method bc_rho --env calibrated --basic-model PT ...`) and count the
+# (`python -m selfevo_lite evaluate --method bc_rho --basic-model PT ...`) and count the
 # episodes that run out of time.
 # :::
 

@@ -34,7 +34,8 @@ import torch
 from selfevo_lite import agents, mixing, plots
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.kinematics import DT_S
-from selfevo_lite.train_config import TrainConfig, book_env_config, load_train_config, quick_overrides
+from selfevo_lite.train_config import (TrainConfig, book_basic_model, book_env_config, load_train_config,
+                                       quick_overrides)
 from selfevo_lite.training import Trainer
 
 torch.set_num_threads(1)
@@ -102,8 +103,8 @@ for raw in ([-1, -1, -1, -1], [0, 0, 0, 0], [1, 1, 1, 1], [0.3, -0.5, -0.96, -0.
 # `info` carries every intermediate value, which is what the figures below plot.
 
 # %%
-bm = load_basic_model()
-print("basic model: the shipped", paths.MODELS / "basic_model.pt", "— frozen:",
+bm = load_basic_model(book_basic_model())  # the one configs/proposed.yaml names (chapter 2's choice)
+print("basic model:", book_basic_model().relative_to(paths.ROOT), "— frozen:",
       not any(p.requires_grad for p in bm.parameters()))
 
 env_cfg = book_env_config()
@@ -291,12 +292,13 @@ if tr_rows:
 # model's speed. The reason is in the objective: the reward pays per metre, so every arrival is worth
 # about the same *undiscounted* return (chapter 6), but SAC maximises the *discounted* return, and
 # reaching the destination in fewer decisions collects the same metres earlier (the last lines above: a
-# faster arrival is worth more once discounted). The RHO keeps the faster targets collision-free, so
-# driving faster than the basic model costs almost nothing, and nothing in the reward penalises λ
-# itself. Where a vehicle ahead caps the speed anyway, overriding gains little, and that is where λ is
-# lowest. λ → 0 would need a reason to prefer $\tilde a$: a reward that the basic model's slower
-# driving earns (comfort, or a penalty on λ), or a basic model that already drives at the speed the
-# discounted return prefers.
+# faster arrival is worth more once discounted). The RHO keeps the faster targets collision-free within
+# its horizon, so driving faster than the basic model costs little: now and then a collision with a
+# pedestrian who steps out inside the stopping distance, which the paper's $c_c = -5$ barely charges
+# (chapter 6 prices it). Nothing in the reward penalises λ itself. Where a vehicle ahead caps the speed
+# anyway, overriding gains little, and that is where λ is lowest. λ → 0 would need a reason to prefer
+# $\tilde a$: a reward that the basic model's slower driving earns (comfort, or a penalty on λ), or a
+# basic model that already drives at the speed the discounted return prefers.
 
 # %% [markdown]
 # ## ã, a and a_mix over one episode; η and n

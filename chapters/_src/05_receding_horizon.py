@@ -357,9 +357,9 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 #   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
 #   for the same target. `info["decision"].rho_replans` (a `mixing.Decision`) counts these re-solves. This is what "receding horizon"
 #   means at the sim's 10 Hz, while the policy still decides at 2 Hz. How often it fires is in chapter 6's
-#   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies about 0.03
-#   per decision, i.e. once every 30-odd decisions a plan made 0.1–0.4 s earlier is no longer safe. Switch
-#   it off (`recheck=False`) to measure what those re-solves prevent, or to time the optimiser alone.
+#   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies about 0.08
+#   per decision, i.e. once every dozen decisions a plan made 0.1–0.4 s earlier is no longer safe.
+#   Switch it off (`recheck=False`) to measure what those re-solves prevent, or to time the optimiser alone.
 # * `merge_guard_mps`: a car two or more lanes from the ego and within 20 m along the road is
 #   predicted as if it might start a lane change towards the ego at any moment. Its box grows towards the
 #   ego at `merge_guard_mps`, so a plan does not enter the lane between them while the car is alongside.
@@ -441,9 +441,10 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 # it slows for the pedestrian, and then τ shrinks while the time it needs to get past grows. The ego can
 # then slow for a pedestrian walking towards its lane, move on to pass in front of it, find no plan any
 # more and brake to a stop in the pedestrian's path; the pedestrian walks into it. (Our pedestrians walk
-# on; they do not stop for a car standing in their way.) Every collision of the shipped RHO policies in
-# chapter 6's evaluation is a pedestrian one (`results.md`, "What the collisions were": 1 of the proposed
-# method, 2 of RL+RHO, in 300 episodes each), and chapter 6 replays the first of them.
+# on; they do not stop for a car standing in their way.) In the gated variant, where every touch counts,
+# that is how an RHO policy collides with a pedestrian. The book's calibrated variant counts only the
+# contacts the ego drives into (chapter 1), so there a stop in a pedestrian's path is no collision, but
+# it is still a plan that a driving test would fail.
 #
 # `pedestrian_lookahead="yield"` keeps the sweep and adds one rule, the one a driving test
 # asks for: a walking pedestrian the ego can still stop for also blocks **the rest of its path** to the
@@ -452,19 +453,15 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 # no longer pass in front of it. It can stop before its path, or pass behind it where it has already
 # walked. A nearer pedestrian keeps the plain sweep. A wall the ego cannot stop before would leave braking
 # into the pedestrian's path as the only plan; it is the dilemma zone of a traffic light: stop if you
-# can, else go on. The environment's pedestrians start only while every car could still stop for them
-# (chapter 1), so the rule applies from the moment one starts.
+# can, else go on. A gated pedestrian starts only while every car could still stop for her (chapter 1),
+# so the rule applies from the moment she starts; a close step-out of the calibrated variant starts
+# inside the stopping distance of a fast ego, and the rule leaves her to the plain sweep.
 #
 # `"yield"` is an **option**, not the default. The RHO is part of the environment SAC learns in, and the
 # shipped RHO policies were trained with `"stopping"`; they are evaluated with the RHO they were trained
-# with, and for them the rule is an ablation (the lines below). Re-driven with the rule, the three
-# collided episodes of the shipped evaluation all arrive (`data/results/crash_rerun_*.json`).
-# For BC+RHO the same ablation (the `bc_rho_ped_*` lines) shows the rule's price. The ego waits for
-# crossing pedestrians and comes to a full stop more often, and from standing still the basic model can
-# creep on at walking pace until the episode's time runs out. That is a weakness of the basic model
-# more than of the rule: its demonstrations hold few records at a standstill (chapter 2). The default
-# stays `"stopping"`, so the table's BC+RHO line, which the claims of chapter 6 compare against, uses
-# the same RHO as the learned policies.
+# with, and for them the rule is an ablation (the lines below). The default stays `"stopping"`, so the
+# table's BC+RHO line, which the claims of chapter 6 compare against, uses the same RHO as the learned
+# policies.
 #
 # Below: the ego at 7.7 m/s and a pedestrian 13 m ahead, two lanes over, walking towards the ego's lane
 # at 1.2 m/s.
@@ -481,40 +478,38 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
 # yield rule; neither the policies nor the episodes change between the two runs. Each pair of lines below
 # is one such comparison:
 #
-# * `proposed_200k_*`, `rl_rho_200k_*`: the shipped proposed and RL+RHO policies (3 seeds × 200k
-#   decisions, 300 episodes), driven with the RHO they were trained with (`trained_rho`, the table's
-#   numbers) and with the yield rule (`ped_yield`).
+# * `proposed_200k_*`, `rl_rho_200k_*`: the shipped proposed and RL+RHO policies (200k decisions each,
+#   100 episodes per training seed), driven with the RHO they were trained with (`trained_rho`, the
+#   table's numbers) and with the yield rule (`ped_yield`).
 # * `bc_rho_ped_stopping`, `bc_rho_ped_yield`: BC+RHO (100 episodes), which has nothing to train, with
-#   the default RHO and with the yield rule.
-# * `calibrated_*`: the same comparisons in the calibrated variant of chapter 1 (close step-outs, and
-#   only the pedestrian contacts the ego drives into counted), 300 episodes each: the shipped proposed
-#   policies with the default RHO (`calibrated_proposed_ped_stopping`) and with the yield rule, and
-#   BC+RHO with the yield rule (its default-RHO line is chapter 1's `calibration_bc_rho.json`).
-#   `calibrated_bc_rho_nohistory` (BC+RHO with the basic model that does not see the action history,
-#   chapter 2) and `calibrated_rl`, `calibrated_rl_rho` (the shipped RL and RL+RHO policies, chapter 6)
-#   sit beside them with the default RHO: they are not comparisons of the RHO.
+#   the default RHO (the table's evaluation, `eval_bc_rho.json`) and with the yield rule.
+# * `calibrated_bc_rho_nohistory` sits beside them: the table's BC+RHO on 300 episodes, which chapters
+#   1, 2 and 6 use; it is not a comparison of the RHO.
 
 # %%
-abl = sorted((paths.RESULTS / "ablation").glob("*.json")) if (paths.RESULTS / "ablation").exists() else []
-for f in abl:
+abl = {f.stem: f for f in sorted((paths.RESULTS / "ablation").glob("*.json"))}
+if abl and (paths.RESULTS / "eval_bc_rho.json").exists():
+    abl["bc_rho_ped_stopping"] = paths.RESULTS / "eval_bc_rho.json"  # the default RHO: the table's BC+RHO
+for name, f in sorted(abl.items()):
     r = json.loads(f.read_text())
     n = r["episodes_total"]
-    print(f"{f.stem:32s} {n} episodes: {round(r['collision_rate'] * n)} collisions, success {r['success_rate']:.1%}, "
+    print(f"{name:32s} {n} episodes: {round(r['collision_rate'] * n)} collisions, success {r['success_rate']:.1%}, "
           f"speed {r['avg_speed']['mean']:.2f} m/s, return {r['cumulative_reward']['mean']:.1f}, "
           + ("no RHO" if r["rho_fallback_rate"] is None else f"fallback rate {r['rho_fallback_rate']:.1%}"))
 if not abl:
     print("no ablation results shipped (data/results/ablation/): run python -m selfevo_lite rho-ablation")
 
 # %% [markdown]
-# In the book's variant, for the learned policies the rule removes the pedestrian collisions and costs
-# a little speed; for BC+RHO it costs arrivals. Those collisions were pedestrians walking into an ego
-# that had stopped in their path, which the calibrated variant no longer counts. What the calibrated
-# variant adds are close step-outs: a pedestrian who steps out when the ego, at its speed, can no longer
-# stop before her path. The rule acts only on pedestrians the ego can still stop for, so it cannot
-# prevent those, and the `calibrated_proposed_*` lines show it. That is why the runs of chapter 6 keep
-# the default (`"stopping"`): in the scenario they are trained in, the rule's benefit is gone and its
-# price is not. Avoiding a close step-out takes a lower speed near a kerb where someone waits, which
-# is for the policy to learn.
+# In the book's scenario the rule removes no collision. Every collision of the shipped policies there is
+# a close step-out: a pedestrian who steps out when the ego, at its speed, can no longer stop before her
+# path. The rule acts only on pedestrians the ego can still stop for, so it cannot prevent those: the
+# learned policies collide as often with it as without (the `*_ped_yield` lines against the
+# `*_trained_rho` ones), and every collided episode of the table collides again with it
+# (`python -m selfevo_lite crash-rerun --method M --rho pedestrian_lookahead=yield`,
+# `data/results/crash_rerun_<method>.json`). BC+RHO, which never collides, only pays the rule's price,
+# a little speed. That is why the runs of chapter 6 keep the default (`"stopping"`): in the scenario
+# they are trained in, the rule has a price and no benefit. Avoiding a close step-out takes a lower
+# speed near a kerb where someone waits, which is for the policy to learn.
 #
 # Every addition of this section has such a price, because each is
 # conservative: the merge guard makes a lane change wait while a car two lanes over is alongside,

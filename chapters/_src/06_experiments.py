@@ -36,7 +36,8 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_table, stats
-from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, truncate_evaluation
+from selfevo_lite.evaluation import (evaluate, evaluation_of_seeds, seed_parts, shipped_policies,
+                                     truncate_evaluation)
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.kinematics import bicycle_rollout
 from selfevo_lite.reward import discounted_return_estimate
@@ -47,6 +48,10 @@ torch.set_num_threads(1)
 # %% [markdown]
 # ## The protocol
 #
+# * **One scenario** for every method, in training and in evaluation: chapter 1's calibrated variant,
+#   where a share of the pedestrians steps out inside the stopping distance of a driver faster than
+#   8 m/s (the section on the scenario below shows every method there, and why the gated variant
+#   cannot rank them).
 # * **One decision = 0.5 s** (5 simulation steps of 0.1 s) for *every* method: RL holds its
 #   [accel, steer] for 0.5 s; the RHO methods apply the first 5 of their 20 planned controls (re-checked
 #   at every 0.1 s step, and re-planned for the same target when they stop being safe); the rule
@@ -113,13 +118,13 @@ plt.show()
 # are on another scale (every arrival scores ≈ 640 here, see above), so compare the rankings, not the
 # values.
 #
-# Return, speed and collisions alone barely separate the RHO methods: all of them arrive. The rows below
-# them measure *how* each method drives (definitions and units in the `selfevo_lite.evaluation`
-# docstring): route completion and time to destination; collisions per 1,000 km driven, by what was
-# hit; the smallest time to collision with the lead vehicle in the ego's lane and with pedestrians
-# crossing its path (the median of the episodes' minima, with the share of episodes that had one: in an
-# episode where a gap barely closes the minimum is minutes, and a mean would report those), and the
-# smallest clearance to a pedestrian; comfort as the peak jerk, the peak
+# Return, speed and collisions are the paper's columns, and the return barely separates methods that
+# arrive. The rows below them measure *how* each method drives (definitions and units in the
+# `selfevo_lite.evaluation` docstring): route completion and time to destination; collisions per
+# 1,000 km driven, by what was hit; the smallest time to collision with the lead vehicle in the ego's
+# lane and with pedestrians crossing its path (the median of the episodes' minima, with the share of
+# episodes that had one: in an episode where a gap barely closes the minimum is minutes, and a mean
+# would report those), and the smallest clearance to a pedestrian; comfort as the peak jerk, the peak
 # lateral acceleration and the share of 0.1 s steps within nuPlan's comfort limits; and, for the RHO
 # methods, how far the executed speed and lateral position end from $a_{mix}$ after each decision. They
 # are computed in every evaluation from the scene of every simulation step; an evaluation JSON written
@@ -154,6 +159,28 @@ if results:
               f"collisions {row['collisions']:3d}  speed {row['avg_speed']['mean']:.2f} m/s")
 
 # %% [markdown]
+# **Reading the table.** The methods part where the paper's Table I has them part, though not always in
+# its direction. RL collides most, more often than the paper's 10 %, and more than a quarter of its
+# collisions are the road edge during a lane change (the section on the RL baseline below). The rule
+# driver collides at the paper's order (chapter 1 measured it on 300 episodes: 2.3 %, against 3.3 %).
+# BC+RHO never collides, where the paper's does in 6.6 % of its runs: with the book's basic model it
+# drives at about 7.8 m/s on average, under the cautious speed $v_c$ = 8 m/s at which every close
+# step-out leaves room to stop (chapter 1). RL+RHO and the proposed method collide in about one episode
+# in twenty, every time a pedestrian who stepped out inside their stopping distance, and they drive
+# fastest, arriving in about 34 s against the rule driver's 44 s and BC+RHO's 54 s. Against the paper's
+# claims:
+#
+# * **The proposed method does not reach the paper's 0 %.** Its collision rate does not separate from
+#   RL+RHO's, the rule driver's or even BC+RHO's at this sample size, and lies below RL's.
+# * **Its return is not the highest.** BC+RHO's is, because every arrival scores about the same
+#   (exercise 1) and BC+RHO always arrives: the return ranks safety here, not driving.
+# * **RL is not the fastest** here: the two methods whose speed the optimiser keeps collision-free
+#   within its horizon drive faster, and RL, fastest in the paper, is also the one that collides most.
+# * **Time to destination.** The proposed method arrives sooner than every method that collides no more
+#   often than it (the rule driver and BC+RHO; both intervals separate), and as soon as RL+RHO, from
+#   which no metric separates it: the lead the paper claims over the other baselines holds, the lead
+#   over RL+RHO, which the paper does not have, is not shown.
+#
 # ## Looking at a failure
 #
 # Where the proposed method does collide, the evaluation records say which episode; replaying it with the
@@ -168,7 +195,8 @@ if crashes:
     ep = crashes[0]
     pol = agents.default_policy_path("proposed", ep["train_seed"])
     policy, trained = agents.load_policy(pol)
-    env = agents.make_env("proposed", book_env_config(), policy.meta.get("wrapper", {}),
+    env = agents.make_env("proposed", policy.meta.get("env", book_env_config()), policy.meta.get("wrapper", {}),
+                          basic_model=agents.policy_basic_model("proposed", policy.meta),  # its own, by sha256
                           rho=trained)  # the RHO its evaluation used
     agent = agents.make_agent("proposed", policy)
     obs, _ = env.reset(seed=ep["seed"])
@@ -194,63 +222,63 @@ if crashes:
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
 # %% [markdown]
-# ## The calibrated scenario: where the methods differ
+# ## The scenario, and every run in it
 #
-# In the book's variant every pedestrian waits until the ego could stop, so every method that brakes
-# for what it sees arrives without collisions, and the table above cannot rank them. Chapter 1's
-# **calibrated** variant adds close step-outs: pedestrians who step out inside the stopping distance of
-# a driver faster than $v_c$ = 8 m/s but never inside a cautious driver's. It was calibrated so that the
-# rule driver collides about as often as the paper's rule baseline. Here is every method this book has
-# evaluated there, on the same seeded episodes (seeds from 1000), next to the paper's Table I. The
-# commands are in `data/MANIFEST` beside each file.
+# The table is measured in the book's scenario, chapter 1's **calibrated** variant: pedestrians who
+# step out inside the stopping distance of a driver faster than $v_c$ = 8 m/s but never inside a
+# cautious driver's, their share calibrated so that the rule driver collides about as often as the
+# paper's rule baseline. In the **gated** variant, where every pedestrian waits until the ego could
+# stop, every method that brakes for what it sees arrives without collisions and no table can rank
+# them (`--env gated` trains and evaluates there). Here is every evaluation this book ships in the
+# calibrated scenario, on the same seeded episodes (seeds from 1000), next to the paper's Table I: the
+# two drivers that calibrated it, BC+RHO with either basic model of chapter 2, and each learned
+# method's runs with either preset, on all 300 episodes each run was evaluated on (the table takes the
+# first 100). The commands are in `data/MANIFEST` beside each file.
 
 # %%
-CALIBRATED = [  # (label, file, entry of calibration.json or None, paper's collision rate %)
-    ("rule driver, 12 m/s", "calibration.json", "rule", 3.3),
-    ("cautious rule driver, 8 m/s", "calibration.json", "rule_cautious", None),
-    ("BC+RHO (model sees the action history)", "calibration_bc_rho.json", None, 6.6),
-    ("BC+RHO (model without it, ch. 2)", "ablation/calibrated_bc_rho_nohistory.json", None, None),
-    ("RL, trained in the book's variant", "ablation/calibrated_rl.json", None, 10.0),
-    ("RL+RHO, trained in the book's variant", "ablation/calibrated_rl_rho.json", None, None),
-    ("Proposed, trained in the book's variant", "ablation/calibrated_proposed_ped_stopping.json", None, 0.0),
-]
 PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; the paper has no RL+RHO row
-# the runs trained in the calibrated scenario itself, where shipped: {preset: {method: evaluation}}
-# (data/runs_fast/ with the fast preset, data/runs_calibrated/ with the default one)
-trained_here = {pr: {m: json.loads((paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").read_text())
-                     for m in agents.LEARNED if (paths.RESULTS / f"eval_calibrated_{m}_{pr}.json").exists()}
-                for pr in ("fast", "default")}
+# each learned method's evaluations per preset: {preset: {method: evaluation}}; the default preset's are
+# the runs of data/runs/ (every seed's 300 episodes), the fast preset's those of data/runs_fast/
+by_preset = {"default": {m: ev for m in agents.LEARNED if (ev := seed_parts(m)) is not None},
+             "fast": {m: json.loads(f.read_text()) for m in agents.LEARNED
+                      if (f := paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}}
 # the comparisons below: each preset's first seed, for every method (the section on cost sets further
-# seeds against each other); `here` is the fast preset's, which every method has
+# seeds against each other); `fast0` is the fast preset's
 first_seed = {pr: {m: evaluation_of_seeds(ev, ev["train_seeds"][:1]) for m, ev in evs.items()}
-              for pr, evs in trained_here.items()}
-here = first_seed["fast"]
-for pr, evs in trained_here.items():
+              for pr, evs in by_preset.items()}
+fast0 = first_seed["fast"]
+calibration = json.loads((paths.RESULTS / "calibration.json").read_text())  # chapter 1's calibrate-env
+CALIBRATED = [  # (label, evaluation, paper's collision rate %)
+    ("rule driver, 12 m/s", calibration["variants"]["calibrated"]["rule"], 3.3),
+    ("cautious rule driver, 8 m/s", calibration["variants"]["calibrated"]["rule_cautious"], None),
+    ("BC+RHO, model sees its action history", json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text()), None),
+    ("BC+RHO, the book's model (no history)",
+     json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text()), 6.6),
+]
+if "gated" in calibration["variants"]:  # the same driver where every pedestrian waits for it
+    CALIBRATED.insert(2, ("rule driver, 12 m/s, gated variant", calibration["variants"]["gated"]["rule"], None))
+for pr, evs in by_preset.items():
     for m, ev in evs.items():
-        pol_env = json.loads((paths.ROOT / ev["per_seed"][0]["policy"]).with_suffix(".json").read_text())["env"]
-        steer = ", finer steering" if pol_env.get("direct_steer_max_rad") else ""  # the RL study below
-        CALIBRATED.append((f"{agents.LABELS[m]}, trained here (seed {', '.join(map(str, ev['train_seeds']))}, {pr}{steer})",
-                           f"eval_calibrated_{m}_{pr}.json", None, PAPER_COLLISION_PCT[m]))
-CALIBRATED.append(("Proposed with c_c = −2000 (seed 0, fast)",  # the reward test below
-                   "eval_calibrated_proposed_collision_cost_2000.json", None, None))
+        CALIBRATED.append((f"{agents.LABELS[m]} (seed {', '.join(map(str, ev['train_seeds']))}, {pr})", ev,
+                           PAPER_COLLISION_PCT[m]))
+cc = json.loads((paths.RESULTS / "eval_calibrated_proposed_collision_cost_2000.json").read_text())
+CALIBRATED.append(("Proposed with c_c = −2000 (seed 0, fast)", cc, None))  # the reward test below
+
+
 def close_step_outs(crashes: list[dict]) -> int | None:
     """How many of these crash reports are close step-outs; None when a report predates the flag."""
     return sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
 
 
-cal_rows = {}
-print(f"{'':54s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
-for label, name, entry, paper in CALIBRATED:
-    r = json.loads((paths.RESULTS / name).read_text())
-    r = r["variants"]["calibrated"][entry] if entry else r
+print(f"{'':44s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
+for label, r, paper in CALIBRATED:
     recs = r.get("episode_records")
     lo, hi = r["collision_ci95"]
-    crashes = r["crashes"] if entry else [e["crash"] for e in recs if e.get("crashed")]  # calibrate-env lists its own
+    crashes = [e["crash"] for e in recs if e.get("crashed")] if recs else r["crashes"]  # calibrate-env lists its own
     close = close_step_outs(crashes)
     timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
-    cal_rows[label] = r
     rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
-    print(f"{label:54s} {rate:>20s} "
+    print(f"{label:44s} {rate:>20s} "
           f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
           f"{'–' if timed_out is None else timed_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
           + ("–" if paper is None else f"{paper:.1f} %"))
@@ -263,51 +291,36 @@ for label, name, entry, paper in CALIBRATED:
 #
 # * The rule driver collides at a rate of the paper's order, and the same driver at $v_c$ does not hit a
 #   pedestrian: the scenario is hard and fair, as chapter 1 set out.
-# * BC+RHO never collides, where the paper's collides in 6.6 % of its runs. Its failure is of another
-#   kind: with the basic model that sees its own last commands it stops for a pedestrian and then asks
-#   for the speed it already has until the time runs out (chapter 2). Without the action history the
-#   same optimiser arrives in every episode, and faster, with no collision either.
-# * RL, the shipped direct-control baseline, collides most, as in the paper, but far more often (about a
-#   quarter of the episodes, against the paper's 10 %): most of its collisions are the road edge during a
-#   lane change (the section on the RL baseline below says why), and it drives slowly where the paper's
-#   RL is the fastest method.
-# * The RL+RHO and proposed policies of the table were trained in the book's variant, where no
-#   pedestrian surprises anyone. In the calibrated scenario they drive as fast as they learnt to, faster
-#   than the rule driver, and collide at least as often (the intervals above overlap), almost every time
-#   with a pedestrian ahead; where the file records it, nearly every one is a close step-out. The
-#   optimiser keeps them on the road and clear of traffic, but no optimiser stops a car at 13 m/s for a
-#   pedestrian who steps out inside its stopping distance: the speed they learnt where it cost nothing
-#   is what costs them here. The paper's "0 %" is a claim about a policy trained where it is tested;
-#   these were not, so these rows test how far the policies carry, not the method.
+# * BC+RHO never collides, where the paper's collides in 6.6 % of its runs. With the book's basic model,
+#   which does not see its own last commands, it arrives in nearly every episode; with the model that
+#   sees them it stops for a pedestrian and then asks for the speed it already has until the time runs
+#   out (chapter 2), its failure of another kind: no collision, but episodes that time out.
+# * RL collides most, as in the paper, and more often than the paper's 10 %. It steers with the finer
+#   range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline needs to stay on the
+#   road; even so a share of its collisions are the road edge.
+# * RL+RHO and the proposed method collide in a few per cent of the episodes, nearly every time a close
+#   step-out. The optimiser keeps them on the road and clear of traffic, but no optimiser stops a car at
+#   13 m/s for a pedestrian who steps out inside its stopping distance, and both learnt to drive faster
+#   than the rule driver.
 #
-# The rows marked *trained here* are runs trained in the calibrated scenario itself, 200k decisions
-# each, with the fast or the default preset (the section on cost below compares the two): seed 0, and
-# where a row names more seeds, their policies pooled, each evaluated on the first 300 of the same
-# episodes (the collisions column counts them over all of a row's seeds). The
-# proposed runs mix with the basic model that does not see the action history (chapter 2); the RL runs
-# steer with the finer range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline
-# needs to stay on the road. The comparisons that follow take the run of seed 0, with the fast preset,
-# which every method has, and with the default one where two methods have it.
-# The learning curves of the fast runs, from the periodic evaluations in the calibrated scenario (the
-# same five episodes each time), the same curve for the default preset's runs once proposed and RL+RHO
-# both have one, and a line per run trained here, of either preset, on its periodic evaluations and its
-# training episodes:
+# The learned rows are runs of 200k decisions, with the default preset (the table's runs,
+# `data/runs/`) or the fast one (`data/runs_fast/`; the section on cost below compares the two): where
+# a row names several seeds, their policies pooled, each on the same 300 episodes (the collisions
+# column counts them over all of the row's seeds). The comparisons that follow take the run of seed 0
+# of each preset. The learning curves of the fast runs (the default preset's are the chapter's first
+# figure), and a line per run of either preset, on its periodic evaluations and its training episodes:
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
-preset_runs = {"fast": fast_runs, "default": plots.load_runs(paths.DATA / "runs_calibrated")}
+preset_runs = {"fast": fast_runs, "default": runs}
 fig = plots.fig_learning_curve(fast_runs, results={}, refs={})
 fig.suptitle("Fast preset — " + fig.get_suptitle(), fontsize=8)
 plt.show()
 fig = plots.fig_curve_panels(fast_runs)
 plt.show()
-if {"proposed", "rl_rho"} <= set(preset_runs["default"]):  # the same curve for the default preset's runs
-    fig = plots.fig_learning_curve(preset_runs["default"], results={}, refs={})
-    fig.suptitle("Default preset — " + fig.get_suptitle(), fontsize=8)
-    plt.show()
 EDGE = 25_000  # decisions: the training episodes at the start and at the end of a run that the line compares
-for pr, runs in preset_runs.items():
-    for m, seeds in runs.items():
+for pr, pruns in preset_runs.items():
+    for m, seeds in pruns.items():
         for s, rec in seeds.items():
             fr = rec["run"]
             steer = fr["config"]["env"].get("direct_steer_max_rad")
@@ -322,20 +335,16 @@ for pr, runs in preset_runs.items():
                   f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
                   f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}; training episodes "
                   f"with a collision: {np.mean(start):.1%} in the first {EDGE:,} decisions, {np.mean(end):.1%} in the last")
-    reach = plots.first_reach_step(runs, "proposed", "rl_rho", plots.REACH_WINDOW)  # the return figure's dotted line
+    reach = plots.first_reach_step(pruns, "proposed", "rl_rho", plots.REACH_WINDOW)  # the return figure's dotted line
     if reach is not None:
         print(f"{pr} preset: proposed first reaches RL+RHO's final return at {reach:,} decisions")
 
 # %% [markdown]
-# Each run trained here against the same method trained in the book's variant, on the same episodes, and
-# the proposed run against each other run trained here: a metric *separates* when the two 95 % intervals
-# do not overlap (`results_table.agreement`), and "higher"/"lower" is the first evaluation's side.
+# The proposed run against each other method's run of the same preset and seed, on the same episodes:
+# a metric *separates* when the two 95 % intervals do not overlap (`results_table.agreement`), and
+# "higher"/"lower" is the first evaluation's side.
 
 # %%
-COUNTERPART = {"rl": "ablation/calibrated_rl.json", "rl_rho": "ablation/calibrated_rl_rho.json",
-               "proposed": "ablation/calibrated_proposed_ped_stopping.json"}
-
-
 def crash_kinds(ev: dict) -> str:
     crashes = [e["crash"] for e in ev["episode_records"] if e["crashed"]]
     edge = sum(c["cause"].startswith("road edge") for c in crashes)
@@ -363,54 +372,51 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
     return ag
 
 
-for m, ev in here.items():
-    base = json.loads((paths.RESULTS / COUNTERPART[m]).read_text())
-    show_agreement(f"{agents.LABELS[m]} trained here vs trained in the book's variant:", ev, base)
 for pr, evs in first_seed.items():  # the proposed run against each other method's, same preset and seed
     for m, ev in evs.items():
         if m != "proposed" and "proposed" in evs and ev["train_seeds"] == evs["proposed"]["train_seeds"]:
-            show_agreement(f"Proposed vs {agents.LABELS[m]}, both trained here ({pr} preset, seed "
+            show_agreement(f"Proposed vs {agents.LABELS[m]} ({pr} preset, seed "
                            f"{ev['train_seeds'][0]}):", evs["proposed"], ev)
-for pr, evs in trained_here.items():  # chapter 3's λ per context, for every proposed policy trained here
+for pr, evs in by_preset.items():  # chapter 3's λ per context, for every proposed policy
     for ps in evs.get("proposed", {}).get("per_seed", []):
-        print(f"Proposed trained here (seed {ps['train_seed']}, {pr}), mean λ per context: "
+        print(f"Proposed (seed {ps['train_seed']}, {pr}), mean λ per context: "
               + ", ".join(f"{c} {v['mean']:.2f} ({v['decisions']} decisions)" for c, v in ps["lambda_by_context"].items())
               + f"; mean n {ps['n_mean']:.1f}")
 
 # %% [markdown]
-# Trained where the close step-outs are, the proposed policy still does not reach the paper's 0 %: its
+# Trained where the close step-outs are, the proposed method does not reach the paper's 0 %: its
 # collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9 in every
-# context, pedestrians included (with either preset), so it leans on its own action, not on the basic
-# model's (which, driven alone as BC+RHO, never collides there): the paper's λ → 0 where the basic
-# model is good does not happen, even where the basic model is the safer driver. Its periodic
+# context, pedestrians included (with either preset and either seed), so it leans on its own action, not
+# on the basic model's (which, driven alone as BC+RHO, never collides there): the paper's λ → 0 where
+# the basic model is good does not happen, even where the basic model is the safer driver. Its periodic
 # evaluations have collisions in the second half of the run as in the first: over 200k decisions it did
-# not learn to slow down for what it cannot see. The default-preset run of the same seed shows that
-# five fixed episodes cannot tell whether it did: none of its periodic evaluations in the second half
-# of the run has a collision, yet it collides in 22 of the 300 held-out episodes (its row above), all
-# close step-outs, and its training episodes end in a collision more often in its last 25k decisions
-# than in its first. With the fast preset, RL+RHO, trained the same way without a basic model, collides
-# exactly as often, all of them close step-outs too (about half of them in the same episodes), and
-# arrives as often; the proposed policy drives faster and arrives sooner, and on 300 episodes those two
-# intervals separate. The default preset's runs of the same seed do not repeat that lead: there RL+RHO
-# collides in 13 of the 300 episodes against the proposed run's 22, drives as fast and arrives as soon,
-# and no metric separates the two. So in this scenario the paper's claim of fewer collisions for the
-# basic model is not borne out: the optimiser alone gives a SAC policy the same safety. The speed that
-# the basic model seemed to add at the same collision rate, which made the proposed method the quickest
-# to arrive of every method in the table that collides no more often than it (the paper's own ranking
-# on time), shows in one preset's pair and not in the other's, so with one seed of each it is not
-# shown. The dotted line of each return figure marks where proposed first reaches RL+RHO's final return
-# (both averaged over `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a
-# tenth with a single collision); it falls at the same early step with either preset (printed below the
-# figures), because both curves start at the return of an arrival, so that mark says little about
-# learning efficiency here. RL+RHO's default run shows the same limit of the periodic evaluations as
-# the proposed one, the other way round: more of them have a collision in the second half of the run
-# than in the first (its line above), yet on the 300 held-out episodes it has the fewest collisions of
-# the learned runs trained here (13; the intervals overlap). The RL run with the finer steering drives
-# faster than the RL of the table and arrives more often, and it is still the method that collides
-# most, as in the paper; fewer of its collisions are the road edge. One seed of each preset is
-# one sample of each method, not the table's three seeds: the intervals say what
-# 300 episodes of one policy separate, not how far another seed would land (the section on cost below
-# measures that for RL), and the runs of the table still have to be trained here.
+# not learn to slow down for what it cannot see. The default-preset run of the same seed shows that five
+# fixed episodes cannot tell whether it did: none of its periodic evaluations in the second half of the
+# run has a collision, yet it collides in 22 of the 300 held-out episodes (its row above), all close
+# step-outs, and its training episodes end in a collision more often in its last 25k decisions than in
+# its first. Its second seed collides in 10 of the same 300 episodes, at the same speed, and no metric
+# separates the two seeds (the section on cost below): 22 and 10 are two draws of one method. With the
+# fast preset, RL+RHO, trained the same way without a basic model, collides exactly as often, all of
+# them close step-outs too (about half of them in the same episodes), and arrives as often; the proposed
+# policy drives faster and arrives sooner, and on 300 episodes those two intervals separate. The default
+# preset's runs of the same seed do not repeat that lead: there RL+RHO collides in 13 of the 300
+# episodes against the proposed run's 22, drives as fast and arrives as soon, and no metric separates
+# the two. So in this scenario the paper's claim of fewer collisions for the basic model is not borne
+# out: the optimiser alone gives a SAC policy the same safety. The speed that the basic model seemed to
+# add at the same collision rate, which made the proposed method the quickest to arrive of every method
+# in the table that collides no more often than it (the paper's own ranking on time), shows in one
+# preset's pair and not in the other's, so with one seed of each it is not shown. The dotted line of
+# each return figure marks where proposed first reaches RL+RHO's final return (both averaged over
+# `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth with a single
+# collision); it falls at the same early step with either preset (printed below the figures), because
+# both curves start at the return of an arrival, so that mark says little about learning efficiency
+# here. RL+RHO's default run shows the same limit of the periodic evaluations as the proposed one, the
+# other way round: more of them have a collision in the second half of the run than in the first (its
+# line above), yet on the 300 held-out episodes it has the fewest collisions of the learned runs (13;
+# the intervals overlap). RL, with the finer steering, is still the method that collides most, as in the
+# paper, and about a third of its collisions are the road edge. One seed of each preset is one sample of
+# each method: the intervals say what 300 episodes of one policy separate, not how far another seed
+# would land (the section on cost below measures that for RL and the proposed method).
 #
 # ### The first evaluation: the proposed method at step 0
 #
@@ -418,11 +424,10 @@ for pr, evs in trained_here.items():  # chapter 3's λ per context, for every pr
 # BC+RHO's n: at step 0 the proposed method should drive like the basic model through the optimiser,
 # and the paper's claim that it *starts* from the basic model's performance rests on that. The 5-episode
 # point at step 0 of the curve is too small a sample to test it, so the actor as initialised was exported
-# and driven on the first 100 of the calibrated episodes of the rows above. `train --steps 1` exports it: the
-# run stops at the end of its first training episode, which lies inside the random warm-up of chapter 3,
-# so no gradient step has been made
-# (`train --method proposed --seed 0 --steps 1 --env calibrated --set basic_model=data/models/basic_model_nohistory.pt`,
-# shipped as `data/runs_calibrated/step0/proposed/0/`). Against BC+RHO with the same basic model:
+# and driven on the first 100 of the episodes of the rows above. `train --steps 1` exports it: the run
+# stops at the end of its first training episode, which lies inside the random warm-up of chapter 3, so
+# no gradient step has been made (`train --method proposed --seed 0 --steps 1 --run-dir
+# data/runs/step0/proposed/0`). Against BC+RHO with the same basic model:
 
 # %%
 step0 = json.loads((paths.RESULTS / "eval_calibrated_proposed_step0.json").read_text())
@@ -443,14 +448,14 @@ print("the same basic model:", step0["basic_model_sha256"] == safe["basic_model_
 # SAC maximises the *discounted* return (chapter 3), and the exercise below shows that the undiscounted
 # return of an arrival does not depend on its speed. Discounted, it does: the same metres collected in
 # fewer decisions are worth more. The cell estimates the discounted return of every episode of the
-# calibrated evaluations on the same 100 episodes (`reward.discounted_return_estimate`: the terminal
+# evaluations above on the same 100 episodes (`reward.discounted_return_estimate`: the terminal
 # reward at the last decision, the rest paid evenly over the episode), and how much more a collision
-# would have to cost for the basic model's safe driving to be worth as much as each policy trained here.
+# would have to cost for the basic model's safe driving to be worth as much as each fast run of seed 0.
 
 # %%
 gamma = load_train_config("proposed").gamma
 objective_rows = [("BC+RHO (model without the action history)", safe)] + [
-    (f"{agents.LABELS[m]}, trained here", ev) for m, ev in here.items()]
+    (f"{agents.LABELS[m]} (seed 0, fast)", ev) for m, ev in fast0.items()]
 v_safe = None
 for label, ev in objective_rows:
     recs = [r for r in ev["episode_records"] if ev["seed"] <= r["seed"] < ev["seed"] + 100]
@@ -476,14 +481,11 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 # learner; the paper does not say whether its scenario posed that trade-off. A run with a larger
 # penalty of the break-even's order tests it (the next section).
 #
-# Training in the calibrated scenario is what tests the method. `train --env calibrated` lays the
-# variant's keys over the book's env block (the same as `--set 'env={pedestrian_close_share: 0.3,
-# pedestrian_at_fault_only: true}'`):
+# To see what the same objective learns where nobody is surprised, train in the gated variant, whose
+# keys `--env gated` lays over the book's env block (the same as `--set 'env={pedestrian_close_share:
+# 0, pedestrian_at_fault_only: false}'`):
 #
-#     python -m selfevo_lite train --method proposed --seed 0 --env calibrated --run-dir runs_local/calibrated/proposed/0
-#
-# `sweep --env calibrated` trains the nine runs of the table there, in the time that the section on cost
-# below estimates.
+#     python -m selfevo_lite train --method proposed --seed 0 --env gated --run-dir runs_local/gated/proposed/0
 
 # %% [markdown]
 # ### A collision priced at the break-even
@@ -497,17 +499,17 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 # Same seed, same scenario, same basic model, same RHO, so the two runs differ by the reward and by the
 # last 50k decisions of the other run. `evaluate` scores every policy with the paper's reward
 # whatever it was trained with (`evaluation.scoring_env_config`), so the returns below compare; the run's
-# own learning curve is under its own reward. Both on the same 300 calibrated episodes:
+# own learning curve is under its own reward. Both on the same 300 episodes:
 
 # %%
 cc_runs = plots.load_runs(paths.DATA / "runs_fast" / "collision_cost_2000")
 cc = json.loads((paths.RESULTS / "eval_calibrated_proposed_collision_cost_2000.json").read_text())
 print("trained with", cc["per_seed"][0]["trained_reward"], "| scored with the paper's reward")
-show_agreement("Proposed with c_c = -2000 vs the paper's c_c = -5, both seed 0, fast preset:", cc, here["proposed"])
+show_agreement("Proposed with c_c = -2000 vs the paper's c_c = -5, both seed 0, fast preset:", cc, fast0["proposed"])
 show_agreement("Proposed with c_c = -2000 vs BC+RHO, the same basic model:", cc, safe)
-hit = [{r["seed"] for r in ev["episode_records"] if r["crashed"]} for ev in (cc, here["proposed"])]
+hit = [{r["seed"] for r in ev["episode_records"] if r["crashed"]} for ev in (cc, fast0["proposed"])]
 print(f"collided episodes: {len(hit[0])} with c_c = -2000, {len(hit[1])} with c_c = -5, {len(hit[0] & hit[1])} in both")
-for label, ev in (("c_c = -2000", cc), ("c_c = -5", here["proposed"])):
+for label, ev in (("c_c = -2000", cc), ("c_c = -5", fast0["proposed"])):
     lc = ev["per_seed"][0]["lambda_by_context"]
     print(f"mean λ per context, {label}: " + ", ".join(f"{c} {v['mean']:.2f}" for c, v in lc.items()))
 fig = plots.fig_run_pairs(fast_runs, cc_runs, labels=("c_c = −5", "c_c = −2000"))
@@ -528,11 +530,11 @@ plt.show()
 # proposed method into the paper's 0 % here.
 
 # %% [markdown]
-# ## The RL baseline: why it leaves the road, and what we tried
+# ## The RL baseline: why it steers with a finer range
 #
 # RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle
-# to $a_1 \cdot 30°$ at once, and the angle is held for the whole 0.5 s decision. Most of its collisions
-# are not with anyone: it leaves the road while changing lanes (the shipped evaluation's causes below).
+# at once, and the angle is held for the whole 0.5 s decision. With the car's whole range,
+# $a_1 \cdot 30°$, most of its collisions were not with anyone: it left the road while changing lanes.
 # The kinematic bicycle says why. One decision at a steering angle $\delta$ turns the car by
 # $\Delta\varphi = v \tan\delta / L \cdot 0.5\,$s, and the next decision starts from that heading:
 
@@ -543,8 +545,8 @@ for v in (6.6, 13.0):
         print(f"v = {v:4.1f} m/s, δ = {np.degrees(delta):4.1f}°: heading after one decision {np.degrees(z[-1, 2]):5.1f}°, "
               f"lateral move {z[-1, 1]:.2f} m, and {v * np.sin(z[-1, 2]):.1f} m/s towards the road edge from then on")
 rl_eval = results.get("rl", {})
-print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_eval.get("episodes_total"), "episodes:",
-      rl_eval.get("crash_causes"))
+print("RL of the table (the finer range):", rl_eval.get("collisions"), "collisions in",
+      rl_eval.get("episodes_total"), "episodes:", rl_eval.get("crash_causes"))
 
 # %% [markdown]
 # A 4 m lane leaves no room for a heading error of tens of degrees: a lane change needs a few degrees
@@ -556,13 +558,13 @@ print("RL, shipped evaluation:", rl_eval.get("collisions"), "collisions in", rl_
 #   the command at 0.6 rad/s, so one decision changes it by at most 17°;
 # * a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
 #
-# Below, `steer_range` is the second, trained with seed 0 for 25k decisions in the book's variant, and
-# its 25k policy evaluated on the table's first 100 episodes. The actuator makes the steering angle a
-# state the policy has to steer back from (a command of 0 no longer straightens the wheels), a harder
-# problem for SAC; to try it, run the `steer_range` command of `data/MANIFEST` with
+# Below, `steer_range` is the second, trained with seed 0 for 25k decisions in the gated variant, and
+# its 25k policy evaluated on the first 100 episodes from seed 1000 there. The actuator makes the
+# steering angle a state the policy has to steer back from (a command of 0 no longer straightens the
+# wheels), a harder problem for SAC; to try it, run the `steer_range` command of `data/MANIFEST` with
 # `--set 'env={steer_rate_max_radps: 0.6}'` and another `--run-dir`.
 #
-# `baseline` is the same 25k decisions without either change (the shipped configuration), trained the
+# `baseline` is the same 25k decisions without either change (the car's whole ±30° range), trained the
 # same way as the two variants. The commands are in `data/MANIFEST` beside each file of
 # `data/results/rl_variants/`. 25k decisions is an eighth of a table run and one seed: these lines can
 # show a change that breaks the baseline, not a small gain.
@@ -589,8 +591,8 @@ if not variants_dir.exists():
 # With the finer range the policy stays on the road, drives and arrives; the baseline of the same length
 # has learnt mostly to crawl. It meets more pedestrians because it drives past more of them, which is
 # the comparison the RL column of the table is for. One seed and 25k decisions cannot rank the two
-# finely, but they can say which steering a direct-control baseline needs; the table's RL column is
-# still the shipped configuration.
+# finely, but they can say which steering a direct-control baseline needs, and the table's RL runs
+# steer with the finer range (`configs/rl.yaml`).
 
 # %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
@@ -758,19 +760,18 @@ display(Markdown("\n".join(rows) + "\n\n" + " ".join(
     f"≈ {est[pr]['proposed_800k_1_core_h']:.0f} h." for pr in ("default", "fast"))
     + " (CPU time of training alone, at the rates above; the periodic evaluations and checkpoints add to it.)"))
 
-# the runs trained in the calibrated scenario, two at a time on the 2 cores: their wall-clock rate per preset
-# (data/runs_fast/ with the fast preset, data/runs_calibrated/ with the default one)
-for pr, runs in preset_runs.items():
+# the shipped runs, trained two at a time on the 2 cores: their wall-clock rate per preset
+# (data/runs/ with the default preset, data/runs_fast/ with the fast one)
+for pr, pruns in preset_runs.items():
     real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m][pr]["decisions_per_s"])
-            for m, seeds in runs.items() for s, rec in seeds.items()]
+            for m, seeds in pruns.items() for s, rec in seeds.items()]
     if not real:
         continue
     share = float(np.mean([r / b for _, _, r, b in real]))
-    display(Markdown(f"Measured in wall time, the {pr}-preset runs of the calibrated section above: " + "; ".join(
+    display(Markdown(f"Measured in wall time, the {pr}-preset runs: " + "; ".join(
         f"{agents.LABELS[m]} seed {s} {r:.1f} decisions/s against the bench's {b:.1f}" for m, s, r, b in real)
-        + f". A real run reaches {share:.0%} of the bench's rate (it shares the machine with another run, drives "
-        f"the calibrated scenario where the bench drives the book's variant, evaluates every "
-        f"2,500 decisions and writes checkpoints), so the {pr} sweep takes ≈ "
+        + f". A real run reaches {share:.0%} of the bench's rate (it shares the machine with another run, "
+        f"evaluates every 2,500 decisions and writes checkpoints), so the {pr} sweep takes ≈ "
         f"{est[pr]['book_sweep_2_cores_h'] / share:.0f} h of wall time on 2 cores, not "
         f"{est[pr]['book_sweep_2_cores_h']:.0f}."))
 
@@ -780,18 +781,18 @@ for pr, runs in preset_runs.items():
 # on half the minibatch, is a different learner: whether a fast run reaches the default run's final
 # evaluation at the same number of decisions takes full-length runs of both presets on the same seed, in
 # the same scenario, evaluated on the same episodes. The cell compares every pair the book ships
-# (`eval_calibrated_<method>_fast.json` against `eval_calibrated_<method>_default.json`) with
-# `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
+# (`eval_calibrated_<method>_fast.json` against the same seed's `parts/eval_<method>_s<seed>.json`)
+# with `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
 
 # %%
-pairs = [(m, s, evaluation_of_seeds(ev, [s]), evaluation_of_seeds(trained_here["default"][m], [s]))
-         for m, ev in trained_here["fast"].items() for s in ev["train_seeds"]  # (method, seed, fast, default)
-         if s in trained_here["default"].get(m, {}).get("train_seeds", [])]
+pairs = [(m, s, evaluation_of_seeds(ev, [s]), evaluation_of_seeds(by_preset["default"][m], [s]))
+         for m, ev in by_preset["fast"].items() for s in ev["train_seeds"]  # (method, seed, fast, default)
+         if s in by_preset["default"].get(m, {}).get("train_seeds", [])]
 for m, s, fast_ev, default_ev in pairs:
     ag = show_agreement(f"{agents.LABELS[m]}, seed {s}: fast vs default preset:", fast_ev, default_ev)
     print("   " + ("no metric separates" if ag["same"] else "the presets differ"))
 if not pairs:
-    print("no method has both a fast and a default run evaluated in the calibrated scenario yet: until one has, "
+    print("no method has both a fast and a default run evaluated on the same seed: until one has, "
           "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
 
 # %% [markdown]
@@ -799,7 +800,7 @@ if not pairs:
 # every training episode (`train_episodes.csv`, the stochastic policy SAC explores with), thousands per
 # run, so a moving mean over `plots.PAIR_WINDOW` of them shows the learner's path with far less noise
 # than the 5-episode evaluations. Pairs shipped with both presets (`data/runs_fast/` dashed,
-# `data/runs_calibrated/` solid):
+# `data/runs/` solid):
 
 # %%
 fig = plots.fig_run_pairs(fast_runs, preset_runs["default"])
@@ -814,21 +815,21 @@ plt.show()
 # %%
 seed_spread = {}  # method -> agreement of its first two default-preset seeds
 SEED_STYLES = ("-", "--", ":", "-.")  # the figure's line style per seed
-for m, ev in trained_here["default"].items():
+for m, ev in by_preset["default"].items():
     if len(ev["train_seeds"]) >= 2:
         a, b = ev["train_seeds"][:2]
         seed_spread[m] = show_agreement(f"{agents.LABELS[m]}, default preset: seed {a} vs seed {b}:",
                                         evaluation_of_seeds(ev, [a]), evaluation_of_seeds(ev, [b]))
         print("   " + ("no metric separates" if seed_spread[m]["same"] else "the seeds differ"))
 if not seed_spread:
-    print("no method has two default-preset seeds evaluated in the calibrated scenario yet")
+    print("no method has two default-preset seeds evaluated yet")
 # where each fast run lies against every default seed: beyond all of them on the same side, or among them
 for m in seed_spread:
-    if m not in trained_here["fast"]:
+    if m not in by_preset["fast"]:
         continue
-    default_ev = trained_here["default"][m]
-    for fs in trained_here["fast"][m]["train_seeds"]:
-        fast_ev = evaluation_of_seeds(trained_here["fast"][m], [fs])
+    default_ev = by_preset["default"][m]
+    for fs in by_preset["fast"][m]["train_seeds"]:
+        fast_ev = evaluation_of_seeds(by_preset["fast"][m], [fs])
         vs_seeds = [results_table.agreement(*on_shared_episodes(fast_ev, evaluation_of_seeds(default_ev, [s])))["rows"]
                     for s in default_ev["train_seeds"]]
         beyond = [r["label"] for i, r in enumerate(vs_seeds[0])
@@ -863,11 +864,14 @@ for m in seed_spread:
 #
 # The proposed method's pair (seed 0) separates on no metric: the default run collides in 22 of the 300
 # episodes and the fast run in 15, every one a close step-out (7 of the episodes are the same), and both
-# drive at about 13 m/s with the same λ per context (the calibrated section above prints it); what
+# drive at about 13 m/s with the same λ per context (the section on the scenario above prints it); what
 # differs is η, whose grid the default run keeps coarser (a mean n of 3.5 against 8.9). Their training
 # episodes (the figure of pairs) keep close in speed and collisions all the way. One pair that agrees does
 # not make the presets equivalent, though: RL's first pair parted on collisions and its second on speed,
-# so a single seed can agree by chance where the next parts.
+# so a single seed can agree by chance where the next parts. The proposed method's two default seeds do
+# not separate from each other either (22 and 10 collisions, the same speed and time), and the fast run
+# lies among them on every metric: for this method the preset's difference is within the spread from
+# seed to seed.
 #
 # RL+RHO's pair (seed 0) separates on speed alone: its fast run drives slower than its default run,
 # with as many collisions (15 and 13 of the 300 episodes, all close step-outs) and arrivals, and a time
@@ -1007,10 +1011,10 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 # %% [markdown]
 # ## What differs from the paper
 #
-# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1). The table's
-#   runs are trained and evaluated in the book's variant, whose pedestrians never step out where a driver
-#   cannot stop; the calibrated variant (the section above) is the harder scenario the paper's numbers
-#   suggest, and the shipped policies were not trained in it.
+# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1). Every run is
+#   trained and evaluated in the calibrated variant, calibrated on the rule driver so that its collision
+#   rate is of the paper's rule baseline's order; the paper's scenario is not published, so how close
+#   its difficulty is to ours beyond that one rate is unknown.
 # * A 0.5 s decision period for every method (the paper does not give its period).
 # * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps; the status line at the top
 #   of the chapter prints what the shipped runs have, and **this chapter always shows what is there**.
