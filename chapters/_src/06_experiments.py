@@ -534,8 +534,8 @@ plt.show()
 #
 # RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle
 # at once, and the angle is held for the whole 0.5 s decision. With the car's whole range,
-# $a_1 \cdot 30°$, most of its collisions were not with anyone: it left the road while changing lanes.
-# The kinematic bicycle says why. One decision at a steering angle $\delta$ turns the car by
+# $a_1 \cdot 30°$, a small error of the policy is a large error of heading. The kinematic bicycle says
+# how large. One decision at a steering angle $\delta$ turns the car by
 # $\Delta\varphi = v \tan\delta / L \cdot 0.5\,$s, and the next decision starts from that heading:
 
 # %%
