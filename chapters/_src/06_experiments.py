@@ -292,13 +292,13 @@ for label, r, paper in CALIBRATED:
 # * The rule driver collides at a rate of the paper's order, and the same driver at $v_c$ does not hit a
 #   pedestrian: the scenario is hard and fair, as chapter 1 set out.
 # * BC+RHO never collides, where the paper's collides in 6.6 % of its runs. With the book's basic model,
-#   which does not see its own last commands, it arrives in nearly every episode; with the model that
+#   which does not see its own last commands, it arrives in every episode; with the model that
 #   sees them it stops for a pedestrian and then asks for the speed it already has until the time runs
 #   out (chapter 2), its failure of another kind: no collision, but episodes that time out.
 # * RL collides most, as in the paper, and more often than the paper's 10 %. It steers with the finer
 #   range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline needs to stay on the
 #   road; even so a share of its collisions are the road edge.
-# * RL+RHO and the proposed method collide in a few per cent of the episodes, nearly every time a close
+# * RL+RHO and the proposed method collide in a few per cent of the episodes, every time a close
 #   step-out. The optimiser keeps them on the road and clear of traffic, but no optimiser stops a car at
 #   13 m/s for a pedestrian who steps out inside its stopping distance, and both learnt to drive faster
 #   than the rule driver.
