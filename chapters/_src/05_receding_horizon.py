@@ -359,7 +359,8 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 #   means at the sim's 10 Hz, while the policy still decides at 2 Hz. How often it fires is in chapter 6's
 #   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies about 0.08
 #   per decision, i.e. once every dozen decisions a plan made 0.1–0.4 s earlier is no longer safe.
-#   Switch it off (`recheck=False`) to measure what those re-solves prevent, or to time the optimiser alone.
+#   Switch it off (`recheck=False`) to measure what those re-solves prevent, or to time the optimiser
+#   alone.
 # * `merge_guard_mps`: a car two or more lanes from the ego and within 20 m along the road is
 #   predicted as if it might start a lane change towards the ego at any moment. Its box grows towards the
 #   ego at `merge_guard_mps`, so a plan does not enter the lane between them while the car is alongside.
