@@ -222,6 +222,12 @@ if crashes:
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
 # %% [markdown]
+# The replay shows the kind of collision the table counts for both RHO methods: the ego at the top of
+# its speed range with λ near 1, so the SAC's own speed, not the basic model's lower one, and a
+# pedestrian who steps out inside the distance the ego needs to stop from there. The optimiser's plans
+# are optimal until she steps out and its fallback brakes from then on, too late. The yield rule of
+# chapter 5 does not change the outcome: she was never a pedestrian the ego could still stop for.
+#
 # ## The scenario, and every run in it
 #
 # The table is measured in the book's scenario, chapter 1's **calibrated** variant: pedestrians who
