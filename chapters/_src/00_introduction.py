@@ -162,9 +162,10 @@ plt.show()
 #   crossing pedestrians (chapter 5) is an option no shipped run trained with; chapter 5 shows it on
 #   their policies as an ablation.
 # * **Scale.** The paper trains 800k steps; the book ships shorter runs on a 2-core CPU budget and says
-#   how many steps and seeds each curve really has: 3 seeds × 200k decisions per method, a quarter of
-#   the paper's steps. The missing details of the paper (network sizes,
-#   horizon lengths, weights, κ and σ) are our choices, documented in each chapter.
+#   how many steps and seeds each curve really has: the book's experiment is 3 seeds × 200k decisions
+#   per method, a quarter of the paper's steps, and chapter 6's status line prints how many of those
+#   runs are shipped. The missing details of the paper (network sizes, horizon lengths, weights, κ and
+#   σ) are our choices, documented in each chapter.
 
 # %% [markdown]
 # ## Conventions used in every chapter
