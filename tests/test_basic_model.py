@@ -231,15 +231,14 @@ def test_training_is_seeded_and_reproducible():
     assert not all(torch.equal(sd[0][k], sd[2][k]) for k in sd[0])
 
 
-def test_a_damaged_basic_model_is_a_one_line_error_on_the_command_line(tmp_path, monkeypatch, capsys):
+def test_a_damaged_basic_model_is_a_one_line_error_on_the_command_line(tmp_path, capsys):
     """A command that needs the basic model and finds it damaged exits 2 with one line naming the file."""
     from selfevo_lite.cli import main
 
     bad = tmp_path / "basic_model.pt"
     bad.write_bytes(b"not a checkpoint")
     (tmp_path / "basic_model.json").write_text(json.dumps({"weights_sha256": manifest.sha256_of(bad)}))
-    monkeypatch.setitem(basic_model.DEFAULT_PATHS, "transformer", bad)
-    assert main(["evaluate", "--method", "bc_rho", "--episodes", "1", "--json", str(tmp_path / "x.json"),
-                 "--no-progress"]) == 2
+    assert main(["evaluate", "--method", "bc_rho", "--basic-model", str(bad), "--episodes", "1",
+                 "--json", str(tmp_path / "x.json"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "basic_model.pt" in err[0], err
