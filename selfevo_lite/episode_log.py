@@ -495,7 +495,8 @@ def shipped_policy(method: str, policy_seed: int | None = None) -> Path | None:
 def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, str, Path | None]:
     """Can ``method`` be driven with what is shipped? ``(ok, reason, policy path or None)``.
 
-    rule: always; bc_rho: the shipped basic model loads and the RHO imports; learned methods also need
+    rule: always; bc_rho: the book's basic model (:func:`~selfevo_lite.train_config.book_basic_model`, the
+    one :func:`record_episode` drives it with) loads and the RHO imports; learned methods also need
     ``data/runs/<method>/<policy_seed>/policy.pt`` (None: the lowest shipped seed).
     """
     check_method(method)
@@ -503,7 +504,7 @@ def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, st
         return True, "IDM + MOBIL, nothing to load", None
     if method in ("bc_rho", "proposed"):
         try:
-            load_basic_model()
+            load_basic_model(book_basic_model())
         except Exception as exc:  # noqa: BLE001
             return False, f"no usable basic model ({exc})", None
     if method in LEARNED:
@@ -514,7 +515,7 @@ def method_status(method: str, policy_seed: int | None = None) -> tuple[bool, st
         meta = _policy_meta(pol)
         return True, (f"policy data/runs/{method}/{pol.parent.name} ({meta.get('num_timesteps', '?')} training "
                       "decisions)"), pol
-    return True, "shipped basic model + RHO", None
+    return True, f"basic model {book_basic_model().name} + RHO", None
 
 
 # ---------------------------------------------------------------------------------------------- CLI
