@@ -348,7 +348,10 @@ def policy_basic_model(method: str, meta: dict, path: str | Path | None = None) 
     """The frozen basic model a ``method`` episode drives with (None for methods without one).
 
     ``path``: this checkpoint (``evaluate --basic-model``); else the one a proposed policy's JSON names by
-    ``basic_model_sha256`` (found among the shipped models); else the shipped ``data/models/basic_model.pt``.
+    ``basic_model_sha256`` (found among the shipped models); else the default transformer
+    (``basic_model.DEFAULT_PATHS``). The book's BC+RHO drives with another one, which
+    :func:`selfevo_lite.train_config.method_basic_model` (the function evaluation and episode recording call)
+    passes as ``path``.
 
     Raises:
         UserError: ``path`` is not the model the policy was trained with, or no shipped model has its sha256.

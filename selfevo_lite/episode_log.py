@@ -46,14 +46,14 @@ import numpy as np
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method, default_policy_path, load_policy,
-                                 make_agent, make_env, policy_basic_model)
+                                 make_agent, make_env)
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.scenarios import SCENARIOS
-from selfevo_lite.train_config import book_basic_model, book_env_config
+from selfevo_lite.train_config import book_basic_model, book_env_config, method_basic_model
 
 EPISODES: Path = paths.DATA / "episodes"
 FORMAT_VERSION = 1
@@ -413,7 +413,7 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
     if wrapper is None:
         wrapper = meta_p.get("wrapper", {})
     if basic_model is None:  # a proposed policy's own model, by sha256; bc_rho's: the book's
-        basic_model = policy_basic_model(method, meta_p, book_basic_model() if method == "bc_rho" else None)
+        basic_model = method_basic_model(method, meta_p)
     rec = None
     if method in WRAPPED:
         rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or RHOConfig()))

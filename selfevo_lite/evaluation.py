@@ -61,7 +61,8 @@ from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.scenarios import SCENARIOS, resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import BOOK_SEEDS, EVAL_SEED_LIMIT, book_basic_model, book_env_config, parse_set
+from selfevo_lite.train_config import (BOOK_SEEDS, EVAL_SEED_LIMIT, book_basic_model, book_env_config,
+                                       method_basic_model, parse_set)
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
 
@@ -242,7 +243,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     wrapper and RHO. ``variant``: the keys of that env variant (:func:`selfevo_lite.env.env_variant`,
     e.g. ``"calibrated"``) on top of each policy's env config (recorded as ``"env_variant"``).
     ``basic_model``: the checkpoint bc_rho and proposed drive with (default: a proposed policy's own, by
-    the sha256 its JSON records; bc_rho's, the book's, :func:`~selfevo_lite.train_config.book_basic_model`);
+    the sha256 its JSON records; bc_rho's, the book's: :func:`~selfevo_lite.train_config.method_basic_model`);
     its sha256 is recorded as ``basic_model_sha256``. ``env``: run on this env instead of building one.
     Returns the table's JSON dict plus
     ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
@@ -276,8 +277,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         if variant is not None:
             e_cfg = {**e_cfg, **env_variant(variant)}
         w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
-        bm_path = book_basic_model() if basic_model is None and method == "bc_rho" else basic_model
-        bm = agents.policy_basic_model(method, meta, bm_path) if env is None else None
+        bm = method_basic_model(method, meta, basic_model) if env is None else None
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
             env = agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho, scenario=scenario, seed=seed)
             scenario_rho = run_rho

@@ -250,6 +250,15 @@ def book_basic_model() -> Path:
     return paths.ROOT / name if name else DEFAULT_PATHS["transformer"]
 
 
+def method_basic_model(method: str, meta: dict, path: str | Path | None = None) -> Any:
+    """The frozen basic model an episode of ``method`` drives with (None for methods without one): ``path``
+    if given (``--basic-model``); else a proposed policy's own, by the sha256 its JSON (``meta``) records;
+    else, for bc_rho, the book's (:func:`book_basic_model`). See :func:`agents.policy_basic_model`."""
+    if path is None and method == "bc_rho":
+        path = book_basic_model()
+    return agents.policy_basic_model(method, meta, path)
+
+
 def variant_env_config(variant: str = "calibrated") -> dict:
     """:func:`book_env_config` with the keys of env variant ``variant`` on top
     (:data:`selfevo_lite.env.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
