@@ -583,9 +583,9 @@ def cli_evaluate_all(argv: list[str]) -> int:
     Parts go to data/results/parts/eval_<method>_s<seed>.json (recomputed when the policy's sha256 or the
     episode count changed); data/results/eval_<method>.json is the merge of the parts present. rule and
     bc_rho are evaluated once (no training seeds); bc_rho again when its file records another basic model
-    than the shipped one (or none). With ``--jobs N`` (or ``--address``) the evaluations
-    run as Ray tasks of one CPU each, N at a time on this machine or spread over a Ray cluster; the
-    files are the same as one at a time.
+    than the book's (the one configs/proposed.yaml names) or none. With ``--jobs N`` (or ``--address``)
+    the evaluations run as Ray tasks of one CPU each, N at a time on this machine or spread over a Ray
+    cluster; the files are the same as one at a time.
     """
     p = ArgumentParser(prog="python -m selfevo_lite evaluate-all", description=cli_evaluate_all.__doc__)
     p.add_argument("--methods", nargs="+", default=list(agents.METHODS), choices=agents.METHODS)
