@@ -123,7 +123,7 @@ plt.show()
 # | run all tests, notebooks in quick mode | `make test` | about 5 min |
 # | regenerate demonstrations | `python -m selfevo_lite make-demos` | minutes |
 # | train the basic model | `python -m selfevo_lite train-bc` | about 4 min (`train_time_s` in `data/models/basic_model.json`) |
-# | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | 2.4–4.2 h on one core beside a second run (the shipped runs' `run.json`), for every method |
+# | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | 2.4–4.4 h on one core beside a second run (the shipped runs' `run.json`), for every method |
 # | the paper's 800k-step runs, 3 methods × 3 seeds | `train ... --steps 800000 --resume` (chapter 6) | days on 2 cores; every run can be interrupted and resumed |
 #
 # Chapter 6 records the measured decisions per second and wall time of each run beside its results, and

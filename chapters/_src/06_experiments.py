@@ -26,6 +26,7 @@ QUICK = paths.quick()
 print("quick mode:", QUICK)
 
 # %%
+import itertools
 import json
 import tempfile
 from pathlib import Path
@@ -160,15 +161,15 @@ if results:
 
 # %% [markdown]
 # **Reading the table.** The methods part where the paper's Table I has them part, though not always in
-# its direction. RL collides most, more often than the paper's 10 %, and more than a quarter of its
-# collisions are the road edge during a lane change (the section on the RL baseline below). The rule
-# driver collides at the paper's order (chapter 1 measured it on 300 episodes: 2.3 %, against 3.3 %).
-# BC+RHO never collides, where the paper's does in 6.6 % of its runs: with the book's basic model it
-# drives at about 7.8 m/s on average, under the cautious speed $v_c$ = 8 m/s at which every close
-# step-out leaves room to stop (chapter 1). RL+RHO and the proposed method collide in about one episode
-# in twenty, every time a pedestrian who stepped out inside their stopping distance, and they drive
-# fastest, arriving in about 34 s against the rule driver's 44 s and BC+RHO's 54 s. Against the paper's
-# claims:
+# its direction. RL collides most, more often than the paper's 10 %, and about a third of its collisions
+# are the road edge during a lane change (the section on the RL baseline below). The rule driver
+# collides at the paper's order (chapter 1 measured it on 300 episodes: 2.3 %, against 3.3 %). BC+RHO
+# never collides, where the paper's does in 6.6 % of its runs: with the book's basic model it drives at
+# about 7.8 m/s on average, under the cautious speed $v_c$ = 8 m/s at which every close step-out leaves
+# room to stop (chapter 1). RL+RHO and the proposed method collide in about one episode in twenty,
+# almost every time with a pedestrian who stepped out inside their stopping distance (once, for RL+RHO,
+# a car that cut into the ego's front as it stood braking), and they drive fastest, arriving in about 34
+# s against the rule driver's 44 s and BC+RHO's 54 s. Against the paper's claims:
 #
 # * **The proposed method does not reach the paper's 0 %.** Its collision rate does not separate from
 #   RL+RHO's, the rule driver's or even BC+RHO's at this sample size, and lies below RL's.
@@ -304,10 +305,10 @@ for label, r, paper in CALIBRATED:
 # * RL collides most, as in the paper, and more often than the paper's 10 %. It steers with the finer
 #   range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline needs to stay on the
 #   road; even so a share of its collisions are the road edge.
-# * RL+RHO and the proposed method collide in a few per cent of the episodes, every time a close
-#   step-out. The optimiser keeps them on the road and clear of traffic, but no optimiser stops a car at
-#   13 m/s for a pedestrian who steps out inside its stopping distance, and both learnt to drive faster
-#   than the rule driver.
+# * RL+RHO and the proposed method collide in a few per cent of the episodes, all but one of them close
+#   step-outs (the one: a car that cut into RL+RHO's ego as it stood braking). The optimiser keeps them
+#   on the road and clear of traffic, but no optimiser stops a car at 13 m/s for a pedestrian who steps
+#   out inside its stopping distance, and both learnt to drive faster than the rule driver.
 #
 # The learned rows are runs of 200k decisions, with the default preset (the table's runs,
 # `data/runs/`) or the fast one (`data/runs_fast/`; the section on cost below compares the two): where
@@ -411,18 +412,20 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 # out: the optimiser alone gives a SAC policy the same safety. The speed that the basic model seemed to
 # add at the same collision rate, which made the proposed method the quickest to arrive of every method
 # in the table that collides no more often than it (the paper's own ranking on time), shows in one
-# preset's pair and not in the other's, so with one seed of each it is not shown. The dotted line of
-# each return figure marks where proposed first reaches RL+RHO's final return (both averaged over
-# `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth with a single
-# collision); it falls at the same early step with either preset (printed below the figures), because
-# both curves start at the return of an arrival, so that mark says little about learning efficiency
-# here. RL+RHO's default run shows the same limit of the periodic evaluations as the proposed one, the
-# other way round: more of them have a collision in the second half of the run than in the first (its
-# line above), yet on the 300 held-out episodes it has the fewest collisions of the learned runs (13;
-# the intervals overlap). RL, with the finer steering, is still the method that collides most, as in the
-# paper, and about a third of its collisions are the road edge. One seed of each preset is one sample of
-# each method: the intervals say what 300 episodes of one policy separate, not how far another seed
-# would land (the section on cost below measures that for RL and the proposed method).
+# preset's pair and not in the other's, and the table, which pools two default-preset seeds of each, has
+# the two arriving equally soon: it is not shown. The dotted line of each return figure marks where
+# proposed first reaches RL+RHO's final return (both averaged over `plots.REACH_WINDOW` evaluations,
+# since one evaluation of 5 episodes moves by a tenth with a single collision); it falls at the same
+# early step with either preset (printed below the figures), because both curves start at the return of
+# an arrival, so that mark says little about learning efficiency here. RL+RHO's default run shows the
+# same limit of the periodic evaluations as the proposed one, the other way round: more of them have a
+# collision in the second half of the run than in the first (its line above), yet on the 300 held-out
+# episodes it collides in 13, and its second seed in 11, as few as the proposed method's second seed
+# (10; the intervals of all four runs with the RHO overlap). RL, with the finer steering, is still the
+# method that collides most, as in the paper, and about a third of its collisions are the road edge. One
+# seed of each preset is one sample of each method: the intervals say what 300 episodes of one policy
+# separate, not how far another seed would land (the section on cost below measures that for every
+# method).
 #
 # ### The first evaluation: the proposed method at step 0
 #
@@ -814,23 +817,23 @@ plt.show()
 
 # %% [markdown]
 # A pair is one run of each preset, and two runs that differ in any setting part ways at the first
-# gradient step. How far apart two runs land with *the same* settings is what a second seed of the
-# default preset measures, on the same episodes: a preset's difference means something only where it
-# exceeds this spread.
+# gradient step. How far apart two runs land with *the same* settings is what the other seeds of the
+# default preset measure, on the same episodes (every pair of them below): a preset's difference means
+# something only where it exceeds this spread.
 
 # %%
-seed_spread = {}  # method -> agreement of its first two default-preset seeds
+seed_spread = {}  # (method, seed a, seed b) -> agreement of two of its default-preset seeds
 SEED_STYLES = ("-", "--", ":", "-.")  # the figure's line style per seed
 for m, ev in by_preset["default"].items():
-    if len(ev["train_seeds"]) >= 2:
-        a, b = ev["train_seeds"][:2]
-        seed_spread[m] = show_agreement(f"{agents.LABELS[m]}, default preset: seed {a} vs seed {b}:",
-                                        evaluation_of_seeds(ev, [a]), evaluation_of_seeds(ev, [b]))
-        print("   " + ("no metric separates" if seed_spread[m]["same"] else "the seeds differ"))
+    for a, b in itertools.combinations(ev["train_seeds"], 2):  # every pair of seeds
+        seed_spread[m, a, b] = show_agreement(
+            f"{agents.LABELS[m]}, default preset: seed {a} vs seed {b}:",
+            evaluation_of_seeds(ev, [a]), evaluation_of_seeds(ev, [b]))
+        print("   " + ("no metric separates" if seed_spread[m, a, b]["same"] else "the seeds differ"))
 if not seed_spread:
     print("no method has two default-preset seeds evaluated yet")
 # where each fast run lies against every default seed: beyond all of them on the same side, or among them
-for m in seed_spread:
+for m in dict.fromkeys(m for m, _, _ in seed_spread):
     if m not in by_preset["fast"]:
         continue
     default_ev = by_preset["default"][m]
@@ -853,20 +856,22 @@ for m in seed_spread:
     plt.show()
 
 # %% [markdown]
-# For RL the two presets are not the same learner, but the two pairs do not part the same way. Seed
-# 0's fast run collides more often and arrives less often than its default run, and drives faster;
-# seed 1's fast run collides no more often than its default run but drives far slower and takes half
-# as long again to arrive. Only the return, which an arrival fixes and a collision barely moves,
-# separates in neither pair. The two default seeds differ from each other in speed and time to
-# destination but not in collisions, and each fast run lies beyond both of them on some metric: seed
-# 0's on collisions and arrivals, seed 1's on speed and time. The training episodes show the one
-# difference both pairs share: both default runs speed up from about 75k decisions on, while both fast
-# runs stay slower throughout, and the collision shares of all four overlap. With half the gradient
-# steps per decision, each on half the minibatch, RL learns to drive fast later, and where its
-# deterministic driver ends (fast and colliding, or slow and safe) varied more from seed to seed than
-# with the default preset. This settles the question this section asked, whether the fast preset has
-# been shown to reach the default's final evaluation: it has not, so the runs of the
-# book's table are trained with SB3's defaults, and `fast` is for watching the method learn on a laptop.
+# For RL the two presets are not the same learner, but the two pairs do not part the same way. Seed 0's
+# fast run collides more often and arrives less often than its default run, and drives faster; seed 1's
+# fast run collides no more often than its default run but drives far slower and takes half as long
+# again to arrive. Only the return, which an arrival fixes and a collision barely moves, separates in
+# neither pair. RL's three default seeds lie far apart themselves: seed 2 collides in 96 of the 300
+# episodes, 43 of them the road edge, against 47 and 42 for seeds 0 and 1, and every two of them differ
+# on some metric (the lines above). Against that spread seed 0's fast run lies among the default seeds
+# on every metric, and seed 1's lies beyond all three in speed and time to destination (7.4 m/s against
+# 10.0–11.5). The training episodes show the one difference both pairs share: the default runs speed up
+# from about 75k decisions on (seed 2 with a dip between 125k and 175k), while both fast runs stay
+# slower throughout, and the collision shares of all five overlap. With half the gradient steps per
+# decision, each on half the minibatch, RL learns to drive fast later; where its deterministic driver
+# ends (fast and colliding, or slow and safe) varies from seed to seed with either preset. This settles
+# the question this section asked, whether the fast preset has been shown to reach the default's final
+# evaluation: it has not, so the runs of the book's table are trained with SB3's defaults, and `fast` is
+# for watching the method learn on a laptop.
 #
 # The proposed method's pair (seed 0) separates on no metric: the default run collides in 22 of the 300
 # episodes and the fast run in 15, every one a close step-out (7 of the episodes are the same), and both
@@ -879,14 +884,17 @@ for m in seed_spread:
 # lies among them on every metric: for this method the preset's difference is within the spread from
 # seed to seed.
 #
-# RL+RHO's pair (seed 0) separates on speed alone: its fast run drives slower than its default run,
-# with as many collisions (15 and 13 of the 300 episodes, all close step-outs) and arrivals, and a time
-# to destination inside the intervals. Their training episodes keep within a metre per second of each
-# other and at the same collision share all the way (the figure of pairs), so the difference is in where
-# the deterministic policy ends, not in how it got there. It is the second pair, after RL's seed 1,
-# whose fast run ends slower; RL's seed 0 ends faster. Three of the four pairs part on some metric, and
-# not on the same side, which is the verdict above: the fast preset has not been shown to reach the
-# default's final evaluation.
+# RL+RHO's pair (seed 0) separates on speed alone: its fast run drives slower than its default run, with
+# as many collisions (15 and 13 of the 300 episodes, all close step-outs) and arrivals, and a time to
+# destination inside the intervals. Their training episodes keep within a metre per second of each other
+# and at the same collision share all the way (the figure of pairs), so the difference is in where the
+# deterministic policy ends, not in how it got there. It is the second pair, after RL's seed 1, whose
+# fast run ends slower; RL's seed 0 ends faster. RL+RHO's two default seeds differ from each other in
+# speed too (13.2 and 12.4 m/s), and the fast run lies among them on every metric: as for the proposed
+# method, the preset's difference is within the spread from seed to seed. Of the four fast runs, three
+# lie among their method's default seeds on every metric and one, RL's seed 1, beyond all of them in
+# speed and time, which is the verdict above: the fast preset has not been shown to reach the default's
+# final evaluation.
 
 # %% [markdown]
 # ## Exercises
