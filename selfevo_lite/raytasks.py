@@ -12,7 +12,8 @@ machine and stops when the command ends; with ``--address auto`` (on a cluster's
 | :func:`map_tasks` | ``fn(item)`` for every item, computed as Ray tasks, in the items' order |
 
 Every task runs with one BLAS thread, headless pygame and the caller's quick mode and data folders
-(:data:`TASK_ENV_KEYS`), so a task computes what the same call would compute in-process.
+(:data:`TASK_ENV_KEYS`), so a task computes what the same call would compute in-process. The workers of
+a local instance run at the priority of the command that started them (Ray's own default is nice 15).
 """
 
 from __future__ import annotations
@@ -59,6 +60,10 @@ def connect(address: str | None = None, cpus: int | None = None) -> Any:
     env.update({k: os.environ[k] for k in TASK_ENV_KEYS if k in os.environ})
     runtime_env = {"env_vars": env}
     if address is None:
+        # Ray starts its workers at nice 15 unless told otherwise, so a run of `sweep` would get a share of
+        # the CPU only where nothing else wants it; 0 gives its runs the priority of a plain `train`
+        # (set RAY_worker_niceness=15 yourself to keep a sweep in the background)
+        os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False,
                  runtime_env=runtime_env)
         return ray

@@ -21,7 +21,7 @@ import pytest
 from selfevo_lite.cli import main
 from selfevo_lite.config import UserError
 from selfevo_lite.env_config import env_variant
-from selfevo_lite.raytasks import check_address
+from selfevo_lite.raytasks import check_address, map_tasks
 from selfevo_lite.sweep import plan, progress_line, run_state, summary_table, sweep
 from selfevo_lite.train_config import parse_set, with_env_variant
 from selfevo_lite.training import SHIPPED_FILES
@@ -102,6 +102,12 @@ def test_a_bad_address_is_one_clear_line(address, message, capsys, tmp_path, no_
                "--runs-root", str(tmp_path / "runs"), "--ckpt-root", str(tmp_path / "ckpt")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and err[0].startswith("error: --address"), err
+
+
+def test_tasks_of_a_local_instance_run_at_the_priority_of_the_command(no_stray_ray, monkeypatch):
+    """Ray would start them at nice 15, where any other busy process on the machine starves a sweep."""
+    monkeypatch.delenv("RAY_worker_niceness", raising=False)
+    assert map_tasks(lambda _: os.nice(0), [None], cpus=1) == [os.nice(0)]
 
 
 def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray):
