@@ -266,12 +266,6 @@ def variant_env_config(variant: str = "calibrated") -> dict:
     return {**book_env_config(), **env_variant(variant)}
 
 
-def calibrated_env_config() -> dict:
-    """The ``calibrated`` scenario in the book's env config (the same as :func:`book_env_config`, whatever
-    another variant's keys a config laid on it): ``agents.make_env(method, calibrated_env_config())``."""
-    return variant_env_config("calibrated")
-
-
 def quick_overrides() -> dict[str, Any]:
     """Tiny sizes for quick mode (same code path): a few hundred decisions, small nets."""
     return dict(total_steps=120, learning_starts=30, batch_size=32, buffer_size=2000, net_arch=(32, 32),

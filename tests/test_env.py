@@ -11,7 +11,7 @@ from selfevo_lite.env import EnvConfig, MixedTrafficEnv, Pedestrian, TrafficVehi
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
 from selfevo_lite.rule_driver import RuleDriver, run_episode
 from selfevo_lite.scene import Scene
-from selfevo_lite.train_config import book_env_config, calibrated_env_config, variant_env_config
+from selfevo_lite.train_config import book_env_config, variant_env_config
 
 ID = "selfevo_lite/MixedTraffic-v0"
 QUIET = dict(vehicles_count=0, pedestrians_count=0)
@@ -312,7 +312,7 @@ def test_env_variants_valid_named_and_deterministic():
     assert gated.keys() == cal.keys() and all(getattr(defaults, k) == v for k, v in gated.items())
     assert EnvConfig(**cal).pedestrian_close_share > 0  # the calibrated variant has close step-outs
     # the book trains and evaluates in the calibrated scenario
-    assert calibrated_env_config() == book_env_config() == {**book_env_config(), **cal}
+    assert variant_env_config("calibrated") == book_env_config() == {**book_env_config(), **cal}
     with pytest.raises(UserError, match="'hard'.*calibrated.*gated"):
         env_variant("hard")
     a, b, c = _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 4), _variant_rollout("calibrated", 5)
@@ -345,7 +345,7 @@ def _step_outs(cfg, seed, driver):
 def test_calibrated_episode_has_a_close_step_out_the_gate_forbids():
     """The property that makes the variant hard: a pedestrian steps out inside the ego's comfortable
     stopping distance v²/(2b) + margin (the gated variant's gate), yet never closer than d_min."""
-    outs, _, cfg = _step_outs(calibrated_env_config(), CLOSE_SEED, RuleDriver())
+    outs, _, cfg = _step_outs(variant_env_config("calibrated"), CLOSE_SEED, RuleDriver())
     close = [(g, v) for p, g, v in outs if p.close and g > 0]
     assert close
     b, margin = cfg.pedestrian_brake_decel_mps2, cfg.pedestrian_margin_m
@@ -357,7 +357,7 @@ def test_calibrated_episode_has_a_close_step_out_the_gate_forbids():
 
 def test_calibrated_is_fair_the_cautious_driver_stops():
     """On seeds where the rule driver (12 m/s) hits a close pedestrian, the cautious one (v_c) does not."""
-    cfg = calibrated_env_config()
+    cfg = variant_env_config("calibrated")
     v_c = EnvConfig(**cfg).pedestrian_cautious_speed_mps
     hits = 0
     for seed in HARD_SEEDS:

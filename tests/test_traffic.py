@@ -13,7 +13,7 @@ from selfevo_lite.env import ENV_ID, Pedestrian, TrafficVehicle
 from selfevo_lite.rule_driver import RuleDriver
 from selfevo_lite.scenarios import ScenarioEnv
 from selfevo_lite.traffic import TrafficRoad
-from selfevo_lite.train_config import calibrated_env_config
+from selfevo_lite.train_config import variant_env_config
 
 
 def _state(road) -> np.ndarray:
@@ -84,7 +84,7 @@ def test_rule_driver_episodes_bit_identical(seed):
 @pytest.mark.parametrize("seed", [1023, 1092])
 def test_calibrated_variant_episodes_bit_identical(seed):
     """The same equality in the calibrated variant (close step-outs: traffic brakes for pedestrians in its lane)."""
-    cfg = calibrated_env_config()
+    cfg = variant_env_config("calibrated")
     fast, changed, crossing = _drive(True, seed, 200, config=cfg)
     slow, _, _ = _drive(False, seed, 200, config=cfg)
     assert len(fast) > 10 and _same(fast, slow)  # (decisions of 0.5 s: a short episode is still 50+ sim steps)
