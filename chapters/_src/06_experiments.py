@@ -1041,16 +1041,16 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 #   neither. So every shipped run was trained with one RHO from step 0, the `RHOConfig` defaults of
 #   chapter 5: safe-stop rows at every step, the re-check between decisions, the merge guard up to the
 #   edge of the ego's lane at 4 m/s, and walking pedestrians predicted to the ego's stopping time
-#   (5.4b–5.5c). All nine were trained at one git revision, which each `run.json` names. Evaluation
-#   uses the RHO in each policy's JSON, and `train --resume` refuses a checkpoint made with another RHO.
-#   The cell below prints each shipped policy's
-#   RHO. It also re-drives the crashed episodes of the evaluation with the trained RHO, the defaults and
+#   (5.4b–5.5c). Each `run.json` names the git revision it was trained at; the env, the RHO and the
+#   default preset's loop are the same at all of them. Evaluation uses the RHO in each policy's JSON,
+#   and `train --resume` refuses a checkpoint made with another RHO. The cell below prints each shipped
+#   policy's RHO. It also re-drives the crashed episodes of the evaluation with the trained RHO, the defaults and
 #   the yield rule (`python -m selfevo_lite crash-rerun`).
 # * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) is an
 #   option, not the default: no run trained with it. For the shipped policies and for BC+RHO it is an
 #   ablation (chapter 5, the `*_200k_*` and `bc_rho_ped_*` lines).
-# * **Wall time is not a property of the method.** The decision rates in the "Training cost" table vary
-#   between runs of the same method (8.4–16.5 decisions/s) because the runs shared the 2 cores with
+# * **Wall time is not a property of the method.** The decision rates of the shipped runs (printed under
+#   "Full mode" above) vary between runs of the same method because the runs shared the 2 cores with
 #   other processes; compare the methods by decisions, as the curve does, not by hours.
 
 # %%
