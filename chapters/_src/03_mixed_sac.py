@@ -259,12 +259,14 @@ if "proposed" in results:
 
 # %% [markdown]
 # **What the shipped numbers show, and why.** The paper expects λ → 0 where the basic model is good.
-# Ours stays high everywhere (the cell above prints it per seed and situation; over all evaluation
-# episodes the mean is in the chapter-6 table, ≈ 0.8), lowest with a vehicle ahead. Two readings are
-# possible: λ ≈ 1 could be harmless, if the SAC's $a$ were close to $\tilde a$ (then any λ gives the same
-# $a_{mix}$ and the SAC has no reason to prefer a small one), or it could mean the SAC really drives its
-# own way. The recorded decision traces of the evaluation (`eval_proposed.json`, `traces`) decide
-# between them: the cell below compares $a_{mix}$ with $\tilde a$ decision by decision.
+# Ours stays far from 0 everywhere (the cell above prints it per seed and situation; over all evaluation
+# episodes the mean is in the chapter-6 table, ≈ 0.85), lowest with a vehicle ahead: two of the three
+# seeds keep it near 0.9 in every situation, the third lets it fall to about a half behind a vehicle and
+# to about 0.7 near a pedestrian. Two readings are possible: λ ≈ 1 could be harmless, if the SAC's $a$
+# were close to $\tilde a$ (then any λ gives the same $a_{mix}$ and the SAC has no reason to prefer a
+# small one), or it could mean the SAC really drives its own way. The recorded decision traces of the
+# evaluation (`eval_proposed.json`, `traces`) decide between them: the cell below compares $a_{mix}$
+# with $\tilde a$ decision by decision.
 
 # %%
 tr_rows = [r for t in results.get("proposed", {}).get("traces", []) for r in t["rows"]]
@@ -287,18 +289,18 @@ if tr_rows:
                   f"{ret / n_dec * (1 - g ** n_dec) / (1 - g):.0f} discounted (γ = {g})")
 
 # %% [markdown]
-# The traces answer it: $a$ asks for a much higher speed than $\tilde a$, and with λ ≈ 0.8 the executed
-# $a_{mix}$ is far from $\tilde a$ — the high λ is not an equivalent action, the SAC overrides the basic
-# model's speed. The reason is in the objective: the reward pays per metre, so every arrival is worth
-# about the same *undiscounted* return (chapter 6), but SAC maximises the *discounted* return, and
-# reaching the destination in fewer decisions collects the same metres earlier (the last lines above: a
-# faster arrival is worth more once discounted). The RHO keeps the faster targets collision-free within
-# its horizon, so driving faster than the basic model costs little: now and then a collision with a
-# pedestrian who steps out inside the stopping distance, which the paper's $c_c = -5$ barely charges
-# (chapter 6 prices it). Nothing in the reward penalises λ itself. Where a vehicle ahead caps the speed
-# anyway, overriding gains little, and that is where λ is lowest. λ → 0 would need a reason to prefer
-# $\tilde a$: a reward that the basic model's slower driving earns (comfort, or a penalty on λ), or a
-# basic model that already drives at the speed the discounted return prefers.
+# The traces answer it: $a$ asks for a much higher speed than $\tilde a$, and with λ near 0.9 the
+# executed $a_{mix}$ is far from $\tilde a$ — the high λ is not an equivalent action, the SAC overrides
+# the basic model's speed. The reason is in the objective: the reward pays per metre, so every arrival
+# is worth about the same *undiscounted* return (chapter 6), but SAC maximises the *discounted* return,
+# and reaching the destination in fewer decisions collects the same metres earlier (the last lines
+# above: a faster arrival is worth more once discounted). The RHO keeps the faster targets
+# collision-free within its horizon, so driving faster than the basic model costs little: now and then a
+# collision with a pedestrian who steps out inside the stopping distance, which the paper's $c_c = -5$
+# barely charges (chapter 6 prices it). Nothing in the reward penalises λ itself. Where a vehicle ahead
+# caps the speed anyway, overriding gains little, and that is where λ is lowest. λ → 0 would need a
+# reason to prefer $\tilde a$: a reward that the basic model's slower driving earns (comfort, or a
+# penalty on λ), or a basic model that already drives at the speed the discounted return prefers.
 
 # %% [markdown]
 # ## ã, a and a_mix over one episode; η and n

@@ -505,13 +505,14 @@ if not abl:
 # but one is a close step-out: a pedestrian who steps out when the ego, at its speed, can no longer stop
 # before her path (the one: a car that cut into an RL+RHO ego as it stood braking, which no pedestrian
 # rule touches). The rule acts only on pedestrians the ego can still stop for, so it cannot prevent
-# those: the learned policies collide as often with it as without (the `*_ped_yield` lines against the
-# `*_trained_rho` ones), and every collided episode of the table collides again with it
-# (`python -m selfevo_lite crash-rerun --method M --rho pedestrian_lookahead=yield`,
-# `data/results/crash_rerun_<method>.json`). BC+RHO, which never collides, only pays the rule's price, a
-# little speed. That is why the runs of chapter 6 keep the default (`"stopping"`): in the scenario they
-# are trained in, the rule has a price and no benefit. Avoiding a close step-out takes a lower speed
-# near a kerb where someone waits, which is for the policy to learn.
+# those: the learned policies collide no less often with it than without (the `*_ped_yield` lines
+# against the `*_trained_rho` ones: a few more with it, inside the Wilson intervals of both), and every
+# collided episode of the table collides again with it (`python -m selfevo_lite crash-rerun --method M
+# --rho pedestrian_lookahead=yield`, `data/results/crash_rerun_<method>.json`). BC+RHO, which never
+# collides, only pays the rule's price, a little speed. That is why the runs of chapter 6 keep the
+# default (`"stopping"`): in the scenario they are trained in, the rule has a price and no benefit.
+# Avoiding a close step-out takes a lower speed near a kerb where someone waits, which is for the policy
+# to learn.
 #
 # Every addition of this section has such a price, because each is
 # conservative: the merge guard makes a lane change wait while a car two lanes over is alongside,

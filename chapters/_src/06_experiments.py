@@ -168,8 +168,9 @@ if results:
 # about 7.8 m/s on average, under the cautious speed $v_c$ = 8 m/s at which every close step-out leaves
 # room to stop (chapter 1). RL+RHO and the proposed method collide in about one episode in twenty,
 # almost every time with a pedestrian who stepped out inside their stopping distance (once, for RL+RHO,
-# a car that cut into the ego's front as it stood braking), and they drive fastest, arriving in about 34
-# s against the rule driver's 44 s and BC+RHO's 54 s. Against the paper's claims:
+# a car that cut into the ego's front as it stood braking), and they drive fastest: the proposed method
+# arrives in about 34 s and RL+RHO in 37 s, against the rule driver's 44 s and BC+RHO's 54 s. Against
+# the paper's claims:
 #
 # * **The proposed method does not reach the paper's 0 %.** Its collision rate does not separate from
 #   RL+RHO's, the rule driver's or even BC+RHO's at this sample size, and lies below RL's.
@@ -178,9 +179,12 @@ if results:
 # * **RL is not the fastest** here: the two methods whose speed the optimiser keeps collision-free
 #   within its horizon drive faster, and RL, fastest in the paper, is also the one that collides most.
 # * **Time to destination.** The proposed method arrives sooner than every method that collides no more
-#   often than it (the rule driver and BC+RHO; both intervals separate), and as soon as RL+RHO, from
-#   which no metric separates it: the lead the paper claims over the other baselines holds, the lead
-#   over RL+RHO, which the paper does not have, is not shown.
+#   often than it (the rule driver and BC+RHO): the lead the paper claims over those baselines holds.
+#   With every seed pooled it also arrives sooner than RL+RHO, which the paper does not have, at the
+#   same collision rate (the section on the scenario below sets the two against each other), but that
+#   lead is one run's: RL+RHO's third seed drives slower than its first two and runs out of time in 14
+#   of its episodes a few metres short of the destination, and its first two arrive as soon as the
+#   proposed method's.
 #
 # ## Looking at a failure
 #
@@ -308,14 +312,16 @@ for label, r, paper in CALIBRATED:
 # * RL+RHO and the proposed method collide in a few per cent of the episodes, all but one of them close
 #   step-outs (the one: a car that cut into RL+RHO's ego as it stood braking). The optimiser keeps them
 #   on the road and clear of traffic, but no optimiser stops a car at 13 m/s for a pedestrian who steps
-#   out inside its stopping distance, and both learnt to drive faster than the rule driver.
+#   out inside its stopping distance, and both learnt to drive faster than the rule driver. RL+RHO's
+#   default runs also time out now and then, nearly all of them its seed 2 (below).
 #
-# The learned rows are runs of 200k decisions, with the default preset (the table's runs,
-# `data/runs/`) or the fast one (`data/runs_fast/`; the section on cost below compares the two): where
-# a row names several seeds, their policies pooled, each on the same 300 episodes (the collisions
-# column counts them over all of the row's seeds). The comparisons that follow take the run of seed 0
-# of each preset. The learning curves of the fast runs (the default preset's are the chapter's first
-# figure), and a line per run of either preset, on its periodic evaluations and its training episodes:
+# The learned rows are runs of 200k decisions, with the default preset (the table's runs, `data/runs/`)
+# or the fast one (`data/runs_fast/`; the section on cost below compares the two): where a row names
+# several seeds, their policies pooled, each on the same 300 episodes (the collisions column counts them
+# over all of the row's seeds). The comparisons that follow take the run of seed 0 of each preset, then
+# the default preset's seeds pooled. The learning curves of the fast runs (the default preset's are the
+# chapter's first figure), and a line per run of either preset, on its periodic evaluations and its
+# training episodes:
 
 # %%
 fast_runs = plots.load_runs(paths.DATA / "runs_fast")
@@ -349,7 +355,9 @@ for pr, pruns in preset_runs.items():
 # %% [markdown]
 # The proposed run against each other method's run of the same preset and seed, on the same episodes:
 # a metric *separates* when the two 95 % intervals do not overlap (`results_table.agreement`), and
-# "higher"/"lower" is the first evaluation's side.
+# "higher"/"lower" is the first evaluation's side; then the two RHO methods with every default-preset
+# seed pooled, as the table pools them, the episodes of each run that ran out of time, and the mean λ of
+# every proposed policy per context.
 
 # %%
 def crash_kinds(ev: dict) -> str:
@@ -384,6 +392,17 @@ for pr, evs in first_seed.items():  # the proposed run against each other method
         if m != "proposed" and "proposed" in evs and ev["train_seeds"] == evs["proposed"]["train_seeds"]:
             show_agreement(f"Proposed vs {agents.LABELS[m]} ({pr} preset, seed "
                            f"{ev['train_seeds'][0]}):", evs["proposed"], ev)
+default_evs = by_preset["default"]
+if {"proposed", "rl_rho"} <= default_evs.keys():  # the table's pair of RHO methods, every default seed pooled
+    show_agreement(f"Proposed vs RL+RHO (default preset, seeds {default_evs['proposed']['train_seeds']} pooled, "
+                   "all 300 episodes of each):", default_evs["proposed"], default_evs["rl_rho"])
+for m, ev in default_evs.items():  # the episodes that ran out of time: neither a collision nor an arrival
+    for s in ev["train_seeds"]:
+        out = [r for r in ev["episode_records"] if r["train_seed"] == s and not (r["crashed"] or r["arrived"])]
+        if out:
+            done = [r["route_completion"] for r in out]
+            print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
+                  f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route")
 for pr, evs in by_preset.items():  # chapter 3's λ per context, for every proposed policy
     for ps in evs.get("proposed", {}).get("per_seed", []):
         print(f"Proposed (seed {ps['train_seed']}, {pr}), mean λ per context: "
@@ -392,40 +411,46 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 
 # %% [markdown]
 # Trained where the close step-outs are, the proposed method does not reach the paper's 0 %: its
-# collisions are close step-outs, at a speed above the rule driver's and a mean λ near 0.9 in every
-# context, pedestrians included (with either preset and either seed), so it leans on its own action, not
-# on the basic model's (which, driven alone as BC+RHO, never collides there): the paper's λ → 0 where
-# the basic model is good does not happen, even where the basic model is the safer driver. Its periodic
-# evaluations have collisions in the second half of the run as in the first: over 200k decisions it did
-# not learn to slow down for what it cannot see. The default-preset run of the same seed shows that five
-# fixed episodes cannot tell whether it did: none of its periodic evaluations in the second half of the
-# run has a collision, yet it collides in 22 of the 300 held-out episodes (its row above), all close
+# collisions are close step-outs, at a speed above the rule driver's. Two of its three default seeds and
+# the fast run keep a mean λ near 0.9 in every context, pedestrians included, so they lean on their own
+# action, not on the basic model's (which, driven alone as BC+RHO, never collides there); the third
+# (seed 2) leans on the basic model more, most of all beside traffic (the lines above), and drives as
+# fast and collides as often as seed 1 all the same. In none of them does the paper's λ → 0 where the
+# basic model is good happen, even where the basic model is the safer driver. Its periodic evaluations
+# have collisions in the second half of the run as in the first: over 200k decisions it did not learn to
+# slow down for what it cannot see. The default-preset run of the same seed shows that five fixed
+# episodes cannot tell whether it did: none of its periodic evaluations in the second half of the run
+# has a collision, yet it collides in 22 of the 300 held-out episodes (its row above), all close
 # step-outs, and its training episodes end in a collision more often in its last 25k decisions than in
-# its first. Its second seed collides in 10 of the same 300 episodes, at the same speed, and no metric
-# separates the two seeds (the section on cost below): 22 and 10 are two draws of one method. With the
-# fast preset, RL+RHO, trained the same way without a basic model, collides exactly as often, all of
-# them close step-outs too (about half of them in the same episodes), and arrives as often; the proposed
-# policy drives faster and arrives sooner, and on 300 episodes those two intervals separate. The default
-# preset's runs of the same seed do not repeat that lead: there RL+RHO collides in 13 of the 300
-# episodes against the proposed run's 22, drives as fast and arrives as soon, and no metric separates
-# the two. So in this scenario the paper's claim of fewer collisions for the basic model is not borne
-# out: the optimiser alone gives a SAC policy the same safety. The speed that the basic model seemed to
-# add at the same collision rate, which made the proposed method the quickest to arrive of every method
-# in the table that collides no more often than it (the paper's own ranking on time), shows in one
-# preset's pair and not in the other's, and the table, which pools two default-preset seeds of each, has
-# the two arriving equally soon: it is not shown. The dotted line of each return figure marks where
-# proposed first reaches RL+RHO's final return (both averaged over `plots.REACH_WINDOW` evaluations,
-# since one evaluation of 5 episodes moves by a tenth with a single collision); it falls at the same
-# early step with either preset (printed below the figures), because both curves start at the return of
-# an arrival, so that mark says little about learning efficiency here. RL+RHO's default run shows the
-# same limit of the periodic evaluations as the proposed one, the other way round: more of them have a
-# collision in the second half of the run than in the first (its line above), yet on the 300 held-out
-# episodes it collides in 13, and its second seed in 11, as few as the proposed method's second seed
-# (10; the intervals of all four runs with the RHO overlap). RL, with the finer steering, is still the
-# method that collides most, as in the paper, and about a third of its collisions are the road edge. One
-# seed of each preset is one sample of each method: the intervals say what 300 episodes of one policy
-# separate, not how far another seed would land (the section on cost below measures that for every
-# method).
+# its first. Its seeds 1 and 2 collide in 10 each of the same 300 episodes, at the same speed, and no
+# metric separates any two of the three seeds (the section on cost below): 22 and 10 are draws of one
+# method. With the fast preset, RL+RHO, trained the same way without a basic model, collides exactly as
+# often, all of them close step-outs too (about half of them in the same episodes), and arrives as
+# often; the proposed policy drives faster and arrives sooner, and on 300 episodes those two intervals
+# separate. The default preset's runs of the same seed do not repeat that lead: there RL+RHO collides in
+# 13 of the 300 episodes against the proposed run's 22, drives as fast and arrives as soon, and no
+# metric separates the two. Over all three default seeds the two collide equally often (42 of 900
+# episodes each, the scenario's table above). So in this scenario the paper's claim of fewer collisions
+# for the basic model is not borne out: the optimiser alone gives a SAC policy the same safety. The
+# speed that the basic model seemed to add at the same collision rate shows in one preset's pair and not
+# in the other's. With the three default seeds pooled, as the table pools them, the proposed method
+# drives faster and arrives sooner (the comparison above), but the difference is one RL+RHO run's: its
+# seed 2 drives slower than its seeds 0 and 1 and arrives later (the section on cost below), and 14 of
+# its episodes run out of time a few metres short of the destination, where seeds 0 and 1 arrive as soon
+# as the proposed runs do. The three proposed seeds agree with each other on every metric and RL+RHO's
+# do not; whether the basic model keeps SAC out of such a slow driver, three seeds cannot say. The
+# dotted line of each return figure marks where proposed first reaches RL+RHO's final return (both
+# averaged over `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth
+# with a single collision); it falls at the same early step with either preset (printed below the
+# figures), because both curves start at the return of an arrival, so that mark says little about
+# learning efficiency here. RL+RHO's default run shows the same limit of the periodic evaluations as the
+# proposed one, the other way round: more of them have a collision in the second half of the run than in
+# the first (its line above), yet on the 300 held-out episodes it collides in 13, and its seeds 1 and 2
+# in 11 and 18, against the proposed seeds' 22, 10 and 10 (the intervals of all six default runs with
+# the RHO overlap). RL, with the finer steering, is still the method that collides most, as in the
+# paper, and about a third of its collisions are the road edge. One seed of each preset is one sample of
+# each method: the intervals say what 300 episodes of one policy separate, not how far another seed
+# would land (the section on cost below measures that for every method).
 #
 # ### The first evaluation: the proposed method at step 0
 #
@@ -879,22 +904,23 @@ for m in dict.fromkeys(m for m, _, _ in seed_spread):
 # differs is η, whose grid the default run keeps coarser (a mean n of 3.5 against 8.9). Their training
 # episodes (the figure of pairs) keep close in speed and collisions all the way. One pair that agrees does
 # not make the presets equivalent, though: RL's first pair parted on collisions and its second on speed,
-# so a single seed can agree by chance where the next parts. The proposed method's two default seeds do
-# not separate from each other either (22 and 10 collisions, the same speed and time), and the fast run
-# lies among them on every metric: for this method the preset's difference is within the spread from
-# seed to seed.
+# so a single seed can agree by chance where the next parts. The proposed method's three default seeds
+# do not separate from each other either (22, 10 and 10 collisions, the same speed and time), and the
+# fast run lies among them on every metric: for this method the preset's difference is within the
+# spread from seed to seed.
 #
 # RL+RHO's pair (seed 0) separates on speed alone: its fast run drives slower than its default run, with
 # as many collisions (15 and 13 of the 300 episodes, all close step-outs) and arrivals, and a time to
 # destination inside the intervals. Their training episodes keep within a metre per second of each other
 # and at the same collision share all the way (the figure of pairs), so the difference is in where the
 # deterministic policy ends, not in how it got there. It is the second pair, after RL's seed 1, whose
-# fast run ends slower; RL's seed 0 ends faster. RL+RHO's two default seeds differ from each other in
-# speed too (13.2 and 12.4 m/s), and the fast run lies among them on every metric: as for the proposed
-# method, the preset's difference is within the spread from seed to seed. Of the four fast runs, three
-# lie among their method's default seeds on every metric and one, RL's seed 1, beyond all of them in
-# speed and time, which is the verdict above: the fast preset has not been shown to reach the default's
-# final evaluation.
+# fast run ends slower; RL's seed 0 ends faster. RL+RHO's three default seeds differ from each other in
+# speed too (13.2, 12.4 and 10.5 m/s), seed 2 the slowest, arriving later than both others and less
+# often than seed 0 (it runs out of time in 14 episodes), and the fast run lies among them on every
+# metric: as for the proposed method, the preset's difference is within the spread from seed to seed. Of
+# the four fast runs, three lie among their method's default seeds on every metric and one, RL's seed 1,
+# beyond all of them in speed and time, which is the verdict above: the fast preset has not been shown
+# to reach the default's final evaluation.
 
 # %% [markdown]
 # ## Exercises

@@ -324,8 +324,19 @@ for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
         print(f"proposed {label:22s} training seed {s['train_seed']} ({s['policy_steps']} decisions): "
               f"{s['episodes_total']} episodes, {s['collisions']} collisions, arrival {s['success_rate']:.0%}, "
               f"mean speed {s['avg_speed']['mean']:.2f} m/s, detour decisions {s.get('rho_detour_decisions')}")
+        for e in res["episode_records"]:  # what each collision was, read from its final scene
+            if e["train_seed"] == s["train_seed"] and e["crashed"]:
+                c = e["crash"]
+                print(f"    variant {e['seed']}: {c['cause']}, ego at {c['ego_speed_mps']:.1f} m/s, "
+                      f"the other at {c['other_speed_mps']:.1f} m/s")
 
 # %% [markdown]
+# A collision at an ego speed of 0 is a pedestrian who walked into the side of the standing car: the
+# course keeps the gated variant's pedestrian rules (`scenarios.PEDESTRIAN_RULES`), which count every
+# touch of a pedestrian, where the calibrated scenario the policies trained in counts only a touch the
+# ego drives into (`pedestrian_at_fault_only`), so a policy learned there was never penalised for
+# stopping where a pedestrian still has to cross.
+#
 # ### Why a policy stops short (without the detour)
 #
 # Where a training seed's policy did not arrive on some variant without the detour, the next cell drives
