@@ -40,7 +40,8 @@ from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_tabl
 from selfevo_lite.evaluation import (evaluate, evaluation_of_seeds, seed_parts, shipped_policies,
                                      truncate_evaluation)
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
-from selfevo_lite.kinematics import bicycle_rollout
+from selfevo_lite.env import EGO_LENGTH_M
+from selfevo_lite.kinematics import DT_S, bicycle_rollout
 from selfevo_lite.reward import discounted_return_estimate
 from selfevo_lite.training import Trainer, read_csv, run_decisions
 
@@ -353,11 +354,11 @@ for pr, pruns in preset_runs.items():
         print(f"{pr} preset: proposed first reaches RL+RHO's final return at {reach:,} decisions")
 
 # %% [markdown]
-# The proposed run against each other method's run of the same preset and seed, on the same episodes:
-# a metric *separates* when the two 95 % intervals do not overlap (`results_table.agreement`), and
+# The proposed run against each other method's run of the same preset and seed, on the same episodes: a
+# metric *separates* when the two 95 % intervals do not overlap (`results_table.agreement`), and
 # "higher"/"lower" is the first evaluation's side; then the two RHO methods with every default-preset
-# seed pooled, as the table pools them, the episodes of each run that ran out of time, and the mean λ of
-# every proposed policy per context.
+# seed pooled, as the table pools them, the episodes of each run that ran out of time (the first of each
+# driven again), and the mean λ of every proposed policy per context.
 
 # %%
 def crash_kinds(ev: dict) -> str:
@@ -396,13 +397,56 @@ default_evs = by_preset["default"]
 if {"proposed", "rl_rho"} <= default_evs.keys():  # the table's pair of RHO methods, every default seed pooled
     show_agreement(f"Proposed vs RL+RHO (default preset, seeds {default_evs['proposed']['train_seeds']} pooled, "
                    "all 300 episodes of each):", default_evs["proposed"], default_evs["rl_rho"])
+STALL_MPS = 1.0  # below this speed for the rest of an episode, the ego has stalled
+
+
+def replay_stall(m: str, s: int, episode_seed: int) -> str:
+    """Drive one timed-out evaluation episode again with the shipped policy of ``m``, seed ``s`` (the
+    evaluation is deterministic, so it is the same episode) and say where the ego fell below STALL_MPS
+    for good, how far from the destination it ended, and the v_f that a_mix asked for from then on."""
+    pol = agents.default_policy_path(m, s)
+    policy, trained = agents.load_policy(pol)
+    env = agents.make_env(m, policy.meta.get("env", book_env_config()), policy.meta.get("wrapper", {}),
+                          basic_model=agents.policy_basic_model(m, policy.meta), rho=trained)
+    agent = agents.make_agent(m, policy)
+    obs, _ = env.reset(seed=episode_seed)
+    x, v, v_f, side = [], [], [], []  # per decision, after it: the ego's x (m), speed (m/s), a_mix's v_f
+    # (m/s) and how far to the side of the ego its snapped lateral target lies (m)
+    while True:
+        obs, _, term, trunc, info = env.step(agent.act(obs, env))
+        ego = env.unwrapped.scene().ego
+        x.append(ego.x)
+        v.append(ego.speed)
+        d = info[mixing.DECISION_KEY]
+        v_f.append(d.a_mix[0])
+        side.append(abs(d.d_closest - ego.y))
+        if term or trunc:
+            break
+    e_cfg = env.unwrapped.env_cfg
+    goal = e_cfg.road_length_m - EGO_LENGTH_M / 2  # the ego's x when its front arrives
+    near = sum(abs(p.x - x[-1]) < 40 for p in env.unwrapped.scene().participants)
+    k = next((i for i in range(len(v)) if max(v[i:]) < STALL_MPS), None)
+    if k is None:
+        return f"episode {episode_seed}: it never stalled, and ended {goal - x[-1]:.1f} m before the destination"
+    t_s = (k + 1) * e_cfg.decision_steps * DT_S
+    return (f"episode {episode_seed}: below {STALL_MPS} m/s for good from t = {t_s:.1f} s, "
+            f"{goal - x[k]:.1f} m before the destination; ended {goal - x[-1]:.1f} m before it, a_mix asking for "
+            f"v_f = {np.mean(v_f[k:]):.2f} m/s meanwhile with a lateral target {np.mean(side[k:]):.1f} m to the side, "
+            f"{near} road users within 40 m at the end")
+
+
 for m, ev in default_evs.items():  # the episodes that ran out of time: neither a collision nor an arrival
     for s in ev["train_seeds"]:
         out = [r for r in ev["episode_records"] if r["train_seed"] == s and not (r["crashed"] or r["arrived"])]
         if out:
             done = [r["route_completion"] for r in out]
             print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
-                  f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route")
+                  f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route;"
+                  f" the first, driven again: " + replay_stall(m, s, out[0]["seed"]))
+        train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
+        if out and train_eps:
+            n_out = sum(not (float(e["crashed"]) or float(e["arrived"])) for e in train_eps)
+            print(f"   its training episodes: {n_out} of {len(train_eps)} timed out")
 for pr, evs in by_preset.items():  # chapter 3's λ per context, for every proposed policy
     for ps in evs.get("proposed", {}).get("per_seed", []):
         print(f"Proposed (seed {ps['train_seed']}, {pr}), mean λ per context: "
@@ -451,6 +495,16 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 # paper, and about a third of its collisions are the road edge. One seed of each preset is one sample of
 # each method: the intervals say what 300 episodes of one policy separate, not how far another seed
 # would land (the section on cost below measures that for every method).
+#
+# **The runs that time out.** RL+RHO's timed-out episodes all end with 97–99.9 % of the route behind
+# them (the lines above), and the first of each run, driven again, shows how: on an empty road within 20
+# m of the destination the ego falls below 1 m/s and stays there until the 90 s run out. Seed 2's policy
+# asks for a crawl (v_f ≈ 0.3 m/s) and creeps to within a few decimetres of the line; seed 1's asks for
+# 1.9 m/s, but towards a lateral target two lanes over, and from a standstill the optimiser's plans
+# barely move the car. Both are fixed points of a deterministic policy: near the end of the road nothing
+# in the scene changes, so neither does the action. While they learned, the stochastic policies ran out
+# of time in 2 % (seed 1) and 0.5 % (seed 2) of their episodes; seed 2's deterministic policy does in 5
+# % of the held-out ones. No proposed episode times out.
 #
 # ### The first evaluation: the proposed method at step 0
 #
