@@ -252,6 +252,27 @@ def test_determinism_and_rebuild_agree():
     np.testing.assert_allclose(naive.solve(seq[0], v_f, d_f).controls, a.solve(seq[0], v_f, d_f).controls, atol=1e-9)
 
 
+def test_standstill_cold_start_leaves_a_standing_warm_start():
+    """A standing ego whose previous plan stood still, asked for 1.9 m/s two lanes over: warm-started from
+    that plan, IPOPT accepts the stationary point v = 0 (the plan does not move); with standstill_cold_start
+    the solve starts cold and the plan drives off. A moving ego's plans are the same with either setting."""
+    moved = {}
+    for cold in (False, True):
+        planner = rho.RecedingHorizonOptimizer({"standstill_cold_start": cold})
+        ego = EgoView(400.0, -0.2, -0.17, 0.0)
+        planner.solve(_scene(ego), 0.0, -0.2)  # stand: the plan that warm-starts the next solve
+        plan = planner.solve(_scene(ego, t=0.5), 1.9, 8.0)
+        assert plan.status == "optimal", plan.solver_status
+        moved[cold] = plan.states[-1, 0] - plan.states[0, 0]
+    assert moved[False] < 0.01 and moved[True] > 3.0, moved
+    ego, parts, v_f, d_f = SCENES["mixed"]
+    seq = [_scene(EgoView(ego.x + 1.1 * t, ego.y, ego.heading, ego.speed, ego.steering), parts, t=0.1 * t)
+           for t in range(3)]
+    a, b = rho.RecedingHorizonOptimizer(), rho.RecedingHorizonOptimizer({"standstill_cold_start": True})
+    for sc in seq:
+        np.testing.assert_array_equal(a.solve(sc, v_f, d_f).controls, b.solve(sc, v_f, d_f).controls)
+
+
 def test_fatrop_backend_agrees_with_ipopt(opt):
     fat = rho.RecedingHorizonOptimizer({"solver": "fatrop"})
     for name in ("ahead_static", "crossing"):

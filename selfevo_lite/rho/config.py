@@ -19,6 +19,7 @@ SAFE_STOPS = ("every_step", "terminal")
 FALLBACK_LATERALS = ("clearest", "nearest")
 MERGE_GUARD_CAPS = ("centre", "boundary")
 PEDESTRIAN_LOOKAHEADS = ("stopping", "horizon", "yield")
+STANDSTILL_MPS = 0.05  # m/s: a plan whose every speed is below this stands still (nuPlan's stopped threshold)
 
 
 @dataclass
@@ -58,6 +59,7 @@ class RHOConfig:
     | retry | False | – | after a failed solve, retry once cold-started with robust settings (μ_init 0.1, adaptive μ); measured to rescue almost nothing, so off |
     | lane_keep_retry | True | – | then solve once more with the nearest lane centre and min(v_f, v) as the target (abort the manoeuvre) |
     | warm_start | 'primal' | – | 'none', 'primal' (shifted previous solution) or 'primal_dual' (with multipliers) |
+    | standstill_cold_start | False | – | False: the previous plan warm-starts the next solve even when it stands still; True: a previous plan whose every speed is below STANDSTILL_MPS, while the reference asks for more, is not used and the solve starts cold (a rollout towards the reference speed). At v = 0 the bicycle's motion does not depend on steering, so a standing warm start is a stationary point that IPOPT accepts as solved, and the ego can stand for good with a target ahead of it (chapter 6's stalled RL+RHO runs); the shipped runs were trained with False |
     | mu_init | 1e-3 | – | IPOPT's initial barrier parameter (small suits warm starts; measured in the benchmark) |
     | ipopt_options | {} | – | extra IPOPT options (e.g. {'mu_strategy': 'adaptive'}) |
     | hessian | 'exact' | – | IPOPT's Hessian of the Lagrangian: 'exact', or 'gauss_newton' (the cost's constant Hessian, the constraints' curvature dropped: positive semi-definite, no inertia correction; compared in the benchmark) |
@@ -104,6 +106,7 @@ class RHOConfig:
     retry: bool = False
     lane_keep_retry: bool = True
     warm_start: str = "primal"
+    standstill_cold_start: bool = False
     mu_init: float = 1e-3
     ipopt_options: dict = field(default_factory=dict)
     hessian: str = "exact"
@@ -158,6 +161,8 @@ class RHOConfig:
         check(finite(self.mu_init) and self.mu_init > 0, C, "mu_init", self.mu_init, "a finite number > 0")
         check(isinstance(self.ipopt_options, dict), C, "ipopt_options", self.ipopt_options, "a dict")
         check(isinstance(self.verify, bool), C, "verify", self.verify, "a bool")
+        check(isinstance(self.standstill_cold_start, bool), C, "standstill_cold_start", self.standstill_cold_start,
+              "a bool")
         check(isinstance(self.recheck, bool), C, "recheck", self.recheck, "a bool")
         check(isinstance(self.soft_constraints, bool), C, "soft_constraints", self.soft_constraints, "a bool")
         check(finite(self.slack_weight) and self.slack_weight > 0, C, "slack_weight", self.slack_weight,

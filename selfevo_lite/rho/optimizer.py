@@ -18,7 +18,7 @@ import numpy as np
 
 from selfevo_lite.config import finite, from_dict
 from selfevo_lite.kinematics import _step_scalar
-from selfevo_lite.rho.config import PlanResult, RHOConfig
+from selfevo_lite.rho.config import STANDSTILL_MPS, PlanResult, RHOConfig
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS
 from selfevo_lite.rho.opti import OptiSolver
 from selfevo_lite.rho.predict import _check_plan, _ego_extents, _predict, _Pred, bicycle_rollout, road_band
@@ -373,11 +373,14 @@ class RecedingHorizonOptimizer:
         N, T = cfg.horizon_steps, cfg.dt_s
         ego = scene.ego
         prev = self._prev
+        o = nlp.NU
+        if (cfg.standstill_cold_start and prev is not None and np.max(prev["W"][:, o + 3]) < STANDSTILL_MPS
+                and ref.v[-1] >= STANDSTILL_MPS):
+            prev = None  # a standing plan is a stationary point of the NLP at v = 0: start cold instead
         if cfg.warm_start != "none" and prev is not None and not cold:
             k = int(round((scene.time_s - prev["time_s"]) / T))
             if 1 <= k < N:
                 Wp = prev["W"]
-                o = nlp.NU
                 zk = Wp[k - 1, o:o + 3] + [prev["x"], 0, 0]  # predicted ego pose at step k vs now
                 if abs(zk[0] - ego.x) < 1.0 and abs(zk[1] - ego.y) < 0.5 and abs(zk[2] - ego.heading) < 0.1:
                     W = np.zeros_like(Wp)
