@@ -481,7 +481,8 @@ compare_lookaheads(yield_sc, ("stopping", "yield"), 19.0, 0.0,
 #
 # * `proposed_200k_*`, `rl_rho_200k_*`: the shipped proposed and RL+RHO policies (200k decisions each,
 #   100 episodes per training seed), driven with the RHO they were trained with (`trained_rho`, the
-#   table's numbers) and with the yield rule (`ped_yield`).
+#   table's numbers), with the yield rule (`ped_yield`) and with `standstill_cold_start` on
+#   (`standstill_cold`: a standing plan no longer warm-starts the next solve; chapter 6's stalled runs).
 # * `bc_rho_ped_stopping`, `bc_rho_ped_yield`: BC+RHO (100 episodes), which has nothing to train, with
 #   the default RHO (the table's evaluation, `eval_bc_rho.json`) and with the yield rule.
 # * `calibrated_bc_rho_nohistory` sits beside them: the table's BC+RHO on 300 episodes, which chapters

@@ -400,14 +400,16 @@ if {"proposed", "rl_rho"} <= default_evs.keys():  # the table's pair of RHO meth
 STALL_MPS = 1.0  # below this speed for the rest of an episode, the ego has stalled
 
 
-def replay_stall(m: str, s: int, episode_seed: int) -> str:
+def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = None) -> str:
     """Drive one timed-out evaluation episode again with the shipped policy of ``m``, seed ``s`` (the
     evaluation is deterministic, so it is the same episode) and say where the ego fell below STALL_MPS
-    for good, how far from the destination it ended, and the v_f that a_mix asked for from then on."""
+    for good, how far from the destination it ended, and the v_f that a_mix asked for from then on;
+    ``rho_changes``: RHOConfig overrides on the RHO the policy was trained with."""
     pol = agents.default_policy_path(m, s)
     policy, trained = agents.load_policy(pol)
     env = agents.make_env(m, policy.meta.get("env", book_env_config()), policy.meta.get("wrapper", {}),
-                          basic_model=agents.policy_basic_model(m, policy.meta), rho=trained)
+                          basic_model=agents.policy_basic_model(m, policy.meta),
+                          rho=agents.rho_with(trained, rho_changes or {}))
     agent = agents.make_agent(m, policy)
     obs, _ = env.reset(seed=episode_seed)
     x, v, v_f, side = [], [], [], []  # per decision, after it: the ego's x (m), speed (m/s), a_mix's v_f
@@ -425,6 +427,8 @@ def replay_stall(m: str, s: int, episode_seed: int) -> str:
     e_cfg = env.unwrapped.env_cfg
     goal = e_cfg.road_length_m - EGO_LENGTH_M / 2  # the ego's x when its front arrives
     near = sum(abs(p.x - x[-1]) < 40 for p in env.unwrapped.scene().participants)
+    if info["arrived"]:
+        return f"episode {episode_seed}: arrived after {len(x) * e_cfg.decision_steps * DT_S:.1f} s"
     k = next((i for i in range(len(v)) if max(v[i:]) < STALL_MPS), None)
     if k is None:
         return f"episode {episode_seed}: it never stalled, and ended {goal - x[-1]:.1f} m before the destination"
@@ -443,6 +447,8 @@ for m, ev in default_evs.items():  # the episodes that ran out of time: neither 
             print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
                   f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route;"
                   f" the first, driven again: " + replay_stall(m, s, out[0]["seed"]))
+            print("   the same with standstill_cold_start: "
+                  + replay_stall(m, s, out[0]["seed"], {"standstill_cold_start": True}))
         train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
         if out and train_eps:
             n_out = sum(not (float(e["crashed"]) or float(e["arrived"])) for e in train_eps)
@@ -505,6 +511,17 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 # in the scene changes, so neither does the action. While they learned, the stochastic policies ran out
 # of time in 2 % (seed 1) and 0.5 % (seed 2) of their episodes; seed 2's deterministic policy does in 5
 # % of the held-out ones. No proposed episode times out.
+#
+# Seed 1's stall is the optimiser's doing. Each solve is warm-started from the previous plan, shifted by
+# a decision; once the ego stands, that plan stands too, and at v = 0 the bicycle's motion does not
+# depend on its steering, so standing still is a stationary point of the NLP, which IPOPT reports as
+# solved (no fallback, no cold retry). `RHOConfig.standstill_cold_start` starts such a solve cold (a
+# rollout towards the reference speed) instead; driven with it, the same policy leaves episode 1020 at
+# once and arrives (the lines above). Over the table's episodes it rescues only that one (chapter 5's
+# `standstill_cold` ablation lines: RL+RHO arrives in 93.3 % of them instead of 93.0 %, with the same 15
+# collisions; the proposed method's evaluation does not change). The other five stall with it too; the
+# first of seed 2's asks for a crawl, which no optimiser should overrule. The book's runs keep the RHO
+# they were trained with.
 #
 # ### The first evaluation: the proposed method at step 0
 #
