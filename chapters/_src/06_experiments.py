@@ -449,10 +449,10 @@ for m, ev in default_evs.items():  # the episodes that ran out of time: neither 
                   f" the first, driven again: " + replay_stall(m, s, out[0]["seed"]))
             print("   the same with standstill_cold_start: "
                   + replay_stall(m, s, out[0]["seed"], {"standstill_cold_start": True}))
-        train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
-        if out and train_eps:
-            n_out = sum(not (float(e["crashed"]) or float(e["arrived"])) for e in train_eps)
-            print(f"   its training episodes: {n_out} of {len(train_eps)} timed out")
+            train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
+            if train_eps:
+                n_out = sum(not (float(e["crashed"]) or float(e["arrived"])) for e in train_eps)
+                print(f"   its training episodes: {n_out} of {len(train_eps)} timed out")
 for pr, evs in by_preset.items():  # chapter 3's λ per context, for every proposed policy
     for ps in evs.get("proposed", {}).get("per_seed", []):
         print(f"Proposed (seed {ps['train_seed']}, {pr}), mean λ per context: "
