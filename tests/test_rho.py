@@ -273,6 +273,39 @@ def test_standstill_cold_start_leaves_a_standing_warm_start():
         np.testing.assert_array_equal(a.solve(sc, v_f, d_f).controls, b.solve(sc, v_f, d_f).controls)
 
 
+def test_objective_with_min_speed_tells_an_optimum_from_a_stationary_point():
+    """Two standing egos on an empty road (chapter 6's stalled RL+RHO episodes). One points 27° away from its
+    lateral target 2.2 m to the side: within the 2 s horizon every plan that moves takes it further from the
+    target, so standing is the NLP's optimum and every speed bound costs more. The other was warm-started from
+    a standing plan and asked for 1.9 m/s two lanes over: the solver stops at the stationary point v = 0, and
+    a bound that makes the plan move finds a lower J. A moving plan that meets the bound keeps its J."""
+    planner = rho.RecedingHorizonOptimizer({"standstill_cold_start": True})
+    j0, status0 = planner.objective_with_min_speed(1.0)
+    assert math.isnan(planner.last_objective) and math.isnan(j0) and status0 == "no solve"
+    plan = planner.solve(_scene(EgoView(427.0, 2.22, 0.477, 0.0)), 1.7, 0.0)  # cold: nothing to warm-start from
+    assert plan.status == "optimal", plan.solver_status
+    assert plan.states[-1, 0] - plan.states[0, 0] < 0.01  # it stands
+    j = planner.last_objective
+    for v_min in (0.5, 1.0, 2.0):
+        j_moving, status = planner.objective_with_min_speed(v_min, from_step=10)
+        assert status == "Solve_Succeeded" and j_moving > j + 1.0, (v_min, j, j_moving)
+    trapped = rho.RecedingHorizonOptimizer()  # standstill_cold_start off: the standing plan warm-starts
+    ego = EgoView(400.0, -0.2, -0.17, 0.0)
+    trapped.solve(_scene(ego), 0.0, -0.2)
+    plan = trapped.solve(_scene(ego, t=0.5), 1.9, 8.0)
+    assert plan.status == "optimal" and plan.states[-1, 0] - plan.states[0, 0] < 0.01
+    j_moving, status = trapped.objective_with_min_speed(2.0, from_step=10)
+    assert status == "Solve_Succeeded" and j_moving < trapped.last_objective - 1.0, (trapped.last_objective, j_moving)
+    ego, parts, v_f, d_f = SCENES["mixed"]
+    planner.reset()
+    plan = planner.solve(_scene(ego, parts), v_f, d_f)
+    v_min = float(np.min(plan.controls[9:, 0])) - 0.05  # already met by the plan from step 10 on
+    j_met, status = planner.objective_with_min_speed(v_min, from_step=10)
+    assert status == "Solve_Succeeded" and j_met == pytest.approx(planner.last_objective, rel=1e-3, abs=1e-3)
+    with pytest.raises(ValueError, match="from_step"):
+        planner.objective_with_min_speed(1.0, from_step=0)
+
+
 def test_fatrop_backend_agrees_with_ipopt(opt):
     fat = rho.RecedingHorizonOptimizer({"solver": "fatrop"})
     for name in ("ahead_static", "crossing"):

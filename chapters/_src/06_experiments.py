@@ -37,6 +37,7 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_table, stats
+from selfevo_lite.rho import RecedingHorizonOptimizer
 from selfevo_lite.evaluation import (evaluate, evaluation_of_seeds, seed_parts, shipped_policies,
                                      truncate_evaluation)
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
@@ -400,16 +401,37 @@ if {"proposed", "rl_rho"} <= default_evs.keys():  # the table's pair of RHO meth
 STALL_MPS = 1.0  # below this speed for the rest of an episode, the ego has stalled
 
 
-def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = None) -> str:
+FORCED_MPS, FORCED_FROM = (0.5, 1.0, 2.0, 3.0), 10  # speed bounds (m/s) from step 10 on: plans made to move
+
+
+def stall_costs(planner: RecedingHorizonOptimizer, scene, v_f: float, d_f: float) -> str:
+    """Is the optimiser's last plan the optimum of its NLP? Its objective J against a cold-started solve of
+    the same scene and target and against the same NLP with the speeds from step FORCED_FROM on bounded
+    below by each of FORCED_MPS (the NLP is not convex: each finds a plan, none is sure to be the best)."""
+    j_last = planner.last_objective
+    planner.reset()
+    cold = planner.solve(scene, v_f, d_f)
+    j_cold = planner.last_objective
+    forced = [planner.objective_with_min_speed(v, FORCED_FROM) for v in FORCED_MPS]
+    found = [j_cold] + [j for j, status in forced if status == "Solve_Succeeded"]
+    verdict = ("no plan found costs less: standing is what the cost asks for" if j_last <= min(found) + 1e-3
+               else f"a plan that moves costs less (J = {min(found):.1f}): the solver stopped at a stationary point")
+    return (f"J of the last plan {j_last:.1f}; cold-started {j_cold:.1f} (moves "
+            f"{cold.states[-1, 0] - cold.states[0, 0]:.1f} m); with v ≥ " + ", ".join(
+                f"{v:g}: {j:.1f}" for v, (j, _) in zip(FORCED_MPS, forced)) + f" m/s from step {FORCED_FROM}; {verdict}")
+
+
+def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = None) -> tuple[bool, str]:
     """Drive one timed-out evaluation episode again with the shipped policy of ``m``, seed ``s`` (the
-    evaluation is deterministic, so it is the same episode) and say where the ego fell below STALL_MPS
-    for good, how far from the destination it ended, and the v_f that a_mix asked for from then on;
+    evaluation is deterministic, so it is the same episode); (arrived, what happened): where the ego fell
+    below STALL_MPS for good, how far from the destination it ended, the v_f that a_mix asked for from then
+    on, and whether the optimiser's last plan is the optimum of its NLP (:func:`stall_costs`);
     ``rho_changes``: RHOConfig overrides on the RHO the policy was trained with."""
     pol = agents.default_policy_path(m, s)
     policy, trained = agents.load_policy(pol)
+    planner = RecedingHorizonOptimizer(agents.rho_with(trained, rho_changes or {}))
     env = agents.make_env(m, policy.meta.get("env", book_env_config()), policy.meta.get("wrapper", {}),
-                          basic_model=agents.policy_basic_model(m, policy.meta),
-                          rho=agents.rho_with(trained, rho_changes or {}))
+                          basic_model=agents.policy_basic_model(m, policy.meta), planner=planner)
     agent = agents.make_agent(m, policy)
     obs, _ = env.reset(seed=episode_seed)
     x, v, v_f, side = [], [], [], []  # per decision, after it: the ego's x (m), speed (m/s), a_mix's v_f
@@ -428,15 +450,17 @@ def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = N
     goal = e_cfg.road_length_m - EGO_LENGTH_M / 2  # the ego's x when its front arrives
     near = sum(abs(p.x - x[-1]) < 40 for p in env.unwrapped.scene().participants)
     if info["arrived"]:
-        return f"episode {episode_seed}: arrived after {len(x) * e_cfg.decision_steps * DT_S:.1f} s"
+        return True, f"episode {episode_seed}: arrived after {len(x) * e_cfg.decision_steps * DT_S:.1f} s"
     k = next((i for i in range(len(v)) if max(v[i:]) < STALL_MPS), None)
     if k is None:
-        return f"episode {episode_seed}: it never stalled, and ended {goal - x[-1]:.1f} m before the destination"
+        return False, f"episode {episode_seed}: it never stalled, and ended {goal - x[-1]:.1f} m before the destination"
     t_s = (k + 1) * e_cfg.decision_steps * DT_S
-    return (f"episode {episode_seed}: below {STALL_MPS} m/s for good from t = {t_s:.1f} s, "
-            f"{goal - x[k]:.1f} m before the destination; ended {goal - x[-1]:.1f} m before it, a_mix asking for "
-            f"v_f = {np.mean(v_f[k:]):.2f} m/s meanwhile with a lateral target {np.mean(side[k:]):.1f} m to the side, "
-            f"{near} road users within 40 m at the end")
+    scene = env.unwrapped.scene()
+    return False, (f"episode {episode_seed}: below {STALL_MPS} m/s for good from t = {t_s:.1f} s, "
+                   f"{goal - x[k]:.1f} m before the destination; ended {goal - x[-1]:.1f} m before it, heading "
+                   f"{np.degrees(scene.ego.heading):.0f}°, a_mix asking for v_f = {np.mean(v_f[k:]):.2f} m/s meanwhile with a "
+                   f"lateral target {np.mean(side[k:]):.1f} m to the side, {near} road users within 40 m at the end.\n"
+                   f"      At the end: " + stall_costs(planner, scene, float(d.a_mix[0]), float(d.d_closest)))
 
 
 for m, ev in default_evs.items():  # the episodes that ran out of time: neither a collision nor an arrival
@@ -446,9 +470,12 @@ for m, ev in default_evs.items():  # the episodes that ran out of time: neither 
             done = [r["route_completion"] for r in out]
             print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
                   f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route;"
-                  f" the first, driven again: " + replay_stall(m, s, out[0]["seed"]))
-            print("   the same with standstill_cold_start: "
-                  + replay_stall(m, s, out[0]["seed"], {"standstill_cold_start": True}))
+                  f" the first, driven again: " + replay_stall(m, s, out[0]["seed"])[1])
+            for r in out:  # with standstill_cold_start, until one stalls all the same
+                arrived, text = replay_stall(m, s, r["seed"], {"standstill_cold_start": True})
+                print("   with standstill_cold_start: " + text)
+                if not arrived:
+                    break
             train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
             if train_eps:
                 n_out = sum(not (float(e["crashed"]) or float(e["arrived"])) for e in train_eps)
@@ -515,13 +542,26 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 # Seed 1's stall is the optimiser's doing. Each solve is warm-started from the previous plan, shifted by
 # a decision; once the ego stands, that plan stands too, and at v = 0 the bicycle's motion does not
 # depend on its steering, so standing still is a stationary point of the NLP, which IPOPT reports as
-# solved (no fallback, no cold retry). `RHOConfig.standstill_cold_start` starts such a solve cold (a
-# rollout towards the reference speed) instead; driven with it, the same policy leaves episode 1020 at
-# once and arrives (the lines above). Over the table's episodes it rescues only that one (chapter 5's
-# `standstill_cold` ablation lines: RL+RHO arrives in 93.3 % of them instead of 93.0 %, with the same 15
-# collisions; the proposed method's evaluation does not change). The other five stall with it too; the
-# first of seed 2's asks for a crawl, which no optimiser should overrule. The book's runs keep the RHO
-# they were trained with.
+# solved (no fallback, no cold retry). Each stalled replay ends by weighing the optimiser's last plan
+# against other plans for the same scene and target: its objective J, that of a cold-started solve,
+# and that of the same NLP with every speed from step 10 on bounded below by 0.5 to 3 m/s
+# (`RecedingHorizonOptimizer.last_objective` and `objective_with_min_speed`; the NLP is not convex, so
+# these find plans, not the best one). In episode 1020 the standing plan costs J ≈ 160 and the
+# cold-started plan, which drives off, ≈ 127 (the lines above): a better plan exists, and the warm start
+# keeps the solver away from it. `RHOConfig.standstill_cold_start` starts such a solve cold (a rollout
+# towards the reference speed) instead; driven with it, the same policy leaves episode 1020 at once and
+# arrives. Over the table's episodes it rescues only that one (chapter 5's `standstill_cold` ablation
+# lines: RL+RHO arrives in 93.3 % of them instead of 93.0 %, with the same 15 collisions; the proposed
+# method's evaluation does not change). The other five stall with it too, and the two the cell drives
+# (each run's first that still stalls) for another reason: no plan found costs less than the one the
+# optimiser returns. Seed 1's second timed-out episode ends half a metre before the line, the car turned
+# 27° away from the lateral target the policy keeps asking for, 2.2 m to its side; within the 2 s
+# horizon every plan that moves takes it further from that target before it can turn back, and the
+# faster it moves the more it costs, so standing is what the cost asks for. Seed 2's asks for a crawl,
+# and the crawl is what its NLP asks for. The terminal cost of a 2 s horizon knows nothing about the
+# destination, and a deterministic policy that keeps asking for the same target keeps getting the same
+# plan: these stalls are the policy's, with an optimiser that does what it is asked. The book's runs keep
+# the RHO they were trained with.
 #
 # ### The first evaluation: the proposed method at step 0
 #

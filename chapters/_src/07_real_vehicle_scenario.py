@@ -353,7 +353,10 @@ for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
 # room that the obstacle constraints and safe-stop rows do not leave, and the kinematic bicycle cannot
 # reverse. Either way the RHO does its job — it never plans into the obstacle — and the lane is the
 # policy's choice, made (or not) early enough; a policy that never saw a parked car in training has no
-# reason to make it. Last, the cell drives the same variant with the detour on.
+# reason to make it. Chapter 6 found a standing ego kept standing by the optimiser's warm start (a
+# standing previous plan is a stationary point of the NLP); the cell drives the variant again with
+# `standstill_cold_start`, which removes that trap, and it ends where it ended without. Last, the cell
+# drives the same variant with the detour on.
 
 # %%
 stuck_runs = []
@@ -396,6 +399,12 @@ for s, e, n_miss in stuck_runs:
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
           f"5 s the ego moved {moved:.2f} m: " + ("a fixed point" if spread.max() < 0.05 and moved < 0.1
                                                     else "not a fixed point"))
+    lg3 = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
+                         rho=agents.rho_with(r_used, {"standstill_cold_start": True}), max_decisions=paths.scale(120, 40))
+    o3, ego3 = lg3.outcome, lg3.ego()
+    print(f"  with standstill_cold_start (chapter 6's warm-start trap ruled out): "
+          f"{'COLLISION' if o3['crashed'] else ('arrived' if o3['arrived'] else 'not arrived')} after "
+          f"{o3['sim_time_s']:.1f} s, x = {ego3['x'][-1]:.1f} m, v = {ego3['speed'][-1]:.1f} m/s")
     if not r_used.static_detour:  # the same variant with the detour on
         lg2 = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
                              rho=agents.rho_with(r_used, {"static_detour": True}))

@@ -25,7 +25,7 @@ class OptiSolver:
     """Callable like a CasADi ``nlpsol`` (``solver(x0=, p=, lbx=, ubx=, lbg=, ubg=)`` → dict, ``.stats()``).
 
     Built once from an :class:`RHOConfig` (IPOPT only: the Opti pattern is IPOPT's); each call sets the
-    parameters, bounds and initial guess, runs ``opti.solve_limited()`` and returns x, g, lam_g, lam_x
+    parameters, bounds and initial guess, runs ``opti.solve_limited()`` and returns x, g, f, lam_g, lam_x
     (x and g as arrays, the last iterate if IPOPT stopped early; no multipliers).
     """
 
@@ -52,7 +52,7 @@ class OptiSolver:
         sol = opti.solve_limited()
         self._stats = dict(sol.stats())
         return {"x": np.asarray(sol.value(nlp.w)).reshape(-1), "g": np.asarray(sol.value(nlp.g)).reshape(-1),
-                "lam_g": None, "lam_x": None}
+                "f": float(sol.value(opti.f)), "lam_g": None, "lam_x": None}
 
     def stats(self) -> dict:
         """The last solve's IPOPT statistics (``success``, ``return_status``, ``iter_count``, …)."""

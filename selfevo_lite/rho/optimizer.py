@@ -45,6 +45,10 @@ class RecedingHorizonOptimizer:
     [v, δ_f] are CasADi SX symbols of that step (use ``casadi`` functions such as ``ca.tan``); the
     bounds are numbers (or arrays matching the expression). Chapter 5's exercise adds a lateral
     acceleration limit this way; ``PlanResult.active['extra']`` counts the binding rows.
+
+    After a solve, :meth:`objective_with_min_speed` asks whether the plan of the last solver call is the
+    horizon's optimum or only a stationary point: the same NLP, solved again with the planned speeds bounded
+    below (chapter 6 uses it on a car that stands for good).
     """
 
     def __init__(self, cfg: RHOConfig | dict | None = None, rebuild_every_solve: bool = False,
@@ -70,6 +74,7 @@ class RecedingHorizonOptimizer:
     def reset(self) -> None:
         """Forget the previous plan (new episode)."""
         self._prev: dict | None = None
+        self._last_call: tuple[dict, float] | None = None  # the last solver call's inputs and its objective
 
     # -- public -----------------------------------------------------------------------------------
     def solve(self, scene: Scene, v_f: float, d_f: float) -> PlanResult:
@@ -128,6 +133,38 @@ class RecedingHorizonOptimizer:
             return False
 
     # -- internals ---------------------------------------------------------------------------------
+    @property
+    def last_objective(self) -> float:
+        """J, the NLP's objective (cost units) at the solution of the last solver call; nan before any call."""
+        return math.nan if self._last_call is None else self._last_call[1]
+
+    def objective_with_min_speed(self, v_min_mps: float, from_step: int = 10) -> tuple[float, str]:
+        """The last solver call's NLP solved again with v_i ≥ ``v_min_mps`` for every step i ≥ ``from_step``.
+
+        Same scene, target, rows and initial guess; only the lower bound of the planned speeds changes (the
+        step-0 speed is the ego's, and Δv is bounded, so a bound from the first step on could be infeasible).
+        Returns (J with the bound, the solver's status); J is the NLP's objective (cost units), to compare with
+        :attr:`last_objective`. A bound the last plan already meets gives its J back. The NLP is not convex, so
+        one bounded solve finds *a* moving plan, not the best: a plan that stands is the horizon's optimum only
+        when no bound (and no cold start) finds a lower J, and a lower J found this way shows it is not
+        (chapter 6 does both). (nan, 'no solve') before any solver call. Not for the control loop (it may
+        raise on bad input).
+        """
+        if self._last_call is None:
+            return math.nan, "no solve"
+        if not (math.isfinite(v_min_mps) and v_min_mps >= 0):
+            raise ValueError(f"objective_with_min_speed: v_min_mps must be a finite speed >= 0 (m/s), got {v_min_mps}")
+        N = self.cfg.horizon_steps
+        if not (isinstance(from_step, (int, np.integer)) and 1 <= from_step <= N):
+            raise ValueError(f"objective_with_min_speed: from_step must be an integer in [1, {N}], got {from_step}")
+        args = self._last_call[0]
+        nlp = self.nlp
+        lbx = np.array(args["lbx"], dtype=float).reshape(N, nlp.NU + nlp.NZ)
+        # row i of w holds [Δu_i, z_{i+1}]: the speed of step k = i + 1 sits in row k − 1
+        lbx[from_step - 1:, nlp.NU + 3] = np.maximum(lbx[from_step - 1:, nlp.NU + 3], v_min_mps)
+        sol = nlp.solver(**dict(args, lbx=lbx.reshape(-1)))
+        return float(sol["f"]), str(nlp.solver.stats().get("return_status", "unknown"))
+
     def static_detour(self, scene: Scene, d_f: float) -> float:
         """The lateral target (m) with a lane that a static obstacle ahead blocks avoided (``static_detour``).
 
@@ -296,6 +333,7 @@ class RecedingHorizonOptimizer:
         t0 = time.perf_counter()
         sol = solver(**args)
         out["solver_ms"] = (time.perf_counter() - t0) * 1e3
+        self._last_call = (args, float(sol["f"]))
         stats = solver.stats()
         success = bool(stats.get("success", False))
         status = str(stats.get("return_status", "unknown"))
