@@ -8,7 +8,7 @@ An :class:`EpisodeLog` holds, for one episode of one method in one scenario:
 | ``meta`` | scenario, method, seed, policy (path, sha256, training steps), decision_steps, dt_s, the scenario config, command, provenance |
 | ``road`` | lanes_count, lane_width, road_length, l_min, l_max, lane_centers (m) |
 | ``frames`` | one per 0.1 s simulation step (index k, k = 0 is the reset state): ``t`` (s), ``ego`` {x, y, heading, speed, steering, accel} (m, m, rad, m/s, rad, m/s²), ``crashed``, ``parts`` [[id, kind, x, y, length, width, heading, speed, state], ...] |
-| ``plans`` | one per decision of an RHO method: ``k`` (frame index the plan starts from), ``t``, ``states`` (N_p+1, 3) predicted [x, y, φ], ``target`` [v_f, d_f], ``status``, ``fallback`` |
+| ``plans`` | one per decision of an RHO method: ``k`` (frame index the plan starts from), ``t``, ``states`` (N_p+1, 3) predicted [x, y, φ], ``target`` [v_f, d_f], ``status``, ``solver_status``, ``fallback`` |
 | ``decisions`` | one per decision: ``k``, ``t``, ``reward`` and the wrapper's ``lam``, ``eta``, ``n``, ``a_tilde``, ``a_mix``, ``d_closest``, ``context``, ``rho_status`` where present |
 | ``events`` | the scenario's events: ``t``, ``kind``, ``id``, ``x``, ``y``, ``note`` |
 | ``outcome`` | return, crashed, arrived, collided_with, off_road, sim_time_s, avg_speed_mps, decisions |
@@ -343,7 +343,7 @@ class RecordingPlanner:
 
     ``plans`` entries: ``t`` (scene time, s), ``states`` (N_p+1, 3) predicted ζ — the PlanResult's own
     ``states`` when it has them, else the controls rolled out with the same Euler bicycle — ``target``,
-    ``status``, ``fallback``.
+    ``status``, ``solver_status`` (the solver's own words, e.g. why a fallback ran), ``fallback``.
     """
 
     def __init__(self, planner: Any) -> None:
@@ -370,7 +370,7 @@ class RecordingPlanner:
                                      wheelbase=getattr(e, "wheelbase", WHEELBASE_M))
         self.plans.append({"t": float(scene.time_s), "states": np.asarray(states, dtype=float)[:, :3].copy(),
                            "target": [float(v_f), float(d_f)], "status": str(res.status),
-                           "fallback": bool(res.fallback)})
+                           "solver_status": str(res.solver_status), "fallback": bool(res.fallback)})
         return res
 
 

@@ -218,6 +218,7 @@ class PlanLike(Protocol):
 
     controls: np.ndarray  # (N_p, 2): u_i = [v (m/s), δ_f (rad)]
     status: str  # 'optimal' or the fallback taken
+    solver_status: str  # the solver's own words ('Solve_Succeeded', why a fallback ran, …)
     fallback: bool  # a fallback plan was returned
     solve_time_ms: float  # wall time of the solve (ms)
     detour_m: float  # how far the RHO's static detour moved the lateral target (m; 0: not moved)

@@ -37,6 +37,7 @@ class FakePlan:
     controls: np.ndarray
     fallback: bool = False
     status: str = "fake"
+    solver_status: str = "fake"
     solve_time_ms: float = 0.0
     detour_m: float = 0.0
     states: np.ndarray | None = None  # the fake predicts no states: the recorder rolls the controls out

@@ -353,7 +353,10 @@ for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
 # room that the obstacle constraints and safe-stop rows do not leave, and the kinematic bicycle cannot
 # reverse. Either way the RHO does its job — it never plans into the obstacle — and the lane is the
 # policy's choice, made (or not) early enough; a policy that never saw a parked car in training has no
-# reason to make it. Chapter 6 found a standing ego kept standing by the optimiser's warm start (a
+# reason to make it. The solver's status of the last plan says which rung of the fallback ladder ran: a
+# `lane_keep` plan means the requested target's NLP failed (here it runs to the iteration cap), and the
+# retry that keeps the nearest lane centre at no more than the current speed plans, from a standstill, to
+# stand — a fixed point of the optimiser's fallback, whatever the policy asks for. Chapter 6 found a standing ego kept standing by the optimiser's warm start (a
 # standing previous plan is a stationary point of the NLP); the cell drives the variant again with
 # `standstill_cold_start`, which removes that trap, and it ends where it ended without. Last, the cell
 # drives the same variant with the detour on.
@@ -386,7 +389,8 @@ for s, e, n_miss in stuck_runs:
     if lg.plans:
         reach = np.ptp(np.asarray(lg.plans[-1]["states"])[:, :2], axis=0)
         print(f"  the last RHO plan (target {np.round(lg.plans[-1]['target'], 2).tolist()}) moves the ego "
-              f"{reach[0]:.2f} m along and {reach[1]:.2f} m across the road over its horizon")
+              f"{reach[0]:.2f} m along and {reach[1]:.2f} m across the road over its horizon; "
+              f"the solver's status: {lg.plans[-1]['solver_status']}")
     last = lg.frames[-1]
     ahead = [p for p in last["parts"] if p[1] == "obstacle" and p[2] > ego["x"][-1]]
     if ahead:  # bumper to the parked car's bounding box (its rotated footprint's x extent), as the RHO sees it
