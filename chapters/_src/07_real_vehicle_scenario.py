@@ -26,6 +26,7 @@ QUICK = paths.quick()
 print("quick mode:", QUICK)
 
 # %%
+import collections
 import json
 import math
 
@@ -345,21 +346,26 @@ for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
 # $\tilde a = [v_f, d_f]$, the SAC's $a$, λ, the mixed $a_{mix}$, the grid size $n$ with the lateral
 # target it snaps to, and the RHO's status.
 # Look for a **fixed point**: once the ego stands still behind the parked car, nothing in its
-# observation changes, so a deterministic policy repeats the same action, the RHO repeats the same safe
-# plan (stay behind the obstacle), and the episode ends at the time limit. Then read the lateral target
-# the action snaps to. If it lies in the blocked lane, the policy asks for the wrong lane. If it is the
-# free lane and the RHO's last plan does not move, the RHO finds no way there from where the ego
-# stands. Our reading of why: a few metres behind the car, from standstill, a lane change needs forward
-# room that the obstacle constraints and safe-stop rows do not leave, and the kinematic bicycle cannot
-# reverse. Either way the RHO does its job — it never plans into the obstacle — and the lane is the
-# policy's choice, made (or not) early enough; a policy that never saw a parked car in training has no
-# reason to make it. The solver's status of the last plan says which rung of the fallback ladder ran: a
-# `lane_keep` plan means the requested target's NLP failed (here it runs to the iteration cap), and the
-# retry that keeps the nearest lane centre at no more than the current speed plans, from a standstill, to
-# stand — a fixed point of the optimiser's fallback, whatever the policy asks for. Chapter 6 found a standing ego kept standing by the optimiser's warm start (a
-# standing previous plan is a stationary point of the NLP); the cell drives the variant again with
-# `standstill_cold_start`, which removes that trap, and it ends where it ended without. Last, the cell
-# drives the same variant with the detour on.
+# observation changes, so a deterministic policy repeats the same action, the RHO repeats the same
+# plan, and the episode ends at the time limit. Then read the lateral target the action snaps to and
+# the solver's status of the last plan. If the target lies in a lane the parked car blocks and the plan
+# is `optimal`, the RHO plans what it is asked (stay behind the car in that lane): the policy asks for
+# the wrong lane. If the plan is `fallback_lane_keep`, the requested target's NLP failed (the status in
+# brackets says how), and the next rung of the fallback ladder keeps the nearest lane centre at no more
+# than the current speed, which from a standstill is a plan to stand, whatever the policy asks for: a
+# fixed point of the optimiser's fallback. Chapter 6 found a third kind, a standing previous plan that
+# warm-starts the next solve at a stationary point of the NLP; the cell drives the variant again with
+# `standstill_cold_start`, which removes that one. Last, the cell drives the same variant with the
+# detour on, and then every variant of the seed that did not arrive, and counts how each one ends.
+#
+# The variant the cell prints in full is the rarer kind: the policy asks for the free lane (y = 0; the
+# parked car spans y ≈ 4.5–7.9 m, so with the ego's half width and the lateral margin both other
+# lanes are blocked), the NLP for that target runs to the iteration cap from 3 m behind the car, and the
+# lane-keep plan stands; the warm-start option changes nothing, and the detour, which moves the target
+# before the NLP is written, gets the car round. In the other eleven the policy asks for y = 8 m, beside
+# the car's left half, and the RHO keeps it behind the car as it should. Either way the RHO never plans
+# into the obstacle, and the lane is the policy's choice, made (or not) early enough; a policy that
+# never saw a parked car in training has no reason to make it.
 
 # %%
 stuck_runs = []
@@ -368,11 +374,12 @@ for res in (rvt_nd, rvt):  # without the detour first; a policy stuck even with 
         miss = [e for e in res["episode_records"]
                 if e["train_seed"] == s["train_seed"] and not e["arrived"] and not e["crashed"]]
         if miss and s["train_seed"] not in {r[0]["train_seed"] for r in stuck_runs}:
-            stuck_runs.append((s, miss[0], len(miss)))
+            stuck_runs.append((s, miss))
 if not stuck_runs:
     print("every shipped proposed policy arrived, with and without the detour (or none was evaluated): "
           "nothing to look at here")
-for s, e, n_miss in stuck_runs:
+for s, misses in stuck_runs:
+    e, n_miss = misses[0], len(misses)
     pol_s = paths.ROOT / s["policy"]
     r_used = from_dict(rho.RHOConfig, s["rho"]) if s.get("rho") else agents.load_policy(pol_s)[1]
     lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s, rho=r_used,
@@ -396,8 +403,10 @@ for s, e, n_miss in stuck_runs:
     if ahead:  # bumper to the parked car's bounding box (its rotated footprint's x extent), as the RHO sees it
         p = min(ahead, key=lambda q: q[2])
         ex = 0.5 * (abs(math.cos(p[6])) * p[4] + abs(math.sin(p[6])) * p[5])
+        ey = 0.5 * (abs(math.sin(p[6])) * p[4] + abs(math.cos(p[6])) * p[5])
         print(f"  the ego's front is {p[2] - ex - (ego['x'][-1] + EGO_LENGTH_M / 2):.2f} m from the parked car's bounding box "
-              f"(the RHO keeps at least margin_lon_m = {rho.RHOConfig().margin_lon_m} m)")
+              f"(the RHO keeps at least margin_lon_m = {rho.RHOConfig().margin_lon_m} m), which spans "
+              f"y = {p[3] - ey:.1f} to {p[3] + ey:.1f} m")
     spread = np.ptp(np.array([d["a_mix"] for d in lg.decisions[-10:]]), axis=0)
     moved = float(np.hypot(np.ptp(ego["x"][-50:]), np.ptp(ego["y"][-50:])))
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
@@ -416,6 +425,13 @@ for s, e, n_miss in stuck_runs:
         print(f"  with the static detour: "
               f"{'COLLISION' if o2['crashed'] else ('arrived' if o2['arrived'] else 'time limit')} after "
               f"{o2['sim_time_s']:.1f} s")
+    ends = collections.Counter()  # every variant of this seed that did not arrive: what it asks for at the end
+    for m_ in misses:
+        lg_m = record_episode("proposed", "real_vehicle_test", m_["seed"], policy=pol_s, rho=r_used,
+                              max_decisions=paths.scale(120, 40))
+        ends[(round(lg_m.decisions[-1]["d_closest"], 1), lg_m.plans[-1]["status"])] += 1
+    print(f"  at the end of its {n_miss} variants not arrived, (lateral target it snaps to in m, the RHO's plan): "
+          + ", ".join(f"{d_c:.1f} m, {st}: {k}" for (d_c, st), k in sorted(ends.items())))
 
 # %% [markdown]
 # ## 3D replay
