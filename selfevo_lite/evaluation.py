@@ -227,6 +227,27 @@ def scoring_env_config(policy_env: dict) -> dict:
     return {**policy_env, "reward": {}}
 
 
+def shipped_policy_env(method: str, train_seed: int, rho_changes: dict | None = None,
+                       planner: Any = None) -> tuple[gym.Env, agents.Agent]:
+    """The env and agent an evaluation drives the shipped policy of ``method``, training seed ``train_seed``
+    with (:func:`evaluate`, one policy, no overrides): its own env config scored with the paper's reward, its
+    wrapper config, its basic model, and the RHO it was trained with plus ``rho_changes``
+    (:func:`agents.rho_with`), or ``planner`` instead; for driving one evaluation episode again,
+    step by step (``env.reset(seed=s)`` with the episode's seed gives the same episode)."""
+    policy, trained = agents.load_policy(agents.default_policy_path(method, train_seed))
+    meta = policy.meta
+    env = agents.make_env(method, scoring_env_config(meta.get("env", book_env_config())), meta.get("wrapper", {}),
+                          basic_model=method_basic_model(method, meta), planner=planner,
+                          rho=agents.rho_with(trained, rho_changes or {}) if trained is not None else None)
+    return env, agents.make_agent(method, policy)
+
+
+def timed_out(record: dict) -> bool:
+    """An episode that ran out of time: neither a collision nor an arrival (an evaluation's episode record,
+    or a training episode's row of ``episodes.csv``, whose flags read as 0.0 / 1.0)."""
+    return not (float(record["crashed"]) or float(record["arrived"]))
+
+
 def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
              env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
              trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,

@@ -21,7 +21,7 @@ from selfevo_lite import agents, manifest, metrics, paths, plots, results_table 
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
 from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, evaluation_of_seeds,  # noqa: E402
-                                     merge_evaluations, truncate_evaluation)
+                                     merge_evaluations, shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
@@ -280,6 +280,32 @@ def test_shipped_evaluation_is_reproduced(method, result, train_seed, scenario, 
     defaults = agents.rho_record(RHOConfig())
     assert {k: v for k, v in got_rho.items() if k not in shipped_rho} == {
         k: defaults[k] for k in got_rho if k not in shipped_rho}
+
+
+def test_shipped_policy_env_drives_an_evaluation_episode_again():
+    """The first shipped episode of proposed (training seed 0), driven decision by decision in
+    shipped_policy_env, takes as many decisions and ends as the evaluation recorded; rho_changes reach the
+    wrapper's RHO and leave its other fields as the policy's own."""
+    rec = json.loads((paths.RESULTS / "eval_proposed.json").read_text())["episode_records"][0]
+    env, agent = shipped_policy_env("proposed", rec["train_seed"])
+    obs, _ = env.reset(seed=rec["seed"])
+    n = 0
+    while True:
+        obs, _, term, trunc, info = env.step(agent.act(obs, env))
+        n += 1
+        if term or trunc:
+            break
+    assert (n, bool(info["crashed"]), bool(info["arrived"])) == (rec["decisions"], rec["crashed"], rec["arrived"])
+    trained = agents.load_policy(agents.default_policy_path("proposed", rec["train_seed"]))[1]
+    changed, _ = shipped_policy_env("proposed", rec["train_seed"], {"standstill_cold_start": True})
+    assert changed.planner.cfg == agents.rho_with(trained, {"standstill_cold_start": True}) != trained
+
+
+def test_timed_out_is_neither_a_collision_nor_an_arrival():
+    assert timed_out({"crashed": False, "arrived": False})
+    assert not timed_out({"crashed": True, "arrived": False})
+    assert not timed_out({"crashed": False, "arrived": True})
+    assert timed_out({"crashed": "0.0", "arrived": "0.0"}) and not timed_out({"crashed": "1.0", "arrived": "0.0"})
 
 
 # --------------------------------------------------------------------------------------------------

@@ -39,7 +39,7 @@ from IPython.display import Markdown, display
 from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_table, stats
 from selfevo_lite.rho import RecedingHorizonOptimizer
 from selfevo_lite.evaluation import (evaluate, evaluation_of_seeds, seed_parts, shipped_policies,
-                                     truncate_evaluation)
+                                     shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 from selfevo_lite.env import EGO_LENGTH_M
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
@@ -201,11 +201,7 @@ print(f"proposed: {len(crashes)} collision(s) in {len(results.get('proposed', {}
 if crashes:
     ep = crashes[0]
     pol = agents.default_policy_path("proposed", ep["train_seed"])
-    policy, trained = agents.load_policy(pol)
-    env = agents.make_env("proposed", policy.meta.get("env", book_env_config()), policy.meta.get("wrapper", {}),
-                          basic_model=agents.policy_basic_model("proposed", policy.meta),  # its own, by sha256
-                          rho=trained)  # the RHO its evaluation used
-    agent = agents.make_agent("proposed", policy)
+    env, agent = shipped_policy_env("proposed", ep["train_seed"])  # its basic model and RHO, as evaluated
     obs, _ = env.reset(seed=ep["seed"])
     rows = []
     while True:
@@ -289,11 +285,11 @@ for label, r, paper in CALIBRATED:
     lo, hi = r["collision_ci95"]
     crashes = [e["crash"] for e in recs if e.get("crashed")] if recs else r["crashes"]  # calibrate-env lists its own
     close = close_step_outs(crashes)
-    timed_out = sum(not e["arrived"] and not e["crashed"] for e in recs) if recs else None
+    n_out = sum(timed_out(e) for e in recs) if recs else None
     rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
     print(f"{label:44s} {rate:>20s} "
           f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
-          f"{'–' if timed_out is None else timed_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
+          f"{'–' if n_out is None else n_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
           + ("–" if paper is None else f"{paper:.1f} %"))
 
 # %% [markdown]
@@ -427,12 +423,8 @@ def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = N
     below STALL_MPS for good, how far from the destination it ended, the v_f that a_mix asked for from then
     on, and whether the optimiser's last plan is the optimum of its NLP (:func:`stall_costs`);
     ``rho_changes``: RHOConfig overrides on the RHO the policy was trained with."""
-    pol = agents.default_policy_path(m, s)
-    policy, trained = agents.load_policy(pol)
-    planner = RecedingHorizonOptimizer(agents.rho_with(trained, rho_changes or {}))
-    env = agents.make_env(m, policy.meta.get("env", book_env_config()), policy.meta.get("wrapper", {}),
-                          basic_model=agents.policy_basic_model(m, policy.meta), planner=planner)
-    agent = agents.make_agent(m, policy)
+    env, agent = shipped_policy_env(m, s, rho_changes)
+    planner = env.planner  # the RHO of the wrapper (chapter 3) that drives this episode
     obs, _ = env.reset(seed=episode_seed)
     x, v, v_f, side = [], [], [], []  # per decision, after it: the ego's x (m), speed (m/s), a_mix's v_f
     # (m/s) and how far to the side of the ego its snapped lateral target lies (m)
@@ -465,7 +457,7 @@ def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = N
 
 for m, ev in default_evs.items():  # the episodes that ran out of time: neither a collision nor an arrival
     for s in ev["train_seeds"]:
-        out = [r for r in ev["episode_records"] if r["train_seed"] == s and not (r["crashed"] or r["arrived"])]
+        out = [r for r in ev["episode_records"] if r["train_seed"] == s and timed_out(r)]
         if out:
             done = [r["route_completion"] for r in out]
             print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
@@ -478,7 +470,7 @@ for m, ev in default_evs.items():  # the episodes that ran out of time: neither 
                     break
             train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
             if train_eps:
-                n_out = sum(not (float(e["crashed"]) or float(e["arrived"])) for e in train_eps)
+                n_out = sum(timed_out(e) for e in train_eps)
                 print(f"   its training episodes: {n_out} of {len(train_eps)} timed out")
 for pr, evs in by_preset.items():  # chapter 3's λ per context, for every proposed policy
     for ps in evs.get("proposed", {}).get("per_seed", []):

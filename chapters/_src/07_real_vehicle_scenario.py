@@ -40,6 +40,7 @@ from selfevo_lite.config import from_dict
 from selfevo_lite.env import EGO_LENGTH_M
 from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
+from selfevo_lite.evaluation import timed_out
 
 torch.set_num_threads(1)
 
@@ -372,7 +373,7 @@ stuck_runs = []
 for res in (rvt_nd, rvt):  # without the detour first; a policy stuck even with it would show up second
     for s in (res or {}).get("per_seed", []):
         miss = [e for e in res["episode_records"]
-                if e["train_seed"] == s["train_seed"] and not e["arrived"] and not e["crashed"]]
+                if e["train_seed"] == s["train_seed"] and timed_out(e)]
         if miss and s["train_seed"] not in {r[0]["train_seed"] for r in stuck_runs}:
             stuck_runs.append((s, miss))
 if not stuck_runs:
