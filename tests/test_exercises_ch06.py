@@ -13,7 +13,8 @@ sol = load_solutions("ch06")
 
 
 def test_reference_solutions_pass():
-    for name, fn in [("ch06.arrival_return", sol.arrival_return), ("ch06.wilson", sol.wilson_interval)]:
+    for name, fn in [("ch06.arrival_return", sol.arrival_return), ("ch06.wilson", sol.wilson_interval),
+                     ("ch06.standing_plan", sol.standing_is_optimal)]:
         v = check(name, fn, verbose=False)
         assert v.passed, v.report()
 
@@ -89,3 +90,34 @@ def test_closed_form_matches_a_synthetic_episode_by_hand():
     cfg = RewardConfig()
     by_hand = cfg.c_d * 12.5 + cfg.c_v * (10 + 10 + 5) / 20 + cfg.c_s
     assert np.isclose(sol.arrival_return(12.5, 20.0, 0.5, cfg), by_hand)
+
+
+def _failed(v) -> set[str]:
+    return {name for name, ok, _ in v.results if not ok}
+
+
+def test_standing_plan_one_bound_or_a_cold_start_alone_is_not_enough():
+    def one_bound(planner, scene, v_f, d_f):  # the notebook's template
+        return planner.last_objective <= planner.objective_with_min_speed(1.0, 10)[0]
+
+    v = check("ch06.standing_plan", one_bound, verbose=False)
+    assert v.score == 3 and "stationary point" in _msgs(v), v.report()
+    assert all(n.startswith(("warm-started", "the same", "a cold start")) for n in _failed(v)), v.report()
+
+    def cold_only(planner, scene, v_f, d_f):
+        j = planner.last_objective
+        planner.reset()
+        planner.solve(scene, v_f, d_f)
+        return planner.last_objective >= j - 1e-3
+
+    v = check("ch06.standing_plan", cold_only, verbose=False)
+    assert _failed(v) == {"a cold start stands too"}, v.report()
+
+
+def test_standing_plan_always_true_false_or_not_a_bool_fails():
+    v = check("ch06.standing_plan", lambda planner, scene, v_f, d_f: True, verbose=False)
+    assert v.score == 3 and "cold start" in _msgs(v)
+    v = check("ch06.standing_plan", lambda planner, scene, v_f, d_f: False, verbose=False)
+    assert v.score == 3 and "last_objective before you solve again" in _msgs(v)
+    v = check("ch06.standing_plan", lambda planner, scene, v_f, d_f: "yes", verbose=False)
+    assert v.score == 0 and "return True or False" in _msgs(v)

@@ -1152,6 +1152,67 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 # ```
 
 # %% [markdown]
+# :::{exercise} Is standing what the cost asks for?
+# :label: ch06-standing-plan
+#
+# The section on the runs that time out weighed a standing plan against other plans for the same scene
+# and target. Write `standing_is_optimal(planner, scene, v_f, d_f)`: `planner` (a
+# `RecedingHorizonOptimizer`) has just solved `scene` for the target `[v_f, d_f]` and returned a plan
+# that stands or crawls. Return `True` when no plan you can find costs less (its objective
+# `planner.last_objective` is the lowest you find), `False` when one does (the solver stopped at a
+# stationary point). Tools: `planner.objective_with_min_speed(v_min, from_step)` solves the last NLP
+# again with the speeds from `from_step` on bounded below; `planner.reset()` followed by
+# `planner.solve(scene, v_f, d_f)` solves it from a cold start. The grader builds six standing egos on an
+# empty road whose answers it knows. Then answer: why can one bounded solve at 1 m/s miss a cheaper plan
+# that a bound at 2 m/s finds?
+# :::
+
+# %%
+def standing_is_optimal(planner, scene, v_f, d_f):
+    j = planner.last_objective
+    j_moving, _ = planner.objective_with_min_speed(1.0, 10)
+    return j <= j_moving  # TODO: one bound is one try on a non-convex NLP
+
+
+try:
+    check("ch06.standing_plan", standing_is_optimal)
+except Exception as exc:
+    print("grader error:", exc)
+
+# %% [markdown] tags=["solution"]
+# ```{solution-start} ch06-standing-plan
+# :class: dropdown
+# ```
+#
+# Record $J$ of the plan first (every solve replaces `last_objective`), then collect the objectives of
+# other plans: the last NLP with several speed bounds, a cold start, and the cold start's NLP with the
+# same bounds; the plan is the best found when none of them is lower (within a small tolerance: a bound
+# the plan already meets gives its own $J$ back). One bound is not enough because the NLP is not convex:
+# IPOPT starts from the standing plan pushed onto the bound, and at 0.5–1 m/s the nearest stationary
+# point is a plan that creeps where it stands, costlier than standing (the warm-started cases: $J \approx$
+# 163–167 against 160); at 2 m/s the start lies in the basin of the plan that drives off ($J \approx$
+# 127). A cold start alone misses the last case, where the rollout towards the reference speed
+# converges to standing too and only a bound finds the cheaper plan. None of this proves optimality —
+# it finds plans, and a plan that beats the standing one proves that standing is *not* optimal.
+
+# %% tags=["solution"]
+def solution_standing_is_optimal(planner, scene, v_f, d_f, tol=1e-3):
+    j_plan = planner.last_objective  # before another solve replaces it
+    found = [planner.objective_with_min_speed(v, 10)[0] for v in (0.5, 1.0, 2.0, 3.0)]
+    planner.reset()  # forget the warm start
+    planner.solve(scene, v_f, d_f)  # the cold start
+    found.append(planner.last_objective)
+    found += [planner.objective_with_min_speed(v, 10)[0] for v in (0.5, 1.0, 2.0, 3.0)]
+    return all(f >= j_plan - tol for f in found if np.isfinite(f))
+
+
+assert check("ch06.standing_plan", solution_standing_is_optimal).passed  # the solution scores full marks
+
+# %% [markdown] tags=["solution"]
+# ```{solution-end}
+# ```
+
+# %% [markdown]
 # ## What differs from the paper
 #
 # * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1). Every run is

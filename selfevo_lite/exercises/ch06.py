@@ -1,9 +1,11 @@
-"""Chapter 6 exercises: why every arrival scores the same return, and the collision rate's interval.
+"""Chapter 6 exercises: why every arrival scores the same return, the collision rate's interval, and whether a
+plan that stands is what the optimiser's cost asks for.
 
 | exercise | the student writes | checked against |
 |---|---|---|
 | ``ch06.arrival_return`` | ``arrival_return(route_m, v_max, dt, cfg) -> float``: the return of an episode that arrives | the reward summed over synthetic episodes with many speed profiles (:func:`selfevo_lite.reward.reward_terms`) |
 | ``ch06.wilson`` | ``wilson_interval(k, n) -> (lo, hi)``: the Wilson 95 % interval of k collisions in n episodes | :func:`selfevo_lite.stats.wilson` |
+| ``ch06.standing_plan`` | ``standing_is_optimal(planner, scene, v_f, d_f) -> bool``: is the plan the RHO just returned the best it can find? | hand-built standing egos whose answer is known (a lower-cost moving plan found, or none) |
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import math
 import numpy as np
 
 from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+from selfevo_lite.rho import RecedingHorizonOptimizer
+from selfevo_lite.scene import EgoView, Scene
 
 
 # ------------------------------------------------------------------------------------- arrival return
@@ -146,4 +150,65 @@ def _wilson_cases():
         Case("a few collisions", lambda f: _check_wilson(f, [(1, 30), (3, 300), (7, 100)], "small k")),
         Case("half and all", lambda f: _check_wilson(f, [(15, 30), (30, 30), (1, 1)], "k = n/2 and k = n")),
         Case("20 random counts", randomised),
+    ]
+
+
+# ------------------------------------------------------------------------------------- standing plans
+_LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
+_BOUNDS_MPS = (0.5, 1.0, 2.0, 3.0)  # speed bounds from step 10 the grader tries itself
+
+
+def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: bool, what: str):
+    """A case: an empty three-lane road, the ego at rest at ``ego`` = (x, y, φ); the planner solves ``target``
+    (after a solve towards ``warm_from`` half a second earlier, whose standing plan warm-starts it, if given)."""
+    def run(f):
+        e = EgoView(float(ego[0]), float(ego[1]), float(ego[2]), 0.0)
+        now = Scene(0.5, e, (), **_LANES)
+        planner = RecedingHorizonOptimizer()
+        if warm_from is not None:
+            planner.solve(Scene(0.0, e, (), **_LANES), *warm_from)
+        planner.solve(now, *target)
+        j = planner.last_objective
+        # what the grader finds (on its own planner, so the student's calls cannot change it)
+        ref = RecedingHorizonOptimizer()
+        if warm_from is not None:
+            ref.solve(Scene(0.0, e, (), **_LANES), *warm_from)
+        ref.solve(now, *target)
+        found = [ref.objective_with_min_speed(v, 10)[0] for v in _BOUNDS_MPS]
+        ref.reset()
+        ref.solve(now, *target)
+        found.append(ref.last_objective)
+        got = f(planner, now, *target)
+        if not isinstance(got, (bool, np.bool_)):
+            raise GradeError(f"{what}: return True or False, got {got!r}")
+        if bool(got) == want:
+            return
+        if want:
+            raise GradeError(f"{what}: no plan the grader finds costs less than the one returned (J = {j:.1f}, the "
+                             f"others {min(found):.1f} or more), so it is what the cost asks for — compare with a "
+                             "small tolerance (a bound the plan already meets gives its own J back), and read "
+                             "planner.last_objective before you solve again: every solve replaces it")
+        raise GradeError(f"{what}: a plan that moves costs less (J = {min(found):.1f} against the standing plan's "
+                         f"{j:.1f}): the solver stopped at a stationary point. The NLP is not convex, so one try "
+                         "can land next to the standing plan: try a cold start (planner.reset(), then solve) and "
+                         "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you solve again")
+    return run
+
+
+@exercise("ch06.standing_plan", doc="is the plan the RHO just returned the best plan it can find?",
+          objective="tell a plan that is the optimum of the RHO's non-convex NLP from a stationary point the solver "
+                    "stopped at, by comparing objectives of cold starts and speed-bounded solves",
+          difficulty=2, minutes=25)
+def _standing_cases():
+    return [
+        Case("at rest, turned 27° away from a lateral target 2.2 m aside",
+             _standing_case((427.0, 2.22, 0.477), (1.7, 0.0), None, True, "turned away, y 2.22 → 0")),
+        Case("the same, mirrored", _standing_case((300.0, 6.0, -0.45), (1.5, 8.0), None, True, "turned away, y 6 → 8")),
+        Case("asked for a crawl", _standing_case((100.0, 0.0, 0.0), (0.3, 0.0), None, True, "a crawl at 0.3 m/s")),
+        Case("warm-started from a standing plan, asked for 1.9 m/s two lanes over",
+             _standing_case((400.0, -0.2, -0.17), (1.9, 8.0), (0.0, -0.2), False, "warm start, y −0.2 → 8")),
+        Case("the same, mirrored", _standing_case((400.0, 8.2, 0.17), (1.9, 0.0), (0.0, 8.2), False,
+                                                  "warm start, y 8.2 → 0")),
+        Case("a cold start stands too", _standing_case((300.0, 0.0, -0.3), (1.9, 8.0), (0.0, 0.0), False,
+                                                       "warm start, y 0 → 8, heading −0.3")),
     ]
