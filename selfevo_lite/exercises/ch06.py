@@ -191,7 +191,8 @@ def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: boo
         raise GradeError(f"{what}: a plan that moves costs less (J = {min(found):.1f} against the standing plan's "
                          f"{j:.1f}): the solver stopped at a stationary point. The NLP is not convex, so one try "
                          "can land next to the standing plan: try a cold start (planner.reset(), then solve) and "
-                         "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you solve again")
+                         "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you "
+                         "solve again")
     return run
 
 
@@ -203,7 +204,8 @@ def _standing_cases():
     return [
         Case("at rest, turned 27° away from a lateral target 2.2 m aside",
              _standing_case((427.0, 2.22, 0.477), (1.7, 0.0), None, True, "turned away, y 2.22 → 0")),
-        Case("the same, mirrored", _standing_case((300.0, 6.0, -0.45), (1.5, 8.0), None, True, "turned away, y 6 → 8")),
+        Case("the same, mirrored",
+             _standing_case((300.0, 6.0, -0.45), (1.5, 8.0), None, True, "turned away, y 6 → 8")),
         Case("asked for a crawl", _standing_case((100.0, 0.0, 0.0), (0.3, 0.0), None, True, "a crawl at 0.3 m/s")),
         Case("warm-started from a standing plan, asked for 1.9 m/s two lanes over",
              _standing_case((400.0, -0.2, -0.17), (1.9, 8.0), (0.0, -0.2), False, "warm start, y −0.2 → 8")),
