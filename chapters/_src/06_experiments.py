@@ -538,7 +538,7 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 # against other plans for the same scene and target: its objective J, that of a cold-started solve,
 # and that of the same NLP with every speed from step 10 on bounded below by 0.5 to 3 m/s
 # (`RecedingHorizonOptimizer.last_objective` and `objective_with_min_speed`; the NLP is not convex, so
-# these find plans, not the best one). In episode 1020 the standing plan costs J ≈ 160 and the
+# these find plans, not the best one; the chapter's last exercise has you write this test). In episode 1020 the standing plan costs J ≈ 160 and the
 # cold-started plan, which drives off, ≈ 127 (the lines above): a better plan exists, and the warm start
 # keeps the solver away from it. `RHOConfig.standstill_cold_start` starts such a solve cold (a rollout
 # towards the reference speed) instead; driven with it, the same policy leaves episode 1020 at once and
