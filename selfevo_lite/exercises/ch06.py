@@ -161,19 +161,20 @@ _BOUNDS_MPS = (0.5, 1.0, 2.0, 3.0)  # speed bounds from step 10 the grader tries
 def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: bool, what: str):
     """A case: an empty three-lane road, the ego at rest at ``ego`` = (x, y, φ); the planner solves ``target``
     (after a solve towards ``warm_from`` half a second earlier, whose standing plan warm-starts it, if given)."""
-    def run(f):
-        e = EgoView(float(ego[0]), float(ego[1]), float(ego[2]), 0.0)
-        now = Scene(0.5, e, (), **_LANES)
+    e = EgoView(float(ego[0]), float(ego[1]), float(ego[2]), 0.0)
+    now = Scene(0.5, e, (), **_LANES)
+
+    def prepared() -> RecedingHorizonOptimizer:
         planner = RecedingHorizonOptimizer()
         if warm_from is not None:
             planner.solve(Scene(0.0, e, (), **_LANES), *warm_from)
         planner.solve(now, *target)
+        return planner
+
+    def run(f):
+        planner = prepared()
         j = planner.last_objective
-        # what the grader finds (on its own planner, so the student's calls cannot change it)
-        ref = RecedingHorizonOptimizer()
-        if warm_from is not None:
-            ref.solve(Scene(0.0, e, (), **_LANES), *warm_from)
-        ref.solve(now, *target)
+        ref = prepared()  # what the grader finds, on its own planner, so the student's calls cannot change it
         found = [ref.objective_with_min_speed(v, 10)[0] for v in _BOUNDS_MPS]
         ref.reset()
         ref.solve(now, *target)

@@ -132,7 +132,6 @@ class RecedingHorizonOptimizer:
         except Exception:  # noqa: BLE001 - a check inside the control loop never raises
             return False
 
-    # -- internals ---------------------------------------------------------------------------------
     @property
     def last_objective(self) -> float:
         """J, the NLP's objective (cost units) at the solution of the last solver call; nan before any call."""
@@ -165,6 +164,7 @@ class RecedingHorizonOptimizer:
         sol = nlp.solver(**dict(args, lbx=lbx.reshape(-1)))
         return float(sol["f"]), str(nlp.solver.stats().get("return_status", "unknown"))
 
+    # -- internals ---------------------------------------------------------------------------------
     def static_detour(self, scene: Scene, d_f: float) -> float:
         """The lateral target (m) with a lane that a static obstacle ahead blocks avoided (``static_detour``).
 
