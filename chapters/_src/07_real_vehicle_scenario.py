@@ -363,10 +363,12 @@ for label, res in (("with the static detour", rvt), ("without it", rvt_nd)):
 # parked car spans y ≈ 4.5–7.9 m, so with the ego's half width and the lateral margin both other
 # lanes are blocked), the NLP for that target runs to the iteration cap from 3 m behind the car, and the
 # lane-keep plan stands; the warm-start option changes nothing, and the detour, which moves the target
-# before the NLP is written, gets the car round. In the other eleven the policy asks for y = 8 m, beside
-# the car's left half, and the RHO keeps it behind the car as it should. Either way the RHO never plans
-# into the obstacle, and the lane is the policy's choice, made (or not) early enough; a policy that
-# never saw a parked car in training has no reason to make it.
+# before the NLP is written, gets the car round. In the other eleven the policy asks for y = 8 m, the
+# lane the car's large-y end blocks, and the RHO keeps it behind the car as it should. Either way the
+# RHO never plans into the obstacle. In those eleven the lane is the policy's choice, made (or not)
+# early enough, and a policy that never saw a parked car in training has no reason to make it; in the
+# twelfth the choice is right but comes too late for the optimiser's fallback ladder, and only the
+# detour gets the car round.
 
 # %%
 stuck_runs = []
