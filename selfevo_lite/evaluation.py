@@ -44,6 +44,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -227,18 +228,46 @@ def scoring_env_config(policy_env: dict) -> dict:
     return {**policy_env, "reward": {}}
 
 
+@dataclass(frozen=True)
+class PolicySetting:
+    """What one policy is driven with in an evaluation, resolved once from its JSON and the overrides.
+
+    | field | what |
+    |---|---|
+    | env_config | the env config (dict for :class:`~selfevo_lite.env.EnvConfig`), scored with the paper's reward |
+    | wrapper | the wrapper config (dict, chapter 3) |
+    | rho | the :class:`RHOConfig` of its episodes; None for methods without an RHO |
+    """
+
+    env_config: dict
+    wrapper: dict
+    rho: RHOConfig | None
+
+
+def policy_setting(method: str, meta: dict, trained: RHOConfig | None, *, env_config: dict | None = None,
+                   wrapper: dict | None = None, variant: str | None = None, rho: dict | None = None,
+                   rho_on_trained: bool = False) -> PolicySetting:
+    """The :class:`PolicySetting` of a policy of ``method`` whose JSON is ``meta`` and that was trained with
+    the RHO ``trained`` (``{}`` and None for methods without a policy file): its own env config scored with
+    the paper's reward (:func:`scoring_env_config`) unless ``env_config`` is given, with the keys of env
+    ``variant`` on top; its own wrapper config unless ``wrapper`` is given; the RHO of :func:`_run_rho`."""
+    e_cfg = env_config if env_config is not None else scoring_env_config(meta.get("env", book_env_config()))
+    if variant is not None:
+        e_cfg = {**e_cfg, **env_variant(variant)}
+    return PolicySetting(env_config=e_cfg, wrapper=wrapper if wrapper is not None else meta.get("wrapper", {}),
+                         rho=_run_rho(method, trained, rho, rho_on_trained))
+
+
 def shipped_policy_env(method: str, train_seed: int, rho_changes: dict | None = None,
                        planner: Any = None) -> tuple[gym.Env, agents.Agent]:
     """The env and agent an evaluation drives the shipped policy of ``method``, training seed ``train_seed``
-    with (:func:`evaluate`, one policy, no overrides): its own env config scored with the paper's reward, its
-    wrapper config, its basic model, and the RHO it was trained with plus ``rho_changes``
-    (:func:`agents.rho_with`), or ``planner`` instead; for driving one evaluation episode again,
-    step by step (``env.reset(seed=s)`` with the episode's seed gives the same episode)."""
+    with (:func:`evaluate`, one policy, no overrides: :func:`policy_setting`), with ``rho_changes`` on the
+    RHO it was trained with (or ``planner`` instead); for driving one evaluation episode again, step by
+    step (``env.reset(seed=s)`` with the episode's seed gives the same episode)."""
     policy, trained = agents.load_policy(agents.default_policy_path(method, train_seed))
-    meta = policy.meta
-    env = agents.make_env(method, scoring_env_config(meta.get("env", book_env_config())), meta.get("wrapper", {}),
-                          basic_model=method_basic_model(method, meta), planner=planner,
-                          rho=agents.rho_with(trained, rho_changes or {}) if trained is not None else None)
+    setting = policy_setting(method, policy.meta, trained, rho=rho_changes, rho_on_trained=True)
+    env = agents.make_env(method, setting.env_config, setting.wrapper, planner=planner, rho=setting.rho,
+                          basic_model=method_basic_model(method, policy.meta))
     return env, agents.make_agent(method, policy)
 
 
@@ -293,11 +322,9 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         if pol_path is not None:
             policy, trained = agents.load_policy(pol_path)
             meta = policy.meta
-        run_rho = _run_rho(method, trained, rho, rho_on_trained)
-        e_cfg = env_config if env_config is not None else scoring_env_config(meta.get("env", book_env_config()))
-        if variant is not None:
-            e_cfg = {**e_cfg, **env_variant(variant)}
-        w_cfg = wrapper if wrapper is not None else meta.get("wrapper", {})
+        setting = policy_setting(method, meta, trained, env_config=env_config, wrapper=wrapper, variant=variant,
+                                 rho=rho, rho_on_trained=rho_on_trained)
+        e_cfg, w_cfg, run_rho = setting.env_config, setting.wrapper, setting.rho
         bm = method_basic_model(method, meta, basic_model) if env is None else None
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
             env = agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho, scenario=scenario, seed=seed)

@@ -121,3 +121,19 @@ def test_standing_plan_always_true_false_or_not_a_bool_fails():
     assert v.score == 3 and "last_objective before you solve again" in _msgs(v)
     v = check("ch06.standing_plan", lambda planner, scene, v_f, d_f: "yes", verbose=False)
     assert v.score == 0 and "return True or False" in _msgs(v)
+
+
+def test_standing_plan_by_the_package_weighing_is_refused():
+    from selfevo_lite import rho
+    from selfevo_lite.rho import weigh_last_plan
+
+    def via_package(planner, scene, v_f, d_f):  # the package's answer, reached by two names
+        return weigh_last_plan(planner, scene, v_f, d_f).plan_is_best
+
+    def via_module(planner, scene, v_f, d_f):
+        return rho.weighing.weigh_last_plan(planner, scene, v_f, d_f).plan_is_best
+
+    for shortcut in (via_package, via_module):
+        v = check("ch06.standing_plan", shortcut, verbose=False)
+        assert v.score == 0, v.report()
+    assert callable(rho.weigh_last_plan) and rho.weigh_last_plan is weigh_last_plan  # restored after grading

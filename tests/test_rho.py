@@ -306,6 +306,33 @@ def test_objective_with_min_speed_tells_an_optimum_from_a_stationary_point():
         planner.objective_with_min_speed(1.0, from_step=0)
 
 
+def test_weigh_last_plan_finds_the_cheaper_plan_a_warm_start_missed():
+    """The stationary point of the test above, weighed: a converged bounded solve or the cold start costs less,
+    so the plan is not the best; the ego turned away from its target is (every plan found costs more). The
+    weighing leaves the planner cold-started, and a planner that has not solved anything is refused."""
+    trapped = rho.RecedingHorizonOptimizer()
+    ego = EgoView(400.0, -0.2, -0.17, 0.0)
+    trapped.solve(_scene(ego), 0.0, -0.2)
+    trapped.solve(_scene(ego, t=0.5), 1.9, 8.0)
+    j_standing = trapped.last_objective
+    w = rho.weigh_last_plan(trapped, _scene(ego, t=0.5), 1.9, 8.0)
+    assert w.j_plan == j_standing and not w.plan_is_best and w.best_other < j_standing - 1.0, w
+    assert len(w.plan_bounded) == len(w.cold_bounded) == len(w.bounds_mps) == 4
+    assert w.best_other in w.found and trapped.last_objective == pytest.approx(w.cold_bounded[-1][0])
+    assert "stationary point" in w.summary() and f"{w.j_cold:.1f}" in w.summary()
+    turned = rho.RecedingHorizonOptimizer()
+    turned.solve(_scene(EgoView(427.0, 2.22, 0.477, 0.0)), 1.7, 0.0)
+    w = rho.weigh_last_plan(turned, _scene(EgoView(427.0, 2.22, 0.477, 0.0)), 1.7, 0.0)
+    assert w.plan_is_best and w.best_other > w.j_plan - w.tol and "what the cost asks for" in w.summary(), w
+    assert abs(w.cold_moves_m) < 0.01
+    with pytest.raises(ValueError, match="no solver call"):
+        rho.weigh_last_plan(rho.RecedingHorizonOptimizer(), _scene(ego), 1.9, 8.0)
+    # a bounded solve that did not converge is no plan found, however low its J
+    fake = rho.PlanWeighing(j_plan=10.0, bounds_mps=(1.0,), from_step=10, plan_bounded=((1.0, "Maximum_Iterations_Exceeded"),),
+                            j_cold=12.0, cold_moves_m=0.0, cold_bounded=((11.0, "Solve_Succeeded"),))
+    assert fake.found == (12.0, 11.0) and fake.plan_is_best
+
+
 def test_fatrop_backend_agrees_with_ipopt(opt):
     fat = rho.RecedingHorizonOptimizer({"solver": "fatrop"})
     for name in ("ahead_static", "crossing"):

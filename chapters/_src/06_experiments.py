@@ -37,7 +37,7 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_table, stats
-from selfevo_lite.rho import RecedingHorizonOptimizer
+from selfevo_lite.rho import RecedingHorizonOptimizer, weigh_last_plan
 from selfevo_lite.evaluation import (evaluate, evaluation_of_seeds, seed_parts, shipped_policies,
                                      shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
@@ -397,31 +397,11 @@ if {"proposed", "rl_rho"} <= default_evs.keys():  # the table's pair of RHO meth
 STALL_MPS = 1.0  # below this speed for the rest of an episode, the ego has stalled
 
 
-FORCED_MPS, FORCED_FROM = (0.5, 1.0, 2.0, 3.0), 10  # speed bounds (m/s) from step 10 on: plans made to move
-
-
-def stall_costs(planner: RecedingHorizonOptimizer, scene, v_f: float, d_f: float) -> str:
-    """Is the optimiser's last plan the optimum of its NLP? Its objective J against a cold-started solve of
-    the same scene and target and against the same NLP with the speeds from step FORCED_FROM on bounded
-    below by each of FORCED_MPS (the NLP is not convex: each finds a plan, none is sure to be the best)."""
-    j_last = planner.last_objective
-    planner.reset()
-    cold = planner.solve(scene, v_f, d_f)
-    j_cold = planner.last_objective
-    forced = [planner.objective_with_min_speed(v, FORCED_FROM) for v in FORCED_MPS]
-    found = [j_cold] + [j for j, status in forced if status == "Solve_Succeeded"]
-    verdict = ("no plan found costs less: standing is what the cost asks for" if j_last <= min(found) + 1e-3
-               else f"a plan that moves costs less (J = {min(found):.1f}): the solver stopped at a stationary point")
-    return (f"J of the last plan {j_last:.1f}; cold-started {j_cold:.1f} (moves "
-            f"{cold.states[-1, 0] - cold.states[0, 0]:.1f} m); with v ≥ " + ", ".join(
-                f"{v:g}: {j:.1f}" for v, (j, _) in zip(FORCED_MPS, forced)) + f" m/s from step {FORCED_FROM}; {verdict}")
-
-
 def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = None) -> tuple[bool, str]:
     """Drive one timed-out evaluation episode again with the shipped policy of ``m``, seed ``s`` (the
     evaluation is deterministic, so it is the same episode); (arrived, what happened): where the ego fell
     below STALL_MPS for good, how far from the destination it ended, the v_f that a_mix asked for from then
-    on, and whether the optimiser's last plan is the optimum of its NLP (:func:`stall_costs`);
+    on, and whether the optimiser's last plan is the best plan of its NLP that other starts find (:func:`weigh_last_plan`);
     ``rho_changes``: RHOConfig overrides on the RHO the policy was trained with."""
     env, agent = shipped_policy_env(m, s, rho_changes)
     planner = env.planner  # the RHO of the wrapper (chapter 3) that drives this episode
@@ -452,7 +432,7 @@ def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = N
                    f"{goal - x[k]:.1f} m before the destination; ended {goal - x[-1]:.1f} m before it, heading "
                    f"{np.degrees(scene.ego.heading):.0f}°, a_mix asking for v_f = {np.mean(v_f[k:]):.2f} m/s meanwhile with a "
                    f"lateral target {np.mean(side[k:]):.1f} m to the side, {near} road users within 40 m at the end.\n"
-                   f"      At the end: " + stall_costs(planner, scene, float(d.a_mix[0]), float(d.d_closest)))
+                   f"      At the end: " + weigh_last_plan(planner, scene, float(d.a_mix[0]), float(d.d_closest)).summary())
 
 
 for m, ev in default_evs.items():  # the episodes that ran out of time: neither a collision nor an arrival
@@ -535,10 +515,12 @@ for pr, evs in by_preset.items():  # chapter 3's λ per context, for every propo
 # a decision; once the ego stands, that plan stands too, and at v = 0 the bicycle's motion does not
 # depend on its steering, so standing still is a stationary point of the NLP, which IPOPT reports as
 # solved (no fallback, no cold retry). Each stalled replay ends by weighing the optimiser's last plan
-# against other plans for the same scene and target: its objective J, that of a cold-started solve,
-# and that of the same NLP with every speed from step 10 on bounded below by 0.5 to 3 m/s
-# (`RecedingHorizonOptimizer.last_objective` and `objective_with_min_speed`; the NLP is not convex, so
-# these find plans, not the best one; the chapter's last exercise has you write this test). In episode 1020 the standing plan costs J ≈ 160 and the
+# against other plans for the same scene and target (`rho.weigh_last_plan`): its objective J, that of
+# a cold-started solve, and those of the plan's NLP and of the cold start's with every speed from step
+# 10 on bounded below by 0.5 to 3 m/s (the lines print the cold start's; the NLP is not convex, so these
+# find plans, not the best one; the chapter's last exercise has you write this test with
+# `RecedingHorizonOptimizer.last_objective` and `objective_with_min_speed`). In episode 1020 the
+# standing plan costs J ≈ 160 and the
 # cold-started plan, which drives off, ≈ 127 (the lines above): a better plan exists, and the warm start
 # keeps the solver away from it. `RHOConfig.standstill_cold_start` starts such a solve cold (a rollout
 # towards the reference speed) instead; driven with it, the same policy leaves episode 1020 at once and

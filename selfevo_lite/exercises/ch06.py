@@ -5,7 +5,7 @@ plan that stands is what the optimiser's cost asks for.
 |---|---|---|
 | ``ch06.arrival_return`` | ``arrival_return(route_m, v_max, dt, cfg) -> float``: the return of an episode that arrives | the reward summed over synthetic episodes with many speed profiles (:func:`selfevo_lite.reward.reward_terms`) |
 | ``ch06.wilson`` | ``wilson_interval(k, n) -> (lo, hi)``: the Wilson 95 % interval of k collisions in n episodes | :func:`selfevo_lite.stats.wilson` |
-| ``ch06.standing_plan`` | ``standing_is_optimal(planner, scene, v_f, d_f) -> bool``: is the plan the RHO just returned the best it can find? | hand-built standing egos whose answer is known (a lower-cost moving plan found, or none) |
+| ``ch06.standing_plan`` | ``standing_is_optimal(planner, scene, v_f, d_f) -> bool``: is the plan the RHO just returned the best it can find? | hand-built standing egos whose answer is known (a lower-cost moving plan found, or none), weighed by :func:`selfevo_lite.rho.weigh_last_plan` |
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 
 from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
 from selfevo_lite.rho import RecedingHorizonOptimizer
+from selfevo_lite.rho.weighing import weigh_last_plan
 from selfevo_lite.scene import EgoView, Scene
 
 
@@ -155,7 +156,6 @@ def _wilson_cases():
 
 # ------------------------------------------------------------------------------------- standing plans
 _LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
-_BOUNDS_MPS = (0.5, 1.0, 2.0, 3.0)  # speed bounds from step 10 the grader tries itself
 
 
 def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: bool, what: str):
@@ -174,11 +174,9 @@ def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: boo
     def run(f):
         planner = prepared()
         j = planner.last_objective
-        ref = prepared()  # what the grader finds, on its own planner, so the student's calls cannot change it
-        found = [ref.objective_with_min_speed(v, 10)[0] for v in _BOUNDS_MPS]
-        ref.reset()
-        ref.solve(now, *target)
-        found.append(ref.last_objective)
+        ref = weigh_last_plan(prepared(), now, *target)  # on the grader's own planner: the student's calls cannot change it
+        if ref.plan_is_best != want:
+            raise RuntimeError(f"{what}: the reference weighing says {ref.plan_is_best}, the case expects {want}")
         got = f(planner, now, *target)
         if not isinstance(got, (bool, np.bool_)):
             raise GradeError(f"{what}: return True or False, got {got!r}")
@@ -186,10 +184,10 @@ def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: boo
             return
         if want:
             raise GradeError(f"{what}: no plan the grader finds costs less than the one returned (J = {j:.1f}, the "
-                             f"others {min(found):.1f} or more), so it is what the cost asks for — compare with a "
+                             f"others {ref.best_other:.1f} or more), so it is what the cost asks for — compare with a "
                              "small tolerance (a bound the plan already meets gives its own J back), and read "
                              "planner.last_objective before you solve again: every solve replaces it")
-        raise GradeError(f"{what}: a plan that moves costs less (J = {min(found):.1f} against the standing plan's "
+        raise GradeError(f"{what}: a plan that moves costs less (J = {ref.best_other:.1f} against the standing plan's "
                          f"{j:.1f}): the solver stopped at a stationary point. The NLP is not convex, so one try "
                          "can land next to the standing plan: try a cold start (planner.reset(), then solve) and "
                          "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you "
@@ -200,7 +198,8 @@ def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: boo
 @exercise("ch06.standing_plan", doc="is the plan the RHO just returned the best plan it can find?",
           objective="tell a plan that is the optimum of the RHO's non-convex NLP from a stationary point the solver "
                     "stopped at, by comparing objectives of cold starts and speed-bounded solves",
-          difficulty=2, minutes=25)
+          difficulty=2, minutes=25,
+          forbidden=("selfevo_lite.rho.weighing:weigh_last_plan",))
 def _standing_cases():
     return [
         Case("at rest, turned 27° away from a lateral target 2.2 m aside",

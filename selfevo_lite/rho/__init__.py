@@ -85,6 +85,7 @@ The package, in the order of the method:
 | :mod:`~selfevo_lite.rho.nlp` | the parametric NLP (CasADi) |
 | :mod:`~selfevo_lite.rho.rows` | the side/behind/ahead choice and the obstacle rows |
 | :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
+| :mod:`~selfevo_lite.rho.weighing` | :func:`weigh_last_plan`: is the last plan the best the NLP has? (:class:`PlanWeighing`) |
 | :mod:`~selfevo_lite.rho.closed_loop` | :func:`gap_target`, :class:`RHOController`, :func:`drive`, :func:`braking_leader` |
 | :mod:`~selfevo_lite.rho.timing` | the benchmark behind ``python -m selfevo_lite rho-bench`` (imports the env; not imported here) |
 """
@@ -109,13 +110,14 @@ from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer, emergency_brake
 from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance
 from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
 from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, _mode_sequence
+from selfevo_lite.rho.weighing import PlanWeighing, weigh_last_plan
 
 __all__ = [
     "AHEAD", "BEHIND", "DRIVE_FIELDS", "FALLBACK_LATERALS", "FAST", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
     "NONE", "PEDESTRIAN_LOOKAHEADS", "RIGHT", "SABS_EPS", "SAFE_STOPS", "SOLVERS", "WARM_STARTS",
-    "OptiSolver", "PlanResult", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
+    "OptiSolver", "PlanResult", "PlanWeighing", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
     "bicycle_rollout", "bicycle_step", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
-    "quintic", "quintic_eval", "reference",
+    "quintic", "quintic_eval", "reference", "weigh_last_plan",
     # internals the chapter shows and the tests probe
     "_NLP", "_bicycle_sx", "_mode_sequence", "_predict", "_quintic_fast",
 ]
