@@ -1204,6 +1204,9 @@ assert check("ch06.standing_plan", solution_standing_is_optimal).passed  # the s
 # * A 0.5 s decision period for every method (the paper does not give its period).
 # * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps; the status line at the top
 #   of the chapter prints what the shipped runs have, and **this chapter always shows what is there**.
+#   No 800k run is shipped: at the shipped runs' rates (the cell under "Full mode") one costs about four
+#   times a 200k run's hours of a core, and a run is one sequential loop that more cores do not shorten.
+#   Whether the curve still climbs after 200k is the question such a run would answer.
 # * The table adds 95 % intervals, a success rate, the RHO fallback rate, the mean λ, η, and the episode
 #   metrics (route completion, time to destination, collisions per 1,000 km, time to collision,
 #   pedestrian clearance, comfort, the RHO's departure from $a_{mix}$); the paper reports none of them.
