@@ -137,3 +137,15 @@ def test_standing_plan_by_the_package_weighing_is_refused():
         v = check("ch06.standing_plan", shortcut, verbose=False)
         assert v.score == 0, v.report()
     assert callable(rho.weigh_last_plan) and rho.weigh_last_plan is weigh_last_plan  # restored after grading
+
+
+def test_standing_cases_expect_what_the_package_weighing_finds():
+    """The grader's expected answers are the package's: a drift of IPOPT or of the RHO that changes one shows
+    here, as a wrong case rather than a student's wrong answer."""
+    from selfevo_lite.exercises.ch06 import STANDING_CASES
+    from selfevo_lite.rho import weigh_last_plan
+
+    assert [c.want for c in STANDING_CASES].count(True) == 3 == [c.want for c in STANDING_CASES].count(False)
+    for case in STANDING_CASES:
+        w = weigh_last_plan(case.prepared(), case.scene, *case.target)
+        assert w.plan_is_best == case.want, (case.name, w)

@@ -10,7 +10,9 @@ plan that stands is what the optimiser's cost asks for.
 
 from __future__ import annotations
 
+import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -158,41 +160,74 @@ def _wilson_cases():
 _LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
 
 
-def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: bool, what: str):
-    """A case: an empty three-lane road, the ego at rest at ``ego`` = (x, y, φ); the planner solves ``target``
-    (after a solve towards ``warm_from`` half a second earlier, whose standing plan warm-starts it, if given)."""
-    e = EgoView(float(ego[0]), float(ego[1]), float(ego[2]), 0.0)
-    now = Scene(0.5, e, (), **_LANES)
+@dataclass(frozen=True)
+class StandingCase:
+    """A standing ego on an empty three-lane road, and whether its plan is the best the grader finds.
 
-    def prepared() -> RecedingHorizonOptimizer:
+    | field | unit | what |
+    |---|---|---|
+    | name | – | the case's title in the grader's report |
+    | ego | (m, m, rad) | (x, y, φ) of the ego at rest |
+    | target | (m/s, m) | [v_f, d_f] the planner solves at t = 0.5 s |
+    | warm_from | (m/s, m) or None | a target solved half a second earlier, whose standing plan warm-starts it |
+    | want | – | True: no plan found costs less; False: a moving plan does (:func:`weigh_last_plan`) |
+    | what | – | the short label the feedback starts with |
+    """
+
+    name: str
+    ego: tuple[float, float, float]
+    target: tuple[float, float]
+    warm_from: tuple[float, float] | None
+    want: bool
+    what: str
+
+    @property
+    def scene(self) -> Scene:
+        """The scene the planner has just solved (t = 0.5 s)."""
+        return Scene(0.5, EgoView(*map(float, self.ego), 0.0), (), **_LANES)
+
+    def prepared(self) -> RecedingHorizonOptimizer:
+        """A planner that has just solved :attr:`scene` for :attr:`target` (after ``warm_from``, if given)."""
         planner = RecedingHorizonOptimizer()
-        if warm_from is not None:
-            planner.solve(Scene(0.0, e, (), **_LANES), *warm_from)
-        planner.solve(now, *target)
+        if self.warm_from is not None:
+            planner.solve(Scene(0.0, EgoView(*map(float, self.ego), 0.0), (), **_LANES), *self.warm_from)
+        planner.solve(self.scene, *self.target)
         return planner
 
-    def run(f):
-        planner = prepared()
-        j = planner.last_objective
-        ref = weigh_last_plan(prepared(), now, *target)  # on the grader's own planner: the student's calls cannot change it
-        if ref.plan_is_best != want:
-            raise RuntimeError(f"{what}: the reference weighing says {ref.plan_is_best}, the case expects {want}")
-        got = f(planner, now, *target)
-        if not isinstance(got, (bool, np.bool_)):
-            raise GradeError(f"{what}: return True or False, got {got!r}")
-        if bool(got) == want:
-            return
-        if want:
-            raise GradeError(f"{what}: no plan the grader finds costs less than the one returned (J = {j:.1f}, the "
-                             f"others {ref.best_other:.1f} or more), so it is what the cost asks for — compare with a "
-                             "small tolerance (a bound the plan already meets gives its own J back), and read "
-                             "planner.last_objective before you solve again: every solve replaces it")
-        raise GradeError(f"{what}: a plan that moves costs less (J = {ref.best_other:.1f} against the standing plan's "
-                         f"{j:.1f}): the solver stopped at a stationary point. The NLP is not convex, so one try "
-                         "can land next to the standing plan: try a cold start (planner.reset(), then solve) and "
-                         "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you "
-                         "solve again")
-    return run
+
+STANDING_CASES = (
+    StandingCase("at rest, turned 27° away from a lateral target 2.2 m aside", (427.0, 2.22, 0.477), (1.7, 0.0),
+                 None, True, "turned away, y 2.22 → 0"),
+    StandingCase("the same, mirrored", (300.0, 6.0, -0.45), (1.5, 8.0), None, True, "turned away, y 6 → 8"),
+    StandingCase("asked for a crawl", (100.0, 0.0, 0.0), (0.3, 0.0), None, True, "a crawl at 0.3 m/s"),
+    StandingCase("warm-started from a standing plan, asked for 1.9 m/s two lanes over", (400.0, -0.2, -0.17),
+                 (1.9, 8.0), (0.0, -0.2), False, "warm start, y −0.2 → 8"),
+    StandingCase("the same, mirrored", (400.0, 8.2, 0.17), (1.9, 0.0), (0.0, 8.2), False, "warm start, y 8.2 → 0"),
+    StandingCase("a cold start stands too", (300.0, 0.0, -0.3), (1.9, 8.0), (0.0, 0.0), False,
+                 "warm start, y 0 → 8, heading −0.3"),
+)
+"""The six cases: three whose plan is the best found, three warm-started at the stationary point v = 0."""
+
+
+def _check_standing(f, case: StandingCase) -> None:
+    planner = case.prepared()
+    j, what = planner.last_objective, case.what
+    ref = weigh_last_plan(case.prepared(), case.scene, *case.target)  # the grader's own planner: the student's calls cannot change it
+    got = f(planner, case.scene, *case.target)
+    if not isinstance(got, (bool, np.bool_)):
+        raise GradeError(f"{what}: return True or False, got {got!r}")
+    if bool(got) == case.want:
+        return
+    if case.want:
+        raise GradeError(f"{what}: no plan the grader finds costs less than the one returned (J = {j:.1f}, the "
+                         f"others {ref.best_other:.1f} or more), so it is what the cost asks for — compare with a "
+                         "small tolerance (a bound the plan already meets gives its own J back), and read "
+                         "planner.last_objective before you solve again: every solve replaces it")
+    raise GradeError(f"{what}: a plan that moves costs less (J = {ref.best_other:.1f} against the standing plan's "
+                     f"{j:.1f}): the solver stopped at a stationary point. The NLP is not convex, so one try "
+                     "can land next to the standing plan: try a cold start (planner.reset(), then solve) and "
+                     "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you "
+                     "solve again")
 
 
 @exercise("ch06.standing_plan", doc="is the plan the RHO just returned the best plan it can find?",
@@ -201,16 +236,4 @@ def _standing_case(ego: tuple, target: tuple, warm_from: tuple | None, want: boo
           difficulty=2, minutes=25,
           forbidden=("selfevo_lite.rho.weighing:weigh_last_plan",))
 def _standing_cases():
-    return [
-        Case("at rest, turned 27° away from a lateral target 2.2 m aside",
-             _standing_case((427.0, 2.22, 0.477), (1.7, 0.0), None, True, "turned away, y 2.22 → 0")),
-        Case("the same, mirrored",
-             _standing_case((300.0, 6.0, -0.45), (1.5, 8.0), None, True, "turned away, y 6 → 8")),
-        Case("asked for a crawl", _standing_case((100.0, 0.0, 0.0), (0.3, 0.0), None, True, "a crawl at 0.3 m/s")),
-        Case("warm-started from a standing plan, asked for 1.9 m/s two lanes over",
-             _standing_case((400.0, -0.2, -0.17), (1.9, 8.0), (0.0, -0.2), False, "warm start, y −0.2 → 8")),
-        Case("the same, mirrored", _standing_case((400.0, 8.2, 0.17), (1.9, 0.0), (0.0, 8.2), False,
-                                                  "warm start, y 8.2 → 0")),
-        Case("a cold start stands too", _standing_case((300.0, 0.0, -0.3), (1.9, 8.0), (0.0, 0.0), False,
-                                                       "warm start, y 0 → 8, heading −0.3")),
-    ]
+    return [Case(c.name, functools.partial(_check_standing, case=c)) for c in STANDING_CASES]
