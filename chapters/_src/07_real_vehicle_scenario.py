@@ -429,9 +429,9 @@ for s, misses in stuck_runs:
               f"{'COLLISION' if o2['crashed'] else ('arrived' if o2['arrived'] else 'time limit')} after "
               f"{o2['sim_time_s']:.1f} s")
     ends = collections.Counter()  # every variant of this seed that did not arrive: what it asks for at the end
-    for m_ in misses:
-        lg_m = record_episode("proposed", "real_vehicle_test", m_["seed"], policy=pol_s, rho=r_used,
-                              max_decisions=paths.scale(120, 40))
+    for m_ in misses:  # the first is the one recorded above
+        lg_m = lg if m_ is e else record_episode("proposed", "real_vehicle_test", m_["seed"], policy=pol_s,
+                                                 rho=r_used, max_decisions=paths.scale(120, 40))
         ends[(round(lg_m.decisions[-1]["d_closest"], 1), lg_m.plans[-1]["status"])] += 1
     print(f"  at the end of its {n_miss} variants not arrived, (lateral target it snaps to in m, the RHO's plan): "
           + ", ".join(f"{d_c:.1f} m, {st}: {k}" for (d_c, st), k in sorted(ends.items())))

@@ -48,7 +48,8 @@ class RecedingHorizonOptimizer:
 
     After a solve, :meth:`objective_with_min_speed` asks whether the plan of the last solver call is the
     horizon's optimum or only a stationary point: the same NLP, solved again with the planned speeds bounded
-    below (chapter 6 uses it on a car that stands for good).
+    below (:func:`~selfevo_lite.rho.weighing.weigh_last_plan` combines it with a cold start; chapter 6 uses
+    that on a car that stands for good).
     """
 
     def __init__(self, cfg: RHOConfig | dict | None = None, rebuild_every_solve: bool = False,
@@ -146,7 +147,7 @@ class RecedingHorizonOptimizer:
         :attr:`last_objective`. A bound the last plan already meets gives its J back. The NLP is not convex, so
         one bounded solve finds *a* moving plan, not the best: a plan that stands is the horizon's optimum only
         when no bound (and no cold start) finds a lower J, and a lower J found this way shows it is not
-        (chapter 6 does both). (nan, 'no solve') before any solver call. Not for the control loop (it may
+        (:func:`~selfevo_lite.rho.weighing.weigh_last_plan` does both). (nan, 'no solve') before any solver call. Not for the control loop (it may
         raise on bad input).
         """
         if self._last_call is None:
