@@ -42,6 +42,7 @@ dependencies:
       - gymnasium==1.4.0
       - h11==0.16.0
       - highway-env==1.12.1
+      - hypothesis==6.177.3
       - httpcore==1.0.9
       - httpx==0.29.0
       - idna==3.22

@@ -41,7 +41,7 @@ from selfevo_lite.basic_model import load_basic_model, model_with_sha256
 from selfevo_lite.config import UserError, asdict, from_dict
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.mixing import ActionMap, MixedPolicyWrapper, WrapperConfig, unmap_action
-from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
+from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig, rho_from_record
 from selfevo_lite.rule_driver import RuleDriver, RuleDriverConfig
 from selfevo_lite.scenarios import ScenarioEnv
 
@@ -248,7 +248,7 @@ def load_policy(path: str | Path) -> tuple[ExportedPolicy, RHOConfig | None]:
                              "was trained with")
         return pol, None
     try:
-        return pol, from_dict(RHOConfig, pol.meta["rho"])
+        return pol, rho_from_record(pol.meta["rho"])
     except (TypeError, ValueError) as exc:
         raise UserError(f"{js}: bad 'rho' block ({exc})") from None
 

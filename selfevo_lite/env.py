@@ -41,7 +41,10 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   trains and evaluates every method in (close step-outs, their share calibrated so that the rule
   driver collides in a few per cent of the episodes while a cautious one hits no pedestrian, and only
   the ego's at-fault pedestrian contacts counted; the training configs lay its keys over the
-  defaults), and ``gated`` (the defaults above, every pedestrian gated).
+  defaults), ``gated`` (the defaults above, every pedestrian gated) and ``adversarial`` (every pedestrian
+  waits at the kerb next to the ego's lane and steps out at the worst moment the stated pedestrian model
+  allows: just before the ego's front comes within d_min of her, at the top walking speed; the test of the
+  RHO's guarantee, chapter 5).
 * **Obstacles**: static highway-env ``Obstacle`` boxes from ``obstacles`` (list of dicts).
 * **Ego**: :class:`EgoVehicle` integrates exactly :func:`selfevo_lite.kinematics.bicycle_step` (the
   paper's kinematic bicycle at the centre, forward Euler, T = 0.1 s). Speed is clipped to
@@ -278,7 +281,12 @@ class MixedTrafficEnv(AbstractEnv):
             y_right = self.l_max + PEDESTRIAN_KERB_OFFSET_M
             y0, y1, heading = (y_left, y_right, math.pi / 2) if from_left else (y_right, y_left, -math.pi / 2)
             close = False
-            if cfg.sudden_pedestrians:
+            if cfg.pedestrian_worst_case:  # the kerb next to the ego's lane, the top speed, the worst moment
+                side = lane < (n - 1) / 2 or (lane == (n - 1) / 2 and from_left)
+                y0, y1, heading = (y_left, y_right, math.pi / 2) if side else (y_right, y_left, -math.pi / 2)
+                speed = float(cfg.pedestrian_speed_range_mps[1])
+                gate, t0, close = self._worst_case_gate, 0.0, True
+            elif cfg.sudden_pedestrians:
                 trigger = float(rng.uniform(10.0, 35.0))
                 gate = self._sudden_gate(trigger)
                 t0 = 0.0
@@ -328,6 +336,19 @@ class MixedTrafficEnv(AbstractEnv):
         d_min = cfg.close_step_out_min_m
         if gap < d_min or gap > max(ego.speed * t_enter, d_min):
             return False  # never closer than d_min: she waits for the ego to pass
+        return self._safe_gate(ped, skip=ego)
+
+    def _worst_case_gate(self, ped: Pedestrian) -> bool:
+        """True at the last 0.1 s step before the ego's front comes within d_min of her (it is at least d_min
+        away now and would be closer after one more step at its speed) while the traffic keeps the
+        stopping-distance gate; once the ego is past, that gate decides."""
+        ego = self.vehicle
+        gap = _front_gap(ego, ped)
+        if gap <= 0.0:
+            return self._safe_gate(ped)
+        d_min = self.env_cfg.close_step_out_min_m
+        if gap < d_min or gap - ego.speed * DT_S >= d_min:
+            return False
         return self._safe_gate(ped, skip=ego)
 
     def _sudden_gate(self, trigger_m: float):

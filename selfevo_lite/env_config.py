@@ -54,6 +54,7 @@ class EnvConfig:
     | pedestrian_at_fault_only | False | – | False: every touch between the ego and a pedestrian is a collision, also one where she walks into a car that stands or into its rear half (our pedestrians walk straight on and do not look); True (the ``calibrated`` variant): only a touch the ego drives into counts, by nuPlan's at-fault classes — the ego moves (> 0.05 m/s, nuPlan's stopped threshold) and she is ahead of the car's centre; otherwise she steps round the car |
     | steer_rate_max_radps | None | rad/s | None: ``step(a)`` sets δ_f to the commanded angle at once (±30° within one 0.1 s step); r: δ_f follows the command at most r·0.1 s per sim step, the steering actuator the RHO plans with (its ``steer_rate_max_radps``, 0.6 rad/s). Acts on direct control (the ``rl`` baseline) only; the RHO's plans already obey it |
     | direct_steer_max_rad | None | rad | None: ``step(a)`` maps a[1] = ±1 to ±STEER_MAX_RAD (30°); δ: to ±δ, a finer steering range for direct control (the ``rl`` baseline: at 13 m/s a 30° wheel held for one 0.5 s decision turns the car by about 1.5 rad). Clipped to STEER_MAX_RAD; the RHO's controls are not affected |
+    | pedestrian_worst_case | False | – | True (the ``adversarial`` variant): every pedestrian waits at the kerb next to the ego's starting lane (either kerb, drawn from the seed, when it starts in the middle lane) and steps out at the worst moment the stated pedestrian model allows — at the last 0.1 s step before the ego's front comes within d_min (``close_step_out_min_m``) of her, at the top of ``pedestrian_speed_range_mps`` — while the traffic keeps its stopping-distance gate (module docstring) |
     | sudden_pedestrians | False | – | True: step out when the ego is 10–35 m away, no gate |
     | obstacles | [] | – | list of {x, y, length, width, heading} (m, m, m, m, rad) static boxes |
     | decision_steps | 1 | – | 0.1 s sim steps per ``step`` (decision period = decision_steps × 0.1 s) |
@@ -85,6 +86,7 @@ class EnvConfig:
     pedestrian_at_fault_only: bool = False
     steer_rate_max_radps: float | None = None
     direct_steer_max_rad: float | None = None
+    pedestrian_worst_case: bool = False
     sudden_pedestrians: bool = False
     obstacles: list = field(default_factory=list)
     decision_steps: int = 1
@@ -141,6 +143,8 @@ class EnvConfig:
         if self.direct_steer_max_rad is not None:
             positive("direct_steer_max_rad")
         check(isinstance(self.sudden_pedestrians, bool), C, "sudden_pedestrians", self.sudden_pedestrians, "a bool")
+        check(isinstance(self.pedestrian_worst_case, bool), C, "pedestrian_worst_case", self.pedestrian_worst_case,
+              "a bool")
         check(isinstance(self.fast_neighbours, bool), C, "fast_neighbours", self.fast_neighbours, "a bool")
         check(isinstance(self.obstacles, (list, tuple)), C, "obstacles", self.obstacles, "a list of dicts")
         for i, ob in enumerate(self.obstacles):
@@ -186,6 +190,10 @@ ENV_VARIANTS: dict[str, dict[str, Any]] = {
         "pedestrian_at_fault_only": True,
     },
     "gated": {},
+    "adversarial": {
+        "pedestrian_worst_case": True,
+        "pedestrian_at_fault_only": True,
+    },
 }
 """Named scenario variants (overrides of the :class:`EnvConfig` defaults; :func:`env_variant`).
 
@@ -199,7 +207,12 @@ into its rear half is not a collision there (``pedestrian_at_fault_only``), so e
 collision counted is one the driver drove into. ``gated``: the :class:`EnvConfig` defaults, every
 pedestrian gated by the ego's stopping distance, so a driver that brakes for what it sees never hits
 one; a reader switches to it (``--env gated``) to see how little the table separates the methods when
-nobody is surprised (chapter 1)."""
+nobody is surprised (chapter 1). ``adversarial``: the guarantee's test (chapter 5) — every pedestrian
+waits at the kerb next to the ego's lane and steps out at the worst moment the stated pedestrian model
+allows (just before the ego's front comes within d_min = ``close_step_out_min_m`` of her, at the top
+walking speed; ``pedestrian_worst_case``), with at-fault counting as in ``calibrated``. An RHO that
+predicts pedestrians by their reachable sets under that model (``RHOConfig.pedestrian_prediction``)
+should never collide with one there."""
 
 
 def env_variant(name: str) -> dict[str, Any]:

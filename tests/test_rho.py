@@ -26,9 +26,15 @@ def _scene(ego, parts=(), t=0.0):
     return Scene(t, ego, tuple(parts), **LANES)
 
 
+#: the scenes below were built for the constant-velocity prediction of pedestrians (a walking pedestrian
+#: 12–20 m ahead of an ego at 10–16 m/s); under the reachable sets they start outside the fail-safe states
+#: (she could reach the ego's path before it stops), which tests/test_rho_reachable.py covers
+CV = rho.CONSTANT_VELOCITY
+
+
 @pytest.fixture(scope="module")
 def opt():
-    return rho.RecedingHorizonOptimizer()
+    return rho.RecedingHorizonOptimizer(CV)
 
 
 # ------------------------------------------------------------------------------------------ quintic
@@ -279,7 +285,7 @@ def test_objective_with_min_speed_tells_an_optimum_from_a_stationary_point():
     target, so standing is the NLP's optimum and every speed bound costs more. The other was warm-started from
     a standing plan and asked for 1.9 m/s two lanes over: the solver stops at the stationary point v = 0, and
     a bound that makes the plan move finds a lower J. A moving plan that meets the bound keeps its J."""
-    planner = rho.RecedingHorizonOptimizer({"standstill_cold_start": True})
+    planner = rho.RecedingHorizonOptimizer({"standstill_cold_start": True, **CV})
     j0, status0 = planner.objective_with_min_speed(1.0)
     assert math.isnan(planner.last_objective) and math.isnan(j0) and status0 == "no solve"
     plan = planner.solve(_scene(EgoView(427.0, 2.22, 0.477, 0.0)), 1.7, 0.0)  # cold: nothing to warm-start from
@@ -334,7 +340,7 @@ def test_weigh_last_plan_finds_the_cheaper_plan_a_warm_start_missed():
 
 
 def test_fatrop_backend_agrees_with_ipopt(opt):
-    fat = rho.RecedingHorizonOptimizer({"solver": "fatrop"})
+    fat = rho.RecedingHorizonOptimizer({"solver": "fatrop", **CV})
     for name in ("ahead_static", "crossing"):
         ego, parts, v_f, d_f = SCENES[name]
         sc = _scene(ego, parts)
@@ -389,7 +395,7 @@ def test_terminal_safe_stop_behind_a_standing_pedestrian(opt):
     b = opt.cfg.terminal_brake_mps2
     assert xN + 2.5 + vN**2 / (2 * b) <= 60.0 - 0.3 - opt.cfg.margin_lon_m + 1e-2
     assert vN < 15.0  # it has started braking
-    free = rho.RecedingHorizonOptimizer({"terminal_brake_mps2": 0.0}).solve(sc, 16.0, 4.0)
+    free = rho.RecedingHorizonOptimizer({"terminal_brake_mps2": 0.0, **CV}).solve(sc, 16.0, 4.0)
     assert free.controls[-1, 0] > vN + 1.0  # without the terminal row it would not
 
 
@@ -656,13 +662,13 @@ def test_pedestrian_lookahead_brakes_for_one_that_arrives_after_the_horizon():
     # brakes while it still can stop
     ped = Participant("pedestrian", 1, 55.0, 9.0, 0.6, 0.6, -math.pi / 2, 1.35)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 14.8), [ped])
-    horizon = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="horizon")).solve(sc, 14.8, 4.0)
-    stopping = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="stopping")).solve(sc, 14.8, 4.0)
+    horizon = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="horizon", **CV)).solve(sc, 14.8, 4.0)
+    stopping = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="stopping", **CV)).solve(sc, 14.8, 4.0)
     assert horizon.success and not (horizon.modes == rho.BEHIND).any()
     assert stopping.success and stopping.safe and (stopping.modes == rho.BEHIND).any(), stopping.solver_status
     assert stopping.controls[-1, 0] < horizon.controls[-1, 0] - 3.0, (stopping.controls[:, 0], horizon.controls[:, 0])
     # and the ego still stops before it: x + L/2 + v²/(2b) at the horizon's end stays behind the pedestrian
-    stop_x = _stop_x(stopping, rho.RHOConfig(pedestrian_lookahead="stopping"))
+    stop_x = _stop_x(stopping, rho.RHOConfig(pedestrian_lookahead="stopping", **CV))
     assert stop_x <= 55.0 - 0.3, stop_x
 
 
@@ -684,7 +690,7 @@ def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_where_the_ego_can
             np.testing.assert_allclose(getattr(yld, f)[j], getattr(sweep, f)[j])
     assert rho.RHOConfig().pedestrian_lookahead == "stopping"  # 'yield' is an option (chapter 5, 5.5d)
     # the optimiser's s: v²/(2b) + margin_lon_m (10 m/s, b = 4: 12.5 + 1): the far one yields, the near not
-    p = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="yield"))._predict(sc)
+    p = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead="yield", **CV))._predict(sc)
     assert p.ymin[0, 0] == pytest.approx(sc.l_min - 0.3) and p.ymin[1, 0] > 4.0
 
 
@@ -699,7 +705,7 @@ def test_pedestrian_yield_stops_before_a_crossing_instead_of_passing_in_front():
     sc = _scene(EgoView(20.0, 0.0, 0.0, 7.7), [ped])
     stop_x = {}
     for look in ("stopping", "yield"):
-        cfg = rho.RHOConfig(pedestrian_lookahead=look)
+        cfg = rho.RHOConfig(pedestrian_lookahead=look, **CV)
         p = rho.RecedingHorizonOptimizer(cfg).solve(sc, 19.0, 0.0)
         assert p.success and p.safe, (look, p.solver_status)
         stop_x[look] = _stop_x(p, cfg)
@@ -736,7 +742,7 @@ def test_soft_rows_never_apply_a_plan_with_a_positive_slack():
 
 
 def test_soft_rows_agree_with_the_hard_ones_where_those_are_feasible(opt):
-    soft = rho.RecedingHorizonOptimizer(rho.FAST)
+    soft = rho.RecedingHorizonOptimizer({**rho.FAST, **CV})
     for name, (ego, parts, v_f, d_f) in SCENES.items():
         sc = _scene(ego, parts)
         opt.reset()
@@ -807,7 +813,7 @@ def test_fast_configuration_never_raises_on_the_bench_scenes():
 
 
 def test_opti_baseline_solves_the_same_nlp(opt):
-    opti = rho.RecedingHorizonOptimizer(opti=True)
+    opti = rho.RecedingHorizonOptimizer(CV, opti=True)
     for name in ("ahead_static", "crossing"):
         ego, parts, v_f, d_f = SCENES[name]
         sc = _scene(ego, parts)

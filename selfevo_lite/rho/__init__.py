@@ -93,16 +93,19 @@ The package, in the order of the method:
 from selfevo_lite.kinematics import bicycle_step
 from selfevo_lite.rho.closed_loop import DRIVE_FIELDS, RHOController, braking_leader, drive, gap_target
 from selfevo_lite.rho.config import (
+    CONSTANT_VELOCITY,
     FALLBACK_LATERALS,
     HESSIANS,
     MERGE_GUARD_CAPS,
     PEDESTRIAN_LOOKAHEADS,
+    PEDESTRIAN_PREDICTIONS,
     SAFE_STOPS,
     FAST,
     SOLVERS,
     WARM_STARTS,
     PlanResult,
     RHOConfig,
+    rho_from_record,
 )
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
 from selfevo_lite.rho.opti import OptiSolver
@@ -113,11 +116,11 @@ from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, 
 from selfevo_lite.rho.weighing import PlanWeighing, weigh_last_plan
 
 __all__ = [
-    "AHEAD", "BEHIND", "DRIVE_FIELDS", "FALLBACK_LATERALS", "FAST", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
-    "NONE", "PEDESTRIAN_LOOKAHEADS", "RIGHT", "SABS_EPS", "SAFE_STOPS", "SOLVERS", "WARM_STARTS",
+    "AHEAD", "BEHIND", "CONSTANT_VELOCITY", "DRIVE_FIELDS", "FALLBACK_LATERALS", "FAST", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
+    "NONE", "PEDESTRIAN_LOOKAHEADS", "PEDESTRIAN_PREDICTIONS", "RIGHT", "SABS_EPS", "SAFE_STOPS", "SOLVERS", "WARM_STARTS",
     "OptiSolver", "PlanResult", "PlanWeighing", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
     "bicycle_rollout", "bicycle_step", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
-    "quintic", "quintic_eval", "reference", "weigh_last_plan",
+    "quintic", "quintic_eval", "reference", "rho_from_record", "weigh_last_plan",
     # internals the chapter shows and the tests probe
     "_NLP", "_bicycle_sx", "_mode_sequence", "_predict", "_quintic_fast",
 ]

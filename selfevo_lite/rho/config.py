@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from selfevo_lite.config import check, finite
+from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S, STEER_MAX_RAD, WHEELBASE_M
 from selfevo_lite.rho.reference import Reference
 
@@ -16,9 +16,10 @@ SOLVERS = ("ipopt", "fatrop")
 WARM_STARTS = ("none", "primal", "primal_dual")
 HESSIANS = ("exact", "gauss_newton")
 SAFE_STOPS = ("every_step", "terminal")
-FALLBACK_LATERALS = ("clearest", "nearest")
+FALLBACK_LATERALS = ("verified", "clearest", "nearest")
 MERGE_GUARD_CAPS = ("centre", "boundary")
 PEDESTRIAN_LOOKAHEADS = ("stopping", "horizon", "yield")
+PEDESTRIAN_PREDICTIONS = ("reachable", "constant_velocity")
 STANDSTILL_MPS = 0.05  # m/s: a plan whose every speed is below this stands still (nuPlan's stopped threshold)
 
 
@@ -46,7 +47,7 @@ class RHOConfig:
     | obstacle_decel_mps2 | 6.0 | m/s² | b_o of those rows: how hard the participant ahead may brake (highway-env's IDM brakes at up to 6); None: as hard as the ego may (decel_max_mps2), a milder assumption that lets the ego follow closer |
     | safe_stop | 'every_step' | – | 'every_step': a safe-stop row at every step the plan is behind a participant, against its worst-case stopping point from now (x_obs,min + v_o²/(2 b_o)), for every participant whose stopping point the ego could reach; 'terminal': one row at the horizon's end against the constant-velocity prediction there, only for participants inside the 2 s reach — fewer rows, but a leader braking to a stop is seen too late (chapter 5, :func:`~selfevo_lite.rho.closed_loop.braking_leader`) |
     | stop_rows_per_step | 2 | – | safe-stop rows per prediction step (the nearest participants the plan is behind) |
-    | fallback_lateral | 'clearest' | – | where the emergency brake steers: 'clearest' tries the nearest lane centre, the current y and the second-nearest centre and takes the first whose braking plan keeps the clearances (else the largest gap); 'nearest': the nearest lane centre only, simpler, but half-way into a lane change it can steer into a car alongside |
+    | fallback_lateral | 'verified' | – | where the emergency brake steers, each candidate re-simulated and checked against the same predictions (with 'reachable': the pedestrians' reachable sets) as a solved plan: 'verified' tries the nearest lane centre (braking in lane), the current y (holding the lateral position) and the second-nearest centre, applies the first that keeps every clearance, and when none does holds the lateral position (an unverified lateral move is never taken, so the brake never steers into a pedestrian's reachable set); 'clearest': the same candidates, but when none keeps the clearances the one with the largest smallest gap to any prediction (it can steer the braking car towards a crossing pedestrian); 'nearest': the nearest lane centre only |
     | margin_lon_m | 1.0 | m | longitudinal clearance kept to obstacles |
     | margin_lat_m | 0.3 | m | lateral clearance kept to obstacles |
     | margin_road_m | 0.0 | m | clearance of the footprint to the road edges |
@@ -69,6 +70,9 @@ class RHOConfig:
     | static_detour_s | 4.0 | s | how far ahead the detour looks: obstacles whose rear is within max(15 m, v·static_detour_s) of the ego's front |
     | merge_guard_cap | 'boundary' | – | how far that box may grow: 'boundary' = up to the next lane's edge towards the ego (the lane between is blocked while such a car is alongside); 'centre' = the next lane's centre plus the car's half width, growing by at most one lane width (the ego may still put a wheel into the lane between: less cautious, more lane changes) |
     | pedestrian_lookahead | 'stopping' | – | how far ahead in time a walking pedestrian is seen: 'horizon': its constant-velocity position at t_i only, so one that reaches the ego's band after the 2 s horizon does not constrain the plan yet; 'stopping': its predicted box at step i covers its straight path from t_i to t_i + v/b (v the ego's speed now, b = terminal_brake_mps2: the time the ego needs to stop), so a pedestrian whose path reaches the ego's band before the ego could stop for it constrains the plan now (:func:`_predict`); 'yield': as 'stopping', and a walking pedestrian the ego can still stop for (its near side more than v²/(2b) + margin_lon_m ahead of the ego's front) also blocks the rest of its path to the road's edge at every step, so the plan stops before its crossing (or passes behind it) instead of passing in front of it — a stricter yield rule; the shipped policies were trained with 'stopping', and under 'yield' BC+RHO stops fully more often (chapter 5, 5.5d) |
+    | pedestrian_prediction | 'reachable' | – | how a pedestrian is predicted: 'reachable': as the set of positions she can reach (set-based, in the manner of SPOT's reachable occupancy): at step i her box grows on every side by pedestrian_speed_max_mps·(t_i + τ), τ = v/terminal_brake_mps2 the ego's time to stop from its speed now, united with her constant-velocity box (and its ``pedestrian_lookahead`` sweep); this holds for every pedestrian who walks, who is on the road, or who stands off the road while the ego's front is more than pedestrian_no_step_out_m ahead of her (and she is ahead of the ego's centre); one who stands at the kerb with the ego's front within that distance is predicted standing (the stated assumption: nobody steps out in front of a car that close); 'constant_velocity': her constant-velocity box only, so one who stands is predicted to stand for good (the prediction the shipped runs were trained with) |
+    | pedestrian_speed_max_mps | 2.0 | m/s | v_ped,max of 'reachable': the fastest a pedestrian walks (the scenario's pedestrians walk at 0.5–2 m/s) |
+    | pedestrian_no_step_out_m | 15.0 | m | D of 'reachable': a pedestrian at the kerb does not step out while the ego's front is within D of her near side (the env's closest step-out, ``EnvConfig.close_step_out_min_m`` = 15 m); 0: she may step out at any moment before the ego has passed her |
     | soft_constraints | False | – | False: the obstacle, safe-stop and road-edge rows are hard, and a target whose NLP is infeasible runs IPOPT into its restoration phase and the iteration cap; True: each prediction step gets one slack σ_i ≥ 0 (m) that relaxes all its obstacle, safe-stop and road-edge rows, with the exact L1 penalty slack_weight·Σσ_i in the cost, so the NLP is always feasible and converges in a few iterations; a plan is applied only when every σ_i ≤ slack_tol_m (else the fallback ladder runs), so no relaxed plan is ever returned (where the hard NLP is feasible its solution is the soft one's while slack_weight exceeds the rows' multipliers) |
     | slack_weight | 1000.0 | 1/m | the L1 penalty on σ (cost units per metre of violation); the penalty is exact while it exceeds the rows' multipliers, else a sub-millimetre slack stays and the plan goes to the fallback (rare here; 1e4 removes those cases but takes more iterations and some solves hit the cap) |
     | slack_tol_m | 1e-4 | m | largest slack a plan may keep and still be applied (numerically zero) |
@@ -93,7 +97,7 @@ class RHOConfig:
     obstacle_decel_mps2: float | None = 6.0
     safe_stop: str = "every_step"
     stop_rows_per_step: int = 2
-    fallback_lateral: str = "clearest"
+    fallback_lateral: str = "verified"
     margin_lon_m: float = 1.0
     margin_lat_m: float = 0.3
     margin_road_m: float = 0.0
@@ -120,6 +124,9 @@ class RHOConfig:
     static_detour: bool = True
     static_detour_s: float = 4.0
     pedestrian_lookahead: str = "stopping"
+    pedestrian_prediction: str = "reachable"
+    pedestrian_speed_max_mps: float = 2.0
+    pedestrian_no_step_out_m: float = 15.0
 
     def __post_init__(self) -> None:
         C = "RHOConfig"
@@ -178,6 +185,12 @@ class RHOConfig:
               f"one of {MERGE_GUARD_CAPS}")
         check(self.pedestrian_lookahead in PEDESTRIAN_LOOKAHEADS, C, "pedestrian_lookahead", self.pedestrian_lookahead,
               f"one of {PEDESTRIAN_LOOKAHEADS}")
+        check(self.pedestrian_prediction in PEDESTRIAN_PREDICTIONS, C, "pedestrian_prediction",
+              self.pedestrian_prediction, f"one of {PEDESTRIAN_PREDICTIONS}")
+        check(finite(self.pedestrian_speed_max_mps) and 0 <= self.pedestrian_speed_max_mps <= 10, C,
+              "pedestrian_speed_max_mps", self.pedestrian_speed_max_mps, "a finite speed in [0, 10] (m/s)")
+        check(finite(self.pedestrian_no_step_out_m) and 0 <= self.pedestrian_no_step_out_m <= 200, C,
+              "pedestrian_no_step_out_m", self.pedestrian_no_step_out_m, "a finite distance in [0, 200] (m)")
         check(isinstance(self.retry, bool), C, "retry", self.retry, "a bool")
         check(isinstance(self.lane_keep_retry, bool), C, "lane_keep_retry", self.lane_keep_retry, "a bool")
         check(self.hessian in HESSIANS, C, "hessian", self.hessian, f"one of {HESSIANS}")
@@ -188,6 +201,25 @@ class RHOConfig:
     def horizon_s(self) -> float:
         """T_c = N_p·T (s)."""
         return self.horizon_steps * self.dt_s
+
+
+#: The RHO the shipped policies were trained with, as overrides of the defaults: pedestrians predicted at
+#: constant velocity (one who stands is predicted to stand for good) and an emergency brake that, when no
+#: candidate keeps the clearances, takes the one with the largest gap. ``--rho`` takes these keys; the
+#: benchmark times this configuration beside the defaults (``previous_default``).
+CONSTANT_VELOCITY = {"pedestrian_prediction": "constant_velocity", "fallback_lateral": "clearest"}
+
+#: Keys an RHO record written before they existed lacks, with the value that record meant: a policy's or an
+#: evaluation's ``rho`` block without ``pedestrian_prediction`` predicted pedestrians at constant velocity
+#: (:func:`rho_from_record`).
+RECORD_MEANING = {"pedestrian_prediction": "constant_velocity"}
+
+
+def rho_from_record(block: dict) -> "RHOConfig":
+    """The :class:`RHOConfig` an RHO record (a policy's, a run's or an evaluation's ``rho`` block) describes:
+    its fields, and for a field it does not name the value of :data:`RECORD_MEANING` where there is one (what
+    the record meant when it was written), else the default. ``ValueError`` on a bad field."""
+    return from_dict(RHOConfig, {**RECORD_MEANING, **dict(block)})
 
 
 #: The fast configuration (``python -m selfevo_lite rho-bench`` times it beside the default): soft rows with

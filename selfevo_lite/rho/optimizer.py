@@ -207,17 +207,22 @@ class RecedingHorizonOptimizer:
         return float(min(ys, key=lambda y: (round(abs(y - d_f), 6), abs(y - ego.y))))
 
     def _predict(self, scene: Scene, ahead_m: float | None = None) -> _Pred:
-        """:func:`_predict` over the horizon with this config's merge guard and pedestrian look-ahead."""
+        """:func:`_predict` over the horizon with this config's merge guard, pedestrian look-ahead and (with
+        ``pedestrian_prediction='reachable'``) the pedestrians' reachable sets over the horizon plus the ego's
+        stopping time v/b."""
         cfg = self.cfg
         sweep, yield_m = 0.0, None
+        v = max(0.0, float(scene.ego.speed))
+        b = cfg.terminal_brake_mps2 if cfg.terminal_brake_mps2 > 0 else cfg.decel_max_mps2
         if cfg.pedestrian_lookahead in ("stopping", "yield") and cfg.terminal_brake_mps2 > 0:
-            v = max(0.0, float(scene.ego.speed))
             sweep = v / cfg.terminal_brake_mps2  # τ = v/b: the ego's time to stop
             if cfg.pedestrian_lookahead == "yield":  # yield to the ones it can still stop for: v²/(2b) + margin
                 yield_m = v * v / (2 * cfg.terminal_brake_mps2) + cfg.margin_lon_m
+        reach = cfg.pedestrian_speed_max_mps if cfg.pedestrian_prediction == "reachable" else 0.0
         return _predict(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
                         merge_guard_cap=cfg.merge_guard_cap, pedestrian_sweep_s=sweep,
-                        pedestrian_yield_m=yield_m)
+                        pedestrian_yield_m=yield_m, pedestrian_reach_mps=reach, pedestrian_reach_extra_s=v / b,
+                        pedestrian_no_step_out_m=cfg.pedestrian_no_step_out_m)
 
     def _v_max(self, scene: Scene) -> float:
         return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps
@@ -518,35 +523,49 @@ class RecedingHorizonOptimizer:
                         return PlanResult("fallback_shifted", status, success, True, True,
                                           (time.perf_counter() - t_start) * 1e3, solver_ms, iters, ctrl, sim, ref,
                                           target, modes, slots, boxes, {}, mc)
-        best = None
-        for y_t in self._brake_targets(scene):
-            ctrl = emergency_brake(scene, cfg, y_target=y_t)
-            sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
-            ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
-            if best is None or ok or mc > best[3]:  # the first that keeps the clearances, else the largest gap
-                best = (ctrl, sim, ok, mc)
-            if ok:
-                break
-        ctrl, sim, ok, mc = best
+        ctrl, sim, ok, mc = self._verified_brake(scene, pred, x0)
         self._prev = None
         return PlanResult("fallback_brake", status, success, True, bool(ok), (time.perf_counter() - t_start) * 1e3,
                           solver_ms, iters, ctrl, sim, ref, target, modes, slots, boxes, {}, mc)
 
+    def _verified_brake(self, scene: Scene, pred: _Pred, x0: np.ndarray):
+        """The emergency brake to apply: (controls (N_p, 2), states (N_p+1, 3), keeps the clearances, min gap m).
+
+        Each candidate of :meth:`_brake_targets` is re-simulated and checked against ``pred`` (the same
+        predictions, reachable sets included, that a solved plan is checked against); the first that keeps
+        every clearance is applied. When none does: 'verified' holds the lateral position (the candidate at
+        the current y: no unverified lateral move, so never one into a pedestrian's reachable set);
+        'clearest' takes the largest smallest gap; 'nearest' has one candidate only.
+        """
+        cfg, T = self.cfg, self.cfg.dt_s
+        targets = self._brake_targets(scene)
+        tried = []
+        for y_t in targets:
+            ctrl = emergency_brake(scene, cfg, y_target=y_t)
+            sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
+            ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+            if ok:
+                return ctrl, sim, True, mc
+            tried.append((ctrl, sim, False, mc))
+        if cfg.fallback_lateral == "verified":
+            return tried[1]  # the current y (see _brake_targets)
+        return max(tried, key=lambda c: c[3])  # the largest gap (the first of equals)
+
     def _brake_targets(self, scene: Scene) -> list[float]:
         """Lateral targets the emergency brake may steer to, in order of preference (m).
 
-        'nearest': the nearest lane centre only; 'clearest': the nearest lane centre, the current y (hold
-        the lateral position, e.g. half-way into a lane change next to a car), the second-nearest centre.
+        'nearest': the nearest lane centre only; 'clearest' and 'verified': the nearest lane centre (brake in
+        lane), the current y (hold the lateral position, e.g. half-way into a lane change next to a car), the
+        second-nearest centre (on a one-lane road the current y twice).
         """
         ego = scene.ego
         centres = np.asarray(scene.lane_centers, dtype=float) if scene.lane_centers else np.array([ego.y])
         order = np.argsort(np.abs(centres - ego.y), kind="stable")
         out = [float(centres[order[0]])]
-        if self.cfg.fallback_lateral == "clearest":
+        if self.cfg.fallback_lateral in ("clearest", "verified"):
             lo, hi = self._road_band(scene)
             out.append(float(np.clip(ego.y, lo, hi)))
-            if len(order) > 1:
-                out.append(float(centres[order[1]]))
+            out.append(float(centres[order[1]]) if len(order) > 1 else out[-1])
         return out
 
     def _w_from(self, ctrl: np.ndarray, x0: np.ndarray, ego) -> np.ndarray:

@@ -3,7 +3,7 @@
 | function | returns |
 |---|---|
 | :func:`bicycle_rollout` | ζ_0..ζ_k (k+1, 3) of the ego under k controls (the env's own forward-Euler step) |
-| :func:`_predict` | :class:`_Pred`: constant-velocity boxes of the participants at steps 1..N, with the merge guard and the pedestrian look-ahead |
+| :func:`_predict` | :class:`_Pred`: boxes of the participants at steps 1..N: constant velocity, with the merge guard, the pedestrian look-ahead and the pedestrians' reachable sets |
 | :func:`plan_clearance` | (ok, min_gap_m): does a trajectory keep the clearances to every prediction? |
 | :func:`road_band` | the bounds on the ego centre's y that keep it on the road |
 """
@@ -46,12 +46,30 @@ class _Pred:
     py0: np.ndarray     # (J,)
     ey: np.ndarray      # (J,) lateral half extent
     vx: np.ndarray      # (J,) velocity along x (m/s)
+    reach_mps: np.ndarray | None = None  # (J,) v_p of a pedestrian predicted by her reachable set, else 0
+
+    def __post_init__(self) -> None:
+        if self.reach_mps is None:
+            self.reach_mps = np.zeros(len(self.ids))
 
 
 def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
              merge_window_m: float = 20.0, merge_guard_cap: str = "centre", pedestrian_sweep_s: float = 0.0,
-             pedestrian_yield_m: float | None = None) -> _Pred:
+             pedestrian_yield_m: float | None = None, pedestrian_reach_mps: float = 0.0,
+             pedestrian_reach_extra_s: float = 0.0, pedestrian_no_step_out_m: float = 0.0) -> _Pred:
     """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
+
+    ``pedestrian_reach_mps`` = v_p > 0: pedestrians are predicted by what they can reach
+    (``RHOConfig.pedestrian_prediction='reachable'``): at step i a pedestrian's box grows along x by
+    v_p·t_i (where she can be at t_i) and along y by v_p·(t_i + τ), τ = ``pedestrian_reach_extra_s`` (the
+    caller passes the ego's stopping time v/b: the lateral band she can reach before the ego could have
+    stopped, so that the rows treat her as ahead in the ego's band, with safe-stop rows, as soon as she could
+    get there), united with her constant-velocity box; ``reach_mps`` of the result says whom (v_p, else 0),
+    and the safe-stop rows add her walk while the ego brakes, v_p·v_i/b (:func:`~selfevo_lite.rho.rows.obstacle_rows`). This covers every pedestrian ahead of the ego's centre (x_max > x_ego)
+    who walks, who is on the road, or who stands off the road with her near side more than
+    ``pedestrian_no_step_out_m`` = D ahead of the ego's front; one who stands off the road with the ego's
+    front within D is predicted standing (she does not step out in front of a car that close: the stated
+    assumption). Shapes: each box coordinate (J, N); r (N,), m.
 
     ``pedestrian_sweep_s`` = τ > 0: a walking pedestrian's box at step i is the bounding box of its
     footprint along its straight path from t_i to t_i + τ (its position at t_i and at t_i + τ; it walks on
@@ -83,8 +101,13 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
     ps = scene.participants
     if ahead_m is not None and ps:
         x0, tc, back = scene.ego.x, N * dt, scene.ego.length / 2 + 5.0
-        ps = tuple(p for p in ps if (p.x - x0) - abs(p.speed) * tc - p.length < ahead_m
-                   and (p.x - x0) + abs(p.speed) * tc + p.length > -back)
+        reach_m = pedestrian_reach_mps * (tc + pedestrian_reach_extra_s)
+
+        def travel(p) -> float:  # how far p can move along x within the horizon (m)
+            return max(abs(p.speed) * tc, reach_m) if p.kind == "pedestrian" else abs(p.speed) * tc
+
+        ps = tuple(p for p in ps if (p.x - x0) - travel(p) - p.length < ahead_m
+                   and (p.x - x0) + travel(p) + p.length > -back)
     J = len(ps)
     if J == 0:
         z = np.zeros((0, N))
@@ -130,6 +153,23 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         up, dn = np.nonzero(ped & (vy > 0.05))[0], np.nonzero(ped & (vy < -0.05))[0]
         ymax[up] = np.maximum(ymax[up], scene.l_max + ey[up, None])
         ymin[dn] = np.minimum(ymin[dn], scene.l_min - ey[dn, None])
+    reach = np.zeros(J)
+    if pedestrian_reach_mps > 0:  # the reachable sets of the pedestrians who may move
+        ego = scene.ego
+        ped = kinds == "pedestrian"
+        on_road = (y + ey > scene.l_min) & (y - ey < scene.l_max)
+        gap = (x - ex) - (ego.x + 0.5 * ego.length)  # the ego's front to her near side (m)
+        free = ped & (x + ex > ego.x) & ((np.abs(v) > 0.05) | on_road | (gap > pedestrian_no_step_out_m))
+        k = np.nonzero(free)[0]
+        if k.size:
+            rx = (pedestrian_reach_mps * t)[None, :]  # (1, N)
+            ry = (pedestrian_reach_mps * (t + pedestrian_reach_extra_s))[None, :]
+            xr, yr = (x - ego.x)[k, None], y[k, None]
+            xmin[k] = np.minimum(xmin[k], xr - ex[k, None] - rx)
+            xmax[k] = np.maximum(xmax[k], xr + ex[k, None] + rx)
+            ymin[k] = np.minimum(ymin[k], yr - ey[k, None] - ry)
+            ymax[k] = np.maximum(ymax[k], yr + ey[k, None] + ry)
+            reach[k] = pedestrian_reach_mps
     if merge_guard_mps > 0 and scene.lane_centers and len(scene.lane_centers) >= 3:  # (centres: sorted, above)
         lane_w = float(np.min(np.diff(centres)))
         ego = scene.ego
@@ -151,7 +191,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         cap_lo = centres[np.maximum(lane_p - 1, 0)] - reach_lo
         ymax = np.where(below[:, None], np.maximum(ymax, np.minimum(ymax + grow, cap_hi[:, None])), ymax)
         ymin = np.where(above[:, None], np.minimum(ymin, np.maximum(ymin - grow, cap_lo[:, None])), ymin)
-    return _Pred(arr[:, 6].astype(int), xmin, xmax, ymin, ymax, x - scene.ego.x, y, ey, v * np.cos(h))
+    return _Pred(arr[:, 6].astype(int), xmin, xmax, ymin, ymax, x - scene.ego.x, y, ey, v * np.cos(h), reach)
 
 
 def _ego_extents(states_rel: np.ndarray, length: float, width: float):

@@ -156,7 +156,9 @@ def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _P
     stop_now = pred.xmin[:, 0] - pred.vx * T + brake_o
     stop_cv = pred.xmin + brake_o[:, None]
     if every:  # ahead of us, its stopping point within our own (braking at b from the fastest state): rows needed
-        reach_stop = (stop_now - mlon - ext_x)[:, None] <= (x_hi + v_hi**2 / (2.0 * bt))[None]
+        # (a pedestrian predicted by her reachable set also walks v_p·v/b towards us while we brake)
+        walk_v = pred.reach_mps[:, None] * (v_hi / bt)[None]
+        reach_stop = (stop_now - mlon - ext_x)[:, None] <= (x_hi + v_hi**2 / (2.0 * bt))[None] + walk_v
         reach_lon = reach_lon | (reach_stop & (pred.px0 > 0.0)[:, None])
     reach_lat = (pred.ymin - mlat <= scene.l_max) & (pred.ymax + mlat >= scene.l_min)
     followers = _followers(scene, pred)
@@ -173,8 +175,8 @@ def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _P
     pr = np.sqrt(ref.phi[1:] ** 2 + SABS_EPS**2)  # the reference's |φ| as the rows see it
     can_fall_behind_all = x_lo[None] + ext_x + mlon + sel <= pred.xmin
     if every:  # and, braking hardest, be able to stop behind its worst-case stopping point there
-        can_fall_behind_all &= ((x_lo + v_lo**2 / (2.0 * bt))[None] + ext_x + mlon + sel
-                                <= np.minimum(stop_now[:, None], stop_cv))
+        can_fall_behind_all &= ((x_lo + v_lo**2 / (2.0 * bt))[None] + pred.reach_mps[:, None] * (v_lo / bt)[None]
+                                + ext_x + mlon + sel <= np.minimum(stop_now[:, None], stop_cv))
     lo_c, hi_c = road_band(scene, cfg.margin_road_m)  # the lateral corridor of the ego's centre, per step
     lo_c, hi_c = np.full(N, lo_c), np.full(N, hi_c)
     y_reach_lo, y_reach_hi = _lateral_reach(ego, v_hi, cfg)  # where steering can take us at all
@@ -233,10 +235,16 @@ def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _P
             beh_k[:, : N - 1] = False
         order_s = np.argsort(np.abs(pred.px0[cand]), kind="stable")
         used_s = np.zeros(N, int)
+        # a pedestrian predicted by her reachable set walks on while the ego brakes: v_p·v_i/b more, bounded
+        # by the tangent v ≤ (v² + c²)/(2c) at c = the ego's speed now (exact when v_i = c), so the row stays
+        # linear in v_i²: v_i²·(1/(2b) + v_p/(2bc)) ≤ bound − v_p·c/(2b)
+        c_ref = np.full(N, max(float(u_prev[0]), 0.5))  # (N,)
         for s in order_s:
             ks = np.nonzero(beh_k[s] & (used_s < S))[0]
-            As[ks, used_s[ks]] = (-1.0, -hy, -1.0 / (2.0 * bt))
-            bS[ks, used_s[ks]] = -bound[s, ks]
+            vp = float(pred.reach_mps[cand[s]])
+            As[ks, used_s[ks], 0], As[ks, used_s[ks], 1] = -1.0, -hy
+            As[ks, used_s[ks], 2] = -(1.0 + vp / c_ref[ks]) / (2.0 * bt)
+            bS[ks, used_s[ks]] = -(bound[s, ks] - vp * c_ref[ks] / (2.0 * bt))
             used_s[ks] += 1
     # fill the R rows of each step with the constrained participants, nearest first
     order = np.argsort(np.abs(pred.px0[cand]), kind="stable")
@@ -254,9 +262,9 @@ def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _P
     bs = b_s.T  # (N, M): the bound of each participant's row
     fin = np.isfinite(bS)  # safe-stop rows: x_i + v_i²/(2b) ≥ x_lo(i) + v_lo(i)²/(2b) for every admissible input
     doomed_T = False
-    if fin.any():
-        lo_stop = x_lo + tight + v_lo**2 / (2.0 * bt)  # (N,)
-        doomed_T = bool(np.any((lo_stop[:, None] > -bS + 1e-6) & fin))
+    if fin.any():  # each row with its own v² coefficient (larger for a pedestrian's reachable set)
+        lo_stop = (x_lo + tight)[:, None] + (v_lo**2)[:, None] * (-As[..., 2])  # (N, S)
+        doomed_T = bool(np.any((lo_stop > -bS + 1e-6) & fin))
     doomed = bool(np.any(beh & (x_lo[:, None] > -bs - tight + 1e-6))
                   or np.any(ahd & (x_hi[:, None] < bs + tight - 1e-6)) or doomed_T)
     return modes, slots, A, (As, bS), b, doomed
