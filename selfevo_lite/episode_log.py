@@ -53,7 +53,7 @@ from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.scenarios import SCENARIOS
-from selfevo_lite.train_config import book_basic_model, book_env_config, method_basic_model
+from selfevo_lite.train_config import book_basic_model, book_env_config, method_basic_model, method_rho
 
 EPISODES: Path = paths.DATA / "episodes"
 FORMAT_VERSION = 1
@@ -397,7 +397,7 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
             config from :func:`selfevo_lite.train_config.book_env_config`, i.e. the same decision period
             for every method).
         wrapper, rho, basic_model, planner: as for :func:`selfevo_lite.agents.make_env` (``rho``: default
-            the policy's own RHO, else the defaults).
+            the policy's own RHO, else the method's, :func:`~selfevo_lite.train_config.method_rho`).
         max_decisions: stop early after this many decisions (tests; the outcome then says so).
     """
     check_method(method)
@@ -416,7 +416,7 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         basic_model = method_basic_model(method, meta_p)
     rec = None
     if method in WRAPPED:
-        rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or RHOConfig()))
+        rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or method_rho(method, None)))
     env = make_env(method, env_config, wrapper, basic_model=basic_model, planner=rec, scenario=scenario, seed=seed)
     agent = make_agent(method, policy)
     base = env.unwrapped

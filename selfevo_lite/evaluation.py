@@ -62,7 +62,7 @@ from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.scenarios import SCENARIOS, resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import (BOOK_SEEDS, EVAL_SEED_LIMIT, book_basic_model, book_env_config,
+from selfevo_lite.train_config import (BOOK_SEEDS, EVAL_SEED_LIMIT, book_basic_model, book_env_config, method_rho,
                                        method_basic_model, parse_set)
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
@@ -209,11 +209,12 @@ def shipped_policies(method: str) -> list[tuple[int, Path]]:
 
 
 def _run_rho(method: str, trained: RHOConfig | None, rho: dict | None, rho_on_trained: bool) -> RHOConfig | None:
-    """The RHO an evaluation runs ``method`` with: the policy's own (``trained``; the defaults for bc_rho),
-    or ``rho`` overrides on the defaults, or with ``rho_on_trained`` on the policy's own. None without an RHO."""
+    """The RHO an evaluation runs ``method`` with: the policy's own (``trained``; for bc_rho the book's,
+    :func:`~selfevo_lite.train_config.method_rho`), or ``rho`` overrides on the defaults, or with
+    ``rho_on_trained`` on the policy's own. None without an RHO."""
     if method not in agents.WRAPPED:
         return None
-    base = trained if trained is not None else RHOConfig()
+    base = method_rho(method, trained)
     if rho is None:
         return base
     return agents.rho_with(base if rho_on_trained else RHOConfig(), rho)

@@ -21,6 +21,7 @@ config and RHO in run.json / policy.json, so a shipped policy keeps the RHO it w
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ from selfevo_lite.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as config_asdict
 from selfevo_lite.env_config import ENV_VARIANTS, env_variant
+from selfevo_lite.rho import RHOConfig, rho_from_record
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 EVAL_SEED_LIMIT = 10_000_000
@@ -248,6 +250,27 @@ def book_basic_model() -> Path:
     the proposed config (``configs/proposed.yaml``), else the shipped ``data/models/basic_model.pt``."""
     name = load_train_config("proposed").basic_model
     return paths.ROOT / name if name else DEFAULT_PATHS["transformer"]
+
+
+def book_rho() -> RHOConfig:
+    """The RHO the book's BC+RHO drives with: the one the shipped proposed policies were trained with (the
+    ``rho`` block of ``data/runs/proposed/0/policy.json``, read by :func:`~selfevo_lite.rho.rho_from_record`), so
+    that BC+RHO (λ ≡ 0) and the proposed method in the table drive through one safety layer; without a shipped
+    proposed policy, the proposed config's ``rho`` block on the defaults."""
+    js = paths.RUNS / "proposed" / "0" / "policy.json"
+    if js.exists():
+        return rho_from_record(json.loads(js.read_text()).get("rho") or {})
+    return from_dict(RHOConfig, dict(load_train_config("proposed").rho))
+
+
+def method_rho(method: str, trained: RHOConfig | None) -> RHOConfig | None:
+    """The RHO an episode of ``method`` drives with when nothing overrides it: a policy's own (``trained``),
+    for bc_rho the book's (:func:`book_rho`), None for methods without an RHO."""
+    if method not in agents.WRAPPED:
+        return None
+    if trained is not None:
+        return trained
+    return book_rho() if method == "bc_rho" else RHOConfig()
 
 
 def method_basic_model(method: str, meta: dict, path: str | Path | None = None) -> Any:

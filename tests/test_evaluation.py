@@ -19,7 +19,7 @@ from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
 from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
-from selfevo_lite.rho import RHOConfig  # noqa: E402
+from selfevo_lite.rho import RHOConfig, rho_from_record  # noqa: E402
 from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, evaluation_of_seeds,  # noqa: E402
                                      merge_evaluations, shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.kinematics import DT_S  # noqa: E402
@@ -276,10 +276,11 @@ def test_shipped_evaluation_is_reproduced(method, result, train_seed, scenario, 
         assert got["return"] == rec["return"]
     got_rho, shipped_rho = res["per_seed"][0]["rho"], shipped["per_seed"][0]["rho"]
     assert {k: got_rho[k] for k in shipped_rho} == shipped_rho
-    # RHOConfig fields the shipped record does not name sit at their defaults (they leave its RHO as it was)
-    defaults = agents.rho_record(RHOConfig())
+    # RHOConfig fields the shipped record does not name sit at what the record meant (rho.rho_from_record:
+    # a record without pedestrian_prediction predicted pedestrians at constant velocity), so its RHO is as it was
+    meant = agents.rho_record(rho_from_record(shipped_rho))
     assert {k: v for k, v in got_rho.items() if k not in shipped_rho} == {
-        k: defaults[k] for k in got_rho if k not in shipped_rho}
+        k: meant[k] for k in got_rho if k not in shipped_rho}
 
 
 def test_shipped_policy_env_drives_an_evaluation_episode_again():

@@ -21,7 +21,7 @@ from selfevo_lite.kinematics import _step_scalar
 from selfevo_lite.rho.config import STANDSTILL_MPS, PlanResult, RHOConfig
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS
 from selfevo_lite.rho.opti import OptiSolver
-from selfevo_lite.rho.predict import _check_plan, _ego_extents, _predict, _Pred, bicycle_rollout, road_band
+from selfevo_lite.rho.predict import _check_plan, _ego_extents, _Pred, bicycle_rollout, predict_for, road_band
 from selfevo_lite.rho.reference import Reference, reference
 from selfevo_lite.rho.rows import obstacle_rows
 from selfevo_lite.scene import Scene
@@ -207,22 +207,8 @@ class RecedingHorizonOptimizer:
         return float(min(ys, key=lambda y: (round(abs(y - d_f), 6), abs(y - ego.y))))
 
     def _predict(self, scene: Scene, ahead_m: float | None = None) -> _Pred:
-        """:func:`_predict` over the horizon with this config's merge guard, pedestrian look-ahead and (with
-        ``pedestrian_prediction='reachable'``) the pedestrians' reachable sets over the horizon plus the ego's
-        stopping time v/b."""
-        cfg = self.cfg
-        sweep, yield_m = 0.0, None
-        v = max(0.0, float(scene.ego.speed))
-        b = cfg.terminal_brake_mps2 if cfg.terminal_brake_mps2 > 0 else cfg.decel_max_mps2
-        if cfg.pedestrian_lookahead in ("stopping", "yield") and cfg.terminal_brake_mps2 > 0:
-            sweep = v / cfg.terminal_brake_mps2  # τ = v/b: the ego's time to stop
-            if cfg.pedestrian_lookahead == "yield":  # yield to the ones it can still stop for: v²/(2b) + margin
-                yield_m = v * v / (2 * cfg.terminal_brake_mps2) + cfg.margin_lon_m
-        reach = cfg.pedestrian_speed_max_mps if cfg.pedestrian_prediction == "reachable" else 0.0
-        return _predict(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
-                        merge_guard_cap=cfg.merge_guard_cap, pedestrian_sweep_s=sweep,
-                        pedestrian_yield_m=yield_m, pedestrian_reach_mps=reach, pedestrian_reach_extra_s=v / b,
-                        pedestrian_no_step_out_m=cfg.pedestrian_no_step_out_m)
+        """:func:`~selfevo_lite.rho.predict.predict_for` with this optimiser's config."""
+        return predict_for(scene, self.cfg, ahead_m)
 
     def _v_max(self, scene: Scene) -> float:
         return min(self.cfg.v_max_mps, float(scene.v_max)) if finite(scene.v_max) else self.cfg.v_max_mps

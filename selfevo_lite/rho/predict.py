@@ -4,7 +4,8 @@
 |---|---|
 | :func:`bicycle_rollout` | ζ_0..ζ_k (k+1, 3) of the ego under k controls (the env's own forward-Euler step) |
 | :func:`_predict` | :class:`_Pred`: boxes of the participants at steps 1..N: constant velocity, with the merge guard, the pedestrian look-ahead and the pedestrians' reachable sets |
-| :func:`plan_clearance` | (ok, min_gap_m): does a trajectory keep the clearances to every prediction? |
+| :func:`predict_for` | :func:`_predict` with the options of an :class:`~selfevo_lite.rho.RHOConfig` (what the optimiser plans against) |
+| :func:`plan_clearance` | (ok, min_gap_m): does a trajectory keep the clearances to every constant-velocity prediction? |
 | :func:`road_band` | the bounds on the ego centre's y that keep it on the road |
 """
 
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, _step_scalar
+from selfevo_lite.rho.config import RHOConfig
 from selfevo_lite.scene import Scene
 
 
@@ -192,6 +194,24 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         ymax = np.where(below[:, None], np.maximum(ymax, np.minimum(ymax + grow, cap_hi[:, None])), ymax)
         ymin = np.where(above[:, None], np.minimum(ymin, np.maximum(ymin - grow, cap_lo[:, None])), ymin)
     return _Pred(arr[:, 6].astype(int), xmin, xmax, ymin, ymax, x - scene.ego.x, y, ey, v * np.cos(h), reach)
+
+
+def predict_for(scene: Scene, cfg: RHOConfig, ahead_m: float | None = None) -> _Pred:
+    """The predictions an optimiser with ``cfg`` plans and checks against: :func:`_predict` over the horizon
+    with its merge guard, its pedestrian look-ahead and, with ``pedestrian_prediction='reachable'``, the
+    pedestrians' reachable sets (the lateral reach over the horizon plus the ego's stopping time v/b)."""
+    sweep, yield_m = 0.0, None
+    v = max(0.0, float(scene.ego.speed))
+    b = cfg.terminal_brake_mps2 if cfg.terminal_brake_mps2 > 0 else cfg.decel_max_mps2
+    if cfg.pedestrian_lookahead in ("stopping", "yield") and cfg.terminal_brake_mps2 > 0:
+        sweep = v / cfg.terminal_brake_mps2  # τ = v/b: the ego's time to stop
+        if cfg.pedestrian_lookahead == "yield":  # yield to the ones it can still stop for: v²/(2b) + margin
+            yield_m = v * v / (2 * cfg.terminal_brake_mps2) + cfg.margin_lon_m
+    reach = cfg.pedestrian_speed_max_mps if cfg.pedestrian_prediction == "reachable" else 0.0
+    return _predict(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
+                    merge_guard_cap=cfg.merge_guard_cap, pedestrian_sweep_s=sweep, pedestrian_yield_m=yield_m,
+                    pedestrian_reach_mps=reach, pedestrian_reach_extra_s=v / b,
+                    pedestrian_no_step_out_m=cfg.pedestrian_no_step_out_m)
 
 
 def _ego_extents(states_rel: np.ndarray, length: float, width: float):

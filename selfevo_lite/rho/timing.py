@@ -1,7 +1,9 @@
 """Timing of the receding horizon optimiser (chapter 5) on scenes recorded from the chapter-1 env.
 
-Every number is measured for two configurations in the same run: the default :class:`RHOConfig` (the one the
-shipped policies were trained with; top-level keys) and :data:`~selfevo_lite.rho.config.FAST` (soft rows with
+Every number is measured for three configurations in the same run: the default :class:`RHOConfig` (reachable
+pedestrian sets, the verified emergency brake; top-level keys), :data:`~selfevo_lite.rho.config.CONSTANT_VELOCITY`
+(the RHO the shipped policies were trained with; the ``previous_default`` block, with the default's medians
+over its own as ``median_over_previous``) and :data:`~selfevo_lite.rho.config.FAST` (soft rows with
 exact L1 slacks, IPOPT's adaptive barrier; the ``fast`` block). The machine is shared and absolute times drift,
 so the goals (:data:`GOALS`) are ratios measured in one run.
 
@@ -55,9 +57,9 @@ from selfevo_lite import discretise, manifest, paths
 from selfevo_lite.config import ArgumentParser, output_file
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.rho.closed_loop import drive, gap_target
-from selfevo_lite.rho.config import FAST, RHOConfig
+from selfevo_lite.rho.config import CONSTANT_VELOCITY, FAST, RHOConfig
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
-from selfevo_lite.rho.predict import bicycle_rollout, plan_clearance, road_band
+from selfevo_lite.rho.predict import _check_plan, bicycle_rollout, predict_for, road_band
 
 #: IPOPT / back-end variants replayed with ``--variants`` (name → RHOConfig overrides)
 VARIANTS = {
@@ -171,12 +173,13 @@ def record(n: int, seed: int, progress: bool = True, per_episode: int = 100, mix
 
 def returned_plan_safe(plan, scene, cfg: RHOConfig) -> bool:
     """The independent check of a returned plan, whatever its status: its controls re-simulated from the ego
-    now keep the clearances to every participant's constant-velocity prediction (:func:`plan_clearance`), the
-    road band and the heading bound, within 1 mm / 1e-6 rad."""
+    now keep the clearances to every participant's prediction under ``cfg`` (:func:`predict_for`: with
+    ``pedestrian_prediction='reachable'`` the pedestrians' reachable sets), the road band and the heading
+    bound, within 1 mm / 1e-6 rad."""
     ego = scene.ego
     sim = bicycle_rollout([ego.x, ego.y, ego.heading], np.asarray(plan.controls, dtype=float), cfg.dt_s,
                           cfg.wheelbase_m)
-    ok, _ = plan_clearance(sim, scene, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3, cfg.dt_s)
+    ok, _ = _check_plan(sim, scene, predict_for(scene, cfg), cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
     lo, hi = road_band(scene, cfg.margin_road_m)
     return bool(ok and np.all(sim[1:, 1] >= lo - 1e-3) and np.all(sim[1:, 1] <= hi + 1e-3)
                 and np.all(np.abs(sim[1:, 2]) <= cfg.heading_max_rad + 1e-6))
@@ -287,6 +290,16 @@ GOALS = {
 }
 
 
+#: what the default (reachable pedestrian sets, verified brake) must keep against :data:`CONSTANT_VELOCITY` on the
+#: same scenes: the set-based prediction has to pay for itself
+PREVIOUS_GOALS = {
+    "median_over_previous<=1.3": lambda r: r["median_over_previous"] <= 1.3,
+    "converged>=0.97": lambda r: r["converged_rate"] >= 0.97,
+    "p99_over_median<=4": lambda r: r["p99_over_median"] <= 4,
+    "unsafe_returned_nonbrake_rate==0": lambda r: r["unsafe_returned_nonbrake_rate"] == 0,
+}
+
+
 def run(n_scenes: int = 1000, seed: int = 0, n_rebuild: int = 100, variants: bool = False,
         closed_loop_steps: int = 400, progress: bool = True) -> dict:
     """Record, replay and compare the default configuration and :data:`~selfevo_lite.rho.config.FAST`.
@@ -312,6 +325,12 @@ def run(n_scenes: int = 1000, seed: int = 0, n_rebuild: int = 100, variants: boo
     pd = paired(sub_s, sub_t, {}, progress=progress)
     res["rebuild_n"] = pd.pop("n")
     res.update(pd)
+    # the RHO the shipped policies were trained with (constant-velocity pedestrians, the largest-gap brake) on
+    # the same scenes, and the default's medians against it
+    prev = summary(replay(scenes, targets, CONSTANT_VELOCITY, progress=progress))
+    res["previous_default"] = {"config": dict(CONSTANT_VELOCITY)} | {k: v for k, v in prev.items() if k != "n"}
+    res["median_over_previous"] = res["median_ms"] / prev["median_ms"]
+    res["median_cpu_over_previous"] = res["median_cpu_ms"] / prev["median_cpu_ms"]
     res["fast"] = {"config": dict(FAST)} | {k: v for k, v in summary(fast).items() if k != "n"} | \
         {k: v for k, v in paired(sub_s, sub_t, FAST, progress=progress).items() if k != "n"}
     res.update(closed_loop(closed_loop_steps, seed))
@@ -336,6 +355,7 @@ def run(n_scenes: int = 1000, seed: int = 0, n_rebuild: int = 100, variants: boo
         res["samples"]["fatrop_wall_ms"] = [round(float(x), 4) for x in fat["wall_ms"]]
     res["goals"] = {"default": {k: bool(f(res)) for k, f in GOALS.items()},
                     "fast": {k: bool(f(res["fast"])) for k, f in GOALS.items()}}
+    res["goals"]["default_vs_previous"] = {k: bool(f(res)) for k, f in PREVIOUS_GOALS.items()}
     res["total_s"] = time.perf_counter() - t_all
     res["cpu_count"] = os.cpu_count()
     try:
@@ -364,7 +384,12 @@ def run_from_args(ap: argparse.ArgumentParser, ns: argparse.Namespace) -> dict:
 
 def short(res: dict) -> dict:
     """The headline numbers of a :func:`run` result (no samples, variants or provenance)."""
-    out = {k: v for k, v in res.items() if k not in ("samples", "variants", "provenance", "stress_random_targets", "fast")}
+    out = {k: v for k, v in res.items() if k not in ("samples", "variants", "provenance", "stress_random_targets", "fast",
+                                                     "previous_default")}
+    if "previous_default" in res:
+        out["previous_default"] = {k: res["previous_default"][k] for k in
+                                   ("median_ms", "p99_ms", "p99_over_median", "converged_rate", "fallback_rate",
+                                    "unsafe_returned_rate")}
     out["stress_random_targets"] = {k: res["stress_random_targets"][k] for k in
                                     ("n", "median_ms", "p99_ms", "converged_rate", "fallback_rate", "recording_crashes")}
     out["fast"] = {k: v for k, v in res["fast"].items() if k != "stress_random_targets"}
