@@ -2,6 +2,7 @@
 keeps the promise"): the reachable sets, the stated model's two parameters, the brake that never steers into a
 set, and the guarantee itself, as properties over random scenes inside the model and in the ``adversarial`` env."""
 
+import json
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ from hypothesis import strategies as st
 from selfevo_lite import paths, rho
 from selfevo_lite.ablation import parse_rho_overrides
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv, env_variant
+from selfevo_lite.evaluation import evaluate
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene
 
@@ -265,3 +267,19 @@ def test_the_adversarial_env_is_outside_what_constant_velocity_covers():
     assert crashed == "pedestrian"
     crashed, arrived, stepped_out = _drive_adversarial(seed, targets, rho.RHOConfig(), ego_lane=0)
     assert crashed is None and arrived and stepped_out == 3
+
+
+#: the table episodes in which the emergency brake with the largest-gap rule steered the braking car towards
+#: the pedestrian (train seed, episode seed): two avoidable collisions and two it contributed to
+FALLBACK_CRASHES = ((2, 1043), (2, 1047), (0, 1015), (0, 1071))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("train_seed,seed", FALLBACK_CRASHES)
+def test_the_table_episodes_the_old_brake_lost_arrive_with_the_safety_layer(train_seed, seed):
+    shipped = json.loads((paths.RESULTS / "eval_proposed.json").read_text())["episode_records"]
+    rec = next(r for r in shipped if (r["train_seed"], r["seed"]) == (train_seed, seed))
+    assert rec["crashed"]  # the table's collision
+    pol = [(train_seed, paths.RUNS / "proposed" / str(train_seed) / "policy.pt")]
+    got = evaluate("proposed", 1, seed=seed, policies=pol, rho={}, progress=False)["episode_records"][0]
+    assert not got["crashed"] and got["arrived"], got

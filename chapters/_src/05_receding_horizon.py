@@ -30,10 +30,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from selfevo_lite import bev, kinematics, rho
+from selfevo_lite import bev, kinematics, rho, stats
 from selfevo_lite.env import MixedTrafficEnv
 from selfevo_lite.exercises.grader import check
 from selfevo_lite.figstyle import COLORS
+from selfevo_lite.rho.pedestrian_model import safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
@@ -400,7 +401,9 @@ plt.show()
 # no prediction step's path, so no row stops the plan. When it finally is, the ego is closer than its
 # stopping distance, and the only plan left is an emergency brake that ends in the pedestrian's path.
 #
-# `pedestrian_lookahead="stopping"` (the default) predicts a **walking pedestrian** to
+# This section and the next use the **constant-velocity** prediction of pedestrians
+# (`rho.CONSTANT_VELOCITY`, the RHO the shipped policies were trained with); 5.5e replaces it with
+# reachable sets. `pedestrian_lookahead="stopping"` (the default) predicts a **walking pedestrian** to
 # the ego's stopping time τ = v/b. Its box at step i covers its straight path from t_i to t_i + τ. A
 # pedestrian who will be in the ego's lane before the ego could stop is then treated as ahead in the lane
 # now: the plan gets behind rows and safe-stop rows for it and slows while it still can. As the ego slows,
@@ -423,7 +426,7 @@ def compare_lookaheads(sc, looks, v_f, d_f, detail):
     """Solve scene ``sc`` for target [v_f, d_f] once per pedestrian_lookahead in ``looks``; draw and print."""
     fig, axs = plt.subplots(1, len(looks), figsize=(12, 3.2), sharey=True)
     for ax, look in zip(axs, looks):
-        plan = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look)).solve(sc, v_f, d_f)
+        plan = rho.RecedingHorizonOptimizer(rho.RHOConfig(pedestrian_lookahead=look, **rho.CONSTANT_VELOCITY)).solve(sc, v_f, d_f)
         draw_plan(ax, sc, plan)
         ax.set_title(f"pedestrian_lookahead={look!r}: {plan.status}, v at 2 s = {plan.controls[-1, 0]:.1f} m/s", fontsize=8)
         print(f"{look:9s}: {plan.status}, speed at 2 s {plan.controls[-1, 0]:.2f} m/s, {detail(plan)}")
@@ -460,9 +463,9 @@ compare_lookaheads(ped_sc, ("horizon", "stopping"), 14.8, 4.0,
 #
 # `"yield"` is an **option**, not the default. The RHO is part of the environment SAC learns in, and the
 # shipped RHO policies were trained with `"stopping"`; they are evaluated with the RHO they were trained
-# with, and for them the rule is an ablation (the lines below). The default stays `"stopping"`, so the
-# table's BC+RHO line, which the claims of chapter 6 compare against, uses the same RHO as the learned
-# policies.
+# with, and for them the rule is an ablation (the lines below). The table's BC+RHO line, which the claims
+# of chapter 6 compare against, drives with the same RHO as the shipped learned policies
+# (`train_config.book_rho`).
 #
 # Below: the ego at 7.7 m/s and a pedestrian 13 m ahead, two lanes over, walking towards the ego's lane
 # at 1.2 m/s.
@@ -518,8 +521,174 @@ if not abl:
 # Every addition of this section has such a price, because each is
 # conservative: the merge guard makes a lane change wait while a car two lanes over is alongside,
 # although most such cars never move, and the stopping-time sweep slows the ego for pedestrians who
-# would have cleared the lane in time. The defaults are the set the shipped policies were trained with.
+# would have cleared the lane in time.
+
+# %% [markdown]
+# ### 5.5e A safety layer that keeps the promise: what a pedestrian can reach
 #
+# Everything above predicts a pedestrian at constant velocity, and a pedestrian who stands at the kerb
+# at velocity zero: she never enters a row until she walks. The RHO sees her the first 0.1 s after she
+# starts, and at 15–20 m/s, 20–30 m away, no brake stops the car in time (chapter 6 replays the table's
+# collisions). The paper states no prediction model at all; its promise that the RHO "ensures safety"
+# can only hold for a prediction that covers what the pedestrians may do. So the RHO's default predicts
+# each pedestrian by **what she can reach** (reachable occupancy, as in SPOT, Koschi et al. 2018, and the
+# fail-safe planning of Pek et al. 2020), under a pedestrian model stated as an **assumption**, in the
+# manner of RSS's "reasonable worst case" (Shalev-Shwartz et al. 2017):
+#
+# ```{admonition} Assumption (the pedestrian model of the RHO)
+# **A1** A pedestrian walks at no more than $v_p$ = `pedestrian_speed_max_mps` = 2 m/s, in any direction,
+# and may start, stop or turn at any moment. **A2** One who stands at the kerb does not step out while the
+# ego's front is within $D$ = `pedestrian_no_step_out_m` = 15 m of her. Both are the scenario's own
+# pedestrian model (chapter 1: walking speeds up to 2 m/s, no step-out closer than $d_{min}$ = 15 m), not
+# values tuned on evaluation episodes. The RHO guarantees nothing about a pedestrian outside them.
+# ```
+#
+# Under A1–A2 a pedestrian ahead of the ego's centre who walks, who is on the road, or who stands at the
+# kerb with the ego's front more than D away, occupies at prediction step $i$ a box grown by
+# $v_p t_i$ along the road and by $v_p (t_i + \tau)$ across it, $\tau = v/b$ the ego's time to stop: the
+# plan gets behind rows and safe-stop rows for her as soon as she could be in its band before it could
+# stop. The safe-stop rows add her walk while the ego brakes ($v_p v_i / b$). One who stands at the kerb
+# with the ego's front within D is predicted standing (A2). `pedestrian_prediction="constant_velocity"`
+# keeps the prediction above as a named option; `rho.CONSTANT_VELOCITY` is the whole RHO the shipped
+# policies were trained with.
+#
+# **The safe approach speed.** While the gap $g$ from the ego's front to a kerb pedestrian's near side
+# exceeds D she may step out now, so braking at $b$ from now must stop the ego before the point she can
+# reach while it brakes (one 0.1 s re-planning step $T$ included), with the margin $m$:
+#
+# $$\frac{v^2}{2b} + v_p\left(\frac{v}{b} + T\right) + m \le g
+# \quad\Longrightarrow\quad v_{safe}(g) = -v_p + \sqrt{v_p^2 + 2b\,(g - m - v_p T)} .$$
+#
+# At $g = D$ this is the speed at which the ego may pass her: within D, A2 says she stays, and the ego may
+# speed up again. With b = 4 m/s², m = 1 m and D = 15 m it is about 8.7 m/s; a smaller D asks for less
+# speed past every kerb pedestrian. `rho.pedestrian_model.safe_approach_speed` computes it; below, the
+# bound for several D against the speed of the RHO driving towards a kerb pedestrian on an empty road
+# (target 20 m/s), once per D.
+
+# %%
+def kerb_approach(cfg, steps=110, ego_y=0.0, x_ped=80.0):
+    """The RHO alone (no env) at 20 m/s towards a pedestrian standing at the left kerb: (gap m, speed m/s)."""
+    opt = rho.RecedingHorizonOptimizer(cfg)
+    x, y, phi, v, d, rows = 0.0, ego_y, 0.0, 20.0, 0.0, []
+    for k in range(steps):
+        sc = Scene(0.1 * k, EgoView(x, y, phi, v, d), (Participant("pedestrian", 1, x_ped, -3.5, 0.6, 0.6, np.pi / 2, 0.0),),
+                   **LANES)
+        v, d = (float(u) for u in opt.solve(sc, 20.0, ego_y).controls[0])
+        x, y, phi = rho.bicycle_step(np.array([x, y, phi]), np.array([v, d]))
+        rows.append((x_ped - 0.3 - (x + 2.5), v))
+    return np.array(rows)
+
+
+fig, ax = plt.subplots(figsize=(9, 4))
+gaps = np.linspace(0.0, 60.0, 241)
+for k, D in enumerate((0.0, 5.0, 10.0, 15.0, 20.0)):
+    cfg = rho.RHOConfig(pedestrian_no_step_out_m=D)
+    bound = np.where(gaps > D, safe_approach_speed(np.maximum(gaps, D), cfg), np.nan)
+    col = plt.cm.viridis(k / 4)
+    ax.plot(gaps, bound, color=col, lw=1.2, label=f"D = {D:.0f} m: $v_{{safe}}(g)$, pass at {safe_approach_speed(D, cfg):.1f} m/s")
+    run = kerb_approach(cfg, steps=paths.scale(110, 60))
+    ax.plot(run[:, 0], run[:, 1], ".", ms=2.5, color=col)
+    print(f"D = {D:4.1f} m: v_safe(D) = {safe_approach_speed(D, cfg):5.2f} m/s; the RHO at the first gap ≤ D + 1 m: "
+          f"{run[run[:, 0] <= D + 1.0][0, 1] if (run[:, 0] <= D + 1.0).any() else float('nan'):5.2f} m/s")
+cv = kerb_approach(rho.RHOConfig(**rho.CONSTANT_VELOCITY), steps=paths.scale(60, 30))
+ax.plot(cv[:, 0], cv[:, 1], "x", ms=3, color="0.5", label="constant-velocity prediction (any D)")
+ax.set_xlim(60, -10)
+ax.set_xlabel("gap: ego front to her near side (m), the ego drives to the right")
+ax.set_ylabel("speed (m/s)")
+ax.set_title("The speed the RHO allows towards a pedestrian standing at the kerb next to its lane\n"
+             "(lines: the stopping condition; dots: the RHO in closed loop, one run per D)", fontsize=9)
+ax.legend(fontsize=7, loc="lower left")
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# The dots follow the bound: the plan slows just enough that at every gap beyond D a brake from now would
+# stop it before where she could get, passes her at about $v_{safe}(D)$ and speeds up once the ego is
+# within D. With D = 0 she may step out until the ego has passed, and the ego has to crawl past every kerb
+# pedestrian. The grey crosses are the constant-velocity prediction: 20 m/s past her.
+#
+# **The emergency brake, verified.** When no plan keeps the clearances, the fallback ladder ends in an
+# emergency brake with one of three lateral targets: the nearest lane centre, the current y, the
+# second-nearest centre. Each candidate is now re-simulated and checked against the same sets
+# (`fallback_lateral="verified"`): the first that keeps every clearance is applied, and when none does the
+# brake holds its lateral position. The previous rule (`"clearest"`) took the candidate with the largest
+# gap, and in two of the table's collisions that steered the braking car towards a pedestrian walking out
+# of the kerb. Below, an ego half-way through a lane change at 19 m/s and a pedestrian walking out of the
+# left kerb 30 m ahead: no candidate keeps the clearances.
+
+# %%
+half_way = Scene(0.0, EgoView(20.0, 1.9, 0.12, 19.0, 0.02), (Participant("pedestrian", 1, 52.5, -1.2, 0.6, 0.6, np.pi / 2, 1.35),),
+                 **LANES)
+fig, axs = plt.subplots(1, 2, figsize=(12, 3.2), sharey=True)
+for ax, lat in zip(axs, ("clearest", "verified")):
+    opt = rho.RecedingHorizonOptimizer(rho.RHOConfig(fallback_lateral=lat))
+    plan = opt._fallback(half_way, np.array([19.0, 4.0]), None, "no plan", False, 0.0, 0, 0.0, None)
+    draw_plan(ax, half_way, plan)
+    ax.set_title(f"fallback_lateral={lat!r}: {plan.status}, keeps the sets: {plan.safe}; "
+                 f"y {half_way.ego.y:.1f} → {plan.states[-1, 1]:.1f} m", fontsize=8)
+plt.tight_layout()
+plt.show()
+
+# %% [markdown]
+# **The guarantee, tested.** Inside the model the layer should never hit a pedestrian, whatever the policy
+# asks for. Three tests, all of them in `tests/test_rho_reachable.py`: property tests (`hypothesis`) over
+# random scenes in the model (no plan the RHO applies enters a reachable set, and the RHO never raises);
+# random target sequences in the `adversarial` env variant, in which **every** pedestrian waits at the kerb
+# next to the ego's lane and steps out at the worst moment the model allows (the last 0.1 s step before
+# the ego's front comes within D of her, at 2 m/s); and the four table episodes in which the previous
+# emergency brake steered towards her, replayed. Then the shipped policies, not retrained, with the layer
+# (files under `data/results/`, commands in `data/MANIFEST`): the table's collided episodes driven again
+# (`crash-rerun`), the table's 300 episodes per method (`rho-ablation ... --tag reachable`, and BC+RHO's
+# 300 with `evaluate --rho`), the adversarial env and fresh episodes.
+
+# %%
+def rate_line(name, f):
+    r = json.loads(f.read_text())
+    n = r["episodes_total"]
+    k = round(r["collision_rate"] * n)
+    lo, hi = stats.wilson(k, n)
+    print(f"{name:44s} {n:3d} episodes: {k:2d} collisions ({100 * lo:.1f}–{100 * hi:.1f} %), arrived {r['success_rate']:.1%}, "
+          f"speed {r['avg_speed']['mean']:.2f} m/s")
+
+
+cr = json.loads((paths.RESULTS / "crash_rerun_proposed.json").read_text())
+print(f"the {len(cr['episodes'])} collided table episodes of the shipped proposed policies, driven again:")
+for v in cr["variants"]:
+    name = ("the RHO they were trained with" if v["rho"] is None else
+            "the defaults (reachable sets, verified brake)" if v["rho"] == {} else
+            " ".join(f"{a}={b}" for a, b in v["rho"].items()))
+    print(f"  {name:52s} {v['crashed']:2d} collide, {v['arrived']:2d} arrive")
+print()
+R = paths.RESULTS
+for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed_200k_trained_rho.json"),
+                ("proposed, reachable sets", R / "ablation" / "proposed_200k_reachable.json"),
+                ("proposed, reachable sets, fresh seeds", R / "ablation" / "proposed_fresh_reachable.json"),
+                ("RL+RHO, trained RHO (the table)", R / "ablation" / "rl_rho_200k_trained_rho.json"),
+                ("RL+RHO, reachable sets", R / "ablation" / "rl_rho_200k_reachable.json"),
+                ("BC+RHO, constant velocity", R / "calibration_bc_rho.json"),
+                ("BC+RHO, reachable sets", R / "ablation" / "bc_rho_reachable.json"),
+                ("adversarial: proposed, trained RHO", R / "adversarial" / "proposed_trained_rho.json"),
+                ("adversarial: proposed, reachable sets", R / "adversarial" / "proposed_reachable.json"),
+                ("adversarial: RL+RHO, reachable sets", R / "adversarial" / "rl_rho_reachable.json"),
+                ("adversarial: BC+RHO, reachable sets", R / "adversarial" / "bc_rho_reachable.json")):
+    rate_line(name, f)
+
+# %% [markdown]
+# **Outside the model.** The guarantee is exactly as good as A1–A2. A pedestrian who steps out closer than
+# D, or walks faster than $v_p$, is outside it, and so are the cars (the RHO predicts them at constant
+# velocity with the merge guard, 5.5b; a car that brakes harder than `obstacle_decel_mps2` or cuts in
+# is not covered). The sensitivity below drives the shipped proposed policy of training seed 0 over the
+# table's first 50 episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --rho
+# pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`; 50 episodes each, enough to see the speed
+# cost and whether collisions come back, not to separate rates): a D above the scenario's 15 m assumes more
+# than its pedestrians keep to; a smaller D or a larger $v_p$ costs speed.
+
+# %%
+sens = sorted((R / "ablation" / "sensitivity").glob("*.json"))
+for f in sens:
+    rate_line(f.stem, f)
+
+# %% [markdown]
 # ## 5.6 Closed loop: the RHO driving the chapter-1 environment
 #
 # `rho.drive(env, target_fn, steps, seed)` runs the loop: scene → target → (η snap) → plan → the env

@@ -28,8 +28,10 @@ y in m) the RHO returns N_p controls ``u = [v, δ_f]`` for the 0.1 s simulation 
 4. **Fallback ladder** (never raises): if the NLP for the target fails (infeasible, iteration cap, or its
    plan fails the clearance re-check), the same NLP is solved for the nearest lane centre at no more than
    the current speed (``fallback_lane_keep``); else the previous plan shifted by the elapsed steps is
-   used if it still keeps the clearances against the new predictions (``fallback_shifted``); else a
-   lane-keeping emergency brake (``fallback_brake``). :class:`PlanResult` says which, with the solver's
+   used if it still keeps the clearances against the new predictions (``fallback_shifted``); else an
+   emergency brake (``fallback_brake``) whose lateral target is verified against the same predictions: the
+   first of the nearest lane centre, the current y and the second-nearest centre that keeps every
+   clearance, else the current y (``fallback_lateral='verified'``). :class:`PlanResult` says which, with the solver's
    own status, the solve time and the predicted trajectory.
 
 **Obstacle constraints (our extension of the paper's).** The paper constrains only the horizon end: for
@@ -61,6 +63,14 @@ step); :meth:`RecedingHorizonOptimizer.solve` re-simulates the plan with the env
 this (:func:`plan_clearance`) before returning it. A necessary condition on the reachable x interval
 skips the solver when a behind/ahead row cannot be met (``infeasible_precheck``).
 
+**Pedestrians by what they can reach** (``pedestrian_prediction='reachable'``, the default;
+:mod:`~selfevo_lite.rho.pedestrian_model` states the model): every pedestrian who walks, is on the road, or stands
+at the kerb with the ego's front more than ``pedestrian_no_step_out_m`` away is a box grown at
+``pedestrian_speed_max_mps`` over the horizon (across the road also over the ego's stopping time), and the
+safe-stop rows add her walk while the ego brakes; inside that model no applied plan can meet her
+(``tests/test_rho_reachable.py``). ``'constant_velocity'`` predicts her like a vehicle, so one who stands at the
+kerb is predicted standing (:data:`CONSTANT_VELOCITY`: the RHO the shipped policies were trained with).
+
 Two guards against what constant-velocity predictions miss (``recheck``, ``merge_guard_mps``,
 ``merge_guard_cap``): between two decisions of the SAC (0.5 s, five sim steps) the rest of the plan is
 re-checked against each sim step's scene and re-solved when it no longer holds
@@ -81,7 +91,8 @@ The package, in the order of the method:
 |---|---|
 | :mod:`~selfevo_lite.rho.reference` | the quintic reference and ζ_des |
 | :mod:`~selfevo_lite.rho.config` | :class:`RHOConfig`, :class:`PlanResult` |
-| :mod:`~selfevo_lite.rho.predict` | rollout, constant-velocity predictions, clearance check |
+| :mod:`~selfevo_lite.rho.predict` | rollout, constant-velocity predictions, the pedestrians' reachable sets, clearance check |
+| :mod:`~selfevo_lite.rho.pedestrian_model` | the stated pedestrian model and its safe approach speed (:func:`safe_approach_speed`) |
 | :mod:`~selfevo_lite.rho.nlp` | the parametric NLP (CasADi) |
 | :mod:`~selfevo_lite.rho.rows` | the side/behind/ahead choice and the obstacle rows |
 | :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
@@ -110,7 +121,8 @@ from selfevo_lite.rho.config import (
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
 from selfevo_lite.rho.opti import OptiSolver
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer, emergency_brake
-from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance
+from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
+from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance, predict_for
 from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
 from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, _mode_sequence
 from selfevo_lite.rho.weighing import PlanWeighing, weigh_last_plan
@@ -119,8 +131,9 @@ __all__ = [
     "AHEAD", "BEHIND", "CONSTANT_VELOCITY", "DRIVE_FIELDS", "FALLBACK_LATERALS", "FAST", "HESSIANS", "LEFT", "MERGE_GUARD_CAPS", "MODE_NAMES",
     "NONE", "PEDESTRIAN_LOOKAHEADS", "PEDESTRIAN_PREDICTIONS", "RIGHT", "SABS_EPS", "SAFE_STOPS", "SOLVERS", "WARM_STARTS",
     "OptiSolver", "PlanResult", "PlanWeighing", "Reference", "RHOConfig", "RHOController", "RecedingHorizonOptimizer",
-    "bicycle_rollout", "bicycle_step", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
-    "quintic", "quintic_eval", "reference", "rho_from_record", "weigh_last_plan",
+    "bicycle_rollout", "bicycle_step", "predict_for", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
+    "quintic", "quintic_eval", "reference", "rho_from_record", "weigh_last_plan", "braking_reach_m",
+    "safe_approach_speed",
     # internals the chapter shows and the tests probe
     "_NLP", "_bicycle_sx", "_mode_sequence", "_predict", "_quintic_fast",
 ]

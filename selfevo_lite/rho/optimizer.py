@@ -4,8 +4,9 @@ Each :meth:`~RecedingHorizonOptimizer.solve`: clip the target, move it off a par
 (``static_detour``), build the quintic reference, predict the participants, choose the obstacle rows
 (:func:`~selfevo_lite.rho.rows.obstacle_rows`), solve the NLP (:class:`~selfevo_lite.rho.nlp._NLP`),
 re-simulate and re-check the plan. If that fails: the NLP for the nearest lane centre at no more than the
-current speed (``fallback_lane_keep``), else the previous plan shifted (``fallback_shifted``), else a
-lane-keeping emergency brake (:func:`emergency_brake`, ``fallback_brake``).
+current speed (``fallback_lane_keep``), else the previous plan shifted (``fallback_shifted``), else an
+emergency brake (:func:`emergency_brake`, ``fallback_brake``) whose lateral target is checked against the same
+predictions first (:meth:`RecedingHorizonOptimizer._verified_brake`).
 """
 
 from __future__ import annotations
