@@ -215,9 +215,15 @@ predicts pedestrians by their reachable sets under that model (``RHOConfig.pedes
 should never collide with one there."""
 
 
+TEST_VARIANTS = ("adversarial",)
+"""Variants that test a driver rather than train one: their keys appear only in their own overrides, so
+the training configs' env blocks (and every run they recorded) stay as they are."""
+
+
 def env_variant(name: str) -> dict[str, Any]:
-    """The env config overrides of variant ``name`` of :data:`ENV_VARIANTS`: every key any variant
-    sets, at this variant's value or else the default (so it also undoes another variant's keys).
+    """The env config overrides of variant ``name`` of :data:`ENV_VARIANTS`: every key a training variant
+    sets, at this variant's value or else the default (so it also undoes another variant's keys), plus this
+    variant's own keys. A :data:`TEST_VARIANTS` key is not undone by the others: no policy is trained in one.
 
     Raises:
         UserError: an unknown name (the message lists the variants).
@@ -225,5 +231,5 @@ def env_variant(name: str) -> dict[str, Any]:
     if name not in ENV_VARIANTS:
         raise UserError(f"env variant {name!r}: expected one of {sorted(ENV_VARIANTS)}")
     defaults = EnvConfig()
-    keys = sorted({k for v in ENV_VARIANTS.values() for k in v})
+    keys = sorted({k for n, v in ENV_VARIANTS.items() if n not in TEST_VARIANTS for k in v} | set(ENV_VARIANTS[name]))
     return {k: ENV_VARIANTS[name].get(k, getattr(defaults, k)) for k in keys}

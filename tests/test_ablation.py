@@ -45,7 +45,9 @@ def test_crash_rerun_drives_the_crashed_episode_again_as_the_shipped_rerun_did(t
     ok = next(r for r in shipped_eval["episode_records"] if not r["crashed"] and r["train_seed"] == 0)
     (data / "results" / "eval_rl_rho.json").write_text(json.dumps({"episode_records": [ok, crashed]}))
 
-    r = _run(data, "crash-rerun", "--method", "rl_rho", "--rho", "pedestrian_lookahead=yield")
+    yield_trained = ["pedestrian_prediction=constant_velocity", "fallback_lateral=clearest", "pedestrian_lookahead=yield"]
+    r = _run(data, "crash-rerun", "--method", "rl_rho", "--rho", "fallback_lateral=clearest", "--rho",
+             "pedestrian_prediction=constant_velocity", "--rho", *yield_trained)
     assert r.returncode == 0, r.stderr[-2000:]
     out = data / "results" / "crash_rerun_rl_rho.json"
     res = json.loads(out.read_text())
@@ -53,8 +55,11 @@ def test_crash_rerun_drives_the_crashed_episode_again_as_the_shipped_rerun_did(t
     assert res["evaluation"] == {"file": "data/results/eval_rl_rho.json",
                                  "sha256": manifest.sha256_of(data / "results" / "eval_rl_rho.json")}
     assert res["policies"]["0"]["sha256"] == manifest.sha256_of(SHIPPED / "runs" / "rl_rho" / "0" / "policy.pt")
-    assert [v["rho"] for v in res["variants"]] == [None, {}, {"pedestrian_lookahead": "yield"}]
-    # the shipped re-run drove the same episode under the same three RHOs
+    assert [v["rho"] for v in res["variants"]] == [None, {}, {"fallback_lateral": "clearest"},
+                                                    {"pedestrian_prediction": "constant_velocity"},
+                                                    {"pedestrian_prediction": "constant_velocity",
+                                                     "fallback_lateral": "clearest", "pedestrian_lookahead": "yield"}]
+    # the shipped re-run drove the same episode under the same five RHOs
     shipped = json.loads((SHIPPED / "results" / "crash_rerun_rl_rho.json").read_text())
     for v_new, v_old in zip(res["variants"], shipped["variants"], strict=True):
         assert v_new["rho"] == v_old["rho"]
@@ -62,7 +67,8 @@ def test_crash_rerun_drives_the_crashed_episode_again_as_the_shipped_rerun_did(t
         assert v_new["runs"] == [old]
     line = manifest.read(data / "MANIFEST")["results/crash_rerun_rl_rho.json"]
     assert line["sha256"] == manifest.sha256_of(out)
-    assert line["command"] == "python -m selfevo_lite crash-rerun --method rl_rho --rho pedestrian_lookahead=yield"
+    assert line["command"] == ("python -m selfevo_lite crash-rerun --method rl_rho --rho fallback_lateral=clearest "
+                               "--rho pedestrian_prediction=constant_velocity --rho " + " ".join(yield_trained))
 
 
 def test_rho_ablation_writes_the_trained_and_the_changed_rho_evaluations(tmp_path):
@@ -70,8 +76,9 @@ def test_rho_ablation_writes_the_trained_and_the_changed_rho_evaluations(tmp_pat
     part = truncate_evaluation(json.loads((SHIPPED / "results" / "parts" / "eval_rl_rho_s0.json").read_text()), 1)
     manifest.dump_json(part, data / "results" / "parts" / "eval_rl_rho_s0.json")
 
+    # the shipped ped_yield ablation changed one field of the RHO the policies were trained with
     args = ["rho-ablation", "--methods", "rl_rho", "--episodes", "1", "--rho", "pedestrian_lookahead=yield",
-            "--tag", "ped_yield", "--no-progress"]
+            "pedestrian_prediction=constant_velocity", "fallback_lateral=clearest", "--tag", "ped_yield", "--no-progress"]
     r = _run(data, *args)
     assert r.returncode == 0, r.stderr[-2000:]
     steps = json.loads((data / "runs" / "rl_rho" / "0" / "policy.json").read_text())["num_timesteps"] // 1000

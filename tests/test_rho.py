@@ -503,8 +503,10 @@ def test_rho_bench_writes_the_timing_json(tmp_path):
                 "unsafe_returned_rate", "solver_converged_rate"):
         assert key in res and np.isfinite(res[key]), key
         assert key == "n_scenes" or np.isfinite(res["fast"].get(key, res[key])), key
-    assert res["fast"]["config"] == rho.FAST and set(res["goals"]) == {"default", "fast"}
+    assert res["fast"]["config"] == rho.FAST and set(res["goals"]) == {"default", "fast", "default_vs_previous"}
     assert set(res["goals"]["fast"]) == set(timing.GOALS)
+    assert set(res["goals"]["default_vs_previous"]) == set(timing.PREVIOUS_GOALS)
+    assert res["previous_default"]["config"] == rho.CONSTANT_VELOCITY and res["median_over_previous"] > 0
     assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
     assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
     assert res["provenance"]["command"].startswith("python -m selfevo_lite rho-bench --scenes 12")

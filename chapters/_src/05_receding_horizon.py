@@ -511,8 +511,8 @@ if not abl:
 # rule touches). The rule acts only on pedestrians the ego can still stop for, so it cannot prevent
 # those: the learned policies collide no less often with it than without (the `*_ped_yield` lines
 # against the `*_trained_rho` ones: a few more with it, inside the Wilson intervals of both), and every
-# collided episode of the table collides again with it (`python -m selfevo_lite crash-rerun --method M
-# --rho pedestrian_lookahead=yield`, `data/results/crash_rerun_<method>.json`). BC+RHO, which never
+# collided episode of the table collides again with it (the `pedestrian_lookahead=yield` variant of
+# `data/results/crash_rerun_<method>.json`, on the RHO the policies were trained with). BC+RHO, which never
 # collides, only pays the rule's price, a little speed. That is why the runs of chapter 6 keep the
 # default (`"stopping"`): in the scenario they are trained in, the rule has a price and no benefit.
 # Avoiding a close step-out takes a lower speed near a kerb where someone waits, which is for the policy
@@ -642,23 +642,26 @@ plt.show()
 # 300 with `evaluate --rho`), the adversarial env and fresh episodes.
 
 # %%
-def rate_line(name, f):
-    r = json.loads(f.read_text())
-    n = r["episodes_total"]
-    k = round(r["collision_rate"] * n)
+def rate_line(name, f, train_seed=None):
+    """Print the collisions (Wilson 95 % interval), arrivals, stalls (neither: the time limit) and mean speed
+    of the episodes in result file ``f`` (only those of ``train_seed`` if given)."""
+    recs = [e for e in json.loads(f.read_text())["episode_records"] if train_seed in (None, e["train_seed"])]
+    n, k = len(recs), sum(e["crashed"] for e in recs)
+    arrived = sum(e["arrived"] for e in recs)
     lo, hi = stats.wilson(k, n)
-    print(f"{name:44s} {n:3d} episodes: {k:2d} collisions ({100 * lo:.1f}–{100 * hi:.1f} %), arrived {r['success_rate']:.1%}, "
-          f"speed {r['avg_speed']['mean']:.2f} m/s")
+    print(f"{name:44s} {n:3d} episodes: {k:2d} collisions ({100 * lo:.1f}–{100 * hi:.1f} %), "
+          f"arrived {arrived / n:6.1%}, stalled {n - k - arrived:2d}, speed {np.mean([e['avg_speed'] for e in recs]):.2f} m/s")
 
 
-cr = json.loads((paths.RESULTS / "crash_rerun_proposed.json").read_text())
-print(f"the {len(cr['episodes'])} collided table episodes of the shipped proposed policies, driven again:")
-for v in cr["variants"]:
-    name = ("the RHO they were trained with" if v["rho"] is None else
-            "the defaults (reachable sets, verified brake)" if v["rho"] == {} else
-            " ".join(f"{a}={b}" for a, b in v["rho"].items()))
-    print(f"  {name:52s} {v['crashed']:2d} collide, {v['arrived']:2d} arrive")
-print()
+for method in ("proposed", "rl_rho"):
+    cr = json.loads((paths.RESULTS / f"crash_rerun_{method}.json").read_text())
+    print(f"the {len(cr['episodes'])} collided table episodes of the shipped {method} policies, driven again:")
+    for v in cr["variants"]:
+        name = ("the RHO they were trained with" if v["rho"] is None else
+                "the defaults (reachable sets, verified brake)" if v["rho"] == {} else
+                " ".join(f"{a}={b}" for a, b in v["rho"].items()))
+        print(f"  {name:96s} {v['crashed']:2d} collide, {v['arrived']:2d} arrive")
+    print()
 R = paths.RESULTS
 for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed_200k_trained_rho.json"),
                 ("proposed, reachable sets", R / "ablation" / "proposed_200k_reachable.json"),
@@ -678,15 +681,17 @@ for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed
 # D, or walks faster than $v_p$, is outside it, and so are the cars (the RHO predicts them at constant
 # velocity with the merge guard, 5.5b; a car that brakes harder than `obstacle_decel_mps2` or cuts in
 # is not covered). The sensitivity below drives the shipped proposed policy of training seed 0 over the
-# table's first 50 episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --rho
-# pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`; 50 episodes each, enough to see the speed
-# cost and whether collisions come back, not to separate rates): a D above the scenario's 15 m assumes more
+# table's first 100 episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --rho
+# pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`; 100 episodes each, enough to see the speed
+# cost and whether collisions come back, not to separate small rates; the first row is the same policy's
+# 100 episodes of the 300 above, with the defaults D = 15 m, $v_p$ = 2 m/s): a D above the scenario's 15 m assumes more
 # than its pedestrians keep to; a smaller D or a larger $v_p$ costs speed.
 
 # %%
-sens = sorted((R / "ablation" / "sensitivity").glob("*.json"))
-for f in sens:
-    rate_line(f.stem, f)
+rate_line("seed 0, D = 15 m, v_p = 2 m/s (the defaults)", R / "ablation" / "proposed_200k_reachable.json", train_seed=0)
+for stem, label in (("d0", "D = 0 m"), ("d5", "D = 5 m"), ("d10", "D = 10 m"), ("d20", "D = 20 m"),
+                    ("vp1p5", "v_p = 1.5 m/s"), ("vp2p5", "v_p = 2.5 m/s")):
+    rate_line(f"seed 0, {label}", R / "ablation" / "sensitivity" / f"proposed_s0_{stem}.json")
 
 # %% [markdown]
 # ## 5.6 Closed loop: the RHO driving the chapter-1 environment
