@@ -642,10 +642,10 @@ plt.show()
 # 300 with `evaluate --rho`), the adversarial env and fresh episodes.
 
 # %%
-def rate_line(name, f, train_seed=None):
+def rate_line(name, f, train_seed=None, first=None):
     """Print the collisions (Wilson 95 % interval), arrivals, stalls (neither: the time limit) and mean speed
-    of the episodes in result file ``f`` (only those of ``train_seed`` if given)."""
-    recs = [e for e in json.loads(f.read_text())["episode_records"] if train_seed in (None, e["train_seed"])]
+    of the episodes in result file ``f`` (only the first ``first`` of ``train_seed`` if given)."""
+    recs = [e for e in json.loads(f.read_text())["episode_records"] if train_seed in (None, e["train_seed"])][:first]
     n, k = len(recs), sum(e["crashed"] for e in recs)
     arrived = sum(e["arrived"] for e in recs)
     lo, hi = stats.wilson(k, n)
@@ -681,14 +681,17 @@ for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed
 # D, or walks faster than $v_p$, is outside it, and so are the cars (the RHO predicts them at constant
 # velocity with the merge guard, 5.5b; a car that brakes harder than `obstacle_decel_mps2` or cuts in
 # is not covered). The sensitivity below drives the shipped proposed policy of training seed 0 over the
-# table's first 100 episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --rho
-# pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`; 100 episodes each, enough to see the speed
-# cost and whether collisions come back, not to separate small rates; the first row is the same policy's
-# 100 episodes of the 300 above, with the defaults D = 15 m, $v_p$ = 2 m/s): a D above the scenario's 15 m assumes more
+# table's first 50 episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --rho
+# pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`). Fifty episodes each are enough to see the
+# speed cost and whether collisions come back, not to separate small rates: 0 collisions in 50 bounds
+# the rate only below 7.1 % (Wilson). The first row is the same policy's first 50 episodes of the 300
+# above, with the defaults D = 15 m and $v_p$ = 2 m/s. A D above the scenario's 15 m assumes more
 # than its pedestrians keep to; a smaller D or a larger $v_p$ costs speed.
 
 # %%
-rate_line("seed 0, D = 15 m, v_p = 2 m/s (the defaults)", R / "ablation" / "proposed_200k_reachable.json", train_seed=0)
+S0 = json.loads((R / "ablation" / "sensitivity" / "proposed_s0_d0.json").read_text())["episodes_total"]
+rate_line("seed 0, D = 15 m, v_p = 2 m/s (the defaults)", R / "ablation" / "proposed_200k_reachable.json",
+          train_seed=0, first=S0)
 for stem, label in (("d0", "D = 0 m"), ("d5", "D = 5 m"), ("d10", "D = 10 m"), ("d20", "D = 20 m"),
                     ("vp1p5", "v_p = 1.5 m/s"), ("vp2p5", "v_p = 2.5 m/s")):
     rate_line(f"seed 0, {label}", R / "ablation" / "sensitivity" / f"proposed_s0_{stem}.json")
@@ -811,6 +814,10 @@ if bench_path.exists():
               f"unsafe returned {R['unsafe_returned_rate']:.3f}")
     print(f"closed loop: {B['closed_loop_steps_per_s']:.0f} decisions/s; random-target stress set: converged "
           f"{100 * B['stress_random_targets']['converged_rate']:.1f} %")
+    P = B["previous_default"]
+    print(f"previous default (constant-velocity pedestrians, largest-gap brake) on the same scenes: median "
+          f"{P['median_ms']:.2f} ms, p99 {P['p99_ms']:.2f} ms, converged {100 * P['converged_rate']:.1f} %; the default "
+          f"takes {B['median_over_previous']:.2f}× its median")
     print("goals met:", B["goals"])
     if "variants" in B:
         print(f"\n{'variant':24s} {'median ms':>9s} {'CPU ms':>7s} {'p99 ms':>7s} {'iters':>5s} {'conv %':>7s}")
