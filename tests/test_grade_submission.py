@@ -146,19 +146,25 @@ def test_chapters_are_inferred_from_checks_and_the_file_name(tmp_path):
     assert set(exercises_of({"ch01"})) == {"ch01.reward_terms", "ch01.lidar_ray"} and exercises_of({"ch99"}) == {}
 
 
+def _one_error_line(capsys, text):
+    cap = capsys.readouterr()
+    assert cap.err.startswith("error: ") and cap.err.count("\n") == 1 and text in cap.err and not cap.out, cap
+
+
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert cli.main(["grade", str(tmp_path / "missing.ipynb")]) == 2
-    assert "no such file" in capsys.readouterr().out
+    _one_error_line(capsys, "no such file")
     (tmp_path / "broken.ipynb").write_text("{not json")
     assert cli.main(["grade", str(tmp_path / "broken.ipynb")]) == 2
-    assert "not a readable Jupyter notebook" in capsys.readouterr().out
+    _one_error_line(capsys, "not a readable Jupyter notebook")
     _write(tmp_path, "essay", ["print('no exercises here')"])
     assert cli.main(["grade", str(tmp_path / "essay.ipynb")]) == 2
-    assert "pass --chapter" in capsys.readouterr().out
+    _one_error_line(capsys, "pass --chapter")
     assert cli.main(["grade", str(tmp_path / "essay.ipynb"), "--chapter", "chapter1"]) == 2
-    assert "expected chapter ids like ch01" in capsys.readouterr().out
+    _one_error_line(capsys, "expected chapter ids like ch01")
     assert cli.main(["grade-all", str(tmp_path / "nowhere"), "--csv", str(tmp_path / "g.csv")]) == 2
-    assert "not a folder" in capsys.readouterr().out
+    _one_error_line(capsys, "not a folder")
+    assert not list(tmp_path.glob("*.json")) and not (tmp_path / "g.csv").exists()
 
 
 def test_records_of_another_shape_are_skipped(tmp_path):
@@ -171,3 +177,83 @@ def test_records_of_another_shape_are_skipped(tmp_path):
                               json.dumps({"exercise": "ch01.reward_terms", "score": 6, "max_score": 6,
                                           "cases": [{"name": 1}]})]) + "\n")
     assert _records(log) == {"ch01.lidar_ray": good}
+
+
+# ------------------------------------------------------------------------- every outcome a grade or a stop
+def _results(path):
+    res = json.loads(path.read_text())
+    assert set(res) >= {"score", "output", "tests"} and res["score"] == 0
+    return res
+
+
+def test_a_missing_or_unreadable_submission_still_gets_results_json(tmp_path, capsys):
+    out = tmp_path / "results.json"
+    assert cli.main(["grade", str(tmp_path / "01_missing.ipynb"), "--json", str(out)]) == 2
+    res = _results(out)
+    assert "no such file" in res["output"] and {t["name"] for t in res["tests"]} == set(POINTS)
+    assert all(t["score"] == 0 and "not graded" in t["output"] for t in res["tests"])
+    assert capsys.readouterr().err.startswith("error: ")
+    (tmp_path / "01_broken.ipynb").write_text("{not json")
+    assert cli.main(["grade", str(tmp_path / "01_broken.ipynb"), "--json", str(out)]) == 2
+    assert "not a readable Jupyter notebook" in _results(out)["output"]
+
+
+def test_a_submission_folder_must_hold_exactly_one_notebook(tmp_path, capsys):
+    upload, out = tmp_path / "submission", tmp_path / "results.json"
+    upload.mkdir()
+    assert cli.main(["grade", str(upload), "--json", str(out), "--chapter", "ch01"]) == 2
+    assert "no Jupyter notebook" in _results(out)["output"]
+    _write(upload, "01_mine", [SETUP])
+    _write(upload, "01_copy", [SETUP])
+    assert cli.main(["grade", str(upload), "--json", str(out), "--chapter", "ch01"]) == 2
+    res = _results(out)
+    assert "2 notebooks uploaded" in res["output"] and "upload exactly one" in res["output"]
+    assert {t["name"] for t in res["tests"]} == set(POINTS) and "error:" in capsys.readouterr().err
+
+
+def _interrupt_when_looping(tmp_path, argv):
+    """Run ``python -m selfevo_lite ARGV`` in its own session, press Ctrl-C (SIGINT to the whole process
+    group, as a terminal does) once a submission's endless loop has started; the exit status and stderr."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    marker = tmp_path / "looping"
+    proc = subprocess.Popen([sys.executable, "-m", "selfevo_lite", *argv], cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "LOOP_MARKER": str(marker)})
+    try:
+        while not marker.exists():
+            assert proc.poll() is None, proc.communicate()
+            import time
+            time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    return proc.returncode, err
+
+
+LOOPING = "import os, pathlib\npathlib.Path(os.environ['LOOP_MARKER']).touch()\nwhile True:\n    pass"
+
+
+def test_ctrl_c_stops_grade_with_130_and_no_results(tmp_path):
+    sub = _write(tmp_path, "01_looping", [SETUP, REWARD_OK + CHECK_REWARD, LOOPING, RAY_OK + CHECK_RAY])
+    out = tmp_path / "results.json"
+    rc, err = _interrupt_when_looping(tmp_path, ["grade", str(sub), "--json", str(out), "--timeout", "120"])
+    assert rc == 130 and "interrupted" in err and not out.exists()
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_ctrl_c_stops_grade_all_with_130_and_no_table(tmp_path):
+    folder = tmp_path / "subs"
+    folder.mkdir()
+    _write(folder, "a_done", [SETUP, REWARD_OK + CHECK_REWARD])
+    _write(folder, "b_looping", [SETUP, LOOPING])
+    table, jdir = tmp_path / "grades.csv", tmp_path / "json"
+    rc, err = _interrupt_when_looping(tmp_path, ["grade-all", str(folder), "--csv", str(table), "--json-dir",
+                                                 str(jdir), "--timeout", "120", "--chapter", "ch01"])
+    assert rc == 130 and "interrupted" in err and "not written" in err and not table.exists()
+    assert sorted(p.name for p in jdir.iterdir()) == ["a_done.json"]  # the finished grade, complete

@@ -20,17 +20,22 @@ code in process: they are as trustworthy as that run (re-run suspicious submissi
 from __future__ import annotations
 
 import argparse
+import asyncio
 import csv
+import io
 import json
 import os
 import re
+import signal
+import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from selfevo_lite import paths
-from selfevo_lite.config import ArgumentParser, output_file, output_folder
+from selfevo_lite.config import ArgumentParser, UserError, output_file, output_folder
 from selfevo_lite.exercises.grader import GRADE_LOG_ENV, list_exercises
 
 #: per-cell time limit (s), the same as the book's notebook test (tests/test_notebooks.py)
@@ -90,7 +95,7 @@ class SubmissionGrade:
         return "\n".join(lines + [f"{'total':24s} {self.score:g}/{self.max_score:g}"])
 
 
-class SubmissionError(ValueError):
+class SubmissionError(UserError):
     """A submission or option the grader cannot work with (one line: file and what was expected)."""
 
 
@@ -169,8 +174,9 @@ def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | No
         current.append(cell_index)
 
     client.on_cell_start = on_cell_start
+    loop = _GraderLoop()
     try:
-        client.execute(env=_kernel_env(log))
+        loop.run_until_complete(client.async_execute(env=_kernel_env(log)))
     except CellTimeoutError:
         i = current[-1] if current else 0
         return (f"execution stopped: cell {i + 1} ({_first_line(nb.cells[i].source)!r}) ran longer than "
@@ -181,7 +187,23 @@ def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | No
     except Exception as exc:  # a kernel that does not start, a broken cell structure, …
         i = current[-1] if current else None
         return f"execution stopped: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", i
+    finally:
+        loop.close()
     return "", None
+
+
+class _GraderLoop(asyncio.SelectorEventLoop):
+    """The event loop the notebook client runs in. The client installs its own Ctrl-C handler (it shuts
+    the kernel down, so the running cell fails and execution ends as if the notebook had raised); this
+    loop also records the Ctrl-C in :data:`INTERRUPTS`, so that the stop is never taken for a grade."""
+
+    def add_signal_handler(self, sig, callback, *args):
+        if sig == signal.SIGINT:
+            def record_then(*a):
+                INTERRUPTS.hit = True
+                callback(*a)
+            return super().add_signal_handler(sig, record_then, *args)
+        return super().add_signal_handler(sig, callback, *args)
 
 
 def _is_record(rec) -> bool:
@@ -260,24 +282,84 @@ def grade_notebook(path: Path, expected: dict[str, float] | None = None,
 
 
 # ------------------------------------------------------------------------------------------- writing
+def _write_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a ``.part`` file renamed into place: an interrupted write
+    leaves no half-written file under the final name."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(path.name + ".part")
+    try:
+        part.write_text(text, encoding="utf-8")
+        os.replace(part, path)
+    finally:
+        part.unlink(missing_ok=True)
+    return path
+
+
 def write_results_json(grade: SubmissionGrade, path: Path) -> Path:
     """Write Gradescope's ``results.json`` for one submission."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(grade.gradescope(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    return path
+    return _write_atomic(path, json.dumps(grade.gradescope(), indent=2, ensure_ascii=False) + "\n")
 
 
 def write_csv(grades: list[SubmissionGrade], exercises: list[str], path: Path) -> Path:
     """One row per submission: file name, one score column per exercise, total, maximum, problem."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["submission", *exercises, "total", "max_total", "problem"])
-        for g in grades:
-            by = {e.name: e for e in g.exercises}
-            w.writerow([g.path.name, *(f"{by[n].score:g}" if n in by else "" for n in exercises),
-                        f"{g.score:g}", f"{g.max_score:g}", g.problem])
-    return path
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["submission", *exercises, "total", "max_total", "problem"])
+    for g in grades:
+        by = {e.name: e for e in g.exercises}
+        w.writerow([g.path.name, *(f"{by[n].score:g}" if n in by else "" for n in exercises),
+                    f"{g.score:g}", f"{g.max_score:g}", g.problem])
+    return _write_atomic(path, buf.getvalue())
+
+
+def ungraded(path: Path, expected: dict[str, float], reason: str) -> SubmissionGrade:
+    """The grade of a submission that could not be graded at all: 0 on every expected exercise, with
+    ``reason`` (a missing, unreadable or duplicate upload, say)."""
+    return SubmissionGrade(path, [ExerciseGrade(n, 0.0, pts, f"not graded: {reason}", False)
+                                  for n, pts in sorted(expected.items())], problem=f"not graded: {reason}")
+
+
+# ------------------------------------------------------------------------------------------- Ctrl-C
+class _Interrupts:
+    """While active, Ctrl-C (SIGINT) raises :class:`KeyboardInterrupt` in the main thread and is
+    remembered, so that a library which swallows the exception (the notebook client turns it into a
+    failed cell) cannot turn the stop into a grade: :meth:`raise_if_hit` re-raises it before anything
+    is written."""
+
+    def __init__(self) -> None:
+        self.hit = False
+        self._old = None
+
+    def _handler(self, signum, frame):
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def raise_if_hit(self) -> None:
+        if self.hit:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> "_Interrupts":
+        self.hit = False
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+        if self.hit and exc_type is None:
+            raise KeyboardInterrupt
+
+
+INTERRUPTS = _Interrupts()
+#: the exit status of a command stopped by Ctrl-C (128 + SIGINT)
+EXIT_INTERRUPTED = 130
+
+
+def _stopped(what: str) -> int:
+    print(f"interrupted: {what}", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 # ------------------------------------------------------------------------------------------- commands
@@ -305,34 +387,79 @@ def _positive(timeout: float) -> float:
     return timeout
 
 
+def find_submission(path: Path) -> Path:
+    """The notebook to grade: ``path`` itself, or the one ``*.ipynb`` anywhere in the folder ``path``
+    (Gradescope's ``/autograder/submission``); :class:`SubmissionError` for none or several."""
+    if not path.is_dir():
+        return path
+    found = sorted(p for p in path.rglob("*.ipynb")
+                   if not any(part.startswith(".") for part in p.relative_to(path).parts))
+    if not found:
+        raise SubmissionError(f"{path}: no Jupyter notebook (.ipynb) in the submission; upload your chapter notebook")
+    if len(found) > 1:
+        names = ", ".join(str(p.relative_to(path)) for p in found)
+        raise SubmissionError(f"{path}: {len(found)} notebooks uploaded ({names}); upload exactly one")
+    return found[0]
+
+
+def _expected_without_reading(path: Path, expected: dict[str, float] | None) -> dict[str, float]:
+    """What a submission that cannot be read is graded on: ``--chapter``, else its file name's chapter."""
+    if expected is not None:
+        return expected
+    m = _CHAPTER_FILE.match(path.name)
+    return exercises_of({f"ch{m.group(1)}"}) if m else {}
+
+
 def cli_grade(argv: list[str]) -> int:
-    """Execute one student's notebook headless and grade its exercises (Gradescope results.json)."""
+    """Execute one student's notebook headless and grade its exercises (Gradescope results.json).
+
+    A submission that cannot be graded (missing, unreadable, no notebook or several in a submission
+    folder, no exercise to grade) prints one ``error:`` line and exits 2; with ``--json`` it still writes
+    results.json, scoring 0 with the reason. Ctrl-C exits 130 and writes no results.json.
+    """
     parser = ArgumentParser(prog="python -m selfevo_lite grade", description=cli_grade.__doc__)
-    parser.add_argument("submission", type=Path, help="the student's notebook (.ipynb)")
+    parser.add_argument("submission", type=Path,
+                        help="the student's notebook (.ipynb), or a folder holding exactly one")
     parser.add_argument("--json", type=output_file, default=None, metavar="results.json",
                         help="write Gradescope's autograder results.json here")
     _common(parser)
     args = parser.parse_args(argv)
+    timeout = _positive(args.timeout)
+    expected = _expected(args.chapter)
     try:
-        timeout = _positive(args.timeout)
-        expected = _expected(args.chapter)
-        if expected is None and not exercises_of(inferred_chapters(read_notebook(args.submission), args.submission)):
-            raise SubmissionError(f"{args.submission}: cannot tell which exercises it is graded on (no "
-                                  "check(\"chNN.…\") call, no NN_ file-name prefix); pass --chapter chNN")
-        grade = grade_notebook(args.submission, expected, timeout)
-    except SubmissionError as exc:
-        print(exc)
-        return 2
+        with INTERRUPTS:
+            try:
+                path = find_submission(args.submission)
+                nb = read_notebook(path)
+                if expected is None and not exercises_of(inferred_chapters(nb, path)):
+                    raise SubmissionError(f"{path}: cannot tell which exercises it is graded on (no "
+                                          "check(\"chNN.…\") call, no NN_ file-name prefix); pass --chapter chNN")
+            except SubmissionError as exc:
+                INTERRUPTS.raise_if_hit()
+                if args.json:
+                    p = args.submission if args.submission.suffix == ".ipynb" else args.submission / "submission.ipynb"
+                    write_results_json(ungraded(p, _expected_without_reading(p, expected), str(exc)), args.json)
+                raise
+            grade = grade_notebook(path, expected, timeout)
+            INTERRUPTS.raise_if_hit()
+            if args.json:
+                write_results_json(grade, args.json)
+    except KeyboardInterrupt:
+        return _stopped("no grade written")
     print(grade.report())
     if grade.problem:
         print(grade.problem)
     if args.json:
-        print(f"wrote {write_results_json(grade, args.json)}")
+        print(f"wrote {args.json}")
     return 0
 
 
 def cli_grade_all(argv: list[str]) -> int:
-    """Grade every notebook of a folder into one CSV (one column per exercise, and the total)."""
+    """Grade every notebook of a folder into one CSV (one column per exercise, and the total).
+
+    Ctrl-C exits 130: the CSV is not written, nor the results of the submission being graded (those of
+    the submissions graded before it stay, each complete).
+    """
     parser = ArgumentParser(prog="python -m selfevo_lite grade-all", description=cli_grade_all.__doc__)
     parser.add_argument("folder", type=Path, help="a folder of student notebooks (*.ipynb)")
     parser.add_argument("--csv", type=output_file, required=True, metavar="grades.csv", help="write the table here")
@@ -340,38 +467,40 @@ def cli_grade_all(argv: list[str]) -> int:
                         help="also write each submission's Gradescope results as DIR/<notebook name>.json")
     _common(parser)
     args = parser.parse_args(argv)
+    timeout = _positive(args.timeout)
+    if not args.folder.is_dir():
+        raise SubmissionError(f"{args.folder}: not a folder; expected a folder of student notebooks")
+    subs = sorted(p for p in args.folder.glob("*.ipynb") if not p.name.startswith("."))
+    if not subs:
+        raise SubmissionError(f"{args.folder}: no *.ipynb submissions in it")
+    expected = _expected(args.chapter)
+    if expected is None:  # one assignment for everyone: the union of what the submissions show
+        chapters: set[str] = set()
+        for p in subs:
+            try:
+                chapters |= inferred_chapters(read_notebook(p), p)
+            except SubmissionError:
+                continue
+        expected = exercises_of(chapters)
+        if not expected:
+            raise SubmissionError(f"{args.folder}: cannot tell which exercises the submissions are graded "
+                                  "on; pass --chapter chNN")
+    grades = []
     try:
-        timeout = _positive(args.timeout)
-        if not args.folder.is_dir():
-            raise SubmissionError(f"{args.folder}: not a folder; expected a folder of student notebooks")
-        subs = sorted(p for p in args.folder.glob("*.ipynb") if not p.name.startswith("."))
-        if not subs:
-            raise SubmissionError(f"{args.folder}: no *.ipynb submissions in it")
-        expected = _expected(args.chapter)
-        if expected is None:  # one assignment for everyone: the union of what the submissions show
-            chapters: set[str] = set()
+        with INTERRUPTS:
             for p in subs:
                 try:
-                    chapters |= inferred_chapters(read_notebook(p), p)
-                except SubmissionError:
-                    continue
-            expected = exercises_of(chapters)
-            if not expected:
-                raise SubmissionError(f"{args.folder}: cannot tell which exercises the submissions are graded "
-                                      "on; pass --chapter chNN")
-    except SubmissionError as exc:
-        print(exc)
-        return 2
-    grades = []
-    for p in subs:
-        try:
-            g = grade_notebook(p, expected, timeout)
-        except SubmissionError as exc:  # an unreadable file: every exercise not graded
-            g = SubmissionGrade(p, [ExerciseGrade(n, 0.0, pts, f"not graded: {exc}", False)
-                                    for n, pts in sorted(expected.items())], problem=str(exc))
-        grades.append(g)
-        print(f"{p.name}: {g.score:g}/{g.max_score:g}" + (f"  ({g.problem})" if g.problem else ""))
-        if args.json_dir:
-            write_results_json(g, args.json_dir / f"{p.stem}.json")
-    print(f"wrote {write_csv(grades, sorted(expected), args.csv)}")
+                    g = grade_notebook(p, expected, timeout)
+                except SubmissionError as exc:  # an unreadable file: every exercise not graded
+                    g = ungraded(p, expected, str(exc))
+                INTERRUPTS.raise_if_hit()
+                grades.append(g)
+                print(f"{p.name}: {g.score:g}/{g.max_score:g}" + (f"  ({g.problem})" if g.problem else ""))
+                if args.json_dir:
+                    write_results_json(g, args.json_dir / f"{p.stem}.json")
+            INTERRUPTS.raise_if_hit()
+            write_csv(grades, sorted(expected), args.csv)
+    except KeyboardInterrupt:
+        return _stopped(f"{len(grades)} of {len(subs)} submissions graded; {args.csv} not written")
+    print(f"wrote {args.csv}")
     return 0
