@@ -116,7 +116,7 @@ def test_the_verdicts_keep_the_checkers_messages(graded):
 def test_what_was_not_reached_says_why(graded):
     _, results = graded
     crash = _tests(results["crashing"])["ch01.reward_terms"]["output"]
-    assert crash.startswith("not graded: cell 3 ran but its check did not report") and "NameError" in crash
+    assert crash.startswith("not graded: cell 3, which checks it, raised NameError") and "RewardConfg" in crash
     died = _tests(results["kernel_dies"])["ch01.lidar_ray"]["output"]
     assert died.startswith("not graded: execution stopped: the kernel died in cell 4") and "cell 5" in died
     deleted = _tests(results["deleted_cell"])["ch01.lidar_ray"]["output"]
@@ -165,18 +165,6 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     assert cli.main(["grade-all", str(tmp_path / "nowhere"), "--csv", str(tmp_path / "g.csv")]) == 2
     _one_error_line(capsys, "not a folder")
     assert not list(tmp_path.glob("*.json")) and not (tmp_path / "g.csv").exists()
-
-
-def test_records_of_another_shape_are_skipped(tmp_path):
-    from selfevo_lite.exercises.submission import _records
-
-    good = {"exercise": "ch01.lidar_ray", "score": 2.0, "max_score": 5.0,
-            "cases": [{"name": "ahead", "passed": True, "message": "", "points": 1.0}]}
-    log = tmp_path / "verdicts.jsonl"
-    log.write_text("\n".join([json.dumps(good), '{"exercise": "ch01.lidar_ray", "score": "5"}', "{half",
-                              json.dumps({"exercise": "ch01.reward_terms", "score": 6, "max_score": 6,
-                                          "cases": [{"name": 1}]})]) + "\n")
-    assert _records(log) == {"ch01.lidar_ray": good}
 
 
 # ------------------------------------------------------------------------- every outcome a grade or a stop

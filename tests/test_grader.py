@@ -2,7 +2,6 @@
 shortcuts, the machine-readable record."""
 
 import functools
-import json
 import math
 import time
 from math import sqrt as imported_sqrt
@@ -11,7 +10,6 @@ import pytest
 
 from selfevo_lite.exercises import grader
 from selfevo_lite.exercises.grader import (
-    GRADE_LOG_ENV,
     Case,
     GradeError,
     ShortcutError,
@@ -158,12 +156,18 @@ def test_forbid_restores_even_on_error():
     assert math.sqrt is REAL["sqrt"] and imported_sqrt is REAL["sqrt"] and ORIGINAL_SQRT is REAL["sqrt"]
 
 
-def test_check_appends_a_json_record(tmp_path, monkeypatch):
-    log = tmp_path / "grades.jsonl"
-    monkeypatch.setenv(GRADE_LOG_ENV, str(log))
-    check("chtest.square", lambda x: x * x, verbose=False)
-    check("chtest.square", lambda x: 2 * x, verbose=False)
-    recs = [json.loads(line) for line in log.read_text().splitlines()]
-    assert [r["score"] for r in recs] == [2.0, 1.0] and recs[1]["max_score"] == 2.0
-    assert recs[1]["cases"][0]["passed"] is False and "expected 9.0" in recs[1]["cases"][0]["message"]
-    assert [c["points"] for c in recs[0]["cases"]] == [1.0, 1.0]
+def test_hidden_inputs_differ_per_seed_and_leave_the_public_ones_alone():
+    from selfevo_lite.exercises.grader import case_rng, hidden, hidden_inputs
+
+    public = case_rng(1).uniform(size=3)
+    with hidden_inputs(11, "ch01.reward_terms"):
+        assert hidden()
+        a = case_rng(1).uniform(size=3)
+    with hidden_inputs(12, "ch01.reward_terms"):
+        b = case_rng(1).uniform(size=3)
+    with hidden_inputs(11, "ch01.lidar_ray"):
+        c = case_rng(1).uniform(size=3)
+    assert not hidden() and (case_rng(1).uniform(size=3) == public).all()
+    assert len({tuple(public), tuple(a), tuple(b), tuple(c)}) == 4
+    with hidden_inputs(11, "ch01.reward_terms"):
+        assert (case_rng(1).uniform(size=3) == a).all()  # the same submission draws the same inputs

@@ -9,7 +9,6 @@ them). Reference solutions for instructors live apart from the student notebooks
 """
 
 from selfevo_lite.exercises.grader import (  # noqa: F401
-    GRADE_LOG_ENV,
     Case,
     ExerciseInfo,
     GradeError,
@@ -19,6 +18,9 @@ from selfevo_lite.exercises.grader import (  # noqa: F401
     exercise,
     expect_close,
     expect_equal,
+    case_rng,
     forbid,
+    hidden,
+    hidden_inputs,
     list_exercises,
 )

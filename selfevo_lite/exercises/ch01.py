@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close, hidden
 
 KEYS = {"r_d", "r_v", "r_c", "r_s", "total"}
 
@@ -56,21 +56,42 @@ def _reward_cases():
     from selfevo_lite.reward import RewardConfig
 
     def randomised(f):
-        rng = np.random.default_rng(1)
+        rng = case_rng(1)
         for i in range(20):
             x0 = float(rng.uniform(0, 400))
             args = (x0, x0 + float(rng.uniform(-0.5, 3.0)), float(rng.uniform(0, 20)), 20.0,
                     bool(rng.integers(2)), bool(rng.integers(2)))
             _compare(f, args, f"random case {i} {args}")
 
+    def step(public, base, x0=None, dx=None, v=None, crashed=False, arrived=False):
+        """The public step, or (hidden inputs) one drawn around the same edge case."""
+        if not hidden():
+            return public
+        rng = case_rng(base)
+        x0 = float(rng.uniform(0, 400)) if x0 is None else x0
+        dx = float(rng.uniform(-0.5, 3.0)) if dx is None else dx
+        v = float(rng.uniform(0.5, 20.0)) if v is None else v
+        return (x0, x0 + dx, v, float(rng.choice([20.0, 25.0, 30.0])), crashed, arrived)
+
+    def own_cfg():
+        if not hidden():
+            return RewardConfig(c_d=2.0, c_v=1.0, c_c=-3.0, c_s=7.0)
+        rng = case_rng(104)
+        return RewardConfig(c_d=float(rng.uniform(0.5, 3)), c_v=float(rng.uniform(0.2, 2)),
+                            c_c=float(-rng.uniform(1, 20)), c_s=float(rng.uniform(1, 20)))
+
     return [
-        Case("driving term r_d", lambda f: _compare(f, (100.0, 101.2, 0.0, 20.0, False, False), "moved 1.2 m at v=0")),
-        Case("speed term r_v", lambda f: _compare(f, (50.0, 50.0, 8.0, 20.0, False, False), "standing x, v=8 m/s")),
-        Case("collision penalty r_c", lambda f: _compare(f, (10.0, 10.9, 9.0, 20.0, True, False), "a crash")),
-        Case("success reward r_s", lambda f: _compare(f, (425.0, 426.0, 10.0, 20.0, False, True), "arrival")),
+        Case("driving term r_d", lambda f: _compare(f, step((100.0, 101.2, 0.0, 20.0, False, False), 100, v=0.0),
+                                                    "moved along x at v = 0")),
+        Case("speed term r_v", lambda f: _compare(f, step((50.0, 50.0, 8.0, 20.0, False, False), 101, dx=0.0),
+                                                  "standing x, moving")),
+        Case("collision penalty r_c", lambda f: _compare(f, step((10.0, 10.9, 9.0, 20.0, True, False), 102,
+                                                                 crashed=True), "a crash")),
+        Case("success reward r_s", lambda f: _compare(f, step((425.0, 426.0, 10.0, 20.0, False, True), 103,
+                                                              arrived=True), "arrival")),
         Case("coefficients come from cfg", lambda f: _compare(
-            f, (0.0, 2.0, 10.0, 25.0, True, True), "cfg = RewardConfig(2, 1, -3, 7)",
-            cfg=RewardConfig(c_d=2.0, c_v=1.0, c_c=-3.0, c_s=7.0))),
+            f, step((0.0, 2.0, 10.0, 25.0, True, True), 105, crashed=True, arrived=True), "a config of its own",
+            cfg=own_cfg())),
         Case("20 random steps", randomised),
     ]
 
@@ -123,7 +144,7 @@ def _check_points(f, pts, what):
           forbidden=("selfevo_lite.state:ray_index_of_point", "selfevo_lite.state:ray_angles"))
 def _lidar_cases():
     def randomised(f):
-        rng = np.random.default_rng(3)
+        rng = case_rng(3)
         pts = []
         for _ in range(40):
             ex, ey, h = float(rng.uniform(0, 400)), float(rng.uniform(-2, 10)), float(rng.uniform(-0.6, 0.6))
@@ -133,16 +154,39 @@ def _lidar_cases():
             pts.append((ex, ey, h, ex + r * math.cos(a), ey + r * math.sin(a)))
         _check_points(f, pts, "random points")
 
+    def ego(base, heading=0.0):
+        """The public ego at the origin, or (hidden inputs) one drawn anywhere on the road."""
+        if not hidden():
+            return 0.0, 0.0, heading
+        rng = case_rng(base)
+        return float(rng.uniform(0, 400)), float(rng.uniform(-2, 10)), heading
+
+    def around(base, rel, heading=0.0, turned=False):
+        """Points at (distance, angle from the heading in rad) ``rel`` from an ego (drawn when hidden)."""
+        rng = case_rng(base + 50)
+        ex, ey, h = ego(base, heading)
+        if hidden() and turned:
+            h = float(rng.uniform(-1.5, 1.5))
+        pts = []
+        for r, a in rel:
+            r = float(rng.uniform(2, 40)) if hidden() else r
+            pts.append((ex, ey, h, ex + r * math.cos(a + h), ey + r * math.sin(a + h)))
+        return pts
+
+    quarter = math.pi / 2
+    nudge = (lambda: -float(case_rng(230).uniform(0.1, 0.7)) * math.radians(1.5)) if hidden() else (lambda: -0.01)
     return [
-        Case("straight ahead is ray 0", lambda f: _check_points(f, [(0.0, 0.0, 0.0, 10.0, 0.0)], "ahead")),
+        Case("straight ahead is ray 0", lambda f: _check_points(f, around(200, [(10.0, 0.0)]), "ahead")),
         Case("right (+y) is ray 60, behind 120, left (−y) 180",
-             lambda f: _check_points(f, [(0.0, 0.0, 0.0, 0.0, 5.0), (0.0, 0.0, 0.0, -5.0, 0.0),
-                                         (0.0, 0.0, 0.0, 0.0, -5.0)], "the four directions")),
+             lambda f: _check_points(f, around(210, [(5.0, quarter), (5.0, math.pi), (5.0, -quarter)]),
+                                     "the four directions")),
         Case("the ego's position and heading matter",
              lambda f: _check_points(f, [(100.0, 4.0, 0.3, 110.0, 4.0), (50.0, 8.0, math.pi / 2, 50.0, 20.0),
-                                         (50.0, 8.0, -0.2, 40.0, 8.0)], "a moved, turned ego")),
+                                         (50.0, 8.0, -0.2, 40.0, 8.0)] if not hidden() else
+                                     around(220, [(10.0, 0.7), (12.0, 2.0), (8.0, -2.6)], turned=True),
+                                     "a moved, turned ego")),
         Case("nearest ray, wrapping at 240",
-             lambda f: _check_points(f, [(0.0, 0.0, 0.0, 10.0, -0.1), (0.0, 0.0, 0.0, 10.0, 10 * math.tan(math.radians(1.0)))],
+             lambda f: _check_points(f, around(230, [(10.0, nudge()), (10.0, math.radians(1.0))]),
                                      "just left of ahead, and 1° right")),
         Case("40 random points", randomised),
     ]

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close, expect_equal
+from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close, expect_equal
 
 
 # ------------------------------------------------------------------------------------ label slicing
 def _traj(lengths, dt=0.1, seed=0):
     """Hand-made trajectories: episodes of given lengths, speed and y changing every record."""
-    rng = np.random.default_rng(seed)
+    rng = case_rng(seed)
     t, v, y, ep = [], [], [], []
     for e, n in enumerate(lengths):
         t.append(np.arange(n) * dt)

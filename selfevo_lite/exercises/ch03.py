@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
 
 
 # ------------------------------------------------------------------------------------------- mix
@@ -29,7 +29,7 @@ def _mix_cases():
         expect_close(f(at, a, 1.0), a, "λ = 1 must give the SAC's a")
 
     def batch(f):
-        rng = np.random.default_rng(3)
+        rng = case_rng(3)
         at, a, lam = rng.normal(size=(6, 2)), rng.normal(size=(6, 2)), rng.uniform(size=6)
         want = at * (1 - lam[:, None]) + a * lam[:, None]
         expect_close(f(at, a, lam), want, "a batch of 6 rows with one λ per row (shape (6,)) — broadcast λ over "
@@ -75,7 +75,7 @@ def _check_map(f, raw, what, args=BOOK_RANGES):
           difficulty=1, minutes=10,
           forbidden=("selfevo_lite.mixing:map_action", "selfevo_lite.mixing:unmap_action"))
 def _map_cases():
-    rng = np.random.default_rng(7)
+    rng = case_rng(7)
     return [
         Case("all −1 (the lower bounds)", lambda f: _check_map(f, [-1, -1, -1, -1], "all −1")),
         Case("all +1 (the upper bounds)", lambda f: _check_map(f, [1, 1, 1, 1], "all +1")),
@@ -102,7 +102,7 @@ def _ref_step(a_tilde, a, a_star, lam, lr):
           difficulty=2, minutes=20, forbidden=("selfevo_lite.exercises.ch03:_ref_step",))
 def _trend_cases():
     def gradient(f):
-        rng = np.random.default_rng(11)
+        rng = case_rng(11)
         for _ in range(5):
             at, a, ast = rng.normal(size=(3, 2))
             lam = float(rng.uniform(0.2, 0.8))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
 
 
 def _want(d, lo, hi, n):
@@ -58,7 +58,7 @@ def _cases():
         _ask(f, 15.0, -2.0, 10.0, 6, "a target right of the road snaps to l_max")
 
     def random(f):
-        rng = np.random.default_rng(4)
+        rng = case_rng(4)
         for _ in range(60):
             lo = float(rng.uniform(-4, 2))
             hi = lo + float(rng.uniform(1, 14))

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
 
 #: the lateral acceleration limit of the exercise (m/s²)
 A_LAT_MAX = 2.0
@@ -55,7 +55,7 @@ def _check_quintic(f, bc, what):
                     "coefficients and solve it for any duration T",
           difficulty=2, minutes=20, forbidden=("selfevo_lite.rho:quintic",))
 def _quintic_cases():
-    rng = np.random.default_rng(5)
+    rng = case_rng(5)
     rand = [tuple(rng.uniform(-8, 8, 6)) + (float(rng.uniform(0.5, 4.0)),) for _ in range(20)]
     return [
         Case("rest to rest over 1 s (minimum jerk)", lambda f: _check_quintic(f, (0, 0, 0, 1, 0, 0, 1.0), "rest to rest")),
@@ -109,7 +109,7 @@ def _expression(f):
 
 def _check_value(f):
     fun, _, _ = _expression(f)
-    rng = np.random.default_rng(6)
+    rng = case_rng(6)
     for _ in range(10):
         s = rng.uniform([-5, -2, -0.3], [50, 10, 0.3])
         u = rng.uniform([0, -0.4], [20, 0.4])

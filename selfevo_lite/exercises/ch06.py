@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
 from selfevo_lite.rho import RecedingHorizonOptimizer
 from selfevo_lite.rho.weighing import weigh_last_plan
 from selfevo_lite.scene import EgoView, Scene
@@ -71,7 +71,7 @@ def _diagnose_return(got: float, route_m: float, v_max: float, dt: float, cfg) -
 
 
 def _check_return(f, route_m: float, v_max: float, dt: float, cfg, what: str) -> None:
-    rng = np.random.default_rng(int(route_m * 10) + int(dt * 100))
+    rng = case_rng(int(route_m * 10) + int(dt * 100))
     got = f(route_m, v_max, dt, cfg)
     try:
         got = float(got)
@@ -141,7 +141,7 @@ def _check_wilson(f, pairs, what: str) -> None:
           forbidden=("selfevo_lite.stats:wilson",))
 def _wilson_cases():
     def randomised(f):
-        rng = np.random.default_rng(6)
+        rng = case_rng(6)
         pairs = []
         for _ in range(20):
             n = int(rng.integers(1, 1000))

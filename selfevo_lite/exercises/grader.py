@@ -7,9 +7,10 @@
 * While an exercise is checked, the package's own answer to it and the library shortcuts it lists as
   ``forbidden`` are replaced by stubs (:func:`forbid`): the student's code that calls one fails that case
   with "implement this yourself"; the grader's own comparisons still reach the real functions.
-* :func:`check` runs every case, prints a readable verdict and returns a :class:`Verdict` (score,
-  messages) so tests can inspect it. When the environment variable :data:`GRADE_LOG_ENV` names a file,
-  it also appends the verdict there as one JSON line (what ``python -m selfevo_lite grade`` collects).
+* :func:`check` runs every public case, prints a readable verdict and returns a :class:`Verdict` (score,
+  messages) so tests can inspect it. It is the notebooks' practice check and decides no grade:
+  ``python -m selfevo_lite grade`` runs the cases again in its own process on inputs drawn per
+  submission (:func:`hidden_inputs`, :func:`case_rng`; :mod:`selfevo_lite.exercises.isolated`).
 
 Register exercises in a chapter module::
 
@@ -25,7 +26,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib
-import json
 import math
 import os
 import signal
@@ -33,15 +33,12 @@ import sys
 import sysconfig
 import threading
 import traceback
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 import numpy as np
-
-#: environment variable naming a JSON-lines file that :func:`check` appends each verdict to
-GRADE_LOG_ENV = "SELFEVO_GRADE_LOG"
-
 
 class GradeError(Exception):
     """A case failed; the message is shown to the student."""
@@ -356,39 +353,76 @@ def _run_with_limit(fn: Callable[[], None], limit_s: float) -> None:
         signal.signal(signal.SIGALRM, old)
 
 
-def check(name: str, student: Any, verbose: bool = True) -> Verdict:
-    """Grade ``student`` (a function or class) on exercise ``name``; print and return the verdict.
+def run_cases(name: str, graded: Any, cases: list[Case]) -> Verdict:
+    """Run ``cases`` of exercise ``name`` on ``graded``, each under its time limit; the verdict."""
+    verdict = Verdict(name, 0.0, sum(c.points for c in cases))
+    for case in cases:
+        try:
+            _run_with_limit(lambda: case.run(graded), case.time_limit_s)
+        except GradeError as exc:
+            verdict.results.append((case.name, False, str(exc)))
+        except _Timeout:
+            verdict.results.append((case.name, False, f"took longer than {case.time_limit_s:g} s"))
+        except Exception as exc:  # the student's code raised: show where
+            if type(exc).__name__ == "StudentRaised":  # raised in the sandbox; the message says where
+                msg = str(exc)
+            else:
+                tb = traceback.extract_tb(exc.__traceback__)[-1]
+                msg = f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno} of {tb.name})"
+            verdict.results.append((case.name, False, msg))
+        else:
+            verdict.score += case.points
+            verdict.results.append((case.name, True, ""))
+        verdict.points.append(case.points)
+    return verdict
 
-    Appends the verdict's :meth:`Verdict.record` as a JSON line to the file named by the environment
-    variable :data:`GRADE_LOG_ENV`, if set.
+
+def check(name: str, student: Any, verbose: bool = True) -> Verdict:
+    """Grade ``student`` (a function or class) on exercise ``name`` with the public cases; print and
+    return the verdict.
+
+    This is the notebooks' practice check: it runs in the student's own process, so it is only as
+    trustworthy as that process. ``python -m selfevo_lite grade`` does not read it: it grades the
+    submission's code again in a separate process, on hidden inputs
+    (:mod:`selfevo_lite.exercises.isolated`).
     """
     entry = _entry(name)
-    cases = entry.cases()
-    verdict = Verdict(name, 0.0, sum(c.points for c in cases))
     with forbid(entry.forbidden, student, name) as graded:
-        for case in cases:
-            try:
-                _run_with_limit(lambda: case.run(graded), case.time_limit_s)
-            except GradeError as exc:
-                verdict.results.append((case.name, False, str(exc)))
-            except _Timeout:
-                verdict.results.append((case.name, False, f"took longer than {case.time_limit_s:g} s"))
-            except Exception as exc:  # the student's code raised: show where
-                tb = traceback.extract_tb(exc.__traceback__)[-1]
-                verdict.results.append(
-                    (case.name, False, f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno} of {tb.name})")
-                )
-            else:
-                verdict.score += case.points
-                verdict.results.append((case.name, True, ""))
-            verdict.points.append(case.points)
-    log = os.environ.get(GRADE_LOG_ENV)
-    if log:
-        with open(log, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(verdict.record()) + "\n")
+        verdict = run_cases(name, graded, entry.cases())
     if verbose:
         print(verdict.report())
     return verdict
+
+
+# -------------------------------------------------------------------------------------- hidden inputs
+_HIDDEN: list[tuple[int, str]] = []
+
+
+@contextlib.contextmanager
+def hidden_inputs(seed: int, exercise: str) -> Iterator[None]:
+    """While active, :func:`case_rng` draws the grade-time inputs of ``seed`` (one per submission)
+    instead of the notebooks' public, fixed ones, and :func:`hidden` is True."""
+    _HIDDEN.append((int(seed), exercise))
+    try:
+        yield
+    finally:
+        _HIDDEN.pop()
+
+
+def hidden() -> bool:
+    """Whether the cases are being drawn for a grade (hidden inputs) rather than for practice."""
+    return bool(_HIDDEN)
+
+
+def case_rng(base: int) -> np.random.Generator:
+    """The random generator of a case: ``default_rng(base)`` for the public check; under
+    :func:`hidden_inputs`, one seeded by the submission's seed, the exercise and ``base``."""
+    if not _HIDDEN:
+        return np.random.default_rng(base)
+    seed, exercise = _HIDDEN[-1]
+    return np.random.default_rng([seed, zlib.crc32(exercise.encode()), int(base)])
+
+
 def _fmt(x: Any) -> str:
     a = np.asarray(x)
     if a.ndim == 0:

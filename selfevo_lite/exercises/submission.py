@@ -1,20 +1,18 @@
 """Grade a student's notebook headless and write the grades as files (Gradescope's ``results.json``, a CSV).
 
-``python -m selfevo_lite grade SUBMISSION.ipynb --json results.json`` executes the notebook with nbclient
-in quick mode (``SELFEVO_QUICK=1``, ``MPLBACKEND=Agg``) under a per-cell time limit, collects every
-:func:`~selfevo_lite.exercises.grader.check` verdict (``check`` appends one JSON line per call to the file
-named by :data:`~selfevo_lite.exercises.grader.GRADE_LOG_ENV`, which the grader points at a temporary
-file) and writes one Gradescope test per exercise. ``python -m selfevo_lite grade-all DIR --csv grades.csv``
-grades every ``*.ipynb`` of a folder into one table.
+``python -m selfevo_lite grade SUBMISSION.ipynb --json results.json`` first executes the notebook with
+nbclient in its own kernel, in quick mode (``SELFEVO_QUICK=1``, ``MPLBACKEND=Agg``), under a per-cell time
+limit: the notebook must run. Then, for each exercise whose check cell ran, the code its graded object
+needs is run again in a separate sandbox process, and this process calls it on hidden inputs drawn per
+submission and compares the answers with its own references (:mod:`selfevo_lite.exercises.isolated`).
+What the kernel printed, wrote, patched or reported decides no score. ``python -m selfevo_lite grade-all
+DIR --csv grades.csv`` grades every ``*.ipynb`` of a folder into one table.
 
 Which exercises a submission is graded on: those of the chapters given with ``--chapter``; without it,
 those of every chapter that the notebook's code names in a ``check("chNN.…", …)`` call or that its file
-name starts with (``01_…`` → ch01), so a deleted exercise cell still counts. An exercise whose check did
-not report (the notebook raised, hung, lost its kernel or lost the cell) scores 0 with a line
+name starts with (``01_…`` → ch01), so a deleted exercise cell still counts. An exercise whose check cell
+did not run to its end (the notebook raised, hung, lost its kernel or lost the cell) scores 0 with a line
 "not graded: …" saying why; the grader itself never fails on a submission.
-
-The verdicts come from the student's own kernel, as with any notebook autograder that runs the student's
-code in process: they are as trustworthy as that run (re-run suspicious submissions yourself).
 """
 
 from __future__ import annotations
@@ -22,13 +20,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import csv
+import hashlib
 import io
 import json
 import os
 import re
 import signal
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
@@ -36,12 +34,17 @@ from pathlib import Path
 
 from selfevo_lite import paths
 from selfevo_lite.config import ArgumentParser, UserError, output_file, output_folder
-from selfevo_lite.exercises.grader import GRADE_LOG_ENV, list_exercises
+from selfevo_lite.exercises.grader import list_exercises
+from selfevo_lite.exercises.isolated import grade_exercise
+from selfevo_lite.exercises.program import ProgramError, graded_program
 
 #: per-cell time limit (s), the same as the book's notebook test (tests/test_notebooks.py)
 CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
 #: how long the kernel may take to start (s)
 KERNEL_STARTUP_S = 120
+
+#: environment variable holding the instructor's secret that seeds the hidden inputs
+SECRET_ENV = "SELFEVO_GRADE_SECRET"
 
 _CHECK_CALL = re.compile(r"""check\(\s*["'](ch\d\d\.\w+)["']""")
 _CHAPTER_FILE = re.compile(r"^(\d\d)_")
@@ -140,9 +143,9 @@ def exercises_of(chapters: set[str]) -> dict[str, float]:
 
 
 # ------------------------------------------------------------------------------------------- running
-def _kernel_env(log: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env.update({GRADE_LOG_ENV: str(log), "SELFEVO_QUICK": "1", "MPLBACKEND": "Agg",
+def _kernel_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != SECRET_ENV}
+    env.update({"SELFEVO_QUICK": "1", "MPLBACKEND": "Agg",
                 "SDL_VIDEODRIVER": "offscreen", "PYTHONHASHSEED": "0"})
     # the kernel imports this very package, wherever the submission lies
     env["PYTHONPATH"] = os.pathsep.join([str(paths.ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
@@ -161,7 +164,7 @@ def _cell_error(cell) -> str:
     return ""
 
 
-def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | None]:
+def _execute(nb, path: Path, timeout_s: float) -> tuple[str, int | None]:
     """Run ``nb`` in place; ``(problem, index of the cell where execution stopped or None)``."""
     from nbclient import NotebookClient  # the notebook stack is only needed by the grade commands
     from nbclient.exceptions import CellTimeoutError, DeadKernelError
@@ -176,7 +179,7 @@ def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | No
     client.on_cell_start = on_cell_start
     loop = _GraderLoop()
     try:
-        loop.run_until_complete(client.async_execute(env=_kernel_env(log)))
+        loop.run_until_complete(client.async_execute(env=_kernel_env()))
     except CellTimeoutError:
         i = current[-1] if current else 0
         return (f"execution stopped: cell {i + 1} ({_first_line(nb.cells[i].source)!r}) ran longer than "
@@ -206,39 +209,9 @@ class _GraderLoop(asyncio.SelectorEventLoop):
         return super().add_signal_handler(sig, callback, *args)
 
 
-def _is_record(rec) -> bool:
-    """Whether ``rec`` has the shape :meth:`~selfevo_lite.exercises.grader.Verdict.record` writes."""
-    number = (int, float)
-    return (isinstance(rec, dict) and isinstance(rec.get("exercise"), str)
-            and isinstance(rec.get("score"), number) and isinstance(rec.get("max_score"), number)
-            and isinstance(rec.get("cases"), list)
-            and all(isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("passed"), bool)
-                    and isinstance(c.get("message"), str) for c in rec["cases"]))
-
-
-def _records(log: Path) -> dict[str, dict]:
-    """The last verdict record per exercise in the JSON-lines ``log`` (a re-run check replaces the first);
-    lines of another shape (half written, or written by the student's code) are skipped."""
-    out: dict[str, dict] = {}
-    if log.exists():
-        for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
-            try:
-                rec = json.loads(line)
-            except ValueError:
-                continue
-            if _is_record(rec):
-                out[rec["exercise"]] = rec
-    return out
-
-
-def _case_output(rec: dict) -> str:
-    lines = [f"{rec['exercise']}: {rec['score']:g}/{rec['max_score']:g} points"]
-    for c in rec["cases"]:
-        lines.append(f"  [{'pass' if c['passed'] else 'FAIL'}] {c['name']}" + (f": {c['message']}" if c["message"] else ""))
-    return "\n".join(lines)
-
-
-def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, problem: str) -> str:
+def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, problem: str) -> str | None:
+    """Why exercise ``name`` cannot be graded from this run of the notebook, or None when it can: its
+    check cell ran to its end in the student's kernel."""
     j = cells.get(name)
     if j is None:
         return (f'not graded: no cell calls check("{name}", …) (was the exercise cell deleted or renamed?)'
@@ -248,36 +221,57 @@ def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, probl
     if stopped == j:
         return f"not graded: {problem}"
     err = _cell_error(nb.cells[j])
-    return (f"not graded: cell {j + 1} ran but its check did not report"
-            + (f" (the cell raised {err})" if err else " (is check(...) inside a branch that did not run?)"))
+    if err:
+        return f"not graded: cell {j + 1}, which checks it, raised {err} in your notebook"
+    return None
+
+
+def submission_seed(path: Path, secret: str | None = None) -> int:
+    """The seed of a submission's hidden inputs: from its bytes and the instructor's secret (the
+    environment variable :data:`SECRET_ENV`; the autograder kit carries one), so a student can neither
+    predict the inputs nor get the same ones after changing the notebook."""
+    secret = os.environ.get(SECRET_ENV, "") if secret is None else secret
+    digest = hashlib.sha256(secret.encode() + b"\0" + path.read_bytes()).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+def _graded_verdict(name: str, nb, j: int, seed: int):
+    sources = [c.source for c in nb.cells[: j + 1] if c.cell_type == "code"]
+    try:
+        program = graded_program(sources, name)
+    except ProgramError as exc:
+        return None, f"not graded: {exc}"
+    return grade_exercise(name, program, seed), ""
 
 
 def grade_notebook(path: Path, expected: dict[str, float] | None = None,
-                   timeout_s: float = CELL_TIMEOUT_S) -> SubmissionGrade:
-    """Execute the notebook at ``path`` and grade it on ``expected`` (``{exercise: points}``; default: its
-    inferred chapters' exercises, plus any exercise it checked)."""
+                   timeout_s: float = CELL_TIMEOUT_S, secret: str | None = None) -> SubmissionGrade:
+    """Execute the notebook at ``path`` in its own kernel, then grade each expected exercise
+    (``{exercise: points}``; default: its inferred chapters' exercises) whose check cell ran: the code
+    the graded object needs runs in a separate sandbox process and the grader compares its answers on
+    hidden inputs (seeded by :func:`submission_seed`) with its own references. Nothing the kernel
+    printed, wrote or reported decides a score."""
     nb = read_notebook(path)
-    inferred = expected is None
-    if inferred:
+    if expected is None:
         expected = exercises_of(inferred_chapters(nb, path))
     cells = _check_cells(nb)
+    seed = submission_seed(path, secret)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="selfevo_grade_") as tmp:
-        log = Path(tmp) / "verdicts.jsonl"
-        problem, stopped = _execute(nb, path, log, timeout_s)
-        records = _records(log)
-    grade = SubmissionGrade(path, execution_time_s=time.perf_counter() - t0, problem=problem)
-    if inferred:  # an exercise checked under a name the source does not show (a variable, say)
-        known = list_exercises()
-        expected = {**expected, **{n: known[n].points for n in records if n in known}}
+    problem, stopped = _execute(nb, path, timeout_s)
+    INTERRUPTS.raise_if_hit()
+    grade = SubmissionGrade(path, problem=problem)
     for name in sorted(expected):
-        rec = records.get(name)
-        if rec is not None:
-            score = min(float(rec["score"]), float(expected[name]))
-            grade.exercises.append(ExerciseGrade(name, score, float(expected[name]), _case_output(rec), True))
+        reason = _not_graded(name, nb, cells, stopped, problem)
+        verdict = None
+        if reason is None:
+            verdict, reason = _graded_verdict(name, nb, cells[name], seed)
+        INTERRUPTS.raise_if_hit()
+        if verdict is not None:
+            score = min(float(verdict.score), float(expected[name]))
+            grade.exercises.append(ExerciseGrade(name, score, float(expected[name]), verdict.report(), True))
         else:
-            grade.exercises.append(ExerciseGrade(name, 0.0, float(expected[name]),
-                                                 _not_graded(name, nb, cells, stopped, problem), False))
+            grade.exercises.append(ExerciseGrade(name, 0.0, float(expected[name]), reason, False))
+    grade.execution_time_s = time.perf_counter() - t0
     return grade
 
 
