@@ -192,6 +192,7 @@ class StandingCase:
         if self.warm_from is not None:
             planner.solve(Scene(0.0, EgoView(*map(float, self.ego), 0.0), (), **_LANES), *self.warm_from)
         planner.solve(self.scene, *self.target)
+        planner._grader_recipe = (StandingCase.prepared, (self,))  # the grader's sandbox prepares its own
         return planner
 
 
