@@ -18,3 +18,14 @@ try:
     torch.set_num_threads(1)
 except ImportError:  # pragma: no cover
     pass
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _exercise_feedback_edition(request, monkeypatch):
+    """The chapters' exercise tests read the instructor edition's feedback (which names expected values);
+    tests/test_grader.py checks the student edition's."""
+    if request.module.__name__.rsplit(".", 1)[-1].startswith("test_exercises_"):
+        monkeypatch.setenv("SELFEVO_EDITION", "instructor")

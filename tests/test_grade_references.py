@@ -39,3 +39,15 @@ def test_a_blank_answer_scores_zero():
 def test_code_that_fails_on_its_own_is_told_so():
     v = grade_exercise("ch01.reward_terms", "reward_terms = kernel_only_name\n__graded__ = reward_terms\n", seed=1)
     assert v.score == 0 and "NameError" in v.results[0][2] and "top level" in v.results[0][2]
+
+
+@pytest.mark.parametrize("exercise", ["ch00.method_roles", "ch01.reward_terms", "ch01.lidar_ray"])
+def test_the_untouched_template_scores_zero(exercise):
+    import nbformat
+
+    from selfevo_lite.exercises.program import graded_program
+
+    nb = nbformat.read(next((ROOT / "chapters").glob(f"{exercise[2:4]}_*.ipynb")), as_version=4)
+    program = graded_program([c.source for c in nb.cells if c.cell_type == "code"], exercise)
+    v = grade_exercise(exercise, program, seed=7)
+    assert v.score == 0, v.report()

@@ -41,11 +41,34 @@ def test_reference_passes(capsys):
     assert "2/2 points" in capsys.readouterr().out
 
 
-def test_wrong_answer_gets_message():
+def test_wrong_answer_gets_message(monkeypatch):
+    monkeypatch.setenv("SELFEVO_EDITION", "instructor")
     v = check("chtest.square", lambda x: x * 2 if x > 0 else 0.0, verbose=False)
     assert not v.passed and v.score == 1
     name, ok, msg = v.results[0]
     assert not ok and "expected 9.0" in msg and "got 6.0" in msg
+
+
+def test_student_feedback_names_the_mistake_without_the_answer(monkeypatch):
+    monkeypatch.delenv("SELFEVO_EDITION", raising=False)
+    v = check("chtest.square", lambda x: x * 2 if x > 0 else 0.0, verbose=False)
+    msg = v.results[0][2]
+    assert "6.0" in msg and "9" not in msg and "not the expected one" in msg
+    cases = {  # (got, want) -> what the student is told
+        "the sign is flipped": ([-1.0, 2.0], [1.0, -2.0]),
+        "units are wrong (degrees instead of radians?)": (math.degrees(0.3), 0.3),
+        "off by a constant factor": ([2.0, 4.0], [1.0, 2.0]),
+        "shifted by one along axis 0": ([0.0, 1.0, 2.0, 3.0, 4.0], [1.0, 2.0, 3.0, 4.0, 5.0]),
+        "off by one along axis 0": ([1.0, 2.0], [1.0, 2.0, 3.0]),
+        "the axes are swapped": ([[1.0, 2.0, 3.0]], [[1.0], [2.0], [3.0]]),
+    }
+    for told, (got, want) in cases.items():
+        with pytest.raises(GradeError) as exc:
+            expect_close(got, want, "v")
+        assert told in str(exc.value) and repr(want) not in str(exc.value), str(exc.value)
+    with pytest.raises(GradeError, match="off by one") as exc:
+        expect_equal(4, 3, "n")
+    assert "3" not in str(exc.value).split("got")[1].replace("4", "")
 
 
 def test_exception_in_student_code_is_reported():
@@ -72,7 +95,8 @@ def test_unknown_exercise():
         check("chtest.nope", lambda x: x)
 
 
-def test_expect_helpers_messages():
+def test_expect_helpers_messages(monkeypatch):
+    monkeypatch.setenv("SELFEVO_EDITION", "instructor")
     with pytest.raises(GradeError, match="expected shape"):
         expect_close([1, 2], [1, 2, 3], "v")
     with pytest.raises(GradeError, match="expected 3, got 4"):

@@ -184,9 +184,12 @@ plt.show()
 # :label: ch00-method-roles
 #
 # Answer each question with **one** of the method's parts: `"basic_model"`, `"sac_actor"`, `"mixing"`,
-# `"discretisation"` or `"rho"` (the receding-horizon optimiser). Everything you need is on this page.
+# `"discretisation"` or `"rho"` (the receding-horizon optimiser), or `"none"` if no part does it.
+# Everything you need is on this page; the second question is what chapter 6 measures.
 #
-# * `guarantees_safety`: which part makes sure the car only executes actions that avoid a collision?
+# * `enforces_constraints`: which part checks every target against the road and the predicted positions
+#   of the vehicles and pedestrians over its horizon, and executes only a plan that meets them?
+# * `guarantees_safety`: which part guarantees that the car never collides, whatever the pedestrians do?
 # * `frozen_during_rl`: which part does SAC training never change?
 # * `acts_at_lambda_0` and `acts_at_lambda_1`: whose target does $a_{mix}$ equal at $\lambda = 0$, and at
 #   $\lambda = 1$?
@@ -197,7 +200,8 @@ plt.show()
 from selfevo_lite.exercises import check
 
 answers = {
-    "guarantees_safety": "sac_actor",  # TODO: is it a network that keeps the car safe?
+    "enforces_constraints": "",
+    "guarantees_safety": "",
     "frozen_during_rl": "",
     "acts_at_lambda_0": "",
     "acts_at_lambda_1": "",
@@ -214,15 +218,19 @@ except Exception as exc:  # the notebook keeps running whatever happens
 # :class: dropdown
 # ```
 #
-# Safety comes from the optimiser, not from a network: the SAC actor and the basic model only propose a
-# target, and the RHO executes what it found feasible. The basic model stays frozen; the mixing equation
+# The optimiser enforces the constraints: the SAC actor and the basic model only propose a target, and
+# the RHO executes what it found feasible. No part *guarantees* safety: the RHO is only safe against what
+# its constant-velocity prediction sees within its horizon, and chapter 6 finds the proposed policy
+# colliding in 12 of 300 table episodes, every one a pedestrian step-out that prediction did not see.
+# The basic model stays frozen; the mixing equation
 # $a_{mix} = \tilde a(1-\lambda) + a\lambda$ returns the basic model's $\tilde a$ at $\lambda = 0$ and the
 # actor's $a$ at $\lambda = 1$. $\eta$ is the actor's third output; the discretisation only applies the
 # grid it chose.
 
 # %% tags=["solution"]
 solution_answers = {
-    "guarantees_safety": "rho",
+    "enforces_constraints": "rho",
+    "guarantees_safety": "none",
     "frozen_during_rl": "basic_model",
     "acts_at_lambda_0": "basic_model",
     "acts_at_lambda_1": "sac_actor",

@@ -389,12 +389,8 @@ from selfevo_lite.reward import RewardConfig
 
 
 def reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfig()):
-    """Return {"r_d", "r_v", "r_c", "r_s", "total"} (paper section III.C)."""
-    r_d = cfg.c_d * (x_next - x_prev)
-    r_v = 0.0  # TODO: the speed reward
-    r_c = 0.0  # TODO: the collision penalty
-    r_s = 0.0  # TODO: the success reward
-    return {"r_d": r_d, "r_v": r_v, "r_c": r_c, "r_s": r_s, "total": r_d + r_v + r_c + r_s}
+    """Return {"r_d", "r_v", "r_c", "r_s", "total"} (paper section III.C); every coefficient is in cfg."""
+    raise NotImplementedError("the four terms and their total")
 
 
 try:
@@ -435,8 +431,8 @@ assert check("ch01.reward_terms", solution_reward_terms).passed  # the solution 
 
 # %%
 def ray_index(ego_x, ego_y, ego_heading, px, py):
-    angle = math.atan2(py - ego_y, px - ego_x)  # TODO: relative to the heading? which way round?
-    return int(angle / (2 * math.pi / 240)) % 240
+    """The index 0…239 of the ray closest in direction to (px, py)."""
+    raise NotImplementedError("the angle relative to the heading, then the nearest ray")
 
 
 try:

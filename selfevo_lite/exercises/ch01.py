@@ -12,7 +12,16 @@ import math
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close, hidden
+from selfevo_lite.exercises.grader import (
+    Case,
+    GradeError,
+    answer,
+    case_rng,
+    exercise,
+    expect_close,
+    hidden,
+    instructor_feedback,
+)
 
 KEYS = {"r_d", "r_v", "r_c", "r_s", "total"}
 
@@ -46,7 +55,7 @@ def _compare(f, args, what, cfg=None):
         try:
             expect_close(got[k], want[k], f"{what}: {k}", atol=1e-9)
         except GradeError as exc:
-            raise GradeError(f"{exc} — {hints[k]}") from None
+            raise GradeError(f"{exc}" + answer(f" — {hints[k]}")) from None
 
 
 @exercise("ch01.reward_terms", doc="the paper's four reward terms r_d, r_v, r_c, r_s and their total",
@@ -112,19 +121,20 @@ def _ray(f, *args) -> int:
 
 def _diagnose(got: int, want: int, args) -> str:
     ex, ey, h, px, py = args
-    msg = f"point ({px}, {py}) seen from the ego at ({ex}, {ey}) with heading {h:.3f} rad: expected ray {want}, got {got}"
+    msg = (f"point ({px}, {py}) seen from the ego at ({ex}, {ey}) with heading {h:.3f} rad: "
+           + (f"expected ray {want}, got {got}" if instructor_feedback() else f"not ray {got}"))
     if got == (-want) % 240 and want not in (0, 120):
-        return msg + (" — you count counter-clockwise. In the road frame y grows to the ego's RIGHT, so the "
-                      "angle atan2(dy, dx) is already clockwise: a point at +y must be ray 60")
+        return msg + (" — you count counter-clockwise (the sign of the angle is flipped). In the road frame y "
+                      "grows to the ego's RIGHT")
     from selfevo_lite.state import ray_index_of_point
 
     if got == ray_index_of_point(ex, ey, 0.0, px, py) and h != 0.0:
         return msg + " — did you forget to subtract the ego's heading? Ray 0 points along the ego's heading"
     ang = (math.atan2(py - ey, px - ex) - h) % (2 * math.pi) / (2 * math.pi / 240)
     if got == int(math.floor(ang)) % 240 and got != want:
-        return msg + " — round to the NEAREST ray (rays are at k·1.5°), don't floor"
+        return msg + " — off by one ray: " + (answer("round to the NEAREST ray (rays are at k·1.5°), don't floor") or "how do you turn the angle into a whole ray?")
     if got == int(round(math.degrees(math.atan2(py - ey, px - ex) - h))) % 240:
-        return msg + " — the angle must be in units of the ray spacing 2π/240 rad (1.5°), not degrees"
+        return msg + " — the units are wrong: " + (answer("the angle must be in units of the ray spacing 2π/240 rad (1.5°), not degrees") or "in what unit is your angle when you turn it into a ray?")
     return msg
 
 

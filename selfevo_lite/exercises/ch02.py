@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close, expect_equal
+from selfevo_lite.exercises.grader import Case, GradeError, answer, case_rng, exercise, expect_close, expect_equal
 
 
 # ------------------------------------------------------------------------------------ label slicing
@@ -101,9 +101,10 @@ def _check_attention(student, shape_q, shape_k, d_v, seed, what, scale=1.0):
     err = (g - want.double()).abs()
     if not torch.allclose(g, want.double(), atol=1e-5, rtol=1e-4):
         i = np.unravel_index(int(err.argmax()), tuple(err.shape))
-        raise GradeError(f"{what}: Θ = softmax(QKᵀ/√d_k)V differs from torch's scaled_dot_product_attention "
-                         f"by up to {float(err.max()):.3g} (at index {tuple(int(x) for x in i)}: expected "
-                         f"{float(want[i]):.4f}, got {float(got[i]):.4f}); check the scaling and the softmax axis")
+        raise GradeError(f"{what}: Θ" + answer(" = softmax(QKᵀ/√d_k)V") + " differs from torch's scaled_dot_product_attention"
+                         + answer(f" by up to {float(err.max()):.3g} (at index {tuple(int(x) for x in i)}: expected "
+                                  f"{float(want[i]):.4f}, got {float(got[i]):.4f})")
+                         + "; check the scaling and the softmax axis")
 
 
 @exercise("ch02.attention", doc="scaled dot-product attention, compared with torch's",

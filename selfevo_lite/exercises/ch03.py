@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, answer, case_rng, exercise, expect_close
 
 
 # ------------------------------------------------------------------------------------------- mix
@@ -108,7 +108,8 @@ def _trend_cases():
             lam = float(rng.uniform(0.2, 0.8))
             got = f(at, a, ast, lam, 0.01)
             expect_close(got, _ref_step(at, a, ast, lam, 0.01),
-                         "λ + lr·dr/dλ with r = −‖a_mix − a*‖², dr/dλ = −2 (a_mix − a*)·(a − ã)", atol=1e-9)
+                         "the projected step λ + lr·dr/dλ" + answer(" with r = −‖a_mix − a*‖², dr/dλ = −2 (a_mix − a*)·(a − ã)"),
+                         atol=1e-9)
 
     def projection(f):
         got = f(np.array([0.0, 0.0]), np.array([10.0, 0.0]), np.array([10.0, 0.0]), 0.9, 1.0)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, answer, case_rng, diagnosis, exercise, expect_close
 
 #: the lateral acceleration limit of the exercise (m/s²)
 A_LAT_MAX = 2.0
@@ -118,8 +118,10 @@ def _check_value(f):
         if got.shape != (1,):
             raise GradeError(f"one row per step expected (the lateral acceleration), got {got.shape[0]} rows")
         if abs(got[0] - want) > 1e-6 * (1 + abs(want)):
-            raise GradeError(f"at v = {u[0]:.2f} m/s, δ_f = {u[1]:.3f} rad your expression gives {got[0]:.4f}; "
-                             f"a_y = v² tan(δ_f) / L = {want:.4f} m/s² (L = {WHEELBASE} m)")
+            why = diagnosis(got[0], want)
+            raise GradeError(f"at v = {u[0]:.2f} m/s, δ_f = {u[1]:.3f} rad your expression gives {got[0]:.4f}, which is "
+                             "not the lateral acceleration" + (f" — {why}" if why else "")
+                             + answer(f"; a_y = v² tan(δ_f) / L = {want:.4f} m/s² (L = {WHEELBASE} m)"))
 
 
 def _check_bounds(f):

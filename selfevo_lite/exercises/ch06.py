@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from selfevo_lite.exercises.grader import Case, GradeError, case_rng, exercise, expect_close
+from selfevo_lite.exercises.grader import Case, GradeError, answer, case_rng, exercise, expect_close
 from selfevo_lite.rho import RecedingHorizonOptimizer
 from selfevo_lite.rho.weighing import weigh_last_plan
 from selfevo_lite.scene import EgoView, Scene
@@ -127,8 +127,9 @@ def _check_wilson(f, pairs, what: str) -> None:
         except GradeError as exc:
             hint = ""
             if np.allclose(got, wald, atol=1e-4) or np.allclose(got, np.clip(wald, 0, 1), atol=1e-4):
-                hint = (" — that is the Wald interval p ± z·√(p(1−p)/n): at k = 0 it has zero width. Wilson's "
-                        "centre is (p + z²/2n)/(1 + z²/n) and its half-width z·√(p(1−p)/n + z²/4n²)/(1 + z²/n)")
+                hint = (" — that is the Wald interval p ± z·√(p(1−p)/n): at k = 0 it has zero width"
+                        + answer(". Wilson's centre is (p + z²/2n)/(1 + z²/n) and its half-width "
+                                 "z·√(p(1−p)/n + z²/4n²)/(1 + z²/n)"))
             elif got[0] > got[1]:
                 hint = " — return (lower, upper)"
             raise GradeError(str(exc) + hint) from None
@@ -226,9 +227,9 @@ def _check_standing(f, case: StandingCase) -> None:
                          "planner.last_objective before you solve again: every solve replaces it")
     raise GradeError(f"{what}: a plan that moves costs less (J = {ref.best_other:.1f} against the standing plan's "
                      f"{j:.1f}): the solver stopped at a stationary point. The NLP is not convex, so one try "
-                     "can land next to the standing plan: try a cold start (planner.reset(), then solve) and "
-                     "speed bounds of 0.5 to 3 m/s from step 10, and read planner.last_objective before you "
-                     "solve again")
+                     "can land next to the standing plan"
+                     + answer(": try a cold start (planner.reset(), then solve) and speed bounds of 0.5 to 3 m/s "
+                              "from step 10, and read planner.last_objective before you solve again"))
 
 
 @exercise("ch06.standing_plan", doc="is the plan the RHO just returned the best plan it can find?",

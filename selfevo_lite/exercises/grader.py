@@ -423,6 +423,68 @@ def case_rng(base: int) -> np.random.Generator:
     return np.random.default_rng([seed, zlib.crc32(exercise.encode()), int(base)])
 
 
+# ------------------------------------------------------------------------------------------ feedback
+#: the environment variable naming the book's edition; ``instructor`` lets feedback print expected values
+EDITION_ENV = "SELFEVO_EDITION"
+
+
+def instructor_feedback() -> bool:
+    """Whether feedback may print the expected answer: only in the instructor edition
+    (``SELFEVO_EDITION=instructor``). The student edition says what is wrong (sign, axis, off-by-one,
+    units, a missing factor) without the expected value."""
+    return os.environ.get(EDITION_ENV, "student") == "instructor"
+
+
+def answer(text: str) -> str:
+    """``text`` (a part of a message that gives the answer away: an expected value, a formula, a recipe)
+    in the instructor edition; "" in the student edition."""
+    return text if instructor_feedback() else ""
+
+
+def diagnosis(got: Any, want: Any) -> str:
+    """What is wrong with ``got`` against ``want``, without saying what ``want`` is: "" if nothing
+    specific is recognised."""
+    try:
+        g, w = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    except (TypeError, ValueError):
+        return ""
+    if g.shape != w.shape:
+        if g.ndim == w.ndim >= 2 and g.shape == w.shape[::-1]:
+            return "the axes are swapped (transposed)"
+        if g.ndim == w.ndim and sum(a != b for a, b in zip(g.shape, w.shape)) == 1:
+            k = next(i for i, (a, b) in enumerate(zip(g.shape, w.shape)) if a != b)
+            return (f"off by one along axis {k}" if abs(g.shape[k] - w.shape[k]) == 1
+                    else f"the length along axis {k} is wrong")
+        return "the shape is wrong"
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(w))):
+        return ""
+    if np.any(w != 0) and np.allclose(g, -w, rtol=1e-6, atol=1e-9):
+        return "the sign is flipped"
+    if g.size == 1 and float(w).is_integer() and abs(float(g) - float(w)) == 1:
+        return "off by one"
+    nz = np.abs(w) > 1e-12
+    if nz.any() and np.all(np.abs(g[~nz]) < 1e-9):
+        ratio = g[nz] / w[nz]
+        if np.allclose(ratio, ratio.flat[0], rtol=1e-6) and not math.isclose(float(ratio.flat[0]), 1.0, rel_tol=1e-6):
+            r = abs(float(ratio.flat[0]))
+            for factor, what in ((180 / math.pi, "degrees instead of radians"), (math.pi / 180, "radians instead of degrees"),
+                                 (3.6, "km/h instead of m/s"), (1 / 3.6, "m/s instead of km/h")):
+                if math.isclose(r, factor, rel_tol=1e-6):
+                    return f"the units are wrong ({what}?)"
+            if g.size > 1:
+                return "off by a constant factor (a missing or extra coefficient, or a unit?)" + (
+                    ", and the sign is flipped" if ratio.flat[0] < 0 else "")
+    if g.ndim >= 1 and g.size > 2:
+        for axis in range(g.ndim):
+            for shift in (1, -1):
+                if np.allclose(np.roll(g, shift, axis=axis).take(range(1, g.shape[axis] - 1), axis=axis),
+                               w.take(range(1, w.shape[axis] - 1), axis=axis), rtol=1e-6, atol=1e-9):
+                    return f"shifted by one along axis {axis} (off by one)"
+    if g.ndim == 2 and g.shape[0] == g.shape[1] and np.allclose(g.T, w, rtol=1e-6, atol=1e-9):
+        return "the axes are swapped (transposed)"
+    return ""
+
+
 def _fmt(x: Any) -> str:
     a = np.asarray(x)
     if a.ndim == 0:
@@ -431,27 +493,37 @@ def _fmt(x: Any) -> str:
 
 
 def expect_close(got: Any, want: Any, what: str, atol: float = 1e-6, rtol: float = 1e-6) -> None:
-    """Raise :class:`GradeError` unless ``got`` ≈ ``want`` (shape and values)."""
+    """Raise :class:`GradeError` unless ``got`` ≈ ``want`` (shape and values). The message names what is
+    wrong (:func:`diagnosis`); only the instructor edition prints the expected value."""
     try:
         g = np.asarray(got, dtype=float)
     except (TypeError, ValueError):
-        raise GradeError(f"{what}: expected a number/array like {_fmt(want)}, got {got!r}") from None
+        raise GradeError(f"{what}: expected a number/array" + answer(f" like {_fmt(want)}") + f", got {got!r}") from None
     w = np.asarray(want, dtype=float)
+    why = diagnosis(g, w)
+    why = f" — {why}" if why else ""
     if g.shape != w.shape:
-        raise GradeError(f"{what}: expected shape {w.shape}, got shape {g.shape} ({_fmt(g)})")
+        raise GradeError(f"{what}: expected shape {w.shape}, got shape {g.shape}" + answer(f" ({_fmt(g)})") + why)
     if not np.all(np.isfinite(g)) and np.all(np.isfinite(w)):
-        raise GradeError(f"{what}: got non-finite values {_fmt(g)}, expected {_fmt(w)}")
+        raise GradeError(f"{what}: got non-finite values {_fmt(g)}" + answer(f", expected {_fmt(w)}"))
     if not np.allclose(g, w, atol=atol, rtol=rtol):
         err = float(np.max(np.abs(g - w)))
-        raise GradeError(f"{what}: expected {_fmt(w)}, got {_fmt(g)} (max error {err:.3g}, tolerance {atol:g})")
+        if instructor_feedback():
+            raise GradeError(f"{what}: expected {_fmt(w)}, got {_fmt(g)} (max error {err:.3g}, tolerance {atol:g})" + why)
+        wrong = int(np.sum(~np.isclose(g, w, atol=atol, rtol=rtol)))
+        raise GradeError(f"{what}: your value {_fmt(g)} is not the expected one"
+                         + (f" ({wrong} of {g.size} entries wrong)" if g.size > 1 else "") + why)
 
 
 def expect_equal(got: Any, want: Any, what: str) -> None:
-    """Raise :class:`GradeError` unless ``got == want``."""
+    """Raise :class:`GradeError` unless ``got == want``; only the instructor edition prints ``want``."""
     same = got == want
     if isinstance(same, np.ndarray):
         same = bool(np.all(same))
     if isinstance(got, float) and isinstance(want, float) and math.isnan(got) and math.isnan(want):
         same = True
     if not same:
-        raise GradeError(f"{what}: expected {want!r}, got {got!r}")
+        if instructor_feedback():
+            raise GradeError(f"{what}: expected {want!r}, got {got!r}")
+        why = diagnosis(got, want) if not isinstance(want, (str, bool)) else ""
+        raise GradeError(f"{what}: got {got!r}, which is not the expected answer" + (f" — {why}" if why else ""))
