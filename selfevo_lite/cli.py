@@ -42,6 +42,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "rho-bench": ("selfevo_lite.rho.timing:cli_rho_bench", "time the chapter-5 RHO on recorded env scenes; write data/results/rho_bench.json (timings, convergence, fallbacks)"),
     "grade": ("selfevo_lite.exercises.submission:cli_grade", "execute a student's notebook headless and grade its exercises (Gradescope results.json)"),
     "grade-all": ("selfevo_lite.exercises.submission:cli_grade_all", "grade a folder of student notebooks into one CSV (one column per exercise, total)"),
+    "student-pack": ("selfevo_lite.exercises.kit:cli_student_pack", "write the folder students get: student-edition notebooks, the package without answer keys, the data"),
+    "autograder": ("selfevo_lite.exercises.kit:cli_autograder", "write a Gradescope autograder zip (setup.sh, run_autograder, references, hidden checks)"),
 }
 
 

@@ -245,3 +245,13 @@ def test_ctrl_c_stops_grade_all_with_130_and_no_table(tmp_path):
                                                  str(jdir), "--timeout", "120", "--chapter", "ch01"])
     assert rc == 130 and "interrupted" in err and "not written" in err and not table.exists()
     assert sorted(p.name for p in jdir.iterdir()) == ["a_done.json"]  # the finished grade, complete
+
+
+def test_a_check_named_in_a_docstring_is_not_the_check_cell():
+    from selfevo_lite.exercises.submission import _check_cells
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell('"""use: check("ch01.reward_terms", reward_terms)"""\nimport math'),
+                nbformat.v4.new_code_cell("# check(\"ch01.lidar_ray\", ray_index) below\n" + RAY_OK),
+                nbformat.v4.new_code_cell(CHECK_RAY + "\n" + CHECK_REWARD)]
+    assert _check_cells(nb) == {"ch01.reward_terms": 2, "ch01.lidar_ray": 2}

@@ -145,6 +145,16 @@ def _check_call(node: ast.AST, exercise: str) -> ast.Call | None:
     return None
 
 
+def calls_check(cell_source: str, exercise: str) -> bool:
+    """Whether a top-level statement of this code cell calls ``check`` on ``exercise`` (a mention in a
+    comment or a docstring does not count), by the rule :func:`graded_program` follows."""
+    try:
+        tree = ast.parse(_python(cell_source))
+    except SyntaxError:
+        return False
+    return any(_check_call(node, exercise) is not None for node in tree.body)
+
+
 def graded_program(cell_sources: list[str], exercise: str) -> str:
     """The program that defines the object checked on ``exercise`` in these code cells (in order) and
     binds it to :data:`GRADED`; :class:`ProgramError` if no cell checks it."""

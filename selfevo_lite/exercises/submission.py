@@ -36,7 +36,7 @@ from selfevo_lite import paths
 from selfevo_lite.config import ArgumentParser, UserError, output_file, output_folder
 from selfevo_lite.exercises.grader import list_exercises
 from selfevo_lite.exercises.isolated import grade_exercise
-from selfevo_lite.exercises.program import ProgramError, graded_program
+from selfevo_lite.exercises.program import ProgramError, calls_check, graded_program
 
 #: per-cell time limit (s), the same as the book's notebook test (tests/test_notebooks.py)
 CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
@@ -116,13 +116,17 @@ def read_notebook(path: Path):
 
 
 def _check_cells(nb) -> dict[str, int]:
-    """``{exercise: index of the first code cell calling check on it}`` (0-based cell index)."""
-    out: dict[str, int] = {}
+    """``{exercise: index of the first code cell calling check on it}`` (0-based cell index): the first
+    whose top-level code makes the call, else the first that names it (a comment, a docstring)."""
+    named: dict[str, int] = {}
+    calling: dict[str, int] = {}
     for i, cell in enumerate(nb.cells):
         if cell.cell_type == "code":
             for name in _CHECK_CALL.findall(cell.source):
-                out.setdefault(name, i)
-    return out
+                named.setdefault(name, i)
+                if name not in calling and calls_check(cell.source, name):
+                    calling[name] = i
+    return {**named, **calling}
 
 
 def inferred_chapters(nb, path: Path) -> set[str]:
