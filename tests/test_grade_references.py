@@ -41,8 +41,10 @@ def test_code_that_fails_on_its_own_is_told_so():
     assert v.score == 0 and "NameError" in v.results[0][2] and "top level" in v.results[0][2]
 
 
-@pytest.mark.parametrize("exercise", ["ch00.method_roles", "ch01.reward_terms", "ch01.lidar_ray"])
+@pytest.mark.parametrize("exercise", sorted(list_exercises()))
 def test_the_untouched_template_scores_zero(exercise):
+    """Every exercise's template, as the student notebook ships it, graded on hidden inputs: 0 points
+    (a template that computes part of the answer would hand out points for nothing)."""
     import nbformat
 
     from selfevo_lite.exercises.program import graded_program

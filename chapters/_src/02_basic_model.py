@@ -260,13 +260,13 @@ print(inspect.getsource(basic_model.BasicModel.encode))
 # :label: ch02-attention
 #
 # Implement `attention(q, k, v)` for tensors of shape `(..., T, d_k)` and compare it with
-# `torch.nn.functional.scaled_dot_product_attention`. The template forgets something.
+# `torch.nn.functional.scaled_dot_product_attention` (which the grader forbids you to call).
 # :::
 
 # %%
 def attention(q, k, v):
-    scores = q @ k.transpose(-2, -1)  # TODO: the paper divides by something
-    return torch.softmax(scores, dim=-1) @ v
+    """softmax(q kᵀ / √d_k) v over the last two axes, for tensors of shape (..., T, d_k)."""
+    raise NotImplementedError("the scores, their scaling, the softmax over the keys, the weighted values")
 
 
 try:
@@ -532,8 +532,8 @@ for name, r in few.items():
 
 # %%
 def early_stopping(val_losses, patience):
-    best_i = int(np.argmin(val_losses))  # TODO: the best *before stopping*, and where do we stop?
-    return best_i, len(val_losses) - 1
+    """(best, stop): the index of the best validation loss seen, and the index where training stops."""
+    raise NotImplementedError("walk the curve, count the evaluations without improvement")
 
 
 try:

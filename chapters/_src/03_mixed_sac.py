@@ -327,8 +327,8 @@ from selfevo_lite.exercises.grader import check
 
 
 def mix(a_tilde, a, lam):
-    a_tilde, a = np.asarray(a_tilde, float), np.asarray(a, float)
-    return a_tilde * lam + a * (1 - lam)  # TODO: is this the paper's equation? and batches of λ?
+    """The mixed action of the paper's equation, for one action or a batch (λ a scalar or one per row)."""
+    raise NotImplementedError("the paper's mixing equation, broadcast over a batch of λ")
 
 
 try:

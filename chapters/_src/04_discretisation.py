@@ -172,14 +172,13 @@ plt.show()
 #
 # Write `snap_lateral(d_f, l_min, l_max, n)` returning the grid point $\delta f_{closest}$ (a float, m).
 # Build the $n+1$ points $P_i$, then pick the one closest to $d_f$. Targets outside $[l_{min}, l_{max}]$
-# snap to the nearest end; on an exact tie take the lower index (what `argmin` does). The template below
-# rounds to the nearest multiple of $\Delta x$ — close, but not right.
+# snap to the nearest end; on an exact tie take the lower index (what `argmin` does).
 # :::
 
 # %%
 def snap_lateral(d_f, l_min, l_max, n):
-    dx = (l_max - l_min) / n
-    return l_min + round((d_f - l_min) / dx) * dx  # TODO: what about targets outside the span?
+    """The grid point P_i (m) of the n + 1 points from l_min to l_max that is closest to d_f."""
+    raise NotImplementedError("build the n + 1 points, then pick the closest one")
 
 
 try:

@@ -107,15 +107,14 @@ plt.show()
 # :::{exercise} Solve the quintic's linear system
 # :label: ch05-quintic
 #
-# Write `quintic(p0, v0, a0, p1, v1, a1, T)` returning the six coefficients (an array). The template
-# writes the system for $T = 1$ only.
+# Write `quintic(p0, v0, a0, p1, v1, a1, T)` returning the six coefficients (an array): write the six
+# boundary conditions at $t = 0$ and $t = T$ as a linear system and solve it.
 # :::
 
 # %%
 def quintic(p0, v0, a0, p1, v1, a1, T):
-    A = np.array([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 2, 0, 0, 0],
-                  [1, 1, 1, 1, 1, 1], [0, 1, 2, 3, 4, 5], [0, 0, 2, 6, 12, 20]], dtype=float)  # TODO: powers of T
-    return np.linalg.solve(A, [p0, v0, a0, p1, v1, a1])
+    """The coefficients c_0 … c_5 of p(t) = Σ c_i t^i meeting position, velocity, acceleration at 0 and T."""
+    raise NotImplementedError("the 6 × 6 system of the boundary conditions, then its solution")
 
 
 try:
@@ -661,7 +660,7 @@ else:
 # Comfort is not in the paper's cost. Add a **lateral acceleration limit**
 # $|a_y| = |v^2 \tan\delta_f / L| \le 2$ m/s² at every step. `RecedingHorizonOptimizer` accepts
 # `extra_constraint(state, control) -> (expression, lower, upper)`, called with the CasADi symbols of each
-# prediction step (`control = [v, δ_f]`; use `ca.tan`). The template returns the wrong quantity.
+# prediction step (`control = [v, δ_f]`; use `ca.tan`; the wheelbase is $L = 2.5$ m).
 # :::
 
 # %%
@@ -669,8 +668,8 @@ import casadi as ca
 
 
 def lateral_accel_constraint(state, control):
-    v, delta = control[0], control[1]
-    return v * ca.tan(delta), -2.0, 2.0  # TODO: the lateral acceleration is v² tan(δ_f) / L
+    """(expression, lower, upper): the lateral acceleration of this step and its bounds (m/s²)."""
+    raise NotImplementedError("a_y from the control symbols, and the comfort bounds")
 
 
 verdict_lat = None

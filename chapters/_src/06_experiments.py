@@ -1151,9 +1151,8 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 
 # %%
 def standing_is_optimal(planner, scene, v_f, d_f):
-    j = planner.last_objective
-    j_moving, _ = planner.objective_with_min_speed(1.0, 10)
-    return j <= j_moving  # TODO: one bound is one try on a non-convex NLP
+    """True when no plan you can find costs less than the standing plan's planner.last_objective."""
+    raise NotImplementedError("try other plans (bounded speeds, a cold start) and compare their objectives")
 
 
 try:

@@ -569,9 +569,8 @@ assert check("ch07.sensor_signals", solution_sensor_signals).passed  # the solut
 
 # %%
 def two_pedestrians(seed):
-    cfg = scenarios.real_vehicle_test(seed)
-    # TODO: replace cfg["scripted"] with two pedestrians (and decide whether to keep the cut-in vehicle)
-    return cfg
+    """A ScenarioEnv config (from scenarios.real_vehicle_test(seed)) with two sudden pedestrians."""
+    raise NotImplementedError("two pedestrians in cfg['scripted']['pedestrians'], drawn from the seed")
 
 
 try:
