@@ -84,6 +84,7 @@ plt.show()
 # | 5 | the receding-horizon optimiser | V | `rho` (a package: `reference`, `config`, `predict`, `rows`, `nlp`, `optimizer`, `closed_loop`, `timing`) |
 # | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `metrics`, `ablation`, `plots`, `results_table`, `figures` |
 # | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `episode_log`, `plots_ch7`, `bev`, `replay3d` |
+# | 8 | open exercises: a kerb pedestrian's safe approach speed, caution rules and rewards, what the evaluation's counts can say | VI | `exercises` (graded by rubric and by the grader) |
 #
 # Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the
 # package the dependency runs the other way (the SAC wrapper *uses* the discretisation and the
@@ -102,12 +103,13 @@ plt.show()
 # `python -m selfevo_lite verify-data` checks the files. Heavy runs are resumable from checkpoints.
 #
 # **Instructors** assign the exercises at the end of each chapter. A student calls, e.g.,
-# `check("ch01.reward_terms", reward_terms)` and gets a verdict with points and messages that say what
-# was expected and what came back. The instructor edition of the book (`make book-instructor`) has
-# every solution in a drop-down after its exercise, the answers to the open questions, and an
-# instructor guide (course plan, exercise table, grading with `python -m selfevo_lite grade`); the
-# student edition and these notebooks have none. Reference solutions for the tests live in
-# `chapters/solutions/`.
+# `check("ch01.reward_terms", reward_terms)` and gets a practice verdict with points and messages that
+# say what is wrong (a sign, a unit, an axis, off by one) without giving the expected value. The
+# instructor edition of the book (`make book-instructor`) has every solution in a drop-down after its
+# exercise, the answers to the open questions, the rubrics of chapter 8's open exercises, and an
+# instructor guide (course plan, exercise table, grading with `python -m selfevo_lite grade`, the
+# student pack and the Gradescope autograder: `student-pack`, `autograder`); the student edition and
+# these notebooks have none. Reference solutions for the tests live in `chapters/solutions/`.
 #
 # **Quick mode.** `SELFEVO_QUICK=1` (set by `make test`) runs every notebook with fewer episodes, steps
 # and epochs. It is the same code, only smaller: a quick-mode number is a smoke test, not a result.
