@@ -255,3 +255,16 @@ def test_a_check_named_in_a_docstring_is_not_the_check_cell():
                 nbformat.v4.new_code_cell("# check(\"ch01.lidar_ray\", ray_index) below\n" + RAY_OK),
                 nbformat.v4.new_code_cell(CHECK_RAY + "\n" + CHECK_REWARD)]
     assert _check_cells(nb) == {"ch01.reward_terms": 2, "ch01.lidar_ray": 2}
+
+
+def test_a_file_uploaded_beside_the_notebook_changes_the_hidden_inputs(tmp_path):
+    from selfevo_lite.exercises.submission import submission_seed
+
+    nb = tmp_path / "01_hw.ipynb"
+    nb.write_text("{}")
+    table = tmp_path / "answers.json"
+    table.write_text("[1]")
+    first = submission_seed(nb, "s", (nb, table))
+    table.write_text("[2]")
+    assert submission_seed(nb, "s", (nb, table)) != first
+    assert submission_seed(nb, "s") == submission_seed(nb, "s", (nb,)) != submission_seed(nb, "t")

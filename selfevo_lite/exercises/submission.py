@@ -230,13 +230,18 @@ def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, probl
     return None
 
 
-def submission_seed(path: Path, secret: str | None = None) -> int:
-    """The seed of a submission's hidden inputs: from its bytes and the instructor's secret (the
-    environment variable :data:`SECRET_ENV`; the autograder kit carries one), so a student can neither
-    predict the inputs nor get the same ones after changing the notebook."""
+def submission_seed(path: Path, secret: str | None = None, companions: tuple[Path, ...] = ()) -> int:
+    """The seed of a submission's hidden inputs: from its bytes, those of the other files uploaded with
+    it (``companions``) and the instructor's secret (the environment variable :data:`SECRET_ENV`; the
+    autograder kit carries one), so a student can neither predict the inputs nor get the same ones
+    after changing the notebook — nor upload a table of answers beside it for inputs drawn from a
+    secret that leaked: the table changes the seed."""
     secret = os.environ.get(SECRET_ENV, "") if secret is None else secret
-    digest = hashlib.sha256(secret.encode() + b"\0" + path.read_bytes()).digest()
-    return int.from_bytes(digest[:8], "big") >> 1
+    h = hashlib.sha256(secret.encode() + b"\0" + path.read_bytes())
+    for p in sorted(companions):
+        if p.is_file() and p.resolve() != path.resolve():
+            h.update(b"\0" + p.name.encode() + b"\0" + p.read_bytes())
+    return int.from_bytes(h.digest()[:8], "big") >> 1
 
 
 def _graded_verdict(name: str, nb, j: int, seed: int):
@@ -249,7 +254,8 @@ def _graded_verdict(name: str, nb, j: int, seed: int):
 
 
 def grade_notebook(path: Path, expected: dict[str, float] | None = None,
-                   timeout_s: float = CELL_TIMEOUT_S, secret: str | None = None) -> SubmissionGrade:
+                   timeout_s: float = CELL_TIMEOUT_S, secret: str | None = None,
+                   companions: tuple[Path, ...] = ()) -> SubmissionGrade:
     """Execute the notebook at ``path`` in its own kernel, then grade each expected exercise
     (``{exercise: points}``; default: its inferred chapters' exercises) whose check cell ran: the code
     the graded object needs runs in a separate sandbox process and the grader compares its answers on
@@ -259,7 +265,7 @@ def grade_notebook(path: Path, expected: dict[str, float] | None = None,
     if expected is None:
         expected = exercises_of(inferred_chapters(nb, path))
     cells = _check_cells(nb)
-    seed = submission_seed(path, secret)
+    seed = submission_seed(path, secret, companions)
     t0 = time.perf_counter()
     problem, stopped = _execute(nb, path, timeout_s)
     INTERRUPTS.raise_if_hit()
@@ -438,7 +444,8 @@ def cli_grade(argv: list[str]) -> int:
                     p = args.submission if args.submission.suffix == ".ipynb" else args.submission / "submission.ipynb"
                     write_results_json(ungraded(p, _expected_without_reading(p, expected), str(exc)), args.json)
                 raise
-            grade = grade_notebook(path, expected, timeout)
+            uploaded = tuple(p for p in args.submission.rglob("*") if p.is_file()) if args.submission.is_dir() else ()
+            grade = grade_notebook(path, expected, timeout, companions=uploaded)
             INTERRUPTS.raise_if_hit()
             if args.json:
                 write_results_json(grade, args.json)
