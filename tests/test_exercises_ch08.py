@@ -26,7 +26,7 @@ def test_the_reference_solution_scores_full_marks(name):
     assert v.passed, v.report()
 
 
-@pytest.mark.parametrize("name", ["ch08.safe_speed", "ch08.kerb_rule", "ch08.fisher"])
+@pytest.mark.parametrize("name", sorted(SOLVED))
 def test_the_reference_scores_full_marks_in_the_sandbox_on_hidden_inputs(name):
     program = (ROOT / "chapters" / "solutions" / "ch08_solutions.py").read_text()
     v = grade_exercise(name, program + f"\n__graded__ = {SOLVED[name].__name__}\n", seed=808)

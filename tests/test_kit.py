@@ -66,6 +66,16 @@ def test_no_solution_travels_with_the_pack(pack):
     assert done.returncode != 0
 
 
+def test_in_the_pack_an_open_exercise_practises_without_its_answer_key(pack):
+    code = ("from selfevo_lite.exercises import check\n"
+            "v = check('ch08.kerb_rule', lambda v, dx, dy: v, verbose=False)\n"
+            "print(v.score, v.max_score)\nprint(v.report())\n")
+    env = {**os.environ, "PYTHONPATH": str(pack), "SELFEVO_DATA": str(pack / "data")}
+    done = subprocess.run([sys.executable, "-c", code], cwd=pack, env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[0] == "2.0 5.0" and "checked when graded" in done.stdout, done.stdout
+
+
 def test_a_solution_cell_in_a_pack_is_found(tmp_path):
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_code_cell("def solution_mix(a, b, lam):\n    return a")]
