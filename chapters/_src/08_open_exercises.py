@@ -161,11 +161,26 @@ def summary(runs):
             "mean_pass_time_s": round(float(np.mean(stay)), 2)}
 
 
+def draw_approaches(rules, k=6):
+    """Speed against the distance to the crossing point of the first ``k`` approaches under each rule."""
+    fig, axs = plt.subplots(1, len(rules), figsize=(5.5 * len(rules), 3.2), squeeze=False)
+    for ax, (name, rule) in zip(axs[0], rules.items()):
+        for r in approach_runs(rule)[:k]:
+            v, dx, _ = np.array(r["trace"]).T
+            ax.plot(dx, v, "r-" if r["collided"] else ("b-" if r["stepped_out"] else "g--"), lw=1)
+        ax.set_xlim(62, -2); ax.set_xlabel("distance to the crossing point (m)"); ax.set_ylabel("speed (m/s)")
+        ax.set_title(f"{name}: red collided, blue stopped, green passed", fontsize=9)
+    plt.tight_layout()
+    plt.show()
+
+
 print("no rule:", summary(approach_runs(None)))
 try:
     print("your rule:", summary(approach_runs(kerb_cap)))
+    draw_approaches({"no rule": None, "your rule": kerb_cap})
 except NotImplementedError:
     print("your rule: implement kerb_cap above first")
+    draw_approaches({"no rule": None})
 
 # %% [markdown] tags=["solution"]
 # ```{solution-start} ch08-kerb-rule
@@ -194,6 +209,7 @@ def solution_kerb_cap(v_target, dx_m, dy_m):
 assert check("ch08.kerb_rule", solution_kerb_cap).passed  # the solution scores full marks
 print("no rule:      ", summary(approach_runs(None)))
 print("the kerb rule:", summary(approach_runs(solution_kerb_cap)))
+draw_approaches({"no rule": None, "the kerb rule": solution_kerb_cap})
 
 # %% [markdown] tags=["solution"]
 # ```{solution-end}
