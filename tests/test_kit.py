@@ -168,3 +168,20 @@ def test_the_unpacked_kit_grades_a_notebook(kit_dir, tmp_path, which):
         assert "r_v" in tests["ch01.reward_terms"]["output"]
     else:
         assert res["score"] == 0 and all("no cell calls check" in t["output"] for t in tests.values()), res
+
+
+def test_ctrl_c_leaves_no_pack_and_no_zip(tmp_path, monkeypatch, capsys):
+    copied = []
+
+    def interrupted_copy(src, dst):
+        copied.append(src)
+        if len(copied) > 3:
+            raise KeyboardInterrupt
+        return kit.shutil.copyfile(src, dst)
+
+    monkeypatch.setattr(kit.shutil, "copy2", interrupted_copy)
+    assert cli.main(["student-pack", str(tmp_path / "pack")]) == 130
+    monkeypatch.setattr(kit.zipfile.ZipFile, "write", lambda self, *a, **k: (_ for _ in ()).throw(KeyboardInterrupt()))
+    assert cli.main(["autograder", str(tmp_path / "kit.zip")]) == 130
+    assert list(tmp_path.iterdir()) == []
+    assert "interrupted" in capsys.readouterr().err

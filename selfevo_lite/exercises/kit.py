@@ -32,6 +32,7 @@ import re
 import secrets
 import shutil
 import stat
+import sys
 import zipfile
 from pathlib import Path
 
@@ -282,6 +283,15 @@ def build_autograder(out: Path, chapters: list[str], force: bool = False, secret
 
 
 # ------------------------------------------------------------------------------------------ commands
+#: the exit status of a command stopped by Ctrl-C (128 + SIGINT)
+EXIT_INTERRUPTED = 130
+
+
+def _stopped(out: Path) -> int:
+    print(f"interrupted: {out} not written", file=sys.stderr)
+    return EXIT_INTERRUPTED
+
+
 def cli_student_pack(argv: list[str]) -> int:
     """Write the folder students get: the student-edition notebooks, the package without answer keys,
     the shipped data. The solutions and the chapter sources stay behind."""
@@ -291,7 +301,10 @@ def cli_student_pack(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if args.out.exists() and not args.out.is_dir():
         raise KitError(f"{args.out}: is a file; expected a folder to write the student pack into")
-    files = build_student_pack(args.out, force=args.force)
+    try:
+        files = build_student_pack(args.out, force=args.force)
+    except KeyboardInterrupt:
+        return _stopped(args.out)
     print(f"wrote {args.out}: {sum(1 for f in files if f.suffix == '.ipynb')} notebooks, {len(files)} files")
     return 0
 
@@ -315,6 +328,9 @@ def cli_autograder(argv: list[str]) -> int:
     chapters = sorted({c.strip() for arg in args.chapter for c in arg.split(",") if c.strip()})
     if chapters and not exercises_of(set(chapters)):
         raise KitError(f"--chapter {', '.join(chapters)}: these chapters have no graded exercises")
-    names = build_autograder(args.out, chapters, force=args.force)
+    try:
+        names = build_autograder(args.out, chapters, force=args.force)
+    except KeyboardInterrupt:
+        return _stopped(args.out)
     print(f"wrote {args.out}: {len(names)} files; upload it as the assignment's Gradescope autograder")
     return 0
