@@ -138,6 +138,9 @@ def test_the_zip_holds_the_scripts_references_and_hidden_checks(kit_dir):
     assert len((kit_dir / "grade_secret").read_text().strip()) == 64
     assert not (kit_dir / "chapters").exists()
     assert "--chapter ch01" in (kit_dir / "run_autograder").read_text()
+    for script in ("setup.sh", "run_autograder"):  # both parse as bash (setup.sh needs the package index to run)
+        done = subprocess.run(["bash", "-n", str(kit_dir / script)], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
 
 
 def _grade_with_the_kit(kit_dir: Path, tmp: Path, cells: list[str]) -> dict:
