@@ -84,6 +84,7 @@ plt.show()
 # | 5 | the receding-horizon optimiser | V | `rho` (a package: `reference`, `config`, `predict`, `rows`, `nlp`, `optimizer`, `closed_loop`, `timing`) |
 # | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `metrics`, `ablation`, `plots`, `results_table`, `figures` |
 # | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `episode_log`, `plots_ch7`, `bev`, `replay3d` |
+# | 8 | open exercises: a kerb pedestrian's safe approach speed, caution rules and rewards, what the evaluation's counts can say | VI | `exercises` (graded by rubric and by the grader) |
 #
 # Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the
 # package the dependency runs the other way (the SAC wrapper *uses* the discretisation and the
@@ -102,12 +103,13 @@ plt.show()
 # `python -m selfevo_lite verify-data` checks the files. Heavy runs are resumable from checkpoints.
 #
 # **Instructors** assign the exercises at the end of each chapter. A student calls, e.g.,
-# `check("ch01.reward_terms", reward_terms)` and gets a verdict with points and messages that say what
-# was expected and what came back. The instructor edition of the book (`make book-instructor`) has
-# every solution in a drop-down after its exercise, the answers to the open questions, and an
-# instructor guide (course plan, exercise table, grading with `python -m selfevo_lite grade`); the
-# student edition and these notebooks have none. Reference solutions for the tests live in
-# `chapters/solutions/`.
+# `check("ch01.reward_terms", reward_terms)` and gets a practice verdict with points and messages that
+# say what is wrong (a sign, a unit, an axis, off by one) without giving the expected value. The
+# instructor edition of the book (`make book-instructor`) has every solution in a drop-down after its
+# exercise, the answers to the open questions, the rubrics of chapter 8's open exercises, and an
+# instructor guide (course plan, exercise table, grading with `python -m selfevo_lite grade`, the
+# student pack and the Gradescope autograder: `student-pack`, `autograder`); the student edition and
+# these notebooks have none. Reference solutions for the tests live in `chapters/solutions/`.
 #
 # **Quick mode.** `SELFEVO_QUICK=1` (set by `make test`) runs every notebook with fewer episodes, steps
 # and epochs. It is the same code, only smaller: a quick-mode number is a smoke test, not a result.
@@ -184,9 +186,12 @@ plt.show()
 # :label: ch00-method-roles
 #
 # Answer each question with **one** of the method's parts: `"basic_model"`, `"sac_actor"`, `"mixing"`,
-# `"discretisation"` or `"rho"` (the receding-horizon optimiser). Everything you need is on this page.
+# `"discretisation"` or `"rho"` (the receding-horizon optimiser), or `"none"` if no part does it.
+# Everything you need is on this page; the second question is what chapter 6 measures.
 #
-# * `guarantees_safety`: which part makes sure the car only executes actions that avoid a collision?
+# * `enforces_constraints`: which part checks every target against the road and the predicted positions
+#   of the vehicles and pedestrians over its horizon, and executes only a plan that meets them?
+# * `guarantees_safety`: which part guarantees that the car never collides, whatever the pedestrians do?
 # * `frozen_during_rl`: which part does SAC training never change?
 # * `acts_at_lambda_0` and `acts_at_lambda_1`: whose target does $a_{mix}$ equal at $\lambda = 0$, and at
 #   $\lambda = 1$?
@@ -197,7 +202,8 @@ plt.show()
 from selfevo_lite.exercises import check
 
 answers = {
-    "guarantees_safety": "sac_actor",  # TODO: is it a network that keeps the car safe?
+    "enforces_constraints": "",
+    "guarantees_safety": "",
     "frozen_during_rl": "",
     "acts_at_lambda_0": "",
     "acts_at_lambda_1": "",
@@ -214,15 +220,19 @@ except Exception as exc:  # the notebook keeps running whatever happens
 # :class: dropdown
 # ```
 #
-# Safety comes from the optimiser, not from a network: the SAC actor and the basic model only propose a
-# target, and the RHO executes what it found feasible. The basic model stays frozen; the mixing equation
+# The optimiser enforces the constraints: the SAC actor and the basic model only propose a target, and
+# the RHO executes what it found feasible. No part *guarantees* safety: the RHO is only safe against what
+# its constant-velocity prediction sees within its horizon, and chapter 6 finds the proposed policy
+# colliding in 12 of 300 table episodes, every one a pedestrian step-out that prediction did not see.
+# The basic model stays frozen; the mixing equation
 # $a_{mix} = \tilde a(1-\lambda) + a\lambda$ returns the basic model's $\tilde a$ at $\lambda = 0$ and the
 # actor's $a$ at $\lambda = 1$. $\eta$ is the actor's third output; the discretisation only applies the
 # grid it chose.
 
 # %% tags=["solution"]
 solution_answers = {
-    "guarantees_safety": "rho",
+    "enforces_constraints": "rho",
+    "guarantees_safety": "none",
     "frozen_during_rl": "basic_model",
     "acts_at_lambda_0": "basic_model",
     "acts_at_lambda_1": "sac_actor",

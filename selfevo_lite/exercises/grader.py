@@ -7,9 +7,10 @@
 * While an exercise is checked, the package's own answer to it and the library shortcuts it lists as
   ``forbidden`` are replaced by stubs (:func:`forbid`): the student's code that calls one fails that case
   with "implement this yourself"; the grader's own comparisons still reach the real functions.
-* :func:`check` runs every case, prints a readable verdict and returns a :class:`Verdict` (score,
-  messages) so tests can inspect it. When the environment variable :data:`GRADE_LOG_ENV` names a file,
-  it also appends the verdict there as one JSON line (what ``python -m selfevo_lite grade`` collects).
+* :func:`check` runs every public case, prints a readable verdict and returns a :class:`Verdict` (score,
+  messages) so tests can inspect it. It is the notebooks' practice check and decides no grade:
+  ``python -m selfevo_lite grade`` runs the cases again in its own process on inputs drawn per
+  submission (:func:`hidden_inputs`, :func:`case_rng`; :mod:`selfevo_lite.exercises.isolated`).
 
 Register exercises in a chapter module::
 
@@ -25,7 +26,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib
-import json
 import math
 import os
 import signal
@@ -33,15 +33,12 @@ import sys
 import sysconfig
 import threading
 import traceback
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 import numpy as np
-
-#: environment variable naming a JSON-lines file that :func:`check` appends each verdict to
-GRADE_LOG_ENV = "SELFEVO_GRADE_LOG"
-
 
 class GradeError(Exception):
     """A case failed; the message is shown to the student."""
@@ -356,39 +353,138 @@ def _run_with_limit(fn: Callable[[], None], limit_s: float) -> None:
         signal.signal(signal.SIGALRM, old)
 
 
-def check(name: str, student: Any, verbose: bool = True) -> Verdict:
-    """Grade ``student`` (a function or class) on exercise ``name``; print and return the verdict.
+def run_cases(name: str, graded: Any, cases: list[Case]) -> Verdict:
+    """Run ``cases`` of exercise ``name`` on ``graded``, each under its time limit; the verdict."""
+    verdict = Verdict(name, 0.0, sum(c.points for c in cases))
+    for case in cases:
+        try:
+            _run_with_limit(lambda: case.run(graded), case.time_limit_s)
+        except GradeError as exc:
+            verdict.results.append((case.name, False, str(exc)))
+        except _Timeout:
+            verdict.results.append((case.name, False, f"took longer than {case.time_limit_s:g} s"))
+        except Exception as exc:  # the student's code raised: show where
+            if type(exc).__name__ == "StudentRaised":  # raised in the sandbox; the message says where
+                msg = str(exc)
+            else:
+                tb = traceback.extract_tb(exc.__traceback__)[-1]
+                msg = f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno} of {tb.name})"
+            verdict.results.append((case.name, False, msg))
+        else:
+            verdict.score += case.points
+            verdict.results.append((case.name, True, ""))
+        verdict.points.append(case.points)
+    return verdict
 
-    Appends the verdict's :meth:`Verdict.record` as a JSON line to the file named by the environment
-    variable :data:`GRADE_LOG_ENV`, if set.
+
+def check(name: str, student: Any, verbose: bool = True) -> Verdict:
+    """Grade ``student`` (a function or class) on exercise ``name`` with the public cases; print and
+    return the verdict.
+
+    This is the notebooks' practice check: it runs in the student's own process, so it is only as
+    trustworthy as that process. ``python -m selfevo_lite grade`` does not read it: it grades the
+    submission's code again in a separate process, on hidden inputs
+    (:mod:`selfevo_lite.exercises.isolated`).
     """
     entry = _entry(name)
-    cases = entry.cases()
-    verdict = Verdict(name, 0.0, sum(c.points for c in cases))
     with forbid(entry.forbidden, student, name) as graded:
-        for case in cases:
-            try:
-                _run_with_limit(lambda: case.run(graded), case.time_limit_s)
-            except GradeError as exc:
-                verdict.results.append((case.name, False, str(exc)))
-            except _Timeout:
-                verdict.results.append((case.name, False, f"took longer than {case.time_limit_s:g} s"))
-            except Exception as exc:  # the student's code raised: show where
-                tb = traceback.extract_tb(exc.__traceback__)[-1]
-                verdict.results.append(
-                    (case.name, False, f"your code raised {type(exc).__name__}: {exc} (line {tb.lineno} of {tb.name})")
-                )
-            else:
-                verdict.score += case.points
-                verdict.results.append((case.name, True, ""))
-            verdict.points.append(case.points)
-    log = os.environ.get(GRADE_LOG_ENV)
-    if log:
-        with open(log, "a", encoding="utf-8") as fh:
-            fh.write(json.dumps(verdict.record()) + "\n")
+        verdict = run_cases(name, graded, entry.cases())
     if verbose:
         print(verdict.report())
     return verdict
+
+
+# -------------------------------------------------------------------------------------- hidden inputs
+_HIDDEN: list[tuple[int, str]] = []
+
+
+@contextlib.contextmanager
+def hidden_inputs(seed: int, exercise: str) -> Iterator[None]:
+    """While active, :func:`case_rng` draws the grade-time inputs of ``seed`` (one per submission)
+    instead of the notebooks' public, fixed ones, and :func:`hidden` is True."""
+    _HIDDEN.append((int(seed), exercise))
+    try:
+        yield
+    finally:
+        _HIDDEN.pop()
+
+
+def hidden() -> bool:
+    """Whether the cases are being drawn for a grade (hidden inputs) rather than for practice."""
+    return bool(_HIDDEN)
+
+
+def case_rng(base: int) -> np.random.Generator:
+    """The random generator of a case: ``default_rng(base)`` for the public check; under
+    :func:`hidden_inputs`, one seeded by the submission's seed, the exercise and ``base``."""
+    if not _HIDDEN:
+        return np.random.default_rng(base)
+    seed, exercise = _HIDDEN[-1]
+    return np.random.default_rng([seed, zlib.crc32(exercise.encode()), int(base)])
+
+
+# ------------------------------------------------------------------------------------------ feedback
+#: the environment variable naming the book's edition; ``instructor`` lets feedback print expected values
+EDITION_ENV = "SELFEVO_EDITION"
+
+
+def instructor_feedback() -> bool:
+    """Whether feedback may print the expected answer: only in the instructor edition
+    (``SELFEVO_EDITION=instructor``). The student edition says what is wrong (sign, axis, off-by-one,
+    units, a missing factor) without the expected value."""
+    return os.environ.get(EDITION_ENV, "student") == "instructor"
+
+
+def answer(text: str) -> str:
+    """``text`` (a part of a message that gives the answer away: an expected value, a formula, a recipe)
+    in the instructor edition; "" in the student edition."""
+    return text if instructor_feedback() else ""
+
+
+def diagnosis(got: Any, want: Any) -> str:
+    """What is wrong with ``got`` against ``want``, without saying what ``want`` is: "" if nothing
+    specific is recognised."""
+    try:
+        g, w = np.asarray(got, dtype=float), np.asarray(want, dtype=float)
+    except (TypeError, ValueError):
+        return ""
+    if g.shape != w.shape:
+        if g.ndim == w.ndim >= 2 and g.shape == w.shape[::-1]:
+            return "the axes are swapped (transposed)"
+        if g.ndim == w.ndim and sum(a != b for a, b in zip(g.shape, w.shape)) == 1:
+            k = next(i for i, (a, b) in enumerate(zip(g.shape, w.shape)) if a != b)
+            return (f"off by one along axis {k}" if abs(g.shape[k] - w.shape[k]) == 1
+                    else f"the length along axis {k} is wrong")
+        return "the shape is wrong"
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(w))):
+        return ""
+    if np.any(w != 0) and np.allclose(g, -w, rtol=1e-6, atol=1e-9):
+        return "the sign is flipped"
+    if g.size == 1 and float(w).is_integer() and abs(float(g) - float(w)) == 1:
+        return "off by one"
+    nz = np.abs(w) > 1e-12
+    if nz.any() and np.all(np.abs(g[~nz]) < 1e-9):
+        ratio = g[nz] / w[nz]
+        if np.allclose(ratio, ratio.flat[0], rtol=1e-6) and not math.isclose(float(ratio.flat[0]), 1.0, rel_tol=1e-6):
+            r = abs(float(ratio.flat[0]))
+            for factor, what in ((180 / math.pi, "degrees instead of radians"), (math.pi / 180, "radians instead of degrees"),
+                                 (3.6, "km/h instead of m/s"), (1 / 3.6, "m/s instead of km/h")):
+                if math.isclose(r, factor, rel_tol=1e-6):
+                    return f"the units are wrong ({what}?)"
+            if g.size > 1:
+                return "off by a constant factor (a missing or extra coefficient, or a unit?)" + (
+                    ", and the sign is flipped" if ratio.flat[0] < 0 else "")
+    if g.ndim >= 1 and g.size > 2:
+        for axis in range(g.ndim):
+            for shift in (1, -1):
+                if np.allclose(np.roll(g, shift, axis=axis).take(range(1, g.shape[axis] - 1), axis=axis),
+                               w.take(range(1, w.shape[axis] - 1), axis=axis), rtol=1e-6, atol=1e-9):
+                    return f"shifted by one along axis {axis} (off by one)"
+    if g.ndim == 2 and g.shape[0] == g.shape[1] and np.allclose(g.T, w, rtol=1e-6, atol=1e-9):
+        return "the axes are swapped (transposed)"
+    return ""
+
+
 def _fmt(x: Any) -> str:
     a = np.asarray(x)
     if a.ndim == 0:
@@ -397,27 +493,37 @@ def _fmt(x: Any) -> str:
 
 
 def expect_close(got: Any, want: Any, what: str, atol: float = 1e-6, rtol: float = 1e-6) -> None:
-    """Raise :class:`GradeError` unless ``got`` ≈ ``want`` (shape and values)."""
+    """Raise :class:`GradeError` unless ``got`` ≈ ``want`` (shape and values). The message names what is
+    wrong (:func:`diagnosis`); only the instructor edition prints the expected value."""
     try:
         g = np.asarray(got, dtype=float)
     except (TypeError, ValueError):
-        raise GradeError(f"{what}: expected a number/array like {_fmt(want)}, got {got!r}") from None
+        raise GradeError(f"{what}: expected a number/array" + answer(f" like {_fmt(want)}") + f", got {got!r}") from None
     w = np.asarray(want, dtype=float)
+    why = diagnosis(g, w)
+    why = f" — {why}" if why else ""
     if g.shape != w.shape:
-        raise GradeError(f"{what}: expected shape {w.shape}, got shape {g.shape} ({_fmt(g)})")
+        raise GradeError(f"{what}: expected shape {w.shape}, got shape {g.shape}" + answer(f" ({_fmt(g)})") + why)
     if not np.all(np.isfinite(g)) and np.all(np.isfinite(w)):
-        raise GradeError(f"{what}: got non-finite values {_fmt(g)}, expected {_fmt(w)}")
+        raise GradeError(f"{what}: got non-finite values {_fmt(g)}" + answer(f", expected {_fmt(w)}"))
     if not np.allclose(g, w, atol=atol, rtol=rtol):
         err = float(np.max(np.abs(g - w)))
-        raise GradeError(f"{what}: expected {_fmt(w)}, got {_fmt(g)} (max error {err:.3g}, tolerance {atol:g})")
+        if instructor_feedback():
+            raise GradeError(f"{what}: expected {_fmt(w)}, got {_fmt(g)} (max error {err:.3g}, tolerance {atol:g})" + why)
+        wrong = int(np.sum(~np.isclose(g, w, atol=atol, rtol=rtol)))
+        raise GradeError(f"{what}: your value {_fmt(g)} is not the expected one"
+                         + (f" ({wrong} of {g.size} entries wrong)" if g.size > 1 else "") + why)
 
 
 def expect_equal(got: Any, want: Any, what: str) -> None:
-    """Raise :class:`GradeError` unless ``got == want``."""
+    """Raise :class:`GradeError` unless ``got == want``; only the instructor edition prints ``want``."""
     same = got == want
     if isinstance(same, np.ndarray):
         same = bool(np.all(same))
     if isinstance(got, float) and isinstance(want, float) and math.isnan(got) and math.isnan(want):
         same = True
     if not same:
-        raise GradeError(f"{what}: expected {want!r}, got {got!r}")
+        if instructor_feedback():
+            raise GradeError(f"{what}: expected {want!r}, got {got!r}")
+        why = diagnosis(got, want) if not isinstance(want, (str, bool)) else ""
+        raise GradeError(f"{what}: got {got!r}, which is not the expected answer" + (f" — {why}" if why else ""))

@@ -1,42 +1,50 @@
 """Grade a student's notebook headless and write the grades as files (Gradescope's ``results.json``, a CSV).
 
-``python -m selfevo_lite grade SUBMISSION.ipynb --json results.json`` executes the notebook with nbclient
-in quick mode (``SELFEVO_QUICK=1``, ``MPLBACKEND=Agg``) under a per-cell time limit, collects every
-:func:`~selfevo_lite.exercises.grader.check` verdict (``check`` appends one JSON line per call to the file
-named by :data:`~selfevo_lite.exercises.grader.GRADE_LOG_ENV`, which the grader points at a temporary
-file) and writes one Gradescope test per exercise. ``python -m selfevo_lite grade-all DIR --csv grades.csv``
-grades every ``*.ipynb`` of a folder into one table.
+``python -m selfevo_lite grade SUBMISSION.ipynb --json results.json`` first executes the notebook with
+nbclient in its own kernel, in quick mode (``SELFEVO_QUICK=1``, ``MPLBACKEND=Agg``), under a per-cell time
+limit: the notebook must run. Then, for each exercise whose check cell ran, the code its graded object
+needs is run again in a separate sandbox process, and this process calls it on hidden inputs drawn per
+submission and compares the answers with its own references (:mod:`selfevo_lite.exercises.isolated`).
+What the kernel printed, wrote, patched or reported decides no score. ``python -m selfevo_lite grade-all
+DIR --csv grades.csv`` grades every ``*.ipynb`` of a folder into one table.
 
 Which exercises a submission is graded on: those of the chapters given with ``--chapter``; without it,
 those of every chapter that the notebook's code names in a ``check("chNN.…", …)`` call or that its file
-name starts with (``01_…`` → ch01), so a deleted exercise cell still counts. An exercise whose check did
-not report (the notebook raised, hung, lost its kernel or lost the cell) scores 0 with a line
+name starts with (``01_…`` → ch01), so a deleted exercise cell still counts. An exercise whose check cell
+did not run to its end (the notebook raised, hung, lost its kernel or lost the cell) scores 0 with a line
 "not graded: …" saying why; the grader itself never fails on a submission.
-
-The verdicts come from the student's own kernel, as with any notebook autograder that runs the student's
-code in process: they are as trustworthy as that run (re-run suspicious submissions yourself).
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
 import csv
+import hashlib
+import io
 import json
 import os
 import re
-import tempfile
+import signal
+import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from selfevo_lite import paths
-from selfevo_lite.config import ArgumentParser, output_file, output_folder
-from selfevo_lite.exercises.grader import GRADE_LOG_ENV, list_exercises
+from selfevo_lite.config import ArgumentParser, UserError, output_file, output_folder
+from selfevo_lite.exercises.grader import list_exercises
+from selfevo_lite.exercises.isolated import grade_exercise
+from selfevo_lite.exercises.program import ProgramError, calls_check, graded_program
 
 #: per-cell time limit (s), the same as the book's notebook test (tests/test_notebooks.py)
 CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
 #: how long the kernel may take to start (s)
 KERNEL_STARTUP_S = 120
+
+#: environment variable holding the instructor's secret that seeds the hidden inputs
+SECRET_ENV = "SELFEVO_GRADE_SECRET"
 
 _CHECK_CALL = re.compile(r"""check\(\s*["'](ch\d\d\.\w+)["']""")
 _CHAPTER_FILE = re.compile(r"^(\d\d)_")
@@ -90,7 +98,7 @@ class SubmissionGrade:
         return "\n".join(lines + [f"{'total':24s} {self.score:g}/{self.max_score:g}"])
 
 
-class SubmissionError(ValueError):
+class SubmissionError(UserError):
     """A submission or option the grader cannot work with (one line: file and what was expected)."""
 
 
@@ -108,13 +116,17 @@ def read_notebook(path: Path):
 
 
 def _check_cells(nb) -> dict[str, int]:
-    """``{exercise: index of the first code cell calling check on it}`` (0-based cell index)."""
-    out: dict[str, int] = {}
+    """``{exercise: index of the first code cell calling check on it}`` (0-based cell index): the first
+    whose top-level code makes the call, else the first that names it (a comment, a docstring)."""
+    named: dict[str, int] = {}
+    calling: dict[str, int] = {}
     for i, cell in enumerate(nb.cells):
         if cell.cell_type == "code":
             for name in _CHECK_CALL.findall(cell.source):
-                out.setdefault(name, i)
-    return out
+                named.setdefault(name, i)
+                if name not in calling and calls_check(cell.source, name):
+                    calling[name] = i
+    return {**named, **calling}
 
 
 def inferred_chapters(nb, path: Path) -> set[str]:
@@ -135,9 +147,9 @@ def exercises_of(chapters: set[str]) -> dict[str, float]:
 
 
 # ------------------------------------------------------------------------------------------- running
-def _kernel_env(log: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    env.update({GRADE_LOG_ENV: str(log), "SELFEVO_QUICK": "1", "MPLBACKEND": "Agg",
+def _kernel_env() -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k != SECRET_ENV}
+    env.update({"SELFEVO_QUICK": "1", "MPLBACKEND": "Agg",
                 "SDL_VIDEODRIVER": "offscreen", "PYTHONHASHSEED": "0"})
     # the kernel imports this very package, wherever the submission lies
     env["PYTHONPATH"] = os.pathsep.join([str(paths.ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
@@ -156,7 +168,7 @@ def _cell_error(cell) -> str:
     return ""
 
 
-def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | None]:
+def _execute(nb, path: Path, timeout_s: float) -> tuple[str, int | None]:
     """Run ``nb`` in place; ``(problem, index of the cell where execution stopped or None)``."""
     from nbclient import NotebookClient  # the notebook stack is only needed by the grade commands
     from nbclient.exceptions import CellTimeoutError, DeadKernelError
@@ -169,8 +181,9 @@ def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | No
         current.append(cell_index)
 
     client.on_cell_start = on_cell_start
+    loop = _GraderLoop()
     try:
-        client.execute(env=_kernel_env(log))
+        loop.run_until_complete(client.async_execute(env=_kernel_env()))
     except CellTimeoutError:
         i = current[-1] if current else 0
         return (f"execution stopped: cell {i + 1} ({_first_line(nb.cells[i].source)!r}) ran longer than "
@@ -181,42 +194,28 @@ def _execute(nb, path: Path, log: Path, timeout_s: float) -> tuple[str, int | No
     except Exception as exc:  # a kernel that does not start, a broken cell structure, …
         i = current[-1] if current else None
         return f"execution stopped: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", i
+    finally:
+        loop.close()
     return "", None
 
 
-def _is_record(rec) -> bool:
-    """Whether ``rec`` has the shape :meth:`~selfevo_lite.exercises.grader.Verdict.record` writes."""
-    number = (int, float)
-    return (isinstance(rec, dict) and isinstance(rec.get("exercise"), str)
-            and isinstance(rec.get("score"), number) and isinstance(rec.get("max_score"), number)
-            and isinstance(rec.get("cases"), list)
-            and all(isinstance(c, dict) and isinstance(c.get("name"), str) and isinstance(c.get("passed"), bool)
-                    and isinstance(c.get("message"), str) for c in rec["cases"]))
+class _GraderLoop(asyncio.SelectorEventLoop):
+    """The event loop the notebook client runs in. The client installs its own Ctrl-C handler (it shuts
+    the kernel down, so the running cell fails and execution ends as if the notebook had raised); this
+    loop also records the Ctrl-C in :data:`INTERRUPTS`, so that the stop is never taken for a grade."""
+
+    def add_signal_handler(self, sig, callback, *args):
+        if sig == signal.SIGINT:
+            def record_then(*a):
+                INTERRUPTS.hit = True
+                callback(*a)
+            return super().add_signal_handler(sig, record_then, *args)
+        return super().add_signal_handler(sig, callback, *args)
 
 
-def _records(log: Path) -> dict[str, dict]:
-    """The last verdict record per exercise in the JSON-lines ``log`` (a re-run check replaces the first);
-    lines of another shape (half written, or written by the student's code) are skipped."""
-    out: dict[str, dict] = {}
-    if log.exists():
-        for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
-            try:
-                rec = json.loads(line)
-            except ValueError:
-                continue
-            if _is_record(rec):
-                out[rec["exercise"]] = rec
-    return out
-
-
-def _case_output(rec: dict) -> str:
-    lines = [f"{rec['exercise']}: {rec['score']:g}/{rec['max_score']:g} points"]
-    for c in rec["cases"]:
-        lines.append(f"  [{'pass' if c['passed'] else 'FAIL'}] {c['name']}" + (f": {c['message']}" if c["message"] else ""))
-    return "\n".join(lines)
-
-
-def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, problem: str) -> str:
+def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, problem: str) -> str | None:
+    """Why exercise ``name`` cannot be graded from this run of the notebook, or None when it can: its
+    check cell ran to its end in the student's kernel."""
     j = cells.get(name)
     if j is None:
         return (f'not graded: no cell calls check("{name}", …) (was the exercise cell deleted or renamed?)'
@@ -226,58 +225,145 @@ def _not_graded(name: str, nb, cells: dict[str, int], stopped: int | None, probl
     if stopped == j:
         return f"not graded: {problem}"
     err = _cell_error(nb.cells[j])
-    return (f"not graded: cell {j + 1} ran but its check did not report"
-            + (f" (the cell raised {err})" if err else " (is check(...) inside a branch that did not run?)"))
+    if err:
+        return f"not graded: cell {j + 1}, which checks it, raised {err} in your notebook"
+    return None
+
+
+def submission_seed(path: Path, secret: str | None = None, companions: tuple[Path, ...] = ()) -> int:
+    """The seed of a submission's hidden inputs: from its bytes, those of the other files uploaded with
+    it (``companions``) and the instructor's secret (the environment variable :data:`SECRET_ENV`; the
+    autograder kit carries one), so a student can neither predict the inputs nor get the same ones
+    after changing the notebook — nor upload a table of answers beside it for inputs drawn from a
+    secret that leaked: the table changes the seed."""
+    secret = os.environ.get(SECRET_ENV, "") if secret is None else secret
+    h = hashlib.sha256(secret.encode() + b"\0" + path.read_bytes())
+    for p in sorted(companions):
+        if p.is_file() and p.resolve() != path.resolve():
+            h.update(b"\0" + p.name.encode() + b"\0" + p.read_bytes())
+    return int.from_bytes(h.digest()[:8], "big") >> 1
+
+
+def _graded_verdict(name: str, nb, j: int, seed: int):
+    sources = [c.source for c in nb.cells[: j + 1] if c.cell_type == "code"]
+    try:
+        program = graded_program(sources, name)
+    except ProgramError as exc:
+        return None, f"not graded: {exc}"
+    return grade_exercise(name, program, seed), ""
 
 
 def grade_notebook(path: Path, expected: dict[str, float] | None = None,
-                   timeout_s: float = CELL_TIMEOUT_S) -> SubmissionGrade:
-    """Execute the notebook at ``path`` and grade it on ``expected`` (``{exercise: points}``; default: its
-    inferred chapters' exercises, plus any exercise it checked)."""
+                   timeout_s: float = CELL_TIMEOUT_S, secret: str | None = None,
+                   companions: tuple[Path, ...] = ()) -> SubmissionGrade:
+    """Execute the notebook at ``path`` in its own kernel, then grade each expected exercise
+    (``{exercise: points}``; default: its inferred chapters' exercises) whose check cell ran: the code
+    the graded object needs runs in a separate sandbox process and the grader compares its answers on
+    hidden inputs (seeded by :func:`submission_seed`) with its own references. Nothing the kernel
+    printed, wrote or reported decides a score."""
     nb = read_notebook(path)
-    inferred = expected is None
-    if inferred:
+    if expected is None:
         expected = exercises_of(inferred_chapters(nb, path))
     cells = _check_cells(nb)
+    seed = submission_seed(path, secret, companions)
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="selfevo_grade_") as tmp:
-        log = Path(tmp) / "verdicts.jsonl"
-        problem, stopped = _execute(nb, path, log, timeout_s)
-        records = _records(log)
-    grade = SubmissionGrade(path, execution_time_s=time.perf_counter() - t0, problem=problem)
-    if inferred:  # an exercise checked under a name the source does not show (a variable, say)
-        known = list_exercises()
-        expected = {**expected, **{n: known[n].points for n in records if n in known}}
+    problem, stopped = _execute(nb, path, timeout_s)
+    INTERRUPTS.raise_if_hit()
+    grade = SubmissionGrade(path, problem=problem)
     for name in sorted(expected):
-        rec = records.get(name)
-        if rec is not None:
-            score = min(float(rec["score"]), float(expected[name]))
-            grade.exercises.append(ExerciseGrade(name, score, float(expected[name]), _case_output(rec), True))
+        reason = _not_graded(name, nb, cells, stopped, problem)
+        verdict = None
+        if reason is None:
+            verdict, reason = _graded_verdict(name, nb, cells[name], seed)
+        INTERRUPTS.raise_if_hit()
+        if verdict is not None:
+            score = min(float(verdict.score), float(expected[name]))
+            grade.exercises.append(ExerciseGrade(name, score, float(expected[name]), verdict.report(), True))
         else:
-            grade.exercises.append(ExerciseGrade(name, 0.0, float(expected[name]),
-                                                 _not_graded(name, nb, cells, stopped, problem), False))
+            grade.exercises.append(ExerciseGrade(name, 0.0, float(expected[name]), reason, False))
+    grade.execution_time_s = time.perf_counter() - t0
     return grade
 
 
 # ------------------------------------------------------------------------------------------- writing
+def _write_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a ``.part`` file renamed into place: an interrupted write
+    leaves no half-written file under the final name."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(path.name + ".part")
+    try:
+        part.write_text(text, encoding="utf-8")
+        os.replace(part, path)
+    finally:
+        part.unlink(missing_ok=True)
+    return path
+
+
 def write_results_json(grade: SubmissionGrade, path: Path) -> Path:
     """Write Gradescope's ``results.json`` for one submission."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(grade.gradescope(), indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
-    return path
+    return _write_atomic(path, json.dumps(grade.gradescope(), indent=2, ensure_ascii=False) + "\n")
 
 
 def write_csv(grades: list[SubmissionGrade], exercises: list[str], path: Path) -> Path:
     """One row per submission: file name, one score column per exercise, total, maximum, problem."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["submission", *exercises, "total", "max_total", "problem"])
-        for g in grades:
-            by = {e.name: e for e in g.exercises}
-            w.writerow([g.path.name, *(f"{by[n].score:g}" if n in by else "" for n in exercises),
-                        f"{g.score:g}", f"{g.max_score:g}", g.problem])
-    return path
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(["submission", *exercises, "total", "max_total", "problem"])
+    for g in grades:
+        by = {e.name: e for e in g.exercises}
+        w.writerow([g.path.name, *(f"{by[n].score:g}" if n in by else "" for n in exercises),
+                    f"{g.score:g}", f"{g.max_score:g}", g.problem])
+    return _write_atomic(path, buf.getvalue())
+
+
+def ungraded(path: Path, expected: dict[str, float], reason: str) -> SubmissionGrade:
+    """The grade of a submission that could not be graded at all: 0 on every expected exercise, with
+    ``reason`` (a missing, unreadable or duplicate upload, say)."""
+    return SubmissionGrade(path, [ExerciseGrade(n, 0.0, pts, f"not graded: {reason}", False)
+                                  for n, pts in sorted(expected.items())], problem=f"not graded: {reason}")
+
+
+# ------------------------------------------------------------------------------------------- Ctrl-C
+class _Interrupts:
+    """While active, Ctrl-C (SIGINT) raises :class:`KeyboardInterrupt` in the main thread and is
+    remembered, so that a library which swallows the exception (the notebook client turns it into a
+    failed cell) cannot turn the stop into a grade: :meth:`raise_if_hit` re-raises it before anything
+    is written."""
+
+    def __init__(self) -> None:
+        self.hit = False
+        self._old = None
+
+    def _handler(self, signum, frame):
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def raise_if_hit(self) -> None:
+        if self.hit:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> "_Interrupts":
+        self.hit = False
+        if threading.current_thread() is threading.main_thread():
+            self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._old is not None:
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+        if self.hit and exc_type is None:
+            raise KeyboardInterrupt
+
+
+INTERRUPTS = _Interrupts()
+#: the exit status of a command stopped by Ctrl-C (128 + SIGINT)
+EXIT_INTERRUPTED = 130
+
+
+def _stopped(what: str) -> int:
+    print(f"interrupted: {what}", file=sys.stderr)
+    return EXIT_INTERRUPTED
 
 
 # ------------------------------------------------------------------------------------------- commands
@@ -305,34 +391,80 @@ def _positive(timeout: float) -> float:
     return timeout
 
 
+def find_submission(path: Path) -> Path:
+    """The notebook to grade: ``path`` itself, or the one ``*.ipynb`` anywhere in the folder ``path``
+    (Gradescope's ``/autograder/submission``); :class:`SubmissionError` for none or several."""
+    if not path.is_dir():
+        return path
+    found = sorted(p for p in path.rglob("*.ipynb")
+                   if not any(part.startswith(".") for part in p.relative_to(path).parts))
+    if not found:
+        raise SubmissionError(f"{path}: no Jupyter notebook (.ipynb) in the submission; upload your chapter notebook")
+    if len(found) > 1:
+        names = ", ".join(str(p.relative_to(path)) for p in found)
+        raise SubmissionError(f"{path}: {len(found)} notebooks uploaded ({names}); upload exactly one")
+    return found[0]
+
+
+def _expected_without_reading(path: Path, expected: dict[str, float] | None) -> dict[str, float]:
+    """What a submission that cannot be read is graded on: ``--chapter``, else its file name's chapter."""
+    if expected is not None:
+        return expected
+    m = _CHAPTER_FILE.match(path.name)
+    return exercises_of({f"ch{m.group(1)}"}) if m else {}
+
+
 def cli_grade(argv: list[str]) -> int:
-    """Execute one student's notebook headless and grade its exercises (Gradescope results.json)."""
+    """Execute one student's notebook headless and grade its exercises (Gradescope results.json).
+
+    A submission that cannot be graded (missing, unreadable, no notebook or several in a submission
+    folder, no exercise to grade) prints one ``error:`` line and exits 2; with ``--json`` it still writes
+    results.json, scoring 0 with the reason. Ctrl-C exits 130 and writes no results.json.
+    """
     parser = ArgumentParser(prog="python -m selfevo_lite grade", description=cli_grade.__doc__)
-    parser.add_argument("submission", type=Path, help="the student's notebook (.ipynb)")
+    parser.add_argument("submission", type=Path,
+                        help="the student's notebook (.ipynb), or a folder holding exactly one")
     parser.add_argument("--json", type=output_file, default=None, metavar="results.json",
                         help="write Gradescope's autograder results.json here")
     _common(parser)
     args = parser.parse_args(argv)
+    timeout = _positive(args.timeout)
+    expected = _expected(args.chapter)
     try:
-        timeout = _positive(args.timeout)
-        expected = _expected(args.chapter)
-        if expected is None and not exercises_of(inferred_chapters(read_notebook(args.submission), args.submission)):
-            raise SubmissionError(f"{args.submission}: cannot tell which exercises it is graded on (no "
-                                  "check(\"chNN.…\") call, no NN_ file-name prefix); pass --chapter chNN")
-        grade = grade_notebook(args.submission, expected, timeout)
-    except SubmissionError as exc:
-        print(exc)
-        return 2
+        with INTERRUPTS:
+            try:
+                path = find_submission(args.submission)
+                nb = read_notebook(path)
+                if expected is None and not exercises_of(inferred_chapters(nb, path)):
+                    raise SubmissionError(f"{path}: cannot tell which exercises it is graded on (no "
+                                          "check(\"chNN.…\") call, no NN_ file-name prefix); pass --chapter chNN")
+            except SubmissionError as exc:
+                INTERRUPTS.raise_if_hit()
+                if args.json:
+                    p = args.submission if args.submission.suffix == ".ipynb" else args.submission / "submission.ipynb"
+                    write_results_json(ungraded(p, _expected_without_reading(p, expected), str(exc)), args.json)
+                raise
+            uploaded = tuple(p for p in args.submission.rglob("*") if p.is_file()) if args.submission.is_dir() else ()
+            grade = grade_notebook(path, expected, timeout, companions=uploaded)
+            INTERRUPTS.raise_if_hit()
+            if args.json:
+                write_results_json(grade, args.json)
+    except KeyboardInterrupt:
+        return _stopped("no grade written")
     print(grade.report())
     if grade.problem:
         print(grade.problem)
     if args.json:
-        print(f"wrote {write_results_json(grade, args.json)}")
+        print(f"wrote {args.json}")
     return 0
 
 
 def cli_grade_all(argv: list[str]) -> int:
-    """Grade every notebook of a folder into one CSV (one column per exercise, and the total)."""
+    """Grade every notebook of a folder into one CSV (one column per exercise, and the total).
+
+    Ctrl-C exits 130: the CSV is not written, nor the results of the submission being graded (those of
+    the submissions graded before it stay, each complete).
+    """
     parser = ArgumentParser(prog="python -m selfevo_lite grade-all", description=cli_grade_all.__doc__)
     parser.add_argument("folder", type=Path, help="a folder of student notebooks (*.ipynb)")
     parser.add_argument("--csv", type=output_file, required=True, metavar="grades.csv", help="write the table here")
@@ -340,38 +472,40 @@ def cli_grade_all(argv: list[str]) -> int:
                         help="also write each submission's Gradescope results as DIR/<notebook name>.json")
     _common(parser)
     args = parser.parse_args(argv)
+    timeout = _positive(args.timeout)
+    if not args.folder.is_dir():
+        raise SubmissionError(f"{args.folder}: not a folder; expected a folder of student notebooks")
+    subs = sorted(p for p in args.folder.glob("*.ipynb") if not p.name.startswith("."))
+    if not subs:
+        raise SubmissionError(f"{args.folder}: no *.ipynb submissions in it")
+    expected = _expected(args.chapter)
+    if expected is None:  # one assignment for everyone: the union of what the submissions show
+        chapters: set[str] = set()
+        for p in subs:
+            try:
+                chapters |= inferred_chapters(read_notebook(p), p)
+            except SubmissionError:
+                continue
+        expected = exercises_of(chapters)
+        if not expected:
+            raise SubmissionError(f"{args.folder}: cannot tell which exercises the submissions are graded "
+                                  "on; pass --chapter chNN")
+    grades = []
     try:
-        timeout = _positive(args.timeout)
-        if not args.folder.is_dir():
-            raise SubmissionError(f"{args.folder}: not a folder; expected a folder of student notebooks")
-        subs = sorted(p for p in args.folder.glob("*.ipynb") if not p.name.startswith("."))
-        if not subs:
-            raise SubmissionError(f"{args.folder}: no *.ipynb submissions in it")
-        expected = _expected(args.chapter)
-        if expected is None:  # one assignment for everyone: the union of what the submissions show
-            chapters: set[str] = set()
+        with INTERRUPTS:
             for p in subs:
                 try:
-                    chapters |= inferred_chapters(read_notebook(p), p)
-                except SubmissionError:
-                    continue
-            expected = exercises_of(chapters)
-            if not expected:
-                raise SubmissionError(f"{args.folder}: cannot tell which exercises the submissions are graded "
-                                      "on; pass --chapter chNN")
-    except SubmissionError as exc:
-        print(exc)
-        return 2
-    grades = []
-    for p in subs:
-        try:
-            g = grade_notebook(p, expected, timeout)
-        except SubmissionError as exc:  # an unreadable file: every exercise not graded
-            g = SubmissionGrade(p, [ExerciseGrade(n, 0.0, pts, f"not graded: {exc}", False)
-                                    for n, pts in sorted(expected.items())], problem=str(exc))
-        grades.append(g)
-        print(f"{p.name}: {g.score:g}/{g.max_score:g}" + (f"  ({g.problem})" if g.problem else ""))
-        if args.json_dir:
-            write_results_json(g, args.json_dir / f"{p.stem}.json")
-    print(f"wrote {write_csv(grades, sorted(expected), args.csv)}")
+                    g = grade_notebook(p, expected, timeout)
+                except SubmissionError as exc:  # an unreadable file: every exercise not graded
+                    g = ungraded(p, expected, str(exc))
+                INTERRUPTS.raise_if_hit()
+                grades.append(g)
+                print(f"{p.name}: {g.score:g}/{g.max_score:g}" + (f"  ({g.problem})" if g.problem else ""))
+                if args.json_dir:
+                    write_results_json(g, args.json_dir / f"{p.stem}.json")
+            INTERRUPTS.raise_if_hit()
+            write_csv(grades, sorted(expected), args.csv)
+    except KeyboardInterrupt:
+        return _stopped(f"{len(grades)} of {len(subs)} submissions graded; {args.csv} not written")
+    print(f"wrote {args.csv}")
     return 0
