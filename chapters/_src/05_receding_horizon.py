@@ -667,7 +667,7 @@ for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed
                 ("proposed, reachable sets, fresh seeds", R / "ablation" / "proposed_fresh_reachable.json"),
                 ("RL+RHO, trained RHO (the table)", R / "ablation" / "rl_rho_200k_trained_rho.json"),
                 ("RL+RHO, reachable sets", R / "ablation" / "rl_rho_200k_reachable.json"),
-                ("BC+RHO, constant velocity", R / "calibration_bc_rho.json"),
+                ("BC+RHO, constant velocity (the table)", R / "ablation" / "calibrated_bc_rho_nohistory.json"),
                 ("BC+RHO, reachable sets", R / "ablation" / "bc_rho_reachable.json"),
                 ("adversarial: proposed, trained RHO", R / "adversarial" / "proposed_trained_rho.json"),
                 ("adversarial: proposed, reachable sets", R / "adversarial" / "proposed_reachable.json"),
