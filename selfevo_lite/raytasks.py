@@ -9,11 +9,17 @@ machine and stops when the command ends; with ``--address auto`` (on a cluster's
 |---|---|
 | :func:`check_address` | nothing; an address Ray would retry for minutes is refused in one line |
 | :func:`connect` | the ``ray`` module, initialised (a local instance or the cluster) |
+| :func:`shutdown` | nothing; Ray disconnected, a local instance's processes stopped and reaped |
 | :func:`map_tasks` | ``fn(item)`` for every item, computed as Ray tasks, in the items' order |
 
 Every task runs with one BLAS thread, headless pygame and the caller's quick mode and data folders
 (:data:`TASK_ENV_KEYS`), so a task computes what the same call would compute in-process. The workers of
 a local instance run at the priority of the command that started them (Ray's own default is nice 15).
+
+A local instance is given time to start on a busy machine: Ray waits a fixed 30 s for its node to
+register, so a start that times out is cleaned up (every process it spawned stopped and reaped) and tried
+once more (:data:`START_TRIES`); a second failure is one line, :class:`RayStartError`, quoting what Ray said.
+Workers get :data:`WORKER_REGISTER_TIMEOUT_S` to start (Ray's default, 60 s, is short for two loaded cores).
 """
 
 from __future__ import annotations
@@ -26,6 +32,64 @@ from selfevo_lite.config import UserError
 
 #: environment variables a task inherits from the command that started it
 TASK_ENV_KEYS = ("SELFEVO_QUICK", "SELFEVO_DATA", "SELFEVO_CKPT", "PYTHONHASHSEED", "PYTHONPATH")
+#: tries to start a local Ray instance (Ray's own wait for a new node is a fixed 30 s)
+START_TRIES = 2
+#: s a local instance's worker process may take to start and register (Ray's default: 60 s)
+WORKER_REGISTER_TIMEOUT_S = 300
+
+
+class RayStartError(UserError):
+    """A local Ray instance did not start in :data:`START_TRIES` tries; the message quotes what Ray said."""
+
+
+def _said(exc: BaseException) -> str:
+    """Ray's message of ``exc`` on one line (its type when it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _stop_half_started(exc: BaseException) -> None:
+    """Stop and reap the processes of a local node whose start raised ``exc``.
+
+    ``ray.init`` assigns its node only once the node is up, so ``ray.shutdown`` does not see one that
+    failed half-way; the node object is still a local of the frames ``exc`` passed through.
+    """
+    from ray._private.node import Node
+
+    tb = exc.__traceback__
+    while tb is not None:
+        node = tb.tb_frame.f_locals.get("self")
+        if isinstance(node, Node):
+            node.kill_all_processes(check_alive=False, allow_graceful=False, wait=True)
+            return
+        tb = tb.tb_next
+
+
+def _start_local(ray: Any, cpus: int | None, runtime_env: dict) -> None:
+    """``ray.init`` of a local instance, tried :data:`START_TRIES` times; :class:`RayStartError` if none starts."""
+    said = []
+    for _ in range(START_TRIES):
+        try:
+            ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False,
+                     runtime_env=runtime_env,
+                     _system_config={"worker_register_timeout_seconds": WORKER_REGISTER_TIMEOUT_S})
+            return
+        except BaseException as exc:  # Ray raises a bare Exception when its node does not start in time
+            _stop_half_started(exc)
+            shutdown()
+            if not isinstance(exc, Exception):  # Ctrl-C: stop here, nothing left running
+                raise
+            said.append(_said(exc))
+    raise RayStartError(f"a local Ray instance did not start in {START_TRIES} tries (Ray said: "
+                        + "; then: ".join(f"'{s}'" for s in said)
+                        + "); this machine is probably too busy: run the command again when it is less "
+                          "loaded, or with fewer --cpus")
+
+
+def shutdown() -> None:
+    """Disconnect from Ray; a local instance's processes are stopped and waited for (no zombie raylet)."""
+    import ray
+
+    ray.shutdown(wait_for_processes=True)
 
 
 def check_address(address: str) -> None:
@@ -52,7 +116,8 @@ def check_address(address: str) -> None:
 def connect(address: str | None = None, cpus: int | None = None) -> Any:
     """Start a local Ray instance of ``cpus`` CPUs (``address`` None; default all) or join a cluster.
 
-    Returns the ``ray`` module; the caller shuts it down (``ray.shutdown()``) when done.
+    Returns the ``ray`` module; the caller shuts it down (:func:`shutdown`) when done. A local instance
+    that does not start raises :class:`RayStartError` (after :data:`START_TRIES` tries).
     """
     import ray  # heavy (about 1 s): only the commands that spread work import it
 
@@ -64,8 +129,7 @@ def connect(address: str | None = None, cpus: int | None = None) -> Any:
         # the CPU only where nothing else wants it; 0 gives its runs the priority of a plain `train`
         # (set RAY_worker_niceness=15 yourself to keep a sweep in the background)
         os.environ.setdefault("RAY_worker_niceness", "0")
-        ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, log_to_driver=False,
-                 runtime_env=runtime_env)
+        _start_local(ray, cpus, runtime_env)
         return ray
     check_address(address)
     try:
@@ -105,4 +169,4 @@ def map_tasks(fn: Callable[[Any], Any], items: Sequence[Any], address: str | Non
             raise failure
         return results
     finally:
-        ray.shutdown()
+        shutdown()

@@ -41,7 +41,7 @@ from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LEARNED
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
 from selfevo_lite.env_config import ENV_VARIANTS
-from selfevo_lite.raytasks import connect
+from selfevo_lite.raytasks import connect, shutdown
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PRESET_HELP, PRESETS, check_preset,
                                        load_train_config, parse_set, quick_overrides, with_env_variant)
 from selfevo_lite.training import (LOCAL_RUNS, SHIPPED_FILES, Trainer, read_checkpoint_state, run_decisions,
@@ -225,7 +225,7 @@ def sweep(specs: list[RunSpec], address: str | None = None, cpus: int | None = N
                         shown[spec.key] = line
                         out(line)
         finally:
-            ray.shutdown()
+            shutdown()
     return [{"method": s.method, "seed": s.seed, **rows.get(s.key, {"status": "interrupted"})} for s in specs]
 
 

@@ -1,10 +1,13 @@
 """The Ray sweep: trains method × seed runs as Ray tasks, resumes after an interruption, refuses bad addresses.
 
-Every test that starts Ray shuts it down and checks that no Ray process is left behind.
+Every test that starts Ray shuts it down and checks that no process it started is left behind, alive or
+defunct (:func:`no_stray_ray`). A local Ray instance that does not start on a busy machine (Ray's own wait is a
+fixed 30 s; :func:`~selfevo_lite.raytasks.connect` tries twice) skips the test with what Ray said.
 """
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import json
 import os
@@ -21,29 +24,84 @@ import pytest
 from selfevo_lite.cli import main
 from selfevo_lite.config import UserError
 from selfevo_lite.env_config import env_variant
-from selfevo_lite.raytasks import check_address, map_tasks
+from selfevo_lite.raytasks import START_TRIES, RayStartError, check_address, connect, map_tasks
 from selfevo_lite.sweep import plan, progress_line, run_state, summary_table, sweep
 from selfevo_lite.train_config import parse_set, with_env_variant
 from selfevo_lite.training import SHIPPED_FILES
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 60  # quick mode: a checkpoint and evaluations at 0 and 60 decisions (quick_overrides)
+#: s the processes of a stopped Ray instance may take to exit on a busy machine
+EXIT_WAIT_S = 60
+#: a subprocess's stderr names this when its local Ray instance did not start (RayStartError)
+RAY_DID_NOT_START = "a local Ray instance did not start"
+PR_SET_CHILD_SUBREAPER = 36  # prctl(2): orphans of this process's descendants are re-parented to it
 
 
-def ray_processes() -> list[str]:
-    """Command lines of Ray's daemons (gcs_server, raylet) and workers on this machine."""
-    out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout.splitlines()
-    return [line for line in out if any(k in line for k in ("gcs_server", "raylet", "ray::", "default_worker.py"))]
+def descendants(pid: int) -> list[str]:
+    """``pid stat command`` of every process below ``pid`` (defunct ones included), ``ps`` itself left out."""
+    rows = subprocess.run(["ps", "-eo", "pid=,ppid=,stat=,args="], capture_output=True, text=True).stdout.splitlines()
+    children: dict[int, list[tuple[int, str]]] = {}
+    for row in rows:
+        cpid, ppid, stat, *args = row.split(None, 3)
+        children.setdefault(int(ppid), []).append((int(cpid), f"{cpid} {stat} {' '.join(args)[:120]}"))
+    out, todo = [], [pid]
+    while todo:
+        for cpid, line in children.get(todo.pop(), []):
+            if "ps -eo" not in line:
+                out.append(line)
+                todo.append(cpid)
+    return out
+
+
+def reap_defunct_children() -> None:
+    """Wait for this process's children that have exited (adopted orphans of Ray's processes among them)."""
+    for line in descendants(os.getpid()):
+        pid, stat = line.split()[:2]
+        if stat.startswith("Z"):
+            try:
+                os.waitpid(int(pid), os.WNOHANG)
+            except ChildProcessError:  # a grandchild: its own parent reaps it
+                pass
+
+
+def subreaper(on: bool) -> bool:
+    """Make this process adopt the orphans of its descendants (Linux); False where that is not possible."""
+    if not sys.platform.startswith("linux"):
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    return libc.prctl(PR_SET_CHILD_SUBREAPER, int(on), 0, 0, 0) == 0
 
 
 @pytest.fixture()
 def no_stray_ray():
-    before = ray_processes()
-    yield
-    deadline = time.monotonic() + 20
-    while ray_processes() != before and time.monotonic() < deadline:
-        time.sleep(0.5)
-    assert ray_processes() == before, f"Ray processes left behind: {ray_processes()}"
+    """Every process the test starts (Ray's daemons and workers too) ends with it and is reaped.
+
+    The test process adopts the orphans of its descendants (a child subreaper), so a raylet or worker
+    whose parent exited is still counted and still reaped here; without that it would be re-parented to
+    PID 1, which in a container may never reap it (a ``<defunct>`` raylet).
+    """
+    before = {line.split()[0] for line in descendants(os.getpid())}
+    adopting = subreaper(True)
+    try:
+        yield
+    finally:
+        deadline = time.monotonic() + EXIT_WAIT_S
+        while True:
+            reap_defunct_children()
+            left = [p for p in descendants(os.getpid()) if p.split()[0] not in before]
+            if not left or time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
+        if adopting:
+            subreaper(False)
+    assert not left, f"processes left behind: {left}"
+
+
+def skip_unless_started(res: subprocess.CompletedProcess) -> None:
+    """Skip (with Ray's words) when the command's local Ray instance did not start on this busy machine."""
+    if res.returncode == 2 and RAY_DID_NOT_START in res.stderr:
+        pytest.skip(res.stderr.strip().splitlines()[-1])
 
 
 def digest(run_dir: Path) -> dict[str, str]:
@@ -104,12 +162,45 @@ def test_a_bad_address_is_one_clear_line(address, message, capsys, tmp_path, no_
     assert rc == 2 and len(err) == 1 and err[0].startswith("error: --address"), err
 
 
+@pytest.mark.slow
 def test_tasks_of_a_local_instance_run_at_the_priority_of_the_command(no_stray_ray, monkeypatch):
     """Ray would start them at nice 15, where any other busy process on the machine starves a sweep."""
     monkeypatch.delenv("RAY_worker_niceness", raising=False)
-    assert map_tasks(lambda _: os.nice(0), [None], cpus=1) == [os.nice(0)]
+    try:
+        niceness = map_tasks(lambda _: os.nice(0), [None], cpus=1)
+    except RayStartError as exc:
+        pytest.skip(str(exc))
+    assert niceness == [os.nice(0)]
 
 
+@pytest.mark.slow
+def test_a_local_instance_that_does_not_start_is_stopped_and_tried_once_more(monkeypatch, no_stray_ray):
+    """Ray's node start times out (here after its processes started, as on a busy machine): the half-started
+    processes are stopped and reaped, the start is tried once more, and a second failure quotes Ray."""
+    from ray._private.node import Node
+
+    real, starts = Node.start_ray_processes, []
+
+    def times_out(self, fail_first: int):
+        real(self)
+        starts.append(self)
+        if len(starts) <= fail_first:
+            raise Exception("The current node timed out during startup. This could happen because some of the "
+                            "raylet failed to startup or the GCS has become overloaded.")
+
+    monkeypatch.setattr(Node, "start_ray_processes", lambda self: times_out(self, fail_first=START_TRIES))
+    with pytest.raises(RayStartError, match=f"did not start in {START_TRIES} tries .*'The current node timed out"):
+        connect(None, 1)
+    assert len(starts) == START_TRIES
+    assert not [p for n in starts for _, p in n.live_processes()]
+    starts.clear()
+    monkeypatch.setattr(Node, "start_ray_processes", lambda self: times_out(self, fail_first=1))
+    assert map_tasks(lambda x: 2 * x, [1, 2], cpus=1) == [2, 4]  # the second try starts
+    assert len(starts) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)  # three commands of quick training on two possibly busy cores
 def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray):
     """2 methods × 2 seeds on a local Ray instance of 1 CPU (one run at a time, so the kill lands after the first
     run finished and before the last); started again with 2 CPUs it trains only what is unfinished."""
@@ -123,21 +214,25 @@ def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray)
                             start_new_session=True)
     first = runs / "rl" / "0"
     try:
-        deadline = time.monotonic() + 240
+        deadline = time.monotonic() + 600  # a guard against a hang, sized for two busy cores
         while not (first / "run.json").exists() or not json.loads((first / "run.json").read_text()).get("num_timesteps", 0) >= STEPS:
-            assert proc.poll() is None, (tmp_path / "first.log").read_text()
-            assert time.monotonic() < deadline, "the first run did not finish in 240 s"
+            if proc.poll() is not None:
+                log = (tmp_path / "first.log").read_text()
+                skip_unless_started(subprocess.CompletedProcess(args, proc.returncode, "", log))
+                pytest.fail(log)
+            assert time.monotonic() < deadline, "the first run did not finish in 600 s"
             time.sleep(0.5)
         time.sleep(1.0)  # let the driver land the first run's files
     finally:
         os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the sweep shuts Ray down, checkpoints stay
-        proc.wait(timeout=60)
+        proc.wait(timeout=EXIT_WAIT_S)
     before = digest(first)
     mtimes = {n: (first / n).stat().st_mtime_ns for n in SHIPPED_FILES}
     last = runs / "rl_rho" / "1"
     assert not (last / "run.json").exists() or json.loads((last / "run.json").read_text())["num_timesteps"] < STEPS
 
-    res = subprocess.run(args + ["--cpus", "2"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    res = subprocess.run(args + ["--cpus", "2"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+    skip_unless_started(res)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "| rl | 0 | finished before |" in res.stdout, res.stdout
     for m in ("rl", "rl_rho"):
@@ -167,6 +262,7 @@ def _without_timing(obj):
     return obj
 
 
+@pytest.mark.slow
 def test_evaluate_all_as_ray_tasks_writes_what_one_process_writes(tmp_path, no_stray_ray):
     results = {}
     for how, extra in (("one", []), ("ray", ["--jobs", "2"])):
@@ -177,7 +273,8 @@ def test_evaluate_all_as_ray_tasks_writes_what_one_process_writes(tmp_path, no_s
         env = dict(os.environ, SELFEVO_QUICK="1", SELFEVO_DATA=str(data), PYTHONPATH=str(ROOT))
         res = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate-all", "--methods", "rl", "--episodes",
                               "1", "--trace", "0"] + extra, cwd=tmp_path / how, env=env, capture_output=True,
-                             text=True, timeout=300)
+                             text=True, timeout=600)
+        skip_unless_started(res)
         assert res.returncode == 0, res.stderr
         results[how] = {p.relative_to(data).as_posix(): _without_timing(json.loads(p.read_text()))
                         for p in sorted((data / "results").rglob("*.json"))}
