@@ -32,7 +32,7 @@ import torch
 
 from selfevo_lite import config, manifest, paths, rho
 from selfevo_lite.agents import LEARNED, WRAPPED
-from selfevo_lite.config import ArgumentParser, UserError
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
 from selfevo_lite.evaluation import evaluate, merge_evaluations, shipped_policies
 from selfevo_lite.train_config import parse_set
 
@@ -115,8 +115,8 @@ def cli_rho_ablation(argv: list[str]) -> int:
     p.add_argument("--tag", required=True, help="names the changed RHO in the file name, e.g. ped_yield")
     p.add_argument("--run", default=None,
                    help="a further file-name part, so runs of the same length do not overwrite each other's files")
-    p.add_argument("--episodes", type=int, default=paths.scale(100, 2), help="episodes per training seed")
-    p.add_argument("--seed", type=int, default=1000, help="episode i uses seed + i (the table's: 1000)")
+    p.add_argument("--episodes", type=positive_int, default=paths.scale(100, 2), help="episodes per training seed")
+    p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (the table's: 1000)")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     try:

@@ -189,8 +189,8 @@ class ExportedPolicy(nn.Module):
     def save(self, path: str | Path, extra: dict | None = None) -> Path:
         """Write ``path`` (.pt, state_dict) and ``path.with_suffix('.json')`` (architecture, sha256, extra)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(self.state_dict(), path)
+        with manifest.atomic_path(path) as tmp:
+            torch.save(self.state_dict(), tmp)
         meta = dict(self.meta)
         meta["weights_sha256"] = manifest.sha256_of(path)
         meta.update(extra or {})

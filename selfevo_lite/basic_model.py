@@ -47,7 +47,8 @@ import torch.nn.functional as F
 from tqdm.auto import tqdm
 
 from selfevo_lite import demos, manifest, paths
-from selfevo_lite.config import ArgumentParser, UserError, check, finite, from_dict, output_file
+from selfevo_lite.config import (ArgumentParser, UserError, check, finite, from_dict, non_negative_int, output_file,
+                                 positive_float, positive_int)
 from selfevo_lite.config import asdict as cfg_asdict
 from selfevo_lite.state import EGO_FEATURES
 
@@ -504,9 +505,9 @@ def save_model(result: TrainResult, path: str | Path, command: str, data_path: s
                cfg: TrainConfig, record: bool = True) -> dict:
     """Write ``<path>`` (state_dict) and ``<path>.json``; record both in data/MANIFEST when under data/."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     model = result.model
-    torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, path)
+    with manifest.atomic_path(path) as tmp:
+        torch.save({k: v.detach().cpu().contiguous() for k, v in model.state_dict().items()}, tmp)
     meta = {
         "kind": model.cfg.kind,
         "model_config": cfg_asdict(model.cfg),
@@ -615,13 +616,13 @@ def cli_train_bc(argv: list[str]) -> int:
     p.add_argument("--demos", type=Path, default=demos.DEFAULT_DEMOS, help="demonstration log (.npz)")
     p.add_argument("--out", type=output_file, default=None,
                    help="checkpoint path (default data/models/<basic|mlp>_model.pt; quick mode runs_local/quick_*.pt)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=None,
+    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--steps", type=positive_int, default=None,
                    help=f"gradient steps (default {TrainConfig.max_steps}; quick mode 300)")
     p.add_argument("--quick", action="store_true", help="a few hundred steps (also on with SELFEVO_QUICK=1)")
-    p.add_argument("--threads", type=int, default=TrainConfig.threads,
+    p.add_argument("--threads", type=positive_int, default=TrainConfig.threads,
                    help="torch CPU threads (1 is fastest when other jobs share the 2 cores)")
-    p.add_argument("--horizon", type=float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
+    p.add_argument("--horizon", type=positive_float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
     p.add_argument("--neutral-features", default="",
                    help="comma-separated ego features hidden from the model, or 'action_history' for "
                         + ",".join(ACTION_HISTORY))

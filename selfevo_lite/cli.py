@@ -6,7 +6,9 @@ stays fast (it imports neither highway-env nor torch).
 
 Bad user input (a bad value, a missing or damaged file) raises
 :class:`selfevo_lite.config.UserError`; :func:`main` prints it as one line, ``error: <message>``, on
-stderr and returns 2. Any other exception is a bug and keeps its traceback.
+stderr and returns 2. Ctrl-C stops a command with one line and status 130 (files are written whole or not
+at all, :func:`selfevo_lite.manifest.write_atomic`; the resumable commands continue where they stopped).
+Any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import importlib
 import sys
 
 from selfevo_lite import __version__, manifest, paths
-from selfevo_lite.config import UserError
+from selfevo_lite.config import ArgumentParser, UserError
 
 #: command -> ("module:function", one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -47,7 +49,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 def cli_paths(argv: list[str]) -> int:
     """Print the data locations and quick mode."""
-    argparse.ArgumentParser(prog="python -m selfevo_lite paths", description=cli_paths.__doc__).parse_args(argv)
+    ArgumentParser(prog="python -m selfevo_lite paths", description=cli_paths.__doc__).parse_args(argv)
     for name in ("ROOT", "DATA", "DEMOS", "MODELS", "RUNS", "RESULTS", "MANIFEST"):
         print(f"{name:9s} {getattr(paths, name)}")
     print(f"quick     {paths.quick()}")
@@ -56,7 +58,7 @@ def cli_paths(argv: list[str]) -> int:
 
 def cli_verify_data(argv: list[str]) -> int:
     """Check data/ against data/MANIFEST; exit 1 and list the problems if any."""
-    argparse.ArgumentParser(prog="python -m selfevo_lite verify-data", description=cli_verify_data.__doc__).parse_args(argv)
+    ArgumentParser(prog="python -m selfevo_lite verify-data", description=cli_verify_data.__doc__).parse_args(argv)
     problems = manifest.verify()
     for p in problems:
         print(p)
@@ -66,7 +68,7 @@ def cli_verify_data(argv: list[str]) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="python -m selfevo_lite",
         description="selfevo-lite: reproduce Yang et al.'s safety-oriented self-learning driving method.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -76,14 +78,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--version", action="version", version=f"selfevo-lite {__version__}")
     parser.add_argument("command", nargs="?", choices=sorted(COMMANDS), metavar="command")
     parser.add_argument("args", nargs=argparse.REMAINDER)
-    ns = parser.parse_args(argv[:1] if argv and not argv[0].startswith("-") else argv)
-    if ns.command is None:
-        parser.print_help()
-        return 0
-    target, _ = COMMANDS[ns.command]
-    mod, fn = target.split(":")
+    command = None
     try:
+        ns = parser.parse_args(argv[:1] if argv and not argv[0].startswith("-") else argv)
+        if ns.command is None:
+            parser.print_help()
+            return 0
+        command = ns.command
+        mod, fn = COMMANDS[command][0].split(":")
         return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)
     except UserError as exc:
         print("error: " + " ".join(str(exc).split()), file=sys.stderr)  # one line, whatever the message holds
         return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: {command or 'python -m selfevo_lite'} stopped; the files it had finished are "
+              "complete, the one it was writing was not written", file=sys.stderr)
+        return 130

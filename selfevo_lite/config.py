@@ -80,14 +80,39 @@ def non_negative_int(text: str) -> int:
 
 def positive_int(text: str) -> int:
     """argparse ``type`` of a size that must be at least one (workers, a target step count): an int >= 1."""
-    v = non_negative_int(text)
+    try:
+        v = non_negative_int(text)
+    except argparse.ArgumentTypeError:
+        v = 0
     if v < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: expected an int >= 1")
     return v
 
 
+def finite_float(text: str) -> float:
+    """argparse ``type`` of a real number (a speed, a weight): finite, not nan or inf."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite number")
+    return v
+
+
+def positive_float(text: str) -> float:
+    """argparse ``type`` of a quantity that must be above zero (seconds between lines, a target speed)."""
+    v = finite_float(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number > 0")
+    return v
+
+
 def _writable_folder(folder: Path) -> None:
-    """Create ``folder`` (and its parents) and write a scratch file into it, or ArgumentTypeError."""
+    """ArgumentTypeError unless ``folder`` can be created (with its parents) and written into; checked by
+    creating it and a scratch file in it, then removing both again, so a command that stops on a later bad
+    value leaves nothing behind (the writers create their folders when they write)."""
+    made = [d for d in (folder, *folder.parents) if not d.exists()]
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder):
@@ -95,6 +120,12 @@ def _writable_folder(folder: Path) -> None:
     except OSError as exc:
         raise argparse.ArgumentTypeError(f"{str(folder)!r}: cannot write into this folder "
                                          f"({exc.strerror or exc})") from None
+    finally:
+        for d in made:  # deepest first
+            try:
+                d.rmdir()
+            except OSError:
+                pass
 
 
 def output_file(text: str) -> Path:
@@ -108,7 +139,8 @@ def output_file(text: str) -> Path:
 
 
 def output_folder(text: str) -> Path:
-    """argparse ``type`` of a folder a command writes into: created if missing, and writable."""
+    """argparse ``type`` of a folder a command writes into (``--out``, ``--run-dir``, ``--runs-root``): it
+    must be creatable and writable, checked before any work starts."""
     path = Path(text)
     _writable_folder(path)
     return path

@@ -17,7 +17,7 @@ import numpy as np
 
 import selfevo_lite.env  # noqa: F401  (registers the env)
 from selfevo_lite import paths
-from selfevo_lite.config import ArgumentParser, check, finite, output_file
+from selfevo_lite.config import ArgumentParser, check, finite, non_negative_int, output_file, positive_int
 from selfevo_lite.demos import FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos
 from selfevo_lite.kinematics import DT_S
 
@@ -239,7 +239,7 @@ def cli_record_demos(argv: list[str]) -> int:
                        epilog="Keyboard: arrows or WASD, R restarts the episode, Esc/Q finishes and saves. "
                               "Then train on your log: python -m selfevo_lite train-bc --demos <out>")
     p.add_argument("--device", choices=("keyboard", "joystick"), default="keyboard")
-    p.add_argument("--joystick-index", type=int, default=0)
+    p.add_argument("--joystick-index", type=non_negative_int, default=0)
     p.add_argument("--steer-axis", type=int, default=InputMapping.steer_axis)
     p.add_argument("--throttle-axis", type=int, default=InputMapping.throttle_axis)
     p.add_argument("--brake-axis", type=int, default=InputMapping.brake_axis,
@@ -248,12 +248,12 @@ def cli_record_demos(argv: list[str]) -> int:
     p.add_argument("--steer-gain", type=float, default=InputMapping.steer_gain)
     p.add_argument("--pedal-released", type=float, default=InputMapping.pedal_released)
     p.add_argument("--pedal-pressed", type=float, default=InputMapping.pedal_pressed)
-    p.add_argument("--episodes", type=int, default=3)
-    p.add_argument("--seed", type=int, default=1000, help="episode i uses env seed seed + i")
+    p.add_argument("--episodes", type=positive_int, default=3)
+    p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses env seed seed + i")
     p.add_argument("--out", type=output_file, default=None, help="output .npz (default runs_local/human_demos_<time>.npz)")
     p.add_argument("--keep-crashes", action="store_true", help="keep episodes that end in a collision")
     p.add_argument("--no-realtime", action="store_true", help="do not pace at 10 Hz")
-    p.add_argument("--max-steps", type=int, default=None)
+    p.add_argument("--max-steps", type=positive_int, default=None)
     p.add_argument("--list-joysticks", action="store_true", help="print the connected joysticks and their axes")
     a = p.parse_args(argv)
     if a.list_joysticks:

@@ -87,6 +87,7 @@ def cli_architecture(argv: list[str]) -> int:
     p.add_argument("--out", default="architecture.png", type=output_file, help="output PNG path (default: %(default)s)")
     ns = p.parse_args(argv)
     fig = draw_architecture()
+    ns.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(ns.out, dpi=120)
     print(ns.out)
     return 0

@@ -152,10 +152,10 @@ class EpisodeLog:
     def save(self, path: str | Path) -> Path:
         """Write gzip JSON (deterministic bytes for the same content)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
         data = json.dumps(_round(self.to_dict()), sort_keys=True, separators=(",", ":")).encode()
-        with open(path, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0, filename="") as gz:
-            gz.write(data)
+        with manifest.atomic_path(path) as tmp:
+            with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0, filename="") as gz:
+                gz.write(data)
         return path
 
     @classmethod

@@ -574,6 +574,10 @@ def cli_evaluate(argv: list[str]) -> int:
         p.error("--env and --scenario exclude each other (a chapter-7 scenario sets its own env)")
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     rho_cfg = None if a.rho is None else parse_set(a.rho, "--rho")
+    if rho_cfg is not None and a.method:
+        if a.method not in agents.WRAPPED:
+            p.error(f"--rho: {a.method} drives without an RHO; --rho is for {', '.join(agents.WRAPPED)}")
+        agents.rho_config(a.method, rho_cfg)  # an unknown key or a bad value: one line, before any work
     res = None
     if a.merge:
         first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
@@ -584,10 +588,16 @@ def cli_evaluate(argv: list[str]) -> int:
         p.error("--method is required (unless --merge)")
     pols = None
     if a.policy:
+        if a.method not in agents.LEARNED:
+            p.error(f"--policy: {a.method} has no trained policy; --policy is for {', '.join(agents.LEARNED)}")
         pols = []
         for i, path in enumerate(a.policy):
             path = Path(path).resolve()
-            pols.append((int(agents.ExportedPolicy.load(path).meta.get("seed", i)), path))
+            meta = agents.ExportedPolicy.load(path).meta
+            if meta.get("method") != a.method:
+                raise UserError(f"--policy {_cli_path(path)}: a policy of {meta.get('method')!r}, not of --method "
+                                f"{a.method} (its JSON's 'method')")
+            pols.append((int(meta.get("seed", i)), path))
     if res is None and a.scenario:
         res = evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, rho=rho_cfg,
                                 trace_episodes=a.trace, progress=not a.no_progress, command=cmd,

@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 
 import selfevo_lite.env  # noqa: F401  (registers the env)
 from selfevo_lite import manifest, paths
-from selfevo_lite.config import ArgumentParser, output_file
+from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
 from selfevo_lite.demos import (DEFAULT_DEMOS, DEFAULT_HORIZON_S, FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos,
                                 summarise)
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S
@@ -319,16 +319,14 @@ model predicts the optimiser's terminal target); records whose window runs past 
 def cli_make_demos(argv: list[str]) -> int:
     """Drive the scripted careful expert and write the demonstration log + data card."""
     p = ArgumentParser(prog="python -m selfevo_lite make-demos", description=cli_make_demos.__doc__)
-    p.add_argument("--episodes", type=int, default=None, help="episodes to keep (default 40; quick mode 2)")
-    p.add_argument("--seed", type=int, default=0, help="attempt j uses env seed seed + j")
+    p.add_argument("--episodes", type=positive_int, default=None, help="episodes to keep (default 40; quick mode 2)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="attempt j uses env seed seed + j")
     p.add_argument("--out", type=output_file, default=None,
                    help="output .npz (default data/demos/expert_demos.npz; quick mode runs_local/quick_demos.npz)")
     p.add_argument("--no-record", action="store_true", help="do not write the data/MANIFEST line")
     p.add_argument("--no-progress", action="store_true")
     a = p.parse_args(argv)
     n = a.episodes if a.episodes is not None else paths.scale(40, 2)
-    if n < 1:
-        p.error(f"--episodes = {n}: expected >= 1")
     out = a.out or (paths.ROOT / "runs_local" / "quick_demos.npz" if paths.quick() else DEFAULT_DEMOS)
     cmd = " ".join(["python -m selfevo_lite make-demos"] + list(argv))
     log = generate_expert_demos(n, seed=a.seed, progress=not a.no_progress, command=cmd)

@@ -37,12 +37,13 @@ def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
     written = []
     for name, fn in FIGURES.items():
         fig = fn(runs, res)
-        fig.savefig(figdir / name, dpi=110, metadata={"Software": None})
+        with manifest.atomic_path(figdir / name) as tmp:
+            fig.savefig(tmp, dpi=110, metadata={"Software": None})
         plt.close(fig)
         written.append(figdir / name)
     written += chapter7_figures(figdir)
     md, data = results_table(res, runs)
-    (out_dir / "results.md").write_text(md)
+    manifest.write_atomic(out_dir / "results.md", md.encode())
     manifest.dump_json(data, out_dir / "results.json")
     written += [out_dir / "results.md", out_dir / "results.json"]
     if record:

@@ -7,6 +7,9 @@ Line format (whitespace separated, the command is the rest of the line)::
 :func:`record` (re)writes the line of one file; :func:`verify` checks every listed file and returns
 the problems; :func:`sha256_of` hashes a file; :func:`provenance` gives the git revision and library
 versions to store beside a result.
+
+Files are written whole or not at all (:func:`atomic_path`, :func:`write_atomic`): a command stopped
+half-way (Ctrl-C) leaves the previous file, never a truncated one.
 """
 
 from __future__ import annotations
@@ -18,11 +21,36 @@ import os
 import platform
 import subprocess
 import sys
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
+from typing import Iterator
 
 from selfevo_lite import paths
 from selfevo_lite.config import UserError
+
+
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a path of the same name in a temporary folder beside ``path`` to write to (the same name, as
+    some formats store it: torch's archives do); when the block ends normally the file replaces ``path``,
+    when it raises (Ctrl-C included) it is removed, so ``path`` is whole or unchanged."""
+    path = Path(path)
+    folder = path.parent / f".{path.name}.{os.getpid()}.tmp"
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / path.name
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        folder.rmdir()
+
+
+def write_atomic(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through :func:`atomic_path`: the file is whole or unchanged."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def sha256_of(path: str | Path) -> str:
@@ -92,8 +120,7 @@ def land(path: str | Path, data: bytes, command: str) -> None:
     exactly those bytes, and list it in data/MANIFEST with ``command`` when it lies under data/."""
     path = Path(path)
     if not path.exists() or path.read_bytes() != data:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
+        write_atomic(path, data)
     record_if_shipped(path, command)
 
 
@@ -165,6 +192,5 @@ def read_json(path: str | Path, what: str, keys: tuple[str, ...] = (),
 
 
 def dump_json(obj, path: str | Path) -> None:
-    """Write ``obj`` as indented JSON (sorted keys) with a trailing newline."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    """Write ``obj`` as indented JSON (sorted keys) with a trailing newline (whole or not at all)."""
+    write_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())

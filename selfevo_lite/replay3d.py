@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from selfevo_lite.config import ArgumentParser, output_file
+from selfevo_lite.config import ArgumentParser, output_file, positive_int
 from selfevo_lite.episode_log import EpisodeLog
 from selfevo_lite.figstyle import rgb_int
 
@@ -411,7 +411,7 @@ def cli_replay3d(argv: list[str]) -> int:
     p = ArgumentParser(prog="python -m selfevo_lite replay3d", description=cli_replay3d.__doc__)
     p.add_argument("episode", help="an episode log (data/episodes/*.json.gz, from 'record-episodes')")
     p.add_argument("--out", required=True, type=output_file, help="output .html path")
-    p.add_argument("--stride", type=int, default=2, help="keyframe every N frames of 0.1 s")
+    p.add_argument("--stride", type=positive_int, default=2, help="keyframe every N frames of 0.1 s")
     a = p.parse_args(argv)
     path = write_replay(EpisodeLog.load(a.episode), a.out, stride=a.stride)
     print(f"{path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, no network needed")

@@ -39,13 +39,13 @@ from typing import Callable
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LEARNED
-from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder, positive_float, positive_int
 from selfevo_lite.env_config import ENV_VARIANTS
 from selfevo_lite.raytasks import connect, shutdown
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PRESET_HELP, PRESETS, check_preset,
                                        load_train_config, parse_set, quick_overrides, with_env_variant)
-from selfevo_lite.training import (LOCAL_RUNS, SHIPPED_FILES, Trainer, read_checkpoint_state, run_decisions,
-                                   segment_timing)
+from selfevo_lite.training import (LOCAL_RUNS, SHIPPED_FILES, Trainer, check_run_config, read_checkpoint_state,
+                                   run_decisions, segment_timing)
 
 @dataclass(frozen=True)
 class RunSpec:
@@ -134,15 +134,23 @@ def run_state(spec: RunSpec) -> RunState:
     return RunState(decisions, shipped, rate, finished)
 
 
+def run_config(spec: RunSpec):
+    """The :class:`~selfevo_lite.train_config.TrainConfig` ``spec`` trains with (quick mode shrinks it);
+    a bad ``--set`` key or value raises :class:`UserError`, also one the env or RHO would reject."""
+    ov = dict(quick_overrides() if paths.quick() else {})
+    ov.update(spec.overrides)
+    ov.update(total_steps=spec.steps, torch_threads=1)
+    cfg = load_train_config(spec.method, preset=spec.preset, **ov)
+    check_run_config(cfg)
+    return cfg
+
+
 def _train_task(spec: RunSpec) -> dict:
     """Body of one Ray task: train or resume ``spec`` on one CPU; returns run.json's dict and the shipped files."""
     import torch  # already imported by the trainer's modules; here to pin the thread count first
 
     torch.set_num_threads(1)
-    ov = dict(quick_overrides() if paths.quick() else {})
-    ov.update(spec.overrides)
-    ov.update(total_steps=spec.steps, torch_threads=1)
-    cfg = load_train_config(spec.method, preset=spec.preset, **ov)
+    cfg = run_config(spec)
     trainer = Trainer(cfg, spec.seed, run_dir=spec.run_dir, ckpt_dir=spec.ckpt_dir, command=spec.command,
                       record_manifest=False, progress=False)
     info = trainer.run(resume=True)
@@ -183,6 +191,8 @@ def sweep(specs: list[RunSpec], address: str | None = None, cpus: int | None = N
     """
     rows: dict[tuple[str, int], dict] = {}  # (method, seed) -> summary row
     todo = []
+    for spec in specs:
+        run_config(spec)  # every run's settings checked before Ray starts
     for spec in specs:
         st = run_state(spec)
         if st.finished:
@@ -252,21 +262,20 @@ def cli_sweep(argv: list[str]) -> int:
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
                    help=ENV_HELP)
-    p.add_argument("--runs-root", default=None, help="shipped outputs (default data/runs)")
-    p.add_argument("--ckpt-root", default=None, help="checkpoints (default $SELFEVO_CKPT or runs_local/)")
-    p.add_argument("--poll", type=float, default=60.0, help="seconds between progress lines (default %(default)s)")
+    p.add_argument("--runs-root", default=None, type=output_folder, help="shipped outputs (default data/runs)")
+    p.add_argument("--ckpt-root", default=None, type=output_folder,
+                   help="checkpoints (default $SELFEVO_CKPT or runs_local/)")
+    p.add_argument("--poll", type=positive_float, default=60.0, help="seconds between progress lines (default %(default)s)")
     p.add_argument("--allow-dirty", action="store_true",
                    help="train although tracked code has uncommitted changes (run.json then records '<rev>-dirty')")
     a = p.parse_args(argv)
     if a.steps is None:
         a.steps = paths.scale(BOOK_STEPS, quick_overrides()["total_steps"])
-    if a.poll <= 0:
-        p.error(f"--poll {a.poll}: expected seconds > 0")
     if manifest.git_revision().endswith("-dirty") and not a.allow_dirty:
         raise UserError("tracked code has uncommitted changes: commit them first (each run.json records the git "
                         "revision that trained it) or pass --allow-dirty")
-    specs = plan(a.methods, a.seeds, a.steps, a.runs_root and Path(a.runs_root), a.ckpt_root and Path(a.ckpt_root),
-                 with_env_variant(parse_set(a.set), a.env), a.preset)
+    specs = plan(a.methods, a.seeds, a.steps, a.runs_root, a.ckpt_root, with_env_variant(parse_set(a.set), a.env),
+                 a.preset)
     rows = sweep(specs, a.address, a.cpus, a.poll, out=lambda s: print(f"[sweep {time.strftime('%H:%M:%S')}] {s}",
                                                                        flush=True))
     print(summary_table(rows))

@@ -88,6 +88,8 @@ def cli_train_status(argv: list[str]) -> int:
     p.add_argument("--workers", type=positive_int, default=2, help="runs trained at once, for the estimate")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     a = p.parse_args(argv)
+    if a.root is not None and not Path(a.root).is_dir():
+        p.error(f"--root {a.root}: not a folder; expected the checkpoint root a sweep or train wrote (runs_local/)")
     st = train_status(a.root, a.methods, a.seeds, a.target, a.workers)
     if a.json:
         print(json.dumps(st, indent=1))

@@ -51,8 +51,8 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.basic_model import load_basic_model
-from selfevo_lite.config import ArgumentParser, UserError, asdict, non_negative_int, positive_int
-from selfevo_lite.env_config import ENV_VARIANTS
+from selfevo_lite.config import ArgumentParser, UserError, asdict, from_dict, non_negative_int, output_folder, positive_int
+from selfevo_lite.env_config import ENV_VARIANTS, EnvConfig
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.mixing import DECISION_KEY, Decision
@@ -585,6 +585,17 @@ def train(method: str, steps: int | None = None, seed: int = 0, config: str | Pa
     return Trainer(cfg, seed, **kw).run(resume=resume, fresh=fresh)
 
 
+def check_run_config(cfg: TrainConfig) -> None:
+    """Raise :class:`UserError` on what a run would reject only once it builds its env: an unknown or bad key
+    of the ``env`` block or of the ``rho`` block, or a ``rho`` block for a method that drives without an RHO
+    (it would be ignored)."""
+    from_dict(EnvConfig, cfg.env)
+    if cfg.rho and cfg.method not in agents.WRAPPED:
+        raise UserError(f"rho = {cfg.rho}: {cfg.method} trains without an RHO; a rho block is for "
+                        f"{', '.join(m for m in agents.LEARNED if m in agents.WRAPPED)} (train {cfg.method} apart)")
+    agents.rho_config(cfg.method, cfg.rho)
+
+
 # --------------------------------------------------------------------------------------------------
 # CLI
 def cli_train(argv: list[str]) -> int:
@@ -597,8 +608,10 @@ def cli_train(argv: list[str]) -> int:
     p.add_argument("--config", default=None, help="YAML TrainConfig (default selfevo_lite/configs/<method>.yaml)")
     p.add_argument("--resume", action="store_true", help="continue the checkpoint in --ckpt-dir if any")
     p.add_argument("--fresh", action="store_true", help="delete an existing checkpoint and start over")
-    p.add_argument("--run-dir", default=None, help="shipped outputs (default data/runs/<method>/<seed>)")
-    p.add_argument("--ckpt-dir", default=None, help="checkpoints (default runs_local/<method>/<seed>/ckpt)")
+    p.add_argument("--run-dir", default=None, type=output_folder,
+                   help="shipped outputs (default data/runs/<method>/<seed>; quick mode runs_local/quick/...)")
+    p.add_argument("--ckpt-dir", default=None, type=output_folder,
+                   help="checkpoints (default runs_local/<method>/<seed>/ckpt)")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="TrainConfig overrides, e.g. eval_every=2000")
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
@@ -607,6 +620,8 @@ def cli_train(argv: list[str]) -> int:
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
     overrides = with_env_variant(parse_set(a.set), a.env)
+    ov = dict(quick_overrides() if paths.quick() else {}, **overrides)
+    check_run_config(load_train_config(a.method, a.config, a.preset, **ov))  # before the first decision
     info = train(a.method, a.steps, a.seed, a.config, resume=a.resume, fresh=a.fresh, overrides=overrides,
                  preset=a.preset, run_dir=a.run_dir, ckpt_dir=a.ckpt_dir, command=cmd, progress=not a.no_progress)
     t = info["timing"]

@@ -264,12 +264,17 @@ def test_an_unwritable_output_is_refused_before_any_work(argv, capsys):
     assert len(err) == 1 and err[0].startswith("error: ") and "cannot write into this folder" in err[0], err
 
 
-def test_output_path_types_create_the_folder_and_reject_a_folder_as_file(tmp_path):
+def test_output_path_types_check_the_folder_and_leave_nothing_behind(tmp_path):
     import argparse
 
-    out = config.output_file(str(tmp_path / "new" / "x.json"))
-    assert out == tmp_path / "new" / "x.json" and out.parent.is_dir() and not out.exists()
-    assert list(out.parent.iterdir()) == []  # the write check leaves nothing behind
+    out = config.output_file(str(tmp_path / "new" / "deeper" / "x.json"))
+    assert out == tmp_path / "new" / "deeper" / "x.json" and list(tmp_path.iterdir()) == []  # made, written, removed
     with pytest.raises(argparse.ArgumentTypeError, match="is a folder"):
         config.output_file(str(tmp_path))
-    assert config.output_folder(str(tmp_path / "figs")).is_dir()
+    assert config.output_folder(str(tmp_path / "figs")) == tmp_path / "figs" and list(tmp_path.iterdir()) == []
+    (tmp_path / "kept").mkdir()
+    config.output_folder(str(tmp_path / "kept"))
+    assert (tmp_path / "kept").is_dir() and list((tmp_path / "kept").iterdir()) == []  # a folder that was there stays
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(argparse.ArgumentTypeError, match="cannot write into this folder"):
+        config.output_folder(str(tmp_path / "file" / "below"))

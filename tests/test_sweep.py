@@ -148,6 +148,35 @@ def test_a_shipped_run_without_its_checkpoint_is_not_retrained_from_zero(tmp_pat
     assert sweep([spec])[0]["status"] == "finished before"  # nothing to train: Ray is not even started
 
 
+def test_ctrl_c_in_a_sweep_shuts_ray_down_and_exits_130(tmp_path, monkeypatch, capsys):
+    """Ctrl-C while the sweep waits on its tasks: Ray is shut down, the command prints one line and exits 130."""
+    from selfevo_lite import sweep as sweep_module
+
+    calls = []
+
+    class Interrupted:
+        """Ray as far as the sweep sees it, until Ctrl-C arrives in ray.wait."""
+        exceptions = None
+
+        def remote(self, **_kw):
+            return lambda fn: type("Task", (), {"remote": staticmethod(lambda spec: spec.key)})
+
+        def cluster_resources(self):
+            return {"CPU": 1}
+
+        def wait(self, *_a, **_kw):
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_module, "connect", lambda *_a: calls.append("connect") or Interrupted())
+    monkeypatch.setattr(sweep_module, "shutdown", lambda: calls.append("shutdown"))
+    rc = main(["sweep", "--methods", "rl", "--seeds", "0", "--steps", "10", "--allow-dirty",
+               "--runs-root", str(tmp_path / "runs"), "--ckpt-root", str(tmp_path / "ckpt")])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 130 and calls == ["connect", "shutdown"], (rc, calls)
+    assert len(err) == 1 and err[0].startswith("interrupted: sweep stopped"), err
+    assert not (tmp_path / "runs").exists()
+
+
 @pytest.mark.parametrize("address, message", [
     ("nonsense", "expected 'auto' or HOST:PORT"),
     ("127.0.0.1:1", "no Ray head node answers there"),
@@ -225,7 +254,9 @@ def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray)
         time.sleep(1.0)  # let the driver land the first run's files
     finally:
         os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the sweep shuts Ray down, checkpoints stay
-        proc.wait(timeout=EXIT_WAIT_S)
+        rc = proc.wait(timeout=EXIT_WAIT_S)
+    said = (tmp_path / "first.log").read_text().splitlines()
+    assert rc == 130 and any(line.startswith("interrupted: sweep stopped") for line in said), (rc, said[-20:])
     before = digest(first)
     mtimes = {n: (first / n).stat().st_mtime_ns for n in SHIPPED_FILES}
     last = runs / "rl_rho" / "1"

@@ -384,8 +384,7 @@ def cli_rho_bench(argv: list[str]) -> int:
     res["provenance"] = manifest.provenance(cmd, ns.seed)
     print(json.dumps(short(res), indent=2, sort_keys=True))
     out = Path(ns.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(res, indent=2, sort_keys=True) + "\n")
+    manifest.dump_json(res, out)
     if out.resolve().is_relative_to(paths.DATA.resolve()):
         manifest.record(out, cmd)
     return 0

@@ -1,0 +1,39 @@
+"""Helpers of the command-line tests: run a command that must refuse, and check that it refused before any work."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from selfevo_lite import evaluation, sweep, training
+from selfevo_lite.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "data"
+
+
+def data_files() -> dict[str, tuple[int, int]]:
+    """(size, mtime) of every file in data/: what a refused command must leave as it was."""
+    return {p.relative_to(DATA).as_posix(): (p.stat().st_size, p.stat().st_mtime_ns)
+            for p in DATA.rglob("*") if p.is_file()}
+
+
+@pytest.fixture()
+def no_work(monkeypatch):
+    """Fail the test if a command gets as far as evaluating, training or starting Ray."""
+    def started(*_a, **_k):
+        raise AssertionError("the command started its work before refusing its input")
+    monkeypatch.setattr(evaluation, "evaluate", started)
+    monkeypatch.setattr(evaluation, "evaluate_scenario", started)
+    monkeypatch.setattr(training, "train", started)
+    monkeypatch.setattr(training.Trainer, "run", started)
+    monkeypatch.setattr(sweep, "connect", started)
+
+
+def refused(argv: list[str], capsys) -> str:
+    """Run ``argv``; check exit 2 and one ``error:`` line on stderr; return that line."""
+    rc = main(argv)
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 2 and len(err) == 1 and err[0].startswith("error: "), (rc, err)
+    return err[0]
