@@ -118,7 +118,9 @@ def cli_rho_ablation(argv: list[str]) -> int:
     p.add_argument("--episodes", type=positive_int, default=paths.scale(100, 2), help="episodes per training seed")
     p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (the table's: 1000)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(paths.RESULTS / "ablation", a.force, "output", "copy data/ and point SELFEVO_DATA at the copy")
     try:
         overrides = parse_rho_overrides(a.rho)
     except ValueError as exc:
@@ -202,7 +204,10 @@ def cli_crash_rerun(argv: list[str]) -> int:
     p.add_argument("--method", default="proposed", choices=RHO_POLICIES)
     p.add_argument("--rho", nargs="+", action="append", default=[], metavar="KEY=VALUE",
                    help="one variant: RHOConfig overrides on the defaults; repeat --rho for more variants")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(paths.RESULTS / f"crash_rerun_{a.method}.json", a.force, "output",
+                             "copy data/ and point SELFEVO_DATA at the copy")
     try:
         variants = [parse_rho_overrides(words) for words in a.rho]
     except ValueError as exc:

@@ -627,6 +627,7 @@ def cli_train_bc(argv: list[str]) -> int:
                    help="comma-separated ego features hidden from the model, or 'action_history' for "
                         + ",".join(ACTION_HISTORY))
     p.add_argument("--no-record", action="store_true", help="do not write data/MANIFEST lines")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
     quick = a.quick or paths.quick()
     steps = a.steps or (300 if quick else TrainConfig.max_steps)
@@ -634,6 +635,7 @@ def cli_train_bc(argv: list[str]) -> int:
                       eval_every=50 if quick else TrainConfig.eval_every)
     out = a.out or (paths.ROOT / "runs_local" / f"quick_{DEFAULT_PATHS[a.model].name}" if quick
                     else DEFAULT_PATHS[a.model])
+    manifest.refuse_unforced(out, a.force, "--out" if a.out else "output", f"e.g. --out runs_local/{Path(out).name}")
     log = demos.load_demos(a.demos)
     cmd = "python -m selfevo_lite train-bc " + " ".join(argv)
     neutral = ACTION_HISTORY if a.neutral_features == "action_history" else \

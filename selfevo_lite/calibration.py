@@ -121,7 +121,9 @@ def cli_calibrate_env(argv: list[str]) -> int:
     p.add_argument("--chunk", type=positive_int, default=None, metavar="N",
                    help="with --jobs: episodes per task (default: all episodes of one driver and variant)")
     p.add_argument("--json", default=str(paths.RESULTS / "calibration.json"), type=output_file, help="output path")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(a.json, a.force, "--json", "e.g. --json runs_local/calibration.json")
     if a.seed + a.episodes > EVAL_SEED_LIMIT:
         p.error(f"--seed {a.seed}: evaluation seeds must lie below {EVAL_SEED_LIMIT}")
     cmd = "python -m selfevo_lite calibrate-env " + " ".join(argv)

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 
 import selfevo_lite.env  # noqa: F401  (registers the env)
-from selfevo_lite import paths
+from selfevo_lite import manifest, paths
 from selfevo_lite.config import ArgumentParser, check, finite, non_negative_int, output_file, positive_int
 from selfevo_lite.demos import FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos
 from selfevo_lite.kinematics import DT_S
@@ -255,7 +255,10 @@ def cli_record_demos(argv: list[str]) -> int:
     p.add_argument("--no-realtime", action="store_true", help="do not pace at 10 Hz")
     p.add_argument("--max-steps", type=positive_int, default=None)
     p.add_argument("--list-joysticks", action="store_true", help="print the connected joysticks and their axes")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    if a.out is not None:
+        manifest.refuse_unforced(a.out, a.force, "--out", f"e.g. --out runs_local/{a.out.name}")
     if a.list_joysticks:
         import pygame  # optional dependency, only needed to record
 

@@ -534,8 +534,10 @@ def cli_record_episodes(argv: list[str]) -> int:
                    help="learned methods: use data/runs/<method>/<policy-seed>/policy.pt (default: the lowest shipped seed)")
     p.add_argument("--out", default=None, type=output_folder, help="folder (default data/episodes)")
     p.add_argument("--skip-missing", action="store_true", help="skip learned methods without a shipped policy")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
     folder = Path(a.out) if a.out else EPISODES
+    manifest.refuse_unforced(folder, a.force, "--out" if a.out else "output", "e.g. --out runs_local/episodes")
     for method in a.methods:
         policy = None
         if method in LEARNED:

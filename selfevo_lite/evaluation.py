@@ -567,11 +567,13 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--rho-on-trained", action="store_true",
                    help="apply the --rho overrides to each policy's own RHO instead of the RHOConfig defaults "
                         "(e.g. --rho static_detour=false --rho-on-trained: the trained RHO without the detour)")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
     if a.rho_on_trained and not a.rho:
         p.error("--rho-on-trained needs --rho KEY=VALUE overrides")
     if a.env and a.scenario:
         p.error("--env and --scenario exclude each other (a chapter-7 scenario sets its own env)")
+    manifest.refuse_unforced(a.json, a.force, "--json", f"e.g. --json runs_local/{Path(a.json).name}")
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     rho_cfg = None if a.rho is None else parse_set(a.rho, "--rho")
     if rho_cfg is not None and a.method:
@@ -654,12 +656,15 @@ def cli_evaluate_all(argv: list[str]) -> int:
     p.add_argument("--jobs", type=positive_int, default=1,
                    help="evaluations at once, as Ray tasks on a local Ray instance (default 1: in this process)")
     p.add_argument("--address", default=None, help="run the evaluations on a running Ray cluster ('auto' or HOST:PORT)")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(paths.RESULTS, a.force, "output", "copy data/ and point SELFEVO_DATA at the copy")
     parts_dir = paths.RESULTS / "parts"
     jobs: list[list[str]] = []  # evaluate argv of every evaluation to (re)compute
     merges: list[tuple[str, list[Path]]] = []
     for m in a.methods:
         common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
+        common += ["--force"] if a.force else []
         if m not in agents.LEARNED:
             out = paths.RESULTS / f"eval_{m}.json"
             old = json.loads(out.read_text()) if out.exists() else {}
@@ -693,5 +698,6 @@ def cli_evaluate_all(argv: list[str]) -> int:
             cli_evaluate(j)
     for m, parts in merges:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
         cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
-                                                                     "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")])
+                                                                     "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")]
+                     + (["--force"] if a.force else []))
     return 0

@@ -57,7 +57,10 @@ def cli_figures(argv: list[str]) -> int:
     """Regenerate every figure (data/results/figures/) and the results table (results.md/json)."""
     p = ArgumentParser(prog="python -m selfevo_lite figures", description=cli_figures.__doc__)
     p.add_argument("--out", default=None, type=output_folder, help="output folder (default data/results)")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(a.out or paths.RESULTS, a.force, "--out" if a.out else "output",
+                             "e.g. --out runs_local/results")
     t0 = time.perf_counter()
     files = write_all(Path(a.out) if a.out else None)
     for f in files:

@@ -8,6 +8,8 @@ Line format (whitespace separated, the command is the rest of the line)::
 the problems; :func:`sha256_of` hashes a file; :func:`provenance` gives the git revision and library
 versions to store beside a result.
 
+The shipped files are written only on purpose: a command whose output lies in ``data/`` (:data:`paths.SHIPPED`)
+refuses to start without ``--force`` (:func:`refuse_unforced`, :data:`FORCE_HELP`) and says where to write instead.
 Files are written whole or not at all (:func:`atomic_path`, :func:`write_atomic`): a command stopped
 half-way (Ctrl-C) leaves the previous file, never a truncated one.
 """
@@ -28,6 +30,31 @@ from typing import Iterator
 
 from selfevo_lite import paths
 from selfevo_lite.config import UserError
+
+
+#: the help line of every command's ``--force``
+FORCE_HELP = "write into data/ (the book's shipped files, listed in data/MANIFEST), replacing what is there"
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory when it lies under it (as the user typed it), else absolute."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def refuse_unforced(path: str | Path, force: bool, option: str, elsewhere: str) -> None:
+    """Raise :class:`UserError` when ``path`` (a file or folder a command is about to write) lies in ``data/``
+    (:data:`paths.SHIPPED`; a copy that ``SELFEVO_DATA`` points at is not shipped) and ``force`` is False.
+
+    ``option`` names the argument that chose the path (``--json``, or ``output`` for a fixed one) and
+    ``elsewhere`` says where to write instead (e.g. ``--json runs_local/eval_rule.json``).
+    """
+    if force or not Path(path).resolve().is_relative_to(paths.SHIPPED):
+        return
+    raise UserError(f"{option} {_shown(Path(path))}: lies in data/, the book's shipped files (listed in "
+                    f"data/MANIFEST); write elsewhere ({elsewhere}) or pass --force to replace them")
 
 
 @contextmanager

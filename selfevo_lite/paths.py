@@ -8,6 +8,10 @@ fewer episodes, steps and epochs. Use :func:`scale` to shrink a count.
 | ``ROOT`` | repository root (the folder holding ``selfevo_lite/``) |
 | ``DATA`` | ``ROOT/data``: shipped demos, models, runs, results, ``MANIFEST`` |
 | ``DEMOS`` ``MODELS`` ``RUNS`` ``RESULTS`` | sub-folders of ``DATA`` |
+| ``SHIPPED`` | ``ROOT/data``, the book's shipped files: commands write there only with ``--force`` |
+
+``SELFEVO_DATA`` points ``DATA`` at another folder (a copy of ``data/``, say): commands then read and write
+there, and ``SHIPPED`` stays untouched.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ MODELS: Path = DATA / "models"
 RUNS: Path = DATA / "runs"
 RESULTS: Path = DATA / "results"
 MANIFEST: Path = DATA / "MANIFEST"
+SHIPPED: Path = (ROOT / "data").resolve()
 CHAPTERS: Path = ROOT / "chapters"
 
 

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from selfevo_lite import manifest
 from selfevo_lite.config import ArgumentParser, output_file, positive_int
 from selfevo_lite.episode_log import EpisodeLog
 from selfevo_lite.figstyle import rgb_int
@@ -412,7 +413,9 @@ def cli_replay3d(argv: list[str]) -> int:
     p.add_argument("episode", help="an episode log (data/episodes/*.json.gz, from 'record-episodes')")
     p.add_argument("--out", required=True, type=output_file, help="output .html path")
     p.add_argument("--stride", type=positive_int, default=2, help="keyframe every N frames of 0.1 s")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(a.out, a.force, "--out", f"e.g. --out runs_local/{a.out.name}")
     path = write_replay(EpisodeLog.load(a.episode), a.out, stride=a.stride)
     print(f"{path} ({path.stat().st_size / 1e6:.1f} MB): open it in a browser, no network needed")
     return 0

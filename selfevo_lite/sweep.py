@@ -268,9 +268,12 @@ def cli_sweep(argv: list[str]) -> int:
     p.add_argument("--poll", type=positive_float, default=60.0, help="seconds between progress lines (default %(default)s)")
     p.add_argument("--allow-dirty", action="store_true",
                    help="train although tracked code has uncommitted changes (run.json then records '<rev>-dirty')")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
     if a.steps is None:
         a.steps = paths.scale(BOOK_STEPS, quick_overrides()["total_steps"])
+    manifest.refuse_unforced(a.runs_root or paths.RUNS, a.force, "--runs-root" if a.runs_root else "output",
+                             "e.g. --runs-root runs_local/runs")
     if manifest.git_revision().endswith("-dirty") and not a.allow_dirty:
         raise UserError("tracked code has uncommitted changes: commit them first (each run.json records the git "
                         "revision that trained it) or pass --allow-dirty")

@@ -617,8 +617,14 @@ def cli_train(argv: list[str]) -> int:
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
                    help=ENV_HELP)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
+    if a.run_dir is None and not paths.quick():
+        manifest.refuse_unforced(run_dirs(a.method, a.seed)[0], a.force, "output",
+                                 f"e.g. --run-dir runs_local/{a.method}/{a.seed}")
+    elif a.run_dir is not None:
+        manifest.refuse_unforced(a.run_dir, a.force, "--run-dir", f"e.g. --run-dir runs_local/{a.method}/{a.seed}")
     overrides = with_env_variant(parse_set(a.set), a.env)
     ov = dict(quick_overrides() if paths.quick() else {}, **overrides)
     check_run_config(load_train_config(a.method, a.config, a.preset, **ov))  # before the first decision
@@ -643,7 +649,9 @@ def cli_train_all(argv: list[str]) -> int:
     p.add_argument("--seeds", type=non_negative_int, nargs="+", default=list(BOOK_SEEDS))
     p.add_argument("--preset", default="default", choices=list(PRESETS), help=PRESET_HELP)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(paths.RUNS, a.force, "output", "copy data/ and point SELFEVO_DATA at the copy")
     failures = 0
     preset_arg = "" if a.preset == "default" else f" --preset {a.preset}"
 

@@ -378,7 +378,9 @@ def cli_rho_bench(argv: list[str]) -> int:
     ap.add_argument("--out", default=str(paths.RESULTS / "rho_bench.json"), type=output_file,
                     help="where to write the JSON (default data/results/rho_bench.json; under data/ it is "
                          "also recorded in data/MANIFEST)")
+    ap.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     ns = ap.parse_args(argv)
+    manifest.refuse_unforced(ns.out, ns.force, "--out", "e.g. --out runs_local/rho_bench.json")
     res = run_from_args(ap, ns)
     cmd = " ".join(["python -m selfevo_lite rho-bench", *argv])
     res["provenance"] = manifest.provenance(cmd, ns.seed)

@@ -1,0 +1,63 @@
+"""The shipped files in data/ are written only with --force: without it a command refuses at once, says where
+to write instead and leaves data/ and data/MANIFEST as they were, so verify-data still catches a changed file."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _cli import ROOT, data_files, no_work, refused  # noqa: E402,F401  (no_work: a fixture)
+
+from selfevo_lite import config, manifest, paths  # noqa: E402
+from selfevo_lite.cli import main  # noqa: E402
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["evaluate", "--method", "rule", "--episodes", "1", "--json", "data/results/eval_rule.json"], "--json"),
+    (["evaluate-all", "--methods", "rule"], "output data/results"),
+    (["train", "--method", "rl", "--run-dir", "data/runs/rl/0"], "--run-dir"),
+    (["train-all"], "output data/runs"),
+    (["sweep", "--allow-dirty", "--methods", "rl"], "output data/runs"),
+    (["figures"], "output data/results"),
+    (["calibrate-env", "--episodes", "1"], "--json data/results/calibration.json"),
+    (["make-demos", "--out", "data/demos/expert_demos.npz"], "--out"),
+    (["train-bc", "--out", "data/models/basic_model.pt"], "--out"),
+    (["record-episodes", "--scenario", "real_vehicle_test", "--methods", "rule"], "output data/episodes"),
+    (["rho-bench"], "--out data/results/rho_bench.json"),
+    (["rho-ablation", "--rho", "pedestrian_lookahead=yield", "--tag", "t"], "output data/results/ablation"),
+    (["crash-rerun", "--rho", "pedestrian_lookahead=yield"], "output data/results/crash_rerun_proposed.json"),
+], ids=lambda x: x[0] if isinstance(x, list) else None)
+def test_writing_into_data_needs_force_and_says_where_to_write_instead(argv, option, capsys, monkeypatch, no_work):
+    monkeypatch.chdir(ROOT)
+    before = data_files()
+    line = refused(argv, capsys)
+    assert line.startswith(f"error: {option}") and "lies in data/" in line and "--force" in line, line
+    assert "runs_local/" in line or "SELFEVO_DATA" in line, line  # where to write instead
+    assert data_files() == before
+
+
+def test_force_and_a_copy_of_the_data_are_let_through(tmp_path):
+    shipped = paths.SHIPPED / "results" / "eval_rule.json"
+    with pytest.raises(config.UserError, match="pass --force"):
+        manifest.refuse_unforced(shipped, False, "--json", "e.g. --json runs_local/eval_rule.json")
+    manifest.refuse_unforced(shipped, True, "--json", "")
+    manifest.refuse_unforced(tmp_path / "data" / "results" / "eval_rule.json", False, "--json", "")  # SELFEVO_DATA copy
+
+
+def test_a_refused_write_leaves_the_manifest_able_to_catch_a_changed_file(tmp_path, monkeypatch, capsys):
+    """evaluate without --force does not re-bless a file; a shipped file changed by hand is still reported."""
+    data = tmp_path / "data"
+    (data / "results").mkdir(parents=True)
+    shipped = data / "results" / "eval_rule.json"
+    shipped.write_text('{"method": "rule"}\n')
+    manifest.record(shipped, "python -m selfevo_lite evaluate --method rule", data / "MANIFEST")
+    monkeypatch.setattr(paths, "SHIPPED", data.resolve())
+    monkeypatch.setattr(paths, "MANIFEST", data / "MANIFEST")
+    refused(["evaluate", "--method", "rule", "--episodes", "1", "--json", str(shipped)], capsys)
+    assert manifest.verify(data / "MANIFEST") == []
+    shipped.write_text('{"method": "rule", "edited": true}\n')
+    assert manifest.verify(data / "MANIFEST") == ["results/eval_rule.json: sha256 differs from " + str(data / "MANIFEST")]
+    assert main(["verify-data"]) == 1 and "sha256 differs" in capsys.readouterr().out
