@@ -61,3 +61,19 @@ def test_a_refused_write_leaves_the_manifest_able_to_catch_a_changed_file(tmp_pa
     shipped.write_text('{"method": "rule", "edited": true}\n')
     assert manifest.verify(data / "MANIFEST") == ["results/eval_rule.json: sha256 differs from " + str(data / "MANIFEST")]
     assert main(["verify-data"]) == 1 and "sha256 differs" in capsys.readouterr().out
+
+
+def test_with_force_the_file_is_written_and_its_manifest_line_follows(tmp_path, monkeypatch, capsys):
+    """evaluate --force into the shipped folder writes the result and records its new sha256 and command."""
+    data = tmp_path / "data"
+    (data / "results").mkdir(parents=True)
+    shipped = data / "results" / "eval_rule.json"
+    shipped.write_text('{"method": "rule"}\n')
+    manifest.record(shipped, "python -m selfevo_lite evaluate --method rule", data / "MANIFEST")
+    for name, value in (("SHIPPED", data.resolve()), ("DATA", data.resolve()), ("MANIFEST", data / "MANIFEST")):
+        monkeypatch.setattr(paths, name, value)
+    argv = ["evaluate", "--method", "rule", "--episodes", "1", "--no-progress", "--json", str(shipped), "--force"]
+    assert main(argv) == 0, capsys.readouterr().err
+    line = manifest.read(data / "MANIFEST")["results/eval_rule.json"]
+    assert line["sha256"] == manifest.sha256_of(shipped) and line["command"].endswith("--force")
+    assert manifest.verify(data / "MANIFEST") == [] and '"episodes_total": 1' in shipped.read_text()
