@@ -4,6 +4,8 @@
 #   make book-instructor   the instructor edition: every solution, the answers to the open questions
 #               and the instructor guide (course plan, exercise table, grading commands)
 #   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check
+#   make test-fast   the edit-test loop: every test not marked slow (no notebooks, browser, book builds,
+#               JupyterLab, Ray sweeps, training runs); make test stays the full suite
 #   make lab    open the chapters in JupyterLab (LAB_ARGS="--no-browser --port 8890" passes options on)
 #   make clean  remove build outputs (keeps .venv)
 SHELL := /bin/bash
@@ -19,7 +21,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 ALLOW_ROOT := $(shell [ "$$(id -u)" = 0 ] && echo --allow-root)
 LAB_ARGS ?=
 
-.PHONY: all book book-instructor test lab clean bootstrap chromium
+.PHONY: all book book-instructor test test-fast lab clean bootstrap chromium
 
 all: test
 
@@ -46,6 +48,9 @@ book-instructor: bootstrap
 
 test: bootstrap chromium
 	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 tests
+
+test-fast: bootstrap
+	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 -m "not slow" tests
 
 lab: bootstrap
 	$(BIN)/jupyter lab $(ALLOW_ROOT) $(LAB_ARGS) chapters/

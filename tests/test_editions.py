@@ -171,6 +171,7 @@ def test_no_answer_printed_in_the_student_notebooks():
                 assert not named & forbidden, f"{nb_path.name} prints the source of {named & forbidden}"
 
 
+@pytest.mark.slow
 def test_student_edition_has_no_solution_and_instructor_edition_has_all(editions):
     for src in SOURCES:
         page = f"chapters/{src.stem}.html"
@@ -191,6 +192,7 @@ def test_student_edition_has_no_solution_and_instructor_edition_has_all(editions
                 assert line in teacher, f"instructor {page} lacks solution text: {line!r}"
 
 
+@pytest.mark.slow
 def test_instructor_guide_only_in_the_instructor_edition(editions):
     assert not (editions["student"] / "instructor.html").exists()
     assert "instructor.html" not in (editions["student"] / "index.html").read_text(encoding="utf-8")

@@ -42,6 +42,7 @@ def _contents(port: int, token: str) -> dict | None:
         return None
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("make") is None, reason="needs make")
 def test_make_lab_serves_the_chapters(tmp_path):
     port, token = _free_port(), secrets.token_hex(16)

@@ -61,6 +61,7 @@ def test_notebooks_match_their_sources():
 
 
 @pytest.mark.notebook
+@pytest.mark.slow
 @pytest.mark.parametrize("path", CHAPTERS, ids=[p.stem for p in CHAPTERS])
 def test_notebook_executes_in_quick_mode(path, monkeypatch):
     monkeypatch.setenv("SELFEVO_QUICK", "1")

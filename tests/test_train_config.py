@@ -89,6 +89,7 @@ def test_a_bad_preset_is_one_line_and_exit_2(argv, capsys):
         load_train_config("rl", preset="quick")
 
 
+@pytest.mark.slow
 def test_train_preset_fast_reaches_the_trainer(tmp_path):
     """A tiny ``train --preset fast`` run records the preset's values in run.json (quick mode shrinks the rest)."""
     assert main(["train", "--method", "rl", "--preset", "fast", "--steps", "40", "--run-dir", str(tmp_path / "run"),
@@ -100,6 +101,7 @@ def test_train_preset_fast_reaches_the_trainer(tmp_path):
     assert cfg["train_freq"] == PRESETS["fast"]["train_freq"] != TrainConfig().train_freq
 
 
+@pytest.mark.slow
 def test_train_bench_quick_prints_the_keys():
     """Smoke run of bench/train_bench.py: proposed with both presets and the reference, a few decisions each."""
     res = subprocess.run([sys.executable, "bench/train_bench.py", "--quick", "--methods", "proposed", "--decisions",

@@ -21,6 +21,8 @@ from selfevo_lite.evaluation import cli_evaluate  # noqa: E402
 from selfevo_lite.train_status import cli_train_status, train_status  # noqa: E402
 from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, cli_train, read_csv, run_decisions  # noqa: E402
 
+pytestmark = pytest.mark.slow  # every test here trains SAC (make test-fast leaves them out)
+
 
 @pytest.mark.parametrize("train_freq", [1, 2])
 def test_resume_reproduces_the_uninterrupted_run(tmp_path, train_freq):
