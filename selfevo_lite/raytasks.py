@@ -17,8 +17,9 @@ Every task runs with one BLAS thread, headless pygame and the caller's quick mod
 a local instance run at the priority of the command that started them (Ray's own default is nice 15).
 
 A local instance is given time to start on a busy machine: Ray waits a fixed 30 s for its node to
-register, so a start that times out is cleaned up (every process it spawned stopped and reaped) and tried
-once more (:data:`START_TRIES`); a second failure is one line, :class:`RayStartError`, quoting what Ray said.
+register, so a start that times out is cleaned up (every process it spawned stopped and reaped, the
+raylet's agents, which outlive it, included) and tried once more (:data:`START_TRIES`); a second failure
+is one line, :class:`RayStartError`, quoting what Ray said.
 Workers get :data:`WORKER_REGISTER_TIMEOUT_S` to start (Ray's default, 60 s, is short for two loaded cores).
 """
 
@@ -28,6 +29,8 @@ import os
 import socket
 from typing import Any, Callable, Sequence
 
+import psutil
+
 from selfevo_lite.config import UserError
 
 #: environment variables a task inherits from the command that started it
@@ -36,6 +39,8 @@ TASK_ENV_KEYS = ("SELFEVO_QUICK", "SELFEVO_DATA", "SELFEVO_CKPT", "PYTHONHASHSEE
 START_TRIES = 2
 #: s a local instance's worker process may take to start and register (Ray's default: 60 s)
 WORKER_REGISTER_TIMEOUT_S = 300
+#: s the killed agents of a node that did not start may take to exit
+AGENT_EXIT_WAIT_S = 30
 
 
 class RayStartError(UserError):
@@ -59,9 +64,39 @@ def _stop_half_started(exc: BaseException) -> None:
     while tb is not None:
         node = tb.tb_frame.f_locals.get("self")
         if isinstance(node, Node):
+            raylets = {str(info.process.pid) for info in node.all_processes.get("raylet", [])}
+            below = _children_of(node)  # e.g. the dashboard's modules
             node.kill_all_processes(check_alive=False, allow_graceful=False, wait=True)
+            # the raylet's agents outlive it (re-parented, still starting up on a busy machine)
+            agents = below + [proc for proc in psutil.process_iter() if _raylet_of(proc) in raylets and proc not in below]
+            for proc in agents:
+                try:
+                    proc.kill()
+                except psutil.NoSuchProcess:
+                    pass
+            psutil.wait_procs(agents, timeout=AGENT_EXIT_WAIT_S)
             return
         tb = tb.tb_next
+
+
+def _children_of(node: Any) -> list[psutil.Process]:
+    """Every process below the processes ``node`` started."""
+    out = []
+    for infos in node.all_processes.values():
+        for info in infos:
+            try:
+                out += psutil.Process(info.process.pid).children(recursive=True)
+            except psutil.Error:
+                pass
+    return out
+
+
+def _raylet_of(proc: psutil.Process) -> str | None:
+    """The pid of the raylet that started ``proc`` (its ``RAY_RAYLET_PID``), None for any other process."""
+    try:
+        return proc.environ().get("RAY_RAYLET_PID")
+    except (psutil.Error, OSError):
+        return None
 
 
 def _start_local(ray: Any, cpus: int | None, runtime_env: dict) -> None:

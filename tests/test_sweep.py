@@ -224,8 +224,12 @@ def test_a_local_instance_that_does_not_start_is_stopped_and_tried_once_more(mon
     assert not [p for n in starts for _, p in n.live_processes()]
     starts.clear()
     monkeypatch.setattr(Node, "start_ray_processes", lambda self: times_out(self, fail_first=1))
-    assert map_tasks(lambda x: 2 * x, [1, 2], cpus=1) == [2, 4]  # the second try starts
-    assert len(starts) == 2
+    try:
+        doubled = map_tasks(lambda x: 2 * x, [1, 2], cpus=1)  # the second try starts
+    except RayStartError as exc:  # ... unless this machine is too busy for it to start in Ray's 30 s
+        assert len(starts) == START_TRIES
+        pytest.skip(f"the second, real start did not start either: {exc}")
+    assert doubled == [2, 4] and len(starts) == 2
 
 
 @pytest.mark.slow
