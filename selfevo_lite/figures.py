@@ -37,12 +37,13 @@ def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
     written = []
     for name, fn in FIGURES.items():
         fig = fn(runs, res)
-        fig.savefig(figdir / name, dpi=110, metadata={"Software": None})
+        with manifest.atomic_path(figdir / name) as tmp:
+            fig.savefig(tmp, dpi=110, metadata={"Software": None})
         plt.close(fig)
         written.append(figdir / name)
     written += chapter7_figures(figdir)
     md, data = results_table(res, runs)
-    (out_dir / "results.md").write_text(md)
+    manifest.write_atomic(out_dir / "results.md", md.encode())
     manifest.dump_json(data, out_dir / "results.json")
     written += [out_dir / "results.md", out_dir / "results.json"]
     if record:
@@ -56,7 +57,10 @@ def cli_figures(argv: list[str]) -> int:
     """Regenerate every figure (data/results/figures/) and the results table (results.md/json)."""
     p = ArgumentParser(prog="python -m selfevo_lite figures", description=cli_figures.__doc__)
     p.add_argument("--out", default=None, type=output_folder, help="output folder (default data/results)")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
+    manifest.refuse_unforced(a.out or paths.RESULTS, a.force, "--out" if a.out else "output",
+                             "e.g. --out runs_local/results")
     t0 = time.perf_counter()
     files = write_all(Path(a.out) if a.out else None)
     for f in files:

@@ -7,6 +7,11 @@ Line format (whitespace separated, the command is the rest of the line)::
 :func:`record` (re)writes the line of one file; :func:`verify` checks every listed file and returns
 the problems; :func:`sha256_of` hashes a file; :func:`provenance` gives the git revision and library
 versions to store beside a result.
+
+The shipped files are written only on purpose: a command whose output lies in ``data/`` (:data:`paths.SHIPPED`)
+refuses to start without ``--force`` (:func:`refuse_unforced`, :data:`FORCE_HELP`) and says where to write instead.
+Files are written whole or not at all (:func:`atomic_path`, :func:`write_atomic`): a command stopped
+half-way (Ctrl-C) leaves the previous file, never a truncated one.
 """
 
 from __future__ import annotations
@@ -18,11 +23,61 @@ import os
 import platform
 import subprocess
 import sys
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
+from typing import Iterator
 
 from selfevo_lite import paths
 from selfevo_lite.config import UserError
+
+
+#: the help line of every command's ``--force``
+FORCE_HELP = "write into data/ (the book's shipped files, listed in data/MANIFEST), replacing what is there"
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory when it lies under it (as the user typed it), else absolute."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def refuse_unforced(path: str | Path, force: bool, option: str, elsewhere: str) -> None:
+    """Raise :class:`UserError` when ``path`` (a file or folder a command is about to write) lies in ``data/``
+    (:data:`paths.SHIPPED`; a copy that ``SELFEVO_DATA`` points at is not shipped) and ``force`` is False.
+
+    ``option`` names the argument that chose the path (``--json``, or ``output`` for a fixed one) and
+    ``elsewhere`` says where to write instead (e.g. ``--json runs_local/eval_rule.json``).
+    """
+    if force or not Path(path).resolve().is_relative_to(paths.SHIPPED):
+        return
+    raise UserError(f"{option} {_shown(Path(path))}: lies in data/, the book's shipped files (listed in "
+                    f"data/MANIFEST); write elsewhere ({elsewhere}) or pass --force to replace them")
+
+
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yield a path of the same name in a temporary folder beside ``path`` to write to (the same name, as
+    some formats store it: torch's archives do); when the block ends normally the file replaces ``path``,
+    when it raises (Ctrl-C included) it is removed, so ``path`` is whole or unchanged."""
+    path = Path(path)
+    folder = path.parent / f".{path.name}.{os.getpid()}.tmp"
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / path.name
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        folder.rmdir()
+
+
+def write_atomic(path: str | Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through :func:`atomic_path`: the file is whole or unchanged."""
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def sha256_of(path: str | Path) -> str:
@@ -92,8 +147,7 @@ def land(path: str | Path, data: bytes, command: str) -> None:
     exactly those bytes, and list it in data/MANIFEST with ``command`` when it lies under data/."""
     path = Path(path)
     if not path.exists() or path.read_bytes() != data:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
+        write_atomic(path, data)
     record_if_shipped(path, command)
 
 
@@ -165,6 +219,5 @@ def read_json(path: str | Path, what: str, keys: tuple[str, ...] = (),
 
 
 def dump_json(obj, path: str | Path) -> None:
-    """Write ``obj`` as indented JSON (sorted keys) with a trailing newline."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(obj, indent=2, sort_keys=True) + "\n")
+    """Write ``obj`` as indented JSON (sorted keys) with a trailing newline (whole or not at all)."""
+    write_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
