@@ -680,15 +680,16 @@ for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed
 # D, or walks faster than $v_p$, is outside it, and so are the cars (the RHO predicts them at constant
 # velocity with the merge guard, 5.5b; a car that brakes harder than `obstacle_decel_mps2` or cuts in
 # is not covered). The sensitivity below drives the shipped proposed policy of training seed 0 over the
-# table's first 50 episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --rho
-# pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`). Fifty episodes each are enough to see the
-# speed cost and whether collisions come back, not to separate small rates: 0 collisions in 50 bounds
-# the rate only below 7.1 % (Wilson). The first row is the same policy's first 50 episodes of the 300
-# above, with the defaults D = 15 m and $v_p$ = 2 m/s. A D above the scenario's 15 m assumes more
+# table's first episodes with other D and $v_p$ (`evaluate --policy data/runs/proposed/0/policy.pt --episodes
+# 30 --rho pedestrian_no_step_out_m=... pedestrian_speed_max_mps=...`). That many episodes are enough to
+# see the speed cost and whether collisions come back, not to separate small rates (the cell prints
+# how far 0 collisions in them bound the rate). The first row is the same policy's same episodes out of
+# the 300 above, with the defaults D = 15 m and $v_p$ = 2 m/s. A D above the scenario's 15 m assumes more
 # than its pedestrians keep to; a smaller D or a larger $v_p$ costs speed.
 
 # %%
 S0 = json.loads((R / "ablation" / "sensitivity" / "proposed_s0_d0.json").read_text())["episodes_total"]
+print(f"{S0} episodes per row: 0 collisions in {S0} bound the rate below {100 * stats.wilson(0, S0)[1]:.1f} % (Wilson 95 %)")
 rate_line("seed 0, D = 15 m, v_p = 2 m/s (the defaults)", R / "ablation" / "proposed_200k_reachable.json",
           train_seed=0, first=S0)
 for stem, label in (("d0", "D = 0 m"), ("d5", "D = 5 m"), ("d10", "D = 10 m"), ("d20", "D = 20 m"),
