@@ -675,7 +675,30 @@ for name, f in (("proposed, trained RHO (the table)", R / "ablation" / "proposed
                 ("adversarial: BC+RHO, reachable sets", R / "adversarial" / "bc_rho_reachable.json")):
     rate_line(name, f)
 
+
+def mean_speed(f):
+    return np.mean([e["avg_speed"] for e in json.loads(f.read_text())["episode_records"]])
+
+
+print()
+for name, before, after in (("proposed", "proposed_200k_trained_rho", "proposed_200k_reachable"),
+                            ("RL+RHO", "rl_rho_200k_trained_rho", "rl_rho_200k_reachable"),
+                            ("BC+RHO", "calibrated_bc_rho_nohistory", "bc_rho_reachable")):
+    v0, v1 = mean_speed(R / "ablation" / f"{before}.json"), mean_speed(R / "ablation" / f"{after}.json")
+    print(f"the layer's price in speed, {name:8s}: {v0:5.2f} → {v1:5.2f} m/s ({100 * (v1 / v0 - 1):+.0f} %)")
+
 # %% [markdown]
+# **What the lines say.** With the layer no RHO method hits a pedestrian in the table's episodes, on the
+# fresh ones or in the adversarial variant, where the RHO the policies were trained with does; every one
+# of the table's collided episodes arrives when it is driven again. The layer is the only change: the
+# policies, the pedestrians, the counting and the seeds are the table's. The price is speed. The policies
+# were trained with the constant-velocity RHO and ask for the speeds they learned there; the layer holds
+# them to $v_{safe}$ past every kerb pedestrian of the figure above, and a policy that was never trained
+# with it does not know which lane or which moment keeps that price low. The proposed method stays
+# faster than BC+RHO with the layer, as without it. A policy trained under the layer could learn that
+# price (the paper's own argument for a learner above a safe basic model); the shipped policies have not
+# been retrained, and the time limit's stalls are listed with the collisions above.
+#
 # **Outside the model.** The guarantee is exactly as good as A1–A2. A pedestrian who steps out closer than
 # D, or walks faster than $v_p$, is outside it, and so are the cars (the RHO predicts them at constant
 # velocity with the merge guard, 5.5b; a car that brakes harder than `obstacle_decel_mps2` or cuts in
