@@ -133,6 +133,7 @@ dependencies:
       - rfc3987-syntax==1.1.0
       - roman-numerals==4.1.0
       - rpds-py==2026.9.1
+      - scipy==1.17.1
       - selenium==4.51.0
       - Send2Trash==2.2.0
       - setuptools==84.2.1

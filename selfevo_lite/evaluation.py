@@ -31,6 +31,7 @@ wrapper's :class:`~selfevo_lite.mixing.Decision`; None where not defined):
 | rho_speed_gap_mps | m/s | mean over decisions of |v_f(a_mix) − the speed at the decision's end| (RHO methods) |
 | rho_lateral_gap_m | m | mean over decisions of |d_f(a_mix) − the ego's y at the decision's end| (RHO methods) |
 | rho_target_shift_m | m | mean over decisions of |δf_closest + detour − d_f(a_mix)|: how far the η snap and the RHO's detour moved the lateral target |
+| step_outs | – | every pedestrian who stepped out during the episode (:func:`step_out_records`): the ego's speed (m/s) and front gap (m) at that moment, whether she was a close step-out, whether the ego hit her |
 
 Their summary (:func:`selfevo_lite.stats.summarise`, key ``"metrics"``): for each scalar field above
 ``{"mean", "std", "ci95", "n"}`` over the episodes where it is defined, plus ``km_driven`` (km) and
@@ -73,6 +74,23 @@ def decision_period_s(env: gym.Env) -> float:
     return env.unwrapped.env_cfg.decision_steps * DT_S
 
 
+def step_out_records(env: gym.Env) -> list[dict]:
+    """Every pedestrian of ``env``'s episode who has stepped out so far, as ``{"speed_mps", "gap_m", "close",
+    "hit"}``: the ego's speed (m/s) and the gap from its front to her near side (m, along the road) at the
+    moment she stepped out (:class:`~selfevo_lite.road_users.Pedestrian`'s ``ego_speed_at_step_out_mps``
+    and ``ego_gap_at_step_out_m``), whether she was a close step-out of the calibrated variant, and whether
+    the ego collided with her (a pedestrian is marked crashed only by a contact the ego's at-fault rule
+    counts). Chapter 6's P(collision | ego speed at step-out) is read from these."""
+    out = []
+    for ped in env.unwrapped.pedestrians():
+        if ped.ego_speed_at_step_out_mps is None:
+            continue
+        out.append({"speed_mps": round(float(ped.ego_speed_at_step_out_mps), 4),
+                    "gap_m": round(float(ped.ego_gap_at_step_out_m), 3), "close": bool(ped.close),
+                    "hit": bool(ped.crashed)})
+    return out
+
+
 def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = False) -> dict:
     """Run one episode (reset with ``seed``) with ``agent.act(obs, env)``; return its statistics.
 
@@ -81,7 +99,9 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
     without an RHO), "rho_detours" (decisions whose lateral target the RHO's static detour moved; None
     without an RHO), "lambda_by_context", "wall_s"}``, the metric fields of the module docstring and, with
     ``trace``, ``"trace"``: a list of per-decision dicts (time, ego pose, ã, a, λ, η, n, a_mix, δf, reward),
-    read from the wrapper's :class:`~selfevo_lite.mixing.Decision` (methods without one: the raw action).
+    read from the wrapper's :class:`~selfevo_lite.mixing.Decision` (methods without one: the raw action),
+    and ``"sim"``: the ego's speed (m/s) and heading (rad) after every 0.1 s sim step
+    (``{"speed_mps": [...], "heading_rad": [...]}``), for what happens inside a decision.
     """
     t0 = time.perf_counter()
     base = env.unwrapped
@@ -150,11 +170,14 @@ def _drive(env: gym.Env, agent: agents.Agent, seed: int, trace: bool, meter: Epi
     collision = (info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown")) \
         if out["crashed"] else None
     out.update(meter.record(out["arrived"], collision))
+    out["step_outs"] = step_out_records(env)
     out["wall_s"] = time.perf_counter() - t0
     if out["crashed"]:
         out["crash"] = crash_report(env, info, prev_y, decision_period_s(env), statuses[-3:], lams[-1] if lams else None)
     if trace:
         out["trace"] = rows
+        out["sim"] = {"speed_mps": [round(float(v), 4) for v in meter.speed],
+                      "heading_rad": [round(float(h), 5) for h in meter.heading]}
     return out
 
 
@@ -281,7 +304,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
              env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
              trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
              command: str = "", rho_on_trained: bool = False, scenario: Any = None,
-             variant: str | None = None, basic_model: str | Path | None = None) -> dict:
+             variant: str | None = None, basic_model: str | Path | None = None,
+             trace_each: bool = False) -> dict:
     """Evaluate ``method`` over ``episodes`` episodes (seeds seed + i) per training seed.
 
     ``rho``: RHOConfig overrides on the defaults instead of the RHO each policy was trained with; with
@@ -297,7 +321,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     its sha256 is recorded as ``basic_model_sha256``. ``env``: run on this env instead of building one.
     Returns the table's JSON dict plus
     ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
-    policy, per-decision).
+    policy, per-decision; with ``trace_each``, the first ``trace_episodes`` of every policy), each
+    ``{"train_seed", "seed", "rows": per-decision dicts, "sim": per-sim-step speed and heading}``.
     """
     agents.check_method(method)
     if episodes < 1:
@@ -335,10 +360,12 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         bm_sha = getattr(getattr(ev, "basic_model", None), "weights_sha256", None)
         agent = agents.make_agent(method, policy)
         eps = []
+        traced_before = len(traces) if trace_each else 0
         for i in range(episodes):
-            ep = run_episode(ev, agent, seed + i, trace=len(traces) < trace_episodes)
+            ep = run_episode(ev, agent, seed + i, trace=len(traces) - traced_before < trace_episodes)
             if "trace" in ep:
-                traces.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace")})
+                traces.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace"),
+                               "sim": ep.pop("sim")})
             ep["train_seed"] = train_seed
             eps.append(ep)
             if bar is not None:
@@ -551,6 +578,8 @@ def cli_evaluate(argv: list[str]) -> int:
     p.add_argument("--policy", nargs="*", default=None,
                    help="policy.pt path(s) (default: every shipped data/runs/<method>/<seed>/policy.pt)")
     p.add_argument("--trace", type=non_negative_int, default=0, help="record per-decision traces of the first K episodes")
+    p.add_argument("--trace-each", action="store_true",
+                   help="with --trace K: trace the first K episodes of every training seed's policy, not only the first policy's")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--scenario", default=None, choices=sorted(SCENARIOS),
                    help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
@@ -595,7 +624,7 @@ def cli_evaluate(argv: list[str]) -> int:
     if res is None:
         res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
                        progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env,
-                       basic_model=a.basic_model)
+                       basic_model=a.basic_model, trace_each=a.trace_each)
     out = Path(a.json)
     manifest.dump_json(res, out)
     manifest.record_if_shipped(out, cmd)  # a bad MANIFEST raises

@@ -7,7 +7,7 @@ figures``, :mod:`selfevo_lite.figures`) from the evaluation JSONs and the runs' 
 | function | gives | reads |
 |---|---|---|
 | :func:`results_table` | paper Table I beside ours, 30-run and full views, 95 % CIs, the metrics, the claims check | eval_*.json, run.json |
-| :func:`claims` | each claim of the paper with a noise-aware verdict (holds only when the 95 % intervals separate) | eval_*.json, learning_curve.csv |
+| :func:`report_claims` | the paper's claims, numbered and tested (:mod:`selfevo_lite.claims`) | every method's 300-episode evaluation, learning_curve.csv |
 | :func:`median_of_minima` | the TTC rows: median of the episode minima and the share of episodes with one | episode records |
 | :func:`timing_rows` | wall time and decisions/s of each run | run.json |
 | :func:`agreement` | two evaluations on the same episodes (two presets, two methods) metric by metric: do their 95 % intervals separate? | two eval JSONs |
@@ -15,14 +15,16 @@ figures``, :mod:`selfevo_lite.figures`) from the evaluation JSONs and the runs' 
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.plots import (TARGET_STEPS, curve_stats, load_curve_refs, load_results, load_runs, reference_return,
-                                run_status, status_line)
-from selfevo_lite.stats import FAILS, HOLDS, UNSEPARATED, pooled_mean_ci, separation, speed_ci, summarise, verdict
+from selfevo_lite import claims as claims_mod
+from selfevo_lite import paths
+from selfevo_lite.plots import TARGET_STEPS, load_curve_refs, load_results, load_runs, run_status, status_line
+from selfevo_lite.stats import separation, speed_ci, summarise
 
 #: The paper's Table I (30 runs each; no RL+RHO column): cumulative reward, average speed (m/s) ± its std,
 #: collision rate.
@@ -80,101 +82,33 @@ def table_rows(results: dict, first: int | None) -> dict[str, dict]:
     return {m: _view(m, results[m], first) for m in METHODS if m in results}
 
 
-def _curve_ci(runs: dict, method: str, step: int) -> dict:
-    """Pooled 95 % t-interval of the periodic-evaluation returns of every seed of ``method`` at ``step``
-    (each seed's row: mean, std and episodes of its evaluation)."""
-    groups = []
-    for rec in runs.get(method, {}).values():
-        for r in rec["curve"]:
-            if int(r["step"]) == int(step):
-                groups.append((r["eval_return_mean"], r["eval_return_std"], int(r.get("eval_episodes") or 0)))
-    return pooled_mean_ci(groups)
+def report_claims(runs: dict, results_dir=None) -> list[claims_mod.Claim]:
+    """The numbered claims (:func:`selfevo_lite.claims.reproduction_claims`) on the shipped evaluations:
+    every method on the 300 episodes from seed 1000 (:func:`~selfevo_lite.claims.load_samples`), the
+    learning curves ``runs``, and the proposed actor at step 0 against BC+RHO on its episodes."""
+    import json
 
+    from selfevo_lite.evaluation import truncate_evaluation
 
-def _ci_txt(ci: list, digits: int = 1, scale: float = 1.0) -> str:
-    return "–" if ci[0] is None else f"[{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]"
-
-
-def _claim(claim: str, source: str, verdict_: str, evidence: str) -> dict:
-    return {"claim": claim, "source": source, "verdict": verdict_,
-            "holds": {HOLDS: True, FAILS: False}.get(verdict_), "evidence": evidence}
-
-
-def claims(results: dict, runs: dict, refs: dict | None = None) -> list[dict]:
-    """The paper's claims (and our own target) checked against our numbers, noise-aware:
-    ``[{"claim", "source" ('paper' / 'ours'), "verdict", "holds" (True / False / None), "evidence"}]``.
-
-    A verdict is :data:`~selfevo_lite.stats.HOLDS` only when the 95 % intervals separate the methods in the
-    claimed direction, :data:`~selfevo_lite.stats.FAILS` only when they separate in the other direction,
-    else :data:`~selfevo_lite.stats.UNSEPARATED`. Intervals: returns and speeds, the t-interval of the
-    mean; collision rates, Wilson; learning-curve points, the t-interval of the seeds' periodic-evaluation
-    episodes pooled (:func:`~selfevo_lite.stats.pooled_mean_ci`).
-    """
-    out = []
-    refs = load_curve_refs() if refs is None else refs
-    full = table_rows(results, None)
-    if len(full) == len(METHODS):
-        others = [m for m in METHODS if m != "proposed"]
-        rci = {m: full[m]["cumulative_reward"]["ci95"] for m in METHODS}
-        ret = {m: full[m]["cumulative_reward"]["mean"] for m in METHODS}
-        out.append(_claim(
-            "the proposed method has the highest cumulative reward", "paper",
-            verdict([separation(rci["proposed"], rci[m]) for m in others]),
-            "means [95 % t-interval]: " + ", ".join(f"{LABELS[m]} {ret[m]:.1f} {_ci_txt(rci[m])}" for m in METHODS)))
-        wci = {m: full[m]["collision_ci95"] for m in METHODS}
-        out.append(_claim(
-            "the proposed method collides least (the paper: 0 % against 3.3–10 %)", "paper",
-            verdict([separation(wci[m], wci["proposed"]) for m in others]),
-            "collisions / episodes [Wilson 95 %]: " + ", ".join(
-                f"{LABELS[m]} {full[m]['collisions']}/{full[m]['episodes_total']} {_ci_txt(wci[m], 1, 100)} %" for m in METHODS)))
-        sci = {m: speed_ci(full[m]["avg_speed"], full[m]["episodes_total"]) for m in METHODS}
-        rl_others = [m for m in METHODS if m != "rl"]
-        signs = [separation(sci["rl"], sci[m]) for m in rl_others] + [separation(wci["rl"], wci[m]) for m in rl_others]
-        out.append(_claim(
-            "RL is the fastest but collides the most", "paper", verdict(signs),
-            "speed (m/s) [95 % t-interval]: " + ", ".join(f"{LABELS[m]} {full[m]['avg_speed']['mean']:.2f} "
-                                                          f"{_ci_txt(sci[m], 2)}" for m in METHODS)
-            + "; collision rate: " + ", ".join(f"{LABELS[m]} {100 * full[m]['collision_rate']:.1f} %" for m in METHODS)))
-    x, mu, _, _, n = curve_stats(runs, "proposed")
-    bref = reference_return(results, refs, "bc_rho")
-    if n and bref is not None:
-        bsrc = refs.get("bc_rho") or results.get("bc_rho")
-        bci = bsrc["cumulative_reward"]["ci95"]
-        p0 = _curve_ci(runs, "proposed", int(x[0]))
-        out.append(_claim(
-            "the proposed method avoids the early low-return phase (its first evaluation above bc_rho's return)",
-            "paper", verdict([separation(p0["ci95"], bci)]),
-            f"proposed at step {int(x[0])}: {p0['mean']:.2f} {_ci_txt(p0['ci95'], 2)} ({p0['n']} episodes over {n} "
-            f"seed(s)), bc_rho {bref[0]:.2f} {_ci_txt(bci, 2)} ({bref[1]}); lowest proposed evaluation over the "
-            f"curve {np.nanmin(mu):.2f} at step {int(x[int(np.nanargmin(mu))])}"))
-        xr, mur, _, _, nr = curve_stats(runs, "rl_rho")
-        if nr:
-            i_r, i_p = int(np.nanargmin(mur)), int(np.nanargmin(mu))
-            lo_r, lo_p = _curve_ci(runs, "rl_rho", int(xr[i_r])), _curve_ci(runs, "proposed", int(x[i_p]))
-            out.append(_claim(
-                "rl_rho goes through a low-return phase that the proposed method avoids "
-                "(the proposed curve's lowest point above rl_rho's)", "paper",
-                verdict([separation(lo_p["ci95"], lo_r["ci95"])]),
-                f"first evaluation: rl_rho {mur[0]:.1f}, proposed {mu[0]:.1f}; lowest evaluation: rl_rho "
-                f"{mur[i_r]:.1f} {_ci_txt(lo_r['ci95'])} at step {int(xr[i_r])}, proposed {mu[i_p]:.1f} "
-                f"{_ci_txt(lo_p['ci95'])} at step {int(x[i_p])} (seeds' periodic-evaluation episodes pooled)"))
-            fin = _curve_ci(runs, "rl_rho", int(xr[-1]))
-            early = [s for s in x if s <= 0.25 * xr[-1]]
-            signs = [separation(_curve_ci(runs, "proposed", int(s))["ci95"], fin["ci95"]) for s in early]
-            above = [int(s) for s, g in zip(early, signs) if g > 0]
-            v = HOLDS if above else (FAILS if signs and all(g < 0 for g in signs) else UNSEPARATED)
-            out.append(_claim(
-                "our target (not the paper's): the proposed method reaches rl_rho's final return in ≤ 25 % of the steps",
-                "ours", v,
-                f"rl_rho's last evaluation (step {int(xr[-1])}): {mur[-1]:.1f} {_ci_txt(fin['ci95'])}; proposed "
-                + (f"lies above it first at step {above[0]}" if above else
-                   f"lies above it at none of its {len(early)} evaluations up to step {int(0.25 * xr[-1])}")))
-    return out
+    root = paths.RESULTS if results_dir is None else results_dir
+    samples = claims_mod.load_samples(root)
+    step0 = bc = None
+    f0, fb = root / "eval_calibrated_proposed_step0.json", root / claims_mod.SAMPLE_FILES["bc_rho"]
+    if f0.exists() and fb.exists():
+        step0 = json.loads(f0.read_text())
+        bc = truncate_evaluation(json.loads(fb.read_text()), step0["episodes"])
+    return claims_mod.reproduction_claims(samples, runs, step0, bc)
 
 
 def results_table(results: dict | None = None, runs: dict | None = None,
-                  refs: dict | None = None) -> tuple[str, dict]:
-    """The paper's table (30-run and full views) as markdown, plus the same numbers as a dict."""
+                  refs: dict | None = None, results_dir=None) -> tuple[str, dict]:
+    """The paper's table (30-run and full views) as markdown, plus the same numbers as a dict.
+
+    The claims (:func:`report_claims`) are tested on the evaluations in ``results_dir`` (a folder laid
+    out as data/results); when ``results`` is loaded here (None), on data/results; when ``results`` is
+    given without a ``results_dir``, no claims are tested."""
+    if results is None and results_dir is None:
+        results_dir = paths.RESULTS
     results = load_results() if results is None else results
     runs = load_runs() if runs is None else runs
     refs = load_curve_refs() if refs is None else refs
@@ -223,8 +157,15 @@ def results_table(results: dict | None = None, runs: dict | None = None,
             return "–" if not per else f"{per.get(kind, 0.0):.2f}"
 
         row("Episodes", lambda m: str(rows[m]["episodes_total"]))
-        row("Training seeds × decisions", lambda m: "–" if m not in LEARNED else
-            f"{len(results[m].get('train_seeds', []))} × {', '.join(str(s) for s in results[m].get('policy_steps') or [])}")
+        def seeds_row(m):
+            if m not in LEARNED:
+                return "–"
+            steps = results[m].get("policy_steps") or []
+            if first is not None:  # the 30-run view: the first training seed only
+                steps = steps[:1]
+            return f"{len(steps)} × {', '.join(str(s) for s in steps)}"
+
+        row("Training seeds × decisions", seeds_row)
         row("Cumulative reward", lambda m: f"{rows[m]['cumulative_reward']['mean']:.2f} ± {rows[m]['cumulative_reward']['std']:.2f}")
         row("95 % CI of the mean", lambda m: _fmt_ci(rows[m]["cumulative_reward"]["ci95"]))
         row("Avg. speed (m/s)", lambda m: f"{rows[m]['avg_speed']['mean']:.2f} ± {rows[m]['avg_speed']['std']:.2f}")
@@ -260,8 +201,7 @@ def results_table(results: dict | None = None, runs: dict | None = None,
     lines.append("Evaluation episodes use seeds 1000 + i (disjoint from training and periodic-evaluation seeds); "
                  "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval. "
                  "The paper's rows are its Table I (30 runs each; it has no RL+RHO column and gives no interval of the "
-                 "reward). The metric rows are defined in `selfevo_lite.evaluation` (units there); \"–\" where an "
-                 "evaluation was run before they were recorded, until the next `evaluate`. The TTC rows give the median of "
+                 "reward). The metric rows are defined in `selfevo_lite.evaluation` (units there). The TTC rows give the median of "
                  "the episode minima over the episodes in which one was defined (their share in brackets): a gap "
                  "that barely closes has a TTC of minutes, and a few such episodes would set a mean.")
     lines.append("")
@@ -282,16 +222,22 @@ def results_table(results: dict | None = None, runs: dict | None = None,
             lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collision{'s' * (full[m]['collisions'] != 1)}): {txt}.")
         lines.append("")
         data["crash_causes"] = {m: full[m].get("crash_causes") or {} for m in crashed}
-    cl = claims(results, runs, refs)
-    data["claims"] = cl
+    cl = report_claims(runs, results_dir) if results_dir is not None else []
+    data["claims"] = [dataclasses.asdict(c) for c in cl]
     if cl:
-        lines.append("## The paper's claims (and our own target) against these numbers")
+        lines.append("## The paper's claims, tested")
         lines.append("")
-        lines.append("\"holds\" only where the 95 % intervals separate the methods in the claimed direction, \"does not "
-                     "hold\" only where they separate the other way; otherwise \"not separable at this sample size\".")
+        lines.append("Every method on the same 300 episodes from seed 1000 (the learned methods: each of their 3 "
+                     "training seeds' policies on all 300). A claim **holds** when the shipped policies (episodes "
+                     "pooled: Fisher's exact test for rates, Welch's t for means) and the training seeds (Welch's t "
+                     "on the per-seed values between two learned methods; against a method without training seeds, "
+                     "every seed's policy on its own) both separate in the claimed direction at p < 0.05 "
+                     "(two-sided), **does not hold** when both separate the other way, and is **not separable at "
+                     "this sample** otherwise; **untestable here** names what the setup cannot test "
+                     "(`selfevo_lite.claims`). Rates in %; the Newcombe bracket is the 95 % interval of the "
+                     "difference.")
         lines.append("")
-        for c in cl:
-            lines.append(f"- **{c['verdict']}** — {c['claim']}: {c['evidence']}.")
+        lines += claims_mod.claims_markdown(cl)
         lines.append("")
     tim = timing_rows(runs)
     data["timing"] = tim

@@ -24,7 +24,7 @@ from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, 
                                      merge_evaluations, shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
-from selfevo_lite.stats import FAILS, HOLDS, METRIC_FIELDS, UNSEPARATED, summarise, summarise_metrics  # noqa: E402
+from selfevo_lite.stats import METRIC_FIELDS, summarise, summarise_metrics  # noqa: E402
 from selfevo_lite.train_config import book_basic_model, book_env_config, load_train_config  # noqa: E402
 from selfevo_lite.training import Trainer  # noqa: E402
 
@@ -118,9 +118,7 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
     assert "PARTIAL" in plots.status_line(st) and "1 seed(s)" in plots.status_line(st)
     md, data = results_table.results_table(loaded, runs, refs={})
     assert "30-run view" in md and "Full view" in md and "PARTIAL" in md
-    assert {c["claim"] for c in data["claims"]} >= {"the proposed method collides least (the paper: 0 % against 3.3–10 %)",
-                                                    "the proposed method has the highest cumulative reward"}
-    assert {c["verdict"] for c in data["claims"]} <= {HOLDS, FAILS, UNSEPARATED}
+    assert data["claims"] == []  # results given without a folder of 300-episode evaluations: nothing tested
     assert data["views"]["full"]["rule"]["episodes_total"] == 2
     for name, fn in plots.FIGURES.items():
         fig = fn(runs, loaded)
@@ -393,34 +391,3 @@ def test_metrics_of_real_episodes(method):
     assert m["collisions_per_1000km"]["all"] == 0.0
 
 
-def _records(returns, speeds, crashes):
-    return [{"seed": 1000 + i, "return": r, "avg_speed": v, "crashed": c, "arrived": not c, "decisions": 80,
-             "wall_s": 1.0, "train_seed": 0} for i, (r, v, c) in enumerate(zip(returns, speeds, crashes))]
-
-
-def test_claim_verdicts_need_separated_intervals():
-    """'holds' only when the 95 % intervals separate in the claimed direction, 'does not hold' only the other
-    way, 'not separable at this sample size' otherwise."""
-    rng = np.random.default_rng(0)
-
-    def results(proposed_mean, rl_crashes):
-        out = {}
-        for m in agents.METHODS:
-            mu = proposed_mean if m == "proposed" else 600.0
-            sp = 14.0 if m == "rl" else 8.0
-            crash = [i < rl_crashes for i in range(100)] if m == "rl" else [False] * 100
-            recs = _records(list(mu + rng.normal(0, 5, 100)), list(sp + rng.normal(0, 1, 100)), crash)
-            out[m] = dict(summarise(m, recs), episode_records=recs)
-        return out
-
-    def verdicts(res):
-        return {c["claim"]: c["verdict"] for c in results_table.claims(res, {}, refs={})}
-
-    v = verdicts(results(650.0, 30))
-    assert v["the proposed method has the highest cumulative reward"] == HOLDS
-    assert v["RL is the fastest but collides the most"] == HOLDS
-    assert v["the proposed method collides least (the paper: 0 % against 3.3–10 %)"] == UNSEPARATED  # 0 and 0
-    v = verdicts(results(550.0, 0))
-    assert v["the proposed method has the highest cumulative reward"] == FAILS
-    assert v["RL is the fastest but collides the most"] == UNSEPARATED  # fastest, but no collision at all
-    assert verdicts(results(600.5, 30))["the proposed method has the highest cumulative reward"] == UNSEPARATED

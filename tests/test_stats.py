@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 
-from selfevo_lite.stats import (FAILS, HOLDS, UNSEPARATED, mean_ci, pooled_mean_ci, separation, speed_ci, t_quantile_975,
-                                verdict, wilson)
+import scipy.stats
+
+from selfevo_lite.stats import (FAILS, HOLDS, UNSEPARATED, boschloo_p, fisher_p, mean_ci, newcombe, pooled_mean_ci,
+                                seeds_needed, separation, speed_ci, t_quantile_975, verdict, welch, wilson,
+                                zero_event_upper)
 
 
 def test_statistics():
@@ -34,3 +37,35 @@ def test_verdicts_need_separated_intervals():
     assert verdict([1, 1]) == HOLDS and verdict([1, 0]) == UNSEPARATED and verdict([1, -1]) == FAILS and verdict([]) == UNSEPARATED
     lo, hi = speed_ci({"mean": 10.0, "std": 2.0}, 25)
     assert math.isclose(hi - 10.0, t_quantile_975(24) * 2.0 / 5.0) and math.isclose(10.0 - lo, hi - 10.0)
+
+
+def test_exact_tests_and_intervals_match_known_values():
+    # one-sided Fisher of 12/300 against 0/100 (the book's table before every method ran on 300 episodes)
+    assert math.isclose(fisher_p(12, 300, 0, 100, "greater"), 0.0299, abs_tol=5e-4)
+    assert fisher_p(12, 300, 0, 100, "less") > 0.99
+    assert fisher_p(12, 300, 0, 100) > fisher_p(12, 300, 0, 100, "greater")  # two-sided is larger
+    assert boschloo_p(12, 300, 0, 100, "greater") <= fisher_p(12, 300, 0, 100, "greater")  # more powerful
+    assert boschloo_p(0, 30, 0, 30) == 1.0
+    # the paper's 0/30: Wilson [0, 11.35 %]; the exact one-sided 95 % bound 9.50 %, 0.99 % after 0/300
+    assert math.isclose(wilson(0, 30)[1], 0.1135, abs_tol=5e-5)
+    assert math.isclose(zero_event_upper(30), 0.0950, abs_tol=5e-5)
+    assert math.isclose(zero_event_upper(300), 0.00994, abs_tol=5e-6)
+    # Newcombe (1998), Table II, example (a): 56/70 − 48/80, method 10: [0.0524, 0.3339]
+    lo, hi = newcombe(56, 70, 48, 80)
+    assert math.isclose(lo, 0.0524, abs_tol=1e-4) and math.isclose(hi, 0.3339, abs_tol=1e-4)
+    lo, hi = newcombe(0, 300, 0, 300)
+    assert lo < 0 < hi  # no events on either side: the interval still has width
+
+
+def test_welch_and_the_seeds_a_separation_needs():
+    x, y = [10.0, 11.5, 11.6], [12.8, 12.6, 12.9]
+    w = welch(x, y)
+    ref = scipy.stats.ttest_ind(x, y, equal_var=False)
+    assert math.isclose(w.t, ref.statistic) and math.isclose(w.p, ref.pvalue)
+    assert w.ci95[0] < w.diff < w.ci95[1] < 0.5 and w.n == (3, 3)
+    one = welch([0.93, 0.95, 0.71], [0.5])  # against a constant: a one-sample t-test
+    assert math.isclose(one.p, scipy.stats.ttest_1samp([0.93, 0.95, 0.71], 0.5).pvalue)
+    assert math.isnan(welch([1.0, 1.0], [1.0, 1.0]).p)
+    # Cohen's d = 1 at 5 % and 80 % power: 17 per group; a larger difference needs fewer
+    assert seeds_needed(1.0, 1.0, 1.0) == 17
+    assert seeds_needed(2.0, 1.0, 1.0) < 17 and seeds_needed(0.0, 1.0, 1.0) is None
