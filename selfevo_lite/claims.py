@@ -145,23 +145,30 @@ class Sample:
         return f"{len(self.seeds)} seeds × {self.episodes}" if self.learned else f"{self.episodes} episodes"
 
 
-def load_samples(results_dir: Path | None = None) -> dict[str, Sample]:
-    """Every method on the same episodes from seed 1000: the learned methods' seed parts (300 episodes per
-    training seed, :func:`~selfevo_lite.evaluation.seed_parts`), BC+RHO with the book's basic model and the
-    rule driver on 300 (:data:`SAMPLE_FILES`). A method whose file is missing is left out."""
+def load_evaluations(results_dir: Path | None = None) -> dict[str, tuple[dict, str]]:
+    """``{method: (evaluation JSON, its file under data/results)}``: every method on the same 300 episodes
+    from seed 1000: the learned methods' seed parts (300 per training seed, merged:
+    :func:`~selfevo_lite.evaluation.seed_parts`), BC+RHO with the book's basic model and the rule driver
+    (:data:`SAMPLE_FILES`). A method whose file is missing is left out."""
     from selfevo_lite.evaluation import seed_parts  # the evaluation module imports the env stack
 
     root = Path(results_dir or paths.RESULTS)
-    out: dict[str, Sample] = {}
+    out: dict[str, tuple[dict, str]] = {}
     for m in LEARNED:
         ev = seed_parts(m, root)
         if ev is not None:
-            out[m] = Sample.from_evaluation(ev, f"parts/eval_{m}_s*.json")
+            out[m] = (ev, f"parts/eval_{m}_s*.json")
     for m, rel in SAMPLE_FILES.items():
         f = root / rel
         if f.exists():
-            out[m] = Sample.from_evaluation(json.loads(f.read_text()), rel)
+            out[m] = (json.loads(f.read_text()), rel)
     return out
+
+
+def load_samples(results_dir: Path | None = None, evaluations: dict | None = None) -> dict[str, Sample]:
+    """:class:`Sample` of each of :func:`load_evaluations` (or of ``evaluations``, its output)."""
+    evs = load_evaluations(results_dir) if evaluations is None else evaluations
+    return {m: Sample.from_evaluation(ev, src) for m, (ev, src) in evs.items()}
 
 
 def _p(p: float) -> str:

@@ -3,7 +3,8 @@ shipped logs, in seconds (nothing here trains or evaluates).
 
 :func:`write_all` draws the chapter-3/6 figures (:data:`selfevo_lite.plots.FIGURES`) and the chapter-7
 figures (:func:`selfevo_lite.plots_ch7.chapter7_figures`) into ``<out>/figures/`` and writes the table as
-``<out>/results.md`` + ``results.json`` (:func:`selfevo_lite.results_table.results_table`); files written under
+``<out>/results.md`` + ``results.json`` (:func:`selfevo_lite.results_table.results_table`), with chapter 6's
+mechanism figures (:data:`selfevo_lite.plots_ch6.FIGURES`); files written under
 ``data/`` get their ``data/MANIFEST`` line.
 """
 
@@ -18,6 +19,7 @@ import matplotlib.pyplot as plt
 from selfevo_lite import manifest, paths
 from selfevo_lite.config import ArgumentParser, output_folder
 from selfevo_lite.plots import FIGURES, load_results, load_runs
+from selfevo_lite.plots_ch6 import FIGURES as CH6_FIGURES
 from selfevo_lite.results_table import results_table
 from selfevo_lite.plots_ch7 import chapter7_figures
 
@@ -35,7 +37,7 @@ def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
     figdir.mkdir(parents=True, exist_ok=True)
     runs, res = load_runs(), load_results()
     written = []
-    for name, fn in FIGURES.items():
+    for name, fn in {**FIGURES, **CH6_FIGURES}.items():
         fig = fn(runs, res)
         fig.savefig(figdir / name, dpi=110, metadata={"Software": None})
         plt.close(fig)

@@ -82,15 +82,23 @@ def load_curve_refs(results_dir: Path | None = None) -> dict[str, dict]:
     return out
 
 
+def table_refs(results_dir: Path | None = None) -> dict[str, dict]:
+    """``{method: evaluation JSON}`` of bc_rho and the rule driver on the results table's episodes (the
+    300 from seed 1000 of :func:`selfevo_lite.claims.load_evaluations`): the learning curve's reference
+    lines."""
+    from selfevo_lite.claims import load_evaluations
+
+    evs = load_evaluations(results_dir)
+    return {m: evs[m][0] for m in ("bc_rho", "rule") if m in evs}
+
+
 def reference_return(results: dict, refs: dict | None, m: str) -> tuple[float, str] | None:
-    """The horizontal reference of ``m``: on the curve's own episodes if evaluated, else the table's."""
-    if refs and m in refs:
-        r = refs[m]
-        return r["cumulative_reward"]["mean"], f"{r['episodes_total']} periodic-eval episodes"
-    if m in results:
-        r = results[m]
-        return r["cumulative_reward"]["mean"], f"{r['episodes_total']} table episodes"
-    return None
+    """The horizontal reference of ``m``: its mean return over the table's episodes (``refs``, else
+    ``results``), with the legend's note of how many."""
+    r = (refs or {}).get(m) or results.get(m)
+    if r is None:
+        return None
+    return r["cumulative_reward"]["mean"], f"mean of the table's {r['episodes_total']} episodes"
 
 
 def run_status(runs: dict) -> dict[str, dict]:
@@ -170,25 +178,26 @@ def first_reach_step(runs: dict, method: str, reference: str, window: int = 1) -
 
 
 def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax=None, refs: dict | None = None,
-                       reach_window: int = REACH_WINDOW):
+                       reach_window: int | None = None):
     """Mean evaluation return vs decisions (band: min–max over seeds), bc_rho and rule as lines.
 
     Left: the whole range; right: a zoom on the RHO methods (every arrival scores ≈ 640, so their
-    differences are small). The lines are evaluated on the curve's own 5 periodic-evaluation episodes
-    (``curve_ref_<m>.json``) when shipped, else on the table's episodes (the legend says which). A dotted
-    vertical line marks :func:`first_reach_step` of proposed against rl_rho, where there is one, with
-    ``reach_window`` evaluations averaged on each side.
+    differences are small). The lines are bc_rho's and the rule driver's mean return over the table's
+    episodes (``refs``, default :func:`table_refs`; else ``results``), as the legend says. With
+    ``reach_window``, a dotted vertical line marks :func:`first_reach_step` of proposed against rl_rho
+    (``reach_window`` evaluations averaged on each side), labelled as what it is here: a mark that both
+    curves start at an arrival's return passes at once.
     """
     runs = load_runs() if runs is None else runs
     results = load_results() if results is None else results
-    refs = load_curve_refs() if refs is None else refs
+    refs = table_refs() if refs is None else refs
     st = run_status(runs)
     if ax is None:
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [1.3, 1]})
     else:
         fig, axes = ax.figure, [ax]
     zoom_vals = []
-    reach = first_reach_step(runs, "proposed", "rl_rho", reach_window)
+    reach = first_reach_step(runs, "proposed", "rl_rho", reach_window) if reach_window else None
     for k, a in enumerate(axes):
         for m in LEARNED:
             if k == 1 and m == "rl":
@@ -208,8 +217,9 @@ def fig_learning_curve(runs: dict | None = None, results: dict | None = None, ax
                 zoom_vals.append(ref[0])
         if reach is not None:
             a.axvline(reach, color=COLORS["proposed"], ls=":", lw=1.5,
-                      label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions"
-                      + (f" (means over up to {reach_window} evaluations)" if reach_window > 1 else ""))
+                      label=f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at {reach:,} decisions "
+                      f"(means over up to {reach_window} evaluations; both start at an arrival's return, so this "
+                      "says nothing of learning efficiency here)")
         a.set_xlabel("environment steps (SAC decisions of 0.5 s)")
         a.xaxis.set_major_formatter(_in_thousands)
         a.grid(alpha=0.3)

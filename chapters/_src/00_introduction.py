@@ -44,8 +44,10 @@ print(f"selfevo-lite {__version__}; quick mode: {QUICK}; data folder: {paths.DAT
 #   fineness $\eta$ chooses;
 # * an **actor approximator based on receding-horizon optimisation (RHO)** that turns the target into
 #   controls by solving a constrained nonlinear program (kinematic bicycle, input-rate limits,
-#   obstacle constraints) at every step — so whatever the networks propose, the car only executes
-#   what the optimiser found feasible.
+#   obstacle constraints) at every step — so whatever the networks propose, the car executes a plan
+#   that keeps clear of what the optimiser predicts over its 2 s horizon. It is not a guarantee: a
+#   pedestrian who has not yet stepped out is predicted to keep standing, and chapter 6 shows the
+#   collisions that follow.
 #
 # The reward is the paper's
 #
@@ -82,8 +84,9 @@ plt.show()
 # | 3 | the λ-mixed SAC (policy mixing) | IV.A, IV.C | `mixing`, `agents` |
 # | 4 | the η discretisation of the lateral target | IV.D | `discretise` |
 # | 5 | the receding-horizon optimiser | V | `rho` (a package: `reference`, `config`, `predict`, `rows`, `nlp`, `optimizer`, `closed_loop`, `timing`) |
-# | 6 | experiments: learning curves and the results table | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `metrics`, `ablation`, `plots`, `results_table`, `figures` |
+# | 6 | experiments as a reproduction report: the claims tested, the learning curves, the table, why the fast methods collide, η on the trained agents | VI.A | `train_config`, `training`, `train_status`, `sweep`, `raytasks`, `evaluation`, `stats`, `claims`, `metrics`, `mechanism`, `consistency`, `ablation`, `plots`, `plots_ch6`, `results_table`, `figures` |
 # | 7 | the real-vehicle test scenario, in simulation | VI.B | `scenarios`, `episode_log`, `plots_ch7`, `bev`, `replay3d` |
+# | 8 | appendix: engineering notes (the scenario's runs, presets, stalls, the cost of a decision, seeds) | – | `evaluation`, `results_table`, `rho.weighing` |
 #
 # Chapter 3 comes before chapters 4 and 5 because the paper explains the method in that order; in the
 # package the dependency runs the other way (the SAC wrapper *uses* the discretisation and the
@@ -119,8 +122,8 @@ plt.show()
 #
 # | task | command | cost |
 # |---|---|---|
-# | read the book with shipped artefacts | `make book` | about 4 min (every chapter executes) |
-# | run all tests, notebooks in quick mode | `make test` | about 5 min |
+# | read the book with shipped artefacts | `make book` | about 5 min on idle cores (every chapter executes) |
+# | run all tests, notebooks in quick mode | `make test` | about 9 min on idle cores |
 # | regenerate demonstrations | `python -m selfevo_lite make-demos` | minutes |
 # | train the basic model | `python -m selfevo_lite train-bc` | about 4 min (`train_time_s` in `data/models/basic_model.json`) |
 # | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0` | 2.4–4.4 h on one core beside a second run (the shipped runs' `run.json`), for every method |
@@ -137,8 +140,8 @@ plt.show()
 #   moving participants. The state keeps the paper's layout (ego 9 | navigation 10 | lidar 240) but the
 #   features are computed by our code, not by MetaDrive's.
 # * **Pedestrians.** Where a pedestrian steps out only when every driver could still stop (chapter 1's
-#   `gated` variant), every method with the optimiser arrives without collisions and no table can rank
-#   them; the paper's baselines do collide. The book's scenario, chapter 1's `calibrated` variant, adds
+#   `gated` variant), a driver that brakes for what it sees can always stop: the rule driver arrives
+#   without a collision there, and no table can rank such drivers; the paper's baselines do collide. The book's scenario, chapter 1's `calibrated` variant, adds
 #   close step-outs that surprise a driver faster than 8 m/s but never a cautious one, calibrated so that
 #   the rule driver collides about as often as the paper's; every method is trained and evaluated there.
 # * **The basic model's inputs.** Chapter 2 ships a second transformer that does not see the ego's own

@@ -30,6 +30,7 @@ import numpy as np
 from selfevo_lite import bev, kinematics, state
 from selfevo_lite.env import EnvConfig, env_variant  # importing selfevo_lite.env registers selfevo_lite/MixedTraffic-v0
 from selfevo_lite.rule_driver import RuleDriver, run_episode
+from selfevo_lite.train_config import book_env_config
 
 # %% [markdown]
 # ## The MDP quadruple
@@ -74,11 +75,11 @@ plt.show()
 #
 # $$ d_{gap} > \frac{v^2}{2b} + m, \qquad b = 3\ \mathrm{m/s^2},\; m = 10\ \mathrm{m}, $$
 #
-# so the paper's 0 % collision rate is attainable. Once on the road it walks on to the far kerb.
+# so a driver that brakes for what it sees can always stop for her. Once on the road it walks on to the far kerb.
 # `sudden_pedestrians=True` removes the gate (a pedestrian steps out when the ego is 10–35 m away) for
 # stress tests. The paper does not describe its pedestrians' rules; this gate is our choice. It is the
-# **book** variant of the scenario, the one the shipped policies are trained and evaluated in; the end
-# of this chapter adds a harder, **calibrated** variant.
+# **gated** variant of the scenario; the end of this chapter adds the harder **calibrated** variant,
+# the book's, in which every shipped policy is trained and evaluated.
 #
 # ## The ego: the paper's kinematic bicycle, exactly
 #
@@ -208,8 +209,9 @@ plt.tight_layout(); plt.show()
 # One "time step" is one decision period (here 0.1 s). We count leaving the road as a collision
 # (the paper does not say). With $v_{max}$ = 20 m/s, a car at 10 m/s earns $1.5 \cdot 1 + 0.5 \cdot 0.5 = 1.75$
 # per step, so an episode's return is dominated by $r_d$, i.e. by the 410 m of progress
-# (≈ 615) plus $r_v$ summed over its duration — which rewards *finishing slowly* a little, a quirk of the
-# paper's reward worth keeping in mind in chapter 6.
+# (≈ 615) plus $r_v$ summed over its duration — which, for an episode that arrives, does not depend on
+# the speed at all: it telescopes like $r_d$ (chapter 6's exercise {ref}`ch06-arrival-return`), so the
+# return cannot rank two drivers that arrive, a property of the paper's reward worth keeping in mind.
 
 # %%
 t = np.array(log["t"])
@@ -278,12 +280,14 @@ plt.tight_layout(); plt.show()
 #
 # `RuleDriver` reads only the scene view (`env.unwrapped.scene()`): IDM for speed, MOBIL for lane
 # changes, pure pursuit to track the lane, pedestrians that walk in or towards the ego's lane treated as
-# standing obstacles. Over seeded episodes (episode $i$ uses seed $i$; the command line equivalent is
-# `python -m selfevo_lite rule-eval --episodes 30`):
+# standing obstacles. Measured in the book's protocol (the calibrated variant of the end of this chapter,
+# one decision per 0.5 s, episodes from seed 1000 as in chapter 6; the command line equivalent is
+# `python -m selfevo_lite evaluate --method rule --episodes 30 --seed 1000 --json FILE`):
 
 # %%
 n_eval = 3 if QUICK else 30
-rows = [run_episode(env, seed=i) for i in range(n_eval)]
+book_env = gym.make("selfevo_lite/MixedTraffic-v0", config=book_env_config())  # calibrated, 0.5 s decisions
+rows = [run_episode(book_env, seed=1000 + i) for i in range(n_eval)]
 crash = np.mean([r["crashed"] for r in rows]); arrive = np.mean([r["arrived"] for r in rows])
 print(f"{n_eval} episodes: collision rate {crash:.1%}, arrival rate {arrive:.1%}, "
       f"mean return {np.mean([r['return'] for r in rows]):.1f}, mean speed {np.mean([r['mean_speed'] for r in rows]):.2f} m/s")
@@ -297,8 +301,10 @@ print("paper, rule based (30 runs): cumulative reward 378.91, speed 7.07 ± 0.98
 # ## Two variants of the scenario: a forgiving one, and one as hard as the paper's
 #
 # The gate above makes the scenario forgiving: every pedestrian steps out beyond the stopping
-# distance of *every* driver, so any method that brakes for what it sees — the rule driver, and every
-# method with the RHO of chapter 5 — arrives without collisions, with no learning at all. The paper's
+# distance of *every* driver, so a driver that brakes for what it sees can always stop: the rule driver
+# arrives without a collision there (the calibration below prints its 300 episodes). No evaluation of
+# the RHO methods in this variant is shipped, and chapter 5 shows how an RHO policy can still touch a
+# pedestrian in it. The paper's
 # baselines do collide (Table I: rule based 3.3 %, BC+RHO 6.6 %, RL 10 %; the proposed method 0 %), so
 # in this **gated** variant (`env_variant("gated")`, the `EnvConfig` defaults) the comparison of
 # chapter 6 cannot show what the paper claims.

@@ -243,7 +243,7 @@ plt.show()
 #
 # with multi-head scaled dot-product attention (Eq. QKA)
 # $\Theta = \mathrm{softmax}\!\left(QK^\top/\sqrt{d_k}\right) V$. Our code, written out rather than taken
-# from `torch.nn.TransformerEncoder` (the attention function itself is exercise 2 below):
+# from `torch.nn.TransformerEncoder` (the attention function itself is the exercise {ref}`ch02-attention` below):
 
 # %%
 print(inspect.getsource(basic_model.EncoderBlock.forward))
@@ -466,8 +466,9 @@ for kind, f in closed.items():
 # %% [markdown]
 # In closed loop the order flips. When the RHO has brought the car to a stop for a pedestrian, the last
 # command is "hold", and a model that copies it asks for the speed the car already has, decision after
-# decision, until the episode's time runs out; the model that never saw its own commands has to read
-# the free road ahead and asks to drive on. The open-loop validation error rewards the shortcut that
+# decision, until the episode's time runs out; the model that never saw its own commands has no hold to
+# copy and asks to drive on. It is not reading the pedestrian that makes the difference: in the
+# counter-check above, erasing her rays changes neither model's $v_f$. The open-loop validation error rewards the shortcut that
 # hurts in closed loop, so it cannot be the only criterion for choosing a basic model: a closed-loop
 # evaluation is the test that counts, and this one chooses the book's: the proposed method of chapter 6
 # mixes with `basic_model_nohistory.pt` (`configs/proposed.yaml`), and BC+RHO drives with the same

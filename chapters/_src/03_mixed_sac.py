@@ -59,8 +59,8 @@ torch.set_num_threads(1)
 #
 # $$ a_{mix} = \tilde a\,(1-\lambda) + a\,\lambda, \qquad \lambda \in [0, 1] $$
 #
-# `selfevo_lite.mixing.mix` computes it for one action or a batch (writing it is exercise 1 at the end of
-# the chapter):
+# `selfevo_lite.mixing.mix` computes it for one action or a batch (writing it is the exercise
+# {ref}`ch03-mix` at the end of the chapter):
 
 # %%
 print("mix([10, 4], [20, 0], 0.25) =", mixing.mix([10.0, 4.0], [20.0, 0.0], 0.25))
@@ -219,8 +219,7 @@ print(open(tmp / "run" / "learning_curve.csv").read())
 # ## From the shipped runs: λ over training
 #
 # Each training episode's mean λ (stochastic policy, smoothed) and the periodic deterministic
-# evaluations (dots). The title says how many seeds and decisions the shipped runs have — if it says
-# PARTIAL, they are shorter or fewer than the book's 3 × 200k and the trend is an early one.
+# evaluations (dots). The title says how many seeds and decisions the shipped runs have.
 
 # %%
 runs = plots.load_runs()
@@ -236,7 +235,7 @@ plt.show()
 # We label each decision of the evaluation episodes by its situation — a pedestrian within 40 m ahead,
 # a vehicle within 30 m ahead in the ego's band, or a free road (`mixing.scene_context`) — and average
 # λ per label and training seed (numbers on the bars: decisions). The cell below says, from the numbers,
-# whether the shipped policies already show such a pattern; short runs may not.
+# whether the shipped policies show such a pattern.
 
 # %%
 fig = plots.fig_lambda_context(results)
@@ -251,11 +250,9 @@ if "proposed" in results:
     print(f"λ varies across situations by at most {max(within):.2f} within a seed, and by {max(means) - min(means):.2f} "
           "between seeds' means.")
     between = max(means) - min(means)
-    if max(within) < 0.5 * between:
-        print("=> the situation moves λ less than the training seed does: at this training length λ is mostly a "
-              "per-policy setting, with small per-situation differences.")
-    else:
-        print("=> λ depends on the situation at least as much as on the training seed.")
+    big = sum(w >= 0.5 * between for w in within)
+    print(f"=> in {big} of {len(within)} seeds the situation moves λ by at least half as much as the training seed "
+          f"does (within-seed spreads: {', '.join(f'{w:.2f}' for w in within)}).")
 
 # %% [markdown]
 # **What the shipped numbers show, and why.** The paper expects λ → 0 where the basic model is good.

@@ -247,7 +247,7 @@ def noisy_gap_target(seed):
 
 opt = rho.RecedingHorizonOptimizer()
 rows = []
-for eta in SETTINGS:
+for eta in SETTINGS:  # the default (gated) env, one decision per 0.1 s step: not chapter 6's protocol
     env = MixedTrafficEnv({"vehicles_count": 12, "pedestrians_count": 2})
     log = rho.drive(env, noisy_gap_target(7), steps=STEPS, seed=40, optimizer=opt, eta=eta)
     d = log["d_target"]

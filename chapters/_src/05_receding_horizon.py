@@ -260,11 +260,13 @@ plt.show()
 # whether or not that car brakes.
 
 # %% [markdown]
-# One solve, drawn: a slow car 12 m ahead in our lane, a car just behind us in the left lane, a
-# pedestrian stepping in from the right kerb, and a target in the left lane at 14 m/s. The left lane is
-# not free (the car there is level with us), so the optimiser keeps us right of it, brakes behind the slow
-# car, and keeps left of the pedestrian. Boxes show the predicted footprints every 0.5 s (lighter =
-# later), the dashed line the quintic reference, the thick line the plan.
+# One call of the optimiser, drawn: a slow car 12 m ahead in our lane, a car just behind us in the left
+# lane, a pedestrian stepping in from the right kerb, and a target in the left lane at 14 m/s. The left
+# lane is not free (the car there is level with us), and the status line under the figure says what the
+# optimiser did with it: its pre-check finds no plan to that target that keeps the clearances, so the
+# fallback ladder (5.5) answers with the emergency brake, behind the slow car and behind the
+# pedestrian's predicted path, without an NLP iteration. Boxes show the predicted footprints every 0.5 s
+# (lighter = later), the dashed line the quintic reference, the thick line the plan.
 
 # %%
 demo = Scene(0.0, EgoView(20.0, 4.0, 0.0, 11.0), (
@@ -357,8 +359,8 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 #   one clearance check, no solve). If the plan no longer keeps the clearances, the wrapper solves again
 #   for the same target. `info["decision"].rho_replans` (a `mixing.Decision`) counts these re-solves. This is what "receding horizon"
 #   means at the sim's 10 Hz, while the policy still decides at 2 Hz. How often it fires is in chapter 6's
-#   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies about 0.08
-#   per decision, i.e. once every dozen decisions a plan made 0.1–0.4 s earlier is no longer safe.
+#   table ("RHO re-solves between decisions"): for the shipped proposed and RL+RHO policies well under
+#   once per decision, the rate at which a plan made 0.1–0.4 s earlier is no longer safe.
 #   Switch it off (`recheck=False`) to measure what those re-solves prevent, or to time the optimiser
 #   alone.
 # * `merge_guard_mps`: a car two or more lanes from the ego and within 20 m along the road is
@@ -371,8 +373,8 @@ print("never raises:", opt.solve(wall, float("nan"), None).status, "/", opt.solv
 #   (y = 6 m): the ego stays in its lane while such a car is alongside. `merge_guard_mps=0` turns the
 #   guard off, for a reader who wants to see the MOBIL conflict happen.
 #
-# Below, the ego in the left lane (y = 8 m) asks for the middle lane while a car in the right lane is
-# level with it: without the guard the plan goes, with the guard capped at the centre it leans in, with
+# Below, the ego in the right lane (y = 8 m) asks for the middle lane while a car in the left lane
+# (y = 0 m) is level with it: without the guard the plan goes, with the guard capped at the centre it leans in, with
 # the default it waits.
 
 # %%
@@ -539,6 +541,7 @@ def recording_target(sc):
     return v_f, d_f
 
 
+# the default (gated) env with one decision per 0.1 s step: the optimiser alone, not chapter 6's protocol
 env = MixedTrafficEnv({"vehicles_count": 14, "pedestrians_count": 4, "pedestrian_start_window_s": (0.0, 15.0)})
 loop_opt = rho.RecedingHorizonOptimizer()
 log = rho.drive(env, recording_target, steps=STEPS, seed=11, optimizer=loop_opt, keep_plans=True)
@@ -612,10 +615,10 @@ plt.show()
 # and IPOPT at every step, a stress set of purely random targets, and a list of IPOPT options. Its shipped
 # result (`data/results/rho_bench.json`, measured on the book's 2-core machine while other jobs ran, so
 # we also report thread CPU time) is summarised here. Absolute times drift with the machine's load, so the
-# goals are ratios measured in one run: ≥ 40× faster than rebuilding the NLP every step, ≥ 8× faster than
-# the same NLP written with CasADi's `Opti` and solved without `expand`, p99 ≤ 4× the median, ≥ 99.5 % of
-# the solver calls converged, and no returned plan that breaks a clearance when its controls are
-# re-simulated. Each is measured for the default RHO and for `rho.FAST`: the obstacle, safe-stop and
+# measures are ratios within one run: the speed-up against rebuilding the NLP every step and against the
+# same NLP written with CasADi's `Opti` and solved without `expand`, the tail (p99 over the median), the
+# share of solver calls that converged, and the share of returned plans that break a clearance when
+# their controls are re-simulated. Each is measured for the default RHO and for `rho.FAST`: the obstacle, safe-stop and
 # road-edge rows made soft by one slack per step with an exact L1 penalty (the NLP is always feasible; a
 # plan that keeps a slack is never applied, the fallback ladder runs), solved with IPOPT's adaptive barrier.
 
@@ -637,7 +640,6 @@ if bench_path.exists():
               f"unsafe returned {R['unsafe_returned_rate']:.3f}")
     print(f"closed loop: {B['closed_loop_steps_per_s']:.0f} decisions/s; random-target stress set: converged "
           f"{100 * B['stress_random_targets']['converged_rate']:.1f} %")
-    print("goals met:", B["goals"])
     if "variants" in B:
         print(f"\n{'variant':24s} {'median ms':>9s} {'CPU ms':>7s} {'p99 ms':>7s} {'iters':>5s} {'conv %':>7s}")
         for k, v in sorted(B["variants"].items(), key=lambda kv: kv[1]["median_cpu_ms"]):
@@ -710,7 +712,7 @@ def show_limit(constraint):
 if verdict_lat is not None and verdict_lat.passed:
     show_limit(lateral_accel_constraint)
 else:
-    print("exercise 2 does not pass yet: fix lateral_accel_constraint above, then run this cell again")
+    print("the lateral-acceleration exercise does not pass yet: fix lateral_accel_constraint above, then run this cell again")
 
 # %% [markdown] tags=["solution"]
 # ```{solution-start} ch05-lateral-accel

@@ -1,8 +1,7 @@
 # %% [markdown]
-# # 6 · Experiments: the learning curve and the table, reproduced honestly
+# # 6 · Experiments: a reproduction report
 #
-# Paper section VI.A. The paper compares five methods in a mixed-traffic scenario with crossing
-# pedestrians:
+# Paper section VI.A compares five methods in a mixed-traffic scenario with crossing pedestrians:
 #
 # | method | what acts | learning |
 # |---|---|---|
@@ -12,11 +11,12 @@
 # | **RL+RHO** | SAC through the RHO, no basic model ($\lambda \equiv 1$), from scratch | SAC |
 # | **Proposed** | the full method (chapter 3) | SAC |
 #
-# and reports (i) the average return against training steps (800k steps) and (ii) a table of
-# cumulative reward, average speed and collision rate over 30 runs. This chapter loads **our** shipped
-# runs and evaluations and draws both — with the numbers of seeds and steps we actually have, the
-# paper's numbers beside ours, and a verdict per claim that says whether our 95 % intervals separate the
-# methods the way the paper claims, separate them the other way, or cannot tell at this sample size.
+# It reports the average return against training steps (Fig. 6, 800k steps) and a table of cumulative
+# reward, average speed and collision rate over 30 runs (Table I). This chapter is written as a
+# reproducibility report: a summary, the paper's claims numbered and each tested, then the evidence for
+# the verdicts: the learning curves, why the fast methods collide, and what the η grid does on the
+# trained agents. The measurements about the book's own runs (presets, stalled episodes, the cost of a
+# decision, how far two seeds land apart) are in the appendix, {doc}`08_engineering_notes`.
 
 # %%
 %matplotlib inline
@@ -26,9 +26,9 @@ QUICK = paths.quick()
 print("quick mode:", QUICK)
 
 # %%
-import itertools
 import json
 import tempfile
+from collections import Counter
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -36,163 +36,165 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents, figstyle, manifest, mixing, plots, results_table, stats
-from selfevo_lite.rho import RecedingHorizonOptimizer, weigh_last_plan
-from selfevo_lite.evaluation import (evaluate, evaluation_of_seeds, seed_parts, shipped_policies,
-                                     shipped_policy_env, timed_out, truncate_evaluation)
-from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
-from selfevo_lite.env import EGO_LENGTH_M
+from selfevo_lite import agents, claims, consistency, manifest, mixing, plots, plots_ch6, results_table, stats
+from selfevo_lite.env import EnvConfig
+from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
+from selfevo_lite.mechanism import braking_speed_mps, close_step_outs
 from selfevo_lite.reward import discounted_return_estimate
-from selfevo_lite.training import Trainer, read_csv, run_decisions
+from selfevo_lite.rho import RHOConfig
+from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
+from selfevo_lite.training import Trainer, read_csv
 
 torch.set_num_threads(1)
 
 # %% [markdown]
-# ## The protocol
+# ## Reproducibility summary
 #
-# * **One scenario** for every method, in training and in evaluation: chapter 1's calibrated variant,
-#   where a share of the pedestrians steps out inside the stopping distance of a driver faster than
-#   8 m/s (the section on the scenario below shows every method there, and why the gated variant
-#   cannot rank them).
-# * **One decision = 0.5 s** (5 simulation steps of 0.1 s) for *every* method: RL holds its
-#   [accel, steer] for 0.5 s; the RHO methods apply the first 5 of their 20 planned controls (re-checked
-#   at every 0.1 s step, and re-planned for the same target when they stop being safe); the rule
-#   driver decides every 0.5 s too. The env pays its reward per decision, so returns are comparable only
-#   at a common period. 0.5 s makes 200k decisions (≈ 28 h of simulated driving) affordable and gives
-#   $\gamma = 0.99$ an effective horizon of ≈ 100 decisions ≈ one episode.
-# * **Steps** on the x axis are SAC decisions (replay-buffer transitions).
-# * SB3 SAC, default hyperparameters (`selfevo_lite/configs/*.yaml`, documented in `common.md`), one
-#   gradient step per decision, torch on one CPU thread.
-# * **Seeds.** Training run $S$ resets episode $i$ with seed $10^7(S+1) + i$; the periodic evaluation
-#   (every 2500 decisions, deterministic policy) uses the 5 fixed episodes 500000–500004; the table uses
-#   episodes 1000 + i — the three sets never overlap.
-# * Checkpoints every 2500 decisions (at the next episode end) make every run resumable exactly: an
-#   interrupted run continues with `train ... --resume` and takes the same updates it would have taken.
+# * **Scope.** The claims of Sec. VI.A (Table I and Fig. 6) and the contributions the abstract and
+#   Sec. I state, numbered in the claims table below; chapter 7 takes up the real-vehicle course.
+# * **Methodology.** Our own implementation of the method from the paper's equations (chapters 1–5; the
+#   paper publishes no code), in highway-env instead of MetaDrive, in a scenario calibrated so that the
+#   rule driver collides as often as the paper's. Three training seeds × 200k decisions per learned
+#   method, a quarter of the paper's 800k steps; every method evaluated on the same 300 episodes, the
+#   learned ones with each seed's policy; CPU only.
+# * **Results.** The cell below counts the verdicts.
+# * **What was easy.** The architecture: every equation of the paper has its code and test (chapters
+#   2–5), and the five methods are one loop with parts switched off.
+# * **What was difficult.** What the paper leaves open: its scenario (ours is calibrated on one of its
+#   numbers), its decision period, its number of seeds, and a return that cannot rank two methods that
+#   arrive.
+# * **Communication with the original authors.** None is recorded for this reproduction.
 
 # %%
 runs = plots.load_runs()
 results = plots.load_results()
 st = plots.run_status(runs)
 print(plots.status_line(st))
-for m in agents.LEARNED:
-    print(f"  {m:9s} seeds {st[m]['seeds']}  decisions {st[m]['steps']}")
-print("evaluations shipped:", sorted(results))
+cl = results_table.report_claims(runs)
+tally = Counter(c.verdict for c in cl)
+print("; ".join(f"{v}: {tally[v]} ({', '.join(c.number for c in cl if c.verdict == v)})" for v in claims.VERDICTS
+                if tally[v]))
+cpu_h = sum(r["wall_h"] for r in results_table.timing_rows(runs))
+print(f"compute: {cpu_h:.0f} core-hours of wall time for the {len(results_table.timing_rows(runs))} training runs "
+      "(one core each, shared); the evaluations are in data/MANIFEST")
 
 # %% [markdown]
+# ## The protocol
+#
+# * **One scenario** for every method, in training and in evaluation: chapter 1's calibrated variant,
+#   where a share of the pedestrians steps out inside the stopping distance of a driver faster than
+#   $v_c$ = 8 m/s.
+# * **One decision = 0.5 s** (5 simulation steps of 0.1 s) for *every* method: RL holds its
+#   [accel, steer] for 0.5 s; the RHO methods apply the first 5 of their 20 planned controls, re-checked
+#   at every 0.1 s step; the rule driver decides every 0.5 s too. The env pays its reward per decision,
+#   so returns compare only at a common period.
+# * **Steps** on the x axis are SAC decisions (replay-buffer transitions). SB3 SAC with its default
+#   hyperparameters (`selfevo_lite/configs/*.yaml`), one gradient step per decision, one CPU thread.
+# * **Seeds.** Training run $S$ resets episode $i$ with seed $10^7(S+1) + i$; the periodic evaluation
+#   (every 2500 decisions, deterministic policy) uses the 5 episodes 500000–500004; the table uses
+#   episodes 1000–1299. The three sets never overlap. Checkpoints make every run resumable exactly.
+#
+# ## The claims, tested
+#
+# Each claim is quoted as the paper states it, with its section; compound claims are split. A comparison
+# is tested twice. On the **policies** we ship: every training seed's episodes pooled, rates with
+# Fisher's exact test and Newcombe's interval of the difference, means with Welch's t. On the
+# **methods**: a method is a distribution over training seeds, so between two learned methods the seed
+# is the unit (Welch's t on the per-seed values), and against a method without training seeds every
+# seed's policy must separate on its own. A claim *holds* when both separate in its direction at p < 0.05
+# (two-sided), *does not hold* when both separate the other way, and is *not separable at this sample*
+# otherwise, with the number of seeds a separation would need. *Untestable here* says what the setup
+# cannot test and why (`selfevo_lite.claims`).
+
+# %%
+display(Markdown("\n".join(claims.claims_markdown(cl))))
+
+# %% [markdown]
+# **Reading the verdicts.**
+#
+# * **Collisions (1).** The proposed method does not collide least. Against BC+RHO, which never
+#   collides, every one of its seeds collides more: the claim does not hold. Against RL+RHO it collides
+#   exactly as often; against the rule driver the difference is within the noise. Against RL the pooled
+#   episodes separate in the paper's direction, but RL's seeds spread so widely that three seeds do not.
+# * **Safety (2).** The RHO does not make the method safe: every seed collides. The paper's own 0/30 is
+#   compatible with our rate (its Wilson interval reaches 11.4 %), so what fails is the guarantee, not
+#   the paper's measurement. The paper's own rows (the second table) separate none of its rankings.
+# * **Return (3), curves (6, 7).** Every arrival scores about the same here, so the return cannot rank
+#   two methods that arrive, and the RHO methods start at that value.
+# * **Speed (4, 5).** RL is not faster than the proposed method here (the episodes separate the other
+#   way, the seeds do not), but it does pay for its speed in safety against both baselines without
+#   learning.
+# * **The start (8) and λ (9).** Before its first gradient step the proposed actor drives as BC+RHO
+#   does; after 200k decisions it leans on its own action where the basic model is the safer driver.
+#
+# ## The table
+#
+# Our version of Table I with 95 % intervals (a t-interval for the mean return, Wilson for the rates),
+# the paper's rows in italics, and the metrics that say *how* each method drives (defined in
+# `selfevo_lite.evaluation`). The first view has the paper's size, the first 30 episodes of the first
+# training seed; the full view has every method on the same 300 episodes.
+
+# %%
+md, data = results_table.results_table(results, runs, results_dir=paths.RESULTS)
+display(Markdown(md.split("## The paper's claims, tested")[0].split("\n", 2)[2]))
+for m, row in data["views"]["full"].items():
+    cr = row["cumulative_reward"]
+    print(f"{agents.LABELS[m]:12s} n={row['episodes_total']:4d}  return {cr['mean']:7.2f} ± {cr['std']:6.2f}  "
+          f"collisions {row['collisions']:3d}  speed {row['avg_speed']['mean']:.2f} m/s")
+
+# %% [markdown]
+# **Reading the return.** With $c_d = 1.5$ per metre the driving term alone is worth
+# $1.5 \times 410 \approx 615$ for a completed 430 m run, plus $\approx 20$ of speed reward (nearly
+# independent of how fast one drives: the exercise {ref}`ch06-arrival-return` asks why) and 10 for
+# arriving. So **every arrival scores ≈ 640-645**, a collision at $x$ m scores $\approx 1.5x - 5$, and a
+# policy that stops scores only its speed reward. The return separates safe from unsafe and moving from
+# stopped, not fast from slow; the paper's own numbers (337–415) suggest another road length or scaling.
+#
+# **Reading the table.** RL collides most, about a third of the time with the road edge during a lane
+# change (the RL section below). BC+RHO never collides: with the book's basic model it drives below the
+# cautious speed $v_c$ at which every close step-out leaves room to stop. RL+RHO and the proposed method
+# collide in about one episode in twenty, nearly always with a pedestrian who stepped out inside their
+# stopping distance, and they drive fastest and arrive soonest. The step-out is timed on the ego's speed,
+# so in this scenario "fast" and "collides" are one axis; the paper does not say whether its scenario
+# posed that trade-off.
+#
 # ## The learning curve
 #
 # Mean evaluation return over the training seeds (band: min–max over seeds) for RL, RL+RHO and the
-# proposed method; BC+RHO and the rule driver, which do not learn, are horizontal lines (their mean
-# over the table's evaluation episodes). The title states how much training is behind each curve.
-# A band covers only the evaluations every seed of the method has. The trainer evaluates every 2500
-# decisions, at the next episode end, and adds no evaluation when a run stops (so a run trained in stages
-# has the curve of one trained in a single go); a run that stops right on an episode end at its target
-# therefore has its last evaluation one interval earlier. The cell prints where each band ends.
+# proposed method, on the 5 periodic-evaluation episodes; BC+RHO and the rule driver, which do not learn,
+# are lines at their mean return over the table's 300 episodes.
 
 # %%
 fig = plots.fig_learning_curve(runs, results)
 plt.show()
-for m in agents.LEARNED:
-    x, _, _, _, n = plots.curve_stats(runs, m)
-    if n:
-        last = {sd: int(rec["curve"][-1]["step"]) for sd, rec in sorted(runs[m].items()) if rec["curve"]}
-        print(f"{m:9s} band over {n} seed(s): {len(x)} evaluations, steps {int(x[0]):,} to {int(x[-1]):,}; "
-              f"last evaluation per seed {last}")
+
+# %% [markdown]
+# The RHO methods sit at the return of an arrival from the first evaluation on, and each dip is one
+# collision in 5 episodes: this figure cannot show learning. The training episodes can. Each run logs
+# every one of them (the stochastic policy SAC explores with, thousands per run); a moving window over
+# them gives the share that ended in a collision and their mean speed, with the table's values of BC+RHO
+# and the rule driver as dashed lines:
+
+# %%
+fig = plots_ch6.fig_training_curves(runs)
+plt.show()
 fig = plots.fig_curve_panels(runs)
 plt.show()
 
 # %% [markdown]
-# **Reading the return.** With $c_d = 1.5$ per metre, the driving term alone is worth
-# $1.5 \times 410 \approx 615$ for a completed 430 m run, plus $\approx 20$ of speed reward (nearly
-# independent of how fast one drives: exercise 1 at the end of the chapter asks why) and 10 for
-# arriving. So **every arrival scores ≈ 640-645**,
-# a collision at $x$ m scores $\approx 1.5x - 5$, and a policy that stops scores only its speed reward.
-# The return therefore separates safe from unsafe and moving from stopped, not fast from slow — the
-# paper's own numbers (337–415) suggest a shorter road or other scaling in MetaDrive; we keep the
-# paper's coefficients and say so.
+# Both RHO methods collide in a few per cent of their training episodes from the start to the end of
+# their 200k decisions, while their speed stays well above BC+RHO's: they did not learn to trade speed
+# for safety. RL first learns not to crash by crawling, and learns speed only after about 75k decisions,
+# at a collision share that stays far above the others'. The second figure shows the same on the
+# periodic evaluations, too few episodes to read much from.
 #
-# ## The table
+# ## Why the fast methods collide
 #
-# All five methods, every evaluation episode (100 per training seed when complete), with 95 % intervals:
-# a t-interval for the mean return and a Wilson interval for the collision rate. The paper used 30 runs;
-# the first view reproduces that size (the first 30 episodes of the first training seed). The rows in
-# italics are the paper's Table I (no RL+RHO column there, and no interval of the reward). Our returns
-# are on another scale (every arrival scores ≈ 640 here, see above), so compare the rankings, not the
-# values.
-#
-# Return, speed and collisions are the paper's columns, and the return barely separates methods that
-# arrive. The rows below them measure *how* each method drives (definitions and units in the
-# `selfevo_lite.evaluation` docstring): route completion and time to destination; collisions per
-# 1,000 km driven, by what was hit; the smallest time to collision with the lead vehicle in the ego's
-# lane and with pedestrians crossing its path (the median of the episodes' minima, with the share of
-# episodes that had one: in an episode where a gap barely closes the minimum is minutes, and a mean
-# would report those), and the smallest clearance to a pedestrian; comfort as the peak jerk, the peak
-# lateral acceleration and the share of 0.1 s steps within nuPlan's comfort limits; and, for the RHO
-# methods, how far the executed speed and lateral position end from $a_{mix}$ after each decision. They
-# are computed in every evaluation from the scene of every simulation step; an evaluation JSON written
-# before they existed shows "–" until it is evaluated again.
-#
-# **The claims.** A claim "holds" only when the 95 % intervals separate the methods in the claimed
-# direction (return and speed: the t-interval of each method's mean; collision rates: Wilson; points of
-# the learning curve: the t-interval of the seeds' periodic-evaluation episodes pooled), "does not hold"
-# only when they separate the other way, and is otherwise "not separable at this sample size". The last
-# one, reaching rl_rho's final return in a quarter of the steps, is our own target, not the paper's.
-
-# %%
-md_path = paths.RESULTS / "results.md"
-if md_path.exists():
-    display(Markdown(md_path.read_text()))
-else:
-    print("no data/results/results.md yet: run `python -m selfevo_lite figures`")
-
-# %% [markdown]
-# The same numbers, recomputed here from the evaluation JSON (not read from the markdown):
-
-# %%
-if results:
-    md, data = results_table.results_table(results, runs)
-    for c in data["claims"]:
-        print(f"{c['verdict'].upper()} ({c['source']}) — {c['claim']}")
-        print("    " + c["evidence"])
-    full = data["views"].get("full", {})
-    for m, row in full.items():
-        cr = row["cumulative_reward"]
-        print(f"{agents.LABELS[m]:12s} n={row['episodes_total']:4d}  return {cr['mean']:7.2f} ± {cr['std']:6.2f}  "
-              f"collisions {row['collisions']:3d}  speed {row['avg_speed']['mean']:.2f} m/s")
-
-# %% [markdown]
-# **Reading the table.** The methods part where the paper's Table I has them part, though not always in
-# its direction. RL collides most, more often than the paper's 10 %, and about a third of its collisions
-# are the road edge during a lane change (the section on the RL baseline below). The rule driver
-# collides at the paper's order (chapter 1 measured it on 300 episodes: 2.3 %, against 3.3 %). BC+RHO
-# never collides, where the paper's does in 6.6 % of its runs: with the book's basic model it drives at
-# about 7.8 m/s on average, under the cautious speed $v_c$ = 8 m/s at which every close step-out leaves
-# room to stop (chapter 1). RL+RHO and the proposed method collide in about one episode in twenty,
-# almost every time with a pedestrian who stepped out inside their stopping distance (once, for RL+RHO,
-# a car that cut into the ego's front as it stood braking), and they drive fastest: the proposed method
-# arrives in about 34 s and RL+RHO in 37 s, against the rule driver's 44 s and BC+RHO's 54 s. Against
-# the paper's claims:
-#
-# * **The proposed method does not reach the paper's 0 %.** Its collision rate does not separate from
-#   RL+RHO's, the rule driver's or even BC+RHO's at this sample size, and lies below RL's.
-# * **Its return is not the highest.** BC+RHO's is, because every arrival scores about the same
-#   (exercise 1) and BC+RHO always arrives: the return ranks safety here, not driving.
-# * **RL is not the fastest** here: the two methods whose speed the optimiser keeps collision-free
-#   within its horizon drive faster, and RL, fastest in the paper, is also the one that collides most.
-# * **Time to destination.** The proposed method arrives sooner than every method that collides no more
-#   often than it (the rule driver and BC+RHO): the lead the paper claims over those baselines holds.
-#   With every seed pooled it also arrives sooner than RL+RHO, which the paper does not have, at the
-#   same collision rate (the section on the scenario below sets the two against each other), but that
-#   lead is one run's: RL+RHO's third seed drives slower than its first two and runs out of time in 14
-#   of its episodes a few metres short of the destination, and its first two arrive as soon as the
-#   proposed method's.
-#
-# ## Looking at a failure
-#
-# Where the proposed method does collide, the evaluation records say which episode; replaying it with the
-# shipped policy shows the last decisions: the ego's speed and lateral position, ã, a, λ, a_mix, the grid
-# size n, the snapped target and the RHO's status, and the nearest participants (kind, Δx, Δy, speed).
+# The evaluation records say which episodes collided; replaying the first of the proposed method's shows
+# its last decisions: the ego's speed and lateral position, ã, a, λ, a_mix, the grid size n, the snapped
+# target and the RHO's status, and the nearest participants (kind, Δx, Δy, speed). The first line is the
+# first decision at which a waiting pedestrian stood within 50 m ahead.
 
 # %%
 crashes = [r for r in results.get("proposed", {}).get("episode_records", []) if r["crashed"]]
@@ -203,13 +205,16 @@ if crashes:
     pol = agents.default_policy_path("proposed", ep["train_seed"])
     env, agent = shipped_policy_env("proposed", ep["train_seed"])  # its basic model and RHO, as evaluated
     obs, _ = env.reset(seed=ep["seed"])
-    rows = []
+    rows, first_seen = [], None
     while True:
         sc = env.unwrapped.scene()
         obs, r, term, trunc, info = env.step(agent.act(obs, env))
         d = info[mixing.DECISION_KEY]
         near = sorted(((p.kind, round(p.x - sc.ego.x, 1), round(p.y - sc.ego.y, 1), round(p.speed, 1))
                        for p in sc.participants if -10 < p.x - sc.ego.x < 40), key=lambda t: abs(t[1]))[:2]
+        waiting = [p for p in sc.participants if p.kind == "pedestrian" and p.speed == 0.0 and 0 < p.x - sc.ego.x < 50]
+        if waiting and first_seen is None:
+            first_seen = len(rows)
         rows.append(f"t={sc.time_s:5.1f}s v={sc.ego.speed:4.1f} y={sc.ego.y:4.1f} ã={np.round(d.a_tilde, 1)} "
                     f"a={np.round(d.a, 1)} λ={d.lam:.2f} a_mix={np.round(d.a_mix, 1)} n={d.n} "
                     f"δf={d.d_closest:.1f} {d.rho_status} {near}")
@@ -217,6 +222,8 @@ if crashes:
             break
     print(f"episode seed {ep['seed']}, training seed {ep['train_seed']}: crashed={info['crashed']} "
           f"(with {info.get('collided_with')}) after {len(rows)} decisions")
+    if first_seen is not None and first_seen < len(rows) - 6:
+        print(rows[first_seen], "\n   ...")
     print("\n".join(rows[-6:]))
     # the same episode and policy, its own RHO with the yield rule of chapter 5 (5.5d) added
     again = evaluate("proposed", 1, seed=ep["seed"], policies=[(ep["train_seed"], pol)],
@@ -224,159 +231,64 @@ if crashes:
     print(f"the same episode with pedestrian_lookahead='yield': crashed={again['crashed']}, "
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
-# %% [markdown]
-# The replay shows the kind of collision the table counts for both RHO methods: the ego at the top of
-# its speed range with λ near 1, so the SAC's own speed, not the basic model's lower one, and a
-# pedestrian who steps out inside the distance the ego needs to stop from there. The optimiser's plans
-# are optimal until she steps out and its fallback brakes from then on, too late. The yield rule of
-# chapter 5 does not change the outcome: she was never a pedestrian the ego could still stop for.
-#
-# ## The scenario, and every run in it
-#
-# The table is measured in the book's scenario, chapter 1's **calibrated** variant: pedestrians who
-# step out inside the stopping distance of a driver faster than $v_c$ = 8 m/s but never inside a
-# cautious driver's, their share calibrated so that the rule driver collides about as often as the
-# paper's rule baseline. In the **gated** variant, where every pedestrian waits until the ego could
-# stop, every method that brakes for what it sees arrives without collisions and no table can rank
-# them (`--env gated` trains and evaluates there). Here is every evaluation this book ships in the
-# calibrated scenario, on the same seeded episodes (seeds from 1000), next to the paper's Table I: the
-# two drivers that calibrated it, BC+RHO with either basic model of chapter 2, and each learned
-# method's runs with either preset, on all 300 episodes each run was evaluated on (the table takes the
-# first 100). The commands are in `data/MANIFEST` beside each file.
-
-# %%
-PAPER_COLLISION_PCT = {"rl": 10.0, "rl_rho": None, "proposed": 0.0}  # Table I; the paper has no RL+RHO row
-# each learned method's evaluations per preset: {preset: {method: evaluation}}; the default preset's are
-# the runs of data/runs/ (every seed's 300 episodes), the fast preset's those of data/runs_fast/
-by_preset = {"default": {m: ev for m in agents.LEARNED if (ev := seed_parts(m)) is not None},
-             "fast": {m: json.loads(f.read_text()) for m in agents.LEARNED
-                      if (f := paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}}
-# the comparisons below: each preset's first seed, for every method (the section on cost sets further
-# seeds against each other); `fast0` is the fast preset's
-first_seed = {pr: {m: evaluation_of_seeds(ev, ev["train_seeds"][:1]) for m, ev in evs.items()}
-              for pr, evs in by_preset.items()}
-fast0 = first_seed["fast"]
-calibration = json.loads((paths.RESULTS / "calibration.json").read_text())  # chapter 1's calibrate-env
-CALIBRATED = [  # (label, evaluation, paper's collision rate %)
-    ("rule driver, 12 m/s", calibration["variants"]["calibrated"]["rule"], 3.3),
-    ("cautious rule driver, 8 m/s", calibration["variants"]["calibrated"]["rule_cautious"], None),
-    ("BC+RHO, model sees its action history", json.loads((paths.RESULTS / "calibration_bc_rho.json").read_text()), None),
-    ("BC+RHO, the book's model (no history)",
-     json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text()), 6.6),
-]
-if "gated" in calibration["variants"]:  # the same driver where every pedestrian waits for it
-    CALIBRATED.insert(2, ("rule driver, 12 m/s, gated variant", calibration["variants"]["gated"]["rule"], None))
-for pr, evs in by_preset.items():
-    for m, ev in evs.items():
-        CALIBRATED.append((f"{agents.LABELS[m]} (seed {', '.join(map(str, ev['train_seeds']))}, {pr})", ev,
-                           PAPER_COLLISION_PCT[m]))
-cc = json.loads((paths.RESULTS / "eval_calibrated_proposed_collision_cost_2000.json").read_text())
-CALIBRATED.append(("Proposed with c_c = −2000 (seed 0, fast)", cc, None))  # the reward test below
-
-
-def close_step_outs(crashes: list[dict]) -> int | None:
-    """How many of these crash reports are close step-outs; None when a report predates the flag."""
-    return sum(bool(c["close_step_out"]) for c in crashes) if all("close_step_out" in c for c in crashes) else None
-
-
-print(f"{'':44s} {'collisions':>20s} {'close':>6s} {'arrived':>8s} {'timed out':>9s} {'speed':>7s}  paper")
-for label, r, paper in CALIBRATED:
-    recs = r.get("episode_records")
-    lo, hi = r["collision_ci95"]
-    crashes = [e["crash"] for e in recs if e.get("crashed")] if recs else r["crashes"]  # calibrate-env lists its own
-    close = close_step_outs(crashes)
-    n_out = sum(timed_out(e) for e in recs) if recs else None
-    rate = f"{r['collisions']}/{r['episodes_total']} ({100 * lo:.1f}–{100 * hi:.1f} %)"
-    print(f"{label:44s} {rate:>20s} "
-          f"{'–' if close is None else close:>6} {100 * r['success_rate']:7.1f} % "
-          f"{'–' if n_out is None else n_out:>9} {r['avg_speed']['mean']:5.2f} m/s  "
-          + ("–" if paper is None else f"{paper:.1f} %"))
 
 # %% [markdown]
-# ("close": how many of the collisions were close step-outs, where the file records it; "timed out":
-# episodes that ended at the 90 s limit without arriving or colliding; the interval is Wilson's.)
+# Read the lines from the top. While the pedestrian still waits at the kerb, visible ahead and standing,
+# the ego drives near the top of its speed range with λ near 1: the SAC's own speed, not the basic
+# model's, though the basic model's ã asks for a speed well above $v_c$ too. She steps out inside the
+# distance the ego needs to stop from there; the optimiser's plans were optimal until then, because it
+# predicts a standing pedestrian as standing, and its fallback brakes from then on, too late. The yield
+# rule of chapter 5 does not change the outcome: she was never a pedestrian the ego could still stop for.
 #
-# What the rows say about the paper's claims, in this scenario:
-#
-# * The rule driver collides at a rate of the paper's order, and the same driver at $v_c$ does not hit a
-#   pedestrian: the scenario is hard and fair, as chapter 1 set out.
-# * BC+RHO never collides, where the paper's collides in 6.6 % of its runs. With the book's basic model,
-#   which does not see its own last commands, it arrives in every episode; with the model that
-#   sees them it stops for a pedestrian and then asks for the speed it already has until the time runs
-#   out (chapter 2), its failure of another kind: no collision, but episodes that time out.
-# * RL collides most, as in the paper, and more often than the paper's 10 %. It steers with the finer
-#   range of the RL study below (±0.1 rad, 5.7°), which a direct-control baseline needs to stay on the
-#   road; even so a share of its collisions are the road edge.
-# * RL+RHO and the proposed method collide in a few per cent of the episodes, all but one of them close
-#   step-outs (the one: a car that cut into RL+RHO's ego as it stood braking). The optimiser keeps them
-#   on the road and clear of traffic, but no optimiser stops a car at 13 m/s for a pedestrian who steps
-#   out inside its stopping distance, and both learnt to drive faster than the rule driver. RL+RHO's
-#   default runs also time out now and then, nearly all of them its seed 2 (below).
-#
-# The learned rows are runs of 200k decisions, with the default preset (the table's runs, `data/runs/`)
-# or the fast one (`data/runs_fast/`; the section on cost below compares the two): where a row names
-# several seeds, their policies pooled, each on the same 300 episodes (the collisions column counts them
-# over all of the row's seeds). The comparisons that follow take the run of seed 0 of each preset, then
-# the default preset's seeds pooled. The learning curves of the fast runs (the default preset's are the
-# chapter's first figure), and a line per run of either preset, on its periodic evaluations and its
-# training episodes:
+# One episode is an anecdote. Every close step-out is recorded with the ego's speed at the moment she
+# stepped out, so the share of them that ended in a collision can be read per band of speed and per
+# method (`mechanism.collision_by_speed`, from the traced evaluations of `data/results/traced/`: 100
+# episodes per training seed, 300 for the methods without seeds). The dashed line is $v_c$; the dotted
+# one is the fastest speed from which the RHO's emergency brake (5 m/s² after one 0.1 s re-check) stops
+# within $d_{min}$, the closest a close step-out comes:
 
 # %%
-fast_runs = plots.load_runs(paths.DATA / "runs_fast")
-preset_runs = {"fast": fast_runs, "default": runs}
-fig = plots.fig_learning_curve(fast_runs, results={}, refs={})
-fig.suptitle("Fast preset — " + fig.get_suptitle(), fontsize=8)
+traced = plots_ch6.load_traced()
+fig = plots_ch6.fig_step_outs(traced)
 plt.show()
-fig = plots.fig_curve_panels(fast_runs)
-plt.show()
-EDGE = 25_000  # decisions: the training episodes at the start and at the end of a run that the line compares
-for pr, pruns in preset_runs.items():
-    for m, seeds in pruns.items():
-        for s, rec in seeds.items():
-            fr = rec["run"]
-            steer = fr["config"]["env"].get("direct_steer_max_rad")
-            cv = rec["curve"]
-            half = len(cv) // 2
-            hits = [sum(float(r["collision_rate"]) > 0 for r in part) for part in (cv[:half], cv[half:])]
-            end = [float(e["crashed"]) for e in rec["episodes"] if int(e["end_step"]) > fr["num_timesteps"] - EDGE]
-            start = [float(e["crashed"]) for e in rec["episodes"] if int(e["end_step"]) <= EDGE]
-            print(f"{agents.LABELS[m]} seed {s}, {pr} preset"
-                  + (f", steering range ±{steer} rad" if steer else "")
-                  + f": {fr['num_timesteps']} decisions, {fr['timing']['decisions_per_s']:.1f} decisions/s over "
-                  f"{fr['timing']['wall_s'] / 3600:.1f} h of wall time; periodic evaluations with a collision: "
-                  f"{hits[0]} of the first {half}, {hits[1]} of the last {len(cv) - half}; training episodes "
-                  f"with a collision: {np.mean(start):.1%} in the first {EDGE:,} decisions, {np.mean(end):.1%} in the last")
-    reach = plots.first_reach_step(pruns, "proposed", "rl_rho", plots.REACH_WINDOW)  # the return figure's dotted line
-    if reach is not None:
-        print(f"{pr} preset: proposed first reaches RL+RHO's final return at {reach:,} decisions")
+env_cfg = EnvConfig(**book_env_config())
+v_brake = braking_speed_mps(env_cfg.close_step_out_min_m, RHOConfig().decel_max_mps2)
+print(f"d_min = {env_cfg.close_step_out_min_m:.1f} m, v_c = {env_cfg.pedestrian_cautious_speed_mps:.1f} m/s, "
+      f"braking speed {v_brake:.1f} m/s")
+for label, ev in traced.items():
+    so = close_step_outs(ev)
+    slow = [s for s in so if s["speed_mps"] < v_brake]
+    fast = [s for s in so if s["speed_mps"] >= v_brake]
+    print(f"{agents.LABELS.get(label, label):10s} close step-outs {len(so):4d}: below {v_brake:.1f} m/s "
+          f"{sum(s['hit'] for s in slow)}/{len(slow)} hit, at or above {sum(s['hit'] for s in fast)}/{len(fast)} hit")
 
 # %% [markdown]
-# The proposed run against each other method's run of the same preset and seed, on the same episodes: a
-# metric *separates* when the two 95 % intervals do not overlap (`results_table.agreement`), and
-# "higher"/"lower" is the first evaluation's side; then the two RHO methods with every default-preset
-# seed pooled, as the table pools them, the episodes of each run that ran out of time (the first of each
-# driven again), and the mean λ of every proposed policy per context.
+# Below the braking speed a close step-out almost never ends in a collision, whichever method drives;
+# above it a share does, and the methods differ mainly in how often they meet her there. That is the
+# mechanism behind claim 1: the learned methods drive fast past waiting pedestrians, the basic model
+# alone does not. `plots_ch6.fig_step_outs` takes any evaluations (`plots_ch6.load_traced([...files])`),
+# so a safety layer's evaluation can be drawn beside these, before and after.
+#
+# ### What the objective prefers here
+#
+# SAC maximises the *discounted* return (chapter 3). Undiscounted, an arrival is worth the same at any
+# speed; discounted, the same metres collected in fewer decisions are worth more. The cell estimates the
+# discounted return of every episode on the same 100 episodes (`reward.discounted_return_estimate`)
+# and how much more a collision would have to cost for the basic model's safe driving to be worth as
+# much as each fast run of seed 0 (the fast-preset runs of the appendix).
 
 # %%
-def crash_kinds(ev: dict) -> str:
-    crashes = [e["crash"] for e in ev["episode_records"] if e["crashed"]]
-    edge = sum(c["cause"].startswith("road edge") for c in crashes)
-    close = close_step_outs(crashes)
-    return (f"{len(crashes)} collisions: {edge} road edge, "
-            + ("close step-outs not recorded" if close is None else f"{close} close step-outs"))
-
-
-def on_shared_episodes(a: dict, b: dict) -> tuple[dict, dict]:
-    """``a`` and ``b`` reduced to the episodes both were evaluated on (the first of them, per training seed)."""
-    n = min(a["episodes"], b["episodes"])
-    return truncate_evaluation(a, n), truncate_evaluation(b, n)
+safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
+fast_ev = {m: json.loads(f.read_text()) for m in agents.LEARNED
+           if (f := paths.RESULTS / f"eval_calibrated_{m}_fast.json").exists()}
+fast0 = {m: evaluation_of_seeds(ev, ev["train_seeds"][:1]) for m, ev in fast_ev.items()}
 
 
 def show_agreement(title: str, a: dict, b: dict) -> dict:
-    """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on
-    (:func:`on_shared_episodes`) under ``title``, with the collisions of each by kind; return it."""
-    a, b = on_shared_episodes(a, b)
-    print(f"{title} [{a['episodes']} episodes per policy; {crash_kinds(a)} vs {crash_kinds(b)}]")
+    """Print :func:`results_table.agreement` of ``a`` and ``b`` on the episodes both were evaluated on."""
+    n = min(a["episodes"], b["episodes"])
+    a, b = truncate_evaluation(a, n), truncate_evaluation(b, n)
+    print(f"{title} [{a['episodes']} episodes per policy; {a['collisions']} vs {b['collisions']} collisions]")
     ag = results_table.agreement(a, b)
     for r in ag["rows"]:
         side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
@@ -385,193 +297,6 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
     return ag
 
 
-for pr, evs in first_seed.items():  # the proposed run against each other method's, same preset and seed
-    for m, ev in evs.items():
-        if m != "proposed" and "proposed" in evs and ev["train_seeds"] == evs["proposed"]["train_seeds"]:
-            show_agreement(f"Proposed vs {agents.LABELS[m]} ({pr} preset, seed "
-                           f"{ev['train_seeds'][0]}):", evs["proposed"], ev)
-default_evs = by_preset["default"]
-if {"proposed", "rl_rho"} <= default_evs.keys():  # the table's pair of RHO methods, every default seed pooled
-    show_agreement(f"Proposed vs RL+RHO (default preset, seeds {default_evs['proposed']['train_seeds']} pooled, "
-                   "all 300 episodes of each):", default_evs["proposed"], default_evs["rl_rho"])
-STALL_MPS = 1.0  # below this speed for the rest of an episode, the ego has stalled
-
-
-def replay_stall(m: str, s: int, episode_seed: int, rho_changes: dict | None = None) -> tuple[bool, str]:
-    """Drive one timed-out evaluation episode again with the shipped policy of ``m``, seed ``s`` (the
-    evaluation is deterministic, so it is the same episode); (arrived, what happened): where the ego fell
-    below STALL_MPS for good, how far from the destination it ended, the v_f that a_mix asked for from then
-    on, and whether the optimiser's last plan is the best plan of its NLP that other starts find (:func:`weigh_last_plan`);
-    ``rho_changes``: RHOConfig overrides on the RHO the policy was trained with."""
-    env, agent = shipped_policy_env(m, s, rho_changes)
-    planner = env.planner  # the RHO of the wrapper (chapter 3) that drives this episode
-    obs, _ = env.reset(seed=episode_seed)
-    x, v, v_f, side = [], [], [], []  # per decision, after it: the ego's x (m), speed (m/s), a_mix's v_f
-    # (m/s) and how far to the side of the ego its snapped lateral target lies (m)
-    while True:
-        obs, _, term, trunc, info = env.step(agent.act(obs, env))
-        ego = env.unwrapped.scene().ego
-        x.append(ego.x)
-        v.append(ego.speed)
-        d = info[mixing.DECISION_KEY]
-        v_f.append(d.a_mix[0])
-        side.append(abs(d.d_closest - ego.y))
-        if term or trunc:
-            break
-    e_cfg = env.unwrapped.env_cfg
-    goal = e_cfg.road_length_m - EGO_LENGTH_M / 2  # the ego's x when its front arrives
-    near = sum(abs(p.x - x[-1]) < 40 for p in env.unwrapped.scene().participants)
-    if info["arrived"]:
-        return True, f"episode {episode_seed}: arrived after {len(x) * e_cfg.decision_steps * DT_S:.1f} s"
-    k = next((i for i in range(len(v)) if max(v[i:]) < STALL_MPS), None)
-    if k is None:
-        return False, f"episode {episode_seed}: it never stalled, and ended {goal - x[-1]:.1f} m before the destination"
-    t_s = (k + 1) * e_cfg.decision_steps * DT_S
-    scene = env.unwrapped.scene()
-    return False, (f"episode {episode_seed}: below {STALL_MPS} m/s for good from t = {t_s:.1f} s, "
-                   f"{goal - x[k]:.1f} m before the destination; ended {goal - x[-1]:.1f} m before it, heading "
-                   f"{np.degrees(scene.ego.heading):.0f}°, a_mix asking for v_f = {np.mean(v_f[k:]):.2f} m/s meanwhile with a "
-                   f"lateral target {np.mean(side[k:]):.1f} m to the side, {near} road users within 40 m at the end.\n"
-                   f"      At the end: " + weigh_last_plan(planner, scene, float(d.a_mix[0]), float(d.d_closest)).summary())
-
-
-for m, ev in default_evs.items():  # the episodes that ran out of time: neither a collision nor an arrival
-    for s in ev["train_seeds"]:
-        out = [r for r in ev["episode_records"] if r["train_seed"] == s and timed_out(r)]
-        if out:
-            done = [r["route_completion"] for r in out]
-            print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
-                  f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route;"
-                  f" the first, driven again: " + replay_stall(m, s, out[0]["seed"])[1])
-            for r in out:  # with standstill_cold_start, until one stalls all the same
-                arrived, text = replay_stall(m, s, r["seed"], {"standstill_cold_start": True})
-                print("   with standstill_cold_start: " + text)
-                if not arrived:
-                    break
-            train_eps = runs.get(m, {}).get(s, {}).get("episodes", [])  # the stochastic policy while it learned
-            if train_eps:
-                n_out = sum(timed_out(e) for e in train_eps)
-                print(f"   its training episodes: {n_out} of {len(train_eps)} timed out")
-for pr, evs in by_preset.items():  # chapter 3's λ per context, for every proposed policy
-    for ps in evs.get("proposed", {}).get("per_seed", []):
-        print(f"Proposed (seed {ps['train_seed']}, {pr}), mean λ per context: "
-              + ", ".join(f"{c} {v['mean']:.2f} ({v['decisions']} decisions)" for c, v in ps["lambda_by_context"].items())
-              + f"; mean n {ps['n_mean']:.1f}")
-
-# %% [markdown]
-# Trained where the close step-outs are, the proposed method does not reach the paper's 0 %: its
-# collisions are close step-outs, at a speed above the rule driver's. Two of its three default seeds and
-# the fast run keep a mean λ near 0.9 in every context, pedestrians included, so they lean on their own
-# action, not on the basic model's (which, driven alone as BC+RHO, never collides there); the third
-# (seed 2) leans on the basic model more, most of all beside traffic (the lines above), and drives as
-# fast and collides as often as seed 1 all the same. In none of them does the paper's λ → 0 where the
-# basic model is good happen, even where the basic model is the safer driver. Its periodic evaluations
-# have collisions in the second half of the run as in the first: over 200k decisions it did not learn to
-# slow down for what it cannot see. The default-preset run of the same seed shows that five fixed
-# episodes cannot tell whether it did: none of its periodic evaluations in the second half of the run
-# has a collision, yet it collides in 22 of the 300 held-out episodes (its row above), all close
-# step-outs, and its training episodes end in a collision more often in its last 25k decisions than in
-# its first. Its seeds 1 and 2 collide in 10 each of the same 300 episodes, at the same speed, and no
-# metric separates any two of the three seeds (the section on cost below): 22 and 10 are draws of one
-# method. With the fast preset, RL+RHO, trained the same way without a basic model, collides exactly as
-# often, all of them close step-outs too (about half of them in the same episodes), and arrives as
-# often; the proposed policy drives faster and arrives sooner, and on 300 episodes those two intervals
-# separate. The default preset's runs of the same seed do not repeat that lead: there RL+RHO collides in
-# 13 of the 300 episodes against the proposed run's 22, drives as fast and arrives as soon, and no
-# metric separates the two. Over all three default seeds the two collide equally often (42 of 900
-# episodes each, the scenario's table above). So in this scenario the paper's claim of fewer collisions
-# for the basic model is not borne out: the optimiser alone gives a SAC policy the same safety. The
-# speed that the basic model seemed to add at the same collision rate shows in one preset's pair and not
-# in the other's. With the three default seeds pooled, as the table pools them, the proposed method
-# drives faster and arrives sooner (the comparison above), but the difference is one RL+RHO run's: its
-# seed 2 drives slower than its seeds 0 and 1 and arrives later (the section on cost below), and 14 of
-# its episodes run out of time a few metres short of the destination, where seeds 0 and 1 arrive as soon
-# as the proposed runs do. The three proposed seeds agree with each other on every metric and RL+RHO's
-# do not; whether the basic model keeps SAC out of such a slow driver, three seeds cannot say. The
-# dotted line of each return figure marks where proposed first reaches RL+RHO's final return (both
-# averaged over `plots.REACH_WINDOW` evaluations, since one evaluation of 5 episodes moves by a tenth
-# with a single collision); it falls at the same early step with either preset (printed below the
-# figures), because both curves start at the return of an arrival, so that mark says little about
-# learning efficiency here. RL+RHO's default run shows the same limit of the periodic evaluations as the
-# proposed one, the other way round: more of them have a collision in the second half of the run than in
-# the first (its line above), yet on the 300 held-out episodes it collides in 13, and its seeds 1 and 2
-# in 11 and 18, against the proposed seeds' 22, 10 and 10 (the intervals of all six default runs with
-# the RHO overlap). RL, with the finer steering, is still the method that collides most, as in the
-# paper, and about a third of its collisions are the road edge. One seed of each preset is one sample of
-# each method: the intervals say what 300 episodes of one policy separate, not how far another seed
-# would land (the section on cost below measures that for every method).
-#
-# **The runs that time out.** RL+RHO's timed-out episodes all end with 97–99.9 % of the route behind
-# them (the lines above), and the first of each run, driven again, shows how: on an empty road within 20
-# m of the destination the ego falls below 1 m/s and stays there until the 90 s run out. Seed 2's policy
-# asks for a crawl (v_f ≈ 0.3 m/s) and creeps to within a few decimetres of the line; seed 1's asks for
-# 1.9 m/s, but towards a lateral target two lanes over, and from a standstill the optimiser's plans
-# barely move the car. Both are fixed points of a deterministic policy: near the end of the road nothing
-# in the scene changes, so neither does the action. While they learned, the stochastic policies ran out
-# of time in 2 % (seed 1) and 0.5 % (seed 2) of their episodes; seed 2's deterministic policy does in 5
-# % of the held-out ones. No proposed episode times out.
-#
-# Seed 1's stall is the optimiser's doing. Each solve is warm-started from the previous plan, shifted by
-# a decision; once the ego stands, that plan stands too, and at v = 0 the bicycle's motion does not
-# depend on its steering, so standing still is a stationary point of the NLP, which IPOPT reports as
-# solved (no fallback, no cold retry). Each stalled replay ends by weighing the optimiser's last plan
-# against other plans for the same scene and target (`rho.weigh_last_plan`): its objective J, that of
-# a cold-started solve, and those of the plan's NLP and of the cold start's with every speed from step
-# 10 on bounded below by 0.5 to 3 m/s (the lines print the cold start's; the NLP is not convex, so these
-# find plans, not the best one; the chapter's last exercise has you write this test with
-# `RecedingHorizonOptimizer.last_objective` and `objective_with_min_speed`). In episode 1020 the
-# standing plan costs J ≈ 160 and the
-# cold-started plan, which drives off, ≈ 127 (the lines above): a better plan exists, and the warm start
-# keeps the solver away from it. `RHOConfig.standstill_cold_start` starts such a solve cold (a rollout
-# towards the reference speed) instead; driven with it, the same policy leaves episode 1020 at once and
-# arrives. Over the table's episodes it rescues only that one (chapter 5's `standstill_cold` ablation
-# lines: RL+RHO arrives in 93.3 % of them instead of 93.0 %, with the same 15 collisions; the proposed
-# method's evaluation does not change). The other five stall with it too, and the two the cell drives
-# (each run's first that still stalls) for another reason: no plan found costs less than the one the
-# optimiser returns. Seed 1's second timed-out episode ends half a metre before the line, the car turned
-# 27° away from the lateral target the policy keeps asking for, 2.2 m to its side; within the 2 s
-# horizon every plan that moves takes it further from that target before it can turn back, and the
-# faster it moves the more it costs, so standing is what the cost asks for. Seed 2's asks for a crawl,
-# and the crawl is what its NLP asks for. The terminal cost of a 2 s horizon knows nothing about the
-# destination, and a deterministic policy that keeps asking for the same target keeps getting the same
-# plan: these stalls are the policy's, with an optimiser that does what it is asked. The book's runs keep
-# the RHO they were trained with.
-#
-# ### The first evaluation: the proposed method at step 0
-#
-# Chapter 3 initialises the actor so that its deterministic action is λ ≈ 0.02 with the η that gives
-# BC+RHO's n: at step 0 the proposed method should drive like the basic model through the optimiser,
-# and the paper's claim that it *starts* from the basic model's performance rests on that. The 5-episode
-# point at step 0 of the curve is too small a sample to test it, so the actor as initialised was exported
-# and driven on the first 100 of the episodes of the rows above. `train --steps 1` exports it: the run
-# stops at the end of its first training episode, which lies inside the random warm-up of chapter 3, so
-# no gradient step has been made (`train --method proposed --seed 0 --steps 1 --run-dir
-# data/runs/step0/proposed/0`). Against BC+RHO with the same basic model:
-
-# %%
-step0 = json.loads((paths.RESULTS / "eval_calibrated_proposed_step0.json").read_text())
-safe = json.loads((paths.RESULTS / "ablation/calibrated_bc_rho_nohistory.json").read_text())
-show_agreement(f"Proposed at step 0 (λ = {step0['lambda_mean']:.2f}, n = {step0['n_mean']:.1f}) vs BC+RHO "
-               f"(n = {safe['n_mean']:.1f}), the same basic model:", step0, safe)
-print("the same basic model:", step0["basic_model_sha256"] == safe["basic_model_sha256"])
-
-# %% [markdown]
-# No metric separates the two: at step 0 the proposed method is BC+RHO, within what 100 episodes can
-# tell, and its first evaluation is not below BC+RHO's on any metric, as the paper's method requires.
-# What it learns from there comes from the replay buffer, whose first 1,000 decisions are the random
-# warm-up of chapter 3; after 200k decisions it is the faster driver of the rows above, with their
-# collisions.
-#
-# ### What the objective prefers here
-#
-# SAC maximises the *discounted* return (chapter 3), and the exercise below shows that the undiscounted
-# return of an arrival does not depend on its speed. Discounted, it does: the same metres collected in
-# fewer decisions are worth more. The cell estimates the discounted return of every episode of the
-# evaluations above on the same 100 episodes (`reward.discounted_return_estimate`: the terminal
-# reward at the last decision, the rest paid evenly over the episode), and how much more a collision
-# would have to cost for the basic model's safe driving to be worth as much as each fast run of seed 0.
-
-# %%
 gamma = load_train_config("proposed").gamma
 objective_rows = [("BC+RHO (model without the action history)", safe)] + [
     (f"{agents.LABELS[m]} (seed 0, fast)", ev) for m, ev in fast0.items()]
@@ -589,36 +314,21 @@ for label, ev in objective_rows:
     print(line)
 print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_c = −5)")
 
-# %% [markdown]
-# The policies that drive fast and collide in about one episode in twenty are worth far more to the
-# objective than the basic model's slower driving, which never collides: a collision would have to cost
-# tens (RL) to hundreds (the methods with the optimiser) of times the paper's $c_c = -5$ before the safe
-# driving pays. Slowing down only for the
-# pedestrians who may step out would win back a few points, the collisions' share, against the tens
-# that speed brings, so over 200k decisions SAC found the speed and not the caution. This is a
-# property of the paper's reward at γ = 0.99 in a scenario where speed itself is the risk, not of our
-# learner; the paper does not say whether its scenario posed that trade-off. A run with a larger
-# penalty of the break-even's order tests it (the next section).
-#
-# To see what the same objective learns where nobody is surprised, train in the gated variant, whose
-# keys `--env gated` lays over the book's env block (the same as `--set 'env={pedestrian_close_share:
-# 0, pedestrian_at_fault_only: false}'`):
-#
-#     python -m selfevo_lite train --method proposed --seed 0 --env gated --run-dir runs_local/gated/proposed/0
 
 # %% [markdown]
+# The policies that drive fast and collide in about one episode in twenty are worth far more to the
+# objective than the basic model's slower driving: a collision would have to cost tens (RL) to hundreds
+# (the methods with the optimiser) of times the paper's $c_c = -5$ before safe driving pays. Slowing down
+# only for the pedestrians who may step out would win back the collisions' few points against the tens
+# that speed brings. This is a property of the paper's reward at γ = 0.99 in a scenario where speed itself
+# is the risk, not of our learner.
+#
 # ### A collision priced at the break-even
 #
-# The break-even above says what a collision would have to cost before the basic model's safe driving
-# pays. One run tests it: the fast proposed run above with one change, a collision penalty of
-# 2000 instead of 5, of the order the cell printed for the proposed policy, trained for 150k decisions
-# (`train --method proposed --seed 0 --preset fast --steps 150000 --run-dir
-# data/runs_fast/collision_cost_2000/proposed/0 --set 'env={pedestrian_close_share: 0.3,
-# pedestrian_at_fault_only: true, reward: {c_c: -2000}}' basic_model=data/models/basic_model_nohistory.pt`).
-# Same seed, same scenario, same basic model, same RHO, so the two runs differ by the reward and by the
-# last 50k decisions of the other run. `evaluate` scores every policy with the paper's reward
-# whatever it was trained with (`evaluation.scoring_env_config`), so the returns below compare; the run's
-# own learning curve is under its own reward. Both on the same 300 episodes:
+# One run tests the price: the fast proposed run with a collision penalty of 2000 instead of 5, of the
+# order the cell printed, trained for 150k decisions (its command is in `data/MANIFEST` beside
+# `data/runs_fast/collision_cost_2000/`). Same seed, scenario, basic model and RHO. `evaluate` scores every
+# policy with the paper's reward, so the returns below compare. Both on the same 300 episodes:
 
 # %%
 cc_runs = plots.load_runs(paths.DATA / "runs_fast" / "collision_cost_2000")
@@ -631,31 +341,74 @@ print(f"collided episodes: {len(hit[0])} with c_c = -2000, {len(hit[1])} with c_
 for label, ev in (("c_c = -2000", cc), ("c_c = -5", fast0["proposed"])):
     lc = ev["per_seed"][0]["lambda_by_context"]
     print(f"mean λ per context, {label}: " + ", ".join(f"{c} {v['mean']:.2f}" for c, v in lc.items()))
-fig = plots.fig_run_pairs(fast_runs, cc_runs, labels=("c_c = −5", "c_c = −2000"))
+fig = plots.fig_run_pairs(plots.load_runs(paths.DATA / "runs_fast"), cc_runs, labels=("c_c = −5", "c_c = −2000"))
 plt.show()
 
-# %% [markdown]
-# Priced at the break-even, a collision did not become rarer. The run with the larger penalty collides
-# as often as the run with the paper's, every collision again a close step-out, although mostly in other
-# episodes; what changed is the speed: it drives slower and takes longer to arrive, and its λ near
-# pedestrians is lower, so there it leans more on the basic model. It is still faster than BC+RHO and
-# still collides where BC+RHO does not. The training episodes tell the same story from the start: under
-# both rewards the stochastic policy collides about as often all the way, and the run with the larger
-# penalty drives slower from about 50k decisions on. So SAC answered the penalty by driving slower
-# overall, not by slowing for the pedestrians who may step out, and within its 150k decisions the
-# slower driving did not buy fewer collisions. One seed and three quarters of the other run's
-# decisions cannot say that no penalty would work: a longer run, more seeds, or a reward that charges
-# speed near a pedestrian might. What the run shows is that this penalty alone does not turn the
-# proposed method into the paper's 0 % here.
 
 # %% [markdown]
+# Priced at the break-even, a collision did not become rarer. The run with the larger penalty collides as
+# often as the run with the paper's, every collision again a close step-out, mostly in other episodes;
+# it drives slower overall, and its λ near pedestrians is lower. SAC answered the penalty by driving
+# slower everywhere, not by slowing for the pedestrians who may step out. One seed cannot say that no
+# penalty would work; a reward that charges speed near a waiting pedestrian might.
+#
+# ## η on the trained agents
+#
+# The paper's second contribution is the η discretisation (chapter 4): a grid of n lateral targets that
+# should make the planned trajectories *consistent*. Chapter 4 showed that odd n, n = 1 above all, leaves
+# the middle lane between grid points. The traced evaluations (per-decision traces of the first 10
+# episodes of every seed, 20 of BC+RHO's) show which n the trained agents pick, how often their snapped
+# lateral target switches per 100 m, and how comfortably they drive (every episode of the traced
+# evaluation: the share of 0.1 s steps within nuPlan's comfort limits and the peak lateral acceleration).
+
+# %%
+K = env_cfg.decision_steps
+eta_rows = ["| method | traced episodes | n chosen (share of decisions), per context | target switches per 100 m "
+            "| within comfort limits | peak \\|a_y\\| (m/s²) |", "|---|---|---|---|---|---|"]
+teeth = {}
+for m in ("bc_rho", "rl_rho", "proposed", "rule"):
+    ev = traced.get(m)
+    if ev is None:
+        continue
+    tr = ev["traces"]
+    per = consistency.n_by_context(tr)
+    ctx = "; ".join(f"{c}: " + ", ".join(f"n={n} {k / sum(cnt.values()):.0%}" for n, k in sorted(cnt.items()))
+                    for c, cnt in sorted(per.items())) or "–"
+    sw = [v for v in (consistency.target_switches_per_100m(t) for t in tr) if v is not None]
+    sws = stats.mean_ci(sw)
+    cf = consistency.comfort_summary(ev)
+    eta_rows.append(f"| {agents.LABELS[m]} | {len(tr)} | {ctx} | "
+                    + ("–" if not sw else f"{sws['mean']:.2f} [{sws['ci95'][0]:.2f}, {sws['ci95'][1]:.2f}]")
+                    + f" | {100 * cf['comfortable_share']['mean']:.0f} % | {cf['peak_abs_lat_accel_mps2']['mean']:.2f} |")
+    teeth[m] = consistency.saw_tooth(tr, K)
+display(Markdown("\n".join(eta_rows)))
+for m, s in teeth.items():
+    print(f"{agents.LABELS[m]:9s} acceleration by sim step in its decision (m/s²): "
+          + " ".join(f"{a:+.2f}" for a in s.by_phase)
+          + f"; |jerk| across a decision boundary {s.jump_mps3:.1f} m/s³, inside a decision {s.within_mps3:.1f}; "
+          f"share of the variance of a tied to the 0.5 s period {s.phase_share:.2f}")
+
+# %% [markdown]
+# The learned methods switch their lateral target several times more often per 100 m than BC+RHO, whose
+# fixed n and basic model rarely move it, and drive within nuPlan's comfort limits far less often, with
+# peak lateral accelerations an order of magnitude above BC+RHO's: the learned η buys no consistency
+# here. Every RHO method of the book discretises, so the paper's comparison, a grid against a continuous
+# target, is not in these numbers (claim 10 is untestable here); they say what the grid does with a
+# learned η.
+#
+# **The 0.5 s saw-tooth** of the RHO methods' speed and acceleration (chapter 7's figures) is the
+# receding horizon itself: every 0.5 s a new plan is solved from the state the last one left, and the
+# first of its controls differs from the last executed control of the plan before. The printout measures
+# it: the jerk across a decision boundary against the jerk inside a decision, and the mean acceleration
+# at each of the five sim steps of a decision. Where the boundary jerk is many times the inner one, the
+# comfort rows above count the re-plans, not the plans.
+#
 # ## The RL baseline: why it steers with a finer range
 #
-# RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle
-# at once, and the angle is held for the whole 0.5 s decision. With the car's whole range,
-# $a_1 \cdot 30°$, a small error of the policy is a large error of heading. The kinematic bicycle says
-# how large. One decision at a steering angle $\delta$ turns the car by
-# $\Delta\varphi = v \tan\delta / L \cdot 0.5\,$s, and the next decision starts from that heading:
+# RL is the only method that steers directly: its action $a_1 \in [-1, 1]$ sets the front-wheel angle at
+# once, held for the whole 0.5 s decision. With the car's whole range, $a_1 \cdot 30°$, a small error of
+# the policy is a large error of heading. One decision at a steering angle $\delta$ turns the car by
+# $\Delta\varphi = v \tan\delta / L \cdot 0.5\,$s:
 
 # %%
 for v in (6.6, 13.0):
@@ -667,26 +420,14 @@ rl_eval = results.get("rl", {})
 print("RL of the table (the finer range):", rl_eval.get("collisions"), "collisions in",
       rl_eval.get("episodes_total"), "episodes:", rl_eval.get("crash_causes"))
 
+
 # %% [markdown]
-# A 4 m lane leaves no room for a heading error of tens of degrees: a lane change needs a few degrees
-# held for a second or two, which a policy that can only pick a whole 0.5 s of wheel angle in $[-30°,
-# 30°]$ must hit with a precision of a few per cent of its range, every decision. Two changes keep the
-# reward and the decision period and give direct control a steering a driver would recognise:
-#
-# * a steering actuator (`env.steer_rate_max_radps = 0.6`, the RHO's own rate limit): the wheel follows
-#   the command at 0.6 rad/s, so one decision changes it by at most 17°;
-# * a finer range (`env.direct_steer_max_rad = 0.1`): $a_1 = \pm 1$ means $\pm 5.7°$.
-#
-# Below, `steer_range` is the second, trained with seed 0 for 25k decisions in the gated variant, and
-# its 25k policy evaluated on the first 100 episodes from seed 1000 there. The actuator makes the
-# steering angle a state the policy has to steer back from (a command of 0 no longer straightens the
-# wheels), a harder problem for SAC; to try it, run the `steer_range` command of `data/MANIFEST` with
-# `--set 'env={steer_rate_max_radps: 0.6}'` and another `--run-dir`.
-#
-# `baseline` is the same 25k decisions without either change (the car's whole ±30° range), trained the
-# same way as the two variants. The commands are in `data/MANIFEST` beside each file of
-# `data/results/rl_variants/`. 25k decisions is an eighth of a table run and one seed: these lines can
-# show a change that breaks the baseline, not a small gain.
+# A 4 m lane leaves no room for a heading error of tens of degrees. The table's RL steers with a finer
+# range (`env.direct_steer_max_rad = 0.1`: $a_1 = \pm 1$ means $\pm 5.7°$, `configs/rl.yaml`). The cell
+# below sets 25k-decision runs of seed 0 in the gated variant against each other: the car's whole range
+# (`baseline`) and the finer one (`steer_range`), each evaluated on 100 episodes. 25k decisions and one
+# seed can show a change that breaks the baseline, not a small gain.
+
 
 # %%
 variants_dir = paths.RESULTS / "rl_variants"
@@ -705,6 +446,7 @@ for vdir in sorted(p for p in variants_dir.glob("*") if p.is_dir()) if variants_
     print(line)
 if not variants_dir.exists():
     print("no RL variants shipped (data/results/rl_variants/)")
+
 
 # %% [markdown]
 # With the finer range the policy stays on the road, drives and arrives; the baseline of the same length
@@ -738,6 +480,7 @@ print("the episode metrics of this evaluation:")
 for k, v in res["metrics"].items():
     print(f"  {k:28s} {v['mean'] if isinstance(v, dict) and 'mean' in v else v}")
 
+
 # %% [markdown]
 # ## Full mode: the exact commands
 #
@@ -766,246 +509,6 @@ for r in results_table.timing_rows(runs):
     print(f"{r['method']:9s} seed {r['seed']}: {r['decisions']:,} decisions so far at {rate:.1f}/s → "
           f"200k ≈ {200_000 / rate / 3600:.1f} h, 800k ≈ {800_000 / rate / 3600:.1f} h")
 
-# %% [markdown]
-# ## What a decision costs, and the fast preset
-#
-# `bench/train_bench.py` trains each learned method through the book's own loop (`Trainer`, the book's
-# config) with each preset of `selfevo_lite.train_config.PRESETS`, on one CPU core with one torch thread,
-# and times its learning decisions part by part; it times plain SB3 SAC with the same SAC settings on
-# highway-env's `highway-fast-v0` (a 240-cell lidar, continuous [accel, steer], one decision per 0.5 s)
-# as a reference. The configurations take turns in rounds, and the clock is the process's CPU time, so
-# other work on the machine slows the wall clock but not the comparison. It writes
-# `data/results/train_bench.json` only when asked:
-#
-# ```bash
-# python bench/train_bench.py --out data/results/train_bench.json
-# ```
-#
-# Each bar is one decision of training, split into the parts that the bench times: the SAC update, the
-# traffic's IDM + MOBIL decisions (their neighbour queries), the rest of the simulation step (sim steps,
-# collisions, reward, the 259-d observation), the basic model's ã, the RHO, the wrapper's mixing, and
-# the rest of SB3's rollout step. For the reference, highway-env's simulation and lidar are in "other".
-
-# %%
-bench = json.loads((paths.RESULTS / "train_bench.json").read_text())
-rho_bench = json.loads((paths.RESULTS / "rho_bench.json").read_text())
-parts = ["sac_update", "traffic", "sim", "bc", "rho", "wrapper", "other"]
-bars = [(f"{m}\n{p}", bench[m][p]["split_ms"]) for m in agents.LEARNED for p in ("default", "fast")]
-bars.append(("reference\nhighway-fast", bench["reference"]["split_ms"]))
-fig, ax = plt.subplots(figsize=(9, 4))
-bottom = np.zeros(len(bars))
-for part in parts:
-    vals = np.array([split[part] for _, split in bars])
-    ax.bar(range(len(bars)), vals, bottom=bottom, label=part.replace("_", " "))
-    bottom += vals
-ax.set_xticks(range(len(bars)), [name for name, _ in bars], fontsize=8)
-ax.set_ylabel("CPU ms per learning decision")
-ax.set_title("Where a decision of training goes (one core, one torch thread)")
-ax.set_ylim(0, 1.35 * bottom.max())
-ax.legend(ncol=4, fontsize=8, loc="upper left")
-plt.show()
-
-# %% [markdown]
-# What made it fast, and what did not. The traffic's neighbour queries are answered from per-lane orders
-# built once per simulation step (`fast_neighbours=True`, the env's default; `False` uses highway-env's
-# own scan, with the same answers). The RHO's soft constraints with IPOPT's adaptive barrier
-# (`rho.FAST`, timed on recorded scenes by `bench/rho_bench.py`) shorten the tail of slow solves; the
-# bench times it inside the training loop too. The SAC update is where the time is, and only fewer or
-# smaller updates shrink it — that is the `fast` preset.
-
-# %%
-p, pf = bench["proposed"]["default"], bench["proposed"]["fast"]
-scan = bench["proposed"]["default_scan"]
-lines = [
-    f"* **proposed, default preset:** {p['ms_per_decision']:.1f} ms per decision ({p['decisions_per_s']:.1f} "
-    f"decisions/s); SAC updates {p['split_ms']['sac_update']:.1f} ms of it (share {bench['sac_bound_fraction']:.2f}), "
-    f"everything else {bench['outside_sac_ms']:.1f} ms, of which the RHO {p['split_ms']['rho']:.1f} ms and the "
-    f"traffic {p['split_ms']['traffic']:.1f} ms.",
-    f"* **traffic queries:** with highway-env's scan the traffic takes {scan['split_ms']['traffic']:.1f} ms per "
-    f"decision, with the per-lane orders {p['split_ms']['traffic']:.1f} ms; training runs "
-    f"{bench['fast_neighbours_speedup']:.2f}× as many decisions per second.",
-    f"* **RHO on recorded scenes** (`rho_bench.json`, CPU time): median solve {rho_bench['median_cpu_ms']:.1f} ms "
-    f"with the default, {rho_bench['fast']['median_cpu_ms']:.1f} ms with `rho.FAST`; p99 "
-    f"{rho_bench['p99_cpu_ms']:.1f} → {rho_bench['fast']['p99_cpu_ms']:.1f} ms.",
-    f"* **RHO in the training loop** (proposed, fast preset): {bench['rho_fast_ms']['default']:.1f} ms per "
-    f"decision with the default RHO, {bench['rho_fast_ms']['fast']:.1f} ms with `rho.FAST` "
-    f"({bench['rho_fast_speedup']:.2f}× the decisions per second) — "
-    + ("so the preset keeps the book's RHO." if bench["rho_fast_speedup"] < 1.0 else
-       "faster here, but the fast preset keeps the book's RHO so that its policies plan like the shipped ones."),
-    f"* **fast preset:** {pf['decisions_per_s']:.1f} decisions/s, {bench['fast_preset_speedup']:.2f}× the default "
-    f"preset; if SAC updates cost nothing, proposed could reach at most "
-    f"{p['ms_per_decision'] / bench['outside_sac_ms']:.2f}× (the {bench['outside_sac_ms']:.1f} ms outside SAC stay).",
-    f"* **against the reference:** proposed learns at {bench['ratio']:.2f}× the decisions per second of SB3 SAC on "
-    f"highway-fast ({bench['ours_decisions_per_s']:.1f} vs {bench['reference_decisions_per_s']:.1f}/s), while "
-    f"running a basic model and an RHO per decision that the reference does not have.",
-]
-ref = bench["reference"]
-need = ref["ms_per_decision"] / bench["goals"]["ratio"]["goal"]  # ms per decision for the ratio goal
-limits = [
-    f"* **what limits the ratio:** {bench['goals']['ratio']['goal']}× the reference's rate means {need:.1f} ms per "
-    f"decision; proposed's SAC update alone takes {p['split_ms']['sac_update']:.1f} ms (the reference's, with the same "
-    f"nets and batch on its 480-d lidar input, {ref['split_ms']['sac_update']:.1f} ms), "
-    + ("more than that budget." if p["split_ms"]["sac_update"] >= need else
-       f"leaving {need - p['split_ms']['sac_update']:.1f} ms for everything else, against the "
-       f"{bench['outside_sac_ms']:.1f} ms it takes now."),
-    f"* **what limits the SAC share:** {bench['outside_sac_ms']:.1f} ms outside SAC, the RHO "
-    f"{p['split_ms']['rho']:.1f} ms of it ({p['split_ms']['rho'] / bench['outside_sac_ms']:.0%}); a share of "
-    f"{bench['goals']['sac_bound_fraction']['goal']} would need at most "
-    f"{p['split_ms']['sac_update'] * (1 / bench['goals']['sac_bound_fraction']['goal'] - 1):.1f} ms outside SAC.",
-    f"* **what limits the fast preset:** halving the updates and the batch cut proposed's SAC time from "
-    f"{p['split_ms']['sac_update']:.1f} to {pf['split_ms']['sac_update']:.1f} ms per decision; the "
-    f"{pf['ms_per_decision'] - pf['split_ms']['sac_update']:.1f} ms outside SAC are now "
-    f"{1 - pf['split_ms']['sac_update'] / pf['ms_per_decision']:.0%} of a decision.",
-]
-goals = "; ".join(f"{k} {g['value']:.2f} (goal ≥ {g['goal']}: {'met' if g['met'] else 'not met'})"
-                  for k, g in bench["goals"].items())
-display(Markdown("\n".join(lines) + f"\n\nThe bench's goals: {goals}.\n\n" + "\n".join(limits)))
-
-# %% [markdown]
-# The presets, per method: decisions per second with SAC learning on, on one core.
-
-# %%
-rows = ["| method | preset | batch | updates per decision | decisions/s | × default |", "|---|---|---|---|---|---|"]
-for m in agents.LEARNED:
-    for pr in ("default", "fast"):
-        c = load_train_config(m, preset=pr)
-        r = bench[m][pr]
-        rows.append(f"| {m} | {pr} | {c.batch_size} | {c.gradient_steps / c.train_freq:g} | {r['decisions_per_s']:.1f} "
-                    f"| {r['decisions_per_s'] / bench[m]['default']['decisions_per_s']:.2f} |")
-est = bench["estimates"]
-display(Markdown("\n".join(rows) + "\n\n" + " ".join(
-    f"With the **{pr}** preset the full experiment (3 methods × 3 seeds × 200k decisions, two runs at a time on "
-    f"2 cores) takes ≈ {est[pr]['book_sweep_2_cores_h']:.0f} h and one 800k proposed run on one core "
-    f"≈ {est[pr]['proposed_800k_1_core_h']:.0f} h." for pr in ("default", "fast"))
-    + " (CPU time of training alone, at the rates above; the periodic evaluations and checkpoints add to it.)"))
-
-# the shipped runs, trained two at a time on the 2 cores: their wall-clock rate per preset
-# (data/runs/ with the default preset, data/runs_fast/ with the fast one)
-for pr, pruns in preset_runs.items():
-    real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m][pr]["decisions_per_s"])
-            for m, seeds in pruns.items() for s, rec in seeds.items()]
-    if not real:
-        continue
-    share = float(np.mean([r / b for _, _, r, b in real]))
-    display(Markdown(f"Measured in wall time, the {pr}-preset runs: " + "; ".join(
-        f"{agents.LABELS[m]} seed {s} {r:.1f} decisions/s against the bench's {b:.1f}" for m, s, r, b in real)
-        + f". A real run reaches {share:.0%} of the bench's rate (it shares the machine with another run, "
-        f"evaluates every 2,500 decisions and writes checkpoints), so the {pr} sweep takes ≈ "
-        f"{est[pr]['book_sweep_2_cores_h'] / share:.0f} h of wall time on 2 cores, not "
-        f"{est[pr]['book_sweep_2_cores_h']:.0f}."))
-
-# %% [markdown]
-# Choose it with `--preset fast` on `train`, `train-all` or `sweep`; every run records its full config in
-# `run.json`. The shipped runs are the default preset's. Half as many gradient steps per decision, each
-# on half the minibatch, is a different learner: whether a fast run reaches the default run's final
-# evaluation at the same number of decisions takes full-length runs of both presets on the same seed, in
-# the same scenario, evaluated on the same episodes. The cell compares every pair the book ships
-# (`eval_calibrated_<method>_fast.json` against the same seed's `parts/eval_<method>_s<seed>.json`)
-# with `results_table.agreement`: a metric "separates" when the two 95 % intervals do not overlap.
-
-# %%
-pairs = [(m, s, evaluation_of_seeds(ev, [s]), evaluation_of_seeds(by_preset["default"][m], [s]))
-         for m, ev in by_preset["fast"].items() for s in ev["train_seeds"]  # (method, seed, fast, default)
-         if s in by_preset["default"].get(m, {}).get("train_seeds", [])]
-for m, s, fast_ev, default_ev in pairs:
-    ag = show_agreement(f"{agents.LABELS[m]}, seed {s}: fast vs default preset:", fast_ev, default_ev)
-    print("   " + ("no metric separates" if ag["same"] else "the presets differ"))
-if not pairs:
-    print("no method has both a fast and a default run evaluated on the same seed: until one has, "
-          "`fast` is the way to watch the method learn on a laptop, not a way to reproduce the table")
-
-# %% [markdown]
-# The evaluations say where each pair ends; the training episodes say how it got there. Each run logs
-# every training episode (`train_episodes.csv`, the stochastic policy SAC explores with), thousands per
-# run, so a moving mean over `plots.PAIR_WINDOW` of them shows the learner's path with far less noise
-# than the 5-episode evaluations. Pairs shipped with both presets (`data/runs_fast/` dashed,
-# `data/runs/` solid):
-
-# %%
-fig = plots.fig_run_pairs(fast_runs, preset_runs["default"])
-plt.show()
-
-# %% [markdown]
-# A pair is one run of each preset, and two runs that differ in any setting part ways at the first
-# gradient step. How far apart two runs land with *the same* settings is what the other seeds of the
-# default preset measure, on the same episodes (every pair of them below): a preset's difference means
-# something only where it exceeds this spread.
-
-# %%
-seed_spread = {}  # (method, seed a, seed b) -> agreement of two of its default-preset seeds
-SEED_STYLES = ("-", "--", ":", "-.")  # the figure's line style per seed
-for m, ev in by_preset["default"].items():
-    for a, b in itertools.combinations(ev["train_seeds"], 2):  # every pair of seeds
-        seed_spread[m, a, b] = show_agreement(
-            f"{agents.LABELS[m]}, default preset: seed {a} vs seed {b}:",
-            evaluation_of_seeds(ev, [a]), evaluation_of_seeds(ev, [b]))
-        print("   " + ("no metric separates" if seed_spread[m, a, b]["same"] else "the seeds differ"))
-if not seed_spread:
-    print("no method has two default-preset seeds evaluated yet")
-# where each fast run lies against every default seed: beyond all of them on the same side, or among them
-for m in dict.fromkeys(m for m, _, _ in seed_spread):
-    if m not in by_preset["fast"]:
-        continue
-    default_ev = by_preset["default"][m]
-    for fs in by_preset["fast"][m]["train_seeds"]:
-        fast_ev = evaluation_of_seeds(by_preset["fast"][m], [fs])
-        vs_seeds = [results_table.agreement(*on_shared_episodes(fast_ev, evaluation_of_seeds(default_ev, [s])))["rows"]
-                    for s in default_ev["train_seeds"]]
-        beyond = [r["label"] for i, r in enumerate(vs_seeds[0])
-                  if r["separation"] != 0 and all(rows[i]["separation"] == r["separation"] for rows in vs_seeds)]
-        among = [r["label"] for r in vs_seeds[0] if r["label"] not in beyond]
-        display(Markdown(f"{agents.LABELS[m]}, the fast run of seed {fs} against each default seed "
-                         f"({', '.join(map(str, default_ev['train_seeds']))}): beyond all of them, on the same side, "
-                         f"in **{', '.join(beyond) or 'no metric'}**; among them in {', '.join(among) or 'no metric'}."))
-    # the same runs' training episodes: the fast runs grey, the default ones in the method's colour, a line
-    # style per seed
-    lines = [(f"seed {s}, {pr} preset", preset_runs[pr][m][s]["episodes"], SEED_STYLES[i % len(SEED_STYLES)], colour)
-             for pr, colour in (("fast", "0.45"), ("default", figstyle.COLORS[m]))
-             for i, s in enumerate(sorted(preset_runs[pr].get(m, {})))]
-    fig = plots.fig_training_paths(lines, title=f"{agents.LABELS[m]}: its runs of each preset, one line per seed")
-    plt.show()
-
-# %% [markdown]
-# For RL the two presets are not the same learner, but the two pairs do not part the same way. Seed 0's
-# fast run collides more often and arrives less often than its default run, and drives faster; seed 1's
-# fast run collides no more often than its default run but drives far slower and takes half as long
-# again to arrive. Only the return, which an arrival fixes and a collision barely moves, separates in
-# neither pair. RL's three default seeds lie far apart themselves: seed 2 collides in 96 of the 300
-# episodes, 43 of them the road edge, against 47 and 42 for seeds 0 and 1, and every two of them differ
-# on some metric (the lines above). Against that spread seed 0's fast run lies among the default seeds
-# on every metric, and seed 1's lies beyond all three in speed and time to destination (7.4 m/s against
-# 10.0–11.5). The training episodes show the one difference both pairs share: the default runs speed up
-# from about 75k decisions on (seed 2 with a dip between 125k and 175k), while both fast runs stay
-# slower throughout, and the collision shares of all five overlap. With half the gradient steps per
-# decision, each on half the minibatch, RL learns to drive fast later; where its deterministic driver
-# ends (fast and colliding, or slow and safe) varies from seed to seed with either preset. This settles
-# the question this section asked, whether the fast preset has been shown to reach the default's final
-# evaluation: it has not, so the runs of the book's table are trained with SB3's defaults, and `fast` is
-# for watching the method learn on a laptop.
-#
-# The proposed method's pair (seed 0) separates on no metric: the default run collides in 22 of the 300
-# episodes and the fast run in 15, every one a close step-out (7 of the episodes are the same), and both
-# drive at about 13 m/s with the same λ per context (the section on the scenario above prints it); what
-# differs is η, whose grid the default run keeps coarser (a mean n of 3.5 against 8.9). Their training
-# episodes (the figure of pairs) keep close in speed and collisions all the way. One pair that agrees does
-# not make the presets equivalent, though: RL's first pair parted on collisions and its second on speed,
-# so a single seed can agree by chance where the next parts. The proposed method's three default seeds
-# do not separate from each other either (22, 10 and 10 collisions, the same speed and time), and the
-# fast run lies among them on every metric: for this method the preset's difference is within the
-# spread from seed to seed.
-#
-# RL+RHO's pair (seed 0) separates on speed alone: its fast run drives slower than its default run, with
-# as many collisions (15 and 13 of the 300 episodes, all close step-outs) and arrivals, and a time to
-# destination inside the intervals. Their training episodes keep within a metre per second of each other
-# and at the same collision share all the way (the figure of pairs), so the difference is in where the
-# deterministic policy ends, not in how it got there. It is the second pair, after RL's seed 1, whose
-# fast run ends slower; RL's seed 0 ends faster. RL+RHO's three default seeds differ from each other in
-# speed too (13.2, 12.4 and 10.5 m/s), seed 2 the slowest, arriving later than both others and less
-# often than seed 0 (it runs out of time in 14 episodes), and the fast run lies among them on every
-# metric: as for the proposed method, the preset's difference is within the spread from seed to seed. Of
-# the four fast runs, three lie among their method's default seeds on every metric and one, RL's seed 1,
-# beyond all of them in speed and time, which is the verdict above: the fast preset has not been shown
-# to reach the default's final evaluation.
 
 # %% [markdown]
 # ## Exercises
@@ -1137,8 +640,8 @@ print("fewest collision-free episodes for an upper bound below 1 %:",
 # :::{exercise} Is standing what the cost asks for?
 # :label: ch06-standing-plan
 #
-# The section on the runs that time out weighed a standing plan against other plans for the same scene
-# and target. Write `standing_is_optimal(planner, scene, v_f, d_f)`: `planner` (a
+# The appendix's section on the runs that time out ({doc}`08_engineering_notes`) weighed a standing
+# plan against other plans for the same scene and target. Write `standing_is_optimal(planner, scene, v_f, d_f)`: `planner` (a
 # `RecedingHorizonOptimizer`) has just solved `scene` for the target `[v_f, d_f]` and returned a plan
 # that stands or crawls. Return `True` when no plan you can find costs less (its objective
 # `planner.last_objective` is the lowest you find), `False` when one does (the solver stopped at a
@@ -1194,39 +697,26 @@ assert check("ch06.standing_plan", solution_standing_is_optimal).passed  # the s
 # ```{solution-end}
 # ```
 
+
 # %% [markdown]
 # ## What differs from the paper
 #
-# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1). Every run is
-#   trained and evaluated in the calibrated variant, calibrated on the rule driver so that its collision
-#   rate is of the paper's rule baseline's order; the paper's scenario is not published, so how close
-#   its difficulty is to ours beyond that one rate is unknown.
+# * highway-env instead of MetaDrive; our road, traffic and pedestrian rules (chapter 1), in the
+#   calibrated variant, calibrated on the rule driver's collision rate. The paper's scenario is not
+#   published, so how close its difficulty is to ours beyond that one rate is unknown.
 # * A 0.5 s decision period for every method (the paper does not give its period).
-# * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps; the status line at the top
-#   of the chapter prints what the shipped runs have, and **this chapter always shows what is there**.
-#   No 800k run is shipped: at the shipped runs' rates (the cell under "Full mode") one costs about four
-#   times a 200k run's hours of a core, and a run is one sequential loop that more cores do not shorten.
-#   Whether the curve still climbs after 200k is the question such a run would answer.
-# * The table adds 95 % intervals, a success rate, the RHO fallback rate, the mean λ, η, and the episode
-#   metrics (route completion, time to destination, collisions per 1,000 km, time to collision,
-#   pedestrian clearance, comfort, the RHO's departure from $a_{mix}$); the paper reports none of them.
-# * **One RHO from step 0.** The RHO is part of the environment SAC learns in: it decides which actions
-#   are feasible, how a target becomes controls, and so which transitions fill the replay buffer. A run
-#   whose RHO changed midway would learn from two environments at once, and its curve would measure
-#   neither. So every shipped run was trained with one RHO from step 0, the `RHOConfig` defaults of
-#   chapter 5: safe-stop rows at every step, the re-check between decisions, the merge guard up to the
-#   edge of the ego's lane at 4 m/s, and walking pedestrians predicted to the ego's stopping time
-#   (5.4b–5.5c). Each `run.json` names the git revision it was trained at; the env, the RHO and the
-#   default preset's loop are the same at all of them. Evaluation uses the RHO in each policy's JSON,
-#   and `train --resume` refuses a checkpoint made with another RHO. The cell below prints each shipped
-#   policy's RHO. It also re-drives the crashed episodes of the evaluation with the trained RHO, the defaults and
-#   the yield rule (`python -m selfevo_lite crash-rerun`).
-# * The yield rule of chapter 5 (5.5d, a crossing pedestrian ahead blocks the rest of its path) is an
-#   option, not the default: no run trained with it. For the shipped policies and for BC+RHO it is an
-#   ablation (chapter 5, the `*_200k_*` and `bc_rho_ped_*` lines).
-# * **Wall time is not a property of the method.** The decision rates of the shipped runs (printed under
-#   "Full mode" above) vary between runs of the same method because the runs shared the 2 cores with
-#   other processes; compare the methods by decisions, as the curve does, not by hours.
+# * 3 seeds × 200k decisions per method, a quarter of the paper's 800k steps. No 800k run is shipped: at
+#   the shipped runs' rates (the cell under "Full mode") one costs about four times a 200k run's hours of
+#   a core, in one sequential loop that more cores do not shorten. Whether the curve still climbs after
+#   200k is the question such a run would answer.
+# * The table adds intervals, exact tests and the episode metrics; the paper reports none of them.
+# * **One RHO from step 0.** The RHO is part of the environment SAC learns in, so every shipped run was
+#   trained with one RHO from step 0, the `RHOConfig` defaults of chapter 5; evaluation uses the RHO in
+#   each policy's JSON, and `train --resume` refuses a checkpoint made with another. The cell below
+#   prints each policy's RHO, and the crashed episodes driven again with the trained RHO, the defaults and
+#   the yield rule of chapter 5 (`python -m selfevo_lite crash-rerun`).
+# * **Wall time is not a property of the method**: the runs shared the 2 cores with other processes;
+#   compare the methods by decisions, as the curve does.
 
 # %%
 for m in ("rl_rho", "proposed"):
@@ -1242,7 +732,10 @@ for m in ("proposed", "rl_rho"):
     cr = json.loads(f.read_text())
     ev = cr.get("evaluation", {})
     same = ev.get("sha256") == manifest.sha256_of(paths.ROOT / ev["file"]) if ev.get("file") else False
-    which = f"{'the shipped' if same else 'an earlier'} evaluation (sha256 {ev.get('sha256', '?')[:12]})"
+    if not same:
+        raise RuntimeError(f"{f.name} re-drove another evaluation than the shipped {ev.get('file')}: "
+                           "run `python -m selfevo_lite crash-rerun` again")
+    which = "the shipped evaluation"
     if not cr["episodes"]:
         print(f"\n{m}: {which} has no crashed episode to drive again")
         continue

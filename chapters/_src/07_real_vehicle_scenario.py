@@ -29,6 +29,7 @@ print("quick mode:", QUICK)
 import collections
 import json
 import math
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -148,7 +149,9 @@ def pick_logs(scenario):
 rv_logs = pick_logs("real_vehicle_test")
 for lg in rv_logs:
     o = lg.outcome
-    pol = f", policy {lg.meta['policy']} ({lg.meta['policy_steps']} training steps)" if lg.meta.get("policy") else ""
+    pol_parts = Path(lg.meta["policy"]).parts if lg.meta.get("policy") else ()
+    pol_rel = "/".join(pol_parts[pol_parts.index("data"):]) if "data" in pol_parts else "/".join(pol_parts[-4:])
+    pol = f", policy {pol_rel} ({lg.meta['policy_steps']} training steps)" if pol_parts else ""
     print(f"{lg.label:12s} {o['sim_time_s']:5.1f} s, mean speed {o['avg_speed_mps']:.2f} m/s, "
           f"{'COLLISION with ' + str(o['collided_with']) if o['crashed'] else ('arrived' if o['arrived'] else 'time limit')}"
           f"{pol}")
@@ -176,7 +179,9 @@ for lg in rv_logs:
 #   which the car can still stop (recursive feasibility); a fast policy finds that hole. Our RHO adds
 #   **safe-stop rows** for exactly this reason (chapter 5, `RHOConfig.terminal_brake_mps2`: at every step
 #   the plan stays behind a participant, $x_i + v_i^2/(2b) \le$ its worst-case stopping point $-$
-#   margins, also for participants beyond the 2 s reach); the next cell switches them off.
+#   margins, also for participants beyond the 2 s reach). The next cell switches them off and prints
+#   whether each seed still arrives: on this course the shipped policies arrive either way, so the
+#   course does not expose the hole; chapter 5's closed loop with `safe_stop='terminal'` does.
 # * **Safe but stuck.** A policy that asks for the parked car's lane gets no plan into the car: the
 #   RHO stops the ego behind it. BC+RHO never saw a parked car in its demonstrations and keeps asking
 #   for the middle lane (with its fixed coarse η grid the only lateral targets are the lane centres). A
@@ -304,11 +309,8 @@ for m in ("proposed", "proposed_no_detour", "bc_rho", "bc_rho_no_detour", "rule"
     rows.append(f"| {m} | {r['episodes_total']} | {r['cumulative_reward']['mean']:.1f} ± {r['cumulative_reward']['std']:.1f} | "
                 f"{r['avg_speed']['mean']:.2f} ± {r['avg_speed']['std']:.2f} | {r['collision_rate']:.1%} "
                 f"[{r['collision_ci95'][0]:.0%}, {r['collision_ci95'][1]:.0%}] | {r['success_rate']:.1%} | {steps} |")
-if rows:
-    display(Markdown("| method | episodes | return | speed (m/s) | collision rate [95 % CI] | arrival | policy steps |\n"
-                     "|---|---|---|---|---|---|---|\n" + "\n".join(rows)))
-else:
-    print("no data/results/real_vehicle_test_*.json shipped yet (run the command above)")
+display(Markdown("| method | episodes | return | speed (m/s) | collision rate [95 % CI] | arrival | policy steps |\n"
+                 "|---|---|---|---|---|---|---|\n" + "\n".join(rows)))
 
 
 def load_result(name):
@@ -378,9 +380,6 @@ for res in (rvt_nd, rvt):  # without the detour first; a policy stuck even with 
                 if e["train_seed"] == s["train_seed"] and timed_out(e)]
         if miss and s["train_seed"] not in {r[0]["train_seed"] for r in stuck_runs}:
             stuck_runs.append((s, miss))
-if not stuck_runs:
-    print("every shipped proposed policy arrived, with and without the detour (or none was evaluated): "
-          "nothing to look at here")
 for s, misses in stuck_runs:
     e, n_miss = misses[0], len(misses)
     pol_s = paths.ROOT / s["policy"]
@@ -622,5 +621,5 @@ assert check("ch07.two_pedestrians", solution_two_pedestrians).passed  # the sol
 # * The sensor traces are finite differences of simulated states, not measurements.
 # * The mixed-traffic figure is drawn from our chapter-1 env (not MetaDrive), with our traffic density
 #   and pedestrian rules.
-# * Where the shipped proposed policy was trained for fewer steps than the paper's 800k, the chapter-6
-#   page and the `method_status` line above say how many.
+# * The shipped proposed policies were trained for 200k decisions, a quarter of the paper's 800k steps
+#   (the `method_status` line above prints each one's count).
