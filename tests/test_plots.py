@@ -105,7 +105,11 @@ def test_learning_curve_marks_the_first_reach_on_both_panels_and_nothing_without
     for lines in out:
         assert list(lines[0].get_xdata()) == [200, 200]
         assert matplotlib.colors.same_color(lines[0].get_color(), COLORS["proposed"])
-    assert labels[0] == f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at 200 decisions"
+    assert labels[0].startswith(f"{LABELS['proposed']} reaches {LABELS['rl_rho']}'s final return at 200 decisions")
+    assert "says nothing of learning efficiency" in labels[0]  # the legend says what the mark means here
+    fig = plots.fig_learning_curve(runs, {}, refs={})  # the headline figure: no mark
+    assert not [ln for a in fig.axes for ln in a.get_lines() if ln.get_linestyle() == ":"]
+    matplotlib.pyplot.close(fig)
     never = _runs({"rl_rho": [[500.0, 550.0, 600.0]], "proposed": [[590.0, 595.0, 599.0]]}, steps)
     assert marks(never)[0] == [[], []]
     assert marks(_runs({"proposed": [[590.0, 605.0, 620.0]]}, steps))[0] == [[], []]
@@ -170,3 +174,16 @@ def test_training_paths_draw_one_line_per_run_in_its_style():
     fig = plots.fig_training_paths([], empty="nothing here")
     assert [t.get_text() for t in fig.axes[0].texts] == ["nothing here"]
     matplotlib.pyplot.close(fig)
+
+
+def test_learning_curve_reference_lines_are_the_tables_means():
+    """BC+RHO's and the rule driver's lines sit at their mean return over the table's episodes."""
+    steps = [0, 100]
+    runs = _runs({"proposed": [[600.0, 620.0]]}, steps)
+    ref = {"bc_rho": {"cumulative_reward": {"mean": 642.3}, "episodes_total": 300},
+           "rule": {"cumulative_reward": {"mean": 631.9}, "episodes_total": 300}}
+    fig = plots.fig_learning_curve(runs, {}, refs=ref)
+    lines = {ln.get_label(): ln.get_ydata()[0] for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "--"}
+    matplotlib.pyplot.close(fig)
+    assert lines == {f"{LABELS['bc_rho']} (mean of the table's 300 episodes)": 642.3,
+                     f"{LABELS['rule']} (mean of the table's 300 episodes)": 631.9}

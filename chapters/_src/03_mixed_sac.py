@@ -304,11 +304,21 @@ if tr_rows:
 #
 # One evaluation episode of a shipped proposed policy. The top two panels show the two components of
 # the basic model's $\tilde a$, the SAC's $a$ and their mix; the lateral panel adds the snapped target
-# $\delta f_{closest}$ and the ego's actual $y$ (road frame: $+y$ is to the right, drawn downwards).
+# $\delta f_{closest}$ and the ego's actual $y$ (road frame: $+y$ is to the right, drawn downwards). The
+# line under the figure says how the episode ends, how often it uses the coarsest grid (n = 1, the
+# targets {0, 8 m} of chapter 4) and its mean λ.
 
 # %%
 fig = plots.fig_mixing_trace(results)
 plt.show()
+tr = results["proposed"]["traces"][0]  # the episode drawn
+rec = next(r for r in results["proposed"]["episode_records"]
+           if r["seed"] == tr["seed"] and r["train_seed"] == tr["train_seed"])
+end = (f"ends in a collision with a {rec['collision_type']}" if rec["crashed"] else
+       "arrives" if rec["arrived"] else "runs out of time")
+n1 = sum(row["n"] == 1 for row in tr["rows"]) / len(tr["rows"])
+print(f"episode {tr['seed']} (training seed {tr['train_seed']}) {end}; n = 1 in {n1:.0%} of its decisions, "
+      f"mean λ {np.mean([row['lam'] for row in tr['rows']]):.2f}")
 
 # %% [markdown]
 # ## Exercises
