@@ -6,6 +6,7 @@
 | :class:`Sample` | one method's evaluation on the common episodes, per training seed |
 | :func:`load_samples` | the samples the claims use: every method on the same 300 episodes from seed 1000 |
 | :func:`reproduction_claims` | the numbered claims, each tested |
+| :func:`load_safety_layer_evaluations`, :func:`safety_layer_claims` | the same claims with the RHO methods driving through the safety layer (reachable sets, verified brake), claim 2 with the adversarial variant |
 | :class:`PaperRow`, :func:`paper_rows` | the paper's own Table I rates with Wilson intervals, and whether its data separate its ranking |
 | :func:`claims_markdown` | the claims and the paper's rows as markdown (``results.md``) |
 
@@ -38,6 +39,17 @@ VERDICTS = (HOLDS, FAILS, NOT_SEPARABLE, UNTESTABLE)
 ALPHA = 0.05
 #: where each method's 300-episode evaluation lives under data/results (learned methods: their seed parts)
 SAMPLE_FILES = {"bc_rho": "ablation/calibrated_bc_rho_nohistory.json", "rule": "traced/eval_rule.json"}
+#: the RHO methods on the table's episodes with the safety layer (RHOConfig's defaults: pedestrians by their
+#: reachable sets, the verified emergency brake), the shipped policies as trained: ``rho-ablation --tag
+#: reachable`` (100 episodes per training seed) and BC+RHO's 300 episodes
+SAFETY_LAYER_FILES = {"proposed": "ablation/proposed_200k_reachable.json",
+                      "rl_rho": "ablation/rl_rho_200k_reachable.json",
+                      "bc_rho": "ablation/bc_rho_reachable.json"}
+#: the same, in the adversarial env variant (every pedestrian steps out at the worst moment the RHO's
+#: pedestrian model allows): the test of claim 2 with the safety layer
+ADVERSARIAL_FILES = {"proposed": "adversarial/proposed_reachable.json",
+                     "rl_rho": "adversarial/rl_rho_reachable.json",
+                     "bc_rho": "adversarial/bc_rho_reachable.json"}
 #: the paper's Table I collision rates over its 30 runs, as counts (0 %, 3.3 %, 6.6 %, 10 % of 30)
 PAPER_COLLISIONS_OF_30 = {"proposed": 0, "rule": 1, "bc_rho": 2, "rl": 3}
 #: the equivalence margin of claim 8 (m/s): the step-0 actor drives "like the basic model" when the 90 %
@@ -142,7 +154,8 @@ class Sample:
         return [x for v in (self.speeds if field == "speed" else self.returns) for x in v]
 
     def size(self) -> str:
-        return f"{len(self.seeds)} seeds × {self.episodes}" if self.learned else f"{self.episodes} episodes"
+        n = len(self.seeds)
+        return f"{n} seed{'s' * (n != 1)} × {self.episodes}" if self.learned else f"{self.episodes} episodes"
 
 
 def load_evaluations(results_dir: Path | None = None) -> dict[str, tuple[dict, str]]:
@@ -163,6 +176,31 @@ def load_evaluations(results_dir: Path | None = None) -> dict[str, tuple[dict, s
         if f.exists():
             out[m] = (json.loads(f.read_text()), rel)
     return out
+
+
+def _read(root: Path, rel: str) -> dict:
+    f = root / rel
+    if not f.exists():
+        raise FileNotFoundError(f"{f}: no such evaluation")
+    return json.loads(f.read_text())
+
+
+def load_safety_layer_evaluations(results_dir: Path | None = None) -> dict[str, tuple[dict, str]]:
+    """:func:`load_evaluations` with the RHO methods' evaluations replaced by their drives through the
+    safety layer (:data:`SAFETY_LAYER_FILES`); RL and the rule driver have no RHO and keep theirs.
+    FileNotFoundError naming a missing file."""
+    root = Path(results_dir or paths.RESULTS)
+    return {**load_evaluations(root), **{m: (_read(root, rel), rel) for m, rel in SAFETY_LAYER_FILES.items()}}
+
+
+def safety_layer_claims(results_dir: Path | None = None) -> list["Claim"]:
+    """The claims that the evaluations test (1–5, 9), with the RHO methods driving through the safety layer
+    (:func:`load_safety_layer_evaluations`) and claim 2 also tested in the adversarial variant
+    (:data:`ADVERSARIAL_FILES`: the proposed method's)."""
+    root = Path(results_dir or paths.RESULTS)
+    samples = load_samples(evaluations=load_safety_layer_evaluations(root))
+    rel = ADVERSARIAL_FILES["proposed"]
+    return reproduction_claims(samples, adversarial=Sample.from_evaluation(_read(root, rel), rel))
 
 
 def load_samples(results_dir: Path | None = None, evaluations: dict | None = None) -> dict[str, Sample]:
@@ -240,7 +278,7 @@ def _sd(x: list[float]) -> float:
 def compare_means(a: Sample, b: Sample, field: str, claimed: int, unit: str = "m/s") -> tuple[str, str, str]:
     """Means of ``field`` ('speed' or 'return') of ``a`` against ``b``; ``claimed`` +1: "a higher"."""
     we = welch(a.pooled(field), b.pooled(field))
-    res = (f"{sum(a.pooled(field)) / a.n:.2f} vs {sum(b.pooled(field)) / b.n:.2f} {unit}: over episodes "
+    res = (f"{sum(a.pooled(field)) / a.n:.2f} vs {sum(b.pooled(field)) / b.n:.2f}{' ' * bool(unit)}{unit}: over episodes "
            f"Welch p = {_p(we.p)}, difference {we.diff:+.2f} [{we.ci95[0]:+.2f}, {we.ci95[1]:+.2f}]")
     ep = _sign(we.p, we.diff, claimed)
     need = ""
@@ -271,13 +309,15 @@ def _row(number, statement, section, test, a: Sample, b: Sample | None, result, 
 
 
 def reproduction_claims(samples: dict[str, Sample], runs: dict | None = None, step0: dict | None = None,
-                        bc_first: dict | None = None, eta: dict | None = None) -> list[Claim]:
+                        bc_first: dict | None = None, eta: dict | None = None,
+                        adversarial: Sample | None = None) -> list[Claim]:
     """The paper's claims, numbered, each tested on ``samples`` (:func:`load_samples`).
 
     ``runs``: the learning curves (:func:`selfevo_lite.plots.load_runs`), for the curve claims; ``step0``:
     the evaluation of the proposed actor before any gradient step and ``bc_first``: BC+RHO on the same
     episodes (claim 8); ``eta``: chapter 6's lateral-consistency summary (:mod:`selfevo_lite.eta_study`),
-    for claim 10. A claim whose inputs are missing is left out.
+    for claim 10; ``adversarial``: the proposed method in the adversarial env variant, for claim 2 (see
+    :func:`safety_claim`). A claim whose inputs are missing is left out.
     """
     S = samples
     out: list[Claim] = []
@@ -291,16 +331,7 @@ def reproduction_claims(samples: dict[str, Sample], runs: dict | None = None, st
                 out.append(_row(f"1{letter}", f"the proposed method has significant advantages in terms of collision "
                                 f"rate — against {LABELS[other]}", sec, col, S["proposed"], S[other], r, v, why))
         p = S["proposed"]
-        lo, hi = wilson(p.k, p.n)
-        miss = (1 - p.k / p.n) ** 30
-        out.append(_row("2", "an actor approximator based on RHO ensures the system's safety", "Abstract, II, VII",
-                        "any collision refutes a guarantee; Wilson interval of the rate", p, None,
-                        f"{p.k}/{p.n} collisions, {100 * p.k / p.n:.1f} % [Wilson {100 * lo:.1f}, {100 * hi:.1f}]; "
-                        f"every seed collides ({', '.join(map(str, p.collisions))}); at this rate 0 in 30 runs has "
-                        f"probability {miss:.2f}",
-                        FAILS if all(p.collisions) else NOT_SEPARABLE,
-                        "every training seed's policy collides; the paper's 0/30 is compatible with our rate, "
-                        "so it is the guarantee, not the paper's measurement, that fails"))
+        out.append(safety_claim(p, adversarial))
         if "bc_rho" in S:
             r, _, _ = compare_means(p, S["bc_rho"], "return", 1, unit="")
             out.append(_row("3", "the proposed method has significant advantages in terms of cumulative reward",
@@ -356,18 +387,68 @@ def reproduction_claims(samples: dict[str, Sample], runs: dict | None = None, st
         w = welch(lam, [0.5])
         bc = S.get("bc_rho")
         out.append(_row("9", "λ → 0 where the basic model performs well", "IV.C (a)",
-                        "mean λ per seed in the pedestrian context, where the basic model alone (BC+RHO) never "
-                        "collides, against ½: t-test", S["proposed"], None,
+                        "mean λ per seed in the pedestrian context against ½ (t-test), beside the basic model "
+                        "alone (BC+RHO)", S["proposed"], None,
                         f"λ = {', '.join(f'{v:.2f}' for v in lam)}: t = {w.t:.1f}, p = {_p(w.p)}"
-                        + (f"; BC+RHO {bc.k}/{bc.n} collisions" if bc else ""),
-                        FAILS if _sign(w.p, w.diff, -1) == -1 else NOT_SEPARABLE,
-                        "every seed leans on its own action (λ > ½) where the basic model is the safer driver"))
+                        + (f"; BC+RHO {bc.k}/{bc.n} collisions, proposed {S['proposed'].k}/{S['proposed'].n}"
+                           if bc else ""),
+                        *_lambda_verdict(_sign(w.p, w.diff, -1), lam,
+                                         bc is not None and bc.k / bc.n < S["proposed"].k / S["proposed"].n)))
     if eta:
         out.append(Claim("10", "the discretisation of the terminal target improves the consistency of the planned "
                          "trajectories", "I (contribution 2), IV.E", "—", eta["sample"], eta["result"], UNTESTABLE,
                          "every RHO method of the book discretises, and no run with a continuous target is shipped; "
                          "the measurements are the η section's"))
     return out
+
+
+def safety_claim(p: Sample, adversarial: Sample | None = None) -> Claim:
+    """Claim 2 on the proposed method's ``p`` (and its ``adversarial`` sample, if given). A guarantee is
+    refuted by one collision, so any collision in either sample: **does not hold**. None: **holds** only
+    where the adversarial variant, in which every pedestrian steps out at the worst moment the RHO's model
+    allows, was driven too (a sample of ordinary episodes cannot show a guarantee: then **not separable at
+    this sample**, with the Wilson bound of the rate)."""
+    lo, hi = wilson(p.k, p.n)
+    res = f"{p.k}/{p.n} collisions, {100 * p.k / p.n:.1f} % [Wilson {100 * lo:.1f}, {100 * hi:.1f}]"
+    hit_seeds = sum(1 for c in p.collisions if c)
+    if p.k:
+        res += (f"; {hit_seeds} of {len(p.collisions)} seeds collide ({', '.join(map(str, p.collisions))}); at this "
+                f"rate 0 in 30 runs has probability {(1 - p.k / p.n) ** 30:.2f}")
+    if adversarial is not None:
+        alo, ahi = wilson(adversarial.k, adversarial.n)
+        res += (f"; adversarial variant: {adversarial.k}/{adversarial.n} collisions "
+                f"[Wilson {100 * alo:.1f}, {100 * ahi:.1f}] %")
+    size = p.size() + ("" if adversarial is None else f" + {adversarial.size()} adversarial")
+    if p.k:
+        seeds = "every training seed's policy collides" if hit_seeds == len(p.collisions) else \
+            f"{hit_seeds} of {len(p.collisions)} training seeds' policies collide"
+        k0 = PAPER_COLLISIONS_OF_30["proposed"]
+        fits = fisher_p(k0, 30, p.k, p.n) >= ALPHA
+        verdict, why = FAILS, (f"{seeds}; " + ("the paper's 0/30 is compatible with our rate (Fisher p ≥ 0.05), so "
+                                                "it is the guarantee, not the paper's measurement, that fails"
+                                                if fits else "the paper's 0/30 is not compatible with our rate"))
+    elif adversarial is not None and adversarial.k:
+        verdict, why = FAILS, ("no collision in the ordinary episodes, but collisions where every pedestrian "
+                               "steps out at the worst moment the RHO's pedestrian model allows")
+    elif adversarial is not None:
+        verdict, why = HOLDS, ("no collision in the ordinary episodes, nor where every pedestrian steps out at "
+                               "the worst moment the RHO's pedestrian model allows: safe inside that model, "
+                               "which the guarantee states as its assumption")
+    else:
+        verdict, why = NOT_SEPARABLE, (f"no collision, but {p.n} ordinary episodes bound the rate only below "
+                                       f"{100 * hi:.1f} %; a guarantee needs the adversarial variant")
+    return Claim("2", "an actor approximator based on RHO ensures the system's safety", "Abstract, II, VII",
+                 "any collision refutes a guarantee; Wilson interval of the rate", size, res, verdict, why)
+
+
+def _lambda_verdict(sign: int, lam: list[float], basic_safer: bool) -> tuple[str, str]:
+    """Claim 9's verdict and reason from the sign of λ − ½ (:func:`_sign`, claimed −1: below ½)."""
+    where = " where the basic model alone is the safer driver" if basic_safer else " near pedestrians"
+    if sign == -1:
+        return FAILS, f"every seed leans on its own action (λ > ½){where}"
+    if sign == 1:
+        return HOLDS, f"every seed leans on the basic model (λ < ½){where}"
+    return NOT_SEPARABLE, f"the seeds' mean λ ({min(lam):.2f}–{max(lam):.2f}) does not separate from ½"
 
 
 def _ci90(x: list[float], y: list[float]) -> tuple[float, float]:
@@ -403,13 +484,15 @@ def paper_rows(n: int = 30) -> list[PaperRow]:
             for m, k in PAPER_COLLISIONS_OF_30.items()]
 
 
-def claims_markdown(claims: list[Claim], rows: list[PaperRow] | None = None) -> list[str]:
-    """The numbered claims table and the paper's own intervals, as markdown lines."""
+def claims_markdown(claims: list[Claim], rows: list[PaperRow] | None = None, paper: bool = True) -> list[str]:
+    """The numbered claims table and (``paper``) the paper's own intervals, as markdown lines."""
     lines = ["| # | the paper's claim | section | our test | sample (seeds × episodes) | result | verdict |",
              "|---|---|---|---|---|---|---|"]
     for c in claims:
         lines.append(f"| {c.number} | {c.statement} | {c.section} | {c.test} | {c.sample} | {c.result} | "
                      f"**{c.verdict}**: {c.reason} |")
+    if not paper:
+        return lines
     rows = paper_rows() if rows is None else rows
     lines += ["", "The paper's own collision rates (Table I, 30 runs each) with Wilson 95 % intervals, and Fisher's "
               "two-sided test of each against the proposed method's 0/30:", "",

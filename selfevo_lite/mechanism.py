@@ -11,6 +11,7 @@ stop; the RHO brakes at ``decel_max_mps2`` after one 0.1 s re-check, which stops
 |---|---|
 | :func:`close_step_outs` | the close step-outs ahead of the ego in an evaluation's episodes |
 | :class:`SpeedBin`, :func:`collision_by_speed` | the share of them that ended in a collision, per band of ego speed, with Wilson intervals |
+| :class:`SpeedSplit`, :func:`split_at_speed` | the close step-outs and collisions below and at or above one speed (the braking speed) |
 | :func:`braking_speed_mps` | the fastest ego speed from which the RHO's emergency brake stops within d_min |
 """
 
@@ -70,3 +71,32 @@ def braking_speed_mps(d_min_m: float, decel_mps2: float, reaction_s: float = DT_
     ``reaction_s`` (one 0.1 s re-check of the RHO) stops within ``d_min_m`` (m)."""
     b, t = decel_mps2, reaction_s
     return -b * t + math.sqrt((b * t) ** 2 + 2 * b * d_min_m)
+
+
+@dataclass(frozen=True)
+class SpeedSplit:
+    """An evaluation's close step-outs split at ``speed_mps`` (m/s): how many came with the ego below it
+    and how many of those it hit, and the same at or above it."""
+
+    speed_mps: float
+    below: int
+    below_hits: int
+    above: int
+    above_hits: int
+
+    @property
+    def step_outs(self) -> int:
+        return self.below + self.above
+
+    @property
+    def hits(self) -> int:
+        return self.below_hits + self.above_hits
+
+
+def split_at_speed(evaluation: dict, speed_mps: float) -> SpeedSplit:
+    """:class:`SpeedSplit` of ``evaluation``'s close step-outs (:func:`close_step_outs`) at ``speed_mps``."""
+    so = close_step_outs(evaluation)
+    slow = [s for s in so if s["speed_mps"] < speed_mps]
+    fast = [s for s in so if s["speed_mps"] >= speed_mps]
+    return SpeedSplit(speed_mps, len(slow), sum(bool(s["hit"]) for s in slow),
+                      len(fast), sum(bool(s["hit"]) for s in fast))

@@ -5,6 +5,8 @@
 | :func:`fig_training_curves` | training-episode collision share and speed per method (moving window, seeds pooled), with the table's values of BC+RHO and the rule driver as lines | train_episodes.csv, the table's evaluations |
 | :func:`fig_step_outs` | P(collision \\| ego speed at a close step-out) per evaluation, v_c and the braking speed marked | evaluation JSONs whose episodes record their step-outs |
 | :func:`load_traced` | the evaluations with traces and step-outs (``data/results/traced/``), or any list of files | evaluation JSONs |
+| :func:`load_before_after` | the RHO methods' traced evaluations beside the same episodes with the safety layer (``<method>_before``, ``<method>_after``) | evaluation JSONs (:data:`~selfevo_lite.claims.SAFETY_LAYER_FILES`) |
+| :func:`split_label` | a label's method and its phase of the safety layer | – |
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from selfevo_lite import paths
+from selfevo_lite.claims import SAFETY_LAYER_FILES
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
 from selfevo_lite.env_config import EnvConfig
 from selfevo_lite.figstyle import COLORS
@@ -27,6 +30,11 @@ from selfevo_lite.train_config import book_env_config
 
 #: where the evaluations with per-decision traces and step-out records live
 TRACED_DIR = "traced"
+#: the phases of a safety layer a label of :func:`fig_step_outs` may end in (``proposed_before``,
+#: ``proposed_after``), with what each drove with
+PHASES = {"before": "constant-velocity pedestrians", "after": "with the safety layer"}
+#: the RHO methods whose step-outs are drawn before and after the safety layer
+LAYERED = ("bc_rho", "rl_rho", "proposed")
 
 
 def load_traced(files: list[str | Path] | None = None) -> dict[str, dict]:
@@ -36,6 +44,31 @@ def load_traced(files: list[str | Path] | None = None) -> dict[str, dict]:
         return {Path(f).stem: json.loads(Path(f).read_text()) for f in files}
     d = paths.RESULTS / TRACED_DIR
     return {m: json.loads((d / f"eval_{m}.json").read_text()) for m in METHODS if (d / f"eval_{m}.json").exists()}
+
+
+def split_label(label: str) -> tuple[str, str | None]:
+    """``(method, phase)`` of a label: ``"proposed_after"`` → ``("proposed", "after")``; a label without a
+    phase of :data:`PHASES` → ``(label, None)``."""
+    for ph in PHASES:
+        if label.endswith(f"_{ph}"):
+            return label[: -len(ph) - 1], ph
+    return label, None
+
+
+def load_before_after(results_dir: str | Path | None = None, methods: tuple = LAYERED) -> dict[str, dict]:
+    """``{"<method>_before": ..., "<method>_after": ...}`` for each of ``methods``: its traced evaluation
+    (``traced/eval_<method>.json``, the RHO it was trained with) and the same episodes with the safety layer
+    (:data:`~selfevo_lite.claims.SAFETY_LAYER_FILES`), both under ``results_dir`` (default data/results).
+    FileNotFoundError naming the first file that is missing."""
+    root = Path(results_dir or paths.RESULTS)
+    out = {}
+    for m in methods:
+        for ph, rel in (("before", f"{TRACED_DIR}/eval_{m}.json"), ("after", SAFETY_LAYER_FILES[m])):
+            f = root / rel
+            if not f.exists():
+                raise FileNotFoundError(f"{f}: no such evaluation ({LABELS.get(m, m)}, {PHASES[ph]})")
+            out[f"{m}_{ph}"] = json.loads(f.read_text())
+    return out
 
 
 def _pooled_path(episodes_by_seed: list[list[dict]], key: str, window: int, grid: np.ndarray):
@@ -97,8 +130,9 @@ def fig_step_outs(evaluations: dict[str, dict] | None = None, env_config: dict |
     :func:`~selfevo_lite.mechanism.braking_speed_mps` of the RHO's emergency brake marked.
 
     ``evaluations``: ``{label: evaluation JSON}`` (default :func:`load_traced`): a label that is a method
-    takes its colour, so before/after pairs of a safety layer are two labels of one method (any list of
-    result files: ``load_traced([...])``)."""
+    takes its colour; ``<method>_before`` and ``<method>_after`` (:func:`split_label`,
+    :func:`load_before_after`) take the method's colour, the second with open markers and a dashed line
+    (any list of result files: ``load_traced([...])``)."""
     evaluations = load_traced() if evaluations is None else evaluations
     cfg = EnvConfig(**(env_config or book_env_config()))
     rho = rho or RHOConfig()
@@ -110,15 +144,21 @@ def fig_step_outs(evaluations: dict[str, dict] | None = None, env_config: dict |
         mid = np.array([(b.lo_mps + b.hi_mps) / 2 for b in bins])
         w = np.array([b.hi_mps - b.lo_mps for b in bins])
         off = (i - (k - 1) / 2) * 0.18 * w
-        colour = COLORS.get(label.split("_after")[0].split("_before")[0], f"C{i}")
+        method, phase = split_label(label)
+        colour = COLORS.get(method, f"C{i}")
         has = np.array([b.step_outs > 0 for b in bins])
         sh = np.array([b.share for b in bins])
         lo = np.array([b.ci95[0] if b.step_outs else np.nan for b in bins])
         hi = np.array([b.ci95[1] if b.step_outs else np.nan for b in bins])
-        name = LABELS.get(label, label)
-        ax.errorbar(mid[has] + off[has], sh[has], yerr=[sh[has] - lo[has], hi[has] - sh[has]], fmt="o-", ms=4,
-                    capsize=2, color=colour, label=f"{name} ({sum(b.hits for b in bins)}/{sum(b.step_outs for b in bins)})")
-        axn.bar(mid + off, [b.step_outs for b in bins], width=0.18 * w, color=colour)
+        name = LABELS.get(method, method) + (f", {PHASES[phase]}" if phase else "")
+        after = phase == "after"
+        # the Wilson bounds of 0/n and n/n sit at the share up to rounding
+        yerr = np.maximum(0.0, [sh[has] - lo[has], hi[has] - sh[has]])
+        ax.errorbar(mid[has] + off[has], sh[has], yerr=yerr,
+                    fmt="s--" if after else "o-", ms=4, mfc="white" if after else colour, capsize=2, color=colour,
+                    label=f"{name} ({sum(b.hits for b in bins)}/{sum(b.step_outs for b in bins)})")
+        axn.bar(mid + off, [b.step_outs for b in bins], width=0.18 * w, color=colour, alpha=0.45 if after else 1.0,
+                edgecolor=colour)
     for a in (ax, axn):
         a.axvline(cfg.pedestrian_cautious_speed_mps, color="0.3", ls="--", lw=1)
         a.axvline(v_brake, color="0.3", ls=":", lw=1)

@@ -56,3 +56,26 @@ def test_the_check_sees_a_banned_phrase(tmp_path):
     f = tmp_path / "06_x.py"
     f.write_text("# %% [markdown]\n# the optimiser that keeps every\n# action safe\n")
     assert re.search(BANNED[0][0], _text(f), flags=re.IGNORECASE)
+
+
+def prose_words(src: Path) -> int:
+    """Words of the markdown cells of a chapter source (both editions' cells), without math, code blocks,
+    inline code and table rows."""
+    text, md = [], False
+    for ln in src.read_text().splitlines():
+        if ln.startswith("# %%"):
+            md = "[markdown]" in ln
+        elif md:
+            text.append(ln[2:] if ln.startswith("# ") else "")
+    t = "\n".join(text)
+    t = re.sub(r"\$\$.*?\$\$", " ", t, flags=re.S)
+    t = re.sub(r"```.*?```", " ", t, flags=re.S)
+    t = re.sub(r"\$[^$]*\$", " x ", t)
+    t = re.sub(r"^\|.*\|$", " ", t, flags=re.M)
+    t = re.sub(r"`[^`]*`", " x ", t)
+    return len(re.findall(r"[A-Za-zÀ-ÿ0-9][\w'’\-.]*", t))
+
+
+def test_chapter_6_is_a_report_of_at_most_3500_prose_words():
+    n = prose_words(ROOT / "chapters" / "_src" / "06_experiments.py")
+    assert 1000 < n <= 3500, f"chapter 6 holds {n} prose words: the engineering notes belong in 08_engineering_notes"

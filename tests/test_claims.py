@@ -75,3 +75,64 @@ def test_a_claim_takes_only_the_four_verdicts():
     with pytest.raises(ValueError):
         Claim("1", "x", "VI", "t", "s", "r", "probably", "why")
     assert Claim("1", "x", "VI", "t", "s", "r", HOLDS, "why").holds is True
+
+
+def test_claim_2_is_refuted_by_one_collision_and_holds_only_with_the_adversarial_variant():
+    from selfevo_lite.claims import safety_claim
+
+    c = safety_claim(sample("proposed", [2, 0, 0]))
+    assert c.verdict == FAILS and "1 of 3 training seeds" in c.reason
+    assert safety_claim(sample("proposed", [2, 1, 3])).reason.startswith("every training seed's policy collides")
+    c = safety_claim(sample("proposed", [0, 0, 0], episodes=100))
+    assert c.verdict == NOT_SEPARABLE and "adversarial" in c.reason and "[Wilson 0.0, 1.3]" in c.result
+    c = safety_claim(sample("proposed", [0, 0, 0], episodes=100), sample("proposed", [0, 0, 0], episodes=50))
+    assert c.verdict == HOLDS and c.sample == "3 seeds × 100 + 3 seeds × 50 adversarial"
+    c = safety_claim(sample("proposed", [0, 0, 0], episodes=100), sample("proposed", [0, 1, 0], episodes=50))
+    assert c.verdict == FAILS and "worst moment" in c.reason
+
+
+def test_claim_9_reads_its_verdict_and_reason_from_the_sample():
+    S = {"proposed": sample("proposed", [0, 0, 0], lam=[0.20, 0.25, 0.22]), "bc_rho": sample("bc_rho", [0])}
+    c9 = next(c for c in reproduction_claims(S) if c.number == "9")
+    assert c9.verdict == HOLDS and "λ < ½" in c9.reason and "safer driver" not in c9.reason
+    S["proposed"] = sample("proposed", [5, 6, 7], lam=[0.9, 0.92, 0.95])
+    c9 = next(c for c in reproduction_claims(S) if c.number == "9")
+    assert c9.verdict == FAILS and "safer driver" in c9.reason
+
+
+def _evaluation(method, collisions_per_seed, episodes, seeds=(0, 1, 2)):
+    """A minimal evaluation JSON: ``collisions_per_seed[i]`` of the first episodes of seed i collide."""
+    recs, per_seed = [], []
+    for s, c in zip(seeds, collisions_per_seed):
+        for i in range(episodes):
+            recs.append({"seed": 1000 + i, "train_seed": s, "crashed": i < c, "arrived": i >= c,
+                         "avg_speed": 10.0 + 0.1 * (i % 3), "return": 640.0, "step_outs": []})
+        per_seed.append({"train_seed": s, "lambda_mean": None})
+    return {"method": method, "train_seeds": [s for s in seeds if s is not None], "episodes": episodes,
+            "per_seed": per_seed, "episode_records": recs}
+
+
+def test_the_safety_layer_claims_read_the_layer_files_and_the_adversarial_variant(tmp_path):
+    import json
+
+    from selfevo_lite.claims import ADVERSARIAL_FILES, SAFETY_LAYER_FILES, SAMPLE_FILES, safety_layer_claims
+
+    files = {SAFETY_LAYER_FILES["proposed"]: _evaluation("proposed", [0, 0, 0], 20),
+             SAFETY_LAYER_FILES["rl_rho"]: _evaluation("rl_rho", [1, 0, 0], 20),
+             SAFETY_LAYER_FILES["bc_rho"]: _evaluation("bc_rho", [0], 60, seeds=(None,)),
+             SAMPLE_FILES["rule"]: _evaluation("rule", [3], 60, seeds=(None,))}
+    for rel, ev in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(json.dumps(ev))
+    with pytest.raises(FileNotFoundError, match="adversarial"):
+        safety_layer_claims(tmp_path)  # claim 2's test is not there: no table without it
+    adv = tmp_path / ADVERSARIAL_FILES["proposed"]
+    adv.parent.mkdir(parents=True)
+    adv.write_text(json.dumps(_evaluation("proposed", [0, 0, 0], 10)))
+    by = {c.number: c for c in safety_layer_claims(tmp_path)}
+    assert set(by) == {"1b", "1c", "1d", "2", "3"}  # no RL evaluation here: its claims are left out
+    assert by["2"].verdict == HOLDS and "0/30 collisions" in by["2"].result
+    assert by["1c"].sample == "3 seeds × 20 vs 60 episodes" and by["1c"].verdict == NOT_SEPARABLE
+    (tmp_path / SAFETY_LAYER_FILES["bc_rho"]).unlink()
+    with pytest.raises(FileNotFoundError, match="bc_rho_reachable"):
+        safety_layer_claims(tmp_path)

@@ -62,3 +62,15 @@ def test_the_saw_tooth_is_the_part_of_the_acceleration_tied_to_the_decision_peri
     a_noise = rng.normal(0.0, 1.0, 1000)
     v = 10.0 + np.concatenate([[0.0], np.cumsum(a_noise) * 0.1])
     assert saw_tooth([{"sim": {"speed_mps": list(v)}}], k).phase_share < 0.02  # nothing tied to the period
+
+
+def test_the_step_outs_split_at_the_braking_speed():
+    from selfevo_lite.mechanism import split_at_speed
+
+    so = [{"speed_mps": 7.0, "gap_m": 20.0, "close": True, "hit": False},
+          {"speed_mps": 11.8, "gap_m": 18.0, "close": True, "hit": True},
+          {"speed_mps": 15.5, "gap_m": 16.0, "close": True, "hit": False},
+          {"speed_mps": 15.0, "gap_m": 90.0, "close": False, "hit": True}]  # not close: not counted
+    sp = split_at_speed({"method": "proposed", "episode_records": [{"seed": 1, "step_outs": so}]}, 11.8)
+    assert (sp.below, sp.below_hits, sp.above, sp.above_hits) == (1, 0, 2, 1)  # the speed itself counts above
+    assert (sp.step_outs, sp.hits) == (3, 1)

@@ -40,7 +40,7 @@ from selfevo_lite import agents, claims, consistency, manifest, mixing, plots, p
 from selfevo_lite.env import EnvConfig
 from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
-from selfevo_lite.mechanism import braking_speed_mps, close_step_outs
+from selfevo_lite.mechanism import braking_speed_mps, split_at_speed
 from selfevo_lite.reward import discounted_return_estimate
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
@@ -255,20 +255,43 @@ env_cfg = EnvConfig(**book_env_config())
 v_brake = braking_speed_mps(env_cfg.close_step_out_min_m, RHOConfig().decel_max_mps2)
 print(f"d_min = {env_cfg.close_step_out_min_m:.1f} m, v_c = {env_cfg.pedestrian_cautious_speed_mps:.1f} m/s, "
       f"braking speed {v_brake:.1f} m/s")
+
+
+def print_split(label: str, ev: dict) -> None:
+    """One line: ``ev``'s close step-outs and collisions below and at or above the braking speed."""
+    method, phase = plots_ch6.split_label(label)
+    name = agents.LABELS.get(method, method) + (f", {plots_ch6.PHASES[phase]}" if phase else "")
+    sp = split_at_speed(ev, v_brake)
+    print(f"{name:44s} close step-outs {sp.step_outs:4d}: below {v_brake:.1f} m/s {sp.below_hits}/{sp.below} hit, "
+          f"at or above {sp.above_hits}/{sp.above} hit")
+
+
 for label, ev in traced.items():
-    so = close_step_outs(ev)
-    slow = [s for s in so if s["speed_mps"] < v_brake]
-    fast = [s for s in so if s["speed_mps"] >= v_brake]
-    print(f"{agents.LABELS.get(label, label):10s} close step-outs {len(so):4d}: below {v_brake:.1f} m/s "
-          f"{sum(s['hit'] for s in slow)}/{len(slow)} hit, at or above {sum(s['hit'] for s in fast)}/{len(fast)} hit")
+    print_split(label, ev)
 
 # %% [markdown]
 # Below the braking speed a close step-out almost never ends in a collision, whichever method drives;
 # above it a share does, and the methods differ mainly in how often they meet her there. That is the
 # mechanism behind claim 1: the learned methods drive fast past waiting pedestrians, the basic model
-# alone does not. `plots_ch6.fig_step_outs` takes any evaluations (`plots_ch6.load_traced([...files])`),
-# so a safety layer's evaluation can be drawn beside these, before and after.
+# alone does not.
 #
+# ### After the safety layer
+#
+# Chapter 5 (5.5e) predicts every pedestrian by what she can reach and verifies the emergency brake. The
+# shipped policies, not retrained, drive the same episodes through that layer; the proposed method also
+# drives the adversarial variant, where every pedestrian steps out at the worst moment the model allows.
+# The figure sets each RHO method's close step-outs before the layer (filled) beside after (open); the
+# table tests the claims again, claim 2 with the adversarial episodes (`claims.safety_layer_claims`):
+
+# %% tags=["skip-execution"]
+layered = plots_ch6.load_before_after()
+fig = plots_ch6.fig_step_outs(layered)
+plt.show()
+for label, ev in layered.items():
+    print_split(label, ev)
+display(Markdown("\n".join(claims.claims_markdown(claims.safety_layer_claims(), paper=False))))
+
+# %% [markdown]
 # ### What the objective prefers here
 #
 # SAC maximises the *discounted* return (chapter 3). Undiscounted, an arrival is worth the same at any
@@ -318,9 +341,7 @@ print(f"(γ = {gamma} per decision of 0.5 s; the paper's collision penalty is c_
 # %% [markdown]
 # The policies that drive fast and collide in about one episode in twenty are worth far more to the
 # objective than the basic model's slower driving: a collision would have to cost tens (RL) to hundreds
-# (the methods with the optimiser) of times the paper's $c_c = -5$ before safe driving pays. Slowing down
-# only for the pedestrians who may step out would win back the collisions' few points against the tens
-# that speed brings. This is a property of the paper's reward at γ = 0.99 in a scenario where speed itself
+# (the methods with the optimiser) of times the paper's $c_c = -5$ before safe driving pays. This is a property of the paper's reward at γ = 0.99 in a scenario where speed itself
 # is the risk, not of our learner.
 #
 # ### A collision priced at the break-even
@@ -397,10 +418,9 @@ for m, s in teeth.items():
 # learned η.
 #
 # **The 0.5 s saw-tooth** of the RHO methods' speed and acceleration (chapter 7's figures) is the
-# receding horizon itself: every 0.5 s a new plan is solved from the state the last one left, and the
-# first of its controls differs from the last executed control of the plan before. The printout measures
-# it: the jerk across a decision boundary against the jerk inside a decision, and the mean acceleration
-# at each of the five sim steps of a decision. Where the boundary jerk is many times the inner one, the
+# receding horizon itself: every 0.5 s a new plan starts from the state the last one left, and its first
+# control differs from the last one applied. The printout measures it: the jerk across a decision
+# boundary against the jerk inside one, and the mean acceleration at each of a decision's five sim steps. Where the boundary jerk is many times the inner one, the
 # comfort rows above count the re-plans, not the plans.
 #
 # ## The RL baseline: why it steers with a finer range
@@ -449,17 +469,14 @@ if not variants_dir.exists():
 
 
 # %% [markdown]
-# With the finer range the policy stays on the road, drives and arrives; the baseline of the same length
-# has learnt mostly to crawl. It meets more pedestrians because it drives past more of them, which is
-# the comparison the RL column of the table is for. One seed and 25k decisions cannot rank the two
-# finely, but they can say which steering a direct-control baseline needs, and the table's RL runs
-# steer with the finer range (`configs/rl.yaml`).
+# With the finer range the policy stays on the road and arrives; the baseline of the same length has
+# learnt mostly to crawl. One seed cannot rank the two finely, but it says which steering a
+# direct-control baseline needs.
 
 # %% [markdown]
 # ## Quick end-to-end: train a tiny proposed agent and evaluate it
 #
-# The same commands as the book's, with tiny sizes (quick mode: ~60 decisions), into a temporary
-# folder. The shipped results above are *not* touched.
+# The book's commands with tiny sizes, into a temporary folder; the shipped results stay untouched.
 
 # %%
 tmp = Path(tempfile.mkdtemp(prefix="ch06_"))
