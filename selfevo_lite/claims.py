@@ -315,7 +315,7 @@ def reproduction_claims(samples: dict[str, Sample], runs: dict | None = None, st
 
     ``runs``: the learning curves (:func:`selfevo_lite.plots.load_runs`), for the curve claims; ``step0``:
     the evaluation of the proposed actor before any gradient step and ``bc_first``: BC+RHO on the same
-    episodes (claim 8); ``eta``: chapter 6's lateral-consistency summary (:mod:`selfevo_lite.eta_study`),
+    episodes (claim 8); ``eta``: chapter 6's lateral-consistency summary (:func:`selfevo_lite.consistency.eta_summary`),
     for claim 10; ``adversarial``: the proposed method in the adversarial env variant, for claim 2 (see
     :func:`safety_claim`). A claim whose inputs are missing is left out.
     """

@@ -11,6 +11,7 @@ K --trace-each``, :func:`~selfevo_lite.evaluation.run_episode`) and its episode 
 | :func:`target_switches_per_100m` | changes of the snapped lateral target δf_closest per 100 m driven | 1/100 m |
 | :func:`comfort_summary` | share of 0.1 s steps within nuPlan's comfort limits, peak \\|a_y\\| | –, m/s² |
 | :class:`SawTooth`, :func:`saw_tooth` | the longitudinal acceleration by the sim step's place inside the 0.5 s decision | m/s² |
+| :func:`eta_summary` | claim 10's sample and measurements: switches per 100 m and comfort of each traced RHO method | – |
 """
 
 from __future__ import annotations
@@ -98,3 +99,22 @@ def saw_tooth(traces: list[dict], decision_steps: int) -> SawTooth:
     share = float(((fitted - a_all.mean()) ** 2).mean() / var) if var > 0 else float("nan")
     return SawTooth(phase, float(np.mean(jumps)) if jumps else float("nan"),
                     float(np.mean(within)) if within else float("nan"), share, len(a_all))
+
+
+def eta_summary(evaluations: dict[str, dict], labels: dict[str, str] | None = None) -> dict | None:
+    """``{"sample", "result"}`` of claim 10 (:func:`~selfevo_lite.claims.reproduction_claims`) from traced
+    evaluations ``{method: evaluation JSON}``: per method with a lateral target, the traced episodes, the mean
+    :func:`target_switches_per_100m` and the :func:`comfort_summary` share; None when none has one."""
+    labels = labels or {}
+    sizes, parts = [], []
+    for m, ev in evaluations.items():
+        sw = [v for v in (target_switches_per_100m(t) for t in ev.get("traces", [])) if v is not None]
+        if not sw:
+            continue
+        name = labels.get(m, m)
+        sizes.append(f"{name} {len(sw)}")
+        cf = comfort_summary(ev)["comfortable_share"]
+        parts.append(f"{name} {np.mean(sw):.2f} switches per 100 m, {100 * cf['mean']:.0f} % of steps comfortable")
+    if not parts:
+        return None
+    return {"sample": "traced episodes: " + ", ".join(sizes), "result": "; ".join(parts)}

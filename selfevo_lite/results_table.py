@@ -7,7 +7,7 @@ figures``, :mod:`selfevo_lite.figures`) from the evaluation JSONs and the runs' 
 | function | gives | reads |
 |---|---|---|
 | :func:`results_table` | paper Table I beside ours, 30-run and full views, 95 % CIs, the metrics, the claims check | eval_*.json, run.json |
-| :func:`report_claims` | the paper's claims, numbered and tested (:mod:`selfevo_lite.claims`) | every method's 300-episode evaluation, learning_curve.csv |
+| :func:`report_claims` | the paper's claims, numbered and tested (:mod:`selfevo_lite.claims`) | every method's 300-episode evaluation, learning_curve.csv, traced/eval_<method>.json |
 | :func:`median_of_minima` | the TTC rows: median of the episode minima and the share of episodes with one | episode records |
 | :func:`timing_rows` | wall time and decisions/s of each run | run.json |
 | :func:`agreement` | two evaluations on the same episodes (two presets, two methods) metric by metric: do their 95 % intervals separate? | two eval JSONs |
@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from selfevo_lite.agents import LABELS, LEARNED, METHODS
+from selfevo_lite.agents import LABELS, LEARNED, METHODS, WRAPPED
 from selfevo_lite import claims as claims_mod
 from selfevo_lite import paths
+from selfevo_lite.consistency import eta_summary
 from selfevo_lite.plots import TARGET_STEPS, load_results, load_runs, run_status, status_line
 from selfevo_lite.stats import separation, speed_ci, summarise, wilson
 
@@ -85,7 +86,8 @@ def table_rows(results: dict, first: int | None) -> dict[str, dict]:
 def report_claims(runs: dict, results_dir=None, evaluations: dict | None = None) -> list[claims_mod.Claim]:
     """The numbered claims (:func:`selfevo_lite.claims.reproduction_claims`) on the shipped evaluations:
     every method on the 300 episodes from seed 1000 (:func:`~selfevo_lite.claims.load_samples`), the
-    learning curves ``runs``, and the proposed actor at step 0 against BC+RHO on its episodes."""
+    learning curves ``runs``, the proposed actor at step 0 against BC+RHO on its episodes, and the traced
+    evaluations of the RHO methods (claim 10, :func:`~selfevo_lite.consistency.eta_summary`)."""
     import json
 
     from selfevo_lite.evaluation import truncate_evaluation
@@ -97,7 +99,8 @@ def report_claims(runs: dict, results_dir=None, evaluations: dict | None = None)
     if f0.exists() and fb.exists():
         step0 = json.loads(f0.read_text())
         bc = truncate_evaluation(json.loads(fb.read_text()), step0["episodes"])
-    return claims_mod.reproduction_claims(samples, runs, step0, bc)
+    traced = {m: json.loads(f.read_text()) for m in WRAPPED if (f := root / "traced" / f"eval_{m}.json").exists()}
+    return claims_mod.reproduction_claims(samples, runs, step0, bc, eta=eta_summary(traced, LABELS))
 
 
 def results_table(results: dict | None = None, runs: dict | None = None,

@@ -74,3 +74,15 @@ def test_the_step_outs_split_at_the_braking_speed():
     sp = split_at_speed({"method": "proposed", "episode_records": [{"seed": 1, "step_outs": so}]}, 11.8)
     assert (sp.below, sp.below_hits, sp.above, sp.above_hits) == (1, 0, 2, 1)  # the speed itself counts above
     assert (sp.step_outs, sp.hits) == (3, 1)
+
+
+def test_claim_10_summarises_the_traced_lateral_targets():
+    from selfevo_lite.consistency import eta_summary
+
+    ev = {"traces": [_trace([0.0, 4.0, 4.0, 0.0], [0.0, 50.0, 100.0, 200.0])],
+          "episode_records": [{"comfortable_share": 0.5}, {"comfortable_share": 0.7}]}
+    got = eta_summary({"proposed": ev, "rule": {"traces": [{"rows": [{"x": 0.0}]}], "episode_records": []}},
+                      {"proposed": "Proposed"})
+    assert got == {"sample": "traced episodes: Proposed 1",
+                   "result": "Proposed 1.00 switches per 100 m, 60 % of steps comfortable"}
+    assert eta_summary({"rule": {"traces": [], "episode_records": []}}) is None
