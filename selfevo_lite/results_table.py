@@ -104,12 +104,14 @@ def report_claims(runs: dict, results_dir=None, evaluations: dict | None = None)
 
 
 def results_table(results: dict | None = None, runs: dict | None = None,
-                  refs: dict | None = None, results_dir=None) -> tuple[str, dict]:
+                  refs: dict | None = None, results_dir=None, safety_layer: bool = False) -> tuple[str, dict]:
     """The paper's table (30-run and full views) as markdown, plus the same numbers as a dict.
 
     The claims (:func:`report_claims`) are tested on the evaluations in ``results_dir`` (a folder laid
     out as data/results); when ``results`` is loaded here (None), on data/results; when ``results`` is
-    given without a ``results_dir``, no claims are tested."""
+    given without a ``results_dir``, no claims are tested. With ``safety_layer`` (and a ``results_dir``)
+    they are tested again with the RHO methods driving through the safety layer
+    (:func:`~selfevo_lite.claims.safety_layer_claims`, key ``"claims_safety_layer"``)."""
     if results is None and results_dir is None:
         results_dir = paths.RESULTS
     results = load_results() if results is None else results
@@ -244,6 +246,17 @@ def results_table(results: dict | None = None, runs: dict | None = None,
                      "difference.")
         lines.append("")
         lines += claims_mod.claims_markdown(cl)
+        lines.append("")
+    if safety_layer and results_dir is not None:
+        cs = claims_mod.safety_layer_claims(results_dir)
+        data["claims_safety_layer"] = [dataclasses.asdict(c) for c in cs]
+        lines += ["## The claims with the safety layer", "",
+                  "The same tests with BC+RHO, RL+RHO and the proposed method driving the same episodes through the "
+                  "safety layer (pedestrians predicted by their reachable sets, the verified emergency brake; the "
+                  "shipped policies as trained: " + ", ".join(f"`{f}`" for f in claims_mod.SAFETY_LAYER_FILES.values())
+                  + "), claim 2 also in the adversarial variant (`" + claims_mod.ADVERSARIAL_FILES["proposed"]
+                  + "`); RL and the rule driver have no RHO and keep their evaluations.", ""]
+        lines += claims_mod.claims_markdown(cs, paper=False)
         lines.append("")
     tim = timing_rows(runs)
     data["timing"] = tim

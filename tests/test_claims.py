@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from selfevo_lite.stats import summarise
+
 from selfevo_lite.claims import (FAILS, HOLDS, NOT_SEPARABLE, UNTESTABLE, Claim, Sample, claims_markdown,
                                  compare_means, compare_rates, paper_rows, reproduction_claims)
 
@@ -106,29 +108,44 @@ def _evaluation(method, collisions_per_seed, episodes, seeds=(0, 1, 2)):
     for s, c in zip(seeds, collisions_per_seed):
         for i in range(episodes):
             recs.append({"seed": 1000 + i, "train_seed": s, "crashed": i < c, "arrived": i >= c,
-                         "avg_speed": 10.0 + 0.1 * (i % 3), "return": 640.0, "step_outs": []})
+                         "avg_speed": 10.0 + 0.1 * (i % 3), "return": 640.0, "step_outs": [], "decisions": 80,
+                         "wall_s": 1.0})
         per_seed.append({"train_seed": s, "lambda_mean": None})
-    return {"method": method, "train_seeds": [s for s in seeds if s is not None], "episodes": episodes,
-            "per_seed": per_seed, "episode_records": recs}
+    return {**summarise(method, recs), "method": method, "train_seeds": [s for s in seeds if s is not None],
+            "episodes": episodes, "seed": 1000, "per_seed": per_seed, "episode_records": recs}
 
 
-def test_the_safety_layer_claims_read_the_layer_files_and_the_adversarial_variant(tmp_path):
+def _write_safety_layer_files(root):
     import json
 
-    from selfevo_lite.claims import ADVERSARIAL_FILES, SAFETY_LAYER_FILES, SAMPLE_FILES, safety_layer_claims
+    from selfevo_lite.claims import SAFETY_LAYER_FILES, SAMPLE_FILES
 
     files = {SAFETY_LAYER_FILES["proposed"]: _evaluation("proposed", [0, 0, 0], 20),
              SAFETY_LAYER_FILES["rl_rho"]: _evaluation("rl_rho", [1, 0, 0], 20),
              SAFETY_LAYER_FILES["bc_rho"]: _evaluation("bc_rho", [0], 60, seeds=(None,)),
              SAMPLE_FILES["rule"]: _evaluation("rule", [3], 60, seeds=(None,))}
     for rel, ev in files.items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(json.dumps(ev))
-    with pytest.raises(FileNotFoundError, match="adversarial"):
-        safety_layer_claims(tmp_path)  # claim 2's test is not there: no table without it
-    adv = tmp_path / ADVERSARIAL_FILES["proposed"]
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_text(json.dumps(ev))
+
+
+def _write_adversarial(root):
+    import json
+
+    from selfevo_lite.claims import ADVERSARIAL_FILES
+
+    adv = root / ADVERSARIAL_FILES["proposed"]
     adv.parent.mkdir(parents=True)
     adv.write_text(json.dumps(_evaluation("proposed", [0, 0, 0], 10)))
+
+
+def test_the_safety_layer_claims_read_the_layer_files_and_the_adversarial_variant(tmp_path):
+    from selfevo_lite.claims import SAFETY_LAYER_FILES, safety_layer_claims
+
+    _write_safety_layer_files(tmp_path)
+    with pytest.raises(FileNotFoundError, match="adversarial"):
+        safety_layer_claims(tmp_path)  # claim 2's test is not there: no table without it
+    _write_adversarial(tmp_path)
     by = {c.number: c for c in safety_layer_claims(tmp_path)}
     assert set(by) == {"1b", "1c", "1d", "2", "3"}  # no RL evaluation here: its claims are left out
     assert by["2"].verdict == HOLDS and "0/30 collisions" in by["2"].result
@@ -136,3 +153,17 @@ def test_the_safety_layer_claims_read_the_layer_files_and_the_adversarial_varian
     (tmp_path / SAFETY_LAYER_FILES["bc_rho"]).unlink()
     with pytest.raises(FileNotFoundError, match="bc_rho_reachable"):
         safety_layer_claims(tmp_path)
+
+
+def test_results_md_gets_the_safety_layer_claims_when_asked(tmp_path):
+    from selfevo_lite import results_table
+
+    _write_safety_layer_files(tmp_path)
+    _write_adversarial(tmp_path)
+    md, data = results_table.results_table({}, {}, refs={}, results_dir=tmp_path)
+    assert "## The claims with the safety layer" not in md and "claims_safety_layer" not in data
+    md, data = results_table.results_table({}, {}, refs={}, results_dir=tmp_path, safety_layer=True)
+    after = md.split("## The claims with the safety layer")[1]
+    assert "| 2 | an actor approximator based on RHO ensures" in after and "**holds**" in after
+    assert "Wilson 95 % | Fisher p against 0/30" not in after  # the paper's rows are printed once, above
+    assert [c["number"] for c in data["claims_safety_layer"]] == ["1b", "1c", "1d", "2", "3"]
