@@ -30,6 +30,7 @@ PROSE = {
     "7": (UNTESTABLE, "Return (3), curves (6, 7)"),
     "8": (HOLDS, "Before its first gradient step the proposed actor drives as BC+RHO does"),
     "9": (FAILS, "it leans on its own action where the basic model is the safer driver"),
+    "10": (UNTESTABLE, "claim 10 is untestable here"),
 }
 
 

@@ -148,8 +148,8 @@ for m, row in data["views"]["full"].items():
 # $1.5 \times 410 \approx 615$ for a completed 430 m run, plus $\approx 20$ of speed reward (nearly
 # independent of how fast one drives: the exercise {ref}`ch06-arrival-return` asks why) and 10 for
 # arriving. So **every arrival scores ≈ 640-645**, a collision at $x$ m scores $\approx 1.5x - 5$, and a
-# policy that stops scores only its speed reward. The return separates safe from unsafe and moving from
-# stopped, not fast from slow; the paper's own numbers (337–415) suggest another road length or scaling.
+# policy that stops scores only its speed reward: the return separates safe from unsafe and moving from
+# stopped, not fast from slow.
 #
 # **Reading the table.** RL collides most, about a third of the time with the road edge during a lane
 # change (the RL section below). BC+RHO never collides: with the book's basic model it drives below the
@@ -270,16 +270,16 @@ for label, ev in traced.items():
     print_split(label, ev)
 
 # %% [markdown]
-# Below the braking speed a close step-out almost never ends in a collision, whichever method drives;
-# above it a share does, and the methods differ mainly in how often they meet her there. That is the
-# mechanism behind claim 1: the learned methods drive fast past waiting pedestrians, the basic model
-# alone does not.
+# The proposed method meets most of its close step-outs above the braking speed, and all its collisions
+# are among them. That is the mechanism behind
+# claim 1: the learned methods drive fast past waiting pedestrians, the basic model alone does not. The
+# rule driver, without the RHO's brake, collides at 10–12 m/s.
 #
 # ### After the safety layer
 #
 # Chapter 5 (5.5e) predicts every pedestrian by what she can reach and verifies the emergency brake. The
 # shipped policies, not retrained, drive the same episodes through that layer; the proposed method also
-# drives the adversarial variant, where every pedestrian steps out at the worst moment the model allows.
+# drives the adversarial variant (every pedestrian steps out at the worst moment the model allows).
 # The figure sets each RHO method's close step-outs before the layer (filled) beside after (open); the
 # table tests the claims again, claim 2 with the adversarial episodes (`claims.safety_layer_claims`):
 
@@ -410,18 +410,19 @@ for m, s in teeth.items():
           f"share of the variance of a tied to the 0.5 s period {s.phase_share:.2f}")
 
 # %% [markdown]
-# The learned methods switch their lateral target several times more often per 100 m than BC+RHO, whose
-# fixed n and basic model rarely move it, and drive within nuPlan's comfort limits far less often, with
-# peak lateral accelerations an order of magnitude above BC+RHO's: the learned η buys no consistency
-# here. Every RHO method of the book discretises, so the paper's comparison, a grid against a continuous
+# The learned methods switch their lateral target a few times per 100 m, where BC+RHO, whose fixed n and
+# basic model rarely move it, hardly switches, and they drive within nuPlan's comfort limits far less
+# often, with peak lateral accelerations an order of magnitude above BC+RHO's: the learned η buys no
+# consistency here. Every RHO method of the book discretises, so the paper's comparison, a grid against a continuous
 # target, is not in these numbers (claim 10 is untestable here); they say what the grid does with a
 # learned η.
 #
 # **The 0.5 s saw-tooth** of the RHO methods' speed and acceleration (chapter 7's figures) is the
 # receding horizon itself: every 0.5 s a new plan starts from the state the last one left, and its first
 # control differs from the last one applied. The printout measures it: the jerk across a decision
-# boundary against the jerk inside one, and the mean acceleration at each of a decision's five sim steps. Where the boundary jerk is many times the inner one, the
-# comfort rows above count the re-plans, not the plans.
+# boundary against the jerk inside one, and the mean acceleration at each of a decision's five sim steps.
+# For the proposed method the boundary jerk is several times the inner one and the mean acceleration
+# falls through each decision: every plan speeds up first, so the comfort rows count re-plans too.
 #
 # ## The RL baseline: why it steers with a finer range
 #
