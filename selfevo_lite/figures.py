@@ -44,7 +44,7 @@ def write_all(out_dir: Path | None = None, record: bool = True) -> list[Path]:
         plt.close(fig)
         written.append(figdir / name)
     written += chapter7_figures(figdir)
-    md, data = results_table(res, runs, results_dir=paths.RESULTS)
+    md, data = results_table(res, runs, results_dir=paths.RESULTS, safety_layer=True)
     manifest.write_atomic(out_dir / "results.md", md.encode())
     manifest.dump_json(data, out_dir / "results.json")
     written += [out_dir / "results.md", out_dir / "results.json"]

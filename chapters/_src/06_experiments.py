@@ -280,11 +280,13 @@ for label, ev in traced.items():
 # Chapter 5 (5.5e) predicts every pedestrian by what she can reach and verifies the emergency brake. The
 # shipped policies, not retrained, drive the same episodes through that layer; the proposed method also
 # drives the adversarial variant (every pedestrian steps out at the worst moment the model allows).
-# The figure sets each RHO method's close step-outs before the layer (filled) beside after (open); the
-# table tests the claims again, claim 2 with the adversarial episodes (`claims.safety_layer_claims`):
+# The figure sets each learned RHO method's close step-outs before the layer (filled) beside after
+# (open); BC+RHO, which collides in neither, enters the claims only (its traced evaluation with the
+# step-outs recorded is not shipped). The table tests the claims again, claim 2 with the adversarial
+# episodes (`claims.safety_layer_claims`):
 
-# %% tags=["skip-execution"]
-layered = plots_ch6.load_before_after()
+# %%
+layered = plots_ch6.load_before_after(methods=("rl_rho", "proposed"))
 fig = plots_ch6.fig_step_outs(layered)
 plt.show()
 for label, ev in layered.items():
