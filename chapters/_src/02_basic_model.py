@@ -305,9 +305,9 @@ print(inspect.getsource(basic_model.scaled_dot_product_attention))
 # after 8 evaluations without improvement and keeps the best weights. Everything is seeded. The shipped
 # models were trained with
 #
-#     python -m selfevo_lite train-bc                # transformer → data/models/basic_model.pt
-#     python -m selfevo_lite train-bc --model mlp    # MLP baseline → data/models/mlp_model.pt
-#     python -m selfevo_lite train-bc --neutral-features action_history --out data/models/basic_model_nohistory.pt
+#     python -m selfevo_lite train-bc --force        # transformer → data/models/basic_model.pt
+#     python -m selfevo_lite train-bc --model mlp --force  # MLP baseline → data/models/mlp_model.pt
+#     python -m selfevo_lite train-bc --neutral-features action_history --out data/models/basic_model_nohistory.pt --force
 #
 # The third is the transformer with the four ego features that echo the driver's own commands hidden
 # (`basic_model.ACTION_HISTORY`; section 2.7 says why it exists).

@@ -294,6 +294,10 @@ for label, ev in layered.items():
 display(Markdown("\n".join(claims.claims_markdown(claims.safety_layer_claims(), paper=False))))
 
 # %% [markdown]
+# Through the layer claim 2 is a different question: safety inside a stated pedestrian model, which the
+# adversarial variant tests at its edge. The price is speed, measured in chapter 5 (5.5e) for policies
+# that were never trained with the layer.
+#
 # ### What the objective prefers here
 #
 # SAC maximises the *discounted* return (chapter 3). Undiscounted, an arrival is worth the same at any
@@ -510,15 +514,15 @@ for k, v in res["metrics"].items():
 #
 # ```bash
 # # one training run, per method M ∈ {rl, rl_rho, proposed} and seed S ∈ {0, 1, 2}, resumable:
-# python -m selfevo_lite train --method M --steps 200000 --seed S --resume
+# python -m selfevo_lite train --method M --steps 200000 --seed S --resume --force
 # # ... or all nine as Ray tasks on every core (or a Ray cluster: --address auto), and where each one stands:
-# python -m selfevo_lite sweep --methods proposed rl_rho rl --seeds 0 1 2 --steps 200000
+# python -m selfevo_lite sweep --methods proposed rl_rho rl --seeds 0 1 2 --steps 200000 --force
 # python -m selfevo_lite train-status
 # # the table (100 episodes per training seed), then the figures and results.md
-# python -m selfevo_lite evaluate-all
-# python -m selfevo_lite figures
+# python -m selfevo_lite evaluate-all --force
+# python -m selfevo_lite figures --force
 # # the paper's length:
-# python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000
+# python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000 --force
 # ```
 #
 # Expected wall time, from the measured rates in the table's "Training cost" section (one CPU core):

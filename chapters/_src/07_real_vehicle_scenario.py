@@ -121,8 +121,8 @@ for m in ("proposed", "bc_rho", "rule"):
 # The episodes are shipped in `data/episodes/` (gzip JSON, one frame per 0.1 s: the ego's state, every
 # participant, each RHO plan, the events), recorded with
 #
-#     python -m selfevo_lite record-episodes --scenario real_vehicle_test --methods proposed bc_rho rule --seed 0
-#     python -m selfevo_lite record-episodes --scenario mixed_traffic --methods proposed bc_rho rule --seed 0
+#     python -m selfevo_lite record-episodes --scenario real_vehicle_test --methods proposed bc_rho rule --seed 0 --force
+#     python -m selfevo_lite record-episodes --scenario mixed_traffic --methods proposed bc_rho rule --seed 0 --force
 #
 # Set `RECORD = True` to drive them again here (a few seconds each); a missing shipped episode of an
 # available method is recorded on the fly.
