@@ -844,7 +844,6 @@ if bench_path.exists():
     print(f"previous default (constant-velocity pedestrians, largest-gap brake) on the same scenes: median "
           f"{P['median_ms']:.2f} ms, p99 {P['p99_ms']:.2f} ms, converged {100 * P['converged_rate']:.1f} %; the default "
           f"takes {B['median_over_previous']:.2f}× its median")
-    print("goals met:", B["goals"])
     if "variants" in B:
         print(f"\n{'variant':24s} {'median ms':>9s} {'CPU ms':>7s} {'p99 ms':>7s} {'iters':>5s} {'conv %':>7s}")
         for k, v in sorted(B["variants"].items(), key=lambda kv: kv[1]["median_cpu_ms"]):

@@ -281,9 +281,7 @@ for label, ev in traced.items():
 # shipped policies, not retrained, drive the same episodes through that layer; the proposed method also
 # drives the adversarial variant (every pedestrian steps out at the worst moment the model allows).
 # The figure sets each learned RHO method's close step-outs before the layer (filled) beside after
-# (open); BC+RHO, which collides in neither, enters the claims only (its traced evaluation with the
-# step-outs recorded is not shipped). The table tests the claims again, claim 2 with the adversarial
-# episodes (`claims.safety_layer_claims`):
+# (open); the table tests the claims again, claim 2 with the adversarial episodes:
 
 # %%
 layered = plots_ch6.load_before_after(methods=("rl_rho", "proposed"))
@@ -294,10 +292,6 @@ for label, ev in layered.items():
 display(Markdown("\n".join(claims.claims_markdown(claims.safety_layer_claims(), paper=False))))
 
 # %% [markdown]
-# Through the layer claim 2 is a different question: safety inside a stated pedestrian model, which the
-# adversarial variant tests at its edge. The price is speed, measured in chapter 5 (5.5e) for policies
-# that were never trained with the layer.
-#
 # ### What the objective prefers here
 #
 # SAC maximises the *discounted* return (chapter 3). Undiscounted, an arrival is worth the same at any
