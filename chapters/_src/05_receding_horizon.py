@@ -713,13 +713,20 @@ for name, before, after in (("proposed", "proposed_200k_trained_rho", "proposed_
 # than its pedestrians keep to; a smaller D or a larger $v_p$ costs speed.
 
 # %%
-S0 = json.loads((R / "ablation" / "sensitivity" / "proposed_s0_d0.json").read_text())["episodes_total"]
+def model_of(f):
+    """(D m, v_p m/s) of the RHO an evaluation file drove with (its first policy's recorded RHOConfig)."""
+    r = json.loads(f.read_text())["per_seed"][0]["rho"]
+    return float(r["pedestrian_no_step_out_m"]), float(r["pedestrian_speed_max_mps"])
+
+
+sens = sorted((R / "ablation" / "sensitivity").glob("proposed_s0_*.json"), key=model_of)
+S0 = json.loads(sens[0].read_text())["episodes_total"]
 print(f"{S0} episodes per row: 0 collisions in {S0} bound the rate below {100 * stats.wilson(0, S0)[1]:.1f} % (Wilson 95 %)")
-rate_line("seed 0, D = 15 m, v_p = 2 m/s (the defaults)", R / "ablation" / "proposed_200k_reachable.json",
+rate_line("seed 0, D = 15 m, v_p = 2.0 m/s (the defaults)", R / "ablation" / "proposed_200k_reachable.json",
           train_seed=0, first=S0)
-for stem, label in (("d0", "D = 0 m"), ("d5", "D = 5 m"), ("d10", "D = 10 m"), ("d20", "D = 20 m"),
-                    ("vp1p5", "v_p = 1.5 m/s"), ("vp2p5", "v_p = 2.5 m/s")):
-    rate_line(f"seed 0, {label}", R / "ablation" / "sensitivity" / f"proposed_s0_{stem}.json")
+for f in sens:
+    D, v_p = model_of(f)
+    rate_line(f"seed 0, D = {D:.0f} m, v_p = {v_p:.1f} m/s", f)
 
 # %% [markdown]
 # ## 5.6 Closed loop: the RHO driving the chapter-1 environment
