@@ -296,7 +296,8 @@ def draw_plan(ax, scene, plan, every=5):
         bev.draw_box(ax, p.x, p.y, p.length, p.width, p.heading, fill=False, ec=COLORS[p.kind], lw=1.2)
     e = scene.ego
     bev.draw_box(ax, e.x, e.y, e.length, e.width, e.heading, fill=False, ec=COLORS["ego"])
-    ax.plot(plan.reference.x, plan.reference.y, "--", color="0.4", label="quintic reference f_traj")
+    if plan.reference is not None:  # an emergency brake has no reference
+        ax.plot(plan.reference.x, plan.reference.y, "--", color="0.4", label="quintic reference f_traj")
     ax.plot(plan.states[:, 0], plan.states[:, 1], "-", color=COLORS["ego"], lw=2.5, label="planned trajectory")
     xe, ye, pe = plan.states[-1]
     bev.draw_box(ax, xe, ye, e.length, e.width, pe, fill=False, ec=COLORS["ego"], ls=":")
