@@ -606,8 +606,9 @@ plt.show()
 # %% [markdown]
 # The dots follow the bound: the plan slows just enough that at every gap beyond D a brake from now would
 # stop it before where she could get, passes her at about $v_{safe}(D)$ and speeds up once the ego is
-# within D. With D = 0 she may step out until the ego has passed, and the ego has to crawl past every kerb
-# pedestrian. The grey crosses are the constant-velocity prediction: 20 m/s past her.
+# within D. With D = 0 she may step out until the ego has passed: $v_{safe}(0) = 0$, and the ego stops
+# short of every pedestrian who waits at the kerb (the sensitivity of "Outside the model" shows what
+# that does to arrivals). The grey crosses are the constant-velocity prediction: 20 m/s past her.
 #
 # **The emergency brake, verified.** When no plan keeps the clearances, the fallback ladder ends in an
 # emergency brake with one of three lateral targets: the nearest lane centre, the current y, the
