@@ -324,3 +324,12 @@ def agreement(a: dict, b: dict) -> dict:
         rows.append({"key": key, "label": label, "unit": unit, "a": va, "a_ci95": list(ca), "b": vb,
                      "b_ci95": list(cb), "separation": separation(list(ca), list(cb))})
     return {"rows": rows, "same": all(r["separation"] == 0 for r in rows)}
+
+
+def agreement_lines(ag: dict) -> list[str]:
+    """The rows of :func:`agreement`'s result as aligned text lines: each quantity's value and 95 % interval
+    for a and b, its unit and whether a lies higher, lower or within b's interval ("overlap")."""
+    side = {1: "higher", -1: "lower", 0: "overlap"}
+    return [f"   {r['label']:20s} {r['a']:7.2f} [{r['a_ci95'][0]:6.2f}, {r['a_ci95'][1]:6.2f}]  vs "
+            f"{r['b']:7.2f} [{r['b_ci95'][0]:6.2f}, {r['b_ci95'][1]:6.2f}] {r['unit']:4s} {side[r['separation']]}"
+            for r in ag["rows"]]

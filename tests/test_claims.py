@@ -167,3 +167,15 @@ def test_results_md_gets_the_safety_layer_claims_when_asked(tmp_path):
     assert "| 2 | an actor approximator based on RHO ensures" in after and "**holds**" in after
     assert "Wilson 95 % | Fisher p against 0/30" not in after  # the paper's rows are printed once, above
     assert [c["number"] for c in data["claims_safety_layer"]] == ["1b", "1c", "1d", "2", "3"]
+
+
+def test_agreement_lines_name_each_quantity_its_interval_and_the_side():
+    from selfevo_lite import results_table
+    ag = {"rows": [{"label": "speed", "a": 10.0, "a_ci95": [9.5, 10.5], "b": 7.7, "b_ci95": [7.5, 7.9],
+                    "unit": "m/s", "separation": 1},
+                   {"label": "collision rate", "a": 4.0, "a_ci95": [2.3, 6.9], "b": 5.0, "b_ci95": [3.0, 8.0],
+                    "unit": "%", "separation": 0}]}
+    lines = results_table.agreement_lines(ag)
+    assert len(lines) == 2
+    assert lines[0].split() == ["speed", "10.00", "[", "9.50,", "10.50]", "vs", "7.70", "[", "7.50,", "7.90]", "m/s", "higher"]
+    assert lines[1].endswith("overlap") and "collision rate" in lines[1]

@@ -313,10 +313,7 @@ def show_agreement(title: str, a: dict, b: dict) -> dict:
     a, b = truncate_evaluation(a, n), truncate_evaluation(b, n)
     print(f"{title} [{a['episodes']} episodes per policy; {a['collisions']} vs {b['collisions']} collisions]")
     ag = results_table.agreement(a, b)
-    for r in ag["rows"]:
-        side = {1: "higher", -1: "lower", 0: "overlap"}[r["separation"]]
-        print(f"   {r['label']:20s} {r['a']:7.2f} [{r['a_ci95'][0]:6.2f}, {r['a_ci95'][1]:6.2f}]  vs "
-              f"{r['b']:7.2f} [{r['b_ci95'][0]:6.2f}, {r['b_ci95'][1]:6.2f}] {r['unit']:4s} {side}")
+    print("\n".join(results_table.agreement_lines(ag)))
     return ag
 
 
