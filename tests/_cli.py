@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
 import pytest
@@ -37,3 +38,11 @@ def refused(argv: list[str], capsys) -> str:
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert rc == 2 and len(err) == 1 and err[0].startswith("error: "), (rc, err)
     return err[0]
+
+
+def sigint_default() -> None:
+    """``preexec_fn`` of a child that a test presses Ctrl-C on: SIGINT at its default disposition, as a
+    terminal's process has it. A background job of a non-interactive shell starts with SIGINT ignored,
+    and a child inherits that; Python then never raises KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _cli import ROOT, data_files, no_work, refused  # noqa: E402,F401  (no_work: a fixture)
+from _cli import ROOT, data_files, no_work, refused, sigint_default  # noqa: E402,F401  (no_work: a fixture)
 
 from selfevo_lite import evaluation, manifest  # noqa: E402
 from selfevo_lite.cli import main  # noqa: E402
@@ -109,7 +109,8 @@ def test_ctrl_c_in_a_running_evaluation(tmp_path):
     out = tmp_path / "eval_rule.json"
     env = dict(os.environ, SELFEVO_QUICK="1", PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "rule", "--episodes", "200",
-                             "--json", str(out)], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+                             "--json", str(out)], cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
     seen = proc.stderr.read(1)  # the progress bar's first character: the episodes are being driven
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)

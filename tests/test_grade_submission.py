@@ -208,9 +208,11 @@ def _interrupt_when_looping(tmp_path, argv):
     import sys
 
     marker = tmp_path / "looping"
+    # SIGINT at its default, as a terminal's process has it (a background job of a shell starts with it ignored)
     proc = subprocess.Popen([sys.executable, "-m", "selfevo_lite", *argv], cwd=tmp_path, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "LOOP_MARKER": str(marker)})
+                            env={**os.environ, "LOOP_MARKER": str(marker)},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         while not marker.exists():
             assert proc.poll() is None, proc.communicate()

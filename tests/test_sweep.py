@@ -243,8 +243,9 @@ def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray)
             "--allow-dirty"]
     env = dict(os.environ, SELFEVO_QUICK="1", PYTHONPATH=str(ROOT))
     log = (tmp_path / "first.log").open("w")
+    # SIGINT at its default, as a terminal's process has it (a background job of a shell starts with it ignored)
     proc = subprocess.Popen(args + ["--cpus", "1"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     first = runs / "rl" / "0"
     try:
         deadline = time.monotonic() + 600  # a guard against a hang, sized for two busy cores
