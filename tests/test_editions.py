@@ -25,7 +25,10 @@ from selfevo_lite.exercises import list_exercises
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "chapters" / "_src"
 EXECUTED = ROOT / "build" / "quick_book" / "chapters"
-SOURCES = sorted(SRC.glob("[0-9][0-9]_*.py"))
+EXERCISE_MODULES = ROOT / "selfevo_lite" / "exercises"
+ALL_SOURCES = sorted(SRC.glob("[0-9][0-9]_*.py"))
+#: the chapters that set exercises (each has a module ``selfevo_lite/exercises/chNN.py``); the appendix sets none
+SOURCES = [p for p in ALL_SOURCES if (EXERCISE_MODULES / f"ch{p.name[:2]}.py").exists()]
 
 
 def _build_module():
@@ -116,6 +119,15 @@ def editions(tmp_path_factory) -> dict[str, Path]:
     return out
 
 
+def test_sources_without_an_exercise_module_set_no_exercise():
+    """A chapter source outside :data:`SOURCES` (the appendix) holds no exercise or solution directive, so
+    leaving it out of the checks below hides nothing."""
+    others = [p for p in ALL_SOURCES if p not in SOURCES]
+    assert len(SOURCES) >= 9 and others, (SOURCES, others)
+    for src in others:
+        assert not re.search(r"\{(exercise|solution)", src.read_text()), src.name
+
+
 def test_every_chapter_with_exercises_has_solutions():
     for src in SOURCES:
         text = src.read_text()
@@ -160,6 +172,8 @@ def test_no_answer_printed_in_the_student_notebooks():
     """No student cell prints the source of an object an exercise of its chapter forbids."""
     for nb_path in sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb")):
         chapter = f"ch{nb_path.name[:2]}"
+        if not (EXERCISE_MODULES / f"{chapter}.py").exists():
+            continue
         forbidden = {spec.split(":")[1] for i in list_exercises(chapter).values() for spec in i.forbidden}
         for cell in nbformat.read(nb_path, as_version=4).cells:
             if cell.cell_type != "code":
