@@ -3,7 +3,8 @@
 #               exercises and hints, no solutions)
 #   make book-instructor   the instructor edition: every solution, the answers to the open questions
 #               and the instructor guide (course plan, exercise table, grading commands)
-#   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check
+#   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check,
+#               on TEST_JOBS pytest workers (default 2)
 #   make test-fast   the edit-test loop: every test not marked slow (no notebooks, browser, book builds,
 #               JupyterLab, Ray sweeps, training runs); make test stays the full suite
 #   make lab    open the chapters in JupyterLab (LAB_ARGS="--no-browser --port 8890" passes options on)
@@ -20,6 +21,8 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # Jupyter refuses to start as root (in a container, say) unless told that this is intended
 ALLOW_ROOT := $(shell [ "$$(id -u)" = 0 ] && echo --allow-root)
 LAB_ARGS ?=
+# make test's pytest workers (pytest-xdist): one per core of the 2-core reference machine
+TEST_JOBS ?= 2
 
 .PHONY: all book book-instructor test test-fast lab clean bootstrap chromium
 
@@ -47,10 +50,10 @@ book-instructor: bootstrap
 	@echo "instructor book: $(CURDIR)/book/_build/instructor/html/index.html"
 
 test: bootstrap chromium
-	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 tests
+	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 -n $(TEST_JOBS) --dist loadgroup tests
 
 test-fast: bootstrap
-	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 -m "not slow" tests
+	$(HEADLESS) SELFEVO_QUICK=1 $(BIN)/python -m pytest -q -rxs --timeout=900 -n $(TEST_JOBS) --dist loadgroup -m "not slow" tests
 
 lab: bootstrap
 	$(BIN)/jupyter lab $(ALLOW_ROOT) $(LAB_ARGS) chapters/

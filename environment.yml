@@ -32,6 +32,7 @@ dependencies:
       - defusedxml==0.7.1
       - django-static-mathjax==3.2.2.1
       - docutils==0.22.4
+      - execnet==2.1.2
       - executing==2.3.0
       - Farama-Notifications==0.0.6
       - fastjsonschema==2.22.3
@@ -121,6 +122,7 @@ dependencies:
       - pyparsing==3.3.3
       - PySocks==1.7.1
       - pytest-timeout==2.4.0
+      - pytest-xdist==3.9.0
       - pytest==9.2.0
       - python-dateutil==4.0.0
       - python-json-logger==4.2.0

@@ -70,13 +70,6 @@ def _summary(variant: str, driver: str, parts: list[tuple[list[dict], list[dict]
     return out
 
 
-def measure(variant: str, driver: str, episodes: int, seed: int = 1000) -> dict:
-    """Drive ``episodes`` seeded episodes (seeds seed + i) of ``variant`` with ``driver``; the summary of
-    :func:`~selfevo_lite.stats.summarise` plus ``crashes`` [{seed, collided_with, close_step_out, ego_speed_mps}] and
-    ``close_step_outs`` (close pedestrians that stepped out, over all episodes)."""
-    return _summary(variant, driver, [_drive(variant, driver, episodes, seed)])
-
-
 def _drive_task(job: tuple[str, str, int, int]) -> tuple[list[dict], list[dict], int]:
     """One Ray task of ``calibrate-env --jobs``: :func:`_drive` of (variant, driver, episodes, seed)."""
     return _drive(*job)

@@ -1,8 +1,9 @@
 """``python -m selfevo_lite <command> ...``: the book's command line.
 
 Each command lives in the module that owns it as ``def cli_<name>(argv: list[str]) -> int`` and is
-listed in :data:`COMMANDS` as ``"module:function"``; it is imported only when called, so ``--help``
-stays fast (it imports neither highway-env nor torch).
+listed in :data:`COMMANDS` as ``"module:function"``; it is imported only when called, so
+``python -m selfevo_lite --help`` stays fast (it imports neither highway-env nor torch); a command's own
+``--help`` imports the module that owns it.
 
 Bad user input (a bad value, a missing or damaged file) raises
 :class:`selfevo_lite.config.UserError`; :func:`main` prints it as one line, ``error: <message>``, on

@@ -29,12 +29,14 @@ def test_help_imports_neither_highway_env_nor_torch():
     assert r.returncode == 0 and r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr
 
 
-def test_every_command_has_help():
-    for name in COMMANDS:
-        r = subprocess.run([sys.executable, "-m", "selfevo_lite", name, "--help"],
-                           capture_output=True, text=True, cwd=ROOT, timeout=120)
-        assert r.returncode == 0, f"'{name} --help' failed:\n{r.stderr}"
-        assert "usage" in r.stdout.lower()
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_every_command_has_help(name, capsys):
+    """Each command's ``--help`` prints its usage and exits 0 (in this process: the commands' modules are
+    imported once for all of them; the subprocess test above covers the entry point)."""
+    with pytest.raises(SystemExit) as exc:
+        main([name, "--help"])
+    assert exc.value.code == 0, f"'{name} --help' exited {exc.value.code}"
+    assert "usage" in capsys.readouterr().out.lower()
 
 
 def test_version():

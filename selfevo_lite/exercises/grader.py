@@ -172,10 +172,6 @@ def _entry(name: str) -> _Entry:
     return _REGISTRY[name]
 
 
-def _load(name: str) -> Callable[[], list[Case]]:
-    return _entry(name).cases
-
-
 def list_exercises(chapter: str | None = None) -> dict[str, ExerciseInfo]:
     """``{name: ExerciseInfo}`` of the registered exercises, by name (loads the chapter's module, or all
     chapters' modules when ``chapter`` is None)."""
