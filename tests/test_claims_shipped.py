@@ -54,3 +54,23 @@ def test_chapter_6_names_the_verdicts_the_files_give(shipped_claims):
                                         for ln in CHAPTER.read_text().splitlines()))
     missing = [k for k, (_, words) in PROSE.items() if words not in text]
     assert not missing, f"chapter 6 no longer says what it says of claims {missing}"
+
+
+def test_chapter_6_reads_the_eta_rows_the_traced_files_give():
+    """The η paragraph's words: BC+RHO never switches its lateral target, the learned RHO methods switch a
+    few times per 100 m, and their mean peak lateral acceleration is over a hundred times BC+RHO's."""
+    from selfevo_lite import consistency, plots_ch6
+
+    traced = plots_ch6.load_traced()
+    if not {"bc_rho", "rl_rho", "proposed"} <= set(traced):
+        pytest.skip("no shipped traced evaluations")
+    switches = {m: [v for v in map(consistency.target_switches_per_100m, traced[m]["traces"]) if v is not None]
+                for m in ("bc_rho", "rl_rho", "proposed")}
+    peak = {m: consistency.comfort_summary(traced[m])["peak_abs_lat_accel_mps2"]["mean"] for m in switches}
+    assert switches["bc_rho"] and max(switches["bc_rho"]) == 0
+    for m in ("rl_rho", "proposed"):
+        assert 1 <= sum(switches[m]) / len(switches[m]) < 10, (m, switches[m])
+        assert peak[m] > 100 * peak["bc_rho"], peak
+    text = re.sub(r"\s+", " ", " ".join(ln[2:] if ln.startswith("# ") else ln
+                                        for ln in CHAPTER.read_text().splitlines()))
+    assert "never switches" in text and "over a hundred times BC+RHO's" in text

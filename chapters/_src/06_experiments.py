@@ -280,11 +280,11 @@ for label, ev in traced.items():
 # Chapter 5 (5.5e) predicts every pedestrian by what she can reach and verifies the emergency brake. The
 # shipped policies, not retrained, drive the same episodes through that layer; the proposed method also
 # drives the adversarial variant (every pedestrian steps out at the worst moment the model allows).
-# The figure sets each learned RHO method's close step-outs before the layer (filled) beside after
-# (open); the table tests the claims again, claim 2 with the adversarial episodes:
+# The figure sets each RHO method's close step-outs before the layer (filled) beside after (open); the
+# table tests the claims again, claim 2 with the adversarial episodes:
 
 # %%
-layered = plots_ch6.load_before_after(methods=("rl_rho", "proposed"))
+layered = plots_ch6.load_before_after()
 fig = plots_ch6.fig_step_outs(layered)
 plt.show()
 for label, ev in layered.items():
@@ -407,9 +407,9 @@ for m, s in teeth.items():
           f"share of the variance of a tied to the 0.5 s period {s.phase_share:.2f}")
 
 # %% [markdown]
-# The learned methods switch their lateral target a few times per 100 m, where BC+RHO, whose fixed n and
-# basic model rarely move it, hardly switches, and they drive within nuPlan's comfort limits far less
-# often, with peak lateral accelerations an order of magnitude above BC+RHO's: the learned η buys no
+# The learned methods switch their lateral target a few times per 100 m, where BC+RHO, whose n is fixed
+# and whose basic model keeps its lane, never switches, and they drive within nuPlan's comfort limits far
+# less often, with peak lateral accelerations over a hundred times BC+RHO's: the learned η buys no
 # consistency here. Every RHO method of the book discretises, so the paper's comparison, a grid against a continuous
 # target, is not in these numbers (claim 10 is untestable here); they say what the grid does with a
 # learned η.
