@@ -12,6 +12,7 @@ matplotlib.use(matplotlib.get_backend() if matplotlib.get_backend().lower() != "
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import FancyArrowPatch, FancyBboxPatch  # noqa: E402
 
+from selfevo_lite import manifest  # noqa: E402
 from selfevo_lite.config import ArgumentParser, output_file  # noqa: E402
 
 #: block name -> (x, y, width, height, face colour, text); axes units 0..16 × 0..9
@@ -85,9 +86,12 @@ def cli_architecture(argv: list[str]) -> int:
     """Save the architecture diagram as a PNG."""
     p = ArgumentParser(prog="python -m selfevo_lite architecture", description=cli_architecture.__doc__)
     p.add_argument("--out", default="architecture.png", type=output_file, help="output PNG path (default: %(default)s)")
+    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     ns = p.parse_args(argv)
+    manifest.refuse_unforced(ns.out, ns.force, "--out", "e.g. --out runs_local/architecture.png")
     fig = draw_architecture()
     ns.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(ns.out, dpi=120)
+    with manifest.atomic_path(ns.out) as tmp:
+        fig.savefig(tmp, dpi=120)
     print(ns.out)
     return 0

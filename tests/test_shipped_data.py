@@ -29,6 +29,12 @@ from selfevo_lite.cli import main  # noqa: E402
     (["rho-bench"], "--out data/results/rho_bench.json"),
     (["rho-ablation", "--rho", "pedestrian_lookahead=yield", "--tag", "t"], "output data/results/ablation"),
     (["crash-rerun", "--rho", "pedestrian_lookahead=yield"], "output data/results/crash_rerun_proposed.json"),
+    (["architecture", "--out", "data/results/architecture.png"], "--out"),
+    (["grade", "chapters/01_driving_mdp.ipynb", "--json", "data/results/results.json"], "--json"),
+    (["grade-all", "chapters", "--csv", "data/results/grades.csv"], "--csv"),
+    (["grade-all", "chapters", "--csv", "runs_local/grades.csv", "--json-dir", "data/results"], "--json-dir"),
+    (["student-pack", "data/pack"], "OUT"),
+    (["autograder", "data/autograder.zip"], "OUT"),
 ], ids=lambda x: x[0] if isinstance(x, list) else None)
 def test_writing_into_data_needs_force_and_says_where_to_write_instead(argv, option, capsys, monkeypatch, no_work):
     monkeypatch.chdir(ROOT)

@@ -39,6 +39,7 @@ from pathlib import Path
 from selfevo_lite import paths
 from selfevo_lite.config import ArgumentParser, UserError
 from selfevo_lite.manifest import read as read_manifest
+from selfevo_lite.manifest import refuse_unforced
 
 #: the package's sub-folder holding the answer keys of the open-ended exercises (instructor side only)
 ANSWER_KEY = Path("selfevo_lite") / "exercises" / "answer_key"
@@ -297,8 +298,9 @@ def cli_student_pack(argv: list[str]) -> int:
     the shipped data. The solutions and the chapter sources stay behind."""
     parser = ArgumentParser(prog="python -m selfevo_lite student-pack", description=cli_student_pack.__doc__)
     parser.add_argument("out", type=Path, help="the folder to write (must not exist; see --force)")
-    parser.add_argument("--force", action="store_true", help="replace OUT if it exists")
+    parser.add_argument("--force", action="store_true", help="replace OUT if it exists (and allow OUT in data/)")
     args = parser.parse_args(argv)
+    refuse_unforced(args.out, args.force, "OUT", "e.g. runs_local/student_pack")
     if args.out.exists() and not args.out.is_dir():
         raise KitError(f"{args.out}: is a file; expected a folder to write the student pack into")
     try:
@@ -319,8 +321,9 @@ def cli_autograder(argv: list[str]) -> int:
     parser.add_argument("--chapter", action="append", default=[], metavar="chNN",
                         help="grade every submission on these chapters' exercises (repeatable); default: the "
                              "chapters each notebook checks or its file name starts with")
-    parser.add_argument("--force", action="store_true", help="replace OUT.zip if it exists")
+    parser.add_argument("--force", action="store_true", help="replace OUT.zip if it exists (and allow OUT.zip in data/)")
     args = parser.parse_args(argv)
+    refuse_unforced(args.out, args.force, "OUT", "e.g. runs_local/autograder.zip")
     if args.out.suffix != ".zip":
         raise KitError(f"{args.out}: expected a file name ending in .zip (Gradescope takes a zip)")
     if args.out.is_dir():

@@ -32,7 +32,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from selfevo_lite import paths
+from selfevo_lite import manifest, paths
 from selfevo_lite.config import ArgumentParser, UserError, output_file, output_folder
 from selfevo_lite.exercises.grader import list_exercises
 from selfevo_lite.exercises.isolated import grade_exercise
@@ -373,6 +373,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--chapter", action="append", default=[], metavar="chNN",
                         help="grade these chapters' exercises (repeatable); default: the chapters the notebook "
                              "checks or its file name starts with")
+    parser.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
 
 
 def _expected(chapters: list[str]) -> dict[str, float] | None:
@@ -428,6 +429,8 @@ def cli_grade(argv: list[str]) -> int:
                         help="write Gradescope's autograder results.json here")
     _common(parser)
     args = parser.parse_args(argv)
+    if args.json:
+        manifest.refuse_unforced(args.json, args.force, "--json", "e.g. --json runs_local/results.json")
     timeout = _positive(args.timeout)
     expected = _expected(args.chapter)
     try:
@@ -472,6 +475,9 @@ def cli_grade_all(argv: list[str]) -> int:
                         help="also write each submission's Gradescope results as DIR/<notebook name>.json")
     _common(parser)
     args = parser.parse_args(argv)
+    manifest.refuse_unforced(args.csv, args.force, "--csv", "e.g. --csv runs_local/grades.csv")
+    if args.json_dir:
+        manifest.refuse_unforced(args.json_dir, args.force, "--json-dir", "e.g. --json-dir runs_local/results")
     timeout = _positive(args.timeout)
     if not args.folder.is_dir():
         raise SubmissionError(f"{args.folder}: not a folder; expected a folder of student notebooks")
