@@ -42,7 +42,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "figures": ("selfevo_lite.figures:cli_figures", "regenerate every figure (chapters 3, 6, 7) and the results table from shipped logs"),
     "record-episodes": ("selfevo_lite.episode_log:cli_record_episodes", "record chapter-7 episodes (real_vehicle_test / mixed_traffic) into data/episodes/"),
     "replay3d": ("selfevo_lite.replay3d:cli_replay3d", "write the self-contained meshcat 3D replay (HTML) of a recorded episode"),
-    "rho-bench": ("selfevo_lite.rho.timing:cli_rho_bench", "time the chapter-5 RHO on recorded env scenes; write data/results/rho_bench.json (timings, convergence, fallbacks)"),
+    "rho-bench": ("selfevo_lite.rho_bench:cli_rho_bench", "time the chapter-5 RHO on recorded env scenes; write data/results/rho_bench.json (timings, convergence, fallbacks)"),
     "grade": ("selfevo_lite.exercises.submission:cli_grade", "execute a student's notebook headless and grade its exercises (Gradescope results.json)"),
     "grade-all": ("selfevo_lite.exercises.submission:cli_grade_all", "grade a folder of student notebooks into one CSV (one column per exercise, total)"),
     "student-pack": ("selfevo_lite.exercises.kit:cli_student_pack", "write the folder students get: student-edition notebooks, the package without answer keys, the data"),

@@ -2,17 +2,18 @@
 
 import json
 import math
+import subprocess
+import sys
 
 import casadi as ca
 import numpy as np
 import pytest
 
-from selfevo_lite import kinematics, paths, rho
+from selfevo_lite import kinematics, paths, rho, rho_bench
 from selfevo_lite.agents import WRAPPED, rho_config, rho_record
 from selfevo_lite.config import UserError, from_dict
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv
 from selfevo_lite.train_config import load_train_config
-from selfevo_lite.rho import timing
 from selfevo_lite.scene import EgoView, Participant, Scene
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
@@ -35,6 +36,23 @@ CV = rho.CONSTANT_VELOCITY
 @pytest.fixture(scope="module")
 def opt():
     return rho.RecedingHorizonOptimizer(CV)
+
+
+# ------------------------------------------------------------------------------------------ imports
+
+
+def test_rho_never_imports_the_env():
+    """Every module of ``selfevo_lite.rho``, imported in a fresh interpreter, leaves neither highway-env nor the
+    chapter-1 env in ``sys.modules``: the optimiser reads scenes only (the bench that records scenes by driving
+    the env is ``selfevo_lite.rho_bench``, outside the package)."""
+    code = ("import importlib, pkgutil, sys\nimport selfevo_lite.rho as rho\n"
+            "names = [m.name for m in pkgutil.iter_modules(rho.__path__, 'selfevo_lite.rho.')]\n"
+            "for name in names:\n    importlib.import_module(name)\n"
+            "print(len(names), [m for m in ('highway_env', 'selfevo_lite.env') if m in sys.modules])")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    n, loaded = r.stdout.strip().splitlines()[-1].split(" ", 1)
+    assert int(n) >= 10 and loaded == "[]", r.stdout
 
 
 # ------------------------------------------------------------------------------------------ quintic
@@ -495,7 +513,7 @@ def test_rho_bench_writes_the_timing_json(tmp_path):
     """``rho-bench`` end to end on a handful of scenes: the JSON has the promised keys (written outside data/:
     no MANIFEST line)."""
     out = tmp_path / "b.json"
-    assert timing.cli_rho_bench(["--scenes", "12", "--rebuild", "2", "--closed-loop-steps", "5", "--no-progress",
+    assert rho_bench.cli_rho_bench(["--scenes", "12", "--rebuild", "2", "--closed-loop-steps", "5", "--no-progress",
                                  "--out", str(out)]) == 0
     res = json.loads(out.read_text())
     for key in ("n_scenes", "median_ms", "p99_ms", "converged_rate", "fallback_rate", "rebuild_median_ms",
@@ -504,14 +522,14 @@ def test_rho_bench_writes_the_timing_json(tmp_path):
         assert key in res and np.isfinite(res[key]), key
         assert key == "n_scenes" or np.isfinite(res["fast"].get(key, res[key])), key
     assert res["fast"]["config"] == rho.FAST and set(res["goals"]) == {"default", "fast", "default_vs_previous"}
-    assert set(res["goals"]["fast"]) == set(timing.GOALS)
-    assert set(res["goals"]["default_vs_previous"]) == set(timing.PREVIOUS_GOALS)
+    assert set(res["goals"]["fast"]) == set(rho_bench.GOALS)
+    assert set(res["goals"]["default_vs_previous"]) == set(rho_bench.PREVIOUS_GOALS)
     assert res["previous_default"]["config"] == rho.CONSTANT_VELOCITY and res["median_over_previous"] > 0
     assert res["n_scenes"] == 12 and 0.0 <= res["converged_rate"] <= 1.0
     assert res["rebuild_median_ms"] > 0 and len(res["samples"]["wall_ms"]) == 12
     assert res["provenance"]["command"].startswith("python -m selfevo_lite rho-bench --scenes 12")
     with pytest.raises(UserError, match="must be >= 1"):  # one line, exit 2 on the command line
-        timing.cli_rho_bench(["--scenes", "0", "--out", str(out)])
+        rho_bench.cli_rho_bench(["--scenes", "0", "--out", str(out)])
 
 
 # ------------------------------------------------------------------------------ re-check, merge guard
@@ -735,12 +753,12 @@ def test_soft_rows_never_apply_a_plan_with_a_positive_slack():
     plan = soft.solve(sc, v_f, d_f)
     assert plan.status != "optimal" and plan.fallback and not plan.success and plan.safe
     assert "slack" in plan.solver_status and plan.solver_calls >= 1 and plan.solver_converged == plan.solver_calls
-    assert timing.returned_plan_safe(plan, sc, soft.cfg)
+    assert rho_bench.returned_plan_safe(plan, sc, soft.cfg)
     assert _independent_clearance_ok(plan, sc, soft.cfg)
     # the slack alone rejects it: without the clearance re-check of solved plans it is still not applied
     unchecked = rho.RecedingHorizonOptimizer(dict(rho.FAST, verify=False)).solve(sc, v_f, d_f)
     assert unchecked.status != "optimal" and "slack" in unchecked.solver_status
-    assert timing.returned_plan_safe(unchecked, sc, soft.cfg)
+    assert rho_bench.returned_plan_safe(unchecked, sc, soft.cfg)
 
 
 def test_soft_rows_agree_with_the_hard_ones_where_those_are_feasible(opt):
@@ -791,7 +809,7 @@ def test_fast_configuration_makes_chapter_5s_decisions(name):
     assert a.status == b.status and np.array_equal(a.modes, b.modes) and np.array_equal(a.obstacle_ids, b.obstacle_ids)
     np.testing.assert_allclose(a.controls, b.controls, atol=5e-3)
     cfg = rho.RHOConfig(**dict(kw, **rho.FAST))
-    assert cfg.soft_constraints and (timing.returned_plan_safe(b, sc, cfg) or b.status == "fallback_brake")
+    assert cfg.soft_constraints and (rho_bench.returned_plan_safe(b, sc, cfg) or b.status == "fallback_brake")
 
 
 @pytest.mark.parametrize("decel", [3.0, 6.0])
@@ -806,8 +824,8 @@ def test_fast_configuration_never_raises_on_the_bench_scenes():
     """The bench's recorded scenes (quick mode: a few dozen): every plan has finite controls, every returned
     plan but an emergency brake passes the independent clearance check, and the soft NLP always converges."""
     n = 40 if paths.quick() else 200
-    scenes, targets, _, _ = timing.record(n, 0, progress=False)
-    r = timing.replay(scenes, targets, rho.FAST)
+    scenes, targets, _, _ = rho_bench.record(n, 0, progress=False)
+    r = rho_bench.replay(scenes, targets, rho.FAST)
     assert len(r["status"]) == n and set(r["status"]) <= {"optimal", "fallback_lane_keep", "fallback_shifted",
                                                           "fallback_brake"}
     assert np.all(r["checked_safe"] | (r["status"] == "fallback_brake"))

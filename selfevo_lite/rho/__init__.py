@@ -85,6 +85,9 @@ between while such a car is alongside.
 Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
 
+The package reads scenes only and never imports the env; the benchmark behind ``python -m selfevo_lite rho-bench``,
+which records scenes by driving the env, is :mod:`selfevo_lite.rho_bench`, outside it.
+
 The package, in the order of the method:
 
 | module | what |
@@ -98,7 +101,6 @@ The package, in the order of the method:
 | :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
 | :mod:`~selfevo_lite.rho.weighing` | :func:`weigh_last_plan`: is the last plan the best the NLP has? (:class:`PlanWeighing`) |
 | :mod:`~selfevo_lite.rho.closed_loop` | :func:`gap_target`, :class:`RHOController`, :func:`drive`, :func:`braking_leader` |
-| :mod:`~selfevo_lite.rho.timing` | the benchmark behind ``python -m selfevo_lite rho-bench`` (imports the env; not imported here) |
 """
 
 from selfevo_lite.kinematics import bicycle_step

@@ -38,7 +38,8 @@ chapter reads, ``data/results/rho_bench.json`` (``n_scenes``, ``median_ms``, ``p
 --scenes 1000 --variants --no-progress`` (``--scenes 200`` finishes in under a minute on two cores).
 ``bench/rho_bench.py`` runs the same timing and only prints it.
 
-This module imports the chapter-1 env (to record scenes), so ``selfevo_lite.rho`` does not import it.
+This module imports the chapter-1 env (to record scenes), so it lives beside :mod:`selfevo_lite.rho`, not in it:
+nothing under ``selfevo_lite/rho/`` imports the env.
 """
 
 from __future__ import annotations
