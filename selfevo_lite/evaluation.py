@@ -1,6 +1,7 @@
 """Chapter 6: evaluation of the five methods (paper section VI.A) and of chapter 7's scenarios.
 
-Commands (``python -m selfevo_lite <cmd> --help`` for options):
+Commands (``python -m selfevo_lite <cmd> --help`` for options; their command lines are read by
+:mod:`selfevo_lite.evaluation_cli`):
 
 * ``evaluate --method {rl,rule,bc_rho,rl_rho,proposed} --episodes N --seed S --json PATH`` — the
   table's statistics over N episodes (per training seed for learned methods); ``--scenario NAME`` runs
@@ -42,7 +43,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -54,17 +54,15 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_file, positive_int
-from selfevo_lite.env import ENV_VARIANTS, env_variant
+from selfevo_lite.config import UserError
+from selfevo_lite.env import env_variant
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.metrics import EpisodeMeter
 from selfevo_lite.mixing import DECISION_KEY, Decision
-from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rho import RHOConfig
-from selfevo_lite.scenarios import SCENARIOS, resolve_scenario
+from selfevo_lite.scenarios import resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import (BOOK_SEEDS, EVAL_SEED_LIMIT, book_basic_model, book_env_config, method_rho,
-                                       method_basic_model, parse_set)
+from selfevo_lite.train_config import EVAL_SEED_LIMIT, book_env_config, method_basic_model, method_rho
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
 
@@ -477,7 +475,7 @@ def evaluation_of_seeds(ev: dict, train_seeds: list[int]) -> dict:
 
 def seed_parts(method: str, results_dir: Path | None = None) -> dict | None:
     """Every shipped run of ``method`` on all the episodes its part holds (``parts/eval_<method>_s<seed>.json``
-    of :func:`cli_evaluate_all`, 300 per seed where the table takes the first 100), merged; None when no
+    of :func:`~selfevo_lite.evaluation_cli.cli_evaluate_all`, 300 per seed where the table takes the first 100), merged; None when no
     shipped seed has a part. Chapter 6 sets runs against each other on these."""
     d = Path(results_dir or paths.RESULTS) / "parts"
     parts = [manifest.read_json(f, "evaluation JSON", EVALUATION_KEYS) for s, _ in shipped_policies(method)
@@ -550,184 +548,6 @@ def merge_evaluations(parts: list[dict], command: str = "", first: int | None = 
             out[k] = vals.pop()
     return out
 
-# --------------------------------------------------------------------------------------------------
-# CLI
-
-def _cli_path(p: str | Path) -> str:
-    """``p`` as a recorded command line should show it: relative to the working directory when it lies
-    under it (so ``data/MANIFEST`` does not name the machine's folders), else as given."""
-    try:
-        return str(Path(p).resolve().relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(p)
-
 
 #: the keys every evaluation JSON has (what ``evaluate --merge`` checks in each part)
 EVALUATION_KEYS = ("method", "episodes", "seed", "episode_records")
-
-
-def cli_evaluate(argv: list[str]) -> int:
-    """Evaluate one method over N episodes per training seed; writes the table's JSON."""
-    p = ArgumentParser(prog="python -m selfevo_lite evaluate", description=cli_evaluate.__doc__)
-    p.add_argument("--method", choices=agents.METHODS, help="required unless --merge")
-    p.add_argument("--merge", nargs="+", default=None, metavar="JSON",
-                   help="merge per-training-seed evaluation JSONs of one method into --json instead of evaluating")
-    p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2),
-                   help="episodes per training seed (with --merge: keep the first N of each part; 0 = all)")
-    p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (< 10 000 000)")
-    p.add_argument("--json", required=True, type=output_file, help="output path")
-    p.add_argument("--policy", nargs="*", default=None,
-                   help="policy.pt path(s) (default: every shipped data/runs/<method>/<seed>/policy.pt)")
-    p.add_argument("--trace", type=non_negative_int, default=0, help="record per-decision traces of the first K episodes")
-    p.add_argument("--trace-each", action="store_true",
-                   help="with --trace K: trace the first K episodes of every training seed's policy, not only the first policy's")
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--scenario", default=None, choices=sorted(SCENARIOS),
-                   help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
-                        "default mixed traffic; same JSON plus 'scenario'")
-    p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                   help=f"evaluate in this env variant ({', '.join(sorted(ENV_VARIANTS))}): its keys on top of each "
-                        "policy's env config (default: the policy's own env; calibrated for rule and bc_rho)")
-    p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
-                   help="run the RHO with these RHOConfig overrides on the RHOConfig defaults (no values: the defaults) "
-                        "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
-    p.add_argument("--basic-model", default=None, type=Path, metavar="PT",
-                   help="bc_rho / proposed: drive with this basic model checkpoint (default: a proposed policy's "
-                        "own; for bc_rho the one configs/proposed.yaml names)")
-    p.add_argument("--rho-on-trained", action="store_true",
-                   help="apply the --rho overrides to each policy's own RHO instead of the RHOConfig defaults "
-                        "(e.g. --rho static_detour=false --rho-on-trained: the trained RHO without the detour)")
-    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
-    a = p.parse_args(argv)
-    if a.rho_on_trained and not a.rho:
-        p.error("--rho-on-trained needs --rho KEY=VALUE overrides")
-    if a.env and a.scenario:
-        p.error("--env and --scenario exclude each other (a chapter-7 scenario sets its own env)")
-    manifest.refuse_unforced(a.json, a.force, "--json", f"e.g. --json runs_local/{Path(a.json).name}")
-    cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
-    rho_cfg = None if a.rho is None else parse_set(a.rho, "--rho")
-    if rho_cfg is not None and a.method:
-        if a.method not in agents.WRAPPED:
-            p.error(f"--rho: {a.method} drives without an RHO; --rho is for {', '.join(agents.WRAPPED)}")
-        agents.rho_config(a.method, rho_cfg)  # an unknown key or a bad value: one line, before any work
-    res = None
-    if a.merge:
-        first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
-        parts = [manifest.read_json(f, "evaluation JSON", EVALUATION_KEYS, "the --json file of an evaluate run")
-                 for f in a.merge]
-        res = merge_evaluations(parts, cmd, first=first)
-    elif not a.method:
-        p.error("--method is required (unless --merge)")
-    pols = None
-    if a.policy:
-        if a.method not in agents.LEARNED:
-            p.error(f"--policy: {a.method} has no trained policy; --policy is for {', '.join(agents.LEARNED)}")
-        pols = []
-        for i, path in enumerate(a.policy):
-            path = Path(path).resolve()
-            meta = agents.ExportedPolicy.load(path).meta
-            if meta.get("method") != a.method:
-                raise UserError(f"--policy {_cli_path(path)}: a policy of {meta.get('method')!r}, not of --method "
-                                f"{a.method} (its JSON's 'method')")
-            pols.append((int(meta.get("seed", i)), path))
-    if res is None and a.scenario:
-        res = evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, rho=rho_cfg,
-                                trace_episodes=a.trace, progress=not a.no_progress, command=cmd,
-                                rho_on_trained=a.rho_on_trained)
-    if res is None:
-        res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
-                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env,
-                       basic_model=a.basic_model, trace_each=a.trace_each)
-    out = Path(a.json)
-    manifest.dump_json(res, out)
-    manifest.record_if_shipped(out, cmd)  # a bad MANIFEST raises
-    cr = res["cumulative_reward"]
-    print(f"{res['method']}: {res['episodes_total']} episodes, return {cr['mean']:.2f} ± {cr['std']:.2f}, "
-          f"collision rate {res['collision_rate']:.3f}, success {res['success_rate']:.3f}, "
-          f"speed {res['avg_speed']['mean']:.2f} m/s -> {out}")
-    return 0
-
-
-def _evaluate_task(job: tuple[str, list[str]]) -> bytes:
-    """One Ray task of ``evaluate-all --jobs``: ``evaluate ARGV`` run from the repository root ``job[0]``;
-    returns the JSON file it wrote, for the command that started the tasks to land."""
-    root, argv = job
-    os.chdir(root)
-    cli_evaluate(argv)
-    return Path(argv[argv.index("--json") + 1]).read_bytes()
-
-
-def _land_part(job: tuple[str, list[str]], data: bytes) -> None:
-    """Write a finished task's JSON where ``evaluate`` would have (unchanged bytes stay) and list it."""
-    argv = job[1]
-    out = Path(argv[argv.index("--json") + 1])
-    manifest.land(out, data, "python -m selfevo_lite evaluate " + " ".join(argv))
-    res = json.loads(data)
-    print(f"[evaluate-all {time.strftime('%H:%M:%S')}] {_cli_path(out)}: {res['episodes_total']} episodes, "
-          f"{res['eval_wall_s'] / 60:.1f} min", flush=True)
-
-
-def cli_evaluate_all(argv: list[str]) -> int:
-    """Evaluate every shipped policy per training seed (skipping up-to-date parts), then merge per method.
-
-    Parts go to data/results/parts/eval_<method>_s<seed>.json (recomputed when the policy's sha256 or the
-    episode count changed); data/results/eval_<method>.json is the merge of the parts present. rule and
-    bc_rho are evaluated once (no training seeds); bc_rho again when its file records another basic model
-    than the book's (the one configs/proposed.yaml names) or none. With ``--jobs N`` (or ``--address``)
-    the evaluations run as Ray tasks of one CPU each, N at a time on this machine or spread over a Ray
-    cluster; the files are the same as one at a time.
-    """
-    p = ArgumentParser(prog="python -m selfevo_lite evaluate-all", description=cli_evaluate_all.__doc__)
-    p.add_argument("--methods", nargs="+", default=list(agents.METHODS), choices=agents.METHODS)
-    p.add_argument("--seeds", type=non_negative_int, nargs="+", default=list(BOOK_SEEDS))
-    p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2))
-    p.add_argument("--seed", type=non_negative_int, default=1000)
-    p.add_argument("--trace", type=non_negative_int, default=2)
-    p.add_argument("--jobs", type=positive_int, default=1,
-                   help="evaluations at once, as Ray tasks on a local Ray instance (default 1: in this process)")
-    p.add_argument("--address", default=None, help="run the evaluations on a running Ray cluster ('auto' or HOST:PORT)")
-    p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
-    a = p.parse_args(argv)
-    manifest.refuse_unforced(paths.RESULTS, a.force, "output", "copy data/ and point SELFEVO_DATA at the copy")
-    parts_dir = paths.RESULTS / "parts"
-    jobs: list[list[str]] = []  # evaluate argv of every evaluation to (re)compute
-    merges: list[tuple[str, list[Path]]] = []
-    for m in a.methods:
-        common = ["--episodes", str(a.episodes), "--seed", str(a.seed), "--trace", str(a.trace), "--no-progress"]
-        common += ["--force"] if a.force else []
-        if m not in agents.LEARNED:
-            out = paths.RESULTS / f"eval_{m}.json"
-            old = json.loads(out.read_text()) if out.exists() else {}
-            stale = m == "bc_rho" and old.get("basic_model_sha256") != manifest.sha256_of(book_basic_model())
-            if not old or old.get("episodes", 0) < a.episodes or stale:  # stale: another basic model drove it
-                jobs.append(["--method", m, "--json", _cli_path(out)] + common)
-            continue
-        parts = []
-        for sd in a.seeds:
-            pol = paths.RUNS / m / str(sd) / "policy.pt"
-            if not pol.exists():
-                continue
-            out = parts_dir / f"eval_{m}_s{sd}.json"
-            fresh = True
-            if out.exists():
-                old = json.loads(out.read_text())
-                fresh = not (old.get("episodes", 0) >= a.episodes and old.get("seed") == a.seed
-                             and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
-            if fresh:
-                jobs.append(["--method", m, "--policy", _cli_path(pol), "--json", _cli_path(out)] + common)
-            parts.append(out)
-        if parts:
-            merges.append((m, parts))
-    if a.jobs > 1 or a.address is not None:
-        print(f"[evaluate-all] {len(jobs)} evaluations as Ray tasks ({a.address or f'{a.jobs} CPUs here'}); "
-              "a line as each one lands", flush=True)
-        root = str(Path.cwd())
-        map_tasks(_evaluate_task, [(root, j) for j in jobs], address=a.address, cpus=a.jobs, on_done=_land_part)
-    else:
-        for j in jobs:
-            cli_evaluate(j)
-    for m, parts in merges:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
-        cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
-                                                                     "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")]
-                     + (["--force"] if a.force else []))
-    return 0

@@ -212,7 +212,7 @@ def test_manifest_record_keeps_every_line_when_processes_write_at_once(tmp_path)
 def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, monkeypatch):
     """evaluate-all's commands (and so data/MANIFEST) name data/... as run from the repository root, not
     the folders of the machine it ran on; a path outside the working directory stays as given."""
-    from selfevo_lite import evaluation
+    from selfevo_lite import evaluation_cli
 
     root = tmp_path / "repo"
     (root / "data" / "runs" / "rl" / "0").mkdir(parents=True)
@@ -220,15 +220,15 @@ def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, 
     monkeypatch.setattr(paths, "RUNS", root / "data" / "runs")
     monkeypatch.setattr(paths, "RESULTS", root / "data" / "results")
     calls = []
-    monkeypatch.setattr(evaluation, "cli_evaluate", lambda argv: calls.append(argv) or 0)
+    monkeypatch.setattr(evaluation_cli, "cli_evaluate", lambda argv: calls.append(argv) or 0)
     monkeypatch.chdir(root)
-    assert evaluation.cli_evaluate_all(["--methods", "rl", "--seeds", "0", "--episodes", "3"]) == 0
+    assert evaluation_cli.cli_evaluate_all(["--methods", "rl", "--seeds", "0", "--episodes", "3"]) == 0
     evaluate, merge = calls
     assert evaluate[evaluate.index("--policy") + 1] == "data/runs/rl/0/policy.pt"
     assert evaluate[evaluate.index("--json") + 1] == "data/results/parts/eval_rl_s0.json"
     assert merge[:2] == ["--merge", "data/results/parts/eval_rl_s0.json"]
     assert merge[merge.index("--json") + 1] == "data/results/eval_rl.json"
-    assert evaluation._cli_path(tmp_path / "elsewhere.json") == str(tmp_path / "elsewhere.json")
+    assert evaluation_cli._cli_path(tmp_path / "elsewhere.json") == str(tmp_path / "elsewhere.json")
 
 
 def test_a_damaged_manifest_or_result_file_is_a_one_line_error(tmp_path, monkeypatch, capsys):

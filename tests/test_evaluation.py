@@ -20,8 +20,9 @@ from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig, rho_from_record  # noqa: E402
-from selfevo_lite.evaluation import (cli_evaluate, evaluate, evaluate_scenario, evaluation_of_seeds,  # noqa: E402
-                                     merge_evaluations, shipped_policy_env, timed_out, truncate_evaluation)
+from selfevo_lite.evaluation import (evaluate, evaluate_scenario, evaluation_of_seeds, merge_evaluations,  # noqa: E402
+                                     shipped_policy_env, timed_out, truncate_evaluation)
+from selfevo_lite.evaluation_cli import cli_evaluate  # noqa: E402
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import METRIC_FIELDS, summarise, summarise_metrics  # noqa: E402
@@ -217,19 +218,19 @@ def test_a_policy_drives_with_the_basic_model_it_was_trained_with(tmp_path, monk
 
 def test_evaluate_all_redoes_bc_rho_driven_by_another_basic_model(tmp_path, monkeypatch):
     """evaluate-all keeps eval_bc_rho.json only when it records the book's basic model."""
-    from selfevo_lite import evaluation
+    from selfevo_lite import evaluation_cli
 
     monkeypatch.setattr(paths, "RUNS", tmp_path / "runs")
     monkeypatch.setattr(paths, "RESULTS", tmp_path / "results")
     (tmp_path / "results").mkdir()
     calls = []
-    monkeypatch.setattr(evaluation, "cli_evaluate", lambda argv: calls.append(argv) or 0)
+    monkeypatch.setattr(evaluation_cli, "cli_evaluate", lambda argv: calls.append(argv) or 0)
     out = tmp_path / "results" / "eval_bc_rho.json"
     shipped = manifest.sha256_of(book_basic_model())
     for recorded, redone in ((shipped, False), ("0" * 64, True), (None, True)):
         out.write_text(json.dumps({"episodes": 3, **({"basic_model_sha256": recorded} if recorded else {})}))
         calls.clear()
-        assert evaluation.cli_evaluate_all(["--methods", "bc_rho", "--episodes", "3"]) == 0
+        assert evaluation_cli.cli_evaluate_all(["--methods", "bc_rho", "--episodes", "3"]) == 0
         assert bool(calls) is redone, recorded
 
 

@@ -17,7 +17,7 @@ from _fakes_ch06 import ENV, actor_params, fake_factory, tiny_cfg  # noqa: E402
 from selfevo_lite import agents  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
-from selfevo_lite.evaluation import cli_evaluate  # noqa: E402
+from selfevo_lite.evaluation_cli import cli_evaluate  # noqa: E402
 from selfevo_lite.train_status import cli_train_status, train_status  # noqa: E402
 from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, cli_train, read_csv, run_decisions  # noqa: E402
 
