@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from selfevo_lite import evaluation, sweep, training
+from selfevo_lite import evaluation_cli, sweep, training, training_cli
 from selfevo_lite.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,9 +25,9 @@ def no_work(monkeypatch):
     """Fail the test if a command gets as far as evaluating, training or starting Ray."""
     def started(*_a, **_k):
         raise AssertionError("the command started its work before refusing its input")
-    monkeypatch.setattr(evaluation, "evaluate", started)
-    monkeypatch.setattr(evaluation, "evaluate_scenario", started)
-    monkeypatch.setattr(training, "train", started)
+    monkeypatch.setattr(evaluation_cli, "evaluate", started)
+    monkeypatch.setattr(evaluation_cli, "evaluate_scenario", started)
+    monkeypatch.setattr(training_cli, "train", started)
     monkeypatch.setattr(training.Trainer, "run", started)
     monkeypatch.setattr(sweep, "connect", started)
 

@@ -15,7 +15,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cli import ROOT, data_files, no_work, refused, sigint_default  # noqa: E402,F401  (no_work: a fixture)
 
-from selfevo_lite import evaluation, manifest  # noqa: E402
+from selfevo_lite import evaluation_cli, manifest  # noqa: E402
 from selfevo_lite.cli import main  # noqa: E402
 
 PROPOSED = str(ROOT / "data" / "runs" / "proposed" / "0" / "policy.pt")
@@ -81,7 +81,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path, capsys,
 def test_ctrl_c_is_one_line_exit_130_and_leaves_no_output(tmp_path, capsys, monkeypatch):
     def interrupted(*_a, **_k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(evaluation, "evaluate", interrupted)
+    monkeypatch.setattr(evaluation_cli, "evaluate", interrupted)
     out = tmp_path / "eval_rule.json"
     assert main(["evaluate", "--method", "rule", "--episodes", "1", "--json", str(out)]) == 130
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]

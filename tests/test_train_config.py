@@ -137,10 +137,10 @@ def test_env_blocks_are_laid_over_the_book_env(tmp_path):
 def test_train_env_variant_is_the_same_as_its_keys_in_set(monkeypatch):
     """``train --env calibrated`` trains with the variant's keys in the env block, as ``--set env={...}``
     with the same keys does; an env given with --set wins over the variant's."""
-    from selfevo_lite import training
+    from selfevo_lite import training_cli
 
     seen = []
-    monkeypatch.setattr(training, "train", lambda *a, overrides=None, **kw: seen.append(overrides) or
+    monkeypatch.setattr(training_cli, "train", lambda *a, overrides=None, **kw: seen.append(overrides) or
                         {"timing": {"decisions": 0, "wall_s": 0, "decisions_per_s": 0}, "num_timesteps": 0, "episodes": 0})
     assert main(["train", "--method", "rl", "--env", "calibrated", "--no-progress"]) == 0
     assert main(["train", "--method", "rl", "--no-progress", "--set",

@@ -19,7 +19,8 @@ from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
 from selfevo_lite.evaluation_cli import cli_evaluate  # noqa: E402
 from selfevo_lite.train_status import cli_train_status, train_status  # noqa: E402
-from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, cli_train, read_csv, run_decisions  # noqa: E402
+from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, read_csv, run_decisions  # noqa: E402
+from selfevo_lite.training_cli import cli_train  # noqa: E402
 
 pytestmark = pytest.mark.slow  # every test here trains SAC (make test-fast leaves them out)
 
