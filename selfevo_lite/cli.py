@@ -30,7 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "rule-eval": ("selfevo_lite.rule_driver:cli_rule_eval", "run the IDM+MOBIL rule driver for N seeded episodes; print collision/arrival rates"),
     "make-demos": ("selfevo_lite.expert:cli_make_demos", "drive the scripted careful expert and write data/demos/ + data card"),
     "record-demos": ("selfevo_lite.demo_recorder:cli_record_demos", "drive yourself (keyboard / joystick / G29) and record demonstrations"),
-    "train-bc": ("selfevo_lite.basic_model:cli_train_bc", "train the transformer basic model (or --model mlp) by BC into data/models/"),
+    "train-bc": ("selfevo_lite.bc_training:cli_train_bc", "train the transformer basic model (or --model mlp) by BC into data/models/"),
     "train": ("selfevo_lite.training_cli:cli_train", "train rl / rl_rho / proposed with SAC (resumable) into data/runs/"),
     "evaluate": ("selfevo_lite.evaluation_cli:cli_evaluate", "evaluate one of the five methods; writes the table's JSON"),
     "sweep": ("selfevo_lite.sweep:cli_sweep", "train method x seed runs as Ray tasks, here or on a Ray cluster; resumes what exists"),

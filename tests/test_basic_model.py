@@ -7,7 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from selfevo_lite import basic_model
+from selfevo_lite import basic_model, bc_training
 from selfevo_lite import demos, manifest, paths
 
 torch.set_num_threads(1)
@@ -75,7 +75,7 @@ def test_config_validation():
     with pytest.raises(ValueError, match="unknown config key"):
         basic_model.BasicModel({"width": 3})
     with pytest.raises(ValueError, match="val_fraction"):
-        basic_model.TrainConfig(val_fraction=1.5)
+        bc_training.TrainConfig(val_fraction=1.5)
 
 
 def _synthetic_log(n_ep=16, n=40, seed=0):
@@ -98,7 +98,7 @@ def _synthetic_log(n_ep=16, n=40, seed=0):
 def test_training_reduces_loss_and_splits_by_episode(kind):
     log = _synthetic_log()
     mcfg = {"kind": kind, "d_model": 16, "n_heads": 2, "n_layers": 1, "mlp_hidden": [32]}
-    res = basic_model.train_bc(log, mcfg, {"max_steps": 200, "eval_every": 20, "batch_size": 64, "lr": 1e-2,
+    res = bc_training.train_bc(log, mcfg, {"max_steps": 200, "eval_every": 20, "batch_size": 64, "lr": 1e-2,
                                   "patience": 100, "horizon_s": 0.5}, progress=False)
     h = res.history
     assert h["train_loss"][-1] < 0.5 * h["train_loss"][0]
@@ -110,21 +110,21 @@ def test_training_reduces_loss_and_splits_by_episode(kind):
 
 def test_split_is_seeded_and_by_episode():
     ep = np.repeat(np.arange(10), 5)
-    a = basic_model.split_episodes(ep, 0.2, 3)
-    b = basic_model.split_episodes(ep, 0.2, 3)
+    a = bc_training.split_episodes(ep, 0.2, 3)
+    b = bc_training.split_episodes(ep, 0.2, 3)
     assert [x.tolist() for x in a] == [x.tolist() for x in b]
     assert len(a[1]) == 2 and len(a[0]) == 8
     with pytest.raises(ValueError, match="2 episodes"):
-        basic_model.split_episodes(np.zeros(5), 0.2, 0)
+        bc_training.split_episodes(np.zeros(5), 0.2, 0)
 
 
 def _save_tiny(tmp_path):
     log = _synthetic_log(n_ep=3, n=40)
     d = demos.save_demos(log, tmp_path / "d.npz")
-    cfg = basic_model.TrainConfig(max_steps=5, eval_every=5, batch_size=16, horizon_s=0.5)
-    res = basic_model.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1}, cfg, progress=False)
+    cfg = bc_training.TrainConfig(max_steps=5, eval_every=5, batch_size=16, horizon_s=0.5)
+    res = bc_training.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1}, cfg, progress=False)
     p = tmp_path / "m.pt"
-    basic_model.save_model(res, p, "test", d, cfg)
+    bc_training.save_model(res, p, "test", d, cfg)
     return p, res
 
 
@@ -223,7 +223,7 @@ def test_neutral_features_hide_the_action_history():
 
 def test_training_is_seeded_and_reproducible():
     log = _synthetic_log(n_ep=4, n=30)
-    runs = [basic_model.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1},
+    runs = [bc_training.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1},
                         {"max_steps": 15, "eval_every": 5, "batch_size": 32, "horizon_s": 0.5, "seed": s},
                         progress=False) for s in (1, 1, 2)]
     sd = [r.model.state_dict() for r in runs]

@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from selfevo_lite import basic_model
+from selfevo_lite import basic_model, bc_training
 from selfevo_lite import demos, state
 from selfevo_lite.exercises.grader import check
 
@@ -299,7 +299,7 @@ print(inspect.getsource(basic_model.scaled_dot_product_attention))
 # %% [markdown]
 # ## 2.5 Training
 #
-# `basic_model.train_bc` splits the log **by episode** (20 % of the episodes held out; a split by
+# `bc_training.train_bc` splits the log **by episode** (20 % of the episodes held out; a split by
 # record would put near-identical neighbouring states on both sides and hide overfitting), minimises the
 # MSE on normalised labels with AdamW (warm-up, cosine decay), evaluates every 100 steps, stops early
 # after 8 evaluations without improvement and keeps the best weights. Everything is seeded. The shipped
@@ -322,8 +322,8 @@ models = {"transformer": model, **{k: basic_model.load_basic_model(p) for k, p i
 metas = {k: basic_model.read_model_json(p) for k, p in model_paths.items()}
 if RETRAIN:
     for kind, mcfg in model_cfgs.items():
-        res = basic_model.train_bc(log, basic_model.BasicModelConfig(**mcfg),
-                          basic_model.TrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
+        res = bc_training.train_bc(log, basic_model.BasicModelConfig(**mcfg),
+                          bc_training.TrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
         models[kind] = res.model
         metas[kind] = {**metas[kind], "history": res.history, "metrics": res.metrics,
                        "train_time_s": res.train_time_s}
@@ -487,7 +487,7 @@ for kind, f in closed.items():
 # :::{solution} ch02-copycat
 # :class: dropdown
 #
-# Train with `basic_model.train_bc(log, basic_model.BasicModelConfig(neutral_features=(name,)), cfg)`
+# Train with `bc_training.train_bc(log, basic_model.BasicModelConfig(neutral_features=(name,)), cfg)`
 # for each `name` of `basic_model.ACTION_HISTORY` (or `python -m selfevo_lite train-bc
 # --neutral-features NAME --no-record --out runs_local/bm_NAME.pt`) and feed each model `s_ped` and
 # `s_calm`. What to look for: the feature whose hiding closes the gap between the "as recorded" and
@@ -517,7 +517,7 @@ for kind, f in closed.items():
 # %%
 few = {}
 for n_ep in (2, 0):  # 0 = all training episodes
-    r = basic_model.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
+    r = bc_training.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
                                            "patience": 10_000, "max_train_episodes": n_ep}, progress=False)
     few["2 episodes" if n_ep else "all training episodes"] = r
 fig, ax = plt.subplots(figsize=(7, 3.2))
@@ -593,7 +593,7 @@ assert check("ch02.early_stopping", solution_early_stopping).passed  # the solut
 
 # %% tags=["solution"]
 for n_ep in (2, 4, 8, 16, 32):
-    r = basic_model.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
+    r = bc_training.train_bc(log, {"kind": "mlp"}, {"max_steps": paths.scale(1500, 60), "eval_every": paths.scale(50, 10),
                                            "patience": 8, "max_train_episodes": n_ep}, progress=False)
     print(f"{n_ep:3d} episodes ({r.metrics['n_train_records']:6d} records): val MAE v "
           f"{r.metrics['val_mae_v_mps']:.3f} m/s, d {r.metrics['val_mae_d_m']:.3f} m")
