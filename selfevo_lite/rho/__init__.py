@@ -99,11 +99,13 @@ The package, in the order of the method:
 | :mod:`~selfevo_lite.rho.nlp` | the parametric NLP (CasADi) |
 | :mod:`~selfevo_lite.rho.rows` | the side/behind/ahead choice and the obstacle rows |
 | :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
+| :mod:`~selfevo_lite.rho.brake` | :func:`emergency_brake`, the ladder's last rung |
 | :mod:`~selfevo_lite.rho.weighing` | :func:`weigh_last_plan`: is the last plan the best the NLP has? (:class:`PlanWeighing`) |
 | :mod:`~selfevo_lite.rho.closed_loop` | :func:`gap_target`, :class:`RHOController`, :func:`drive`, :func:`braking_leader` |
 """
 
 from selfevo_lite.kinematics import bicycle_step
+from selfevo_lite.rho.brake import emergency_brake
 from selfevo_lite.rho.closed_loop import DRIVE_FIELDS, RHOController, braking_leader, drive, gap_target
 from selfevo_lite.rho.config import (
     CONSTANT_VELOCITY,
@@ -122,7 +124,7 @@ from selfevo_lite.rho.config import (
 )
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
 from selfevo_lite.rho.opti import OptiSolver
-from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer, emergency_brake
+from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
 from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance, predict_for
 from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference

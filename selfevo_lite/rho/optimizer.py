@@ -5,7 +5,7 @@ Each :meth:`~RecedingHorizonOptimizer.solve`: clip the target, move it off a par
 (:func:`~selfevo_lite.rho.rows.obstacle_rows`), solve the NLP (:class:`~selfevo_lite.rho.nlp._NLP`),
 re-simulate and re-check the plan. If that fails: the NLP for the nearest lane centre at no more than the
 current speed (``fallback_lane_keep``), else the previous plan shifted (``fallback_shifted``), else an
-emergency brake (:func:`emergency_brake`, ``fallback_brake``) whose lateral target is checked against the same
+emergency brake (:func:`~selfevo_lite.rho.brake.emergency_brake`, ``fallback_brake``) whose lateral target is checked against the same
 predictions first (:meth:`RecedingHorizonOptimizer._verified_brake`).
 """
 
@@ -19,6 +19,7 @@ import numpy as np
 
 from selfevo_lite.config import finite, from_dict
 from selfevo_lite.kinematics import _step_scalar
+from selfevo_lite.rho.brake import emergency_brake
 from selfevo_lite.rho.config import STANDSTILL_MPS, PlanResult, RHOConfig
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS
 from selfevo_lite.rho.opti import OptiSolver
@@ -578,32 +579,3 @@ class RecedingHorizonOptimizer:
         lo, hi = self._road_band(scene)
         return bool(np.all(sim[1:, 1] >= lo - 1e-6) and np.all(sim[1:, 1] <= hi + 1e-6)
                     and np.all(np.abs(sim[1:, 2]) <= self.cfg.heading_max_rad + 1e-6))
-
-
-def emergency_brake(scene: Scene, cfg: RHOConfig | None = None, y_target: float | None = None) -> np.ndarray:
-    """The last-resort plan: full braking while steering to a lateral target (N_p, 2).
-
-    v_i = max(0, v − decel·(i+1)·T); δ_i follows a P-law on the lateral error and the heading towards
-    ``y_target`` (m; default the nearest lane centre), clipped to ±δ_max and rate-limited to
-    steer_rate_max·T per step.
-    """
-    cfg = cfg or RHOConfig()
-    N, T = cfg.horizon_steps, cfg.dt_s
-    ego = scene.ego
-    if y_target is None:
-        centres = np.asarray(scene.lane_centers, dtype=float) if scene.lane_centers else np.array([ego.y])
-        yc = float(centres[np.argmin(np.abs(centres - ego.y))])
-    else:
-        yc = float(y_target)
-    x, y, phi = float(ego.x), float(ego.y), float(ego.heading)
-    d = float(np.clip(ego.steering, -cfg.steer_max_rad, cfg.steer_max_rad))
-    v = float(ego.speed)
-    rate = cfg.steer_rate_max_radps * T
-    out = np.empty((N, 2))
-    for i in range(N):
-        v = max(0.0, v - cfg.decel_max_mps2 * T)
-        cmd = min(max(-0.08 * (y - yc) - 0.6 * phi, -cfg.steer_max_rad), cfg.steer_max_rad)
-        d = d + min(max(cmd - d, -rate), rate)
-        out[i] = v, d
-        x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
-    return out
