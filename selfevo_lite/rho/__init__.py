@@ -85,8 +85,9 @@ between while such a car is alongside.
 Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
 
-The package reads scenes only and never imports the env; the benchmark behind ``python -m selfevo_lite rho-bench``,
-which records scenes by driving the env, is :mod:`selfevo_lite.rho_bench`, outside it.
+The package reads scenes only and never loads the env (a test checks it); the benchmark behind
+``python -m selfevo_lite rho-bench``, which records scenes by driving the env, is :mod:`selfevo_lite.rho_bench`,
+outside it.
 
 The package, in the order of the method:
 
