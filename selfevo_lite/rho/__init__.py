@@ -85,6 +85,10 @@ between while such a car is alongside.
 Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:`gap_target` is a simple
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
 
+The package reads scenes only and never loads the env (a test checks it); the benchmark behind
+``python -m selfevo_lite rho-bench``, which records scenes by driving the env, is :mod:`selfevo_lite.rho_bench`,
+outside it.
+
 The package, in the order of the method:
 
 | module | what |
@@ -96,12 +100,13 @@ The package, in the order of the method:
 | :mod:`~selfevo_lite.rho.nlp` | the parametric NLP (CasADi) |
 | :mod:`~selfevo_lite.rho.rows` | the side/behind/ahead choice and the obstacle rows |
 | :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
+| :mod:`~selfevo_lite.rho.brake` | :func:`emergency_brake`, the ladder's last rung |
 | :mod:`~selfevo_lite.rho.weighing` | :func:`weigh_last_plan`: is the last plan the best the NLP has? (:class:`PlanWeighing`) |
 | :mod:`~selfevo_lite.rho.closed_loop` | :func:`gap_target`, :class:`RHOController`, :func:`drive`, :func:`braking_leader` |
-| :mod:`~selfevo_lite.rho.timing` | the benchmark behind ``python -m selfevo_lite rho-bench`` (imports the env; not imported here) |
 """
 
 from selfevo_lite.kinematics import bicycle_step
+from selfevo_lite.rho.brake import emergency_brake
 from selfevo_lite.rho.closed_loop import DRIVE_FIELDS, RHOController, braking_leader, drive, gap_target
 from selfevo_lite.rho.config import (
     CONSTANT_VELOCITY,
@@ -120,7 +125,7 @@ from selfevo_lite.rho.config import (
 )
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
 from selfevo_lite.rho.opti import OptiSolver
-from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer, emergency_brake
+from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
 from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance, predict_for
 from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
