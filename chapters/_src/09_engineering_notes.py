@@ -247,7 +247,7 @@ for m, ev in default_evs.items():  # the episodes that ran out of time: neither 
             print(f"{agents.LABELS[m]} seed {s}: {len(out)} of its episodes timed out, at a mean speed of "
                   f"{np.mean([r['avg_speed'] for r in out]):.1f} m/s and {min(done):.1%}–{max(done):.1%} of the route;"
                   f" the first, driven again: " + replay_stall(m, s, out[0]["seed"])[1])
-            for r in out:  # with standstill_cold_start, until one stalls all the same
+            for r in out[:paths.scale(len(out), 1)]:  # with standstill_cold_start, until one stalls all the same
                 arrived, text = replay_stall(m, s, r["seed"], {"standstill_cold_start": True})
                 print("   with standstill_cold_start: " + text)
                 if not arrived:
