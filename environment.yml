@@ -76,7 +76,6 @@ dependencies:
       - jupyter_server==2.21.2
       - jupyter_server_terminals==0.5.4
       - kiwisolver==1.5.1
-      - lark==1.3.1
       - lazy-importer==0.1.0
       - markdown-it-py==4.3.0
       - MarkupSafe==3.0.4
@@ -133,7 +132,6 @@ dependencies:
       - requests==2.34.2
       - rfc3339-validator==0.1.4
       - rfc3986-validator==0.1.1
-      - rfc3987-syntax==1.1.0
       - roman-numerals==4.1.0
       - rpds-py==2026.9.1
       - scipy==1.17.1

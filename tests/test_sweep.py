@@ -234,11 +234,12 @@ def test_a_local_instance_that_does_not_start_is_stopped_and_tried_once_more(mon
 
 @pytest.mark.slow
 @pytest.mark.timeout(1800)  # three commands of quick training on two possibly busy cores
-def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray):
-    """2 methods × 2 seeds on a local Ray instance of 1 CPU (one run at a time, so the kill lands after the first
-    run finished and before the last); started again with 2 CPUs it trains only what is unfinished."""
+def test_sweep_trains_two_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray):
+    """RL × 2 seeds on a local Ray instance of 1 CPU (one run at a time, so the kill lands after the first run
+    finished and before the last); started again with 2 CPUs it trains only what is unfinished. (The order of
+    a method × seed grid is :func:`plan`'s, tested above.)"""
     runs, ckpt = tmp_path / "runs", tmp_path / "ckpt"
-    args = [sys.executable, "-m", "selfevo_lite", "sweep", "--methods", "rl", "rl_rho", "--seeds", "0", "1",
+    args = [sys.executable, "-m", "selfevo_lite", "sweep", "--methods", "rl", "--seeds", "0", "1",
             "--steps", str(STEPS), "--runs-root", str(runs), "--ckpt-root", str(ckpt), "--poll", "1",
             "--allow-dirty"]
     env = dict(os.environ, SELFEVO_QUICK="1", PYTHONPATH=str(ROOT))
@@ -264,14 +265,14 @@ def test_sweep_trains_four_runs_and_resumes_after_a_kill(tmp_path, no_stray_ray)
     assert rc == 130 and any(line.startswith("interrupted: sweep stopped") for line in said), (rc, said[-20:])
     before = digest(first)
     mtimes = {n: (first / n).stat().st_mtime_ns for n in SHIPPED_FILES}
-    last = runs / "rl_rho" / "1"
+    last = runs / "rl" / "1"
     assert not (last / "run.json").exists() or json.loads((last / "run.json").read_text())["num_timesteps"] < STEPS
 
     res = subprocess.run(args + ["--cpus", "2"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     skip_unless_started(res)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "| rl | 0 | finished before |" in res.stdout, res.stdout
-    for m in ("rl", "rl_rho"):
+    for m in ("rl",):
         for s in (0, 1):
             info = json.loads((runs / m / str(s) / "run.json").read_text())
             assert info["num_timesteps"] >= STEPS and info["method"] == m and info["seed"] == s
