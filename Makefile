@@ -28,9 +28,11 @@ TEST_JOBS ?= 2
 
 all: test
 
+# --no-compile: Python compiles a module when it is first imported; compiling every file of every wheel up
+# front (torch, ray, scipy, ...) is most of the install's time
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --no-deps -r requirements.lock $(PIPQ)
+	$(BIN)/python -m pip install --quiet --no-compile --no-deps -r requirements.lock $(PIPQ)
 	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e . $(PIPQ)
 	$(BIN)/python -m pip check
 	@touch $(STAMP)
