@@ -53,24 +53,10 @@ def test_force_and_a_copy_of_the_data_are_let_through(tmp_path):
     manifest.refuse_unforced(tmp_path / "data" / "results" / "eval_rule.json", False, "--json", "")  # SELFEVO_DATA copy
 
 
-def test_a_refused_write_leaves_the_manifest_able_to_catch_a_changed_file(tmp_path, monkeypatch, capsys):
-    """evaluate without --force does not re-bless a file; a shipped file changed by hand is still reported."""
-    data = tmp_path / "data"
-    (data / "results").mkdir(parents=True)
-    shipped = data / "results" / "eval_rule.json"
-    shipped.write_text('{"method": "rule"}\n')
-    manifest.record(shipped, "python -m selfevo_lite evaluate --method rule", data / "MANIFEST")
-    monkeypatch.setattr(paths, "SHIPPED", data.resolve())
-    monkeypatch.setattr(paths, "MANIFEST", data / "MANIFEST")
-    refused(["evaluate", "--method", "rule", "--episodes", "1", "--json", str(shipped)], capsys)
-    assert manifest.verify(data / "MANIFEST") == []
-    shipped.write_text('{"method": "rule", "edited": true}\n')
-    assert manifest.verify(data / "MANIFEST") == ["results/eval_rule.json: sha256 differs from " + str(data / "MANIFEST")]
-    assert main(["verify-data"]) == 1 and "sha256 differs" in capsys.readouterr().out
-
-
-def test_with_force_the_file_is_written_and_its_manifest_line_follows(tmp_path, monkeypatch, capsys):
-    """evaluate --force into the shipped folder writes the result and records its new sha256 and command."""
+@pytest.fixture()
+def shipped_copy(tmp_path, monkeypatch) -> tuple[Path, Path]:
+    """(data folder, its results/eval_rule.json): a one-file copy of data/ with its MANIFEST line, that
+    ``paths`` takes for the shipped data."""
     data = tmp_path / "data"
     (data / "results").mkdir(parents=True)
     shipped = data / "results" / "eval_rule.json"
@@ -78,6 +64,22 @@ def test_with_force_the_file_is_written_and_its_manifest_line_follows(tmp_path, 
     manifest.record(shipped, "python -m selfevo_lite evaluate --method rule", data / "MANIFEST")
     for name, value in (("SHIPPED", data.resolve()), ("DATA", data.resolve()), ("MANIFEST", data / "MANIFEST")):
         monkeypatch.setattr(paths, name, value)
+    return data, shipped
+
+
+def test_a_refused_write_leaves_the_manifest_able_to_catch_a_changed_file(shipped_copy, capsys):
+    """evaluate without --force does not re-bless a file; a shipped file changed by hand is still reported."""
+    data, shipped = shipped_copy
+    refused(["evaluate", "--method", "rule", "--episodes", "1", "--json", str(shipped)], capsys)
+    assert manifest.verify(data / "MANIFEST") == []
+    shipped.write_text('{"method": "rule", "edited": true}\n')
+    assert manifest.verify(data / "MANIFEST") == ["results/eval_rule.json: sha256 differs from " + str(data / "MANIFEST")]
+    assert main(["verify-data"]) == 1 and "sha256 differs" in capsys.readouterr().out
+
+
+def test_with_force_the_file_is_written_and_its_manifest_line_follows(shipped_copy, capsys):
+    """evaluate --force into the shipped folder writes the result and records its new sha256 and command."""
+    data, shipped = shipped_copy
     argv = ["evaluate", "--method", "rule", "--episodes", "1", "--no-progress", "--json", str(shipped), "--force"]
     assert main(argv) == 0, capsys.readouterr().err
     line = manifest.read(data / "MANIFEST")["results/eval_rule.json"]
