@@ -6,7 +6,7 @@
 #   make test   bootstrap .venv, run every test incl. every notebook headless in quick mode + browser check,
 #               on TEST_JOBS pytest workers (default 2)
 #   make test-fast   the edit-test loop: every test not marked slow (no notebooks, browser, book builds,
-#               JupyterLab, Ray sweeps, training runs); make test stays the full suite
+#               JupyterLab, Ray sweeps, training runs, grading notebooks); make test stays the full suite
 #   make lab    open the chapters in JupyterLab (LAB_ARGS="--no-browser --port 8890" passes options on)
 #   make clean  remove build outputs (keeps .venv)
 SHELL := /bin/bash

@@ -15,6 +15,9 @@ from selfevo_lite.exercises import check
 from selfevo_lite.exercises import ch01 as _ch01  # noqa: F401  (registers the exercises)
 from selfevo_lite.exercises.grader import Case, _entry
 
+#: these tests grade notebooks through Jupyter kernels and sandboxes, minutes in all: make test-fast leaves them out
+pytestmark = pytest.mark.slow
+
 SETUP = "import math\nfrom selfevo_lite.exercises import check\nfrom selfevo_lite.reward import RewardConfig"
 CHECK = 'check("ch01.reward_terms", reward_terms)'
 CORRECT = '''

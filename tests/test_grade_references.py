@@ -11,6 +11,9 @@ import pytest
 from selfevo_lite.exercises import list_exercises
 from selfevo_lite.exercises.isolated import grade_exercise
 
+#: these tests grade notebooks through Jupyter kernels and sandboxes, minutes in all: make test-fast leaves them out
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 KINDS = ["ch00.method_roles", "ch01.lidar_ray", "ch02.attention", "ch05.lateral_accel", "ch06.standing_plan",
          "ch06.wilson", "ch07.two_pedestrians"]

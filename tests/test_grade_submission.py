@@ -11,6 +11,9 @@ import pytest
 from selfevo_lite import cli
 from selfevo_lite.exercises.grader import list_exercises
 
+#: these tests grade notebooks through Jupyter kernels and sandboxes, minutes in all: make test-fast leaves them out
+pytestmark = pytest.mark.slow
+
 REWARD_OK = '''
 def reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfig()):
     r_d = cfg.c_d * (x_next - x_prev)
