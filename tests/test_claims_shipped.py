@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from selfevo_lite import claims, paths, plots, results_table
+from selfevo_lite import claims, consistency, paths, plots, plots_ch6, results_table
 from selfevo_lite.claims import FAILS, HOLDS, NOT_SEPARABLE, UNTESTABLE
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -59,8 +59,6 @@ def test_chapter_6_names_the_verdicts_the_files_give(shipped_claims):
 def test_chapter_6_reads_the_eta_rows_the_traced_files_give():
     """The η paragraph's words: BC+RHO never switches its lateral target, the learned RHO methods switch a
     few times per 100 m, and their mean peak lateral acceleration is over a hundred times BC+RHO's."""
-    from selfevo_lite import consistency, plots_ch6
-
     traced = plots_ch6.load_traced()
     if not {"bc_rho", "rl_rho", "proposed"} <= set(traced):
         pytest.skip("no shipped traced evaluations")
