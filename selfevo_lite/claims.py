@@ -31,7 +31,8 @@ from pathlib import Path
 
 from selfevo_lite import paths
 from selfevo_lite.agents import LABELS, LEARNED
-from selfevo_lite.stats import fisher_p, newcombe, seeds_needed, welch, wilson
+from selfevo_lite.significance import fisher_p, seeds_needed, welch
+from selfevo_lite.stats import newcombe, wilson
 
 HOLDS, FAILS, NOT_SEPARABLE, UNTESTABLE = ("holds", "does not hold", "not separable at this sample",
                                            "untestable here")

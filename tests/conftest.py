@@ -22,6 +22,8 @@ except ImportError:  # pragma: no cover
 
 import pytest  # noqa: E402
 
+import _book  # noqa: E402  (tests/_book.py: conftest.py's folder is on sys.path)
+
 
 @pytest.fixture(autouse=True)
 def _exercise_feedback_edition(request, monkeypatch):
@@ -32,11 +34,15 @@ def _exercise_feedback_edition(request, monkeypatch):
 
 
 #: xdist groups (``make test`` runs on two workers with ``--dist loadgroup``): the files of a group run on one
-#: worker, in collection order. ``book``: the notebook tests write the executed chapters
-#: (``build/quick_book/chapters``) that the editions and browser tests build from; ``ray``: the sweep tests
-#: start local Ray instances, one at a time.
-GROUPS = {"test_editions.py": "book", "test_notebooks.py": "book", "test_zz_book_browser.py": "book",
-          "test_sweep.py": "ray"}
+#: worker, in the order of :data:`ORDER`. ``book``: the notebook tests write the executed chapters
+#: (``build/quick_book/chapters``) that the editions and browser tests build the book from; ``ray``: the sweep
+#: tests start local Ray instances, one at a time; each grading file grades its notebooks once, in a fixture of
+#: the module, which two workers would each build.
+GROUPS = {"test_notebooks.py": "book", "test_editions.py": "book", "test_book_browser.py": "book",
+          "test_sweep.py": "ray", "test_grade_cheats.py": "grade_cheats",
+          "test_grade_submission.py": "grade_submission", "test_kit.py": "kit"}
+#: the order of a group's files: the chapters are executed before the book is built from them
+ORDER = {name: i for i, name in enumerate(GROUPS)}
 #: the groups handed out first, longest first, so that the two workers end close together
 FIRST = ("book", "ray")
 
@@ -46,6 +52,20 @@ def pytest_collection_modifyitems(config, items):
         group = GROUPS.get(item.path.name)
         if group:
             item.add_marker(pytest.mark.xdist_group(group))
-    if getattr(config.option, "dist", "no") != "no":
-        rank = {g: i for i, g in enumerate(FIRST)}
-        items.sort(key=lambda it: rank.get(GROUPS.get(it.path.name), len(FIRST)))  # stable: files keep their order
+    rank = {g: i for i, g in enumerate(FIRST)}
+    if getattr(config.option, "dist", "no") != "no":  # groups first, each in its order
+        items.sort(key=lambda it: (rank.get(GROUPS.get(it.path.name), len(FIRST)), ORDER.get(it.path.name, 0)))
+    else:  # one process: the book's files last, in their order (stable: every other file keeps its place)
+        items.sort(key=lambda it: (GROUPS.get(it.path.name) == "book", ORDER.get(it.path.name, 0)))
+
+
+@pytest.fixture(scope="session")
+def student_book() -> Path:
+    """The student edition of the quick book (tests/_book.py), built once per test process: its HTML folder."""
+    return _book.build("student")
+
+
+@pytest.fixture(scope="session")
+def instructor_book() -> Path:
+    """The instructor edition of the quick book, built once per test process: its HTML folder."""
+    return _book.build("instructor")

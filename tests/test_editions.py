@@ -1,18 +1,17 @@
 """The book's two editions from one source: the student edition (``chapters/*.ipynb``, ``make book``) holds
 no solution, the instructor edition (``make book-instructor``) holds every one, and the instructor guide.
 
-Both editions are built here with execution off (``SELFEVO_BOOK_EXECUTE=off``), from the notebooks that
-tests/test_notebooks.py executed in quick mode when they are there (``build/quick_book/chapters``), else
-from the committed notebooks; the solution cells of the instructor edition are then shown unexecuted.
+Both editions are the quick book (tests/_book.py), built with execution off (``SELFEVO_BOOK_EXECUTE=off``)
+from the notebooks that tests/test_notebooks.py executed in quick mode, where they exist
+(``build/quick_book/chapters``), else from the committed notebooks; the solution cells of the instructor
+edition are then shown unexecuted.
 """
 
 import ast
 import html
 import importlib.util
 import json
-import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +23,6 @@ from selfevo_lite.exercises import list_exercises
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / "chapters" / "_src"
-EXECUTED = ROOT / "build" / "quick_book" / "chapters"
 EXERCISE_MODULES = ROOT / "selfevo_lite" / "exercises"
 ALL_SOURCES = sorted(SRC.glob("[0-9][0-9]_*.py"))
 #: the chapters that set exercises (each has a module ``selfevo_lite/exercises/chNN.py``); the appendix sets none
@@ -89,34 +87,10 @@ def _phrases(cell) -> list[str]:
     return out
 
 
-def _assemble(dst: Path) -> Path:
-    """A copy of book/ whose chapters are the executed quick-mode notebooks where they exist."""
-    for item in (ROOT / "book").iterdir():
-        if item.name in ("_build", "chapters"):
-            continue
-        (shutil.copytree if item.is_dir() else shutil.copy2)(item, dst / item.name)
-    (dst / "chapters").mkdir()
-    for nb in sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb")):
-        done = EXECUTED / nb.name
-        fresh = done.exists() and done.stat().st_mtime >= nb.stat().st_mtime
-        shutil.copy2(done if fresh else nb, dst / "chapters" / nb.name)
-    return dst
-
-
 @pytest.fixture(scope="module")
-def editions(tmp_path_factory) -> dict[str, Path]:
-    """Both editions built with warnings as errors: {"student": html dir, "instructor": html dir}."""
-    src = _assemble(tmp_path_factory.mktemp("book"))
-    out = {}
-    for edition in ("student", "instructor"):
-        html_dir = tmp_path_factory.mktemp(edition)
-        env = dict(os.environ, SELFEVO_BOOK_EXECUTE="off", SELFEVO_EDITION=edition)
-        env.pop("MPLBACKEND", None)
-        r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
-                            str(src), str(html_dir)], capture_output=True, text=True, env=env, cwd=ROOT)
-        assert r.returncode == 0, f"{edition} edition: sphinx failed (warnings are errors):\n{r.stdout}\n{r.stderr}"
-        out[edition] = html_dir
-    return out
+def editions(student_book, instructor_book) -> dict[str, Path]:
+    """Both editions of the quick book, built with warnings as errors: {"student": html dir, "instructor": html dir}."""
+    return {"student": student_book, "instructor": instructor_book}
 
 
 def test_sources_without_an_exercise_module_set_no_exercise():

@@ -8,7 +8,7 @@ checked for image/png outputs.
 The test executes the instructor edition of each chapter (the student notebook's cells in the same
 order, plus the solution cells after each check), so every solution runs too. Executed copies of the
 student notebooks (the solution cells dropped) are written to ``build/quick_book/chapters/`` so the
-browser test can build the book from them without executing anything twice.
+editions and browser tests can build the book from them (tests/_book.py) without executing anything twice.
 """
 
 import importlib.util
@@ -21,12 +21,14 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from nbclient import NotebookClient
 from nbclient.exceptions import CellExecutionError, CellTimeoutError
+
+import _book  # tests/_book.py: the quick book's folders
+from selfevo_lite.exercises.kernel_client import PolledNotebookClient
 
 ROOT = Path(__file__).resolve().parent.parent
 CHAPTERS = sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb"))
-EXECUTED = ROOT / "build" / "quick_book" / "chapters"
+EXECUTED = _book.EXECUTED
 CELL_TIMEOUT_S = int(os.environ.get("SELFEVO_NB_CELL_TIMEOUT", "300"))
 _spec = importlib.util.spec_from_file_location("chapter_build", ROOT / "chapters" / "_src" / "build.py")
 build = importlib.util.module_from_spec(_spec)
@@ -69,7 +71,7 @@ def test_notebook_executes_in_quick_mode(path, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("SDL_VIDEODRIVER", "offscreen")
     nb = build.instructor_notebook(ROOT / "chapters" / "_src" / (path.stem + ".py"))
-    client = NotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
+    client = PolledNotebookClient(nb, timeout=CELL_TIMEOUT_S, kernel_name="python3",
                             resources={"metadata": {"path": str(path.parent)}})
     t0 = time.perf_counter()
     try:

@@ -1,14 +1,17 @@
-"""The results table's statistics."""
+"""The results table's statistics (selfevo_lite.stats) and the claims' tests of significance
+(selfevo_lite.significance)."""
 
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import scipy.stats
 
-from selfevo_lite.stats import (FAILS, HOLDS, UNSEPARATED, boschloo_p, fisher_p, mean_ci, newcombe, pooled_mean_ci,
-                                seeds_needed, separation, speed_ci, t_quantile_975, verdict, welch, wilson,
-                                zero_event_upper)
+from selfevo_lite.significance import boschloo_p, fisher_p, seeds_needed, welch
+from selfevo_lite.stats import (FAILS, HOLDS, UNSEPARATED, mean_ci, newcombe, pooled_mean_ci, separation, speed_ci,
+                                t_quantile_975, verdict, wilson, zero_event_upper)
 
 
 def test_statistics():
@@ -69,3 +72,13 @@ def test_welch_and_the_seeds_a_separation_needs():
     # Cohen's d = 1 at 5 % and 80 % power: 17 per group; a larger difference needs fewer
     assert seeds_needed(1.0, 1.0, 1.0) == 17
     assert seeds_needed(2.0, 1.0, 1.0) < 17 and seeds_needed(0.0, 1.0, 1.0) is None
+
+
+def test_summarising_a_run_does_not_load_scipy_stats():
+    """evaluate and train summarise every run with selfevo_lite.stats; importing them must not pay for
+    scipy.stats (over a second per process), which only the claims' tests of significance need."""
+    code = ("import sys, selfevo_lite.training; "  # training imports evaluation
+            "print(sorted(m for m in sys.modules if m.startswith('scipy.stats')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]", r.stdout

@@ -170,10 +170,12 @@ def _cell_error(cell) -> str:
 
 def _execute(nb, path: Path, timeout_s: float) -> tuple[str, int | None]:
     """Run ``nb`` in place; ``(problem, index of the cell where execution stopped or None)``."""
-    from nbclient import NotebookClient  # the notebook stack is only needed by the grade commands
+    # the notebook stack (nbclient, zmq) is only needed by the grade commands
     from nbclient.exceptions import CellTimeoutError, DeadKernelError
 
-    client = NotebookClient(nb, timeout=timeout_s, startup_timeout=KERNEL_STARTUP_S, kernel_name="python3",
+    from selfevo_lite.exercises.kernel_client import PolledNotebookClient
+
+    client = PolledNotebookClient(nb, timeout=timeout_s, startup_timeout=KERNEL_STARTUP_S, kernel_name="python3",
                             allow_errors=True, resources={"metadata": {"path": str(path.parent)}})
     current: list[int] = []
 

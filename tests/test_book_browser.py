@@ -1,18 +1,14 @@
-"""Build the HTML book (from the notebooks that tests/test_notebooks.py executed in quick mode) and load
-it in headless Chromium: every chapter in the table of contents opens, no image is broken, equations are
-typeset by the locally served MathJax, and no request leaves localhost. Screenshots of the index and of
-one chapter go to ``book/_build/screenshots/``.
-
-The file is named ``test_zz_*`` so pytest runs it after the notebook tests.
+"""Load the quick book (tests/_book.py: the notebooks that tests/test_notebooks.py executed in quick mode,
+built with execution off) in headless Chromium: every chapter in the table of contents opens, no image is
+broken, equations are typeset by the locally served MathJax, and no request leaves localhost. Screenshots of
+the index and of one chapter go to ``book/_build/screenshots/``. conftest.py runs these tests after the
+notebook tests.
 """
 
 import functools
 import http.server
 import json
-import os
 import shutil
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -21,8 +17,6 @@ from urllib.parse import urlparse
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-QUICK_BOOK = ROOT / "build" / "quick_book"
-EXECUTED = QUICK_BOOK / "chapters"
 SHOTS = ROOT / "book" / "_build" / "screenshots"
 CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
                   "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
@@ -37,37 +31,8 @@ def _have_chromium() -> bool:
 
 
 @pytest.fixture(scope="module")
-def built_book() -> Path:
-    """Assemble build/quick_book (book config + executed chapters) and build it with execution off."""
-    src_book = ROOT / "book"
-    for item in src_book.iterdir():
-        if item.name in ("_build", "chapters"):
-            continue
-        dst = QUICK_BOOK / item.name
-        if item.is_dir():
-            shutil.copytree(item, dst, dirs_exist_ok=True)
-        else:
-            shutil.copy2(item, dst)
-    EXECUTED.mkdir(parents=True, exist_ok=True)
-    for nb in sorted((ROOT / "chapters").glob("[0-9][0-9]_*.ipynb")):
-        if not (EXECUTED / nb.name).exists():  # its notebook test failed or was deselected
-            shutil.copy2(nb, EXECUTED / nb.name)
-    for stale in EXECUTED.glob("*.ipynb"):
-        if not (ROOT / "chapters" / stale.name).exists():
-            stale.unlink()
-    out = QUICK_BOOK / "_build" / "html"
-    env = dict(os.environ, SELFEVO_BOOK_EXECUTE="off")
-    env.pop("MPLBACKEND", None)
-    r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
-                        str(QUICK_BOOK), str(out)], capture_output=True, text=True, env=env, cwd=ROOT)
-    assert r.returncode == 0, f"sphinx build failed (warnings are errors):\n{r.stdout}\n{r.stderr}"
-    assert (out / "index.html").exists()
-    return out
-
-
-@pytest.fixture(scope="module")
-def server(built_book):
-    handler = functools.partial(_QuietHandler, directory=str(built_book))
+def server(student_book):
+    handler = functools.partial(_QuietHandler, directory=str(student_book))
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     t = threading.Thread(target=httpd.serve_forever, daemon=True)
     t.start()
@@ -118,7 +83,7 @@ def _wait(pred, timeout=20.0, step=0.25):
     return pred()
 
 
-def test_book_in_browser(driver, server, built_book):
+def test_book_in_browser(driver, server):
     SHOTS.mkdir(parents=True, exist_ok=True)
     driver.get(server + "/index.html")
     assert "selfevo-lite" in driver.title
@@ -182,15 +147,9 @@ def test_book_in_browser(driver, server, built_book):
 
 
 @pytest.fixture(scope="module")
-def instructor_server(built_book):
+def instructor_server(instructor_book):
     """The instructor edition (``make book-instructor``) of the same executed chapters, served locally."""
-    out = QUICK_BOOK / "_build" / "instructor"
-    env = dict(os.environ, SELFEVO_BOOK_EXECUTE="off", SELFEVO_EDITION="instructor")
-    env.pop("MPLBACKEND", None)
-    r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
-                        str(QUICK_BOOK), str(out)], capture_output=True, text=True, env=env, cwd=ROOT)
-    assert r.returncode == 0, f"instructor edition: sphinx failed (warnings are errors):\n{r.stdout}\n{r.stderr}"
-    handler = functools.partial(_QuietHandler, directory=str(out))
+    handler = functools.partial(_QuietHandler, directory=str(instructor_book))
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
     threading.Thread(target=httpd.serve_forever, daemon=True).start()
     yield f"http://127.0.0.1:{httpd.server_address[1]}"
