@@ -210,9 +210,7 @@ class MixedTrafficEnv(AbstractEnv):
         self._reset()
         self.road.neighbour_vehicles_connected_lanes = False
         obs = self._observe()
-        ego = self.vehicle
         info = self._make_info({"r_d": 0.0, "r_v": 0.0, "r_c": 0.0, "r_s": 0.0, "total": 0.0}, False, False)
-        del ego
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -221,8 +219,24 @@ class MixedTrafficEnv(AbstractEnv):
         self._id_counter += 1
         return self._id_counter
 
+    #: the road's class; a subclass may hook into its ``act`` and ``step`` (the course scenario does)
+    road_class: type[TrafficRoad] = TrafficRoad
+
     def _reset(self) -> None:
-        cfg, rng = self.env_cfg, self.np_random
+        """The episode's road and road users, each built by a hook a subclass may override (as highway-env's
+        envs do): road, ego, traffic, pedestrians, obstacles. The hooks draw from ``np_random`` in this
+        order, so the episode of a seed is the same whichever hook a subclass extends after its draws."""
+        self.road = self._create_road()
+        self._id_counter = 0
+        ego, lane = self._create_ego()
+        self._create_traffic(lane)
+        self._create_pedestrians(ego, lane)
+        self._create_obstacles()
+
+    def _create_road(self) -> TrafficRoad:
+        """A straight road of ``lanes_count`` lanes of ``lane_width_m`` from x = 0 to ``road_length_m`` plus
+        the run-out, as :attr:`road_class`."""
+        cfg = self.env_cfg
         w, n = cfg.lane_width_m, cfg.lanes_count
         net = RoadNetwork()
         for i in range(n):
@@ -230,21 +244,28 @@ class MixedTrafficEnv(AbstractEnv):
                   LineType.CONTINUOUS_LINE if i == n - 1 else LineType.NONE)
             net.add_lane("a", "b", StraightLane([0.0, i * w], [cfg.road_length_m + RUNOUT_M, i * w], width=w,
                                                 line_types=lt, speed_limit=cfg.v_max_mps))
-        self.road = TrafficRoad(network=net, np_random=rng, record_history=self.config["show_trajectories"],
-                                fast_neighbours=cfg.fast_neighbours)
-        self._id_counter = 0
+        return self.road_class(network=net, np_random=self.np_random, record_history=self.config["show_trajectories"],
+                               fast_neighbours=cfg.fast_neighbours)
 
-        # ego
-        lane = int(rng.integers(n)) if cfg.ego_lane is None else int(cfg.ego_lane)
+    def _create_ego(self) -> tuple[EgoVehicle, int]:
+        """The ego at ``ego_start_x_m`` in ``ego_lane`` (drawn where None) at a drawn initial speed; returns
+        it and its lane index."""
+        cfg, rng = self.env_cfg, self.np_random
+        lane = int(rng.integers(cfg.lanes_count)) if cfg.ego_lane is None else int(cfg.ego_lane)
         v0 = float(rng.uniform(*cfg.ego_initial_speed_range_mps))
-        ego = EgoVehicle(self.road, [cfg.ego_start_x_m, lane * w], 0.0, v0, v_max=cfg.v_max_mps)
+        ego = EgoVehicle(self.road, [cfg.ego_start_x_m, lane * cfg.lane_width_m], 0.0, v0, v_max=cfg.v_max_mps)
         ego.pedestrian_at_fault_only = cfg.pedestrian_at_fault_only
         ego.steer_rate_max_radps = cfg.steer_rate_max_radps
         ego.sl_id = 0
         self.road.vehicles.append(ego)
         self.controlled_vehicles = [ego]
+        return ego, lane
 
-        # traffic: rejection-sample positions with IDM-like gaps, clear of the ego's start
+    def _create_traffic(self, ego_lane: int) -> None:
+        """``vehicles_count`` IDM/MOBIL vehicles (drawn from ``vehicles_count_range`` where None), positions
+        rejection-sampled with IDM-like gaps, clear of the ego's start in ``ego_lane``."""
+        cfg, rng = self.env_cfg, self.np_random
+        w, n = cfg.lane_width_m, cfg.lanes_count
         count = cfg.vehicles_count
         if count is None:
             lo, hi = (int(x) for x in cfg.vehicles_count_range)
@@ -255,7 +276,7 @@ class MixedTrafficEnv(AbstractEnv):
                 li = int(rng.integers(n))
                 x = float(rng.uniform(0.0, cfg.road_length_m))
                 dx_ego = x - cfg.ego_start_x_m
-                if li == lane and -20.0 < dx_ego < 30.0 or abs(dx_ego) < 8.0:
+                if li == ego_lane and -20.0 < dx_ego < 30.0 or abs(dx_ego) < 8.0:
                     continue
                 if any(pl == li and abs(px - x) < 20.0 for pl, px in placed):
                     continue
@@ -270,7 +291,12 @@ class MixedTrafficEnv(AbstractEnv):
             v.sl_id = self._next_id()
             self.road.vehicles.append(v)
 
-        # pedestrians
+    def _create_pedestrians(self, ego: EgoVehicle, ego_lane: int) -> None:
+        """``pedestrians_count`` pedestrians at the kerbs ahead of the ego, each with her gate: the
+        stopping-distance gate, the close step-out (``pedestrian_close_share``), the sudden one
+        (``sudden_pedestrians``) or the worst case of the stated model (``pedestrian_worst_case``)."""
+        cfg, rng = self.env_cfg, self.np_random
+        n = cfg.lanes_count
         for _ in range(cfg.pedestrians_count):
             lo_x = min(cfg.ego_start_x_m + 50.0, cfg.road_length_m - 10.0)
             x = float(rng.uniform(lo_x, max(lo_x, cfg.road_length_m - 20.0)))
@@ -282,7 +308,7 @@ class MixedTrafficEnv(AbstractEnv):
             y0, y1, heading = (y_left, y_right, math.pi / 2) if from_left else (y_right, y_left, -math.pi / 2)
             close = False
             if cfg.pedestrian_worst_case:  # the kerb next to the ego's lane, the top speed, the worst moment
-                side = lane < (n - 1) / 2 or (lane == (n - 1) / 2 and from_left)
+                side = ego_lane < (n - 1) / 2 or (ego_lane == (n - 1) / 2 and from_left)
                 y0, y1, heading = (y_left, y_right, math.pi / 2) if side else (y_right, y_left, -math.pi / 2)
                 speed = float(cfg.pedestrian_speed_range_mps[1])
                 gate, t0, close = self._worst_case_gate, 0.0, True
@@ -298,8 +324,9 @@ class MixedTrafficEnv(AbstractEnv):
             p.sl_id = self._next_id()
             self.road.vehicles.append(p)
 
-        # obstacles
-        for ob in cfg.obstacles:
+    def _create_obstacles(self) -> None:
+        """The static obstacles of ``obstacles`` (x, y, heading, length, width)."""
+        for ob in self.env_cfg.obstacles:
             o = Obstacle(self.road, [float(ob["x"]), float(ob["y"])], float(ob.get("heading", 0.0)))
             o.LENGTH, o.WIDTH = float(ob["length"]), float(ob["width"])
             o.diagonal = math.hypot(o.LENGTH, o.WIDTH)

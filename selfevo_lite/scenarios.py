@@ -342,10 +342,16 @@ class ScenarioEnv(MixedTrafficEnv):
     _in_step = False
 
     # ---------------------------------------------------------------- reset
+    road_class = _HookedRoad
+
+    def _create_road(self) -> _HookedRoad:
+        road = super()._create_road()
+        road.scenario_env = self
+        return road
+
     def _reset(self) -> None:
+        """The book's episode (the base env's hooks), then the script's pedestrians and the recorder."""
         super()._reset()
-        self.road.__class__ = _HookedRoad
-        self.road.scenario_env = self
         self.frames, self.events = [], []
         self._cut_in_spawned = False
         self._ped_states, self._ped_in_lane = {}, set()
