@@ -2,7 +2,7 @@
 it writes and the ``train-bc`` command.
 
 :func:`train_bc` fits a :mod:`selfevo_lite.basic_model` network (transformer or MLP baseline) to the
-demonstration log's labels ã = [v_f, d_f] (:class:`TrainConfig`: split by episode, AdamW with cosine decay,
+demonstration log's labels ã = [v_f, d_f] (:class:`BCTrainConfig`: split by episode, AdamW with cosine decay,
 early stopping on the validation loss); :func:`save_model` writes ``<path>`` (state_dict) and ``<path>.json``,
 which :func:`selfevo_lite.basic_model.load_basic_model` reads back; :func:`cli_train_bc` is
 ``python -m selfevo_lite train-bc``.
@@ -32,7 +32,7 @@ from selfevo_lite.config import asdict as cfg_asdict
 
 # ----------------------------------------------------------------------------------------- training
 @dataclass
-class TrainConfig:
+class BCTrainConfig:
     """Behavioural-cloning training.
 
     | field | meaning |
@@ -111,13 +111,13 @@ def mae(model: _Normalised, obs: np.ndarray, labels: np.ndarray, batch: int = 40
 
 
 def train_bc(log: demos.DemoLog, model_cfg: BasicModelConfig | dict | None = None,
-             cfg: TrainConfig | dict | None = None, progress: bool = True) -> TrainResult:
+             cfg: BCTrainConfig | dict | None = None, progress: bool = True) -> TrainResult:
     """Behavioural cloning of ã = [v_f, d_f] on a demonstration log (MSE on normalised labels).
 
     Split by episode (``cfg.val_fraction``), AdamW with cosine decay, validation every ``eval_every``
     steps, early stopping with ``patience``, best-validation weights restored. Seeded by ``cfg.seed``.
     """
-    cfg = cfg if isinstance(cfg, TrainConfig) else from_dict(TrainConfig, cfg or {})
+    cfg = cfg if isinstance(cfg, BCTrainConfig) else from_dict(BCTrainConfig, cfg or {})
     mcfg = model_cfg if isinstance(model_cfg, BasicModelConfig) else from_dict(BasicModelConfig, model_cfg or {})
     torch.set_num_threads(cfg.threads)
     obs, lab, ep = demos.labels_for(log, cfg.horizon_s)
@@ -206,7 +206,7 @@ def _tqdm(total: int, desc: str, enable: bool):
 
 # ------------------------------------------------------------------------------------------- save
 def save_model(result: TrainResult, path: str | Path, command: str, data_path: str | Path,
-               cfg: TrainConfig, record: bool = True) -> dict:
+               cfg: BCTrainConfig, record: bool = True) -> dict:
     """Write ``<path>`` (state_dict) and ``<path>.json``; record both in data/MANIFEST when under data/."""
     path = Path(path)
     model = result.model
@@ -261,9 +261,9 @@ def cli_train_bc(argv: list[str]) -> int:
                    help="checkpoint path (default data/models/<basic|mlp>_model.pt; quick mode runs_local/quick_*.pt)")
     p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--steps", type=positive_int, default=None,
-                   help=f"gradient steps (default {TrainConfig.max_steps}; quick mode 300)")
+                   help=f"gradient steps (default {BCTrainConfig.max_steps}; quick mode 300)")
     p.add_argument("--quick", action="store_true", help="a few hundred steps (also on with SELFEVO_QUICK=1)")
-    p.add_argument("--threads", type=positive_int, default=TrainConfig.threads,
+    p.add_argument("--threads", type=positive_int, default=BCTrainConfig.threads,
                    help="torch CPU threads (1 is fastest when other jobs share the 2 cores)")
     p.add_argument("--horizon", type=positive_float, default=demos.DEFAULT_HORIZON_S, help="label horizon T_c, s")
     p.add_argument("--neutral-features", default="",
@@ -273,9 +273,9 @@ def cli_train_bc(argv: list[str]) -> int:
     p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
     quick = a.quick or paths.quick()
-    steps = a.steps or (300 if quick else TrainConfig.max_steps)
-    cfg = TrainConfig(seed=a.seed, max_steps=steps, threads=a.threads, horizon_s=a.horizon,
-                      eval_every=50 if quick else TrainConfig.eval_every)
+    steps = a.steps or (300 if quick else BCTrainConfig.max_steps)
+    cfg = BCTrainConfig(seed=a.seed, max_steps=steps, threads=a.threads, horizon_s=a.horizon,
+                      eval_every=50 if quick else BCTrainConfig.eval_every)
     out = a.out or (paths.ROOT / "runs_local" / f"quick_{DEFAULT_PATHS[a.model].name}" if quick
                     else DEFAULT_PATHS[a.model])
     manifest.refuse_unforced(out, a.force, "--out" if a.out else "output", f"e.g. --out runs_local/{Path(out).name}")

@@ -270,7 +270,7 @@ class RuleDriver:
         return np.stack([v, np.full(k, delta)], axis=1)
 
 
-def run_episode(env, driver: RuleDriver | None = None, seed: int = 0, use_controls: bool = False,
+def drive_rule_episode(env, driver: RuleDriver | None = None, seed: int = 0, use_controls: bool = False,
                 max_steps: int | None = None) -> dict:
     """Drive one episode of ``env`` (a MixedTrafficEnv, wrapped or not) with the rule driver.
 
@@ -316,7 +316,7 @@ def cli_rule_eval(argv: list[str]) -> int:
     driver = RuleDriver(target_speed_mps=ns.target_speed)
     rows = []
     for i in range(ns.episodes):
-        r = run_episode(env, driver, seed=ns.seed + i, use_controls=ns.controls)
+        r = drive_rule_episode(env, driver, seed=ns.seed + i, use_controls=ns.controls)
         rows.append({"seed": ns.seed + i, "return": round(r["return"], 2), "crashed": r["crashed"],
                      "arrived": r["arrived"], "collided_with": r["collided_with"], "mean_speed": round(r["mean_speed"], 2),
                      "steps": r["steps"]})

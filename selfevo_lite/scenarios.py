@@ -224,7 +224,7 @@ class CutInVehicle(TrafficVehicle):
         super().act(action)
 
 
-def _sudden_gate(env: "ScenarioEnv", sp: ScriptedPedestrian) -> Callable[[Pedestrian], bool]:
+def _scripted_gate(env: "ScenarioEnv", sp: ScriptedPedestrian) -> Callable[[Pedestrian], bool]:
     """The step-out rule of a scripted pedestrian: ego front within max(v·t_reach, v·t_r + v²/(2b) + m), t_reach =
     time for her leading side to reach the centre line of the ego's current lane."""
 
@@ -362,7 +362,7 @@ class ScenarioEnv(MixedTrafficEnv):
             y_left = self.l_min - PEDESTRIAN_KERB_OFFSET_M
             y_right = self.l_max + PEDESTRIAN_KERB_OFFSET_M
             y0, y1, heading = (y_left, y_right, math.pi / 2) if sp.side == "left" else (y_right, y_left, -math.pi / 2)
-            p = Pedestrian(self.road, [float(sp.x_m), y0], heading, float(sp.speed_mps), 0.0, y1, _sudden_gate(self, sp))
+            p = Pedestrian(self.road, [float(sp.x_m), y0], heading, float(sp.speed_mps), 0.0, y1, _scripted_gate(self, sp))
             p.sl_id = self._next_id()
             p.scripted = True
             self.road.vehicles.append(p)

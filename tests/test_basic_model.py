@@ -75,7 +75,7 @@ def test_config_validation():
     with pytest.raises(ValueError, match="unknown config key"):
         basic_model.BasicModel({"width": 3})
     with pytest.raises(ValueError, match="val_fraction"):
-        bc_training.TrainConfig(val_fraction=1.5)
+        bc_training.BCTrainConfig(val_fraction=1.5)
 
 
 def _synthetic_log(n_ep=16, n=40, seed=0):
@@ -121,7 +121,7 @@ def test_split_is_seeded_and_by_episode():
 def _save_tiny(tmp_path):
     log = _synthetic_log(n_ep=3, n=40)
     d = demos.save_demos(log, tmp_path / "d.npz")
-    cfg = bc_training.TrainConfig(max_steps=5, eval_every=5, batch_size=16, horizon_s=0.5)
+    cfg = bc_training.BCTrainConfig(max_steps=5, eval_every=5, batch_size=16, horizon_s=0.5)
     res = bc_training.train_bc(log, {"d_model": 16, "n_heads": 2, "n_layers": 1}, cfg, progress=False)
     p = tmp_path / "m.pt"
     bc_training.save_model(res, p, "test", d, cfg)

@@ -9,7 +9,7 @@ import pytest
 from selfevo_lite.config import UserError
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv, Pedestrian, TrafficVehicle, env_variant
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
-from selfevo_lite.rule_driver import RuleDriver, run_episode
+from selfevo_lite.rule_driver import RuleDriver, drive_rule_episode
 from selfevo_lite.scene import Scene
 from selfevo_lite.train_config import book_env_config, variant_env_config
 
@@ -243,7 +243,7 @@ def test_zero_pedestrians_and_reset_options_config():
 def test_rule_driver_two_seeds_collision_free_and_arrives():
     env = gym.make(ID)
     for seed in (0, 1):
-        r = run_episode(env, seed=seed)
+        r = drive_rule_episode(env, seed=seed)
         assert not r["crashed"] and r["arrived"], (seed, r["collided_with"])
         assert r["rewards"][-1]["r_s"] == 10.0
     drv = RuleDriver()

@@ -29,7 +29,7 @@ import numpy as np
 
 from selfevo_lite import bev, kinematics, state
 from selfevo_lite.env import EnvConfig, env_variant  # importing selfevo_lite.env registers selfevo_lite/MixedTraffic-v0
-from selfevo_lite.rule_driver import RuleDriver, run_episode
+from selfevo_lite.rule_driver import RuleDriver, drive_rule_episode
 from selfevo_lite.train_config import book_env_config
 
 # %% [markdown]
@@ -287,7 +287,7 @@ plt.tight_layout(); plt.show()
 # %%
 n_eval = 3 if QUICK else 30
 book_env = gym.make("selfevo_lite/MixedTraffic-v0", config=book_env_config())  # calibrated, 0.5 s decisions
-rows = [run_episode(book_env, seed=1000 + i) for i in range(n_eval)]
+rows = [drive_rule_episode(book_env, seed=1000 + i) for i in range(n_eval)]
 crash = np.mean([r["crashed"] for r in rows]); arrive = np.mean([r["arrived"] for r in rows])
 print(f"{n_eval} episodes: collision rate {crash:.1%}, arrival rate {arrive:.1%}, "
       f"mean return {np.mean([r['return'] for r in rows]):.1f}, mean speed {np.mean([r['mean_speed'] for r in rows]):.2f} m/s")

@@ -323,7 +323,7 @@ metas = {k: basic_model.read_model_json(p) for k, p in model_paths.items()}
 if RETRAIN:
     for kind, mcfg in model_cfgs.items():
         res = bc_training.train_bc(log, basic_model.BasicModelConfig(**mcfg),
-                          bc_training.TrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
+                          bc_training.BCTrainConfig(max_steps=paths.scale(2500, 40), eval_every=paths.scale(100, 10)))
         models[kind] = res.model
         metas[kind] = {**metas[kind], "history": res.history, "metrics": res.metrics,
                        "train_time_s": res.train_time_s}
