@@ -80,12 +80,16 @@ def bicycle_step(state, u, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> 
 
 
 def bicycle_rollout(state0, controls, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
-    """Apply :func:`bicycle_step` for each row of ``controls`` (k, 2) from ζ_0 (3,); returns (k+1, 3)."""
+    """ζ_0..ζ_k (k+1, 3) from ζ_0 (3,) under ``controls`` (k, 2) = [v, δ_f] rows: :func:`bicycle_step`'s
+    forward Euler, by the env's own scalar step (:func:`_step_scalar`), so a rollout is exactly what the
+    env will do (the RHO checks its plans with it)."""
     u = np.asarray(controls, dtype=float).reshape(-1, 2)
     out = np.empty((len(u) + 1, 3))
-    out[0] = np.asarray(state0, dtype=float)
-    for i, ui in enumerate(u):
-        out[i + 1] = bicycle_step(out[i], ui, dt, wheelbase)
+    x, y, phi = (float(v) for v in np.asarray(state0, dtype=float).reshape(3))
+    out[0] = x, y, phi
+    for i, (v, d) in enumerate(u.tolist()):
+        x, y, phi = _step_scalar(x, y, phi, v, d, dt, wheelbase)
+        out[i + 1] = x, y, phi
     return out
 
 

@@ -57,10 +57,11 @@ from tqdm.auto import tqdm
 from selfevo_lite import discretise, manifest, paths
 from selfevo_lite.config import ArgumentParser, output_file
 from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.kinematics import bicycle_rollout
 from selfevo_lite.rho.closed_loop import drive, gap_target
 from selfevo_lite.rho.config import CONSTANT_VELOCITY, FAST, RHOConfig
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
-from selfevo_lite.rho.predict import _check_plan, bicycle_rollout, predict_for, road_band
+from selfevo_lite.rho.predict import _check_plan, predict_for, road_band
 
 #: IPOPT / back-end variants replayed with ``--variants`` (name → RHOConfig overrides)
 VARIANTS = {

@@ -109,9 +109,7 @@ def test_symbolic_bicycle_equals_numpy_and_rollout():
         z = rng.uniform([-50, -5, -0.5], [50, 5, 0.5])
         u = rng.uniform([0, -0.5], [20, 0.5])
         np.testing.assert_allclose(np.asarray(f(z, u)).ravel(), rho.bicycle_step(z, u, 0.1, 2.5), atol=1e-12)
-    ctrl = rng.uniform([0, -0.3], [15, 0.3], size=(7, 2))
-    np.testing.assert_allclose(rho.bicycle_rollout([0, 1, 0.05], ctrl), kinematics.bicycle_rollout([0, 1, 0.05], ctrl),
-                               atol=1e-12)
+    assert rho.bicycle_rollout is kinematics.bicycle_rollout  # one rollout: the env's own step
 
 
 # ------------------------------------------------------------------------------------------ clearances

@@ -8,7 +8,7 @@ y in m) the RHO returns N_p controls ``u = [v, δ_f]`` for the 0.1 s simulation 
    longitudinal motion from (0, v, a) to (s_f, v_f, 0), both over T_c = N_p·T. Together they are the
    smooth trajectory f_traj; its end is the terminal target ζ_des = [x, y, φ](T_c). (The lateral move
    per horizon is capped at ``max_lateral_step_m``.)
-2. **Bicycle model** (:func:`bicycle_step`, re-exported from :mod:`selfevo_lite.kinematics`):
+2. **Bicycle model** (:func:`bicycle_step` and its rollout :func:`bicycle_rollout`, re-exported from :mod:`selfevo_lite.kinematics`):
    ζ_{i+1} = f(ζ_i, u_i) by *forward Euler* with T = 0.1 s at the vehicle centre, ζ = [x, y, φ],
    u = [v, δ_f]; the env integrates exactly this model, so planner and plant agree.
 3. **The NLP** (:class:`RecedingHorizonOptimizer`; built once with CasADi SX, ``expand=True``, the scene
@@ -105,7 +105,7 @@ The package, in the order of the method:
 | :mod:`~selfevo_lite.rho.closed_loop` | :func:`gap_target`, :class:`RHOController`, :func:`drive`, :func:`braking_leader` |
 """
 
-from selfevo_lite.kinematics import bicycle_step
+from selfevo_lite.kinematics import bicycle_rollout, bicycle_step
 from selfevo_lite.rho.brake import emergency_brake
 from selfevo_lite.rho.closed_loop import DRIVE_FIELDS, RHOController, braking_leader, drive, gap_target
 from selfevo_lite.rho.config import (
@@ -127,7 +127,7 @@ from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
 from selfevo_lite.rho.opti import OptiSolver
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
-from selfevo_lite.rho.predict import _predict, bicycle_rollout, plan_clearance, predict_for
+from selfevo_lite.rho.predict import _predict, plan_clearance, predict_for
 from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
 from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, _mode_sequence
 from selfevo_lite.rho.weighing import PlanWeighing, weigh_last_plan

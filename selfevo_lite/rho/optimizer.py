@@ -18,12 +18,12 @@ from typing import Any, Callable
 import numpy as np
 
 from selfevo_lite.config import finite, from_dict
-from selfevo_lite.kinematics import _step_scalar
+from selfevo_lite.kinematics import _step_scalar, bicycle_rollout
 from selfevo_lite.rho.brake import emergency_brake
 from selfevo_lite.rho.config import STANDSTILL_MPS, PlanResult, RHOConfig
 from selfevo_lite.rho.nlp import _NLP, SABS_EPS
 from selfevo_lite.rho.opti import OptiSolver
-from selfevo_lite.rho.predict import _check_plan, _ego_extents, _Pred, bicycle_rollout, predict_for, road_band
+from selfevo_lite.rho.predict import _check_plan, _ego_extents, _Pred, predict_for, road_band
 from selfevo_lite.rho.reference import Reference, reference
 from selfevo_lite.rho.rows import obstacle_rows
 from selfevo_lite.scene import Scene

@@ -2,7 +2,6 @@
 
 | function | returns |
 |---|---|
-| :func:`bicycle_rollout` | ζ_0..ζ_k (k+1, 3) of the ego under k controls (the env's own forward-Euler step) |
 | :func:`_predict` | :class:`_Pred`: boxes of the participants at steps 1..N: constant velocity, with the merge guard, the pedestrian look-ahead and the pedestrians' reachable sets |
 | :func:`predict_for` | :func:`_predict` with the options of an :class:`~selfevo_lite.rho.RHOConfig` (what the optimiser plans against) |
 | :func:`plan_clearance` | (ok, min_gap_m): does a trajectory keep the clearances to every constant-velocity prediction? |
@@ -17,22 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from selfevo_lite.kinematics import DT_S, WHEELBASE_M, _step_scalar
+from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.rho.config import RHOConfig
 from selfevo_lite.scene import Scene
-
-
-def bicycle_rollout(state0: Any, controls: Any, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
-    """ζ_0..ζ_k (k+1, 3) from ζ_0 (3,) under ``controls`` (k, 2) = [v, δ_f] rows, by :func:`~selfevo_lite.kinematics.bicycle_step`'s
-    forward Euler (the env's own scalar step, so the prediction is exactly what the env will do)."""
-    u = np.asarray(controls, dtype=float).reshape(-1, 2)
-    out = np.empty((len(u) + 1, 3))
-    x, y, phi = (float(v) for v in np.asarray(state0, dtype=float).reshape(3))
-    out[0] = x, y, phi
-    for i, (v, d) in enumerate(u.tolist()):
-        x, y, phi = _step_scalar(x, y, phi, v, d, dt, wheelbase)
-        out[i + 1] = x, y, phi
-    return out
 
 
 @dataclass
