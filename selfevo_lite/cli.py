@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "verify-data": ("selfevo_lite.cli:cli_verify_data", "check every file in data/ against data/MANIFEST"),
     "architecture": ("selfevo_lite.diagram:cli_architecture", "draw the method's architecture (paper Fig. 1) to a PNG"),
     "calibrate-env": ("selfevo_lite.calibration:cli_calibrate_env", "rule driver and cautious rule driver in each env variant (calibrated, gated); write data/results/calibration.json"),
-    "rule-eval": ("selfevo_lite.rule_driver:cli_rule_eval", "run the IDM+MOBIL rule driver for N seeded episodes; print collision/arrival rates"),
+    "rule-eval": ("selfevo_lite.evaluation_cli:cli_rule_eval", "run the IDM+MOBIL rule driver for N seeded episodes; print collision/arrival rates"),
     "make-demos": ("selfevo_lite.expert:cli_make_demos", "drive the scripted careful expert and write data/demos/ + data card"),
     "record-demos": ("selfevo_lite.demo_recorder:cli_record_demos", "drive yourself (keyboard / joystick / G29) and record demonstrations"),
     "train-bc": ("selfevo_lite.bc_training:cli_train_bc", "train the transformer basic model (or --model mlp) by BC into data/models/"),

@@ -1,5 +1,6 @@
 """The evaluation commands of chapter 6: ``evaluate`` (:func:`cli_evaluate`) and ``evaluate-all``
-(:func:`cli_evaluate_all`), their options and the Ray tasks ``evaluate-all --jobs`` hands out.
+(:func:`cli_evaluate_all`), their options and the Ray tasks ``evaluate-all --jobs`` hands out; and
+chapter 1's ``rule-eval`` (:func:`cli_rule_eval`), the rule driver alone in the book's env.
 
 What they run is :mod:`selfevo_lite.evaluation` (:func:`~selfevo_lite.evaluation.evaluate`,
 :func:`~selfevo_lite.evaluation.evaluate_scenario`, :func:`~selfevo_lite.evaluation.merge_evaluations`);
@@ -13,13 +14,17 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
+
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_file, positive_int
+from selfevo_lite.config import (ArgumentParser, UserError, non_negative_int, output_file, positive_float,
+                                 positive_int)
 from selfevo_lite.env import ENV_VARIANTS
 from selfevo_lite.evaluation import EVALUATION_KEYS, evaluate, evaluate_scenario, merge_evaluations
 from selfevo_lite.raytasks import map_tasks
+from selfevo_lite.rule_driver import RuleDriver, RuleDriverConfig, drive_rule_episode
 from selfevo_lite.scenarios import SCENARIOS
-from selfevo_lite.train_config import BOOK_SEEDS, book_basic_model, parse_set
+from selfevo_lite.train_config import BOOK_SEEDS, book_basic_model, parse_set, variant_env_config
 
 
 def _cli_path(p: str | Path) -> str:
@@ -195,4 +200,38 @@ def cli_evaluate_all(argv: list[str]) -> int:
         cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
                                                                      "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")]
                      + (["--force"] if a.force else []))
+    return 0
+
+
+def cli_rule_eval(argv: list[str]) -> int:
+    """Run the rule-based driver for N seeded episodes of the book's env and print collision/arrival rates as JSON."""
+    ap = ArgumentParser(prog="python -m selfevo_lite rule-eval", description=cli_rule_eval.__doc__)
+    ap.add_argument("--episodes", type=positive_int, default=30)
+    ap.add_argument("--seed", type=non_negative_int, default=0, help="episode i uses seed + i")
+    ap.add_argument("--controls", action="store_true", help="drive through step_controls([v, delta]) instead of step([a, steer])")
+    ap.add_argument("--sudden", action="store_true", help="sudden_pedestrians=True (stress test)")
+    ap.add_argument("--env", default="calibrated", choices=sorted(ENV_VARIANTS), metavar="VARIANT",
+                    help=f"env variant ({', '.join(sorted(ENV_VARIANTS))}; default calibrated)")
+    ap.add_argument("--target-speed", type=positive_float, default=RuleDriverConfig.target_speed_mps, metavar="MPS",
+                    help="the driver's IDM target speed (m/s; a lower one drives cautiously)")
+    ns = ap.parse_args(argv)
+    # the book's env (decisions of 0.5 s, as every command drives) in the variant
+    env = agents.base_env({**variant_env_config(ns.env), "sudden_pedestrians": ns.sudden})
+    driver = RuleDriver(target_speed_mps=ns.target_speed)
+    rows = []
+    for i in range(ns.episodes):
+        r = drive_rule_episode(env, driver, seed=ns.seed + i, use_controls=ns.controls)
+        rows.append({"seed": ns.seed + i, "return": round(r["return"], 2), "crashed": r["crashed"],
+                     "arrived": r["arrived"], "collided_with": r["collided_with"], "mean_speed": round(r["mean_speed"], 2),
+                     "steps": r["steps"]})
+    n = len(rows)
+    summary = {
+        "episodes": n,
+        "collision_rate": sum(r["crashed"] for r in rows) / n,
+        "arrival_rate": sum(r["arrived"] for r in rows) / n,
+        "mean_return": float(np.mean([r["return"] for r in rows])),
+        "mean_speed_mps": float(np.mean([r["mean_speed"] for r in rows])),
+        "crashes": [r for r in rows if r["crashed"]],
+    }
+    print(json.dumps(summary, indent=1))
     return 0

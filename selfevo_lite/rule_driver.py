@@ -23,15 +23,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
 
-from selfevo_lite.config import ArgumentParser, check, finite, from_dict, non_negative_int, positive_float, positive_int
-from selfevo_lite.env import ENV_VARIANTS, env_variant  # (importing env registers selfevo_lite/MixedTraffic-v0)
+from selfevo_lite.config import check, finite, from_dict
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S, STEER_MAX_RAD
 from selfevo_lite.scene import Participant, Scene
 
@@ -298,36 +295,3 @@ def drive_rule_episode(env, driver: RuleDriver | None = None, seed: int = 0, use
     out.update(crashed=info["crashed"], arrived=info["arrived"], collided_with=info["collided_with"],
                truncated=bool(trunc), mean_speed=float(np.mean(out["speed"])))
     return out
-
-
-def cli_rule_eval(argv: list[str]) -> int:
-    """Run the rule-based driver for N seeded episodes and print collision/arrival rates as JSON."""
-    ap = ArgumentParser(prog="python -m selfevo_lite rule-eval", description=cli_rule_eval.__doc__)
-    ap.add_argument("--episodes", type=positive_int, default=30)
-    ap.add_argument("--seed", type=non_negative_int, default=0, help="episode i uses seed + i")
-    ap.add_argument("--controls", action="store_true", help="drive through step_controls([v, delta]) instead of step([a, steer])")
-    ap.add_argument("--sudden", action="store_true", help="sudden_pedestrians=True (stress test)")
-    ap.add_argument("--env", default="calibrated", choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                    help=f"env variant ({', '.join(sorted(ENV_VARIANTS))}; default calibrated)")
-    ap.add_argument("--target-speed", type=positive_float, default=RuleDriverConfig.target_speed_mps, metavar="MPS",
-                    help="the driver's IDM target speed (m/s; a lower one drives cautiously)")
-    ns = ap.parse_args(argv)
-    env = gym.make("selfevo_lite/MixedTraffic-v0", config={**env_variant(ns.env), "sudden_pedestrians": ns.sudden})
-    driver = RuleDriver(target_speed_mps=ns.target_speed)
-    rows = []
-    for i in range(ns.episodes):
-        r = drive_rule_episode(env, driver, seed=ns.seed + i, use_controls=ns.controls)
-        rows.append({"seed": ns.seed + i, "return": round(r["return"], 2), "crashed": r["crashed"],
-                     "arrived": r["arrived"], "collided_with": r["collided_with"], "mean_speed": round(r["mean_speed"], 2),
-                     "steps": r["steps"]})
-    n = len(rows)
-    summary = {
-        "episodes": n,
-        "collision_rate": sum(r["crashed"] for r in rows) / n,
-        "arrival_rate": sum(r["arrived"] for r in rows) / n,
-        "mean_return": float(np.mean([r["return"] for r in rows])),
-        "mean_speed_mps": float(np.mean([r["mean_speed"] for r in rows])),
-        "crashes": [r for r in rows if r["crashed"]],
-    }
-    print(json.dumps(summary, indent=1))
-    return 0
