@@ -27,6 +27,7 @@ from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
 from selfevo_lite.env import ENV_VARIANTS, EnvConfig, env_variant
 from selfevo_lite.evaluation import run_episode
+from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rule_driver import RuleDriverConfig
 from selfevo_lite.stats import summarise
@@ -47,7 +48,7 @@ def driver_config(driver: str, variant: str) -> RuleDriverConfig:
 def _drive(variant: str, driver: str, episodes: int, seed: int) -> tuple[list[dict], list[dict], int]:
     """(episode records, crashes [{seed, collided_with, close_step_out, ego_speed_mps}], close step-outs) of ``episodes``
     seeded episodes (seeds seed + i) of ``variant`` driven by ``driver``."""
-    env = agents.make_env("rule", variant_env_config(variant))
+    env = MethodSetup.book("rule", variant).make_env()
     agent = agents.RuleAgent(driver_config(driver, variant))
     eps, crashes, close = [], [], 0
     for i in range(episodes):

@@ -38,7 +38,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,14 +46,15 @@ import numpy as np
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method, default_policy_path, load_policy,
-                                 make_agent, make_env)
+                                 make_agent)
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.scenarios import SCENARIOS
-from selfevo_lite.train_config import book_basic_model, book_env_config, method_basic_model, method_rho
+from selfevo_lite.method_setup import MethodSetup
+from selfevo_lite.train_config import book_basic_model
 
 EPISODES: Path = paths.DATA / "episodes"
 FORMAT_VERSION = 1
@@ -393,31 +394,29 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         seed: the reset seed (scenario variant and env randomness).
         policy: for learned methods, a ``policy.pt`` path (its JSON's ``env``/``wrapper`` and its RHO are
             used unless given), an :class:`~selfevo_lite.agents.ExportedPolicy` or an SB3 model.
-        env_config: env keys under the scenario (default: the policy's ``env``, else the book's env
-            config from :func:`selfevo_lite.train_config.book_env_config`, i.e. the same decision period
-            for every method).
+        env_config: env keys under the scenario (default: the policy's ``env`` scored with the paper's
+            reward, else the book's env config, :func:`selfevo_lite.train_config.book_env_config`, i.e. the
+            same decision period for every method: :meth:`~selfevo_lite.method_setup.MethodSetup.of_policy`).
         wrapper, rho, basic_model, planner: as for :func:`selfevo_lite.agents.make_env` (``rho``: default
             the policy's own RHO, else the method's, :func:`~selfevo_lite.train_config.method_rho`).
         max_decisions: stop early after this many decisions (tests; the outcome then says so).
     """
     check_method(method)
     meta_p: dict = {}
-    pol_path = str(policy) if isinstance(policy, (str, Path)) else None
+    trained = None
+    pol_path = Path(policy) if isinstance(policy, (str, Path)) else None
     if pol_path is not None:
-        policy, trained = load_policy(policy)
+        policy, trained = load_policy(pol_path)
         meta_p = policy.meta
-        if rho is None:
-            rho = trained
-    if env_config is None:
-        env_config = meta_p.get("env", book_env_config())
-    if wrapper is None:
-        wrapper = meta_p.get("wrapper", {})
-    if basic_model is None:  # a proposed policy's own model, by sha256; bc_rho's: the book's
-        basic_model = method_basic_model(method, meta_p)
+    # a proposed policy's own basic model, by sha256; bc_rho's: the book's (unless one is given)
+    setup = MethodSetup.of_policy(method, meta_p, trained, policy=pol_path, env=env_config, wrapper=wrapper,
+                                  resolve_basic_model=basic_model is None)
+    setup = replace(setup, rho=rho if rho is not None else setup.rho,
+                    basic_model=basic_model if basic_model is not None else setup.basic_model)
     rec = None
     if method in WRAPPED:
-        rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(rho or method_rho(method, None)))
-    env = make_env(method, env_config, wrapper, basic_model=basic_model, planner=rec, scenario=scenario, seed=seed)
+        rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(setup.rho))
+    env = setup.make_env(scenario=scenario, seed=seed, planner=rec)
     agent = make_agent(method, policy)
     base = env.unwrapped
     obs, info = env.reset(seed=int(seed))
@@ -456,10 +455,10 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
     meta = {
         "scenario": base.scenario_name, "method": method, "seed": int(seed), "dt_s": DT_S,
         "decision_steps": int(cfg.decision_steps),
-        "policy": pol_path,
-        "policy_sha256": manifest.sha256_of(Path(pol_path)) if pol_path else None,
+        "policy": str(pol_path) if pol_path is not None else None,
+        "policy_sha256": manifest.sha256_of(pol_path) if pol_path is not None else None,
         "policy_steps": meta_p.get("num_timesteps"),
-        "basic_model_sha256": getattr(basic_model, "weights_sha256", None),
+        "basic_model_sha256": getattr(setup.basic_model, "weights_sha256", None),
         "scenario_config": _jsonable(base.scenario_config),
         "command": command,
         "provenance": manifest.provenance(command or f"record_episode({method!r}, {scenario!r}, seed={seed})", seed),

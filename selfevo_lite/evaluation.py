@@ -10,7 +10,8 @@ Commands (``python -m selfevo_lite <cmd> --help`` for options; their command lin
 
 Episode ``i`` of an evaluation resets with seed ``seed + i``; every policy is evaluated with the RHO it
 was trained with (the ``rho`` block of its JSON) unless ``--rho`` says otherwise, and scored with the
-paper's reward whatever reward it was trained with (:func:`scoring_env_config`).
+paper's reward whatever reward it was trained with
+(:func:`~selfevo_lite.method_setup.scoring_env_config`); :class:`~selfevo_lite.method_setup.MethodSetup` resolves both.
 
 The metrics that separate the methods beyond return, speed and collisions, in every episode record
 (computed by :class:`selfevo_lite.metrics.EpisodeMeter` from the scene after every 0.1 s sim step and the
@@ -45,7 +46,6 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -55,14 +55,13 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import UserError
-from selfevo_lite.env import env_variant
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.metrics import EpisodeMeter
 from selfevo_lite.mixing import DECISION_KEY, Decision
-from selfevo_lite.rho import RHOConfig
 from selfevo_lite.scenarios import resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.train_config import EVAL_SEED_LIMIT, book_env_config, method_basic_model, method_rho
+from selfevo_lite.method_setup import MethodSetup
+from selfevo_lite.train_config import EVAL_SEED_LIMIT
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
 
@@ -229,68 +228,17 @@ def shipped_policies(method: str) -> list[tuple[int, Path]]:
     return sorted(out)
 
 
-def _run_rho(method: str, trained: RHOConfig | None, rho: dict | None, rho_on_trained: bool) -> RHOConfig | None:
-    """The RHO an evaluation runs ``method`` with: the policy's own (``trained``; for bc_rho the book's,
-    :func:`~selfevo_lite.train_config.method_rho`), or ``rho`` overrides on the defaults, or with
-    ``rho_on_trained`` on the policy's own. None without an RHO."""
-    if method not in agents.WRAPPED:
-        return None
-    base = method_rho(method, trained)
-    if rho is None:
-        return base
-    return agents.rho_with(base if rho_on_trained else RHOConfig(), rho)
-
-
-def scoring_env_config(policy_env: dict) -> dict:
-    """The env config an evaluation drives a policy in: the policy's own (its scenario, sensors, action
-    range), with the paper's reward (``reward: {}``, :class:`selfevo_lite.reward.RewardConfig`'s defaults)
-    whatever reward coefficients it was trained with, so that the returns of every evaluation compare.
-    A policy trained with a collision penalty of ‑2000, say, is scored with c_c = ‑5 like the others; its
-    evaluation records the coefficients it was trained with as ``trained_reward`` per training seed."""
-    return {**policy_env, "reward": {}}
-
-
-@dataclass(frozen=True)
-class PolicySetting:
-    """What one policy is driven with in an evaluation, resolved once from its JSON and the overrides.
-
-    | field | what |
-    |---|---|
-    | env_config | the env config (dict for :class:`~selfevo_lite.env.EnvConfig`), scored with the paper's reward |
-    | wrapper | the wrapper config (dict, chapter 3) |
-    | rho | the :class:`RHOConfig` of its episodes; None for methods without an RHO |
-    """
-
-    env_config: dict
-    wrapper: dict
-    rho: RHOConfig | None
-
-
-def policy_setting(method: str, meta: dict, trained: RHOConfig | None, *, env_config: dict | None = None,
-                   wrapper: dict | None = None, variant: str | None = None, rho: dict | None = None,
-                   rho_on_trained: bool = False) -> PolicySetting:
-    """The :class:`PolicySetting` of a policy of ``method`` whose JSON is ``meta`` and that was trained with
-    the RHO ``trained`` (``{}`` and None for methods without a policy file): its own env config scored with
-    the paper's reward (:func:`scoring_env_config`) unless ``env_config`` is given, with the keys of env
-    ``variant`` on top; its own wrapper config unless ``wrapper`` is given; the RHO of :func:`_run_rho`."""
-    e_cfg = env_config if env_config is not None else scoring_env_config(meta.get("env", book_env_config()))
-    if variant is not None:
-        e_cfg = {**e_cfg, **env_variant(variant)}
-    return PolicySetting(env_config=e_cfg, wrapper=wrapper if wrapper is not None else meta.get("wrapper", {}),
-                         rho=_run_rho(method, trained, rho, rho_on_trained))
-
-
 def shipped_policy_env(method: str, train_seed: int, rho_changes: dict | None = None,
                        planner: Any = None) -> tuple[gym.Env, agents.Agent]:
     """The env and agent an evaluation drives the shipped policy of ``method``, training seed ``train_seed``
-    with (:func:`evaluate`, one policy, no overrides: :func:`policy_setting`), with ``rho_changes`` on the
+    with (:func:`evaluate`, one policy, no overrides: :meth:`MethodSetup.of_policy`), with ``rho_changes`` on the
     RHO it was trained with (or ``planner`` instead); for driving one evaluation episode again, step by
     step (``env.reset(seed=s)`` with the episode's seed gives the same episode)."""
-    policy, trained = agents.load_policy(agents.default_policy_path(method, train_seed))
-    setting = policy_setting(method, policy.meta, trained, rho=rho_changes, rho_on_trained=True)
-    env = agents.make_env(method, setting.env_config, setting.wrapper, planner=planner, rho=setting.rho,
-                          basic_model=method_basic_model(method, policy.meta))
-    return env, agents.make_agent(method, policy)
+    path = agents.default_policy_path(method, train_seed)
+    policy, trained = agents.load_policy(path)
+    setup = MethodSetup.of_policy(method, policy.meta, trained, policy=path, rho_changes=rho_changes,
+                                  rho_on_trained=True)
+    return setup.make_env(planner=planner), agents.make_agent(method, policy)
 
 
 def timed_out(record: dict) -> bool:
@@ -346,16 +294,16 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         if pol_path is not None:
             policy, trained = agents.load_policy(pol_path)
             meta = policy.meta
-        setting = policy_setting(method, meta, trained, env_config=env_config, wrapper=wrapper, variant=variant,
-                                 rho=rho, rho_on_trained=rho_on_trained)
-        e_cfg, w_cfg, run_rho = setting.env_config, setting.wrapper, setting.rho
-        bm = method_basic_model(method, meta, basic_model) if env is None else None
+        setup = MethodSetup.of_policy(method, meta, trained, policy=pol_path, env=env_config, wrapper=wrapper,
+                                      variant=variant, rho_changes=rho, rho_on_trained=rho_on_trained,
+                                      basic_model=basic_model, resolve_basic_model=env is None)
+        run_rho = setup.rho
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
-            env = agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho, scenario=scenario, seed=seed)
+            env = setup.make_env(scenario=scenario, seed=seed)
             scenario_rho = run_rho
         if scenario_rho is not None:
             run_rho = scenario_rho
-        ev = env or agents.make_env(method, e_cfg, w_cfg, basic_model=bm, rho=run_rho)
+        ev = env or setup.make_env()
         bm_sha = getattr(getattr(ev, "basic_model", None), "weights_sha256", None)
         agent = agents.make_agent(method, policy)
         eps = []

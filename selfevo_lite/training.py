@@ -51,11 +51,11 @@ from stable_baselines3.common.utils import set_random_seed
 from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import UserError, asdict, from_dict
 from selfevo_lite.env_config import EnvConfig
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.kinematics import DT_S
+from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.stats import nanmean, summarise
 from selfevo_lite.train_config import PRESETS, TrainConfig, recorded_config, train_episode_seed
@@ -141,11 +141,6 @@ def run_decisions(run_json: str | Path) -> int | None:
         return int(json.loads(Path(run_json).read_text())["num_timesteps"])
     except (OSError, ValueError, KeyError, TypeError):
         return None
-
-
-def _default_env_factory(cfg: TrainConfig) -> gym.Env:
-    bm = load_basic_model(paths.ROOT / cfg.basic_model) if cfg.basic_model and cfg.method == "proposed" else None
-    return agents.make_env(cfg.method, cfg.env, cfg.wrapper, basic_model=bm, rho=agents.rho_config(cfg.method, cfg.rho))
 
 
 def _save_buffer(buf: Any, path: Path) -> None:
@@ -247,7 +242,8 @@ class Trainer:
         cfg: the run's :class:`TrainConfig`.
         seed: the training seed S.
         run_dir, ckpt_dir: see :func:`run_dirs`.
-        env_factory: ``cfg -> env`` (default :func:`selfevo_lite.agents.make_env`); tests pass fakes.
+        env_factory: ``cfg -> env`` (default: an env of the run's :class:`~selfevo_lite.method_setup.MethodSetup`,
+            :attr:`setup`); tests and chapter 3 pass their own.
         command: the command line stored with the results.
         record_manifest: add the shipped files to data/MANIFEST (only for runs under data/).
 
@@ -260,9 +256,11 @@ class Trainer:
                  ckpt_dir: str | Path | None = None, env_factory: Callable[[TrainConfig], gym.Env] | None = None,
                  command: str = "", record_manifest: bool | None = None, progress: bool = True) -> None:
         self.cfg, self.seed = cfg, int(seed)
-        self.rho = agents.rho_config(cfg.method, cfg.rho)
+        #: how the run drives its method; its RHO is the one the checkpoint and the policy record
+        self.setup = MethodSetup.of_train_config(cfg)
+        self.rho = self.setup.rho
         self.run_dir, self.ckpt_dir = run_dirs(cfg.method, seed, run_dir, ckpt_dir)
-        self.env_factory = env_factory or _default_env_factory
+        self.env_factory = env_factory or self._setup_env
         self.command = command or f"python -m selfevo_lite train --method {cfg.method} --steps {cfg.total_steps} --seed {seed}"
         if record_manifest is None:
             try:
@@ -278,6 +276,10 @@ class Trainer:
         self._eval_env = None
 
     # -- building ---------------------------------------------------------------------------------
+    def _setup_env(self, cfg: TrainConfig) -> gym.Env:
+        """The default env factory: an env of :attr:`setup` (``cfg`` is the run's own)."""
+        return self.setup.make_env()
+
     def _make_train_env(self) -> tuple[gym.Env, SeededResets, EpisodeStats]:
         base = self.env_factory(self.cfg)
         seeder = SeededResets(base, lambda i: train_episode_seed(self.seed, i))

@@ -1,0 +1,125 @@
+"""How one method is driven: the one typed answer that evaluation, training and episode recording build.
+
+A :class:`MethodSetup` holds what an episode of a method needs besides its agent: the env config, the
+wrapper config, the RHO (or none) and the basic model, resolved once from a policy's JSON and the command's
+changes (:meth:`MethodSetup.of_policy`) or from a training config (:meth:`MethodSetup.of_train_config`). Its
+:meth:`~MethodSetup.make_env` builds the env (:func:`selfevo_lite.agents.make_env`, the only place the
+wrapper is wired) and :meth:`~MethodSetup.record` is what a result JSON stores of it, so the RHO a run
+drives with is the RHO it records.
+
+| name | returns |
+|---|---|
+| :class:`MethodSetup` | method, env config, wrapper config, RHO, basic model, policy path |
+| :meth:`MethodSetup.of_policy` | the setup of a policy of a method (its JSON and trained RHO) with a command's changes |
+| :meth:`MethodSetup.book` | the book's setup of a method without a policy file (rule, bc_rho), in an env variant |
+| :meth:`MethodSetup.of_train_config` | the setup a training run of a :class:`~selfevo_lite.train_config.TrainConfig` drives with |
+| :func:`scoring_env_config` | a policy's env config with the paper's reward (what every evaluation scores with) |
+| :func:`run_rho` | the RHO an evaluation runs a method with: the policy's own, or changes on the defaults or on it |
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+from selfevo_lite import agents, paths
+from selfevo_lite.basic_model import load_basic_model
+from selfevo_lite.env_config import env_variant
+from selfevo_lite.rho import RHOConfig
+from selfevo_lite.train_config import TrainConfig, book_env_config, method_basic_model, method_rho
+
+
+def run_rho(method: str, trained: RHOConfig | None, changes: dict | None = None,
+            on_trained: bool = False) -> RHOConfig | None:
+    """The RHO an episode of ``method`` runs with: the policy's own (``trained``; for bc_rho the book's,
+    :func:`~selfevo_lite.train_config.method_rho`), or ``changes`` on the defaults, or with ``on_trained``
+    on the policy's own. None without an RHO."""
+    if method not in agents.WRAPPED:
+        return None
+    base = method_rho(method, trained)
+    if changes is None:
+        return base
+    return agents.rho_with(base if on_trained else RHOConfig(), changes)
+
+
+def scoring_env_config(policy_env: dict) -> dict:
+    """The env config an evaluation drives a policy in: the policy's own (its scenario, sensors, action
+    range), with the paper's reward (``reward: {}``, :class:`selfevo_lite.reward.RewardConfig`'s defaults)
+    whatever reward coefficients it was trained with, so that the returns of every evaluation compare.
+    A policy trained with a collision penalty of ‑2000, say, is scored with c_c = ‑5 like the others; its
+    evaluation records the coefficients it was trained with as ``trained_reward`` per training seed."""
+    return {**policy_env, "reward": {}}
+
+
+@dataclass(frozen=True, eq=False)
+class MethodSetup:
+    """How one method is driven.
+
+    | field | what |
+    |---|---|
+    | method | one of :data:`selfevo_lite.agents.METHODS` |
+    | env | the env config (keys of :class:`~selfevo_lite.env_config.EnvConfig`) |
+    | wrapper | :class:`~selfevo_lite.mixing.WrapperConfig` overrides (chapter 3; unused by rl and rule) |
+    | rho | the :class:`~selfevo_lite.rho.RHOConfig` of its RHO; None for methods without one |
+    | basic_model | the frozen basic model (an object), or the path of its checkpoint (loaded by each
+      :meth:`make_env`), or None: the shipped default for the methods that mix with one |
+    | policy | the ``policy.pt`` it drives, or None |
+    """
+
+    method: str
+    env: dict
+    wrapper: dict
+    rho: RHOConfig | None
+    basic_model: Any = None
+    policy: Path | None = None
+
+    @classmethod
+    def of_policy(cls, method: str, meta: dict, trained: RHOConfig | None, *, policy: Path | None = None,
+                  env: dict | None = None, wrapper: dict | None = None, variant: str | None = None,
+                  rho_changes: dict | None = None, rho_on_trained: bool = False, basic_model: Any = None,
+                  resolve_basic_model: bool = True) -> "MethodSetup":
+        """The setup of a policy of ``method`` whose JSON is ``meta`` and that was trained with the RHO
+        ``trained`` (``{}`` and None for methods without a policy file): its own env config scored with the
+        paper's reward (:func:`scoring_env_config`) unless ``env`` is given, with the keys of env ``variant``
+        on top; its own wrapper config unless ``wrapper`` is given; the RHO of :func:`run_rho`; the basic
+        model of :func:`~selfevo_lite.train_config.method_basic_model` (``basic_model``: a checkpoint
+        instead), left unresolved with ``resolve_basic_model=False`` (for an env that exists already)."""
+        e_cfg = env if env is not None else scoring_env_config(meta.get("env", book_env_config()))
+        if variant is not None:
+            e_cfg = {**e_cfg, **env_variant(variant)}
+        bm = method_basic_model(method, meta, basic_model) if resolve_basic_model else None
+        return cls(method, e_cfg, wrapper if wrapper is not None else meta.get("wrapper", {}),
+                   run_rho(method, trained, rho_changes, rho_on_trained), bm, policy)
+
+    @classmethod
+    def book(cls, method: str, variant: str | None = None) -> "MethodSetup":
+        """The book's setup of a method without a policy file (rule, bc_rho; the learned methods' setups
+        come with their policies, :meth:`of_policy`): the book's env (``variant``'s keys on top), the
+        method's RHO and basic model."""
+        return cls.of_policy(agents.check_method(method), {}, None, variant=variant)
+
+    @classmethod
+    def of_train_config(cls, cfg: TrainConfig) -> "MethodSetup":
+        """The setup a training run of ``cfg`` drives with: its env and wrapper blocks, its RHO (``cfg.rho``
+        on the defaults) and, for the proposed method, its basic model's checkpoint (loaded with each env,
+        as a run builds its training and its evaluation env)."""
+        bm = paths.ROOT / cfg.basic_model if cfg.basic_model and cfg.method == "proposed" else None
+        return cls(cfg.method, dict(cfg.env), dict(cfg.wrapper), agents.rho_config(cfg.method, cfg.rho), bm)
+
+    def make_env(self, scenario: Any = None, seed: int = 0, planner: Any = None, record: bool = True) -> gym.Env:
+        """The env this method acts in (:func:`selfevo_lite.agents.make_env`): the mixed-traffic env, or the
+        chapter-7 ``scenario`` reset once with ``seed``; ``planner``: an RHO instead of one of :attr:`rho`."""
+        bm = load_basic_model(self.basic_model) if isinstance(self.basic_model, (str, Path)) else self.basic_model
+        return agents.make_env(self.method, self.env, self.wrapper, basic_model=bm, planner=planner, rho=self.rho,
+                               scenario=scenario, seed=seed, record=record)
+
+    def record(self) -> dict:
+        """What a result JSON stores of this setup: method, env, wrapper, the full RHOConfig (or None), the
+        basic model's sha256 where it is loaded, the policy path."""
+        sha = getattr(self.basic_model, "weights_sha256", None)
+        return {"method": self.method, "env": dict(self.env), "wrapper": dict(self.wrapper),
+                "rho": agents.rho_record(self.rho), "basic_model_sha256": sha,
+                "policy": str(self.policy) if self.policy is not None else None}
