@@ -17,8 +17,8 @@ listed once), so ``rho/`` reads scenes and never the env, and the foundations kn
 ======  ==============================  ====================================================================
 floor   what it holds                   modules
 ======  ==============================  ====================================================================
-0       foundations (every chapter)     paths config kinematics scene manifest figstyle stats significance
-                                        discretise raytasks
+0       foundations (every chapter)     paths config config_options kinematics scene manifest figstyle stats
+                                        significance discretise raytasks
 1       the driving MDP (chapter 1)     reward state traffic env_config road_users env rule_driver scenarios
 2       the basic model (chapter 2)     demos expert demo_recorder basic_model bc_training
 3       the RHO (chapter 5)             rho rho_bench

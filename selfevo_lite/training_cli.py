@@ -12,11 +12,17 @@ from pathlib import Path
 from typing import Any
 
 from selfevo_lite import agents, manifest, paths
-from selfevo_lite.config import ArgumentParser, non_negative_int, output_folder, positive_int
+from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder, positive_int
+from selfevo_lite.config_options import add_field_options, field_values
 from selfevo_lite.env_config import ENV_VARIANTS
+from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PAPER_STEPS, PRESET_HELP, PRESETS, STAGES,
-                                       load_train_config, parse_set, quick_overrides, with_env_variant)
+                                       TrainConfig, load_train_config, parse_set, quick_overrides, with_env_variant)
 from selfevo_lite.training import LOCAL_RUNS, Trainer, check_run_config, read_checkpoint_state, run_dirs
+
+#: TrainConfig fields that ``train`` takes by other options: --method, --steps, --env VARIANT and --set for
+#: the env and wrapper blocks, --rho.FIELD for the rho block
+TRAIN_FIELDS_ELSEWHERE = ("method", "total_steps", "env", "wrapper", "rho")
 
 
 def train(method: str, steps: int | None = None, seed: int = 0, config: str | Path | None = None,
@@ -57,14 +63,25 @@ def cli_train(argv: list[str]) -> int:
                    help=ENV_HELP)
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
+    # the config is the CLI: every TrainConfig field (but those above) and every RHOConfig field, with its docs
+    train_fields = add_field_options(p, TrainConfig, dest_prefix="train.", skip=TRAIN_FIELDS_ELSEWHERE,
+                                     title="TrainConfig fields (as --set KEY=VALUE; these win over --set)")
+    rho_fields = add_field_options(p, RHOConfig, prefix="--rho.", dest_prefix="rho.",
+                                   title="RHOConfig fields of rl_rho and proposed (as --set rho={KEY: VALUE})")
     a = p.parse_args(argv)
     cmd = "python -m selfevo_lite train " + " ".join(argv)
+    fields, rho_changes = field_values(a, train_fields), field_values(a, rho_fields)
+    if rho_changes and a.method not in agents.WRAPPED:
+        raise UserError(f"--rho.{sorted(rho_changes)[0]}: method {a.method!r} has no RHO")
     if a.run_dir is None and not paths.quick():
         manifest.refuse_unforced(run_dirs(a.method, a.seed)[0], a.force, "output",
                                  f"e.g. --run-dir runs_local/{a.method}/{a.seed}")
     elif a.run_dir is not None:
         manifest.refuse_unforced(a.run_dir, a.force, "--run-dir", f"e.g. --run-dir runs_local/{a.method}/{a.seed}")
     overrides = with_env_variant(parse_set(a.set), a.env)
+    overrides.update(fields)
+    if rho_changes:
+        overrides["rho"] = {**(overrides.get("rho") or {}), **rho_changes}
     ov = dict(quick_overrides() if paths.quick() else {}, **overrides)
     check_run_config(load_train_config(a.method, a.config, a.preset, **ov))  # before the first decision
     info = train(a.method, a.steps, a.seed, a.config, resume=a.resume, fresh=a.fresh, overrides=overrides,

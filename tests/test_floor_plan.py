@@ -65,6 +65,8 @@ def test_imports_point_to_the_same_floor_or_up():
     table, found = floors(), units()
     wrong = []
     for name, files in found.items():
+        if name not in table:  # the test above names it
+            continue
         for other in imported_units(files) & set(table):
             if other != name and table[other] > table[name]:
                 wrong.append(f"{name} (floor {table[name]}) imports {other} (floor {table[other]})")
