@@ -34,6 +34,7 @@ from selfevo_lite import config, manifest, paths, rho
 from selfevo_lite.agents import LEARNED, WRAPPED
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
 from selfevo_lite.evaluation import evaluate, merge_evaluations, shipped_policies
+from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.train_config import parse_set
 
 #: the methods with a trained policy driving through an RHO
@@ -143,8 +144,8 @@ def cli_rho_ablation(argv: list[str]) -> int:
         except ValueError as exc:
             raise UserError(str(exc)) from None
         _write(trained, out_dir / f"{name}_trained_rho.json", command)
-        changed = evaluate(method, a.episodes, a.seed, policies, rho=overrides, progress=not a.no_progress,
-                           command=command)
+        changed = evaluate(method, a.episodes, a.seed, policies, SetupChanges(rho=overrides), progress=not a.no_progress)
+        changed["provenance"] = manifest.provenance(command, a.seed)
         _write(changed, out_dir / f"{name}_{a.tag}.json", command)
         print(f"{method}: collision rate {trained['collision_rate']:.3f} with the trained RHO, "
               f"{changed['collision_rate']:.3f} with {' '.join(a.rho)} -> "
@@ -181,7 +182,7 @@ def crash_rerun(method: str, variants: list[dict], command: str) -> dict:
         runs = []
         for r in crashed:
             ev = evaluate(method, 1, seed=r["seed"], policies=[(r["train_seed"], policies[r["train_seed"]])],
-                          rho=rho_cfg, progress=False)
+                          changes=SetupChanges(rho=rho_cfg), progress=False)
             ep = ev["episode_records"][0]
             runs.append({"train_seed": r["train_seed"], "seed": r["seed"], "crashed": ep["crashed"],
                          "arrived": ep["arrived"], "cause": (ep.get("crash") or {}).get("cause")})

@@ -53,7 +53,7 @@ from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.scenarios import SCENARIOS
-from selfevo_lite.method_setup import MethodSetup
+from selfevo_lite.method_setup import MethodSetup, SetupChanges
 from selfevo_lite.train_config import book_basic_model
 
 EPISODES: Path = paths.DATA / "episodes"
@@ -409,8 +409,8 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         policy, trained = load_policy(pol_path)
         meta_p = policy.meta
     # a proposed policy's own basic model, by sha256; bc_rho's: the book's (unless one is given)
-    setup = MethodSetup.of_policy(method, meta_p, trained, policy=pol_path, env=env_config, wrapper=wrapper,
-                                  resolve_basic_model=basic_model is None)
+    setup = MethodSetup.of_policy(method, meta_p, trained, SetupChanges(env=env_config, wrapper=wrapper),
+                                  policy=pol_path, resolve_basic_model=basic_model is None)
     setup = replace(setup, rho=rho if rho is not None else setup.rho,
                     basic_model=basic_model if basic_model is not None else setup.basic_model)
     rec = None

@@ -46,6 +46,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +61,7 @@ from selfevo_lite.metrics import EpisodeMeter
 from selfevo_lite.mixing import DECISION_KEY, Decision
 from selfevo_lite.scenarios import resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.method_setup import MethodSetup
+from selfevo_lite.method_setup import MethodSetup, SetupChanges
 from selfevo_lite.train_config import EVAL_SEED_LIMIT
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
@@ -236,8 +237,8 @@ def shipped_policy_env(method: str, train_seed: int, rho_changes: dict | None = 
     step (``env.reset(seed=s)`` with the episode's seed gives the same episode)."""
     path = agents.default_policy_path(method, train_seed)
     policy, trained = agents.load_policy(path)
-    setup = MethodSetup.of_policy(method, policy.meta, trained, policy=path, rho_changes=rho_changes,
-                                  rho_on_trained=True)
+    setup = MethodSetup.of_policy(method, policy.meta, trained, SetupChanges(rho=rho_changes, rho_on_trained=True),
+                                  policy=path)
     return setup.make_env(planner=planner), agents.make_agent(method, policy)
 
 
@@ -247,30 +248,37 @@ def timed_out(record: dict) -> bool:
     return not (float(record["crashed"]) or float(record["arrived"]))
 
 
+@dataclass(frozen=True)
+class Traces:
+    """Which episodes an evaluation records decision by decision: the first ``episodes`` of the first
+    policy, or with ``each`` the first ``episodes`` of every policy."""
+
+    episodes: int = 0
+    each: bool = False
+
+
 def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
-             env_config: dict | None = None, wrapper: dict | None = None, rho: dict | None = None,
-             trace_episodes: int = 0, env: gym.Env | None = None, progress: bool = True,
-             command: str = "", rho_on_trained: bool = False, scenario: Any = None,
-             variant: str | None = None, basic_model: str | Path | None = None,
-             trace_each: bool = False) -> dict:
+             changes: SetupChanges | None = None, traces: int | Traces = 0, env: gym.Env | None = None,
+             progress: bool = True) -> dict:
     """Evaluate ``method`` over ``episodes`` episodes (seeds seed + i) per training seed.
 
-    ``rho``: RHOConfig overrides on the defaults instead of the RHO each policy was trained with; with
-    ``rho_on_trained`` they override each policy's own RHO instead (e.g. ``{"static_detour": False}``).
+    Learned methods: each (train seed, policy) in ``policies`` (default: every shipped run), driven as
+    :meth:`MethodSetup.of_policy <selfevo_lite.method_setup.MethodSetup.of_policy>` sets it up from the
+    policy's JSON with ``changes`` (:class:`~selfevo_lite.method_setup.SetupChanges`: another env, wrapper or
+    basic model, an env variant, RHO changes on the defaults or on each policy's own RHO, a chapter-7
+    scenario). With ``changes.scenario`` every episode runs on that scenario (:func:`evaluate_scenario`):
+    its env is built once, with the first policy's env, wrapper and RHO. An env variant is recorded as
+    ``"env_variant"``, the basic model's sha256 as ``basic_model_sha256``. ``env``: run on this env instead
+    of building one. ``traces``: the episodes recorded decision by decision (:class:`Traces`; an int: the
+    first that many of the first policy). The provenance names the ``evaluate`` command of these
+    arguments; a command line that ran it records itself there instead (``evaluate``, ``rho-ablation``).
 
-    Learned methods: each (train seed, policy) in ``policies`` (default: every shipped run); the env and
-    wrapper settings come from the policy's JSON unless given. ``scenario``: run every episode on that
-    chapter-7 scenario (:func:`evaluate_scenario`); its env is built once, with the first policy's env,
-    wrapper and RHO. ``variant``: the keys of that env variant (:func:`selfevo_lite.env.env_variant`,
-    e.g. ``"calibrated"``) on top of each policy's env config (recorded as ``"env_variant"``).
-    ``basic_model``: the checkpoint bc_rho and proposed drive with (default: a proposed policy's own, by
-    the sha256 its JSON records; bc_rho's, the book's: :func:`~selfevo_lite.train_config.method_basic_model`);
-    its sha256 is recorded as ``basic_model_sha256``. ``env``: run on this env instead of building one.
-    Returns the table's JSON dict plus
-    ``per_seed``, ``episode_records`` and ``traces`` (the first ``trace_episodes`` episodes of the first
-    policy, per-decision; with ``trace_each``, the first ``trace_episodes`` of every policy), each
+    Returns the table's JSON dict plus ``per_seed``, ``episode_records`` and ``traces``, each
     ``{"train_seed", "seed", "rows": per-decision dicts, "sim": per-sim-step speed and heading}``.
     """
+    changes = changes or SetupChanges()
+    traces = traces if isinstance(traces, Traces) else Traces(int(traces))
+    variant, scenario = changes.variant, changes.scenario
     agents.check_method(method)
     if episodes < 1:
         raise UserError(f"evaluate: episodes = {episodes}: expected >= 1")
@@ -285,7 +293,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         jobs = [(s, Path(p)) for s, p in policies]
     else:
         jobs = [(None, None)]
-    per_seed, records, traces = [], [], []
+    per_seed, records, traced = [], [], []
     t0 = time.perf_counter()
     bar = tqdm(total=episodes * len(jobs), desc=f"evaluate {method}", unit="ep", file=sys.stderr) if progress else None
     scenario_rho = None
@@ -294,9 +302,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         if pol_path is not None:
             policy, trained = agents.load_policy(pol_path)
             meta = policy.meta
-        setup = MethodSetup.of_policy(method, meta, trained, policy=pol_path, env=env_config, wrapper=wrapper,
-                                      variant=variant, rho_changes=rho, rho_on_trained=rho_on_trained,
-                                      basic_model=basic_model, resolve_basic_model=env is None)
+        setup = MethodSetup.of_policy(method, meta, trained, changes, policy=pol_path,
+                                      resolve_basic_model=env is None)
         run_rho = setup.rho
         if env is None and scenario is not None:  # one scenario env, with the first policy's settings
             env = setup.make_env(scenario=scenario, seed=seed)
@@ -307,11 +314,11 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         bm_sha = getattr(getattr(ev, "basic_model", None), "weights_sha256", None)
         agent = agents.make_agent(method, policy)
         eps = []
-        traced_before = len(traces) if trace_each else 0
+        traced_before = len(traced) if traces.each else 0
         for i in range(episodes):
-            ep = run_episode(ev, agent, seed + i, trace=len(traces) - traced_before < trace_episodes)
+            ep = run_episode(ev, agent, seed + i, trace=len(traced) - traced_before < traces.episodes)
             if "trace" in ep:
-                traces.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace"),
+                traced.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace"),
                                "sim": ep.pop("sim")})
             ep["train_seed"] = train_seed
             eps.append(ep)
@@ -338,10 +345,11 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         "method": method, "episodes": episodes, "seed": seed,
         "train_seeds": [s for s, _ in jobs if s is not None],
         "policy_steps": [p.get("policy_steps") for p in per_seed] if method in agents.LEARNED else None,
-        "per_seed": per_seed, "episode_records": records, "traces": traces,
+        "per_seed": per_seed, "episode_records": records, "traces": traced,
         "eval_wall_s": wall, "decisions_per_s": out["decisions"] / wall if wall > 0 else None,
-        "provenance": manifest.provenance(command or f"python -m selfevo_lite evaluate --method {method} "
-                                          f"--episodes {episodes} --seed {seed}", seed),
+        "provenance": manifest.provenance(f"python -m selfevo_lite evaluate --method {method} --episodes {episodes} "
+                                          f"--seed {seed}" + (f" --scenario {scenario}" if isinstance(scenario, str)
+                                                              else ""), seed),
     })
     if variant is not None:
         out["env_variant"] = variant
@@ -352,21 +360,19 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
 
 
 def evaluate_scenario(method: str, scenario: Any, episodes: int, seed: int = 0, policies: list | None = None,
-                      wrapper: dict | None = None, rho: dict | None = None, trace_episodes: int = 0,
-                      progress: bool = True, command: str = "", rho_on_trained: bool = False) -> dict:
+                      changes: SetupChanges | None = None, traces: int | Traces = 0, progress: bool = True) -> dict:
     """:func:`evaluate` on chapter 7's scenario ``scenario`` (same JSON schema, plus ``"scenario"``):
     episode i is the scenario variant of seed ``seed + i``.
 
     Learned methods use ``policies`` [(train seed, policy.pt), ...] (default: every shipped run); the env
     below the scenario gets the first policy's training ``env`` config (its ``decision_steps``), the
-    others the book's env config, and every episode runs with the first policy's RHO (``rho``: overrides
-    on the defaults, or with ``rho_on_trained`` on that RHO). This is what ``evaluate --scenario NAME`` runs.
+    others the book's env config, and every episode runs with the first policy's RHO (``changes.rho``:
+    changes on the defaults, or with ``changes.rho_on_trained`` on that RHO). This is what
+    ``evaluate --scenario NAME`` runs.
     """
     resolve_scenario(scenario)
-    res = evaluate(method, episodes, seed, policies, wrapper=wrapper, rho=rho, trace_episodes=trace_episodes,
-                   progress=progress, rho_on_trained=rho_on_trained, scenario=scenario,
-                   command=command or f"python -m selfevo_lite evaluate --method {method} "
-                   f"--scenario {scenario} --episodes {episodes} --seed {seed}")
+    res = evaluate(method, episodes, seed, policies, replace(changes or SetupChanges(), scenario=scenario), traces,
+                   progress=progress)
     res["scenario"] = scenario if isinstance(scenario, str) else getattr(scenario, "__name__", "custom")
     return res
 

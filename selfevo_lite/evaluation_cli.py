@@ -20,7 +20,8 @@ from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import (ArgumentParser, UserError, non_negative_int, output_file, positive_float,
                                  positive_int)
 from selfevo_lite.env import ENV_VARIANTS
-from selfevo_lite.evaluation import EVALUATION_KEYS, evaluate, evaluate_scenario, merge_evaluations
+from selfevo_lite.evaluation import EVALUATION_KEYS, Traces, evaluate, evaluate_scenario, merge_evaluations
+from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.raytasks import map_tasks
 from selfevo_lite.rule_driver import RuleDriver, RuleDriverConfig, drive_rule_episode
 from selfevo_lite.scenarios import SCENARIOS
@@ -100,14 +101,17 @@ def cli_evaluate(argv: list[str]) -> int:
                 raise UserError(f"--policy {_cli_path(path)}: a policy of {meta.get('method')!r}, not of --method "
                                 f"{a.method} (its JSON's 'method')")
             pols.append((int(meta.get("seed", i)), path))
-    if res is None and a.scenario:
-        res = evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols, rho=rho_cfg,
-                                trace_episodes=a.trace, progress=not a.no_progress, command=cmd,
-                                rho_on_trained=a.rho_on_trained)
     if res is None:
-        res = evaluate(a.method, a.episodes, a.seed, pols, rho=rho_cfg, trace_episodes=a.trace,
-                       progress=not a.no_progress, command=cmd, rho_on_trained=a.rho_on_trained, variant=a.env,
-                       basic_model=a.basic_model, trace_each=a.trace_each)
+        if a.scenario:
+            res = evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols,
+                                    SetupChanges(rho=rho_cfg, rho_on_trained=a.rho_on_trained), a.trace,
+                                    progress=not a.no_progress)
+        else:
+            changes = SetupChanges(variant=a.env, rho=rho_cfg, rho_on_trained=a.rho_on_trained,
+                                   basic_model=a.basic_model)
+            res = evaluate(a.method, a.episodes, a.seed, pols, changes, Traces(a.trace, a.trace_each),
+                           progress=not a.no_progress)
+        res["provenance"] = manifest.provenance(cmd, a.seed)  # the command line that ran it
     out = Path(a.json)
     manifest.dump_json(res, out)
     manifest.record_if_shipped(out, cmd)  # a bad MANIFEST raises

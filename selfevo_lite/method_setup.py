@@ -10,6 +10,7 @@ drives with is the RHO it records.
 | name | returns |
 |---|---|
 | :class:`MethodSetup` | method, env config, wrapper config, RHO, basic model, policy path |
+| :class:`SetupChanges` | what a command changes in every policy's setup (env, wrapper, variant, RHO, basic model, scenario) |
 | :meth:`MethodSetup.of_policy` | the setup of a policy of a method (its JSON and trained RHO) with a command's changes |
 | :meth:`MethodSetup.book` | the book's setup of a method without a policy file (rule, bc_rho), in an env variant |
 | :meth:`MethodSetup.of_train_config` | the setup a training run of a :class:`~selfevo_lite.train_config.TrainConfig` drives with |
@@ -54,6 +55,31 @@ def scoring_env_config(policy_env: dict) -> dict:
     return {**policy_env, "reward": {}}
 
 
+@dataclass(frozen=True)
+class SetupChanges:
+    """What a command changes in the setup of every policy it drives (:meth:`MethodSetup.of_policy`;
+    ``evaluate``'s options). Nothing given: each policy as it was trained.
+
+    | field | what |
+    |---|---|
+    | env | an env config instead of each policy's own (scored with the paper's reward either way) |
+    | wrapper | a :class:`~selfevo_lite.mixing.WrapperConfig` override dict instead of each policy's own |
+    | variant | the keys of this env variant (:data:`~selfevo_lite.env_config.ENV_VARIANTS`) on top |
+    | rho | :class:`~selfevo_lite.rho.RHOConfig` changes: on the defaults, or with ``rho_on_trained`` on each policy's own RHO |
+    | rho_on_trained | see ``rho`` |
+    | basic_model | the checkpoint bc_rho and proposed drive with, instead of a policy's own (by its sha256) or the book's |
+    | scenario | run every episode on this chapter-7 scenario (a key of :data:`~selfevo_lite.scenarios.SCENARIOS` or a function seed → config) |
+    """
+
+    env: dict | None = None
+    wrapper: dict | None = None
+    variant: str | None = None
+    rho: dict | None = None
+    rho_on_trained: bool = False
+    basic_model: str | Path | None = None
+    scenario: Any = None
+
+
 @dataclass(frozen=True, eq=False)
 class MethodSetup:
     """How one method is driven.
@@ -77,29 +103,29 @@ class MethodSetup:
     policy: Path | None = None
 
     @classmethod
-    def of_policy(cls, method: str, meta: dict, trained: RHOConfig | None, *, policy: Path | None = None,
-                  env: dict | None = None, wrapper: dict | None = None, variant: str | None = None,
-                  rho_changes: dict | None = None, rho_on_trained: bool = False, basic_model: Any = None,
-                  resolve_basic_model: bool = True) -> "MethodSetup":
+    def of_policy(cls, method: str, meta: dict, trained: RHOConfig | None, changes: SetupChanges | None = None, *,
+                  policy: Path | None = None, resolve_basic_model: bool = True) -> "MethodSetup":
         """The setup of a policy of ``method`` whose JSON is ``meta`` and that was trained with the RHO
-        ``trained`` (``{}`` and None for methods without a policy file): its own env config scored with the
-        paper's reward (:func:`scoring_env_config`) unless ``env`` is given, with the keys of env ``variant``
-        on top; its own wrapper config unless ``wrapper`` is given; the RHO of :func:`run_rho`; the basic
-        model of :func:`~selfevo_lite.train_config.method_basic_model` (``basic_model``: a checkpoint
-        instead), left unresolved with ``resolve_basic_model=False`` (for an env that exists already)."""
-        e_cfg = env if env is not None else scoring_env_config(meta.get("env", book_env_config()))
-        if variant is not None:
-            e_cfg = {**e_cfg, **env_variant(variant)}
-        bm = method_basic_model(method, meta, basic_model) if resolve_basic_model else None
-        return cls(method, e_cfg, wrapper if wrapper is not None else meta.get("wrapper", {}),
-                   run_rho(method, trained, rho_changes, rho_on_trained), bm, policy)
+        ``trained`` (``{}`` and None for methods without a policy file), with ``changes``: its own env config
+        scored with the paper's reward (:func:`scoring_env_config`) unless ``changes.env`` is given, with the
+        keys of ``changes.variant`` on top; its own wrapper config unless ``changes.wrapper`` is given; the
+        RHO of :func:`run_rho`; the basic model of :func:`~selfevo_lite.train_config.method_basic_model`
+        (``changes.basic_model``: a checkpoint instead), left unresolved with ``resolve_basic_model=False``
+        (for an env that exists already)."""
+        c = changes or SetupChanges()
+        e_cfg = c.env if c.env is not None else scoring_env_config(meta.get("env", book_env_config()))
+        if c.variant is not None:
+            e_cfg = {**e_cfg, **env_variant(c.variant)}
+        bm = method_basic_model(method, meta, c.basic_model) if resolve_basic_model else None
+        return cls(method, e_cfg, c.wrapper if c.wrapper is not None else meta.get("wrapper", {}),
+                   run_rho(method, trained, c.rho, c.rho_on_trained), bm, policy)
 
     @classmethod
     def book(cls, method: str, variant: str | None = None) -> "MethodSetup":
         """The book's setup of a method without a policy file (rule, bc_rho; the learned methods' setups
         come with their policies, :meth:`of_policy`): the book's env (``variant``'s keys on top), the
         method's RHO and basic model."""
-        return cls.of_policy(agents.check_method(method), {}, None, variant=variant)
+        return cls.of_policy(agents.check_method(method), {}, None, SetupChanges(variant=variant))
 
     @classmethod
     def of_train_config(cls, cfg: TrainConfig) -> "MethodSetup":

@@ -24,6 +24,7 @@ from selfevo_lite.evaluation import (evaluate, evaluate_scenario, evaluation_of_
                                      shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.evaluation_cli import cli_evaluate  # noqa: E402
 from selfevo_lite.kinematics import DT_S  # noqa: E402
+from selfevo_lite.method_setup import SetupChanges  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
 from selfevo_lite.stats import METRIC_FIELDS, summarise, summarise_metrics  # noqa: E402
 from selfevo_lite.train_config import book_basic_model, book_env_config, load_train_config  # noqa: E402
@@ -35,7 +36,7 @@ def test_evaluate_json_schema(tmp_path):
     Trainer(cfg, 0, tmp_path / "run", tmp_path / "ckpt", fake_factory, progress=False).run()
     env = fake_factory(cfg)
     res = evaluate("proposed", 2, seed=1000, policies=[(0, tmp_path / "run" / "policy.pt")], env=env,
-                     progress=False, trace_episodes=1)
+                     progress=False, traces=1)
     for key in ("method", "episodes", "seed", "cumulative_reward", "avg_speed", "collision_rate", "success_rate",
                 "rho_fallback_rate", "lambda_mean", "eta_mean"):
         assert key in res, key
@@ -108,7 +109,7 @@ def test_tiny_end_to_end_train_evaluate_figures(tmp_path, monkeypatch):
         if m == "rl_rho":
             env = fake_factory(load_train_config("rl_rho", env=ENV))
         pols = [(0, runs_root / m / "0" / "policy.pt")] if m in agents.LEARNED else None
-        results[m] = evaluate(m, 2, seed=1000, policies=pols, env=env, progress=False, trace_episodes=1)
+        results[m] = evaluate(m, 2, seed=1000, policies=pols, env=env, progress=False, traces=1)
         (res_dir).mkdir(exist_ok=True)
         (res_dir / f"eval_{m}.json").write_text(json.dumps(results[m]))
     runs = plots.load_runs(runs_root)
@@ -149,11 +150,12 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
                                       ({"static_detour": False}, True,
                                        RHOConfig(margin_lat_m=0.5, static_detour=False))):
         with pytest.raises(Stop):
-            evaluate("proposed", 1, policies=[(0, pol)], rho=rho_arg, rho_on_trained=on_trained, progress=False)
+            evaluate("proposed", 1, policies=[(0, pol)], changes=SetupChanges(rho=rho_arg, rho_on_trained=on_trained),
+                     progress=False)
         assert seen[-1] == (want, None)
         with pytest.raises(Stop):
-            evaluate_scenario("proposed", "real_vehicle_test", 1, policies=[(0, pol)], rho=rho_arg,
-                              rho_on_trained=on_trained, progress=False)
+            evaluate_scenario("proposed", "real_vehicle_test", 1, policies=[(0, pol)],
+                              changes=SetupChanges(rho=rho_arg, rho_on_trained=on_trained), progress=False)
         assert seen[-1] == (want, "real_vehicle_test")
     with pytest.raises(UserError, match="--rho-on-trained needs --rho"):
         cli_evaluate(["--method", "proposed", "--json", str(tmp_path / "x.json"), "--rho-on-trained"])
@@ -178,7 +180,7 @@ def test_a_policy_trained_with_another_reward_is_scored_with_the_papers(tmp_path
     agents.ExportedPolicy(259, 2, (8,)).save(pol, extra={"method": "rl", "env": trained_env, "wrapper": {}})
     for variant in (None, "calibrated"):
         with pytest.raises(Stop):
-            evaluate("rl", 1, policies=[(0, pol)], progress=False, variant=variant)
+            evaluate("rl", 1, policies=[(0, pol)], changes=SetupChanges(variant=variant), progress=False)
         assert seen[-1]["reward"] == {} and seen[-1]["direct_steer_max_rad"] == 0.1
         assert (seen[-1].get("pedestrian_close_share", 0) > 0) == (variant == "calibrated")
     assert agents.ExportedPolicy.load(pol).meta["env"]["reward"] == {"c_c": -2000.0}
@@ -207,9 +209,10 @@ def test_a_policy_drives_with_the_basic_model_it_was_trained_with(tmp_path, monk
         evaluate("proposed", 1, policies=[(0, pol)], progress=False)
     assert seen == [sha]
     with pytest.raises(UserError, match="trained with the basic model of sha256"):
-        evaluate("proposed", 1, policies=[(0, pol)], progress=False, basic_model=paths.MODELS / "basic_model.pt")
+        evaluate("proposed", 1, policies=[(0, pol)], changes=SetupChanges(basic_model=paths.MODELS / "basic_model.pt"),
+                 progress=False)
     with pytest.raises(Stop):
-        evaluate("bc_rho", 1, progress=False, basic_model=mlp)
+        evaluate("bc_rho", 1, changes=SetupChanges(basic_model=mlp), progress=False)
     assert seen[-1] == sha
     with pytest.raises(Stop):
         evaluate("bc_rho", 1, progress=False)

@@ -11,7 +11,7 @@ from selfevo_lite import agents, paths
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import UserError
 from selfevo_lite.env_config import env_variant
-from selfevo_lite.method_setup import MethodSetup, run_rho, scoring_env_config
+from selfevo_lite.method_setup import MethodSetup, SetupChanges, run_rho, scoring_env_config
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import book_basic_model, book_env_config, book_rho, load_train_config, quick_overrides
 from selfevo_lite.training import Trainer
@@ -38,15 +38,16 @@ def test_a_shipped_policy_drives_with_its_own_rho_env_and_basic_model_scored_wit
 
 def test_rho_changes_go_on_the_defaults_or_on_the_trained_rho():
     meta, trained = _shipped()
-    on_defaults = MethodSetup.of_policy("proposed", meta, trained, rho_changes={"static_detour": False},
+    on_defaults = MethodSetup.of_policy("proposed", meta, trained, SetupChanges(rho={"static_detour": False}),
                                         resolve_basic_model=False)
-    on_trained = MethodSetup.of_policy("proposed", meta, trained, rho_changes={"static_detour": False},
-                                       rho_on_trained=True, resolve_basic_model=False)
+    on_trained = MethodSetup.of_policy("proposed", meta, trained,
+                                       SetupChanges(rho={"static_detour": False}, rho_on_trained=True),
+                                       resolve_basic_model=False)
     assert on_defaults.rho == replace(RHOConfig(), static_detour=False)
     assert on_trained.rho == replace(trained, static_detour=False)
     assert on_defaults.basic_model is None  # left unresolved, as for an env that exists already
     with pytest.raises(UserError):
-        MethodSetup.of_policy("proposed", meta, trained, rho_changes={"no_such_field": 1})
+        MethodSetup.of_policy("proposed", meta, trained, SetupChanges(rho={"no_such_field": 1}))
 
 
 def test_methods_without_an_rho_have_none_and_a_variant_lays_its_keys_on_top():

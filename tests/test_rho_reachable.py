@@ -14,6 +14,7 @@ from selfevo_lite import paths, rho
 from selfevo_lite.ablation import parse_rho_overrides
 from selfevo_lite.env import EnvConfig, MixedTrafficEnv, env_variant
 from selfevo_lite.evaluation import evaluate
+from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene
 
@@ -281,5 +282,6 @@ def test_the_table_episodes_the_old_brake_lost_arrive_with_the_safety_layer(trai
     rec = next(r for r in shipped if (r["train_seed"], r["seed"]) == (train_seed, seed))
     assert rec["crashed"]  # the table's collision
     pol = [(train_seed, paths.RUNS / "proposed" / str(train_seed) / "policy.pt")]
-    got = evaluate("proposed", 1, seed=seed, policies=pol, rho={}, progress=False)["episode_records"][0]
+    got = evaluate("proposed", 1, seed=seed, policies=pol, changes=SetupChanges(rho={}),
+                   progress=False)["episode_records"][0]
     assert not got["crashed"] and got["arrived"], got

@@ -41,6 +41,7 @@ from selfevo_lite.env import EnvConfig
 from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
 from selfevo_lite.mechanism import braking_speed_mps, split_at_speed
+from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.reward import discounted_return_estimate
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
@@ -227,7 +228,8 @@ if crashes:
     print("\n".join(rows[-6:]))
     # the same episode and policy, its own RHO with the yield rule of chapter 5 (5.5d) added
     again = evaluate("proposed", 1, seed=ep["seed"], policies=[(ep["train_seed"], pol)],
-                       rho={"pedestrian_lookahead": "yield"}, rho_on_trained=True, progress=False)["episode_records"][0]
+                     changes=SetupChanges(rho={"pedestrian_lookahead": "yield"}, rho_on_trained=True),
+                     progress=False)["episode_records"][0]
     print(f"the same episode with pedestrian_lookahead='yield': crashed={again['crashed']}, "
           f"arrived={again['arrived']}, average speed {again['avg_speed']:.1f} m/s")
 
