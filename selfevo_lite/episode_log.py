@@ -383,6 +383,24 @@ def _policy_meta(policy: Any) -> dict:
     return {}
 
 
+def _decision_row(k: int, t: float, reward: float, dec: Decision | None) -> dict:
+    """One decision of an episode log: its first frame ``k`` and time ``t`` (s), its reward, and for the
+    wrapped methods the wrapper's :class:`~selfevo_lite.mixing.Decision` (λ, η, n, ã, a, a_mix, the RHO)."""
+    row = {"k": k, "t": t, "reward": reward}
+    if dec is not None:
+        row.update(lam=dec.lam, eta=dec.eta, n=dec.n, d_closest=dec.d_closest, context=dec.context,
+                   rho_status=dec.rho_status, rho_fallback=dec.rho_fallback)
+        for key in ("a_tilde", "a", "a_mix"):
+            row[key] = [float(x) for x in np.asarray(getattr(dec, key)).reshape(-1)]
+    return row
+
+
+def _plans_at_frames(recorded: list[dict], frames: list[dict]) -> list[dict]:
+    """The recorded RHO plans, each with the index ``k`` of the frame it was solved at."""
+    t_to_k = {round(f["t"], 6): i for i, f in enumerate(frames)}
+    return [{**p, "k": int(t_to_k.get(round(p["t"], 6), 0))} for p in recorded]
+
+
 def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None, env_config: dict | None = None,
                    wrapper: dict | None = None, rho: RHOConfig | None = None, basic_model: Any = None,
                    planner: Any = None, max_decisions: int | None = None, command: str = "") -> EpisodeLog:
@@ -431,23 +449,10 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
         obs, r, term, trunc, info = env.step(action)
         n += 1
         ret += float(r)
-        row = {"k": k_before, "t": float(base.frames[k_before]["t"]), "reward": float(r)}
-        dec: Decision | None = info.get(DECISION_KEY)
-        if dec is not None:
-            row.update(lam=dec.lam, eta=dec.eta, n=dec.n, d_closest=dec.d_closest, context=dec.context,
-                       rho_status=dec.rho_status, rho_fallback=dec.rho_fallback)
-            for key in ("a_tilde", "a", "a_mix"):
-                row[key] = [float(x) for x in np.asarray(getattr(dec, key)).reshape(-1)]
-        decisions.append(row)
+        decisions.append(_decision_row(k_before, float(base.frames[k_before]["t"]), float(r), info.get(DECISION_KEY)))
         if term or trunc or (max_decisions is not None and n >= max_decisions):
             break
-    plans = []
-    if rec is not None:
-        t_to_k = {round(f["t"], 6): i for i, f in enumerate(base.frames)}
-        for p in rec.plans:
-            p = dict(p)
-            p["k"] = int(t_to_k.get(round(p["t"], 6), 0))
-            plans.append(p)
+    plans = _plans_at_frames(rec.plans, base.frames) if rec is not None else []
     e = [f["ego"]["speed"] for f in base.frames]
     cfg = base.env_cfg
     road = {"lanes_count": cfg.lanes_count, "lane_width": cfg.lane_width_m, "road_length": cfg.road_length_m,

@@ -257,6 +257,37 @@ class Traces:
     each: bool = False
 
 
+def _jobs(method: str, policies: list[tuple[int, Path]] | None) -> list[tuple[int | None, Path | None]]:
+    """(training seed, policy path) of each policy an evaluation of ``method`` drives: ``policies``, else
+    every shipped run; ``[(None, None)]`` for a method without a policy."""
+    if method not in agents.LEARNED:
+        return [(None, None)]
+    policies = policies if policies is not None else shipped_policies(method)
+    if not policies:
+        raise UserError(f"evaluate: no policy for {method!r}: none shipped under {paths.RUNS / method} "
+                        "and none given with --policy")
+    return [(s, Path(p)) for s, p in policies]
+
+
+def _seed_summary(method: str, eps: list[dict], train_seed: int | None, pol_path: Path | None, meta: dict,
+                  run_rho: Any, bm_sha: str | None) -> dict:
+    """The ``per_seed`` entry of one policy's episodes: their summary, the policy (path, sha256, decisions),
+    the reward it was trained with where it differs, the full RHOConfig its episodes ran with, the basic
+    model's sha256."""
+    s = summarise(method, eps)
+    s.update(train_seed=train_seed, policy=str(pol_path.relative_to(paths.ROOT)) if pol_path and
+             pol_path.resolve().is_relative_to(paths.ROOT) else (str(pol_path) if pol_path else None),
+             policy_sha256=manifest.sha256_of(pol_path) if pol_path else None,
+             policy_steps=meta.get("num_timesteps"))
+    if (meta.get("env") or {}).get("reward"):  # trained with other coefficients, scored with the paper's
+        s["trained_reward"] = dict(meta["env"]["reward"])
+    if method in agents.WRAPPED:  # the full RHOConfig this seed's episodes ran with
+        s["rho"] = agents.rho_record(run_rho)
+    if bm_sha:
+        s["basic_model_sha256"] = bm_sha
+    return s
+
+
 def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[int, Path]] | None = None,
              changes: SetupChanges | None = None, traces: int | Traces = 0, env: gym.Env | None = None,
              progress: bool = True) -> dict:
@@ -285,14 +316,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     if not (0 <= seed and seed + episodes <= EVAL_SEED_LIMIT):
         raise UserError(f"evaluate: seed = {seed}: evaluation seeds must lie in [0, {EVAL_SEED_LIMIT}) "
                         "(training episodes use the seeds above)")
-    if method in agents.LEARNED:
-        policies = policies if policies is not None else shipped_policies(method)
-        if not policies:
-            raise UserError(f"evaluate: no policy for {method!r}: none shipped under {paths.RUNS / method} "
-                            "and none given with --policy")
-        jobs = [(s, Path(p)) for s, p in policies]
-    else:
-        jobs = [(None, None)]
+    jobs = _jobs(method, policies)
     per_seed, records, traced = [], [], []
     t0 = time.perf_counter()
     bar = tqdm(total=episodes * len(jobs), desc=f"evaluate {method}", unit="ep", file=sys.stderr) if progress else None
@@ -324,18 +348,7 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
             eps.append(ep)
             if bar is not None:
                 bar.update(1)
-        s = summarise(method, eps)
-        s.update(train_seed=train_seed, policy=str(pol_path.relative_to(paths.ROOT)) if pol_path and
-                 pol_path.resolve().is_relative_to(paths.ROOT) else (str(pol_path) if pol_path else None),
-                 policy_sha256=manifest.sha256_of(pol_path) if pol_path else None,
-                 policy_steps=meta.get("num_timesteps"))
-        if (meta.get("env") or {}).get("reward"):  # trained with other coefficients, scored with the paper's
-            s["trained_reward"] = dict(meta["env"]["reward"])
-        if method in agents.WRAPPED:  # the full RHOConfig this seed's episodes ran with
-            s["rho"] = agents.rho_record(run_rho)
-        if bm_sha:
-            s["basic_model_sha256"] = bm_sha
-        per_seed.append(s)
+        per_seed.append(_seed_summary(method, eps, train_seed, pol_path, meta, run_rho, bm_sha))
         records += eps
     if bar is not None:
         bar.close()

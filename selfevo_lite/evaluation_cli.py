@@ -37,6 +37,20 @@ def _cli_path(p: str | Path) -> str:
         return str(p)
 
 
+def _policies_of(method: str, given: list[str]) -> list[tuple[int, Path]]:
+    """(training seed, path) of each ``--policy`` path, the seed its JSON records (else its place); a policy
+    of another method is a :class:`UserError`."""
+    pols = []
+    for i, path in enumerate(given):
+        path = Path(path).resolve()
+        meta = agents.ExportedPolicy.load(path).meta
+        if meta.get("method") != method:
+            raise UserError(f"--policy {_cli_path(path)}: a policy of {meta.get('method')!r}, not of --method "
+                            f"{method} (its JSON's 'method')")
+        pols.append((int(meta.get("seed", i)), path))
+    return pols
+
+
 def cli_evaluate(argv: list[str]) -> int:
     """Evaluate one method over N episodes per training seed; writes the table's JSON."""
     p = ArgumentParser(prog="python -m selfevo_lite evaluate", description=cli_evaluate.__doc__)
@@ -93,14 +107,7 @@ def cli_evaluate(argv: list[str]) -> int:
     if a.policy:
         if a.method not in agents.LEARNED:
             p.error(f"--policy: {a.method} has no trained policy; --policy is for {', '.join(agents.LEARNED)}")
-        pols = []
-        for i, path in enumerate(a.policy):
-            path = Path(path).resolve()
-            meta = agents.ExportedPolicy.load(path).meta
-            if meta.get("method") != a.method:
-                raise UserError(f"--policy {_cli_path(path)}: a policy of {meta.get('method')!r}, not of --method "
-                                f"{a.method} (its JSON's 'method')")
-            pols.append((int(meta.get("seed", i)), path))
+        pols = _policies_of(a.method, a.policy)
     if res is None:
         if a.scenario:
             res = evaluate_scenario(a.method, a.scenario, a.episodes, a.seed, pols,
