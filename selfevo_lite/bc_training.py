@@ -120,14 +120,7 @@ def train_bc(log: demos.DemoLog, model_cfg: BasicModelConfig | dict | None = Non
     cfg = cfg if isinstance(cfg, BCTrainConfig) else from_dict(BCTrainConfig, cfg or {})
     mcfg = model_cfg if isinstance(model_cfg, BasicModelConfig) else from_dict(BasicModelConfig, model_cfg or {})
     torch.set_num_threads(cfg.threads)
-    obs, lab, ep = demos.labels_for(log, cfg.horizon_s)
-    if len(obs) == 0:
-        raise ValueError(f"train_bc: no labelled records (episodes shorter than T_c = {cfg.horizon_s} s?)")
-    tr_ids, va_ids = split_episodes(ep, cfg.val_fraction, cfg.seed)
-    if cfg.max_train_episodes:
-        tr_ids = tr_ids[:cfg.max_train_episodes]
-    tr, va = np.isin(ep, tr_ids), np.isin(ep, va_ids)
-    x_tr, y_tr, x_va, y_va = obs[tr], lab[tr], obs[va], lab[va]
+    (x_tr, y_tr, x_va, y_va), (tr_ids, va_ids) = _split(log, cfg)
 
     torch.manual_seed(cfg.seed)
     model = build_model(mcfg)
@@ -183,15 +176,35 @@ def train_bc(log: demos.DemoLog, model_cfg: BasicModelConfig | dict | None = Non
     if best[1] is not None:
         model.load_state_dict(best[1])
     model.eval()
-    m_va, m_tr = mae(model, x_va, y_va), mae(model, x_tr, y_tr)
-    metrics = {"val_mae_v_mps": float(m_va[0]), "val_mae_d_m": float(m_va[1]),
-               "train_mae_v_mps": float(m_tr[0]), "train_mae_d_m": float(m_tr[1]),
-               "best_step": int(best[2]), "steps_run": int(step), "n_params": model.n_params(),
-               "n_train_records": int(len(x_tr)), "n_val_records": int(len(x_va)),
-               "baseline_val_mae_v_mps": float(np.abs(y_va[:, 0] - y_tr[:, 0].mean()).mean()),
-               "baseline_val_mae_d_m": float(np.abs(y_va[:, 1] - y_tr[:, 1].mean()).mean())}
+    metrics = _final_metrics(model, x_tr, y_tr, x_va, y_va, best_step=int(best[2]), steps_run=int(step))
     return TrainResult(model, hist, metrics, {"train": [int(i) for i in tr_ids], "val": [int(i) for i in va_ids]},
                        train_time)
+
+
+def _split(log: demos.DemoLog, cfg: BCTrainConfig) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarray]]:
+    """``(x_tr, y_tr, x_va, y_va), (train episode ids, validation episode ids)``: the log's labelled records
+    split by episode (:func:`split_episodes`), the training episodes capped at ``max_train_episodes``."""
+    obs, lab, ep = demos.labels_for(log, cfg.horizon_s)
+    if len(obs) == 0:
+        raise ValueError(f"train_bc: no labelled records (episodes shorter than T_c = {cfg.horizon_s} s?)")
+    tr_ids, va_ids = split_episodes(ep, cfg.val_fraction, cfg.seed)
+    if cfg.max_train_episodes:
+        tr_ids = tr_ids[:cfg.max_train_episodes]
+    tr, va = np.isin(ep, tr_ids), np.isin(ep, va_ids)
+    return (obs[tr], lab[tr], obs[va], lab[va]), (tr_ids, va_ids)
+
+
+def _final_metrics(model: Any, x_tr: np.ndarray, y_tr: np.ndarray, x_va: np.ndarray, y_va: np.ndarray, *,
+                   best_step: int, steps_run: int) -> dict:
+    """The trained model's MAE (m/s, m) on validation and training records, beside the constant
+    predictor's (the training mean) and the run's sizes."""
+    m_va, m_tr = mae(model, x_va, y_va), mae(model, x_tr, y_tr)
+    return {"val_mae_v_mps": float(m_va[0]), "val_mae_d_m": float(m_va[1]),
+            "train_mae_v_mps": float(m_tr[0]), "train_mae_d_m": float(m_tr[1]),
+            "best_step": best_step, "steps_run": steps_run, "n_params": model.n_params(),
+            "n_train_records": int(len(x_tr)), "n_val_records": int(len(x_va)),
+            "baseline_val_mae_v_mps": float(np.abs(y_va[:, 0] - y_tr[:, 0].mean()).mean()),
+            "baseline_val_mae_d_m": float(np.abs(y_va[:, 1] - y_tr[:, 1].mean()).mean())}
 
 
 def _norm_mse(model: _Normalised, x: np.ndarray, y: np.ndarray) -> float:

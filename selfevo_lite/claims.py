@@ -309,6 +309,48 @@ def _row(number, statement, section, test, a: Sample, b: Sample | None, result, 
     return Claim(number, statement, section, test, size, result, verdict, reason)
 
 
+def _curve_claims(runs: dict, S: dict[str, Sample]) -> list[Claim]:
+    """Claims 6 and 7 (Fig. 6), on the learning curves ``runs``: both untestable here, with the numbers."""
+    claims: list[Claim] = []
+    first = {m: _curve_point(runs, m, 0) for m in ("proposed", "rl_rho") if runs.get(m)}
+    last = {m: _curve_point(runs, m, -1) for m in ("proposed", "rl_rho") if runs.get(m)}
+    if len(first) == 2 and "proposed" in S:
+        steps = max(int(rec["curve"][-1]["step"]) for rec in runs["proposed"].values() if rec["curve"])
+        claims.append(Claim("6", "after 800k training steps the average return of the proposed algorithm steadily "
+                            "increases, surpassing all baseline algorithms", "VI.A, Fig. 6",
+                            "—", f"{len(runs['proposed'])} seeds × {steps:,} decisions",
+                            f"periodic-evaluation return, first → last: proposed {first['proposed']:.1f} → "
+                            f"{last['proposed']:.1f}, RL+RHO {first['rl_rho']:.1f} → {last['rl_rho']:.1f}",
+                            UNTESTABLE, "the runs are 200k decisions, a quarter of the paper's, and the RHO "
+                            "methods' return starts at an arrival's ≈ 642, the most an episode scores, so it has no "
+                            "room to increase"))
+        claims.append(Claim("7", "the proposed method avoids the early-stage low performance seen in RL+RHO",
+                            "VI.A, Fig. 6", "—", f"{len(runs['rl_rho'])} seeds × 5 episodes per evaluation",
+                            f"first periodic evaluation: RL+RHO {first['rl_rho']:.1f}, proposed "
+                            f"{first['proposed']:.1f}", UNTESTABLE,
+                            "the premise does not reproduce: the RHO makes even RL+RHO's random initial actor "
+                            "arrive, so there is no low phase to avoid"))
+    return claims
+
+
+def _evolution_claim(step0: dict, bc_first: dict) -> Claim:
+    """Claim 8: the proposed actor before any gradient step (``step0``) drives as BC+RHO (``bc_first``, the
+    same episodes) does: a test of equivalence (TOST) of the speed and no collision on either side."""
+    a = Sample.from_evaluation(step0, "eval_calibrated_proposed_step0.json")
+    b = Sample.from_evaluation(bc_first, SAMPLE_FILES["bc_rho"] + f" (first {a.episodes})")
+    w = welch(a.pooled("speed"), b.pooled("speed"))
+    q = w.diff, _ci90(a.pooled("speed"), b.pooled("speed"))
+    inside = -EQUIVALENCE_MARGIN_MPS < q[1][0] and q[1][1] < EQUIVALENCE_MARGIN_MPS
+    same = a.k == b.k == 0
+    return _row("8", "achieving evolution from the basic model (the method starts from it)", "VI.A",
+                f"equivalence (TOST): the 90 % interval of the speed difference within ±"
+                f"{EQUIVALENCE_MARGIN_MPS} m/s, and no collision on either side", a, b,
+                f"speed {w.diff:+.2f} m/s [90 %: {q[1][0]:+.2f}, {q[1][1]:+.2f}]; collisions {a.k}/{a.n} vs "
+                f"{b.k}/{b.n}", HOLDS if (inside and same) else NOT_SEPARABLE,
+                "before its first gradient step the proposed actor drives as BC+RHO does" if inside and same
+                else "the interval leaves the margin, or a side collides")
+
+
 def reproduction_claims(samples: dict[str, Sample], runs: dict | None = None, step0: dict | None = None,
                         bc_first: dict | None = None, eta: dict | None = None,
                         adversarial: Sample | None = None) -> list[Claim]:
@@ -351,38 +393,9 @@ def reproduction_claims(samples: dict[str, Sample], runs: dict | None = None, st
                             f"than {LABELS[other]}", "VI.A, Table I (10 % against 3.3 %, 6.6 %)", col, S["rl"],
                             S[other], r, v, why))
     if runs:
-        first = {m: _curve_point(runs, m, 0) for m in ("proposed", "rl_rho") if runs.get(m)}
-        last = {m: _curve_point(runs, m, -1) for m in ("proposed", "rl_rho") if runs.get(m)}
-        if len(first) == 2 and "proposed" in S:
-            steps = max(int(rec["curve"][-1]["step"]) for rec in runs["proposed"].values() if rec["curve"])
-            out.append(Claim("6", "after 800k training steps the average return of the proposed algorithm steadily "
-                             "increases, surpassing all baseline algorithms", "VI.A, Fig. 6",
-                             "—", f"{len(runs['proposed'])} seeds × {steps:,} decisions",
-                             f"periodic-evaluation return, first → last: proposed {first['proposed']:.1f} → "
-                             f"{last['proposed']:.1f}, RL+RHO {first['rl_rho']:.1f} → {last['rl_rho']:.1f}",
-                             UNTESTABLE, "the runs are 200k decisions, a quarter of the paper's, and the RHO "
-                             "methods' return starts at an arrival's ≈ 642, the most an episode scores, so it has no "
-                             "room to increase"))
-            out.append(Claim("7", "the proposed method avoids the early-stage low performance seen in RL+RHO",
-                             "VI.A, Fig. 6", "—", f"{len(runs['rl_rho'])} seeds × 5 episodes per evaluation",
-                             f"first periodic evaluation: RL+RHO {first['rl_rho']:.1f}, proposed "
-                             f"{first['proposed']:.1f}", UNTESTABLE,
-                             "the premise does not reproduce: the RHO makes even RL+RHO's random initial actor "
-                             "arrive, so there is no low phase to avoid"))
+        out += _curve_claims(runs, S)
     if step0 is not None and bc_first is not None:
-        a = Sample.from_evaluation(step0, "eval_calibrated_proposed_step0.json")
-        b = Sample.from_evaluation(bc_first, SAMPLE_FILES["bc_rho"] + f" (first {a.episodes})")
-        w = welch(a.pooled("speed"), b.pooled("speed"))
-        q = w.diff, _ci90(a.pooled("speed"), b.pooled("speed"))
-        inside = -EQUIVALENCE_MARGIN_MPS < q[1][0] and q[1][1] < EQUIVALENCE_MARGIN_MPS
-        same = a.k == b.k == 0
-        out.append(_row("8", "achieving evolution from the basic model (the method starts from it)", "VI.A",
-                        f"equivalence (TOST): the 90 % interval of the speed difference within ±"
-                        f"{EQUIVALENCE_MARGIN_MPS} m/s, and no collision on either side", a, b,
-                        f"speed {w.diff:+.2f} m/s [90 %: {q[1][0]:+.2f}, {q[1][1]:+.2f}]; collisions {a.k}/{a.n} vs "
-                        f"{b.k}/{b.n}", HOLDS if (inside and same) else NOT_SEPARABLE,
-                        "before its first gradient step the proposed actor drives as BC+RHO does" if inside and same
-                        else "the interval leaves the margin, or a side collides"))
+        out.append(_evolution_claim(step0, bc_first))
     if "proposed" in S and all(v is not None for v in S["proposed"].lambda_pedestrian):
         lam = list(S["proposed"].lambda_pedestrian)
         w = welch(lam, [0.5])

@@ -342,10 +342,8 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
         for i in range(episodes):
             ep = run_episode(ev, agent, seed + i, trace=len(traced) - traced_before < traces.episodes)
             if "trace" in ep:
-                traced.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace"),
-                               "sim": ep.pop("sim")})
-            ep["train_seed"] = train_seed
-            eps.append(ep)
+                traced.append({"train_seed": train_seed, "seed": seed + i, "rows": ep.pop("trace"), "sim": ep.pop("sim")})
+            eps.append({**ep, "train_seed": train_seed})
             if bar is not None:
                 bar.update(1)
         per_seed.append(_seed_summary(method, eps, train_seed, pol_path, meta, run_rho, bm_sha))
@@ -366,6 +364,11 @@ def evaluate(method: str, episodes: int, seed: int = 1000, policies: list[tuple[
     })
     if variant is not None:
         out["env_variant"] = variant
+    return _with_shared_basic_model(out, per_seed)
+
+
+def _with_shared_basic_model(out: dict, per_seed: list[dict]) -> dict:
+    """``out`` with ``basic_model_sha256`` at the top where every policy drove the same basic model."""
     shas = {p["basic_model_sha256"] for p in per_seed if p.get("basic_model_sha256")}
     if len(shas) == 1:
         out["basic_model_sha256"] = shas.pop()

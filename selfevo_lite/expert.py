@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -207,25 +208,46 @@ def generate_expert_demos(n_episodes: int = 40, seed: int = 0, env_config: dict 
 
 
 # ------------------------------------------------------------------------------------- data card
+#: the data card's last section: the file format and the labels (``horizon_s``: T_c)
+_FORMAT_SECTION = """## Format
+A compressed `.npz`, loaded with `selfevo_lite.demos.load_demos(path)` (no pickle):
+
+| array | shape | dtype | unit / meaning |
+|---|---|---|---|
+| `obs` | (N, 259) | float32 | the normalised state s = [S_ego 9 \\| S_navi 10 \\| S_lidar 240] before the step |
+| `x`, `y` | (N,) | float32 | ego centre, road frame, m (y to the right; l_min = −2 m, l_max = 10 m) |
+| `speed` | (N,) | float32 | ego speed, m/s |
+| `heading` | (N,) | float32 | ego heading, rad |
+| `t` | (N,) | float32 | time since the episode start, s (0.1 s steps) |
+| `episode` | (N,) | int32 | episode id 0…E−1 (contiguous) |
+| `action` | (N, 2) | float32 | command [accel, steer] ∈ [−1, 1] sent with `env.step` |
+| `ped_gap_m` | (N,) | float32 | analysis only (privileged): gap to the nearest pedestrian on the road ahead, m (999 = none) |
+| `meta_json` | () | str | JSON: command, seed, env config, expert ranges, per-episode outcome and parameters, discards |
+
+**Labels** (`selfevo_lite.demos.make_labels`): the record at time t gets ã = [v_f, d_f] = the ego's speed
+(m/s) and road-frame y (m) at t + T_c, T_c = N_p·T = 20 × 0.1 s = {horizon_s:g} s (the chapter-5 horizon, so the basic
+model predicts the optimiser's terminal target); records whose window runs past the episode end are dropped.
+"""
+
+
+def _episode_row(p: dict, e: dict) -> str:
+    """The data card's row of one kept episode: its statistics ``p`` and its seed and parameters ``e``."""
+    return (f"| {p['episode']} | {e['seed']} | {p['records']} | {p['duration_s']:.1f} | {p['mean_speed_mps']:.2f} | "
+            f"{p['lane_changes']} | {min(p['min_pedestrian_gap_m'], 999):.1f} | {e['params']['target_speed_mps']:.1f} | "
+            f"{e['params']['time_headway_s']:.2f} | {e['params']['lane_change_gain_mps2']:.2f} |")
+
+
 def write_data_card(log: DemoLog, path: str | Path, demos_file: str | Path) -> Path:
     """Write the data card (markdown) of an expert log: provenance, counts, statistics, format."""
-    s = summarise(log)
-    m = log.meta
+    s, m = summarise(log), log.meta
     disc = m.get("discarded", [])
-    by_outcome: dict[str, int] = {}
-    for d in disc:
-        by_outcome[d["outcome"]] = by_outcome.get(d["outcome"], 0) + 1
+    by_outcome = Counter(d["outcome"] for d in disc)
     collisions_kept = sum(1 for e in m.get("episodes", []) if e["outcome"] in ("collision", "off_road"))
     demos_file = Path(demos_file)
-    size_mb = demos_file.stat().st_size / 1e6
     sp, lc, pd = s["speed_mps"], s["lane_changes"], s["pedestrians"]
     listed = " (also in `data/MANIFEST`)" if _under(demos_file, paths.DATA) else ""
     rows = "\n".join(f"| {k} | {lo:g} | {hi:g} |" for k, (lo, hi) in m.get("expert_ranges", EXPERT_RANGES).items())
-    ep_rows = "\n".join(
-        f"| {p['episode']} | {e['seed']} | {p['records']} | {p['duration_s']:.1f} | {p['mean_speed_mps']:.2f} | "
-        f"{p['lane_changes']} | {min(p['min_pedestrian_gap_m'], 999):.1f} | {e['params']['target_speed_mps']:.1f} | "
-        f"{e['params']['time_headway_s']:.2f} | {e['params']['lane_change_gain_mps2']:.2f} |"
-        for p, e in zip(s["per_episode"], m.get("episodes", [])))
+    ep_rows = "\n".join(_episode_row(p, e) for p, e in zip(s["per_episode"], m.get("episodes", [])))
     disc_rows = ", ".join(f"seed {d['seed']}: {d['outcome']}" + (f" ({d['collided_with']})" if d.get("collided_with") else "")
                           for d in disc) or "none"
     text = f"""# Data card — expert demonstrations (`{demos_file.name}`)
@@ -245,7 +267,7 @@ def write_data_card(log: DemoLog, path: str | Path, demos_file: str | Path) -> P
   (defaults: 3 lanes × 4 m, 430 m to the destination, 8–14 IDM/MOBIL vehicles, 3 crossing pedestrians).
 - **Why not a human:** the paper recorded a human on a Logitech G29; we have none. Record your own with
   `python -m selfevo_lite record-demos` (same format).
-- **File:** `{demos_file.name}`, {size_mb:.2f} MB, sha256 `{manifest.sha256_of(demos_file)}`{listed}.
+- **File:** `{demos_file.name}`, {demos_file.stat().st_size / 1e6:.2f} MB, sha256 `{manifest.sha256_of(demos_file)}`{listed}.
 
 ## Counts
 | quantity | value |
@@ -291,25 +313,7 @@ A lane change is counted when the ego settles (|y − lane centre| < 1 m) in a l
 
 (999 = no pedestrian was on the road ahead during the episode.)
 
-## Format
-A compressed `.npz`, loaded with `selfevo_lite.demos.load_demos(path)` (no pickle):
-
-| array | shape | dtype | unit / meaning |
-|---|---|---|---|
-| `obs` | (N, 259) | float32 | the normalised state s = [S_ego 9 \\| S_navi 10 \\| S_lidar 240] before the step |
-| `x`, `y` | (N,) | float32 | ego centre, road frame, m (y to the right; l_min = −2 m, l_max = 10 m) |
-| `speed` | (N,) | float32 | ego speed, m/s |
-| `heading` | (N,) | float32 | ego heading, rad |
-| `t` | (N,) | float32 | time since the episode start, s (0.1 s steps) |
-| `episode` | (N,) | int32 | episode id 0…E−1 (contiguous) |
-| `action` | (N, 2) | float32 | command [accel, steer] ∈ [−1, 1] sent with `env.step` |
-| `ped_gap_m` | (N,) | float32 | analysis only (privileged): gap to the nearest pedestrian on the road ahead, m (999 = none) |
-| `meta_json` | () | str | JSON: command, seed, env config, expert ranges, per-episode outcome and parameters, discards |
-
-**Labels** (`selfevo_lite.demos.make_labels`): the record at time t gets ã = [v_f, d_f] = the ego's speed
-(m/s) and road-frame y (m) at t + T_c, T_c = N_p·T = 20 × 0.1 s = {DEFAULT_HORIZON_S:g} s (the chapter-5 horizon, so the basic
-model predicts the optimiser's terminal target); records whose window runs past the episode end are dropped.
-"""
+{_FORMAT_SECTION.format(horizon_s=DEFAULT_HORIZON_S)}"""
     path = Path(path)
     path.write_text(text)
     return path

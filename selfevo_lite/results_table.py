@@ -103,6 +103,126 @@ def report_claims(runs: dict, results_dir=None, evaluations: dict | None = None)
     return claims_mod.reproduction_claims(samples, runs, step0, bc, eta=eta_summary(traced, LABELS))
 
 
+def _view_lines(title: str, rows: dict, ms: list[str], src: dict, first: int | None) -> list[str]:
+    """The markdown of one view of the table: a row per statistic, a column per method in ``ms``
+    (``rows``: :func:`table_rows` of the evaluations ``src``; ``first``: the 30-run view's episodes)."""
+    lines: list[str] = []
+    lines.append(f"## {title}")
+    lines.append("")
+    lines.append("| Stats | " + " | ".join(LABELS[m] for m in ms) + " |")
+    lines.append("|---|" + "---|" * len(ms))
+
+    def row(name, f):
+        lines.append(f"| {name} | " + " | ".join(f(m) for m in ms) + " |")
+
+    def paper(m, f):
+        return f(PAPER_TABLE[m]) if m in PAPER_TABLE else "–"
+
+    def metric(m, key, fmt, scale=1.0):
+        mt = rows[m].get("metrics") or {}
+        v = (mt.get(key) or {}).get("mean")
+        return "–" if v is None else fmt.format(scale * v)
+
+    def ttc(m, key):
+        t = rows[m]["ttc_median"][key]
+        if t["share"] is None:
+            return "–"
+        return ("–" if t["median"] is None else f"{t['median']:.2f}") + f" ({100 * t['share']:.0f} %)"
+
+    def per_km(m, kind):
+        per = (rows[m].get("metrics") or {}).get("collisions_per_1000km")
+        return "–" if not per else f"{per.get(kind, 0.0):.2f}"
+
+    row("Episodes", lambda m: str(rows[m]["episodes_total"]))
+    def seeds_row(m):
+        if m not in LEARNED:
+            return "–"
+        steps = src[m].get("policy_steps") or []
+        if first is not None:  # the 30-run view: the first training seed only
+            steps = steps[:1]
+        return f"{len(steps)} × {', '.join(str(s) for s in steps)}"
+
+    row("Training seeds × decisions", seeds_row)
+    row("Cumulative reward", lambda m: f"{rows[m]['cumulative_reward']['mean']:.2f} ± {rows[m]['cumulative_reward']['std']:.2f}")
+    row("95 % CI of the mean", lambda m: _fmt_ci(rows[m]["cumulative_reward"]["ci95"]))
+    row("Avg. speed (m/s)", lambda m: f"{rows[m]['avg_speed']['mean']:.2f} ± {rows[m]['avg_speed']['std']:.2f}")
+    row("Collision rate", lambda m: f"{100 * rows[m]['collision_rate']:.1f} % "
+        f"[{100 * rows[m]['collision_ci95'][0]:.1f}, {100 * rows[m]['collision_ci95'][1]:.1f}]")
+    row("Success rate", lambda m: f"{100 * rows[m]['success_rate']:.1f} %")
+    row("*Paper (Table I, 30 runs):* cumulative reward", lambda m: paper(m, lambda p: f"{p['reward']:.2f}"))
+    row("*Paper:* avg. speed (m/s)", lambda m: paper(m, lambda p: f"{p['speed']:.2f} ± {p['speed_std']:.2f}"))
+    row("*Paper:* collision rate [Wilson 95 % on its 30 runs]", lambda m: paper(m, lambda p: (
+        f"{100 * p['collision_rate']:.1f} % " + _fmt_ci([100 * v for v in wilson(
+            claims_mod.PAPER_COLLISIONS_OF_30[m], 30)]))))
+    row("Route completion", lambda m: metric(m, "route_completion", "{:.1f} %", 100))
+    row("Time to destination (s, arrivals)", lambda m: metric(m, "time_to_destination_s", "{:.1f}"))
+    row("Collisions per 1,000 km (all)", lambda m: per_km(m, "all"))
+    row("… with pedestrians / vehicles / road edge", lambda m: "–" if per_km(m, "all") == "–" else
+        " / ".join(per_km(m, k) for k in ("pedestrian", "vehicle", "road edge")))
+    row("Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)",
+        lambda m: ttc(m, "min_ttc_lead_s"))
+    row("Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)",
+        lambda m: ttc(m, "min_ttc_pedestrian_s"))
+    row("Min. clearance to pedestrians (m, mean of episode minima)",
+        lambda m: metric(m, "min_clearance_pedestrian_m", "{:.2f}"))
+    row("Peak \\|jerk\\| (m/s³, mean of episode peaks)", lambda m: metric(m, "peak_abs_jerk_mps3", "{:.1f}"))
+    row("Peak \\|a_y\\| (m/s², mean of episode peaks)", lambda m: metric(m, "peak_abs_lat_accel_mps2", "{:.2f}"))
+    row("Steps within nuPlan's comfort limits", lambda m: metric(m, "comfortable_share", "{:.1f} %", 100))
+    row("RHO: \\|v_f(a_mix) − speed\\| (m/s)", lambda m: metric(m, "rho_speed_gap_mps", "{:.2f}"))
+    row("RHO: \\|d_f(a_mix) − y\\| (m)", lambda m: metric(m, "rho_lateral_gap_m", "{:.2f}"))
+    row("RHO fallback rate", lambda m: "–" if rows[m]["rho_fallback_rate"] is None else f"{100 * rows[m]['rho_fallback_rate']:.1f} %")
+    row("RHO re-solves between decisions", lambda m: "–" if rows[m].get("rho_replans_per_decision") is None
+        else f"{rows[m]['rho_replans_per_decision']:.3f} per decision")
+    row("Mean λ", lambda m: "–" if rows[m]["lambda_mean"] is None else f"{rows[m]['lambda_mean']:.3f}")
+    row("Mean η", lambda m: "–" if rows[m]["eta_mean"] is None else f"{rows[m]['eta_mean']:.2f}")
+    lines.append("")
+    return lines
+
+
+def _crash_lines(full: dict, crashed: list[str]) -> list[str]:
+    """The markdown section on what the collisions of the methods ``crashed`` were (``full``: the full
+    view's :func:`table_rows`)."""
+    lines: list[str] = []
+    lines.append("## What the collisions were")
+    lines.append("")
+    lines.append("Read from the final scene of every evaluation episode that ended in a collision "
+                 "(`evaluation.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
+    lines.append("")
+    for m in crashed:
+        causes = full[m].get("crash_causes") or {}
+        told = sum(causes.values())
+        txt = ", ".join(f"{c}: {k}" for c, k in sorted(causes.items(), key=lambda kv: -kv[1]))
+        if told < full[m]["collisions"]:
+            txt += (", " if txt else "") + f"not recorded: {full[m]['collisions'] - told} (evaluated before crash reports)"
+        lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collision{'s' * (full[m]['collisions'] != 1)}): {txt}.")
+    lines.append("")
+    return lines
+
+
+def _cost_lines(tim: list[dict], evs: list[tuple[str, dict]]) -> list[str]:
+    """The markdown of the measured training cost (``tim``: :func:`timing_rows`) and evaluation speed
+    (``evs``: (method, evaluation) pairs)."""
+    lines: list[str] = []
+    if tim:
+        lines.append("## Training cost (measured)")
+        lines.append("")
+        lines.append("| method | seed | decisions | wall time (h) | decisions/s | training segments |")
+        lines.append("|---|---|---|---|---|---|")
+        for r in tim:
+            lines.append(f"| {r['method']} | {r['seed']} | {r['decisions']:,} | {r['wall_h']:.2f} | "
+                         f"{r['decisions_per_s']:.1f} | {r['segments']} |")
+        lines.append("")
+        lines.append("Wall time includes the periodic evaluations and checkpoint writes; one CPU core, torch threads 1, "
+                     "shared with other work. The paper's 800k steps: "
+                     "`python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000`.")
+    if evs:
+        lines.append("")
+        lines.append("Evaluation speed (decisions per wall-clock second, no learning; measured while other jobs "
+                     "shared the 2 cores, so only a rough guide): " + ", ".join(
+                         f"{m} {r['decisions_per_s']:.1f}" for m, r in evs if r.get("decisions_per_s")) + ".")
+    return lines
+
+
 def results_table(results: dict | None = None, runs: dict | None = None,
                   refs: dict | None = None, results_dir=None, safety_layer: bool = False) -> tuple[str, dict]:
     """The paper's table (30-run and full views) as markdown, plus the same numbers as a dict.
@@ -136,75 +256,7 @@ def results_table(results: dict | None = None, runs: dict | None = None,
         if not rows:
             continue
         ms = [m for m in METHODS if m in rows]
-        lines.append(f"## {title}")
-        lines.append("")
-        lines.append("| Stats | " + " | ".join(LABELS[m] for m in ms) + " |")
-        lines.append("|---|" + "---|" * len(ms))
-
-        def row(name, f):
-            lines.append(f"| {name} | " + " | ".join(f(m) for m in ms) + " |")
-
-        def paper(m, f):
-            return f(PAPER_TABLE[m]) if m in PAPER_TABLE else "–"
-
-        def metric(m, key, fmt, scale=1.0):
-            mt = rows[m].get("metrics") or {}
-            v = (mt.get(key) or {}).get("mean")
-            return "–" if v is None else fmt.format(scale * v)
-
-        def ttc(m, key):
-            t = rows[m]["ttc_median"][key]
-            if t["share"] is None:
-                return "–"
-            return ("–" if t["median"] is None else f"{t['median']:.2f}") + f" ({100 * t['share']:.0f} %)"
-
-        def per_km(m, kind):
-            per = (rows[m].get("metrics") or {}).get("collisions_per_1000km")
-            return "–" if not per else f"{per.get(kind, 0.0):.2f}"
-
-        row("Episodes", lambda m: str(rows[m]["episodes_total"]))
-        def seeds_row(m):
-            if m not in LEARNED:
-                return "–"
-            steps = (results if first else full_results)[m].get("policy_steps") or []
-            if first is not None:  # the 30-run view: the first training seed only
-                steps = steps[:1]
-            return f"{len(steps)} × {', '.join(str(s) for s in steps)}"
-
-        row("Training seeds × decisions", seeds_row)
-        row("Cumulative reward", lambda m: f"{rows[m]['cumulative_reward']['mean']:.2f} ± {rows[m]['cumulative_reward']['std']:.2f}")
-        row("95 % CI of the mean", lambda m: _fmt_ci(rows[m]["cumulative_reward"]["ci95"]))
-        row("Avg. speed (m/s)", lambda m: f"{rows[m]['avg_speed']['mean']:.2f} ± {rows[m]['avg_speed']['std']:.2f}")
-        row("Collision rate", lambda m: f"{100 * rows[m]['collision_rate']:.1f} % "
-            f"[{100 * rows[m]['collision_ci95'][0]:.1f}, {100 * rows[m]['collision_ci95'][1]:.1f}]")
-        row("Success rate", lambda m: f"{100 * rows[m]['success_rate']:.1f} %")
-        row("*Paper (Table I, 30 runs):* cumulative reward", lambda m: paper(m, lambda p: f"{p['reward']:.2f}"))
-        row("*Paper:* avg. speed (m/s)", lambda m: paper(m, lambda p: f"{p['speed']:.2f} ± {p['speed_std']:.2f}"))
-        row("*Paper:* collision rate [Wilson 95 % on its 30 runs]", lambda m: paper(m, lambda p: (
-            f"{100 * p['collision_rate']:.1f} % " + _fmt_ci([100 * v for v in wilson(
-                claims_mod.PAPER_COLLISIONS_OF_30[m], 30)]))))
-        row("Route completion", lambda m: metric(m, "route_completion", "{:.1f} %", 100))
-        row("Time to destination (s, arrivals)", lambda m: metric(m, "time_to_destination_s", "{:.1f}"))
-        row("Collisions per 1,000 km (all)", lambda m: per_km(m, "all"))
-        row("… with pedestrians / vehicles / road edge", lambda m: "–" if per_km(m, "all") == "–" else
-            " / ".join(per_km(m, k) for k in ("pedestrian", "vehicle", "road edge")))
-        row("Min. TTC to the lead vehicle (s, median of episode minima; episodes with one)",
-            lambda m: ttc(m, "min_ttc_lead_s"))
-        row("Min. TTC to crossing pedestrians (s, median of episode minima; episodes with one)",
-            lambda m: ttc(m, "min_ttc_pedestrian_s"))
-        row("Min. clearance to pedestrians (m, mean of episode minima)",
-            lambda m: metric(m, "min_clearance_pedestrian_m", "{:.2f}"))
-        row("Peak \\|jerk\\| (m/s³, mean of episode peaks)", lambda m: metric(m, "peak_abs_jerk_mps3", "{:.1f}"))
-        row("Peak \\|a_y\\| (m/s², mean of episode peaks)", lambda m: metric(m, "peak_abs_lat_accel_mps2", "{:.2f}"))
-        row("Steps within nuPlan's comfort limits", lambda m: metric(m, "comfortable_share", "{:.1f} %", 100))
-        row("RHO: \\|v_f(a_mix) − speed\\| (m/s)", lambda m: metric(m, "rho_speed_gap_mps", "{:.2f}"))
-        row("RHO: \\|d_f(a_mix) − y\\| (m)", lambda m: metric(m, "rho_lateral_gap_m", "{:.2f}"))
-        row("RHO fallback rate", lambda m: "–" if rows[m]["rho_fallback_rate"] is None else f"{100 * rows[m]['rho_fallback_rate']:.1f} %")
-        row("RHO re-solves between decisions", lambda m: "–" if rows[m].get("rho_replans_per_decision") is None
-            else f"{rows[m]['rho_replans_per_decision']:.3f} per decision")
-        row("Mean λ", lambda m: "–" if rows[m]["lambda_mean"] is None else f"{rows[m]['lambda_mean']:.3f}")
-        row("Mean η", lambda m: "–" if rows[m]["eta_mean"] is None else f"{rows[m]['eta_mean']:.2f}")
-        lines.append("")
+        lines += _view_lines(title, rows, ms, results if first else full_results, first)
         data["views"]["first30" if first else "full"] = {m: {k: v for k, v in rows[m].items()} for m in ms}
     lines.append("Evaluation episodes use seeds 1000 + i (disjoint from training and periodic-evaluation seeds); "
                  "the same episodes for every method and training seed. Collision-rate brackets: Wilson 95 % interval. "
@@ -216,19 +268,7 @@ def results_table(results: dict | None = None, runs: dict | None = None,
     full = table_rows(full_results, None)
     crashed = [m for m in METHODS if m in full and full[m]["collisions"]]
     if crashed:
-        lines.append("## What the collisions were")
-        lines.append("")
-        lines.append("Read from the final scene of every evaluation episode that ended in a collision "
-                     "(`evaluation.crash_report`): what was hit, where it was, and whether the ego was between lanes.")
-        lines.append("")
-        for m in crashed:
-            causes = full[m].get("crash_causes") or {}
-            told = sum(causes.values())
-            txt = ", ".join(f"{c}: {k}" for c, k in sorted(causes.items(), key=lambda kv: -kv[1]))
-            if told < full[m]["collisions"]:
-                txt += (", " if txt else "") + f"not recorded: {full[m]['collisions'] - told} (evaluated before crash reports)"
-            lines.append(f"- **{LABELS[m]}** ({full[m]['collisions']} collision{'s' * (full[m]['collisions'] != 1)}): {txt}.")
-        lines.append("")
+        lines += _crash_lines(full, crashed)
         data["crash_causes"] = {m: full[m].get("crash_causes") or {} for m in crashed}
     cl = report_claims(runs, results_dir, evaluations) if results_dir is not None else []
     data["claims"] = [dataclasses.asdict(c) for c in cl]
@@ -258,26 +298,8 @@ def results_table(results: dict | None = None, runs: dict | None = None,
                   + "`); RL and the rule driver have no RHO and keep their evaluations.", ""]
         lines += claims_mod.claims_markdown(cs, paper=False)
         lines.append("")
-    tim = timing_rows(runs)
-    data["timing"] = tim
-    if tim:
-        lines.append("## Training cost (measured)")
-        lines.append("")
-        lines.append("| method | seed | decisions | wall time (h) | decisions/s | training segments |")
-        lines.append("|---|---|---|---|---|---|")
-        for r in tim:
-            lines.append(f"| {r['method']} | {r['seed']} | {r['decisions']:,} | {r['wall_h']:.2f} | "
-                         f"{r['decisions_per_s']:.1f} | {r['segments']} |")
-        lines.append("")
-        lines.append("Wall time includes the periodic evaluations and checkpoint writes; one CPU core, torch threads 1, "
-                     "shared with other work. The paper's 800k steps: "
-                     "`python -m selfevo_lite train --method M --steps 800000 --seed S --resume --set buffer_size=1000000`.")
-    evs = [(m, results[m]) for m in METHODS if m in results]
-    if evs:
-        lines.append("")
-        lines.append("Evaluation speed (decisions per wall-clock second, no learning; measured while other jobs "
-                     "shared the 2 cores, so only a rough guide): " + ", ".join(
-                         f"{m} {r['decisions_per_s']:.1f}" for m, r in evs if r.get("decisions_per_s")) + ".")
+    data["timing"] = timing_rows(runs)
+    lines += _cost_lines(data["timing"], [(m, results[m]) for m in METHODS if m in results])
     return "\n".join(lines) + "\n", data
 
 
