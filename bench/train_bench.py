@@ -68,7 +68,8 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from selfevo_lite import manifest, paths, rho
-from selfevo_lite.env import SIM_FREQUENCY_HZ, MixedTrafficEnv
+from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.env_config import SIM_FREQUENCY_HZ
 from selfevo_lite.mixing import MixedPolicyWrapper
 from selfevo_lite.traffic import TrafficRoad
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, PRESETS, book_env_config,

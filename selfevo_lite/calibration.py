@@ -1,6 +1,6 @@
 """Chapter 1's scenario variants measured: how often the rule driver, and a cautious one, collide in each.
 
-The ``calibrated`` variant (:data:`selfevo_lite.env.ENV_VARIANTS`) is meant to be as hard as the paper's
+The ``calibrated`` variant (:data:`selfevo_lite.env_config.ENV_VARIANTS`) is meant to be as hard as the paper's
 scenario for a driver who goes too fast — the paper's rule baseline collides in 3.3 % of its episodes
 (Table I) — and fair: a driver who keeps to the cautious speed ``pedestrian_cautious_speed_mps`` never
 has to collide. ``python -m selfevo_lite calibrate-env`` checks both claims on seeded episodes:
@@ -13,7 +13,7 @@ has to collide. ``python -m selfevo_lite calibrate-env`` checks both claims on s
 Every episode runs in the book's env config with the variant's keys on top
 (:func:`~selfevo_lite.train_config.variant_env_config`: a 0.5 s decision period, as every method of the table), seeds
 ``seed + i`` like ``evaluate``. The JSON (``data/results/calibration.json``) holds, per variant, its
-env config, d_min (:attr:`~selfevo_lite.env.EnvConfig.close_step_out_min_m`) and per driver the
+env config, d_min (:attr:`~selfevo_lite.env_config.EnvConfig.close_step_out_min_m`) and per driver the
 summary of :func:`~selfevo_lite.stats.summarise` (collision rate with its Wilson 95 % interval,
 success rate, mean speed) plus the seeds and kinds of its collisions and its close step-outs.
 """
@@ -25,7 +25,7 @@ from pathlib import Path
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
-from selfevo_lite.env import ENV_VARIANTS, EnvConfig, env_variant
+from selfevo_lite.env_config import ENV_VARIANTS, EnvConfig, env_variant
 from selfevo_lite.evaluation import run_episode
 from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.raytasks import map_tasks

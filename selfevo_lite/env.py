@@ -37,7 +37,7 @@ highway-env ``AbstractEnv`` subclass (paper sections III.A–III.C).
   variant) only a touch the ego drives into is a collision, by nuPlan's at-fault classes (the ego
   moves faster than 0.05 m/s and she is ahead of the car's centre); one who walks into a standing ego or
   into its rear half steps round it. Without it every touch ends the episode.
-* **Variants** (:data:`ENV_VARIANTS`, :func:`env_variant`): ``calibrated``, the scenario the book
+* **Variants** (:data:`~selfevo_lite.env_config.ENV_VARIANTS`, :func:`~selfevo_lite.env_config.env_variant`): ``calibrated``, the scenario the book
   trains and evaluates every method in (close step-outs, their share calibrated so that the rule
   driver collides in a few per cent of the episodes while a cautious one hits no pedestrian, and only
   the ego's at-fault pedestrian contacts counted; the training configs lay its keys over the
@@ -83,20 +83,10 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
 from selfevo_lite import state
-from selfevo_lite.env_config import (  # noqa: F401  (the env's configuration, importable from the env too)
-    _ENV_KEYS,
-    ENV_VARIANTS,
-    PEDESTRIAN_KERB_OFFSET_M,
-    PEDESTRIAN_SIZE_M,
-    RUNOUT_M,
-    SIM_FREQUENCY_HZ,
-    EnvConfig,
-    env_variant,
-)
+from selfevo_lite.env_config import _ENV_KEYS, PEDESTRIAN_KERB_OFFSET_M, RUNOUT_M, SIM_FREQUENCY_HZ, EnvConfig
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S, STEER_MAX_RAD
-from selfevo_lite.kinematics import EGO_LENGTH_M  # noqa: F401  (the chapters read the ego's length from the env)
 from selfevo_lite.reward import reward_terms
-from selfevo_lite.road_users import EgoVehicle, Pedestrian, TrafficVehicle, _front_gap, _kind  # noqa: F401  (Pedestrian and TrafficVehicle are importable from the env)
+from selfevo_lite.road_users import EgoVehicle, Pedestrian, TrafficVehicle, _front_gap, _kind
 from selfevo_lite.scene import EgoView, Participant, Scene
 from selfevo_lite.traffic import TrafficRoad
 

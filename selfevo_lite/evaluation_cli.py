@@ -19,7 +19,7 @@ import numpy as np
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import (ArgumentParser, UserError, non_negative_int, output_file, positive_float,
                                  positive_int)
-from selfevo_lite.env import ENV_VARIANTS
+from selfevo_lite.env_config import ENV_VARIANTS
 from selfevo_lite.evaluation import EVALUATION_KEYS, Traces, evaluate, evaluate_scenario, merge_evaluations
 from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.raytasks import map_tasks

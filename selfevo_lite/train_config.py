@@ -284,7 +284,7 @@ def method_basic_model(method: str, meta: dict, path: str | Path | None = None) 
 
 def variant_env_config(variant: str = "calibrated") -> dict:
     """:func:`book_env_config` with the keys of env variant ``variant`` on top
-    (:data:`selfevo_lite.env.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
+    (:data:`selfevo_lite.env_config.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
     raises UserError."""
     return {**book_env_config(), **env_variant(variant)}
 

@@ -7,7 +7,7 @@ import pytest
 from selfevo_lite import cli
 from selfevo_lite.calibration import DRIVERS, calibrate, driver_config
 from selfevo_lite.config import UserError
-from selfevo_lite.env import EnvConfig, env_variant
+from selfevo_lite.env_config import EnvConfig, env_variant
 
 
 def test_calibrate_measures_both_drivers_per_variant():

@@ -12,7 +12,8 @@ import pytest
 from selfevo_lite import kinematics, paths, rho, rho_bench
 from selfevo_lite.agents import WRAPPED, rho_config, rho_record
 from selfevo_lite.config import UserError, from_dict
-from selfevo_lite.env import EnvConfig, MixedTrafficEnv
+from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.env_config import EnvConfig
 from selfevo_lite.train_config import load_train_config
 from selfevo_lite.scene import EgoView, Participant, Scene
 

@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from selfevo_lite import bev, kinematics, state
-from selfevo_lite.env import EnvConfig, env_variant  # importing selfevo_lite.env registers selfevo_lite/MixedTraffic-v0
+from selfevo_lite.env_config import EnvConfig, env_variant  # (any import of selfevo_lite registers selfevo_lite/MixedTraffic-v0)
 from selfevo_lite.rule_driver import RuleDriver, drive_rule_episode
 from selfevo_lite.train_config import book_env_config
 

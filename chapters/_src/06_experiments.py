@@ -37,7 +37,7 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, claims, consistency, manifest, mixing, plots, plots_ch6, results_table, stats
-from selfevo_lite.env import EnvConfig
+from selfevo_lite.env_config import EnvConfig
 from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
 from selfevo_lite.mechanism import braking_speed_mps, split_at_speed
@@ -543,8 +543,9 @@ for r in results_table.timing_rows(runs):
 # :::
 
 # %%
-from selfevo_lite.env import EGO_LENGTH_M, EnvConfig
+from selfevo_lite.env_config import EnvConfig
 from selfevo_lite.exercises import check
+from selfevo_lite.kinematics import EGO_LENGTH_M
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.reward import RewardConfig
 

@@ -38,10 +38,10 @@ from IPython.display import HTML, Markdown, display
 
 from selfevo_lite import agents, plots_ch7, replay3d, rho, scenarios
 from selfevo_lite.config import from_dict
-from selfevo_lite.env import EGO_LENGTH_M
 from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
 from selfevo_lite.evaluation import timed_out
+from selfevo_lite.kinematics import EGO_LENGTH_M
 
 torch.set_num_threads(1)
 
