@@ -23,9 +23,9 @@ floor   what it holds                   modules
 2       the basic model (chapter 2)     demos expert demo_recorder basic_model bc_training
 3       the RHO (chapter 5)             rho rho_bench
 4       the method (chapters 3–4)       mixing agents
-5       the experiments (chapters 6–7)  train_config method_setup training training_cli sweep train_status
-                                        evaluation evaluation_cli metrics consistency mechanism episode_log
-                                        claims ablation calibration
+5       the experiments (chapters 6–7)  train_config method_setup episode_loop training training_cli sweep
+                                        train_status evaluation evaluation_cli metrics consistency mechanism
+                                        episode_log claims ablation calibration
 6       figures and tables              bev diagram plots plots_ch6 plots_ch7 replay3d results_table figures
 7       the course and the commands     exercises cli __main__
 ======  ==============================  ====================================================================

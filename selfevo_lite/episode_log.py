@@ -49,8 +49,9 @@ from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method
                                  make_agent)
 from selfevo_lite.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
+from selfevo_lite.episode_loop import EpisodeObserver, Step, drive_episode
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
-from selfevo_lite.mixing import DECISION_KEY, Decision
+from selfevo_lite.mixing import Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.scenarios import SCENARIOS
 from selfevo_lite.method_setup import MethodSetup, SetupChanges
@@ -383,6 +384,25 @@ def _policy_meta(policy: Any) -> dict:
     return {}
 
 
+class DecisionRows(EpisodeObserver):
+    """The decision rows of an episode log (:attr:`rows`, :func:`_decision_row`) and its return; forgets the
+    plans its :class:`RecordingPlanner` recorded before the episode (the scenario env's first reset)."""
+
+    def __init__(self, planner: "RecordingPlanner | None") -> None:
+        self.planner, self.rows, self.ret, self._k = planner, [], 0.0, 0
+
+    def on_reset(self, env: Any, obs: Any) -> None:
+        if self.planner is not None:
+            self.planner.plans.clear()
+
+    def before_step(self, env: Any) -> None:
+        self._k = len(env.unwrapped.frames) - 1  # the frame the decision starts at
+
+    def on_step(self, env: Any, step: Step) -> None:
+        self.ret += step.reward
+        self.rows.append(_decision_row(self._k, float(env.unwrapped.frames[self._k]["t"]), step.reward, step.decision))
+
+
 def _decision_row(k: int, t: float, reward: float, dec: Decision | None) -> dict:
     """One decision of an episode log: its first frame ``k`` and time ``t`` (s), its reward, and for the
     wrapped methods the wrapper's :class:`~selfevo_lite.mixing.Decision` (λ, η, n, ã, a, a_mix, the RHO)."""
@@ -437,21 +457,9 @@ def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None
     env = setup.make_env(scenario=scenario, seed=seed, planner=rec)
     agent = make_agent(method, policy)
     base = env.unwrapped
-    obs, info = env.reset(seed=int(seed))
-    if rec is not None:
-        rec.plans.clear()
-    agent.reset()
-    decisions, ret, n = [], 0.0, 0
-    term = trunc = False
-    while True:
-        k_before = len(base.frames) - 1
-        action = agent.act(obs, env)
-        obs, r, term, trunc, info = env.step(action)
-        n += 1
-        ret += float(r)
-        decisions.append(_decision_row(k_before, float(base.frames[k_before]["t"]), float(r), info.get(DECISION_KEY)))
-        if term or trunc or (max_decisions is not None and n >= max_decisions):
-            break
+    rows = DecisionRows(rec)
+    last = drive_episode(env, agent, seed, [rows], max_decisions)
+    info, term, trunc, n, ret, decisions = last.info, last.terminated, last.truncated, len(rows.rows), rows.ret, rows.rows
     plans = _plans_at_frames(rec.plans, base.frames) if rec is not None else []
     e = [f["ego"]["speed"] for f in base.frames]
     cfg = base.env_cfg

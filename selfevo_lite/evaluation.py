@@ -48,7 +48,7 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -56,12 +56,12 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import UserError
+from selfevo_lite.episode_loop import EpisodeObserver, Step, drive_episode
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.metrics import EpisodeMeter
-from selfevo_lite.mixing import DECISION_KEY, Decision
+from selfevo_lite.method_setup import MethodSetup, SetupChanges
 from selfevo_lite.scenarios import resolve_scenario
 from selfevo_lite.stats import nanmean, summarise
-from selfevo_lite.method_setup import MethodSetup, SetupChanges
 from selfevo_lite.train_config import EVAL_SEED_LIMIT
 
 TRACE_KEYS = ("lam", "eta", "n", "d_closest", "rho_solve_ms", "basic_ms")
@@ -89,7 +89,8 @@ def step_out_records(env: gym.Env) -> list[dict]:
     return out
 
 
-def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = False) -> dict:
+def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = False,
+                observers: Sequence[EpisodeObserver] = ()) -> dict:
     """Run one episode (reset with ``seed``) with ``agent.act(obs, env)``; return its statistics.
 
     Returns ``{"seed", "return", "decisions", "sim_time_s", "avg_speed", "crashed", "arrived",
@@ -100,83 +101,122 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
     read from the wrapper's :class:`~selfevo_lite.mixing.Decision` (methods without one: the raw action),
     and ``"sim"``: the ego's speed (m/s) and heading (rad) after every 0.1 s sim step
     (``{"speed_mps": [...], "heading_rad": [...]}``), for what happens inside a decision.
+
+    The loop is :func:`~selfevo_lite.episode_loop.drive_episode`; the statistics, the metrics meter and
+    the trace are its observers (:class:`EpisodeSummary`, :class:`MeterObserver`, :class:`TraceRows`), after
+    which ``observers`` see every decision too.
     """
     t0 = time.perf_counter()
-    base = env.unwrapped
-    obs, _ = env.reset(seed=int(seed))
-    agent.reset()
-    meter = EpisodeMeter.from_reset(base.scene())
-    base.sim_step_listeners.append(meter.on_sim_step)
-    try:
-        out = _drive(env, agent, seed, trace, meter, obs, t0)
-    finally:
-        base.sim_step_listeners.remove(meter.on_sim_step)
-    return out
-
-
-def _drive(env: gym.Env, agent: agents.Agent, seed: int, trace: bool, meter: EpisodeMeter, obs: np.ndarray,
-           t0: float) -> dict:
-    """The decision loop of :func:`run_episode` from the reset observation ``obs``."""
-    ret, speeds, lams, etas, ns, fbs, rows = 0.0, [], [], [], [], [], []
-    replans = detours = 0
-    statuses: list[str] = []
-    prev_y = env.unwrapped.scene().ego.y
-    ctx: dict[str, list[float]] = {}
-    k = env.unwrapped.env_cfg.decision_steps
-    decisions = 0
-    while True:
-        action = agent.act(obs, env)
-        obs, r, term, trunc, info = env.step(action)
-        decisions += 1
-        ret += float(r)
-        speeds.append(float(info.get("speed", math.nan)))
-        dec: Decision | None = info.get(DECISION_KEY)
-        if dec is not None:
-            statuses.append(dec.rho_status)
-            replans += dec.rho_replans
-            detours += int(abs(dec.rho_detour_m) > 0)
-            lams.append(dec.lam); etas.append(dec.eta); ns.append(dec.n); fbs.append(dec.rho_fallback)
-            ctx.setdefault(dec.context, []).append(dec.lam)
-            meter.on_decision(dec, env.unwrapped.scene())
-        if trace:
-            ego = env.unwrapped.scene().ego
-            row = {"decision": decisions - 1, "time_s": decisions * k * DT_S, "reward": float(r),
-                   "speed": float(info.get("speed", math.nan)), "x": ego.x, "y": ego.y}
-            if dec is not None:
-                for key in ("a_tilde", "a", "a_mix"):
-                    v = getattr(dec, key)
-                    row[f"{key}_v"], row[f"{key}_d"] = float(v[0]), float(v[1])
-                row.update({key: float(getattr(dec, key)) for key in TRACE_KEYS})
-                row.update(context=dec.context, rho_status=dec.rho_status)
-            else:
-                row.update({f"action_{j}": float(v) for j, v in enumerate(np.asarray(action).reshape(-1))})
-            rows.append(row)
-        if term or trunc:
-            break
-        prev_y = env.unwrapped.scene().ego.y
-    out = {
-        "seed": int(seed), "return": ret, "decisions": decisions, "sim_time_s": decisions * k * DT_S,
-        "avg_speed": nanmean(speeds), "crashed": bool(info.get("crashed", False)),
-        "arrived": bool(info.get("arrived", False)),
-        "fallback_rate": nanmean([float(f) for f in fbs]) if fbs else None,
-        "lambda_mean": nanmean(lams) if lams else None, "eta_mean": nanmean(etas) if etas else None,
-        "n_mean": nanmean(ns) if ns else None,
-        "rho_replans": replans if fbs else None,
-        "rho_detours": detours if fbs else None,
-        "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in ctx.items()},
-    }
-    collision = (info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown")) \
-        if out["crashed"] else None
-    out.update(meter.record(out["arrived"], collision))
-    out["step_outs"] = step_out_records(env)
+    meter = MeterObserver()
+    stats = EpisodeSummary(meter)
+    rows = TraceRows() if trace else None
+    last = drive_episode(env, agent, seed, [meter, stats] + ([rows] if rows else []) + list(observers))
+    out = stats.record(env, last, seed)
     out["wall_s"] = time.perf_counter() - t0
     if out["crashed"]:
-        out["crash"] = crash_report(env, info, prev_y, decision_period_s(env), statuses[-3:], lams[-1] if lams else None)
-    if trace:
-        out["trace"] = rows
-        out["sim"] = {"speed_mps": [round(float(v), 4) for v in meter.speed],
-                      "heading_rad": [round(float(h), 5) for h in meter.heading]}
+        out["crash"] = crash_report(env, last.info, stats.prev_y, decision_period_s(env), stats.statuses[-3:],
+                                    stats.lams[-1] if stats.lams else None)
+    if rows is not None:
+        out["trace"] = rows.rows
+        out["sim"] = {"speed_mps": [round(float(v), 4) for v in meter.meter.speed],
+                      "heading_rad": [round(float(h), 5) for h in meter.meter.heading]}
     return out
+
+
+class MeterObserver(EpisodeObserver):
+    """The episode's :class:`~selfevo_lite.metrics.EpisodeMeter` (:attr:`meter`): built from the reset scene,
+    fed every 0.1 s sim step and every decision."""
+
+    meter: EpisodeMeter
+
+    def on_reset(self, env: gym.Env, obs: np.ndarray) -> None:
+        self.meter = EpisodeMeter.from_reset(env.unwrapped.scene())
+        env.unwrapped.sim_step_listeners.append(self.meter.on_sim_step)
+
+    def on_step(self, env: gym.Env, step: Step) -> None:
+        if step.decision is not None:
+            self.meter.on_decision(step.decision, env.unwrapped.scene())
+
+    def on_close(self, env: gym.Env) -> None:
+        listeners = env.unwrapped.sim_step_listeners
+        if hasattr(self, "meter") and self.meter.on_sim_step in listeners:
+            listeners.remove(self.meter.on_sim_step)
+
+
+class EpisodeSummary(EpisodeObserver):
+    """What :func:`run_episode` returns of an episode: return, speeds, the wrapper's λ, η, n and fallbacks,
+    the RHO's re-solves and detours, λ per context; :meth:`record` with the meter's metrics."""
+
+    def __init__(self, meter: MeterObserver) -> None:
+        self.meter = meter
+        self.ret, self.speeds, self.lams, self.etas, self.ns, self.fbs = 0.0, [], [], [], [], []
+        self.replans = self.detours = 0
+        self.statuses: list[str] = []
+        self.ctx: dict[str, list[float]] = {}
+        self.prev_y: float | None = None
+        self.decisions = 0
+
+    def on_reset(self, env: gym.Env, obs: np.ndarray) -> None:
+        self.prev_y = env.unwrapped.scene().ego.y
+
+    def on_step(self, env: gym.Env, step: Step) -> None:
+        self.decisions += 1
+        self.ret += step.reward
+        self.speeds.append(float(step.info.get("speed", math.nan)))
+        dec = step.decision
+        if dec is not None:
+            self.statuses.append(dec.rho_status)
+            self.replans += dec.rho_replans
+            self.detours += int(abs(dec.rho_detour_m) > 0)
+            self.lams.append(dec.lam); self.etas.append(dec.eta); self.ns.append(dec.n); self.fbs.append(dec.rho_fallback)
+            self.ctx.setdefault(dec.context, []).append(dec.lam)
+        if not (step.terminated or step.truncated):
+            self.prev_y = env.unwrapped.scene().ego.y
+
+    def record(self, env: gym.Env, last: Step, seed: int) -> dict:
+        """The episode's statistics after its ``last`` decision (keys: :func:`run_episode`)."""
+        info, fbs = last.info, self.fbs
+        k = env.unwrapped.env_cfg.decision_steps
+        out = {
+            "seed": int(seed), "return": self.ret, "decisions": self.decisions, "sim_time_s": self.decisions * k * DT_S,
+            "avg_speed": nanmean(self.speeds), "crashed": bool(info.get("crashed", False)),
+            "arrived": bool(info.get("arrived", False)),
+            "fallback_rate": nanmean([float(f) for f in fbs]) if fbs else None,
+            "lambda_mean": nanmean(self.lams) if self.lams else None,
+            "eta_mean": nanmean(self.etas) if self.etas else None,
+            "n_mean": nanmean(self.ns) if self.ns else None,
+            "rho_replans": self.replans if fbs else None,
+            "rho_detours": self.detours if fbs else None,
+            "lambda_by_context": {c: [float(sum(v)), len(v)] for c, v in self.ctx.items()},
+        }
+        collision = (info.get("collided_with") or ("road edge" if info.get("off_road") else "unknown")) \
+            if out["crashed"] else None
+        out.update(self.meter.meter.record(out["arrived"], collision))
+        out["step_outs"] = step_out_records(env)
+        return out
+
+
+class TraceRows(EpisodeObserver):
+    """The episode decision by decision (:attr:`rows`): time, ego pose, ã, a, λ, η, n, a_mix, δf, reward
+    from the wrapper's :class:`~selfevo_lite.mixing.Decision` (methods without one: the raw action)."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict] = []
+
+    def on_step(self, env: gym.Env, step: Step) -> None:
+        k = env.unwrapped.env_cfg.decision_steps
+        ego, dec = env.unwrapped.scene().ego, step.decision
+        row = {"decision": step.index, "time_s": (step.index + 1) * k * DT_S, "reward": step.reward,
+               "speed": float(step.info.get("speed", math.nan)), "x": ego.x, "y": ego.y}
+        if dec is not None:
+            for key in ("a_tilde", "a", "a_mix"):
+                v = getattr(dec, key)
+                row[f"{key}_v"], row[f"{key}_d"] = float(v[0]), float(v[1])
+            row.update({key: float(getattr(dec, key)) for key in TRACE_KEYS})
+            row.update(context=dec.context, rho_status=dec.rho_status)
+        else:
+            row.update({f"action_{j}": float(v) for j, v in enumerate(np.asarray(step.action).reshape(-1))})
+        self.rows.append(row)
 
 
 def crash_report(env: gym.Env, info: dict, prev_y: float | None, period_s: float, last_status: list[str],

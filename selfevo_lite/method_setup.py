@@ -51,8 +51,9 @@ def scoring_env_config(policy_env: dict) -> dict:
     range), with the paper's reward (``reward: {}``, :class:`selfevo_lite.reward.RewardConfig`'s defaults)
     whatever reward coefficients it was trained with, so that the returns of every evaluation compare.
     A policy trained with a collision penalty of ‑2000, say, is scored with c_c = ‑5 like the others; its
-    evaluation records the coefficients it was trained with as ``trained_reward`` per training seed."""
-    return {**policy_env, "reward": {}}
+    evaluation records the coefficients it was trained with as ``trained_reward`` per training seed. (An
+    env config without a ``reward`` block has the paper's reward already and stays as it is.)"""
+    return {**policy_env, "reward": {}} if "reward" in policy_env else dict(policy_env)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,8 @@ def test_a_shipped_policy_drives_with_its_own_rho_env_and_basic_model_scored_wit
     meta, trained = _shipped()
     s = MethodSetup.of_policy("proposed", meta, trained, policy=POLICY)
     assert s.rho == trained and s.rho is not None
-    assert s.env == {**meta["env"], "reward": {}} == scoring_env_config(meta["env"])
+    assert s.env == scoring_env_config(meta["env"]) == meta["env"]  # no reward block: the paper's reward already
+    assert scoring_env_config({**meta["env"], "reward": {"c_c": -2000.0}}) == {**meta["env"], "reward": {}}
     assert s.wrapper == meta.get("wrapper", {})
     assert s.basic_model.weights_sha256 == meta["basic_model_sha256"]
     rec = s.record()
@@ -54,7 +55,7 @@ def test_methods_without_an_rho_have_none_and_a_variant_lays_its_keys_on_top():
     assert run_rho("rl", None, {"static_detour": False}) is None
     s = MethodSetup.book("rule", "gated")
     assert s.rho is None and s.basic_model is None
-    assert s.env == {**book_env_config(), "reward": {}, **env_variant("gated")}
+    assert s.env == {**book_env_config(), **env_variant("gated")}
     assert s.make_env().unwrapped.env_cfg.decision_steps == book_env_config()["decision_steps"]
     with pytest.raises(UserError, match="method"):
         MethodSetup.book("nonsense")
