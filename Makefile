@@ -16,7 +16,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.selfevo-installed
 PIPQ := 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }
-HEADLESS := MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen PYTHONHASHSEED=0 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
+# PYTHONDONTWRITEBYTECODE= : a shell that sets it (some containers do) would have every process compile torch,
+# scipy and the rest again on each import; the first run writes their bytecode into .venv, later runs read it
+HEADLESS := MPLBACKEND=Agg SDL_VIDEODRIVER=offscreen PYTHONHASHSEED=0 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONDONTWRITEBYTECODE=
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # Jupyter refuses to start as root (in a container, say) unless told that this is intended
 ALLOW_ROOT := $(shell [ "$$(id -u)" = 0 ] && echo --allow-root)
