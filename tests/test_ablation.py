@@ -38,6 +38,7 @@ def _run(data: Path, *args: str) -> subprocess.CompletedProcess:
                           cwd=ROOT, env=env, timeout=600)
 
 
+@pytest.mark.slow  # drives each crashed table episode again in a subprocess
 def test_crash_rerun_drives_the_crashed_episode_again_as_the_shipped_rerun_did(tmp_path):
     data = _data_dir(tmp_path)
     shipped_eval = json.loads((SHIPPED / "results" / "eval_rl_rho.json").read_text())

@@ -1,5 +1,6 @@
 """The config helpers (selfevo_lite.config): dataclasses from dicts, output path types."""
 
+import argparse
 import dataclasses
 
 import pytest
@@ -24,8 +25,6 @@ def test_config_from_dict_rejects_unknown_and_bad():
 
 
 def test_output_path_types_check_the_folder_and_leave_nothing_behind(tmp_path):
-    import argparse
-
     out = config.output_file(str(tmp_path / "new" / "deeper" / "x.json"))
     assert out == tmp_path / "new" / "deeper" / "x.json" and list(tmp_path.iterdir()) == []  # made, written, removed
     with pytest.raises(argparse.ArgumentTypeError, match="is a folder"):

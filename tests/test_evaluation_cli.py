@@ -13,13 +13,13 @@ from selfevo_lite import paths
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow  # evaluate in a subprocess, as a reader types it
 def test_evaluate_on_a_scenario_writes_the_chapter6_schema(tmp_path):
     out = tmp_path / "rvt.json"
     r = subprocess.run([sys.executable, "-m", "selfevo_lite", "evaluate", "--method", "rule", "--scenario",
                         "real_vehicle_test", "--episodes", "1", "--seed", "0", "--json", str(out), "--no-progress"],
                        capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert r.returncode == 0, r.stderr
-    import json
 
     res = json.loads(out.read_text())
     assert res["scenario"] == "real_vehicle_test" and res["method"] == "rule"
@@ -31,6 +31,7 @@ def test_evaluate_on_a_scenario_writes_the_chapter6_schema(tmp_path):
     assert bad.returncode == 2 and "real_vehicle_test" in bad.stderr and "Traceback" not in bad.stderr
 
 
+@pytest.mark.slow  # evaluate in a subprocess, as a reader types it
 def test_evaluate_takes_a_relative_policy_path_and_names_a_missing_one(tmp_path):
     pol = "data/runs/proposed/0/policy.pt"
     if not (ROOT / pol).exists():
