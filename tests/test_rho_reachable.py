@@ -251,6 +251,7 @@ def _drive_adversarial(seed: int, targets: np.ndarray, cfg: rho.RHOConfig, **env
     return info["collided_with"] if info.get("crashed") else None, bool(info["arrived"]), out
 
 
+@pytest.mark.slow  # three whole adversarial episodes of 600 RHO solves
 @settings(max_examples=3 if paths.quick() else 20, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), targets=st.lists(st.tuples(st.floats(5.0, 20.0), st.sampled_from([0.0, 4.0, 8.0])),
