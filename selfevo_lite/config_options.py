@@ -26,7 +26,6 @@ from typing import Any
 
 import yaml
 
-from selfevo_lite.config import UserError
 
 
 def field_docs(cls: type) -> dict[str, str]:
@@ -114,10 +113,3 @@ def add_field_options(parser: argparse.ArgumentParser, cls: type, *, prefix: str
 def field_values(ns: argparse.Namespace, dests: dict[str, str]) -> dict[str, Any]:
     """{field: value} of the options of :func:`add_field_options` given on the command line."""
     return {field: getattr(ns, dest) for dest, field in dests.items() if hasattr(ns, dest)}
-
-
-def reject_overlap(a: dict, b: dict, what_a: str, what_b: str) -> None:
-    """A field set twice, by two spellings of the same command line, is a :class:`UserError` naming both."""
-    both = sorted(set(a) & set(b))
-    if both:
-        raise UserError(f"{', '.join(both)}: set both by {what_a} and by {what_b}; give each field once")

@@ -110,7 +110,8 @@ def run_episode(env: gym.Env, agent: agents.Agent, seed: int, trace: bool = Fals
     meter = MeterObserver()
     stats = EpisodeSummary(meter)
     rows = TraceRows() if trace else None
-    last = drive_episode(env, agent, seed, [meter, stats] + ([rows] if rows else []) + list(observers))
+    watching = [meter, stats] + ([rows] if rows is not None else []) + list(observers)
+    last = drive_episode(env, agent, seed, watching)
     out = stats.record(env, last, seed)
     out["wall_s"] = time.perf_counter() - t0
     if out["crashed"]:
