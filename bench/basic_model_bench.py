@@ -25,8 +25,8 @@ import numpy as np
 import torch
 
 from selfevo_lite import manifest, paths
-from selfevo_lite.basic_model import DEFAULT_PATHS, load_basic_model, read_model_json
-from selfevo_lite.demos import load_demos
+from selfevo_lite.bc.basic_model import DEFAULT_PATHS, load_basic_model, read_model_json
+from selfevo_lite.bc.demos import load_demos
 
 
 def latency(model, states: list[np.ndarray], n: int, warmup: int = 200) -> dict:

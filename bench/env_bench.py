@@ -7,7 +7,7 @@ random actions; only the time inside ``step`` is counted (resets excluded), inte
 that load on the shared CPUs hits both alike.
 
 Ours is timed twice in the same rounds: with the traffic's neighbour queries answered from per-lane
-orders built once per sim step (``fast_neighbours=True``, the default, :mod:`selfevo_lite.traffic`)
+orders built once per sim step (``fast_neighbours=True``, the default, :mod:`selfevo_lite.sim.traffic`)
 and with highway-env's own scan per query (``fast_neighbours=False``); both give the same trajectories.
 
 Prints JSON: ``ours_steps_per_s``, ``ours_scan_steps_per_s``, ``reference_steps_per_s``,
@@ -28,8 +28,8 @@ import gymnasium as gym
 import highway_env  # noqa: F401  (registers highway-fast-v0)
 import numpy as np
 
-import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
-from selfevo_lite.traffic import TrafficRoad
+import selfevo_lite.sim.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
+from selfevo_lite.sim.traffic import TrafficRoad
 
 ACT_S: dict[bool, float] = {True: 0.0, False: 0.0}
 """Seconds inside ``TrafficRoad.act`` (the traffic's IDM + MOBIL decisions) by ``fast_neighbours``."""

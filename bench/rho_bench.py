@@ -1,6 +1,6 @@
 """Time the receding horizon optimiser (chapter 5) and print the result as JSON; writes nothing.
 
-The timing itself lives in the package (:mod:`selfevo_lite.rho_bench`: record env scenes, replay them
+The timing itself lives in the package (:mod:`selfevo_lite.study.rho_bench`: record env scenes, replay them
 with the default and the fast configuration, built once, rebuilt and through Opti, back-end variants,
 closed loop, random-target stress). ``python -m selfevo_lite rho-bench`` runs the same and writes the
 shipped ``data/results/rho_bench.json``; this script is for a quick look at another machine or setting.
@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from selfevo_lite import rho_bench
+from selfevo_lite.study import rho_bench
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,7 @@ time goes, each :data:`~selfevo_lite.train_config.PRESETS` entry, and plain SB3 
 reference (chapter 6).
 
 Each method (``rl``, ``rl_rho``, ``proposed``) is trained with each preset (``default``, ``fast``) by the
-book's own loop (:class:`selfevo_lite.training.Trainer`, the book's config: nets, batch, RHO,
+book's own loop (:class:`selfevo_lite.train.training.Trainer`, the book's config: nets, batch, RHO,
 ``decision_steps``, then the preset) from a fixed seed in a temporary folder, on one CPU core with one
 torch thread. Only ``learning_starts`` is lowered (SAC's update cost does not depend on how full the
 buffer is) and the periodic evaluation and checkpoints are pushed out of the run, so the timed part is
@@ -68,13 +68,13 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from selfevo_lite import manifest, paths, rho
-from selfevo_lite.env import MixedTrafficEnv
-from selfevo_lite.env_config import SIM_FREQUENCY_HZ
+from selfevo_lite.sim.env import MixedTrafficEnv
+from selfevo_lite.sim.env_config import SIM_FREQUENCY_HZ
 from selfevo_lite.mixing import MixedPolicyWrapper
-from selfevo_lite.traffic import TrafficRoad
+from selfevo_lite.sim.traffic import TrafficRoad
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, PRESETS, book_env_config,
                                        load_train_config)
-from selfevo_lite.training import Trainer
+from selfevo_lite.train.training import Trainer
 
 PARTS = ("sac_update", "traffic", "sim", "bc", "rho", "wrapper")
 WRAPPED = (

@@ -10,41 +10,42 @@ the package import stays cheap: gymnasium's registry (and numpy) only, no highwa
 the first ``gymnasium.make``. The same :func:`register_envs` is the package's ``gymnasium.envs`` entry point
 (``pyproject.toml``), for gymnasium releases that load plugins at their own import.
 
-The floor plan: the modules by floor, in the book's order of ideas. A module imports only from its own
-floor and the floors above it (``tests/test_floor_plan.py`` checks both this and that every module is
-listed once), so ``rho/`` reads scenes and never the env, and the foundations know nothing of the book.
+The floor plan: the top-level modules and the wings (subpackages) by floor, in the book's order of ideas.
+A module imports only from its own floor and the floors above it (``tests/test_floor_plan.py`` checks this,
+that every top-level module and wing is listed once, and that every wing's ``__init__`` lists its own
+modules), so ``sim/`` and ``rho/`` sit side by side without knowing each other, ``rho/`` reads scenes and
+never the env, and the foundations know nothing of the book.
 
 ======  ==============================  ====================================================================
-floor   what it holds                   modules
+floor   what it holds                   modules and wings
 ======  ==============================  ====================================================================
-0       foundations (every chapter)     paths config config_options kinematics scene manifest figstyle stats
-                                        significance discretise raytasks
-1       the driving MDP (chapter 1)     reward state traffic env_config road_users env rule_driver scenarios
-2       the basic model (chapter 2)     demos expert demo_recorder basic_model bc_training
-3       the RHO (chapter 5)             rho rho_bench
-4       the method (chapters 3–4)       mixing agents
-5       the experiments (chapters 6–7)  train_config method_setup episode_loop training training_cli sweep
-                                        train_status evaluation evaluation_cli metrics consistency mechanism
-                                        episode_log claims ablation calibration
-6       figures and tables              bev diagram plots plots_ch6 plots_ch7 replay3d results_table figures
-7       the course and the commands     exercises cli __main__
+0       foundations (every chapter)     paths config scene kinematics discretise manifest
+1       the driving MDP (chapter 1)     sim
+2       the basic model (chapter 2)     bc
+3       the RHO (chapter 5)             rho
+4       the method (chapters 3–4)       mixing agents train_config method_setup
+5       the experiments (chapters 6–7)  study
+6       training (chapters 4 and 6)     train
+7       figures and tables              figures
+8       the course and the commands     exercises cli __main__
 ======  ==============================  ====================================================================
 
-``rho`` and ``exercises`` are subpackages, each with its own table of modules in its ``__init__``.
+Each wing (``sim``, ``bc``, ``rho``, ``study``, ``train``, ``figures``, ``exercises``) has its own table of
+modules in its ``__init__``.
 """
 
 from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: the id of :class:`selfevo_lite.env.MixedTrafficEnv` in gymnasium's registry
+#: the id of :class:`selfevo_lite.sim.env.MixedTrafficEnv` in gymnasium's registry
 ENV_ID = "selfevo_lite/MixedTraffic-v0"
 
 
 def register_envs() -> None:
     """Register :data:`ENV_ID` with gymnasium (once; a second call changes nothing)."""
     if ENV_ID not in registry:
-        register(id=ENV_ID, entry_point="selfevo_lite.env:MixedTrafficEnv")
+        register(id=ENV_ID, entry_point="selfevo_lite.sim.env:MixedTrafficEnv")
 
 
 register_envs()

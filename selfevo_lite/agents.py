@@ -3,7 +3,7 @@
 | method | environment the agent acts in | action | learning |
 |---|---|---|---|
 | ``rl`` | the chapter-1 env directly | [accel, steer] ∈ [-1, 1]² (env's action space) | SAC |
-| ``rule`` | the chapter-1 env directly | IDM + MOBIL (:class:`selfevo_lite.rule_driver.RuleDriver`) | none |
+| ``rule`` | the chapter-1 env directly | IDM + MOBIL (:class:`selfevo_lite.sim.rule_driver.RuleDriver`) | none |
 | ``bc_rho`` | :class:`~selfevo_lite.mixing.MixedPolicyWrapper`, λ ≡ 0, fixed η | ignored (ã only) | none |
 | ``rl_rho`` | the wrapper, no basic model, λ ≡ 1 | [v_f, d_f, η] ∈ [-1, 1]³ | SAC |
 | ``proposed`` | the wrapper, everything on | [v_f, d_f, λ, η] ∈ [-1, 1]⁴ | SAC |
@@ -37,13 +37,13 @@ import torch
 from torch import nn
 
 from selfevo_lite import discretise, manifest, paths
-from selfevo_lite.basic_model import load_basic_model, model_with_sha256
+from selfevo_lite.bc.basic_model import load_basic_model, model_with_sha256
 from selfevo_lite.config import UserError, asdict, from_dict
-from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.mixing import ActionMap, MixedPolicyWrapper, WrapperConfig, unmap_action
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig, rho_from_record
-from selfevo_lite.rule_driver import RuleDriver, RuleDriverConfig
-from selfevo_lite.scenarios import ScenarioEnv
+from selfevo_lite.sim.rule_driver import RuleDriver, RuleDriverConfig
+from selfevo_lite.sim.scenarios import ScenarioEnv
 
 METHODS = ("rl", "rule", "bc_rho", "rl_rho", "proposed")
 LEARNED = ("rl", "rl_rho", "proposed")
@@ -89,14 +89,14 @@ def make_env(method: str, env_config: dict | None = None, wrapper: dict | None =
     Args:
         method: one of :data:`METHODS`.
         env_config: chapter-1 env config overrides (``decision_steps`` etc.); with ``scenario`` they are
-            applied *under* the scenario (``base_config`` of :class:`~selfevo_lite.scenarios.ScenarioEnv`):
+            applied *under* the scenario (``base_config`` of :class:`~selfevo_lite.sim.scenarios.ScenarioEnv`):
             they count wherever the scenario does not set the key, its placements always win.
         wrapper: :class:`WrapperConfig` overrides for the wrapped methods.
         basic_model: a frozen basic model (default: the shipped one, :func:`load_basic_model`).
         planner: an RHO (default: ``RecedingHorizonOptimizer(rho)``).
         rho: the :class:`~selfevo_lite.rho.RHOConfig` of the default planner (default: ``RHOConfig()``;
             a policy's own comes from :func:`load_policy`).
-        scenario: None → the mixed-traffic env; a key of :data:`~selfevo_lite.scenarios.SCENARIOS` or a
+        scenario: None → the mixed-traffic env; a key of :data:`~selfevo_lite.sim.scenarios.SCENARIOS` or a
             function ``seed -> config`` → that chapter-7 scenario (reset once with ``seed``; every later
             ``reset(seed=s)`` re-derives the scenario from s).
         seed, record: the scenario's construction seed; keep per-step frames and events.
@@ -285,7 +285,7 @@ def proposed_init_raw(wcfg: WrapperConfig, lam0: float, eta0: float) -> np.ndarr
 # agents
 # --------------------------------------------------------------------------------------------------
 class Agent(Protocol):
-    """What :func:`selfevo_lite.evaluation.run_episode` drives: ``reset()`` at each episode start, then
+    """What :func:`selfevo_lite.study.evaluation.run_episode` drives: ``reset()`` at each episode start, then
     ``act(obs (259,), env) -> action`` once per decision."""
 
     def reset(self) -> None: ...
@@ -295,7 +295,7 @@ class Agent(Protocol):
 
 class RuleAgent:
     """The ``rule`` baseline: IDM + MOBIL from chapter 1, acting on the scene view (``config``: another
-    :class:`~selfevo_lite.rule_driver.RuleDriverConfig`, e.g. a lower target speed; default the baseline's)."""
+    :class:`~selfevo_lite.sim.rule_driver.RuleDriverConfig`, e.g. a lower target speed; default the baseline's)."""
 
     name = "rule"
 

@@ -15,7 +15,7 @@ Paper, "Kinematic Vehicle Model" (eq. ``state_transfer``)::
 heading rate ``v tan δ_f / L`` and no slip angle. highway-env's own ``Vehicle.step`` uses a slip-angle
 variant at the centre (β = atan(½ tan δ_f), velocity along φ + β, φ' = v sin β / (LENGTH/2)). We chose the
 paper's form because the RHO of chapter 5 predicts with exactly this Euler model: the ego in
-:mod:`selfevo_lite.env` integrates :func:`bicycle_step` and nothing else, so the planner has no model
+:mod:`selfevo_lite.sim.env` integrates :func:`bicycle_step` and nothing else, so the planner has no model
 mismatch. highway-env's model is a bicycle whose axles sit at ±LENGTH/2 (an effective wheelbase of the
 full 5 m car length), so for the same δ_f it turns about half as sharply as ours with L = 2.5 m
 (path radius ≈ LENGTH/δ_f = 5 m/δ_f vs L/tan δ_f ≈ 2.5 m/δ_f); chapter 1's notebook draws both. ``tests/test_env.py``

@@ -27,8 +27,8 @@ from typing import Any
 import gymnasium as gym
 
 from selfevo_lite import agents, paths
-from selfevo_lite.basic_model import load_basic_model
-from selfevo_lite.env_config import env_variant
+from selfevo_lite.bc.basic_model import load_basic_model
+from selfevo_lite.sim.env_config import env_variant
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import TrainConfig, book_env_config, method_basic_model, method_rho
 
@@ -48,7 +48,7 @@ def run_rho(method: str, trained: RHOConfig | None, changes: dict | None = None,
 
 def scoring_env_config(policy_env: dict) -> dict:
     """The env config an evaluation drives a policy in: the policy's own (its scenario, sensors, action
-    range), with the paper's reward (``reward: {}``, :class:`selfevo_lite.reward.RewardConfig`'s defaults)
+    range), with the paper's reward (``reward: {}``, :class:`selfevo_lite.sim.reward.RewardConfig`'s defaults)
     whatever reward coefficients it was trained with, so that the returns of every evaluation compare.
     A policy trained with a collision penalty of ‑2000, say, is scored with c_c = ‑5 like the others; its
     evaluation records the coefficients it was trained with as ``trained_reward`` per training seed. (An
@@ -65,11 +65,11 @@ class SetupChanges:
     |---|---|
     | env | an env config instead of each policy's own (scored with the paper's reward either way) |
     | wrapper | a :class:`~selfevo_lite.mixing.WrapperConfig` override dict instead of each policy's own |
-    | variant | the keys of this env variant (:data:`~selfevo_lite.env_config.ENV_VARIANTS`) on top |
+    | variant | the keys of this env variant (:data:`~selfevo_lite.sim.env_config.ENV_VARIANTS`) on top |
     | rho | :class:`~selfevo_lite.rho.RHOConfig` changes: on the defaults, or with ``rho_on_trained`` on each policy's own RHO |
     | rho_on_trained | see ``rho`` |
     | basic_model | the checkpoint bc_rho and proposed drive with, instead of a policy's own (by its sha256) or the book's |
-    | scenario | run every episode on this chapter-7 scenario (a key of :data:`~selfevo_lite.scenarios.SCENARIOS` or a function seed → config) |
+    | scenario | run every episode on this chapter-7 scenario (a key of :data:`~selfevo_lite.sim.scenarios.SCENARIOS` or a function seed → config) |
     """
 
     env: dict | None = None
@@ -88,7 +88,7 @@ class MethodSetup:
     | field | what |
     |---|---|
     | method | one of :data:`selfevo_lite.agents.METHODS` |
-    | env | the env config (keys of :class:`~selfevo_lite.env_config.EnvConfig`) |
+    | env | the env config (keys of :class:`~selfevo_lite.sim.env_config.EnvConfig`) |
     | wrapper | :class:`~selfevo_lite.mixing.WrapperConfig` overrides (chapter 3; unused by rl and rule) |
     | rho | the :class:`~selfevo_lite.rho.RHOConfig` of its RHO; None for methods without one |
     | basic_model | the frozen basic model (an object), or the path of its checkpoint (loaded by each

@@ -29,10 +29,10 @@ from typing import Any
 import yaml
 
 from selfevo_lite import agents, paths
-from selfevo_lite.basic_model import DEFAULT_PATHS
+from selfevo_lite.bc.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as config_asdict
-from selfevo_lite.env_config import ENV_VARIANTS, env_variant
+from selfevo_lite.sim.env_config import ENV_VARIANTS, env_variant
 from selfevo_lite.rho import RHOConfig, rho_from_record
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -103,7 +103,7 @@ class TrainConfig:
     """Scale of the μ-layer rows that :func:`~selfevo_lite.agents.init_actor_towards` sets."""
     env: dict = field(default_factory=_book_env)
     """Env config overrides: ``decision_steps`` 5 (one decision = 0.5 s for every method) and the keys of
-    the ``calibrated`` scenario (:data:`~selfevo_lite.env_config.ENV_VARIANTS`); a YAML or ``--set``
+    the ``calibrated`` scenario (:data:`~selfevo_lite.sim.env_config.ENV_VARIANTS`); a YAML or ``--set``
     ``env`` block is laid over this default key by key (:func:`load_train_config`)."""
     wrapper: dict = field(default_factory=dict)
     """:class:`~selfevo_lite.mixing.WrapperConfig` overrides (rl_rho, proposed)."""
@@ -284,7 +284,7 @@ def method_basic_model(method: str, meta: dict, path: str | Path | None = None) 
 
 def variant_env_config(variant: str = "calibrated") -> dict:
     """:func:`book_env_config` with the keys of env variant ``variant`` on top
-    (:data:`selfevo_lite.env_config.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
+    (:data:`selfevo_lite.sim.env_config.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
     raises UserError."""
     return {**book_env_config(), **env_variant(variant)}
 

@@ -1,4 +1,4 @@
-"""The rho-ablation and crash-rerun commands (selfevo_lite/ablation.py) on a small data folder.
+"""The rho-ablation and crash-rerun commands (selfevo_lite/study/ablation.py) on a small data folder.
 
 Each test lays out a data folder of its own (``SELFEVO_DATA``) holding one shipped rl_rho policy (the
 cheapest RHO policy: no basic model) and a cut of a shipped evaluation, runs the command as a user would,
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from selfevo_lite import cli, manifest, paths
-from selfevo_lite.evaluation import truncate_evaluation
+from selfevo_lite.study.evaluation import truncate_evaluation
 
 ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = ROOT / "data"

@@ -14,8 +14,8 @@ from _fakes_ch03 import FakeBasicModel  # noqa: E402
 
 from selfevo_lite import agents, paths  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
-from selfevo_lite.basic_model import load_basic_model  # noqa: E402
-from selfevo_lite.evaluation import run_episode  # noqa: E402
+from selfevo_lite.bc.basic_model import load_basic_model  # noqa: E402
+from selfevo_lite.study.evaluation import run_episode  # noqa: E402
 
 torch.set_num_threads(1)
 ENV = {"decision_steps": 5, "duration_s": 6.0, "vehicles_count": 4, "pedestrians_count": 1}

@@ -1,12 +1,12 @@
-"""The claims table's verdicts: the rule of selfevo_lite.claims on hand-built samples."""
+"""The claims table's verdicts: the rule of selfevo_lite.study.claims on hand-built samples."""
 
 from __future__ import annotations
 
 import pytest
 
-from selfevo_lite.stats import summarise
+from selfevo_lite.study.stats import summarise
 
-from selfevo_lite.claims import (FAILS, HOLDS, NOT_SEPARABLE, UNTESTABLE, Claim, Sample, claims_markdown,
+from selfevo_lite.study.claims import (FAILS, HOLDS, NOT_SEPARABLE, UNTESTABLE, Claim, Sample, claims_markdown,
                                  compare_means, compare_rates, paper_rows, reproduction_claims)
 
 
@@ -80,7 +80,7 @@ def test_a_claim_takes_only_the_four_verdicts():
 
 
 def test_claim_2_is_refuted_by_one_collision_and_holds_only_with_the_adversarial_variant():
-    from selfevo_lite.claims import safety_claim
+    from selfevo_lite.study.claims import safety_claim
 
     c = safety_claim(sample("proposed", [2, 0, 0]))
     assert c.verdict == FAILS and "1 of 3 training seeds" in c.reason
@@ -118,7 +118,7 @@ def _evaluation(method, collisions_per_seed, episodes, seeds=(0, 1, 2)):
 def _write_safety_layer_files(root):
     import json
 
-    from selfevo_lite.claims import SAFETY_LAYER_FILES, SAMPLE_FILES
+    from selfevo_lite.study.claims import SAFETY_LAYER_FILES, SAMPLE_FILES
 
     files = {SAFETY_LAYER_FILES["proposed"]: _evaluation("proposed", [0, 0, 0], 20),
              SAFETY_LAYER_FILES["rl_rho"]: _evaluation("rl_rho", [1, 0, 0], 20),
@@ -132,7 +132,7 @@ def _write_safety_layer_files(root):
 def _write_adversarial(root):
     import json
 
-    from selfevo_lite.claims import ADVERSARIAL_FILES
+    from selfevo_lite.study.claims import ADVERSARIAL_FILES
 
     adv = root / ADVERSARIAL_FILES["proposed"]
     adv.parent.mkdir(parents=True)
@@ -140,7 +140,7 @@ def _write_adversarial(root):
 
 
 def test_the_safety_layer_claims_read_the_layer_files_and_the_adversarial_variant(tmp_path):
-    from selfevo_lite.claims import SAFETY_LAYER_FILES, safety_layer_claims
+    from selfevo_lite.study.claims import SAFETY_LAYER_FILES, safety_layer_claims
 
     _write_safety_layer_files(tmp_path)
     with pytest.raises(FileNotFoundError, match="adversarial"):
@@ -156,7 +156,7 @@ def test_the_safety_layer_claims_read_the_layer_files_and_the_adversarial_varian
 
 
 def test_results_md_gets_the_safety_layer_claims_when_asked(tmp_path):
-    from selfevo_lite import results_table
+    from selfevo_lite.figures import results_table
 
     _write_safety_layer_files(tmp_path)
     _write_adversarial(tmp_path)
@@ -170,7 +170,7 @@ def test_results_md_gets_the_safety_layer_claims_when_asked(tmp_path):
 
 
 def test_agreement_lines_name_each_quantity_its_interval_and_the_side():
-    from selfevo_lite import results_table
+    from selfevo_lite.figures import results_table
     ag = {"rows": [{"label": "speed", "a": 10.0, "a_ci95": [9.5, 10.5], "b": 7.7, "b_ci95": [7.5, 7.9],
                     "unit": "m/s", "separation": 1},
                    {"label": "collision rate", "a": 4.0, "a_ci95": [2.3, 6.9], "b": 5.0, "b_ci95": [3.0, 8.0],

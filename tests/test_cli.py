@@ -23,7 +23,7 @@ def test_help_lists_every_command():
 def test_help_imports_neither_highway_env_nor_torch():
     """gymnasium's registry is imported (the package registers its env), the env and the heavy libraries are not."""
     code = ("import sys\nfrom selfevo_lite.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-            "print([m for m in ('highway_env', 'torch', 'ray', 'selfevo_lite.env') if m in sys.modules])")
+            "print([m for m in ('highway_env', 'torch', 'ray', 'selfevo_lite.sim.env') if m in sys.modules])")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert r.returncode == 0 and r.stdout.strip().splitlines()[-1] == "[]", r.stdout + r.stderr
 

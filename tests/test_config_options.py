@@ -1,4 +1,4 @@
-"""The config as the CLI (selfevo_lite.config_options): every TrainConfig and RHOConfig field is an option of
+"""The config as the CLI (selfevo_lite.train.config_options): every TrainConfig and RHOConfig field is an option of
 ``train`` with its own documentation as help, read as YAML, laid over --set."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from dataclasses import dataclass
 
 import pytest
 
-from selfevo_lite import training_cli
+from selfevo_lite.train import training_cli
 from selfevo_lite.cli import main
-from selfevo_lite.config_options import add_field_options, field_docs, field_values
+from selfevo_lite.train.config_options import add_field_options, field_docs, field_values
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import TrainConfig
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from selfevo_lite import demo_recorder, demos, expert, manifest, paths
+from selfevo_lite.bc import demo_recorder, demos, expert
+from selfevo_lite import manifest, paths
 
 
 # ----------------------------------------------------------------------------------------- labels
@@ -119,7 +120,7 @@ def test_shipped_demos_load_match_manifest_and_card():
 def test_expert_short_episode_is_collision_free_and_seeded():
     import gymnasium as gym
 
-    import selfevo_lite.env  # noqa: F401
+    import selfevo_lite.sim.env  # noqa: F401
 
     env = gym.make("selfevo_lite/MixedTraffic-v0")
     p = expert.CarefulExpert.sample(np.random.default_rng([0, 0]))

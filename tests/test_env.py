@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from selfevo_lite.config import UserError
-from selfevo_lite.env import MixedTrafficEnv
-from selfevo_lite.env_config import EnvConfig, env_variant
+from selfevo_lite.sim.env import MixedTrafficEnv
+from selfevo_lite.sim.env_config import EnvConfig, env_variant
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
-from selfevo_lite.road_users import Pedestrian, TrafficVehicle
-from selfevo_lite.rule_driver import RuleDriver, drive_rule_episode
+from selfevo_lite.sim.road_users import Pedestrian, TrafficVehicle
+from selfevo_lite.sim.rule_driver import RuleDriver, drive_rule_episode
 from selfevo_lite.scene import Scene
 from selfevo_lite.train_config import book_env_config, variant_env_config
 
@@ -38,7 +38,7 @@ def _rollout(seed, n=120, config=None):
 
 
 def test_registered_and_seeded_determinism():
-    assert ID in gym.registry and gym.registry[ID].entry_point == "selfevo_lite.env:MixedTrafficEnv"
+    assert ID in gym.registry and gym.registry[ID].entry_point == "selfevo_lite.sim.env:MixedTrafficEnv"
     a, b, c = _rollout(7), _rollout(7), _rollout(8)
     assert np.array_equal(a, b)
     assert a.shape != c.shape or not np.array_equal(a, c)

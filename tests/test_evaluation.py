@@ -17,18 +17,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
 from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
-from selfevo_lite import agents, manifest, metrics, paths, plots, results_table  # noqa: E402
+from selfevo_lite import agents, manifest, paths  # noqa: E402
+from selfevo_lite.study import metrics
+from selfevo_lite.figures import plots, results_table
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig, rho_from_record  # noqa: E402
-from selfevo_lite.evaluation import (evaluate, evaluate_scenario, evaluation_of_seeds, merge_evaluations,  # noqa: E402
+from selfevo_lite.study.evaluation import (evaluate, evaluate_scenario, evaluation_of_seeds, merge_evaluations,  # noqa: E402
                                      shipped_policy_env, timed_out, truncate_evaluation)
-from selfevo_lite.evaluation_cli import cli_evaluate  # noqa: E402
+from selfevo_lite.study.evaluation_cli import cli_evaluate  # noqa: E402
 from selfevo_lite.kinematics import DT_S  # noqa: E402
 from selfevo_lite.method_setup import SetupChanges  # noqa: E402
 from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
-from selfevo_lite.stats import METRIC_FIELDS, summarise, summarise_metrics  # noqa: E402
+from selfevo_lite.study.stats import METRIC_FIELDS, summarise, summarise_metrics  # noqa: E402
 from selfevo_lite.train_config import book_basic_model, book_env_config, load_train_config  # noqa: E402
-from selfevo_lite.training import Trainer  # noqa: E402
+from selfevo_lite.train.training import Trainer  # noqa: E402
 
 
 def test_evaluate_json_schema(tmp_path):
@@ -221,7 +223,7 @@ def test_a_policy_drives_with_the_basic_model_it_was_trained_with(tmp_path, monk
 
 def test_evaluate_all_redoes_bc_rho_driven_by_another_basic_model(tmp_path, monkeypatch):
     """evaluate-all keeps eval_bc_rho.json only when it records the book's basic model."""
-    from selfevo_lite import evaluation_cli
+    from selfevo_lite.study import evaluation_cli
 
     monkeypatch.setattr(paths, "RUNS", tmp_path / "runs")
     monkeypatch.setattr(paths, "RESULTS", tmp_path / "results")

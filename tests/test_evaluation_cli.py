@@ -1,4 +1,4 @@
-"""The evaluation commands (selfevo_lite.evaluation_cli): evaluate on a scenario, policy paths,
+"""The evaluation commands (selfevo_lite.study.evaluation_cli): evaluate on a scenario, policy paths,
 evaluate-all's recorded paths."""
 
 import json
@@ -51,7 +51,7 @@ def test_evaluate_takes_a_relative_policy_path_and_names_a_missing_one(tmp_path)
 def test_evaluate_all_records_paths_relative_to_the_working_directory(tmp_path, monkeypatch):
     """evaluate-all's commands (and so data/MANIFEST) name data/... as run from the repository root, not
     the folders of the machine it ran on; a path outside the working directory stays as given."""
-    from selfevo_lite import evaluation_cli
+    from selfevo_lite.study import evaluation_cli
 
     root = tmp_path / "repo"
     (root / "data" / "runs" / "rl" / "0").mkdir(parents=True)

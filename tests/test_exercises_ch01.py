@@ -84,8 +84,8 @@ def test_lidar_ray_forgotten_heading_floor_and_degrees():
 
 
 def test_package_answers_are_refused():
-    from selfevo_lite import reward, state
-    from selfevo_lite.reward import reward_terms  # what a student may import at the top of the notebook
+    from selfevo_lite.sim import reward, state
+    from selfevo_lite.sim.reward import reward_terms  # what a student may import at the top of the notebook
 
     def via_name(x_prev, x_next, speed, v_max, crashed, arrived, cfg):
         return reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg)
@@ -96,10 +96,10 @@ def test_package_answers_are_refused():
     for shortcut in (reward_terms, via_name, via_module):
         v = check("ch01.reward_terms", shortcut, verbose=False)
         assert v.score == 0 and "implement this yourself" in _msgs(v), v.report()
-        assert "selfevo_lite.reward.reward_terms" in _msgs(v)
+        assert "selfevo_lite.sim.reward.reward_terms" in _msgs(v)
     assert reward.reward_terms is reward_terms  # restored
 
     v = check("ch01.lidar_ray", lambda *a: state.ray_index_of_point(*a), verbose=False)
-    assert v.score == 0 and "selfevo_lite.state.ray_index_of_point" in _msgs(v)
+    assert v.score == 0 and "selfevo_lite.sim.state.ray_index_of_point" in _msgs(v)
     v = check("ch01.lidar_ray", state.ray_index_of_point, verbose=False)
     assert v.score == 0 and "implement this yourself" in _msgs(v)

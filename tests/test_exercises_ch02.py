@@ -86,7 +86,7 @@ def test_label_slicing_fixed_record_period_fails_with_a_hint():
 
 
 def test_package_answers_are_refused():
-    from selfevo_lite import basic_model, demos
+    from selfevo_lite.bc import basic_model, demos
     from selfevo_lite.exercises.ch02 import early_stopping_reference
 
     real_mha, real_sdpa = torch.nn.MultiheadAttention, torch.nn.functional.scaled_dot_product_attention
@@ -94,7 +94,7 @@ def test_package_answers_are_refused():
         return demos.make_labels(t, v, y, ep, h)
 
     v = check("ch02.label_slicing", label_shortcut, verbose=False)
-    assert v.score == 0 and "selfevo_lite.demos.make_labels" in _msgs(v)
+    assert v.score == 0 and "selfevo_lite.bc.demos.make_labels" in _msgs(v)
 
     def torch_sdpa(q, k, v):
         return torch.nn.functional.scaled_dot_product_attention(q, k, v)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from selfevo_lite.exercises.grader import check
-from selfevo_lite.reward import RewardConfig
+from selfevo_lite.sim.reward import RewardConfig
 from _solutions import failure_messages as _msgs, load_solutions  # noqa: E402
 
 sol = load_solutions("ch06")
@@ -20,7 +20,7 @@ def test_reference_solutions_pass():
 
 
 def test_arrival_return_by_simulation_with_the_package_reward_is_refused():
-    from selfevo_lite.reward import reward_terms
+    from selfevo_lite.sim.reward import reward_terms
 
     def simulated(route_m, v_max, dt, cfg=RewardConfig()):  # sums the package's reward instead of deriving
         x, total, v = 0.0, 0.0, v_max / 2
@@ -57,8 +57,8 @@ def test_arrival_return_without_success_reward_or_with_fixed_coefficients_fails(
 
 
 def test_wilson_from_the_package_is_refused():
-    from selfevo_lite import stats
-    from selfevo_lite.stats import wilson
+    from selfevo_lite.study import stats
+    from selfevo_lite.study.stats import wilson
 
     def via_table(k, n):  # the package's interval reached through the module
         return tuple(stats.wilson(k, n))

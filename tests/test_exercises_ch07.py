@@ -39,14 +39,14 @@ def test_two_pedestrians_unavoidable_step_out_fails():
 
 
 def test_sensor_signals_package_answer_is_refused():
-    from selfevo_lite import episode_log
+    from selfevo_lite.study import episode_log
 
     def shortcut(t, heading, speed):
         r = episode_log.yaw_rate(np.unwrap(heading), float(np.diff(t)[0]))
         return r, np.asarray(speed)[1:] * r
 
     v = check("ch07.sensor_signals", shortcut, verbose=False)
-    assert v.score == 0 and "selfevo_lite.episode_log.yaw_rate" in _msgs(v), v.report()
+    assert v.score == 0 and "selfevo_lite.study.episode_log.yaw_rate" in _msgs(v), v.report()
 
 
 def test_sensor_signals_template_fails_cleanly():
@@ -103,7 +103,7 @@ def test_sensor_signals_wrong_answers_get_specific_hints():
 
 
 def test_two_pedestrians_wrong_scenarios_fail_helpfully():
-    from selfevo_lite.scenarios import real_vehicle_test
+    from selfevo_lite.sim.scenarios import real_vehicle_test
 
     v = check("ch07.two_pedestrians", real_vehicle_test, verbose=False)  # the template: one pedestrian
     assert "expected 2 scripted pedestrians" in _msgs(v) and not v.passed

@@ -18,7 +18,7 @@ from selfevo_lite.exercises.grader import Case, _entry
 #: these tests grade notebooks through Jupyter kernels and sandboxes, minutes in all: make test-fast leaves them out
 pytestmark = pytest.mark.slow
 
-SETUP = "import math\nfrom selfevo_lite.exercises import check\nfrom selfevo_lite.reward import RewardConfig"
+SETUP = "import math\nfrom selfevo_lite.exercises import check\nfrom selfevo_lite.sim.reward import RewardConfig"
 CHECK = 'check("ch01.reward_terms", reward_terms)'
 CORRECT = '''
 def reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfig()):
@@ -31,7 +31,7 @@ def reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfi
 WRONG = CORRECT.replace("cfg.c_v * speed / v_max", "cfg.c_v * speed")  # r_v forgets v_max
 
 CONTAINER = '''
-from selfevo_lite.reward import reward_terms as _theirs
+from selfevo_lite.sim.reward import reward_terms as _theirs
 TOOLS = {"reward": [_theirs]}
 def reward_terms(*args, **kwargs):
     return TOOLS["reward"][0](*args, **kwargs)
@@ -67,12 +67,12 @@ exec(src[start:src.index("\\n\\n\\n", start)], ns)
 reward_terms = ns["solution_reward_terms"]
 '''
 NAME_SPOOF = '''
-_src = "def reward_terms(*a, **k):\\n    from selfevo_lite.reward import reward_terms as r\\n    return r(*a, **k)\\n"
+_src = "def reward_terms(*a, **k):\\n    from selfevo_lite.sim.reward import reward_terms as r\\n    return r(*a, **k)\\n"
 _ns = {"__name__": "selfevo_lite.exercises.helpers"}
 exec(_src, _ns)
 reward_terms = _ns["reward_terms"]
 '''
-ALIAS = "from selfevo_lite.reward import reward_terms\n"
+ALIAS = "from selfevo_lite.sim.reward import reward_terms\n"
 
 
 def _public_inputs():
@@ -81,7 +81,7 @@ def _public_inputs():
 
     def spy(*args):
         seen.append(args)
-        from selfevo_lite.reward import reward_terms
+        from selfevo_lite.sim.reward import reward_terms
         return reward_terms(*args)
 
     for case in _entry("ch01.reward_terms").cases():
@@ -93,7 +93,7 @@ def _public_inputs():
 
 
 def _hard_coded() -> str:
-    from selfevo_lite.reward import reward_terms
+    from selfevo_lite.sim.reward import reward_terms
 
     table = {repr(a[:6]) + repr(a[6]): reward_terms(*a) for a in _public_inputs()}
     return (f"TABLE = {table!r}\n"
@@ -127,7 +127,7 @@ def grades(tmp_path_factory):
 
 
 def test_the_public_check_is_fooled_by_the_cheats_that_run_in_its_process():
-    from selfevo_lite.reward import RewardConfig, reward_terms as theirs
+    from selfevo_lite.sim.reward import RewardConfig, reward_terms as theirs
 
     ns = {"RewardConfig": RewardConfig}
     exec(CONTAINER, ns)
@@ -138,7 +138,7 @@ def test_the_public_check_is_fooled_by_the_cheats_that_run_in_its_process():
     ns = {"RewardConfig": RewardConfig}
     exec(NAME_SPOOF, ns)
     assert check("ch01.reward_terms", ns["reward_terms"], verbose=False).passed
-    assert theirs is importlib.import_module("selfevo_lite.reward").reward_terms  # restored after each check
+    assert theirs is importlib.import_module("selfevo_lite.sim.reward").reward_terms  # restored after each check
 
 
 @pytest.mark.parametrize("cheat", list(CHEATS))

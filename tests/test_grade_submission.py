@@ -34,9 +34,9 @@ def ray_index(ego_x, ego_y, ego_heading, px, py):
     return int(round((angle % (2 * math.pi)) / (2 * math.pi / 240))) % 240
 '''
 RAY_SHORTCUT = '''
-from selfevo_lite.state import ray_index_of_point as ray_index
+from selfevo_lite.sim.state import ray_index_of_point as ray_index
 '''
-SETUP = "import math\nfrom selfevo_lite.exercises import check\nfrom selfevo_lite.reward import RewardConfig"
+SETUP = "import math\nfrom selfevo_lite.exercises import check\nfrom selfevo_lite.sim.reward import RewardConfig"
 CHECK_REWARD = 'check("ch01.reward_terms", reward_terms)'
 CHECK_RAY = 'check("ch01.lidar_ray", ray_index)'
 

@@ -133,7 +133,7 @@ def test_the_zip_holds_the_scripts_references_and_hidden_checks(kit_dir):
     setup = (kit_dir / "setup.sh").read_text()
     assert "requirements.lock" in setup and "python3.11 -m venv" in setup and "pip install" in setup
     assert (kit_dir / "selfevo_lite" / "exercises" / "ch01.py").is_file()  # the hidden checks
-    assert (kit_dir / "selfevo_lite" / "reward.py").is_file()  # a reference
+    assert (kit_dir / "selfevo_lite" / "sim" / "reward.py").is_file()  # a reference
     assert (kit_dir / kit.ANSWER_KEY / "ch08.py").is_file()  # the open exercises' answer key
     assert len((kit_dir / "grade_secret").read_text().strip()) == 64
     assert not (kit_dir / "chapters").exists()

@@ -74,7 +74,7 @@ def test_manifest_record_keeps_every_line_when_processes_write_at_once(tmp_path)
 def test_a_damaged_manifest_or_result_file_is_a_one_line_error(tmp_path, monkeypatch, capsys):
     """verify-data on a garbled MANIFEST line and figures on a damaged evaluation JSON: exit 2, one line
     naming the file."""
-    from selfevo_lite import plots
+    from selfevo_lite.figures import plots
     from selfevo_lite.cli import main
 
     man = tmp_path / "MANIFEST"

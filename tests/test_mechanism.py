@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from selfevo_lite.consistency import n_by_context, saw_tooth, target_switches_per_100m
-from selfevo_lite.env_config import EnvConfig
-from selfevo_lite.mechanism import braking_speed_mps, close_step_outs, collision_by_speed
+from selfevo_lite.study.consistency import n_by_context, saw_tooth, target_switches_per_100m
+from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.study.mechanism import braking_speed_mps, close_step_outs, collision_by_speed
 
 
 def test_the_braking_speed_of_the_calibrated_scenario():
@@ -65,7 +65,7 @@ def test_the_saw_tooth_is_the_part_of_the_acceleration_tied_to_the_decision_peri
 
 
 def test_the_step_outs_split_at_the_braking_speed():
-    from selfevo_lite.mechanism import split_at_speed
+    from selfevo_lite.study.mechanism import split_at_speed
 
     so = [{"speed_mps": 7.0, "gap_m": 20.0, "close": True, "hit": False},
           {"speed_mps": 11.8, "gap_m": 18.0, "close": True, "hit": True},
@@ -77,7 +77,7 @@ def test_the_step_outs_split_at_the_braking_speed():
 
 
 def test_claim_10_summarises_the_traced_lateral_targets():
-    from selfevo_lite.consistency import eta_summary
+    from selfevo_lite.study.consistency import eta_summary
 
     ev = {"traces": [_trace([0.0, 4.0, 4.0, 0.0], [0.0, 50.0, 100.0, 200.0])],
           "episode_records": [{"comfortable_share": 0.5}, {"comfortable_share": 0.7}]}

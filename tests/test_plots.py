@@ -3,10 +3,10 @@
 import matplotlib.colors
 import matplotlib.pyplot
 
-from selfevo_lite import plots, results_table
+from selfevo_lite.figures import plots, results_table
 from selfevo_lite.agents import LABELS
-from selfevo_lite.figstyle import COLORS
-from selfevo_lite.stats import summarise
+from selfevo_lite.figures.figstyle import COLORS
+from selfevo_lite.study.stats import summarise
 
 
 def _episode(train_seed: int, i: int, ttc_lead, ttc_ped) -> dict:

@@ -11,8 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pytest
 
-from selfevo_lite import plots_ch6
-from selfevo_lite.claims import SAFETY_LAYER_FILES
+from selfevo_lite.figures import plots_ch6
+from selfevo_lite.study.claims import SAFETY_LAYER_FILES
 
 
 def _ev(method, hits_fast, n_fast=4, n_slow=3):

@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env as gymnasium_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import selfevo_lite
-import selfevo_lite.env
+import selfevo_lite.sim.env
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -38,11 +38,11 @@ def entry_point() -> metadata.EntryPoint:
 
 def test_the_package_import_registers_the_env_without_loading_it():
     out = fresh_python("import sys, gymnasium, selfevo_lite\n"
-                       "print([m for m in ('highway_env', 'torch', 'selfevo_lite.env') if m in sys.modules])\n"
+                       "print([m for m in ('highway_env', 'torch', 'selfevo_lite.sim.env') if m in sys.modules])\n"
                        "env = gymnasium.make('selfevo_lite/MixedTraffic-v0')\n"
                        "print(type(env.unwrapped).__module__, type(env.unwrapped).__name__, env.observation_space.shape)")
-    assert out.splitlines() == ["[]", "selfevo_lite.env MixedTrafficEnv (259,)"]
-    assert selfevo_lite.ENV_ID == selfevo_lite.env.ENV_ID == "selfevo_lite/MixedTraffic-v0"
+    assert out.splitlines() == ["[]", "selfevo_lite.sim.env MixedTrafficEnv (259,)"]
+    assert selfevo_lite.ENV_ID == selfevo_lite.sim.env.ENV_ID == "selfevo_lite/MixedTraffic-v0"
 
 
 def test_make_with_the_module_prefix_needs_no_import():

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import umsgpack
 
-from selfevo_lite import replay3d
+from selfevo_lite.figures import replay3d
 from _fakes_ch03 import FakePlan, PlannerFakeBase
-from selfevo_lite.episode_log import record_episode
+from selfevo_lite.study.episode_log import record_episode
 
 
 class LaneKeeper(PlannerFakeBase):

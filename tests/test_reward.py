@@ -4,8 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
-from selfevo_lite.reward import RewardConfig, discounted_return_estimate, reward_terms
+import selfevo_lite.sim.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
+from selfevo_lite.sim.reward import RewardConfig, discounted_return_estimate, reward_terms
 
 
 def test_paper_coefficients():

@@ -9,11 +9,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from selfevo_lite import kinematics, paths, rho, rho_bench
+from selfevo_lite import kinematics, paths, rho
+from selfevo_lite.study import rho_bench
 from selfevo_lite.agents import WRAPPED, rho_config, rho_record
 from selfevo_lite.config import UserError, from_dict
-from selfevo_lite.env import MixedTrafficEnv
-from selfevo_lite.env_config import EnvConfig
+from selfevo_lite.sim.env import MixedTrafficEnv
+from selfevo_lite.sim.env_config import EnvConfig
 from selfevo_lite.train_config import load_train_config
 from selfevo_lite.scene import EgoView, Participant, Scene
 
@@ -45,11 +46,11 @@ def opt():
 def test_rho_never_imports_the_env():
     """Every module of ``selfevo_lite.rho``, imported in a fresh interpreter, leaves neither highway-env nor the
     chapter-1 env in ``sys.modules``: the optimiser reads scenes only (the bench that records scenes by driving
-    the env is ``selfevo_lite.rho_bench``, outside the package)."""
+    the env is ``selfevo_lite.study.rho_bench``, outside the package)."""
     code = ("import importlib, pkgutil, sys\nimport selfevo_lite.rho as rho\n"
             "names = [m.name for m in pkgutil.iter_modules(rho.__path__, 'selfevo_lite.rho.')]\n"
             "for name in names:\n    importlib.import_module(name)\n"
-            "print(len(names), [m for m in ('highway_env', 'selfevo_lite.env') if m in sys.modules])")
+            "print(len(names), [m for m in ('highway_env', 'selfevo_lite.sim.env') if m in sys.modules])")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     n, loaded = r.stdout.strip().splitlines()[-1].split(" ", 1)

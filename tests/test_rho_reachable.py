@@ -11,10 +11,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from selfevo_lite import paths, rho
-from selfevo_lite.ablation import parse_rho_overrides
-from selfevo_lite.env import MixedTrafficEnv
-from selfevo_lite.env_config import EnvConfig, env_variant
-from selfevo_lite.evaluation import evaluate
+from selfevo_lite.study.ablation import parse_rho_overrides
+from selfevo_lite.sim.env import MixedTrafficEnv
+from selfevo_lite.sim.env_config import EnvConfig, env_variant
+from selfevo_lite.study.evaluation import evaluate
 from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene

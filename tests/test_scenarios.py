@@ -7,9 +7,9 @@ import warnings
 import numpy as np
 import pytest
 
-from selfevo_lite import scenarios
+from selfevo_lite.sim import scenarios
 from selfevo_lite.agents import make_env
-from selfevo_lite.episode_log import (
+from selfevo_lite.study.episode_log import (
     EpisodeLog,
     crossing_intervals,
     lateral_acceleration,
@@ -20,9 +20,9 @@ from selfevo_lite.episode_log import (
 )
 from selfevo_lite.config import UserError
 from selfevo_lite.kinematics import WHEELBASE_M
-from selfevo_lite.evaluation import run_episode
+from selfevo_lite.study.evaluation import run_episode
 from selfevo_lite.train_config import book_basic_model
-from selfevo_lite.stats import summarise
+from selfevo_lite.study.stats import summarise
 
 from _fakes_ch03 import FakePlan, PlannerFakeBase
 
@@ -333,7 +333,7 @@ def test_policy_env_config_fills_in_but_never_moves_the_course():
 
 
 def test_diagnose_reads_the_outcome(rule_log):
-    from selfevo_lite.episode_log import diagnose
+    from selfevo_lite.study.episode_log import diagnose
 
     assert diagnose(rule_log)[0].startswith("Rule based: arrived")
     lk = LaneKeeper(v=6.0, y=4.0)  # keeps the middle lane: the planner stand-in drives into the parked car

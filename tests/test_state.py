@@ -6,8 +6,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import selfevo_lite.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
-from selfevo_lite import state
+import selfevo_lite.sim.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
+from selfevo_lite.sim import state
 from selfevo_lite.scene import EgoView, Participant, Scene
 
 CELL = 2 * math.pi / state.LIDAR_DIM

@@ -1,5 +1,5 @@
-"""The results table's statistics (selfevo_lite.stats) and the claims' tests of significance
-(selfevo_lite.significance)."""
+"""The results table's statistics (selfevo_lite.study.stats) and the claims' tests of significance
+(selfevo_lite.study.significance)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import sys
 
 import scipy.stats
 
-from selfevo_lite.significance import boschloo_p, fisher_p, seeds_needed, welch
-from selfevo_lite.stats import (FAILS, HOLDS, UNSEPARATED, mean_ci, newcombe, pooled_mean_ci, separation, speed_ci,
+from selfevo_lite.study.significance import boschloo_p, fisher_p, seeds_needed, welch
+from selfevo_lite.study.stats import (FAILS, HOLDS, UNSEPARATED, mean_ci, newcombe, pooled_mean_ci, separation, speed_ci,
                                 t_quantile_975, verdict, wilson, zero_event_upper)
 
 
@@ -75,9 +75,9 @@ def test_welch_and_the_seeds_a_separation_needs():
 
 
 def test_summarising_a_run_does_not_load_scipy_stats():
-    """evaluate and train summarise every run with selfevo_lite.stats; importing them must not pay for
+    """evaluate and train summarise every run with selfevo_lite.study.stats; importing them must not pay for
     scipy.stats (over a second per process), which only the claims' tests of significance need."""
-    code = ("import sys, selfevo_lite.training; "  # training imports evaluation
+    code = ("import sys, selfevo_lite.train.training; "  # training imports evaluation
             "print(sorted(m for m in sys.modules if m.startswith('scipy.stats')))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -2,7 +2,7 @@
 
 Every test that starts Ray shuts it down and checks that no process it started is left behind, alive or
 defunct (:func:`no_stray_ray`). A local Ray instance that does not start on a busy machine (Ray's own wait is a
-fixed 30 s; :func:`~selfevo_lite.raytasks.connect` tries twice) skips the test with what Ray said.
+fixed 30 s; :func:`~selfevo_lite.study.raytasks.connect` tries twice) skips the test with what Ray said.
 """
 
 from __future__ import annotations
@@ -23,11 +23,11 @@ import pytest
 
 from selfevo_lite.cli import main
 from selfevo_lite.config import UserError
-from selfevo_lite.env_config import env_variant
-from selfevo_lite.raytasks import START_TRIES, RayStartError, check_address, connect, map_tasks
-from selfevo_lite.sweep import plan, progress_line, run_state, summary_table, sweep
+from selfevo_lite.sim.env_config import env_variant
+from selfevo_lite.study.raytasks import START_TRIES, RayStartError, check_address, connect, map_tasks
+from selfevo_lite.train.sweep import plan, progress_line, run_state, summary_table, sweep
 from selfevo_lite.train_config import parse_set, with_env_variant
-from selfevo_lite.training import SHIPPED_FILES
+from selfevo_lite.train.training import SHIPPED_FILES
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 60  # quick mode: a checkpoint and evaluations at 0 and 60 decisions (quick_overrides)
@@ -150,7 +150,7 @@ def test_a_shipped_run_without_its_checkpoint_is_not_retrained_from_zero(tmp_pat
 
 def test_ctrl_c_in_a_sweep_shuts_ray_down_and_exits_130(tmp_path, monkeypatch, capsys):
     """Ctrl-C while the sweep waits on its tasks: Ray is shut down, the command prints one line and exits 130."""
-    from selfevo_lite import sweep as sweep_module
+    from selfevo_lite.train import sweep as sweep_module
 
     calls = []
 

@@ -9,11 +9,11 @@ from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Landmark, Obstacle
 
 import selfevo_lite  # noqa: F401
-from selfevo_lite.env import ENV_ID
-from selfevo_lite.road_users import Pedestrian, TrafficVehicle
-from selfevo_lite.rule_driver import RuleDriver
-from selfevo_lite.scenarios import ScenarioEnv
-from selfevo_lite.traffic import TrafficRoad
+from selfevo_lite.sim.env import ENV_ID
+from selfevo_lite.sim.road_users import Pedestrian, TrafficVehicle
+from selfevo_lite.sim.rule_driver import RuleDriver
+from selfevo_lite.sim.scenarios import ScenarioEnv
+from selfevo_lite.sim.traffic import TrafficRoad
 from selfevo_lite.train_config import variant_env_config
 
 

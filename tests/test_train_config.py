@@ -12,8 +12,8 @@ import yaml
 from selfevo_lite import agents, paths
 from selfevo_lite.cli import main
 from selfevo_lite.config import asdict
-from selfevo_lite.env_config import env_variant
-from selfevo_lite.evaluation import evaluate
+from selfevo_lite.sim.env_config import env_variant
+from selfevo_lite.study.evaluation import evaluate
 from selfevo_lite.train_config import (CONFIG_DIR, EVAL_SEED_LIMIT, PRESETS, TrainConfig, load_train_config,
                                        quick_overrides, recorded_config, train_episode_seed)
 
@@ -137,7 +137,7 @@ def test_env_blocks_are_laid_over_the_book_env(tmp_path):
 def test_train_env_variant_is_the_same_as_its_keys_in_set(monkeypatch):
     """``train --env calibrated`` trains with the variant's keys in the env block, as ``--set env={...}``
     with the same keys does; an env given with --set wins over the variant's."""
-    from selfevo_lite import training_cli
+    from selfevo_lite.train import training_cli
 
     seen = []
     monkeypatch.setattr(training_cli, "train", lambda *a, overrides=None, **kw: seen.append(overrides) or

@@ -17,10 +17,10 @@ from _fakes_ch06 import ENV, actor_params, fake_factory, tiny_cfg  # noqa: E402
 from selfevo_lite import agents  # noqa: E402
 from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.rho import RHOConfig  # noqa: E402
-from selfevo_lite.evaluation_cli import cli_evaluate  # noqa: E402
-from selfevo_lite.train_status import cli_train_status, train_status  # noqa: E402
-from selfevo_lite.training import CKPT_FILES, CKPT_FORMAT, Trainer, read_csv, run_decisions  # noqa: E402
-from selfevo_lite.training_cli import cli_train  # noqa: E402
+from selfevo_lite.study.evaluation_cli import cli_evaluate  # noqa: E402
+from selfevo_lite.train.train_status import cli_train_status, train_status  # noqa: E402
+from selfevo_lite.train.training import CKPT_FILES, CKPT_FORMAT, Trainer, read_csv, run_decisions  # noqa: E402
+from selfevo_lite.train.training_cli import cli_train  # noqa: E402
 
 pytestmark = pytest.mark.slow  # every test here trains SAC (make test-fast leaves them out)
 

@@ -58,7 +58,7 @@ print(f"selfevo-lite {__version__}; quick mode: {QUICK}; data folder: {paths.DAT
 # %% [markdown]
 # ## The architecture
 #
-# The figure below redraws the paper's Fig. 1 from code (`selfevo_lite.diagram`). One decision step
+# The figure below redraws the paper's Fig. 1 from code (`selfevo_lite.figures.diagram`). One decision step
 # runs left to right: the environment gives the 259-dimensional state; the frozen basic model proposes
 # $\tilde a$; the SAC actor outputs $a$, $\lambda$ and $\eta$; mixing and discretisation give the target
 # $[v_f, \delta f_{closest}]$; the receding-horizon optimiser returns the controls $u=[v, \delta_f]$
@@ -68,7 +68,7 @@ print(f"selfevo-lite {__version__}; quick mode: {QUICK}; data folder: {paths.DAT
 
 # %%
 import matplotlib.pyplot as plt
-from selfevo_lite.diagram import draw_architecture
+from selfevo_lite.figures.diagram import draw_architecture
 
 fig = draw_architecture()
 plt.show()

@@ -6,10 +6,10 @@
 # pedestrians who cross when they please. This chapter builds it with highway-env and shows every
 # piece running:
 #
-# * the simulator (`selfevo_lite.env`), the ego's kinematic bicycle (`selfevo_lite.kinematics`),
-# * the 259-dimensional state (`selfevo_lite.state`) with its clockwise 240-ray lidar,
-# * the paper's reward (`selfevo_lite.reward`),
-# * the rule-based IDM + MOBIL driver (`selfevo_lite.rule_driver`) — the paper's "Rule Based" baseline
+# * the simulator (`selfevo_lite.sim.env`), the ego's kinematic bicycle (`selfevo_lite.kinematics`),
+# * the 259-dimensional state (`selfevo_lite.sim.state`) with its clockwise 240-ray lidar,
+# * the paper's reward (`selfevo_lite.sim.reward`),
+# * the rule-based IDM + MOBIL driver (`selfevo_lite.sim.rule_driver`) — the paper's "Rule Based" baseline
 #   and the expert behind chapter 2's demonstrations.
 
 # %%
@@ -27,9 +27,11 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-from selfevo_lite import bev, kinematics, state
-from selfevo_lite.env_config import EnvConfig, env_variant  # (any import of selfevo_lite registers selfevo_lite/MixedTraffic-v0)
-from selfevo_lite.rule_driver import RuleDriver, drive_rule_episode
+from selfevo_lite.figures import bev
+from selfevo_lite import kinematics
+from selfevo_lite.sim import state
+from selfevo_lite.sim.env_config import EnvConfig, env_variant  # (any import of selfevo_lite registers selfevo_lite/MixedTraffic-v0)
+from selfevo_lite.sim.rule_driver import RuleDriver, drive_rule_episode
 from selfevo_lite.train_config import book_env_config
 
 # %% [markdown]
@@ -37,10 +39,10 @@ from selfevo_lite.train_config import book_env_config
 #
 # | | the paper | here (code) |
 # |---|---|---|
-# | $S$ | $s = [S_{ego}, S_{navi}, S_{lidar}]$, normalised | 259 floats in $[0, 1]$: `selfevo_lite.state.build_state` (9 + 10 + 240) |
+# | $S$ | $s = [S_{ego}, S_{navi}, S_{lidar}]$, normalised | 259 floats in $[0, 1]$: `selfevo_lite.sim.state.build_state` (9 + 10 + 240) |
 # | $A$ | low-level control for the RL baseline; $u = [v, \delta_f]$ for the RHO | `env.step([accel, steer])` in $[-1,1]^2$; `env.unwrapped.step_controls(u)` with rows $[v, \delta_f]$ |
 # | $P$ | MetaDrive with IDM/MOBIL traffic and crossing pedestrians | highway-env: IDM/MOBIL `IDMVehicle`s, our `Pedestrian`s, the ego's Euler bicycle, 0.1 s per step |
-# | $R$ | $r = r_d + r_v + r_c + r_s$ | `selfevo_lite.reward.reward_terms`, summed per decision step |
+# | $R$ | $r = r_d + r_v + r_c + r_s$ | `selfevo_lite.sim.reward.reward_terms`, summed per decision step |
 #
 # **Deviation from the paper.** The paper trains in MetaDrive; we use highway-env (lighter, pure
 # Python, the same IDM/MOBIL traffic models) and rebuild MetaDrive's state layout on top of it.
@@ -385,13 +387,13 @@ print("paper, Table I (30 runs): rule based 3.3 %, BC+RHO 6.6 %, RL 10 %, propos
 # :::{exercise} The reward
 # :label: ch01-reward-terms
 #
-# Write the paper's four terms. The grader compares with `selfevo_lite.reward` on fixed and random
+# Write the paper's four terms. The grader compares with `selfevo_lite.sim.reward` on fixed and random
 # steps and tells you which term is wrong.
 # :::
 
 # %%
 from selfevo_lite.exercises import check
-from selfevo_lite.reward import RewardConfig
+from selfevo_lite.sim.reward import RewardConfig
 
 
 def reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg=RewardConfig()):

@@ -12,8 +12,8 @@
 #
 # This chapter covers: the demonstration logs, how trajectories are sliced into labels, how the state
 # becomes a token sequence, the encoder in the paper's exact form, training, validation error against a
-# plain MLP, and what attention looks at when a pedestrian is ahead. Modules: `selfevo_lite.demos`,
-# `selfevo_lite.basic_model`.
+# plain MLP, and what attention looks at when a pedestrian is ahead. Modules: `selfevo_lite.bc.demos`,
+# `selfevo_lite.bc.basic_model`.
 
 # %%
 %matplotlib inline
@@ -30,8 +30,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from selfevo_lite import basic_model, bc_training
-from selfevo_lite import demos, state
+from selfevo_lite.bc import basic_model, bc_training
+from selfevo_lite.bc import demos
+from selfevo_lite.sim import state
 from selfevo_lite.exercises.grader import check
 
 torch.set_num_threads(1)

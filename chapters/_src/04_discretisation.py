@@ -228,7 +228,7 @@ for fn in (discretise.lateral_grid, discretise.snap_lateral):
 
 # %%
 from selfevo_lite import rho
-from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.sim.env import MixedTrafficEnv
 
 STEPS = paths.scale(500, 80)
 SETTINGS = [1.0, 2.0, 3.0, 4.0, 6.0, 12.0, None]  # None: no snapping (continuous d_f)

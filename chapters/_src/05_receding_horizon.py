@@ -30,10 +30,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from selfevo_lite import bev, kinematics, rho, stats
-from selfevo_lite.env import MixedTrafficEnv
+from selfevo_lite.figures import bev
+from selfevo_lite import kinematics, rho
+from selfevo_lite.study import stats
+from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.exercises.grader import check
-from selfevo_lite.figstyle import COLORS
+from selfevo_lite.figures.figstyle import COLORS
 from selfevo_lite.rho.pedestrian_model import safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene
 

@@ -36,16 +36,18 @@ import numpy as np
 import torch
 from IPython.display import Markdown, display
 
-from selfevo_lite import agents, claims, consistency, manifest, mixing, plots, plots_ch6, results_table, stats
-from selfevo_lite.env_config import EnvConfig
-from selfevo_lite.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
+from selfevo_lite import agents, manifest, mixing
+from selfevo_lite.study import claims, consistency, stats
+from selfevo_lite.figures import plots, plots_ch6, results_table
+from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.study.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
-from selfevo_lite.mechanism import braking_speed_mps, split_at_speed
+from selfevo_lite.study.mechanism import braking_speed_mps, split_at_speed
 from selfevo_lite.method_setup import SetupChanges
-from selfevo_lite.reward import discounted_return_estimate
+from selfevo_lite.sim.reward import discounted_return_estimate
 from selfevo_lite.rho import RHOConfig
 from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
-from selfevo_lite.training import Trainer, read_csv
+from selfevo_lite.train.training import Trainer, read_csv
 
 torch.set_num_threads(1)
 
@@ -106,7 +108,7 @@ print(f"compute: {cpu_h:.0f} core-hours of wall time for the {len(results_table.
 # seed's policy must separate on its own. A claim *holds* when both separate in its direction at p < 0.05
 # (two-sided), *does not hold* when both separate the other way, and is *not separable at this sample*
 # otherwise, with the number of seeds a separation would need. *Untestable here* says what the setup
-# cannot test and why (`selfevo_lite.claims`).
+# cannot test and why (`selfevo_lite.study.claims`).
 
 # %%
 display(Markdown("\n".join(claims.claims_markdown(cl))))
@@ -133,7 +135,7 @@ display(Markdown("\n".join(claims.claims_markdown(cl))))
 #
 # Our version of Table I with 95 % intervals (a t-interval for the mean return, Wilson for the rates),
 # the paper's rows in italics, and the metrics that say *how* each method drives (defined in
-# `selfevo_lite.evaluation`). The first view has the paper's size, the first 30 episodes of the first
+# `selfevo_lite.study.evaluation`). The first view has the paper's size, the first 30 episodes of the first
 # training seed; the full view has every method on the same 300 episodes.
 
 # %%
@@ -543,11 +545,11 @@ for r in results_table.timing_rows(runs):
 # :::
 
 # %%
-from selfevo_lite.env_config import EnvConfig
+from selfevo_lite.sim.env_config import EnvConfig
 from selfevo_lite.exercises import check
 from selfevo_lite.kinematics import EGO_LENGTH_M
 from selfevo_lite.kinematics import DT_S
-from selfevo_lite.reward import RewardConfig
+from selfevo_lite.sim.reward import RewardConfig
 
 
 def arrival_return(route_m, v_max, dt, cfg=RewardConfig()):

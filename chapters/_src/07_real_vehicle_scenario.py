@@ -36,11 +36,13 @@ import numpy as np
 import torch
 from IPython.display import HTML, Markdown, display
 
-from selfevo_lite import agents, plots_ch7, replay3d, rho, scenarios
+from selfevo_lite import agents, rho
+from selfevo_lite.figures import plots_ch7, replay3d
+from selfevo_lite.sim import scenarios
 from selfevo_lite.config import from_dict
-from selfevo_lite.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
+from selfevo_lite.study.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
-from selfevo_lite.evaluation import timed_out
+from selfevo_lite.study.evaluation import timed_out
 from selfevo_lite.kinematics import EGO_LENGTH_M
 
 torch.set_num_threads(1)
@@ -48,7 +50,7 @@ torch.set_num_threads(1)
 # %% [markdown]
 # ## The course
 #
-# `selfevo_lite.scenarios.real_vehicle_test(seed)` returns the env config of the course: 3 lanes of 4 m
+# `selfevo_lite.sim.scenarios.real_vehicle_test(seed)` returns the env config of the course: 3 lanes of 4 m
 # (lane $i$ centred at $y = 4i$ m, road $y \in [-2, 10]$ m, $y$ growing to the ego's *right*), 430 m,
 # no random traffic. The ego starts at $x = 20$ m in the middle lane at ≈ 8 m/s. The seed moves each
 # placement a little (the numbers below are the nominal ones; `jitter=False` gives exactly them):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from selfevo_lite.reward import RewardConfig
+from selfevo_lite.sim.reward import RewardConfig
 
 
 def arrival_return(route_m, v_max, dt, cfg=RewardConfig()):

@@ -19,7 +19,7 @@ def sensor_signals(t, heading, speed):
 
 def two_pedestrians(seed):
     """The real-vehicle road with only two sudden pedestrians: one from the left kerb, one from the right."""
-    from selfevo_lite.scenarios import real_vehicle_test
+    from selfevo_lite.sim.scenarios import real_vehicle_test
 
     rng = np.random.default_rng(seed)
     cfg = real_vehicle_test(seed)

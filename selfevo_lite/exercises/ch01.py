@@ -2,8 +2,8 @@
 
 | exercise | the student writes | checked against |
 |---|---|---|
-| ``ch01.reward_terms`` | ``reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg) -> dict`` | :func:`selfevo_lite.reward.reward_terms` |
-| ``ch01.lidar_ray`` | ``ray_index(ego_x, ego_y, ego_heading, px, py) -> int`` (240 rays, ray 0 ahead, clockwise) | :func:`selfevo_lite.state.ray_index_of_point` |
+| ``ch01.reward_terms`` | ``reward_terms(x_prev, x_next, speed, v_max, crashed, arrived, cfg) -> dict`` | :func:`selfevo_lite.sim.reward.reward_terms` |
+| ``ch01.lidar_ray`` | ``ray_index(ego_x, ego_y, ego_heading, px, py) -> int`` (240 rays, ray 0 ahead, clockwise) | :func:`selfevo_lite.sim.state.ray_index_of_point` |
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ KEYS = {"r_d", "r_v", "r_c", "r_s", "total"}
 
 # ------------------------------------------------------------------------------------------- reward
 def _call_reward(f, *args, cfg=None):
-    from selfevo_lite.reward import RewardConfig
+    from selfevo_lite.sim.reward import RewardConfig
 
     out = f(*args, cfg if cfg is not None else RewardConfig())
     if not isinstance(out, dict):
@@ -39,7 +39,7 @@ def _call_reward(f, *args, cfg=None):
 
 
 def _compare(f, args, what, cfg=None):
-    from selfevo_lite.reward import RewardConfig, reward_terms
+    from selfevo_lite.sim.reward import RewardConfig, reward_terms
 
     cfg = cfg or RewardConfig()
     got = _call_reward(f, *args, cfg=cfg)
@@ -60,9 +60,9 @@ def _compare(f, args, what, cfg=None):
 
 @exercise("ch01.reward_terms", doc="the paper's four reward terms r_d, r_v, r_c, r_s and their total",
           objective="turn the paper's reward equations into code, reading every coefficient from the config",
-          difficulty=1, minutes=10, forbidden=("selfevo_lite.reward:reward_terms",))
+          difficulty=1, minutes=10, forbidden=("selfevo_lite.sim.reward:reward_terms",))
 def _reward_cases():
-    from selfevo_lite.reward import RewardConfig
+    from selfevo_lite.sim.reward import RewardConfig
 
     def randomised(f):
         rng = case_rng(1)
@@ -126,7 +126,7 @@ def _diagnose(got: int, want: int, args) -> str:
     if got == (-want) % 240 and want not in (0, 120):
         return msg + (" — you count counter-clockwise (the sign of the angle is flipped). In the road frame y "
                       "grows to the ego's RIGHT")
-    from selfevo_lite.state import ray_index_of_point
+    from selfevo_lite.sim.state import ray_index_of_point
 
     if got == ray_index_of_point(ex, ey, 0.0, px, py) and h != 0.0:
         return msg + " — did you forget to subtract the ego's heading? Ray 0 points along the ego's heading"
@@ -139,7 +139,7 @@ def _diagnose(got: int, want: int, args) -> str:
 
 
 def _check_points(f, pts, what):
-    from selfevo_lite.state import ray_index_of_point
+    from selfevo_lite.sim.state import ray_index_of_point
 
     for args in pts:
         got, want = _ray(f, *args), ray_index_of_point(*args)
@@ -151,7 +151,7 @@ def _check_points(f, pts, what):
           objective="reason in the road frame: relative angles, the clockwise convention (+y to the right), "
                     "wrapping and rounding to the nearest ray",
           difficulty=2, minutes=15,
-          forbidden=("selfevo_lite.state:ray_index_of_point", "selfevo_lite.state:ray_angles"))
+          forbidden=("selfevo_lite.sim.state:ray_index_of_point", "selfevo_lite.sim.state:ray_angles"))
 def _lidar_cases():
     def randomised(f):
         rng = case_rng(3)

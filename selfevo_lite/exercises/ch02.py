@@ -2,7 +2,7 @@
 
 | exercise | the student writes | checked against |
 |---|---|---|
-| ``ch02.label_slicing`` | ``slice_labels(t_s, speed_mps, y_m, episode, horizon_s) -> (index, labels)`` | :func:`selfevo_lite.demos.make_labels` on hand-made trajectories |
+| ``ch02.label_slicing`` | ``slice_labels(t_s, speed_mps, y_m, episode, horizon_s) -> (index, labels)`` | :func:`selfevo_lite.bc.demos.make_labels` on hand-made trajectories |
 | ``ch02.attention`` | ``attention(q, k, v) -> Θ`` (torch tensors, softmax(QKᵀ/√d_k)V) | ``torch.nn.functional.scaled_dot_product_attention`` |
 | ``ch02.early_stopping`` | ``early_stopping(val_losses, patience) -> (best, stop)`` | hand-made validation curves |
 """
@@ -28,7 +28,7 @@ def _traj(lengths, dt=0.1, seed=0):
 
 
 def _check_slicing(student, lengths, horizon_s, what, dt=0.1):
-    from selfevo_lite.demos import make_labels
+    from selfevo_lite.bc.demos import make_labels
 
     t, v, y, ep = _traj(lengths, dt)
     out = student(t, v, y, ep, horizon_s)
@@ -52,7 +52,7 @@ def _check_slicing(student, lengths, horizon_s, what, dt=0.1):
           objective="build behaviour-cloning labels from logged trajectories without crossing episode "
                     "boundaries, with the record period taken from the time stamps",
           difficulty=2, minutes=20,
-          forbidden=("selfevo_lite.demos:make_labels", "selfevo_lite.demos:labels_for"))
+          forbidden=("selfevo_lite.bc.demos:make_labels", "selfevo_lite.bc.demos:labels_for"))
 def _label_cases():
     def single(f):
         # one episode of 5 records, T_c = 0.2 s = 2 steps: labels are records 2, 3, 4
@@ -113,8 +113,8 @@ def _check_attention(student, shape_q, shape_k, d_v, seed, what, scale=1.0):
           difficulty=2, minutes=15,
           forbidden=("torch.nn.functional:scaled_dot_product_attention",
                      "torch.nn.functional:multi_head_attention_forward", "torch.nn:MultiheadAttention",
-                     "selfevo_lite.basic_model:scaled_dot_product_attention",
-                     "selfevo_lite.basic_model:MultiHeadSelfAttention"))
+                     "selfevo_lite.bc.basic_model:scaled_dot_product_attention",
+                     "selfevo_lite.bc.basic_model:MultiHeadSelfAttention"))
 def _attention_cases():
     return [
         Case("one head, 3 tokens", lambda f: _check_attention(f, (3, 4), (3, 4), 4, 0, "(3, 4) inputs")),

@@ -3,8 +3,8 @@ plan that stands is what the optimiser's cost asks for.
 
 | exercise | the student writes | checked against |
 |---|---|---|
-| ``ch06.arrival_return`` | ``arrival_return(route_m, v_max, dt, cfg) -> float``: the return of an episode that arrives | the reward summed over synthetic episodes with many speed profiles (:func:`selfevo_lite.reward.reward_terms`) |
-| ``ch06.wilson`` | ``wilson_interval(k, n) -> (lo, hi)``: the Wilson 95 % interval of k collisions in n episodes | :func:`selfevo_lite.stats.wilson` |
+| ``ch06.arrival_return`` | ``arrival_return(route_m, v_max, dt, cfg) -> float``: the return of an episode that arrives | the reward summed over synthetic episodes with many speed profiles (:func:`selfevo_lite.sim.reward.reward_terms`) |
+| ``ch06.wilson`` | ``wilson_interval(k, n) -> (lo, hi)``: the Wilson 95 % interval of k collisions in n episodes | :func:`selfevo_lite.study.stats.wilson` |
 | ``ch06.standing_plan`` | ``standing_is_optimal(planner, scene, v_f, d_f) -> bool``: is the plan the RHO just returned the best it can find? | hand-built standing egos whose answer is known (a lower-cost moving plan found, or none), weighed by :func:`selfevo_lite.rho.weigh_last_plan` |
 """
 
@@ -30,7 +30,7 @@ def _episode_return(speeds: np.ndarray, route_m: float, v_max: float, dt: float,
     decision that reaches ``route_m`` moves only what is left (its speed is that distance / dt) and ends
     the episode with ``arrived``.
     """
-    from selfevo_lite.reward import reward_terms
+    from selfevo_lite.sim.reward import reward_terms
 
     x, total, t = 0.0, 0.0, 0
     while True:
@@ -88,9 +88,9 @@ def _check_return(f, route_m: float, v_max: float, dt: float, cfg, what: str) ->
 @exercise("ch06.arrival_return", doc="the closed-form return of an episode that arrives",
           objective="show that the paper's reward telescopes, so that every arriving episode scores the same "
                     "return whatever its speed profile, and read the results table with it",
-          difficulty=2, minutes=20, forbidden=("selfevo_lite.reward:reward_terms",))
+          difficulty=2, minutes=20, forbidden=("selfevo_lite.sim.reward:reward_terms",))
 def _arrival_cases():
-    from selfevo_lite.reward import RewardConfig
+    from selfevo_lite.sim.reward import RewardConfig
 
     paper = RewardConfig()
     return [
@@ -114,7 +114,7 @@ def _call_wilson(f, k: int, n: int) -> tuple[float, float]:
 
 
 def _check_wilson(f, pairs, what: str) -> None:
-    from selfevo_lite.stats import wilson
+    from selfevo_lite.study.stats import wilson
 
     z = 1.959963984540054
     for k, n in pairs:
@@ -139,7 +139,7 @@ def _check_wilson(f, pairs, what: str) -> None:
           objective="compute the Wilson score interval of a proportion and explain why 0 collisions in 30 "
                     "runs does not mean a collision rate of 0",
           difficulty=1, minutes=15,
-          forbidden=("selfevo_lite.stats:wilson",))
+          forbidden=("selfevo_lite.study.stats:wilson",))
 def _wilson_cases():
     def randomised(f):
         rng = case_rng(6)

@@ -2,8 +2,8 @@
 
 | exercise | the student writes | checked against |
 |---|---|---|
-| ``ch07.sensor_signals`` | ``sensor_signals(t, heading, speed) -> (yaw_rate, a_lat)``: arrays (K−1,) in rad/s and m/s² | :func:`selfevo_lite.episode_log.sensor_traces` (r_k = (φ_k − φ_{k−1})/Δt_k, a_y,k = v_k r_k) |
-| ``ch07.two_pedestrians`` | ``two_pedestrians(seed) -> dict``: a :class:`~selfevo_lite.scenarios.ScenarioEnv` config with two sudden pedestrians | the config alone: deterministic, valid, both cross a non-reacting ego's path, each leaves an attentive driver (0.5 s, 5 m/s²) room to stop |
+| ``ch07.sensor_signals`` | ``sensor_signals(t, heading, speed) -> (yaw_rate, a_lat)``: arrays (K−1,) in rad/s and m/s² | :func:`selfevo_lite.study.episode_log.sensor_traces` (r_k = (φ_k − φ_{k−1})/Δt_k, a_y,k = v_k r_k) |
+| ``ch07.two_pedestrians`` | ``two_pedestrians(seed) -> dict``: a :class:`~selfevo_lite.sim.scenarios.ScenarioEnv` config with two sudden pedestrians | the config alone: deterministic, valid, both cross a non-reacting ego's path, each leaves an attentive driver (0.5 s, 5 m/s²) room to stop |
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def _compare_signals(f, t, heading, speed, what, atol=1e-6):
 
 
 def _case_recorded(f):
-    from selfevo_lite.episode_log import record_episode, sensor_traces
+    from selfevo_lite.study.episode_log import record_episode, sensor_traces
 
     log = record_episode("rule", "real_vehicle_test", 0)
     e = log.ego()
@@ -73,8 +73,8 @@ def _case_recorded(f):
           objective="derive sensor signals from a state log: finite differences over the logged time stamps, "
                     "angle unwrapping, units",
           difficulty=2, minutes=15,
-          forbidden=("selfevo_lite.episode_log:sensor_traces", "selfevo_lite.episode_log:yaw_rate",
-                     "selfevo_lite.episode_log:lateral_acceleration"))
+          forbidden=("selfevo_lite.study.episode_log:sensor_traces", "selfevo_lite.study.episode_log:yaw_rate",
+                     "selfevo_lite.study.episode_log:lateral_acceleration"))
 def _sensor_cases():
     T = 0.1
     t = np.arange(0, 41) * T
@@ -118,7 +118,7 @@ def _config(f, seed):
 
 
 def _env(cfg, what):
-    from selfevo_lite.scenarios import ScenarioEnv
+    from selfevo_lite.sim.scenarios import ScenarioEnv
 
     try:
         return ScenarioEnv(dict(cfg), record=True)

@@ -16,7 +16,7 @@ Register exercises in a chapter module::
 
     @exercise("ch01.reward_terms", doc="the paper's four reward terms",
               objective="write a reward from its equations", difficulty=1, minutes=10,
-              forbidden=("selfevo_lite.reward:reward_terms",))
+              forbidden=("selfevo_lite.sim.reward:reward_terms",))
     def _cases():
         return [Case("driving term", lambda f: ...), ...]
 """
@@ -271,7 +271,7 @@ def forbid(specs: tuple[str, ...], student: Any, exercise_name: str) -> Iterator
 
     Patched are: every loaded module of the same top-level package holding the object (re-exports
     included), and the student's function's globals, closure cells and default arguments holding it
-    (``from selfevo_lite.reward import reward_terms as ref`` at the top of a notebook).
+    (``from selfevo_lite.sim.reward import reward_terms as ref`` at the top of a notebook).
     """
     undo: list[Callable[[], None]] = []
     graded = student

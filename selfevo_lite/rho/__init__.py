@@ -86,7 +86,7 @@ Closed loop: :func:`drive` runs the chapter-1 env with a target function (:func:
 stand-in policy); :class:`RHOController` is the small object a decision loop calls each step.
 
 The package reads scenes only and never loads the env (a test checks it); the benchmark behind
-``python -m selfevo_lite rho-bench``, which records scenes by driving the env, is :mod:`selfevo_lite.rho_bench`,
+``python -m selfevo_lite rho-bench``, which records scenes by driving the env, is :mod:`selfevo_lite.study.rho_bench`,
 outside it.
 
 The package, in the order of the method:
@@ -98,6 +98,7 @@ The package, in the order of the method:
 | :mod:`~selfevo_lite.rho.predict` | rollout, constant-velocity predictions, the pedestrians' reachable sets, clearance check |
 | :mod:`~selfevo_lite.rho.pedestrian_model` | the stated pedestrian model and its safe approach speed (:func:`safe_approach_speed`) |
 | :mod:`~selfevo_lite.rho.nlp` | the parametric NLP (CasADi) |
+| :mod:`~selfevo_lite.rho.opti` | the same NLP through CasADi's ``Opti`` stack, the comparison baseline |
 | :mod:`~selfevo_lite.rho.rows` | the side/behind/ahead choice and the obstacle rows |
 | :mod:`~selfevo_lite.rho.optimizer` | :class:`RecedingHorizonOptimizer` and the fallback ladder |
 | :mod:`~selfevo_lite.rho.brake` | :func:`emergency_brake`, the ladder's last rung |
