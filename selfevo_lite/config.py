@@ -129,7 +129,7 @@ def _writable_folder(folder: Path) -> None:
 
 
 def output_file(text: str) -> Path:
-    """argparse ``type`` of a file a command writes (``--json``, ``--out``): its folder must be writable,
+    """argparse ``type`` of a file a command writes (``--out``): its folder must be writable,
     checked before any work starts, so a long run does not fail at its last step."""
     path = Path(text)
     if path.is_dir():

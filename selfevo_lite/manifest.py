@@ -48,8 +48,8 @@ def refuse_unforced(path: str | Path, force: bool, option: str, elsewhere: str) 
     """Raise :class:`UserError` when ``path`` (a file or folder a command is about to write) lies in ``data/``
     (:data:`paths.SHIPPED`; a copy that ``SELFEVO_DATA`` points at is not shipped) and ``force`` is False.
 
-    ``option`` names the argument that chose the path (``--json``, or ``output`` for a fixed one) and
-    ``elsewhere`` says where to write instead (e.g. ``--json runs_local/eval_rule.json``).
+    ``option`` names the argument that chose the path (``--out``, or ``output`` for a fixed one) and
+    ``elsewhere`` says where to write instead (e.g. ``--out runs_local/eval_rule.json``).
     """
     if force or not Path(path).resolve().is_relative_to(paths.SHIPPED):
         return

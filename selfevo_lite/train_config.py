@@ -32,7 +32,7 @@ from selfevo_lite import agents, paths
 from selfevo_lite.bc.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as config_asdict
-from selfevo_lite.sim.env_config import ENV_VARIANTS, env_variant
+from selfevo_lite.sim.env_config import BOOK_VARIANT, env_option_help, env_variant
 from selfevo_lite.rho import RHOConfig, rho_from_record
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -52,7 +52,7 @@ def train_episode_seed(seed: int, episode: int) -> int:
 # configuration
 # --------------------------------------------------------------------------------------------------
 def _book_env() -> dict:
-    return {"decision_steps": 5, **env_variant("calibrated")}
+    return {"decision_steps": 5, **env_variant(BOOK_VARIANT)}
 
 
 @dataclass(frozen=True)
@@ -166,8 +166,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 
 #: ``--env`` help of ``train`` and ``sweep``.
-ENV_HELP = ("train in this scenario variant: its env keys laid over the env block, under --set env=... (choices: "
-            + ", ".join(sorted(ENV_VARIANTS)) + "; default: the env block's own, calibrated)")
+ENV_HELP = env_option_help("train in this env variant: its keys laid over the env block, under --set env=...")
 
 #: ``--preset`` help of ``train``, ``train-all`` and ``sweep``.
 PRESET_HELP = ("TrainConfig preset laid over the method's config, under --set: 'default' (the book's runs) or "
@@ -282,7 +281,7 @@ def method_basic_model(method: str, meta: dict, path: str | Path | None = None) 
     return agents.policy_basic_model(method, meta, path)
 
 
-def variant_env_config(variant: str = "calibrated") -> dict:
+def variant_env_config(variant: str = BOOK_VARIANT) -> dict:
     """:func:`book_env_config` with the keys of env variant ``variant`` on top
     (:data:`selfevo_lite.sim.env_config.ENV_VARIANTS`: ``calibrated``, the book's own, or ``gated``); an unknown name
     raises UserError."""

@@ -240,6 +240,6 @@ def test_a_damaged_basic_model_is_a_one_line_error_on_the_command_line(tmp_path,
     bad.write_bytes(b"not a checkpoint")
     (tmp_path / "basic_model.json").write_text(json.dumps({"weights_sha256": manifest.sha256_of(bad)}))
     assert main(["evaluate", "--method", "bc_rho", "--basic-model", str(bad), "--episodes", "1",
-                 "--json", str(tmp_path / "x.json"), "--no-progress"]) == 2
+                 "--out", str(tmp_path / "x.json"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "basic_model.pt" in err[0], err

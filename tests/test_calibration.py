@@ -26,11 +26,11 @@ def test_calibrate_measures_both_drivers_per_variant():
         calibrate(["hard"], episodes=1)
 
 
-@pytest.mark.parametrize("argv", [["evaluate", "--method", "rule", "--env", "hard", "--json", "x.json"],
+@pytest.mark.parametrize("argv", [["evaluate", "--method", "rule", "--env", "hard", "--out", "x.json"],
                                   ["calibrate-env", "--variants", "hard"],
                                   ["rule-eval", "--env", "hard"],
                                   ["evaluate", "--method", "rule", "--env", "calibrated", "--scenario",
-                                   "mixed_traffic", "--json", "x.json"]])
+                                   "mixed_traffic", "--out", "x.json"]])
 def test_bad_variant_is_one_line_error(argv, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
@@ -40,6 +40,6 @@ def test_bad_variant_is_one_line_error(argv, capsys):
 def test_evaluate_in_a_variant_records_it(tmp_path):
     out = tmp_path / "ev.json"
     assert cli.main(["evaluate", "--method", "rule", "--env", "calibrated", "--episodes", "1", "--seed", "1023",
-                     "--json", str(out), "--no-progress"]) == 0
+                     "--out", str(out), "--no-progress"]) == 0
     res = json.loads(out.read_text())
     assert res["env_variant"] == "calibrated" and res["episodes_total"] == 1

@@ -53,7 +53,7 @@ def _one_error_line(capsys, argv):
 
 
 def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
-    js = ["--json", str(tmp_path / "x.json"), "--no-progress"]
+    js = ["--out", str(tmp_path / "x.json"), "--no-progress"]
     err = _one_error_line(capsys, ["evaluate", "--method", "rule", "--episodes", "-3"] + js)
     assert "--episodes" in err and "'-3'" in err and "int >= 0" in err
     err = _one_error_line(capsys, ["evaluate", "--method", "rule", "--episodes", "0"] + js)
@@ -71,10 +71,10 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
     err = _one_error_line(capsys, ["evaluate", "--method", "proposed", "--policy", str(pol)] + js)
     assert "policy.json: unreadable policy JSON" in err
     (tmp_path / "part.json").write_text("[1, 2]")
-    err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--json", str(tmp_path / "m.json")])
+    err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--out", str(tmp_path / "m.json")])
     assert "part.json: not a valid evaluation JSON" in err and "JSON object" in err
     (tmp_path / "part.json").write_text('{"method": "rule", "seed": 1000}')
-    err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--json", str(tmp_path / "m.json")])
+    err = _one_error_line(capsys, ["evaluate", "--merge", str(tmp_path / "part.json"), "--out", str(tmp_path / "m.json")])
     assert "part.json: not a valid evaluation JSON" in err and "lacks episodes, episode_records" in err
     # a bad config value, a bad count
     err = _one_error_line(capsys, ["train", "--method", "rl", "--set", "gamma=1.5", "--no-progress"])
@@ -86,9 +86,9 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv", [
-    ["evaluate", "--method", "rule", "--episodes", "1", "--json", "/proc/selfevo_test/x.json"],
+    ["evaluate", "--method", "rule", "--episodes", "1", "--out", "/proc/selfevo_test/x.json"],
     ["figures", "--out", "/proc/selfevo_test"],
-    ["calibrate-env", "--episodes", "1", "--json", "/proc/selfevo_test.json"],
+    ["calibrate-env", "--episodes", "1", "--out", "/proc/selfevo_test.json"],
 ], ids=["evaluate", "figures", "calibrate-env"])
 def test_an_unwritable_output_is_refused_before_any_work(argv, capsys):
     """An output path whose folder cannot be written is a one-line error at once (exit 2), not a

@@ -193,7 +193,7 @@ def test_instructor_guide_only_in_the_instructor_edition(editions):
         assert (int(row.group(1)), int(row.group(2)), float(row.group(3))) == (
             info.difficulty, info.minutes, info.points), f"{name}: table row {row.groups()}"
     assert f"{len(infos)} exercises {sum(i.minutes for i in infos.values())}" in guide
-    for command in ("python -m selfevo_lite grade submission.ipynb --json results.json",
+    for command in ("python -m selfevo_lite grade submission.ipynb --out results.json",
                     "python -m selfevo_lite grade-all submissions/ --csv grades.csv"):
         assert command in guide
 

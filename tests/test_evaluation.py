@@ -160,7 +160,7 @@ def test_evaluate_uses_the_rho_each_policy_was_trained_with(tmp_path, monkeypatc
                               changes=SetupChanges(rho=rho_arg, rho_on_trained=on_trained), progress=False)
         assert seen[-1] == (want, "real_vehicle_test")
     with pytest.raises(UserError, match="--rho-on-trained needs --rho"):
-        cli_evaluate(["--method", "proposed", "--json", str(tmp_path / "x.json"), "--rho-on-trained"])
+        cli_evaluate(["--method", "proposed", "--out", str(tmp_path / "x.json"), "--rho-on-trained"])
 
 
 def test_a_policy_trained_with_another_reward_is_scored_with_the_papers(tmp_path, monkeypatch):

@@ -129,7 +129,7 @@ def test_what_was_not_reached_says_why(graded):
 def test_grade_stops_an_endless_loop_and_writes_results_json(tmp_path, capsys):
     sub = _write(tmp_path, "endless_loop", ENDLESS_LOOP)
     out = tmp_path / "results.json"
-    assert cli.main(["grade", str(sub), "--json", str(out), "--timeout", LOOP_TIMEOUT_S]) == 0
+    assert cli.main(["grade", str(sub), "--out", str(out), "--timeout", LOOP_TIMEOUT_S]) == 0
     res = json.loads(out.read_text())
     assert res["score"] == 6 and [(t["name"], t["score"]) for t in res["tests"]] == [
         ("ch01.lidar_ray", 0), ("ch01.reward_terms", 6)]
@@ -179,24 +179,24 @@ def _results(path):
 
 def test_a_missing_or_unreadable_submission_still_gets_results_json(tmp_path, capsys):
     out = tmp_path / "results.json"
-    assert cli.main(["grade", str(tmp_path / "01_missing.ipynb"), "--json", str(out)]) == 2
+    assert cli.main(["grade", str(tmp_path / "01_missing.ipynb"), "--out", str(out)]) == 2
     res = _results(out)
     assert "no such file" in res["output"] and {t["name"] for t in res["tests"]} == set(POINTS)
     assert all(t["score"] == 0 and "not graded" in t["output"] for t in res["tests"])
     assert capsys.readouterr().err.startswith("error: ")
     (tmp_path / "01_broken.ipynb").write_text("{not json")
-    assert cli.main(["grade", str(tmp_path / "01_broken.ipynb"), "--json", str(out)]) == 2
+    assert cli.main(["grade", str(tmp_path / "01_broken.ipynb"), "--out", str(out)]) == 2
     assert "not a readable Jupyter notebook" in _results(out)["output"]
 
 
 def test_a_submission_folder_must_hold_exactly_one_notebook(tmp_path, capsys):
     upload, out = tmp_path / "submission", tmp_path / "results.json"
     upload.mkdir()
-    assert cli.main(["grade", str(upload), "--json", str(out), "--chapter", "ch01"]) == 2
+    assert cli.main(["grade", str(upload), "--out", str(out), "--chapter", "ch01"]) == 2
     assert "no Jupyter notebook" in _results(out)["output"]
     _write(upload, "01_mine", [SETUP])
     _write(upload, "01_copy", [SETUP])
-    assert cli.main(["grade", str(upload), "--json", str(out), "--chapter", "ch01"]) == 2
+    assert cli.main(["grade", str(upload), "--out", str(out), "--chapter", "ch01"]) == 2
     res = _results(out)
     assert "2 notebooks uploaded" in res["output"] and "upload exactly one" in res["output"]
     assert {t["name"] for t in res["tests"]} == set(POINTS) and "error:" in capsys.readouterr().err
@@ -235,7 +235,7 @@ LOOPING = "import os, pathlib\npathlib.Path(os.environ['LOOP_MARKER']).touch()\n
 def test_ctrl_c_stops_grade_with_130_and_no_results(tmp_path):
     sub = _write(tmp_path, "01_looping", [SETUP, REWARD_OK + CHECK_REWARD, LOOPING, RAY_OK + CHECK_RAY])
     out = tmp_path / "results.json"
-    rc, err = _interrupt_when_looping(tmp_path, ["grade", str(sub), "--json", str(out), "--timeout", "120"])
+    rc, err = _interrupt_when_looping(tmp_path, ["grade", str(sub), "--out", str(out), "--timeout", "120"])
     assert rc == 130 and "interrupted" in err and not out.exists()
     assert not list(tmp_path.glob("*.part"))
 

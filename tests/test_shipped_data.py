@@ -16,13 +16,13 @@ from selfevo_lite.cli import main  # noqa: E402
 
 
 @pytest.mark.parametrize("argv, option", [
-    (["evaluate", "--method", "rule", "--episodes", "1", "--json", "data/results/eval_rule.json"], "--json"),
+    (["evaluate", "--method", "rule", "--episodes", "1", "--out", "data/results/eval_rule.json"], "--out"),
     (["evaluate-all", "--methods", "rule"], "output data/results"),
     (["train", "--method", "rl", "--run-dir", "data/runs/rl/0"], "--run-dir"),
     (["train-all"], "output data/runs"),
     (["sweep", "--allow-dirty", "--methods", "rl"], "output data/runs"),
     (["figures"], "output data/results"),
-    (["calibrate-env", "--episodes", "1"], "--json data/results/calibration.json"),
+    (["calibrate-env", "--episodes", "1"], "--out data/results/calibration.json"),
     (["make-demos", "--out", "data/demos/expert_demos.npz"], "--out"),
     (["train-bc", "--out", "data/models/basic_model.pt"], "--out"),
     (["record-episodes", "--scenario", "real_vehicle_test", "--methods", "rule"], "output data/episodes"),
@@ -30,7 +30,7 @@ from selfevo_lite.cli import main  # noqa: E402
     (["rho-ablation", "--rho", "pedestrian_lookahead=yield", "--tag", "t"], "output data/results/ablation"),
     (["crash-rerun", "--rho", "pedestrian_lookahead=yield"], "output data/results/crash_rerun_proposed.json"),
     (["architecture", "--out", "data/results/architecture.png"], "--out"),
-    (["grade", "chapters/01_driving_mdp.ipynb", "--json", "data/results/results.json"], "--json"),
+    (["grade", "chapters/01_driving_mdp.ipynb", "--out", "data/results/results.json"], "--out"),
     (["grade-all", "chapters", "--csv", "data/results/grades.csv"], "--csv"),
     (["grade-all", "chapters", "--csv", "runs_local/grades.csv", "--json-dir", "data/results"], "--json-dir"),
     (["student-pack", "data/pack"], "OUT"),
@@ -48,9 +48,9 @@ def test_writing_into_data_needs_force_and_says_where_to_write_instead(argv, opt
 def test_force_and_a_copy_of_the_data_are_let_through(tmp_path):
     shipped = paths.SHIPPED / "results" / "eval_rule.json"
     with pytest.raises(config.UserError, match="pass --force"):
-        manifest.refuse_unforced(shipped, False, "--json", "e.g. --json runs_local/eval_rule.json")
-    manifest.refuse_unforced(shipped, True, "--json", "")
-    manifest.refuse_unforced(tmp_path / "data" / "results" / "eval_rule.json", False, "--json", "")  # SELFEVO_DATA copy
+        manifest.refuse_unforced(shipped, False, "--out", "e.g. --out runs_local/eval_rule.json")
+    manifest.refuse_unforced(shipped, True, "--out", "")
+    manifest.refuse_unforced(tmp_path / "data" / "results" / "eval_rule.json", False, "--out", "")  # SELFEVO_DATA copy
 
 
 @pytest.fixture()
@@ -70,7 +70,7 @@ def shipped_copy(tmp_path, monkeypatch) -> tuple[Path, Path]:
 def test_a_refused_write_leaves_the_manifest_able_to_catch_a_changed_file(shipped_copy, capsys):
     """evaluate without --force does not re-bless a file; a shipped file changed by hand is still reported."""
     data, shipped = shipped_copy
-    refused(["evaluate", "--method", "rule", "--episodes", "1", "--json", str(shipped)], capsys)
+    refused(["evaluate", "--method", "rule", "--episodes", "1", "--out", str(shipped)], capsys)
     assert manifest.verify(data / "MANIFEST") == []
     shipped.write_text('{"method": "rule", "edited": true}\n')
     assert manifest.verify(data / "MANIFEST") == ["results/eval_rule.json: sha256 differs from " + str(data / "MANIFEST")]
@@ -80,7 +80,7 @@ def test_a_refused_write_leaves_the_manifest_able_to_catch_a_changed_file(shippe
 def test_with_force_the_file_is_written_and_its_manifest_line_follows(shipped_copy, capsys):
     """evaluate --force into the shipped folder writes the result and records its new sha256 and command."""
     data, shipped = shipped_copy
-    argv = ["evaluate", "--method", "rule", "--episodes", "1", "--no-progress", "--json", str(shipped), "--force"]
+    argv = ["evaluate", "--method", "rule", "--episodes", "1", "--no-progress", "--out", str(shipped), "--force"]
     assert main(argv) == 0, capsys.readouterr().err
     line = manifest.read(data / "MANIFEST")["results/eval_rule.json"]
     assert line["sha256"] == manifest.sha256_of(shipped) and line["command"].endswith("--force")

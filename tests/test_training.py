@@ -149,19 +149,19 @@ def test_cli_train_resume_and_evaluate_quick_mode(tmp_path, monkeypatch, capsys)
                                "--target", "100"]) == 0
     assert f"rl           4 {rl['decisions']:9d}" in capsys.readouterr().out
     out = tmp_path / "eval.json"
-    assert cli_evaluate(["--method", "rl", "--episodes", "2", "--seed", "1000", "--json", str(out),
+    assert cli_evaluate(["--method", "rl", "--episodes", "2", "--seed", "1000", "--out", str(out),
                            "--policy", str(rd / "policy.pt"), "--no-progress"]) == 0
     res = json.loads(out.read_text())
     assert res["episodes"] == 2 and res["train_seeds"] == [4] and res["policy_steps"] == [run["num_timesteps"]]
     assert "rl:" in capsys.readouterr().out
     # the same evaluation, split per training seed and merged, equals the joint one
     out2 = tmp_path / "merged.json"
-    assert cli_evaluate(["--merge", str(out), str(out), "--json", str(out2)]) == 0
+    assert cli_evaluate(["--merge", str(out), str(out), "--out", str(out2)]) == 0
     merged = json.loads(out2.read_text())
     assert merged["episodes_total"] == 4 and merged["train_seeds"] == [4, 4]
     assert merged["cumulative_reward"]["mean"] == pytest.approx(res["cumulative_reward"]["mean"])
     # keeping the first episode of each part: the 1-episode view
-    assert cli_evaluate(["--merge", str(out), "--episodes", "1", "--json", str(out2)]) == 0
+    assert cli_evaluate(["--merge", str(out), "--episodes", "1", "--out", str(out2)]) == 0
     one = json.loads(out2.read_text())
     assert one["episodes"] == 1 and [r["seed"] for r in one["episode_records"]] == [1000]
     assert one["cumulative_reward"]["mean"] == pytest.approx(res["episode_records"][0]["return"])

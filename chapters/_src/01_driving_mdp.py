@@ -284,7 +284,7 @@ plt.tight_layout(); plt.show()
 # changes, pure pursuit to track the lane, pedestrians that walk in or towards the ego's lane treated as
 # standing obstacles. Measured in the book's protocol (the calibrated variant of the end of this chapter,
 # one decision per 0.5 s, episodes from seed 1000 as in chapter 6; the command line equivalent is
-# `python -m selfevo_lite evaluate --method rule --episodes 30 --seed 1000 --json FILE`):
+# `python -m selfevo_lite evaluate --method rule --episodes 30 --seed 1000 --out FILE`):
 
 # %%
 n_eval = 3 if QUICK else 30

@@ -296,7 +296,7 @@ for lg in mt_logs:
 # seeded variants of a scenario with the same statistics as the table of chapter 6:
 #
 #     python -m selfevo_lite evaluate --method proposed --scenario real_vehicle_test --episodes 30 --seed 0 \
-#         --json data/results/real_vehicle_test_proposed.json
+#         --out data/results/real_vehicle_test_proposed.json
 #
 # The shipped results, where they exist:
 

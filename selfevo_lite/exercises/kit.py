@@ -100,7 +100,7 @@ mkdir -p "$AUTOGRADER/results"
 cd "$SOURCE"
 export SELFEVO_GRADE_SECRET="$(cat "$SOURCE/grade_secret")"
 export SELFEVO_DATA="$SOURCE/data" PYTHONPATH="$SOURCE" OMP_NUM_THREADS=1
-"$PYTHON" -m selfevo_lite grade "$AUTOGRADER/submission" --json "$AUTOGRADER/results/results.json"{chapters}
+"$PYTHON" -m selfevo_lite grade "$AUTOGRADER/submission" --out "$AUTOGRADER/results/results.json"{chapters}
 status=$?
 # a submission that cannot be graded still has its results.json (0 and the reason); only a failure of
 # the grader itself is a failure of the autograder

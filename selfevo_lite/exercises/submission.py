@@ -1,6 +1,6 @@
 """Grade a student's notebook headless and write the grades as files (Gradescope's ``results.json``, a CSV).
 
-``python -m selfevo_lite grade SUBMISSION.ipynb --json results.json`` first executes the notebook with
+``python -m selfevo_lite grade SUBMISSION.ipynb --out results.json`` first executes the notebook with
 nbclient in its own kernel, in quick mode (``SELFEVO_QUICK=1``, ``MPLBACKEND=Agg``), under a per-cell time
 limit: the notebook must run. Then, for each exercise whose check cell ran, the code its graded object
 needs is run again in a separate sandbox process, and this process calls it on hidden inputs drawn per
@@ -421,18 +421,18 @@ def cli_grade(argv: list[str]) -> int:
     """Execute one student's notebook headless and grade its exercises (Gradescope results.json).
 
     A submission that cannot be graded (missing, unreadable, no notebook or several in a submission
-    folder, no exercise to grade) prints one ``error:`` line and exits 2; with ``--json`` it still writes
+    folder, no exercise to grade) prints one ``error:`` line and exits 2; with ``--out`` it still writes
     results.json, scoring 0 with the reason. Ctrl-C exits 130 and writes no results.json.
     """
     parser = ArgumentParser(prog="python -m selfevo_lite grade", description=cli_grade.__doc__)
     parser.add_argument("submission", type=Path,
                         help="the student's notebook (.ipynb), or a folder holding exactly one")
-    parser.add_argument("--json", type=output_file, default=None, metavar="results.json",
-                        help="write Gradescope's autograder results.json here")
+    parser.add_argument("--out", "--json", dest="out", type=output_file, default=None, metavar="results.json",
+                        help="write Gradescope's autograder results.json here (--json is the same option)")
     _common(parser)
     args = parser.parse_args(argv)
-    if args.json:
-        manifest.refuse_unforced(args.json, args.force, "--json", "e.g. --json runs_local/results.json")
+    if args.out:
+        manifest.refuse_unforced(args.out, args.force, "--out", "e.g. --out runs_local/results.json")
     timeout = _positive(args.timeout)
     expected = _expected(args.chapter)
     try:
@@ -445,22 +445,22 @@ def cli_grade(argv: list[str]) -> int:
                                           "check(\"chNN.…\") call, no NN_ file-name prefix); pass --chapter chNN")
             except SubmissionError as exc:
                 INTERRUPTS.raise_if_hit()
-                if args.json:
+                if args.out:
                     p = args.submission if args.submission.suffix == ".ipynb" else args.submission / "submission.ipynb"
-                    write_results_json(ungraded(p, _expected_without_reading(p, expected), str(exc)), args.json)
+                    write_results_json(ungraded(p, _expected_without_reading(p, expected), str(exc)), args.out)
                 raise
             uploaded = tuple(p for p in args.submission.rglob("*") if p.is_file()) if args.submission.is_dir() else ()
             grade = grade_notebook(path, expected, timeout, companions=uploaded)
             INTERRUPTS.raise_if_hit()
-            if args.json:
-                write_results_json(grade, args.json)
+            if args.out:
+                write_results_json(grade, args.out)
     except KeyboardInterrupt:
         return _stopped("no grade written")
     print(grade.report())
     if grade.problem:
         print(grade.problem)
-    if args.json:
-        print(f"wrote {args.json}")
+    if args.out:
+        print(f"wrote {args.out}")
     return 0
 
 

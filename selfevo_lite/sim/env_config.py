@@ -215,9 +215,20 @@ predicts pedestrians by their reachable sets under that model (``RHOConfig.pedes
 should never collide with one there."""
 
 
+BOOK_VARIANT = "calibrated"
+"""The book's scenario, and the default of every ``--env``: the training configs' ``env`` blocks hold its keys, so
+a run trains in it without ``--env``, and ``--env calibrated`` names what a command does anyway."""
+
 TEST_VARIANTS = ("adversarial",)
 """Variants that test a driver rather than train one: their keys appear only in their own overrides, so
 the training configs' env blocks (and every run they recorded) stay as they are."""
+
+
+def env_option_help(what: str, default: str = "") -> str:
+    """The help of an ``--env`` option: ``what`` it does with the variant, the choices and the default
+    (:data:`BOOK_VARIANT`, or ``default`` where the option's default is another thing that is it)."""
+    return (f"{what} (choices: {', '.join(sorted(ENV_VARIANTS))}; default "
+            f"{default or BOOK_VARIANT + ', the book' + chr(39) + 's scenario'})")
 
 
 def env_variant(name: str) -> dict[str, Any]:

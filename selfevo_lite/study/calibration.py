@@ -114,15 +114,17 @@ def cli_calibrate_env(argv: list[str]) -> int:
     p.add_argument("--jobs", type=positive_int, default=1, help="measurements at once, as Ray tasks (default 1: in this process)")
     p.add_argument("--chunk", type=positive_int, default=None, metavar="N",
                    help="with --jobs: episodes per task (default: all episodes of one driver and variant)")
-    p.add_argument("--json", default=str(paths.RESULTS / "calibration.json"), type=output_file, help="output path")
+    p.add_argument("--out", "--json", dest="out", default=str(paths.RESULTS / "calibration.json"), type=output_file,
+                   metavar="JSON", help="output path (--json is the same option: the spelling of the shipped file's "
+                                        "recorded command)")
     p.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     a = p.parse_args(argv)
-    manifest.refuse_unforced(a.json, a.force, "--json", "e.g. --json runs_local/calibration.json")
+    manifest.refuse_unforced(a.out, a.force, "--out", "e.g. --out runs_local/calibration.json")
     if a.seed + a.episodes > EVAL_SEED_LIMIT:
         p.error(f"--seed {a.seed}: evaluation seeds must lie below {EVAL_SEED_LIMIT}")
     cmd = "python -m selfevo_lite calibrate-env " + " ".join(argv)
     res = calibrate(list(a.variants), a.episodes, a.seed, a.jobs, cmd, chunk=a.chunk)
-    out = Path(a.json)
+    out = Path(a.out)
     manifest.dump_json(res, out)
     manifest.record_if_shipped(out, cmd)
     for v, entry in res["variants"].items():

@@ -3,7 +3,7 @@
 Commands (``python -m selfevo_lite <cmd> --help`` for options; their command lines are read by
 :mod:`selfevo_lite.study.evaluation_cli`):
 
-* ``evaluate --method {rl,rule,bc_rho,rl_rho,proposed} --episodes N --seed S --json PATH`` — the
+* ``evaluate --method {rl,rule,bc_rho,rl_rho,proposed} --episodes N --seed S --out PATH`` — the
   table's statistics over N episodes (per training seed for learned methods); ``--scenario NAME`` runs
   them on a chapter-7 scenario (:func:`evaluate_scenario`);
 * ``evaluate-all`` — every shipped policy per training seed, merged per method.

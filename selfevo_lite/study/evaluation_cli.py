@@ -19,7 +19,7 @@ import numpy as np
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import (ArgumentParser, UserError, non_negative_int, output_file, positive_float,
                                  positive_int)
-from selfevo_lite.sim.env_config import ENV_VARIANTS
+from selfevo_lite.sim.env_config import BOOK_VARIANT, ENV_VARIANTS, env_option_help
 from selfevo_lite.study.evaluation import EVALUATION_KEYS, Traces, evaluate, evaluate_scenario, merge_evaluations
 from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.study.raytasks import map_tasks
@@ -56,11 +56,12 @@ def cli_evaluate(argv: list[str]) -> int:
     p = ArgumentParser(prog="python -m selfevo_lite evaluate", description=cli_evaluate.__doc__)
     p.add_argument("--method", choices=agents.METHODS, help="required unless --merge")
     p.add_argument("--merge", nargs="+", default=None, metavar="JSON",
-                   help="merge per-training-seed evaluation JSONs of one method into --json instead of evaluating")
+                   help="merge per-training-seed evaluation JSONs of one method into --out instead of evaluating")
     p.add_argument("--episodes", type=non_negative_int, default=paths.scale(100, 2),
                    help="episodes per training seed (with --merge: keep the first N of each part; 0 = all)")
     p.add_argument("--seed", type=non_negative_int, default=1000, help="episode i uses seed + i (< 10 000 000)")
-    p.add_argument("--json", required=True, type=output_file, help="output path")
+    p.add_argument("--out", "--json", dest="out", required=True, type=output_file, metavar="JSON",
+                   help="output path (--json is the same option: the spelling of the shipped files' recorded commands)")
     p.add_argument("--policy", nargs="*", default=None,
                    help="policy.pt path(s) (default: every shipped data/runs/<method>/<seed>/policy.pt)")
     p.add_argument("--trace", type=non_negative_int, default=0, help="record per-decision traces of the first K episodes")
@@ -71,8 +72,8 @@ def cli_evaluate(argv: list[str]) -> int:
                    help="evaluate on a chapter-7 scenario (real_vehicle_test, mixed_traffic) instead of the "
                         "default mixed traffic; same JSON plus 'scenario'")
     p.add_argument("--env", default=None, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                   help=f"evaluate in this env variant ({', '.join(sorted(ENV_VARIANTS))}): its keys on top of each "
-                        "policy's env config (default: the policy's own env; calibrated for rule and bc_rho)")
+                   help=env_option_help("evaluate in this env variant: its keys on top of each policy's own env config",
+                                        f"the policy's own env: {BOOK_VARIANT} for every shipped policy, rule and bc_rho"))
     p.add_argument("--rho", nargs="*", default=None, metavar="KEY=VALUE",
                    help="run the RHO with these RHOConfig overrides on the RHOConfig defaults (no values: the defaults) "
                         "instead of the RHO each policy was trained with (its JSON's 'rho' block)")
@@ -88,7 +89,7 @@ def cli_evaluate(argv: list[str]) -> int:
         p.error("--rho-on-trained needs --rho KEY=VALUE overrides")
     if a.env and a.scenario:
         p.error("--env and --scenario exclude each other (a chapter-7 scenario sets its own env)")
-    manifest.refuse_unforced(a.json, a.force, "--json", f"e.g. --json runs_local/{Path(a.json).name}")
+    manifest.refuse_unforced(a.out, a.force, "--out", f"e.g. --out runs_local/{Path(a.out).name}")
     cmd = "python -m selfevo_lite evaluate " + " ".join(argv)
     rho_cfg = None if a.rho is None else parse_set(a.rho, "--rho")
     if rho_cfg is not None and a.method:
@@ -98,7 +99,7 @@ def cli_evaluate(argv: list[str]) -> int:
     res = None
     if a.merge:
         first = a.episodes if "--episodes" in argv and a.episodes > 0 else None
-        parts = [manifest.read_json(f, "evaluation JSON", EVALUATION_KEYS, "the --json file of an evaluate run")
+        parts = [manifest.read_json(f, "evaluation JSON", EVALUATION_KEYS, "the --out file of an evaluate run")
                  for f in a.merge]
         res = merge_evaluations(parts, cmd, first=first)
     elif not a.method:
@@ -119,7 +120,7 @@ def cli_evaluate(argv: list[str]) -> int:
             res = evaluate(a.method, a.episodes, a.seed, pols, changes, Traces(a.trace, a.trace_each),
                            progress=not a.no_progress)
         res["provenance"] = manifest.provenance(cmd, a.seed)  # the command line that ran it
-    out = Path(a.json)
+    out = Path(a.out)
     manifest.dump_json(res, out)
     manifest.record_if_shipped(out, cmd)  # a bad MANIFEST raises
     cr = res["cumulative_reward"]
@@ -135,13 +136,13 @@ def _evaluate_task(job: tuple[str, list[str]]) -> bytes:
     root, argv = job
     os.chdir(root)
     cli_evaluate(argv)
-    return Path(argv[argv.index("--json") + 1]).read_bytes()
+    return Path(argv[argv.index("--out") + 1]).read_bytes()
 
 
 def _land_part(job: tuple[str, list[str]], data: bytes) -> None:
     """Write a finished task's JSON where ``evaluate`` would have (unchanged bytes stay) and list it."""
     argv = job[1]
-    out = Path(argv[argv.index("--json") + 1])
+    out = Path(argv[argv.index("--out") + 1])
     manifest.land(out, data, "python -m selfevo_lite evaluate " + " ".join(argv))
     res = json.loads(data)
     print(f"[evaluate-all {time.strftime('%H:%M:%S')}] {_cli_path(out)}: {res['episodes_total']} episodes, "
@@ -181,7 +182,7 @@ def cli_evaluate_all(argv: list[str]) -> int:
             old = json.loads(out.read_text()) if out.exists() else {}
             stale = m == "bc_rho" and old.get("basic_model_sha256") != manifest.sha256_of(book_basic_model())
             if not old or old.get("episodes", 0) < a.episodes or stale:  # stale: another basic model drove it
-                jobs.append(["--method", m, "--json", _cli_path(out)] + common)
+                jobs.append(["--method", m, "--out", _cli_path(out)] + common)
             continue
         parts = []
         for sd in a.seeds:
@@ -195,7 +196,7 @@ def cli_evaluate_all(argv: list[str]) -> int:
                 fresh = not (old.get("episodes", 0) >= a.episodes and old.get("seed") == a.seed
                              and old["per_seed"][0].get("policy_sha256") == manifest.sha256_of(pol))
             if fresh:
-                jobs.append(["--method", m, "--policy", _cli_path(pol), "--json", _cli_path(out)] + common)
+                jobs.append(["--method", m, "--policy", _cli_path(pol), "--out", _cli_path(out)] + common)
             parts.append(out)
         if parts:
             merges.append((m, parts))
@@ -209,7 +210,7 @@ def cli_evaluate_all(argv: list[str]) -> int:
             cli_evaluate(j)
     for m, parts in merges:  # a part may hold more episodes than asked (an earlier, longer evaluation): keep the first N
         cli_evaluate(["--merge"] + [_cli_path(x) for x in parts] + ["--episodes", str(a.episodes),
-                                                                     "--json", _cli_path(paths.RESULTS / f"eval_{m}.json")]
+                                                                     "--out", _cli_path(paths.RESULTS / f"eval_{m}.json")]
                      + (["--force"] if a.force else []))
     return 0
 
@@ -221,8 +222,8 @@ def cli_rule_eval(argv: list[str]) -> int:
     ap.add_argument("--seed", type=non_negative_int, default=0, help="episode i uses seed + i")
     ap.add_argument("--controls", action="store_true", help="drive through step_controls([v, delta]) instead of step([a, steer])")
     ap.add_argument("--sudden", action="store_true", help="sudden_pedestrians=True (stress test)")
-    ap.add_argument("--env", default="calibrated", choices=sorted(ENV_VARIANTS), metavar="VARIANT",
-                    help=f"env variant ({', '.join(sorted(ENV_VARIANTS))}; default calibrated)")
+    ap.add_argument("--env", default=BOOK_VARIANT, choices=sorted(ENV_VARIANTS), metavar="VARIANT",
+                    help=env_option_help("drive in this env variant"))
     ap.add_argument("--target-speed", type=positive_float, default=RuleDriverConfig.target_speed_mps, metavar="MPS",
                     help="the driver's IDM target speed (m/s; a lower one drives cautiously)")
     ns = ap.parse_args(argv)
