@@ -68,13 +68,13 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from selfevo_lite import manifest, paths, rho
+from selfevo_lite.mixing import MixedPolicyWrapper
 from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.sim.env_config import SIM_FREQUENCY_HZ
-from selfevo_lite.mixing import MixedPolicyWrapper
 from selfevo_lite.sim.traffic import TrafficRoad
+from selfevo_lite.train.training import Trainer
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, PAPER_STEPS, PRESETS, book_env_config,
                                        load_train_config)
-from selfevo_lite.train.training import Trainer
 
 PARTS = ("sac_update", "traffic", "sim", "bc", "rho", "wrapper")
 WRAPPED = (

@@ -39,9 +39,9 @@ from torch import nn
 from selfevo_lite import discretise, manifest, paths
 from selfevo_lite.bc.basic_model import load_basic_model, model_with_sha256
 from selfevo_lite.config import UserError, asdict, from_dict
-from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.mixing import ActionMap, MixedPolicyWrapper, WrapperConfig, unmap_action
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig, rho_from_record
+from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.sim.rule_driver import RuleDriver, RuleDriverConfig
 from selfevo_lite.sim.scenarios import ScenarioEnv
 

@@ -81,19 +81,19 @@ def bicycle_step(state, u, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> 
 
 def bicycle_rollout(state0, controls, dt: float = DT_S, wheelbase: float = WHEELBASE_M) -> np.ndarray:
     """ζ_0..ζ_k (k+1, 3) from ζ_0 (3,) under ``controls`` (k, 2) = [v, δ_f] rows: :func:`bicycle_step`'s
-    forward Euler, by the env's own scalar step (:func:`_step_scalar`), so a rollout is exactly what the
+    forward Euler, by the env's own scalar step (:func:`step_scalar`), so a rollout is exactly what the
     env will do (the RHO checks its plans with it)."""
     u = np.asarray(controls, dtype=float).reshape(-1, 2)
     out = np.empty((len(u) + 1, 3))
     x, y, phi = (float(v) for v in np.asarray(state0, dtype=float).reshape(3))
     out[0] = x, y, phi
     for i, (v, d) in enumerate(u.tolist()):
-        x, y, phi = _step_scalar(x, y, phi, v, d, dt, wheelbase)
+        x, y, phi = step_scalar(x, y, phi, v, d, dt, wheelbase)
         out[i + 1] = x, y, phi
     return out
 
 
-def _step_scalar(x: float, y: float, phi: float, v: float, delta: float, dt: float, wheelbase: float):
+def step_scalar(x: float, y: float, phi: float, v: float, delta: float, dt: float, wheelbase: float):
     """Scalar fast path of :func:`bicycle_step` (same equations) used inside the env's step."""
     return (
         x + dt * v * math.cos(phi),

@@ -28,8 +28,8 @@ import gymnasium as gym
 
 from selfevo_lite import agents, paths
 from selfevo_lite.bc.basic_model import load_basic_model
-from selfevo_lite.sim.env_config import env_variant
 from selfevo_lite.rho import RHOConfig
+from selfevo_lite.sim.env_config import env_variant
 from selfevo_lite.train_config import TrainConfig, book_env_config, method_basic_model, method_rho
 
 

@@ -32,8 +32,8 @@ from selfevo_lite import agents, paths
 from selfevo_lite.bc.basic_model import DEFAULT_PATHS
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.config import asdict as config_asdict
-from selfevo_lite.sim.env_config import BOOK_VARIANT, env_option_help, env_variant
 from selfevo_lite.rho import RHOConfig, rho_from_record
+from selfevo_lite.sim.env_config import BOOK_VARIANT, env_option_help, env_variant
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 EVAL_SEED_LIMIT = 10_000_000

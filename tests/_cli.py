@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from selfevo_lite.cli import main
 from selfevo_lite.study import evaluation_cli
 from selfevo_lite.train import sweep, training, training_cli
-from selfevo_lite.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data"

@@ -13,8 +13,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _fakes_ch03 import FakeBasicModel  # noqa: E402
 
 from selfevo_lite import agents, paths  # noqa: E402
-from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.bc.basic_model import load_basic_model  # noqa: E402
+from selfevo_lite.config import UserError  # noqa: E402
 from selfevo_lite.study.evaluation import run_episode  # noqa: E402
 
 torch.set_num_threads(1)

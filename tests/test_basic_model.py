@@ -7,9 +7,9 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from selfevo_lite import manifest, paths
 from selfevo_lite.bc import basic_model, bc_training
 from selfevo_lite.bc import demos
-from selfevo_lite import manifest, paths
 
 torch.set_num_threads(1)
 

@@ -5,9 +5,9 @@ import json
 import pytest
 
 from selfevo_lite import cli
-from selfevo_lite.study.calibration import DRIVERS, calibrate, driver_config
 from selfevo_lite.config import UserError
 from selfevo_lite.sim.env_config import EnvConfig, env_variant
+from selfevo_lite.study.calibration import DRIVERS, calibrate, driver_config
 
 
 def test_calibrate_measures_both_drivers_per_variant():

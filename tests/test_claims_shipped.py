@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from selfevo_lite.study import claims, consistency
 from selfevo_lite import paths
 from selfevo_lite.figures import plots, plots_ch6, results_table
+from selfevo_lite.study import claims, consistency
 from selfevo_lite.study.claims import FAILS, HOLDS, NOT_SEPARABLE, UNTESTABLE
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -15,9 +15,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _cli import ROOT, data_files, no_work, refused, sigint_default  # noqa: E402,F401  (no_work: a fixture)
 
-from selfevo_lite.study import evaluation_cli  # noqa: E402
 from selfevo_lite import manifest
 from selfevo_lite.cli import main  # noqa: E402
+from selfevo_lite.study import evaluation_cli  # noqa: E402
 
 PROPOSED = str(ROOT / "data" / "runs" / "proposed" / "0" / "policy.pt")
 

@@ -9,10 +9,10 @@ from dataclasses import dataclass
 
 import pytest
 
-from selfevo_lite.train import training_cli
 from selfevo_lite.cli import main
-from selfevo_lite.train.config_options import add_field_options, field_docs, field_values
 from selfevo_lite.rho import RHOConfig
+from selfevo_lite.train import training_cli
+from selfevo_lite.train.config_options import add_field_options, field_docs, field_values
 from selfevo_lite.train_config import TrainConfig
 
 

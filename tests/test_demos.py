@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from selfevo_lite.bc import demo_recorder, demos, expert
 from selfevo_lite import manifest, paths
+from selfevo_lite.bc import demo_recorder, demos, expert
 
 
 # ----------------------------------------------------------------------------------------- labels

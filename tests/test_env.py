@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from selfevo_lite.config import UserError
+from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
+from selfevo_lite.scene import Scene
 from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.sim.env_config import EnvConfig, env_variant
-from selfevo_lite.kinematics import ACCEL_MAX_MPS2, STEER_MAX_RAD, WHEELBASE_M, bicycle_rollout, bicycle_step
 from selfevo_lite.sim.road_users import Pedestrian, TrafficVehicle
 from selfevo_lite.sim.rule_driver import RuleDriver, drive_rule_episode
-from selfevo_lite.scene import Scene
 from selfevo_lite.train_config import book_env_config, variant_env_config
 
 ID = "selfevo_lite/MixedTraffic-v0"

@@ -18,19 +18,19 @@ from _fakes_ch03 import FakeBasicModel, FakePlanner  # noqa: E402
 from _fakes_ch06 import ENV, fake_factory, tiny_cfg  # noqa: E402
 
 from selfevo_lite import agents, manifest, paths  # noqa: E402
-from selfevo_lite.study import metrics
-from selfevo_lite.figures import plots, results_table
 from selfevo_lite.config import UserError  # noqa: E402
+from selfevo_lite.figures import plots, results_table
+from selfevo_lite.kinematics import DT_S  # noqa: E402
+from selfevo_lite.method_setup import SetupChanges  # noqa: E402
 from selfevo_lite.rho import RHOConfig, rho_from_record  # noqa: E402
+from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
+from selfevo_lite.study import metrics
 from selfevo_lite.study.evaluation import (evaluate, evaluate_scenario, evaluation_of_seeds, merge_evaluations,  # noqa: E402
                                      shipped_policy_env, timed_out, truncate_evaluation)
 from selfevo_lite.study.evaluation_cli import cli_evaluate  # noqa: E402
-from selfevo_lite.kinematics import DT_S  # noqa: E402
-from selfevo_lite.method_setup import SetupChanges  # noqa: E402
-from selfevo_lite.scene import EgoView, Participant, Scene  # noqa: E402
-from selfevo_lite.study.stats import METRIC_FIELDS, summarise, summarise_metrics  # noqa: E402
-from selfevo_lite.train_config import book_basic_model, book_env_config, load_train_config  # noqa: E402
+from selfevo_lite.study.stats import METRIC_FIELDS, summarise_metrics  # noqa: E402
 from selfevo_lite.train.training import Trainer  # noqa: E402
+from selfevo_lite.train_config import book_basic_model, book_env_config, load_train_config  # noqa: E402
 
 
 def test_evaluate_json_schema(tmp_path):

@@ -167,7 +167,7 @@ def test_rules_catch_history() -> None:
     assert not violations("x.md", f"a recording {S} 3 " + MARKER + "\n")
     assert not violations("x.md", "a decade of deadbeef and 1234567 steps\n")  # no letter+digit mix
     code = 'x = "3f2a9c1"  # plain value\n"""Docstring naming 3f2a9c1."""\n'
-    assert violations("m.py", code) == [f'm.py:2: commit hash 3f2a9c1: """Docstring naming 3f2a9c1."""']
+    assert violations("m.py", code) == ['m.py:2: commit hash 3f2a9c1: """Docstring naming 3f2a9c1."""']
     assert not violations("data/results/eval_rl.json", '{"command": "--merge ' + W + 'x", "rev": "3f2a9c1"}\n')
     assert violations("data/results/eval_rl.json", '{"note": "' + S + ' 8"}\n')
 

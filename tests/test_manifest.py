@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 
 from selfevo_lite import config, manifest, paths
-from selfevo_lite.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -74,8 +73,8 @@ def test_manifest_record_keeps_every_line_when_processes_write_at_once(tmp_path)
 def test_a_damaged_manifest_or_result_file_is_a_one_line_error(tmp_path, monkeypatch, capsys):
     """verify-data on a garbled MANIFEST line and figures on a damaged evaluation JSON: exit 2, one line
     naming the file."""
-    from selfevo_lite.figures import plots
     from selfevo_lite.cli import main
+    from selfevo_lite.figures import plots
 
     man = tmp_path / "MANIFEST"
     man.write_text("garbage line\n")

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from selfevo_lite.study.consistency import n_by_context, saw_tooth, target_switches_per_100m
 from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.study.consistency import n_by_context, saw_tooth, target_switches_per_100m
 from selfevo_lite.study.mechanism import braking_speed_mps, close_step_outs, collision_by_speed
 
 

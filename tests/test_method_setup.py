@@ -10,11 +10,11 @@ import pytest
 from selfevo_lite import agents, paths
 from selfevo_lite.bc.basic_model import load_basic_model
 from selfevo_lite.config import UserError
-from selfevo_lite.sim.env_config import env_variant
 from selfevo_lite.method_setup import MethodSetup, SetupChanges, run_rho, scoring_env_config
 from selfevo_lite.rho import RHOConfig
-from selfevo_lite.train_config import book_basic_model, book_env_config, book_rho, load_train_config, quick_overrides
+from selfevo_lite.sim.env_config import env_variant
 from selfevo_lite.train.training import Trainer
+from selfevo_lite.train_config import book_basic_model, book_env_config, book_rho, load_train_config, quick_overrides
 
 POLICY = agents.default_policy_path("proposed", 0)
 

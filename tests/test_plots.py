@@ -3,8 +3,8 @@
 import matplotlib.colors
 import matplotlib.pyplot
 
-from selfevo_lite.figures import plots, results_table
 from selfevo_lite.agents import LABELS
+from selfevo_lite.figures import plots, results_table
 from selfevo_lite.figures.figstyle import COLORS
 from selfevo_lite.study.stats import summarise
 

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from selfevo_lite import kinematics, paths, rho
-from selfevo_lite.study import rho_bench
 from selfevo_lite.agents import WRAPPED, rho_config, rho_record
 from selfevo_lite.config import UserError, from_dict
+from selfevo_lite.scene import EgoView, Participant, Scene
 from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.study import rho_bench
 from selfevo_lite.train_config import load_train_config
-from selfevo_lite.scene import EgoView, Participant, Scene
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
 #: the weaker stopping settings the tests compare against: one safe-stop row at the horizon's end
@@ -69,7 +69,7 @@ def test_quintic_boundary_conditions():
             assert rho.quintic_eval(c, t) == pytest.approx(p, abs=1e-9)
             assert rho.quintic_eval(c, t, 1) == pytest.approx(v, abs=1e-9)
             assert rho.quintic_eval(c, t, 2) == pytest.approx(a, abs=1e-8)
-        np.testing.assert_allclose(rho._quintic_fast(p0, v0, a0, p1, v1, a1, T), c, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(rho.quintic_fast(p0, v0, a0, p1, v1, a1, T), c, rtol=1e-9, atol=1e-9)
 
 
 def test_quintic_rest_to_rest_is_the_minimum_jerk_profile_and_bad_input():
@@ -105,7 +105,7 @@ def test_bicycle_step_by_hand_and_is_the_envs_model():
 
 def test_symbolic_bicycle_equals_numpy_and_rollout():
     zs, us = ca.SX.sym("z", 3), ca.SX.sym("u", 2)
-    f = ca.Function("f", [zs, us], [rho._bicycle_sx(zs, us, 0.1, 2.5)])
+    f = ca.Function("f", [zs, us], [rho.bicycle_sx(zs, us, 0.1, 2.5)])
     rng = np.random.default_rng(2)
     for _ in range(20):
         z = rng.uniform([-50, -5, -0.5], [50, 5, 0.5])
@@ -541,8 +541,8 @@ def test_merge_guard_grows_a_far_lane_car_towards_the_ego_only():
     ahead = Participant("vehicle", 3, 80.0, 0.0, 5.0, 2.0, 0.0, 10.0)
     ped = Participant("pedestrian", 4, 22.0, 0.0, 0.6, 0.6, 0.0, 0.0)
     sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [far, mid, ahead, ped])
-    off = rho._predict(sc, 20, 0.1)
-    on = rho._predict(sc, 20, 0.1, merge_guard_mps=2.0)
+    off = rho.predict_boxes(sc, 20, 0.1)
+    on = rho.predict_boxes(sc, 20, 0.1, merge_guard_mps=2.0)
     t = 0.1 * np.arange(1, 21)
     np.testing.assert_allclose(on.ymax[0] - off.ymax[0], np.minimum(2.0 * t, 4.0))
     np.testing.assert_allclose(on.ymin, off.ymin)
@@ -550,13 +550,13 @@ def test_merge_guard_grows_a_far_lane_car_towards_the_ego_only():
         np.testing.assert_allclose(on.ymax[j], off.ymax[j])
     # mirrored: ego in the right lane, the car two lanes to the left grows downwards
     sc2 = _scene(EgoView(20.0, 0.0, 0.0, 10.0), [Participant("vehicle", 1, 18.0, 8.0, 5.0, 2.0, 0.0, 10.0)])
-    on2, off2 = rho._predict(sc2, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc2, 20, 0.1)
+    on2, off2 = rho.predict_boxes(sc2, 20, 0.1, merge_guard_mps=2.0), rho.predict_boxes(sc2, 20, 0.1)
     np.testing.assert_allclose(off2.ymin[0] - on2.ymin[0], np.minimum(2.0 * t, 4.0))
     # a car two lanes away that already drifts towards the middle lane grows no further than that lane
     # (grown into the ego's own lane instead, it would leave the ego no plan at all)
     drift = Participant("vehicle", 1, 28.0, 7.3, 5.0, 2.0, -0.27, 10.2)
     sc3 = _scene(EgoView(20.0, 0.0, 0.0, 18.0), [drift])
-    on3, off3 = rho._predict(sc3, 20, 0.1, merge_guard_mps=2.0), rho._predict(sc3, 20, 0.1)
+    on3, off3 = rho.predict_boxes(sc3, 20, 0.1, merge_guard_mps=2.0), rho.predict_boxes(sc3, 20, 0.1)
     assert on3.ymin.min() >= 4.0 - on3.ey[0] - 1e-9 and np.all(on3.ymin <= off3.ymin)
     with pytest.raises(ValueError, match="merge_guard_mps"):
         rho.RHOConfig(merge_guard_mps=-1.0)
@@ -579,9 +579,9 @@ def test_merge_guard_boundary_cap_blocks_the_lane_between():
     car = Participant("vehicle", 1, 21.0, 0.0, 5.0, 2.0, 0.0, 9.0)
     sc = _scene(EgoView(20.0, 8.0, 0.0, 10.0), [car])
     t = 0.1 * np.arange(1, 21)
-    off = rho._predict(sc, 20, 0.1)
-    b = rho._predict(sc, 20, 0.1, merge_guard_mps=4.0, merge_guard_cap="boundary")
-    c = rho._predict(sc, 20, 0.1, merge_guard_mps=4.0, merge_guard_cap="centre")
+    off = rho.predict_boxes(sc, 20, 0.1)
+    b = rho.predict_boxes(sc, 20, 0.1, merge_guard_mps=4.0, merge_guard_cap="boundary")
+    c = rho.predict_boxes(sc, 20, 0.1, merge_guard_mps=4.0, merge_guard_cap="centre")
     np.testing.assert_allclose(b.ymax[0], np.minimum(off.ymax[0] + 4.0 * t, 6.0))
     np.testing.assert_allclose(c.ymax[0], np.minimum(off.ymax[0] + 4.0 * t, 5.0))
     assert rho.RHOConfig().merge_guard_cap == "boundary" and rho.RHOConfig().merge_guard_mps == 4.0
@@ -656,8 +656,8 @@ def test_pedestrian_sweep_covers_the_path_to_the_stopping_time():
     stand = Participant("pedestrian", 2, 60.0, 11.0, 0.6, 0.6, -math.pi / 2, 0.0)
     car = Participant("vehicle", 3, 40.0, 2.0, 5.0, 2.0, 0.1, 10.0)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 14.8), [walk, stand, car])
-    off = rho._predict(sc, 20, 0.1)
-    on = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=3.7)
+    off = rho.predict_boxes(sc, 20, 0.1)
+    on = rho.predict_boxes(sc, 20, 0.1, pedestrian_sweep_s=3.7)
     t = 0.1 * np.arange(1, 21)
     np.testing.assert_allclose(on.ymin[0], 8.6 - 0.3 - 1.35 * (t + 3.7), atol=1e-9)
     np.testing.assert_allclose(on.ymax[0], off.ymax[0])  # the side it walks away from stays where it is now
@@ -701,8 +701,8 @@ def test_pedestrian_yield_blocks_the_rest_of_the_crossing_only_where_the_ego_can
     beside = Participant("pedestrian", 2, 21.0, 7.0, 0.6, 0.6, math.pi / 2, 1.2)  # walking up, alongside
     car = Participant("vehicle", 3, 60.0, 4.0, 5.0, 2.0, 0.0, 10.0)
     sc = _scene(EgoView(20.0, 4.0, 0.0, 10.0), [far, near, beside, car])
-    sweep = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0)
-    yld = rho._predict(sc, 20, 0.1, pedestrian_sweep_s=2.0, pedestrian_yield_m=15.0)
+    sweep = rho.predict_boxes(sc, 20, 0.1, pedestrian_sweep_s=2.0)
+    yld = rho.predict_boxes(sc, 20, 0.1, pedestrian_sweep_s=2.0, pedestrian_yield_m=15.0)
     np.testing.assert_allclose(yld.ymin[0], sc.l_min - 0.3)       # to the far edge, at every step
     np.testing.assert_allclose(yld.ymax[0], sweep.ymax[0])        # the side it has left stays free
     for j in (1, 2, 3):

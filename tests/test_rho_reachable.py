@@ -11,13 +11,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from selfevo_lite import paths, rho
-from selfevo_lite.study.ablation import parse_rho_overrides
-from selfevo_lite.sim.env import MixedTrafficEnv
-from selfevo_lite.sim.env_config import EnvConfig, env_variant
-from selfevo_lite.study.evaluation import evaluate
 from selfevo_lite.method_setup import SetupChanges
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene
+from selfevo_lite.sim.env import MixedTrafficEnv
+from selfevo_lite.sim.env_config import EnvConfig, env_variant
+from selfevo_lite.study.ablation import parse_rho_overrides
+from selfevo_lite.study.evaluation import evaluate
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
 KERB_LEFT, KERB_RIGHT = -3.5, 11.5  # the env's kerbs: 1.5 m outside the road edges
@@ -164,7 +164,7 @@ def test_the_brake_is_verified_or_holds_its_lateral_position(y, heading, speed, 
     opt = rho.RecedingHorizonOptimizer()
     res = opt._fallback(sc, np.array([speed, y]), None, "forced", False, 0.0, 0, 0.0, None)
     if res.safe:
-        ok, _ = rho.predict._check_plan(res.states, sc, opt._predict(sc), opt.cfg.margin_lon_m - 1e-3,
+        ok, _ = rho.predict.check_plan(res.states, sc, opt._predict(sc), opt.cfg.margin_lon_m - 1e-3,
                                         opt.cfg.margin_lat_m - 1e-3)
         assert ok
     else:  # the current y: no unverified lateral move

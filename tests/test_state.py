@@ -6,9 +6,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import selfevo_lite.sim.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
-from selfevo_lite.sim import state
 from selfevo_lite.scene import EgoView, Participant, Scene
+from selfevo_lite.sim import state
+import selfevo_lite.sim.env  # noqa: F401  (registers selfevo_lite/MixedTraffic-v0)
 
 CELL = 2 * math.pi / state.LIDAR_DIM
 

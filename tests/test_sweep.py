@@ -26,8 +26,8 @@ from selfevo_lite.config import UserError
 from selfevo_lite.sim.env_config import env_variant
 from selfevo_lite.study.raytasks import START_TRIES, RayStartError, check_address, connect, map_tasks
 from selfevo_lite.train.sweep import plan, progress_line, run_state, summary_table, sweep
-from selfevo_lite.train_config import parse_set, with_env_variant
 from selfevo_lite.train.training import SHIPPED_FILES
+from selfevo_lite.train_config import parse_set, with_env_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = 60  # quick mode: a checkpoint and evaluations at 0 and 60 decisions (quick_overrides)

@@ -27,8 +27,8 @@ import gymnasium as gym
 import matplotlib.pyplot as plt
 import numpy as np
 
-from selfevo_lite.figures import bev
 from selfevo_lite import kinematics
+from selfevo_lite.figures import bev
 from selfevo_lite.sim import state
 from selfevo_lite.sim.env_config import EnvConfig, env_variant  # (any import of selfevo_lite registers selfevo_lite/MixedTraffic-v0)
 from selfevo_lite.sim.rule_driver import RuleDriver, drive_rule_episode

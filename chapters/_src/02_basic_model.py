@@ -32,8 +32,8 @@ import torch
 
 from selfevo_lite.bc import basic_model, bc_training
 from selfevo_lite.bc import demos
-from selfevo_lite.sim import state
 from selfevo_lite.exercises.grader import check
+from selfevo_lite.sim import state
 
 torch.set_num_threads(1)
 

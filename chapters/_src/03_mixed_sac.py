@@ -32,12 +32,12 @@ import numpy as np
 import torch
 
 from selfevo_lite import agents, mixing
-from selfevo_lite.figures import plots
 from selfevo_lite.bc.basic_model import load_basic_model
+from selfevo_lite.figures import plots
 from selfevo_lite.kinematics import DT_S
+from selfevo_lite.train.training import Trainer
 from selfevo_lite.train_config import (TrainConfig, book_basic_model, book_env_config, load_train_config,
                                        quick_overrides)
-from selfevo_lite.train.training import Trainer
 
 torch.set_num_threads(1)
 

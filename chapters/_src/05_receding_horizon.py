@@ -30,14 +30,14 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from selfevo_lite.figures import bev
 from selfevo_lite import kinematics, rho
-from selfevo_lite.study import stats
-from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.exercises.grader import check
+from selfevo_lite.figures import bev
 from selfevo_lite.figures.figstyle import COLORS
 from selfevo_lite.rho.pedestrian_model import safe_approach_speed
 from selfevo_lite.scene import EgoView, Participant, Scene
+from selfevo_lite.sim.env import MixedTrafficEnv
+from selfevo_lite.study import stats
 
 LANES = dict(l_min=-2.0, l_max=10.0, lane_centers=(0.0, 4.0, 8.0), lane_width=4.0)
 
@@ -181,7 +181,7 @@ assert check("ch05.quintic", solution_quintic).passed  # the solution scores ful
 
 # %%
 print(rho.RHOConfig.__doc__.split("|---|---|---|---|")[1].split('"""')[0])
-src = inspect.getsource(rho._NLP.__init__)
+src = inspect.getsource(rho.NLP.__init__)
 print(src[src.index("        for i in range(N):"):src.index("        g = ca.vertcat(*g)")])
 
 # %% [markdown]
@@ -215,7 +215,7 @@ print(src[src.index("        for i in range(N):"):src.index("        g = ca.vert
 # optimiser re-simulates the plan with the env's model and re-checks them against the predictions anyway.
 
 # %%
-print(rho._mode_sequence.__doc__)
+print(rho.mode_sequence.__doc__)
 
 # %% [markdown]
 # ### 5.4b Why the safe-stop rows sit at every step: a leader braking to a stop

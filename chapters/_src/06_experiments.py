@@ -37,17 +37,17 @@ import torch
 from IPython.display import Markdown, display
 
 from selfevo_lite import agents, manifest, mixing
-from selfevo_lite.study import claims, consistency, stats
 from selfevo_lite.figures import plots, plots_ch6, results_table
-from selfevo_lite.sim.env_config import EnvConfig
-from selfevo_lite.study.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, bicycle_rollout
-from selfevo_lite.study.mechanism import braking_speed_mps, split_at_speed
 from selfevo_lite.method_setup import SetupChanges
-from selfevo_lite.sim.reward import discounted_return_estimate
 from selfevo_lite.rho import RHOConfig
-from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
+from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.sim.reward import discounted_return_estimate
+from selfevo_lite.study import claims, consistency, stats
+from selfevo_lite.study.evaluation import evaluate, evaluation_of_seeds, shipped_policies, shipped_policy_env, truncate_evaluation
+from selfevo_lite.study.mechanism import braking_speed_mps, split_at_speed
 from selfevo_lite.train.training import Trainer, read_csv
+from selfevo_lite.train_config import book_env_config, load_train_config, quick_overrides
 
 torch.set_num_threads(1)
 
@@ -545,10 +545,10 @@ for r in results_table.timing_rows(runs):
 # :::
 
 # %%
-from selfevo_lite.sim.env_config import EnvConfig
 from selfevo_lite.exercises import check
 from selfevo_lite.kinematics import EGO_LENGTH_M
 from selfevo_lite.kinematics import DT_S
+from selfevo_lite.sim.env_config import EnvConfig
 from selfevo_lite.sim.reward import RewardConfig
 
 

@@ -37,13 +37,13 @@ import torch
 from IPython.display import HTML, Markdown, display
 
 from selfevo_lite import agents, rho
-from selfevo_lite.figures import plots_ch7, replay3d
-from selfevo_lite.sim import scenarios
 from selfevo_lite.config import from_dict
+from selfevo_lite.figures import plots_ch7, replay3d
+from selfevo_lite.kinematics import EGO_LENGTH_M
+from selfevo_lite.sim import scenarios
 from selfevo_lite.study.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
 from selfevo_lite.study.evaluation import timed_out
-from selfevo_lite.kinematics import EGO_LENGTH_M
 
 torch.set_num_threads(1)
 

@@ -27,10 +27,10 @@ from IPython.display import Markdown, display
 
 from selfevo_lite import agents, mixing
 from selfevo_lite.figures import figstyle, plots, results_table
-from selfevo_lite.study.evaluation import evaluation_of_seeds, seed_parts, shipped_policy_env, timed_out, truncate_evaluation
 from selfevo_lite.kinematics import DT_S, EGO_LENGTH_M
 from selfevo_lite.rho import weigh_last_plan
 from selfevo_lite.sim.state import STATE_DIM
+from selfevo_lite.study.evaluation import evaluation_of_seeds, seed_parts, shipped_policy_env, timed_out, truncate_evaluation
 from selfevo_lite.train_config import load_train_config
 
 torch.set_num_threads(1)

@@ -43,8 +43,8 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from selfevo_lite.bc import demos
 from selfevo_lite import manifest, paths
+from selfevo_lite.bc import demos
 from selfevo_lite.config import UserError, check, finite, from_dict
 from selfevo_lite.sim.state import EGO_FEATURES
 
@@ -202,7 +202,7 @@ class Tokenizer(nn.Module):
                 + [f"lidar{i}" for i in range(self.n_lidar)])
 
 
-class _Normalised(nn.Module):
+class Normalised(nn.Module):
     """Shared part: label normalisation buffers and the numpy ``predict`` in physical units."""
 
     cfg: BasicModelConfig
@@ -251,7 +251,7 @@ class _Normalised(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
 
-class BasicModel(_Normalised):
+class BasicModel(Normalised):
     """The paper's transformer-encoder basic model (see the module docstring)."""
 
     def __init__(self, cfg: BasicModelConfig | dict | None = None) -> None:
@@ -296,7 +296,7 @@ class BasicModel(_Normalised):
         return m
 
 
-class MLPModel(_Normalised):
+class MLPModel(Normalised):
     """Plain fully connected baseline: 259 → hidden … → 2 (ReLU), same normalised output."""
 
     def __init__(self, cfg: BasicModelConfig | dict | None = None) -> None:
@@ -316,7 +316,7 @@ class MLPModel(_Normalised):
         return self.net(self._neutralise(s))
 
 
-def build_model(cfg: BasicModelConfig | dict) -> _Normalised:
+def build_model(cfg: BasicModelConfig | dict) -> Normalised:
     """A fresh model of ``cfg.kind``."""
     cfg = cfg if isinstance(cfg, BasicModelConfig) else from_dict(BasicModelConfig, cfg)
     return BasicModel(cfg) if cfg.kind == "transformer" else MLPModel(cfg)
@@ -335,7 +335,7 @@ def read_model_json(path: str | Path | None = None) -> dict:
         raise CheckpointError(f"{jpath}: corrupted model JSON ({exc})") from None
 
 
-def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> _Normalised:
+def load_basic_model(path: str | Path | None = None, freeze: bool = True) -> Normalised:
     """Load a checkpoint written by :func:`~selfevo_lite.bc.bc_training.save_model` (transformer or MLP, as its JSON says).
 
     Checks, in order, each failure raising :class:`CheckpointError` naming the file (a ``UserError``, so

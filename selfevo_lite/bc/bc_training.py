@@ -23,9 +23,9 @@ import torch.nn as nn
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from selfevo_lite.bc import demos
 from selfevo_lite import manifest, paths
-from selfevo_lite.bc.basic_model import ACTION_HISTORY, DEFAULT_PATHS, BasicModelConfig, _Normalised, build_model
+from selfevo_lite.bc import demos
+from selfevo_lite.bc.basic_model import ACTION_HISTORY, DEFAULT_PATHS, BasicModelConfig, Normalised, build_model
 from selfevo_lite.config import (ArgumentParser, check, finite, from_dict, non_negative_int, output_file, positive_float,
                                  positive_int)
 from selfevo_lite.config import asdict as cfg_asdict
@@ -92,7 +92,7 @@ def split_episodes(episode_ids: np.ndarray, val_fraction: float, seed: int) -> t
 class TrainResult:
     """What :func:`train_bc` returns: the best model (eval mode) and the record for its JSON."""
 
-    model: _Normalised
+    model: Normalised
     history: dict[str, list[float]]
     metrics: dict[str, Any]
     split: dict[str, list[int]]
@@ -100,7 +100,7 @@ class TrainResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def mae(model: _Normalised, obs: np.ndarray, labels: np.ndarray, batch: int = 4096) -> np.ndarray:
+def mae(model: Normalised, obs: np.ndarray, labels: np.ndarray, batch: int = 4096) -> np.ndarray:
     """Mean absolute error per label component [v_f m/s, d_f m] of ``model`` on (obs, labels)."""
     model.eval()
     out = []
@@ -208,7 +208,7 @@ def _final_metrics(model: Any, x_tr: np.ndarray, y_tr: np.ndarray, x_va: np.ndar
             "baseline_val_mae_d_m": float(np.abs(y_va[:, 1] - y_tr[:, 1].mean()).mean())}
 
 
-def _norm_mse(model: _Normalised, x: np.ndarray, y: np.ndarray) -> float:
+def _norm_mse(model: Normalised, x: np.ndarray, y: np.ndarray) -> float:
     with torch.inference_mode():
         xt, yt = torch.from_numpy(x), torch.from_numpy(y)
         return float(F.mse_loss(model.forward_normalised(xt), (yt - model.y_mean) / model.y_std))

@@ -15,11 +15,11 @@ from dataclasses import asdict, dataclass
 import gymnasium as gym
 import numpy as np
 
-import selfevo_lite.sim.env  # noqa: F401  (registers the env)
 from selfevo_lite import manifest, paths
-from selfevo_lite.config import ArgumentParser, check, finite, non_negative_int, output_file, positive_int
 from selfevo_lite.bc.demos import FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos
+from selfevo_lite.config import ArgumentParser, check, finite, non_negative_int, output_file, positive_int
 from selfevo_lite.kinematics import DT_S
+import selfevo_lite.sim.env  # noqa: F401  (registers the env)
 
 @dataclass
 class InputMapping:

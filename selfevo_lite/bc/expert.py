@@ -19,12 +19,12 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-import selfevo_lite.sim.env  # noqa: F401  (registers the env)
 from selfevo_lite import manifest, paths
-from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
 from selfevo_lite.bc.demos import (DEFAULT_DEMOS, DEFAULT_HORIZON_S, FORMAT_VERSION, DemoLog, EpisodeBuffer, save_demos,
                                 summarise)
+from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S
+import selfevo_lite.sim.env  # noqa: F401  (registers the env)
 from selfevo_lite.sim.rule_driver import RuleDriver
 
 #: Per-episode parameter ranges of the scripted expert (uniform draws), see :class:`CarefulExpert`.

@@ -18,7 +18,6 @@ import pickle
 import subprocess
 import sys
 import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np

@@ -30,8 +30,8 @@ import numpy as np
 
 from selfevo_lite import manifest, paths
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.train.training import read_csv
 from selfevo_lite.figures.figstyle import COLORS
+from selfevo_lite.train.training import read_csv
 
 
 #: The book's training target: seeds per learned method and decisions per run.

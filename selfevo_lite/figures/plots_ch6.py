@@ -19,13 +19,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from selfevo_lite import paths
-from selfevo_lite.study.claims import SAFETY_LAYER_FILES
 from selfevo_lite.agents import LABELS, LEARNED, METHODS
-from selfevo_lite.sim.env_config import EnvConfig
 from selfevo_lite.figures.figstyle import COLORS
-from selfevo_lite.study.mechanism import braking_speed_mps, close_step_outs, collision_by_speed
 from selfevo_lite.figures.plots import PAIR_WINDOW, load_runs, rolling_episodes, table_refs
 from selfevo_lite.rho import RHOConfig
+from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.study.claims import SAFETY_LAYER_FILES
+from selfevo_lite.study.mechanism import braking_speed_mps, close_step_outs, collision_by_speed
 from selfevo_lite.train_config import book_env_config
 
 #: where the evaluations with per-decision traces and step-out records live

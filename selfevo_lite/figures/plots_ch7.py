@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from selfevo_lite.figures.bev import draw_box, draw_road
+from selfevo_lite.figures.figstyle import COLORS
 from selfevo_lite.study.episode_log import (EPISODES, SENSOR_CHANNELS, EpisodeLog, crossing_intervals, episode_path,
                                       lead_changes, lead_vehicle, sensor_traces)
-from selfevo_lite.figures.figstyle import COLORS
 
 #: The baselines drawn next to the proposed method, in this order (those recorded).
 PREFERRED_BASELINES = ("bc_rho", "rule")

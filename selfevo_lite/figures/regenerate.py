@@ -20,8 +20,8 @@ from selfevo_lite import manifest, paths
 from selfevo_lite.config import ArgumentParser, output_folder
 from selfevo_lite.figures.plots import FIGURES, load_results, load_runs
 from selfevo_lite.figures.plots_ch6 import FIGURES as CH6_FIGURES
-from selfevo_lite.figures.results_table import results_table
 from selfevo_lite.figures.plots_ch7 import chapter7_figures
+from selfevo_lite.figures.results_table import results_table
 
 #: Sub-folder of the output folder that holds the PNGs.
 FIG_DIR_NAME = "figures"

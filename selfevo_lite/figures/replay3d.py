@@ -38,8 +38,8 @@ import numpy as np
 
 from selfevo_lite import manifest
 from selfevo_lite.config import ArgumentParser, output_file, positive_int
-from selfevo_lite.study.episode_log import EpisodeLog
 from selfevo_lite.figures.figstyle import rgb_int
+from selfevo_lite.study.episode_log import EpisodeLog
 
 PARK_Z = -100.0
 CAR_HEIGHT_M = 1.5

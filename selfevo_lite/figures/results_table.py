@@ -20,11 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from selfevo_lite.agents import LABELS, LEARNED, METHODS, WRAPPED
-from selfevo_lite.study import claims as claims_mod
 from selfevo_lite import paths
-from selfevo_lite.study.consistency import eta_summary
+from selfevo_lite.agents import LABELS, LEARNED, METHODS, WRAPPED
 from selfevo_lite.figures.plots import TARGET_STEPS, load_results, load_runs, run_status, status_line
+from selfevo_lite.study import claims as claims_mod
+from selfevo_lite.study.consistency import eta_summary
 from selfevo_lite.study.stats import separation, speed_ci, summarise, wilson
 
 #: The paper's Table I (30 runs each; no RL+RHO column): cumulative reward, average speed (m/s) ± its std,

@@ -24,7 +24,7 @@ y in m) the RHO returns N_p controls ``u = [v, δ_f]`` for the 0.1 s simulation 
             (+ ``extra_constraint`` rows of your own)
 
    In *rate form* (decision variables Δu_i and z_{i+1} = [x, y, φ, v, δ_f]) all the bounds above are
-   simple variable bounds and every row belongs to one stage (:class:`_NLP`), which fatrop needs.
+   simple variable bounds and every row belongs to one stage (:class:`NLP`), which fatrop needs.
 4. **Fallback ladder** (never raises): if the NLP for the target fails (infeasible, iteration cap, or its
    plan fails the clearance re-check), the same NLP is solved for the nearest lane centre at no more than
    the current speed (``fallback_lane_keep``); else the previous plan shifted by the elapsed steps is
@@ -51,7 +51,7 @@ vehicle's lateral drift stops at the next lane centre), and add longitudinal row
   against the constant-velocity prediction there.
 
 "Which side" is non-convex; we choose it *before* the solve, per participant and per step, from the
-quintic reference (:func:`_mode_sequence`: the region the reference is in, kept consistent over time,
+quintic reference (:func:`mode_sequence`: the region the reference is in, kept consistent over time,
 with room checks against the lateral corridor other rows leave and the steering reach) — no integer
 variables, no big-M. Followers in our own band are not constrained (IDM brakes for us); steps at which
 a participant lies outside the ego's reachable x interval, or off the road, need no row. |φ| enters as
@@ -76,7 +76,7 @@ Two guards against what constant-velocity predictions miss (``recheck``, ``merge
 re-checked against each sim step's scene and re-solved when it no longer holds
 (:meth:`RecedingHorizonOptimizer.plan_still_safe`, called by :class:`~selfevo_lite.mixing.MixedPolicyWrapper`),
 so a car that starts to brake or change lanes is answered within 0.1 s; and a car two lanes away and
-alongside is predicted as if it might move into the lane between (:func:`_predict`), because MOBIL does not
+alongside is predicted as if it might move into the lane between (:func:`predict_boxes`), because MOBIL does not
 see a lane change the ego has only begun (highway-env counts a vehicle in the lane its centre is in). That
 car's box grows at 4 m/s (about the peak lateral speed of a MOBIL lane change, chapter 5, 5.5b) up to the
 boundary of the ego's own lane (``merge_guard_cap="boundary"``): the ego does not put a wheel into the lane
@@ -124,13 +124,13 @@ from selfevo_lite.rho.config import (
     RHOConfig,
     rho_from_record,
 )
-from selfevo_lite.rho.nlp import _NLP, SABS_EPS, _bicycle_sx
+from selfevo_lite.rho.nlp import NLP, SABS_EPS, bicycle_sx
 from selfevo_lite.rho.opti import OptiSolver
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
 from selfevo_lite.rho.pedestrian_model import braking_reach_m, safe_approach_speed
-from selfevo_lite.rho.predict import _predict, plan_clearance, predict_for
-from selfevo_lite.rho.reference import Reference, _quintic_fast, quintic, quintic_eval, reference
-from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, _mode_sequence
+from selfevo_lite.rho.predict import plan_clearance, predict_boxes, predict_for
+from selfevo_lite.rho.reference import Reference, quintic_fast, quintic, quintic_eval, reference
+from selfevo_lite.rho.rows import AHEAD, BEHIND, LEFT, MODE_NAMES, NONE, RIGHT, mode_sequence
 from selfevo_lite.rho.weighing import PlanWeighing, weigh_last_plan
 
 __all__ = [
@@ -140,6 +140,6 @@ __all__ = [
     "bicycle_rollout", "bicycle_step", "predict_for", "braking_leader", "drive", "emergency_brake", "gap_target", "plan_clearance",
     "quintic", "quintic_eval", "reference", "rho_from_record", "weigh_last_plan", "braking_reach_m",
     "safe_approach_speed",
-    # internals the chapter shows and the tests probe
-    "_NLP", "_bicycle_sx", "_mode_sequence", "_predict", "_quintic_fast",
+    # the pieces chapter 5 shows one by one
+    "NLP", "bicycle_sx", "mode_sequence", "predict_boxes", "quintic_fast",
 ]

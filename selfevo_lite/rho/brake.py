@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfevo_lite.kinematics import _step_scalar
+from selfevo_lite.kinematics import step_scalar
 from selfevo_lite.rho.config import RHOConfig
 from selfevo_lite.scene import Scene
 
@@ -39,5 +39,5 @@ def emergency_brake(scene: Scene, cfg: RHOConfig | None = None, y_target: float 
         cmd = min(max(-0.08 * (y - yc) - 0.6 * phi, -cfg.steer_max_rad), cfg.steer_max_rad)
         d = d + min(max(cmd - d, -rate), rate)
         out[i] = v, d
-        x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
+        x, y, phi = step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
     return out

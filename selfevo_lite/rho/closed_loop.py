@@ -18,7 +18,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from selfevo_lite import discretise
-from selfevo_lite.kinematics import _step_scalar
+from selfevo_lite.kinematics import step_scalar
 from selfevo_lite.rho.config import PlanResult, RHOConfig
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
 from selfevo_lite.scene import EgoView, Participant, Scene
@@ -201,7 +201,7 @@ def braking_leader(cfg: RHOConfig | dict | None = None, leader_decel_mps2: float
         status.append(plan.status)
         for u in plan.controls[:decision_steps]:
             v, d = float(u[0]), float(u[1])
-            x, y, phi = _step_scalar(x, y, phi, v, d, T, opt.cfg.wheelbase_m)
+            x, y, phi = step_scalar(x, y, phi, v, d, T, opt.cfg.wheelbase_m)
             t += T
             if t > brake_at_s + 1e-9:
                 vl = max(0.0, vl - leader_decel_mps2 * T)

@@ -1,4 +1,4 @@
-"""The RHO's parametric NLP (:class:`_NLP`): written once with CasADi SX in rate form, solved by IPOPT or fatrop."""
+"""The RHO's parametric NLP (:class:`NLP`): written once with CasADi SX in rate form, solved by IPOPT or fatrop."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from selfevo_lite.rho.config import RHOConfig
 
 
-def _bicycle_sx(z, u, dt, L):
+def bicycle_sx(z, u, dt, L):
     """The same forward-Euler bicycle as :func:`~selfevo_lite.kinematics.bicycle_step`, symbolic (CasADi)."""
     return ca.vertcat(z[0] + dt * u[0] * ca.cos(z[2]),  # x' = v cos φ
                       z[1] + dt * u[0] * ca.sin(z[2]),  # y' = v sin φ
@@ -21,7 +21,7 @@ SABS_EPS = 1e-2
 """ε of the smooth |φ| ≈ sqrt(φ² + ε²) in the obstacle rows (rad; ≥ |φ|, so the rows stay conservative)."""
 
 
-class _NLP:
+class NLP:
     """The parametric NLP, built once (CasADi SX), solved by IPOPT or fatrop.
 
     Rate form: the decision variables of stage i are Δu_i = u_i − u_{i−1} and the state
@@ -90,7 +90,7 @@ class _NLP:
             if i < N - 1:  # light tracking of the quintic f_traj (our addition; weights 0 = the paper's cost)
                 J += wx * (zn[0] - xref[i]) ** 2 + wy * (zn[1] - yref[i]) ** 2
             # gap-closing (dynamics): ζ_{i+1} = f(ζ_i, u_i), u_i carried into z_{i+1}
-            g.append(zn - ca.vertcat(_bicycle_sx(z, u, T, L), u, *([du[2]] if soft else [])))
+            g.append(zn - ca.vertcat(bicycle_sx(z, u, T, L), u, *([du[2]] if soft else [])))
             eq += [True] * NZ
             if i >= 1:
                 self._path(z, i - 1, A, g, eq)

@@ -3,7 +3,7 @@
 This is how many MPC codes write the problem (safe-control-gym's MPC controllers, for example): an
 :class:`casadi.Opti` with MX decision variables and parameters, every bound a constraint, solved by IPOPT
 through ``opti.solve`` after ``set_value``/``set_initial``, the MX expression graph evaluated as it is
-(no ``expand`` to SX). The NLP is the very one :class:`~selfevo_lite.rho.nlp._NLP` writes (same variables,
+(no ``expand`` to SX). The NLP is the very one :class:`~selfevo_lite.rho.nlp.NLP` writes (same variables,
 rows, cost and IPOPT options), so the benchmark's ``speedup_vs_opti`` measures only the formulation.
 """
 
@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from selfevo_lite.rho.config import RHOConfig
-from selfevo_lite.rho.nlp import _NLP
+from selfevo_lite.rho.nlp import NLP
 
 NO_BOUND = 1e20
 """What an infinite bound becomes (Opti parameters must be finite; IPOPT reads |bound| ≥ 1e19 as none)."""
@@ -34,7 +34,7 @@ class OptiSolver:
             raise ValueError("OptiSolver: the Opti baseline solves with IPOPT and the exact Hessian "
                              f"(got solver={cfg.solver!r}, hessian={cfg.hessian!r})")
         opti = ca.Opti()
-        self.nlp = _NLP(cfg, extra_constraint, opti=opti)
+        self.nlp = NLP(cfg, extra_constraint, opti=opti)
         ipopt = {"print_level": 0, "sb": "yes", "tol": cfg.tol, "max_iter": int(cfg.max_iter),
                  "linear_solver": "mumps", "mu_init": cfg.mu_init, "warm_start_init_point": "no"}
         ipopt.update(cfg.ipopt_options)

@@ -2,7 +2,7 @@
 
 Each :meth:`~RecedingHorizonOptimizer.solve`: clip the target, move it off a parked car
 (``static_detour``), build the quintic reference, predict the participants, choose the obstacle rows
-(:func:`~selfevo_lite.rho.rows.obstacle_rows`), solve the NLP (:class:`~selfevo_lite.rho.nlp._NLP`),
+(:func:`~selfevo_lite.rho.rows.obstacle_rows`), solve the NLP (:class:`~selfevo_lite.rho.nlp.NLP`),
 re-simulate and re-check the plan. If that fails: the NLP for the nearest lane centre at no more than the
 current speed (``fallback_lane_keep``), else the previous plan shifted (``fallback_shifted``), else an
 emergency brake (:func:`~selfevo_lite.rho.brake.emergency_brake`, ``fallback_brake``) whose lateral target is checked against the same
@@ -18,12 +18,12 @@ from typing import Any, Callable
 import numpy as np
 
 from selfevo_lite.config import finite, from_dict
-from selfevo_lite.kinematics import _step_scalar, bicycle_rollout
+from selfevo_lite.kinematics import step_scalar, bicycle_rollout
 from selfevo_lite.rho.brake import emergency_brake
 from selfevo_lite.rho.config import STANDSTILL_MPS, PlanResult, RHOConfig
-from selfevo_lite.rho.nlp import _NLP, SABS_EPS
+from selfevo_lite.rho.nlp import NLP, SABS_EPS
 from selfevo_lite.rho.opti import OptiSolver
-from selfevo_lite.rho.predict import _check_plan, _ego_extents, _Pred, predict_for, road_band
+from selfevo_lite.rho.predict import check_plan, ego_extents, Prediction, predict_for, road_band
 from selfevo_lite.rho.reference import Reference, reference
 from selfevo_lite.rho.rows import obstacle_rows
 from selfevo_lite.scene import Scene
@@ -66,7 +66,7 @@ class RecedingHorizonOptimizer:
         self.rebuild_every_solve = bool(rebuild_every_solve)
         self.extra_constraint = extra_constraint
         t0 = time.perf_counter()
-        self.nlp = _NLP(cfg, extra_constraint)
+        self.nlp = NLP(cfg, extra_constraint)
         if opti:  # the same rows and indices, solved through the Opti stack instead
             self.nlp.solver = OptiSolver(cfg, extra_constraint)
         self.build_time_ms = (time.perf_counter() - t0) * 1e3
@@ -130,7 +130,7 @@ class RecedingHorizonOptimizer:
             ego = scene.ego
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], ctrl[:N], cfg.dt_s, cfg.wheelbase_m)
             pred = self._predict(scene)
-            ok, _ = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+            ok, _ = check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             return bool(ok and self._road_ok(sim, scene))
         except Exception:  # noqa: BLE001 - a check inside the control loop never raises
             return False
@@ -188,7 +188,7 @@ class RecedingHorizonOptimizer:
         for p in scene.participants:
             if p.kind != "obstacle":
                 continue
-            xmin, xmax, ymin, ymax = (float(v[0]) for v in _ego_extents(np.array([[p.x, p.y, p.heading]]),
+            xmin, xmax, ymin, ymax = (float(v[0]) for v in ego_extents(np.array([[p.x, p.y, p.heading]]),
                                                                           p.length, p.width))
             if xmax < rear or xmin - front > window:  # passed, or too far ahead
                 continue
@@ -208,7 +208,7 @@ class RecedingHorizonOptimizer:
             return d_f
         return float(min(ys, key=lambda y: (round(abs(y - d_f), 6), abs(y - ego.y))))
 
-    def _predict(self, scene: Scene, ahead_m: float | None = None) -> _Pred:
+    def _predict(self, scene: Scene, ahead_m: float | None = None) -> Prediction:
         """:func:`~selfevo_lite.rho.predict.predict_for` with this optimiser's config."""
         return predict_for(scene, self.cfg, ahead_m)
 
@@ -259,7 +259,7 @@ class RecedingHorizonOptimizer:
         note = " (" + ", ".join(notes) + ")" if notes else ""
         solver, robust = nlp.solver, nlp.robust_solver
         if self.rebuild_every_solve:
-            fresh = _NLP(cfg, self.extra_constraint)
+            fresh = NLP(cfg, self.extra_constraint)
             solver, robust = fresh.solver, fresh.robust_solver
         # 1. the requested target, warm-started; 2. the same, cold with robust settings
         att = self._attempt(scene, ref, pred, u_prev, v_max, solver, cold=False)
@@ -288,7 +288,7 @@ class RecedingHorizonOptimizer:
         return self._fallback(scene, target, ref, status + note, first["success"], solver_ms, iters, t_start,
                               (first["modes"], first["slots"], pred))
 
-    def _attempt(self, scene: Scene, ref: Reference, pred: _Pred, u_prev: np.ndarray, v_max: float, solver,
+    def _attempt(self, scene: Scene, ref: Reference, pred: Prediction, u_prev: np.ndarray, v_max: float, solver,
                  cold: bool) -> dict:
         """Choose the obstacle rows for ``ref``, solve, re-simulate and check the plan; never raises."""
         cfg, nlp = self.cfg, self.nlp
@@ -346,7 +346,7 @@ class RecedingHorizonOptimizer:
             # re-simulate the planned inputs with the env's own model (= the NLP's states to solver tolerance)
             controls = np.clip(W[:, o + 3:o + 5], [0.0, -cfg.steer_max_rad], [v_max, cfg.steer_max_rad])
             sim = bicycle_rollout([ego.x, ego.y, ego.heading], controls, T, cfg.wheelbase_m)
-            ok, min_clear = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+            ok, min_clear = check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             if ok or not cfg.verify:
                 out.update(ok=True, W=W, sol=sol, controls=controls, sim=sim, min_clear=min_clear,
                            activity=self._activity(W, lbw, ubw, np.asarray(sol["g"]).reshape(-1), lbg))
@@ -355,13 +355,13 @@ class RecedingHorizonOptimizer:
         return out
 
     def _result(self, kind: str, status: str, success: bool, fallback: bool, att: dict, ref: Reference,
-                target: np.ndarray, pred: _Pred, t_start: float) -> PlanResult:
+                target: np.ndarray, pred: Prediction, t_start: float) -> PlanResult:
         self._remember(self._scene_now, att["W"], att["sol"])
         return PlanResult(kind, status, success, fallback, True, (time.perf_counter() - t_start) * 1e3,
                           att["solver_ms"], att["iters"], att["controls"], att["sim"], ref, target, att["modes"],
                           att["slots"], self._boxes(pred, att["slots"]), att["activity"], float(att["min_clear"]))
 
-    def _boxes(self, pred: _Pred, slots: np.ndarray) -> np.ndarray:
+    def _boxes(self, pred: Prediction, slots: np.ndarray) -> np.ndarray:
         N = self.cfg.horizon_steps
         out = np.full((len(slots), N, 4), np.nan)
         idx = {int(i): k for k, i in enumerate(pred.ids)}
@@ -419,7 +419,7 @@ class RecedingHorizonOptimizer:
                     W[: N - k] = Wp[k:]
                     x, y, phi, v, d = Wp[-1, o:o + 5].tolist()
                     for r in range(N - k, N):  # tail: hold the last input
-                        x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
+                        x, y, phi = step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
                         W[r, o:o + 5] = x, y, phi, v, d
                     W[:, o] -= ego.x - prev["x"]
                     # the first Δu is relative to the input actually applied now
@@ -440,7 +440,7 @@ class RecedingHorizonOptimizer:
         for r, vr in enumerate(ref.v[1:].tolist()):
             v = min(max(vr, vprev + dv_lo), vprev + dv_hi)
             d = dprev * 0.7
-            x, y, phi = _step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
+            x, y, phi = step_scalar(x, y, phi, v, d, T, cfg.wheelbase_m)
             W[r, 0:2] = v - vprev, d - dprev
             W[r, o:o + 5] = x, y, phi, v, d
             vprev, dprev = v, d
@@ -468,7 +468,7 @@ class RecedingHorizonOptimizer:
     def _shift_rows(self, lam_g: np.ndarray, k: int) -> np.ndarray:
         """Constraint multipliers shifted by k stages (the tail repeats the last stage's)."""
         nlp = self.nlp
-        N, NZ, M = nlp.N, nlp.NZ, nlp.M
+        N, NZ = nlp.N, nlp.NZ
         out = lam_g.copy()  # rows not shifted below (the extra constraint's) keep their multipliers
         gap = [np.arange(NZ)] + [nlp.obs_start[i - 1] - NZ + np.arange(NZ) for i in range(1, N)]
         for i in range(N):
@@ -504,7 +504,7 @@ class RecedingHorizonOptimizer:
                 ctrl = np.vstack([prev["controls"][k:], np.repeat(prev["controls"][-1:], k, axis=0)])
                 if self._controls_ok(ctrl, ego, v_max):
                     sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
-                    ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+                    ok, mc = check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
                     if ok and self._road_ok(sim, scene):
                         # the shifted plan becomes the "previous" one: a further failure shifts it again
                         self._remember(scene, self._w_from(ctrl, x0, ego), None)
@@ -516,7 +516,7 @@ class RecedingHorizonOptimizer:
         return PlanResult("fallback_brake", status, success, True, bool(ok), (time.perf_counter() - t_start) * 1e3,
                           solver_ms, iters, ctrl, sim, ref, target, modes, slots, boxes, {}, mc)
 
-    def _verified_brake(self, scene: Scene, pred: _Pred, x0: np.ndarray):
+    def _verified_brake(self, scene: Scene, pred: Prediction, x0: np.ndarray):
         """The emergency brake to apply: (controls (N_p, 2), states (N_p+1, 3), keeps the clearances, min gap m).
 
         Each candidate of :meth:`_brake_targets` is re-simulated and checked against ``pred`` (the same
@@ -531,7 +531,7 @@ class RecedingHorizonOptimizer:
         for y_t in targets:
             ctrl = emergency_brake(scene, cfg, y_target=y_t)
             sim = bicycle_rollout(x0, ctrl, T, cfg.wheelbase_m)
-            ok, mc = _check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+            ok, mc = check_plan(sim, scene, pred, cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
             if ok:
                 return ctrl, sim, True, mc
             tried.append((ctrl, sim, False, mc))

@@ -2,8 +2,8 @@
 
 | function | returns |
 |---|---|
-| :func:`_predict` | :class:`_Pred`: boxes of the participants at steps 1..N: constant velocity, with the merge guard, the pedestrian look-ahead and the pedestrians' reachable sets |
-| :func:`predict_for` | :func:`_predict` with the options of an :class:`~selfevo_lite.rho.RHOConfig` (what the optimiser plans against) |
+| :func:`predict_boxes` | :class:`Prediction`: boxes of the participants at steps 1..N: constant velocity, with the merge guard, the pedestrian look-ahead and the pedestrians' reachable sets |
+| :func:`predict_for` | :func:`predict_boxes` with the options of an :class:`~selfevo_lite.rho.RHOConfig` (what the optimiser plans against) |
 | :func:`plan_clearance` | (ok, min_gap_m): does a trajectory keep the clearances to every constant-velocity prediction? |
 | :func:`road_band` | the bounds on the ego centre's y that keep it on the road |
 """
@@ -12,17 +12,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
 
-from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
+from selfevo_lite.kinematics import DT_S
 from selfevo_lite.rho.config import RHOConfig
 from selfevo_lite.scene import Scene
 
 
 @dataclass
-class _Pred:
+class Prediction:
     """Constant-velocity predictions of the participants at steps 1..N (relative x)."""
 
     ids: np.ndarray     # (J,)
@@ -41,10 +39,10 @@ class _Pred:
             self.reach_mps = np.zeros(len(self.ids))
 
 
-def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
+def predict_boxes(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merge_guard_mps: float = 0.0,
              merge_window_m: float = 20.0, merge_guard_cap: str = "centre", pedestrian_sweep_s: float = 0.0,
              pedestrian_yield_m: float | None = None, pedestrian_reach_mps: float = 0.0,
-             pedestrian_reach_extra_s: float = 0.0, pedestrian_no_step_out_m: float = 0.0) -> _Pred:
+             pedestrian_reach_extra_s: float = 0.0, pedestrian_no_step_out_m: float = 0.0) -> Prediction:
     """Constant-velocity predictions; a vehicle's lateral drift stops at the next lane centre.
 
     ``pedestrian_reach_mps`` = v_p > 0: pedestrians are predicted by what they can reach
@@ -99,7 +97,7 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
     J = len(ps)
     if J == 0:
         z = np.zeros((0, N))
-        return _Pred(np.zeros(0, int), z, z, z, z, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
+        return Prediction(np.zeros(0, int), z, z, z, z, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
     arr = np.array([(p.x, p.y, p.length, p.width, p.heading, p.speed, p.id) for p in ps], dtype=float)
     x, y, L, W, h, v = (arr[:, i] for i in range(6))
     kinds = np.array([p.kind for p in ps])
@@ -179,11 +177,11 @@ def _predict(scene: Scene, N: int, dt: float, ahead_m: float | None = None, merg
         cap_lo = centres[np.maximum(lane_p - 1, 0)] - reach_lo
         ymax = np.where(below[:, None], np.maximum(ymax, np.minimum(ymax + grow, cap_hi[:, None])), ymax)
         ymin = np.where(above[:, None], np.minimum(ymin, np.maximum(ymin - grow, cap_lo[:, None])), ymin)
-    return _Pred(arr[:, 6].astype(int), xmin, xmax, ymin, ymax, x - scene.ego.x, y, ey, v * np.cos(h), reach)
+    return Prediction(arr[:, 6].astype(int), xmin, xmax, ymin, ymax, x - scene.ego.x, y, ey, v * np.cos(h), reach)
 
 
-def predict_for(scene: Scene, cfg: RHOConfig, ahead_m: float | None = None) -> _Pred:
-    """The predictions an optimiser with ``cfg`` plans and checks against: :func:`_predict` over the horizon
+def predict_for(scene: Scene, cfg: RHOConfig, ahead_m: float | None = None) -> Prediction:
+    """The predictions an optimiser with ``cfg`` plans and checks against: :func:`predict_boxes` over the horizon
     with its merge guard, its pedestrian look-ahead and, with ``pedestrian_prediction='reachable'``, the
     pedestrians' reachable sets (the lateral reach over the horizon plus the ego's stopping time v/b)."""
     sweep, yield_m = 0.0, None
@@ -194,13 +192,13 @@ def predict_for(scene: Scene, cfg: RHOConfig, ahead_m: float | None = None) -> _
         if cfg.pedestrian_lookahead == "yield":  # yield to the ones it can still stop for: v²/(2b) + margin
             yield_m = v * v / (2 * cfg.terminal_brake_mps2) + cfg.margin_lon_m
     reach = cfg.pedestrian_speed_max_mps if cfg.pedestrian_prediction == "reachable" else 0.0
-    return _predict(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
+    return predict_boxes(scene, cfg.horizon_steps, cfg.dt_s, ahead_m=ahead_m, merge_guard_mps=cfg.merge_guard_mps,
                     merge_guard_cap=cfg.merge_guard_cap, pedestrian_sweep_s=sweep, pedestrian_yield_m=yield_m,
                     pedestrian_reach_mps=reach, pedestrian_reach_extra_s=v / b,
                     pedestrian_no_step_out_m=cfg.pedestrian_no_step_out_m)
 
 
-def _ego_extents(states_rel: np.ndarray, length: float, width: float):
+def ego_extents(states_rel: np.ndarray, length: float, width: float):
     """Exact footprint bounding boxes of the ego at the given states (..., 3) → xmin, xmax, ymin, ymax."""
     phi = states_rel[..., 2]
     c, s = np.abs(np.cos(phi)), np.abs(np.sin(phi))
@@ -210,9 +208,9 @@ def _ego_extents(states_rel: np.ndarray, length: float, width: float):
     return x - ex, x + ex, y - ey, y + ey
 
 
-def _clearances(states_rel: np.ndarray, pred: _Pred, length: float, width: float, mask: np.ndarray | None = None):
+def _clearances(states_rel: np.ndarray, pred: Prediction, length: float, width: float, mask: np.ndarray | None = None):
     """Per (participant, step): separation along x and along y (m; negative = overlap on that axis)."""
-    exmin, exmax, eymin, eymax = _ego_extents(states_rel[1:], length, width)  # (N,)
+    exmin, exmax, eymin, eymax = ego_extents(states_rel[1:], length, width)  # (N,)
     sx = np.maximum(pred.xmin - exmax[None], exmin[None] - pred.xmax)
     sy = np.maximum(pred.ymin - eymax[None], eymin[None] - pred.ymax)
     return sx, sy
@@ -234,10 +232,10 @@ def plan_clearance(states: np.ndarray, scene: Scene, margin_lon_m: float, margin
         negative = overlap).
     """
     st = np.asarray(states, dtype=float)
-    return _check_plan(st, scene, _predict(scene, len(st) - 1, dt), margin_lon_m, margin_lat_m, ignore_followers)
+    return check_plan(st, scene, predict_boxes(scene, len(st) - 1, dt), margin_lon_m, margin_lat_m, ignore_followers)
 
 
-def _check_plan(states: np.ndarray, scene: Scene, pred: "_Pred", margin_lon_m: float, margin_lat_m: float,
+def check_plan(states: np.ndarray, scene: Scene, pred: "Prediction", margin_lon_m: float, margin_lat_m: float,
                 ignore_followers: bool = True) -> tuple[bool, float]:
     if len(pred.ids) == 0:
         return True, math.inf
@@ -247,13 +245,13 @@ def _check_plan(states: np.ndarray, scene: Scene, pred: "_Pred", margin_lon_m: f
     ok_pair = (sx >= margin_lon_m - 1e-6) | (sy >= margin_lat_m - 1e-6)
     gap = np.maximum(sx, sy)
     if ignore_followers:
-        fol = _followers(scene, pred)
+        fol = follower_mask(scene, pred)
         ok_pair[fol] = True
         gap[fol] = np.inf
     return bool(np.all(ok_pair)), float(np.min(gap)) if gap.size else math.inf
 
 
-def _followers(scene: Scene, pred: _Pred) -> np.ndarray:
+def follower_mask(scene: Scene, pred: Prediction) -> np.ndarray:
     ego = scene.ego
     lat_overlap0 = np.abs(pred.py0 - ego.y) < pred.ey + ego.width / 2
     return (pred.px0 <= 0.0) & lat_overlap0

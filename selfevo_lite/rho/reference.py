@@ -55,7 +55,7 @@ def quintic(p0: float, v0: float, a0: float, p1: float, v1: float, a1: float, T:
     return np.linalg.solve(A, np.array([p0, v0, a0, p1, v1, a1], dtype=float))
 
 
-def _quintic_fast(p0, v0, a0, p1, v1, a1, T):
+def quintic_fast(p0, v0, a0, p1, v1, a1, T):
     """Closed form of :func:`quintic` (no checks), used every solve."""
     h = p1 - p0
     T2 = T * T
@@ -124,9 +124,9 @@ def reference(scene: Scene, v_f: float, d_f: float, horizon_steps: int = 20, dt:
     vy0 = ego.speed * math.sin(ego.heading)
     ay0 = ego.speed**2 * math.tan(ego.steering) / max(ego.wheelbase, 1e-6) * math.cos(ego.heading)
     ax0 = float(np.clip(ego.accel, -accel_limit, accel_limit))
-    cy = _quintic_fast(ego.y, vy0, float(np.clip(ay0, -10.0, 10.0)), float(d_f), 0.0, 0.0, Tc)
+    cy = quintic_fast(ego.y, vy0, float(np.clip(ay0, -10.0, 10.0)), float(d_f), 0.0, 0.0, Tc)
     s_f = 0.5 * (vx0 + float(v_f)) * Tc
-    cx = _quintic_fast(0.0, vx0, ax0, s_f, float(v_f), 0.0, Tc)
+    cx = quintic_fast(0.0, vx0, ax0, s_f, float(v_f), 0.0, Tc)
     t, P0, P1 = _powers(horizon_steps, dt)
     C = np.stack([cx, cy], axis=1)  # (6, 2)
     xs, ys = (P0 @ C).T

@@ -1,7 +1,7 @@
 """The RHO's obstacle rows: which side of each participant the plan keeps, per step, and the rows' coefficients.
 
 "Which side" is non-convex; it is chosen *before* the solve, per participant and per step, from the quintic
-reference (:func:`_mode_sequence`), so the NLP needs no integer variables. :func:`obstacle_rows` turns the
+reference (:func:`mode_sequence`), so the NLP needs no integer variables. :func:`obstacle_rows` turns the
 choice into the linear rows a_x x + a_y y + a_φ·|φ|~ ≥ b of every prediction step (and the safe-stop rows),
 and checks a necessary condition on the reachable x interval (``doomed``: no admissible input meets a row).
 """
@@ -14,7 +14,7 @@ import numpy as np
 
 from selfevo_lite.rho.config import RHOConfig
 from selfevo_lite.rho.nlp import SABS_EPS
-from selfevo_lite.rho.predict import _followers, _Pred, road_band
+from selfevo_lite.rho.predict import follower_mask, Prediction, road_band
 from selfevo_lite.rho.reference import Reference
 from selfevo_lite.scene import Scene
 
@@ -46,7 +46,7 @@ def _lateral_reach(ego, v_hi: np.ndarray, cfg: RHOConfig) -> tuple[np.ndarray, n
     return out[0], out[1]
 
 
-def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.ndarray, ahead0: bool,
+def mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.ndarray, ahead0: bool,
                    lat_sep0: bool, side0: int, left_ok: np.ndarray, right_ok: np.ndarray,
                    clear_ahead0: bool = False) -> np.ndarray:
     """One obstacle's row mode per step: a region the reference is in, made consistent over time.
@@ -111,7 +111,7 @@ def _mode_sequence(relevant: np.ndarray, sat: np.ndarray, can_fall_behind: np.nd
     return out
 
 
-def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _Pred, u_prev: np.ndarray,
+def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: Prediction, u_prev: np.ndarray,
                   v_max: float):
     """Choose up to M participants and, per step, the mode of their row, and fill the NLP's row parameters.
 
@@ -161,7 +161,7 @@ def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _P
         reach_stop = (stop_now - mlon - ext_x)[:, None] <= (x_hi + v_hi**2 / (2.0 * bt))[None] + walk_v
         reach_lon = reach_lon | (reach_stop & (pred.px0 > 0.0)[:, None])
     reach_lat = (pred.ymin - mlat <= scene.l_max) & (pred.ymax + mlat >= scene.l_min)
-    followers = _followers(scene, pred)
+    followers = follower_mask(scene, pred)
     relevant = reach_lon & reach_lat & ~followers[:, None]
     cand = np.nonzero(relevant.any(axis=1))[0]
     if cand.size == 0:
@@ -201,7 +201,7 @@ def obstacle_rows(cfg: RHOConfig, S: int, scene: Scene, ref: Reference, pred: _P
             vf = float(pred.vx[j])
             need = max(0.0, vf * abs(vf) / (2.0 * bt) - ego.speed**2 / (2.0 * cfg.decel_max_mps2))
         clear_ahead0 = bool(-hx - hy * abs(ego.heading) - mlon - need >= xmax[0] - (xmax[1] - xmax[0]))
-        m = _mode_sequence(relevant[j], sat, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
+        m = mode_sequence(relevant[j], sat, can_fall_behind_all[j], bool(pred.px0[j] > 0.0),
                            bool(lat_sep0_all[j]), side0, (y_left - room >= lo_c) & (y_left - room >= y_reach_lo),
                            (y_right + room <= hi_c) & (y_right + room <= y_reach_hi), clear_ahead0)
         hi_c = np.where(m == LEFT, np.minimum(hi_c, y_left), hi_c)

@@ -82,12 +82,12 @@ from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
-from selfevo_lite.sim import state
-from selfevo_lite.sim.env_config import _ENV_KEYS, PEDESTRIAN_KERB_OFFSET_M, RUNOUT_M, SIM_FREQUENCY_HZ, EnvConfig
 from selfevo_lite.kinematics import ACCEL_MAX_MPS2, DT_S, STEER_MAX_RAD
-from selfevo_lite.sim.reward import reward_terms
-from selfevo_lite.sim.road_users import EgoVehicle, Pedestrian, TrafficVehicle, _front_gap, _kind
 from selfevo_lite.scene import EgoView, Participant, Scene
+from selfevo_lite.sim import state
+from selfevo_lite.sim.env_config import ENV_KEYS, PEDESTRIAN_KERB_OFFSET_M, RUNOUT_M, SIM_FREQUENCY_HZ, EnvConfig
+from selfevo_lite.sim.reward import reward_terms
+from selfevo_lite.sim.road_users import EgoVehicle, Pedestrian, TrafficVehicle, front_gap, kind_of
 from selfevo_lite.sim.traffic import TrafficRoad
 
 ENV_ID = "selfevo_lite/MixedTraffic-v0"
@@ -147,16 +147,16 @@ class MixedTrafficEnv(AbstractEnv):
         if config:
             if not isinstance(config, dict):
                 raise ValueError(f"MixedTrafficEnv config: expected a dict, got {type(config).__name__}")
-            unknown = sorted(set(config) - set(_ENV_KEYS) - set(_HIGHWAY_KEYS))
+            unknown = sorted(set(config) - set(ENV_KEYS) - set(_HIGHWAY_KEYS))
             if unknown:
-                raise ValueError(f"MixedTrafficEnv config: unknown key(s) {unknown}; valid keys are {sorted(_ENV_KEYS)} "
+                raise ValueError(f"MixedTrafficEnv config: unknown key(s) {unknown}; valid keys are {sorted(ENV_KEYS)} "
                                  f"(plus highway-env's rendering keys)")
             for k in ("simulation_frequency", "policy_frequency"):
                 if k in config and config[k] != SIM_FREQUENCY_HZ:
                     raise ValueError(f"MixedTrafficEnv config: {k} = {config[k]!r}: expected {SIM_FREQUENCY_HZ} "
                                      f"(the sim step is fixed at 0.1 s; use decision_steps for longer decisions)")
-        merged = {k: self.config.get(k) for k in _ENV_KEYS}
-        merged.update({k: v for k, v in (config or {}).items() if k in _ENV_KEYS})
+        merged = {k: self.config.get(k) for k in ENV_KEYS}
+        merged.update({k: v for k, v in (config or {}).items() if k in ENV_KEYS})
         env_cfg = EnvConfig(**merged)
         env_cfg.reward_config  # noqa: B018  (validates the reward dict)
         super().configure(config)
@@ -342,7 +342,7 @@ class MixedTrafficEnv(AbstractEnv):
         """True while the ego's front is within [d_min, max(v·t_enter, d_min)] of the crossing and the
         traffic keeps the stopping-distance gate (module docstring); once the ego is past, that gate decides."""
         ego = self.vehicle
-        gap = _front_gap(ego, ped)
+        gap = front_gap(ego, ped)
         if gap <= 0.0:
             return self._safe_gate(ped)
         cfg = self.env_cfg
@@ -360,7 +360,7 @@ class MixedTrafficEnv(AbstractEnv):
         away now and would be closer after one more step at its speed) while the traffic keeps the
         stopping-distance gate; once the ego is past, that gate decides."""
         ego = self.vehicle
-        gap = _front_gap(ego, ped)
+        gap = front_gap(ego, ped)
         if gap <= 0.0:
             return self._safe_gate(ped)
         d_min = self.env_cfg.close_step_out_min_m
@@ -383,7 +383,6 @@ class MixedTrafficEnv(AbstractEnv):
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise ValueError(f"MixedTrafficEnv.step: action must be 2 finite numbers [accel, steer] in [-1, 1], got {action!r}")
         a = np.clip(a, -1.0, 1.0)
-        ego = self.vehicle
         steer_max = self.env_cfg.direct_steer_max_rad or STEER_MAX_RAD
         acc, steer = a[0] * ACCEL_MAX_MPS2, a[1] * steer_max
         self._last_action = a
@@ -518,7 +517,7 @@ class MixedTrafficEnv(AbstractEnv):
         for v in self.road.vehicles:
             if v is ego:
                 continue
-            parts.append(Participant(_kind(v), v.sl_id, float(v.position[0]), float(v.position[1]),
+            parts.append(Participant(kind_of(v), v.sl_id, float(v.position[0]), float(v.position[1]),
                                      float(v.LENGTH), float(v.WIDTH), float(v.heading), float(v.speed)))
         for o in self.road.objects:
             parts.append(Participant("obstacle", o.sl_id, float(o.position[0]), float(o.position[1]),

@@ -150,7 +150,7 @@ class EnvConfig:
         for i, ob in enumerate(self.obstacles):
             keys = {"x", "y", "length", "width", "heading"}
             check(isinstance(ob, dict) and {"x", "y", "length", "width"} <= set(ob) <= keys, C,
-                  f"obstacles[{i}]", ob, f"a dict with keys x, y, length, width and optional heading")
+                  f"obstacles[{i}]", ob, "a dict with keys x, y, length, width and optional heading")
             for k in ob:
                 check(finite(ob[k]), C, f"obstacles[{i}].{k}", ob[k], "a finite number")
             check(ob["length"] > 0 and ob["width"] > 0, C, f"obstacles[{i}]", ob, "length and width > 0")
@@ -182,7 +182,7 @@ class EnvConfig:
         return from_dict(RewardConfig, self.reward)
 
 
-_ENV_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig))
+ENV_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig))
 
 ENV_VARIANTS: dict[str, dict[str, Any]] = {
     "calibrated": {

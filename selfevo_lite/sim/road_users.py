@@ -17,22 +17,22 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.kinematics import Vehicle
 from highway_env.vehicle.objects import Obstacle
 
-from selfevo_lite.sim.env_config import PEDESTRIAN_SIZE_M
 from selfevo_lite.kinematics import (
     ACCEL_MAX_MPS2,
     EGO_LENGTH_M,
     EGO_WIDTH_M,
     STEER_MAX_RAD,
     WHEELBASE_M,
-    _step_scalar,
+    step_scalar,
 )
+from selfevo_lite.sim.env_config import PEDESTRIAN_SIZE_M
 
 
 STOPPED_SPEED_MPS = 0.05
 """nuPlan's threshold (m/s) below which the ego counts as stationary (its at-fault collision classes)."""
 
 
-def _fast_lane_update(v: Vehicle) -> None:
+def fast_lane_update(v: Vehicle) -> None:
     """Straight-road shortcut for highway-env's ``on_state_update`` (closest lane by y), much cheaper."""
     road = v.road
     lanes = road.network.graph["a"]["b"]
@@ -58,7 +58,7 @@ class TrafficVehicle(IDMVehicle):
             self.speed = 0.0
 
     def on_state_update(self) -> None:
-        _fast_lane_update(self)
+        fast_lane_update(self)
 
 
 class EgoVehicle(Vehicle):
@@ -116,7 +116,7 @@ class EgoVehicle(Vehicle):
         x, y = float(self.position[0]), float(self.position[1])
         if self._mode == "control":
             v = max(0.0, min(self.v_max, a_or_v))
-            x, y, phi = _step_scalar(x, y, self.heading, v, delta, dt, self.WHEELBASE)
+            x, y, phi = step_scalar(x, y, self.heading, v, delta, dt, self.WHEELBASE)
             self.accel = (v - self.speed) / dt
             self.speed = v
         else:
@@ -124,7 +124,7 @@ class EgoVehicle(Vehicle):
             if self.steer_rate_max_radps is not None:
                 step = self.steer_rate_max_radps * dt
                 delta = max(self.steering - step, min(self.steering + step, delta))
-            x, y, phi = _step_scalar(x, y, self.heading, self.speed, delta, dt, self.WHEELBASE)
+            x, y, phi = step_scalar(x, y, self.heading, self.speed, delta, dt, self.WHEELBASE)
             v_new = max(0.0, min(self.v_max, self.speed + a * dt))
             self.accel = (v_new - self.speed) / dt
             self.speed = v_new
@@ -132,7 +132,7 @@ class EgoVehicle(Vehicle):
         self.heading = phi
         self.steering = delta
         self.impact = None
-        _fast_lane_update(self)
+        fast_lane_update(self)
 
     def handle_collisions(self, other, dt: float = 0) -> None:
         if self.pedestrian_at_fault_only and isinstance(other, Pedestrian) and not self._drives_into(other):
@@ -140,7 +140,7 @@ class EgoVehicle(Vehicle):
         was = self.crashed
         super().handle_collisions(other, dt)
         if self.crashed and not was:
-            self.collided_with = _kind(other)
+            self.collided_with = kind_of(other)
             # a close step-out: she stepped out inside a fast driver's stopping distance but beyond a cautious one's
             self.collided_close_step_out = bool(getattr(other, "close", False))
 
@@ -187,7 +187,7 @@ class Pedestrian(Vehicle):
             self.speed = self.walk_speed
             self.crossed_at_s = self.clock
             if self.watch is not None:
-                self.ego_gap_at_step_out_m = float(_front_gap(self.watch, self))
+                self.ego_gap_at_step_out_m = float(front_gap(self.watch, self))
                 self.ego_speed_at_step_out_mps = float(self.watch.speed)
 
     def step(self, dt: float) -> None:
@@ -198,15 +198,15 @@ class Pedestrian(Vehicle):
             if (y - self.y_target) * direction >= 0:
                 y, self.speed, self.state = self.y_target, 0.0, "done"
             self.position = np.array([self.position[0], y])
-        _fast_lane_update(self)
+        fast_lane_update(self)
 
 
-def _front_gap(vehicle: Vehicle, ped: Pedestrian) -> float:
+def front_gap(vehicle: Vehicle, ped: Pedestrian) -> float:
     """x distance (m) from ``vehicle``'s front to the pedestrian's near side (negative once past it)."""
     return ped.position[0] - 0.5 * ped.LENGTH - (vehicle.position[0] + 0.5 * vehicle.LENGTH)
 
 
-def _kind(obj) -> str:
+def kind_of(obj) -> str:
     if isinstance(obj, Pedestrian):
         return "pedestrian"
     if isinstance(obj, Obstacle):

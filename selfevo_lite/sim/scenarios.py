@@ -57,10 +57,10 @@ from typing import Any, Callable
 import numpy as np
 
 from selfevo_lite.config import check, finite, from_dict
+from selfevo_lite.kinematics import DT_S
 from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.sim.env_config import PEDESTRIAN_KERB_OFFSET_M, env_variant
-from selfevo_lite.sim.road_users import Pedestrian, TrafficVehicle, _fast_lane_update
-from selfevo_lite.kinematics import DT_S
+from selfevo_lite.sim.road_users import Pedestrian, TrafficVehicle, fast_lane_update
 from selfevo_lite.sim.traffic import TrafficRoad
 
 # ------------------------------------------------------------------------------------------ the script
@@ -399,7 +399,7 @@ class ScenarioEnv(MixedTrafficEnv):
         v = CutInVehicle(self.road, [float(ego.position[0]) - ci.spawn_gap_m, side_lane * w], speed, side_lane, ci, self)
         v.sl_id = self._next_id()
         v.scripted = True
-        _fast_lane_update(v)
+        fast_lane_update(v)
         self.road.vehicles.append(v)
         self._cut_in_spawned = True
         self.add_event("cut_in_appears", v, f"appears in lane {side_lane}, {ci.spawn_gap_m:.0f} m behind the ego "

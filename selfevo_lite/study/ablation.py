@@ -33,8 +33,8 @@ import torch
 from selfevo_lite import config, manifest, paths, rho
 from selfevo_lite.agents import LEARNED, WRAPPED
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, positive_int
-from selfevo_lite.study.evaluation import evaluate, merge_evaluations, shipped_policies
 from selfevo_lite.method_setup import SetupChanges
+from selfevo_lite.study.evaluation import evaluate, merge_evaluations, shipped_policies
 from selfevo_lite.train_config import parse_set
 
 #: the methods with a trained policy driving through an RHO

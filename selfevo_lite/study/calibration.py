@@ -25,11 +25,11 @@ from pathlib import Path
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import ArgumentParser, non_negative_int, output_file, positive_int
-from selfevo_lite.sim.env_config import ENV_VARIANTS, EnvConfig, env_variant
-from selfevo_lite.study.evaluation import run_episode
 from selfevo_lite.method_setup import MethodSetup
-from selfevo_lite.study.raytasks import map_tasks
+from selfevo_lite.sim.env_config import ENV_VARIANTS, EnvConfig, env_variant
 from selfevo_lite.sim.rule_driver import RuleDriverConfig
+from selfevo_lite.study.evaluation import run_episode
+from selfevo_lite.study.raytasks import map_tasks
 from selfevo_lite.study.stats import summarise
 from selfevo_lite.train_config import EVAL_SEED_LIMIT, variant_env_config
 

@@ -49,12 +49,12 @@ from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method
                                  make_agent)
 from selfevo_lite.bc.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
-from selfevo_lite.study.episode_loop import EpisodeObserver, Step, drive_episode
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
+from selfevo_lite.method_setup import MethodSetup, SetupChanges
 from selfevo_lite.mixing import Decision
 from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
 from selfevo_lite.sim.scenarios import SCENARIOS
-from selfevo_lite.method_setup import MethodSetup, SetupChanges
+from selfevo_lite.study.episode_loop import EpisodeObserver, Step, drive_episode
 from selfevo_lite.train_config import book_basic_model
 
 EPISODES: Path = paths.DATA / "episodes"

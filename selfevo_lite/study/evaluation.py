@@ -42,7 +42,6 @@ Their summary (:func:`selfevo_lite.study.stats.summarise`, key ``"metrics"``): f
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -56,11 +55,11 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import UserError
-from selfevo_lite.study.episode_loop import EpisodeObserver, Step, drive_episode
 from selfevo_lite.kinematics import DT_S
-from selfevo_lite.study.metrics import EpisodeMeter
 from selfevo_lite.method_setup import MethodSetup, SetupChanges
 from selfevo_lite.sim.scenarios import resolve_scenario
+from selfevo_lite.study.episode_loop import EpisodeObserver, Step, drive_episode
+from selfevo_lite.study.metrics import EpisodeMeter
 from selfevo_lite.study.stats import nanmean, summarise
 from selfevo_lite.train_config import EVAL_SEED_LIMIT
 

@@ -19,12 +19,12 @@ import numpy as np
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import (ArgumentParser, UserError, non_negative_int, output_file, positive_float,
                                  positive_int)
-from selfevo_lite.sim.env_config import BOOK_VARIANT, ENV_VARIANTS, env_option_help
-from selfevo_lite.study.evaluation import EVALUATION_KEYS, Traces, evaluate, evaluate_scenario, merge_evaluations
 from selfevo_lite.method_setup import SetupChanges
-from selfevo_lite.study.raytasks import map_tasks
+from selfevo_lite.sim.env_config import BOOK_VARIANT, ENV_VARIANTS, env_option_help
 from selfevo_lite.sim.rule_driver import RuleDriver, RuleDriverConfig, drive_rule_episode
 from selfevo_lite.sim.scenarios import SCENARIOS
+from selfevo_lite.study.evaluation import EVALUATION_KEYS, Traces, evaluate, evaluate_scenario, merge_evaluations
+from selfevo_lite.study.raytasks import map_tasks
 from selfevo_lite.train_config import BOOK_SEEDS, book_basic_model, parse_set, variant_env_config
 
 

@@ -56,12 +56,12 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import discretise, manifest, paths
 from selfevo_lite.config import ArgumentParser, output_file
-from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.kinematics import bicycle_rollout
 from selfevo_lite.rho.closed_loop import drive, gap_target
 from selfevo_lite.rho.config import CONSTANT_VELOCITY, FAST, RHOConfig
 from selfevo_lite.rho.optimizer import RecedingHorizonOptimizer
-from selfevo_lite.rho.predict import _check_plan, predict_for, road_band
+from selfevo_lite.rho.predict import check_plan, predict_for, road_band
+from selfevo_lite.sim.env import MixedTrafficEnv
 
 #: IPOPT / back-end variants replayed with ``--variants`` (name → RHOConfig overrides)
 VARIANTS = {
@@ -181,7 +181,7 @@ def returned_plan_safe(plan, scene, cfg: RHOConfig) -> bool:
     ego = scene.ego
     sim = bicycle_rollout([ego.x, ego.y, ego.heading], np.asarray(plan.controls, dtype=float), cfg.dt_s,
                           cfg.wheelbase_m)
-    ok, _ = _check_plan(sim, scene, predict_for(scene, cfg), cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
+    ok, _ = check_plan(sim, scene, predict_for(scene, cfg), cfg.margin_lon_m - 1e-3, cfg.margin_lat_m - 1e-3)
     lo, hi = road_band(scene, cfg.margin_road_m)
     return bool(ok and np.all(sim[1:, 1] >= lo - 1e-3) and np.all(sim[1:, 1] <= hi + 1e-3)
                 and np.all(np.abs(sim[1:, 2]) <= cfg.heading_max_rad + 1e-6))

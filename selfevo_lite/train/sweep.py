@@ -42,10 +42,10 @@ from selfevo_lite.agents import LEARNED
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder, positive_float, positive_int
 from selfevo_lite.sim.env_config import ENV_VARIANTS
 from selfevo_lite.study.raytasks import connect, shutdown
-from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PRESET_HELP, PRESETS, check_preset,
-                                       load_train_config, parse_set, quick_overrides, with_env_variant)
 from selfevo_lite.train.training import (LOCAL_RUNS, SHIPPED_FILES, Trainer, check_run_config, read_checkpoint_state,
                                    run_decisions, segment_timing)
+from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PRESET_HELP, PRESETS, check_preset,
+                                       load_train_config, parse_set, quick_overrides, with_env_variant)
 
 @dataclass(frozen=True)
 class RunSpec:

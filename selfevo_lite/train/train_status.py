@@ -17,8 +17,8 @@ from typing import Any
 
 from selfevo_lite import agents
 from selfevo_lite.config import ArgumentParser, non_negative_int, positive_int
-from selfevo_lite.train_config import BOOK_SEEDS, BOOK_STEPS
 from selfevo_lite.train.training import LOCAL_RUNS, read_checkpoint_state, segment_timing
+from selfevo_lite.train_config import BOOK_SEEDS, BOOK_STEPS
 
 
 def train_status(root: str | Path | None = None, methods: tuple[str, ...] | list[str] = agents.LEARNED,

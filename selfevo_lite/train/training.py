@@ -52,13 +52,13 @@ from tqdm.auto import tqdm
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import UserError, asdict, from_dict
-from selfevo_lite.sim.env_config import EnvConfig
-from selfevo_lite.study.evaluation import run_episode
 from selfevo_lite.kinematics import DT_S
 from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.mixing import DECISION_KEY, Decision
+from selfevo_lite.sim.env_config import EnvConfig
+from selfevo_lite.study.evaluation import run_episode
 from selfevo_lite.study.stats import nanmean, summarise
-from selfevo_lite.train_config import PRESETS, TrainConfig, recorded_config, train_episode_seed
+from selfevo_lite.train_config import TrainConfig, recorded_config, train_episode_seed
 
 LOCAL_RUNS = Path(os.environ.get("SELFEVO_CKPT", paths.ROOT / "runs_local"))
 """Checkpoint root (git-ignored ``runs_local/`` by default; ``SELFEVO_CKPT`` moves it, e.g. outside a work

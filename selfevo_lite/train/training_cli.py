@@ -13,12 +13,12 @@ from typing import Any
 
 from selfevo_lite import agents, manifest, paths
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder, positive_int
-from selfevo_lite.train.config_options import add_field_options, field_values
-from selfevo_lite.sim.env_config import ENV_VARIANTS
 from selfevo_lite.rho import RHOConfig
+from selfevo_lite.sim.env_config import ENV_VARIANTS
+from selfevo_lite.train.config_options import add_field_options, field_values
+from selfevo_lite.train.training import LOCAL_RUNS, Trainer, check_run_config, read_checkpoint_state, run_dirs
 from selfevo_lite.train_config import (BOOK_SEEDS, BOOK_STEPS, ENV_HELP, PAPER_STEPS, PRESET_HELP, PRESETS, STAGES,
                                        TrainConfig, load_train_config, parse_set, quick_overrides, with_env_variant)
-from selfevo_lite.train.training import LOCAL_RUNS, Trainer, check_run_config, read_checkpoint_state, run_dirs
 
 #: TrainConfig fields that ``train`` takes by other options: --method, --steps, --env VARIANT and --set for
 #: the env and wrapper blocks, --rho.FIELD for the rho block
