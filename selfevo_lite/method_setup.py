@@ -12,6 +12,8 @@ drives with is the RHO it records.
 | :class:`MethodSetup` | method, env config, wrapper config, RHO, basic model, policy path |
 | :class:`SetupChanges` | what a command changes in every policy's setup (env, wrapper, variant, RHO, basic model, scenario) |
 | :meth:`MethodSetup.of_policy` | the setup of a policy of a method (its JSON and trained RHO) with a command's changes |
+| :meth:`MethodSetup.of_policy_file` | the same, read from a ``policy.pt`` path (what a chapter holds) |
+| :meth:`MethodSetup.with_rho` | the same setup with another RHO, or with changes on its own (an ablation in a chapter) |
 | :meth:`MethodSetup.book` | the book's setup of a method without a policy file (rule, bc_rho), in an env variant |
 | :meth:`MethodSetup.of_train_config` | the setup a training run of a :class:`~selfevo_lite.train_config.TrainConfig` drives with |
 | :func:`scoring_env_config` | a policy's env config with the paper's reward (what every evaluation scores with) |
@@ -20,7 +22,7 @@ drives with is the RHO it records.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -120,6 +122,23 @@ class MethodSetup:
         bm = method_basic_model(method, meta, c.basic_model) if resolve_basic_model else None
         return cls(method, e_cfg, c.wrapper if c.wrapper is not None else meta.get("wrapper", {}),
                    run_rho(method, trained, c.rho, c.rho_on_trained), bm, policy)
+
+    @classmethod
+    def of_policy_file(cls, method: str, path: str | Path, changes: SetupChanges | None = None) -> "MethodSetup":
+        """:meth:`of_policy` of the ``policy.pt`` at ``path`` (its JSON beside it, and the RHO it records)."""
+        policy, trained = agents.load_policy(path)
+        return cls.of_policy(method, policy.meta, trained, changes, policy=Path(path))
+
+    def with_rho(self, rho: RHOConfig | None = None, **changes: Any) -> "MethodSetup":
+        """This setup driving with ``rho`` instead of its own RHO, with ``changes`` (:class:`RHOConfig`
+        fields) on top: ``setup.with_rho(static_detour=False)`` changes one field of the RHO it has. A
+        method without an RHO keeps none (and refuses changes, as :func:`~selfevo_lite.agents.rho_with` does)."""
+        base = rho if rho is not None else self.rho
+        if changes:
+            if base is None:
+                raise ValueError(f"{self.method} drives without an RHO: no RHO changes {sorted(changes)}")
+            base = agents.rho_with(base, changes)
+        return replace(self, rho=base)
 
     @classmethod
     def book(cls, method: str, variant: str | None = None) -> "MethodSetup":

@@ -10,6 +10,7 @@ import pytest
 from selfevo_lite import manifest, paths
 from selfevo_lite.config import UserError
 from selfevo_lite.kinematics import WHEELBASE_M
+from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.study.episode_log import (
     EpisodeLog,
     crossing_intervals,
@@ -131,3 +132,17 @@ def test_diagnose_reads_the_outcome(rule_log):
     lk = LaneKeeper(v=6.0, y=4.0)  # keeps the middle lane: the planner stand-in drives into the parked car
     log = record_episode("bc_rho", "real_vehicle_test", 0, basic_model=lk, planner=lk)
     assert log.outcome["crashed"] and "collision with the obstacle" in diagnose(log)[0]
+
+
+def test_a_setup_records_the_same_episode_as_the_method_and_its_policy():
+    """``record_episode(MethodSetup.of_policy_file(...))`` drives as ``record_episode(method, policy=...)``;
+    ``with_rho`` changes the RHO the episode records and nothing else."""
+    pol = paths.RUNS / "proposed" / "0" / "policy.pt"
+    setup = MethodSetup.of_policy_file("proposed", pol)
+    by_name = record_episode("proposed", "real_vehicle_test", 1, policy=pol, max_decisions=4)
+    by_setup = record_episode(setup, "real_vehicle_test", 1, max_decisions=4)
+    assert by_setup.decisions == by_name.decisions and by_setup.outcome == by_name.outcome
+    assert {k: v for k, v in by_setup.meta.items() if k != "provenance"} == \
+        {k: v for k, v in by_name.meta.items() if k != "provenance"}
+    with pytest.raises(ValueError, match="names its policy"):
+        record_episode(setup, "real_vehicle_test", 1, policy=pol)

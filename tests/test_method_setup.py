@@ -74,3 +74,22 @@ def test_a_training_run_records_the_rho_its_env_drives_with(tmp_path):
     env = tr.env_factory(cfg)
     assert env.planner.cfg is tr.rho  # the optimiser of the env the run trains in
     assert tr.setup.basic_model == paths.ROOT / cfg.basic_model  # a checkpoint, loaded with each env
+
+
+def test_a_policy_file_is_read_once_and_another_rho_swaps_in():
+    meta, trained = _shipped()
+    s = MethodSetup.of_policy_file("proposed", POLICY)
+    want = MethodSetup.of_policy("proposed", meta, trained, policy=POLICY)
+    assert (s.method, s.env, s.wrapper, s.rho, s.policy) == (want.method, want.env, want.wrapper, want.rho, want.policy)
+    assert s.basic_model.weights_sha256 == want.basic_model.weights_sha256
+    off = s.with_rho(static_detour=not trained.static_detour)
+    assert off.rho == replace(trained, static_detour=not trained.static_detour) and s.rho == trained  # a new setup
+    other = s.with_rho(RHOConfig(terminal_brake_mps2=0.0))
+    assert other.rho == RHOConfig(terminal_brake_mps2=0.0) and other.env == s.env and other.policy == POLICY
+    assert s.with_rho(RHOConfig(), margin_lon_m=2.5).rho == RHOConfig(margin_lon_m=2.5)
+    with pytest.raises(UserError):
+        s.with_rho(no_such_field=1)
+    rule = MethodSetup.book("rule")
+    assert rule.with_rho().rho is None
+    with pytest.raises(ValueError, match="without an RHO"):
+        rule.with_rho(static_detour=False)

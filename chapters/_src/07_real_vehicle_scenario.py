@@ -40,6 +40,7 @@ from selfevo_lite import agents, rho
 from selfevo_lite.config import from_dict
 from selfevo_lite.figures import plots_ch7, replay3d
 from selfevo_lite.kinematics import EGO_LENGTH_M
+from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.sim import scenarios
 from selfevo_lite.study.episode_log import (EpisodeLog, diagnose, episode_path, method_status, min_distance_to,
                                       record_episode, sensor_traces)
@@ -204,7 +205,9 @@ for lg in rv_logs:
 #
 # **The safe-stop rows, on and off.** The same policy on seeded variants of the course, with
 # the chapter-5 RHO as shipped and with `terminal_brake_mps2 = 0` (the paper's constraint set). Episodes
-# are capped at 45 s here (the course takes about 25–55 s).
+# are capped at 45 s here (the course takes about 25–55 s). `MethodSetup.of_policy_file` reads how the
+# policy is driven from its JSON (env, wrapper, RHO and basic model, as every evaluation drives it), and
+# `with_rho` drives the same setup with another RHO.
 
 # %%
 ok, why, pol = method_status("proposed")
@@ -213,10 +216,11 @@ if not ok:
 else:
     short = lambda s: {**scenarios.real_vehicle_test(s), "duration_s": 45.0}
     print("proposed:", why)
+    setup = MethodSetup.of_policy_file("proposed", pol)
     for tb in (4.0, 0.0):
         res = []
         for seed in range(paths.scale(4, 2)):
-            lg = record_episode("proposed", short, seed, policy=pol, rho=rho.RHOConfig(terminal_brake_mps2=tb))
+            lg = record_episode(setup.with_rho(rho.RHOConfig(terminal_brake_mps2=tb)), short, seed)
             res.append("collision (" + str(lg.outcome["collided_with"]) + ")" if lg.outcome["crashed"]
                        else ("arrived" if lg.outcome["arrived"] else "no collision, not arrived"))
         print(f"terminal_brake_mps2 = {tb}: " + "; ".join(f"seed {i}: {r}" for i, r in enumerate(res)))
@@ -385,9 +389,10 @@ for res in (rvt_nd, rvt):  # without the detour first; a policy stuck even with 
 for s, misses in stuck_runs:
     e, n_miss = misses[0], len(misses)
     pol_s = paths.ROOT / s["policy"]
-    r_used = from_dict(rho.RHOConfig, s["rho"]) if s.get("rho") else agents.load_policy(pol_s)[1]
-    lg = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s, rho=r_used,
-                        max_decisions=paths.scale(120, 40))
+    setup_s = MethodSetup.of_policy_file("proposed", pol_s)  # with the RHO this evaluation recorded
+    setup_s = setup_s.with_rho(from_dict(rho.RHOConfig, s["rho"])) if s.get("rho") else setup_s
+    r_used = setup_s.rho
+    lg = record_episode(setup_s, "real_vehicle_test", e["seed"], max_decisions=paths.scale(120, 40))
     print(f"RHO of this run: static_detour = {r_used.static_detour}")
     ego = lg.ego()
     print(f"training seed {s['train_seed']} ({s['policy_steps']} decisions): {n_miss} of {s['episodes_total']} "
@@ -416,23 +421,22 @@ for s, misses in stuck_runs:
     print(f"  over the last 10 decisions a_mix varies by [{spread[0]:.3f}, {spread[1]:.3f}] and over the last "
           f"5 s the ego moved {moved:.2f} m: " + ("a fixed point" if spread.max() < 0.05 and moved < 0.1
                                                     else "not a fixed point"))
-    lg3 = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
-                         rho=agents.rho_with(r_used, {"standstill_cold_start": True}), max_decisions=paths.scale(120, 40))
+    lg3 = record_episode(setup_s.with_rho(standstill_cold_start=True), "real_vehicle_test", e["seed"],
+                         max_decisions=paths.scale(120, 40))
     o3, ego3 = lg3.outcome, lg3.ego()
     print(f"  with standstill_cold_start (chapter 6's warm-start trap ruled out): "
           f"{'COLLISION' if o3['crashed'] else ('arrived' if o3['arrived'] else 'not arrived')} after "
           f"{o3['sim_time_s']:.1f} s, x = {ego3['x'][-1]:.1f} m, v = {ego3['speed'][-1]:.1f} m/s")
     if not r_used.static_detour:  # the same variant with the detour on
-        lg2 = record_episode("proposed", "real_vehicle_test", e["seed"], policy=pol_s,
-                             rho=agents.rho_with(r_used, {"static_detour": True}))
+        lg2 = record_episode(setup_s.with_rho(static_detour=True), "real_vehicle_test", e["seed"])
         o2 = lg2.outcome
         print(f"  with the static detour: "
               f"{'COLLISION' if o2['crashed'] else ('arrived' if o2['arrived'] else 'time limit')} after "
               f"{o2['sim_time_s']:.1f} s")
     ends = collections.Counter()  # every variant of this seed that did not arrive: what it asks for at the end
     for m_ in misses:  # the first is the one recorded above
-        lg_m = lg if m_ is e else record_episode("proposed", "real_vehicle_test", m_["seed"], policy=pol_s,
-                                                 rho=r_used, max_decisions=paths.scale(120, 40))
+        lg_m = lg if m_ is e else record_episode(setup_s, "real_vehicle_test", m_["seed"],
+                                                 max_decisions=paths.scale(120, 40))
         ends[(round(lg_m.decisions[-1]["d_closest"], 1), lg_m.plans[-1]["status"])] += 1
     print(f"  at the end of its {n_miss} variants not arrived, (lateral target it snaps to in m, the RHO's plan): "
           + ", ".join(f"{d_c:.1f} m, {st}: {k}" for (d_c, st), k in sorted(ends.items())))

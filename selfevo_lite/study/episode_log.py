@@ -50,9 +50,9 @@ from selfevo_lite.agents import (LABELS, LEARNED, METHODS, WRAPPED, check_method
 from selfevo_lite.bc.basic_model import load_basic_model
 from selfevo_lite.config import ArgumentParser, UserError, non_negative_int, output_folder
 from selfevo_lite.kinematics import DT_S, WHEELBASE_M, bicycle_rollout
-from selfevo_lite.method_setup import MethodSetup, SetupChanges
+from selfevo_lite.method_setup import MethodSetup
 from selfevo_lite.mixing import Decision
-from selfevo_lite.rho import RecedingHorizonOptimizer, RHOConfig
+from selfevo_lite.rho import RecedingHorizonOptimizer
 from selfevo_lite.sim.scenarios import SCENARIOS
 from selfevo_lite.study.episode_loop import EpisodeObserver, Step, drive_episode
 from selfevo_lite.train_config import book_basic_model
@@ -421,36 +421,47 @@ def _plans_at_frames(recorded: list[dict], frames: list[dict]) -> list[dict]:
     return [{**p, "k": int(t_to_k.get(round(p["t"], 6), 0))} for p in recorded]
 
 
-def record_episode(method: str, scenario: Any, seed: int = 0, policy: Any = None, env_config: dict | None = None,
-                   wrapper: dict | None = None, rho: RHOConfig | None = None, basic_model: Any = None,
-                   planner: Any = None, max_decisions: int | None = None, command: str = "") -> EpisodeLog:
-    """Drive one episode of ``method`` in ``scenario`` (reset seed ``seed``) and return its log.
+def record_episode(method: str | MethodSetup, scenario: Any, seed: int = 0, policy: Any = None,
+                   basic_model: Any = None, planner: Any = None, max_decisions: int | None = None,
+                   command: str = "") -> EpisodeLog:
+    """Drive one episode of a method in ``scenario`` (reset seed ``seed``) and return its log.
 
     Args:
-        method: one of :data:`selfevo_lite.agents.METHODS`.
+        method: one of :data:`selfevo_lite.agents.METHODS`, driven as its policy (``policy``) or the book
+            sets it up (:meth:`~selfevo_lite.method_setup.MethodSetup.of_policy`: the policy's env config
+            scored with the paper's reward, else the book's env, so every method has the same decision
+            period; the policy's own RHO, else the method's); or a
+            :class:`~selfevo_lite.method_setup.MethodSetup` (``MethodSetup.of_policy_file(...)``, with
+            :meth:`~selfevo_lite.method_setup.MethodSetup.with_rho` for another RHO), which also names the
+            policy it drives.
         scenario: a key of :data:`selfevo_lite.sim.scenarios.SCENARIOS`, or a function ``seed -> config``.
         seed: the reset seed (scenario variant and env randomness).
-        policy: for learned methods, a ``policy.pt`` path (its JSON's ``env``/``wrapper`` and its RHO are
-            used unless given), an :class:`~selfevo_lite.agents.ExportedPolicy` or an SB3 model.
-        env_config: env keys under the scenario (default: the policy's ``env`` scored with the paper's
-            reward, else the book's env config, :func:`selfevo_lite.train_config.book_env_config`, i.e. the
-            same decision period for every method: :meth:`~selfevo_lite.method_setup.MethodSetup.of_policy`).
-        wrapper, rho, basic_model, planner: as for :func:`selfevo_lite.agents.make_env` (``rho``: default
-            the policy's own RHO, else the method's, :func:`~selfevo_lite.train_config.method_rho`).
+        policy: with a method's name, for learned methods: a ``policy.pt`` path, an
+            :class:`~selfevo_lite.agents.ExportedPolicy` or an SB3 model.
+        basic_model, planner: stand-ins for the basic model and the RHO (tests; as for
+            :func:`selfevo_lite.agents.make_env`).
         max_decisions: stop early after this many decisions (tests; the outcome then says so).
     """
-    check_method(method)
     meta_p: dict = {}
-    trained = None
-    pol_path = Path(policy) if isinstance(policy, (str, Path)) else None
-    if pol_path is not None:
-        policy, trained = load_policy(pol_path)
-        meta_p = policy.meta
-    # a proposed policy's own basic model, by sha256; bc_rho's: the book's (unless one is given)
-    setup = MethodSetup.of_policy(method, meta_p, trained, SetupChanges(env=env_config, wrapper=wrapper),
-                                  policy=pol_path, resolve_basic_model=basic_model is None)
-    setup = replace(setup, rho=rho if rho is not None else setup.rho,
-                    basic_model=basic_model if basic_model is not None else setup.basic_model)
+    if isinstance(method, MethodSetup):
+        setup, pol_path = method, method.policy
+        if policy is not None:
+            raise ValueError("record_episode: a MethodSetup names its policy; pass no policy= with it")
+        if pol_path is not None:
+            policy = load_policy(pol_path)[0]
+            meta_p = policy.meta
+    else:
+        check_method(method)
+        trained = None
+        pol_path = Path(policy) if isinstance(policy, (str, Path)) else None
+        if pol_path is not None:
+            policy, trained = load_policy(pol_path)
+            meta_p = policy.meta
+        # a proposed policy's own basic model, by sha256; bc_rho's: the book's (unless one is given)
+        setup = MethodSetup.of_policy(method, meta_p, trained, policy=pol_path, resolve_basic_model=basic_model is None)
+    if basic_model is not None:
+        setup = replace(setup, basic_model=basic_model)
+    method = setup.method
     rec = None
     if method in WRAPPED:
         rec = RecordingPlanner(planner if planner is not None else RecedingHorizonOptimizer(setup.rho))
