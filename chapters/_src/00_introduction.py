@@ -125,7 +125,7 @@ plt.show()
 # | task | command | cost |
 # |---|---|---|
 # | read the book with shipped artefacts | `make book` | about 5 min on idle cores (every chapter executes) |
-# | run all tests, notebooks in quick mode | `make test` | about 8 min on 2 idle cores |
+# | run all tests, notebooks in quick mode | `make test` | 8–10 min on 2 idle cores |
 # | regenerate demonstrations | `python -m selfevo_lite make-demos --force` | minutes |
 # | train the basic model | `python -m selfevo_lite train-bc --force` | about 4 min (`train_time_s` in `data/models/basic_model.json`) |
 # | one SAC training run, 200k decisions | `python -m selfevo_lite train --method proposed --steps 200000 --seed 0 --force` | 2.4–4.4 h on one core beside a second run (the shipped runs' `run.json`), for every method |
