@@ -132,13 +132,11 @@ class MethodSetup:
     def with_rho(self, rho: RHOConfig | None = None, **changes: Any) -> "MethodSetup":
         """This setup driving with ``rho`` instead of its own RHO, with ``changes`` (:class:`RHOConfig`
         fields) on top: ``setup.with_rho(static_detour=False)`` changes one field of the RHO it has. A
-        method without an RHO keeps none (and refuses changes, as :func:`~selfevo_lite.agents.rho_with` does)."""
+        method without an RHO keeps none and refuses another one."""
+        if self.rho is None and (rho is not None or changes):
+            raise ValueError(f"{self.method} drives without an RHO: no RHO to swap or change")
         base = rho if rho is not None else self.rho
-        if changes:
-            if base is None:
-                raise ValueError(f"{self.method} drives without an RHO: no RHO changes {sorted(changes)}")
-            base = agents.rho_with(base, changes)
-        return replace(self, rho=base)
+        return replace(self, rho=agents.rho_with(base, changes) if changes else base)
 
     @classmethod
     def book(cls, method: str, variant: str | None = None) -> "MethodSetup":

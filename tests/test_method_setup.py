@@ -91,5 +91,6 @@ def test_a_policy_file_is_read_once_and_another_rho_swaps_in():
         s.with_rho(no_such_field=1)
     rule = MethodSetup.book("rule")
     assert rule.with_rho().rho is None
-    with pytest.raises(ValueError, match="without an RHO"):
-        rule.with_rho(static_detour=False)
+    for swap in ({"static_detour": False}, {"rho": RHOConfig()}):
+        with pytest.raises(ValueError, match="without an RHO"):
+            rule.with_rho(**swap)

@@ -227,8 +227,8 @@ the training configs' env blocks (and every run they recorded) stay as they are.
 def env_option_help(what: str, default: str = "") -> str:
     """The help of an ``--env`` option: ``what`` it does with the variant, the choices and the default
     (:data:`BOOK_VARIANT`, or ``default`` where the option's default is another thing that is it)."""
-    return (f"{what} (choices: {', '.join(sorted(ENV_VARIANTS))}; default "
-            f"{default or BOOK_VARIANT + ', the book' + chr(39) + 's scenario'})")
+    default = default or f"{BOOK_VARIANT}, the book's scenario"
+    return f"{what} (choices: {', '.join(sorted(ENV_VARIANTS))}; default {default})"
 
 
 def env_variant(name: str) -> dict[str, Any]:
