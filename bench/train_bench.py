@@ -45,9 +45,10 @@ decision without / with it, decisions/s with over without), ``goals``
 ``--quick`` is a smoke run: a few decisions per configuration in 3 s episodes, no variants.
 
 Usage: ``python bench/train_bench.py [--quick] [--decisions N] [--rounds R] [--methods rl,rl_rho,proposed]
-[--scan] [--no-variants] [--out data/results/train_bench.json]`` (SELFEVO_QUICK=1 is ``--quick``;
+[--scan] [--no-variants] [--out data/results/train_bench.json --force]`` (SELFEVO_QUICK=1 is ``--quick``;
 ``--scan``: ``fast_neighbours=False`` for every method; times are this process's CPU seconds unless ``--wall``). The JSON goes to stdout; a file is written only
-with ``--out``, and a file under data/ gets its data/MANIFEST line.
+with ``--out`` (whole, at the end), and a file under data/ (which needs ``--force`` to be replaced, refused
+before anything is timed) gets its data/MANIFEST line.
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from selfevo_lite import manifest, paths, rho
+from selfevo_lite.config import UserError
 from selfevo_lite.mixing import MixedPolicyWrapper
 from selfevo_lite.sim.env import MixedTrafficEnv
 from selfevo_lite.sim.env_config import SIM_FREQUENCY_HZ
@@ -321,6 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-pin", action="store_true", help="do not pin the process to one CPU core")
     ap.add_argument("--out", default=None, help="also write the JSON here; a file under data/ gets its "
                     "data/MANIFEST line")
+    ap.add_argument("--force", action="store_true", help=manifest.FORCE_HELP)
     ns = ap.parse_args(argv)
     quick = ns.quick or paths.quick()
     decisions = ns.decisions or (12 if quick else 1500)
@@ -330,12 +333,18 @@ def main(argv: list[str] | None = None) -> int:
     methods = [m.strip() for m in ns.methods.split(",") if m.strip()]
     for m in methods:
         if m not in METHODS:
-            print(f"train_bench: --methods: {m!r} is not one of {', '.join(METHODS)}", file=sys.stderr)
+            print(f"error: --methods: {m!r} is not one of {', '.join(METHODS)}", file=sys.stderr)
             return 2
     if decisions < rounds or rounds < 1 or warmup < 0 or starts < 1:
-        print("train_bench: --rounds and --learning-starts must be >= 1, --decisions >= --rounds, --warmup >= 0",
+        print("error: --rounds and --learning-starts must be >= 1, --decisions >= --rounds, --warmup >= 0",
               file=sys.stderr)
         return 2
+    if ns.out:
+        try:
+            manifest.refuse_unforced(ns.out, ns.force, "--out", "e.g. --out runs_local/train_bench.json")
+        except UserError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     cpu = None
     if not ns.no_pin and hasattr(os, "sched_setaffinity"):
         cpu = min(os.sched_getaffinity(0))
@@ -377,11 +386,15 @@ def main(argv: list[str] | None = None) -> int:
     if ns.out:
         out = Path(ns.out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(text + "\n")
-        if out.resolve().is_relative_to(paths.DATA.resolve()):
-            manifest.record(out, "python bench/train_bench.py " + " ".join(argv if argv is not None else sys.argv[1:]))
+        manifest.write_atomic(out, (text + "\n").encode())
+        manifest.record_if_shipped(out, "python bench/train_bench.py " + " ".join(
+            argv if argv is not None else sys.argv[1:]))
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    try:
+        raise SystemExit(main())
+    except KeyboardInterrupt:  # nothing half-written: --out is written whole at the end or not at all
+        print("interrupted", file=sys.stderr)
+        raise SystemExit(130)

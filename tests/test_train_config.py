@@ -119,6 +119,17 @@ def test_train_bench_quick_prints_the_keys():
     assert out["ratio"] == pytest.approx(out["ours_decisions_per_s"] / out["reference_decisions_per_s"], rel=1e-2)
 
 
+def test_train_bench_refuses_a_shipped_out_without_force_before_timing():
+    """--out into data/ without --force: one error line, exit 2, before anything is timed, the file unchanged."""
+    shipped = ROOT / "data" / "results" / "train_bench.json"
+    before = shipped.read_bytes()
+    res = subprocess.run([sys.executable, "bench/train_bench.py", "--quick", "--out", str(shipped)], cwd=ROOT,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2
+    assert res.stderr.startswith("error: --out") and "--force" in res.stderr and "Traceback" not in res.stderr
+    assert res.stdout == "" and shipped.read_bytes() == before
+
+
 def test_env_blocks_are_laid_over_the_book_env(tmp_path):
     """A YAML or --set env block names only the keys it changes; the book's env keeps the rest (rl_rho's
     config has no env block of its own), the calibrated scenario's keys included."""

@@ -360,7 +360,7 @@ print("the same basic model:", step0["basic_model_sha256"] == safe["basic_model_
 # `data/results/train_bench.json` only when asked:
 #
 # ```bash
-# python bench/train_bench.py --out data/results/train_bench.json
+# python bench/train_bench.py --out data/results/train_bench.json --force
 # ```
 #
 # Each bar is one decision of training, split into the parts that the bench times: the SAC update, the
