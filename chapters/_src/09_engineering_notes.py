@@ -484,10 +484,20 @@ display(Markdown("\n".join(rows) + "\n\n" + " ".join(
     + " (CPU time of training alone, at the rates above; the periodic evaluations and checkpoints add to it.)"))
 
 # the shipped runs, trained two at a time on the 2 cores: their wall-clock rate per preset
-# (data/runs/ with the default preset, data/runs_fast/ with the fast one)
+# (data/runs/ with the default preset, data/runs_fast/ with the fast one). A wall-clock rate says something
+# against the bench only on the machine the bench ran on (platform strings equal): machines differ by more
+# than the runs' overheads do, so a run timed elsewhere is named, not compared.
+bench_platform = bench["provenance"]["platform"]
 for pr, pruns in preset_runs.items():
-    real = [(m, s, rec["run"]["timing"]["decisions_per_s"], bench[m][pr]["decisions_per_s"])
-            for m, seeds in pruns.items() for s, rec in seeds.items()]
+    timed = [(m, s, rec["run"]) for m, seeds in pruns.items() for s, rec in seeds.items()]
+    real = [(m, s, run["timing"]["decisions_per_s"], bench[m][pr]["decisions_per_s"]) for m, s, run in timed
+            if run["provenance"]["platform"] == bench_platform]
+    elsewhere = sorted({run["provenance"]["platform"] for _, _, run in timed} - {bench_platform})
+    if elsewhere:
+        display(Markdown(f"{len(timed) - len(real)} of the {len(timed)} {pr}-preset runs were trained on another "
+                         f"machine than the bench ran on ({', '.join(elsewhere)}; the bench: {bench_platform}), so "
+                         "their wall-clock rates are not set against its rates; each run's own rate is in the "
+                         "lines above."))
     if not real:
         continue
     share = float(np.mean([r / b for _, _, r, b in real]))
