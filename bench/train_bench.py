@@ -396,5 +396,5 @@ if __name__ == "__main__":
     try:
         raise SystemExit(main())
     except KeyboardInterrupt:  # nothing half-written: --out is written whole at the end or not at all
-        print("interrupted", file=sys.stderr)
+        print("\ninterrupted: bench/train_bench.py stopped; nothing was written", file=sys.stderr)
         raise SystemExit(130)
